@@ -1,0 +1,7 @@
+"""``python -m solver``."""
+
+import sys
+
+from .cli import main
+
+sys.exit(main())

@@ -1,0 +1,317 @@
+"""Artifact files: how each stage's typed result is written to and read from its folder.
+
+Floats are written with Python's shortest round-trip representation, so a result read back is
+bit-for-bit the result written, and the same result always gives the same bytes.
+
+Writes go to a temporary folder that replaces the stage's folder in two renames
+(:class:`AtomicDir`); an interrupted run leaves the last good folder (or its backup, restored by
+:func:`recover`) and never a half-written file.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from .errors import ArtifactError
+from .scenario import Scenario
+from .stages.conflicts import ConflictSet
+from .stages.paths import PathSet, path_length
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def write_csv(df: pd.DataFrame, path: Path) -> None:
+    """CSV with round-trip floats and ``\\n`` line ends."""
+    text = df.to_csv(index=False, lineterminator="\n")
+    path.write_text(text, encoding="utf-8")
+
+
+def read_csv(path: Path, **kwargs: Any) -> pd.DataFrame:
+    if not path.exists():
+        raise ArtifactError(f"{path}: missing artifact")
+    try:
+        return pd.read_csv(path, float_precision="round_trip", keep_default_na=False, **kwargs)
+    except (ValueError, pd.errors.ParserError) as exc:
+        raise ArtifactError(f"{path}: unreadable artifact ({exc})") from None
+
+
+def write_json(obj: Any, path: Path) -> None:
+    path.write_text(json.dumps(obj, indent=2, sort_keys=True, default=_json_default) + "\n")
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"not JSON-serialisable: {type(value).__name__}")
+
+
+class AtomicDir:
+    """A stage folder written whole or not at all.
+
+    ``with AtomicDir(final) as tmp: ...write into tmp...`` then, on success, the old folder (if
+    any) is moved aside, ``tmp`` takes its name, and the old one is deleted. On an exception
+    ``tmp`` is removed and the old folder is untouched.
+    """
+
+    def __init__(self, final: Path) -> None:
+        self.final = final
+        self.tmp = final.parent / f".{final.name}.tmp-{os.getpid()}"
+        self.old = final.parent / f".{final.name}.old-{os.getpid()}"
+
+    def __enter__(self) -> Path:
+        self.final.parent.mkdir(parents=True, exist_ok=True)
+        if self.tmp.exists():
+            shutil.rmtree(self.tmp)
+        self.tmp.mkdir()
+        return self.tmp
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        if exc_type is not None:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            return
+        for f in self.tmp.iterdir():
+            _fsync(f)
+        if self.final.exists():
+            os.replace(self.final, self.old)
+        os.replace(self.tmp, self.final)
+        shutil.rmtree(self.old, ignore_errors=True)
+
+
+def _fsync(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def recover(out_dir: Path) -> None:
+    """Undo what an interrupted commit left: restore a moved-aside folder, drop temporaries."""
+    if not out_dir.is_dir():
+        return
+    for entry in sorted(out_dir.iterdir()):
+        name = entry.name
+        if name.startswith(".") and ".old-" in name:
+            final = out_dir / name[1:].split(".old-")[0]
+            if not final.exists():
+                os.replace(entry, final)
+            else:
+                shutil.rmtree(entry, ignore_errors=True)
+        elif name.startswith(".") and ".tmp-" in name:
+            shutil.rmtree(entry, ignore_errors=True)
+
+
+# ----------------------------------------------------------------------------------------------
+# scenario
+# ----------------------------------------------------------------------------------------------
+
+
+def write_scenario(scenario: Scenario, folder: Path) -> None:
+    text = yaml.safe_dump(scenario.to_dict(), sort_keys=False, allow_unicode=True, width=100)
+    (folder / "scenario.yaml").write_text(text, encoding="utf-8")
+    rows = []
+    for d in scenario.drones:
+        rows.append(
+            {
+                "drone": d.id,
+                "start_x": d.start[0],
+                "start_y": d.start[1],
+                "start_z": d.start[2],
+                "goal_x": d.goal[0],
+                "goal_y": d.goal[1],
+                "goal_z": d.goal[2],
+                "straight_m": float(np.linalg.norm(d.goal - d.start)),
+                "v_max": d.v_max,
+                "a_max": d.a_max,
+                "earliest_departure": d.earliest_departure,
+            }
+        )
+    write_csv(pd.DataFrame(rows), folder / "drones.csv")
+
+
+def read_scenario_stage(folder: Path, scenario: Scenario) -> Scenario:
+    return scenario
+
+
+# ----------------------------------------------------------------------------------------------
+# paths
+# ----------------------------------------------------------------------------------------------
+
+
+def _points_frame(ids: tuple[str, ...], paths: tuple[np.ndarray, ...]) -> pd.DataFrame:
+    frames = []
+    for drone, pts in zip(ids, paths):
+        frames.append(
+            pd.DataFrame(
+                {"drone": drone, "k": np.arange(len(pts)), "x": pts[:, 0], "y": pts[:, 1], "z": pts[:, 2]}
+            )
+        )
+    return pd.concat(frames, ignore_index=True)
+
+
+def write_paths(paths: PathSet, folder: Path) -> None:
+    write_csv(_points_frame(paths.drone_ids, paths.waypoints), folder / "waypoints.csv")
+    write_csv(_points_frame(paths.drone_ids, paths.grid_paths), folder / "grid_paths.csv")
+    stats = pd.DataFrame(
+        {
+            "drone": list(paths.drone_ids),
+            "raw_length_m": paths.raw_lengths,
+            "length_m": paths.lengths,
+            "straight_m": [float(np.linalg.norm(w[-1] - w[0])) for w in paths.waypoints],
+            "waypoints": [len(w) for w in paths.waypoints],
+            "grid_points": [len(w) for w in paths.grid_paths],
+            "expansions": paths.expansions,
+            "astar_cost_m": paths.astar_cost,
+        }
+    )
+    write_csv(stats, folder / "stats.csv")
+    write_csv(pd.DataFrame({"drone": list(paths.drone_ids), "time_s": paths.time_s}), folder / "timing.csv")
+
+
+def _read_points(path: Path, ids: tuple[str, ...]) -> tuple[np.ndarray, ...]:
+    df = read_csv(path, dtype={"drone": str})
+    out = []
+    for drone in ids:
+        rows = df[df["drone"] == drone].sort_values("k")
+        if len(rows) < 2:
+            raise ArtifactError(f"{path}: no path for drone {drone}")
+        out.append(rows[["x", "y", "z"]].to_numpy(dtype=float))
+    return tuple(out)
+
+
+def read_paths(folder: Path, scenario: Scenario) -> PathSet:
+    ids = scenario.drone_ids
+    stats = read_csv(folder / "stats.csv", dtype={"drone": str}).set_index("drone")
+    timing = read_csv(folder / "timing.csv", dtype={"drone": str}).set_index("drone")
+    missing = [d for d in ids if d not in stats.index or d not in timing.index]
+    if missing:
+        raise ArtifactError(f"{folder / 'stats.csv'}: no row for drone {missing[0]}")
+    return PathSet(
+        drone_ids=ids,
+        waypoints=_read_points(folder / "waypoints.csv", ids),
+        grid_paths=_read_points(folder / "grid_paths.csv", ids),
+        expansions=stats.loc[list(ids), "expansions"].to_numpy(dtype=np.int64),
+        astar_cost=stats.loc[list(ids), "astar_cost_m"].to_numpy(dtype=float),
+        time_s=timing.loc[list(ids), "time_s"].to_numpy(dtype=float),
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# conflicts
+# ----------------------------------------------------------------------------------------------
+
+CONFLICT_COLUMNS = [
+    "drone_i",
+    "drone_j",
+    "box",
+    "a1",
+    "a2",
+    "b1",
+    "b2",
+    "min_distance",
+    "x",
+    "y",
+    "z",
+    "reason",
+]
+
+
+def write_conflicts(conflicts: ConflictSet, folder: Path) -> None:
+    ids = conflicts.drone_ids
+    df = pd.DataFrame(
+        {
+            "drone_i": [ids[i] for i in conflicts.pairs[:, 0]],
+            "drone_j": [ids[j] for j in conflicts.pairs[:, 1]],
+            "box": np.arange(len(conflicts)),
+            "a1": conflicts.a[:, 0],
+            "a2": conflicts.a[:, 1],
+            "b1": conflicts.b[:, 0],
+            "b2": conflicts.b[:, 1],
+            "min_distance": conflicts.min_distance,
+            "x": conflicts.location[:, 0],
+            "y": conflicts.location[:, 1],
+            "z": conflicts.location[:, 2],
+            "reason": list(conflicts.reason),
+        },
+        columns=CONFLICT_COLUMNS,
+    )
+    write_csv(df, folder / "conflicts.csv")
+    rows = []
+    for i, j in sorted({(int(i), int(j)) for i, j in conflicts.pairs}):
+        sel = (conflicts.pairs[:, 0] == i) & (conflicts.pairs[:, 1] == j)
+        rows.append(
+            {
+                "drone_i": ids[i],
+                "drone_j": ids[j],
+                "boxes": int(sel.sum()),
+                "min_distance": float(conflicts.min_distance[sel].min()),
+            }
+        )
+    summary = pd.DataFrame(rows, columns=["drone_i", "drone_j", "boxes", "min_distance"])
+    write_csv(summary, folder / "summary.csv")
+    write_json(
+        {
+            "boxes": len(conflicts),
+            "conflicting_pairs": len(rows),
+            "pairs_checked": conflicts.pairs_checked,
+            "segment_pairs_checked": conflicts.segment_pairs_checked,
+        },
+        folder / "counts.json",
+    )
+
+
+def read_conflicts(folder: Path, scenario: Scenario) -> ConflictSet:
+    ids = scenario.drone_ids
+    index = {d: k for k, d in enumerate(ids)}
+    df = read_csv(folder / "conflicts.csv", dtype={"drone_i": str, "drone_j": str, "reason": str})
+    try:
+        counts = json.loads((folder / "counts.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise ArtifactError(f"{folder / 'counts.json'}: unreadable artifact ({exc})") from None
+    unknown = set(df["drone_i"]).union(df["drone_j"]) - set(ids)
+    if unknown:
+        raise ArtifactError(f"{folder / 'conflicts.csv'}: unknown drone {sorted(unknown)[0]}")
+    m = len(df)
+    return ConflictSet(
+        drone_ids=ids,
+        pairs=np.array(
+            [[index[a], index[b]] for a, b in zip(df["drone_i"], df["drone_j"])], dtype=np.int64
+        ).reshape(m, 2),
+        a=df[["a1", "a2"]].to_numpy(dtype=float).reshape(m, 2),
+        b=df[["b1", "b2"]].to_numpy(dtype=float).reshape(m, 2),
+        min_distance=df["min_distance"].to_numpy(dtype=float).reshape(m),
+        location=df[["x", "y", "z"]].to_numpy(dtype=float).reshape(m, 3),
+        reason=tuple(df["reason"]),
+        pairs_checked=int(counts["pairs_checked"]),
+        segment_pairs_checked=int(counts["segment_pairs_checked"]),
+    )
+
+
+__all__ = [
+    "AtomicDir",
+    "path_length",
+    "read_conflicts",
+    "read_paths",
+    "recover",
+    "sha256_file",
+    "write_conflicts",
+    "write_paths",
+    "write_scenario",
+]

@@ -1,0 +1,163 @@
+"""Command line: ``solver run | validate | generate``.
+
+Exit status: 0 success; 1 internal error (a bug: rerun with ``--debug`` for the traceback);
+2 bad input (scenario, settings, arguments, stored artifacts), nothing written; 3 a valid problem
+without a solution (the reason is printed); 130 interrupted.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+from pathlib import Path
+
+import yaml
+
+from . import __version__
+from .errors import ScenarioError, SolverError
+from .generate import DEFAULT_OBSTACLES, KINDS, generate
+from .runner import STAGE_NAMES, Runner
+from .scenario import MAX_GRID_CELLS, grid_shape, load_scenario, parse_scenario
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, status 2
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _Parser(prog="solver", description="Multi-drone cooperative trajectory planning.")
+    p.add_argument("--version", action="version", version=f"solver {__version__}")
+    p.add_argument("--debug", action="store_true", help="show tracebacks")
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    run = sub.add_parser("run", help="run the pipeline on a scenario")
+    run.add_argument("scenario", type=Path)
+    run.add_argument("--out", type=Path, help="output folder (default outputs/<scenario name>/)")
+    group = run.add_mutually_exclusive_group()
+    group.add_argument("--until", choices=STAGE_NAMES, help="last stage to run")
+    group.add_argument("--only", choices=STAGE_NAMES, help="rerun one stage from stored upstream artifacts")
+    run.add_argument("--force", action="store_true", help="rerun stages even when up to date")
+    run.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="override a stage setting, e.g. paths.climb_weight=2 (repeatable)",
+    )
+    run.add_argument("--quiet", action="store_true", help="no progress lines")
+
+    val = sub.add_parser("validate", help="check a scenario file and print a summary")
+    val.add_argument("scenario", type=Path)
+
+    gen = sub.add_parser("generate", help="write a random scenario")
+    gen.add_argument("--kind", required=True, choices=KINDS)
+    gen.add_argument("--drones", required=True, type=int)
+    gen.add_argument(
+        "--obstacles",
+        type=int,
+        help="number of obstacles (default: "
+        + ", ".join(f"{k} {v}" for k, v in DEFAULT_OBSTACLES.items())
+        + ")",
+    )
+    gen.add_argument("--seed", required=True, type=int)
+    gen.add_argument("-o", "--output", required=True, type=Path)
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "run":
+            return _run(args)
+        if args.command == "validate":
+            return _validate(args)
+        return _generate(args)
+    except SolverError as exc:
+        if args.debug:
+            raise
+        print(f"error: {exc}", file=sys.stderr)
+        return exc.exit_status
+    except KeyboardInterrupt:
+        print("interrupted: finished stages are kept, the next run resumes after them", file=sys.stderr)
+        return 130
+    except Exception as exc:  # a bug: one line unless --debug
+        if args.debug:
+            raise
+        print(
+            f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)", file=sys.stderr
+        )
+        return 1
+
+
+def _run(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario)
+    out = args.out if args.out is not None else Path("outputs") / scenario.name
+    runner = Runner(
+        scenario,
+        out,
+        overrides=args.overrides,
+        scenario_file=args.scenario,
+        log=None if args.quiet else sys.stderr,
+    )
+    runner.run(until=args.until, only=args.only, force=args.force)
+    if not args.quiet:
+        print(f"outputs in {out}/", file=sys.stderr)
+    return 0
+
+
+def _validate(args: argparse.Namespace) -> int:
+    s = load_scenario(args.scenario)
+    dim = s.dimension
+    shape = grid_shape(s.bounds_min, s.bounds_max, s.resolution, dim)
+    cells = shape[0] * shape[1] * shape[2]
+
+    def pt(p) -> str:
+        return "(" + ", ".join(f"{v:g}" for v in p[:dim]) + ")"
+
+    kinds: dict[str, int] = {}
+    for o in s.obstacles:
+        kinds[o.kind] = kinds.get(o.kind, 0) + 1
+    lines = [
+        f"{args.scenario}: valid scenario {s.name!r} ({dim}D)",
+        f"  world      {pt(s.bounds_min)} .. {pt(s.bounds_max)} m, resolution {s.resolution:g} m",
+        f"  grid       {' x '.join(map(str, shape[:dim]))} = {cells:,} cells (limit {MAX_GRID_CELLS:,})",
+        f"  safety     clearance {s.obstacle_clearance:g} m, separation {s.separation:g} m",
+        "  obstacles  "
+        + (", ".join(f"{n} {k}" + ("s" if n > 1 else "") for k, n in kinds.items()) or "none"),
+        f"  drones     {len(s.drones)}",
+    ]
+    shown = s.drones[:15]
+    for d in shown:
+        dist = float(((d.goal - d.start) ** 2).sum() ** 0.5)
+        lines.append(
+            f"    {d.id:<10} {pt(d.start)} -> {pt(d.goal)}  {dist:.0f} m, v_max {d.v_max:g} m/s, "
+            f"a_max {d.a_max:g} m/s^2, departs >= {d.earliest_departure:g} s"
+        )
+    if len(s.drones) > len(shown):
+        lines.append(f"    ... and {len(s.drones) - len(shown)} more")
+    print("\n".join(lines))
+    return 0
+
+
+def _generate(args: argparse.Namespace) -> int:
+    data = generate(args.kind, args.drones, args.obstacles, args.seed)
+    parse_scenario(data)  # never write a file the loader would refuse
+    text = yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)
+    out: Path = args.output
+    if out.is_dir():
+        raise ScenarioError(f"-o {out}: is a directory")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, out)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    print(f"wrote {out}: {len(data['drones'])} drones, {len(data['obstacles'])} obstacles", file=sys.stderr)
+    return 0

@@ -1,0 +1,342 @@
+"""The runner: the stage registry, the artifact store, manifests and caching.
+
+Stages are pure functions of typed data; the runner is the one place that reads and writes
+files. Each stage writes ``DIR/<stage>/``: its artifacts, ``config.json`` (the resolved
+settings) and ``manifest.json`` (hash of inputs and settings, package version, wall time,
+output hashes). A stage is skipped when its manifest's input hash equals the current one and
+every output still has the hash the manifest recorded; otherwise it runs again.
+
+The input hash of a stage covers the canonical scenario, the stage's resolved settings, the
+package version and the *result hash* of each stage it requires (a hash of that stage's
+deterministic outputs), so changing a setting of one stage re-runs it and only those after it
+whose inputs actually change.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import sys
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, TextIO
+
+from . import __version__
+from . import artifacts as art
+from .config import build_config, config_to_dict, parse_overrides
+from .errors import ArtifactError, ConfigError
+from .scenario import Scenario
+from .stages.conflicts import ConflictsConfig, ConflictSet, find_conflicts
+from .stages.paths import PathsConfig, PathSet, plan_paths
+
+
+@dataclass(frozen=True)
+class ScenarioConfig:
+    """The ``scenario`` stage has no settings: it stores the validated, resolved scenario."""
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One pipeline stage as the runner sees it."""
+
+    name: str
+    config_type: type
+    requires: tuple[str, ...]
+    compute: Callable[..., Any]
+    """``compute(scenario, cfg, inputs, progress) -> result``; pure."""
+    write: Callable[[Any, Path], None]
+    read: Callable[[Path, Scenario], Any]
+    summary: Callable[[Any], str]
+    volatile: tuple[str, ...] = ()
+    """Outputs that are not deterministic (timings); excluded from the result hash."""
+
+
+def _summary_scenario(s: Scenario) -> str:
+    return f"{len(s.drones)} drones, {len(s.obstacles)} obstacles, {s.dimension}D"
+
+
+def _summary_paths(p: PathSet) -> str:
+    lengths = p.lengths
+    raw = p.raw_lengths
+    return (
+        f"{len(p.drone_ids)} paths, {lengths.sum():.0f} m in all (grid {raw.sum():.0f} m), "
+        f"{int(sum(len(w) for w in p.waypoints))} waypoints, {int(p.expansions.sum())} expansions"
+    )
+
+
+def _summary_conflicts(c: ConflictSet) -> str:
+    pairs = len({(int(i), int(j)) for i, j in c.pairs})
+    closest = f", closest {c.min_distance.min():.1f} m" if len(c) else ""
+    return (
+        f"{len(c)} boxes in {pairs} pairs{closest} ({c.pairs_checked} pairs and "
+        f"{c.segment_pairs_checked} segment pairs measured)"
+    )
+
+
+STAGES: tuple[Stage, ...] = (
+    Stage(
+        name="scenario",
+        config_type=ScenarioConfig,
+        requires=(),
+        compute=lambda scenario, cfg, inputs, progress: scenario,
+        write=art.write_scenario,
+        read=art.read_scenario_stage,
+        summary=_summary_scenario,
+    ),
+    Stage(
+        name="paths",
+        config_type=PathsConfig,
+        requires=("scenario",),
+        compute=lambda scenario, cfg, inputs, progress: plan_paths(scenario, cfg, progress),
+        write=art.write_paths,
+        read=art.read_paths,
+        summary=_summary_paths,
+        volatile=("timing.csv",),
+    ),
+    Stage(
+        name="conflicts",
+        config_type=ConflictsConfig,
+        requires=("paths",),
+        compute=lambda scenario, cfg, inputs, progress: find_conflicts(scenario, inputs["paths"], cfg),
+        write=art.write_conflicts,
+        read=art.read_conflicts,
+        summary=_summary_conflicts,
+    ),
+)
+STAGE_NAMES = tuple(s.name for s in STAGES)
+_BY_NAME = {s.name: s for s in STAGES}
+
+
+def stage_configs(overrides: list[str]) -> tuple[dict[str, Any], dict[str, dict[str, Any]]]:
+    """Resolved config of every stage from ``--set`` items; and the parsed overrides.
+
+    Raises
+    ------
+    ConfigError
+        For unknown stages or settings and values of the wrong type or range.
+    """
+    sections = {s.name: s.config_type for s in STAGES if dataclasses.fields(s.config_type)}
+    parsed = parse_overrides(overrides, sections)
+    configs = {s.name: build_config(s.config_type, parsed.get(s.name, {}), s.name) for s in STAGES}
+    return configs, parsed
+
+
+def _digest(obj: Any) -> str:
+    text = json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str)
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+@dataclass
+class RunReport:
+    """What a run did, stage by stage."""
+
+    out_dir: Path
+    ran: list[str] = dataclasses.field(default_factory=list)
+    skipped: list[str] = dataclasses.field(default_factory=list)
+    results: dict[str, Any] = dataclasses.field(default_factory=dict)
+
+
+class Runner:
+    """Runs stages of one scenario into one output folder.
+
+    Parameters
+    ----------
+    scenario
+        The validated scenario.
+    out_dir
+        Output folder; created at the first write.
+    overrides
+        ``--set`` items, ``section.key=value``.
+    scenario_file
+        Where the scenario came from (recorded in manifests).
+    log
+        Stream for progress lines (stderr by default); None for silence.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        out_dir: Path,
+        overrides: list[str] | None = None,
+        scenario_file: Path | None = None,
+        log: TextIO | None = sys.stderr,
+    ) -> None:
+        self.scenario = scenario
+        self.out_dir = Path(out_dir)
+        self.overrides = list(overrides or [])
+        self.configs, self.parsed_overrides = stage_configs(self.overrides)
+        self.scenario_file = scenario_file
+        self.log = log
+
+    # -- public --------------------------------------------------------------------------------
+
+    def run(self, until: str | None = None, only: str | None = None, force: bool = False) -> RunReport:
+        """Run the pipeline up to ``until`` (inclusive), or only the stage ``only``.
+
+        Raises
+        ------
+        ConfigError
+            For an unknown stage name.
+        ArtifactError
+            With ``only``, when an upstream stage's artifacts are missing, corrupted or were
+            made for other inputs.
+        """
+        for name in (until, only):
+            if name is not None and name not in _BY_NAME:
+                raise ConfigError(f"unknown stage {name!r}; stages: {', '.join(STAGE_NAMES)}")
+        art.recover(self.out_dir)
+        report = RunReport(out_dir=self.out_dir)
+        if only is not None:
+            stage = _BY_NAME[only]
+            inputs = {req: self._load_upstream(req) for req in self._closure(stage)}
+            self._execute(stage, inputs, report)
+            return report
+        last = STAGE_NAMES.index(until) if until else len(STAGES) - 1
+        results: dict[str, Any] = {}
+        hashes: dict[str, str] = {}
+        for stage in STAGES[: last + 1]:
+            inputs = {req: results[req] for req in stage.requires}
+            upstream = {req: hashes[req] for req in stage.requires}
+            manifest = None if force else self._fresh_manifest(stage, upstream)
+            if manifest is not None:
+                results[stage.name] = stage.read(self.out_dir / stage.name, self.scenario)
+                hashes[stage.name] = manifest["result_hash"]
+                report.skipped.append(stage.name)
+                self._say(f"{stage.name:<10} up to date  {stage.summary(results[stage.name])}")
+            else:
+                results[stage.name], hashes[stage.name] = self._execute(stage, inputs, report, upstream)
+            report.results[stage.name] = results[stage.name]
+        return report
+
+    # -- internals -----------------------------------------------------------------------------
+
+    def _closure(self, stage: Stage) -> list[str]:
+        return list(stage.requires)
+
+    def _inputs_hash(self, stage: Stage, upstream: dict[str, str]) -> str:
+        return _digest(
+            {
+                "stage": stage.name,
+                "version": __version__,
+                "scenario": self.scenario.digest(),
+                "config": config_to_dict(self.configs[stage.name]),
+                "upstream": upstream,
+            }
+        )
+
+    def _read_manifest(self, stage_name: str) -> dict[str, Any] | None:
+        path = self.out_dir / stage_name / "manifest.json"
+        try:
+            return json.loads(path.read_text())
+        except (OSError, ValueError):
+            return None
+
+    def _outputs_intact(self, stage_name: str, manifest: dict[str, Any]) -> bool:
+        folder = self.out_dir / stage_name
+        outputs = manifest.get("outputs")
+        if not isinstance(outputs, dict) or not outputs:
+            return False
+        for name, digest in outputs.items():
+            path = folder / name
+            if not path.is_file() or art.sha256_file(path) != digest:
+                return False
+        return True
+
+    def _fresh_manifest(self, stage: Stage, upstream: dict[str, str]) -> dict[str, Any] | None:
+        manifest = self._read_manifest(stage.name)
+        if manifest is None or manifest.get("inputs_hash") != self._inputs_hash(stage, upstream):
+            return None
+        if not self._outputs_intact(stage.name, manifest):
+            return None
+        return manifest
+
+    def _load_upstream(self, name: str) -> Any:
+        stage = _BY_NAME[name]
+        manifest = self._read_manifest(name)
+        folder = self.out_dir / name
+        if manifest is None:
+            raise ArtifactError(
+                f"--only needs the artifacts of stage {name!r} in {folder}, and there are none: "
+                f"run without --only first"
+            )
+        if not self._outputs_intact(name, manifest):
+            raise ArtifactError(
+                f"the artifacts of stage {name!r} in {folder} do not match their manifest "
+                f"(edited or corrupted): run without --only to recompute them"
+            )
+        if manifest.get("scenario", {}).get("digest") != self.scenario.digest():
+            raise ArtifactError(
+                f"the artifacts of stage {name!r} in {folder} were made for another version of "
+                f"the scenario: run without --only to bring them up to date"
+            )
+        return stage.read(folder, self.scenario)
+
+    def _execute(
+        self,
+        stage: Stage,
+        inputs: dict[str, Any],
+        report: RunReport,
+        upstream: dict[str, str] | None = None,
+    ) -> tuple[Any, str]:
+        if upstream is None:
+            upstream = {}
+            for req in stage.requires:
+                m = self._read_manifest(req)
+                upstream[req] = m["result_hash"] if m else ""
+        cfg = self.configs[stage.name]
+        t0 = time.perf_counter()
+        progress = self._progress(stage.name)
+        result = stage.compute(self.scenario, cfg, inputs, progress)
+        wall = time.perf_counter() - t0
+        final = self.out_dir / stage.name
+        with art.AtomicDir(final) as tmp:
+            stage.write(result, tmp)
+            art.write_json(config_to_dict(cfg), tmp / "config.json")
+            outputs = {f.name: art.sha256_file(f) for f in sorted(tmp.iterdir())}
+            deterministic = {k: v for k, v in outputs.items() if k not in stage.volatile}
+            manifest = {
+                "stage": stage.name,
+                "solver_version": __version__,
+                "inputs_hash": self._inputs_hash(stage, upstream),
+                "result_hash": _digest(deterministic),
+                "upstream": upstream,
+                "scenario": {
+                    "name": self.scenario.name,
+                    "digest": self.scenario.digest(),
+                    "file": str(self.scenario_file) if self.scenario_file else None,
+                    "file_sha256": art.sha256_file(self.scenario_file)
+                    if self.scenario_file and self.scenario_file.is_file()
+                    else None,
+                },
+                "overrides": [o for o in self.overrides if o.split(".", 1)[0] == stage.name],
+                "outputs": outputs,
+                "wall_time_s": round(wall, 6),
+                "python": sys.version.split()[0],
+            }
+            art.write_json(manifest, tmp / "manifest.json")
+        report.ran.append(stage.name)
+        self._say(f"{stage.name:<10} {wall:7.2f} s  {stage.summary(result)}")
+        return result, manifest["result_hash"]
+
+    def _progress(self, name: str) -> Callable[[int, int], None] | None:
+        if self.log is None:
+            return None
+        log = self.log
+        start = time.perf_counter()
+        state = {"last": start}
+
+        def progress(done: int, total: int) -> None:
+            now = time.perf_counter()
+            if now - state["last"] >= 2.0 and done < total:
+                state["last"] = now
+                eta = (now - start) / done * (total - done)
+                print(f"{name:<10} {done}/{total}, about {eta:.0f} s left", file=log, flush=True)
+
+        return progress
+
+    def _say(self, line: str) -> None:
+        if self.log is not None:
+            print(line, file=self.log, flush=True)

@@ -1,0 +1,531 @@
+"""The scenario model: load a YAML problem file, validate it, freeze it.
+
+A scenario (format version 1) holds the world bounds and grid resolution, the safety distances,
+the obstacles and the drones. Every check raises :class:`~solver.errors.ScenarioError` with one
+line that names the field, the drone or the obstacle and the offending value.
+
+In a 2D scenario (``world.dimension: 2``) every point is written ``[x, y]``; internally points
+are 3D with ``z = 0`` and obstacles extend infinitely in ``z``, so later stages need no 2D
+branch.
+"""
+
+from __future__ import annotations
+
+import difflib
+import hashlib
+import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from numpy.typing import NDArray
+
+from .errors import ScenarioError
+from .geometry import Box, Cylinder, Obstacle, Sphere
+
+NAME_PATTERN = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+MAX_GRID_CELLS = 50_000_000
+"""Largest A* grid accepted. A* keeps about 30 bytes per cell (occupancy, edge mask, cost,
+parent, closed flag, heap), so this is about 1.5 GB of working memory."""
+
+TOP_KEYS = ("name", "description", "world", "safety", "drone_defaults", "obstacles", "drones")
+REQUIRED_TOP = ("name", "world", "safety", "drones")
+WORLD_KEYS = ("bounds", "resolution", "dimension")
+BOUNDS_KEYS = ("min", "max")
+SAFETY_KEYS = ("obstacle_clearance", "separation")
+DRONE_FIELDS = ("v_max", "a_max", "earliest_departure")
+DRONE_KEYS = ("id", "start", "goal") + DRONE_FIELDS
+DRONE_FIELD_DEFAULTS: dict[str, float] = {"earliest_departure": 0.0}
+OBSTACLE_KEYS = {
+    "cylinder": ("type", "center", "radius", "z_min", "z_max"),
+    "box": ("type", "min", "max"),
+    "sphere": ("type", "center", "radius"),
+}
+OBSTACLE_REQUIRED = {
+    "cylinder": ("center", "radius"),
+    "box": ("min", "max"),
+    "sphere": ("center", "radius"),
+}
+
+
+@dataclass(frozen=True)
+class Drone:
+    """One drone: its stations and its limits."""
+
+    id: str
+    """Unique name."""
+    start: NDArray[np.float64]
+    """(3,) [m]; departure point, at rest (z = 0 in 2D)."""
+    goal: NDArray[np.float64]
+    """(3,) [m]; arrival point, at rest."""
+    v_max: float
+    """Speed limit [m/s], > 0."""
+    a_max: float
+    """Acceleration limit [m/s^2], > 0."""
+    earliest_departure: float = 0.0
+    """Earliest time the drone may leave its start [s], >= 0."""
+
+    def __post_init__(self) -> None:
+        for field in ("start", "goal"):
+            value = np.asarray(getattr(self, field), dtype=float)
+            if value.shape != (3,):
+                raise ValueError(f"Drone.{field} must have shape (3,), got {value.shape}")
+            value.setflags(write=False)
+            object.__setattr__(self, field, value)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A validated problem: world, safety distances, obstacles and drones."""
+
+    name: str
+    """Plain name (letters, digits, '_' and '-'); names the output folder."""
+    description: str
+    """Free text."""
+    dimension: int
+    """2 or 3."""
+    bounds_min: NDArray[np.float64]
+    """(3,) [m]; in 2D the z entry is 0."""
+    bounds_max: NDArray[np.float64]
+    """(3,) [m]; in 2D the z entry is 0."""
+    resolution: float
+    """A* grid cell edge [m]."""
+    obstacle_clearance: float
+    """Least distance from a drone's centre to any obstacle surface [m]."""
+    separation: float
+    """Least centre-to-centre distance of two airborne drones [m]."""
+    obstacles: tuple[Obstacle, ...]
+    """Obstacles in file order; their index is their name in messages."""
+    drones: tuple[Drone, ...]
+    """Drones in file order."""
+
+    def __post_init__(self) -> None:
+        for field in ("bounds_min", "bounds_max"):
+            value = np.asarray(getattr(self, field), dtype=float)
+            if value.shape != (3,):
+                raise ValueError(f"Scenario.{field} must have shape (3,), got {value.shape}")
+            value.setflags(write=False)
+            object.__setattr__(self, field, value)
+
+    @property
+    def drone_ids(self) -> tuple[str, ...]:
+        return tuple(d.id for d in self.drones)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Canonical plain form (the resolved scenario), written in the file's own format."""
+        k = self.dimension
+
+        def pt(p: NDArray[np.float64]) -> list[float]:
+            return [float(v) for v in p[:k]]
+
+        obstacles: list[dict[str, Any]] = []
+        for o in self.obstacles:
+            if isinstance(o, Cylinder):
+                item: dict[str, Any] = {"type": "cylinder", "center": list(o.center), "radius": o.radius}
+                if k == 3 and not math.isinf(o.z_min):
+                    item["z_min"] = o.z_min
+                if k == 3 and not math.isinf(o.z_max):
+                    item["z_max"] = o.z_max
+            elif isinstance(o, Box):
+                item = {"type": "box", "min": list(o.lo[:k]), "max": list(o.hi[:k])}
+            else:
+                item = {"type": "sphere", "center": list(o.center[:k]), "radius": o.radius}
+            obstacles.append(item)
+        return {
+            "name": self.name,
+            "description": self.description,
+            "world": {
+                "bounds": {"min": pt(self.bounds_min), "max": pt(self.bounds_max)},
+                "resolution": self.resolution,
+                "dimension": self.dimension,
+            },
+            "safety": {
+                "obstacle_clearance": self.obstacle_clearance,
+                "separation": self.separation,
+            },
+            "obstacles": obstacles,
+            "drones": [
+                {
+                    "id": d.id,
+                    "start": pt(d.start),
+                    "goal": pt(d.goal),
+                    "v_max": d.v_max,
+                    "a_max": d.a_max,
+                    "earliest_departure": d.earliest_departure,
+                }
+                for d in self.drones
+            ],
+        }
+
+    def digest(self) -> str:
+        """SHA-256 of the canonical form: equal for files that mean the same problem."""
+        text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
+        return hashlib.sha256(text.encode()).hexdigest()
+
+
+# ----------------------------------------------------------------------------------------------
+# Loading
+# ----------------------------------------------------------------------------------------------
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read, parse and validate a scenario file.
+
+    Raises
+    ------
+    ScenarioError
+        For a missing or unreadable file, a YAML syntax error (with its line and column), or any
+        invalid content (see :func:`parse_scenario`).
+    """
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ScenarioError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise ScenarioError(f"{path}: is a directory, not a scenario file") from None
+    except UnicodeDecodeError as exc:
+        raise ScenarioError(f"{path}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+    except OSError as exc:
+        raise ScenarioError(f"{path}: cannot be read ({exc.strerror})") from None
+    return parse_scenario_text(text, source=str(path))
+
+
+def parse_scenario_text(text: str, source: str = "<scenario>") -> Scenario:
+    """Parse YAML text into a validated :class:`Scenario` (see :func:`parse_scenario`)."""
+    try:
+        data = yaml.load(text, Loader=_UniqueKeyLoader)  # noqa: S506 - a SafeLoader subclass
+    except yaml.MarkedYAMLError as exc:
+        mark = exc.problem_mark or exc.context_mark
+        where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
+        problem = exc.problem or exc.context or "invalid YAML"
+        raise ScenarioError(f"{source}: YAML syntax error at {where}{problem}") from None
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{source}: YAML error: {exc}") from None
+    except RecursionError:
+        raise ScenarioError(f"{source}: YAML nesting too deep") from None
+    if data is None:
+        raise ScenarioError(f"{source}: the file is empty")
+    try:
+        return parse_scenario(data)
+    except ScenarioError as exc:
+        raise ScenarioError(f"{source}: {exc}") from None
+
+
+class _UniqueKeyLoader(yaml.SafeLoader):
+    """SafeLoader that refuses duplicate keys in a mapping (YAML itself keeps the last one)."""
+
+
+def _construct_mapping(loader: yaml.SafeLoader, node: yaml.MappingNode, deep: bool = False):
+    loader.flatten_mapping(node)
+    seen: dict[Any, Any] = {}
+    for key_node, _ in node.value:
+        key = loader.construct_object(key_node, deep=deep)
+        try:
+            duplicate = key in seen
+        except TypeError:
+            raise yaml.constructor.ConstructorError(
+                None, None, "a mapping key must be a plain value", key_node.start_mark
+            ) from None
+        if duplicate:
+            raise yaml.constructor.ConstructorError(None, None, f"duplicate key {key!r}", key_node.start_mark)
+        seen[key] = True
+    return loader.construct_mapping(node, deep=deep)
+
+
+_UniqueKeyLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+def parse_scenario(data: Any) -> Scenario:
+    """Validate a parsed YAML document and build a :class:`Scenario`.
+
+    Checks, each raising :class:`ScenarioError` that names the field and the value: a mapping at
+    the top, missing and unknown keys (with the nearest known key), types, finite numbers,
+    positive speeds, accelerations, radii and resolution, ordered bounds, obstacle types,
+    point dimensions, unique drone ids, stations inside the bounds and clear of obstacles by
+    ``obstacle_clearance``, a plain ``name``, and a grid that fits in memory.
+    """
+    if not isinstance(data, dict):
+        raise ScenarioError(f"the top level must be a mapping of keys, got {_type_name(data)}")
+    _check_keys(data, TOP_KEYS, REQUIRED_TOP, "")
+
+    name = data["name"]
+    if not isinstance(name, str) or not NAME_PATTERN.match(name):
+        raise ScenarioError(
+            f"name {name!r} is not a plain name: use 1-64 letters, digits, '_' or '-' "
+            "(it names the output folder)"
+        )
+    description = data.get("description", "")
+    if description is None:
+        description = ""
+    if not isinstance(description, str):
+        raise ScenarioError(f"description must be text, got {_type_name(description)}")
+
+    world = _mapping(data["world"], "world")
+    _check_keys(world, WORLD_KEYS, ("bounds", "resolution"), "world")
+    dimension = world.get("dimension", 3)
+    if isinstance(dimension, bool) or dimension not in (2, 3):
+        raise ScenarioError(f"world.dimension must be 2 or 3, got {dimension!r}")
+    bounds = _mapping(world["bounds"], "world.bounds")
+    _check_keys(bounds, BOUNDS_KEYS, BOUNDS_KEYS, "world.bounds")
+    lo = _point(bounds["min"], dimension, "world.bounds.min")
+    hi = _point(bounds["max"], dimension, "world.bounds.max")
+    for k in range(dimension):
+        if not lo[k] < hi[k]:
+            axis = "xyz"[k]
+            raise ScenarioError(f"world.bounds: min.{axis} = {lo[k]:g} is not below max.{axis} = {hi[k]:g}")
+    resolution = _number(world["resolution"], "world.resolution", positive=True)
+
+    safety = _mapping(data["safety"], "safety")
+    _check_keys(safety, SAFETY_KEYS, SAFETY_KEYS, "safety")
+    clearance = _number(safety["obstacle_clearance"], "safety.obstacle_clearance", nonneg=True)
+    separation = _number(safety["separation"], "safety.separation", nonneg=True)
+
+    _check_grid_size(lo, hi, resolution, dimension)
+
+    defaults_raw = data.get("drone_defaults") or {}
+    defaults = _mapping(defaults_raw, "drone_defaults")
+    _check_keys(defaults, DRONE_FIELDS, (), "drone_defaults")
+    for key, value in defaults.items():
+        _drone_number(key, value, "drone_defaults")
+
+    obstacles_raw = data.get("obstacles") or []
+    if not isinstance(obstacles_raw, list):
+        raise ScenarioError(f"obstacles must be a list, got {_type_name(obstacles_raw)}")
+    obstacles = tuple(_obstacle(item, k, dimension) for k, item in enumerate(obstacles_raw))
+
+    drones_raw = data["drones"]
+    if not isinstance(drones_raw, list) or not drones_raw:
+        raise ScenarioError(
+            f"drones must be a non-empty list, got {_type_name(drones_raw)}"
+            if not isinstance(drones_raw, list)
+            else "drones is empty: a scenario needs at least one drone"
+        )
+    drones: list[Drone] = []
+    seen_ids: dict[str, int] = {}
+    for k, item in enumerate(drones_raw):
+        drone = _drone(item, k, dimension, defaults)
+        if drone.id in seen_ids:
+            raise ScenarioError(
+                f"drones[{k}]: id {drone.id!r} is already used by drones[{seen_ids[drone.id]}]"
+            )
+        seen_ids[drone.id] = k
+        drones.append(drone)
+
+    scenario = Scenario(
+        name=name,
+        description=description.strip(),
+        dimension=dimension,
+        bounds_min=lo,
+        bounds_max=hi,
+        resolution=resolution,
+        obstacle_clearance=clearance,
+        separation=separation,
+        obstacles=obstacles,
+        drones=tuple(drones),
+    )
+    for k, drone in enumerate(scenario.drones):
+        for field in ("start", "goal"):
+            _check_station(scenario, k, drone, field)
+    return scenario
+
+
+def _check_station(scenario: Scenario, k: int, drone: Drone, field: str) -> None:
+    p = getattr(drone, field)
+    where = f"drones[{k}] (id {drone.id}): {field} {_fmt_point(p, scenario.dimension)}"
+    dim = scenario.dimension
+    if np.any(p[:dim] < scenario.bounds_min[:dim]) or np.any(p[:dim] > scenario.bounds_max[:dim]):
+        raise ScenarioError(
+            f"{where} lies outside world.bounds "
+            f"{_fmt_point(scenario.bounds_min, dim)}..{_fmt_point(scenario.bounds_max, dim)}"
+        )
+    for j, obs in enumerate(scenario.obstacles):
+        sd = float(obs.signed_distance(p[None, :])[0])
+        if sd < 0.0:
+            raise ScenarioError(f"{where} lies inside obstacle {j} ({obs.kind})")
+        if sd < scenario.obstacle_clearance:
+            raise ScenarioError(
+                f"{where} is {sd:.2f} m from obstacle {j} ({obs.kind}), needs "
+                f"{scenario.obstacle_clearance:g} m clearance (safety.obstacle_clearance)"
+            )
+
+
+def grid_shape(
+    bounds_min: NDArray[np.float64], bounds_max: NDArray[np.float64], resolution: float, dimension: int
+) -> tuple[int, int, int]:
+    """Cells per axis: ``n_k = max(1, floor((max_k - min_k) / resolution))``; ``n_z = 1`` in 2D."""
+    extent = np.asarray(bounds_max, dtype=float) - np.asarray(bounds_min, dtype=float)
+    with np.errstate(over="ignore"):
+        n = [max(1, math.floor(float(e) / resolution + 1e-9)) for e in extent[:dimension]]
+    if dimension == 2:
+        n.append(1)
+    return int(n[0]), int(n[1]), int(n[2])
+
+
+def _check_grid_size(lo, hi, resolution: float, dimension: int) -> None:
+    extent = (np.asarray(hi) - np.asarray(lo))[:dimension]
+    cells_per_axis = [float(e) / resolution for e in extent]
+    total = math.prod(max(1.0, c) for c in cells_per_axis)
+    if not math.isfinite(total) or total > MAX_GRID_CELLS:
+        suggestion = resolution * (total / MAX_GRID_CELLS) ** (1.0 / dimension)
+        axes = " x ".join(f"{max(1.0, c):.0f}" for c in cells_per_axis)
+        raise ScenarioError(
+            f"world.resolution {resolution:g} gives a grid of {total:.3g} cells ({axes}); at most "
+            f"{MAX_GRID_CELLS:.0e} fit in memory: use a resolution of at least "
+            f"{suggestion:.3g} m"
+        )
+
+
+# ----------------------------------------------------------------------------------------------
+# Field readers
+# ----------------------------------------------------------------------------------------------
+
+
+def _type_name(value: Any) -> str:
+    if value is None:
+        return "nothing (null)"
+    if isinstance(value, bool):
+        return f"a boolean ({value})"
+    if isinstance(value, str):
+        return f"text {value!r}" if len(value) < 40 else "text"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, dict):
+        return "a mapping"
+    if isinstance(value, (int, float)):
+        return f"the number {value}"
+    return type(value).__name__
+
+
+def _check_keys(mapping: dict, allowed, required, where: str) -> None:
+    prefix = f"{where}." if where else ""
+    for key in mapping:
+        if not isinstance(key, str):
+            raise ScenarioError(f"{where or 'top level'}: key {key!r} is not text")
+        if key not in allowed:
+            close = difflib.get_close_matches(key, list(allowed), n=1, cutoff=0.6)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ScenarioError(f"unknown key {prefix}{key}{hint}; known keys: {', '.join(allowed)}")
+    for key in required:
+        if key not in mapping:
+            raise ScenarioError(f"missing key {prefix}{key}")
+
+
+def _mapping(value: Any, where: str) -> dict:
+    if not isinstance(value, dict):
+        raise ScenarioError(f"{where} must be a mapping, got {_type_name(value)}")
+    return value
+
+
+def _number(value: Any, where: str, positive: bool = False, nonneg: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ScenarioError(f"{where} must be a number, got {_type_name(value)}")
+    x = float(value)
+    if not math.isfinite(x):
+        raise ScenarioError(f"{where} must be a finite number, got {value}")
+    if abs(x) > 1e9:
+        raise ScenarioError(f"{where} = {value} is out of range (|value| <= 1e9)")
+    if positive and not x > 0.0:
+        raise ScenarioError(f"{where} must be positive, got {value}")
+    if nonneg and x < 0.0:
+        raise ScenarioError(f"{where} must be zero or positive, got {value}")
+    return x
+
+
+def _point(value: Any, dimension: int, where: str) -> NDArray[np.float64]:
+    if not isinstance(value, list):
+        raise ScenarioError(f"{where} must be a list of {dimension} numbers, got {_type_name(value)}")
+    if len(value) != dimension:
+        world = f"{dimension}D world (world.dimension: {dimension})"
+        raise ScenarioError(f"{where} has {len(value)} coordinates, a point in this {world} has {dimension}")
+    coords = [_number(v, f"{where}[{i}]") for i, v in enumerate(value)]
+    if dimension == 2:
+        coords.append(0.0)
+    return np.array(coords, dtype=float)
+
+
+def _drone_number(key: str, value: Any, where: str) -> float:
+    if key == "earliest_departure":
+        return _number(value, f"{where}.{key}", nonneg=True)
+    return _number(value, f"{where}.{key}", positive=True)
+
+
+def _obstacle(item: Any, k: int, dimension: int) -> Obstacle:
+    where = f"obstacles[{k}]"
+    item = _mapping(item, where)
+    kind = item.get("type")
+    if kind is None:
+        raise ScenarioError(f"missing key {where}.type (one of: {', '.join(OBSTACLE_KEYS)})")
+    if kind not in OBSTACLE_KEYS:
+        close = difflib.get_close_matches(str(kind), list(OBSTACLE_KEYS), n=1, cutoff=0.6)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ScenarioError(
+            f"{where}.type {kind!r} is not a known obstacle type{hint}; "
+            f"known types: {', '.join(OBSTACLE_KEYS)}"
+        )
+    where = f"{where} ({kind})"
+    _check_keys(item, OBSTACLE_KEYS[kind], OBSTACLE_REQUIRED[kind], where)
+    if kind == "cylinder":
+        center = _point(item["center"], 2, f"{where}.center")
+        radius = _number(item["radius"], f"{where}.radius", positive=True)
+        if dimension == 2 and ("z_min" in item or "z_max" in item):
+            raise ScenarioError(f"{where}: z_min and z_max have no meaning in a 2D world")
+        z_min = _number(item["z_min"], f"{where}.z_min") if "z_min" in item else -math.inf
+        z_max = _number(item["z_max"], f"{where}.z_max") if "z_max" in item else math.inf
+        if not z_min < z_max:
+            raise ScenarioError(f"{where}: z_min = {z_min:g} is not below z_max = {z_max:g}")
+        return Cylinder((float(center[0]), float(center[1])), radius, z_min, z_max)
+    if kind == "box":
+        lo = _point(item["min"], dimension, f"{where}.min")
+        hi = _point(item["max"], dimension, f"{where}.max")
+        for a in range(dimension):
+            if not lo[a] < hi[a]:
+                axis = "xyz"[a]
+                raise ScenarioError(f"{where}: min.{axis} = {lo[a]:g} is not below max.{axis} = {hi[a]:g}")
+        if dimension == 2:
+            lo[2], hi[2] = -math.inf, math.inf
+        return Box(tuple(float(v) for v in lo), tuple(float(v) for v in hi))
+    center = _point(item["center"], dimension, f"{where}.center")
+    radius = _number(item["radius"], f"{where}.radius", positive=True)
+    if dimension == 2:
+        # A circle in the plane: the same as an infinite vertical cylinder.
+        return Cylinder((float(center[0]), float(center[1])), radius)
+    return Sphere((float(center[0]), float(center[1]), float(center[2])), radius)
+
+
+def _drone(item: Any, k: int, dimension: int, defaults: dict) -> Drone:
+    where = f"drones[{k}]"
+    item = _mapping(item, where)
+    ident = item.get("id")
+    if ident is None:
+        raise ScenarioError(f"missing key {where}.id")
+    if isinstance(ident, bool) or not isinstance(ident, (str, int)):
+        raise ScenarioError(f"{where}.id must be text, got {_type_name(ident)}")
+    ident = str(ident)
+    if not NAME_PATTERN.match(ident):
+        raise ScenarioError(f"{where}.id {ident!r} is not a plain name: use 1-64 letters, digits, '_' or '-'")
+    where = f"{where} (id {ident})"
+    _check_keys(item, DRONE_KEYS, ("start", "goal"), where)
+    start = _point(item["start"], dimension, f"{where}.start")
+    goal = _point(item["goal"], dimension, f"{where}.goal")
+    if np.array_equal(start, goal):
+        raise ScenarioError(f"{where}: start and goal are the same point {_fmt_point(start, dimension)}")
+    values: dict[str, float] = {}
+    for field in DRONE_FIELDS:
+        if field in item:
+            values[field] = _drone_number(field, item[field], where)
+        elif field in defaults:
+            values[field] = _drone_number(field, defaults[field], "drone_defaults")
+        elif field in DRONE_FIELD_DEFAULTS:
+            values[field] = DRONE_FIELD_DEFAULTS[field]
+        else:
+            raise ScenarioError(f"missing key {where}.{field} (set it here or in drone_defaults)")
+    return Drone(id=ident, start=start, goal=goal, **values)
+
+
+def _fmt_point(p, dimension: int) -> str:
+    return "(" + ", ".join(f"{float(v):.1f}" for v in list(p)[:dimension]) + ")"

@@ -1,0 +1,433 @@
+"""Stage ``paths``: shortest clearance-keeping path of every drone.
+
+1. **Occupancy grid.** Cells of edge ``h = world.resolution`` tile the bounds (centred, so the
+   margins are equal). A cell is free when its centre keeps the clearance,
+   ``sd(centre) >= c`` with ``c = safety.obstacle_clearance``.
+2. **Edges.** A move between two free neighbours (26 in 3D, 8 in 2D) is allowed when the segment
+   between their centres keeps the clearance too. Because ``sd`` is 1-Lipschitz, a move whose
+   ends both have ``sd >= c + |d| h / 2`` is safe; only moves in that thin band around obstacles
+   are checked exactly (segment-to-obstacle distance), so the grid path is continuous-safe.
+3. **A\\*** (:mod:`solver.kernels.astar`) from the cells that the exact start can be joined to
+   by a clear straight segment, to the cells joined likewise to the exact goal. Edge cost:
+   length plus ``climb_weight`` per metre climbed and ``descent_weight`` per metre descended.
+4. **Any-angle shortening** (string pulling): from each kept point, jump to the farthest later
+   point of the grid path whose straight segment keeps the clearance (exact distance), then pull
+   each interior waypoint toward the segment joining its neighbours as far as the clearance
+   allows, and pull the string once more.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ConfigError, NoPathError
+from ..geometry import Obstacle, segment_clearance
+from ..kernels.astar import DIRECTIONS, OPPOSITE, astar
+from ..scenario import Drone, Scenario, grid_shape
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class PathsConfig:
+    """Settings of the ``paths`` stage."""
+
+    climb_weight: float = 0.0
+    """Extra cost per metre climbed, added to the edge length [-], >= 0."""
+    descent_weight: float = 0.0
+    """Extra cost per metre descended [-], >= 0."""
+    heuristic_weight: float = 1.0
+    """1 keeps A* optimal; above 1 trades optimality for speed (weighted A*)."""
+    shorten: bool = True
+    """Any-angle shortening of the grid path; false keeps the raw grid path (an ablation)."""
+    refine_sweeps: int = 4
+    """Sweeps that pull interior waypoints toward their neighbours' chord (0 to skip)."""
+    join_radius_cells: int = 3
+    """How far (in cells) to look for free cells to join the exact start and goal to."""
+
+    def __post_init__(self) -> None:
+        if not (self.climb_weight >= 0 and math.isfinite(self.climb_weight)):
+            raise ConfigError(f"paths.climb_weight must be >= 0, got {self.climb_weight}")
+        if not (self.descent_weight >= 0 and math.isfinite(self.descent_weight)):
+            raise ConfigError(f"paths.descent_weight must be >= 0, got {self.descent_weight}")
+        if not (self.heuristic_weight >= 1 and math.isfinite(self.heuristic_weight)):
+            raise ConfigError(f"paths.heuristic_weight must be >= 1, got {self.heuristic_weight}")
+        if not 0 <= self.refine_sweeps <= 100:
+            raise ConfigError(f"paths.refine_sweeps must be in 0..100, got {self.refine_sweeps}")
+        if not 1 <= self.join_radius_cells <= 10:
+            raise ConfigError(f"paths.join_radius_cells must be in 1..10, got {self.join_radius_cells}")
+
+
+@dataclass(frozen=True)
+class OccupancyGrid:
+    """The voxel grid A* searches."""
+
+    origin: FloatArray
+    """(3,) [m] centre of cell (0, 0, 0)."""
+    cell: float
+    """Cell edge [m]."""
+    shape: tuple[int, int, int]
+    """Cells per axis ``(nx, ny, nz)``; ``nz = 1`` in 2D."""
+    free: NDArray[np.bool_]
+    """(nx, ny, nz) true where the cell centre keeps the clearance."""
+    edges: NDArray[np.uint32]
+    """(nx, ny, nz) bit ``d`` set where the move ``DIRECTIONS[d]`` is allowed."""
+
+    def __post_init__(self) -> None:
+        if self.free.shape != self.shape or self.edges.shape != self.shape:
+            raise ValueError("OccupancyGrid: free and edges must have the grid's shape")
+
+    def centres(self, flat: NDArray[np.int64]) -> FloatArray:
+        """Cell centres (k, 3) [m] of flat cell indices (k,)."""
+        ijk = np.stack(np.unravel_index(flat, self.shape), axis=1)
+        return self.origin + ijk * self.cell
+
+    def nearest_cell(self, point: FloatArray) -> NDArray[np.int64]:
+        """(3,) index of the cell whose centre is nearest to ``point``, clipped to the grid."""
+        ijk = np.rint((np.asarray(point) - self.origin) / self.cell).astype(np.int64)
+        return np.clip(ijk, 0, np.array(self.shape) - 1)
+
+
+@dataclass(frozen=True)
+class PathSet:
+    """One path per drone, in scenario order."""
+
+    drone_ids: tuple[str, ...]
+    """Drone ids, in scenario order."""
+    waypoints: tuple[FloatArray, ...]
+    """Per drone, (n_k, 3) [m]: the shortened path, start first, goal last."""
+    grid_paths: tuple[FloatArray, ...]
+    """Per drone, (m_k, 3) [m]: exact start, the grid cell centres A* chose, exact goal."""
+    expansions: NDArray[np.int64]
+    """(n_drones,) A* node expansions."""
+    astar_cost: FloatArray
+    """(n_drones,) [m] A* path cost including climb and descent weights."""
+    time_s: FloatArray
+    """(n_drones,) [s] wall time per drone (not part of the deterministic results)."""
+
+    def __post_init__(self) -> None:
+        n = len(self.drone_ids)
+        if not (len(self.waypoints) == len(self.grid_paths) == n):
+            raise ValueError("PathSet: one waypoint list and one grid path per drone")
+        for name in ("expansions", "astar_cost", "time_s"):
+            if np.shape(getattr(self, name)) != (n,):
+                raise ValueError(f"PathSet.{name} must have shape ({n},)")
+        for w in self.waypoints + self.grid_paths:
+            if w.ndim != 2 or w.shape[1] != 3 or len(w) < 2:
+                raise ValueError("PathSet: every path is an (n >= 2, 3) array")
+
+    @property
+    def lengths(self) -> FloatArray:
+        """(n_drones,) [m] length of each shortened path."""
+        return np.array([path_length(w) for w in self.waypoints])
+
+    @property
+    def raw_lengths(self) -> FloatArray:
+        """(n_drones,) [m] length of each grid path."""
+        return np.array([path_length(w) for w in self.grid_paths])
+
+
+def path_length(points: FloatArray) -> float:
+    """Length of a polyline (n, 3) [m]: ``sum_k |p_{k+1} - p_k|``."""
+    return float(np.linalg.norm(np.diff(points, axis=0), axis=1).sum())
+
+
+# ----------------------------------------------------------------------------------------------
+# Grid
+# ----------------------------------------------------------------------------------------------
+
+
+def build_grid(scenario: Scenario) -> OccupancyGrid:
+    """Occupancy grid and edge mask of the scenario (see the module docstring)."""
+    h = scenario.resolution
+    dim = scenario.dimension
+    shape = grid_shape(scenario.bounds_min, scenario.bounds_max, h, dim)
+    extent = scenario.bounds_max - scenario.bounds_min
+    origin = scenario.bounds_min + 0.5 * (extent - (np.array(shape) - 1) * h)
+    if dim == 2:
+        origin = np.array([origin[0], origin[1], 0.0])
+    c = scenario.obstacle_clearance
+    free = np.ones(shape, dtype=bool)
+    slabs = []
+    for obs in scenario.obstacles:
+        sl = _slab(obs, origin, h, shape, c)
+        if sl is None:
+            slabs.append(None)
+            continue
+        centres = _slab_centres(sl, origin, h)
+        sd = obs.signed_distance(centres.reshape(-1, 3)).reshape(centres.shape[:3])
+        free[sl] &= sd >= c
+        slabs.append(sl)
+
+    edges = np.zeros(shape, dtype=np.uint32)
+    for d, (dx, dy, dz) in enumerate(DIRECTIONS):
+        src, dst = _shifted(shape, (dx, dy, dz))
+        if src is None:
+            continue
+        ok = free[src] & free[dst]
+        edges[src] |= ok.astype(np.uint32) << np.uint32(d)
+
+    # Exact checks in the band where a move between two free centres could cut an obstacle.
+    half = 0.5 * h * (math.sqrt(3.0) if dim == 3 else math.sqrt(2.0))
+    steps = DIRECTIONS * h
+    flat_edges = edges.reshape(-1)
+    for obs in scenario.obstacles:
+        sl = _slab(obs, origin, h, shape, c + half)
+        if sl is None:
+            continue
+        centres = _slab_centres(sl, origin, h)
+        sd = obs.signed_distance(centres.reshape(-1, 3)).reshape(centres.shape[:3])
+        band = (sd < c + half) & free[sl]
+        if not band.any():
+            continue
+        ijk = np.argwhere(band) + np.array([s.start for s in sl])
+        flat = np.ravel_multi_index(ijk.T, shape)
+        masks = flat_edges[flat]
+        has = ((masks[:, None] >> np.arange(26, dtype=np.uint32)) & 1).astype(bool)
+        rows, dirs = np.nonzero(has)
+        if rows.size == 0:
+            continue
+        p0 = origin + ijk[rows] * h
+        p1 = p0 + steps[dirs]
+        bad = obs.segment_distance(p0, p1) < c
+        if not bad.any():
+            continue
+        rows, dirs = rows[bad], dirs[bad]
+        cells = flat[rows]
+        strides = np.array([shape[1] * shape[2], shape[2], 1])
+        neighbours = cells + DIRECTIONS[dirs] @ strides
+        np.bitwise_and.at(flat_edges, cells, ~(np.uint32(1) << dirs.astype(np.uint32)))
+        np.bitwise_and.at(flat_edges, neighbours, ~(np.uint32(1) << OPPOSITE[dirs].astype(np.uint32)))
+    return OccupancyGrid(origin=origin, cell=h, shape=shape, free=free, edges=edges)
+
+
+def _slab(obs: Obstacle, origin: FloatArray, h: float, shape, grow: float):
+    """Index slices of the cells whose centres lie in the obstacle's box grown by ``grow``."""
+    lo, hi = obs.aabb()
+    n = np.array(shape)
+    with np.errstate(invalid="ignore", over="ignore"):
+        a = np.ceil((lo - grow - origin) / h - 1e-9)
+        b = np.floor((hi + grow - origin) / h + 1e-9)
+    a = np.clip(np.nan_to_num(a, nan=0.0, neginf=0.0, posinf=n - 1), 0, n - 1).astype(np.int64)
+    b = np.clip(np.nan_to_num(b, nan=0.0, neginf=-1.0, posinf=n - 1), -1, n - 1).astype(np.int64)
+    if np.any(b < a):
+        return None
+    return tuple(slice(int(a[k]), int(b[k]) + 1) for k in range(3))
+
+
+def _slab_centres(sl, origin: FloatArray, h: float) -> FloatArray:
+    axes = [origin[k] + h * np.arange(sl[k].start, sl[k].stop) for k in range(3)]
+    return np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1)
+
+
+def _shifted(shape, d):
+    """Slices ``src`` and ``dst`` with ``dst = src + d`` inside the grid (None when empty)."""
+    src, dst = [], []
+    for n, k in zip(shape, d):
+        if n - abs(k) <= 0:
+            return None, None
+        src.append(slice(max(0, -k), n - max(0, k)))
+        dst.append(slice(max(0, k), n - max(0, -k)))
+    return tuple(src), tuple(dst)
+
+
+# ----------------------------------------------------------------------------------------------
+# Search
+# ----------------------------------------------------------------------------------------------
+
+
+def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
+    """Shortest clearance-keeping path of every drone.
+
+    Parameters
+    ----------
+    scenario
+        The validated problem.
+    cfg
+        Stage settings.
+    progress
+        Optional callable ``progress(done, total)`` called after each drone.
+
+    Raises
+    ------
+    NoPathError
+        When a start or goal cannot be joined to the grid, or a goal cannot be reached; names
+        the drone.
+    """
+    grid = build_grid(scenario)
+    waypoints, grid_paths, expansions, costs, times = [], [], [], [], []
+    for k, drone in enumerate(scenario.drones):
+        t0 = time.perf_counter()
+        raw, cost, n_exp = _search(scenario, grid, drone, cfg)
+        if cfg.shorten:
+            short = shorten(raw, scenario.obstacles, scenario.obstacle_clearance, cfg.refine_sweeps)
+        else:
+            short = raw.copy()
+        waypoints.append(short)
+        grid_paths.append(raw)
+        expansions.append(n_exp)
+        costs.append(cost)
+        times.append(time.perf_counter() - t0)
+        if progress is not None:
+            progress(k + 1, len(scenario.drones))
+    return PathSet(
+        drone_ids=scenario.drone_ids,
+        waypoints=tuple(waypoints),
+        grid_paths=tuple(grid_paths),
+        expansions=np.array(expansions, dtype=np.int64),
+        astar_cost=np.array(costs),
+        time_s=np.array(times),
+    )
+
+
+def _climb_cost(dz: FloatArray, cfg: PathsConfig) -> FloatArray:
+    return cfg.climb_weight * np.maximum(dz, 0.0) + cfg.descent_weight * np.maximum(-dz, 0.0)
+
+
+def _search(
+    scenario: Scenario, grid: OccupancyGrid, drone: Drone, cfg: PathsConfig
+) -> tuple[FloatArray, float, int]:
+    c = scenario.obstacle_clearance
+    obstacles = scenario.obstacles
+    direct, _ = segment_clearance(obstacles, drone.start[None], drone.goal[None], reach=c)
+    if direct[0] >= c:
+        pts = np.stack([drone.start, drone.goal])
+        length = float(np.linalg.norm(drone.goal - drone.start))
+        cost = length + float(_climb_cost(np.array([drone.goal[2] - drone.start[2]]), cfg)[0])
+        return pts, cost, 0
+    src = _join(scenario, grid, drone.start, cfg, leaving=True)
+    if src is None:
+        raise NoPathError(
+            f"drone {drone.id}: start {_fmt(drone.start, scenario.dimension)} cannot be joined to "
+            f"the free grid: no free cell within {cfg.join_radius_cells} cells is reachable by a "
+            f"straight segment that keeps {c:g} m clearance; try a finer world.resolution"
+        )
+    dst = _join(scenario, grid, drone.goal, cfg, leaving=False)
+    if dst is None:
+        raise NoPathError(
+            f"drone {drone.id}: goal {_fmt(drone.goal, scenario.dimension)} cannot be joined to "
+            f"the free grid: no free cell within {cfg.join_radius_cells} cells is reachable by a "
+            f"straight segment that keeps {c:g} m clearance; try a finer world.resolution"
+        )
+    result = astar(
+        grid.edges,
+        grid.shape,
+        grid.cell,
+        src,
+        dst,
+        tuple(int(v) for v in grid.nearest_cell(drone.goal)),
+        cfg.climb_weight,
+        cfg.descent_weight,
+        cfg.heuristic_weight,
+    )
+    if not math.isfinite(result.cost):
+        raise NoPathError(
+            f"drone {drone.id}: goal {_fmt(drone.goal, scenario.dimension)} cannot be reached "
+            f"from start {_fmt(drone.start, scenario.dimension)} keeping {c:g} m clearance "
+            f"(safety.obstacle_clearance): it is walled off ({result.expansions} cells searched)"
+        )
+    pts = np.concatenate([drone.start[None], grid.centres(result.cells), drone.goal[None]])
+    return pts, result.cost, result.expansions
+
+
+def _join(
+    scenario: Scenario, grid: OccupancyGrid, point: FloatArray, cfg: PathsConfig, leaving: bool
+) -> tuple[NDArray[np.int64], FloatArray] | None:
+    """Free cells near ``point`` joined to it by a clear segment, and the cost of that segment."""
+    c = scenario.obstacle_clearance
+    centre = grid.nearest_cell(point)
+    n = np.array(grid.shape)
+    for r in range(1, cfg.join_radius_cells + 1):
+        lo = np.maximum(centre - r, 0)
+        hi = np.minimum(centre + r, n - 1)
+        axes = [np.arange(lo[k], hi[k] + 1) for k in range(3)]
+        ijk = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        ijk = ijk[grid.free[ijk[:, 0], ijk[:, 1], ijk[:, 2]]]
+        if len(ijk) == 0:
+            continue
+        centres = grid.origin + ijk * grid.cell
+        seg_start = np.broadcast_to(point, centres.shape)
+        clear, _ = segment_clearance(scenario.obstacles, seg_start, centres, reach=c)
+        ok = clear >= c
+        if not ok.any():
+            continue
+        ijk, centres = ijk[ok], centres[ok]
+        dz = centres[:, 2] - point[2] if leaving else point[2] - centres[:, 2]
+        cost = np.linalg.norm(centres - point, axis=1) + _climb_cost(dz, cfg)
+        return np.ravel_multi_index(ijk.T, grid.shape).astype(np.int64), cost
+    return None
+
+
+# ----------------------------------------------------------------------------------------------
+# Shortening
+# ----------------------------------------------------------------------------------------------
+
+
+def shorten(
+    points: FloatArray, obstacles: tuple[Obstacle, ...], clearance: float, sweeps: int = 4
+) -> FloatArray:
+    """Any-angle shortening of a clearance-keeping polyline; the result keeps the clearance.
+
+    Every segment that the result gains is checked by exact segment-to-obstacle distance,
+    ``min_t sd(p(t)) >= clearance``.
+    """
+    short = _string_pull(points, obstacles, clearance)
+    if sweeps > 0 and len(short) > 2:
+        short = _string_pull(_pull_tight(short, obstacles, clearance, sweeps), obstacles, clearance)
+    return short
+
+
+def _clear(obstacles, p0: FloatArray, p1: FloatArray, clearance: float) -> NDArray[np.bool_]:
+    dist, _ = segment_clearance(obstacles, p0, p1, reach=clearance)
+    return dist >= clearance
+
+
+def _string_pull(points: FloatArray, obstacles, clearance: float) -> FloatArray:
+    n = len(points)
+    keep = [0]
+    a = 0
+    while a < n - 1:
+        js = np.arange(a + 1, n)
+        ok = _clear(obstacles, np.broadcast_to(points[a], (len(js), 3)), points[js], clearance)
+        # Segment a -> a+1 of the input is clear by construction; fall back to it regardless.
+        a = int(js[ok].max()) if ok.any() else a + 1
+        keep.append(a)
+    return points[keep].copy()
+
+
+_PULL_STEPS = np.linspace(1.0, 0.0, 9)[:-1]
+
+
+def _pull_tight(points: FloatArray, obstacles, clearance: float, sweeps: int) -> FloatArray:
+    """Move each interior waypoint toward the chord of its neighbours while both segments stay clear."""
+    pts = points.copy()
+    for _ in range(sweeps):
+        moved = False
+        for k in range(1, len(pts) - 1):
+            a, w, b = pts[k - 1], pts[k], pts[k + 1]
+            ab = b - a
+            denom = float(ab @ ab)
+            t = 0.0 if denom == 0.0 else float(np.clip((w - a) @ ab / denom, 0.0, 1.0))
+            target = a + t * ab
+            if np.linalg.norm(target - w) < 1e-6:
+                continue
+            cand = w + _PULL_STEPS[:, None] * (target - w)
+            m = len(cand)
+            ok = _clear(obstacles, np.broadcast_to(a, (m, 3)), cand, clearance) & _clear(
+                obstacles, cand, np.broadcast_to(b, (m, 3)), clearance
+            )
+            if ok.any():
+                pts[k] = cand[int(np.argmax(ok))]
+                moved = True
+        if not moved:
+            break
+    return pts
+
+
+def _fmt(p: FloatArray, dimension: int) -> str:
+    return "(" + ", ".join(f"{v:.1f}" for v in p[:dimension]) + ")"

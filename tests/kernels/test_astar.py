@@ -1,0 +1,125 @@
+"""A* against Dijkstra (scipy.sparse.csgraph) on the same graph."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+from scipy.sparse.csgraph import dijkstra
+
+from solver.kernels.astar import DIRECTIONS, astar
+
+
+def _edges_from_free(free: np.ndarray) -> np.ndarray:
+    """Edge mask: a move is allowed between two free in-grid cells (written independently)."""
+    nx, ny, nz = free.shape
+    edges = np.zeros(free.shape, dtype=np.uint32)
+    for i in range(nx):
+        for j in range(ny):
+            for k in range(nz):
+                if not free[i, j, k]:
+                    continue
+                for d, (dx, dy, dz) in enumerate(DIRECTIONS):
+                    a, b, c = i + dx, j + dy, k + dz
+                    if 0 <= a < nx and 0 <= b < ny and 0 <= c < nz and free[a, b, c]:
+                        edges[i, j, k] |= np.uint32(1 << d)
+    return edges
+
+
+def _dijkstra_cost(free, h, w_up, w_down, src, src_cost, dst, dst_cost) -> float:
+    """Least cost by Dijkstra on an explicit graph with a super source and a super sink."""
+    nx, ny, nz = free.shape
+    n = free.size
+    rows, cols, vals = [], [], []
+    for i in range(nx):
+        for j in range(ny):
+            for k in range(nz):
+                if not free[i, j, k]:
+                    continue
+                u = (i * ny + j) * nz + k
+                for dx in (-1, 0, 1):
+                    for dy in (-1, 0, 1):
+                        for dz in (-1, 0, 1):
+                            if (dx, dy, dz) == (0, 0, 0):
+                                continue
+                            a, b, c = i + dx, j + dy, k + dz
+                            if 0 <= a < nx and 0 <= b < ny and 0 <= c < nz and free[a, b, c]:
+                                cost = h * math.sqrt(dx * dx + dy * dy + dz * dz)
+                                cost += w_up * h * max(dz, 0) + w_down * h * max(-dz, 0)
+                                rows.append(u)
+                                cols.append((a * ny + b) * nz + c)
+                                vals.append(cost)
+    source, sink = n, n + 1
+    for s, c in zip(src, src_cost):
+        rows.append(source)
+        cols.append(int(s))
+        vals.append(c + 1e-300)  # csgraph drops explicit zeros
+    for t, c in zip(dst, dst_cost):
+        rows.append(int(t))
+        cols.append(sink)
+        vals.append(c + 1e-300)
+    graph = sp.csr_matrix((vals, (rows, cols)), shape=(n + 2, n + 2))
+    dist = dijkstra(graph, directed=True, indices=source)
+    return float(dist[sink])
+
+
+@pytest.mark.parametrize("seed", range(12))
+def test_astar_cost_equals_dijkstra(seed):
+    rng = np.random.default_rng(seed)
+    nz = 1 if seed % 3 == 0 else int(rng.integers(2, 6))
+    shape = (int(rng.integers(4, 12)), int(rng.integers(4, 12)), nz)
+    free = rng.random(shape) > rng.uniform(0.1, 0.45)
+    h = float(rng.uniform(0.5, 3.0))
+    w_up, w_down = (0.0, 0.0) if seed % 2 == 0 else tuple(rng.uniform(0, 3, size=2))
+    free_idx = np.flatnonzero(free.reshape(-1))
+    if len(free_idx) < 4:
+        pytest.skip("grid too blocked")  # pragma: no cover - not reached for these seeds
+    src = rng.choice(free_idx, size=min(3, len(free_idx)), replace=False)
+    dst = rng.choice(free_idx, size=min(4, len(free_idx)), replace=False)
+    src_cost = rng.uniform(0, h, size=len(src))
+    dst_cost = rng.uniform(0, h, size=len(dst))
+    edges = _edges_from_free(free)
+    ref = np.unravel_index(int(dst[0]), shape)
+    res = astar(edges, shape, h, (src, src_cost), (dst, dst_cost), ref, w_up, w_down)
+    expected = _dijkstra_cost(free, h, w_up, w_down, src, src_cost, dst, dst_cost)
+    if math.isinf(expected):
+        assert math.isinf(res.cost) and len(res.cells) == 0
+        return
+    assert res.cost == pytest.approx(expected, rel=1e-12, abs=1e-12)
+    # The returned cell path is a real path whose cost is the reported one.
+    cells = np.array(np.unravel_index(res.cells, shape)).T
+    assert res.cells[0] in src and res.cells[-1] in dst
+    steps = np.diff(cells, axis=0)
+    assert np.all(np.abs(steps) <= 1) and np.all(np.abs(steps).sum(axis=1) > 0)
+    assert free.reshape(-1)[res.cells].all()
+    walk = h * np.linalg.norm(steps, axis=1).sum()
+    walk += w_up * h * np.maximum(steps[:, 2], 0).sum() + w_down * h * np.maximum(-steps[:, 2], 0).sum()
+    start_cost = min(c for s, c in zip(src, src_cost) if s == res.cells[0])
+    end_cost = min(c for t, c in zip(dst, dst_cost) if t == res.cells[-1])
+    assert walk + start_cost + end_cost == pytest.approx(res.cost, rel=1e-9)
+
+
+def test_weighted_astar_is_bounded_suboptimal():
+    rng = np.random.default_rng(7)
+    shape = (20, 20, 4)
+    free = rng.random(shape) > 0.3
+    edges = _edges_from_free(free)
+    free_idx = np.flatnonzero(free.reshape(-1))
+    src, dst = free_idx[:1], free_idx[-1:]
+    ref = np.unravel_index(int(dst[0]), shape)
+    opt = astar(edges, shape, 1.0, (src, np.zeros(1)), (dst, np.zeros(1)), ref)
+    fast = astar(edges, shape, 1.0, (src, np.zeros(1)), (dst, np.zeros(1)), ref, heuristic_weight=2.0)
+    assert opt.cost <= fast.cost <= 2.0 * opt.cost + 1e-9
+    assert fast.expansions <= opt.expansions
+
+
+def test_unreachable_goal_gives_infinite_cost():
+    free = np.ones((6, 6, 1), dtype=bool)
+    free[3, :, 0] = False  # a wall across the grid
+    edges = _edges_from_free(free)
+    res = astar(
+        edges, free.shape, 1.0, (np.array([0]), np.zeros(1)), (np.array([35]), np.zeros(1)), (5, 5, 0)
+    )
+    assert math.isinf(res.cost) and res.cells.size == 0 and res.expansions > 0
