@@ -45,9 +45,13 @@ def read_csv(path: Path, **kwargs: Any) -> pd.DataFrame:
     if not path.exists():
         raise ArtifactError(f"{path}: missing artifact")
     try:
-        return pd.read_csv(path, float_precision="round_trip", keep_default_na=False, **kwargs)
+        return pd.read_csv(path, keep_default_na=False, **_ROUND_TRIP, **kwargs)
     except (ValueError, pd.errors.ParserError) as exc:
         raise ArtifactError(f"{path}: unreadable artifact ({exc})") from None
+
+
+# pandas 3 parses floats exactly by default and deprecates the option that pandas 2 needs.
+_ROUND_TRIP = {"float_precision": "round_trip"} if int(pd.__version__.split(".")[0]) < 3 else {}
 
 
 def write_json(obj: Any, path: Path) -> None:

@@ -109,6 +109,9 @@ def _run(args: argparse.Namespace) -> int:
     return 0
 
 
+_PLURAL = {"box": "boxes", "cylinder": "cylinders", "sphere": "spheres"}
+
+
 def _validate(args: argparse.Namespace) -> int:
     s = load_scenario(args.scenario)
     dim = s.dimension
@@ -127,7 +130,7 @@ def _validate(args: argparse.Namespace) -> int:
         f"  grid       {' x '.join(map(str, shape[:dim]))} = {cells:,} cells (limit {MAX_GRID_CELLS:,})",
         f"  safety     clearance {s.obstacle_clearance:g} m, separation {s.separation:g} m",
         "  obstacles  "
-        + (", ".join(f"{n} {k}" + ("s" if n > 1 else "") for k, n in kinds.items()) or "none"),
+        + (", ".join(f"{n} {_PLURAL[k] if n > 1 else k}" for k, n in kinds.items()) or "none"),
         f"  drones     {len(s.drones)}",
     ]
     shown = s.drones[:15]

@@ -296,7 +296,9 @@ class Runner:
             stage.write(result, tmp)
             art.write_json(config_to_dict(cfg), tmp / "config.json")
             outputs = {f.name: art.sha256_file(f) for f in sorted(tmp.iterdir())}
-            deterministic = {k: v for k, v in outputs.items() if k not in stage.volatile}
+            # The result hash covers what the stage computed, not how it was asked to.
+            skip = set(stage.volatile) | {"config.json"}
+            deterministic = {k: v for k, v in outputs.items() if k not in skip}
             manifest = {
                 "stage": stage.name,
                 "solver_version": __version__,

@@ -18,6 +18,7 @@ from solver.geometry import (
     segment_interval_within,
     segment_segment_closest,
 )
+from tests.oracles import independent_sd as _independent_sd
 
 T = np.linspace(0.0, 1.0, 2001)
 
@@ -98,27 +99,6 @@ OBSTACLES = [
     Box((-3.0, -2.0, -math.inf), (4.0, 5.0, math.inf)),
     Sphere((1.0, 2.0, 3.0), 4.0),
 ]
-
-
-def _independent_sd(obs, pts):
-    """Signed distance written a second way, for the oracle."""
-    if isinstance(obs, Sphere):
-        return np.linalg.norm(pts - np.array(obs.center), axis=1) - obs.radius
-    if isinstance(obs, Box):
-        lo, hi = np.array(obs.lo), np.array(obs.hi)
-        clamped = np.clip(pts, lo, hi)
-        outside = np.linalg.norm(pts - clamped, axis=1)
-        with np.errstate(invalid="ignore"):
-            depth = np.minimum(pts - lo, hi - pts).min(axis=1)
-        return np.where(outside > 0, outside, -depth)
-    cx, cy = obs.center
-    rho = np.hypot(pts[:, 0] - cx, pts[:, 1] - cy)
-    z = pts[:, 2]
-    zc = np.clip(z, obs.z_min, obs.z_max)
-    rc = np.minimum(rho, obs.radius)
-    outside = np.hypot(rho - rc, z - zc)
-    depth = np.minimum(obs.radius - rho, np.minimum(z - obs.z_min, obs.z_max - z))
-    return np.where(outside > 0, outside, -depth)
 
 
 @pytest.mark.parametrize("obs", OBSTACLES, ids=lambda o: f"{o.kind}")

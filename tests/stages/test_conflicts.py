@@ -1,0 +1,149 @@
+"""Stage conflicts: boxes against dense sampling of each pair's coordination space."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from solver.scenario import load_scenario, parse_scenario
+from solver.stages.conflicts import ConflictsConfig, find_conflicts
+from solver.stages.paths import PathsConfig, PathSet, plan_paths
+from tests.conftest import DATA
+
+
+def _pathset(*polylines) -> PathSet:
+    n = len(polylines)
+    ways = tuple(np.asarray(p, dtype=float) for p in polylines)
+    return PathSet(
+        drone_ids=tuple(f"D{k}" for k in range(n)),
+        waypoints=ways,
+        grid_paths=ways,
+        expansions=np.zeros(n, dtype=np.int64),
+        astar_cost=np.zeros(n),
+        time_s=np.zeros(n),
+    )
+
+
+def _scenario(separation: float, n: int):
+    return parse_scenario(
+        {
+            "name": "t",
+            "world": {"bounds": {"min": [-100, -100, -100], "max": [100, 100, 100]}, "resolution": 10.0},
+            "safety": {"obstacle_clearance": 0.0, "separation": separation},
+            "drone_defaults": {"v_max": 1.0, "a_max": 1.0},
+            "drones": [{"id": f"D{k}", "start": [k, 0, 0], "goal": [k, 1, 0]} for k in range(n)],
+        }
+    )
+
+
+def _sample_path(points: np.ndarray, step: float):
+    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    s = np.arange(0.0, cum[-1], step)
+    s = np.append(s, cum[-1])
+    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
+    t = np.where(seg[k] > 0, (s - cum[k]) / np.where(seg[k] > 0, seg[k], 1), 0)
+    return s, points[k] + t[:, None] * (points[k + 1] - points[k])
+
+
+def _assert_boxes_cover(conflicts, paths, d, step=0.25):
+    """Every sampled (s, r) closer than d lies inside a box of its pair."""
+    n = len(paths.waypoints)
+    for i in range(n):
+        si, pi = _sample_path(paths.waypoints[i], step)
+        for j in range(i + 1, n):
+            sj, pj = _sample_path(paths.waypoints[j], step)
+            dist = np.linalg.norm(pi[:, None, :] - pj[None, :, :], axis=2)
+            ii, jj = np.nonzero(dist < d)
+            sel = (conflicts.pairs[:, 0] == i) & (conflicts.pairs[:, 1] == j)
+            a, b = conflicts.a[sel], conflicts.b[sel]
+            if len(ii) == 0:
+                continue
+            assert sel.any(), (i, j)
+            inside = (
+                (si[ii, None] >= a[None, :, 0] - 1e-9)
+                & (si[ii, None] <= a[None, :, 1] + 1e-9)
+                & (sj[jj, None] >= b[None, :, 0] - 1e-9)
+                & (sj[jj, None] <= b[None, :, 1] + 1e-9)
+            ).any(axis=1)
+            assert inside.all(), (i, j, si[ii][~inside][:3], sj[jj][~inside][:3])
+
+
+def test_perpendicular_crossing_gives_the_exact_box():
+    # i along x through the origin, j along y through the origin: |P_i(s) - Q| <= d iff
+    # |s - 50| <= d for the crossing at s = 50, so the box is [50 - d, 50 + d]^2.
+    d = 10.0
+    paths = _pathset([[-50, 0, 0], [50, 0, 0]], [[0, -50, 0], [0, 50, 0]])
+    c = find_conflicts(_scenario(d, 2), paths, ConflictsConfig())
+    assert len(c) == 1
+    assert c.a[0] == pytest.approx([40.0, 60.0], abs=1e-9)
+    assert c.b[0] == pytest.approx([40.0, 60.0], abs=1e-9)
+    assert c.min_distance[0] == pytest.approx(0.0, abs=1e-12)
+    assert c.location[0] == pytest.approx([0, 0, 0], abs=1e-9)
+    assert c.reason == ("separation",)
+
+
+def test_parallel_tracks_closer_than_separation_conflict_along_the_overlap():
+    paths = _pathset([[0, 0, 0], [100, 0, 0]], [[30, 5, 0], [60, 5, 0]])
+    c = find_conflicts(_scenario(10.0, 2), paths, ConflictsConfig())
+    # points of i within 10 of j's segment: x in [30 - sqrt(75), 60 + sqrt(75)]
+    half = np.sqrt(100 - 25)
+    assert c.a[0] == pytest.approx([30 - half, 60 + half], abs=1e-9)
+    assert c.b[0] == pytest.approx([0.0, 30.0], abs=1e-9)
+    assert c.min_distance[0] == pytest.approx(5.0)
+
+
+def test_far_apart_paths_and_zero_separation_give_no_boxes():
+    paths = _pathset([[0, 0, 0], [100, 0, 0]], [[0, 50, 0], [100, 50, 0]])
+    assert len(find_conflicts(_scenario(10.0, 2), paths, ConflictsConfig())) == 0
+    crossing = _pathset([[-50, 0, 0], [50, 0, 0]], [[0, -50, 0], [0, 50, 0]])
+    assert len(find_conflicts(_scenario(0.0, 2), crossing, ConflictsConfig())) == 0
+
+
+def test_margin_grows_the_boxes():
+    paths = _pathset([[-50, 0, 0], [50, 0, 0]], [[0, -50, 0], [0, 50, 0]])
+    c = find_conflicts(_scenario(10.0, 2), paths, ConflictsConfig(margin=5.0))
+    assert c.a[0] == pytest.approx([35.0, 65.0], abs=1e-9)
+
+
+coord = st.floats(-40, 40, allow_nan=False, allow_infinity=False)
+polyline = st.lists(st.tuples(coord, coord, st.floats(-5, 5)), min_size=2, max_size=5)
+
+
+@settings(max_examples=40, deadline=None)
+@given(polyline, polyline, polyline, st.floats(2.0, 15.0), st.booleans())
+def test_boxes_cover_every_close_pair(p, q, r, d, merge):
+    paths_in = [np.array(x) for x in (p, q, r)]
+    # drop zero-length segments the path stage would never produce
+    paths_in = [w[np.r_[True, np.linalg.norm(np.diff(w, axis=0), axis=1) > 1e-3]] for w in paths_in]
+    if any(len(w) < 2 for w in paths_in):
+        return
+    paths = _pathset(*paths_in)
+    c = find_conflicts(_scenario(d, 3), paths, ConflictsConfig(merge=merge))
+    _assert_boxes_cover(c, paths, d)
+    if merge:
+        # merged boxes of one pair never overlap
+        for i, j in {(int(a), int(b)) for a, b in c.pairs}:
+            sel = np.flatnonzero((c.pairs[:, 0] == i) & (c.pairs[:, 1] == j))
+            for x in sel:
+                for y in sel:
+                    if x < y:
+                        overlap = (
+                            c.a[x, 0] <= c.a[y, 1]
+                            and c.a[y, 0] <= c.a[x, 1]
+                            and c.b[x, 0] <= c.b[y, 1]
+                            and c.b[y, 0] <= c.b[x, 1]
+                        )
+                        assert not overlap
+
+
+@pytest.mark.parametrize("name", ["sanity", "city", "swap", "plane"])
+def test_bundled_datasets_conflicts_cover(name):
+    scenario = load_scenario(DATA / f"{name}.yaml")
+    paths = plan_paths(scenario, PathsConfig())
+    c = find_conflicts(scenario, paths, ConflictsConfig())
+    _assert_boxes_cover(c, paths, scenario.separation, step=1.0)
+    if name == "swap":
+        assert len({(int(i), int(j)) for i, j in c.pairs}) == 15  # every pair crosses

@@ -1,0 +1,160 @@
+"""Stage paths: clearance checked independently, exact ends, optimality against geometry."""
+
+from __future__ import annotations
+
+import copy
+import math
+
+import numpy as np
+import pytest
+
+from solver.errors import NoPathError
+from solver.generate import generate
+from solver.scenario import load_scenario, parse_scenario
+from solver.stages.paths import PathsConfig, build_grid, path_length, plan_paths
+from tests.conftest import DATA
+from tests.oracles import densify, min_clearance
+
+
+def _check_paths(scenario, paths, tol=1e-6):
+    c = scenario.obstacle_clearance
+    for drone, short, raw in zip(scenario.drones, paths.waypoints, paths.grid_paths):
+        for pts in (short, raw):
+            assert np.array_equal(pts[0], drone.start) and np.array_equal(pts[-1], drone.goal)
+            dense = densify(pts, step=0.05)
+            assert min_clearance(scenario.obstacles, dense) >= c - tol, drone.id
+            assert np.all(dense >= scenario.bounds_min - 1e-9) and np.all(dense <= scenario.bounds_max + 1e-9)
+        straight = float(np.linalg.norm(drone.goal - drone.start))
+        assert straight - 1e-9 <= path_length(short) <= path_length(raw) + 1e-9
+
+
+@pytest.mark.parametrize("name", ["sanity", "city", "swap", "plane"])
+def test_bundled_paths_keep_clearance(name):
+    scenario = load_scenario(DATA / f"{name}.yaml")
+    paths = plan_paths(scenario, PathsConfig())
+    _check_paths(scenario, paths)
+    if scenario.dimension == 2:
+        assert all(np.all(w[:, 2] == 0.0) for w in paths.waypoints)
+
+
+@pytest.mark.parametrize("kind,seed", [("forest", 1), ("city", 2), ("swap", 3)])
+def test_generated_paths_keep_clearance(kind, seed):
+    data = generate(kind, 4, None, seed)
+    scenario = parse_scenario(data)
+    _check_paths(scenario, plan_paths(scenario, PathsConfig()))
+
+
+def test_grid_edges_keep_clearance_exactly():
+    """Every allowed move between cell centres keeps the clearance (dense sampling)."""
+    scenario = load_scenario(DATA / "sanity.yaml")
+    grid = build_grid(scenario)
+    from solver.kernels.astar import DIRECTIONS
+
+    flat = grid.edges.reshape(-1)
+    cells = np.flatnonzero(flat)
+    rng = np.random.default_rng(0)
+    pick = rng.choice(cells, size=min(3000, len(cells)), replace=False)
+    p0s, p1s = [], []
+    for n in pick:
+        bits = [d for d in range(26) if (int(flat[n]) >> d) & 1]
+        d = bits[rng.integers(len(bits))]
+        p0 = grid.centres(np.array([n]))[0]
+        p0s.append(p0)
+        p1s.append(p0 + DIRECTIONS[d] * grid.cell)
+    t = np.linspace(0, 1, 41)[:, None]
+    pts = np.concatenate([a + t * (b - a) for a, b in zip(p0s, p1s)])
+    assert min_clearance(scenario.obstacles, pts) >= scenario.obstacle_clearance - 1e-9
+    # and a free cell is exactly one whose centre keeps the clearance
+    centres = grid.centres(np.arange(grid.free.size))
+    expected = np.array(
+        [min_clearance(scenario.obstacles, p[None]) >= scenario.obstacle_clearance for p in centres[::7]]
+    )
+    assert np.array_equal(grid.free.reshape(-1)[::7], expected)
+
+
+def _around_circle(radius: float, gap: float, resolution: float, **world) -> dict:
+    return {
+        "name": "circle",
+        "world": {
+            "dimension": 2,
+            "bounds": {"min": [-200, -200], "max": [200, 200]},
+            "resolution": resolution,
+            **world,
+        },
+        "safety": {"obstacle_clearance": gap, "separation": 1.0},
+        "drone_defaults": {"v_max": 10.0, "a_max": 2.0},
+        "obstacles": [{"type": "cylinder", "center": [0, 0], "radius": radius}],
+        "drones": [{"id": "A", "start": [-150, 0], "goal": [150, 0]}],
+    }
+
+
+def test_shortened_path_is_close_to_the_continuous_shortest_path():
+    """Around one circle the shortest path is tangent-arc-tangent; derived here:
+    ``L* = 2 sqrt(D^2 - R^2) + R (pi - 2 acos(R / D))`` for stations at distance D from the
+    centre on opposite sides and an inflated radius R = radius + clearance."""
+    radius, gap, dist = 40.0, 10.0, 150.0
+    R = radius + gap
+    exact = 2 * math.sqrt(dist**2 - R**2) + R * (math.pi - 2 * math.acos(R / dist))
+    scenario = parse_scenario(_around_circle(radius, gap, 5.0))
+    paths = plan_paths(scenario, PathsConfig())
+    short, raw = path_length(paths.waypoints[0]), path_length(paths.grid_paths[0])
+    assert short >= exact - 1e-6  # a clearance-keeping path cannot beat the optimum
+    assert short <= 1.01 * exact  # and string pulling comes within 1 %
+    assert raw > short
+    assert len(paths.waypoints[0]) <= 8
+
+
+def test_unshortened_ablation_keeps_the_grid_path():
+    scenario = parse_scenario(_around_circle(40.0, 10.0, 5.0))
+    paths = plan_paths(scenario, PathsConfig(shorten=False))
+    assert np.array_equal(paths.waypoints[0], paths.grid_paths[0])
+
+
+def test_walled_off_goal_raises_naming_the_drone(tiny):
+    data = copy.deepcopy(tiny)
+    # a closed room of boxes around B's goal
+    data["obstacles"] = [
+        {"type": "box", "min": [30, 75, 0], "max": [70, 80, 40]},
+        {"type": "box", "min": [30, 75, 0], "max": [35, 100, 40]},
+        {"type": "box", "min": [65, 75, 0], "max": [70, 100, 40]},
+    ]
+    data["drones"][1]["goal"] = [50, 95, 20]
+    with pytest.raises(NoPathError, match=r"drone B: goal \(50.0, 95.0, 20.0\) cannot be reached"):
+        plan_paths(parse_scenario(data), PathsConfig())
+
+
+def test_direct_line_of_sight_skips_the_search(tiny):
+    data = copy.deepcopy(tiny)
+    data["drones"] = [{"id": "A", "start": [5, 5, 10], "goal": [95, 5, 10]}]
+    paths = plan_paths(parse_scenario(data), PathsConfig())
+    assert len(paths.waypoints[0]) == 2 and paths.expansions[0] == 0
+
+
+def test_climb_weight_discourages_climbing():
+    data = {
+        "name": "hill",
+        "world": {"bounds": {"min": [0, 0, 0], "max": [200, 120, 80]}, "resolution": 5.0},
+        "safety": {"obstacle_clearance": 3.0, "separation": 5.0},
+        "drone_defaults": {"v_max": 10.0, "a_max": 2.0},
+        # a low wall across the middle that is shorter to fly over than around
+        "obstacles": [{"type": "box", "min": [95, 10, 0], "max": [105, 120, 15]}],
+        "drones": [{"id": "A", "start": [10, 60, 10], "goal": [190, 60, 10]}],
+    }
+    scenario = parse_scenario(data)
+
+    def ascent(w):
+        return float(np.maximum(np.diff(w[:, 2]), 0).sum())
+
+    flat = plan_paths(scenario, PathsConfig())
+    steep = plan_paths(scenario, PathsConfig(climb_weight=20.0))
+    assert ascent(flat.grid_paths[0]) > 0
+    assert ascent(steep.grid_paths[0]) < ascent(flat.grid_paths[0])
+    _check_paths(scenario, steep)
+
+
+def test_same_input_same_paths():
+    scenario = load_scenario(DATA / "city.yaml")
+    a = plan_paths(scenario, PathsConfig())
+    b = plan_paths(scenario, PathsConfig())
+    for x, y in zip(a.waypoints + a.grid_paths, b.waypoints + b.grid_paths):
+        assert np.array_equal(x, y)

@@ -1,0 +1,184 @@
+"""The command line: exit statuses, one-line errors, nothing written on bad input."""
+
+from __future__ import annotations
+
+import copy
+import subprocess
+import sys
+
+import pytest
+import yaml
+
+from solver.cli import main
+from tests.conftest import DATA, REPO
+
+
+def _write(tmp_path, data, name="s.yaml"):
+    path = tmp_path / name
+    path.write_text(yaml.safe_dump(data))
+    return path
+
+
+def _tree(root):
+    return sorted(str(p.relative_to(root)) for p in root.rglob("*"))
+
+
+def test_run_writes_every_stage_into_the_default_folder(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", str(DATA / "sanity.yaml")]) == 0
+    out = tmp_path / "outputs" / "sanity"
+    for rel in [
+        "scenario/scenario.yaml",
+        "paths/waypoints.csv",
+        "paths/grid_paths.csv",
+        "paths/stats.csv",
+        "paths/manifest.json",
+        "paths/config.json",
+        "conflicts/conflicts.csv",
+        "conflicts/summary.csv",
+    ]:
+        assert (out / rel).is_file(), rel
+    err = capsys.readouterr().err
+    assert "paths" in err and "conflicts" in err and " s " in err
+    head = (out / "paths" / "waypoints.csv").read_text().splitlines()[0]
+    assert head == "drone,k,x,y,z"
+    head = (out / "conflicts" / "conflicts.csv").read_text().splitlines()[0]
+    assert head.startswith("drone_i,drone_j,box,a1,a2,b1,b2,min_distance,x,y,z")
+
+
+@pytest.mark.parametrize(
+    "mutate,match",
+    [
+        (lambda d: d["drones"][0].update(start=[-1, 50, 20]), "lies outside world.bounds"),
+        (lambda d: d.update(name="../../etc"), "is not a plain name"),
+        (lambda d: d["world"].update(resolution=1e-4), "world.resolution"),
+        (lambda d: d["safety"].update(separaton=1), "did you mean 'separation'"),
+    ],
+)
+def test_bad_scenario_one_line_status_2_nothing_written(tiny, tmp_path, monkeypatch, capsys, mutate, match):
+    monkeypatch.chdir(tmp_path)
+    data = copy.deepcopy(tiny)
+    mutate(data)
+    path = _write(tmp_path, data)
+    before = _tree(tmp_path)
+    assert main(["run", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith("error: ") and match in err
+    assert "Traceback" not in err
+    assert _tree(tmp_path) == before
+
+
+def test_bad_input_does_not_overwrite_earlier_results(tiny, tmp_path, capsys):
+    path = _write(tmp_path, tiny)
+    out = tmp_path / "out"
+    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    snapshot = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+    assert main(["run", str(path), "--out", str(out), "--set", "paths.nope=1"]) == 2
+    tiny["drones"][0]["v_max"] = "fast"
+    _write(tmp_path, tiny)
+    assert main(["run", str(path), "--out", str(out)]) == 2
+    assert snapshot == {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
+
+
+def test_walled_off_goal_exits_3_naming_the_drone(tiny, tmp_path, capsys):
+    tiny["obstacles"] = [
+        {"type": "box", "min": [30, 75, 0], "max": [70, 80, 40]},
+        {"type": "box", "min": [30, 75, 0], "max": [35, 100, 40]},
+        {"type": "box", "min": [65, 75, 0], "max": [70, 100, 40]},
+    ]
+    tiny["drones"][1]["goal"] = [50, 95, 20]
+    path = _write(tmp_path, tiny)
+    assert main(["run", str(path), "--out", str(tmp_path / "o")]) == 3
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("error: drone B: goal (50.0, 95.0, 20.0) cannot be reached")
+
+
+def test_yaml_error_and_empty_file(tmp_path, capsys):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text("name: [unclosed\n")
+    assert main(["validate", str(bad)]) == 2
+    assert "YAML syntax error at line 2" in capsys.readouterr().err
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    assert main(["validate", str(empty)]) == 2
+    assert "the file is empty" in capsys.readouterr().err
+
+
+def test_validate_prints_a_summary(capsys):
+    assert main(["validate", str(DATA / "city.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert "valid scenario 'city' (3D)" in out and "8 drones" not in out
+    assert "drones     8" in out and "120 x 120 x 24" in out and "10 boxes, 3 cylinders" in out
+    assert len(out.splitlines()) <= 24
+
+
+def test_generate_is_deterministic_and_valid(tmp_path, capsys):
+    a, b, c = tmp_path / "a.yaml", tmp_path / "b.yaml", tmp_path / "c.yaml"
+    for kind in ("forest", "city", "swap"):
+        assert main(["generate", "--kind", kind, "--drones", "6", "--seed", "5", "-o", str(a)]) == 0
+        assert main(["generate", "--kind", kind, "--drones", "6", "--seed", "5", "-o", str(b)]) == 0
+        assert main(["generate", "--kind", kind, "--drones", "6", "--seed", "6", "-o", str(c)]) == 0
+        assert a.read_bytes() == b.read_bytes() != c.read_bytes()
+        assert main(["validate", str(a)]) == 0
+    data = yaml.safe_load(a.read_text())
+    assert len(data["drones"]) == 6
+
+
+def test_generate_forest_benchmark_shape(tmp_path):
+    out = tmp_path / "f.yaml"
+    assert (
+        main(
+            [
+                "generate",
+                "--kind",
+                "forest",
+                "--drones",
+                "50",
+                "--obstacles",
+                "45",
+                "--seed",
+                "1",
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
+    data = yaml.safe_load(out.read_text())
+    assert len(data["drones"]) == 50 and len(data["obstacles"]) == 45
+    assert data["world"]["bounds"]["max"] == [1500.0, 1500.0, 120.0] and data["world"]["resolution"] == 5.0
+
+
+def test_generate_refuses_bad_counts(tmp_path, capsys):
+    assert (
+        main(["generate", "--kind", "swap", "--drones", "0", "--seed", "1", "-o", str(tmp_path / "x.yaml")])
+        == 2
+    )
+    assert "--drones must be in 1..1000" in capsys.readouterr().err
+    assert not (tmp_path / "x.yaml").exists()
+
+
+def test_argument_errors_exit_2(capsys):
+    with pytest.raises(SystemExit) as exc:
+        main(["run"])
+    assert exc.value.code == 2
+    with pytest.raises(SystemExit) as exc:
+        main(["run", "x.yaml", "--until", "nowhere"])
+    assert exc.value.code == 2
+
+
+def test_module_entry_point_runs(tmp_path):
+    proc = subprocess.run(
+        [sys.executable, "-m", "solver", "validate", str(DATA / "sanity.yaml")],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
+    assert proc.returncode == 0 and "valid scenario 'sanity'" in proc.stdout
+    proc = subprocess.run(
+        [sys.executable, "-m", "solver", "validate", str(tmp_path / "missing.yaml")],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+    )
+    assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "no such file" in proc.stderr

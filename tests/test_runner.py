@@ -1,0 +1,138 @@
+"""Runner: caching, --force, --only, --set, manifests, atomic writes."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from solver import artifacts
+from solver.errors import ArtifactError, ConfigError
+from solver.runner import Runner
+from solver.scenario import load_scenario
+from tests.conftest import DATA
+
+
+@pytest.fixture
+def sanity():
+    return load_scenario(DATA / "sanity.yaml")
+
+
+def test_second_run_skips_and_results_round_trip(sanity, tmp_path):
+    first = Runner(sanity, tmp_path, log=None).run()
+    assert first.ran == ["scenario", "paths", "conflicts"]
+    files = {p: p.read_bytes() for p in tmp_path.rglob("*.csv")}
+    second = Runner(sanity, tmp_path, log=None).run()
+    assert second.ran == [] and second.skipped == ["scenario", "paths", "conflicts"]
+    # what is read back is bit for bit what was computed
+    a, b = first.results["paths"], second.results["paths"]
+    for x, y in zip(a.waypoints + a.grid_paths, b.waypoints + b.grid_paths):
+        assert (x == y).all()
+    ca, cb = first.results["conflicts"], second.results["conflicts"]
+    assert (ca.a == cb.a).all() and (ca.b == cb.b).all() and (ca.location == cb.location).all()
+    assert files == {p: p.read_bytes() for p in tmp_path.rglob("*.csv")}
+
+
+def test_same_input_gives_byte_identical_results(sanity, tmp_path):
+    Runner(sanity, tmp_path / "a", log=None).run()
+    Runner(sanity, tmp_path / "b", log=None).run()
+    for stage, name in [("paths", "waypoints.csv"), ("paths", "stats.csv"), ("conflicts", "conflicts.csv")]:
+        assert (tmp_path / "a" / stage / name).read_bytes() == (tmp_path / "b" / stage / name).read_bytes()
+
+
+def test_force_reruns_everything(sanity, tmp_path):
+    Runner(sanity, tmp_path, log=None).run()
+    assert Runner(sanity, tmp_path, log=None).run(force=True).ran == ["scenario", "paths", "conflicts"]
+
+
+def test_until_stops_early(sanity, tmp_path):
+    report = Runner(sanity, tmp_path, log=None).run(until="paths")
+    assert report.ran == ["scenario", "paths"] and not (tmp_path / "conflicts").exists()
+
+
+def test_set_reruns_that_stage_and_is_recorded(sanity, tmp_path):
+    Runner(sanity, tmp_path, log=None).run()
+    report = Runner(sanity, tmp_path, overrides=["conflicts.margin=3"], log=None).run()
+    assert report.ran == ["conflicts"]
+    manifest = json.loads((tmp_path / "conflicts" / "manifest.json").read_text())
+    assert manifest["overrides"] == ["conflicts.margin=3"]
+    config = json.loads((tmp_path / "conflicts" / "config.json").read_text())
+    assert config["margin"] == 3.0
+
+
+def test_unchanged_upstream_results_do_not_rerun_downstream(sanity, tmp_path):
+    Runner(sanity, tmp_path, log=None).run()
+    # a setting that changes how paths are computed but not what they are
+    report = Runner(sanity, tmp_path, overrides=["paths.join_radius_cells=4"], log=None).run()
+    assert report.ran == ["paths"] and "conflicts" in report.skipped
+
+
+def test_bad_set_is_refused_before_anything_runs(sanity, tmp_path):
+    with pytest.raises(
+        ConfigError, match=r"unknown setting paths.climbweight \(did you mean paths.climb_weight\?\)"
+    ):
+        Runner(sanity, tmp_path, overrides=["paths.climbweight=2"], log=None)
+    with pytest.raises(ConfigError, match="unknown stage 'path'"):
+        Runner(sanity, tmp_path, overrides=["path.climb_weight=2"], log=None)
+    with pytest.raises(ConfigError, match="paths.shorten must be true or false"):
+        Runner(sanity, tmp_path, overrides=["paths.shorten=3"], log=None)
+    with pytest.raises(ConfigError, match="paths.heuristic_weight must be >= 1"):
+        Runner(sanity, tmp_path, overrides=["paths.heuristic_weight=0.5"], log=None)
+    with pytest.raises(ConfigError, match="expected section.key=value"):
+        Runner(sanity, tmp_path, overrides=["paths.climb_weight"], log=None)
+    assert not any(tmp_path.iterdir())
+
+
+def test_only_reruns_one_stage_from_stored_artifacts(sanity, tmp_path):
+    Runner(sanity, tmp_path, log=None).run()
+    report = Runner(sanity, tmp_path, overrides=["conflicts.merge=false"], log=None).run(only="conflicts")
+    assert report.ran == ["conflicts"]
+
+
+def test_only_without_upstream_is_refused(sanity, tmp_path):
+    with pytest.raises(ArtifactError, match="--only needs the artifacts of stage 'paths'"):
+        Runner(sanity, tmp_path, log=None).run(only="conflicts")
+
+
+def test_corrupted_artifact_is_detected_and_recomputed(sanity, tmp_path):
+    Runner(sanity, tmp_path, log=None).run()
+    path = tmp_path / "paths" / "waypoints.csv"
+    good = path.read_bytes()
+    path.write_text(path.read_text().replace("A,0", "A,0", 1) + "A,9,1,1,1\n")
+    with pytest.raises(ArtifactError, match="do not match their manifest"):
+        Runner(sanity, tmp_path, log=None).run(only="conflicts")
+    report = Runner(sanity, tmp_path, log=None).run()
+    assert "paths" in report.ran
+    assert path.read_bytes() == good
+
+
+def test_failed_stage_keeps_the_last_good_artifacts(sanity, tmp_path, monkeypatch):
+    Runner(sanity, tmp_path, log=None).run()
+    before = {p: p.read_bytes() for p in (tmp_path / "conflicts").iterdir()}
+
+    def broken(result, folder):
+        (folder / "conflicts.csv").write_text("half")
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(artifacts, "write_conflicts", broken)
+    import solver.runner as runner_module
+
+    stages = tuple(
+        s if s.name != "conflicts" else runner_module.Stage(**{**s.__dict__, "write": broken})
+        for s in runner_module.STAGES
+    )
+    monkeypatch.setattr(runner_module, "STAGES", stages)
+    with pytest.raises(KeyboardInterrupt):
+        Runner(sanity, tmp_path, overrides=["conflicts.margin=1"], log=None).run()
+    after = {p: p.read_bytes() for p in (tmp_path / "conflicts").iterdir()}
+    assert before == after
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_interrupted_commit_is_recovered(sanity, tmp_path):
+    Runner(sanity, tmp_path, log=None).run()
+    # simulate a crash between the two renames of a commit: only the moved-aside copy remains
+    (tmp_path / "conflicts").rename(tmp_path / ".conflicts.old-999")
+    (tmp_path / ".paths.tmp-999").mkdir()
+    report = Runner(sanity, tmp_path, log=None).run()
+    assert report.ran == [] and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
