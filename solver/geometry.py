@@ -276,14 +276,27 @@ class Cylinder:
         """Least signed distance over each segment ``[p0, p1]`` (n, 3) [m].
 
         Infinite cylinder: the 2D point-to-segment distance of the axis minus the radius
-        (closed form). Finite cylinder: exact convex line search (:func:`convex_min_on_segments`).
+        (closed form). Finite cylinder: the same closed form for a segment that stays within
+        ``[z_min, z_max]`` and outside the radius (there ``sd = |p_xy - c| - r`` at every point);
+        otherwise exact convex line search (:func:`convex_min_on_segments`).
         """
+        radial = self._radial_segment_distance(p0, p1)
         if self.infinite:
-            c = np.array(self.center)
-            return point_segment_distance(np.broadcast_to(c, (len(p0), 2)), p0[:, :2], p1[:, :2]) - (
-                self.radius
-            )
-        return convex_min_on_segments(self.signed_distance, p0, p1)
+            return radial
+        in_slab = (np.minimum(p0[:, 2], p1[:, 2]) >= self.z_min) & (
+            np.maximum(p0[:, 2], p1[:, 2]) <= self.z_max
+        )
+        exact = in_slab & (radial >= 0.0)
+        if exact.all():
+            return radial
+        out = radial.copy()
+        rest = ~exact
+        out[rest] = convex_min_on_segments(self.signed_distance, p0[rest], p1[rest])
+        return out
+
+    def _radial_segment_distance(self, p0: FloatArray, p1: FloatArray) -> FloatArray:
+        c = np.broadcast_to(np.array(self.center), (len(p0), 2))
+        return point_segment_distance(c, p0[:, :2], p1[:, :2]) - self.radius
 
 
 @dataclass(frozen=True)

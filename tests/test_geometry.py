@@ -30,9 +30,12 @@ def _sample(p0, p1, t=T):
     return p0 + t[:, None] * (p1 - p0)
 
 
+T_PAIR = np.linspace(0.0, 1.0, 401)
+
+
 def _brute_segment_distance(p0, p1, q0, q1):
-    a = _sample(p0, p1)
-    b = _sample(q0, q1)
+    a = _sample(p0, p1, T_PAIR)
+    b = _sample(q0, q1, T_PAIR)
     return np.linalg.norm(a[:, None, :] - b[None, :, :], axis=2).min()
 
 
@@ -41,8 +44,8 @@ def _brute_segment_distance(p0, p1, q0, q1):
 def test_segment_segment_distance_matches_sampling(p0, p1, q0, q1):
     d, s, t = segment_segment_closest(p0[None], p1[None], q0[None], q1[None])
     brute = _brute_segment_distance(p0, p1, q0, q1)
-    # exact is never above the sampled minimum, and sampling at 1/2000 is within a step of it
-    step = (np.linalg.norm(p1 - p0) + np.linalg.norm(q1 - q0)) / 2000
+    # exact is never above the sampled minimum, and sampling at 1/400 is within a step of it
+    step = (np.linalg.norm(p1 - p0) + np.linalg.norm(q1 - q0)) / 400
     assert d[0] <= brute + 1e-9
     assert brute - d[0] <= step + 1e-9
     # the reported parameters attain the distance

@@ -77,27 +77,103 @@ def _octile(a: int, b: int, c: int) -> float:
 
 
 @numba.njit(cache=True, inline="always")
-def _less(hf, hg, hn, i, j) -> bool:
-    if hf[i] != hf[j]:
-        return hf[i] < hf[j]
-    if hg[i] != hg[j]:
-        return hg[i] > hg[j]
-    return hn[i] < hn[j]
+def _less(heap, i, j) -> bool:
+    # rows are (f, -g, node): smaller f first, then larger g (deeper), then smaller node id
+    if heap[i, 0] != heap[j, 0]:
+        return heap[i, 0] < heap[j, 0]
+    if heap[i, 1] != heap[j, 1]:
+        return heap[i, 1] < heap[j, 1]
+    return heap[i, 2] < heap[j, 2]
+
+
+@numba.njit(cache=True, inline="always")
+def _swap(heap, pos, i, j) -> None:
+    for c in range(3):
+        t = heap[i, c]
+        heap[i, c] = heap[j, c]
+        heap[j, c] = t
+    pos[int(heap[i, 2])] = i
+    pos[int(heap[j, 2])] = j
+
+
+@numba.njit(cache=True)
+def _sift_up(heap, pos, i) -> None:
+    while i > 0:
+        par = (i - 1) >> 2
+        if _less(heap, i, par):
+            _swap(heap, pos, i, par)
+            i = par
+        else:
+            break
+
+
+@numba.njit(cache=True)
+def _push_or_decrease(heap, pos, size, in_heap, f, g, node) -> int:
+    """Insert ``node`` with key (f, -g), or lower its key if it is queued; returns the size."""
+    if in_heap:
+        i = pos[node]
+    else:
+        i = size
+        size += 1
+    heap[i, 0] = f
+    heap[i, 1] = -g
+    heap[i, 2] = node
+    pos[node] = i
+    _sift_up(heap, pos, i)
+    return size
+
+
+@numba.njit(cache=True)
+def _pop(heap, pos, size):
+    """Remove the root of the indexed 4-ary heap; returns (node, new size)."""
+    node = int(heap[0, 2])
+    size -= 1
+    if size > 0:
+        heap[0, 0] = heap[size, 0]
+        heap[0, 1] = heap[size, 1]
+        heap[0, 2] = heap[size, 2]
+        pos[int(heap[0, 2])] = 0
+        i = 0
+        while True:
+            first = 4 * i + 1
+            if first >= size:
+                break
+            best = first
+            last = min(first + 4, size)
+            for c in range(first + 1, last):
+                if _less(heap, c, best):
+                    best = c
+            if _less(heap, best, i):
+                _swap(heap, pos, i, best)
+                i = best
+            else:
+                break
+    return node, size
 
 
 @numba.njit(cache=True)
 def _astar(edges, nx, ny, nz, h, w_up, w_down, weight, src_idx, src_cost, dst_idx, dst_cost, q, dirs):
     n_cells = nx * ny * nz
     goal = n_cells
+    # g is the best known cost; a closed (expanded) node gets g = -inf, so that no cheaper
+    # route can "improve" it: equal-length routes that sum their steps in another order differ
+    # in the last bits and would otherwise reopen nodes. parent is read only along the final
+    # path, where it has been written, so it needs no initialisation.
     g = np.full(n_cells + 1, np.inf)
-    parent = np.full(n_cells + 1, -1, dtype=np.int64)
-    closed = np.zeros(n_cells + 1, dtype=np.uint8)
-    term = np.full(n_cells, np.inf)
-    for k in range(dst_idx.shape[0]):
-        if dst_cost[k] < term[dst_idx[k]]:
-            term[dst_idx[k]] = dst_cost[k]
+    parent = np.empty(n_cells + 1, dtype=np.int64)
+    # Indexed heap with decrease-key: a node is queued at most once, at heap row pos[node]
+    # (valid while 0 < g[node] < inf is "queued"; np.empty pages are touched only when used).
+    heap = np.empty((n_cells + 1, 3))
+    pos = np.empty(n_cells + 1, dtype=np.int64)
+    # Goal cells: a bounding box of cell coordinates for a cheap test, then a scan.
+    ndst = dst_idx.shape[0]
+    dst_i = dst_idx // (ny * nz)
+    dst_j = (dst_idx // nz) % ny
+    dst_k = dst_idx % nz
+    box_lo = (dst_i.min(), dst_j.min(), dst_k.min())
+    box_hi = (dst_i.max(), dst_j.max(), dst_k.max())
 
-    # Flat offsets, step lengths and step costs of the 26 moves.
+    # Flat offsets and step costs of the 26 moves.
     nd = dirs.shape[0]
     off = np.empty(nd, dtype=np.int64)
     step = np.empty(nd)
@@ -116,152 +192,64 @@ def _astar(edges, nx, ny, nz, h, w_up, w_down, weight, src_idx, src_cost, dst_id
     shift = -np.inf
     for k in range(dst_idx.shape[0]):
         c = dst_idx[k]
-        ci = c // (ny * nz)
-        cj = (c // nz) % ny
-        ck = c % nz
-        dz = (qk - ck) * h
+        dz = (qk - c % nz) * h
         phi = w_up * dz if dz > 0 else -w_down * dz
-        val = h * _octile(ci - qi, cj - qj, ck - qk) + phi - dst_cost[k]
+        val = h * _octile(c // (ny * nz) - qi, (c // nz) % ny - qj, c % nz - qk) + phi - dst_cost[k]
         if val > shift:
             shift = val
 
-    cap = 1 << 14
-    hf = np.empty(cap)
-    hg = np.empty(cap)
-    hn = np.empty(cap, dtype=np.int64)
     size = 0
-
+    # Sources are unique (the wrapper keeps each cell's cheapest cost).
+    size = 0
     for k in range(src_idx.shape[0]):
         s = src_idx[k]
-        if src_cost[k] < g[s]:
-            g[s] = src_cost[k]
-    for k in range(src_idx.shape[0]):
-        s = src_idx[k]
-        if g[s] != src_cost[k]:
-            continue
-        si = s // (ny * nz)
-        sj = (s // nz) % ny
-        sk = s % nz
-        dz = (qk - sk) * h
+        parent[s] = -1
+        g[s] = src_cost[k]
+        dz = (qk - s % nz) * h
         phi = w_up * dz if dz > 0 else -w_down * dz
-        hh = h * _octile(si - qi, sj - qj, sk - qk) + phi - shift
-        if hh < 0.0:
-            hh = 0.0
-        if size == cap:
-            cap *= 2
-            hf2 = np.empty(cap)
-            hg2 = np.empty(cap)
-            hn2 = np.empty(cap, dtype=np.int64)
-            hf2[:size] = hf[:size]
-            hg2[:size] = hg[:size]
-            hn2[:size] = hn[:size]
-            hf, hg, hn = hf2, hg2, hn2
-        # push
-        pos = size
-        hf[pos] = g[s] + weight * hh
-        hg[pos] = g[s]
-        hn[pos] = s
-        size += 1
-        while pos > 0:
-            par = (pos - 1) >> 1
-            if _less(hf, hg, hn, pos, par):
-                hf[pos], hf[par] = hf[par], hf[pos]
-                hg[pos], hg[par] = hg[par], hg[pos]
-                hn[pos], hn[par] = hn[par], hn[pos]
-                pos = par
-            else:
-                break
+        hh = h * _octile(s // (ny * nz) - qi, (s // nz) % ny - qj, s % nz - qk) + phi - shift
+        size = _push_or_decrease(heap, pos, size, False, g[s] + weight * max(hh, 0.0), g[s], s)
 
     expansions = 0
+    best_cost = np.inf
     while size > 0:
-        # pop the root
-        node = hn[0]
-        gn = hg[0]
-        size -= 1
-        if size > 0:
-            hf[0] = hf[size]
-            hg[0] = hg[size]
-            hn[0] = hn[size]
-            pos = 0
-            while True:
-                left = 2 * pos + 1
-                if left >= size:
-                    break
-                best = left
-                right = left + 1
-                if right < size and _less(hf, hg, hn, right, left):
-                    best = right
-                if _less(hf, hg, hn, best, pos):
-                    hf[pos], hf[best] = hf[best], hf[pos]
-                    hg[pos], hg[best] = hg[best], hg[pos]
-                    hn[pos], hn[best] = hn[best], hn[pos]
-                    pos = best
-                else:
-                    break
-        if closed[node] or gn > g[node]:
-            continue
-        closed[node] = 1
+        node, size = _pop(heap, pos, size)
+        gn = g[node]
         if node == goal:
+            best_cost = gn
             break
+        g[node] = -np.inf
         expansions += 1
-        # candidate pushes: the virtual goal and the neighbours
         ni = node // (ny * nz)
         nj = (node // nz) % ny
         nk = node % nz
+        if box_lo[0] <= ni <= box_hi[0] and box_lo[1] <= nj <= box_hi[1] and box_lo[2] <= nk <= box_hi[2]:
+            for k in range(ndst):
+                if dst_idx[k] == node:
+                    ng = gn + dst_cost[k]
+                    if ng < g[goal]:
+                        queued = g[goal] < np.inf
+                        g[goal] = ng
+                        parent[goal] = node
+                        size = _push_or_decrease(heap, pos, size, queued, ng, ng, goal)
         mask = edges[node]
-        for d in range(nd + 1):
-            if d == nd:
-                if term[node] == np.inf:
-                    continue
-                m = goal
-                ng = gn + term[node]
-                hh = 0.0
-            else:
-                if (mask >> d) & 1 == 0:
-                    continue
-                m = node + off[d]
-                if closed[m]:
-                    continue
-                ng = gn + step[d]
-                if ng >= g[m]:
-                    continue
-                mi = ni + dirs[d, 0]
-                mj = nj + dirs[d, 1]
-                mk = nk + dirs[d, 2]
-                dz = (qk - mk) * h
-                phi = w_up * dz if dz > 0 else -w_down * dz
-                hh = h * _octile(mi - qi, mj - qj, mk - qk) + phi - shift
-                if hh < 0.0:
-                    hh = 0.0
+        for d in range(nd):
+            if (mask >> np.uint32(d)) & np.uint32(1) == 0:
+                continue
+            m = node + off[d]
+            ng = gn + step[d]
             if ng >= g[m]:
                 continue
+            queued = g[m] < np.inf
             g[m] = ng
             parent[m] = node
-            if size == cap:
-                cap *= 2
-                hf2 = np.empty(cap)
-                hg2 = np.empty(cap)
-                hn2 = np.empty(cap, dtype=np.int64)
-                hf2[:size] = hf[:size]
-                hg2[:size] = hg[:size]
-                hn2[:size] = hn[:size]
-                hf, hg, hn = hf2, hg2, hn2
-            pos = size
-            hf[pos] = ng + weight * hh
-            hg[pos] = ng
-            hn[pos] = m
-            size += 1
-            while pos > 0:
-                par = (pos - 1) >> 1
-                if _less(hf, hg, hn, pos, par):
-                    hf[pos], hf[par] = hf[par], hf[pos]
-                    hg[pos], hg[par] = hg[par], hg[pos]
-                    hn[pos], hn[par] = hn[par], hn[pos]
-                    pos = par
-                else:
-                    break
+            mk = nk + dirs[d, 2]
+            dz = (qk - mk) * h
+            phi = w_up * dz if dz > 0 else -w_down * dz
+            hh = h * _octile(ni + dirs[d, 0] - qi, nj + dirs[d, 1] - qj, mk - qk) + phi - shift
+            size = _push_or_decrease(heap, pos, size, queued, ng + weight * max(hh, 0.0), ng, m)
 
-    if g[goal] == np.inf:
+    if best_cost == np.inf:
         return np.inf, np.empty(0, dtype=np.int64), expansions
     count = 0
     cur = parent[goal]
@@ -273,7 +261,17 @@ def _astar(edges, nx, ny, nz, h, w_up, w_down, weight, src_idx, src_cost, dst_id
     for k in range(count - 1, -1, -1):
         path[k] = cur
         cur = parent[cur]
-    return g[goal], path, expansions
+    return best_cost, path, expansions
+
+
+def _cheapest(cells, costs) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
+    """Each distinct cell once, with its least cost."""
+    cells = np.asarray(cells, dtype=np.int64)
+    costs = np.asarray(costs, dtype=np.float64)
+    order = np.lexsort((costs, cells))
+    cells, costs = cells[order], costs[order]
+    first = np.r_[True, cells[1:] != cells[:-1]] if len(cells) else np.zeros(0, dtype=bool)
+    return cells[first], costs[first]
 
 
 def astar(
@@ -309,8 +307,8 @@ def astar(
         ``w`` [-] (>= 1); 1 keeps A* optimal.
     """
     nx, ny, nz = shape
-    src_idx, src_cost = sources
-    dst_idx, dst_cost = targets
+    src_idx, src_cost = _cheapest(*sources)
+    dst_idx, dst_cost = _cheapest(*targets)
     if len(src_idx) == 0 or len(dst_idx) == 0:
         return SearchResult(cost=math.inf, cells=np.empty(0, dtype=np.int64), expansions=0)
     cost, cells, expansions = _astar(
