@@ -62,6 +62,15 @@ def generate(kind: str, drones: int, obstacles: int | None, seed: int) -> dict[s
     return {**head, **body}
 
 
+def _frame(size: float, top: float, clearance: float, separation: float, v_max: float, a_max: float):
+    """World, safety and drone defaults of a square world ``size`` x ``size`` x ``top`` at 5 m."""
+    return {
+        "world": {"bounds": {"min": [0.0, 0.0, 0.0], "max": [size, size, top]}, "resolution": 5.0},
+        "safety": {"obstacle_clearance": clearance, "separation": separation},
+        "drone_defaults": {"v_max": v_max, "a_max": a_max},
+    }
+
+
 def _r(x: float) -> float:
     return round(float(x), 1)
 
@@ -99,9 +108,7 @@ def _forest(rng: np.random.Generator, n_drones: int, n_obs: int) -> dict[str, An
     return {
         "about": "Trees (vertical cylinders) in a square forest; even drones fly west to east, odd "
         "ones east to west, so most paths cross.",
-        "world": {"bounds": {"min": [0.0, 0.0, 0.0], "max": [size, size, top]}, "resolution": 5.0},
-        "safety": {"obstacle_clearance": clearance, "separation": separation},
-        "drone_defaults": {"v_max": 15.0, "a_max": 5.0},
+        **_frame(size, top, clearance, separation, 15.0, 5.0),
         "obstacles": obstacles,
         "drones": drones,
     }
@@ -154,13 +161,7 @@ def _city(rng: np.random.Generator, n_drones: int, n_obs: int) -> dict[str, Any]
             )
     drones: list[dict[str, Any]] = []
     used: list[np.ndarray] = []
-    base = {
-        "name": "probe",
-        "world": {"bounds": {"min": [0.0, 0.0, 0.0], "max": [size, size, top]}, "resolution": 5.0},
-        "safety": {"obstacle_clearance": clearance, "separation": separation},
-        "drone_defaults": {"v_max": 12.0, "a_max": 4.0},
-        "obstacles": obstacles,
-    }
+    base = {"name": "probe", **_frame(size, top, clearance, separation, 12.0, 4.0), "obstacles": obstacles}
     for _ in range(_MAX_TRIES):
         if len(drones) == n_drones:
             break
@@ -220,9 +221,7 @@ def _swap(rng: np.random.Generator, n_drones: int, n_obs: int) -> dict[str, Any]
     return {
         "about": "Drones evenly spaced on a circle each fly to the opposite point, so every path "
         "crosses every other near the centre, around a central pillar.",
-        "world": {"bounds": {"min": [0.0, 0.0, 0.0], "max": [size, size, top]}, "resolution": 5.0},
-        "safety": {"obstacle_clearance": clearance, "separation": separation},
-        "drone_defaults": {"v_max": 12.0, "a_max": 4.0},
+        **_frame(size, top, clearance, separation, 12.0, 4.0),
         "obstacles": obstacles,
         "drones": drones,
     }

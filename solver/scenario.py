@@ -29,8 +29,8 @@ from .geometry import Box, Cylinder, Obstacle, Sphere
 
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
 MAX_GRID_CELLS = 50_000_000
-"""Largest A* grid accepted. A* keeps about 30 bytes per cell (occupancy, edge mask, cost,
-parent, closed flag, heap), so this is about 1.5 GB of working memory."""
+"""Largest A* grid accepted. The grid keeps 5 bytes per cell (occupancy, edge mask) and a search
+24 more (cost, parent, heap position) plus 24 per queued cell, so this is at most about 2.6 GB."""
 
 TOP_KEYS = ("name", "description", "world", "safety", "drone_defaults", "obstacles", "drones")
 REQUIRED_TOP = ("name", "world", "safety", "drones")

@@ -300,20 +300,8 @@ def _search(
         length = float(np.linalg.norm(drone.goal - drone.start))
         cost = length + float(_climb_cost(np.array([drone.goal[2] - drone.start[2]]), cfg)[0])
         return pts, cost, 0
-    src = _join(scenario, grid, drone.start, cfg, leaving=True)
-    if src is None:
-        raise NoPathError(
-            f"drone {drone.id}: start {_fmt(drone.start, scenario.dimension)} cannot be joined to "
-            f"the free grid: no free cell within {cfg.join_radius_cells} cells is reachable by a "
-            f"straight segment that keeps {c:g} m clearance; try a finer world.resolution"
-        )
-    dst = _join(scenario, grid, drone.goal, cfg, leaving=False)
-    if dst is None:
-        raise NoPathError(
-            f"drone {drone.id}: goal {_fmt(drone.goal, scenario.dimension)} cannot be joined to "
-            f"the free grid: no free cell within {cfg.join_radius_cells} cells is reachable by a "
-            f"straight segment that keeps {c:g} m clearance; try a finer world.resolution"
-        )
+    src = _join(scenario, grid, drone, cfg, leaving=True)
+    dst = _join(scenario, grid, drone, cfg, leaving=False)
     result = astar(
         grid.edges,
         grid.shape,
@@ -336,9 +324,17 @@ def _search(
 
 
 def _join(
-    scenario: Scenario, grid: OccupancyGrid, point: FloatArray, cfg: PathsConfig, leaving: bool
-) -> tuple[NDArray[np.int64], FloatArray] | None:
-    """Free cells near ``point`` joined to it by a clear segment, and the cost of that segment."""
+    scenario: Scenario, grid: OccupancyGrid, drone: Drone, cfg: PathsConfig, leaving: bool
+) -> tuple[NDArray[np.int64], FloatArray]:
+    """Free cells near the start (``leaving``) or goal joined to it by a clear segment, and the
+    cost of that segment.
+
+    Raises
+    ------
+    NoPathError
+        When no free cell within ``cfg.join_radius_cells`` can be joined.
+    """
+    point = drone.start if leaving else drone.goal
     c = scenario.obstacle_clearance
     centre = grid.nearest_cell(point)
     n = np.array(grid.shape)
@@ -360,7 +356,11 @@ def _join(
         dz = centres[:, 2] - point[2] if leaving else point[2] - centres[:, 2]
         cost = np.linalg.norm(centres - point, axis=1) + _climb_cost(dz, cfg)
         return np.ravel_multi_index(ijk.T, grid.shape).astype(np.int64), cost
-    return None
+    raise NoPathError(
+        f"drone {drone.id}: {'start' if leaving else 'goal'} {_fmt(point, scenario.dimension)} "
+        f"cannot be joined to the free grid: no free cell within {cfg.join_radius_cells} cells is "
+        f"reachable by a straight segment that keeps {c:g} m clearance; try a finer world.resolution"
+    )
 
 
 # ----------------------------------------------------------------------------------------------
