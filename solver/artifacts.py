@@ -25,6 +25,8 @@ from .errors import ArtifactError
 from .scenario import Scenario
 from .stages.conflicts import ConflictSet
 from .stages.paths import PathSet, path_length
+from .stages.schedule import ScheduleResult, SolverStats, StrategyRow, Timetable
+from .verify import VIOLATION_COLUMNS, Verification
 
 
 def sha256_file(path: Path) -> str:
@@ -127,7 +129,7 @@ def recover(out_dir: Path) -> None:
 # ----------------------------------------------------------------------------------------------
 
 
-def write_scenario(scenario: Scenario, folder: Path) -> None:
+def write_scenario(scenario: Scenario, folder: Path, inputs: dict | None = None) -> None:
     text = yaml.safe_dump(scenario.to_dict(), sort_keys=False, allow_unicode=True, width=100)
     (folder / "scenario.yaml").write_text(text, encoding="utf-8")
     rows = []
@@ -170,7 +172,7 @@ def _points_frame(ids: tuple[str, ...], paths: tuple[np.ndarray, ...]) -> pd.Dat
     return pd.concat(frames, ignore_index=True)
 
 
-def write_paths(paths: PathSet, folder: Path) -> None:
+def write_paths(paths: PathSet, folder: Path, inputs: dict | None = None) -> None:
     write_csv(_points_frame(paths.drone_ids, paths.waypoints), folder / "waypoints.csv")
     write_csv(_points_frame(paths.drone_ids, paths.grid_paths), folder / "grid_paths.csv")
     stats = pd.DataFrame(
@@ -237,7 +239,7 @@ CONFLICT_COLUMNS = [
 ]
 
 
-def write_conflicts(conflicts: ConflictSet, folder: Path) -> None:
+def write_conflicts(conflicts: ConflictSet, folder: Path, inputs: dict | None = None) -> None:
     ids = conflicts.drone_ids
     df = pd.DataFrame(
         {
@@ -305,6 +307,213 @@ def read_conflicts(folder: Path, scenario: Scenario) -> ConflictSet:
         reason=tuple(df["reason"]),
         pairs_checked=int(counts["pairs_checked"]),
         segment_pairs_checked=int(counts["segment_pairs_checked"]),
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# schedule
+# ----------------------------------------------------------------------------------------------
+
+
+def _json_float(x: float) -> float | str:
+    """JSON has no inf or NaN: write them as text."""
+    return x if np.isfinite(x) else str(x)
+
+
+def _from_json_float(x) -> float:
+    return float(x)
+
+
+def write_verification(ver: Verification, folder: Path) -> dict:
+    """``verification.csv`` (every violation) and the summary as a mapping for a JSON file."""
+    write_csv(
+        pd.DataFrame(list(ver.violations), columns=list(VIOLATION_COLUMNS)), folder / "verification.csv"
+    )
+    return {
+        "ok": ver.ok,
+        "min_separation": _json_float(ver.min_separation),
+        "min_separation_pair": list(ver.min_separation_pair) if ver.min_separation_pair else None,
+        "min_separation_time": _json_float(ver.min_separation_time),
+        "min_clearance": _json_float(ver.min_clearance),
+        "min_clearance_drone": ver.min_clearance_drone,
+        "max_speed_ratio": _json_float(ver.max_speed_ratio),
+        "max_accel_ratio": _json_float(ver.max_accel_ratio),
+        "violations": len(ver.violations),
+    }
+
+
+def read_verification(folder: Path, summary: dict) -> Verification:
+    df = read_csv(folder / "verification.csv", dtype={"kind": str, "drone": str, "other": str})
+    rows = tuple(
+        (
+            r.kind,
+            r.drone,
+            r.other,
+            float(r.t),
+            float(r.x),
+            float(r.y),
+            float(r.z),
+            float(r.value),
+            float(r.limit),
+        )
+        for r in df.itertuples(index=False)
+    )
+    pair = summary.get("min_separation_pair")
+    return Verification(
+        min_separation=_from_json_float(summary["min_separation"]),
+        min_separation_pair=tuple(pair) if pair else None,
+        min_separation_time=_from_json_float(summary["min_separation_time"]),
+        min_clearance=_from_json_float(summary["min_clearance"]),
+        min_clearance_drone=summary.get("min_clearance_drone"),
+        max_speed_ratio=_from_json_float(summary["max_speed_ratio"]),
+        max_accel_ratio=_from_json_float(summary["max_accel_ratio"]),
+        violations=rows,
+    )
+
+
+def write_schedule(result: ScheduleResult, folder: Path, inputs: dict) -> None:
+    """Writes the timetable, per-drone times, the boxes with their order, the solver record,
+    the verification and the strategy comparison; ``inputs["conflicts"]`` gives the boxes."""
+    conflicts: ConflictSet = inputs["conflicts"]
+    tt = result.timetable
+    frames = []
+    for drone, s, t, p in zip(tt.drone_ids, tt.s, tt.t, tt.points):
+        frames.append(
+            pd.DataFrame(
+                {
+                    "drone": drone,
+                    "k": np.arange(len(s)),
+                    "x": p[:, 0],
+                    "y": p[:, 1],
+                    "z": p[:, 2],
+                    "s": s,
+                    "t": t,
+                }
+            )
+        )
+    write_csv(pd.concat(frames, ignore_index=True), folder / "schedule.csv")
+    dep, arr = tt.departures, tt.arrivals
+    write_csv(
+        pd.DataFrame(
+            {
+                "drone": list(tt.drone_ids),
+                "length_m": [s[-1] for s in tt.s],
+                "earliest_departure_s": result.earliest,
+                "departure_s": dep,
+                "arrival_s": arr,
+                "flight_time_s": arr - dep,
+                "lower_bound_s": result.lower_bounds,
+                "delay_s": arr - (result.earliest + result.lower_bounds),
+                "waiting_s": (arr - dep) - result.lower_bounds,
+            }
+        ),
+        folder / "drones.csv",
+    )
+    ids = conflicts.drone_ids
+    write_csv(
+        pd.DataFrame(
+            {
+                "box": np.arange(len(conflicts)),
+                "drone_i": [ids[i] for i in conflicts.pairs[:, 0]],
+                "drone_j": [ids[j] for j in conflicts.pairs[:, 1]],
+                "a1": conflicts.a[:, 0],
+                "a2": conflicts.a[:, 1],
+                "b1": conflicts.b[:, 0],
+                "b2": conflicts.b[:, 1],
+                "first": [
+                    ids[i] if f == 1 else ids[j] if f == -1 else ""
+                    for (i, j), f in zip(conflicts.pairs, result.box_first)
+                ],
+                "slack_s": result.box_slack,
+            },
+            columns=["box", "drone_i", "drone_j", "a1", "a2", "b1", "b2", "first", "slack_s"],
+        ),
+        folder / "boxes.csv",
+    )
+    summary = write_verification(result.verification, folder)
+    st = result.stats
+    write_json(
+        {
+            "strategy": st.strategy,
+            "solver": st.solver,
+            "status": st.status,
+            "objective_name": result.objective,
+            "objective": _json_float(st.objective),
+            "best_bound": _json_float(st.best_bound),
+            "gap": _json_float(st.gap),
+            "solve_time_s": st.solve_time_s,
+            "variables": st.variables,
+            "binaries": st.binaries,
+            "constraints": st.constraints,
+            "solves": st.solves,
+            "makespan_s": result.makespan,
+            "makespan_bound_s": result.makespan_bound,
+            "makespan_over_bound": result.makespan / result.makespan_bound
+            if result.makespan_bound > 0
+            else None,
+            "verification": summary,
+        },
+        folder / "solver.json",
+    )
+    rows = [r.__dict__ for r in result.comparison]
+    write_csv(pd.DataFrame(rows, columns=list(StrategyRow.__dataclass_fields__)), folder / "strategies.csv")
+
+
+def read_schedule(folder: Path, scenario: Scenario) -> ScheduleResult:
+    ids = scenario.drone_ids
+    df = read_csv(folder / "schedule.csv", dtype={"drone": str})
+    s_all, t_all, p_all = [], [], []
+    for drone in ids:
+        rows = df[df["drone"] == drone].sort_values("k")
+        if len(rows) < 2:
+            raise ArtifactError(f"{folder / 'schedule.csv'}: no timetable for drone {drone}")
+        s_all.append(rows["s"].to_numpy(dtype=float))
+        t_all.append(rows["t"].to_numpy(dtype=float))
+        p_all.append(rows[["x", "y", "z"]].to_numpy(dtype=float))
+    drones = read_csv(folder / "drones.csv", dtype={"drone": str}).set_index("drone")
+    boxes = read_csv(folder / "boxes.csv", dtype={"drone_i": str, "drone_j": str, "first": str})
+    try:
+        info = json.loads((folder / "solver.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise ArtifactError(f"{folder / 'solver.json'}: unreadable artifact ({exc})") from None
+    first = np.array(
+        [
+            1 if f == i else -1 if f == j else 0
+            for f, i, j in zip(boxes["first"], boxes["drone_i"], boxes["drone_j"])
+        ],
+        dtype=np.int8,
+    )
+    kinds = {f: t for f, t in StrategyRow.__annotations__.items()}
+    cast = {"str": str, "int": int, "float": float}
+    comparison = tuple(
+        StrategyRow(**{k: cast[kinds[k]](v) for k, v in row.items()})
+        for row in read_csv(folder / "strategies.csv", dtype={"strategy": str, "status": str}).to_dict(
+            "records"
+        )
+    )
+    stats = SolverStats(
+        strategy=info["strategy"],
+        solver=info["solver"],
+        status=info["status"],
+        objective=_from_json_float(info["objective"]),
+        best_bound=_from_json_float(info["best_bound"]),
+        gap=_from_json_float(info["gap"]),
+        solve_time_s=float(info["solve_time_s"]),
+        variables=int(info["variables"]),
+        binaries=int(info["binaries"]),
+        constraints=int(info["constraints"]),
+        solves=int(info["solves"]),
+    )
+    return ScheduleResult(
+        timetable=Timetable(ids, tuple(s_all), tuple(t_all), tuple(p_all)),
+        objective=info["objective_name"],
+        box_first=first,
+        box_slack=boxes["slack_s"].to_numpy(dtype=float),
+        lower_bounds=drones.loc[list(ids), "lower_bound_s"].to_numpy(dtype=float),
+        earliest=drones.loc[list(ids), "earliest_departure_s"].to_numpy(dtype=float),
+        stats=stats,
+        verification=read_verification(folder, info["verification"]),
+        comparison=comparison,
     )
 
 

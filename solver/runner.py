@@ -7,7 +7,7 @@ output hashes). A stage is skipped when its manifest's input hash equals the cur
 every output still has the hash the manifest recorded; otherwise it runs again.
 
 The input hash of a stage covers the canonical scenario, the stage's resolved settings, the
-package version and the *result hash* of each stage it requires (a hash of that stage's
+package version and source code, and the *result hash* of each stage it requires (a hash of that stage's
 deterministic outputs), so changing a setting of one stage re-runs it and only those after it
 whose inputs actually change.
 """
@@ -31,6 +31,7 @@ from .errors import ArtifactError, ConfigError
 from .scenario import Scenario
 from .stages.conflicts import ConflictsConfig, ConflictSet, find_conflicts
 from .stages.paths import PathsConfig, PathSet, plan_paths
+from .stages.schedule import ScheduleConfig, ScheduleResult, plan_schedule
 
 
 @dataclass(frozen=True)
@@ -47,7 +48,8 @@ class Stage:
     requires: tuple[str, ...]
     compute: Callable[..., Any]
     """``compute(scenario, cfg, inputs, progress) -> result``; pure."""
-    write: Callable[[Any, Path], None]
+    write: Callable[[Any, Path, dict[str, Any]], None]
+    """``write(result, folder, inputs)``: the artifacts of a result (inputs: upstream results)."""
     read: Callable[[Path, Scenario], Any]
     summary: Callable[[Any], str]
     volatile: tuple[str, ...] = ()
@@ -73,6 +75,29 @@ def _summary_conflicts(c: ConflictSet) -> str:
     return (
         f"{len(c)} boxes in {pairs} pairs{closest} ({c.pairs_checked} pairs and "
         f"{c.segment_pairs_checked} segment pairs measured)"
+    )
+
+
+def _summary_schedule(r: ScheduleResult) -> str:
+    st = r.stats
+    ver = r.verification
+    head = f"{st.strategy}"
+    if st.solver != "-":
+        head += f" ({st.solver}) {st.status.replace('_', ' ')}"
+        if st.status == "time_limit":
+            head += " reached: the best timetable found is used"
+        if st.binaries:
+            gap = f", gap {st.gap:.1e}" if st.gap == st.gap else ""
+            head += f", {st.binaries} binaries{gap}"
+    checks = (
+        f"min separation {ver.min_separation:.2f} m, min clearance {ver.min_clearance:.2f} m"
+        if ver.min_separation < float("inf")
+        else f"min clearance {ver.min_clearance:.2f} m"
+    )
+    verdict = "verified" if ver.ok else f"{len(ver.violations)} VIOLATIONS"
+    return (
+        f"{head}; makespan {r.makespan:.2f} s (bound {r.makespan_bound:.2f} s, "
+        f"x{r.makespan / r.makespan_bound:.3f}); {verdict}: {checks}"
     )
 
 
@@ -105,6 +130,18 @@ STAGES: tuple[Stage, ...] = (
         read=art.read_conflicts,
         summary=_summary_conflicts,
     ),
+    Stage(
+        name="schedule",
+        config_type=ScheduleConfig,
+        requires=("paths", "conflicts"),
+        compute=lambda scenario, cfg, inputs, progress: plan_schedule(
+            scenario, inputs["paths"], inputs["conflicts"], cfg
+        ),
+        write=art.write_schedule,
+        read=art.read_schedule,
+        summary=_summary_schedule,
+        volatile=("solver.json", "strategies.csv"),
+    ),
 )
 STAGE_NAMES = tuple(s.name for s in STAGES)
 _BY_NAME = {s.name: s for s in STAGES}
@@ -122,6 +159,19 @@ def stage_configs(overrides: list[str]) -> tuple[dict[str, Any], dict[str, dict[
     parsed = parse_overrides(overrides, sections)
     configs = {s.name: build_config(s.config_type, parsed.get(s.name, {}), s.name) for s in STAGES}
     return configs, parsed
+
+
+def _code_digest() -> str:
+    """SHA-256 of the package's own source: results made by other code are not reused."""
+    h = hashlib.sha256()
+    root = Path(__file__).resolve().parent
+    for path in sorted(root.rglob("*.py")):
+        h.update(str(path.relative_to(root)).encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+CODE_DIGEST = _code_digest()
 
 
 def _digest(obj: Any) -> str:
@@ -221,6 +271,7 @@ class Runner:
             {
                 "stage": stage.name,
                 "version": __version__,
+                "code": CODE_DIGEST,
                 "scenario": self.scenario.digest(),
                 "config": config_to_dict(self.configs[stage.name]),
                 "upstream": upstream,
@@ -293,7 +344,7 @@ class Runner:
         wall = time.perf_counter() - t0
         final = self.out_dir / stage.name
         with art.AtomicDir(final) as tmp:
-            stage.write(result, tmp)
+            stage.write(result, tmp, inputs)
             art.write_json(config_to_dict(cfg), tmp / "config.json")
             outputs = {f.name: art.sha256_file(f) for f in sorted(tmp.iterdir())}
             # The result hash covers what the stage computed, not how it was asked to.

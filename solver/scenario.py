@@ -32,14 +32,29 @@ MAX_GRID_CELLS = 50_000_000
 """Largest A* grid accepted. The grid keeps 5 bytes per cell (occupancy, edge mask) and a search
 24 more (cost, parent, heap position) plus 24 per queued cell, so this is at most about 2.6 GB."""
 
-TOP_KEYS = ("name", "description", "world", "safety", "drone_defaults", "obstacles", "drones")
+TOP_KEYS = (
+    "name",
+    "description",
+    "world",
+    "safety",
+    "drone_defaults",
+    "obstacles",
+    "drones",
+    "objective",
+)
+OBJECTIVES = ("makespan", "total_time", "sum_of_arrivals")
 REQUIRED_TOP = ("name", "world", "safety", "drones")
 WORLD_KEYS = ("bounds", "resolution", "dimension")
 BOUNDS_KEYS = ("min", "max")
 SAFETY_KEYS = ("obstacle_clearance", "separation")
-DRONE_FIELDS = ("v_max", "a_max", "earliest_departure")
+DRONE_FIELDS = ("v_max", "a_max", "earliest_departure", "latest_departure", "latest_arrival", "v_min")
 DRONE_KEYS = ("id", "start", "goal") + DRONE_FIELDS
-DRONE_FIELD_DEFAULTS: dict[str, float] = {"earliest_departure": 0.0}
+DRONE_FIELD_DEFAULTS: dict[str, float] = {
+    "earliest_departure": 0.0,
+    "latest_departure": math.inf,
+    "latest_arrival": math.inf,
+    "v_min": 0.0,
+}
 OBSTACLE_KEYS = {
     "cylinder": ("type", "center", "radius", "z_min", "z_max"),
     "box": ("type", "min", "max"),
@@ -68,6 +83,12 @@ class Drone:
     """Acceleration limit [m/s^2], > 0."""
     earliest_departure: float = 0.0
     """Earliest time the drone may leave its start [s], >= 0."""
+    latest_departure: float = math.inf
+    """Latest time the drone may leave its start [s]; +inf when unbounded."""
+    latest_arrival: float = math.inf
+    """Deadline for reaching the goal [s]; +inf when unbounded."""
+    v_min: float = 0.0
+    """Least speed while airborne [m/s]; 0 lets a multirotor slow down and hover."""
 
     def __post_init__(self) -> None:
         for field in ("start", "goal"):
@@ -102,6 +123,9 @@ class Scenario:
     """Obstacles in file order; their index is their name in messages."""
     drones: tuple[Drone, ...]
     """Drones in file order."""
+    objective: str = "makespan"
+    """What the schedule minimises: a name of :data:`OBJECTIVES` or a weighted mix
+    ``"makespan:1,total_time:0.1"`` (see :func:`parse_objective`)."""
 
     def __post_init__(self) -> None:
         for field in ("bounds_min", "bounds_max"):
@@ -135,6 +159,23 @@ class Scenario:
             else:
                 item = {"type": "sphere", "center": list(o.center[:k]), "radius": o.radius}
             obstacles.append(item)
+
+        def drone(d: Drone) -> dict[str, Any]:
+            out: dict[str, Any] = {
+                "id": d.id,
+                "start": pt(d.start),
+                "goal": pt(d.goal),
+                "v_max": d.v_max,
+                "a_max": d.a_max,
+                "earliest_departure": d.earliest_departure,
+            }
+            for key in ("latest_departure", "latest_arrival"):
+                if math.isfinite(getattr(d, key)):
+                    out[key] = getattr(d, key)
+            if d.v_min > 0:
+                out["v_min"] = d.v_min
+            return out
+
         return {
             "name": self.name,
             "description": self.description,
@@ -148,17 +189,8 @@ class Scenario:
                 "separation": self.separation,
             },
             "obstacles": obstacles,
-            "drones": [
-                {
-                    "id": d.id,
-                    "start": pt(d.start),
-                    "goal": pt(d.goal),
-                    "v_max": d.v_max,
-                    "a_max": d.a_max,
-                    "earliest_departure": d.earliest_departure,
-                }
-                for d in self.drones
-            ],
+            "drones": [drone(d) for d in self.drones],
+            "objective": self.objective,
         }
 
     def digest(self) -> str:
@@ -316,6 +348,8 @@ def parse_scenario(data: Any) -> Scenario:
         seen_ids[drone.id] = k
         drones.append(drone)
 
+    objective = parse_objective(data.get("objective", "makespan"), "objective", ScenarioError)
+
     scenario = Scenario(
         name=name,
         description=description.strip(),
@@ -327,11 +361,66 @@ def parse_scenario(data: Any) -> Scenario:
         separation=separation,
         obstacles=obstacles,
         drones=tuple(drones),
+        objective=objective,
     )
     for k, drone in enumerate(scenario.drones):
         for field in ("start", "goal"):
             _check_station(scenario, k, drone, field)
     return scenario
+
+
+def parse_objective(value: Any, where: str, error: type[Exception] = ScenarioError) -> str:
+    """Normalise an objective: a name, a mapping ``{name: weight}`` or ``"name:w,name:w"``.
+
+    Returns the canonical text: a bare name for a single objective of weight 1, otherwise
+    ``"name:w,..."`` in the order of :data:`OBJECTIVES`.
+
+    Raises
+    ------
+    error
+        For an unknown name, a weight that is not a positive finite number, or no term at all.
+    """
+    weights = objective_weights(value, where, error)
+    if len(weights) == 1 and next(iter(weights.values())) == 1.0:
+        return next(iter(weights))
+    return ",".join(f"{k}:{weights[k]:g}" for k in OBJECTIVES if k in weights)
+
+
+def objective_weights(value: Any, where: str, error: type[Exception] = ScenarioError) -> dict[str, float]:
+    """The weights ``{name: w}`` of an objective given in any form :func:`parse_objective` takes."""
+    if isinstance(value, str):
+        items: list[tuple[Any, Any]] = []
+        for part in value.split(","):
+            name, _, weight = part.strip().partition(":")
+            items.append((name.strip(), float(weight) if _is_float(weight) else (weight or 1.0)))
+    elif isinstance(value, dict):
+        items = list(value.items())
+    else:
+        raise error(
+            f"{where} must be one of {', '.join(OBJECTIVES)} or a mapping of weights, got {_type_name(value)}"
+        )
+    weights: dict[str, float] = {}
+    for name, weight in items:
+        if name not in OBJECTIVES:
+            close = difflib.get_close_matches(str(name), list(OBJECTIVES), n=1, cutoff=0.6)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise error(f"{where}: {name!r} is not an objective{hint}; objectives: {', '.join(OBJECTIVES)}")
+        if (
+            isinstance(weight, bool)
+            or not isinstance(weight, (int, float))
+            or not (math.isfinite(weight) and weight > 0)
+        ):
+            raise error(f"{where}: the weight of {name} must be a positive number, got {weight!r}")
+        weights[name] = float(weight)
+    return weights
+
+
+def _is_float(text: str) -> bool:
+    try:
+        float(text)
+    except ValueError:
+        return False
+    return True
 
 
 def _check_station(scenario: Scenario, k: int, drone: Drone, field: str) -> None:
@@ -449,7 +538,7 @@ def _point(value: Any, dimension: int, where: str) -> NDArray[np.float64]:
 
 
 def _drone_number(key: str, value: Any, where: str) -> float:
-    if key == "earliest_departure":
+    if key in ("earliest_departure", "latest_departure", "latest_arrival", "v_min"):
         return _number(value, f"{where}.{key}", nonneg=True)
     return _number(value, f"{where}.{key}", positive=True)
 
@@ -524,6 +613,20 @@ def _drone(item: Any, k: int, dimension: int, defaults: dict) -> Drone:
             values[field] = DRONE_FIELD_DEFAULTS[field]
         else:
             raise ScenarioError(f"missing key {where}.{field} (set it here or in drone_defaults)")
+    if values["latest_departure"] < values["earliest_departure"]:
+        raise ScenarioError(
+            f"{where}: latest_departure {values['latest_departure']:g} s is before "
+            f"earliest_departure {values['earliest_departure']:g} s"
+        )
+    if values["latest_arrival"] <= values["earliest_departure"]:
+        raise ScenarioError(
+            f"{where}: latest_arrival {values['latest_arrival']:g} s is not after "
+            f"earliest_departure {values['earliest_departure']:g} s"
+        )
+    if values["v_min"] >= values["v_max"]:
+        raise ScenarioError(
+            f"{where}: v_min {values['v_min']:g} m/s is not below v_max {values['v_max']:g} m/s"
+        )
     return Drone(id=ident, start=start, goal=goal, **values)
 
 

@@ -1,0 +1,708 @@
+"""Stage ``schedule``: when each drone passes each point of its fixed path.
+
+**Key points.** Drone ``i``'s key points are its waypoints and every boundary of its conflict
+boxes (``a1``, ``a2`` as the box's first drone, ``b1``, ``b2`` as its second), sorted by arc
+length ``s_{i,0} = 0 < ... < s_{i,n} = L_i``. The decision variables are the times
+``t_{i,k}``; between consecutive key points the drone flies straight at constant speed, so
+``t_{i,0}`` is its departure and ``t_{i,n}`` its arrival.
+
+**Constraints** of the MILP:
+
+* speed: ``t_{i,k+1} - t_{i,k} >= (s_{i,k+1} - s_{i,k}) / v_max`` (and ``<= .../v_min`` when
+  the drone has a least speed); a multirotor may slow down, so by default there is no upper
+  bound;
+* acceleration (reachability from and to rest under ``a_max``):
+  ``t_{i,k} - t_{i,0} >= tau(s_{i,k})``, ``t_{i,n} - t_{i,k} >= tau(L_i - s_{i,k})`` and
+  ``t_{i,n} - t_{i,0} >= T(L_i)``, with ``tau(s) = s / v + v / (2 a)`` (``sqrt(2 s / a)`` on the
+  accelerating part) and the rest-to-rest trapezoid time ``T(L) = L / v + v / a`` (``2
+  sqrt(L / a)`` for short paths). These are necessary conditions; the trajectory stage makes
+  and verifies the smooth motion;
+* windows: ``earliest_departure <= t_{i,0} <= latest_departure``, ``t_{i,n} <= latest_arrival``;
+* every box ``b`` of pair ``(i, j)``, with binary ``y_b`` (1: i passes first) and buffer
+  ``tau_b >= 0``::
+
+      t_i(a2) + tau_b - t_j(b1) <= M1_b (1 - y_b)
+      t_j(b2) + tau_b - t_i(a1) <= M2_b y_b
+
+  with ``M1_b = ub(t_i(a2)) + tau_b - lb(t_j(b1))`` and ``M2_b`` alike, from the variables'
+  own bounds. Those bounds come from the horizon ``H = max(latest departure, deadline or
+  earliest departure) + sum_i (T(L_i) + tau_b)``, within which the drones can always fly one
+  after another: ``lb(t_{i,k}) = e_i + tau(s_{i,k})``, ``ub(t_{i,k}) = H - tau(L_i - s_{i,k})``.
+
+**Objectives**: ``makespan`` ``max_i t_{i,n}``, ``total_time`` ``sum_i (t_{i,n} - t_{i,0})``,
+``sum_of_arrivals`` ``sum_i t_{i,n}``, or a weighted sum. Ties are broken lexicographically:
+with the passing orders fixed and the objective held at its optimum, an LP moves every key time
+as early as it can go, so the timetable is unique (deterministic) and drones fly early and wait
+last.
+
+**Strategies**: ``milp`` (the model above), ``prioritized`` (drones in priority order, each
+solved with the earlier ones fixed: the least delay that clears their boxes), ``none``
+(everyone leaves at its earliest departure at full speed; shows what goes wrong).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import pulp
+from numpy.typing import NDArray
+
+from ..errors import ConfigError, InfeasibleError
+from ..scenario import OBJECTIVES, Scenario, objective_weights, parse_objective
+from ..verify import Motion, Verification, min_time_from_rest, rest_to_rest_time, verify
+from .conflicts import ConflictSet
+from .paths import PathSet
+
+FloatArray = NDArray[np.float64]
+STRATEGIES = ("milp", "prioritized", "none")
+_KEY_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class ScheduleConfig:
+    """Settings of the ``schedule`` stage."""
+
+    strategy: Literal["milp", "prioritized", "none"] = "milp"
+    """How the timetable is decided (see the module docstring)."""
+    objective: str = ""
+    """Empty: the scenario's ``objective`` (makespan by default); otherwise ``makespan``,
+    ``total_time``, ``sum_of_arrivals`` or a weighted mix such as ``makespan:1,total_time:0.1``."""
+    buffer: float = 0.0
+    """Time buffer ``tau_b`` between one drone leaving a box and the other entering it [s]."""
+    solver: Literal["highs", "cbc"] = "highs"
+    """MILP solver: HiGHS (through highspy) or CBC (bundled with PuLP)."""
+    time_limit: float = 60.0
+    """Solver time limit per solve [s]; at the limit the best timetable found is used, and said."""
+    mip_gap: float = 1e-4
+    """Relative MIP gap at which the solver stops."""
+    priority: Literal["length", "order"] = "length"
+    """Order of the prioritized strategy: decreasing path length, or scenario order."""
+    compare: bool = True
+    """Also compute the other strategies for the comparison table (``strategies.csv``)."""
+
+    def __post_init__(self) -> None:
+        if self.objective:
+            object.__setattr__(
+                self, "objective", parse_objective(self.objective, "schedule.objective", ConfigError)
+            )
+        if not (self.buffer >= 0 and math.isfinite(self.buffer)):
+            raise ConfigError(f"schedule.buffer must be >= 0, got {self.buffer}")
+        if not (self.time_limit > 0 and math.isfinite(self.time_limit)):
+            raise ConfigError(f"schedule.time_limit must be positive, got {self.time_limit}")
+        if not 0 <= self.mip_gap < 1:
+            raise ConfigError(f"schedule.mip_gap must be in [0, 1), got {self.mip_gap}")
+
+
+@dataclass(frozen=True)
+class Timetable:
+    """Times at every key point of every drone, in scenario order."""
+
+    drone_ids: tuple[str, ...]
+    s: tuple[FloatArray, ...]
+    """Per drone, (n_k,) [m] arc length of each key point, from 0 to the path length."""
+    t: tuple[FloatArray, ...]
+    """Per drone, (n_k,) [s] time at each key point, strictly increasing."""
+    points: tuple[FloatArray, ...]
+    """Per drone, (n_k, 3) [m] position of each key point."""
+
+    def __post_init__(self) -> None:
+        for s, t, p in zip(self.s, self.t, self.points):
+            if not (s.shape == t.shape and p.shape == (len(s), 3) and len(s) >= 2):
+                raise ValueError("Timetable: s (n,), t (n,) and points (n, 3) per drone")
+
+    @property
+    def departures(self) -> FloatArray:
+        return np.array([t[0] for t in self.t])
+
+    @property
+    def arrivals(self) -> FloatArray:
+        return np.array([t[-1] for t in self.t])
+
+    def motions(self) -> list[Motion]:
+        return [Motion(d, t, p) for d, t, p in zip(self.drone_ids, self.t, self.points)]
+
+
+@dataclass(frozen=True)
+class SolverStats:
+    """How the timetable was found."""
+
+    strategy: str
+    solver: str
+    """``highs``, ``cbc`` or ``-`` (no solver)."""
+    status: str
+    """``optimal``, ``time_limit`` (best found at the limit), ``feasible`` or ``infeasible``."""
+    objective: float
+    """Objective value, tie-break term excluded [s]."""
+    best_bound: float
+    """Solver's best bound on the objective [s]; NaN where the solver does not report it."""
+    gap: float
+    """Relative gap ``(objective - bound) / objective``; NaN where unknown."""
+    solve_time_s: float
+    variables: int
+    binaries: int
+    constraints: int
+    solves: int
+    """Number of MILP solves (one per drone for ``prioritized``)."""
+
+
+@dataclass(frozen=True)
+class StrategyRow:
+    """One row of the strategy comparison."""
+
+    strategy: str
+    makespan: float
+    total_time: float
+    sum_of_arrivals: float
+    delay_over_bound: float
+    """Makespan minus its lower bound [s]."""
+    solve_time_s: float
+    separation_violations: int
+    clearance_violations: int
+    min_separation: float
+    status: str
+
+
+@dataclass(frozen=True)
+class ScheduleResult:
+    """Output of the ``schedule`` stage."""
+
+    timetable: Timetable
+    objective: str
+    """The canonical objective that was minimised."""
+    box_first: NDArray[np.int8]
+    """(n_boxes,) 1: drone i passes first, -1: drone j first, 0: undecided (strategy none)."""
+    box_slack: FloatArray
+    """(n_boxes,) [s] slack of the chosen side's constraint (negative: violated)."""
+    lower_bounds: FloatArray
+    """(n_drones,) [s] least flight time ``T(L_i)`` of each drone's own path."""
+    earliest: FloatArray
+    """(n_drones,) [s] earliest departures."""
+    stats: SolverStats
+    verification: Verification
+    comparison: tuple[StrategyRow, ...] = field(default=())
+
+    @property
+    def makespan(self) -> float:
+        return float(self.timetable.arrivals.max())
+
+    @property
+    def makespan_bound(self) -> float:
+        """Lower bound of the makespan, ``max_i (e_i + T(L_i))`` [s]."""
+        return float(np.max(self.earliest + self.lower_bounds))
+
+
+# ----------------------------------------------------------------------------------------------
+# Key points
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Keys:
+    s: tuple[FloatArray, ...]
+    points: tuple[FloatArray, ...]
+    box_keys: NDArray[np.int64]
+    """(n_boxes, 4) key indices of a1, a2 (on drone i) and b1, b2 (on drone j)."""
+
+
+def _key_points(paths: PathSet, conflicts: ConflictSet) -> _Keys:
+    n = len(paths.drone_ids)
+    arcs = []
+    for w in paths.waypoints:
+        arcs.append(np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(w, axis=0), axis=1))]))
+    wanted: list[list[float]] = [list(a) for a in arcs]
+    for (i, j), a, b in zip(conflicts.pairs, conflicts.a, conflicts.b):
+        wanted[i] += [float(a[0]), float(a[1])]
+        wanted[j] += [float(b[0]), float(b[1])]
+    s_all, p_all = [], []
+    for k in range(n):
+        length = arcs[k][-1]
+        vals = np.clip(np.array(wanted[k]), 0.0, length)
+        vals = np.unique(vals)
+        keep = np.r_[True, np.diff(vals) > _KEY_TOL]
+        vals = vals[keep]
+        vals[-1] = length
+        if len(vals) < 2:
+            vals = np.array([0.0, length])
+        s_all.append(vals)
+        p_all.append(_point_at(paths.waypoints[k], arcs[k], vals))
+    box_keys = np.zeros((len(conflicts), 4), dtype=np.int64)
+    for b, ((i, j), a, bb) in enumerate(zip(conflicts.pairs, conflicts.a, conflicts.b)):
+        box_keys[b] = [
+            _nearest(s_all[i], a[0]),
+            _nearest(s_all[i], a[1]),
+            _nearest(s_all[j], bb[0]),
+            _nearest(s_all[j], bb[1]),
+        ]
+    return _Keys(tuple(s_all), tuple(p_all), box_keys)
+
+
+def _nearest(values: FloatArray, x: float) -> int:
+    return int(np.argmin(np.abs(values - x)))
+
+
+def _point_at(waypoints: FloatArray, arcs: FloatArray, s: FloatArray) -> FloatArray:
+    """Positions (k, 3) at arc lengths ``s`` along a polyline; waypoints are hit exactly."""
+    out = np.stack([np.interp(s, arcs, waypoints[:, c]) for c in range(3)], axis=1)
+    for idx, value in enumerate(s):
+        hit = np.flatnonzero(np.abs(arcs - value) <= _KEY_TOL)
+        if hit.size:
+            out[idx] = waypoints[hit[0]]
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# The model
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass
+class _Problem:
+    scenario: Scenario
+    keys: _Keys
+    conflicts: ConflictSet
+    cfg: ScheduleConfig
+    weights: dict[str, float]
+    lengths: FloatArray
+    lower_bounds: FloatArray
+    horizon: float
+
+
+def _problem(scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig) -> _Problem:
+    keys = _key_points(paths, conflicts)
+    lengths = np.array([s[-1] for s in keys.s])
+    lbs = np.array([rest_to_rest_time(L, d.v_max, d.a_max) for L, d in zip(lengths, scenario.drones)])
+    start = max(
+        [d.earliest_departure for d in scenario.drones]
+        + [d.latest_departure for d in scenario.drones if math.isfinite(d.latest_departure)]
+        + [d.latest_arrival for d in scenario.drones if math.isfinite(d.latest_arrival)]
+    )
+    horizon = start + float(np.sum(lbs)) + cfg.buffer * len(scenario.drones) + 1.0
+    objective = cfg.objective or scenario.objective
+    return _Problem(
+        scenario,
+        keys,
+        conflicts,
+        cfg,
+        objective_weights(objective, "objective"),
+        lengths,
+        lbs,
+        horizon,
+    )
+
+
+def _bounds(prob: _Problem, i: int) -> tuple[FloatArray, FloatArray]:
+    d = prob.scenario.drones[i]
+    s = prob.keys.s[i]
+    L = prob.lengths[i]
+    lo = d.earliest_departure + min_time_from_rest(s, d.v_max, d.a_max)
+    hi = prob.horizon - min_time_from_rest(L - s, d.v_max, d.a_max)
+    if math.isfinite(d.latest_departure):
+        hi = np.minimum(hi, d.latest_departure + (s / d.v_min if d.v_min > 0 else np.inf))
+        hi[0] = min(hi[0], d.latest_departure)
+    if math.isfinite(d.latest_arrival):
+        hi = np.minimum(hi, d.latest_arrival - min_time_from_rest(L - s, d.v_max, d.a_max))
+    return lo, hi
+
+
+def _solve_milp(
+    prob: _Problem,
+    free: list[int],
+    fixed: dict[int, FloatArray],
+    objective_drones: list[int] | None = None,
+) -> tuple[dict[int, FloatArray], NDArray[np.int8], SolverStats]:
+    """Build and solve the MILP for the drones in ``free``, with ``fixed`` timetables as data.
+
+    Boxes between two fixed drones are ignored (already decided); boxes between a free and a
+    fixed drone constrain the free one only.
+    """
+    cfg = prob.cfg
+    scenario = prob.scenario
+    model = pulp.LpProblem("schedule", pulp.LpMinimize)
+    tvar: dict[int, list] = {}
+    lbs: dict[int, FloatArray] = {}
+    ubs: dict[int, FloatArray] = {}
+    for i in free:
+        lo, hi = _bounds(prob, i)
+        if np.any(lo > hi + 1e-9):
+            d = scenario.drones[i]
+            raise InfeasibleError(
+                f"drone {d.id}: even flying alone at full speed it cannot meet its window "
+                f"(earliest departure {d.earliest_departure:g} s, least flight time "
+                f"{prob.lower_bounds[i]:.2f} s, latest_departure {d.latest_departure:g} s, "
+                f"latest_arrival {d.latest_arrival:g} s)",
+                status="infeasible",
+            )
+        lbs[i], ubs[i] = lo, np.maximum(hi, lo)
+        tvar[i] = [
+            model.add_variable(f"t_{i}_{k}", lowBound=float(lo[k]), upBound=float(ubs[i][k]))
+            for k in range(len(lo))
+        ]
+        d = scenario.drones[i]
+        s = prob.keys.s[i]
+        L = prob.lengths[i]
+        t = tvar[i]
+        for k in range(len(s) - 1):
+            ds = float(s[k + 1] - s[k])
+            model += t[k + 1] - t[k] >= ds / d.v_max, f"speed_{i}_{k}"
+            if d.v_min > 0:
+                model += t[k + 1] - t[k] <= ds / d.v_min, f"minspeed_{i}_{k}"
+        tin = min_time_from_rest(s, d.v_max, d.a_max)
+        tout = min_time_from_rest(L - s, d.v_max, d.a_max)
+        for k in range(1, len(s) - 1):
+            model += t[k] - t[0] >= float(tin[k]), f"from_rest_{i}_{k}"
+            model += t[-1] - t[k] >= float(tout[k]), f"to_rest_{i}_{k}"
+        model += t[-1] - t[0] >= float(prob.lower_bounds[i]), f"rest_to_rest_{i}"
+
+    def time_of(i: int, k: int):
+        return tvar[i][k] if i in tvar else float(fixed[i][k])
+
+    def bound_of(i: int, k: int, upper: bool) -> float:
+        if i in tvar:
+            return float(ubs[i][k] if upper else lbs[i][k])
+        return float(fixed[i][k])
+
+    n_boxes = len(prob.conflicts)
+    binaries: dict[int, pulp.LpVariable] = {}
+    tau = cfg.buffer
+    for b in range(n_boxes):
+        i, j = (int(x) for x in prob.conflicts.pairs[b])
+        if i not in tvar and j not in tvar:
+            continue
+        if i not in tvar and i not in fixed or j not in tvar and j not in fixed:
+            continue  # a drone not scheduled yet (prioritized): its boxes come later
+        a1, a2, b1, b2 = (int(x) for x in prob.keys.box_keys[b])
+        y = model.add_variable(f"y_{b}", cat=pulp.LpBinary)
+        binaries[b] = y
+        m1 = bound_of(i, a2, True) + tau - bound_of(j, b1, False)
+        m2 = bound_of(j, b2, True) + tau - bound_of(i, a1, False)
+        model += time_of(i, a2) + tau - time_of(j, b1) <= max(m1, 0.0) * (1 - y), f"box_{b}_i_first"
+        model += time_of(j, b2) + tau - time_of(i, a1) <= max(m2, 0.0) * y, f"box_{b}_j_first"
+
+    who = free if objective_drones is None else objective_drones
+    terms = []
+    w = prob.weights
+    if "makespan" in w:
+        cmax = model.add_variable("makespan", lowBound=0)
+        for i in who:
+            model += cmax >= tvar[i][-1], f"makespan_{i}"
+        terms.append(w["makespan"] * cmax)
+    if "total_time" in w:
+        terms.append(w["total_time"] * pulp.lpSum(tvar[i][-1] - tvar[i][0] for i in who))
+    if "sum_of_arrivals" in w:
+        terms.append(w["sum_of_arrivals"] * pulp.lpSum(tvar[i][-1] for i in who))
+    primary = pulp.lpSum(terms)
+    model += primary
+
+    def make_solver():
+        if cfg.solver == "highs":
+            _silence_highs_banner()
+            return pulp.HiGHS(msg=False, timeLimit=cfg.time_limit, gapRel=cfg.mip_gap, threads=1)
+        return pulp.PULP_CBC_CMD(msg=False, timeLimit=cfg.time_limit, gapRel=cfg.mip_gap, threads=1)
+
+    t0 = time.perf_counter()
+    model.solve(make_solver())
+    elapsed = time.perf_counter() - t0
+
+    status, bound = _status(model, cfg.solver)
+    if status == "infeasible" or status == "no_solution":
+        deadlines = [
+            f"{scenario.drones[i].id} (latest_departure {scenario.drones[i].latest_departure:g} s, "
+            f"latest_arrival {scenario.drones[i].latest_arrival:g} s)"
+            for i in free
+            if math.isfinite(scenario.drones[i].latest_arrival)
+            or math.isfinite(scenario.drones[i].latest_departure)
+        ]
+        if status == "no_solution":
+            raise InfeasibleError(
+                f"no timetable found within schedule.time_limit {cfg.time_limit:g} s "
+                f"({cfg.solver}); raise the limit or use schedule.strategy=prioritized",
+                status=status,
+            )
+        raise InfeasibleError(
+            "no timetable keeps every pair out of its conflict boxes within the deadlines of "
+            + (", ".join(deadlines) if deadlines else "the drones (check the time windows)"),
+            status=status,
+        )
+    n_vars, n_cons = len(model.variables()), model.numConstraints()
+    # Second, lexicographic pass: with the passing orders fixed and the objective held at the
+    # value found, move every key time as early as it can go (sum of all times, an LP). This
+    # makes the timetable unique, hence deterministic, and has drones fly early and wait last.
+    value = float(pulp.value(primary))
+    for y in binaries.values():
+        y.lowBound = y.upBound = round(y.value() or 0.0)
+    model += primary <= value + 1e-7 * max(1.0, abs(value)), "hold_objective"
+    model.setObjective(pulp.lpSum(v for i in free for v in tvar[i]))
+    t0 = time.perf_counter()
+    model.solve(make_solver())
+    elapsed += time.perf_counter() - t0
+    if _status(model, cfg.solver)[0] not in ("optimal", "feasible", "time_limit"):
+        raise InfeasibleError(
+            f"the tie-breaking pass of the {cfg.solver} solve failed (status {pulp.LpStatus[model.status]})",
+            status="solver_error",
+        )
+    times = {i: np.array([v.value() for v in tvar[i]], dtype=float) for i in free}
+    for i in free:
+        # Solver round-off can put a time a hair outside its bounds or order; restore both.
+        times[i] = np.clip(times[i], lbs[i], ubs[i])
+    first = np.zeros(n_boxes, dtype=np.int8)
+    for b, y in binaries.items():
+        first[b] = 1 if (y.value() or 0.0) > 0.5 else -1
+    objective = _objective_value(prob, {**fixed, **times}, who)
+    gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
+    stats = SolverStats(
+        strategy=cfg.strategy,
+        solver=cfg.solver,
+        status=status,
+        objective=objective,
+        best_bound=bound,
+        gap=max(gap, 0.0) if math.isfinite(gap) else gap,
+        solve_time_s=elapsed,
+        variables=n_vars,
+        binaries=len(binaries),
+        constraints=n_cons,
+        solves=1,
+    )
+    return times, first, stats
+
+
+_BANNER_DONE = False
+
+
+def _silence_highs_banner() -> None:
+    """HiGHS prints a copyright banner on stdout when its first instance is built, whatever the
+    options; build that first instance with file descriptor 1 pointed at /dev/null."""
+    global _BANNER_DONE
+    if _BANNER_DONE:
+        return
+    import os
+    import sys
+
+    import highspy
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    _BANNER_DONE = True
+
+
+def _status(model: pulp.LpProblem, solver: str) -> tuple[str, float]:
+    """(status, best bound) after a solve."""
+    if solver == "highs":
+        import highspy
+
+        h = model.solverModel
+        ms = h.getModelStatus()
+        info = h.getInfo()
+        has_solution = info.primal_solution_status == 2
+        bound = float(info.mip_dual_bound) if info.mip_node_count >= 0 else math.nan
+        if ms == highspy.HighsModelStatus.kOptimal:
+            return "optimal", bound
+        if ms in (highspy.HighsModelStatus.kInfeasible, highspy.HighsModelStatus.kUnboundedOrInfeasible):
+            return "infeasible", math.nan
+        if ms == highspy.HighsModelStatus.kTimeLimit:
+            return ("time_limit" if has_solution else "no_solution"), bound
+        return ("feasible" if has_solution else "no_solution"), bound
+    status = pulp.LpStatus[model.status]
+    if model.sol_status == pulp.LpSolutionOptimal:
+        return "optimal", math.nan
+    if model.sol_status == pulp.LpSolutionIntegerFeasible:
+        return "time_limit", math.nan
+    if status == "Infeasible":
+        return "infeasible", math.nan
+    return "no_solution", math.nan
+
+
+def _objective_value(prob: _Problem, times: dict[int, FloatArray], who: list[int]) -> float:
+    arr = np.array([times[i][-1] for i in who])
+    dep = np.array([times[i][0] for i in who])
+    w = prob.weights
+    return float(
+        w.get("makespan", 0.0) * arr.max()
+        + w.get("total_time", 0.0) * (arr - dep).sum()
+        + w.get("sum_of_arrivals", 0.0) * arr.sum()
+    )
+
+
+def _full_speed(prob: _Problem, i: int) -> FloatArray:
+    """Times at the key points of drone i flying its fastest rest-to-rest profile from e_i."""
+    d = prob.scenario.drones[i]
+    s = prob.keys.s[i]
+    L = prob.lengths[i]
+    T = prob.lower_bounds[i]
+    rel = np.maximum(min_time_from_rest(s, d.v_max, d.a_max), T - min_time_from_rest(L - s, d.v_max, d.a_max))
+    rel[0], rel[-1] = 0.0, T
+    return d.earliest_departure + np.maximum.accumulate(rel)
+
+
+# ----------------------------------------------------------------------------------------------
+# Strategies
+# ----------------------------------------------------------------------------------------------
+
+
+def _priority(prob: _Problem) -> list[int]:
+    n = len(prob.scenario.drones)
+    if prob.cfg.priority == "order":
+        return list(range(n))
+    return sorted(range(n), key=lambda i: (-prob.lengths[i], prob.scenario.drones[i].id))
+
+
+def _run_strategy(
+    prob: _Problem, strategy: str
+) -> tuple[dict[int, FloatArray], NDArray[np.int8], SolverStats]:
+    n = len(prob.scenario.drones)
+    cfg = prob.cfg
+    if strategy == "none":
+        times = {i: _full_speed(prob, i) for i in range(n)}
+        stats = SolverStats(
+            "none",
+            "-",
+            "feasible",
+            _objective_value(prob, times, list(range(n))),
+            math.nan,
+            math.nan,
+            0.0,
+            0,
+            0,
+            0,
+            0,
+        )
+        return times, np.zeros(len(prob.conflicts), dtype=np.int8), stats
+    if strategy == "milp":
+        return _solve_milp(prob, list(range(n)), {})
+    fixed: dict[int, FloatArray] = {}
+    first = np.zeros(len(prob.conflicts), dtype=np.int8)
+    total_time, worst, variables, binaries, constraints = 0.0, "optimal", 0, 0, 0
+    for i in _priority(prob):
+        times, chosen, stats = _solve_milp(prob, [i], fixed, objective_drones=[i])
+        fixed[i] = times[i]
+        first = np.where(chosen != 0, chosen, first)
+        total_time += stats.solve_time_s
+        variables += stats.variables
+        binaries += stats.binaries
+        constraints += stats.constraints
+        if stats.status != "optimal":
+            worst = stats.status
+    stats = SolverStats(
+        "prioritized",
+        cfg.solver,
+        worst,
+        _objective_value(prob, fixed, list(range(n))),
+        math.nan,
+        math.nan,
+        total_time,
+        variables,
+        binaries,
+        constraints,
+        n,
+    )
+    return fixed, first, stats
+
+
+def plan_schedule(
+    scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig
+) -> ScheduleResult:
+    """Timetable of every drone that keeps every pair out of its conflict boxes.
+
+    Raises
+    ------
+    InfeasibleError
+        When no timetable meets the deadlines (names the drones and their deadlines), or when
+        the solver finds none within its time limit.
+    """
+    prob = _problem(scenario, paths, conflicts, cfg)
+    times, first, stats = _run_strategy(prob, cfg.strategy)
+    table = _timetable(prob, times)
+    check = verify(scenario, table.motions())
+    if cfg.strategy != "none" and not check.ok:
+        kind, drone, other, t, x, y, z, value, limit = check.violations[0]
+        raise InfeasibleError(
+            f"the {cfg.strategy} timetable failed verification ({len(check.violations)} "
+            f"violations); first: {kind} of drone {drone}{' and ' + other if other else ''} at "
+            f"t = {t:.2f} s near ({x:.1f}, {y:.1f}, {z:.1f}): {value:.3f} against {limit:.3f}",
+            status="unverified",
+        )
+    slack = _slack(prob, times, first)
+    comparison = []
+    if cfg.compare:
+        for strategy in STRATEGIES:
+            if strategy == cfg.strategy:
+                t_s, st, ver = times, stats, check
+            else:
+                t_s, _, st = _run_strategy(prob, strategy)
+                ver = verify(scenario, _timetable(prob, t_s).motions())
+            comparison.append(_row(prob, strategy, t_s, st, ver))
+    objective = cfg.objective or scenario.objective
+    return ScheduleResult(
+        timetable=table,
+        objective=objective,
+        box_first=first,
+        box_slack=slack,
+        lower_bounds=prob.lower_bounds,
+        earliest=np.array([d.earliest_departure for d in scenario.drones]),
+        stats=stats,
+        verification=check,
+        comparison=tuple(comparison),
+    )
+
+
+def _timetable(prob: _Problem, times: dict[int, FloatArray]) -> Timetable:
+    ts = []
+    for i in range(len(prob.scenario.drones)):
+        t = times[i].copy()
+        d = prob.scenario.drones[i]
+        s = prob.keys.s[i]
+        # Enforce the speed limit exactly against solver round-off (a forward pass only ever
+        # delays, and the shift is at the 1e-9 s level).
+        for k in range(len(t) - 1):
+            t[k + 1] = max(t[k + 1], t[k] + (s[k + 1] - s[k]) / d.v_max)
+        ts.append(t)
+    return Timetable(prob.scenario.drone_ids, prob.keys.s, tuple(ts), prob.keys.points)
+
+
+def _slack(prob: _Problem, times: dict[int, FloatArray], first: NDArray[np.int8]) -> FloatArray:
+    out = np.zeros(len(prob.conflicts))
+    tau = prob.cfg.buffer
+    for b in range(len(prob.conflicts)):
+        i, j = (int(x) for x in prob.conflicts.pairs[b])
+        a1, a2, b1, b2 = (int(x) for x in prob.keys.box_keys[b])
+        i_first = times[j][b1] - (times[i][a2] + tau)
+        j_first = times[i][a1] - (times[j][b2] + tau)
+        if first[b] == 1:
+            out[b] = i_first
+        elif first[b] == -1:
+            out[b] = j_first
+        else:
+            out[b] = max(i_first, j_first)
+    return out
+
+
+def _row(prob: _Problem, strategy: str, times: dict[int, FloatArray], stats: SolverStats, ver: Verification):
+    n = len(prob.scenario.drones)
+    arr = np.array([times[i][-1] for i in range(n)])
+    dep = np.array([times[i][0] for i in range(n)])
+    bound = float(np.max(np.array([d.earliest_departure for d in prob.scenario.drones]) + prob.lower_bounds))
+    return StrategyRow(
+        strategy=strategy,
+        makespan=float(arr.max()),
+        total_time=float((arr - dep).sum()),
+        sum_of_arrivals=float(arr.sum()),
+        delay_over_bound=float(arr.max() - bound),
+        solve_time_s=stats.solve_time_s,
+        separation_violations=ver.count("separation"),
+        clearance_violations=ver.count("clearance"),
+        min_separation=ver.min_separation,
+        status=stats.status,
+    )
+
+
+__all__ = ["OBJECTIVES", "STRATEGIES", "ScheduleConfig", "ScheduleResult", "plan_schedule"]

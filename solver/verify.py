@@ -1,0 +1,250 @@
+"""Continuous-time verification of timed motions: separation, clearance and limits.
+
+Any stage that emits motion hands it here as :class:`Motion` objects: positions at increasing
+times with straight-line, constant-velocity motion in between (a timetable is exactly that;
+densely sampled smooth trajectories are that to within their sampling). The checks are:
+
+* **Separation**, exact for piecewise-linear motion: on every common time interval
+  ``[tau_k, tau_{k+1}]`` of two drones the relative position ``r(t) = r_k + (t - tau_k) w`` is
+  linear, so ``min |r(t)|`` is in closed form at ``t* = clip(tau_k - r_k . w / |w|^2)``. Only
+  while both drones are airborne, from departure to arrival; a drone that lands at the instant
+  another takes off does not meet it.
+* **Clearance**, exact per straight piece (segment-to-obstacle distance,
+  :func:`solver.geometry.segment_clearance`).
+* **Speed** ``|v| <= v_max`` (and ``>= v_min`` when set) per piece, or at the samples when
+  velocities are given.
+* **Acceleration** ``|a| <= a_max`` at the samples when accelerations are given; for a
+  piecewise-linear timetable, whose speed jumps at its key points, the check is the
+  reachability condition the schedule model imposes: from rest, arc length ``s`` takes at least
+  ``tau(s)`` (:func:`min_time_from_rest`), and the rest of the path as long again to stop.
+
+Every failure becomes a row of the violation table (kind, drones, time, place, value, limit).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .geometry import segment_clearance
+from .scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+TOLERANCE = 1e-6
+"""Absolute tolerance [m, m/s, s] of every check: rounding, not a safety margin."""
+
+
+@dataclass(frozen=True)
+class Motion:
+    """Timed motion of one drone: straight lines at constant velocity between samples."""
+
+    drone: str
+    """Drone id."""
+    t: FloatArray
+    """(n,) [s] strictly increasing; ``t[0]`` departure, ``t[-1]`` arrival."""
+    p: FloatArray
+    """(n, 3) [m] positions."""
+    v: FloatArray | None = None
+    """(n, 3) [m/s] velocities at the samples (smooth trajectories), or None."""
+    a: FloatArray | None = None
+    """(n, 3) [m/s^2] accelerations at the samples, or None."""
+
+    def __post_init__(self) -> None:
+        n = len(self.t)
+        if n < 2 or np.shape(self.p) != (n, 3):
+            raise ValueError(f"Motion {self.drone}: need t (n >= 2,) and p (n, 3)")
+        if np.any(np.diff(self.t) <= 0):
+            raise ValueError(f"Motion {self.drone}: times must increase strictly")
+        for name in ("v", "a"):
+            value = getattr(self, name)
+            if value is not None and np.shape(value) != (n, 3):
+                raise ValueError(f"Motion {self.drone}: {name} must have shape ({n}, 3)")
+
+    def position(self, t: FloatArray) -> FloatArray:
+        """Positions (k, 3) at times (k,) inside ``[t[0], t[-1]]`` (linear interpolation)."""
+        return np.stack([np.interp(t, self.t, self.p[:, k]) for k in range(3)], axis=1)
+
+
+VIOLATION_COLUMNS = ("kind", "drone", "other", "t", "x", "y", "z", "value", "limit")
+
+
+@dataclass(frozen=True)
+class Verification:
+    """What the verifier found."""
+
+    min_separation: float
+    """Least distance of two airborne drones [m] (+inf with one drone)."""
+    min_separation_pair: tuple[str, str] | None
+    min_separation_time: float
+    """[s]"""
+    min_clearance: float
+    """Least obstacle clearance of any airborne position [m] (+inf without obstacles)."""
+    min_clearance_drone: str | None
+    max_speed_ratio: float
+    """Largest ``|v| / v_max``."""
+    max_accel_ratio: float
+    """Largest ``|a| / a_max``; NaN for piecewise-linear motion (checked by reachability)."""
+    violations: tuple[tuple, ...]
+    """Rows ``(kind, drone, other, t, x, y, z, value, limit)``; kind is ``separation``,
+    ``clearance``, ``speed``, ``min_speed`` or ``acceleration``."""
+
+    @property
+    def ok(self) -> bool:
+        return not self.violations
+
+    def count(self, kind: str) -> int:
+        return sum(1 for row in self.violations if row[0] == kind)
+
+
+def min_time_from_rest(s: FloatArray, v_max: float, a_max: float) -> FloatArray:
+    """Least time to cover arc length ``s`` from rest under ``|v| <= v_max``, ``|a| <= a_max``.
+
+    ``tau(s) = sqrt(2 s / a)`` for ``s <= v^2 / (2 a)``, else ``s / v + v / (2 a)``.
+    """
+    s = np.maximum(np.asarray(s, dtype=float), 0.0)
+    knee = v_max * v_max / (2.0 * a_max)
+    return np.where(s <= knee, np.sqrt(2.0 * s / a_max), s / v_max + v_max / (2.0 * a_max))
+
+
+def rest_to_rest_time(length: float, v_max: float, a_max: float) -> float:
+    """Least time to fly ``length`` from rest to rest (trapezoid or triangle speed profile).
+
+    ``T(L) = L / v + v / a`` for ``L >= v^2 / a``, else ``2 sqrt(L / a)``.
+    """
+    if length >= v_max * v_max / a_max:
+        return length / v_max + v_max / a_max
+    return 2.0 * math.sqrt(max(length, 0.0) / a_max)
+
+
+def verify(scenario: Scenario, motions: list[Motion], piecewise_linear: bool = True) -> Verification:
+    """Check separation, clearance, speed and acceleration of all motions together.
+
+    Parameters
+    ----------
+    scenario
+        Limits and obstacles.
+    motions
+        One per drone, in scenario order.
+    piecewise_linear
+        True for a timetable (reachability stands in for the acceleration check); false for
+        sampled smooth trajectories (``v`` and ``a`` must be given).
+    """
+    drones = {d.id: d for d in scenario.drones}
+    rows: list[tuple] = []
+    sep = scenario.separation
+    clr = scenario.obstacle_clearance
+
+    # Separation, pair by pair with a bounding-box lower bound to prune.
+    lo = np.array([m.p.min(axis=0) for m in motions])
+    hi = np.array([m.p.max(axis=0) for m in motions])
+    best, best_pair, best_t = math.inf, None, math.nan
+    for i in range(len(motions)):
+        for j in range(i + 1, len(motions)):
+            gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo[i] - hi[j], lo[j] - hi[i])))
+            if gap >= max(best, sep):
+                continue
+            d, t, where = _pair_min_distance(motions[i], motions[j])
+            if d < best:
+                best, best_pair, best_t = d, (motions[i].drone, motions[j].drone), t
+            if d < sep - TOLERANCE:
+                rows.append(("separation", motions[i].drone, motions[j].drone, t, *where, d, sep))
+
+    # Clearance, speed, acceleration, drone by drone.
+    min_clr, min_clr_drone = math.inf, None
+    max_v_ratio, max_a_ratio = 0.0, math.nan
+    for m in motions:
+        d = drones[m.drone]
+        p0, p1 = m.p[:-1], m.p[1:]
+        moving = np.linalg.norm(p1 - p0, axis=1) > 0.0
+        if scenario.obstacles and moving.any():
+            c, _ = segment_clearance(scenario.obstacles, p0[moving], p1[moving], reach=clr + 1.0)
+            k = int(np.argmin(c))
+            if c[k] < min_clr:
+                min_clr, min_clr_drone = float(c[k]), m.drone
+            if c[k] < clr - TOLERANCE:
+                t = float(m.t[:-1][moving][k])
+                rows.append(("clearance", m.drone, "", t, *p0[moving][k], float(c[k]), clr))
+        if m.v is not None:
+            speed = np.linalg.norm(m.v, axis=1)
+            times = m.t
+            places = m.p
+        else:
+            speed = np.linalg.norm(p1 - p0, axis=1) / np.diff(m.t)
+            times = m.t[:-1]
+            places = p0
+        k = int(np.argmax(speed))
+        max_v_ratio = max(max_v_ratio, float(speed[k]) / d.v_max)
+        if speed[k] > d.v_max + TOLERANCE:
+            rows.append(("speed", m.drone, "", float(times[k]), *places[k], float(speed[k]), d.v_max))
+        if d.v_min > 0:
+            k = int(np.argmin(speed))
+            if speed[k] < d.v_min - TOLERANCE:
+                rows.append(("min_speed", m.drone, "", float(times[k]), *places[k], float(speed[k]), d.v_min))
+        if m.a is not None:
+            acc = np.linalg.norm(m.a, axis=1)
+            k = int(np.argmax(acc))
+            ratio = float(acc[k]) / d.a_max
+            max_a_ratio = ratio if math.isnan(max_a_ratio) else max(max_a_ratio, ratio)
+            if acc[k] > d.a_max + TOLERANCE:
+                rows.append(("acceleration", m.drone, "", float(m.t[k]), *m.p[k], float(acc[k]), d.a_max))
+        elif piecewise_linear:
+            s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(p1 - p0, axis=1))])
+            elapsed = m.t - m.t[0]
+            remaining = m.t[-1] - m.t
+            need_in = min_time_from_rest(s, d.v_max, d.a_max)
+            need_out = min_time_from_rest(s[-1] - s, d.v_max, d.a_max)
+            short = np.maximum(need_in - elapsed, need_out - remaining)
+            k = int(np.argmax(short))
+            if short[k] > TOLERANCE:
+                rows.append(("acceleration", m.drone, "", float(m.t[k]), *m.p[k], float(short[k]), 0.0))
+    rows.sort(key=lambda r: (r[0], r[3], r[1], r[2]))
+    return Verification(
+        min_separation=best,
+        min_separation_pair=best_pair,
+        min_separation_time=best_t,
+        min_clearance=min_clr,
+        min_clearance_drone=min_clr_drone,
+        max_speed_ratio=max_v_ratio,
+        max_accel_ratio=max_a_ratio,
+        violations=tuple(
+            tuple(float(x) if isinstance(x, (np.floating, float)) else x for x in r) for r in rows
+        ),
+    )
+
+
+def _pair_min_distance(a: Motion, b: Motion) -> tuple[float, float, FloatArray]:
+    """Exact least distance of two piecewise-linear motions over their common airborne time.
+
+    Returns the distance [m], the time [s] and the midpoint of the two drones (3,) [m]; +inf
+    when they are never airborne together.
+    """
+    t0 = max(a.t[0], b.t[0])
+    t1 = min(a.t[-1], b.t[-1])
+    if t1 - t0 <= 1e-9:
+        # Never airborne together: a drone is airborne on (departure, arrival), so one landing
+        # at the instant the other takes off is not a meeting.
+        return math.inf, math.nan, np.full(3, np.nan)
+    ts = np.union1d(a.t[(a.t > t0) & (a.t < t1)], b.t[(b.t > t0) & (b.t < t1)])
+    ts = np.concatenate([[t0], ts, [t1]])
+    pa = a.position(ts)
+    pb = b.position(ts)
+    r = pa - pb
+    if len(ts) == 1 or t1 == t0:
+        d = np.linalg.norm(r, axis=1)
+        k = int(np.argmin(d))
+        return float(d[k]), float(ts[k]), 0.5 * (pa[k] + pb[k])
+    dt = np.diff(ts)
+    w = (r[1:] - r[:-1]) / dt[:, None]
+    ww = np.einsum("ij,ij->i", w, w)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        tau = np.where(ww > 0, -np.einsum("ij,ij->i", r[:-1], w) / np.where(ww > 0, ww, 1.0), 0.0)
+    tau = np.clip(tau, 0.0, dt)
+    closest = r[:-1] + tau[:, None] * w
+    d = np.linalg.norm(closest, axis=1)
+    k = int(np.argmin(d))
+    t = float(ts[k] + tau[k])
+    mid = 0.5 * (a.position(np.array([t]))[0] + b.position(np.array([t]))[0])
+    return float(d[k]), t, mid
