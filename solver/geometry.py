@@ -113,7 +113,26 @@ def segment_segment_closest(
     t = np.where(only_p, 0.0, t)
     cp = p0 + s[:, None] * d1
     cq = q0 + t[:, None] * d2
-    return np.linalg.norm(cp - cq, axis=1), s, t
+    dist = np.linalg.norm(cp - cq, axis=1)
+    # The minimum is attained either at an interior pair (found above) or with an endpoint of
+    # one segment; checking the four endpoints too keeps nearly parallel segments, where the
+    # formula above loses digits, exact to rounding.
+    for point, on_p, end in ((p0, False, 0.0), (p1, False, 1.0), (q0, True, 0.0), (q1, True, 1.0)):
+        a_, b_ = (p0, p1) if on_p else (q0, q1)
+        seg = b_ - a_
+        ss = _dot(seg, seg)
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = np.clip(np.where(ss > 0, _dot(point - a_, seg) / np.where(ss > 0, ss, 1.0), 0.0), 0.0, 1.0)
+        de = np.linalg.norm(point - (a_ + u[:, None] * seg), axis=1)
+        better = de < dist
+        dist = np.where(better, de, dist)
+        if on_p:  # an endpoint of Q against segment P
+            s = np.where(better, u, s)
+            t = np.where(better, end, t)
+        else:
+            s = np.where(better, end, s)
+            t = np.where(better, u, t)
+    return dist, s, t
 
 
 def segment_interval_within(

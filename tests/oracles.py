@@ -44,3 +44,19 @@ def min_clearance(obstacles, points: np.ndarray) -> float:
     if not obstacles:
         return np.inf
     return float(min(independent_sd(o, points).min() for o in obstacles))
+
+
+def make_pathset(*polylines):
+    """A PathSet of given polylines (the grid path is the polyline itself)."""
+    from solver.stages.paths import PathSet
+
+    n = len(polylines)
+    ways = tuple(np.asarray(p, dtype=float) for p in polylines)
+    return PathSet(
+        drone_ids=tuple(f"D{k}" for k in range(n)),
+        waypoints=ways,
+        grid_paths=ways,
+        expansions=np.zeros(n, dtype=np.int64),
+        astar_cost=np.zeros(n),
+        time_s=np.zeros(n),
+    )

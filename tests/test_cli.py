@@ -182,3 +182,30 @@ def test_module_entry_point_runs(tmp_path):
         cwd=REPO,
     )
     assert proc.returncode == 2 and proc.stderr.count("\n") == 1 and "no such file" in proc.stderr
+
+
+def test_impossible_deadlines_exit_3_naming_the_drones(tiny, tmp_path, capsys):
+    tiny["drones"][0]["latest_arrival"] = 5.0  # 90 m at 10 m/s from rest cannot take 5 s
+    path = _write(tmp_path, tiny)
+    assert main(["run", str(path), "--out", str(tmp_path / "o")]) == 3
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert err.startswith("error: drone A: even flying alone at full speed it cannot meet its window")
+
+
+def test_schedule_outputs_and_strategy_setting(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["run", str(DATA / "sanity.yaml"), "--out", str(out), "--set", "schedule.strategy=none"]) == 0
+    for name in [
+        "schedule.csv",
+        "solver.json",
+        "boxes.csv",
+        "verification.csv",
+        "strategies.csv",
+        "drones.csv",
+    ]:
+        assert (out / "schedule" / name).is_file(), name
+    head = (out / "schedule" / "schedule.csv").read_text().splitlines()[0]
+    assert head == "drone,k,x,y,z,s,t"
+    assert "VIOLATIONS" in capsys.readouterr().err
+    assert main(["run", str(DATA / "sanity.yaml"), "--out", str(out), "--set", "schedule.strategy=fast"]) == 2
+    assert "schedule.strategy must be one of milp, prioritized, none" in capsys.readouterr().err

@@ -42,7 +42,12 @@ def test_same_input_gives_byte_identical_results(sanity, tmp_path):
 
 def test_force_reruns_everything(sanity, tmp_path):
     Runner(sanity, tmp_path, log=None).run()
-    assert Runner(sanity, tmp_path, log=None).run(force=True).ran == ["scenario", "paths", "conflicts", "schedule"]
+    assert Runner(sanity, tmp_path, log=None).run(force=True).ran == [
+        "scenario",
+        "paths",
+        "conflicts",
+        "schedule",
+    ]
 
 
 def test_until_stops_early(sanity, tmp_path):

@@ -271,3 +271,40 @@ def test_2d_scenario_is_lifted_to_3d():
     # a 2D "sphere" is a circle: an infinite cylinder
     assert not any(isinstance(o, Sphere) for o in s.obstacles)
     assert np.array_equal(s.bounds_min, [0.0, 0.0, 0.0])
+
+
+def test_time_windows_and_min_speed(tiny):
+    _bad(
+        tiny,
+        lambda d: d["drones"][0].update(earliest_departure=5, latest_departure=2),
+        r"latest_departure 2 s is before earliest_departure 5 s",
+    )
+    _bad(
+        tiny,
+        lambda d: d["drones"][0].update(latest_arrival=0),
+        r"latest_arrival 0 s is not after earliest_departure 0 s",
+    )
+    _bad(
+        tiny,
+        lambda d: d["drones"][1].update(v_min=8.0),
+        r"drones\[1\] \(id B\): v_min 8 m/s is not below v_max 8 m/s",
+    )
+    _bad(tiny, lambda d: d["drones"][0].update(latest_arrival="soon"), r"latest_arrival must be a number")
+    s = parse_scenario({**tiny, "drones": [{**tiny["drones"][0], "latest_arrival": 100.0, "v_min": 1.0}]})
+    assert s.drones[0].latest_arrival == 100.0 and math.isinf(s.drones[0].latest_departure)
+    assert s.drones[0].v_min == 1.0
+    assert parse_scenario(s.to_dict()).digest() == s.digest()
+
+
+def test_objective_forms(tiny):
+    assert parse_scenario(tiny).objective == "makespan"
+    assert parse_scenario({**tiny, "objective": "total_time"}).objective == "total_time"
+    mixed = parse_scenario({**tiny, "objective": {"total_time": 0.5, "makespan": 1}})
+    assert mixed.objective == "makespan:1,total_time:0.5"
+    _bad(tiny, lambda d: d.update(objective="fastest"), r"objective: 'fastest' is not an objective")
+    _bad(
+        tiny,
+        lambda d: d.update(objective={"makespan": -1}),
+        r"objective: the weight of makespan must be a positive number",
+    )
+    _bad(tiny, lambda d: d.update(objective=3), r"objective must be one of makespan")

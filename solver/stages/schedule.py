@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 from typing import Literal
 
@@ -321,6 +322,9 @@ def _solve_milp(
     """
     cfg = prob.cfg
     scenario = prob.scenario
+    # CBC reports its solution to six decimals; a margin on every time constraint keeps the
+    # rounded solution feasible, so that it still verifies. HiGHS reports full precision.
+    guard = 1e-5 if cfg.solver == "cbc" else 0.0
     model = pulp.LpProblem("schedule", pulp.LpMinimize)
     tvar: dict[int, list] = {}
     lbs: dict[int, FloatArray] = {}
@@ -347,15 +351,15 @@ def _solve_milp(
         t = tvar[i]
         for k in range(len(s) - 1):
             ds = float(s[k + 1] - s[k])
-            model += t[k + 1] - t[k] >= ds / d.v_max, f"speed_{i}_{k}"
+            model += t[k + 1] - t[k] >= ds / d.v_max + guard, f"speed_{i}_{k}"
             if d.v_min > 0:
-                model += t[k + 1] - t[k] <= ds / d.v_min, f"minspeed_{i}_{k}"
+                model += t[k + 1] - t[k] <= ds / d.v_min - guard, f"minspeed_{i}_{k}"
         tin = min_time_from_rest(s, d.v_max, d.a_max)
         tout = min_time_from_rest(L - s, d.v_max, d.a_max)
         for k in range(1, len(s) - 1):
-            model += t[k] - t[0] >= float(tin[k]), f"from_rest_{i}_{k}"
-            model += t[-1] - t[k] >= float(tout[k]), f"to_rest_{i}_{k}"
-        model += t[-1] - t[0] >= float(prob.lower_bounds[i]), f"rest_to_rest_{i}"
+            model += t[k] - t[0] >= float(tin[k]) + guard, f"from_rest_{i}_{k}"
+            model += t[-1] - t[k] >= float(tout[k]) + guard, f"to_rest_{i}_{k}"
+        model += t[-1] - t[0] >= float(prob.lower_bounds[i]) + guard, f"rest_to_rest_{i}"
 
     def time_of(i: int, k: int):
         return tvar[i][k] if i in tvar else float(fixed[i][k])
@@ -367,7 +371,7 @@ def _solve_milp(
 
     n_boxes = len(prob.conflicts)
     binaries: dict[int, pulp.LpVariable] = {}
-    tau = cfg.buffer
+    tau = cfg.buffer + guard
     for b in range(n_boxes):
         i, j = (int(x) for x in prob.conflicts.pairs[b])
         if i not in tvar and j not in tvar:
@@ -401,7 +405,11 @@ def _solve_milp(
         if cfg.solver == "highs":
             _silence_highs_banner()
             return pulp.HiGHS(msg=False, timeLimit=cfg.time_limit, gapRel=cfg.mip_gap, threads=1)
-        return pulp.PULP_CBC_CMD(msg=False, timeLimit=cfg.time_limit, gapRel=cfg.mip_gap, threads=1)
+        with warnings.catch_warnings():
+            # PuLP 3.3 deprecates its bundled CBC for PuLP 4; it is still the one CBC that
+            # installs with PuLP alone, so keep it and keep the warning out of the user's way.
+            warnings.simplefilter("ignore", DeprecationWarning)
+            return pulp.PULP_CBC_CMD(msg=False, timeLimit=cfg.time_limit, gapRel=cfg.mip_gap, threads=1)
 
     t0 = time.perf_counter()
     model.solve(make_solver())

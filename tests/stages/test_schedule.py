@@ -1,0 +1,220 @@
+"""Stage schedule: exact waits, serial swaps, optimality against enumeration, infeasibility."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import linprog
+
+from solver.errors import ConfigError, InfeasibleError
+from solver.scenario import load_scenario, parse_scenario
+from solver.stages.conflicts import ConflictsConfig, find_conflicts
+from solver.stages.paths import PathsConfig, plan_paths
+from solver.stages.schedule import ScheduleConfig, plan_schedule
+from solver.verify import min_time_from_rest, rest_to_rest_time
+from tests.conftest import DATA
+from tests.oracles import make_pathset
+
+
+def _scenario(paths, separation=10.0, v_max=10.0, a_max=5.0, extra=None, objective="makespan"):
+    drones = []
+    for k, w in enumerate(paths):
+        d = {"id": f"D{k}", "start": list(map(float, w[0])), "goal": list(map(float, w[-1]))}
+        d.update((extra or {}).get(k, {}))
+        drones.append(d)
+    return parse_scenario(
+        {
+            "name": "s",
+            "world": {"bounds": {"min": [-200, -200, -200], "max": [200, 200, 200]}, "resolution": 10.0},
+            "safety": {"obstacle_clearance": 0.0, "separation": separation},
+            "drone_defaults": {"v_max": v_max, "a_max": a_max},
+            "drones": drones,
+            "objective": objective,
+        }
+    )
+
+
+def _solve(polylines, cfg=None, **kw):
+    cfg = cfg or ScheduleConfig()
+    scenario = _scenario(polylines, **kw)
+    paths = make_pathset(*polylines)
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    return scenario, conflicts, plan_schedule(scenario, paths, conflicts, cfg)
+
+
+CROSS = ([[-50, 0, 0], [50, 0, 0]], [[0, -50, 0], [0, 50, 0]])
+
+
+def test_crossing_drones_the_later_waits_exactly_the_computed_time():
+    # box [40, 60]^2; the first reaches s = 60 at tau(60) = 60/10 + 10/(2*5) = 7 s; the other
+    # may enter at s = 40 no earlier, then needs tau(60) = 7 s more to stop: arrival 14 s,
+    # against its own least flight time T(100) = 100/10 + 10/5 = 12 s: a wait of exactly 2 s.
+    _, _, r = _solve(CROSS)
+    arrivals = sorted(r.timetable.arrivals)
+    assert arrivals[0] == pytest.approx(12.0, abs=1e-6)
+    assert arrivals[1] == pytest.approx(14.0, abs=1e-6)
+    assert r.makespan_bound == pytest.approx(12.0)
+    assert r.stats.status == "optimal" and r.verification.ok
+    assert r.verification.min_separation >= 10.0 - 1e-6
+
+
+def test_buffer_adds_to_the_wait():
+    _, _, r = _solve(CROSS, ScheduleConfig(buffer=1.5))
+    assert r.makespan == pytest.approx(15.5, abs=1e-6)
+
+
+def test_head_on_swap_in_a_corridor_is_serial():
+    _, c, r = _solve(([[0, 0, 0], [100, 0, 0]], [[100, 0, 0], [0, 0, 0]]))
+    assert len(c) == 1 and c.a[0] == pytest.approx([0, 100]) and c.b[0] == pytest.approx([0, 100])
+    T = rest_to_rest_time(100.0, 10.0, 5.0)
+    assert r.makespan == pytest.approx(2 * T, abs=1e-6)
+    first, second = np.argsort(r.timetable.arrivals)
+    assert r.timetable.departures[second] == pytest.approx(r.timetable.arrivals[first], abs=1e-6)
+    assert r.verification.ok
+
+
+def test_strategy_none_shows_the_conflict_and_prioritized_resolves_it():
+    _, _, r = _solve(CROSS, ScheduleConfig(strategy="none"))
+    assert r.verification.count("separation") == 1 and r.makespan == pytest.approx(12.0)
+    _, _, p = _solve(CROSS, ScheduleConfig(strategy="prioritized"))
+    assert p.verification.ok and p.makespan == pytest.approx(14.0, abs=1e-6)
+    rows = {row.strategy: row for row in p.comparison}
+    assert set(rows) == {"milp", "prioritized", "none"}
+    assert rows["none"].separation_violations == 1 and rows["milp"].separation_violations == 0
+
+
+def test_infeasible_deadlines_name_the_drones():
+    with pytest.raises(
+        InfeasibleError, match=r"deadlines of D0 \(latest_departure inf s, latest_arrival 13 s\), D1"
+    ):
+        _solve(CROSS, extra={0: {"latest_arrival": 13.0}, 1: {"latest_arrival": 13.0}})
+    with pytest.raises(
+        InfeasibleError, match=r"drone D1: even flying alone at full speed it cannot meet its window"
+    ):
+        _solve(CROSS, extra={1: {"latest_arrival": 11.0}})
+
+
+def test_latest_departure_forces_the_order():
+    # D0 must leave by t = 0 and D1 may not leave before t = 1: D0 passes first
+    _, _, r = _solve(CROSS, extra={0: {"latest_departure": 0.0}, 1: {"earliest_departure": 1.0}})
+    assert r.timetable.departures[0] == 0.0 and r.box_first[0] == 1
+    assert r.timetable.departures[1] >= 1.0 - 1e-9 and r.verification.ok
+
+
+def test_min_speed_keeps_a_drone_moving():
+    _, _, r = _solve(CROSS, extra={0: {"v_min": 8.0}, 1: {"v_min": 8.0}})
+    for s, t in zip(r.timetable.s, r.timetable.t):
+        assert np.all(np.diff(s) / np.diff(t) >= 8.0 - 1e-6)
+    assert r.verification.ok
+
+
+def _lp_for_order(scenario, result, conflicts, order, objective):
+    """Independent LP for a fixed passing order, solved with scipy's linprog."""
+    s_all = result.timetable.s
+    offs = np.cumsum([0] + [len(s) for s in s_all])
+    nv = offs[-1] + 1  # times, then the makespan variable
+    A, b = [], []
+
+    def row(pairs, rhs):
+        r = np.zeros(nv)
+        for idx, coef in pairs:
+            r[idx] += coef
+        A.append(r)
+        b.append(rhs)
+
+    bounds = [(None, None)] * nv
+    for i, d in enumerate(scenario.drones):
+        s = s_all[i]
+        o = offs[i]
+        L = s[-1]
+        bounds[o] = (d.earliest_departure, None)
+        for k in range(len(s) - 1):
+            row([(o + k, 1), (o + k + 1, -1)], -(s[k + 1] - s[k]) / d.v_max)
+        for k in range(1, len(s)):
+            row([(o, 1), (o + k, -1)], -float(min_time_from_rest(np.array([s[k]]), d.v_max, d.a_max)[0]))
+            row(
+                [(o + k - 1, 1), (o + len(s) - 1, -1)],
+                -float(min_time_from_rest(np.array([L - s[k - 1]]), d.v_max, d.a_max)[0]),
+            )
+        row([(o, 1), (o + len(s) - 1, -1)], -rest_to_rest_time(L, d.v_max, d.a_max))
+        row([(o + len(s) - 1, 1), (nv - 1, -1)], 0.0)
+    for bx, first in enumerate(order):
+        i, j = conflicts.pairs[bx]
+        a1, a2 = (int(np.argmin(np.abs(s_all[i] - x))) for x in conflicts.a[bx])
+        b1, b2 = (int(np.argmin(np.abs(s_all[j] - x))) for x in conflicts.b[bx])
+        if first:
+            row([(offs[i] + a2, 1), (offs[j] + b1, -1)], 0.0)
+        else:
+            row([(offs[j] + b2, 1), (offs[i] + a1, -1)], 0.0)
+    c = np.zeros(nv)
+    if objective == "makespan":
+        c[-1] = 1.0
+    else:
+        for i in range(len(s_all)):
+            c[offs[i + 1] - 1] += 1.0
+            c[offs[i]] -= 1.0
+    res = linprog(c, A_ub=np.array(A), b_ub=np.array(b), bounds=bounds, method="highs")
+    return res.fun if res.status == 0 else math.inf
+
+
+@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("objective", ["makespan", "total_time"])
+def test_milp_is_optimal_against_enumerating_every_order(seed, objective):
+    rng = np.random.default_rng(seed)
+    for _ in range(100):
+        polylines = []
+        for _k in range(3):
+            a = rng.uniform(-80, 80, size=2)
+            b = -a + rng.uniform(-30, 30, size=2)
+            polylines.append([[a[0], a[1], 0.0], [b[0], b[1], 0.0]])
+        scenario = _scenario(
+            polylines,
+            separation=15.0,
+            objective=objective,
+            extra={
+                k: {"v_max": float(rng.uniform(6, 14)), "earliest_departure": float(rng.uniform(0, 5))}
+                for k in range(3)
+            },
+        )
+        conflicts = find_conflicts(scenario, make_pathset(*polylines), ConflictsConfig())
+        if 1 <= len(conflicts) <= 5:
+            break
+    result = plan_schedule(scenario, make_pathset(*polylines), conflicts, ScheduleConfig(mip_gap=0.0))
+    best = min(
+        _lp_for_order(scenario, result, conflicts, order, objective)
+        for order in itertools.product([True, False], repeat=len(conflicts))
+    )
+    assert result.stats.objective == pytest.approx(best, rel=1e-6, abs=1e-6)
+    assert result.verification.ok
+
+
+def test_cbc_and_highs_agree():
+    _, _, h = _solve(CROSS)
+    _, _, c = _solve(CROSS, ScheduleConfig(solver="cbc"))
+    # CBC's model keeps 1e-5 s of margin per constraint against its six-decimal output
+    assert h.stats.objective == pytest.approx(c.stats.objective, abs=1e-3)
+    assert c.stats.solver == "cbc" and math.isnan(c.stats.best_bound)
+
+
+def test_bad_objective_setting_is_refused():
+    with pytest.raises(ConfigError, match=r"'makespam' is not an objective \(did you mean 'makespan'\?\)"):
+        ScheduleConfig(objective="makespam")
+    assert ScheduleConfig(objective="total_time:1,makespan:2").objective == "makespan:2,total_time:1"
+
+
+@pytest.mark.parametrize("name", ["sanity", "city", "swap", "plane"])
+@pytest.mark.parametrize("strategy", ["milp", "prioritized"])
+def test_bundled_datasets_get_a_verified_timetable(name, strategy):
+    scenario = load_scenario(DATA / f"{name}.yaml")
+    paths = plan_paths(scenario, PathsConfig())
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    r = plan_schedule(scenario, paths, conflicts, ScheduleConfig(strategy=strategy, compare=False))
+    assert r.verification.count("separation") == 0 and r.verification.count("clearance") == 0
+    assert r.verification.ok
+    assert r.makespan >= r.makespan_bound - 1e-9
+    again = plan_schedule(scenario, paths, conflicts, ScheduleConfig(strategy=strategy, compare=False))
+    for a, b in zip(r.timetable.t, again.timetable.t):
+        assert np.array_equal(a, b)

@@ -1,0 +1,108 @@
+"""The verifier against dense sampling and planted violations."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from solver.scenario import parse_scenario
+from solver.verify import Motion, min_time_from_rest, rest_to_rest_time, verify
+
+
+def _scenario(separation=10.0, clearance=2.0, obstacles=(), v_max=10.0, a_max=2.0, n=2, v_min=0.0):
+    drones = [{"id": f"D{k}", "start": [k, -400, 0], "goal": [k, -401, 0]} for k in range(n)]
+    return parse_scenario(
+        {
+            "name": "v",
+            "world": {"bounds": {"min": [-500, -500, -500], "max": [500, 500, 500]}, "resolution": 50.0},
+            "safety": {"obstacle_clearance": clearance, "separation": separation},
+            "drone_defaults": {"v_max": v_max, "a_max": a_max, "v_min": v_min},
+            "obstacles": list(obstacles),
+            "drones": drones,
+        }
+    )
+
+
+coord = st.floats(-50, 50, allow_nan=False, allow_infinity=False)
+pts = st.lists(st.tuples(coord, coord, coord), min_size=2, max_size=5)
+gaps = st.lists(st.floats(0.5, 10.0), min_size=4, max_size=4)
+
+
+@settings(max_examples=60, deadline=None)
+@given(pts, pts, gaps, gaps, st.floats(0, 10), st.floats(0, 10))
+def test_pairwise_distance_is_exact_against_dense_sampling(p, q, dp, dq, t0p, t0q):
+    P, Q = np.array(p), np.array(q)
+    tp = t0p + np.concatenate([[0.0], np.cumsum(dp[: len(P) - 1])])
+    tq = t0q + np.concatenate([[0.0], np.cumsum(dq[: len(Q) - 1])])
+    a, b = Motion("D0", tp, P), Motion("D1", tq, Q)
+    scenario = _scenario(separation=1e6, v_max=1e6, a_max=1e6)
+    ver = verify(scenario, [a, b])
+    lo, hi = max(tp[0], tq[0]), min(tp[-1], tq[-1])
+    if hi - lo <= 1e-9:
+        assert math.isinf(ver.min_separation)
+        return
+    ts = np.linspace(lo, hi, 20001)
+    sampled = np.linalg.norm(a.position(ts) - b.position(ts), axis=1).min()
+    assert ver.min_separation <= sampled + 1e-9
+    speed = max(np.abs(np.diff(P, axis=0)).max(), np.abs(np.diff(Q, axis=0)).max()) * 4
+    assert sampled - ver.min_separation <= speed * (hi - lo) / 20000 + 1e-9
+
+
+def test_head_on_pass_is_caught_between_samples():
+    # two drones swap along x at 10 m/s; they meet at t = 5 between the key times 0 and 10
+    a = Motion("D0", np.array([0.0, 10.0]), np.array([[-50.0, 0, 0], [50.0, 0, 0]]))
+    b = Motion("D1", np.array([0.0, 10.0]), np.array([[50.0, 1, 0], [-50.0, 1, 0]]))
+    ver = verify(_scenario(v_max=20.0, a_max=100.0), [a, b])
+    assert ver.min_separation == pytest.approx(1.0)
+    assert ver.min_separation_time == pytest.approx(5.0)
+    assert ver.count("separation") == 1 and len(ver.violations) == 1
+    row = ver.violations[0]
+    assert row[:3] == ("separation", "D0", "D1") and row[4:7] == pytest.approx((0.0, 0.5, 0.0))
+
+
+def test_landing_as_the_other_takes_off_is_not_a_meeting():
+    a = Motion("D0", np.array([0.0, 10.0]), np.array([[-50.0, 0, 0], [0.0, 0, 0]]))
+    b = Motion("D1", np.array([10.0, 20.0]), np.array([[0.0, 0, 0], [50.0, 0, 0]]))
+    assert verify(_scenario(), [a, b]).count("separation") == 0
+
+
+def test_clearance_speed_and_reachability_violations_are_reported():
+    scenario = _scenario(obstacles=[{"type": "sphere", "center": [0, 5, 0], "radius": 2}], n=1)
+    m = Motion("D0", np.array([0.0, 5.0, 6.0]), np.array([[-50.0, 0, 0], [0.0, 0, 0], [20.0, 0, 0]]))
+    ver = verify(scenario, [m])
+    kinds = {row[0] for row in ver.violations}
+    assert ver.min_clearance == pytest.approx(3.0)
+    assert "speed" in kinds  # 20 m/s on both pieces against v_max 10
+    assert "acceleration" in kinds  # 50 m from rest in 5 s needs more than a_max 2
+    assert "clearance" not in kinds
+    tight = _scenario(clearance=4.0, obstacles=[{"type": "sphere", "center": [0, 5, 0], "radius": 2}], n=1)
+    assert verify(tight, [m]).count("clearance") == 1
+
+
+def test_min_speed_is_checked():
+    m = Motion("D0", np.array([0.0, 100.0]), np.array([[0.0, 0, 0], [100.0, 0, 0]]))
+    assert verify(_scenario(n=1, v_min=2.0), [m]).count("min_speed") == 1
+    assert verify(_scenario(n=1), [m]).count("min_speed") == 0
+
+
+def test_sampled_motion_checks_velocity_and_acceleration():
+    t = np.linspace(0, 10, 101)
+    p = np.stack([t**2, np.zeros_like(t), np.zeros_like(t)], axis=1)
+    v = np.stack([2 * t, np.zeros_like(t), np.zeros_like(t)], axis=1)
+    a = np.stack([np.full_like(t, 2.0), np.zeros_like(t), np.zeros_like(t)], axis=1)
+    ver = verify(_scenario(n=1, v_max=25.0, a_max=1.5), [Motion("D0", t, p, v, a)], piecewise_linear=False)
+    assert ver.max_accel_ratio == pytest.approx(2.0 / 1.5)
+    assert ver.count("acceleration") == 1 and ver.count("speed") == 0
+
+
+def test_time_formulas():
+    # trapezoid: accelerate for v/a, cruise, brake for v/a
+    assert rest_to_rest_time(100.0, 10.0, 2.0) == pytest.approx(100 / 10 + 10 / 2)
+    # triangle: 2 sqrt(L / a)
+    assert rest_to_rest_time(10.0, 10.0, 2.0) == pytest.approx(2 * math.sqrt(5.0))
+    assert min_time_from_rest(np.array([4.0]), 10.0, 2.0)[0] == pytest.approx(2.0)
+    assert min_time_from_rest(np.array([100.0]), 10.0, 2.0)[0] == pytest.approx(100 / 10 + 10 / 4)
