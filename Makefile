@@ -28,6 +28,7 @@ test: lint
 
 bench: setup
 	$(BIN)/python benchmarks/bench_paths.py
+	$(BIN)/python benchmarks/bench_schedule.py
 
 clean:
 	rm -rf outputs/*/ .pytest_cache .ruff_cache
