@@ -218,3 +218,21 @@ def test_bundled_datasets_get_a_verified_timetable(name, strategy):
     again = plan_schedule(scenario, paths, conflicts, ScheduleConfig(strategy=strategy, compare=False))
     for a, b in zip(r.timetable.t, again.timetable.t):
         assert np.array_equal(a, b)
+
+
+def test_time_limit_uses_the_incumbent_and_says_so():
+    from solver.generate import generate
+
+    scenario = parse_scenario(generate("swap", 12, 1, 3))
+    paths = plan_paths(scenario, PathsConfig())
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    assert len(conflicts) > 40
+    try:
+        r = plan_schedule(scenario, paths, conflicts, ScheduleConfig(time_limit=0.02, compare=False))
+    except InfeasibleError as exc:  # no incumbent yet at the limit on a slow machine
+        assert "no timetable found within schedule.time_limit 0.02 s" in str(exc)
+        return
+    assert r.stats.status in ("time_limit", "optimal")
+    if r.stats.status == "time_limit":
+        assert r.stats.gap > 0 and math.isfinite(r.stats.best_bound)
+    assert r.verification.ok  # whatever the solver's state, the plan is verified
