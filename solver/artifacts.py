@@ -21,11 +21,12 @@ import numpy as np
 import pandas as pd
 import yaml
 
+from .config import build_config
 from .errors import ArtifactError
 from .scenario import Scenario
 from .stages.conflicts import ConflictSet
 from .stages.paths import PathSet, path_length
-from .stages.schedule import ScheduleResult, SolverStats, StrategyRow, Timetable
+from .stages.schedule import ScheduleConfig, ScheduleResult, SolverStats, StrategyRow, Timetable
 from .verify import VIOLATION_COLUMNS, Verification
 
 
@@ -504,6 +505,10 @@ def read_schedule(folder: Path, scenario: Scenario) -> ScheduleResult:
         constraints=int(info["constraints"]),
         solves=int(info["solves"]),
     )
+    try:
+        config = build_config(ScheduleConfig, json.loads((folder / "config.json").read_text()), "schedule")
+    except (OSError, ValueError) as exc:
+        raise ArtifactError(f"{folder / 'config.json'}: unreadable artifact ({exc})") from None
     return ScheduleResult(
         timetable=Timetable(ids, tuple(s_all), tuple(t_all), tuple(p_all)),
         objective=info["objective_name"],
@@ -513,6 +518,7 @@ def read_schedule(folder: Path, scenario: Scenario) -> ScheduleResult:
         earliest=drones.loc[list(ids), "earliest_departure_s"].to_numpy(dtype=float),
         stats=stats,
         verification=read_verification(folder, info["verification"]),
+        config=config,
         comparison=comparison,
     )
 

@@ -230,6 +230,12 @@ def convex_min_on_segments(sd, p0: FloatArray, p1: FloatArray) -> FloatArray:
     a bracket of 1e-15 of the segment length, then compared with both ends. This is an exact
     minimisation to floating-point tolerance, not a sampling of the segment.
     """
+    return convex_argmin_on_segments(sd, p0, p1)[0]
+
+
+def convex_argmin_on_segments(sd, p0: FloatArray, p1: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Minimum and minimiser ``t in [0, 1]`` of a convex function over each segment (see
+    :func:`convex_min_on_segments`)."""
     d = p1 - p0
     a = np.zeros(len(p0))
     b = np.ones(len(p0))
@@ -245,7 +251,14 @@ def convex_min_on_segments(sd, p0: FloatArray, p1: FloatArray) -> FloatArray:
         f_eval = sd(p0 + np.where(left, c1_new, c2_new)[:, None] * d)
         f1, f2 = np.where(left, f_eval, f2), np.where(left, f1, f_eval)
         c1, c2 = c1_new, c2_new
-    return np.minimum(np.minimum(f1, f2), np.minimum(sd(p0), sd(p1)))
+    best = np.where(f1 <= f2, f1, f2)
+    t = np.where(f1 <= f2, c1, c2)
+    f0, fe = sd(p0), sd(p1)
+    t = np.where(f0 < best, 0.0, t)
+    best = np.minimum(best, f0)
+    t = np.where(fe < best, 1.0, t)
+    best = np.minimum(best, fe)
+    return best, t
 
 
 # ----------------------------------------------------------------------------------------------
@@ -291,6 +304,16 @@ class Cylinder:
         dz = _slab_excess(points[:, 2], self.z_min, self.z_max)
         return np.hypot(np.maximum(dr, 0.0), np.maximum(dz, 0.0)) + np.minimum(np.maximum(dr, dz), 0.0)
 
+    def closest_point(self, points: FloatArray) -> FloatArray:
+        """Nearest point of the solid to each point (n, 3) outside it [m]."""
+        c = np.array(self.center)
+        rel = points[:, :2] - c
+        rho = np.linalg.norm(rel, axis=1)
+        scale = np.where(rho > self.radius, self.radius / np.where(rho > 0, rho, 1.0), 1.0)
+        xy = c + rel * scale[:, None]
+        z = np.clip(points[:, 2], self.z_min, self.z_max)
+        return np.column_stack([xy, z])
+
     def segment_distance(self, p0: FloatArray, p1: FloatArray) -> FloatArray:
         """Least signed distance over each segment ``[p0, p1]`` (n, 3) [m].
 
@@ -335,6 +358,10 @@ class Box:
     def signed_distance(self, points: FloatArray) -> FloatArray:
         q = np.stack([_slab_excess(points[:, k], self.lo[k], self.hi[k]) for k in range(3)], axis=1)
         return np.linalg.norm(np.maximum(q, 0.0), axis=1) + np.minimum(q.max(axis=1), 0.0)
+
+    def closest_point(self, points: FloatArray) -> FloatArray:
+        """Nearest point of the solid to each point (n, 3) outside it [m]."""
+        return np.clip(points, np.array(self.lo, dtype=float), np.array(self.hi, dtype=float))
 
     def segment_distance(self, p0: FloatArray, p1: FloatArray) -> FloatArray:
         """Least signed distance over each segment (n, 3) [m].
@@ -397,6 +424,13 @@ class Sphere:
 
     def signed_distance(self, points: FloatArray) -> FloatArray:
         return np.linalg.norm(points - np.array(self.center), axis=1) - self.radius
+
+    def closest_point(self, points: FloatArray) -> FloatArray:
+        """Nearest point of the solid to each point (n, 3) outside it [m]."""
+        c = np.array(self.center, dtype=float)
+        rel = points - c
+        norm = np.linalg.norm(rel, axis=1)
+        return c + rel * (self.radius / np.where(norm > 0, norm, 1.0))[:, None]
 
     def segment_distance(self, p0: FloatArray, p1: FloatArray) -> FloatArray:
         """Point-to-segment distance of the centre minus the radius (closed form) [m]."""

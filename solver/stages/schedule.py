@@ -84,6 +84,8 @@ class ScheduleConfig:
     """Order of the prioritized strategy: decreasing path length, or scenario order."""
     compare: bool = True
     """Also compute the other strategies for the comparison table (``strategies.csv``)."""
+    key_snap: float = 1.0
+    """Box boundaries within this distance of a key point snap onto it, growing the box [m]."""
 
     def __post_init__(self) -> None:
         if self.objective:
@@ -94,6 +96,8 @@ class ScheduleConfig:
             raise ConfigError(f"schedule.buffer must be >= 0, got {self.buffer}")
         if not (self.time_limit > 0 and math.isfinite(self.time_limit)):
             raise ConfigError(f"schedule.time_limit must be positive, got {self.time_limit}")
+        if not (0 <= self.key_snap <= 100):
+            raise ConfigError(f"schedule.key_snap must be in [0, 100], got {self.key_snap}")
         if not 0 <= self.mip_gap < 1:
             raise ConfigError(f"schedule.mip_gap must be in [0, 1), got {self.mip_gap}")
 
@@ -184,6 +188,8 @@ class ScheduleResult:
     """(n_drones,) [s] earliest departures."""
     stats: SolverStats
     verification: Verification
+    config: ScheduleConfig
+    """The settings that made it (a later stage that re-solves starts from them)."""
     comparison: tuple[StrategyRow, ...] = field(default=())
 
     @property
@@ -209,35 +215,52 @@ class _Keys:
     """(n_boxes, 4) key indices of a1, a2 (on drone i) and b1, b2 (on drone j)."""
 
 
-def _key_points(paths: PathSet, conflicts: ConflictSet) -> _Keys:
+def _key_points(paths: PathSet, conflicts: ConflictSet, snap: float = 0.0) -> _Keys:
+    """Key points of every drone, and the key index of each box boundary.
+
+    A box's lower boundary (``a1``, ``b1``) within ``snap`` metres above an existing key point
+    moves down onto it, an upper boundary (``a2``, ``b2``) within ``snap`` below one moves up onto
+    it: the box only grows, so the schedule stays conservative, and no piece of the later
+    trajectory is a sliver of a few millimetres.
+    """
     n = len(paths.drone_ids)
-    arcs = []
-    for w in paths.waypoints:
-        arcs.append(np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(w, axis=0), axis=1))]))
-    wanted: list[list[float]] = [list(a) for a in arcs]
-    for (i, j), a, b in zip(conflicts.pairs, conflicts.a, conflicts.b):
-        wanted[i] += [float(a[0]), float(a[1])]
-        wanted[j] += [float(b[0]), float(b[1])]
+    arcs = [
+        np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(w, axis=0), axis=1))])
+        for w in paths.waypoints
+    ]
+    keys: list[list[float]] = [list(a) for a in arcs]
+    # boundaries per drone: (value, is_lower, box, slot)
+    bounds: list[list[tuple[float, bool, int, int]]] = [[] for _ in range(n)]
+    for b, ((i, j), a, bb) in enumerate(zip(conflicts.pairs, conflicts.a, conflicts.b)):
+        bounds[i] += [(float(a[0]), True, b, 0), (float(a[1]), False, b, 1)]
+        bounds[j] += [(float(bb[0]), True, b, 2), (float(bb[1]), False, b, 3)]
+    snapped = np.zeros((len(conflicts), 4))
+    for k in range(n):
+        length = arcs[k][-1]
+        for value, lower, b, slot in sorted(bounds[k]):
+            value = min(max(value, 0.0), length)
+            have = np.array(keys[k])
+            if lower:
+                below = have[(have <= value + _KEY_TOL) & (have >= value - snap)]
+                value = float(below.max()) if below.size else value
+            else:
+                above = have[(have >= value - _KEY_TOL) & (have <= value + snap)]
+                value = float(above.min()) if above.size else value
+            if not np.any(np.abs(have - value) <= _KEY_TOL):
+                keys[k].append(value)
+            snapped[b, slot] = value
     s_all, p_all = [], []
     for k in range(n):
         length = arcs[k][-1]
-        vals = np.clip(np.array(wanted[k]), 0.0, length)
-        vals = np.unique(vals)
-        keep = np.r_[True, np.diff(vals) > _KEY_TOL]
-        vals = vals[keep]
+        vals = np.unique(np.clip(np.array(keys[k]), 0.0, length))
+        vals = vals[np.r_[True, np.diff(vals) > _KEY_TOL]]
         vals[-1] = length
-        if len(vals) < 2:
-            vals = np.array([0.0, length])
         s_all.append(vals)
         p_all.append(_point_at(paths.waypoints[k], arcs[k], vals))
     box_keys = np.zeros((len(conflicts), 4), dtype=np.int64)
-    for b, ((i, j), a, bb) in enumerate(zip(conflicts.pairs, conflicts.a, conflicts.b)):
-        box_keys[b] = [
-            _nearest(s_all[i], a[0]),
-            _nearest(s_all[i], a[1]),
-            _nearest(s_all[j], bb[0]),
-            _nearest(s_all[j], bb[1]),
-        ]
+    for b, (i, j) in enumerate(conflicts.pairs):
+        owners = (i, i, j, j)
+        box_keys[b] = [_nearest(s_all[owners[q]], snapped[b, q]) for q in range(4)]
     return _Keys(tuple(s_all), tuple(p_all), box_keys)
 
 
@@ -273,7 +296,7 @@ class _Problem:
 
 
 def _problem(scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig) -> _Problem:
-    keys = _key_points(paths, conflicts)
+    keys = _key_points(paths, conflicts, cfg.key_snap)
     lengths = np.array([s[-1] for s in keys.s])
     lbs = np.array([rest_to_rest_time(L, d.v_max, d.a_max) for L, d in zip(lengths, scenario.drones)])
     start = max(
@@ -659,6 +682,7 @@ def plan_schedule(
         earliest=np.array([d.earliest_departure for d in scenario.drones]),
         stats=stats,
         verification=check,
+        config=cfg,
         comparison=tuple(comparison),
     )
 

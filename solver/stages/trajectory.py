@@ -1,0 +1,653 @@
+"""Stage ``trajectory``: minimum-snap trajectories through the timetable, verified and repaired.
+
+**Pieces.** Drone ``i``'s trajectory is a piecewise polynomial of degree ``D`` (7) per axis, one
+piece between consecutive key points of the schedule, piece ``k`` lasting ``T_k = t_{k+1} -
+t_k``. Each piece is written in scaled time ``tau = (t - t_k) / T_k in [0, 1]``:
+``p_k(t) = sum_j c_{k,j} tau^j``, so ``d^r p / dt^r = T_k^{-r} d^r p / dtau^r`` and the problem
+stays well conditioned whatever the durations.
+
+**Cost.** ``J = sum_k int (d^r p_k / dt^r)^2 dt = sum_k T_k^{1 - 2r} c_k^T G_r c_k`` with
+``r = 4`` (snap; 3 for jerk) and the Gram matrix
+``G_r[j, l] = j!/(j-r)! l!/(l-r)! / (j + l - 2r + 1)`` of the ``r``-th derivatives on [0, 1].
+
+**Equalities.** Position at every key point at its scheduled time (this carries the
+deconfliction over), rest at departure and arrival (velocity, acceleration and jerk zero),
+continuity of the first three derivatives at interior key points; a hover piece (two key points
+at one place) stays put.
+
+**Closed form.** Without inequalities, ``min c^T H c`` s.t. ``A c = b`` is solved from its KKT
+system ``[[2H, A^T], [A, 0]] [c; lambda] = [0; b]`` in NumPy; that is the fast path whenever
+its solution already satisfies every inequality below, and the test oracle of the QP.
+
+**Inequalities** at ``samples_per_piece`` points of every piece (second-order cones where a
+norm is bounded): ``|v| <= v_max``, ``|a| <= a_max``; the safe corridor of the piece's segment
+``[x_k, x_{k+1}]``: a tube ``|(p - x_k) - ((p - x_k) . u) u| <= R``, ``-R <= (p - x_k) . u <= L_k
++ R``, and one half-space ``n . p >= n . q + c`` per obstacle within reach, where ``q`` is the
+obstacle point nearest to the segment and ``n`` the outward normal there: the supporting plane
+of a convex obstacle, shifted by the clearance ``c``, so every point of the corridor keeps the
+clearance from every obstacle, and the segment itself lies inside. Solved with cvxpy and
+Clarabel.
+
+**Feasibility, verification, repair.** If the limits cannot be met at the scheduled times, all
+times are stretched by one common factor (which keeps every pair's relative timing, so the
+coordination survives). The sampled trajectories of all drones are then verified together;
+where a piece violates clearance or a limit between its samples, it gets twice the samples and
+half the tube; where two drones come too close, the schedule is re-solved with a larger time
+buffer. After ``repair_rounds`` rounds without success the stage fails with the violation table
+(exit status 3): an unverified trajectory is never handed out.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, replace
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..errors import ConfigError, InfeasibleError
+from ..geometry import convex_argmin_on_segments
+from ..scenario import Scenario
+from ..verify import Motion, Verification, verify
+from .conflicts import ConflictSet
+from .paths import PathSet
+from .schedule import ScheduleResult, plan_schedule
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    """Settings of the ``trajectory`` stage."""
+
+    order: Literal["snap", "jerk"] = "snap"
+    """Derivative whose squared integral is minimised."""
+    degree: int = 7
+    """Polynomial degree per piece (>= 7 for snap, >= 5 for jerk)."""
+    samples_per_piece: int = 12
+    """Points per piece where limits and corridor are imposed (>= 10)."""
+    max_deviation: float = 3.0
+    """Tube radius R of the corridor around each segment [m] (> 0)."""
+    sample_dt: float = 0.05
+    """Spacing of ``samples.csv`` and of the verification samples [s]."""
+    repair_rounds: int = 4
+    """Verification-and-repair rounds before giving up."""
+    stretch_step: float = 1.05
+    """Factor by which all times are stretched when the limits cannot be met."""
+    max_stretch: float = 4.0
+    """Largest total stretch factor."""
+    buffer_step: float = 1.0
+    """Time buffer added to the schedule when a separation repair is needed [s]."""
+    max_piece_time: float = 3.0
+    """Pieces longer than this are split by free C^3 joints (better conditioning) [s]."""
+    limit_margin: float = 0.02
+    """Speed and acceleration are held this fraction below their limits at the samples, so
+    that the curve between samples keeps the limits."""
+
+    def __post_init__(self) -> None:
+        low = 7 if self.order == "snap" else 5
+        if not low <= self.degree <= 15:
+            raise ConfigError(f"trajectory.degree must be in {low}..15 for {self.order}, got {self.degree}")
+        if not 10 <= self.samples_per_piece <= 200:
+            raise ConfigError(
+                f"trajectory.samples_per_piece must be in 10..200, got {self.samples_per_piece}"
+            )
+        if not 0 <= self.limit_margin < 0.5:
+            raise ConfigError(f"trajectory.limit_margin must be in [0, 0.5), got {self.limit_margin}")
+        for name in ("max_deviation", "sample_dt", "buffer_step", "max_piece_time"):
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise ConfigError(f"trajectory.{name} must be positive, got {value}")
+        if not 0 <= self.repair_rounds <= 20:
+            raise ConfigError(f"trajectory.repair_rounds must be in 0..20, got {self.repair_rounds}")
+        if not (1 < self.stretch_step <= 2 and 1 <= self.max_stretch <= 100):
+            raise ConfigError("trajectory.stretch_step must be in (1, 2] and max_stretch in [1, 100]")
+
+
+@dataclass(frozen=True)
+class DroneTrajectory:
+    """Piecewise polynomial of one drone."""
+
+    drone: str
+    breaks: FloatArray
+    """(n + 1,) [s] piece boundaries (absolute times); departure first, arrival last."""
+    coeffs: FloatArray
+    """(n, D + 1, 3) coefficients in scaled time: ``p(t) = sum_j c[k, j] tau^j``,
+    ``tau = (t - breaks[k]) / (breaks[k + 1] - breaks[k])`` [m]."""
+    cost: float
+    """Integral of the squared snap (or jerk) [m^2 / s^7 (s^5)]."""
+    method: str
+    """``closed_form`` or ``qp``."""
+    solve_time_s: float
+
+    def __post_init__(self) -> None:
+        n = len(self.breaks) - 1
+        if n < 1 or self.coeffs.ndim != 3 or self.coeffs.shape[0] != n or self.coeffs.shape[2] != 3:
+            raise ValueError("DroneTrajectory: coeffs must be (pieces, degree + 1, 3)")
+
+    def evaluate(self, t: FloatArray, r: int = 0) -> FloatArray:
+        """``r``-th time derivative (k, 3) at times (k,) within ``[breaks[0], breaks[-1]]``."""
+        t = np.clip(np.asarray(t, dtype=float), self.breaks[0], self.breaks[-1])
+        k = np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0, len(self.breaks) - 2)
+        dur = self.breaks[k + 1] - self.breaks[k]
+        tau = (t - self.breaks[k]) / dur
+        basis = _basis(tau, r, self.coeffs.shape[1] - 1)
+        return np.einsum("mj,mjc->mc", basis, self.coeffs[k]) / (dur**r)[:, None]
+
+
+@dataclass(frozen=True)
+class TrajectorySet:
+    """Output of the ``trajectory`` stage."""
+
+    drones: tuple[DroneTrajectory, ...]
+    stretch: float
+    """Common time stretch applied to the schedule (1: none)."""
+    buffer: float
+    """Schedule time buffer in the end [s]."""
+    repair_rounds: int
+    """Rounds of repair that were needed (0: verified at once)."""
+    verification: Verification
+    schedule: ScheduleResult
+    """The timetable the trajectories pass through (re-solved if the buffer was raised)."""
+    sample_dt: float
+    """[s]"""
+
+    def samples(self, i: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Times (m,), positions, velocities and accelerations (m, 3) of drone i every
+        ``sample_dt`` from departure to arrival (both included)."""
+        tr = self.drones[i]
+        return _sample(tr, self.sample_dt)
+
+
+def _sample(tr: DroneTrajectory, dt: float):
+    t0, t1 = tr.breaks[0], tr.breaks[-1]
+    n = int(math.floor((t1 - t0) / dt + 1e-9))
+    t = t0 + dt * np.arange(n + 1)
+    if t1 - t[-1] > 1e-9:
+        t = np.append(t, t1)
+    else:
+        t[-1] = t1
+    return t, tr.evaluate(t, 0), tr.evaluate(t, 1), tr.evaluate(t, 2)
+
+
+# ----------------------------------------------------------------------------------------------
+# Polynomial algebra
+# ----------------------------------------------------------------------------------------------
+
+
+def _falling(j: NDArray[np.int64], r: int) -> FloatArray:
+    """``j! / (j - r)!`` (0 where j < r)."""
+    out = np.ones(len(j), dtype=float)
+    for q in range(r):
+        out *= j - q
+    return np.where(j >= r, out, 0.0)
+
+
+def _basis(tau: FloatArray, r: int, degree: int) -> FloatArray:
+    """(m, D + 1) rows ``d^r/dtau^r tau^j`` at the given tau."""
+    j = np.arange(degree + 1)
+    f = _falling(j, r)
+    powers = np.where(j >= r, j - r, 0)
+    return f[None, :] * np.power(np.asarray(tau, dtype=float)[:, None], powers[None, :])
+
+
+def gram(r: int, degree: int) -> FloatArray:
+    """``G_r[j, l] = int_0^1 (d^r tau^j)(d^r tau^l) dtau`` (D + 1, D + 1)."""
+    j = np.arange(degree + 1)
+    f = _falling(j, r)
+    g = np.zeros((degree + 1, degree + 1))
+    for a in range(r, degree + 1):
+        for b in range(r, degree + 1):
+            g[a, b] = f[a] * f[b] / (a + b - 2 * r + 1)
+    return g
+
+
+@dataclass(frozen=True)
+class _Layout:
+    """Matrices of one drone's problem (per axis; the three axes share them)."""
+
+    n: int
+    N: int
+    durations: FloatArray
+    hess: FloatArray  # (nN, nN) cost c^T H c, scaled by `scale`
+    scale: float
+    a_eq: FloatArray  # (rows, nN)
+    b_eq: FloatArray  # (rows, 3)
+    hover: NDArray[np.bool_]
+
+
+def _layout(
+    points: FloatArray, times: FloatArray, r: int, degree: int, fixed: NDArray[np.bool_] | None = None
+) -> _Layout:
+    """Cost and equalities of one drone; ``fixed[k]`` false makes knot k a free joint (no
+    position prescribed, position continuous) that splits a long piece."""
+    n = len(points) - 1
+    fixed = np.ones(n + 1, dtype=bool) if fixed is None else fixed
+    N = degree + 1
+    T = np.diff(times)
+    g = gram(r, degree)
+    weights = T ** (1 - 2 * r)
+    scale = 1.0 / float(np.mean(weights))
+    hess = np.zeros((n * N, n * N))
+    for k in range(n):
+        hess[k * N : (k + 1) * N, k * N : (k + 1) * N] = weights[k] * scale * g
+    hover = (np.linalg.norm(np.diff(points, axis=0), axis=1) < 1e-9) & fixed[:-1] & fixed[1:]
+    rows, rhs = [], []
+
+    def add(coefs: dict[int, FloatArray], value: FloatArray) -> None:
+        row = np.zeros(n * N)
+        for k, c in coefs.items():
+            row[k * N : (k + 1) * N] += c
+        rows.append(row)
+        rhs.append(value)
+
+    zero = np.zeros(3)
+    b0 = {q: _basis(np.array([0.0]), q, degree)[0] for q in range(4)}
+    b1 = {q: _basis(np.array([1.0]), q, degree)[0] for q in range(4)}
+    for k in range(n):
+        if fixed[k]:
+            add({k: b0[0]}, points[k])
+        if hover[k]:
+            for j in range(1, N):
+                e = np.zeros(N)
+                e[j] = 1.0
+                add({k: e}, zero)
+        elif fixed[k + 1]:
+            add({k: b1[0]}, points[k + 1])
+    for q in (1, 2, 3):
+        add({0: b0[q]}, zero)
+        add({n - 1: b1[q]}, zero)
+    for k in range(1, n):
+        for q in (0, 1, 2, 3) if not fixed[k] else (1, 2, 3):
+            add({k - 1: b1[q] / T[k - 1] ** q, k: -b0[q] / T[k] ** q}, zero)
+    return _Layout(n, N, T, hess, scale, np.array(rows), np.array(rhs), hover)
+
+
+def closed_form(
+    points: FloatArray, times: FloatArray, r: int = 4, degree: int = 7, fixed: NDArray[np.bool_] | None = None
+) -> tuple[FloatArray, float]:
+    """Unconstrained minimum-snap (``r = 4``) coefficients (n, D + 1, 3) and cost, from the KKT
+    system ``[[2H, A^T], [A, 0]] [c; lambda] = [0; b]`` (symmetrically equilibrated, LU)."""
+    lay = _layout(points, times, r, degree, fixed)
+    return _closed_form(lay)
+
+
+def _closed_form(lay: _Layout) -> tuple[FloatArray, float]:
+    import scipy.linalg
+
+    m = lay.a_eq.shape[0]
+    kkt = np.block([[2 * lay.hess, lay.a_eq.T], [lay.a_eq, np.zeros((m, m))]])
+    rhs = np.vstack([np.zeros((lay.n * lay.N, 3)), lay.b_eq])
+    d = np.abs(kkt).max(axis=1)
+    d = 1.0 / np.sqrt(np.where(d > 0, d, 1.0))
+    scaled = kkt * d[:, None] * d[None, :]
+    try:
+        sol = d[:, None] * scipy.linalg.solve(scaled, rhs * d[:, None], assume_a="sym")
+    except (np.linalg.LinAlgError, scipy.linalg.LinAlgWarning):
+        sol = d[:, None] * np.linalg.lstsq(scaled, rhs * d[:, None], rcond=None)[0]
+    c = sol[: lay.n * lay.N]
+    cost = float(np.einsum("ic,ij,jc->", c, lay.hess, c)) / lay.scale
+    return c.reshape(lay.n, lay.N, 3), cost
+
+
+# ----------------------------------------------------------------------------------------------
+# Constraints at samples
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class _Samples:
+    piece: NDArray[np.int64]  # (M,)
+    sp: FloatArray  # (M, nN) position rows
+    sv: FloatArray  # (M, nN) velocity rows (real time)
+    sa: FloatArray  # (M, nN) acceleration rows (real time)
+    start: FloatArray  # (M, 3) segment start of the row's piece
+    axis: FloatArray  # (M, 3) unit direction (0 for hover)
+    length: FloatArray  # (M,)
+    radius: FloatArray  # (M,)
+    half_rows: NDArray[np.int64]  # (K,) sample row of each half-space
+    half_normal: FloatArray  # (K, 3)
+    half_offset: FloatArray  # (K,) n . p >= offset
+
+
+def _samples(
+    scenario: Scenario, segments: FloatArray, lay: _Layout, per_piece: NDArray[np.int64], radius: FloatArray
+) -> _Samples:
+    """Sample rows of every piece; ``segments`` (n, 2, 3) is the timetable segment each piece
+    lies on (a long segment may carry several pieces)."""
+    n, N = lay.n, lay.N
+    degree = N - 1
+    c = scenario.obstacle_clearance
+    pieces, sp, sv, sa, starts, axes, lengths, rads = [], [], [], [], [], [], [], []
+    h_rows, h_norm, h_off = [], [], []
+    row0 = 0
+    for k in range(n):
+        m = int(per_piece[k])
+        tau = np.linspace(0.0, 1.0, m)
+        block = np.zeros((m, n * N))
+        for q, target in ((0, sp), (1, sv), (2, sa)):
+            b = block.copy()
+            b[:, k * N : (k + 1) * N] = _basis(tau, q, degree) / lay.durations[k] ** q
+            target.append(b)
+        a, e = segments[k, 0], segments[k, 1]
+        seg = e - a
+        L = float(np.linalg.norm(seg))
+        u = seg / L if L > 0 else np.zeros(3)
+        pieces.append(np.full(m, k))
+        starts.append(np.tile(a, (m, 1)))
+        axes.append(np.tile(u, (m, 1)))
+        lengths.append(np.full(m, L))
+        rads.append(np.full(m, radius[k]))
+        reach = c + math.sqrt(2.0) * radius[k] + 1e-6
+        for obs in scenario.obstacles:
+            lo, hi = obs.aabb()
+            if np.any(np.maximum(a, e) < lo - reach) or np.any(np.minimum(a, e) > hi + reach):
+                continue
+            dist, t = convex_argmin_on_segments(obs.signed_distance, a[None], e[None])
+            if dist[0] > reach:
+                continue
+            ps = a + t[0] * seg
+            q = obs.closest_point(ps[None])[0]
+            normal = ps - q
+            nn = float(np.linalg.norm(normal))
+            if nn <= 0:
+                continue
+            normal /= nn
+            h_rows.append(np.arange(row0, row0 + m))
+            h_norm.append(np.tile(normal, (m, 1)))
+            h_off.append(np.full(m, float(normal @ q) + c))
+        row0 += m
+    cat = np.concatenate
+    return _Samples(
+        piece=cat(pieces),
+        sp=np.vstack(sp),
+        sv=np.vstack(sv),
+        sa=np.vstack(sa),
+        start=np.vstack(starts),
+        axis=np.vstack(axes),
+        length=cat(lengths),
+        radius=cat(rads),
+        half_rows=cat(h_rows) if h_rows else np.zeros(0, dtype=np.int64),
+        half_normal=np.vstack(h_norm) if h_norm else np.zeros((0, 3)),
+        half_offset=cat(h_off) if h_off else np.zeros(0),
+    )
+
+
+def _satisfies(
+    scenario: Scenario, drone, smp: _Samples, c: FloatArray, keep: float, tol: float = 1e-7
+) -> bool:
+    """Whether coefficients (nN, 3) meet every sampled inequality (limits scaled by ``keep``)."""
+    P, V, A = smp.sp @ c, smp.sv @ c, smp.sa @ c
+    if np.any(np.linalg.norm(V, axis=1) > keep * drone.v_max + tol):
+        return False
+    if np.any(np.linalg.norm(A, axis=1) > keep * drone.a_max + tol):
+        return False
+    D = P - smp.start
+    along = np.einsum("ij,ij->i", D, smp.axis)
+    perp = D - along[:, None] * smp.axis
+    if np.any(np.linalg.norm(perp, axis=1) > smp.radius + tol):
+        return False
+    if np.any(along < -smp.radius - tol) or np.any(along > smp.length + smp.radius + tol):
+        return False
+    if len(smp.half_rows) and np.any(
+        np.einsum("ij,ij->i", P[smp.half_rows], smp.half_normal) < smp.half_offset - tol
+    ):
+        return False
+    lo, hi = scenario.bounds_min, scenario.bounds_max
+    return not (np.any(P < lo - tol) or np.any(P > hi + tol))
+
+
+def _cost_factor(lay: _Layout) -> FloatArray:
+    """``F`` with ``F^T F = H``: per piece ``sqrt(w_k) chol(G_r[r:, r:])^T`` on coefficients r..D
+    (the lower ones do not enter the cost)."""
+    r = lay.N - int(np.count_nonzero(np.abs(np.diag(lay.hess[: lay.N, : lay.N])) > 0))
+    blocks = []
+    for k in range(lay.n):
+        sl = slice(k * lay.N + r, (k + 1) * lay.N)
+        g = lay.hess[sl, sl]
+        f = np.zeros((lay.N - r, lay.n * lay.N))
+        f[:, sl] = np.linalg.cholesky(g).T
+        blocks.append(f)
+    return np.vstack(blocks)
+
+
+class _NeedsStretch(Exception):
+    pass
+
+
+def _solve_qp(scenario: Scenario, drone, lay: _Layout, smp: _Samples, keep: float) -> FloatArray:
+    """The constrained problem in cvxpy, solved by Clarabel; coefficients (nN, 3)."""
+    import cvxpy as cp
+
+    C = cp.Variable((lay.n * lay.N, 3))
+    factor = _cost_factor(lay)
+    # Rows of the equalities carry 1 / T^q factors; scale each to unit size for the solver.
+    norms = np.abs(lay.a_eq).max(axis=1)
+    a_eq, b_eq = lay.a_eq / norms[:, None], lay.b_eq / norms[:, None]
+    P = smp.sp @ C
+    V = smp.sv @ C
+    A = smp.sa @ C
+    M = P.shape[0]
+    D = P - smp.start
+    along = cp.sum(cp.multiply(D, smp.axis), axis=1)
+    perp = D - cp.multiply(cp.reshape(along, (M, 1), order="C"), smp.axis)
+    cons = [
+        a_eq @ C == b_eq,
+        cp.norm(V, 2, axis=1) <= keep * drone.v_max,
+        cp.norm(A, 2, axis=1) <= keep * drone.a_max,
+        cp.norm(perp, 2, axis=1) <= smp.radius,
+        along >= -smp.radius,
+        along <= smp.length + smp.radius,
+        P >= np.tile(scenario.bounds_min, (M, 1)),
+        P <= np.tile(scenario.bounds_max, (M, 1)),
+    ]
+    if len(smp.half_rows):
+        cons.append(cp.sum(cp.multiply(P[smp.half_rows, :], smp.half_normal), axis=1) >= smp.half_offset)
+    prob = cp.Problem(cp.Minimize(cp.sum_squares(factor @ C)), cons)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # "solution may be inaccurate": checked below
+            prob.solve(solver=cp.CLARABEL)
+    except cp.error.SolverError:
+        # Clarabel stops without a certificate on problems at the edge of feasibility, which is
+        # where too-tight times put it; a little more time is what helps.
+        raise _NeedsStretch from None
+    if prob.status in ("infeasible", "infeasible_inaccurate"):
+        raise _NeedsStretch
+    if prob.status not in ("optimal", "optimal_inaccurate") or C.value is None:
+        raise InfeasibleError(
+            f"drone {drone.id}: Clarabel ended the trajectory QP with status {prob.status}", prob.status
+        )
+    return np.asarray(C.value)
+
+
+def _split(points: FloatArray, times: FloatArray, max_time: float):
+    """Knots of the polynomial: the key points, plus free joints that cut every piece longer than
+    ``max_time`` into equal parts (better conditioning; the unconstrained optimum is unchanged,
+    since a C^3 joint without a prescribed position only enlarges the spline space).
+
+    Returns knots (m, 3) (free ones on the segment, for reference), their times (m,), the
+    fixed mask (m,), the timetable segment of each piece (m - 1, 2, 3) and its index (m - 1,).
+    """
+    knots, ktimes, fixed, segments, parent = [points[0]], [times[0]], [True], [], []
+    for k in range(len(points) - 1):
+        T = times[k + 1] - times[k]
+        parts = max(1, int(math.ceil(T / max_time - 1e-9)))
+        for q in range(1, parts + 1):
+            f = q / parts
+            knots.append(points[k] + f * (points[k + 1] - points[k]))
+            ktimes.append(times[k] + f * T)
+            fixed.append(q == parts)
+            segments.append((points[k], points[k + 1]))
+            parent.append(k)
+        ktimes[-1] = times[k + 1]
+        knots[-1] = points[k + 1]
+    return (
+        np.array(knots),
+        np.array(ktimes),
+        np.array(fixed),
+        np.array(segments, dtype=float).reshape(-1, 2, 3),
+        np.array(parent, dtype=np.int64),
+    )
+
+
+def _solve_drone(
+    scenario: Scenario,
+    i: int,
+    points: FloatArray,
+    times: FloatArray,
+    cfg: TrajectoryConfig,
+    per_piece: NDArray[np.int64],
+    radius: FloatArray,
+) -> DroneTrajectory:
+    drone = scenario.drones[i]
+    r = 4 if cfg.order == "snap" else 3
+    t0 = time.perf_counter()
+    knots, ktimes, fixed, segments, parent = _split(points, times, cfg.max_piece_time)
+    lay = _layout(knots, ktimes, r, cfg.degree, fixed)
+    coeffs, _ = _closed_form(lay)
+    smp = _samples(scenario, segments, lay, per_piece[parent], radius[parent])
+    flat = coeffs.reshape(lay.n * lay.N, 3)
+    keep = 1.0 - cfg.limit_margin
+    if not _satisfies(scenario, drone, smp, flat, keep):
+        flat = _solve_qp(scenario, drone, lay, smp, keep)
+        method = "qp"
+    cost = float(np.einsum("ic,ij,jc->", flat, lay.hess, flat)) / lay.scale
+    return DroneTrajectory(
+        drone=drone.id,
+        breaks=ktimes,
+        coeffs=flat.reshape(lay.n, lay.N, 3),
+        cost=cost,
+        method=method,
+        solve_time_s=time.perf_counter() - t0,
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# The stage
+# ----------------------------------------------------------------------------------------------
+
+
+def plan_trajectories(
+    scenario: Scenario,
+    paths: PathSet,
+    conflicts: ConflictSet,
+    schedule: ScheduleResult,
+    cfg: TrajectoryConfig,
+    progress=None,
+) -> TrajectorySet:
+    """Verified minimum-snap trajectories of all drones (see the module docstring).
+
+    Raises
+    ------
+    InfeasibleError
+        When the limits cannot be met even stretched by ``max_stretch``, or verification still
+        fails after ``repair_rounds`` rounds; the message carries the remaining violations.
+    """
+    n = len(scenario.drones)
+    sched = schedule
+    stretch = 1.0
+    per_piece = [np.full(len(t) - 1, cfg.samples_per_piece) for t in sched.timetable.t]
+    radius = [np.full(len(t) - 1, cfg.max_deviation) for t in sched.timetable.t]
+    last: Verification | None = None
+    for rounds in range(cfg.repair_rounds + 1):
+        trajs, stretch = _solve_all(scenario, sched, cfg, per_piece, radius, stretch)
+        check = _verify_all(scenario, trajs, cfg.sample_dt)
+        if progress is not None:
+            progress(rounds + 1, cfg.repair_rounds + 1)
+        if check.ok:
+            return TrajectorySet(
+                tuple(trajs), stretch, sched.config.buffer, rounds, check, sched, cfg.sample_dt
+            )
+        last = check
+        kinds = {row[0] for row in check.violations}
+        if "separation" in kinds:
+            new_cfg = replace(sched.config, buffer=sched.config.buffer + cfg.buffer_step, compare=False)
+            sched = plan_schedule(scenario, paths, conflicts, new_cfg)
+            per_piece = [np.full(len(t) - 1, cfg.samples_per_piece) for t in sched.timetable.t]
+            radius = [np.full(len(t) - 1, cfg.max_deviation) for t in sched.timetable.t]
+        index = {d.id: k for k, d in enumerate(scenario.drones)}
+        for kind, drone, _other, t, *_ in check.violations:
+            if kind == "separation":
+                continue
+            i = index[drone]
+            k = int(
+                np.clip(
+                    np.searchsorted(stretch * sched.timetable.t[i], t, side="right") - 1,
+                    0,
+                    len(per_piece[i]) - 1,
+                )
+            )
+            if k < len(per_piece[i]):
+                per_piece[i][k] = min(200, 2 * per_piece[i][k])
+                radius[i][k] = radius[i][k] / 2
+    assert last is not None
+    rows = "; ".join(
+        f"{kind} {drone}{'/' + other if other else ''} at {t:.2f} s: {value:.3f} vs {limit:.3f}"
+        for kind, drone, other, t, _x, _y, _z, value, limit in last.violations[:5]
+    )
+    raise InfeasibleError(
+        f"trajectories still fail verification after {cfg.repair_rounds} repair rounds "
+        f"({len(last.violations)} violations): {rows}",
+        "unverified",
+    )
+
+
+def _solve_all(scenario, sched, cfg, per_piece, radius, stretch):
+    """Trajectories of every drone at the least common stretch >= ``stretch`` that lets each
+    meet its limits (bisection to 1 % on the drones that need more time)."""
+
+    def attempt(i: int, alpha: float) -> DroneTrajectory | None:
+        try:
+            return _solve_drone(
+                scenario,
+                i,
+                sched.timetable.points[i],
+                alpha * sched.timetable.t[i],
+                cfg,
+                per_piece[i],
+                radius[i],
+            )
+        except _NeedsStretch:
+            return None
+
+    n = len(scenario.drones)
+    for i in range(n):
+        if attempt(i, stretch) is not None:
+            continue
+        lo, hi = stretch, None
+        alpha = stretch
+        while hi is None:
+            alpha *= cfg.stretch_step
+            if alpha > cfg.max_stretch + 1e-9:
+                raise InfeasibleError(
+                    f"drone {scenario.drones[i].id}: its speed and acceleration limits cannot be met "
+                    f"even with every time stretched by trajectory.max_stretch {cfg.max_stretch:g}",
+                    "infeasible",
+                )
+            if attempt(i, alpha) is not None:
+                hi = alpha
+            else:
+                lo = alpha
+        while hi / lo > 1.01:
+            mid = math.sqrt(lo * hi)
+            if attempt(i, mid) is not None:
+                hi = mid
+            else:
+                lo = mid
+        stretch = hi
+    trajs = [attempt(i, stretch) for i in range(n)]
+    if any(t is None for t in trajs):  # pragma: no cover - a larger stretch only loosens limits
+        raise InfeasibleError("trajectory: a drone became infeasible at a larger stretch", "infeasible")
+    return trajs, stretch
+
+
+def _verify_all(scenario: Scenario, trajs: list[DroneTrajectory], dt: float) -> Verification:
+    motions = []
+    for tr in trajs:
+        t, p, v, a = _sample(tr, dt)
+        motions.append(Motion(tr.drone, t, p, v, a))
+    return verify(scenario, motions, piecewise_linear=False)
