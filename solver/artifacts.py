@@ -27,6 +27,7 @@ from .scenario import Scenario
 from .stages.conflicts import ConflictSet
 from .stages.paths import PathSet, path_length
 from .stages.schedule import ScheduleConfig, ScheduleResult, SolverStats, StrategyRow, Timetable
+from .stages.trajectory import DroneTrajectory, TrajectorySet
 from .verify import VIOLATION_COLUMNS, Verification
 
 
@@ -520,6 +521,163 @@ def read_schedule(folder: Path, scenario: Scenario) -> ScheduleResult:
         verification=read_verification(folder, info["verification"]),
         config=config,
         comparison=comparison,
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# trajectory
+# ----------------------------------------------------------------------------------------------
+
+SAMPLE_COLUMNS = ["drone", "t", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az"]
+
+
+def write_trajectory(result: TrajectorySet, folder: Path, inputs: dict | None = None) -> None:
+    """``samples.csv`` (the contract), ``polynomials.json``, ``stats.csv``, ``verification.csv``,
+    ``summary.json``, ``timing.csv``, and the timetable the curves pass through."""
+    frames = []
+    for i, tr in enumerate(result.drones):
+        t, p, v, a = result.samples(i)
+        frame = pd.DataFrame(np.column_stack([t, p, v, a]), columns=SAMPLE_COLUMNS[1:])
+        frame.insert(0, "drone", tr.drone)
+        frames.append(frame)
+    write_csv(pd.concat(frames, ignore_index=True), folder / "samples.csv")
+    write_json(
+        {
+            "convention": "p(t) = sum_j c[k][j] * tau**j with tau = (t - breaks[k]) / durations[k]; "
+            "c[k][j] = [x, y, z] in metres",
+            "drones": [
+                {
+                    "drone": tr.drone,
+                    "degree": int(tr.coeffs.shape[1] - 1),
+                    "breaks": tr.breaks.tolist(),
+                    "durations": np.diff(tr.breaks).tolist(),
+                    "coefficients": tr.coeffs.tolist(),
+                    "cost": tr.cost,
+                    "method": tr.method,
+                }
+                for tr in result.drones
+            ],
+        },
+        folder / "polynomials.json",
+    )
+    ver = result.verification
+    rows = []
+    for i, tr in enumerate(result.drones):
+        t, p, v, a = result.samples(i)
+        d = inputs["scenario"].drones[i] if inputs and "scenario" in inputs else None
+        rows.append(
+            {
+                "drone": tr.drone,
+                "departure_s": tr.breaks[0],
+                "arrival_s": tr.breaks[-1],
+                "pieces": len(tr.breaks) - 1,
+                "max_speed_ratio": float(np.linalg.norm(v, axis=1).max() / d.v_max) if d else np.nan,
+                "max_accel_ratio": float(np.linalg.norm(a, axis=1).max() / d.a_max) if d else np.nan,
+                "snap_cost": tr.cost,
+                "method": tr.method,
+            }
+        )
+    stats = pd.DataFrame(rows)
+    stats["least_clearance_m"] = _per_drone_clearance(result, inputs)
+    stats["least_separation_m"] = _per_drone_separation(result)
+    stats["repair_rounds"] = result.repair_rounds
+    write_csv(stats, folder / "stats.csv")
+    write_csv(
+        pd.DataFrame(
+            {
+                "drone": [tr.drone for tr in result.drones],
+                "solve_time_s": [tr.solve_time_s for tr in result.drones],
+            }
+        ),
+        folder / "timing.csv",
+    )
+    summary = write_verification(ver, folder)
+    write_json(
+        {
+            "stretch": result.stretch,
+            "buffer_s": result.buffer,
+            "repair_rounds": result.repair_rounds,
+            "sample_dt_s": result.sample_dt,
+            "verification": summary,
+        },
+        folder / "summary.json",
+    )
+    tt = result.schedule.timetable
+    write_csv(
+        pd.concat(
+            [
+                pd.DataFrame({"drone": d, "k": np.arange(len(s)), "s": s, "t": t * result.stretch})
+                for d, s, t in zip(tt.drone_ids, tt.s, tt.t)
+            ],
+            ignore_index=True,
+        ),
+        folder / "timetable.csv",
+    )
+
+
+def _per_drone_clearance(result: TrajectorySet, inputs: dict | None) -> list[float]:
+    from .geometry import segment_clearance
+
+    scenario = inputs.get("scenario") if inputs else None
+    out = []
+    for i in range(len(result.drones)):
+        _, p, _, _ = result.samples(i)
+        if scenario is None or not scenario.obstacles:
+            out.append(float("inf"))
+            continue
+        c, _ = segment_clearance(scenario.obstacles, p[:-1], p[1:])
+        out.append(float(c.min()))
+    return out
+
+
+def _per_drone_separation(result: TrajectorySet) -> list[float]:
+    from .verify import Motion, _pair_min_distance
+
+    motions = []
+    for i, tr in enumerate(result.drones):
+        t, p, _, _ = result.samples(i)
+        motions.append(Motion(tr.drone, t, p))
+    out = [float("inf")] * len(motions)
+    for i in range(len(motions)):
+        for j in range(i + 1, len(motions)):
+            d, _, _ = _pair_min_distance(motions[i], motions[j])
+            out[i] = min(out[i], d)
+            out[j] = min(out[j], d)
+    return out
+
+
+def read_trajectory(folder: Path, scenario: Scenario) -> TrajectorySet:
+    try:
+        poly = json.loads((folder / "polynomials.json").read_text())
+        summary = json.loads((folder / "summary.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise ArtifactError(f"{folder}: unreadable trajectory artifact ({exc})") from None
+    timing = read_csv(folder / "timing.csv", dtype={"drone": str}).set_index("drone")
+    by_id = {d["drone"]: d for d in poly["drones"]}
+    drones = []
+    for drone in scenario.drone_ids:
+        if drone not in by_id:
+            raise ArtifactError(f"{folder / 'polynomials.json'}: no trajectory for drone {drone}")
+        d = by_id[drone]
+        drones.append(
+            DroneTrajectory(
+                drone=drone,
+                breaks=np.array(d["breaks"], dtype=float),
+                coeffs=np.array(d["coefficients"], dtype=float),
+                cost=float(d["cost"]),
+                method=d["method"],
+                solve_time_s=float(timing.loc[drone, "solve_time_s"]),
+            )
+        )
+    sched = read_schedule(folder.parent / "schedule", scenario)
+    return TrajectorySet(
+        drones=tuple(drones),
+        stretch=float(summary["stretch"]),
+        buffer=float(summary["buffer_s"]),
+        repair_rounds=int(summary["repair_rounds"]),
+        verification=read_verification(folder, summary["verification"]),
+        schedule=sched,
+        sample_dt=float(summary["sample_dt_s"]),
     )
 
 

@@ -32,6 +32,7 @@ from .scenario import Scenario
 from .stages.conflicts import ConflictsConfig, ConflictSet, find_conflicts
 from .stages.paths import PathsConfig, PathSet, plan_paths
 from .stages.schedule import ScheduleConfig, ScheduleResult, plan_schedule
+from .stages.trajectory import TrajectoryConfig, TrajectorySet, plan_trajectories
 
 
 @dataclass(frozen=True)
@@ -101,6 +102,26 @@ def _summary_schedule(r: ScheduleResult) -> str:
     )
 
 
+def _summary_trajectory(r: TrajectorySet) -> str:
+    ver = r.verification
+    qp = sum(1 for d in r.drones if d.method == "qp")
+    makespan = max(d.breaks[-1] for d in r.drones)
+    extra = []
+    if r.stretch > 1:
+        extra.append(f"times stretched x{r.stretch:.3f}")
+    if r.repair_rounds:
+        extra.append(f"{r.repair_rounds} repair rounds")
+    if r.buffer > r.schedule.config.buffer - 1e-12 and r.buffer > 0:
+        extra.append(f"schedule buffer {r.buffer:g} s")
+    note = f" ({', '.join(extra)})" if extra else ""
+    return (
+        f"{len(r.drones)} trajectories ({qp} QP, {len(r.drones) - qp} closed form), makespan "
+        f"{makespan:.2f} s{note}; verified: min separation {ver.min_separation:.2f} m, min clearance "
+        f"{ver.min_clearance:.2f} m, max |v|/v_max {ver.max_speed_ratio:.3f}, max |a|/a_max "
+        f"{ver.max_accel_ratio:.3f}"
+    )
+
+
 STAGES: tuple[Stage, ...] = (
     Stage(
         name="scenario",
@@ -141,6 +162,18 @@ STAGES: tuple[Stage, ...] = (
         read=art.read_schedule,
         summary=_summary_schedule,
         volatile=("solver.json", "strategies.csv"),
+    ),
+    Stage(
+        name="trajectory",
+        config_type=TrajectoryConfig,
+        requires=("scenario", "paths", "conflicts", "schedule"),
+        compute=lambda scenario, cfg, inputs, progress: plan_trajectories(
+            scenario, inputs["paths"], inputs["conflicts"], inputs["schedule"], cfg, progress
+        ),
+        write=art.write_trajectory,
+        read=art.read_trajectory,
+        summary=_summary_trajectory,
+        volatile=("timing.csv",),
     ),
 )
 STAGE_NAMES = tuple(s.name for s in STAGES)

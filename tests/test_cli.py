@@ -194,7 +194,8 @@ def test_impossible_deadlines_exit_3_naming_the_drones(tiny, tmp_path, capsys):
 
 def test_schedule_outputs_and_strategy_setting(tmp_path, capsys):
     out = tmp_path / "o"
-    assert main(["run", str(DATA / "sanity.yaml"), "--out", str(out), "--set", "schedule.strategy=none"]) == 0
+    args = ["run", str(DATA / "sanity.yaml"), "--out", str(out), "--until", "schedule"]
+    assert main([*args, "--set", "schedule.strategy=none"]) == 0
     for name in [
         "schedule.csv",
         "solver.json",
@@ -207,5 +208,32 @@ def test_schedule_outputs_and_strategy_setting(tmp_path, capsys):
     head = (out / "schedule" / "schedule.csv").read_text().splitlines()[0]
     assert head == "drone,k,x,y,z,s,t"
     assert "VIOLATIONS" in capsys.readouterr().err
-    assert main(["run", str(DATA / "sanity.yaml"), "--out", str(out), "--set", "schedule.strategy=fast"]) == 2
+    assert main([*args, "--set", "schedule.strategy=fast"]) == 2
     assert "schedule.strategy must be one of milp, prioritized, none" in capsys.readouterr().err
+
+
+def test_trajectory_samples_follow_the_contract(tmp_path):
+    import numpy as np
+    import pandas as pd
+
+    from solver.scenario import load_scenario
+
+    out = tmp_path / "o"
+    assert main(["run", str(DATA / "sanity.yaml"), "--out", str(out), "--quiet"]) == 0
+    df = pd.read_csv(out / "trajectory" / "samples.csv", dtype={"drone": str})
+    assert list(df.columns) == ["drone", "t", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az"]
+    scenario = load_scenario(DATA / "sanity.yaml")
+    for d in scenario.drones:
+        rows = df[df["drone"] == d.id]
+        t = rows["t"].to_numpy()
+        assert np.allclose(np.diff(t)[:-1], 0.05) and 0 < t[-1] - t[-2] <= 0.05 + 1e-9
+        first, last = rows.iloc[0], rows.iloc[-1]
+        assert np.allclose(first[["x", "y", "z"]].to_numpy(float), d.start, atol=1e-6)
+        assert np.allclose(last[["x", "y", "z"]].to_numpy(float), d.goal, atol=1e-6)
+        assert np.abs(first[["vx", "vy", "vz", "ax", "ay", "az"]].to_numpy(float)).max() <= 1e-6
+        assert np.abs(last[["vx", "vy", "vz", "ax", "ay", "az"]].to_numpy(float)).max() <= 1e-6
+        speed = np.linalg.norm(rows[["vx", "vy", "vz"]].to_numpy(float), axis=1)
+        assert speed.max() <= d.v_max + 1e-6
+    for name in ["polynomials.json", "stats.csv", "verification.csv"]:
+        assert (out / "trajectory" / name).is_file()
+    assert len(pd.read_csv(out / "trajectory" / "verification.csv")) == 0

@@ -70,7 +70,13 @@ def test_parallel_and_degenerate_segments():
         (np.array([2.0, 3, 0]), np.array([2.0, 3, 0]), z, 4 * ex, 3.0),
         (z, 4 * ex, np.array([7.0, 4, 0]), np.array([7.0, 4, 0]), 5.0),
         # nearly parallel, sharing an endpoint (found by hypothesis)
-        (np.array([16.5, 0, 1e-5]), np.array([0.0, 1, 0]), np.array([16.5, 0, 0]), np.array([0.0, 1, 0]), 0.0),
+        (
+            np.array([16.5, 0, 1e-5]),
+            np.array([0.0, 1, 0]),
+            np.array([16.5, 0, 0]),
+            np.array([0.0, 1, 0]),
+            0.0,
+        ),
     ]
     for p0, p1, q0, q1, expected in cases:
         d, _, _ = segment_segment_closest(p0[None], p1[None], q0[None], q1[None])

@@ -8,7 +8,7 @@ import pytest
 
 from solver import artifacts
 from solver.errors import ArtifactError, ConfigError
-from solver.runner import Runner
+from solver.runner import STAGE_NAMES, Runner
 from solver.scenario import load_scenario
 from tests.conftest import DATA
 
@@ -20,10 +20,10 @@ def sanity():
 
 def test_second_run_skips_and_results_round_trip(sanity, tmp_path):
     first = Runner(sanity, tmp_path, log=None).run()
-    assert first.ran == ["scenario", "paths", "conflicts", "schedule"]
+    assert first.ran == ["scenario", "paths", "conflicts", "schedule", "trajectory"]
     files = {p: p.read_bytes() for p in tmp_path.rglob("*.csv")}
     second = Runner(sanity, tmp_path, log=None).run()
-    assert second.ran == [] and second.skipped == ["scenario", "paths", "conflicts", "schedule"]
+    assert second.ran == [] and second.skipped == ["scenario", "paths", "conflicts", "schedule", "trajectory"]
     # what is read back is bit for bit what was computed
     a, b = first.results["paths"], second.results["paths"]
     for x, y in zip(a.waypoints + a.grid_paths, b.waypoints + b.grid_paths):
@@ -42,12 +42,7 @@ def test_same_input_gives_byte_identical_results(sanity, tmp_path):
 
 def test_force_reruns_everything(sanity, tmp_path):
     Runner(sanity, tmp_path, log=None).run()
-    assert Runner(sanity, tmp_path, log=None).run(force=True).ran == [
-        "scenario",
-        "paths",
-        "conflicts",
-        "schedule",
-    ]
+    assert Runner(sanity, tmp_path, log=None).run(force=True).ran == list(STAGE_NAMES)
 
 
 def test_until_stops_early(sanity, tmp_path):
@@ -58,7 +53,7 @@ def test_until_stops_early(sanity, tmp_path):
 def test_set_reruns_that_stage_and_is_recorded(sanity, tmp_path):
     Runner(sanity, tmp_path, log=None).run()
     report = Runner(sanity, tmp_path, overrides=["conflicts.margin=3"], log=None).run()
-    assert report.ran == ["conflicts", "schedule"]  # bigger boxes, so a new timetable
+    assert report.ran == ["conflicts", "schedule", "trajectory"]  # bigger boxes, new timetable
     manifest = json.loads((tmp_path / "conflicts" / "manifest.json").read_text())
     assert manifest["overrides"] == ["conflicts.margin=3"]
     config = json.loads((tmp_path / "conflicts" / "config.json").read_text())

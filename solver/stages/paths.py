@@ -49,6 +49,11 @@ class PathsConfig:
     """Sweeps that pull interior waypoints toward their neighbours' chord (0 to skip)."""
     join_radius_cells: int = 3
     """How far (in cells) to look for free cells to join the exact start and goal to."""
+    smoothing_margin: float = 2.0
+    """After shortening, each interior waypoint closer than ``obstacle_clearance`` plus this
+    margin [m] to an obstacle is pushed straight away from it to that distance, where both its
+    segments still keep the clearance: room for the smooth trajectory to round the corner at
+    speed instead of grazing the clearance zone. 0 keeps the tightest paths."""
 
     def __post_init__(self) -> None:
         if not (self.climb_weight >= 0 and math.isfinite(self.climb_weight)):
@@ -59,6 +64,8 @@ class PathsConfig:
             raise ConfigError(f"paths.heuristic_weight must be >= 1, got {self.heuristic_weight}")
         if not 0 <= self.refine_sweeps <= 100:
             raise ConfigError(f"paths.refine_sweeps must be in 0..100, got {self.refine_sweeps}")
+        if not (0 <= self.smoothing_margin <= 1e3):
+            raise ConfigError(f"paths.smoothing_margin must be in [0, 1000], got {self.smoothing_margin}")
         if not 1 <= self.join_radius_cells <= 10:
             raise ConfigError(f"paths.join_radius_cells must be in 1..10, got {self.join_radius_cells}")
 
@@ -266,6 +273,10 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
         raw, cost, n_exp = _search(scenario, grid, drone, cfg)
         if cfg.shorten:
             short = shorten(raw, scenario.obstacles, scenario.obstacle_clearance, cfg.refine_sweeps)
+            if cfg.smoothing_margin > 0:
+                short = _push_off(
+                    short, scenario.obstacles, scenario.obstacle_clearance, cfg.smoothing_margin
+                )
         else:
             short = raw.copy()
         waypoints.append(short)
@@ -371,15 +382,39 @@ def _join(
 def shorten(
     points: FloatArray, obstacles: tuple[Obstacle, ...], clearance: float, sweeps: int = 4
 ) -> FloatArray:
-    """Any-angle shortening of a clearance-keeping polyline; the result keeps the clearance.
+    """Any-angle shortening of a polyline: every segment the result gains keeps ``clearance``.
 
-    Every segment that the result gains is checked by exact segment-to-obstacle distance,
-    ``min_t sd(p(t)) >= clearance``.
+    Each new segment is checked by exact segment-to-obstacle distance,
+    ``min_t sd(p(t)) >= clearance``; segments of the input that no shortcut replaces stay as
+    they are, so the result keeps whatever clearance the input kept.
     """
     short = _string_pull(points, obstacles, clearance)
     if sweeps > 0 and len(short) > 2:
         short = _string_pull(_pull_tight(short, obstacles, clearance, sweeps), obstacles, clearance)
     return short
+
+
+def _push_off(points: FloatArray, obstacles, clearance: float, margin: float) -> FloatArray:
+    """Move interior waypoints that graze an obstacle's clearance zone out by up to ``margin``."""
+    pts = points.copy()
+    for k in range(1, len(pts) - 1):
+        w = pts[k]
+        best, nearest = np.inf, None
+        for obs in obstacles:
+            d = float(obs.signed_distance(w[None])[0])
+            if d < best:
+                best, nearest = d, obs
+        if nearest is None or best >= clearance + margin or best <= 0:
+            continue
+        q = nearest.closest_point(w[None])[0]
+        normal = (w - q) / np.linalg.norm(w - q)
+        for frac in (1.0, 0.5, 0.25):
+            cand = w + frac * (clearance + margin - best) * normal
+            ok = _clear(obstacles, np.stack([pts[k - 1], cand]), np.stack([cand, pts[k + 1]]), clearance)
+            if ok.all():
+                pts[k] = cand
+                break
+    return pts
 
 
 def _clear(obstacles, p0: FloatArray, p1: FloatArray, clearance: float) -> NDArray[np.bool_]:

@@ -313,14 +313,52 @@ class _Samples:
     half_offset: FloatArray  # (K,) n . p >= offset
 
 
+def corridor_halfspaces(
+    scenario: Scenario, points: FloatArray, reach: float
+) -> list[tuple[FloatArray, FloatArray]]:
+    """Per segment ``[points[k], points[k + 1]]``: the half-spaces ``n . p >= b`` (normals (h, 3),
+    offsets (h,)) of the obstacles within ``reach`` of it.
+
+    For a convex obstacle and its point ``q`` nearest to the segment, the plane through ``q``
+    normal to ``p_s - q`` (``p_s`` the segment's nearest point) supports the obstacle and has
+    the whole segment on its far side; shifted by the clearance ``c`` it bounds a region every
+    point of which keeps ``c`` from that obstacle.
+    """
+    a, e = points[:-1], points[1:]
+    out: list[tuple[list, list]] = [([], []) for _ in range(len(a))]
+    c = scenario.obstacle_clearance
+    lo_seg, hi_seg = np.minimum(a, e), np.maximum(a, e)
+    for obs in scenario.obstacles:
+        lo, hi = obs.aabb()
+        near = np.all((hi_seg >= lo - reach) & (lo_seg <= hi + reach), axis=1)
+        if not near.any():
+            continue
+        idx = np.flatnonzero(near)
+        dist, t = convex_argmin_on_segments(obs.signed_distance, a[idx], e[idx])
+        ps = a[idx] + t[:, None] * (e[idx] - a[idx])
+        q = obs.closest_point(ps)
+        normal = ps - q
+        length = np.linalg.norm(normal, axis=1)
+        for row, k in enumerate(idx):
+            if dist[row] > reach or length[row] <= 0:
+                continue
+            nrm = normal[row] / length[row]
+            out[k][0].append(nrm)
+            out[k][1].append(float(nrm @ q[row]) + c)
+    return [(np.array(ns).reshape(-1, 3), np.array(bs)) for ns, bs in out]
+
+
 def _samples(
-    scenario: Scenario, segments: FloatArray, lay: _Layout, per_piece: NDArray[np.int64], radius: FloatArray
+    lay: _Layout,
+    segments: FloatArray,
+    halfspaces: list[tuple[FloatArray, FloatArray]],
+    per_piece: NDArray[np.int64],
+    radius: FloatArray,
 ) -> _Samples:
     """Sample rows of every piece; ``segments`` (n, 2, 3) is the timetable segment each piece
-    lies on (a long segment may carry several pieces)."""
+    lies on (a long segment may carry several pieces) and ``halfspaces`` its corridor planes."""
     n, N = lay.n, lay.N
     degree = N - 1
-    c = scenario.obstacle_clearance
     pieces, sp, sv, sa, starts, axes, lengths, rads = [], [], [], [], [], [], [], []
     h_rows, h_norm, h_off = [], [], []
     row0 = 0
@@ -341,24 +379,11 @@ def _samples(
         axes.append(np.tile(u, (m, 1)))
         lengths.append(np.full(m, L))
         rads.append(np.full(m, radius[k]))
-        reach = c + math.sqrt(2.0) * radius[k] + 1e-6
-        for obs in scenario.obstacles:
-            lo, hi = obs.aabb()
-            if np.any(np.maximum(a, e) < lo - reach) or np.any(np.minimum(a, e) > hi + reach):
-                continue
-            dist, t = convex_argmin_on_segments(obs.signed_distance, a[None], e[None])
-            if dist[0] > reach:
-                continue
-            ps = a + t[0] * seg
-            q = obs.closest_point(ps[None])[0]
-            normal = ps - q
-            nn = float(np.linalg.norm(normal))
-            if nn <= 0:
-                continue
-            normal /= nn
+        normals, offsets = halfspaces[k]
+        for normal, offset in zip(normals, offsets):
             h_rows.append(np.arange(row0, row0 + m))
             h_norm.append(np.tile(normal, (m, 1)))
-            h_off.append(np.full(m, float(normal @ q) + c))
+            h_off.append(np.full(m, offset))
         row0 += m
     cat = np.concatenate
     return _Samples(
@@ -461,7 +486,11 @@ def _solve_qp(scenario: Scenario, drone, lay: _Layout, smp: _Samples, keep: floa
         raise InfeasibleError(
             f"drone {drone.id}: Clarabel ended the trajectory QP with status {prob.status}", prob.status
         )
-    return np.asarray(C.value)
+    # Interior-point solutions meet equalities to ~1e-9; project onto them exactly (least-norm
+    # correction c - A^+ (A c - b)), so key points, rest and continuity hold to rounding.
+    c = np.asarray(C.value)
+    c = c - np.linalg.lstsq(a_eq, a_eq @ c - b_eq, rcond=None)[0]
+    return c
 
 
 def _split(points: FloatArray, times: FloatArray, max_time: float):
@@ -502,6 +531,7 @@ def _solve_drone(
     cfg: TrajectoryConfig,
     per_piece: NDArray[np.int64],
     radius: FloatArray,
+    halfspaces: list[tuple[FloatArray, FloatArray]],
 ) -> DroneTrajectory:
     drone = scenario.drones[i]
     r = 4 if cfg.order == "snap" else 3
@@ -509,8 +539,12 @@ def _solve_drone(
     knots, ktimes, fixed, segments, parent = _split(points, times, cfg.max_piece_time)
     lay = _layout(knots, ktimes, r, cfg.degree, fixed)
     coeffs, _ = _closed_form(lay)
-    smp = _samples(scenario, segments, lay, per_piece[parent], radius[parent])
+    # each timetable piece keeps at least its sample count, shared by its parts
+    parts = np.bincount(parent, minlength=len(per_piece))
+    sub = np.maximum(8, np.ceil(per_piece[parent] / parts[parent]).astype(np.int64) + 1)
+    smp = _samples(lay, segments, [halfspaces[k] for k in parent], sub, radius[parent])
     flat = coeffs.reshape(lay.n * lay.N, 3)
+    method = "closed_form"
     keep = 1.0 - cfg.limit_margin
     if not _satisfies(scenario, drone, smp, flat, keep):
         flat = _solve_qp(scenario, drone, lay, smp, keep)
@@ -547,7 +581,6 @@ def plan_trajectories(
         When the limits cannot be met even stretched by ``max_stretch``, or verification still
         fails after ``repair_rounds`` rounds; the message carries the remaining violations.
     """
-    n = len(scenario.drones)
     sched = schedule
     stretch = 1.0
     per_piece = [np.full(len(t) - 1, cfg.samples_per_piece) for t in sched.timetable.t]
@@ -600,16 +633,14 @@ def _solve_all(scenario, sched, cfg, per_piece, radius, stretch):
     """Trajectories of every drone at the least common stretch >= ``stretch`` that lets each
     meet its limits (bisection to 1 % on the drones that need more time)."""
 
+    reach = scenario.obstacle_clearance + math.sqrt(2.0) * cfg.max_deviation + 1e-6
+    planes = [corridor_halfspaces(scenario, pts, reach) for pts in sched.timetable.points]
+
     def attempt(i: int, alpha: float) -> DroneTrajectory | None:
+        times = alpha * sched.timetable.t[i]
         try:
             return _solve_drone(
-                scenario,
-                i,
-                sched.timetable.points[i],
-                alpha * sched.timetable.t[i],
-                cfg,
-                per_piece[i],
-                radius[i],
+                scenario, i, sched.timetable.points[i], times, cfg, per_piece[i], radius[i], planes[i]
             )
         except _NeedsStretch:
             return None

@@ -1,0 +1,161 @@
+"""Stage trajectory: the closed form as oracle, continuity, limits, corridors, stretch."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from solver.scenario import load_scenario, parse_scenario
+from solver.stages import trajectory as T
+from solver.stages.conflicts import ConflictsConfig, find_conflicts
+from solver.stages.paths import PathsConfig, plan_paths
+from solver.stages.schedule import ScheduleConfig, plan_schedule
+from solver.stages.trajectory import TrajectoryConfig, closed_form, gram, plan_trajectories
+from tests.conftest import DATA
+from tests.oracles import min_clearance
+
+
+def test_single_piece_rest_to_rest_matches_the_textbook_polynomial():
+    # the degree-7 rest-to-rest polynomial is L (35 tau^4 - 84 tau^5 + 70 tau^6 - 20 tau^7)
+    pts = np.array([[0.0, 0, 0], [10.0, 0, 0]])
+    c, cost = closed_form(pts, np.array([0.0, 4.0]))
+    expected = np.array([0, 0, 0, 0, 35, -84, 70, -20]) * 10.0
+    assert c[0, :, 0] == pytest.approx(expected, abs=1e-8)
+    assert np.allclose(c[0, :, 1:], 0.0, atol=1e-10)
+    # cost = T^-7 c^T G_4 c
+    assert cost == pytest.approx(expected @ gram(4, 7) @ expected / 4.0**7, rel=1e-10)
+
+
+def _random_problem(seed, n=5):
+    rng = np.random.default_rng(seed)
+    pts = np.cumsum(rng.uniform(-20, 20, size=(n + 1, 3)), axis=0)
+    times = np.concatenate([[0.0], np.cumsum(rng.uniform(1.0, 6.0, size=n))])
+    return pts, times
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_qp_without_active_inequalities_equals_the_closed_form(seed):
+    pts, times = _random_problem(seed)
+    scenario = parse_scenario(
+        {
+            "name": "q",
+            "world": {"bounds": {"min": [-1e4, -1e4, -1e4], "max": [1e4, 1e4, 1e4]}, "resolution": 100.0},
+            "safety": {"obstacle_clearance": 0.0, "separation": 0.0},
+            "drone_defaults": {"v_max": 1e6, "a_max": 1e6},
+            "drones": [{"id": "A", "start": pts[0].tolist(), "goal": pts[-1].tolist()}],
+        }
+    )
+    lay = T._layout(pts, times, 4, 7)
+    segments = np.stack([pts[:-1], pts[1:]], axis=1)
+    none = [(np.zeros((0, 3)), np.zeros(0))] * (len(pts) - 1)
+    smp = T._samples(lay, segments, none, np.full(len(pts) - 1, 10), np.full(len(pts) - 1, 1e5))
+    c_qp = T._solve_qp(scenario, scenario.drones[0], lay, smp, 1.0)
+    c_cf, cost_cf = closed_form(pts, times)
+    cost_qp = float(np.einsum("ic,ij,jc->", c_qp, lay.hess, c_qp)) / lay.scale
+    assert cost_qp == pytest.approx(cost_cf, rel=1e-6)
+    assert c_qp.reshape(c_cf.shape) == pytest.approx(c_cf, abs=1e-4 * np.abs(c_cf).max())
+
+
+def _trajectories(name, **cfg):
+    scenario = load_scenario(DATA / f"{name}.yaml")
+    paths = plan_paths(scenario, PathsConfig())
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
+    return scenario, sched, plan_trajectories(scenario, paths, conflicts, sched, TrajectoryConfig(**cfg))
+
+
+@pytest.fixture(scope="module")
+def sanity_result():
+    return _trajectories("sanity")
+
+
+def test_continuity_rest_and_key_points(sanity_result):
+    scenario, sched, result = sanity_result
+    for i, tr in enumerate(result.drones):
+        d = scenario.drones[i]
+        for r in range(4):
+            at_joints = tr.breaks[1:-1]
+            left = np.array([tr.evaluate(np.array([t - 0.0]), r)[0] for t in at_joints])
+            # evaluate the left piece at its end explicitly
+            k = np.arange(len(at_joints))
+            dur = np.diff(tr.breaks)[k]
+            basis = T._basis(np.ones(len(k)), r, tr.coeffs.shape[1] - 1)
+            left = np.einsum("mj,mjc->mc", basis, tr.coeffs[k]) / (dur**r)[:, None]
+            basis0 = T._basis(np.zeros(len(k)), r, tr.coeffs.shape[1] - 1)
+            right = (
+                np.einsum("mj,mjc->mc", basis0, tr.coeffs[k + 1]) / (np.diff(tr.breaks)[k + 1] ** r)[:, None]
+            )
+            assert np.abs(left - right).max() <= 1e-6 * max(1.0, np.abs(left).max())
+        assert tr.evaluate(tr.breaks[:1])[0] == pytest.approx(d.start, abs=1e-6)
+        assert tr.evaluate(tr.breaks[-1:])[0] == pytest.approx(d.goal, abs=1e-6)
+        for r in (1, 2, 3):
+            assert np.abs(tr.evaluate(tr.breaks[[0, -1]], r)).max() <= 1e-6
+        # the scheduled key points are met at their (stretched) times
+        key_t = result.stretch * sched.timetable.t[i]
+        assert tr.evaluate(key_t) == pytest.approx(sched.timetable.points[i], abs=1e-5)
+
+
+def test_limits_and_clearance_hold_at_dense_samples(sanity_result):
+    scenario, _, result = sanity_result
+    for i, tr in enumerate(result.drones):
+        d = scenario.drones[i]
+        t = np.linspace(tr.breaks[0], tr.breaks[-1], 20001)
+        assert np.linalg.norm(tr.evaluate(t, 1), axis=1).max() <= d.v_max * (1 + 1e-6)
+        assert np.linalg.norm(tr.evaluate(t, 2), axis=1).max() <= d.a_max * (1 + 1e-6)
+        assert min_clearance(scenario.obstacles, tr.evaluate(t)) >= scenario.obstacle_clearance - 1e-6
+    assert result.verification.ok
+
+
+def test_a_tight_timetable_is_stretched_by_one_common_factor(sanity_result):
+    _, sched, result = sanity_result
+    assert result.stretch > 1.0  # the schedule flies at full speed: a smooth curve needs longer
+    for tr, t in zip(result.drones, sched.timetable.t):
+        assert tr.breaks[0] == pytest.approx(result.stretch * t[0])
+        assert tr.breaks[-1] == pytest.approx(result.stretch * t[-1])
+
+
+def test_only_the_corridor_keeps_the_curve_off_an_obstacle_beside_a_bend():
+    # an L-shaped path turning left at (50, 0); a block lies 3 m beside the first leg (clearance
+    # 1 m). Through the corner at speed, a curve swings out along that leg and hits the block
+    from tests.oracles import make_pathset
+
+    data = {
+        "name": "corner",
+        "world": {"bounds": {"min": [-10, -30, -10], "max": [110, 110, 10]}, "resolution": 2.0},
+        "safety": {"obstacle_clearance": 1.0, "separation": 5.0},
+        "drone_defaults": {"v_max": 8.0, "a_max": 3.0},
+        "obstacles": [{"type": "box", "min": [20, -12, -10], "max": [40, -3, 10]}],
+        "drones": [{"id": "D0", "start": [0, 0, 0], "goal": [50, 50, 0]}],
+    }
+    scenario = parse_scenario(data)
+    paths = make_pathset([[0, 0, 0], [50, 0, 0], [50, 50, 0]])
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
+    result = plan_trajectories(scenario, paths, conflicts, sched, TrajectoryConfig())
+    tr = result.drones[0]
+    t = np.linspace(tr.breaks[0], tr.breaks[-1], 20001)
+    assert min_clearance(scenario.obstacles, tr.evaluate(t)) >= scenario.obstacle_clearance - 1e-6
+    assert tr.method == "qp" and result.verification.ok
+    # the unconstrained curve through the same key points at the same times cuts the corner
+    times = result.stretch * sched.timetable.t[0]
+    c, _ = closed_form(sched.timetable.points[0], times)
+    free = T.DroneTrajectory("D0", times, c, 0.0, "closed_form", 0.0)
+    assert min_clearance(scenario.obstacles, free.evaluate(t)) < scenario.obstacle_clearance
+
+
+def test_same_input_same_trajectories(sanity_result):
+    _, _, a = sanity_result
+    _, _, b = _trajectories("sanity")
+    for x, y in zip(a.drones, b.drones):
+        assert np.array_equal(x.breaks, y.breaks) and np.array_equal(x.coeffs, y.coeffs)
+
+
+def test_samples_every_dt_from_departure_to_arrival(sanity_result):
+    _, _, result = sanity_result
+    t, p, v, a = result.samples(0)
+    assert t[0] == result.drones[0].breaks[0] and t[-1] == result.drones[0].breaks[-1]
+    assert np.allclose(np.diff(t)[:-1], 0.05)
+    assert np.abs(v[[0, -1]]).max() <= 1e-6 and np.abs(a[[0, -1]]).max() <= 1e-6
+    assert math.isfinite(result.drones[0].cost)
