@@ -29,6 +29,7 @@ test: lint
 bench: setup
 	$(BIN)/python benchmarks/bench_paths.py
 	$(BIN)/python benchmarks/bench_schedule.py
+	$(BIN)/python benchmarks/bench_trajectory.py
 
 clean:
 	rm -rf outputs/*/ .pytest_cache .ruff_cache

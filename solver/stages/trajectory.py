@@ -270,14 +270,13 @@ def closed_form(
     points: FloatArray, times: FloatArray, r: int = 4, degree: int = 7, fixed: NDArray[np.bool_] | None = None
 ) -> tuple[FloatArray, float]:
     """Unconstrained minimum-snap (``r = 4``) coefficients (n, D + 1, 3) and cost, from the KKT
-    system ``[[2H, A^T], [A, 0]] [c; lambda] = [0; b]`` (symmetrically equilibrated, LU)."""
+    system ``[[2H, A^T], [A, 0]] [c; lambda] = [0; b]`` (symmetrically equilibrated, LU;
+    least squares should the system be singular)."""
     lay = _layout(points, times, r, degree, fixed)
     return _closed_form(lay)
 
 
 def _closed_form(lay: _Layout) -> tuple[FloatArray, float]:
-    import scipy.linalg
-
     m = lay.a_eq.shape[0]
     kkt = np.block([[2 * lay.hess, lay.a_eq.T], [lay.a_eq, np.zeros((m, m))]])
     rhs = np.vstack([np.zeros((lay.n * lay.N, 3)), lay.b_eq])
@@ -285,8 +284,8 @@ def _closed_form(lay: _Layout) -> tuple[FloatArray, float]:
     d = 1.0 / np.sqrt(np.where(d > 0, d, 1.0))
     scaled = kkt * d[:, None] * d[None, :]
     try:
-        sol = d[:, None] * scipy.linalg.solve(scaled, rhs * d[:, None], assume_a="sym")
-    except (np.linalg.LinAlgError, scipy.linalg.LinAlgWarning):
+        sol = d[:, None] * np.linalg.solve(scaled, rhs * d[:, None])
+    except np.linalg.LinAlgError:
         sol = d[:, None] * np.linalg.lstsq(scaled, rhs * d[:, None], rcond=None)[0]
     c = sol[: lay.n * lay.N]
     cost = float(np.einsum("ic,ij,jc->", c, lay.hess, c)) / lay.scale
