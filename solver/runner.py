@@ -411,15 +411,17 @@ class Runner:
         if self.log is None:
             return None
         log = self.log
-        start = time.perf_counter()
-        state = {"last": start}
+        state = {"last": time.perf_counter(), "start": time.perf_counter(), "done": 0}
 
         def progress(done: int, total: int) -> None:
             now = time.perf_counter()
-            if now - state["last"] >= 2.0 and done < total:
+            if done < state["done"]:  # a new pass (a repair round): time it afresh
+                state["start"] = now
+            state["done"] = done
+            if now - state["last"] >= 2.0 and 0 < done < total:
                 state["last"] = now
-                eta = (now - start) / done * (total - done)
-                print(f"{name:<10} {done}/{total}, about {eta:.0f} s left", file=log, flush=True)
+                eta = (now - state["start"]) / done * (total - done)
+                print(f"{name:<10} {done}/{total} drones, about {eta:.0f} s left", file=log, flush=True)
 
         return progress
 

@@ -586,10 +586,8 @@ def plan_trajectories(
     radius = [np.full(len(t) - 1, cfg.max_deviation) for t in sched.timetable.t]
     last: Verification | None = None
     for rounds in range(cfg.repair_rounds + 1):
-        trajs, stretch = _solve_all(scenario, sched, cfg, per_piece, radius, stretch)
+        trajs, stretch = _solve_all(scenario, sched, cfg, per_piece, radius, stretch, progress)
         check = _verify_all(scenario, trajs, cfg.sample_dt)
-        if progress is not None:
-            progress(rounds + 1, cfg.repair_rounds + 1)
         if check.ok:
             return TrajectorySet(
                 tuple(trajs), stretch, sched.config.buffer, rounds, check, sched, cfg.sample_dt
@@ -628,7 +626,7 @@ def plan_trajectories(
     )
 
 
-def _solve_all(scenario, sched, cfg, per_piece, radius, stretch):
+def _solve_all(scenario, sched, cfg, per_piece, radius, stretch, progress=None):
     """Trajectories of every drone at the least common stretch >= ``stretch`` that lets each
     meet its limits (bisection to 1 % on the drones that need more time)."""
 
@@ -646,6 +644,8 @@ def _solve_all(scenario, sched, cfg, per_piece, radius, stretch):
 
     n = len(scenario.drones)
     for i in range(n):
+        if progress is not None:
+            progress(i, n)
         if attempt(i, stretch) is not None:
             continue
         lo, hi = stretch, None
