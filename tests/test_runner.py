@@ -36,7 +36,15 @@ def test_second_run_skips_and_results_round_trip(sanity, tmp_path):
 def test_same_input_gives_byte_identical_results(sanity, tmp_path):
     Runner(sanity, tmp_path / "a", log=None).run()
     Runner(sanity, tmp_path / "b", log=None).run()
-    for stage, name in [("paths", "waypoints.csv"), ("paths", "stats.csv"), ("conflicts", "conflicts.csv")]:
+    files = [
+        ("paths", "waypoints.csv"),
+        ("paths", "stats.csv"),
+        ("conflicts", "conflicts.csv"),
+        ("schedule", "schedule.csv"),
+        ("trajectory", "samples.csv"),
+        ("trajectory", "polynomials.json"),
+    ]
+    for stage, name in files:
         assert (tmp_path / "a" / stage / name).read_bytes() == (tmp_path / "b" / stage / name).read_bytes()
 
 

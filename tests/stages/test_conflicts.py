@@ -9,21 +9,9 @@ from hypothesis import strategies as st
 
 from solver.scenario import load_scenario, parse_scenario
 from solver.stages.conflicts import ConflictsConfig, find_conflicts
-from solver.stages.paths import PathsConfig, PathSet, plan_paths
+from solver.stages.paths import PathsConfig, plan_paths
 from tests.conftest import DATA
-
-
-def _pathset(*polylines) -> PathSet:
-    n = len(polylines)
-    ways = tuple(np.asarray(p, dtype=float) for p in polylines)
-    return PathSet(
-        drone_ids=tuple(f"D{k}" for k in range(n)),
-        waypoints=ways,
-        grid_paths=ways,
-        expansions=np.zeros(n, dtype=np.int64),
-        astar_cost=np.zeros(n),
-        time_s=np.zeros(n),
-    )
+from tests.oracles import make_pathset as _pathset
 
 
 def _scenario(separation: float, n: int):
