@@ -159,3 +159,37 @@ def test_samples_every_dt_from_departure_to_arrival(sanity_result):
     assert np.allclose(np.diff(t)[:-1], 0.05)
     assert np.abs(v[[0, -1]]).max() <= 1e-6 and np.abs(a[[0, -1]]).max() <= 1e-6
     assert math.isfinite(result.drones[0].cost)
+
+
+def test_small_window_in_a_wall_only_the_corridor_keeps_the_curve_out():
+    # a wall at x in [98, 102] with an 8 m x 8 m window around (100, 100, 30); the path flies
+    # straight through it and turns left 40 m later. Through the turn at speed, the unconstrained
+    # curve swings sideways along the straight leg, into the wall beside the window
+    from tests.oracles import make_pathset
+
+    w = 4.0
+    data = {
+        "name": "window",
+        "world": {"bounds": {"min": [0, 0, 0], "max": [200, 200, 60]}, "resolution": 2.0},
+        "safety": {"obstacle_clearance": 1.0, "separation": 5.0},
+        "drone_defaults": {"v_max": 8.0, "a_max": 3.0},
+        "obstacles": [
+            {"type": "box", "min": [98, 0, 0], "max": [102, 100 - w, 60]},
+            {"type": "box", "min": [98, 100 + w, 0], "max": [102, 200, 60]},
+            {"type": "box", "min": [98, 100 - w, 0], "max": [102, 100 + w, 30 - w]},
+            {"type": "box", "min": [98, 100 - w, 30 + w], "max": [102, 100 + w, 60]},
+        ],
+        "drones": [{"id": "D0", "start": [20, 100, 30], "goal": [140, 180, 30]}],
+    }
+    scenario = parse_scenario(data)
+    paths = make_pathset([[20, 100, 30], [140, 100, 30], [140, 180, 30]])
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
+    result = plan_trajectories(scenario, paths, conflicts, sched, TrajectoryConfig())
+    tr = result.drones[0]
+    t = np.linspace(tr.breaks[0], tr.breaks[-1], 20001)
+    assert min_clearance(scenario.obstacles, tr.evaluate(t)) >= scenario.obstacle_clearance - 1e-6
+    times = result.stretch * sched.timetable.t[0]
+    c, _ = closed_form(sched.timetable.points[0], times)
+    free = T.DroneTrajectory("D0", times, c, 0.0, "closed_form", 0.0)
+    assert min_clearance(scenario.obstacles, free.evaluate(t)) < 0.0  # inside the wall
