@@ -81,12 +81,22 @@ def per_drone() -> None:
     def closed():
         T.closed_form(pts, times)
 
+    def compiled_resolve():
+        prob = T._DroneProblem(scenario, 0, pts, times, cfg, per, rad, planes)
+        for alpha in (1.0, 1.1, 1.2, 1.3):
+            prob.solve(alpha)
+
     constrained()  # warm-up imports
     t_con = _median(constrained)
+    t_four = _median(compiled_resolve)
     t_qp = _median(unconstrained_qp)
     t_cf = _median(closed, repeats=21)
     print("one drone, 20 pieces, degree 7, 12 samples per piece")
     print(f"  constrained solve (construction + Clarabel): {t_con * 1e3:8.1f} ms   (goal < 500 ms)")
+    print(
+        f"  four stretches, problem compiled once:       {t_four * 1e3:8.1f} ms "
+        f"({t_four / 4 * 1e3:.1f} ms each, against {t_con * 1e3:.1f} ms built anew)"
+    )
     print(f"  unconstrained QP in cvxpy + Clarabel:        {t_qp * 1e3:8.1f} ms")
     print(
         f"  closed form (KKT, NumPy):                    {t_cf * 1e3:8.2f} ms   "

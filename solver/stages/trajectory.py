@@ -81,7 +81,7 @@ class TrajectoryConfig:
     """Largest total stretch factor."""
     buffer_step: float = 1.0
     """Time buffer added to the schedule when a separation repair is needed [s]."""
-    max_piece_time: float = 3.0
+    max_piece_time: float = 1.5
     """Pieces longer than this are split by free C^3 joints (better conditioning) [s]."""
     limit_margin: float = 0.02
     """Speed and acceleration are held this fraction below their limits at the samples, so
@@ -401,10 +401,17 @@ def _samples(
 
 
 def _satisfies(
-    scenario: Scenario, drone, smp: _Samples, c: FloatArray, keep: float, tol: float = 1e-7
+    scenario: Scenario,
+    drone,
+    smp: _Samples,
+    c: FloatArray,
+    keep: float,
+    alpha: float = 1.0,
+    tol: float = 1e-7,
 ) -> bool:
-    """Whether coefficients (nN, 3) meet every sampled inequality (limits scaled by ``keep``)."""
-    P, V, A = smp.sp @ c, smp.sv @ c, smp.sa @ c
+    """Whether coefficients (nN, 3) meet every sampled inequality (limits scaled by ``keep``) when
+    every duration is stretched by ``alpha``."""
+    P, V, A = smp.sp @ c, smp.sv @ c / alpha, smp.sa @ c / alpha**2
     if np.any(np.linalg.norm(V, axis=1) > keep * drone.v_max + tol):
         return False
     if np.any(np.linalg.norm(A, axis=1) > keep * drone.a_max + tol):
@@ -442,53 +449,75 @@ class _NeedsStretch(Exception):
     pass
 
 
-def _solve_qp(scenario: Scenario, drone, lay: _Layout, smp: _Samples, keep: float) -> FloatArray:
-    """The constrained problem in cvxpy, solved by Clarabel; coefficients (nN, 3)."""
-    import cvxpy as cp
+class _QP:
+    """The constrained problem of one drone in cvxpy, built once; solved by Clarabel.
 
-    C = cp.Variable((lay.n * lay.N, 3))
-    factor = _cost_factor(lay)
-    # Rows of the equalities carry 1 / T^q factors; scale each to unit size for the solver.
-    norms = np.abs(lay.a_eq).max(axis=1)
-    a_eq, b_eq = lay.a_eq / norms[:, None], lay.b_eq / norms[:, None]
-    P = smp.sp @ C
-    V = smp.sv @ C
-    A = smp.sa @ C
-    M = P.shape[0]
-    D = P - smp.start
-    along = cp.sum(cp.multiply(D, smp.axis), axis=1)
-    perp = D - cp.multiply(cp.reshape(along, (M, 1), order="C"), smp.axis)
-    cons = [
-        a_eq @ C == b_eq,
-        cp.norm(V, 2, axis=1) <= keep * drone.v_max,
-        cp.norm(A, 2, axis=1) <= keep * drone.a_max,
-        cp.norm(perp, 2, axis=1) <= smp.radius,
-        along >= -smp.radius,
-        along <= smp.length + smp.radius,
-        P >= np.tile(scenario.bounds_min, (M, 1)),
-        P <= np.tile(scenario.bounds_max, (M, 1)),
-    ]
-    if len(smp.half_rows):
-        cons.append(cp.sum(cp.multiply(P[smp.half_rows, :], smp.half_normal), axis=1) >= smp.half_offset)
-    prob = cp.Problem(cp.Minimize(cp.sum_squares(factor @ C)), cons)
-    try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", UserWarning)  # "solution may be inaccurate": checked below
-            prob.solve(solver=cp.CLARABEL)
-    except cp.error.SolverError:
-        # Clarabel stops without a certificate on problems at the edge of feasibility, which is
-        # where too-tight times put it; a little more time is what helps.
-        raise _NeedsStretch from None
-    if prob.status in ("infeasible", "infeasible_inaccurate"):
+    The limits are cvxpy Parameters, so that the problem is compiled once and re-solved for
+    every time stretch the bisection tries (see :class:`_DroneProblem`).
+    """
+
+    def __init__(self, scenario: Scenario, lay: _Layout, smp: _Samples) -> None:
+        import cvxpy as cp
+
+        self.cp = cp
+        C = cp.Variable((lay.n * lay.N, 3))
+        factor = _cost_factor(lay)
+        # Rows of the equalities carry 1 / T^q factors; scale each to unit size for the solver.
+        norms = np.abs(lay.a_eq).max(axis=1)
+        self.a_eq, self.b_eq = lay.a_eq / norms[:, None], lay.b_eq / norms[:, None]
+        self.v_lim = cp.Parameter(nonneg=True)
+        self.a_lim = cp.Parameter(nonneg=True)
+        P = smp.sp @ C
+        M = P.shape[0]
+        D = P - smp.start
+        along = cp.sum(cp.multiply(D, smp.axis), axis=1)
+        perp = D - cp.multiply(cp.reshape(along, (M, 1), order="C"), smp.axis)
+        cons = [
+            self.a_eq @ C == self.b_eq,
+            cp.norm(smp.sv @ C, 2, axis=1) <= self.v_lim,
+            cp.norm(smp.sa @ C, 2, axis=1) <= self.a_lim,
+            cp.norm(perp, 2, axis=1) <= smp.radius,
+            along >= -smp.radius,
+            along <= smp.length + smp.radius,
+            P >= np.tile(scenario.bounds_min, (M, 1)),
+            P <= np.tile(scenario.bounds_max, (M, 1)),
+        ]
+        if len(smp.half_rows):
+            cons.append(cp.sum(cp.multiply(P[smp.half_rows, :], smp.half_normal), axis=1) >= smp.half_offset)
+        self.C = C
+        self.problem = cp.Problem(cp.Minimize(cp.sum_squares(factor @ C)), cons)
+
+    def solve(self, drone_id: str, v_lim: float, a_lim: float) -> FloatArray | None:
+        """Coefficients (nN, 3), or None when the limits cannot be met."""
+        cp = self.cp
+        self.v_lim.value = v_lim
+        self.a_lim.value = a_lim
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": checked below
+                self.problem.solve(solver=cp.CLARABEL)
+        except cp.error.SolverError:
+            # Clarabel stops without a certificate on problems at the edge of feasibility, which
+            # is where too-tight times put it; a little more time is what helps.
+            return None
+        status = self.problem.status
+        if status in ("infeasible", "infeasible_inaccurate"):
+            return None
+        if status not in ("optimal", "optimal_inaccurate") or self.C.value is None:
+            raise InfeasibleError(
+                f"drone {drone_id}: Clarabel ended the trajectory QP with status {status}", status
+            )
+        # Interior-point solutions meet equalities to ~1e-9; project onto them exactly
+        # (least-norm correction c - A^+ (A c - b)), so key points, rest and continuity hold.
+        c = np.asarray(self.C.value)
+        return c - np.linalg.lstsq(self.a_eq, self.a_eq @ c - self.b_eq, rcond=None)[0]
+
+
+def _solve_qp(scenario: Scenario, drone, lay: _Layout, smp: _Samples, keep: float) -> FloatArray:
+    """The constrained problem at the base times (a one-off :class:`_QP`)."""
+    c = _QP(scenario, lay, smp).solve(drone.id, keep * drone.v_max, keep * drone.a_max)
+    if c is None:
         raise _NeedsStretch
-    if prob.status not in ("optimal", "optimal_inaccurate") or C.value is None:
-        raise InfeasibleError(
-            f"drone {drone.id}: Clarabel ended the trajectory QP with status {prob.status}", prob.status
-        )
-    # Interior-point solutions meet equalities to ~1e-9; project onto them exactly (least-norm
-    # correction c - A^+ (A c - b)), so key points, rest and continuity hold to rounding.
-    c = np.asarray(C.value)
-    c = c - np.linalg.lstsq(a_eq, a_eq @ c - b_eq, rcond=None)[0]
     return c
 
 
@@ -522,41 +551,68 @@ def _split(points: FloatArray, times: FloatArray, max_time: float):
     )
 
 
-def _solve_drone(
-    scenario: Scenario,
-    i: int,
-    points: FloatArray,
-    times: FloatArray,
-    cfg: TrajectoryConfig,
-    per_piece: NDArray[np.int64],
-    radius: FloatArray,
-    halfspaces: list[tuple[FloatArray, FloatArray]],
-) -> DroneTrajectory:
-    drone = scenario.drones[i]
-    r = 4 if cfg.order == "snap" else 3
-    t0 = time.perf_counter()
-    knots, ktimes, fixed, segments, parent = _split(points, times, cfg.max_piece_time)
-    lay = _layout(knots, ktimes, r, cfg.degree, fixed)
-    coeffs, _ = _closed_form(lay)
-    # each timetable piece keeps at least its sample count, shared by its parts
-    parts = np.bincount(parent, minlength=len(per_piece))
-    sub = np.maximum(8, np.ceil(per_piece[parent] / parts[parent]).astype(np.int64) + 1)
-    smp = _samples(lay, segments, [halfspaces[k] for k in parent], sub, radius[parent])
-    flat = coeffs.reshape(lay.n * lay.N, 3)
-    method = "closed_form"
-    keep = 1.0 - cfg.limit_margin
-    if not _satisfies(scenario, drone, smp, flat, keep):
-        flat = _solve_qp(scenario, drone, lay, smp, keep)
-        method = "qp"
-    cost = float(np.einsum("ic,ij,jc->", flat, lay.hess, flat)) / lay.scale
-    return DroneTrajectory(
-        drone=drone.id,
-        breaks=ktimes,
-        coeffs=flat.reshape(lay.n, lay.N, 3),
-        cost=cost,
-        method=method,
-        solve_time_s=time.perf_counter() - t0,
-    )
+class _DroneProblem:
+    """One drone's problem at its base (unstretched) times, for any common stretch ``alpha``.
+
+    With pieces in scaled time, stretching every duration by ``alpha`` leaves the equalities as
+    they are (positions do not involve time; the derivative rows are zero on the right), scales
+    the cost by the constant ``alpha^(1 - 2r)``, and divides the sampled velocities by ``alpha``
+    and accelerations by ``alpha^2``. So the same coefficients serve, and the coefficients for
+    stretch ``alpha`` solve the base problem with the limits ``alpha v_max`` and
+    ``alpha^2 a_max``: the closed form is computed once and the QP compiled once.
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        i: int,
+        points: FloatArray,
+        times: FloatArray,
+        cfg: TrajectoryConfig,
+        per_piece: NDArray[np.int64],
+        radius: FloatArray,
+        halfspaces: list[tuple[FloatArray, FloatArray]],
+    ) -> None:
+        self.scenario = scenario
+        self.drone = scenario.drones[i]
+        self.r = 4 if cfg.order == "snap" else 3
+        self.keep = 1.0 - cfg.limit_margin
+        t0 = time.perf_counter()
+        knots, self.ktimes, fixed, segments, parent = _split(points, times, cfg.max_piece_time)
+        self.lay = _layout(knots, self.ktimes, self.r, cfg.degree, fixed)
+        coeffs, _ = _closed_form(self.lay)
+        self.closed = coeffs.reshape(self.lay.n * self.lay.N, 3)
+        # each timetable piece keeps at least its sample count, shared by its parts
+        parts = np.bincount(parent, minlength=len(per_piece))
+        sub = np.maximum(8, np.ceil(per_piece[parent] / parts[parent]).astype(np.int64) + 1)
+        self.smp = _samples(self.lay, segments, [halfspaces[k] for k in parent], sub, radius[parent])
+        self.qp: _QP | None = None
+        self.setup_s = time.perf_counter() - t0
+
+    def solve(self, alpha: float) -> DroneTrajectory | None:
+        """The trajectory with every time stretched by ``alpha``, or None if the limits cannot
+        be met."""
+        t0 = time.perf_counter()
+        d = self.drone
+        method = "closed_form"
+        flat = self.closed
+        if not _satisfies(self.scenario, d, self.smp, flat, self.keep, alpha):
+            if self.qp is None:
+                self.qp = _QP(self.scenario, self.lay, self.smp)
+            flat = self.qp.solve(d.id, self.keep * d.v_max * alpha, self.keep * d.a_max * alpha**2)
+            if flat is None:
+                return None
+            method = "qp"
+        lay = self.lay
+        cost = float(np.einsum("ic,ij,jc->", flat, lay.hess, flat)) / lay.scale * alpha ** (1 - 2 * self.r)
+        return DroneTrajectory(
+            drone=d.id,
+            breaks=alpha * self.ktimes,
+            coeffs=flat.reshape(lay.n, lay.N, 3),
+            cost=cost,
+            method=method,
+            solve_time_s=self.setup_s + time.perf_counter() - t0,
+        )
 
 
 # ----------------------------------------------------------------------------------------------
@@ -633,14 +689,15 @@ def _solve_all(scenario, sched, cfg, per_piece, radius, stretch, progress=None):
     reach = scenario.obstacle_clearance + math.sqrt(2.0) * cfg.max_deviation + 1e-6
     planes = [corridor_halfspaces(scenario, pts, reach) for pts in sched.timetable.points]
 
+    problems: dict[int, _DroneProblem] = {}
+
     def attempt(i: int, alpha: float) -> DroneTrajectory | None:
-        times = alpha * sched.timetable.t[i]
-        try:
-            return _solve_drone(
-                scenario, i, sched.timetable.points[i], times, cfg, per_piece[i], radius[i], planes[i]
+        if i not in problems:
+            tt = sched.timetable
+            problems[i] = _DroneProblem(
+                scenario, i, tt.points[i], tt.t[i], cfg, per_piece[i], radius[i], planes[i]
             )
-        except _NeedsStretch:
-            return None
+        return problems[i].solve(alpha)
 
     n = len(scenario.drones)
     for i in range(n):
