@@ -446,7 +446,7 @@ def _cost_factor(lay: _Layout) -> FloatArray:
 
 
 class _NeedsStretch(Exception):
-    pass
+    """The limits cannot be met at these times: more time is needed."""
 
 
 class _QP:
@@ -727,8 +727,14 @@ def _solve_all(scenario, sched, cfg, per_piece, radius, stretch, progress=None):
                 lo = mid
         stretch = hi
     trajs = [attempt(i, stretch) for i in range(n)]
-    if any(t is None for t in trajs):  # pragma: no cover - a larger stretch only loosens limits
-        raise InfeasibleError("trajectory: a drone became infeasible at a larger stretch", "infeasible")
+    if any(t is None for t in trajs):
+        # A larger stretch only loosens the limits, so this is Clarabel failing numerically.
+        bad = next(scenario.drones[i].id for i, t in enumerate(trajs) if t is None)
+        raise InfeasibleError(
+            f"drone {bad}: Clarabel failed on the trajectory QP at stretch {stretch:.3f}, which it "
+            f"solved for another drone's bisection; try trajectory.max_piece_time or samples_per_piece",
+            "solver_error",
+        )
     return trajs, stretch
 
 

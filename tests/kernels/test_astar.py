@@ -74,8 +74,7 @@ def test_astar_cost_equals_dijkstra(seed):
     h = float(rng.uniform(0.5, 3.0))
     w_up, w_down = (0.0, 0.0) if seed % 2 == 0 else tuple(rng.uniform(0, 3, size=2))
     free_idx = np.flatnonzero(free.reshape(-1))
-    if len(free_idx) < 4:
-        pytest.skip("grid too blocked")  # pragma: no cover - not reached for these seeds
+    assert len(free_idx) >= 4, "the random grid must leave room for sources and targets"
     src = rng.choice(free_idx, size=min(3, len(free_idx)), replace=False)
     dst = rng.choice(free_idx, size=min(4, len(free_idx)), replace=False)
     src_cost = rng.uniform(0, h, size=len(src))
