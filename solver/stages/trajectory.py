@@ -731,8 +731,8 @@ def _solve_all(scenario, sched, cfg, per_piece, radius, stretch, progress=None):
         # A larger stretch only loosens the limits, so this is Clarabel failing numerically.
         bad = next(scenario.drones[i].id for i, t in enumerate(trajs) if t is None)
         raise InfeasibleError(
-            f"drone {bad}: Clarabel failed on the trajectory QP at stretch {stretch:.3f}, which it "
-            f"solved for another drone's bisection; try trajectory.max_piece_time or samples_per_piece",
+            f"drone {bad}: Clarabel failed numerically on the trajectory QP at stretch {stretch:.3f}; "
+            f"try another trajectory.max_piece_time or samples_per_piece",
             "solver_error",
         )
     return trajs, stretch
