@@ -83,6 +83,9 @@ class TrajectoryConfig:
     """Time buffer added to the schedule when a separation repair is needed [s]."""
     max_piece_time: float = 1.5
     """Pieces longer than this are split by free C^3 joints (better conditioning) [s]."""
+    time_weight: float = 0.0
+    """Weight rho of a time term: minimise ``J + rho sum_i (arrival_i - departure_i)`` over the
+    common stretch as well [m^2 s^-8 for snap]; 0 flies as fast as the limits allow."""
     limit_margin: float = 0.02
     """Speed and acceleration are held this fraction below their limits at the samples, so
     that the curve between samples keeps the limits."""
@@ -95,6 +98,8 @@ class TrajectoryConfig:
             raise ConfigError(
                 f"trajectory.samples_per_piece must be in 10..200, got {self.samples_per_piece}"
             )
+        if not (self.time_weight >= 0 and math.isfinite(self.time_weight)):
+            raise ConfigError(f"trajectory.time_weight must be >= 0, got {self.time_weight}")
         if not 0 <= self.limit_margin < 0.5:
             raise ConfigError(f"trajectory.limit_margin must be in [0, 0.5), got {self.limit_margin}")
         for name in ("max_deviation", "sample_dt", "buffer_step", "max_piece_time"):
@@ -235,14 +240,17 @@ def _layout(
     for k in range(n):
         hess[k * N : (k + 1) * N, k * N : (k + 1) * N] = weights[k] * scale * g
     hover = (np.linalg.norm(np.diff(points, axis=0), axis=1) < 1e-9) & fixed[:-1] & fixed[1:]
-    rows, rhs = [], []
+    most = n * (N + 1) + 6 + 4 * n
+    rows = np.zeros((most, n * N))
+    rhs = np.zeros((most, 3))
+    count = 0
 
     def add(coefs: dict[int, FloatArray], value: FloatArray) -> None:
-        row = np.zeros(n * N)
+        nonlocal count
         for k, c in coefs.items():
-            row[k * N : (k + 1) * N] += c
-        rows.append(row)
-        rhs.append(value)
+            rows[count, k * N : (k + 1) * N] += c
+        rhs[count] = value
+        count += 1
 
     zero = np.zeros(3)
     b0 = {q: _basis(np.array([0.0]), q, degree)[0] for q in range(4)}
@@ -263,7 +271,7 @@ def _layout(
     for k in range(1, n):
         for q in (0, 1, 2, 3) if not fixed[k] else (1, 2, 3):
             add({k - 1: b1[q] / T[k - 1] ** q, k: -b0[q] / T[k] ** q}, zero)
-    return _Layout(n, N, T, hess, scale, np.array(rows), np.array(rhs), hover)
+    return _Layout(n, N, T, hess, scale, rows[:count], rhs[:count], hover)
 
 
 def closed_form(
@@ -278,8 +286,13 @@ def closed_form(
 
 def _closed_form(lay: _Layout) -> tuple[FloatArray, float]:
     m = lay.a_eq.shape[0]
-    kkt = np.block([[2 * lay.hess, lay.a_eq.T], [lay.a_eq, np.zeros((m, m))]])
-    rhs = np.vstack([np.zeros((lay.n * lay.N, 3)), lay.b_eq])
+    nv = lay.n * lay.N
+    kkt = np.zeros((nv + m, nv + m))
+    kkt[:nv, :nv] = 2 * lay.hess
+    kkt[:nv, nv:] = lay.a_eq.T
+    kkt[nv:, :nv] = lay.a_eq
+    rhs = np.zeros((nv + m, 3))
+    rhs[nv:] = lay.b_eq
     d = np.abs(kkt).max(axis=1)
     d = 1.0 / np.sqrt(np.where(d > 0, d, 1.0))
     scaled = kkt * d[:, None] * d[None, :]
@@ -643,6 +656,10 @@ def plan_trajectories(
     last: Verification | None = None
     for rounds in range(cfg.repair_rounds + 1):
         trajs, stretch = _solve_all(scenario, sched, cfg, per_piece, radius, stretch, progress)
+        if cfg.time_weight > 0:
+            better = _time_term_stretch(sched, stretch, cfg)
+            if better > stretch * 1.001:
+                trajs, stretch = _solve_all(scenario, sched, cfg, per_piece, radius, better, progress)
         check = _verify_all(scenario, trajs, cfg.sample_dt)
         if check.ok:
             return TrajectorySet(
@@ -680,6 +697,24 @@ def plan_trajectories(
         f"({len(last.violations)} violations): {rows}",
         "unverified",
     )
+
+
+def _time_term_stretch(sched: ScheduleResult, stretch: float, cfg: TrajectoryConfig) -> float:
+    """The common stretch that minimises ``J(alpha) + rho sum_i T_i alpha``.
+
+    With durations scaled by ``alpha`` the unconstrained cost is ``J(alpha) = J_1 alpha^(1 - 2r)``
+    (``J_1``: the closed forms at the scheduled times), so the minimiser is
+    ``alpha* = ((2r - 1) J_1 / (rho T_1))^(1 / 2r)``, taken no lower than the least feasible
+    stretch and no higher than ``max_stretch``.
+    """
+    r = 4 if cfg.order == "snap" else 3
+    tt = sched.timetable
+    j1 = sum(closed_form(p, t, r, cfg.degree)[1] for p, t in zip(tt.points, tt.t))
+    flight = float(np.sum(tt.arrivals - tt.departures))
+    if j1 <= 0 or flight <= 0:
+        return stretch
+    best = ((2 * r - 1) * j1 / (cfg.time_weight * flight)) ** (1.0 / (2 * r))
+    return float(min(max(best, stretch), cfg.max_stretch))
 
 
 def _solve_all(scenario, sched, cfg, per_piece, radius, stretch, progress=None):

@@ -193,3 +193,20 @@ def test_small_window_in_a_wall_only_the_corridor_keeps_the_curve_out():
     c, _ = closed_form(sched.timetable.points[0], times)
     free = T.DroneTrajectory("D0", times, c, 0.0, "closed_form", 0.0)
     assert min_clearance(scenario.obstacles, free.evaluate(t)) < 0.0  # inside the wall
+
+
+def test_time_term_trades_snap_for_time(sanity_result):
+    scenario, sched, fast = sanity_result
+    paths = plan_paths(scenario, PathsConfig())
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    rho = 10.0
+    slow = plan_trajectories(scenario, paths, conflicts, sched, TrajectoryConfig(time_weight=rho))
+    assert fast.stretch < slow.stretch < 4.0 and slow.verification.ok
+    assert sum(t.cost for t in slow.drones) < sum(t.cost for t in fast.drones)
+    # the chosen stretch minimises J1 a^-7 + rho T1 a, J1 the unconstrained cost and T1 the
+    # flight time at the scheduled times (checked on the function itself)
+    tt = sched.timetable
+    j1 = sum(closed_form(p, t)[1] for p, t in zip(tt.points, tt.t))
+    t1 = float((tt.arrivals - tt.departures).sum())
+    f = lambda a: j1 * a**-7 + rho * t1 * a  # noqa: E731
+    assert f(slow.stretch) <= min(f(slow.stretch * 0.99), f(slow.stretch * 1.01))
