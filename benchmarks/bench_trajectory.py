@@ -81,6 +81,18 @@ def per_drone() -> None:
     def closed():
         T.closed_form(pts, times)
 
+    def equality_qp():
+        import cvxpy as cp
+
+        lay = T._layout(pts, times, 4, 7)
+        c = cp.Variable((lay.n * lay.N, 3))
+        norms = np.abs(lay.a_eq).max(axis=1)
+        prob = cp.Problem(
+            cp.Minimize(cp.sum_squares(T._cost_factor(lay) @ c)),
+            [(lay.a_eq / norms[:, None]) @ c == lay.b_eq / norms[:, None]],
+        )
+        prob.solve(solver=cp.CLARABEL)
+
     def compiled_resolve():
         prob = T._DroneProblem(scenario, 0, pts, times, cfg, per, rad, planes)
         for alpha in (1.0, 1.1, 1.2, 1.3):
@@ -90,6 +102,7 @@ def per_drone() -> None:
     t_con = _median(constrained)
     t_four = _median(compiled_resolve)
     t_qp = _median(unconstrained_qp)
+    t_eq = _median(equality_qp)
     t_cf = _median(closed, repeats=21)
     print("one drone, 20 pieces, degree 7, 12 samples per piece")
     print(f"  constrained solve (construction + Clarabel): {t_con * 1e3:8.1f} ms   (goal < 500 ms)")
@@ -97,10 +110,11 @@ def per_drone() -> None:
         f"  four stretches, problem compiled once:       {t_four * 1e3:8.1f} ms "
         f"({t_four / 4 * 1e3:.1f} ms each, against {t_con * 1e3:.1f} ms built anew)"
     )
-    print(f"  unconstrained QP in cvxpy + Clarabel:        {t_qp * 1e3:8.1f} ms")
+    print(f"  QP with inactive inequalities, cvxpy:        {t_qp * 1e3:8.1f} ms")
+    print(f"  QP with the equalities only, cvxpy:          {t_eq * 1e3:8.1f} ms")
     print(
         f"  closed form (KKT, NumPy):                    {t_cf * 1e3:8.2f} ms   "
-        f"ratio {t_qp / t_cf:.0f}x (goal >= 50x)"
+        f"ratios {t_qp / t_cf:.0f}x and {t_eq / t_cf:.0f}x (goal >= 50x)"
     )
 
 

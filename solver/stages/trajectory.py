@@ -301,7 +301,7 @@ def _closed_form(lay: _Layout) -> tuple[FloatArray, float]:
     except np.linalg.LinAlgError:
         sol = d[:, None] * np.linalg.lstsq(scaled, rhs * d[:, None], rcond=None)[0]
     c = sol[: lay.n * lay.N]
-    cost = float(np.einsum("ic,ij,jc->", c, lay.hess, c)) / lay.scale
+    cost = float(np.sum(c * (lay.hess @ c))) / lay.scale
     return c.reshape(lay.n, lay.N, 3), cost
 
 
@@ -617,7 +617,7 @@ class _DroneProblem:
                 return None
             method = "qp"
         lay = self.lay
-        cost = float(np.einsum("ic,ij,jc->", flat, lay.hess, flat)) / lay.scale * alpha ** (1 - 2 * self.r)
+        cost = float(np.sum(flat * (lay.hess @ flat))) / lay.scale * alpha ** (1 - 2 * self.r)
         return DroneTrajectory(
             drone=d.id,
             breaks=alpha * self.ktimes,
