@@ -425,12 +425,12 @@ def _is_float(text: str) -> bool:
 
 def _check_station(scenario: Scenario, k: int, drone: Drone, field: str) -> None:
     p = getattr(drone, field)
-    where = f"drones[{k}] (id {drone.id}): {field} {_fmt_point(p, scenario.dimension)}"
+    where = f"drones[{k}] (id {drone.id}): {field} {format_point(p, scenario.dimension)}"
     dim = scenario.dimension
     if np.any(p[:dim] < scenario.bounds_min[:dim]) or np.any(p[:dim] > scenario.bounds_max[:dim]):
         raise ScenarioError(
             f"{where} lies outside world.bounds "
-            f"{_fmt_point(scenario.bounds_min, dim)}..{_fmt_point(scenario.bounds_max, dim)}"
+            f"{format_point(scenario.bounds_min, dim)}..{format_point(scenario.bounds_max, dim)}"
         )
     for j, obs in enumerate(scenario.obstacles):
         sd = float(obs.signed_distance(p[None, :])[0])
@@ -602,7 +602,7 @@ def _drone(item: Any, k: int, dimension: int, defaults: dict) -> Drone:
     start = _point(item["start"], dimension, f"{where}.start")
     goal = _point(item["goal"], dimension, f"{where}.goal")
     if np.array_equal(start, goal):
-        raise ScenarioError(f"{where}: start and goal are the same point {_fmt_point(start, dimension)}")
+        raise ScenarioError(f"{where}: start and goal are the same point {format_point(start, dimension)}")
     values: dict[str, float] = {}
     for field in DRONE_FIELDS:
         if field in item:
@@ -630,5 +630,6 @@ def _drone(item: Any, k: int, dimension: int, defaults: dict) -> Drone:
     return Drone(id=ident, start=start, goal=goal, **values)
 
 
-def _fmt_point(p, dimension: int) -> str:
+def format_point(p, dimension: int) -> str:
+    """``(x, y[, z])`` to 0.1 m, for messages."""
     return "(" + ", ".join(f"{float(v):.1f}" for v in list(p)[:dimension]) + ")"

@@ -28,7 +28,7 @@ from numpy.typing import NDArray
 from ..errors import ConfigError, NoPathError
 from ..geometry import Obstacle, segment_clearance
 from ..kernels.astar import DIRECTIONS, OPPOSITE, astar
-from ..scenario import Drone, Scenario, grid_shape
+from ..scenario import Drone, Scenario, format_point, grid_shape
 
 FloatArray = NDArray[np.float64]
 
@@ -326,8 +326,8 @@ def _search(
     )
     if not math.isfinite(result.cost):
         raise NoPathError(
-            f"drone {drone.id}: goal {_fmt(drone.goal, scenario.dimension)} cannot be reached "
-            f"from start {_fmt(drone.start, scenario.dimension)} keeping {c:g} m clearance "
+            f"drone {drone.id}: goal {format_point(drone.goal, scenario.dimension)} cannot be reached "
+            f"from start {format_point(drone.start, scenario.dimension)} keeping {c:g} m clearance "
             f"(safety.obstacle_clearance): it is walled off ({result.expansions} cells searched)"
         )
     pts = np.concatenate([drone.start[None], grid.centres(result.cells), drone.goal[None]])
@@ -368,7 +368,7 @@ def _join(
         cost = np.linalg.norm(centres - point, axis=1) + _climb_cost(dz, cfg)
         return np.ravel_multi_index(ijk.T, grid.shape).astype(np.int64), cost
     raise NoPathError(
-        f"drone {drone.id}: {'start' if leaving else 'goal'} {_fmt(point, scenario.dimension)} "
+        f"drone {drone.id}: {'start' if leaving else 'goal'} {format_point(point, scenario.dimension)} "
         f"cannot be joined to the free grid: no free cell within {cfg.join_radius_cells} cells is "
         f"reachable by a straight segment that keeps {c:g} m clearance; try a finer world.resolution"
     )
@@ -462,7 +462,3 @@ def _pull_tight(points: FloatArray, obstacles, clearance: float, sweeps: int) ->
         if not moved:
             break
     return pts
-
-
-def _fmt(p: FloatArray, dimension: int) -> str:
-    return "(" + ", ".join(f"{v:.1f}" for v in p[:dimension]) + ")"
