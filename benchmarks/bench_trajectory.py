@@ -113,7 +113,7 @@ def per_drone() -> None:
     print(f"  QP with inactive inequalities, cvxpy:        {t_qp * 1e3:8.1f} ms")
     print(f"  QP with the equalities only, cvxpy:          {t_eq * 1e3:8.1f} ms")
     print(
-        f"  closed form (KKT, NumPy):                    {t_cf * 1e3:8.2f} ms   "
+        f"  closed form (endpoint form, compiled):       {t_cf * 1e3:8.2f} ms   "
         f"ratios {t_qp / t_cf:.0f}x and {t_eq / t_cf:.0f}x (goal >= 50x)"
     )
 

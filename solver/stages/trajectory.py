@@ -15,9 +15,11 @@ deconfliction over), rest at departure and arrival (velocity, acceleration and j
 continuity of the first three derivatives at interior key points; a hover piece (two key points
 at one place) stays put.
 
-**Closed form.** Without inequalities, ``min c^T H c`` s.t. ``A c = b`` is solved from its KKT
-system ``[[2H, A^T], [A, 0]] [c; lambda] = [0; b]`` in NumPy; that is the fast path whenever
-its solution already satisfies every inequality below, and the test oracle of the QP.
+**Closed form.** Without inequalities the problem has a closed form: for degree 7 in endpoint
+derivatives (Richter, Bry and Roy), compiled in :mod:`solver.kernels.minsnap`; for any degree
+from the KKT system ``[[2H, A^T], [A, 0]] [c; lambda] = [0; b]`` in NumPy, which is also the
+kernel's test oracle. It is the fast path whenever its solution already satisfies every
+inequality below, and the test oracle of the QP.
 
 **Inequalities** at ``samples_per_piece`` points of every piece (second-order cones where a
 norm is bounded): ``|v| <= v_max``, ``|a| <= a_max``; the safe corridor of the piece's segment
@@ -50,6 +52,7 @@ from numpy.typing import NDArray
 
 from ..errors import ConfigError, InfeasibleError
 from ..geometry import convex_argmin_on_segments
+from ..kernels.minsnap import endpoint_closed_form
 from ..scenario import Scenario
 from ..verify import Motion, Verification, verify
 from .conflicts import ConflictSet
@@ -277,11 +280,50 @@ def _layout(
 def closed_form(
     points: FloatArray, times: FloatArray, r: int = 4, degree: int = 7, fixed: NDArray[np.bool_] | None = None
 ) -> tuple[FloatArray, float]:
-    """Unconstrained minimum-snap (``r = 4``) coefficients (n, D + 1, 3) and cost, from the KKT
-    system ``[[2H, A^T], [A, 0]] [c; lambda] = [0; b]`` (symmetrically equilibrated, LU;
-    least squares should the system be singular)."""
-    lay = _layout(points, times, r, degree, fixed)
-    return _closed_form(lay)
+    """Unconstrained minimum-snap (``r = 4``) coefficients (n, D + 1, 3) and cost.
+
+    Degree 7 (eight coefficients = position and three derivatives at each end of a piece) uses
+    the endpoint-derivative form (:func:`_closed_form_endpoints`); other degrees the KKT system
+    ``[[2H, A^T], [A, 0]] [c; lambda] = [0; b]`` (:func:`_closed_form`).
+    """
+    fixed = np.ones(len(points), dtype=bool) if fixed is None else fixed
+    if degree == 7:
+        return _closed_form_endpoints(points, times, fixed, r)
+    return _closed_form(_layout(points, times, r, degree, fixed))
+
+
+def _endpoint_maps(r: int) -> tuple[FloatArray, FloatArray]:
+    """``M`` (8, 8) from endpoint derivatives in scaled time to the coefficients of a degree-7
+    piece, and ``R = M^T G_r M``, the cost matrix in endpoint derivatives."""
+    key = r
+    if key not in _ENDPOINT_CACHE:
+        a = np.vstack(
+            [_basis(np.array([0.0]), q, 7) for q in range(4)]
+            + [_basis(np.array([1.0]), q, 7) for q in range(4)]
+        )
+        m = np.linalg.inv(a)
+        _ENDPOINT_CACHE[key] = (m, m.T @ gram(r, 7) @ m)
+    return _ENDPOINT_CACHE[key]
+
+
+_ENDPOINT_CACHE: dict[int, tuple[FloatArray, FloatArray]] = {}
+
+
+def _closed_form_endpoints(
+    points: FloatArray, times: FloatArray, fixed: NDArray[np.bool_], r: int = 4
+) -> tuple[FloatArray, float]:
+    """The degree-7 closed form in endpoint derivatives, compiled
+    (:func:`solver.kernels.minsnap.endpoint_closed_form`)."""
+    m_map, r_tau = _endpoint_maps(r)
+    coeffs, cost = endpoint_closed_form(
+        np.ascontiguousarray(points, dtype=float),
+        np.ascontiguousarray(times, dtype=float),
+        np.ascontiguousarray(fixed, dtype=np.bool_),
+        m_map,
+        r_tau,
+        r,
+    )
+    return coeffs, float(cost)
 
 
 def _closed_form(lay: _Layout) -> tuple[FloatArray, float]:
@@ -593,7 +635,11 @@ class _DroneProblem:
         t0 = time.perf_counter()
         knots, self.ktimes, fixed, segments, parent = _split(points, times, cfg.max_piece_time)
         self.lay = _layout(knots, self.ktimes, self.r, cfg.degree, fixed)
-        coeffs, _ = _closed_form(self.lay)
+        coeffs, _ = (
+            _closed_form_endpoints(knots, self.ktimes, fixed, self.r)
+            if cfg.degree == 7
+            else _closed_form(self.lay)
+        )
         self.closed = coeffs.reshape(self.lay.n * self.lay.N, 3)
         # each timetable piece keeps at least its sample count, shared by its parts
         parts = np.bincount(parent, minlength=len(per_piece))
