@@ -76,7 +76,7 @@ class TrajectoryConfig:
     """Tube radius R of the corridor around each segment [m] (> 0)."""
     sample_dt: float = 0.05
     """Spacing of ``samples.csv`` and of the verification samples [s]."""
-    repair_rounds: int = 4
+    repair_rounds: int = 6
     """Verification-and-repair rounds before giving up."""
     stretch_step: float = 1.05
     """Factor by which all times are stretched when the limits cannot be met."""
@@ -641,9 +641,10 @@ class _DroneProblem:
             else _closed_form(self.lay)
         )
         self.closed = coeffs.reshape(self.lay.n * self.lay.N, 3)
-        # each timetable piece keeps at least its sample count, shared by its parts
+        # at least 10 samples on every polynomial piece, and each timetable piece keeps at least
+        # its own sample count, shared by its parts
         parts = np.bincount(parent, minlength=len(per_piece))
-        sub = np.maximum(8, np.ceil(per_piece[parent] / parts[parent]).astype(np.int64) + 1)
+        sub = np.maximum(10, np.ceil(per_piece[parent] / parts[parent]).astype(np.int64) + 1)
         self.smp = _samples(self.lay, segments, [halfspaces[k] for k in parent], sub, radius[parent])
         self.qp: _QP | None = None
         self.setup_s = time.perf_counter() - t0
