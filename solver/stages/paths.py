@@ -274,9 +274,9 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
         if cfg.shorten:
             short = shorten(raw, scenario.obstacles, scenario.obstacle_clearance, cfg.refine_sweeps)
             if cfg.smoothing_margin > 0:
-                short = _push_off(
-                    short, scenario.obstacles, scenario.obstacle_clearance, cfg.smoothing_margin
-                )
+                bounds = (scenario.bounds_min, scenario.bounds_max)
+                c = scenario.obstacle_clearance
+                short = _push_off(short, scenario.obstacles, c, cfg.smoothing_margin, bounds)
         else:
             short = raw.copy()
         waypoints.append(short)
@@ -394,8 +394,11 @@ def shorten(
     return short
 
 
-def _push_off(points: FloatArray, obstacles, clearance: float, margin: float) -> FloatArray:
-    """Move interior waypoints that graze an obstacle's clearance zone out by up to ``margin``."""
+def _push_off(
+    points: FloatArray, obstacles, clearance: float, margin: float, bounds: tuple[FloatArray, FloatArray]
+) -> FloatArray:
+    """Move interior waypoints that graze an obstacle's clearance zone out by up to ``margin``,
+    staying inside the world ``bounds`` (lo, hi)."""
     pts = points.copy()
     for k in range(1, len(pts) - 1):
         w = pts[k]
@@ -410,6 +413,8 @@ def _push_off(points: FloatArray, obstacles, clearance: float, margin: float) ->
         normal = (w - q) / np.linalg.norm(w - q)
         for frac in (1.0, 0.5, 0.25):
             cand = w + frac * (clearance + margin - best) * normal
+            if np.any(cand < bounds[0]) or np.any(cand > bounds[1]):
+                continue
             ok = _clear(obstacles, np.stack([pts[k - 1], cand]), np.stack([cand, pts[k + 1]]), clearance)
             if ok.all():
                 pts[k] = cand

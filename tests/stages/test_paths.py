@@ -158,3 +158,18 @@ def test_same_input_same_paths():
     b = plan_paths(scenario, PathsConfig())
     for x, y in zip(a.waypoints + a.grid_paths, b.waypoints + b.grid_paths):
         assert np.array_equal(x, y)
+
+
+def test_pushed_waypoints_stay_inside_the_world():
+    # a pillar hugging the world's edge: the grazing waypoint would be pushed out of bounds
+    data = {
+        "name": "edge",
+        "world": {"dimension": 2, "bounds": {"min": [0, 0], "max": [200, 60]}, "resolution": 2.0},
+        "safety": {"obstacle_clearance": 3.0, "separation": 5.0},
+        "drone_defaults": {"v_max": 10.0, "a_max": 3.0},
+        "obstacles": [{"type": "cylinder", "center": [100, 25], "radius": 25}],
+        "drones": [{"id": "A", "start": [10, 40], "goal": [190, 40]}],
+    }
+    scenario = parse_scenario(data)
+    paths = plan_paths(scenario, PathsConfig(smoothing_margin=10.0))
+    _check_paths(scenario, paths)
