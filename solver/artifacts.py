@@ -14,6 +14,7 @@ import hashlib
 import json
 import os
 import shutil
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -670,6 +671,21 @@ def read_trajectory(folder: Path, scenario: Scenario) -> TrajectorySet:
             )
         )
     sched = read_schedule(folder.parent / "schedule", scenario)
+    # The trajectory stage may have re-solved the schedule with a larger buffer: its own
+    # timetable.csv holds the key times the curves pass (stretched); the points are the same.
+    stretch = float(summary["stretch"])
+    table = read_csv(folder / "timetable.csv", dtype={"drone": str})
+    times = []
+    for drone, s_keys in zip(scenario.drone_ids, sched.timetable.s):
+        rows = table[table["drone"] == drone].sort_values("k")
+        if len(rows) != len(s_keys):
+            raise ArtifactError(f"{folder / 'timetable.csv'}: key points of drone {drone} do not match")
+        times.append(rows["t"].to_numpy(dtype=float) / stretch)
+    sched = replace(
+        sched,
+        timetable=Timetable(scenario.drone_ids, sched.timetable.s, tuple(times), sched.timetable.points),
+        config=replace(sched.config, buffer=float(summary["buffer_s"])),
+    )
     return TrajectorySet(
         drones=tuple(drones),
         stretch=float(summary["stretch"]),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 
 from solver import artifacts
@@ -144,3 +145,14 @@ def test_interrupted_commit_is_recovered(sanity, tmp_path):
     (tmp_path / ".paths.tmp-999").mkdir()
     report = Runner(sanity, tmp_path, log=None).run()
     assert report.ran == [] and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_trajectory_round_trips_through_its_artifacts(sanity, tmp_path):
+    first = Runner(sanity, tmp_path, log=None).run().results["trajectory"]
+    again = Runner(sanity, tmp_path, log=None).run().results["trajectory"]
+    assert again.stretch == first.stretch and again.buffer == first.buffer
+    for a, b in zip(first.drones, again.drones):
+        assert (a.breaks == b.breaks).all() and (a.coeffs == b.coeffs).all()
+    for a, b in zip(first.schedule.timetable.t, again.schedule.timetable.t):
+        assert np.allclose(a, b, rtol=1e-15, atol=1e-12)
+    assert again.verification.violations == first.verification.violations
