@@ -14,7 +14,7 @@ from solver.stages.paths import PathsConfig, plan_paths
 from solver.stages.schedule import ScheduleConfig, plan_schedule
 from solver.stages.trajectory import TrajectoryConfig, closed_form, gram, plan_trajectories
 from tests.conftest import DATA
-from tests.oracles import min_clearance
+from tests.oracles import make_pathset, min_clearance
 
 
 def test_single_piece_rest_to_rest_matches_the_textbook_polynomial():
@@ -116,11 +116,28 @@ def test_a_tight_timetable_is_stretched_by_one_common_factor(sanity_result):
         assert tr.breaks[-1] == pytest.approx(result.stretch * t[-1])
 
 
+def _corridor_against_free_curve(data: dict, polyline) -> tuple[float, float]:
+    """Least clearance of the stage's trajectory along a fixed polyline, and of the
+    unconstrained closed-form curve through the same key points at the same times."""
+    scenario = parse_scenario(data)
+    paths = make_pathset(polyline)
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
+    result = plan_trajectories(scenario, paths, conflicts, sched, TrajectoryConfig())
+    tr = result.drones[0]
+    assert tr.method == "qp" and result.verification.ok
+    t = np.linspace(tr.breaks[0], tr.breaks[-1], 20001)
+    times = result.stretch * sched.timetable.t[0]
+    c, _ = closed_form(sched.timetable.points[0], times)
+    free = T.DroneTrajectory("D0", times, c, 0.0, "closed_form", 0.0)
+    return min_clearance(scenario.obstacles, tr.evaluate(t)), min_clearance(
+        scenario.obstacles, free.evaluate(t)
+    )
+
+
 def test_only_the_corridor_keeps_the_curve_off_an_obstacle_beside_a_bend():
     # an L-shaped path turning left at (50, 0); a block lies 3 m beside the first leg (clearance
     # 1 m). Through the corner at speed, a curve swings out along that leg and hits the block
-    from tests.oracles import make_pathset
-
     data = {
         "name": "corner",
         "world": {"bounds": {"min": [-10, -30, -10], "max": [110, 110, 10]}, "resolution": 2.0},
@@ -129,20 +146,9 @@ def test_only_the_corridor_keeps_the_curve_off_an_obstacle_beside_a_bend():
         "obstacles": [{"type": "box", "min": [20, -12, -10], "max": [40, -3, 10]}],
         "drones": [{"id": "D0", "start": [0, 0, 0], "goal": [50, 50, 0]}],
     }
-    scenario = parse_scenario(data)
-    paths = make_pathset([[0, 0, 0], [50, 0, 0], [50, 50, 0]])
-    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
-    sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
-    result = plan_trajectories(scenario, paths, conflicts, sched, TrajectoryConfig())
-    tr = result.drones[0]
-    t = np.linspace(tr.breaks[0], tr.breaks[-1], 20001)
-    assert min_clearance(scenario.obstacles, tr.evaluate(t)) >= scenario.obstacle_clearance - 1e-6
-    assert tr.method == "qp" and result.verification.ok
-    # the unconstrained curve through the same key points at the same times cuts the corner
-    times = result.stretch * sched.timetable.t[0]
-    c, _ = closed_form(sched.timetable.points[0], times)
-    free = T.DroneTrajectory("D0", times, c, 0.0, "closed_form", 0.0)
-    assert min_clearance(scenario.obstacles, free.evaluate(t)) < scenario.obstacle_clearance
+    kept, free = _corridor_against_free_curve(data, [[0, 0, 0], [50, 0, 0], [50, 50, 0]])
+    assert kept >= 1.0 - 1e-6
+    assert free < 1.0  # the unconstrained curve through the same points at the same times
 
 
 def test_same_input_same_trajectories(sanity_result):
@@ -165,8 +171,6 @@ def test_small_window_in_a_wall_only_the_corridor_keeps_the_curve_out():
     # a wall at x in [98, 102] with an 8 m x 8 m window around (100, 100, 30); the path flies
     # straight through it and turns left 40 m later. Through the turn at speed, the unconstrained
     # curve swings sideways along the straight leg, into the wall beside the window
-    from tests.oracles import make_pathset
-
     w = 4.0
     data = {
         "name": "window",
@@ -181,18 +185,9 @@ def test_small_window_in_a_wall_only_the_corridor_keeps_the_curve_out():
         ],
         "drones": [{"id": "D0", "start": [20, 100, 30], "goal": [140, 180, 30]}],
     }
-    scenario = parse_scenario(data)
-    paths = make_pathset([[20, 100, 30], [140, 100, 30], [140, 180, 30]])
-    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
-    sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
-    result = plan_trajectories(scenario, paths, conflicts, sched, TrajectoryConfig())
-    tr = result.drones[0]
-    t = np.linspace(tr.breaks[0], tr.breaks[-1], 20001)
-    assert min_clearance(scenario.obstacles, tr.evaluate(t)) >= scenario.obstacle_clearance - 1e-6
-    times = result.stretch * sched.timetable.t[0]
-    c, _ = closed_form(sched.timetable.points[0], times)
-    free = T.DroneTrajectory("D0", times, c, 0.0, "closed_form", 0.0)
-    assert min_clearance(scenario.obstacles, free.evaluate(t)) < 0.0  # inside the wall
+    kept, free = _corridor_against_free_curve(data, [[20, 100, 30], [140, 100, 30], [140, 180, 30]])
+    assert kept >= 1.0 - 1e-6
+    assert free < 0.0  # the unconstrained curve goes into the wall
 
 
 def test_time_term_trades_snap_for_time(sanity_result):
