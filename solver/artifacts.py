@@ -24,12 +24,13 @@ import yaml
 
 from .config import build_config
 from .errors import ArtifactError
+from .geometry import segment_clearance
 from .scenario import Scenario
 from .stages.conflicts import ConflictSet
-from .stages.paths import PathSet, path_length
+from .stages.paths import PathSet
 from .stages.schedule import ScheduleConfig, ScheduleResult, SolverStats, StrategyRow, Timetable
 from .stages.trajectory import DroneTrajectory, TrajectorySet
-from .verify import VIOLATION_COLUMNS, Verification
+from .verify import VIOLATION_COLUMNS, Motion, Verification, pair_min_distance
 
 
 def sha256_file(path: Path) -> str:
@@ -319,12 +320,8 @@ def read_conflicts(folder: Path, scenario: Scenario) -> ConflictSet:
 
 
 def _json_float(x: float) -> float | str:
-    """JSON has no inf or NaN: write them as text."""
+    """JSON has no inf or NaN: write them as text (``float()`` reads them back)."""
     return x if np.isfinite(x) else str(x)
-
-
-def _from_json_float(x) -> float:
-    return float(x)
 
 
 def write_verification(ver: Verification, folder: Path) -> dict:
@@ -363,13 +360,13 @@ def read_verification(folder: Path, summary: dict) -> Verification:
     )
     pair = summary.get("min_separation_pair")
     return Verification(
-        min_separation=_from_json_float(summary["min_separation"]),
+        min_separation=float(summary["min_separation"]),
         min_separation_pair=tuple(pair) if pair else None,
-        min_separation_time=_from_json_float(summary["min_separation_time"]),
-        min_clearance=_from_json_float(summary["min_clearance"]),
+        min_separation_time=float(summary["min_separation_time"]),
+        min_clearance=float(summary["min_clearance"]),
         min_clearance_drone=summary.get("min_clearance_drone"),
-        max_speed_ratio=_from_json_float(summary["max_speed_ratio"]),
-        max_accel_ratio=_from_json_float(summary["max_accel_ratio"]),
+        max_speed_ratio=float(summary["max_speed_ratio"]),
+        max_accel_ratio=float(summary["max_accel_ratio"]),
         violations=rows,
     )
 
@@ -498,9 +495,9 @@ def read_schedule(folder: Path, scenario: Scenario) -> ScheduleResult:
         strategy=info["strategy"],
         solver=info["solver"],
         status=info["status"],
-        objective=_from_json_float(info["objective"]),
-        best_bound=_from_json_float(info["best_bound"]),
-        gap=_from_json_float(info["gap"]),
+        objective=float(info["objective"]),
+        best_bound=float(info["best_bound"]),
+        gap=float(info["gap"]),
         solve_time_s=float(info["solve_time_s"]),
         variables=int(info["variables"]),
         binaries=int(info["binaries"]),
@@ -532,12 +529,14 @@ def read_schedule(folder: Path, scenario: Scenario) -> ScheduleResult:
 SAMPLE_COLUMNS = ["drone", "t", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az"]
 
 
-def write_trajectory(result: TrajectorySet, folder: Path, inputs: dict | None = None) -> None:
+def write_trajectory(result: TrajectorySet, folder: Path, inputs: dict) -> None:
     """``samples.csv`` (the contract), ``polynomials.json``, ``stats.csv``, ``verification.csv``,
-    ``summary.json``, ``timing.csv``, and the timetable the curves pass through."""
+    ``summary.json``, ``timing.csv``, and the timetable the curves pass through;
+    ``inputs["scenario"]`` gives the limits and obstacles."""
+    scenario: Scenario = inputs["scenario"]
+    samples = [result.samples(i) for i in range(len(result.drones))]
     frames = []
-    for i, tr in enumerate(result.drones):
-        t, p, v, a = result.samples(i)
+    for tr, (t, p, v, a) in zip(result.drones, samples):
         frame = pd.DataFrame(np.column_stack([t, p, v, a]), columns=SAMPLE_COLUMNS[1:])
         frame.insert(0, "drone", tr.drone)
         frames.append(frame)
@@ -563,24 +562,22 @@ def write_trajectory(result: TrajectorySet, folder: Path, inputs: dict | None = 
     )
     ver = result.verification
     rows = []
-    for i, tr in enumerate(result.drones):
-        t, p, v, a = result.samples(i)
-        d = inputs["scenario"].drones[i] if inputs and "scenario" in inputs else None
+    for tr, d, (_, _, v, a) in zip(result.drones, scenario.drones, samples):
         rows.append(
             {
                 "drone": tr.drone,
                 "departure_s": tr.breaks[0],
                 "arrival_s": tr.breaks[-1],
                 "pieces": len(tr.breaks) - 1,
-                "max_speed_ratio": float(np.linalg.norm(v, axis=1).max() / d.v_max) if d else np.nan,
-                "max_accel_ratio": float(np.linalg.norm(a, axis=1).max() / d.a_max) if d else np.nan,
+                "max_speed_ratio": float(np.linalg.norm(v, axis=1).max() / d.v_max),
+                "max_accel_ratio": float(np.linalg.norm(a, axis=1).max() / d.a_max),
                 "snap_cost": tr.cost,
                 "method": tr.method,
             }
         )
     stats = pd.DataFrame(rows)
-    stats["least_clearance_m"] = _per_drone_clearance(result, inputs)
-    stats["least_separation_m"] = _per_drone_separation(result)
+    stats["least_clearance_m"] = _per_drone_clearance(scenario, samples)
+    stats["least_separation_m"] = _per_drone_separation(result, samples)
     stats["repair_rounds"] = result.repair_rounds
     write_csv(stats, folder / "stats.csv")
     write_csv(
@@ -616,32 +613,24 @@ def write_trajectory(result: TrajectorySet, folder: Path, inputs: dict | None = 
     )
 
 
-def _per_drone_clearance(result: TrajectorySet, inputs: dict | None) -> list[float]:
-    from .geometry import segment_clearance
-
-    scenario = inputs.get("scenario") if inputs else None
+def _per_drone_clearance(scenario: Scenario, samples: list) -> list[float]:
+    """Least obstacle clearance of each drone's sampled trajectory (exact per chord) [m]."""
+    if not scenario.obstacles:
+        return [float("inf")] * len(samples)
     out = []
-    for i in range(len(result.drones)):
-        _, p, _, _ = result.samples(i)
-        if scenario is None or not scenario.obstacles:
-            out.append(float("inf"))
-            continue
+    for _, p, _, _ in samples:
         c, _ = segment_clearance(scenario.obstacles, p[:-1], p[1:])
         out.append(float(c.min()))
     return out
 
 
-def _per_drone_separation(result: TrajectorySet) -> list[float]:
-    from .verify import Motion, _pair_min_distance
-
-    motions = []
-    for i, tr in enumerate(result.drones):
-        t, p, _, _ = result.samples(i)
-        motions.append(Motion(tr.drone, t, p))
+def _per_drone_separation(result: TrajectorySet, samples: list) -> list[float]:
+    """Least distance of each drone to any other while both are airborne [m]."""
+    motions = [Motion(tr.drone, t, p) for tr, (t, p, _, _) in zip(result.drones, samples)]
     out = [float("inf")] * len(motions)
     for i in range(len(motions)):
         for j in range(i + 1, len(motions)):
-            d, _, _ = _pair_min_distance(motions[i], motions[j])
+            d, _, _ = pair_min_distance(motions[i], motions[j])
             out[i] = min(out[i], d)
             out[j] = min(out[j], d)
     return out
@@ -695,16 +684,3 @@ def read_trajectory(folder: Path, scenario: Scenario) -> TrajectorySet:
         schedule=sched,
         sample_dt=float(summary["sample_dt_s"]),
     )
-
-
-__all__ = [
-    "AtomicDir",
-    "path_length",
-    "read_conflicts",
-    "read_paths",
-    "recover",
-    "sha256_file",
-    "write_conflicts",
-    "write_paths",
-    "write_scenario",
-]

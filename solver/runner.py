@@ -274,7 +274,7 @@ class Runner:
         report = RunReport(out_dir=self.out_dir)
         if only is not None:
             stage = _BY_NAME[only]
-            inputs = {req: self._load_upstream(req) for req in self._closure(stage)}
+            inputs = {req: self._load_upstream(req) for req in stage.requires}
             self._execute(stage, inputs, report)
             return report
         last = STAGE_NAMES.index(until) if until else len(STAGES) - 1
@@ -295,9 +295,6 @@ class Runner:
         return report
 
     # -- internals -----------------------------------------------------------------------------
-
-    def _closure(self, stage: Stage) -> list[str]:
-        return list(stage.requires)
 
     def _inputs_hash(self, stage: Stage, upstream: dict[str, str]) -> str:
         return _digest(

@@ -146,7 +146,7 @@ def verify(scenario: Scenario, motions: list[Motion], piecewise_linear: bool = T
             gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo[i] - hi[j], lo[j] - hi[i])))
             if gap >= max(best, sep):
                 continue
-            d, t, where = _pair_min_distance(motions[i], motions[j])
+            d, t, where = pair_min_distance(motions[i], motions[j])
             if d < best:
                 best, best_pair, best_t = d, (motions[i].drone, motions[j].drone), t
             if d < sep - TOLERANCE:
@@ -215,7 +215,7 @@ def verify(scenario: Scenario, motions: list[Motion], piecewise_linear: bool = T
     )
 
 
-def _pair_min_distance(a: Motion, b: Motion) -> tuple[float, float, FloatArray]:
+def pair_min_distance(a: Motion, b: Motion) -> tuple[float, float, FloatArray]:
     """Exact least distance of two piecewise-linear motions over their common airborne time.
 
     Returns the distance [m], the time [s] and the midpoint of the two drones (3,) [m]; +inf
