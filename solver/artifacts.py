@@ -11,9 +11,12 @@ Writes go to a temporary folder that replaces the stage's folder in two renames
 from __future__ import annotations
 
 import hashlib
+import io
 import json
+import math
 import os
 import shutil
+import zipfile
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -27,6 +30,7 @@ from .errors import ArtifactError
 from .geometry import segment_clearance
 from .scenario import Scenario
 from .stages.conflicts import ConflictSet
+from .stages.fidelity import FidelityConfig, FidelityResult
 from .stages.paths import PathSet
 from .stages.schedule import ScheduleConfig, ScheduleResult, SolverStats, StrategyRow, Timetable
 from .stages.trajectory import DroneTrajectory, TrajectorySet
@@ -684,3 +688,60 @@ def read_trajectory(folder: Path, scenario: Scenario) -> TrajectorySet:
         schedule=sched,
         sample_dt=float(summary["sample_dt_s"]),
     )
+
+
+# ----------------------------------------------------------------------------------------------
+# fidelity
+# ----------------------------------------------------------------------------------------------
+
+
+def _finite_or_none(obj: Any) -> Any:
+    """JSON has no NaN or infinity: they become null."""
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_none(v) for v in obj]
+    if isinstance(obj, (float, np.floating)) and not math.isfinite(float(obj)):
+        return None
+    return obj
+
+
+def write_npz(arrays: dict[str, np.ndarray], path: Path) -> None:
+    """``.npz`` that is the same bytes for the same arrays (``numpy.savez`` stamps the time)."""
+    with zipfile.ZipFile(path, "w", compression=zipfile.ZIP_DEFLATED) as zf:
+        for name in sorted(arrays):
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = zipfile.ZIP_DEFLATED
+            buf = io.BytesIO()
+            np.lib.format.write_array(buf, np.ascontiguousarray(arrays[name]), allow_pickle=False)
+            zf.writestr(info, buf.getvalue())
+
+
+def read_npz(path: Path) -> dict[str, np.ndarray]:
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            return {name: data[name] for name in data.files}
+    except (OSError, ValueError, zipfile.BadZipFile) as exc:
+        raise ArtifactError(f"{path}: unreadable artifact ({exc})") from None
+
+
+def write_fidelity(result: FidelityResult, folder: Path, inputs: dict | None = None) -> None:
+    """``metrics.json`` (its ``mpc_solve_ms_*`` keys are wall times), ``per_drone.csv``,
+    ``per_run.csv`` and ``histories.npz``."""
+    write_json(_finite_or_none(result.metrics), folder / "metrics.json")
+    write_csv(result.per_drone, folder / "per_drone.csv")
+    write_csv(result.per_run, folder / "per_run.csv")
+    write_npz(result.histories, folder / "histories.npz")
+
+
+def read_fidelity(folder: Path, scenario: Scenario) -> FidelityResult:
+    try:
+        metrics = json.loads((folder / "metrics.json").read_text())
+        config = build_config(FidelityConfig, json.loads((folder / "config.json").read_text()), "fidelity")
+    except (OSError, ValueError) as exc:
+        raise ArtifactError(f"{folder}: unreadable fidelity artifact ({exc})") from None
+    metrics = {k: (math.nan if v is None else v) for k, v in metrics.items()}
+    per_drone = read_csv(folder / "per_drone.csv", dtype={"drone": str})
+    per_run = read_csv(folder / "per_run.csv", dtype={"seed": str, "min_separation_pair": str,
+                                                       "min_clearance_drone": str})
+    return FidelityResult(metrics, per_drone, per_run, read_npz(folder / "histories.npz"), config)

@@ -30,6 +30,7 @@ from .config import build_config, config_to_dict, parse_overrides
 from .errors import ArtifactError, ConfigError
 from .scenario import Scenario
 from .stages.conflicts import ConflictsConfig, ConflictSet, find_conflicts
+from .stages.fidelity import FidelityConfig, FidelityResult, check_fidelity
 from .stages.paths import PathsConfig, PathSet, plan_paths
 from .stages.schedule import ScheduleConfig, ScheduleResult, plan_schedule
 from .stages.trajectory import TrajectoryConfig, TrajectorySet, plan_trajectories
@@ -55,6 +56,8 @@ class Stage:
     summary: Callable[[Any], str]
     volatile: tuple[str, ...] = ()
     """Outputs that are not deterministic (timings); excluded from the result hash."""
+    unit: str = "drones"
+    """What the progress lines count."""
 
 
 def _summary_scenario(s: Scenario) -> str:
@@ -122,6 +125,21 @@ def _summary_trajectory(r: TrajectorySet) -> str:
     )
 
 
+def _summary_fidelity(r: FidelityResult) -> str:
+    m = r.metrics
+    solve = (
+        f"; MPC solve median {m['mpc_solve_ms_median']:.2f} ms, max {m['mpc_solve_ms_max']:.1f} ms"
+        if m["mpc_steps"]
+        else ""
+    )
+    return (
+        f"{m['runs']} runs ({m['controller']}, {m['estimator']}): tracking RMSE {m['tracking_rmse_m']:.3f} m "
+        f"(max {m['tracking_max_m']:.2f} m), estimation RMSE {m['estimation_rmse_m']:.3f} m, NEES "
+        f"{m['nees_mean']:.2f}; min separation {m['min_separation_m']:.2f} m, min clearance "
+        f"{m['min_clearance_m']:.2f} m, violations in {m['violation_probability']:.0%} of runs{solve}"
+    )
+
+
 STAGES: tuple[Stage, ...] = (
     Stage(
         name="scenario",
@@ -174,6 +192,19 @@ STAGES: tuple[Stage, ...] = (
         read=art.read_trajectory,
         summary=_summary_trajectory,
         volatile=("timing.csv",),
+    ),
+    Stage(
+        name="fidelity",
+        config_type=FidelityConfig,
+        requires=("scenario", "trajectory"),
+        compute=lambda scenario, cfg, inputs, progress: check_fidelity(
+            scenario, inputs["trajectory"], cfg, progress
+        ),
+        write=art.write_fidelity,
+        read=art.read_fidelity,
+        summary=_summary_fidelity,
+        volatile=("metrics.json",),
+        unit="runs",
     ),
 )
 STAGE_NAMES = tuple(s.name for s in STAGES)
@@ -369,7 +400,7 @@ class Runner:
                 upstream[req] = m["result_hash"] if m else ""
         cfg = self.configs[stage.name]
         t0 = time.perf_counter()
-        progress = self._progress(stage.name)
+        progress = self._progress(stage.name, stage.unit)
         result = stage.compute(self.scenario, cfg, inputs, progress)
         wall = time.perf_counter() - t0
         final = self.out_dir / stage.name
@@ -404,7 +435,7 @@ class Runner:
         self._say(f"{stage.name:<10} {wall:7.2f} s  {stage.summary(result)}")
         return result, manifest["result_hash"]
 
-    def _progress(self, name: str) -> Callable[[int, int], None] | None:
+    def _progress(self, name: str, unit: str = "drones") -> Callable[[int, int], None] | None:
         if self.log is None:
             return None
         log = self.log
@@ -418,7 +449,7 @@ class Runner:
             if now - state["last"] >= 2.0 and 0 < done < total:
                 state["last"] = now
                 eta = (now - state["start"]) / done * (total - done)
-                print(f"{name:<10} {done}/{total} drones, about {eta:.0f} s left", file=log, flush=True)
+                print(f"{name:<10} {done}/{total} {unit}, about {eta:.0f} s left", file=log, flush=True)
 
         return progress
 

@@ -1,0 +1,133 @@
+"""State estimation of the ``fidelity`` stage: an extended Kalman filter on filterpy.
+
+**State** ``x = (p, v, b, w)`` (4d): position [m], velocity [m/s], accelerometer bias [m/s^2]
+and the wind at the drone [m/s]. **Input** the accelerometer reading ``m`` [m/s^2], which
+senses the propulsive acceleration plus its bias (the drag is not sensed: it acts on the
+airframe, and the filter predicts it from its model). One prediction per accelerometer sample
+(``dt``):
+
+    a   = m - b - k |v - w| (v - w)
+    p+  = p + v dt + a dt^2 / 2,     v+ = v + a dt,
+    b+  = b,                          w+ = w_mean + phi (w - w_mean),   phi = exp(-dt / T_gust)
+
+with the Jacobian ``F = df/dx`` (``J(r) = k (|r| I + r r^T / |r|)``, ``r = v - w``):
+
+    F = [[I, dt I - dt^2/2 J, -dt^2/2 I, dt^2/2 J],
+         [0, I - dt J,         -dt I,     dt J    ],
+         [0, 0,                 I,        0       ],
+         [0, 0,                 0,        phi I   ]]
+
+and process noise ``Q = G s_a^2 G^T + diag(0, 0, s_b^2 dt, s_g^2 (1 - phi^2))``,
+``G = (dt^2/2 I, dt I, 0, 0)``: accelerometer noise, bias random walk and the gust process,
+exactly the plant's. **Update** with each GPS fix ``z = p + n``, ``n ~ N(0, R)``; filterpy's
+update keeps the covariance in Joseph form ``P = (I - KH) P (I - KH)^T + K R K^T``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from filterpy.kalman import ExtendedKalmanFilter
+from numpy.typing import NDArray
+
+from ...kernels.flight import ekf_jacobian, ekf_transition
+
+FloatArray = NDArray[np.float64]
+
+
+class DroneEKF(ExtendedKalmanFilter):
+    """EKF of one drone (see the module docstring for the model).
+
+    Parameters
+    ----------
+    dimension
+        d, 2 or 3.
+    dt
+        Prediction step [s].
+    drag
+        k [1/m].
+    wind_mean
+        (d,) [m/s].
+    gust_time
+        T [s].
+    gust_var
+        (d,) stationary gust variance per axis [m^2/s^2].
+    accel_var
+        Accelerometer noise variance per sample [m^2/s^4].
+    bias_walk_var
+        Bias random-walk intensity squared [m^2/s^5].
+    gps_cov
+        (d, d) R [m^2].
+    x0, P0
+        Initial estimate (4d,) and covariance (4d, 4d).
+    """
+
+    def __init__(
+        self,
+        dimension: int,
+        dt: float,
+        drag: float,
+        wind_mean: FloatArray,
+        gust_time: float,
+        gust_var: FloatArray,
+        accel_var: float,
+        bias_walk_var: float,
+        gps_cov: FloatArray,
+        x0: FloatArray,
+        P0: FloatArray,
+    ) -> None:
+        d = dimension
+        super().__init__(dim_x=4 * d, dim_z=d)
+        self.d = d
+        self.dt = dt
+        self.k = drag
+        self.wind_mean = np.asarray(wind_mean, dtype=float)
+        self.phi = math.exp(-dt / gust_time)
+        eye = np.eye(d)
+        g = np.vstack([0.5 * dt * dt * eye, dt * eye, np.zeros((2 * d, d))])
+        q = accel_var * (g @ g.T)
+        q[2 * d : 3 * d, 2 * d : 3 * d] += bias_walk_var * dt * eye
+        q[3 * d :, 3 * d :] += np.diag(np.asarray(gust_var, dtype=float) * (1.0 - self.phi**2))
+        self.Q = q
+        self.R = np.asarray(gps_cov, dtype=float)
+        self.x = np.asarray(x0, dtype=float).copy()
+        self.P = np.asarray(P0, dtype=float).copy()
+        f = np.eye(4 * d)
+        f[:d, d : 2 * d] = dt * eye
+        f[:d, 2 * d : 3 * d] = -0.5 * dt * dt * eye
+        f[d : 2 * d, 2 * d : 3 * d] = -dt * eye
+        f[3 * d :, 3 * d :] = self.phi * eye
+        self._F0 = f
+        self._H = np.hstack([eye, np.zeros((d, 3 * d))])
+
+    def transition(self, x: FloatArray, m: FloatArray) -> FloatArray:
+        """``f(x, m)`` of the module docstring (compiled: :func:`solver.kernels.flight.ekf_transition`)."""
+        return ekf_transition(x, m, self.d, self.dt, self.k, self.wind_mean, self.phi)
+
+    def jacobian(self, x: FloatArray) -> FloatArray:
+        """``F = df/dx`` at ``x`` (compiled: :func:`solver.kernels.flight.ekf_jacobian`)."""
+        return ekf_jacobian(x, self._F0, self.d, self.dt, self.k)
+
+    def predict_x(self, u: FloatArray = 0) -> None:  # filterpy hook: the nonlinear prior mean
+        self.x = self.transition(self.x, u)
+
+    def predict_accel(self, m: FloatArray) -> None:
+        """One prediction with the accelerometer reading ``m`` (d,)."""
+        self.F = self.jacobian(self.x)  # at the prior state, before predict_x moves it
+        self.predict(u=m)
+
+    def update_gps(self, z: FloatArray) -> None:
+        """GPS update ``z = H x + n`` (filterpy's EKF update, Joseph form)."""
+        self.update(z, HJacobian=self._h_jacobian, Hx=self._hx)
+
+    def _h_jacobian(self, x: FloatArray) -> FloatArray:
+        return self._H
+
+    def _hx(self, x: FloatArray) -> FloatArray:
+        return x[: self.d]
+
+    def nees(self, truth: FloatArray) -> float:
+        """Normalised estimation error squared ``e^T P^-1 e``, ``e = truth - x``."""
+        e = truth - self.x
+        return float(e @ np.linalg.solve(self.P, e))

@@ -1,0 +1,246 @@
+"""Monte Carlo of the closed loop and its metrics (the ``fidelity`` stage's entry point).
+
+**Metrics**, over all runs and drones (samples every control period while airborne):
+
+* tracking error ``|p - r|`` of the truth against the reference: RMSE, 95th percentile, max;
+* estimation error ``|p_hat - p|``: RMSE;
+* NEES ``e^T P^-1 e`` of the full EKF state after each GPS update. For a consistent filter the
+  average over ``K`` runs at one instant is ``chi^2(K n) / K`` distributed (n = 4d); its 95%
+  bounds are ``chi2.ppf([0.025, 0.975], K n) / K`` (Bar-Shalom's average-NEES test), and
+  ``nees_inside_fraction`` is the share of (drone, instant) averages inside them (about 0.95 for
+  a consistent filter);
+* least separation of every pair and clearance of every drone along the flown paths (exact on
+  the piecewise-linear truth sampled every half control period); a *violation* is a run in
+  which a pair comes closer than the scenario's separation (or a drone closer to an obstacle
+  than its clearance) -- the planning distances, which also hold the margin for the errors
+  measured here; ``violation_probability`` is the share of runs with any violation;
+* MPC wall time per solve and the steps where a slack was active (a soft constraint given up).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+
+import numpy as np
+import pandas as pd
+from numpy.typing import NDArray
+from scipy.stats import chi2
+
+from ...scenario import Scenario
+from ...verify import TOLERANCE
+from ..trajectory import TrajectorySet
+from .config import FidelityConfig
+from .simulate import Reference, RunJob, RunResult, build_reference, simulate_run
+
+FloatArray = NDArray[np.float64]
+TIMING_KEYS = ("mpc_solve_ms_median", "mpc_solve_ms_p95", "mpc_solve_ms_max")
+"""Metrics that are wall times (not reproducible); every other metric is."""
+
+
+@dataclass(frozen=True)
+class FidelityResult:
+    """Output of the ``fidelity`` stage."""
+
+    metrics: dict[str, float | int | str | list]
+    """Aggregates (keys in :func:`aggregate`); JSON-ready."""
+    per_drone: pd.DataFrame
+    """One row per drone (columns in :func:`aggregate`)."""
+    per_run: pd.DataFrame
+    """One row per run."""
+    histories: dict[str, np.ndarray]
+    """Arrays for the figures: ``t`` (n_ticks,) [s]; ``reference_p`` (n_drones, n_ticks, d);
+    ``tracking_err``, ``estimation_err``, ``nees`` (runs, n_drones, n_ticks); ``nees_avg``
+    (n_drones, n_ticks); and per recorded run ``r<k>_<name>`` (see :class:`RunResult`)."""
+    config: FidelityConfig
+
+
+def check_fidelity(
+    scenario: Scenario,
+    trajectories: TrajectorySet,
+    cfg: FidelityConfig,
+    progress: Callable[[int, int], None] | None = None,
+) -> FidelityResult:
+    """Fly the plan ``cfg.runs`` times with noise, wind, EKF and MPC; measure it.
+
+    Runs go to ``cfg.workers`` processes (0: one per core); each is deterministic for its seed
+    ``[cfg.seed, k]``, so the results do not depend on how they are spread.
+    """
+    ref = build_reference(trajectories.drones, scenario.dimension, cfg.control_dt, cfg.horizon)
+    jobs = [RunJob(scenario, ref, cfg, k, k < cfg.record_runs) for k in range(cfg.runs)]
+    workers = cfg.workers or (os.cpu_count() or 1)
+    workers = max(1, min(workers, cfg.runs))
+    results: list[RunResult] = []
+    if workers == 1:
+        for k, job in enumerate(jobs):
+            results.append(simulate_run(job))
+            if progress:
+                progress(k + 1, len(jobs))
+    else:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            for k, res in enumerate(pool.map(simulate_run, jobs)):
+                results.append(res)
+                if progress:
+                    progress(k + 1, len(jobs))
+    return aggregate(scenario, ref, cfg, results)
+
+
+def _rms(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.sqrt(np.mean(np.square(x, dtype=np.float64)))) if len(x) else math.nan
+
+
+def _max(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(x.max()) if len(x) else math.nan
+
+
+def _p95(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.percentile(x.astype(np.float64), 95)) if len(x) else math.nan
+
+
+def _mean(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(np.mean(x, dtype=np.float64)) if len(x) else math.nan
+
+
+def aggregate(
+    scenario: Scenario, ref: Reference, cfg: FidelityConfig, results: list[RunResult]
+) -> FidelityResult:
+    """Metrics, tables and histories of the runs (see the module docstring)."""
+    ids = scenario.drone_ids
+    nd = len(ids)
+    k_runs = len(results)
+    trk = np.stack([r.tracking_err for r in results])  # (K, nd, T)
+    est = np.stack([r.estimation_err for r in results])
+    nees = np.stack([r.nees for r in results])
+    clr = np.stack([r.min_clearance for r in results])  # (K, nd)
+    sep = np.stack([r.min_separation for r in results])  # (K, nd, nd)
+    solve = np.concatenate([r.solve_ms for r in results]) if results else np.zeros(0)
+    slack = np.stack([r.slack_steps for r in results])
+    qp = np.stack([r.qp_steps for r in results])
+    fails = np.stack([r.failures for r in results])
+    speed = np.stack([r.max_speed_ratio for r in results])
+
+    dof = 4 * scenario.dimension
+    has_nees = bool(np.isfinite(nees).any())
+    lo, hi = (chi2.ppf([0.025, 0.975], k_runs * dof) / k_runs).tolist()
+    with np.errstate(all="ignore"):
+        counts = np.isfinite(nees).sum(axis=0)
+        total = np.nansum(nees, axis=0, dtype=np.float64)
+        nees_avg = np.where(counts > 0, total / np.maximum(counts, 1), np.nan)
+    full = np.isfinite(nees_avg) & (counts == k_runs)
+    inside = float(np.mean((nees_avg[full] >= lo) & (nees_avg[full] <= hi))) if full.any() else math.nan
+
+    sep_limit = scenario.separation - TOLERANCE
+    clr_limit = scenario.obstacle_clearance - TOLERANCE
+    iu = np.triu_indices(nd, 1)
+    pair_sep = sep[:, iu[0], iu[1]]  # (K, pairs)
+    sep_viol = pair_sep < sep_limit
+    clr_viol = clr < clr_limit
+    run_viol = sep_viol.any(axis=1) | clr_viol.any(axis=1)
+    min_sep = float(pair_sep.min()) if pair_sep.size else math.inf
+    min_clr = float(clr.min()) if clr.size else math.inf
+
+    metrics: dict[str, float | int | str | list] = {
+        "runs": k_runs,
+        "drones": nd,
+        "seed": cfg.seed,
+        "controller": cfg.controller,
+        "estimator": cfg.estimator,
+        "noise_scale": cfg.noise_scale,
+        "wind_scale": cfg.wind_scale,
+        "horizon": cfg.horizon,
+        "tracking_rmse_m": _rms(trk),
+        "tracking_p95_m": _p95(trk),
+        "tracking_max_m": _max(trk),
+        "estimation_rmse_m": _rms(est),
+        "nees_mean": _mean(nees) if has_nees else math.nan,
+        "nees_dof": dof,
+        "nees_lower_95": lo if has_nees else math.nan,
+        "nees_upper_95": hi if has_nees else math.nan,
+        "nees_inside_fraction": inside if has_nees else math.nan,
+        "min_separation_m": min_sep,
+        "min_clearance_m": min_clr,
+        "separation_required_m": scenario.separation,
+        "clearance_required_m": scenario.obstacle_clearance,
+        "separation_violations": int(sep_viol.sum()),
+        "clearance_violations": int(clr_viol.sum()),
+        "violation_probability": float(run_viol.mean()) if k_runs else math.nan,
+        "max_separation_breach_m": max(0.0, scenario.separation - min_sep) if pair_sep.size else 0.0,
+        "max_clearance_breach_m": max(0.0, scenario.obstacle_clearance - min_clr) if clr.size else 0.0,
+        "max_speed_ratio": float(speed.max()) if speed.size else math.nan,
+        "mpc_solve_ms_median": float(np.median(solve)) if len(solve) else math.nan,
+        "mpc_solve_ms_p95": float(np.percentile(solve, 95)) if len(solve) else math.nan,
+        "mpc_solve_ms_max": float(solve.max()) if len(solve) else math.nan,
+        "mpc_steps": int(len(solve)),
+        "mpc_qp_steps": int(qp.sum()),
+        "mpc_slack_active_steps": int(slack.sum()),
+        "mpc_failures": int(fails.sum()),
+    }
+    per_drone = pd.DataFrame(
+        {
+            "drone": list(ids),
+            "tracking_rmse_m": [_rms(trk[:, i]) for i in range(nd)],
+            "tracking_p95_m": [_p95(trk[:, i]) for i in range(nd)],
+            "tracking_max_m": [_max(trk[:, i]) for i in range(nd)],
+            "estimation_rmse_m": [_rms(est[:, i]) for i in range(nd)],
+            "nees_mean": [_mean(nees[:, i]) for i in range(nd)],
+            "min_clearance_m": clr.min(axis=0),
+            "clearance_violation_runs": clr_viol.sum(axis=0),
+            "min_separation_m": [float(np.min(np.delete(sep[:, i], i, axis=1))) if nd > 1 else math.inf
+                                 for i in range(nd)],
+            "separation_violation_runs": [
+                int((np.delete(sep[:, i], i, axis=1) < sep_limit).any(axis=1).sum()) if nd > 1 else 0
+                for i in range(nd)
+            ],
+            "max_speed_ratio": speed.max(axis=0),
+            "mpc_qp_steps": qp.sum(axis=0),
+            "mpc_slack_active_steps": slack.sum(axis=0),
+            "mpc_failures": fails.sum(axis=0),
+        }
+    )
+    run_rows = []
+    for k, r in enumerate(results):
+        if pair_sep.size:
+            q = int(np.argmin(pair_sep[k]))
+            pair = f"{ids[iu[0][q]]}-{ids[iu[1][q]]}"
+            s_min = float(pair_sep[k, q])
+        else:
+            pair, s_min = "", math.inf
+        run_rows.append(
+            {
+                "run": r.run,
+                "seed": f"{cfg.seed}:{r.run}",
+                "tracking_rmse_m": _rms(trk[k]),
+                "tracking_max_m": _max(trk[k]),
+                "estimation_rmse_m": _rms(est[k]),
+                "nees_mean": _mean(nees[k]),
+                "min_separation_m": s_min,
+                "min_separation_pair": pair,
+                "min_clearance_m": float(clr[k].min()) if nd else math.inf,
+                "min_clearance_drone": ids[int(np.argmin(clr[k]))] if nd else "",
+                "separation_violations": int(sep_viol[k].sum()),
+                "clearance_violations": int(clr_viol[k].sum()),
+                "mpc_slack_active_steps": int(slack[k].sum()),
+            }
+        )
+    per_run = pd.DataFrame(run_rows)
+    n_ticks = ref.n_ticks
+    histories: dict[str, np.ndarray] = {
+        "t": ref.t[:n_ticks].copy(),
+        "reference_p": ref.p[:, :n_ticks].copy(),
+        "tracking_err": trk,
+        "estimation_err": est,
+        "nees": nees,
+        "nees_avg": nees_avg.astype(np.float32),
+    }
+    for r in results:
+        if r.history is not None:
+            for name, arr in r.history.items():
+                histories[f"r{r.run}_{name}"] = arr
+    return FidelityResult(metrics, per_drone, per_run, histories, cfg)
