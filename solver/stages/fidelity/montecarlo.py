@@ -32,7 +32,7 @@ from scipy.stats import chi2
 
 from ...scenario import Scenario
 from ...verify import TOLERANCE
-from ..trajectory import TrajectorySet
+from ..trajectory import DroneTrajectory, TrajectorySet
 from .config import FidelityConfig
 from .simulate import Reference, RunJob, RunResult, build_reference, simulate_run
 
@@ -69,7 +69,17 @@ def check_fidelity(
     Runs go to ``cfg.workers`` processes (0: one per core); each is deterministic for its seed
     ``[cfg.seed, k]``, so the results do not depend on how they are spread.
     """
-    ref = build_reference(trajectories.drones, scenario.dimension, cfg.control_dt, cfg.horizon)
+    return fly_plan(scenario, trajectories.drones, cfg, progress)
+
+
+def fly_plan(
+    scenario: Scenario,
+    drones: tuple[DroneTrajectory, ...],
+    cfg: FidelityConfig,
+    progress: Callable[[int, int], None] | None = None,
+) -> FidelityResult:
+    """:func:`check_fidelity` for bare trajectories (one per drone, scenario order)."""
+    ref = build_reference(drones, scenario.dimension, cfg.control_dt, cfg.horizon)
     jobs = [RunJob(scenario, ref, cfg, k, k < cfg.record_runs) for k in range(cfg.runs)]
     workers = cfg.workers or (os.cpu_count() or 1)
     workers = max(1, min(workers, cfg.runs))

@@ -1,0 +1,135 @@
+"""The MPC: its discretisation against an ODE solver, its solution against the same problem
+stated directly in cvxpy (states as variables, no condensing), and its bounds."""
+
+from __future__ import annotations
+
+import cvxpy as cp
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from solver.stages.fidelity.controller import MPC, MPCSettings, lag_discretisation
+
+N = 10
+
+
+def _settings(**kw) -> MPCSettings:
+    base = dict(
+        dimension=3, horizon=N, block=2, step=0.1, lag=0.1, v_max=12.0, a_max=4.0, w_position=1.0,
+        w_velocity=0.3, w_input=0.05, w_terminal=5.0, slack_linear=1000.0, slack_quadratic=100.0,
+        obstacle_slots=1, neighbour_slots=1, clearance=5.0, separation=10.0,
+    )
+    base.update(kw)
+    return MPCSettings(**base)
+
+
+def test_lag_discretisation_matches_an_ode_solver():
+    h, tau, u, dist = 0.1, 0.13, 2.5, -0.4
+    A, B, E = lag_discretisation(h, tau)
+    x0 = np.array([1.0, -2.0, 0.7])
+
+    def f(t, x):
+        return [x[1], x[2] + dist, (u - x[2]) / tau]
+
+    sol = solve_ivp(f, (0, h), x0, rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(A @ x0 + B * u + E * dist, sol.y[:, -1], rtol=1e-9, atol=1e-11)
+
+
+def _reference(speed: float) -> np.ndarray:
+    x_ref = np.zeros((N + 1, 9))
+    x_ref[:, 0] = speed * 0.1 * np.arange(N + 1)
+    x_ref[:, 2] = 20.0
+    x_ref[:, 3] = speed
+    return x_ref
+
+
+def _oracle(s: MPCSettings, x0, x_ref, u_ref, dist, normals, bounds):
+    """The same problem in cvxpy: absolute states, dynamics as constraints, blocked inputs."""
+    A, B, E = (np.kron(m if m.ndim == 2 else m[:, None], np.eye(3)) for m in lag_discretisation(s.step, s.lag))
+    nb = -(-N // s.block)
+    U = cp.Variable((nb, 3))
+    X = cp.Variable((N + 1, 9))
+    cs = sorted(set(range(s.block - 1, N, s.block)) | {N - 1})
+    sv = cp.Variable(len(cs), nonneg=True)
+    so = cp.Variable(len(cs), nonneg=True)
+    cons = [X[0] == x0]
+    cost = 0
+    for k in range(N):
+        u = U[k // s.block]
+        cons.append(X[k + 1] == A @ X[k] + B @ u + E @ dist[k])
+        cons.append(cp.norm(u, 2) <= s.a_max)
+        scale = s.w_terminal if k == N - 1 else 1.0
+        dx = X[k + 1] - x_ref[k + 1]
+        cost += scale * (s.w_position * cp.sum_squares(dx[:3]) + s.w_velocity * cp.sum_squares(dx[3:6]))
+        cost += s.w_input * cp.sum_squares(u - u_ref[k])
+    for ci, k in enumerate(cs):
+        cons.append(cp.norm(X[k + 1, 3:6], 2) <= s.v_max + sv[ci])
+        for m in range(normals.shape[1]):
+            if np.isfinite(bounds[k, m]):
+                cons.append(normals[k, m] @ X[k + 1, :3] + so[ci] >= bounds[k, m])
+    cost += s.slack_linear * cp.sum(sv + so) + s.slack_quadratic * (cp.sum_squares(sv) + cp.sum_squares(so))
+    cp.Problem(cp.Minimize(cost), cons).solve(solver=cp.CLARABEL)
+    return U.value[0], X.value[:, :3], max(sv.value.max(), so.value.max())
+
+
+@pytest.mark.parametrize(
+    "case", ["free", "input_limit", "speed_limit", "wall", "wall_out_of_reach"]
+)
+def test_mpc_equals_the_direct_formulation(case):
+    s = _settings()
+    mpc = MPC(s)
+    x_ref = _reference(10.0)
+    u_ref = np.zeros((N, 3))
+    dist = np.full((N, 3), [-0.3, 0.0, 0.0])
+    u_ref[:] = -dist  # feed-forward cancels the drag
+    x0 = x_ref[0].copy()
+    normals = np.zeros((N, 2, 3))
+    bounds = np.full((N, 2), -np.inf)
+    if case == "free":
+        x0[:3] += [0.3, -0.2, 0.1]
+    elif case == "input_limit":
+        x0[3:6] += [-6.0, 3.0, 0.0]  # far behind: wants more than a_max
+    elif case == "speed_limit":
+        x_ref = _reference(11.9)
+        x0 = x_ref[0].copy()
+        x0[3] += 1.5
+    elif case == "wall":
+        x0[1] += 1.0
+        normals[:, 0] = [0.0, 1.0, 0.0]  # y >= 0.5: the reference (y = 0) is behind the wall
+        bounds[:, 0] = 0.5
+    else:
+        normals[:, 0] = [0.0, -1.0, 0.0]  # y <= 50: a wall in the distance is inactive
+        bounds[:, 0] = -50.0
+    sol = mpc.solve(x0, x_ref, u_ref, dist, normals, bounds)
+    assert sol.ok
+    u_want, p_want, slack_want = _oracle(s, x0, x_ref, u_ref, dist, normals, bounds)
+    np.testing.assert_allclose(sol.command, u_want, atol=2e-3)
+    np.testing.assert_allclose(sol.positions, p_want, atol=2e-3)
+    assert sol.slack == pytest.approx(slack_want, abs=1e-3)
+    assert np.linalg.norm(sol.command) <= s.a_max + 1e-9
+    if case in ("free", "wall_out_of_reach"):
+        assert sol.iterations == 0  # the unconstrained optimum was feasible: no solver call
+    else:
+        assert sol.iterations > 0
+
+
+def test_mpc_respects_its_bounds_on_random_states():
+    rng = np.random.default_rng(11)
+    s = _settings(a_max=3.0)
+    mpc = MPC(s)
+    x_ref = _reference(10.0)
+    normals = np.zeros((N, 2, 3))
+    bounds = np.full((N, 2), -np.inf)
+    normals[:, 0] = [0.0, 1.0, 0.0]
+    bounds[:, 0] = -1.0
+    for _ in range(30):
+        x0 = x_ref[0].copy()
+        x0[:3] += rng.normal(scale=1.0, size=3)
+        x0[3:6] += rng.normal(scale=3.0, size=3)
+        sol = mpc.solve(x0, x_ref, np.zeros((N, 3)), np.zeros((N, 3)), normals, bounds)
+        assert sol.ok
+        assert np.linalg.norm(sol.command) <= s.a_max + 1e-9
+        # the wall holds at the constrained steps unless a slack says it was given up
+        cs = sorted(set(range(s.block - 1, N, s.block)) | {N - 1})
+        y = sol.positions[1:, 1][cs]
+        assert np.all(y >= -1.0 - sol.slack - 1e-4)
