@@ -30,6 +30,7 @@ bench: setup
 	$(BIN)/python benchmarks/bench_paths.py
 	$(BIN)/python benchmarks/bench_schedule.py
 	$(BIN)/python benchmarks/bench_trajectory.py
+	$(BIN)/python benchmarks/bench_fidelity.py
 
 clean:
 	rm -rf outputs/*/ .pytest_cache .ruff_cache

@@ -25,7 +25,7 @@ def _tree(root):
 
 def test_run_writes_every_stage_into_the_default_folder(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    assert main(["run", str(DATA / "sanity.yaml")]) == 0
+    assert main(["run", str(DATA / "sanity.yaml"), "--set", "fidelity.runs=1", "--set", "fidelity.workers=1"]) == 0
     out = tmp_path / "outputs" / "sanity"
     for rel in [
         "scenario/scenario.yaml",
@@ -71,7 +71,7 @@ def test_bad_scenario_one_line_status_2_nothing_written(tiny, tmp_path, monkeypa
 def test_bad_input_does_not_overwrite_earlier_results(tiny, tmp_path, capsys):
     path = _write(tmp_path, tiny)
     out = tmp_path / "out"
-    assert main(["run", str(path), "--out", str(out), "--quiet"]) == 0
+    assert main(["run", str(path), "--out", str(out), "--quiet", "--until", "trajectory"]) == 0
     snapshot = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
     assert main(["run", str(path), "--out", str(out), "--set", "paths.nope=1"]) == 2
     tiny["drones"][0]["v_max"] = "fast"
@@ -219,7 +219,7 @@ def test_trajectory_samples_follow_the_contract(tmp_path):
     from solver.scenario import load_scenario
 
     out = tmp_path / "o"
-    assert main(["run", str(DATA / "sanity.yaml"), "--out", str(out), "--quiet"]) == 0
+    assert main(["run", str(DATA / "sanity.yaml"), "--out", str(out), "--quiet", "--until", "trajectory"]) == 0
     df = pd.read_csv(out / "trajectory" / "samples.csv", dtype={"drone": str})
     assert list(df.columns) == ["drone", "t", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az"]
     scenario = load_scenario(DATA / "sanity.yaml")

@@ -13,8 +13,13 @@
   the piecewise-linear truth sampled every half control period); a *violation* is a run in
   which a pair comes closer than the scenario's separation (or a drone closer to an obstacle
   than its clearance) -- the planning distances, which also hold the margin for the errors
-  measured here; ``violation_probability`` is the share of runs with any violation;
-* MPC wall time per solve and the steps where a slack was active (a soft constraint given up).
+  measured here; ``violation_probability`` is the share of runs with any violation, and
+  ``separation_margin_p95_m`` / ``clearance_margin_p95_m`` the 95th percentile over runs of the
+  worst breach: what to add to the planning distances so that 95% of runs keep the scenario's;
+* MPC wall time per solve (all steps, and the steps that needed the conic solver because a
+  constraint was active), and the steps where a slack was active (a soft constraint given up).
+  The ``mpc_*_ms_*`` keys (:data:`TIMING_KEYS`) are wall times, the only metrics that differ
+  between two runs of the same input.
 """
 
 from __future__ import annotations
@@ -37,7 +42,13 @@ from .config import FidelityConfig
 from .simulate import Reference, RunJob, RunResult, build_reference, simulate_run
 
 FloatArray = NDArray[np.float64]
-TIMING_KEYS = ("mpc_solve_ms_median", "mpc_solve_ms_p95", "mpc_solve_ms_max")
+TIMING_KEYS = (
+    "mpc_solve_ms_median",
+    "mpc_solve_ms_p95",
+    "mpc_solve_ms_max",
+    "mpc_qp_solve_ms_median",
+    "mpc_qp_solve_ms_max",
+)
 """Metrics that are wall times (not reproducible); every other metric is."""
 
 
@@ -118,6 +129,13 @@ def _mean(x: np.ndarray) -> float:
     return float(np.mean(x, dtype=np.float64)) if len(x) else math.nan
 
 
+def _margin(breach: np.ndarray) -> float:
+    """95th percentile over runs of a run's worst breach (0 where kept): how much larger a
+    planning distance must be for 19 runs in 20 to keep the scenario's distance."""
+    breach = np.where(np.isfinite(breach), np.maximum(breach, 0.0), 0.0)
+    return float(np.percentile(breach, 95)) if len(breach) else 0.0
+
+
 def aggregate(
     scenario: Scenario, ref: Reference, cfg: FidelityConfig, results: list[RunResult]
 ) -> FidelityResult:
@@ -131,6 +149,7 @@ def aggregate(
     clr = np.stack([r.min_clearance for r in results])  # (K, nd)
     sep = np.stack([r.min_separation for r in results])  # (K, nd, nd)
     solve = np.concatenate([r.solve_ms for r in results]) if results else np.zeros(0)
+    conic = solve[np.concatenate([r.solve_qp for r in results])] if results else np.zeros(0)
     slack = np.stack([r.slack_steps for r in results])
     qp = np.stack([r.qp_steps for r in results])
     fails = np.stack([r.failures for r in results])
@@ -183,10 +202,16 @@ def aggregate(
         "violation_probability": float(run_viol.mean()) if k_runs else math.nan,
         "max_separation_breach_m": max(0.0, scenario.separation - min_sep) if pair_sep.size else 0.0,
         "max_clearance_breach_m": max(0.0, scenario.obstacle_clearance - min_clr) if clr.size else 0.0,
+        "separation_margin_p95_m": (
+            _margin(scenario.separation - pair_sep.min(axis=1)) if pair_sep.size else 0.0
+        ),
+        "clearance_margin_p95_m": _margin(scenario.obstacle_clearance - clr.min(axis=1)) if clr.size else 0.0,
         "max_speed_ratio": float(speed.max()) if speed.size else math.nan,
         "mpc_solve_ms_median": float(np.median(solve)) if len(solve) else math.nan,
         "mpc_solve_ms_p95": float(np.percentile(solve, 95)) if len(solve) else math.nan,
         "mpc_solve_ms_max": float(solve.max()) if len(solve) else math.nan,
+        "mpc_qp_solve_ms_median": float(np.median(conic)) if len(conic) else math.nan,
+        "mpc_qp_solve_ms_max": float(conic.max()) if len(conic) else math.nan,
         "mpc_steps": int(len(solve)),
         "mpc_qp_steps": int(qp.sum()),
         "mpc_slack_active_steps": int(slack.sum()),

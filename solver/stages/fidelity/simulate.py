@@ -121,6 +121,8 @@ class RunResult:
     """(n_drones,) MPC steps the solver did not solve (the PD command was used)."""
     solve_ms: NDArray[np.float32]
     """(n_solves,) wall time of every MPC solve [ms] (not deterministic)."""
+    solve_qp: NDArray[np.bool_]
+    """(n_solves,) whether that solve needed the conic solver (else the unconstrained optimum)."""
     history: dict[str, np.ndarray] | None
     """Full histories (only for recorded runs): ``truth_p, truth_v, est_p, est_v, est_std,
     command, gps`` (n_drones, n_ticks, d), ``slack`` (n_drones, n_ticks)."""
@@ -249,6 +251,7 @@ class _Flight:
         self.failures = np.zeros(nd, dtype=np.int64)
         self.max_speed = np.zeros(nd)
         self.solve_ms: list[float] = []
+        self.solve_qp: list[bool] = []
         self.hist: dict[str, np.ndarray] | None = None
         if job.record:
             names = ("truth_p", "truth_v", "est_p", "est_v", "est_std", "command", "gps")
@@ -314,6 +317,7 @@ class _Flight:
             qp_steps=self.qp_steps,
             failures=self.failures,
             solve_ms=np.array(self.solve_ms, dtype=np.float32),
+            solve_qp=np.array(self.solve_qp, dtype=bool),
             history=self.hist,
         )
 
@@ -394,6 +398,7 @@ class _Flight:
             normals, bounds = self._avoidance(i, guess, p_hat, sd, airborne)
             sol = mpc.solve(x0, np.hstack([r_p, r_v, a_ref]), u_ff[:-1], dist[:-1], normals, bounds)
             self.solve_ms.append(sol.solve_ms)
+            self.solve_qp.append(sol.iterations > 0)
             if sol.iterations > 0:
                 self.qp_steps[i] += 1
             if sol.ok:
