@@ -334,7 +334,11 @@ class Runner:
                 "version": __version__,
                 "code": CODE_DIGEST,
                 "scenario": self.scenario.digest(),
-                "config": config_to_dict(self.configs[stage.name]),
+                "config": {
+                    k: v
+                    for k, v in config_to_dict(self.configs[stage.name]).items()
+                    if k not in getattr(stage.config_type, "unhashed", ())
+                },
                 "upstream": upstream,
             }
         )

@@ -26,8 +26,8 @@ class FidelityConfig:
     horizon: int = 20
     """MPC horizon N [steps of ``control_dt``]."""
     input_block: int = 2
-    """MPC move blocking: the command is held over this many steps of the horizon (fewer
-    decisions, a faster QP; 1 decides every step)."""
+    """MPC move blocking: the command's deviation from the feed-forward is held over this many
+    steps of the horizon (fewer decisions, a faster QP; 1 decides every step)."""
     controller: Literal["mpc", "pd"] = "mpc"
     """``mpc``, or ``pd`` (feed-forward plus PD on the estimate: the MPC ablation)."""
     estimator: Literal["ekf", "gps"] = "ekf"
@@ -46,9 +46,9 @@ class FidelityConfig:
     """Mean wind speed [m/s] (horizontal)."""
     wind_direction_deg: float = 30.0
     """Direction the mean wind blows towards, counter-clockwise from +x [deg]."""
-    gust_std: float = 0.5
+    gust_std: float = 0.4
     """Stationary standard deviation of the gusts per horizontal axis [m/s] (half of it
-    vertically)."""
+    vertically): 20% turbulence intensity at the mean wind speed."""
     gust_time: float = 5.0
     """Correlation time of the Ornstein-Uhlenbeck gusts [s]."""
     # sensors --------------------------------------------------------------------------------
@@ -134,6 +134,9 @@ class FidelityConfig:
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise ConfigError(f"fidelity.{name} must be positive, got {value}")
+
+    unhashed = ("workers",)
+    """Settings that change how, not what, the stage computes: left out of the input hash."""
 
     @property
     def substeps(self) -> int:

@@ -67,7 +67,8 @@ class MPCSettings:
     horizon: int
     """N steps."""
     block: int
-    """Steps over which the input is held (move blocking; 1: a new input every step)."""
+    """Steps over which the input's deviation from the feed-forward is held (move blocking;
+    1: a new deviation every step)."""
     step: float
     """h [s]."""
     lag: float
@@ -103,6 +104,9 @@ class MPCSolution:
     ok: bool
     """OSQP reported 'solved' (else the caller falls back)."""
     iterations: int = 0
+    inputs: FloatArray | None = None
+    """(N, d) the planned commands ``u_ref + du`` as solved (before the final clip to
+    ``a_max`` of ``command``) [m/s^2]."""
 
 
 class MPC:
@@ -338,7 +342,7 @@ class MPC:
         norm = float(np.sqrt(u0 @ u0))
         if norm > s.a_max:  # the solver's tolerance
             u0 = u0 * (s.a_max / norm)
-        return MPCSolution(u0, np.vstack([x0[:d], pos]), slack, solve_ms, True, iterations)
+        return MPCSolution(u0, np.vstack([x0[:d], pos]), slack, solve_ms, True, iterations, u_all)
 
 
 def pd_command(

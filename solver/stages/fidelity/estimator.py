@@ -1,10 +1,12 @@
 """State estimation of the ``fidelity`` stage: an extended Kalman filter on filterpy.
 
 **State** ``x = (p, v, b, w)`` (4d): position [m], velocity [m/s], accelerometer bias [m/s^2]
-and the wind at the drone [m/s]. **Input** the accelerometer reading ``m`` [m/s^2], which
-senses the propulsive acceleration plus its bias (the drag is not sensed: it acts on the
-airframe, and the filter predicts it from its model). One prediction per accelerometer sample
-(``dt``):
+and the wind at the drone [m/s]. **Input** the accelerometer reading ``m`` [m/s^2], modelled
+as the propulsive (thrust) acceleration plus its bias, so that the drag enters through the
+filter's model. This is a modelling simplification, shared by the simulated sensor: a real
+accelerometer senses the drag too, and then the prediction would need no drag model and the
+wind would not be observable from GPS and accelerometer alone. One prediction per
+accelerometer sample (``dt``):
 
     a   = m - b - k |v - w| (v - w)
     p+  = p + v dt + a dt^2 / 2,     v+ = v + a dt,
@@ -127,7 +129,11 @@ class DroneEKF(ExtendedKalmanFilter):
     def _hx(self, x: FloatArray) -> FloatArray:
         return x[: self.d]
 
-    def nees(self, truth: FloatArray) -> float:
-        """Normalised estimation error squared ``e^T P^-1 e``, ``e = truth - x``."""
+    def nees(self, truth: FloatArray, states: NDArray[np.int64] | None = None) -> float:
+        """Normalised estimation error squared ``e^T P^-1 e``, ``e = truth - x``, over the
+        ``states`` given (all by default; the marginal covariance ``P[states, states]``)."""
         e = truth - self.x
-        return float(e @ np.linalg.solve(self.P, e))
+        if states is None:
+            return float(e @ np.linalg.solve(self.P, e))
+        e = e[states]
+        return float(e @ np.linalg.solve(self.P[np.ix_(states, states)], e))

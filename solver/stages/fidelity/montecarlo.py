@@ -4,11 +4,12 @@
 
 * tracking error ``|p - r|`` of the truth against the reference: RMSE, 95th percentile, max;
 * estimation error ``|p_hat - p|``: RMSE;
-* NEES ``e^T P^-1 e`` of the full EKF state after each GPS update. For a consistent filter the
-  average over ``K`` runs at one instant is ``chi^2(K n) / K`` distributed (n = 4d); its 95%
-  bounds are ``chi2.ppf([0.025, 0.975], K n) / K`` (Bar-Shalom's average-NEES test), and
-  ``nees_inside_fraction`` is the share of (drone, instant) averages inside them (about 0.95 for
-  a consistent filter);
+* NEES ``e^T P^-1 e`` of the EKF state after each GPS update, over the states whose truth is
+  random (all n = 4d of them by default; without wind the wind states drop out, and so on).
+  For a consistent filter the average over ``K`` runs at one instant is ``chi^2(K n) / K``
+  distributed; its 95% bounds are ``chi2.ppf([0.025, 0.975], K n) / K`` (Bar-Shalom's
+  average-NEES test), and ``nees_inside_fraction`` is the share of (drone, instant) averages
+  inside them (about 0.95 for a consistent filter);
 * least separation of every pair and clearance of every drone along the flown paths (exact on
   the piecewise-linear truth sampled every half control period); a *violation* is a run in
   which a pair comes closer than the scenario's separation (or a drone closer to an obstacle
@@ -39,7 +40,7 @@ from ...scenario import Scenario
 from ...verify import TOLERANCE
 from ..trajectory import DroneTrajectory, TrajectorySet
 from .config import FidelityConfig
-from .simulate import Reference, RunJob, RunResult, build_reference, simulate_run
+from .simulate import Reference, RunJob, RunResult, build_reference, nees_states, simulate_run
 
 FloatArray = NDArray[np.float64]
 TIMING_KEYS = (
@@ -155,9 +156,11 @@ def aggregate(
     fails = np.stack([r.failures for r in results])
     speed = np.stack([r.max_speed_ratio for r in results])
 
-    dof = 4 * scenario.dimension
-    has_nees = bool(np.isfinite(nees).any())
-    lo, hi = (chi2.ppf([0.025, 0.975], k_runs * dof) / k_runs).tolist()
+    dof = len(nees_states(cfg, scenario.dimension))
+    has_nees = bool(np.isfinite(nees).any()) and dof > 0
+    lo, hi = (math.nan, math.nan)
+    if dof:
+        lo, hi = (chi2.ppf([0.025, 0.975], k_runs * dof) / k_runs).tolist()
     with np.errstate(all="ignore"):
         counts = np.isfinite(nees).sum(axis=0)
         total = np.nansum(nees, axis=0, dtype=np.float64)
@@ -189,7 +192,7 @@ def aggregate(
         "tracking_max_m": _max(trk),
         "estimation_rmse_m": _rms(est),
         "nees_mean": _mean(nees) if has_nees else math.nan,
-        "nees_dof": dof,
+        "nees_dof": dof if has_nees else 0,
         "nees_lower_95": lo if has_nees else math.nan,
         "nees_upper_95": hi if has_nees else math.nan,
         "nees_inside_fraction": inside if has_nees else math.nan,

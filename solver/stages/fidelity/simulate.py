@@ -11,7 +11,8 @@ Ornstein-Uhlenbeck gust, advanced exactly: ``w+ = w_mean + phi (w - w_mean) + s_
 phi^2) n``.
 
 **Sensors.** The accelerometer reads the mean propulsive acceleration over each step plus a
-bias that walks randomly, plus white noise; GPS reads the position every control period with
+bias that walks randomly, plus white noise (the drag is not in the reading: a simplification
+the EKF shares, see :mod:`.estimator`); GPS reads the position every control period with
 noise ``N(0, R)``, ``R = diag(var_xy, var_xy, var_z)``.
 
 **Loop**, every control period for each airborne drone: GPS update, then the controller on the
@@ -163,15 +164,14 @@ class _Plant:
         self.w_mean = _wind_mean(cfg, d)
         self.g_std = _gust_std(cfg, d)
         self.phi = math.exp(-cfg.dt / cfg.gust_time)
-        self.decay = math.exp(-cfg.dt / cfg.actuator_lag)
-        self.mean_gain = cfg.actuator_lag / cfg.dt * (1.0 - self.decay)
         s = cfg.noise_scale
         self.accel_std = s * cfg.accel_std
         self.walk_std = s * cfg.accel_bias_walk * math.sqrt(cfg.dt)
 
     def step(self, idx: NDArray[np.int64], u: FloatArray) -> FloatArray:
-        """Advance drones ``idx`` by ``dt`` under commands ``u`` (saturated); return their
-        accelerometer readings (len(idx), d)."""
+        """Advance drones ``idx`` by ``dt`` under commands ``u`` (saturated) with
+        :func:`solver.kernels.flight.plant_step`; return their accelerometer readings
+        (len(idx), d); then walk the biases and advance the gusts."""
         cfg = self.cfg
         w = self.w[idx]
         p, v, a, mean_acc = plant_step(
@@ -189,9 +189,9 @@ class _Plant:
 class _RawGps:
     """The EKF ablation: the last fix and its finite-difference velocity; the mean wind."""
 
-    def __init__(self, d: int, p0: FloatArray, wind_mean: FloatArray, h: float) -> None:
+    def __init__(self, d: int, p0: FloatArray, v0: FloatArray, wind_mean: FloatArray, h: float) -> None:
         self.d, self.h = d, h
-        self.x = np.concatenate([p0, np.zeros(d), np.zeros(d), wind_mean])
+        self.x = np.concatenate([p0, v0, np.zeros(d), wind_mean])
         self._last: FloatArray | None = None
 
     def predict_accel(self, m: FloatArray) -> None:
@@ -203,6 +203,20 @@ class _RawGps:
             self.x[d : 2 * d] = (z - self._last) / self.h
         self.x[:d] = z
         self._last = z.copy()
+
+
+def nees_states(cfg: FidelityConfig, d: int) -> NDArray[np.int64]:
+    """Indices of the EKF states whose truth is random under ``cfg``: the NEES is taken over
+    them only (a state with no randomness has a floored variance and no error, and would only
+    lower the NEES). Position and velocity are random with any noise or gust; the bias with
+    bias noise; the wind with gusts."""
+    noisy = cfg.noise_scale > 0 and (
+        cfg.gps_var_xy > 0 or cfg.gps_var_z > 0 or cfg.accel_std > 0 or cfg.initial_position_std > 0
+    )
+    gusty = cfg.wind_scale > 0 and cfg.gust_std > 0
+    biased = cfg.noise_scale > 0 and (cfg.accel_bias_std > 0 or cfg.accel_bias_walk > 0)
+    blocks = [noisy or gusty, noisy or gusty, biased, gusty]
+    return np.array([b * d + j for b, on in enumerate(blocks) if on for j in range(d)], dtype=np.int64)
 
 
 def simulate_run(job: RunJob) -> RunResult:
@@ -238,6 +252,7 @@ class _Flight:
         g_std = np.maximum(self.plant.g_std, 1e-4)
         self.P0 = np.diag(np.concatenate([np.repeat(floors, d), g_std]) ** 2)
         self.gps_cov = np.diag(np.maximum(self.gps_std**2, 1e-8))
+        self.nees_states = nees_states(cfg, d)
         self.estimators: list = [None] * nd
         self.mpcs: list[MPC | None] = [None] * nd
         self.act_model = np.zeros((nd, d))
@@ -340,7 +355,7 @@ class _Flight:
                 x0, self.P0,
             )
         else:
-            self.estimators[i] = _RawGps(d, ref.p[i, n], plant.w_mean, self.h)
+            self.estimators[i] = _RawGps(d, ref.p[i, n], ref.v[i, n], plant.w_mean, self.h)
         if cfg.controller == "mpc":
             dr = self.sc.drones[i]
             self.mpcs[i] = MPC(
@@ -373,7 +388,8 @@ class _Flight:
         p_hat, v_hat, w_hat = e.x[:d], e.x[d : 2 * d], e.x[3 * d :]
         if isinstance(e, DroneEKF):
             truth = np.concatenate([plant.p[i], plant.v[i], plant.b[i], plant.w[i]])
-            self.nees[i, n] = e.nees(truth)
+            if len(self.nees_states):
+                self.nees[i, n] = e.nees(truth, self.nees_states)
         self.trk[i, n] = np.linalg.norm(plant.p[i] - ref.p[i, n])
         self.est[i, n] = np.linalg.norm(p_hat - plant.p[i])
         dr = self.sc.drones[i]
@@ -441,7 +457,7 @@ class _Flight:
             near = np.flatnonzero(sd < self.reach[i])
             near = near[np.argsort(sd[near], kind="stable")][: cfg.obstacle_slots]
             for slot, o in enumerate(near):
-                c = sc.obstacles[o].closest_point(_lift(guess))[:, :d]
+                c = _surface_points(sc.obstacles[o], guess)
                 _fill(normals, bounds, slot, guess, c, sc.obstacle_clearance)
         if cfg.neighbour_slots:
             others = [int(j) for j in airborne if j != i]
@@ -479,6 +495,29 @@ class _Flight:
                 dist, _, _ = pair_min_distance(motions[i], motions[j])
                 separation[i, j] = separation[j, i] = dist
         return clearance, separation
+
+
+def _surface_points(obstacle, guess: FloatArray) -> FloatArray:
+    """The obstacle point nearest to each guess (k, d) outside it; for a guess inside, the
+    surface point along the outward gradient of the signed distance (central differences), so
+    that the plane from it to the guess points out of the obstacle."""
+    d = guess.shape[1]
+    pts = _lift(guess)
+    c = obstacle.closest_point(pts)[:, :d]
+    sd = obstacle.signed_distance(pts)
+    inside = sd < 0
+    if inside.any():
+        q = pts[inside]
+        grad = np.zeros((len(q), 3))
+        eps = 1e-4
+        for j in range(d):
+            step = np.zeros(3)
+            step[j] = eps
+            grad[:, j] = (obstacle.signed_distance(q + step) - obstacle.signed_distance(q - step)) / (2 * eps)
+        norm = np.linalg.norm(grad, axis=1, keepdims=True)
+        grad = np.where(norm > 0, grad / np.where(norm > 0, norm, 1.0), 0.0)
+        c[inside] = (q - sd[inside, None] * grad)[:, :d]
+    return c
 
 
 def _fill(normals: FloatArray, bounds: FloatArray, slot: int, guess: FloatArray, anchor: FloatArray,

@@ -44,7 +44,8 @@ def _reference(speed: float) -> np.ndarray:
 
 
 def _oracle(s: MPCSettings, x0, x_ref, u_ref, dist, normals, bounds):
-    """The same problem in cvxpy: absolute states, dynamics as constraints, blocked inputs."""
+    """The same problem in cvxpy: absolute states, dynamics as constraints, the deviation from
+    the feed-forward held over each block."""
     A, B, E = (np.kron(m if m.ndim == 2 else m[:, None], np.eye(3)) for m in lag_discretisation(s.step, s.lag))
     nb = -(-N // s.block)
     U = cp.Variable((nb, 3))
@@ -55,7 +56,7 @@ def _oracle(s: MPCSettings, x0, x_ref, u_ref, dist, normals, bounds):
     cons = [X[0] == x0]
     cost = 0
     for k in range(N):
-        u = U[k // s.block]
+        u = U[k // s.block] + u_ref[k]
         cons.append(X[k + 1] == A @ X[k] + B @ u + E @ dist[k])
         cons.append(cp.norm(u, 2) <= s.a_max)
         scale = s.w_terminal if k == N - 1 else 1.0
@@ -69,7 +70,7 @@ def _oracle(s: MPCSettings, x0, x_ref, u_ref, dist, normals, bounds):
                 cons.append(normals[k, m] @ X[k + 1, :3] + so[ci] >= bounds[k, m])
     cost += s.slack_linear * cp.sum(sv + so) + s.slack_quadratic * (cp.sum_squares(sv) + cp.sum_squares(so))
     cp.Problem(cp.Minimize(cost), cons).solve(solver=cp.CLARABEL)
-    return U.value[0], X.value[:, :3], max(sv.value.max(), so.value.max())
+    return U.value[0] + u_ref[0], X.value[:, :3], max(sv.value.max(), so.value.max())
 
 
 @pytest.mark.parametrize(
@@ -79,9 +80,10 @@ def test_mpc_equals_the_direct_formulation(case):
     s = _settings()
     mpc = MPC(s)
     x_ref = _reference(10.0)
-    u_ref = np.zeros((N, 3))
     dist = np.full((N, 3), [-0.3, 0.0, 0.0])
-    u_ref[:] = -dist  # feed-forward cancels the drag
+    # a feed-forward that cancels the drag and varies within the blocks (a gentle weave the
+    # reference does not follow: the MPC trades the two)
+    u_ref = -dist + np.column_stack([np.zeros(N), 0.4 * np.sin(np.arange(N)), np.zeros(N)])
     x0 = x_ref[0].copy()
     normals = np.zeros((N, 2, 3))
     bounds = np.full((N, 2), -np.inf)
@@ -106,7 +108,7 @@ def test_mpc_equals_the_direct_formulation(case):
     np.testing.assert_allclose(sol.command, u_want, atol=2e-3)
     np.testing.assert_allclose(sol.positions, p_want, atol=2e-3)
     assert sol.slack == pytest.approx(slack_want, abs=1e-3)
-    assert np.linalg.norm(sol.command) <= s.a_max + 1e-9
+    assert np.linalg.norm(sol.inputs, axis=1).max() <= s.a_max + 1e-4  # the cone, as solved
     if case in ("free", "wall_out_of_reach"):
         assert sol.iterations == 0  # the unconstrained optimum was feasible: no solver call
     else:
@@ -128,7 +130,7 @@ def test_mpc_respects_its_bounds_on_random_states():
         x0[3:6] += rng.normal(scale=3.0, size=3)
         sol = mpc.solve(x0, x_ref, np.zeros((N, 3)), np.zeros((N, 3)), normals, bounds)
         assert sol.ok
-        assert np.linalg.norm(sol.command) <= s.a_max + 1e-9
+        assert np.linalg.norm(sol.inputs, axis=1).max() <= s.a_max + 1e-4  # the cone, as solved
         # the wall holds at the constrained steps unless a slack says it was given up
         cs = sorted(set(range(s.block - 1, N, s.block)) | {N - 1})
         y = sol.positions[1:, 1][cs]

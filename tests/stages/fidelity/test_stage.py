@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -40,7 +41,7 @@ def test_stage_writes_its_artifacts_and_they_do_not_depend_on_the_worker_count(t
     assert {k: v for k, v in m1.items() if k not in TIMING_KEYS} == {
         k: v for k, v in m2.items() if k not in TIMING_KEYS
     }
-    assert m1["runs"] == 2 and m1["nees_lower_95"] < m1["nees_upper_95"]
+    assert m1["runs"] == 2 and m1["nees_dof"] == 12
     # read back as the next stage would
     res = artifacts.read_fidelity(outs[0], sc)
     assert res.config.runs == 2 and list(res.per_drone["drone"]) == list(sc.drone_ids)
@@ -70,6 +71,20 @@ def test_a_2d_scenario_flies_in_the_plane(tmp_path):
     assert res.metrics["nees_dof"] == 8  # p, v, bias, wind in the plane
     assert res.histories["r0_truth_p"].shape[2] == 2
     assert res.metrics["tracking_rmse_m"] < 1.0 and math.isfinite(res.metrics["min_clearance_m"])
+
+
+def test_the_ekf_is_consistent_over_runs():
+    # 20 runs on a short plan: the run-averaged NEES sits inside its 95% bounds about 95% of
+    # the time when Q, R and P0 match the plant's noise; a wrong noise model fails this
+    plan = tuple(replace(tr, breaks=tr.breaks * (30.0 / 70.0)) for tr in PLAN)  # 30 s flights
+    sc = scenario()
+    m = fly_plan(sc, plan, FidelityConfig(runs=20, workers=2, horizon=10)).metrics
+    assert m["nees_dof"] == 12
+    assert abs(m["nees_mean"] - 12) < 1.0
+    assert m["nees_inside_fraction"] > 0.85
+    # without wind the wind states are not random: they leave the NEES, which stays consistent
+    calm = fly_plan(sc, plan, FidelityConfig(runs=20, workers=2, horizon=10, wind_scale=0.0)).metrics
+    assert calm["nees_dof"] == 9 and abs(calm["nees_mean"] - 9) < 1.0 and calm["nees_inside_fraction"] > 0.85
 
 
 def test_ablations_switch_the_estimator_and_the_controller():
