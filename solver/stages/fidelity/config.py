@@ -31,8 +31,8 @@ class FidelityConfig:
     controller: Literal["mpc", "pd"] = "mpc"
     """``mpc``, or ``pd`` (feed-forward plus PD on the estimate: the MPC ablation)."""
     estimator: Literal["ekf", "gps"] = "ekf"
-    """``ekf``, or ``gps`` (the last raw fix and its finite-difference velocity: the EKF
-    ablation)."""
+    """``ekf``, or ``gps`` (the EKF ablation: the last raw fix as the position and the plan's
+    velocity as the velocity)."""
     noise_scale: float = 1.0
     """Factor on every sensor noise and bias, and on the initial errors (0: perfect sensors)."""
     wind_scale: float = 1.0

@@ -187,22 +187,19 @@ class _Plant:
 
 
 class _RawGps:
-    """The EKF ablation: the last fix and its finite-difference velocity; the mean wind."""
+    """The EKF ablation: the last raw fix as the position, the plan's velocity as the velocity
+    (set by the controller each period), the mean wind as the wind. (Differencing 10 Hz fixes
+    of 1 m noise gives velocities off by some 15 m/s, and the loop runs away.)"""
 
-    def __init__(self, d: int, p0: FloatArray, v0: FloatArray, wind_mean: FloatArray, h: float) -> None:
-        self.d, self.h = d, h
+    def __init__(self, d: int, p0: FloatArray, v0: FloatArray, wind_mean: FloatArray) -> None:
+        self.d = d
         self.x = np.concatenate([p0, v0, np.zeros(d), wind_mean])
-        self._last: FloatArray | None = None
 
     def predict_accel(self, m: FloatArray) -> None:
         pass
 
     def update_gps(self, z: FloatArray) -> None:
-        d = self.d
-        if self._last is not None:
-            self.x[d : 2 * d] = (z - self._last) / self.h
-        self.x[:d] = z
-        self._last = z.copy()
+        self.x[: self.d] = z
 
 
 def nees_states(cfg: FidelityConfig, d: int) -> NDArray[np.int64]:
@@ -355,7 +352,7 @@ class _Flight:
                 x0, self.P0,
             )
         else:
-            self.estimators[i] = _RawGps(d, ref.p[i, n], ref.v[i, n], plant.w_mean, self.h)
+            self.estimators[i] = _RawGps(d, ref.p[i, n], ref.v[i, n], plant.w_mean)
         if cfg.controller == "mpc":
             dr = self.sc.drones[i]
             self.mpcs[i] = MPC(
@@ -385,6 +382,8 @@ class _Flight:
         """Record the state at tick n and compute drone i's command (and its MPC prediction)."""
         ref, cfg, d, n_h, plant = self.ref, self.cfg, self.d, self.n_h, self.plant
         e = self.estimators[i]
+        if isinstance(e, _RawGps):
+            e.x[d : 2 * d] = ref.v[i, n]
         p_hat, v_hat, w_hat = e.x[:d], e.x[d : 2 * d], e.x[3 * d :]
         if isinstance(e, DroneEKF):
             truth = np.concatenate([plant.p[i], plant.v[i], plant.b[i], plant.w[i]])
