@@ -74,7 +74,7 @@ def main() -> None:
         f"(median {m['mpc_qp_solve_ms_median']:.2f} ms, max {m['mpc_qp_solve_ms_max']:.1f} ms)"
     )
 
-    print(f"2. ablations on the cruise ({max(2, runs // 2)} runs each, one process each):")
+    print(f"2. ablations on the cruise ({max(2, runs // 2)} runs each, all cores):")
     print(
         "| setting | tracking RMSE [m] | tracking max [m] | estimation RMSE [m] | NEES "
         "| MPC median [ms] | MPC max [ms] | wall [s] |"
