@@ -7,9 +7,17 @@ DATASET ?= data/city.yaml
 OUT ?=
 ARGS ?=
 
-.PHONY: setup report test lint bench clean
+.PHONY: setup system-deps report test lint bench clean
 
 setup: $(VENV)/.installed
+
+# Debian packages the figures need beyond PyPI: a CJK font for `figures.lang=zh` (without one
+# the Chinese figures fall back to English labels, with a warning). Needs root and apt.
+system-deps:
+	@if command -v apt-get >/dev/null 2>&1; then \
+		fc-list | grep -qi "Noto Sans CJK" || { apt-get update -qq && \
+		DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends fonts-noto-cjk; }; \
+	else echo "system-deps: no apt-get here; install a CJK font (e.g. Noto Sans CJK) yourself"; fi
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -31,6 +39,7 @@ bench: setup
 	$(BIN)/python benchmarks/bench_schedule.py
 	$(BIN)/python benchmarks/bench_trajectory.py
 	$(BIN)/python benchmarks/bench_fidelity.py
+	$(BIN)/python benchmarks/bench_figures.py
 
 clean:
 	rm -rf outputs/*/ .pytest_cache .ruff_cache

@@ -31,6 +31,9 @@ from .geometry import segment_clearance
 from .scenario import Scenario
 from .stages.conflicts import ConflictSet
 from .stages.fidelity import FidelityConfig, FidelityResult
+from .stages.figures import AnimationSet, FigureSet
+from .stages.figures.animation import render as render_animation
+from .stages.figures.style import Labels, paper_style
 from .stages.paths import PathSet
 from .stages.schedule import ScheduleConfig, ScheduleResult, SolverStats, StrategyRow, Timetable
 from .stages.trajectory import DroneTrajectory, TrajectorySet
@@ -726,12 +729,13 @@ def read_npz(path: Path) -> dict[str, np.ndarray]:
 
 
 def write_fidelity(result: FidelityResult, folder: Path, inputs: dict | None = None) -> None:
-    """``metrics.json`` (its ``mpc_solve_ms_*`` keys are wall times), ``per_drone.csv``,
-    ``per_run.csv`` and ``histories.npz``."""
+    """``metrics.json`` (its ``mpc_*_ms_*`` keys are wall times), ``per_drone.csv``,
+    ``per_run.csv``, ``histories.npz`` and ``timing.npz`` (every MPC solve time)."""
     write_json(_finite_or_none(result.metrics), folder / "metrics.json")
     write_csv(result.per_drone, folder / "per_drone.csv")
     write_csv(result.per_run, folder / "per_run.csv")
     write_npz(result.histories, folder / "histories.npz")
+    write_npz({"mpc_solve_ms": result.solve_ms}, folder / "timing.npz")
 
 
 def read_fidelity(folder: Path, scenario: Scenario) -> FidelityResult:
@@ -744,4 +748,58 @@ def read_fidelity(folder: Path, scenario: Scenario) -> FidelityResult:
     per_drone = read_csv(folder / "per_drone.csv", dtype={"drone": str})
     per_run = read_csv(folder / "per_run.csv", dtype={"seed": str, "min_separation_pair": str,
                                                        "min_clearance_drone": str})
-    return FidelityResult(metrics, per_drone, per_run, read_npz(folder / "histories.npz"), config)
+    solve_ms = read_npz(folder / "timing.npz")["mpc_solve_ms"]
+    return FidelityResult(metrics, per_drone, per_run, read_npz(folder / "histories.npz"), config, solve_ms)
+
+
+# ----------------------------------------------------------------------------------------------
+# figures and animations
+# ----------------------------------------------------------------------------------------------
+
+
+def write_figures(result: FigureSet, folder: Path, inputs: dict | None = None) -> None:
+    """``<name>.pdf`` and ``<name>.png`` per figure, and ``index.json`` (names, files, captions)."""
+    cfg_formats = result.formats
+    index = []
+    with paper_style(Labels(result.lang)):
+        for name in result.names:
+            fig = result.figures[name]
+            files = []
+            for fmt in cfg_formats:
+                path = folder / f"{name}.{fmt}"
+                meta = {"CreationDate": None} if fmt == "pdf" else {}
+                fig.savefig(path, format=fmt, dpi=result.dpi, metadata=meta)
+                files.append(path.name)
+            index.append({"name": name, "files": files, "caption": result.captions[name]})
+    write_json({"lang": result.lang, "figures": index}, folder / "index.json")
+
+
+def read_figures(folder: Path, scenario: Scenario) -> FigureSet:
+    try:
+        data = json.loads((folder / "index.json").read_text())
+        names = tuple(item["name"] for item in data["figures"])
+        captions = {item["name"]: item["caption"] for item in data["figures"]}
+        formats = tuple(Path(f).suffix[1:] for f in data["figures"][0]["files"]) if names else ()
+    except (OSError, ValueError, KeyError, IndexError) as exc:
+        raise ArtifactError(f"{folder / 'index.json'}: unreadable artifact ({exc})") from None
+    return FigureSet(names, captions, data["lang"], formats=formats)
+
+
+def write_animations(result: AnimationSet, folder: Path, inputs: dict) -> None:
+    """``flight.mp4`` and ``flight.gif``, and ``index.json``."""
+    scenario: Scenario = inputs["scenario"]
+    labels = Labels(result.lang)
+    with paper_style(labels):
+        frames = render_animation(
+            scenario, result.animation, labels, folder / "flight.mp4", folder / "flight.gif", result.gif_width
+        )
+    index = {"lang": result.lang, "frames": frames, "files": ["flight.mp4", "flight.gif"]}
+    write_json(index, folder / "index.json")
+
+
+def read_animations(folder: Path, scenario: Scenario) -> AnimationSet:
+    try:
+        data = json.loads((folder / "index.json").read_text())
+        return AnimationSet(None, int(data["frames"]), str(data["lang"]), 0)
+    except (OSError, ValueError, KeyError) as exc:
+        raise ArtifactError(f"{folder / 'index.json'}: unreadable artifact ({exc})") from None

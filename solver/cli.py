@@ -48,6 +48,12 @@ def _parser() -> argparse.ArgumentParser:
         metavar="SECTION.KEY=VALUE",
         help="override a stage setting, e.g. paths.climb_weight=2 (repeatable)",
     )
+    run.add_argument(
+        "--lang",
+        choices=("en", "zh"),
+        help="language of the figures and animations (the same as --set figures.lang=... "
+        "--set animations.lang=...)",
+    )
     run.add_argument("--quiet", action="store_true", help="no progress lines")
 
     val = sub.add_parser("validate", help="check a scenario file and print a summary")
@@ -96,10 +102,13 @@ def main(argv: list[str] | None = None) -> int:
 def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     out = args.out if args.out is not None else Path("outputs") / scenario.name
+    overrides = list(args.overrides)
+    if args.lang:
+        overrides += [f"figures.lang={args.lang}", f"animations.lang={args.lang}"]
     runner = Runner(
         scenario,
         out,
-        overrides=args.overrides,
+        overrides=overrides,
         scenario_file=args.scenario,
         log=None if args.quiet else sys.stderr,
     )

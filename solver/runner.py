@@ -31,6 +31,14 @@ from .errors import ArtifactError, ConfigError
 from .scenario import Scenario
 from .stages.conflicts import ConflictsConfig, ConflictSet, find_conflicts
 from .stages.fidelity import FidelityConfig, FidelityResult, check_fidelity
+from .stages.figures import (
+    AnimationsConfig,
+    AnimationSet,
+    FiguresConfig,
+    FigureSet,
+    make_animation,
+    make_figures,
+)
 from .stages.paths import PathsConfig, PathSet, plan_paths
 from .stages.schedule import ScheduleConfig, ScheduleResult, plan_schedule
 from .stages.trajectory import TrajectoryConfig, TrajectorySet, plan_trajectories
@@ -140,6 +148,14 @@ def _summary_fidelity(r: FidelityResult) -> str:
     )
 
 
+def _summary_animations(r: AnimationSet) -> str:
+    return f"flight.mp4 and flight.gif, {r.frames} frames ({r.lang})"
+
+
+def _summary_figures(r: FigureSet) -> str:
+    return f"{len(r.names)} figures ({', '.join(r.formats)}; {r.lang})"
+
+
 STAGES: tuple[Stage, ...] = (
     Stage(
         name="scenario",
@@ -203,8 +219,30 @@ STAGES: tuple[Stage, ...] = (
         write=art.write_fidelity,
         read=art.read_fidelity,
         summary=_summary_fidelity,
-        volatile=("metrics.json",),
+        volatile=("metrics.json", "timing.npz"),
         unit="runs",
+    ),
+    Stage(
+        name="animations",
+        config_type=AnimationsConfig,
+        requires=("scenario", "trajectory"),
+        compute=lambda scenario, cfg, inputs, progress: make_animation(scenario, inputs["trajectory"], cfg),
+        write=art.write_animations,
+        read=art.read_animations,
+        summary=_summary_animations,
+    ),
+    Stage(
+        name="figures",
+        config_type=FiguresConfig,
+        requires=("scenario", "paths", "conflicts", "schedule", "trajectory", "fidelity"),
+        compute=lambda scenario, cfg, inputs, progress: make_figures(
+            scenario, inputs["paths"], inputs["conflicts"], inputs["schedule"], inputs["trajectory"],
+            inputs["fidelity"], cfg,
+        ),
+        write=art.write_figures,
+        read=art.read_figures,
+        summary=_summary_figures,
+        volatile=("solve_times.pdf", "solve_times.png"),
     ),
 )
 STAGE_NAMES = tuple(s.name for s in STAGES)
@@ -406,10 +444,10 @@ class Runner:
         t0 = time.perf_counter()
         progress = self._progress(stage.name, stage.unit)
         result = stage.compute(self.scenario, cfg, inputs, progress)
-        wall = time.perf_counter() - t0
         final = self.out_dir / stage.name
         with art.AtomicDir(final) as tmp:
             stage.write(result, tmp, inputs)
+            wall = time.perf_counter() - t0  # what the stage took, its files included
             art.write_json(config_to_dict(cfg), tmp / "config.json")
             outputs = {f.name: art.sha256_file(f) for f in sorted(tmp.iterdir())}
             # The result hash covers what the stage computed, not how it was asked to.

@@ -65,9 +65,12 @@ class FidelityResult:
     """One row per run."""
     histories: dict[str, np.ndarray]
     """Arrays for the figures: ``t`` (n_ticks,) [s]; ``reference_p`` (n_drones, n_ticks, d);
-    ``tracking_err``, ``estimation_err``, ``nees`` (runs, n_drones, n_ticks); ``nees_avg``
-    (n_drones, n_ticks); and per recorded run ``r<k>_<name>`` (see :class:`RunResult`)."""
+    ``tracking_err``, ``estimation_err``, ``nees`` (runs, n_drones, n_ticks); ``truth_p``
+    (runs, n_drones, n_ticks, d) float32; ``nees_avg`` (n_drones, n_ticks); and per recorded run
+    ``r<k>_<name>`` (see :class:`RunResult`)."""
     config: FidelityConfig
+    solve_ms: NDArray[np.float32]
+    """(n_solves,) wall time of every MPC solve of every run [ms] (not reproducible)."""
 
 
 def check_fidelity(
@@ -276,9 +279,10 @@ def aggregate(
         "estimation_err": est,
         "nees": nees,
         "nees_avg": nees_avg.astype(np.float32),
+        "truth_p": np.stack([r.truth_p for r in results]),
     }
     for r in results:
         if r.history is not None:
             for name, arr in r.history.items():
                 histories[f"r{r.run}_{name}"] = arr
-    return FidelityResult(metrics, per_drone, per_run, histories, cfg)
+    return FidelityResult(metrics, per_drone, per_run, histories, cfg, solve.astype(np.float32))

@@ -105,6 +105,8 @@ class RunResult:
     """(n_drones, n_ticks) ``|p - r|`` [m]."""
     estimation_err: NDArray[np.float32]
     """(n_drones, n_ticks) ``|p_hat - p|`` [m]."""
+    truth_p: NDArray[np.float32]
+    """(n_drones, n_ticks, d) flown positions at the control instants [m]."""
     nees: NDArray[np.float32]
     """(n_drones, n_ticks) after each GPS update; NaN without a covariance (raw GPS)."""
     min_clearance: FloatArray
@@ -257,6 +259,7 @@ class _Flight:
         self.has_pred = np.zeros(nd, dtype=bool)
         self.trk = np.full((nd, n_ticks), np.nan, dtype=np.float32)
         self.est = np.full((nd, n_ticks), np.nan, dtype=np.float32)
+        self.truth_p = np.full((nd, n_ticks, d), np.nan, dtype=np.float32)
         self.nees = np.full((nd, n_ticks), np.nan, dtype=np.float32)
         self.slack_steps = np.zeros(nd, dtype=np.int64)
         self.qp_steps = np.zeros(nd, dtype=np.int64)
@@ -321,6 +324,7 @@ class _Flight:
             run=self.job.run,
             tracking_err=self.trk,
             estimation_err=self.est,
+            truth_p=self.truth_p,
             nees=self.nees,
             min_clearance=clearance,
             min_separation=separation,
@@ -390,6 +394,7 @@ class _Flight:
             if len(self.nees_states):
                 self.nees[i, n] = e.nees(truth, self.nees_states)
         self.trk[i, n] = np.linalg.norm(plant.p[i] - ref.p[i, n])
+        self.truth_p[i, n] = plant.p[i]
         self.est[i, n] = np.linalg.norm(p_hat - plant.p[i])
         dr = self.sc.drones[i]
         self.max_speed[i] = max(self.max_speed[i], float(np.linalg.norm(plant.v[i])) / dr.v_max)

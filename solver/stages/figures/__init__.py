@@ -1,0 +1,204 @@
+"""Stages ``animations`` and ``figures``: what a jury looks at first, drawn only from the saved
+artifacts of the stages before.
+
+Modules: :mod:`.style` (palette, sizes, fonts, Chinese labels), :mod:`.plots` (plan figures),
+:mod:`.closed_loop` (fidelity figures), :mod:`.animation` (GIF and MP4).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+from matplotlib.figure import Figure
+
+from ...errors import ConfigError
+from ...scenario import Scenario
+from ..conflicts import ConflictSet
+from ..fidelity import FidelityResult
+from ..paths import PathSet
+from ..schedule import ScheduleResult
+from ..trajectory import TrajectorySet
+from . import closed_loop, plots
+from .animation import Animation, build_animation
+from .style import Labels, paper_style
+
+
+@dataclass(frozen=True)
+class FiguresConfig:
+    """Settings of the ``figures`` stage."""
+
+    lang: Literal["en", "zh"] = "en"
+    """Label language; ``zh`` needs a CJK font (else a warning and English)."""
+    formats: Literal["pdf,png", "pdf", "png"] = "pdf,png"
+    """Files per figure: vector PDF (LaTeX) and PNG (Markdown)."""
+    dpi: int = 200
+    """PNG resolution."""
+    coordination_pairs: int = 4
+    """Coordination diagrams drawn: the pairs whose paths come closest."""
+    estimation_drone: str = ""
+    """Drone of the estimation-error figure (empty: the first)."""
+
+    def __post_init__(self) -> None:
+        if not 50 <= self.dpi <= 600:
+            raise ConfigError(f"figures.dpi must be in 50..600, got {self.dpi}")
+        if not 0 <= self.coordination_pairs <= 50:
+            raise ConfigError(f"figures.coordination_pairs must be in 0..50, got {self.coordination_pairs}")
+
+
+@dataclass(frozen=True)
+class AnimationsConfig:
+    """Settings of the ``animations`` stage."""
+
+    lang: Literal["en", "zh"] = "en"
+    """Label language."""
+    max_frames: int = 600
+    """Most frames (rendering time grows with them)."""
+    fps: int = 20
+    """Frames per second; a long flight is sped up to fit ``max_frames``."""
+    trail: float = 10.0
+    """Trail length [s of flight]."""
+    gif_width: int = 480
+    """GIF width [px] (the MP4 is 720 x 540)."""
+
+    def __post_init__(self) -> None:
+        if not 2 <= self.max_frames <= 5000:
+            raise ConfigError(f"animations.max_frames must be in 2..5000, got {self.max_frames}")
+        if not 1 <= self.fps <= 60:
+            raise ConfigError(f"animations.fps must be in 1..60, got {self.fps}")
+        if not (self.trail >= 0 and math.isfinite(self.trail)):
+            raise ConfigError(f"animations.trail must be >= 0, got {self.trail}")
+        if not 120 <= self.gif_width <= 1440 or self.gif_width % 2:
+            raise ConfigError(f"animations.gif_width must be even and in 120..1440, got {self.gif_width}")
+
+
+@dataclass(frozen=True)
+class FigureSet:
+    """Output of the ``figures`` stage: figure name -> matplotlib figure (while computed) and the
+    files written (when read back)."""
+
+    names: tuple[str, ...]
+    """Figure names, in drawing order (the file stem of each)."""
+    captions: dict[str, str]
+    """Name -> one-line caption (in the figure language)."""
+    lang: str
+    """Language the labels ended up in (``en`` when ``zh`` had no font)."""
+    figures: dict[str, Figure] = field(default_factory=dict, compare=False)
+    formats: tuple[str, ...] = ("pdf", "png")
+    dpi: int = 200
+
+
+@dataclass(frozen=True)
+class AnimationSet:
+    """Output of the ``animations`` stage."""
+
+    animation: Animation | None
+    """The sampled motion (None when read back)."""
+    frames: int
+    lang: str
+    gif_width: int
+
+
+CAPTIONS_EN = {
+    "top_view": "Top view: obstacles with their clearance zones, grid paths, shortened paths, "
+    "trajectories, conflicts.",
+    "view_3d": "3D view of the obstacles and the trajectories.",
+    "space_time": "Space-time diagram: normalised progress of every drone; spans inside conflict boxes "
+    "shaded.",
+    "distances": "Least pairwise distance and least obstacle clearance against time, with the required "
+    "values.",
+    "profiles": "Speed and acceleration of every drone, with the limits.",
+    "strategies": "Strategy comparison: makespan and total flight time (separation violations on the bars).",
+    "estimation_error": "Position estimation error of one drone (first run) with the EKF's 3-sigma band.",
+    "nees": "NEES averaged over the Monte Carlo runs, with its 95% chi-square bounds.",
+    "tracking_error": "Tracking error over time: mean over runs per drone and the 5-95% band.",
+    "solve_times": "Distribution of the MPC solve times against the 50 ms budget.",
+    "spread": "Flown paths of every Monte Carlo run around the reference, zoomed where a run came "
+    "closest to an obstacle.",
+    "coordination": "Coordination diagram of a pair: conflict boxes and the joint progress of the schedule.",
+}
+CAPTIONS_ZH = {
+    "top_view": "俯视图：障碍物及其安全距离区、栅格路径、简化路径、轨迹与冲突点。",
+    "view_3d": "障碍物与轨迹的三维视图。",
+    "space_time": "时空图：各无人机的归一化进度，冲突区域内的时段以阴影标出。",
+    "distances": "最小机间距离与最小障碍距离随时间的变化及其要求值。",
+    "profiles": "各无人机的速度与加速度及其限值。",
+    "strategies": "策略比较：完工时间与总飞行时间（柱上为间隔违规次数）。",
+    "estimation_error": "一架无人机（第一次运行）的位置估计误差及 EKF 的 3σ 区间。",
+    "nees": "蒙特卡洛运行平均的 NEES 及其 95% 卡方置信界。",
+    "tracking_error": "跟踪误差随时间的变化：各无人机的运行平均与 5-95% 区间。",
+    "solve_times": "MPC 求解时间分布与 50 毫秒预算。",
+    "spread": "全部蒙特卡洛运行的实际飞行路径与参考轨迹，并放大最接近障碍物之处。",
+    "coordination": "一对无人机的协调图：冲突区域与调度下的联合进度。",
+}
+
+
+def make_figures(
+    scenario: Scenario,
+    paths: PathSet,
+    conflicts: ConflictSet,
+    sched: ScheduleResult,
+    traj: TrajectorySet,
+    fid: FidelityResult,
+    cfg: FiguresConfig,
+) -> FigureSet:
+    """Every figure of the plan and of the closed loop, as matplotlib figures.
+
+    The coordination and space-time diagrams show the timetable the trajectories fly: the
+    trajectory stage's (its buffer may have been raised), at its common time stretch.
+    """
+    tt = traj.schedule.timetable
+    flown = replace(tt, t=tuple(t * traj.stretch for t in tt.t))
+    sched = replace(traj.schedule, timetable=flown, comparison=sched.comparison)
+    labels = Labels(cfg.lang)
+    caps = CAPTIONS_ZH if labels.lang == "zh" else CAPTIONS_EN
+    figs: dict[str, Figure] = {}
+    captions: dict[str, str] = {}
+    ids = scenario.drone_ids
+    drone = ids.index(cfg.estimation_drone) if cfg.estimation_drone in ids else 0
+    if cfg.estimation_drone and cfg.estimation_drone not in ids:
+        raise ConfigError(
+            f"figures.estimation_drone {cfg.estimation_drone!r} is not a drone of the scenario "
+            f"({', '.join(ids)})"
+        )
+    with paper_style(labels):
+        items = [
+            ("top_view", lambda: plots.top_view(scenario, paths, conflicts, traj, labels)),
+            ("view_3d", lambda: plots.view_3d(scenario, traj, labels) if scenario.dimension == 3 else None),
+            ("space_time", lambda: plots.space_time(scenario, conflicts, sched, labels)),
+            ("distances", lambda: plots.distances(scenario, traj, labels)),
+            ("profiles", lambda: plots.profiles(scenario, traj, labels)),
+            ("strategies", lambda: plots.strategies(sched, labels)),
+            ("estimation_error", lambda: closed_loop.estimation_error(scenario, fid, drone, labels)),
+            ("nees", lambda: closed_loop.nees(scenario, fid, labels)),
+            ("tracking_error", lambda: closed_loop.tracking_error(scenario, fid, labels)),
+            ("solve_times", lambda: closed_loop.solve_times(fid, labels)),
+            ("spread", lambda: closed_loop.spread(scenario, fid, labels)),
+        ]
+        for name, make in items:
+            fig = make()
+            if fig is not None:
+                figs[name] = fig
+                captions[name] = caps[name]
+        for i, j in plots.worst_pairs(conflicts, cfg.coordination_pairs):
+            name = f"coordination_{ids[i]}_{ids[j]}"
+            figs[name] = plots.coordination(scenario, conflicts, sched, (i, j), labels)
+            captions[name] = caps["coordination"] + f" ({ids[i]}, {ids[j]})"
+    return FigureSet(tuple(figs), captions, labels.lang, figs, tuple(cfg.formats.split(",")), cfg.dpi)
+
+
+def make_animation(scenario: Scenario, traj: TrajectorySet, cfg: AnimationsConfig) -> AnimationSet:
+    """The sampled motion the animations show (rendered when written)."""
+    anim = build_animation(scenario, traj, cfg.max_frames, cfg.fps, cfg.trail)
+    return AnimationSet(anim, len(anim.t), cfg.lang, cfg.gif_width)
+
+
+__all__ = [
+    "AnimationSet",
+    "AnimationsConfig",
+    "FigureSet",
+    "FiguresConfig",
+    "make_animation",
+    "make_figures",
+]
