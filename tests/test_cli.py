@@ -25,7 +25,8 @@ def _tree(root):
 
 def test_run_writes_every_stage_into_the_default_folder(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
-    assert main(["run", str(DATA / "sanity.yaml"), "--set", "fidelity.runs=1", "--set", "fidelity.workers=1"]) == 0
+    assert main(["run", str(DATA / "sanity.yaml"), "--set", "fidelity.runs=1", "--set", "fidelity.workers=1",
+                 "--set", "animations.max_frames=20"]) == 0
     out = tmp_path / "outputs" / "sanity"
     for rel in [
         "scenario/scenario.yaml",
@@ -36,6 +37,11 @@ def test_run_writes_every_stage_into_the_default_folder(tmp_path, monkeypatch, c
         "paths/config.json",
         "conflicts/conflicts.csv",
         "conflicts/summary.csv",
+        "fidelity/metrics.json",
+        "animations/flight.mp4",
+        "animations/flight.gif",
+        "figures/top_view.pdf",
+        "figures/index.json",
     ]:
         assert (out / rel).is_file(), rel
     err = capsys.readouterr().err

@@ -11,6 +11,7 @@ import math
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Circle, FancyBboxPatch, Rectangle
+from matplotlib.ticker import MaxNLocator
 from numpy.typing import NDArray
 
 from ...geometry import Box, Cylinder, Sphere, signed_distance
@@ -239,6 +240,7 @@ def view_3d(scenario: Scenario, traj: TrajectorySet, labels: Labels) -> Figure:
     ax.set_xlabel(labels("x [m]"))
     ax.set_ylabel(labels("y [m]"))
     ax.set_zlabel(labels("z [m]"))
+    ax.zaxis.set_major_locator(MaxNLocator(3))
     ax.set_title(labels("3D view"))
     ax.view_init(elev=28, azim=-60)
     ax.legend(loc="upper left", frameon=False, ncols=2)
@@ -292,9 +294,13 @@ def coordination(
         lw=1.3,
         label=labels("schedule"),
         gid="schedule",
+        zorder=5,
     )
-    ax.set_xlim(0, tt.s[i][-1])
-    ax.set_ylim(0, tt.s[j][-1])
+    # a margin, so that a schedule running along an edge (one drone waiting at its start or
+    # done at its goal) is not hidden under the frame
+    li, lj = tt.s[i][-1], tt.s[j][-1]
+    ax.set_xlim(-0.03 * li, 1.03 * li)
+    ax.set_ylim(-0.03 * lj, 1.03 * lj)
     ax.set_xlabel(labels("arc length of {i} [m]", i=ids[i]), color=color(i))
     ax.set_ylabel(labels("arc length of {i} [m]", i=ids[j]), color=color(j))
     ax.set_title(labels("Coordination diagram {i} - {j}", i=ids[i], j=ids[j]))
@@ -310,14 +316,16 @@ def space_time(scenario: Scenario, conflicts: ConflictSet, sched: ScheduleResult
     t_all = np.linspace(float(tt.departures.min()), float(tt.arrivals.max()), 3000)
     for k, drone in enumerate(scenario.drones):
         length = tt.s[k][-1]
-        s = _progress(sched, k, t_all)
+        # only while airborne: before departure and after arrival the drone occupies nothing
+        air = (t_all >= tt.t[k][0]) & (t_all <= tt.t[k][-1])
+        s = np.where(air, _progress(sched, k, t_all), np.nan)
         ax.plot(t_all, s / length, color=color(k), lw=1.3, gid=_gid(drone.id), label=drone.id)
         for b in range(len(conflicts)):
             i, j = conflicts.pairs[b]
             if k not in (i, j):
                 continue
             lo, hi = conflicts.a[b] if k == i else conflicts.b[b]
-            inside = (s >= lo) & (s <= hi)
+            inside = air & (s >= lo) & (s <= hi)
             ax.plot(
                 t_all[inside], (s / length)[inside], color=color(k), lw=5, alpha=0.3, solid_capstyle="butt"
             )
