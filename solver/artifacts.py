@@ -748,8 +748,20 @@ def read_fidelity(folder: Path, scenario: Scenario) -> FidelityResult:
     per_drone = read_csv(folder / "per_drone.csv", dtype={"drone": str})
     per_run = read_csv(folder / "per_run.csv", dtype={"seed": str, "min_separation_pair": str,
                                                        "min_clearance_drone": str})
-    solve_ms = read_npz(folder / "timing.npz")["mpc_solve_ms"]
-    return FidelityResult(metrics, per_drone, per_run, read_npz(folder / "histories.npz"), config, solve_ms)
+    if not (folder / "timing.npz").is_file():
+        raise ArtifactError(
+            f"{folder / 'timing.npz'}: missing artifact (made by an older version: rerun the stage)"
+        )
+    solve_ms = read_npz(folder / "timing.npz").get("mpc_solve_ms")
+    histories = read_npz(folder / "histories.npz")
+    needed = ("t", "reference_p", "tracking_err", "estimation_err", "nees", "nees_avg", "truth_p")
+    missing = [k for k in needed if k not in histories]
+    if missing or solve_ms is None:
+        raise ArtifactError(
+            f"{folder}: fidelity artifacts without {', '.join(missing) or 'mpc_solve_ms'} "
+            f"(made by an older version: rerun the stage)"
+        )
+    return FidelityResult(metrics, per_drone, per_run, histories, config, solve_ms)
 
 
 # ----------------------------------------------------------------------------------------------

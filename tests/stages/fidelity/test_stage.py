@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from solver import artifacts
-from solver.errors import ConfigError
+from solver.errors import ArtifactError, ConfigError
 from solver.runner import Runner
 from solver.scenario import load_scenario, parse_scenario
 from solver.stages.fidelity import TIMING_KEYS, FidelityConfig
@@ -126,3 +126,14 @@ def test_histories_npz_is_reproducible_bytes(tmp_path):
     assert (tmp_path / "x.npz").read_bytes() == first
     back = artifacts.read_npz(tmp_path / "x.npz")
     assert set(back) == {"a", "b"} and back["a"].dtype == np.float32 and (back["b"] == arrays["b"]).all()
+
+
+def test_fidelity_artifacts_from_an_older_version_are_refused(tmp_path):
+    sc = load_scenario(DATA / "sanity.yaml")
+    Runner(sc, tmp_path, overrides=["fidelity.runs=1", "fidelity.workers=1"], log=None).run(until="fidelity")
+    folder = tmp_path / "fidelity"
+    arrays = artifacts.read_npz(folder / "histories.npz")
+    del arrays["truth_p"]
+    artifacts.write_npz(arrays, folder / "histories.npz")
+    with pytest.raises(ArtifactError, match="without truth_p"):
+        artifacts.read_fidelity(folder, sc)
