@@ -556,7 +556,9 @@ class _QP:
             # is where too-tight times put it; a little more time is what helps.
             return None
         status = self.problem.status
-        if status in ("infeasible", "infeasible_inaccurate"):
+        # user_limit: Clarabel ran out of iterations, which happens on the same edge-of-
+        # feasibility problems; a looser (stretched) one is what helps there too
+        if status in ("infeasible", "infeasible_inaccurate", "user_limit"):
             return None
         if status not in ("optimal", "optimal_inaccurate") or self.C.value is None:
             raise InfeasibleError(

@@ -12,7 +12,7 @@ from matplotlib.patches import Rectangle
 from ...geometry import signed_distance
 from ...scenario import Scenario
 from ..fidelity import FidelityResult
-from .plots import _aspect_height, _fig, _frame, _gid, draw_obstacles
+from .plots import _aspect_height, _fig, _frame, _gid, draw_obstacles, side_legend
 from .style import DOUBLE, LIMIT, SINGLE, Labels, color
 
 
@@ -72,7 +72,7 @@ def nees(scenario: Scenario, fid: FidelityResult, labels: Labels) -> Figure | No
     ax.axhline(m["nees_dof"], color="black", lw=0.8, ls=":")
     ax.set_xlabel(labels("time [s]"))
     ax.set_ylabel(labels("NEES (average of {k} runs)", k=m["runs"]))
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    side_legend(ax)
     return fig
 
 
@@ -100,7 +100,7 @@ def tracking_error(scenario: Scenario, fid: FidelityResult, labels: Labels) -> F
     ax.set_xlabel(labels("time [s]"))
     ax.set_ylabel(labels("tracking error [m]"))
     ax.set_ylim(bottom=0)
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    side_legend(ax)
     return fig
 
 

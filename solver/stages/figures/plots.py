@@ -29,6 +29,19 @@ def _fig(width: float, height: float, **kw) -> Figure:
     return Figure(figsize=(width, height), layout="constrained", **kw)
 
 
+def side_legend(ax) -> None:
+    """Legend beside the axes; in columns of at most 20 entries, smaller beyond 12 (swarms)."""
+    handles, _ = ax.get_legend_handles_labels()
+    n = len(handles)
+    ax.legend(
+        loc="upper left",
+        bbox_to_anchor=(1.01, 1.0),
+        frameon=False,
+        ncols=max(1, math.ceil(n / 20)),
+        fontsize=7 if n <= 12 else 5,
+    )
+
+
 def _gid(drone: str) -> str:
     return f"drone:{drone}"
 
@@ -56,11 +69,11 @@ def draw_obstacles(ax, scenario: Scenario, labels: Labels, clearance: bool = Tru
                         **zkw,
                     )
                 )
-            if scenario.dimension == 3 and math.isfinite(obs.hi[2]):  # how tall: some are flown over
+            if _labelled(scenario, min(x1 - x0, y1 - y0), obs.hi[2]):  # how tall: some are flown over
                 ax.text(
                     (x0 + x1) / 2,
                     (y0 + y1) / 2,
-                    f"{obs.hi[2]:g} m",
+                    f"{obs.hi[2]:.0f} m",
                     ha="center",
                     va="center",
                     fontsize=6,
@@ -84,10 +97,10 @@ def draw_obstacles(ax, scenario: Scenario, labels: Labels, clearance: bool = Tru
             center = obs.center[:2]
             r = obs.radius
             top = obs.z_max if isinstance(obs, Cylinder) else obs.center[2] + r
-            if scenario.dimension == 3 and math.isfinite(top) and top < scenario.bounds_max[2]:
+            if _labelled(scenario, 2 * r, top):
                 ax.text(
                     *center,
-                    f"{top:g} m",
+                    f"{top:.0f} m",
                     ha="center",
                     va="center",
                     fontsize=6,
@@ -101,6 +114,17 @@ def draw_obstacles(ax, scenario: Scenario, labels: Labels, clearance: bool = Tru
                 )
             ax.add_patch(Circle(center, r, facecolor=OBSTACLE, edgecolor="none", alpha=0.9, zorder=2, **kw))
         first = False
+
+
+def _labelled(scenario: Scenario, width: float, top: float) -> bool:
+    """Write an obstacle's height on it: 3D, lower than the world, and wide enough for the text."""
+    span = float(max(scenario.bounds_max[:2] - scenario.bounds_min[:2]))
+    return (
+        scenario.dimension == 3
+        and math.isfinite(top)
+        and top < scenario.bounds_max[2]
+        and width >= 0.07 * span
+    )
 
 
 def _frame(ax, scenario: Scenario, labels: Labels) -> None:
@@ -164,7 +188,7 @@ def top_view(
         )
     _frame(ax, scenario, labels)
     ax.set_title(labels("Top view"))
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    side_legend(ax)
     return fig
 
 
@@ -334,7 +358,7 @@ def space_time(scenario: Scenario, conflicts: ConflictSet, sched: ScheduleResult
     ax.set_ylabel(labels("progress s / L"))
     ax.set_ylim(-0.02, 1.02)
     ax.set_title(labels("Space-time diagram"))
-    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    side_legend(ax)
     return fig
 
 
@@ -375,7 +399,7 @@ def distances(scenario: Scenario, traj: TrajectorySet, labels: Labels) -> Figure
         ax.axhline(
             scenario.obstacle_clearance, color=LIMIT, ls="--", lw=1.0, label=labels("required clearance")
         )
-        ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+        side_legend(ax)
     ax.set_ylabel(labels("least obstacle clearance [m]"))
     ax.set_xlabel(labels("time [s]"))
     return fig
@@ -398,7 +422,7 @@ def profiles(scenario: Scenario, traj: TrajectorySet, labels: Labels) -> Figure:
     axes[0].set_ylabel(labels("speed [m/s]"))
     axes[1].set_ylabel(labels("acceleration [m/s²]"))
     axes[1].set_xlabel(labels("time [s]"))
-    axes[0].legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), frameon=False)
+    side_legend(axes[0])
     return fig
 
 
