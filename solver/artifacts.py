@@ -771,13 +771,12 @@ def read_fidelity(folder: Path, scenario: Scenario) -> FidelityResult:
 
 def write_figures(result: FigureSet, folder: Path, inputs: dict | None = None) -> None:
     """``<name>.pdf`` and ``<name>.png`` per figure, and ``index.json`` (names, files, captions)."""
-    cfg_formats = result.formats
     index = []
     with paper_style(Labels(result.lang)):
         for name in result.names:
             fig = result.figures[name]
             files = []
-            for fmt in cfg_formats:
+            for fmt in result.formats:
                 path = folder / f"{name}.{fmt}"
                 meta = {"CreationDate": None} if fmt == "pdf" else {}
                 fig.savefig(path, format=fmt, dpi=result.dpi, metadata=meta)

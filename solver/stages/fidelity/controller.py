@@ -83,10 +83,6 @@ class MPCSettings:
     slack_quadratic: float
     obstacle_slots: int
     neighbour_slots: int
-    clearance: float
-    """[m] kept from obstacle surfaces."""
-    separation: float
-    """[m] kept from other drones."""
 
 
 @dataclass
@@ -163,7 +159,7 @@ class MPC:
         n_c = len(cs)
         # conic problem in y = (dU, s_v (n_c), s_o (n_c)):  A y + r = b,  r in K
         nu = nb * d
-        n = self.n = nu + 2 * n_c
+        n = nu + 2 * n_c
         self.nu = nu
         rows: list[int] = []
         cols: list[int] = []
@@ -224,8 +220,6 @@ class MPC:
         perm = order.data.astype(np.int64) - 1
         inverse = np.empty_like(perm)
         inverse[perm] = np.arange(len(perm))
-        self._vals = np.array(vals)
-        self._perm = perm
         # CSC positions of the avoidance coefficients, grouped per (step, slot)
         self._avo_pos = [[None] * self.slots for _ in range(n_c)]
         q = first_avo
@@ -235,7 +229,7 @@ class MPC:
                 self._avo_pos[ci][m_] = inverse[q : q + width]
                 q += width + 1
         self._A = order
-        self._A.data = self._vals[perm]
+        self._A.data = np.array(vals)[perm]
         self._b = np.array(b)
         p_mat = np.zeros((n, n))
         p_mat[:nu, :nu] = 2.0 * hess

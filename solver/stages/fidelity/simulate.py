@@ -198,7 +198,7 @@ class _RawGps:
         self.x = np.concatenate([p0, v0, np.zeros(d), wind_mean])
 
     def predict_accel(self, m: FloatArray) -> None:
-        pass
+        """No estimator, so the accelerometer goes unused (the interface of :class:`DroneEKF`)."""
 
     def update_gps(self, z: FloatArray) -> None:
         self.x[: self.d] = z
@@ -366,8 +366,7 @@ class _Flight:
                     w_velocity=cfg.w_velocity, w_input=cfg.w_input, w_terminal=cfg.w_terminal,
                     slack_linear=cfg.slack_penalty,
                     slack_quadratic=0.1 * cfg.slack_penalty, obstacle_slots=cfg.obstacle_slots,
-                    neighbour_slots=cfg.neighbour_slots, clearance=self.sc.obstacle_clearance,
-                    separation=self.sc.separation,
+                    neighbour_slots=cfg.neighbour_slots,
                 )
             )
         self.has_pred[i] = False

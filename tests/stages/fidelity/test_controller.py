@@ -17,7 +17,7 @@ def _settings(**kw) -> MPCSettings:
     base = dict(
         dimension=3, horizon=N, block=2, step=0.1, lag=0.1, v_max=12.0, a_max=4.0, w_position=1.0,
         w_velocity=0.3, w_input=0.05, w_terminal=5.0, slack_linear=1000.0, slack_quadratic=100.0,
-        obstacle_slots=1, neighbour_slots=1, clearance=5.0, separation=10.0,
+        obstacle_slots=1, neighbour_slots=1,
     )
     base.update(kw)
     return MPCSettings(**base)
