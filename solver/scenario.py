@@ -11,6 +11,7 @@ branch.
 
 from __future__ import annotations
 
+import dataclasses
 import difflib
 import hashlib
 import json
@@ -41,7 +42,17 @@ TOP_KEYS = (
     "obstacles",
     "drones",
     "objective",
+    "report",
+    "sensitivity",
 )
+STUDY_KEYS = ("report", "sensitivity")
+"""Top-level blocks that say how to study and report the problem, not what the problem is: they
+are kept out of :meth:`Scenario.to_dict` and :meth:`Scenario.digest`, so editing them does not
+re-plan anything."""
+REPORT_KEYS = ("lang", "title")
+LANGS = ("en", "zh")
+MAX_SENSITIVITY_PARAMETERS = 6
+MAX_SENSITIVITY_VALUES = 12
 OBJECTIVES = ("makespan", "total_time", "sum_of_arrivals")
 REQUIRED_TOP = ("name", "world", "safety", "drones")
 WORLD_KEYS = ("bounds", "resolution", "dimension")
@@ -126,6 +137,16 @@ class Scenario:
     objective: str = "makespan"
     """What the schedule minimises: a name of :data:`OBJECTIVES` or a weighted mix
     ``"makespan:1,total_time:0.1"`` (see :func:`parse_objective`)."""
+    report_lang: str | None = None
+    """``report.lang``: language of the report, tables and figures (None: not set, English)."""
+    report_title: str = ""
+    """``report.title``: the paper's title ("" for the default title)."""
+    sensitivity: tuple[tuple[str, tuple[Any, ...]], ...] = ()
+    """``sensitivity``: (parameter path, values) pairs, in file order (see :mod:`solver.variants`);
+    empty for the default sweep."""
+    source: str = dataclasses.field(default="", compare=False, repr=False)
+    """The problem part of the document as given (JSON, study blocks left out); variants are
+    made from it, so that ``drone_defaults`` keep their meaning. "" for a scenario built in code."""
 
     def __post_init__(self) -> None:
         for field in ("bounds_min", "bounds_max"):
@@ -197,6 +218,17 @@ class Scenario:
         """SHA-256 of the canonical form: equal for files that mean the same problem."""
         text = json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"))
         return hashlib.sha256(text.encode()).hexdigest()
+
+    def study_dict(self) -> dict[str, Any]:
+        """The ``report`` and ``sensitivity`` blocks, resolved (JSON-ready)."""
+        return {
+            "report": {"lang": self.report_lang, "title": self.report_title},
+            "sensitivity": [[path, list(values)] for path, values in self.sensitivity],
+        }
+
+    def problem_document(self) -> dict[str, Any]:
+        """A fresh copy of the problem as given (``to_dict()`` for a scenario built in code)."""
+        return json.loads(self.source) if self.source else self.to_dict()
 
 
 # ----------------------------------------------------------------------------------------------
@@ -349,6 +381,12 @@ def parse_scenario(data: Any) -> Scenario:
         drones.append(drone)
 
     objective = parse_objective(data.get("objective", "makespan"), "objective", ScenarioError)
+    report_lang, report_title = _report_block(data.get("report"))
+    problem = {k: v for k, v in data.items() if k not in STUDY_KEYS}
+    try:
+        source = json.dumps(problem, sort_keys=True, separators=(",", ":"), allow_nan=False)
+    except (TypeError, ValueError):  # a value JSON cannot hold: variants use the resolved form
+        source = ""
 
     scenario = Scenario(
         name=name,
@@ -362,11 +400,33 @@ def parse_scenario(data: Any) -> Scenario:
         obstacles=obstacles,
         drones=tuple(drones),
         objective=objective,
+        report_lang=report_lang,
+        report_title=report_title,
+        source=source,
     )
     for k, drone in enumerate(scenario.drones):
-        for field in ("start", "goal"):
-            _check_station(scenario, k, drone, field)
+        for name in ("start", "goal"):
+            _check_station(scenario, k, drone, name)
+    if data.get("sensitivity") is not None:
+        from .variants import parse_sensitivity  # variants build on this module
+
+        sensitivity = parse_sensitivity(data["sensitivity"], scenario)
+        scenario = dataclasses.replace(scenario, sensitivity=sensitivity)
     return scenario
+
+
+def _report_block(value: Any) -> tuple[str | None, str]:
+    if value is None:
+        return None, ""
+    block = _mapping(value, "report")
+    _check_keys(block, REPORT_KEYS, (), "report")
+    lang = block.get("lang")
+    if lang is not None and lang not in LANGS:
+        raise ScenarioError(f"report.lang must be one of {', '.join(LANGS)}, got {lang!r}")
+    title = block.get("title", "") or ""
+    if not isinstance(title, str):
+        raise ScenarioError(f"report.title must be text, got {_type_name(title)}")
+    return lang, title.strip()
 
 
 def parse_objective(value: Any, where: str, error: type[Exception] = ScenarioError) -> str:
