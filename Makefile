@@ -6,18 +6,27 @@ BIN := $(VENV)/bin
 DATASET ?= data/city.yaml
 OUT ?=
 ARGS ?=
+# `make report LANG=zh` gives the Chinese report. LANG is also the locale variable of the
+# environment, so only the values en and zh count here.
+REPORT_LANG := $(filter en zh,$(LANG))
+TEX_PACKAGES := texlive-xetex texlive-latex-recommended texlive-latex-extra texlive-lang-chinese latexmk
 
 .PHONY: setup system-deps report test lint bench clean
 
 setup: $(VENV)/.installed
 
-# Debian packages the figures need beyond PyPI: a CJK font for `figures.lang=zh` (without one
-# the Chinese figures fall back to English labels, with a warning). Needs root and apt.
+# Debian packages beyond PyPI: TeX (XeLaTeX, ctex, latexmk) for report.pdf, and a CJK font for
+# the Chinese figures (without it they fall back to English labels, with a warning). Without
+# TeX the report stage writes report.md and report.tex and says how to get the PDF. Needs root
+# and apt; does nothing when everything is there.
 system-deps:
 	@if command -v apt-get >/dev/null 2>&1; then \
-		fc-list | grep -qi "Noto Sans CJK" || { apt-get update -qq && \
-		DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends fonts-noto-cjk; }; \
-	else echo "system-deps: no apt-get here; install a CJK font (e.g. Noto Sans CJK) yourself"; fi
+		if ! fc-list | grep -qi "Noto Sans CJK" || ! command -v latexmk >/dev/null || ! command -v xelatex >/dev/null \
+			|| ! kpsewhich ctexart.cls >/dev/null || ! kpsewhich adjustbox.sty >/dev/null; then \
+			apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
+				fonts-noto-cjk $(TEX_PACKAGES) >/dev/null; \
+		fi; \
+	else echo "system-deps: no apt-get here; install TeX ($(TEX_PACKAGES)) and a CJK font yourself"; fi
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -26,7 +35,8 @@ $(VENV)/.installed: pyproject.toml
 	touch $@
 
 report: setup
-	$(BIN)/python -m solver run $(DATASET) $(if $(OUT),--out $(OUT)) $(ARGS)
+	LC_ALL=C.UTF-8 LANG=C.UTF-8 $(BIN)/python -m solver run $(DATASET) $(if $(OUT),--out $(OUT)) \
+		$(if $(REPORT_LANG),--lang $(REPORT_LANG)) $(ARGS)
 
 lint: setup
 	$(BIN)/ruff check solver tests benchmarks

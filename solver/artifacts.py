@@ -26,7 +26,7 @@ import pandas as pd
 import yaml
 
 from .config import build_config
-from .errors import ArtifactError
+from .errors import ArtifactError, ReportError
 from .geometry import segment_clearance
 from .scenario import Scenario
 from .stages.conflicts import ConflictSet
@@ -35,7 +35,20 @@ from .stages.figures import AnimationSet, FigureSet
 from .stages.figures.animation import render as render_animation
 from .stages.figures.style import Labels, paper_style
 from .stages.paths import PathSet
+from .stages.report import (
+    TEX_HINT,
+    ReportDoc,
+    Table,
+    TableSet,
+    build_pdf,
+    tex_available,
+    to_csv,
+    to_latex,
+    to_markdown,
+)
 from .stages.schedule import ScheduleConfig, ScheduleResult, SolverStats, StrategyRow, Timetable
+from .stages.sensitivity import COLUMNS as SENSITIVITY_COLUMNS
+from .stages.sensitivity import SensitivityResult
 from .stages.trajectory import DroneTrajectory, TrajectorySet
 from .verify import VIOLATION_COLUMNS, Motion, Verification, pair_min_distance
 
@@ -103,8 +116,9 @@ class AtomicDir:
         if exc_type is not None:
             shutil.rmtree(self.tmp, ignore_errors=True)
             return
-        for f in self.tmp.iterdir():
-            _fsync(f)
+        for f in self.tmp.rglob("*"):
+            if f.is_file():
+                _fsync(f)
         if self.final.exists():
             os.replace(self.final, self.old)
         os.replace(self.tmp, self.final)
@@ -568,24 +582,7 @@ def write_trajectory(result: TrajectorySet, folder: Path, inputs: dict) -> None:
         folder / "polynomials.json",
     )
     ver = result.verification
-    rows = []
-    for tr, d, (_, _, v, a) in zip(result.drones, scenario.drones, samples):
-        rows.append(
-            {
-                "drone": tr.drone,
-                "departure_s": tr.breaks[0],
-                "arrival_s": tr.breaks[-1],
-                "pieces": len(tr.breaks) - 1,
-                "max_speed_ratio": float(np.linalg.norm(v, axis=1).max() / d.v_max),
-                "max_accel_ratio": float(np.linalg.norm(a, axis=1).max() / d.a_max),
-                "snap_cost": tr.cost,
-                "method": tr.method,
-            }
-        )
-    stats = pd.DataFrame(rows)
-    stats["least_clearance_m"] = _per_drone_clearance(scenario, samples)
-    stats["least_separation_m"] = _per_drone_separation(result, samples)
-    stats["repair_rounds"] = result.repair_rounds
+    stats = trajectory_stats(result, scenario, samples)
     write_csv(stats, folder / "stats.csv")
     write_csv(
         pd.DataFrame(
@@ -618,6 +615,32 @@ def write_trajectory(result: TrajectorySet, folder: Path, inputs: dict) -> None:
         ),
         folder / "timetable.csv",
     )
+
+
+def trajectory_stats(result: TrajectorySet, scenario: Scenario, samples: list | None = None) -> pd.DataFrame:
+    """Per drone: times, pieces, largest speed and acceleration ratios, snap cost, method, least
+    clearance and separation (exact per sampled chord), repair rounds."""
+    if samples is None:
+        samples = [result.samples(i) for i in range(len(result.drones))]
+    rows = []
+    for tr, d, (_, _, v, a) in zip(result.drones, scenario.drones, samples):
+        rows.append(
+            {
+                "drone": tr.drone,
+                "departure_s": tr.breaks[0],
+                "arrival_s": tr.breaks[-1],
+                "pieces": len(tr.breaks) - 1,
+                "max_speed_ratio": float(np.linalg.norm(v, axis=1).max() / d.v_max),
+                "max_accel_ratio": float(np.linalg.norm(a, axis=1).max() / d.a_max),
+                "snap_cost": tr.cost,
+                "method": tr.method,
+            }
+        )
+    stats = pd.DataFrame(rows)
+    stats["least_clearance_m"] = _per_drone_clearance(scenario, samples)
+    stats["least_separation_m"] = _per_drone_separation(result, samples)
+    stats["repair_rounds"] = result.repair_rounds
+    return stats
 
 
 def _per_drone_clearance(scenario: Scenario, samples: list) -> list[float]:
@@ -814,3 +837,108 @@ def read_animations(folder: Path, scenario: Scenario) -> AnimationSet:
         return AnimationSet(None, int(data["frames"]), str(data["lang"]), 0)
     except (OSError, ValueError, KeyError) as exc:
         raise ArtifactError(f"{folder / 'index.json'}: unreadable artifact ({exc})") from None
+
+
+# ----------------------------------------------------------------------------------------------
+# sensitivity, tables, report
+# ----------------------------------------------------------------------------------------------
+
+
+def write_sensitivity(result: SensitivityResult, folder: Path, inputs: dict | None = None) -> None:
+    """``sensitivity.csv`` (one row per variant), ``info.json`` and ``timing.csv`` (volatile)."""
+    write_csv(result.table, folder / "sensitivity.csv")
+    write_json({"parameters": list(result.parameters), "source": result.source}, folder / "info.json")
+    timing = result.table[["parameter", "value"]].copy()
+    timing["wall_time_s"] = list(result.solve_s) if len(result.solve_s) == len(timing) else np.nan
+    write_csv(timing, folder / "timing.csv")
+
+
+def read_sensitivity(folder: Path, scenario: Scenario) -> SensitivityResult:
+    try:
+        info = json.loads((folder / "info.json").read_text())
+        table = read_csv(
+            folder / "sensitivity.csv",
+            dtype={"parameter": str, "value": str, "status": str, "message": str},
+            na_values={c: [""] for c in SENSITIVITY_COLUMNS[3:-1]},
+        )
+        table["message"] = table["message"].fillna("")
+        return SensitivityResult(table, tuple(info["parameters"]), str(info["source"]))
+    except (OSError, ValueError, KeyError) as exc:
+        raise ArtifactError(f"{folder}: unreadable sensitivity artifact ({exc})") from None
+
+
+def write_tables(result: TableSet, folder: Path, inputs: dict | None = None) -> None:
+    """``<name>.csv``, ``<name>.tex`` (booktabs) and ``<name>.md`` per table, and ``index.json``
+    (titles, alignment, row keys)."""
+    index = []
+    for t in result.tables:
+        (folder / f"{t.name}.csv").write_text(to_csv(t), encoding="utf-8")
+        (folder / f"{t.name}.tex").write_text(to_latex(t), encoding="utf-8")
+        (folder / f"{t.name}.md").write_text(to_markdown(t), encoding="utf-8")
+        index.append({"name": t.name, "title": t.title, "align": t.align, "volatile": t.volatile,
+                      "keys": list(t.keys)})
+    write_json({"lang": result.lang, "tables": index}, folder / "index.json")
+
+
+def read_tables(folder: Path, scenario: Scenario) -> TableSet:
+    try:
+        data = json.loads((folder / "index.json").read_text())
+        tables = []
+        for item in data["tables"]:
+            frame = pd.read_csv(folder / f"{item['name']}.csv", dtype=str, keep_default_na=False)
+            tables.append(
+                Table(
+                    name=item["name"],
+                    title=item["title"],
+                    header=tuple(frame.columns),
+                    rows=tuple(tuple(r) for r in frame.itertuples(index=False, name=None)),
+                    align=item["align"],
+                    volatile=bool(item["volatile"]),
+                    keys=tuple(item["keys"]),
+                )
+            )
+        return TableSet(tuple(tables), str(data["lang"]))
+    except (OSError, ValueError, KeyError) as exc:
+        raise ArtifactError(f"{folder}: unreadable tables artifact ({exc})") from None
+
+
+def write_report(result: ReportDoc, folder: Path, inputs: dict) -> str | None:
+    """``report.md``, ``report.tex``, ``figures/`` (PNG and PDF of every figure, and the GIF) and,
+    with TeX, ``report.pdf``. Returns a line for the user when the PDF was not built."""
+    out_dir: Path = inputs["run"].out_dir
+    figs = folder / "figures"
+    figs.mkdir()
+    for name in result.figures:
+        for ext in ("png", "pdf"):
+            src = out_dir / "figures" / f"{name}.{ext}"
+            if src.is_file():
+                shutil.copyfile(src, figs / src.name)
+    if result.animation and (out_dir / "animations" / "flight.gif").is_file():
+        shutil.copyfile(out_dir / "animations" / "flight.gif", figs / "flight.gif")
+    (folder / "report.md").write_text(result.markdown, encoding="utf-8")
+    (folder / "report.tex").write_text(result.latex, encoding="utf-8")
+    if result.pdf == "off":
+        return None
+    if not tex_available():
+        if result.pdf == "on":
+            raise ReportError(TEX_HINT.replace("report.pdf not built", "report.pdf=on"))
+        return TEX_HINT
+    try:
+        pdf = build_pdf(folder)
+    except ReportError as exc:
+        if result.pdf == "on":
+            raise
+        return f"report.pdf not built: {exc} (report.log in the report folder has the details)"
+    return f"report.pdf built ({pdf.stat().st_size // 1024} kB)"
+
+
+def read_report(folder: Path, scenario: Scenario) -> ReportDoc:
+    try:
+        md = (folder / "report.md").read_text(encoding="utf-8")
+        tex = (folder / "report.tex").read_text(encoding="utf-8")
+        cfg = json.loads((folder / "config.json").read_text())
+    except (OSError, ValueError) as exc:
+        raise ArtifactError(f"{folder}: unreadable report artifact ({exc})") from None
+    names = tuple(sorted(p.stem for p in (folder / "figures").glob("*.png")))
+    gif = (folder / "figures" / "flight.gif").is_file()
+    return ReportDoc(md, tex, cfg.get("lang", "en"), names, gif, cfg.get("pdf", "auto"))

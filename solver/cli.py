@@ -1,4 +1,4 @@
-"""Command line: ``solver run | validate | generate``.
+"""Command line: ``solver run | validate | generate | templates export``.
 
 Exit status: 0 success; 1 internal error (a bug: rerun with ``--debug`` for the traceback);
 2 bad input (scenario, settings, arguments, stored artifacts), nothing written; 3 a valid problem
@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import shlex
 import sys
 import tempfile
 from pathlib import Path
@@ -16,9 +17,9 @@ from pathlib import Path
 import yaml
 
 from . import __version__
-from .errors import ScenarioError, SolverError
+from .errors import ConfigError, ScenarioError, SolverError
 from .generate import DEFAULT_OBSTACLES, KINDS, generate
-from .runner import STAGE_NAMES, Runner
+from .runner import LANG_SECTIONS, STAGE_NAMES, Runner
 from .scenario import MAX_GRID_CELLS, grid_shape, load_scenario, parse_scenario
 
 
@@ -51,8 +52,14 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument(
         "--lang",
         choices=("en", "zh"),
-        help="language of the figures and animations (the same as --set figures.lang=... "
-        "--set animations.lang=...)",
+        help="language of the report, tables, figures and animations (the same as --set "
+        "report.lang=...; default: the scenario's report.lang, else en)",
+    )
+    run.add_argument(
+        "--templates",
+        type=Path,
+        metavar="DIR",
+        help="report templates to use instead of the bundled ones (start from `solver templates export DIR`)",
     )
     run.add_argument("--quiet", action="store_true", help="no progress lines")
 
@@ -71,6 +78,11 @@ def _parser() -> argparse.ArgumentParser:
     )
     gen.add_argument("--seed", required=True, type=int)
     gen.add_argument("-o", "--output", required=True, type=Path)
+
+    tpl = sub.add_parser("templates", help="the report templates")
+    tpl_sub = tpl.add_subparsers(dest="action", required=True, parser_class=_Parser)
+    exp = tpl_sub.add_parser("export", help="copy the bundled report templates into a new folder")
+    exp.add_argument("folder", type=Path)
     return p
 
 
@@ -81,6 +93,8 @@ def main(argv: list[str] | None = None) -> int:
             return _run(args)
         if args.command == "validate":
             return _validate(args)
+        if args.command == "templates":
+            return _templates(args)
         return _generate(args)
     except SolverError as exc:
         if args.debug:
@@ -103,14 +117,26 @@ def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     out = args.out if args.out is not None else Path("outputs") / scenario.name
     overrides = list(args.overrides)
+    command = ["python", "-m", "solver", "run", str(args.scenario)]
+    if args.out is not None:
+        command += ["--out", str(args.out)]
     if args.lang:
-        overrides += [f"figures.lang={args.lang}", f"animations.lang={args.lang}"]
+        overrides += [f"{section}.lang={args.lang}" for section in LANG_SECTIONS]
+        command += ["--lang", args.lang]
+    if args.templates is not None:
+        if not args.templates.is_dir():
+            raise ConfigError(f"--templates {args.templates}: no such folder")
+        overrides.append(f"report.templates={args.templates.resolve()}")
+        command += ["--templates", str(args.templates)]
+    for item in args.overrides:
+        command += ["--set", item]
     runner = Runner(
         scenario,
         out,
         overrides=overrides,
         scenario_file=args.scenario,
         log=None if args.quiet else sys.stderr,
+        command=shlex.join(command),
     )
     runner.run(until=args.until, only=args.only, force=args.force)
     if not args.quiet:
@@ -152,6 +178,18 @@ def _validate(args: argparse.Namespace) -> int:
     if len(s.drones) > len(shown):
         lines.append(f"    ... and {len(s.drones) - len(shown)} more")
     print("\n".join(lines))
+    return 0
+
+
+def _templates(args: argparse.Namespace) -> int:
+    from .stages.report import export_templates
+
+    written = export_templates(args.folder)
+    print(
+        f"wrote {len(written)} templates to {args.folder}/; use them with "
+        f"`solver run SCENARIO.yaml --templates {args.folder}`",
+        file=sys.stderr,
+    )
     return 0
 
 

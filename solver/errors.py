@@ -56,3 +56,9 @@ class InfeasibleError(SolverError, RuntimeError):
     def __init__(self, message: str, status: str | None = None) -> None:
         super().__init__(message)
         self.status = status
+
+
+class ReportError(SolverError, RuntimeError):
+    """The report could not be built (a LaTeX error, with its first message)."""
+
+    exit_status = 1

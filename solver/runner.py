@@ -27,6 +27,7 @@ from typing import Any, TextIO
 from . import __version__
 from . import artifacts as art
 from .config import build_config, config_to_dict, parse_overrides
+from .context import RunContext, package_versions
 from .errors import ArtifactError, ConfigError
 from .scenario import Scenario
 from .stages.conflicts import ConflictsConfig, ConflictSet, find_conflicts
@@ -40,7 +41,17 @@ from .stages.figures import (
     make_figures,
 )
 from .stages.paths import PathsConfig, PathSet, plan_paths
+from .stages.report import (
+    ReportConfig,
+    ReportDoc,
+    TablesConfig,
+    TableSet,
+    make_report,
+    make_tables,
+    templates_digest,
+)
 from .stages.schedule import ScheduleConfig, ScheduleResult, plan_schedule
+from .stages.sensitivity import SensitivityConfig, SensitivityResult, analyse_sensitivity
 from .stages.trajectory import TrajectoryConfig, TrajectorySet, plan_trajectories
 
 
@@ -58,14 +69,23 @@ class Stage:
     requires: tuple[str, ...]
     compute: Callable[..., Any]
     """``compute(scenario, cfg, inputs, progress) -> result``; pure."""
-    write: Callable[[Any, Path, dict[str, Any]], None]
-    """``write(result, folder, inputs)``: the artifacts of a result (inputs: upstream results)."""
+    write: Callable[[Any, Path, dict[str, Any]], str | None]
+    """``write(result, folder, inputs)``: the artifacts of a result (inputs: upstream results);
+    may return one line for the user (a part it could not make, and why)."""
     read: Callable[[Path, Scenario], Any]
     summary: Callable[[Any], str]
     volatile: tuple[str, ...] = ()
     """Outputs that are not deterministic (timings); excluded from the result hash."""
     unit: str = "drones"
     """What the progress lines count."""
+    fingerprint: Callable[[Any], str] | None = None
+    """``fingerprint(cfg)``: a digest of files outside the package that the stage reads (the
+    report's templates), part of its input hash."""
+
+
+PSEUDO_INPUTS = ("configs", "run")
+"""Inputs a stage may require besides other stages: ``configs`` (stage -> resolved settings, the
+config objects) and ``run`` (:class:`~solver.context.RunContext`)."""
 
 
 def _summary_scenario(s: Scenario) -> str:
@@ -148,6 +168,30 @@ def _summary_fidelity(r: FidelityResult) -> str:
     )
 
 
+def _summary_sensitivity(r: SensitivityResult) -> str:
+    if r.source == "off":
+        return "off (sensitivity.enabled=false)"
+    t = r.table
+    solved = t["makespan_s"].notna()
+    parts = []
+    for p in r.parameters:
+        rows = t[(t["parameter"] == p) & solved]
+        m = rows["makespan_s"]
+        span = f"{m.min():.1f}-{m.max():.1f} s" if len(rows) else "no solution"
+        parts.append(f"{p}: makespan {span}")
+    failed = int((~solved).sum())
+    note = f", {failed} without solution" if failed else ""
+    return f"{len(t)} variants ({r.source}){note}; " + "; ".join(parts)
+
+
+def _summary_tables(r: TableSet) -> str:
+    return f"{len(r.tables)} tables (csv, tex, md; {r.lang})"
+
+
+def _summary_report(r: ReportDoc) -> str:
+    return f"report.md and report.tex ({r.lang}), {len(r.figures)} figures"
+
+
 def _summary_animations(r: AnimationSet) -> str:
     return f"flight.mp4 and flight.gif, {r.frames} frames ({r.lang})"
 
@@ -223,6 +267,33 @@ STAGES: tuple[Stage, ...] = (
         unit="runs",
     ),
     Stage(
+        name="sensitivity",
+        config_type=SensitivityConfig,
+        requires=("scenario", "paths", "configs"),
+        compute=lambda scenario, cfg, inputs, progress: analyse_sensitivity(
+            scenario, inputs["paths"], inputs["configs"], cfg, progress
+        ),
+        write=art.write_sensitivity,
+        read=art.read_sensitivity,
+        summary=_summary_sensitivity,
+        volatile=("timing.csv",),
+        unit="variants",
+    ),
+    Stage(
+        name="tables",
+        config_type=TablesConfig,
+        requires=("scenario", "paths", "conflicts", "schedule", "trajectory", "fidelity", "sensitivity"),
+        compute=lambda scenario, cfg, inputs, progress: make_tables(
+            scenario, inputs["paths"], inputs["conflicts"], inputs["schedule"], inputs["trajectory"],
+            inputs["fidelity"], inputs["sensitivity"], cfg,
+            art.trajectory_stats(inputs["trajectory"], scenario),
+        ),
+        write=art.write_tables,
+        read=art.read_tables,
+        summary=_summary_tables,
+        volatile=tuple(f"{name}.{ext}" for name in ("solver", "strategies") for ext in ("csv", "tex", "md")),
+    ),
+    Stage(
         name="animations",
         config_type=AnimationsConfig,
         requires=("scenario", "trajectory"),
@@ -234,18 +305,59 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         name="figures",
         config_type=FiguresConfig,
-        requires=("scenario", "paths", "conflicts", "schedule", "trajectory", "fidelity"),
+        requires=("scenario", "paths", "conflicts", "schedule", "trajectory", "fidelity", "sensitivity"),
         compute=lambda scenario, cfg, inputs, progress: make_figures(
             scenario, inputs["paths"], inputs["conflicts"], inputs["schedule"], inputs["trajectory"],
-            inputs["fidelity"], cfg,
+            inputs["fidelity"], cfg, inputs["sensitivity"],
         ),
         write=art.write_figures,
         read=art.read_figures,
         summary=_summary_figures,
         volatile=("solve_times.pdf", "solve_times.png"),
     ),
+    Stage(
+        name="report",
+        config_type=ReportConfig,
+        requires=("scenario", "tables", "figures", "animations", "sensitivity", "run"),
+        compute=lambda scenario, cfg, inputs, progress: make_report(
+            scenario, inputs["tables"], inputs["figures"], inputs["animations"], inputs["sensitivity"],
+            inputs["run"], cfg,
+        ),
+        write=art.write_report,
+        read=art.read_report,
+        summary=_summary_report,
+        # the text quotes wall times (solver statistics); the PDF carries a build id
+        volatile=(
+            "report.md", "report.tex", "report.pdf", "report.log", "figures/solve_times.pdf",
+            "figures/solve_times.png",
+        ),
+        fingerprint=templates_digest,
+    ),
 )
 STAGE_NAMES = tuple(s.name for s in STAGES)
+STUDY_STAGES = ("sensitivity", "tables", "report")
+"""Stages that read the scenario's ``report`` and ``sensitivity`` blocks (only their input hash
+covers those blocks, so editing them re-plans nothing)."""
+LANG_SECTIONS = ("tables", "figures", "animations", "report")
+"""Stages with a ``lang`` setting; one language choice sets them all."""
+
+
+def lang_overrides(scenario: Scenario, overrides: list[str]) -> list[str]:
+    """``overrides`` with the report language carried to every stage that has a ``lang``.
+
+    The language is the last of: the scenario's ``report.lang``, then any ``<stage>.lang=``
+    override given for ``report`` (``--lang`` gives all of them). A stage's own ``lang``
+    override still wins for that stage.
+    """
+    lang = scenario.report_lang
+    for item in overrides:
+        if item.split("=", 1)[0].strip() == "report.lang":
+            lang = item.split("=", 1)[1].strip()
+    if lang not in ("en", "zh"):  # unset, or a bad value that the report's own setting refuses
+        return overrides
+    explicit = {item.split("=", 1)[0].strip() for item in overrides}
+    carried = [f"{s}.lang={lang}" for s in LANG_SECTIONS if f"{s}.lang" not in explicit]
+    return carried + overrides
 _BY_NAME = {s.name: s for s in STAGES}
 
 
@@ -315,13 +427,41 @@ class Runner:
         overrides: list[str] | None = None,
         scenario_file: Path | None = None,
         log: TextIO | None = sys.stderr,
+        command: str | None = None,
     ) -> None:
         self.scenario = scenario
         self.out_dir = Path(out_dir)
-        self.overrides = list(overrides or [])
+        self.overrides = lang_overrides(scenario, list(overrides or []))
         self.configs, self.parsed_overrides = stage_configs(self.overrides)
         self.scenario_file = scenario_file
         self.log = log
+        if command is None:
+            parts = ["python -m solver run", str(scenario_file or "SCENARIO.yaml")]
+            parts += [f"--set {o}" for o in overrides or []]
+            command = " ".join(parts)
+        given = scenario_file is not None and Path(scenario_file).is_file()
+        file_sha = art.sha256_file(Path(scenario_file)) if given else None
+        self.context = RunContext(
+            command=command,
+            scenario_file=str(scenario_file) if scenario_file is not None else None,
+            scenario_sha256=file_sha,
+            scenario_digest=scenario.digest(),
+            configs={name: config_to_dict(cfg) for name, cfg in self.configs.items()},
+            versions=package_versions(),
+            out_dir=self.out_dir,
+        )
+        hashed_configs = {
+            s.name: {
+                k: v
+                for k, v in config_to_dict(self.configs[s.name]).items()
+                if k not in getattr(s.config_type, "unhashed", ())
+            }
+            for s in STAGES
+        }
+        self.pseudo: dict[str, tuple[Any, str]] = {
+            "configs": (dict(self.configs), _digest(hashed_configs)),
+            "run": (self.context, _digest(self.context.hashable())),
+        }
 
     # -- public --------------------------------------------------------------------------------
 
@@ -347,8 +487,8 @@ class Runner:
             self._execute(stage, inputs, report)
             return report
         last = STAGE_NAMES.index(until) if until else len(STAGES) - 1
-        results: dict[str, Any] = {}
-        hashes: dict[str, str] = {}
+        results: dict[str, Any] = {k: v for k, (v, _) in self.pseudo.items()}
+        hashes: dict[str, str] = {k: h for k, (_, h) in self.pseudo.items()}
         for stage in STAGES[: last + 1]:
             inputs = {req: results[req] for req in stage.requires}
             upstream = {req: hashes[req] for req in stage.requires}
@@ -362,6 +502,12 @@ class Runner:
                 results[stage.name], hashes[stage.name] = self._execute(stage, inputs, report, upstream)
             report.results[stage.name] = results[stage.name]
         return report
+
+    def _hash_upstream(self, name: str) -> str:
+        if name in self.pseudo:
+            return self.pseudo[name][1]
+        m = self._read_manifest(name)
+        return m["result_hash"] if m else ""
 
     # -- internals -----------------------------------------------------------------------------
 
@@ -377,6 +523,8 @@ class Runner:
                     for k, v in config_to_dict(self.configs[stage.name]).items()
                     if k not in getattr(stage.config_type, "unhashed", ())
                 },
+                "study": self.scenario.study_dict() if stage.name in STUDY_STAGES else None,
+                "files": stage.fingerprint(self.configs[stage.name]) if stage.fingerprint else None,
                 "upstream": upstream,
             }
         )
@@ -408,6 +556,8 @@ class Runner:
         return manifest
 
     def _load_upstream(self, name: str) -> Any:
+        if name in self.pseudo:
+            return self.pseudo[name][0]
         stage = _BY_NAME[name]
         manifest = self._read_manifest(name)
         folder = self.out_dir / name
@@ -436,20 +586,18 @@ class Runner:
         upstream: dict[str, str] | None = None,
     ) -> tuple[Any, str]:
         if upstream is None:
-            upstream = {}
-            for req in stage.requires:
-                m = self._read_manifest(req)
-                upstream[req] = m["result_hash"] if m else ""
+            upstream = {req: self._hash_upstream(req) for req in stage.requires}
         cfg = self.configs[stage.name]
         t0 = time.perf_counter()
         progress = self._progress(stage.name, stage.unit)
         result = stage.compute(self.scenario, cfg, inputs, progress)
         final = self.out_dir / stage.name
         with art.AtomicDir(final) as tmp:
-            stage.write(result, tmp, inputs)
+            note = stage.write(result, tmp, inputs)
             wall = time.perf_counter() - t0  # what the stage took, its files included
             art.write_json(config_to_dict(cfg), tmp / "config.json")
-            outputs = {f.name: art.sha256_file(f) for f in sorted(tmp.iterdir())}
+            files = sorted(f for f in tmp.rglob("*") if f.is_file())
+            outputs = {f.relative_to(tmp).as_posix(): art.sha256_file(f) for f in files}
             # The result hash covers what the stage computed, not how it was asked to.
             skip = set(stage.volatile) | {"config.json"}
             deterministic = {k: v for k, v in outputs.items() if k not in skip}
@@ -475,6 +623,8 @@ class Runner:
             art.write_json(manifest, tmp / "manifest.json")
         report.ran.append(stage.name)
         self._say(f"{stage.name:<10} {wall:7.2f} s  {stage.summary(result)}")
+        if note:
+            self._say(f"{'':<10} note: {note}")
         return result, manifest["result_hash"]
 
     def _progress(self, name: str, unit: str = "drones") -> Callable[[int, int], None] | None:

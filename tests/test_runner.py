@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -10,7 +11,7 @@ import pytest
 from solver import artifacts
 from solver.errors import ArtifactError, ConfigError
 from solver.runner import STAGE_NAMES, Runner
-from solver.scenario import load_scenario
+from solver.scenario import load_scenario, parse_scenario
 from tests.conftest import DATA
 
 
@@ -156,3 +157,26 @@ def test_trajectory_round_trips_through_its_artifacts(sanity, tmp_path):
     for a, b in zip(first.schedule.timetable.t, again.schedule.timetable.t):
         assert np.allclose(a, b, rtol=1e-15, atol=1e-12)
     assert again.verification.violations == first.verification.violations
+
+
+def test_one_language_choice_reaches_every_stage_with_a_language(tiny):
+    tiny["report"] = {"lang": "zh"}
+    sc = parse_scenario(tiny)
+    runner = Runner(sc, Path("unused"), log=None)
+    assert {runner.configs[s].lang for s in ("tables", "figures", "animations", "report")} == {"zh"}
+    # --set report.lang wins over the scenario, and a stage's own setting wins for that stage
+    runner = Runner(sc, Path("unused"), overrides=["report.lang=en", "figures.lang=zh"], log=None)
+    assert runner.configs["report"].lang == "en" and runner.configs["tables"].lang == "en"
+    assert runner.configs["figures"].lang == "zh"
+    with pytest.raises(ConfigError, match=r"report.lang must be one of en, zh, got 'fr'"):
+        Runner(sc, Path("unused"), overrides=["report.lang=fr"], log=None)
+
+
+def test_editing_the_study_blocks_replans_nothing(sanity, tmp_path):
+    Runner(sanity, tmp_path, overrides=["fidelity.runs=1"], log=None).run(until="tables")
+    data = sanity.problem_document()
+    data["sensitivity"] = {"safety.separation": [8, 10]}
+    changed = parse_scenario(data)
+    report = Runner(changed, tmp_path, overrides=["fidelity.runs=1"], log=None).run(until="tables")
+    assert report.ran == ["sensitivity", "tables"]
+    assert list(report.results["sensitivity"].table["value"]) == ["8", "10"]

@@ -19,6 +19,7 @@ from ..conflicts import ConflictSet
 from ..fidelity import FidelityResult
 from ..paths import PathSet
 from ..schedule import ScheduleResult
+from ..sensitivity import SensitivityResult
 from ..trajectory import TrajectorySet
 from . import closed_loop, plots
 from .animation import Animation, build_animation
@@ -117,6 +118,7 @@ CAPTIONS_EN = {
     "spread": "Flown paths of every Monte Carlo run around the reference, zoomed where a run came "
     "closest to an obstacle.",
     "coordination": "Coordination diagram of a pair: conflict boxes and the joint progress of the schedule.",
+    "sensitivity": "Sensitivity: makespan of the schedule and its lower bound as one parameter moves.",
 }
 CAPTIONS_ZH = {
     "top_view": "俯视图：障碍物及其安全距离区、栅格路径、简化路径、轨迹与冲突点。",
@@ -131,6 +133,7 @@ CAPTIONS_ZH = {
     "solve_times": "MPC 求解时间分布与 50 毫秒预算。",
     "spread": "全部蒙特卡洛运行的实际飞行路径与参考轨迹，并放大最接近障碍物之处。",
     "coordination": "一对无人机的协调图：冲突区域与调度下的联合进度。",
+    "sensitivity": "灵敏度：单个参数变化时调度的完工时间及其下界。",
 }
 
 
@@ -142,6 +145,7 @@ def make_figures(
     traj: TrajectorySet,
     fid: FidelityResult,
     cfg: FiguresConfig,
+    sens: SensitivityResult | None = None,
 ) -> FigureSet:
     """Every figure of the plan and of the closed loop, as matplotlib figures.
 
@@ -175,6 +179,7 @@ def make_figures(
             ("tracking_error", lambda: closed_loop.tracking_error(scenario, fid, labels)),
             ("solve_times", lambda: closed_loop.solve_times(fid, labels)),
             ("spread", lambda: closed_loop.spread(scenario, fid, labels)),
+            ("sensitivity", lambda: plots.sensitivity(sens, labels) if sens is not None else None),
         ]
         for name, make in items:
             fig = make()

@@ -19,6 +19,7 @@ from ...scenario import Scenario
 from ..conflicts import ConflictSet
 from ..paths import PathSet
 from ..schedule import ScheduleResult
+from ..sensitivity import SensitivityResult
 from ..trajectory import TrajectorySet
 from .style import CLEARANCE, DOUBLE, LIMIT, OBSTACLE, SINGLE, Labels, color
 
@@ -455,4 +456,35 @@ def strategies(sched: ScheduleResult, labels: Labels) -> Figure | None:
         ax.set_xlabel(labels("strategy"))
         ax.grid(axis="x", visible=False)
     fig.suptitle(labels("Strategy comparison") + " (" + labels("separation violations") + ")", fontsize=9)
+    return fig
+
+
+def sensitivity(result: SensitivityResult, labels: Labels) -> Figure | None:
+    """Makespan and its lower bound against each sensitivity parameter, one panel each; a
+    variant without a solution is a cross on the axis."""
+    params = list(result.parameters)
+    if not params or result.table.empty:
+        return None
+    n = len(params)
+    cols = min(n, 3)
+    rows = math.ceil(n / cols)
+    fig = _fig(DOUBLE if n > 1 else SINGLE, 0.42 * DOUBLE * rows if n > 1 else 0.75 * SINGLE)
+    axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
+    for ax, param in zip(axes, params):
+        part = result.table[result.table["parameter"] == param]
+        x = np.arange(len(part))
+        ok = part["makespan_s"].notna().to_numpy()
+        ax.plot(x[ok], part["makespan_s"].to_numpy()[ok], "o-", color=color(0), label=labels("makespan"))
+        ax.plot(x[ok], part["bound_s"].to_numpy()[ok], "s--", color=color(1), ms=3,
+                label=labels("lower bound"))
+        if (~ok).any():
+            ymin = np.nanmin(part["bound_s"].to_numpy()) if ok.any() else 0.0
+            ax.plot(x[~ok], np.full((~ok).sum(), ymin), "x", color=LIMIT, label=labels("no solution"))
+        ax.set_xticks(x, [str(v) for v in part["value"]])
+        ax.set_xlabel(param)
+        ax.set_ylabel(labels("makespan [s]"))
+        ax.legend(fontsize=6)
+    for ax in axes[n:]:
+        ax.set_visible(False)
+    fig.suptitle(labels("Sensitivity of the schedule"), fontsize=9)
     return fig

@@ -119,6 +119,10 @@ ZH = {
     "Strategy comparison": "策略比较",
     "t = {t:.1f} s": "t = {t:.1f} 秒",
     "zoom": "放大",
+    "makespan": "完工时间",
+    "lower bound": "下界",
+    "no solution": "无解",
+    "Sensitivity of the schedule": "调度的灵敏度",
 }
 
 

@@ -1,0 +1,382 @@
+"""Stage ``report``: the contest paper, rendered from Jinja2 templates into Markdown and LaTeX.
+
+The templates (``report_templates/`` at the top of the repository, or a user's copy given by
+``report.templates``) are ``<lang>/report.md.j2`` and ``<lang>/report.tex.j2``. Both include
+the shared body ``<lang>/body.j2``, which is written once against the format macros of
+``partials/md.j2`` or ``partials/tex.j2`` (sections, equations, figures, tables, lists), so the
+two formats say the same thing.
+
+The context of a template (see :func:`report_context`): ``tables`` (name -> :class:`Table`),
+``facts`` (key -> formatted number, each equal to a cell of a table: no number is typed into a
+template), ``figures`` (name -> caption, only those drawn), ``settings`` (stage -> resolved
+settings), ``scenario``, ``sensitivity`` (per parameter: the range of the makespan, from the
+table's cells), ``run`` (command, file hash, versions, the resolved configuration as YAML),
+``lang``, ``title``, and the helpers ``esc`` (escape text for the format) and ``render_table``.
+
+Rendering is a pure function of the results; the runner writes the files, copies the figures
+and builds ``report.pdf`` with latexmk (see :func:`build_pdf`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import re
+import shutil
+import subprocess
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+import jinja2
+import yaml
+
+from ...context import RunContext
+from ...errors import ConfigError, ReportError
+from ...scenario import Scenario
+from ..figures import AnimationSet, FigureSet
+from ..sensitivity import SensitivityResult
+from .tables import Table, TablesConfig, TableSet, make_tables, to_csv, to_latex, to_markdown
+
+BUNDLED_TEMPLATES = Path(__file__).resolve().parents[3] / "report_templates"
+"""The default templates (a folder of the repository, beside ``solver/``)."""
+
+TEMPLATE_NAMES = ("report.md.j2", "report.tex.j2")
+TEX_PACKAGES = "texlive-xetex texlive-latex-recommended texlive-latex-extra texlive-lang-chinese latexmk"
+TEX_HINT = (
+    "report.pdf not built: latexmk and xelatex were not found; install TeX to get it, on Debian "
+    f"or Ubuntu: sudo apt-get install {TEX_PACKAGES} fonts-noto-cjk (report.tex and report.md are written)"
+)
+
+
+@dataclass(frozen=True)
+class ReportConfig:
+    """Settings of the ``report`` stage."""
+
+    lang: Literal["en", "zh"] = "en"
+    """Language of the report (``--lang``, ``report.lang`` in the scenario)."""
+    templates: str = ""
+    """Folder with the user's templates (``--templates DIR``); files missing there come from the
+    bundled set. "" uses the bundled templates."""
+    pdf: Literal["auto", "on", "off"] = "auto"
+    """``auto``: build report.pdf when latexmk and xelatex are found; ``on``: fail without them;
+    ``off``: write only the Markdown and LaTeX."""
+    max_table_rows: int = 40
+    """Longer tables are cut in the report (the full ones are in ``tables/``)."""
+
+    def __post_init__(self) -> None:
+        if self.max_table_rows < 1:
+            raise ConfigError(f"report.max_table_rows must be at least 1, got {self.max_table_rows}")
+        if self.templates:
+            folder = Path(self.templates)
+            if not folder.is_dir():
+                raise ConfigError(f"report.templates {self.templates!r}: no such folder")
+
+
+@dataclass(frozen=True)
+class ReportDoc:
+    """Output of the ``report`` stage."""
+
+    markdown: str
+    """``report.md``."""
+    latex: str
+    """``report.tex``."""
+    lang: str
+    figures: tuple[str, ...]
+    """Figure names the report shows (their PNG and PDF are copied into ``report/figures/``)."""
+    animation: bool
+    """Whether the Markdown shows ``figures/flight.gif``."""
+    pdf: str
+    """The ``report.pdf`` setting."""
+
+
+def template_folders(cfg: ReportConfig) -> list[Path]:
+    """The user's folder (if any) first, then the bundled one."""
+    folders = [Path(cfg.templates)] if cfg.templates else []
+    return folders + [BUNDLED_TEMPLATES]
+
+
+def templates_digest(cfg: ReportConfig) -> str:
+    """SHA-256 over the template files in use (their names and bytes)."""
+    h = hashlib.sha256()
+    for folder in template_folders(cfg):
+        for path in sorted(folder.rglob("*.j2")):
+            h.update(str(path.relative_to(folder)).encode())
+            h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def export_templates(folder: Path) -> list[Path]:
+    """Copy the bundled templates into ``folder`` (a new or empty folder) to start a custom set.
+
+    Raises
+    ------
+    ConfigError
+        When ``folder`` exists and is not empty (nothing is overwritten).
+    """
+    folder = Path(folder)
+    if folder.exists() and (not folder.is_dir() or any(folder.iterdir())):
+        raise ConfigError(f"templates export {folder}: the folder exists and is not empty; give a new one")
+    written = []
+    for path in sorted(BUNDLED_TEMPLATES.rglob("*.j2")):
+        dest = folder / path.relative_to(BUNDLED_TEMPLATES)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(path, dest)
+        written.append(dest)
+    return written
+
+
+# ----------------------------------------------------------------------------------------------
+# Escaping and format helpers
+# ----------------------------------------------------------------------------------------------
+
+_TEX_SPECIAL = {
+    "\\": r"\textbackslash{}",
+    "&": r"\&",
+    "%": r"\%",
+    "$": r"\$",
+    "#": r"\#",
+    "_": r"\_",
+    "{": r"\{",
+    "}": r"\}",
+    "~": r"\textasciitilde{}",
+    "^": r"\textasciicircum{}",
+}
+
+
+def latex_escape(text: Any) -> str:
+    """Text safe inside LaTeX: the ten special characters replaced."""
+    return "".join(_TEX_SPECIAL.get(ch, ch) for ch in str(text))
+
+
+def markdown_escape(text: Any) -> str:
+    """Text safe in Markdown prose: ``*``, ``_`` and backticks escaped."""
+    return re.sub(r"([*_`])", r"\\\1", str(text))
+
+
+class _Numbers:
+    """Figure and table numbers, assigned on first mention (a reference or the float itself)."""
+
+    def __init__(self) -> None:
+        self.seen: dict[str, int] = {}
+
+    def __call__(self, key: str) -> int:
+        kind = key.split(":", 1)[0]
+        if key not in self.seen:
+            self.seen[key] = 1 + sum(1 for k in self.seen if k.split(":", 1)[0] == kind)
+        return self.seen[key]
+
+
+def _environment(cfg: ReportConfig) -> jinja2.Environment:
+    return jinja2.Environment(
+        loader=jinja2.FileSystemLoader([str(f) for f in template_folders(cfg)]),
+        undefined=jinja2.StrictUndefined,
+        trim_blocks=True,
+        lstrip_blocks=True,
+        keep_trailing_newline=True,
+        autoescape=False,
+        # LaTeX writes {#1}; keep Jinja's comments out of its way
+        comment_start_string="((#",
+        comment_end_string="#))",
+    )
+
+
+# ----------------------------------------------------------------------------------------------
+# The context
+# ----------------------------------------------------------------------------------------------
+
+
+def _sensitivity_facts(tables: TableSet, sens: SensitivityResult) -> list[dict[str, Any]]:
+    """Per parameter, the cells of the sensitivity table that the text quotes."""
+    if not sens.parameters:
+        return []
+    t = tables["sensitivity"]
+    out = []
+    for param in sens.parameters:
+        rows = [r for r in t.rows if r[0] == param]
+        solved = [r for r in rows if r[3] != "-"]
+        failed = [r[1] for r in rows if r[3] == "-"]
+        item: dict[str, Any] = {"parameter": param, "values": [r[1] for r in rows], "failed": failed}
+        if solved:
+            lo = min(solved, key=lambda r: float(r[3]))
+            hi = max(solved, key=lambda r: float(r[3]))
+            delays = [r[5] for r in solved if r[5] != "-"]
+            item.update(
+                min_value=lo[1],
+                min_makespan=lo[3],
+                max_value=hi[1],
+                max_makespan=hi[3],
+                min_delay=min(delays, key=float, default="-"),
+                max_delay=max(delays, key=float, default="-"),
+                flat=lo[3] == hi[3],
+            )
+        out.append(item)
+    return out
+
+
+def report_context(
+    scenario: Scenario,
+    tables: TableSet,
+    figures: FigureSet,
+    animations: AnimationSet | None,
+    sens: SensitivityResult,
+    run: RunContext,
+    cfg: ReportConfig,
+) -> dict[str, Any]:
+    """The variables every template sees (see the module docstring)."""
+    configs = run.configs
+    return {
+        "lang": cfg.lang,
+        "title": scenario.report_title,
+        "scenario": {
+            "name": scenario.name,
+            "description": scenario.description,
+            "dimension": scenario.dimension,
+            "drones": len(scenario.drones),
+            "obstacles": len(scenario.obstacles),
+        },
+        "tables": {t.name: t for t in tables.tables},
+        "facts": tables.facts,
+        "figures": dict(figures.captions),
+        "animation": animations is not None,
+        "settings": configs,
+        "sensitivity": {
+            "source": sens.source,
+            "parameters": _sensitivity_facts(tables, sens),
+        },
+        "run": {
+            "command": run.command,
+            "scenario_file": run.scenario_file or "-",
+            "scenario_sha256": run.scenario_sha256 or "-",
+            "scenario_digest": run.scenario_digest,
+            "versions": run.versions,
+            "config_yaml": yaml.safe_dump(configs, sort_keys=False, allow_unicode=True, width=90),
+        },
+        "max_table_rows": cfg.max_table_rows,
+    }
+
+
+def _render(env: jinja2.Environment, name: str, context: dict[str, Any], fmt: str, cfg: ReportConfig) -> str:
+    numbers = _Numbers()
+    helpers = {
+        "esc": latex_escape if fmt == "tex" else markdown_escape,
+        "number": numbers,
+        "render_table": (to_latex if fmt == "tex" else to_markdown),
+    }
+    try:
+        template = env.get_template(f"{context['lang']}/{name}")
+        text = template.render(**context, **helpers)
+    except jinja2.TemplateNotFound as exc:
+        searched = ", ".join(str(f) for f in template_folders(cfg))
+        raise ConfigError(f"report template {exc.name} not found in {searched}") from None
+    except jinja2.TemplateSyntaxError as exc:
+        where = exc.filename or exc.name
+        raise ConfigError(f"report template {where}, line {exc.lineno}: {exc.message}") from None
+    except jinja2.UndefinedError as exc:
+        raise ConfigError(f"report template {context['lang']}/{name}: {exc.message}") from None
+    return re.sub(r"\n{3,}", "\n\n", text)
+
+
+def make_report(
+    scenario: Scenario,
+    tables: TableSet,
+    figures: FigureSet,
+    animations: AnimationSet | None,
+    sens: SensitivityResult,
+    run: RunContext,
+    cfg: ReportConfig,
+) -> ReportDoc:
+    """Render ``report.md`` and ``report.tex``.
+
+    Raises
+    ------
+    ConfigError
+        For a template that is missing, does not parse, or uses a variable the context lacks
+        (named with the file and line).
+    """
+    env = _environment(cfg)
+    context = report_context(scenario, tables, figures, animations, sens, run, cfg)
+    markdown = _render(env, "report.md.j2", context, "md", cfg)
+    latex = _render(env, "report.tex.j2", context, "tex", cfg)
+    return ReportDoc(markdown, latex, cfg.lang, tuple(figures.names), animations is not None, cfg.pdf)
+
+
+# ----------------------------------------------------------------------------------------------
+# PDF
+# ----------------------------------------------------------------------------------------------
+
+
+def tex_available() -> bool:
+    """True when latexmk and xelatex are on the PATH."""
+    return shutil.which("latexmk") is not None and shutil.which("xelatex") is not None
+
+
+def build_pdf(folder: Path, name: str = "report") -> Path:
+    """Compile ``folder/<name>.tex`` with latexmk (XeLaTeX) into ``folder/<name>.pdf``.
+
+    The auxiliary files go to a temporary subfolder that is removed afterwards. The PDF's dates
+    are fixed (``SOURCE_DATE_EPOCH``), so a rebuild differs at most in its document id.
+
+    Raises
+    ------
+    ReportError
+        With the first LaTeX error (file, line, message) when the document does not compile,
+        or the labels of undefined references (which would print as ``??``); the log is left
+        as ``folder/<name>.log``.
+    """
+    build = folder / "_build"
+    build.mkdir(exist_ok=True)
+    env = dict(os.environ, SOURCE_DATE_EPOCH="0", FORCE_SOURCE_DATE="1")
+    cmd = [
+        "latexmk",
+        "-xelatex",
+        "-interaction=nonstopmode",
+        "-halt-on-error",
+        "-file-line-error",
+        f"-outdir={build.name}",
+        f"{name}.tex",
+    ]
+    try:
+        proc = subprocess.run(cmd, cwd=folder, env=env, capture_output=True, text=True, timeout=600)
+    except subprocess.TimeoutExpired:
+        shutil.rmtree(build, ignore_errors=True)
+        raise ReportError(f"{folder / (name + '.tex')}: LaTeX did not finish within 10 minutes") from None
+    log = build / f"{name}.log"
+    pdf = build / f"{name}.pdf"
+    if proc.returncode != 0 or not pdf.is_file():
+        text = log.read_text(errors="replace") if log.is_file() else proc.stdout + proc.stderr
+        (folder / f"{name}.log").write_text(text)
+        shutil.rmtree(build, ignore_errors=True)
+        first = next(
+            (ln for ln in text.splitlines() if re.match(r"^(\./)?[^:]+:\d+: ", ln) or ln.startswith("! ")),
+            "see the log",
+        )
+        raise ReportError(f"{name}.tex does not compile: {first.strip()}")
+    text = log.read_text(errors="replace") if log.is_file() else ""
+    undefined = sorted(set(re.findall(r"Reference `([^']+)' on page \d+ undefined", text)))
+    if undefined or "There were undefined references" in text:
+        (folder / f"{name}.log").write_text(text)
+        shutil.rmtree(build, ignore_errors=True)
+        raise ReportError(f"{name}.tex has undefined references ({', '.join(undefined) or 'see the log'})")
+    os.replace(pdf, folder / f"{name}.pdf")
+    shutil.rmtree(build, ignore_errors=True)
+    return folder / f"{name}.pdf"
+
+
+__all__ = [
+    "ReportConfig",
+    "ReportDoc",
+    "Table",
+    "TableSet",
+    "TablesConfig",
+    "build_pdf",
+    "export_templates",
+    "latex_escape",
+    "make_report",
+    "make_tables",
+    "tex_available",
+    "templates_digest",
+    "to_csv",
+    "to_latex",
+    "to_markdown",
+]

@@ -1,0 +1,121 @@
+"""The report stage: both languages, links, numbers from the tables, PDF, user templates."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from solver.cli import main
+from solver.errors import ConfigError
+from solver.runner import Runner
+from solver.scenario import load_scenario
+from solver.stages.report import BUNDLED_TEMPLATES, export_templates, tex_available
+from tests.conftest import DATA
+
+FAST = ["fidelity.runs=2", "fidelity.workers=1", "animations.max_frames=20", "figures.dpi=60"]
+needs_tex = pytest.mark.skipif(not tex_available(), reason="latexmk and xelatex are not installed")
+
+
+@pytest.fixture(scope="module", params=["en", "zh"])
+def sanity_report(request, tmp_path_factory):
+    out = tmp_path_factory.mktemp(f"report_{request.param}")
+    sc = load_scenario(DATA / "sanity.yaml")
+    overrides = FAST + [f"report.lang={request.param}"]
+    run = Runner(sc, out, overrides=overrides, scenario_file=DATA / "sanity.yaml", log=None).run()
+    return request.param, out, run
+
+
+def _cells(folder: Path) -> set[str]:
+    """Every number that occurs in a result table's CSV."""
+    found: set[str] = set()
+    for csv in folder.glob("*.csv"):
+        frame = pd.read_csv(csv, dtype=str, keep_default_na=False)
+        for cell in frame.to_numpy().ravel():
+            found |= set(re.findall(r"\d+(?:\.\d+)?", cell.replace(",", "")))
+    return found
+
+
+def test_both_formats_are_written_without_leftover_template_syntax(sanity_report):
+    lang, out, run = sanity_report
+    md = (out / "report" / "report.md").read_text(encoding="utf-8")
+    tex = (out / "report" / "report.tex").read_text(encoding="utf-8")
+    for text in (md, tex):
+        assert "{{" not in text and "{%" not in text and "((#" not in text
+        assert "??" not in text
+    heading = "摘要" if lang == "zh" else "Abstract"
+    assert f"## {heading}" in md
+    assert "\\begin{abstract}" in tex
+    if lang == "zh":
+        assert "ctexart" in tex
+    assert run.results["tables"].lang == lang and run.results["figures"].lang in (lang, "en")
+
+
+def test_every_image_the_markdown_links_exists(sanity_report):
+    _, out, _ = sanity_report
+    md = (out / "report" / "report.md").read_text(encoding="utf-8")
+    links = re.findall(r"!\[[^\]]*\]\(([^)]+)\)", md)
+    assert len(links) >= 10
+    for link in links:
+        assert not link.startswith("/") and (out / "report" / link).is_file(), link
+    tex = (out / "report" / "report.tex").read_text(encoding="utf-8")
+    for path in re.findall(r"\\includegraphics(?:\[[^\]]*\])?\{([^}]+)\}", tex):
+        assert list((out / "report").glob(path + ".*")), path  # graphicx picks the PDF
+
+
+def test_the_numbers_in_the_abstract_are_the_tables(sanity_report):
+    lang, out, _ = sanity_report
+    md = (out / "report" / "report.md").read_text(encoding="utf-8")
+    heading = "摘要" if lang == "zh" else "Abstract"
+    abstract = md.split(f"## {heading}", 1)[1].split("**", 1)[0]
+    numbers = re.findall(r"(?<![A-Za-z_])\d+(?:\.\d+)?", abstract.replace("×", " "))
+    assert len(numbers) >= 10
+    cells = _cells(out / "tables")
+    assert not [n for n in numbers if n not in cells]
+
+
+@needs_tex
+def test_the_pdf_is_built_and_has_no_dangling_reference(sanity_report):
+    _, out, _ = sanity_report
+    pdf = out / "report" / "report.pdf"
+    assert pdf.is_file() and pdf.read_bytes().startswith(b"%PDF")
+    assert pdf.stat().st_size > 100_000  # the figures are in it
+    assert not (out / "report" / "report.log").exists()  # left only when the build failed
+
+
+def test_a_users_templates_are_used_and_a_broken_one_is_named(tmp_path, sanity_report):
+    lang, out, _ = sanity_report
+    if lang != "en":
+        pytest.skip("one language is enough")
+    mine = tmp_path / "mine"
+    written = export_templates(mine)
+    assert {p.relative_to(mine).as_posix() for p in written} >= {
+        "en/report.md.j2", "en/report.tex.j2", "en/body.j2", "zh/report.md.j2", "zh/body.j2",
+        "partials/md.j2", "partials/tex.j2",
+    }
+    with pytest.raises(ConfigError, match="not empty"):
+        export_templates(mine)
+    body = mine / "en" / "body.j2"
+    body.write_text(body.read_text().replace('"Problem restatement"', '"What we were asked"'))
+    sc = load_scenario(DATA / "sanity.yaml")
+    overrides = FAST + [f"report.templates={mine}", "report.pdf=off"]
+    report = Runner(sc, out, overrides=overrides, log=None).run()
+    assert report.ran == ["report"]  # nothing upstream re-runs for a template change
+    assert "## What we were asked" in (out / "report" / "report.md").read_text()
+    body.write_text(body.read_text() + "\n{{ facts.no_such_number }}\n")
+    with pytest.raises(ConfigError, match=r"report template en/report.md.j2: .*no_such_number"):
+        Runner(sc, out, overrides=overrides, log=None).run()
+    body.write_text("{% if %}\n")
+    with pytest.raises(ConfigError, match=r"en/body.j2, line 1"):
+        Runner(sc, out, overrides=overrides, log=None).run()
+    assert "What we were asked" in (out / "report" / "report.md").read_text()  # the last good one stays
+
+
+def test_template_export_command(tmp_path, capsys):
+    assert main(["templates", "export", str(tmp_path / "t")]) == 0
+    assert (tmp_path / "t" / "en" / "report.tex.j2").read_bytes() == (BUNDLED_TEMPLATES / "en" / "report.tex.j2").read_bytes()
+    assert main(["templates", "export", str(tmp_path / "t")]) == 2
+    assert "not empty" in capsys.readouterr().err
+    assert main(["run", str(DATA / "sanity.yaml"), "--templates", str(tmp_path / "nope")]) == 2
