@@ -877,7 +877,7 @@ def write_tables(result: TableSet, folder: Path, inputs: dict | None = None) -> 
         (folder / f"{t.name}.md").write_text(to_markdown(t), encoding="utf-8")
         index.append({"name": t.name, "title": t.title, "align": t.align, "volatile": t.volatile,
                       "keys": list(t.keys)})
-    write_json({"lang": result.lang, "tables": index}, folder / "index.json")
+    write_json({"lang": result.lang, "codes": result.codes, "tables": index}, folder / "index.json")
 
 
 def read_tables(folder: Path, scenario: Scenario) -> TableSet:
@@ -897,7 +897,7 @@ def read_tables(folder: Path, scenario: Scenario) -> TableSet:
                     keys=tuple(item["keys"]),
                 )
             )
-        return TableSet(tuple(tables), str(data["lang"]))
+        return TableSet(tuple(tables), str(data["lang"]), dict(data["codes"]))
     except (OSError, ValueError, KeyError) as exc:
         raise ArtifactError(f"{folder}: unreadable tables artifact ({exc})") from None
 

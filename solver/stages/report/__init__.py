@@ -8,10 +8,12 @@ two formats say the same thing.
 
 The context of a template (see :func:`report_context`): ``tables`` (name -> :class:`Table`),
 ``facts`` (key -> formatted number, each equal to a cell of a table: no number is typed into a
-template), ``figures`` (name -> caption, only those drawn), ``settings`` (stage -> resolved
-settings), ``scenario``, ``sensitivity`` (per parameter: the range of the makespan, from the
-table's cells), ``run`` (command, file hash, versions, the resolved configuration as YAML),
-``lang``, ``title``, and the helpers ``esc`` (escape text for the format) and ``render_table``.
+template), ``codes`` (untranslated words to branch on, such as ``codes.schedule_status``),
+``figures`` (name -> caption, only those drawn), ``settings`` (stage -> resolved settings),
+``scenario``, ``sensitivity`` (per parameter: the range of the makespan, from the table's
+cells), ``run`` (command, file hash, versions, the resolved configuration as YAML), ``lang``,
+``title``, and the helpers ``esc`` (escape text for the format), ``number`` and
+``render_table``.
 
 Rendering is a pure function of the results; the runner writes the files, copies the figures
 and builds ``report.pdf`` with latexmk (see :func:`build_pdf`).
@@ -237,6 +239,7 @@ def report_context(
         },
         "tables": {t.name: t for t in tables.tables},
         "facts": tables.facts,
+        "codes": tables.codes,
         "figures": dict(figures.captions),
         "animation": animations is not None,
         "settings": configs,
@@ -250,7 +253,9 @@ def report_context(
             "scenario_sha256": run.scenario_sha256 or "-",
             "scenario_digest": run.scenario_digest,
             "versions": run.versions,
-            "config_yaml": yaml.safe_dump(configs, sort_keys=False, allow_unicode=True, width=90),
+            "config_yaml": yaml.safe_dump(
+                {k: v for k, v in configs.items() if v}, sort_keys=False, allow_unicode=True, width=90
+            ),
         },
         "max_table_rows": cfg.max_table_rows,
     }

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
@@ -77,6 +77,9 @@ class TableSet:
 
     tables: tuple[Table, ...]
     lang: str
+    codes: dict[str, str] = field(default_factory=dict)
+    """Untranslated words the templates branch on: ``schedule_status`` (``optimal``,
+    ``time_limit``, ...), ``strategy``, ``objective``."""
 
     def __getitem__(self, name: str) -> Table:
         for t in self.tables:
@@ -306,7 +309,12 @@ def make_tables(
         _solver_table(schedule, trajectory, fidelity, w),
     ]
     tables.insert(0, _results_table(scenario, paths, conflicts, schedule, trajectory, fidelity, w))
-    return TableSet(tuple(tables), cfg.lang)
+    codes = {
+        "schedule_status": schedule.stats.status,
+        "strategy": schedule.stats.strategy,
+        "objective": scenario.objective,
+    }
+    return TableSet(tuple(tables), cfg.lang, codes)
 
 
 def _scenario_table(s: Scenario, w: _Words) -> Table:
