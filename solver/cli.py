@@ -177,6 +177,12 @@ def _validate(args: argparse.Namespace) -> int:
         )
     if len(s.drones) > len(shown):
         lines.append(f"    ... and {len(s.drones) - len(shown)} more")
+    if s.report_lang or s.report_title:
+        title = f", title {s.report_title!r}" if s.report_title else ""
+        lines.append(f"  report     lang {s.report_lang or 'en'}{title}")
+    if s.sensitivity:
+        for path, values in s.sensitivity:
+            lines.append(f"  sensitivity {path}: {', '.join(str(v) for v in values)}")
     print("\n".join(lines))
     return 0
 
