@@ -107,6 +107,9 @@ def parse_overrides(items: list[str], sections: dict[str, type]) -> dict[str, di
         if isinstance(value, (dict, list)):
             raise ConfigError(f"--set {item!r}: the value must be a single number, word or boolean")
         fields = config_fields(sections[section])
+        kind = fields.get(key)
+        if get_origin(kind) is Literal and all(isinstance(c, str) for c in get_args(kind)):
+            value = raw.strip()  # a word, even one YAML reads as a boolean (off, on, yes, no)
         if key in fields:
             value = _coerce(value, fields[key], f"{section}.{key}")
         build_config(sections[section], {key: value}, section)

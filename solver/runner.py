@@ -450,18 +450,23 @@ class Runner:
             versions=package_versions(),
             out_dir=self.out_dir,
         )
-        hashed_configs = {
+
+    def _pseudo(self, name: str, stage: Stage) -> tuple[Any, str]:
+        """Value and hash of a pseudo-input of ``stage``: ``configs`` holds the settings of the
+        stages before it (so a later stage's setting does not re-run it), ``run`` the context."""
+        if name == "run":
+            return self.context, _digest(self.context.hashable())
+        before = STAGES[: STAGE_NAMES.index(stage.name)]
+        configs = {s.name: self.configs[s.name] for s in before}
+        hashed = {
             s.name: {
                 k: v
                 for k, v in config_to_dict(self.configs[s.name]).items()
                 if k not in getattr(s.config_type, "unhashed", ())
             }
-            for s in STAGES
+            for s in before
         }
-        self.pseudo: dict[str, tuple[Any, str]] = {
-            "configs": (dict(self.configs), _digest(hashed_configs)),
-            "run": (self.context, _digest(self.context.hashable())),
-        }
+        return configs, _digest(hashed)
 
     # -- public --------------------------------------------------------------------------------
 
@@ -483,15 +488,20 @@ class Runner:
         report = RunReport(out_dir=self.out_dir)
         if only is not None:
             stage = _BY_NAME[only]
-            inputs = {req: self._load_upstream(req) for req in stage.requires}
+            inputs = {req: self._load_upstream(req, stage) for req in stage.requires}
             self._execute(stage, inputs, report)
             return report
         last = STAGE_NAMES.index(until) if until else len(STAGES) - 1
-        results: dict[str, Any] = {k: v for k, (v, _) in self.pseudo.items()}
-        hashes: dict[str, str] = {k: h for k, (_, h) in self.pseudo.items()}
+        results: dict[str, Any] = {}
+        hashes: dict[str, str] = {}
         for stage in STAGES[: last + 1]:
-            inputs = {req: results[req] for req in stage.requires}
-            upstream = {req: hashes[req] for req in stage.requires}
+            inputs: dict[str, Any] = {}
+            upstream: dict[str, str] = {}
+            for req in stage.requires:
+                if req in PSEUDO_INPUTS:
+                    inputs[req], upstream[req] = self._pseudo(req, stage)
+                else:
+                    inputs[req], upstream[req] = results[req], hashes[req]
             manifest = None if force else self._fresh_manifest(stage, upstream)
             if manifest is not None:
                 results[stage.name] = stage.read(self.out_dir / stage.name, self.scenario)
@@ -503,9 +513,9 @@ class Runner:
             report.results[stage.name] = results[stage.name]
         return report
 
-    def _hash_upstream(self, name: str) -> str:
-        if name in self.pseudo:
-            return self.pseudo[name][1]
+    def _hash_upstream(self, name: str, stage: Stage) -> str:
+        if name in PSEUDO_INPUTS:
+            return self._pseudo(name, stage)[1]
         m = self._read_manifest(name)
         return m["result_hash"] if m else ""
 
@@ -555,9 +565,9 @@ class Runner:
             return None
         return manifest
 
-    def _load_upstream(self, name: str) -> Any:
-        if name in self.pseudo:
-            return self.pseudo[name][0]
+    def _load_upstream(self, name: str, consumer: Stage) -> Any:
+        if name in PSEUDO_INPUTS:
+            return self._pseudo(name, consumer)[0]
         stage = _BY_NAME[name]
         manifest = self._read_manifest(name)
         folder = self.out_dir / name
@@ -586,7 +596,7 @@ class Runner:
         upstream: dict[str, str] | None = None,
     ) -> tuple[Any, str]:
         if upstream is None:
-            upstream = {req: self._hash_upstream(req) for req in stage.requires}
+            upstream = {req: self._hash_upstream(req, stage) for req in stage.requires}
         cfg = self.configs[stage.name]
         t0 = time.perf_counter()
         progress = self._progress(stage.name, stage.unit)

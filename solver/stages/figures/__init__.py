@@ -189,7 +189,8 @@ def make_figures(
         for i, j in plots.worst_pairs(conflicts, cfg.coordination_pairs):
             name = f"coordination_{ids[i]}_{ids[j]}"
             figs[name] = plots.coordination(scenario, conflicts, sched, (i, j), labels)
-            captions[name] = caps["coordination"] + f" ({ids[i]}, {ids[j]})"
+            stop = "。" if labels.lang == "zh" else "."
+            captions[name] = caps["coordination"].rstrip("。.") + f" ({ids[i]}, {ids[j]}){stop}"
     return FigureSet(tuple(figs), captions, labels.lang, figs, tuple(cfg.formats.split(",")), cfg.dpi)
 
 

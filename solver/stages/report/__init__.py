@@ -157,16 +157,29 @@ def markdown_escape(text: Any) -> str:
 
 
 class _Numbers:
-    """Figure and table numbers, assigned on first mention (a reference or the float itself)."""
+    """Figure and table numbers in the order the floats appear, as LaTeX numbers them.
 
-    def __init__(self) -> None:
-        self.seen: dict[str, int] = {}
+    ``number(key, place=True)`` in a float macro places the float; ``number(key)`` in a reference
+    returns its number. The first rendering pass records the placements (and returns 0), the
+    second returns the numbers, so a reference before its float gets the right one; a float that
+    is never placed is ``??`` (the tests look for it, as LaTeX would print it).
+    """
 
-    def __call__(self, key: str) -> int:
-        kind = key.split(":", 1)[0]
-        if key not in self.seen:
-            self.seen[key] = 1 + sum(1 for k in self.seen if k.split(":", 1)[0] == kind)
-        return self.seen[key]
+    def __init__(self, placed: dict[str, int] | None = None) -> None:
+        self.placed = placed
+        self.order: dict[str, list[str]] = {}
+
+    def __call__(self, key: str, place: bool = False) -> int | str:
+        if place:
+            seen = self.order.setdefault(key.split(":", 1)[0], [])
+            if key not in seen:
+                seen.append(key)
+        if self.placed is None:
+            return 0
+        return self.placed.get(key, "??")
+
+    def numbers(self) -> dict[str, int]:
+        return {key: k + 1 for keys in self.order.values() for k, key in enumerate(keys)}
 
 
 def _environment(cfg: ReportConfig) -> jinja2.Environment:
@@ -262,15 +275,15 @@ def report_context(
 
 
 def _render(env: jinja2.Environment, name: str, context: dict[str, Any], fmt: str, cfg: ReportConfig) -> str:
-    numbers = _Numbers()
     helpers = {
         "esc": latex_escape if fmt == "tex" else markdown_escape,
-        "number": numbers,
         "render_table": (to_latex if fmt == "tex" else to_markdown),
     }
     try:
         template = env.get_template(f"{context['lang']}/{name}")
-        text = template.render(**context, **helpers)
+        first = _Numbers()
+        template.render(**context, **helpers, number=first)  # where the floats are
+        text = template.render(**context, **helpers, number=_Numbers(first.numbers()))
     except jinja2.TemplateNotFound as exc:
         searched = ", ".join(str(f) for f in template_folders(cfg))
         raise ConfigError(f"report template {exc.name} not found in {searched}") from None
@@ -279,6 +292,8 @@ def _render(env: jinja2.Environment, name: str, context: dict[str, Any], fmt: st
         raise ConfigError(f"report template {where}, line {exc.lineno}: {exc.message}") from None
     except jinja2.UndefinedError as exc:
         raise ConfigError(f"report template {context['lang']}/{name}: {exc.message}") from None
+    if fmt == "tex":  # the sentence goes on after a display: no new paragraph
+        text = re.sub(r"(\\end\{equation\})\n\s*\n(?=[^\\\s])", r"\1\n", text)
     return re.sub(r"\n{3,}", "\n\n", text)
 
 

@@ -16,7 +16,7 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
-from ...scenario import Scenario
+from ...scenario import Scenario, objective_weights
 from ..conflicts import ConflictSet
 from ..fidelity import FidelityResult
 from ..paths import PathSet
@@ -159,7 +159,7 @@ ZH: dict[str, str] = {
     "Least separation": "最小间距",
     "Least clearance": "最小避障距离",
     "Solve time": "求解时间",
-    "Separation violations": "间距违例",
+    "Separation violations": "间隔违规次数",
     "Dimension": "维度",
     "World": "空间范围",
     "Grid resolution": "栅格分辨率",
@@ -223,8 +223,8 @@ ZH: dict[str, str] = {
     "no_path": "无路径",
     "unverified": "未通过校验",
     "makespan": "完工时间",
-    "total_time": "总飞行时间",
-    "sum_of_arrivals": "到达时刻之和",
+    "total flight time": "总飞行时间",
+    "sum of arrival times": "到达时刻之和",
     "Path total": "路径总长",
     "off": "未运行",
 }
@@ -343,9 +343,31 @@ def _scenario_table(s: Scenario, w: _Words) -> Table:
             ("separation", "Separation", num(s.separation, 1), "m"),
             ("v_max", "Speed limits", _range([d.v_max for d in s.drones]), "m/s"),
             ("a_max", "Acceleration limits", _range([d.a_max for d in s.drones]), "m/s²"),
-            ("objective", "Objective", w(s.objective), ""),
+            ("objective", "Objective", objective_words(s.objective, w), ""),
         ],
     )
+
+
+OBJECTIVE_WORDS = {
+    "makespan": "makespan",
+    "total_time": "total flight time",
+    "sum_of_arrivals": "sum of arrival times",
+}
+STRATEGY_ZH = {"milp": "混合整数规划", "prioritized": "优先级", "none": "无协调"}
+
+
+def strategy_words(name: str, w: _Words) -> str:
+    return STRATEGY_ZH.get(name, name) if w.lang == "zh" else name
+
+
+def objective_words(objective: str, w: _Words) -> str:
+    """``makespan`` -> "makespan"; ``makespan:1,total_time:0.1`` -> "makespan + 0.1 x total flight time"."""
+    weights = objective_weights(objective, "objective")
+    parts = []
+    for name, weight in weights.items():
+        word = w(OBJECTIVE_WORDS[name])
+        parts.append(word if weight == 1 else f"{weight:g} x {word}")
+    return " + ".join(parts)
 
 
 def _paths_table(s: Scenario, p: PathSet, w: _Words) -> Table:
@@ -532,7 +554,7 @@ def _fidelity_table(f: FidelityResult, w: _Words) -> Table:
 def _strategies_table(r: ScheduleResult, w: _Words) -> Table:
     rows = tuple(
         (
-            row.strategy,
+            strategy_words(row.strategy, w),
             num(row.makespan),
             num(row.total_time),
             num(row.delay_over_bound),
@@ -604,7 +626,7 @@ def _solver_table(sched: ScheduleResult, traj: TrajectorySet, f: FidelityResult,
         "Solver statistics",
         w,
         [
-            ("strategy", "Strategy", st.strategy, ""),
+            ("strategy", "Strategy", strategy_words(st.strategy, w), ""),
             ("solver", "Solver", st.solver, ""),
             ("status", "Status", w(st.status), ""),
             ("objective", "Objective value", num(st.objective), "s"),
