@@ -913,6 +913,11 @@ def write_report(result: ReportDoc, folder: Path, inputs: dict) -> str | None:
             src = out_dir / "figures" / f"{name}.{ext}"
             if src.is_file():
                 shutil.copyfile(src, figs / src.name)
+    for stem in result.sweep_figures:
+        for ext in ("png", "pdf"):
+            src = Path(f"{stem}.{ext}")
+            if src.is_file():
+                shutil.copyfile(src, figs / f"sweep_{src.name}")
     if result.animation and (out_dir / "animations" / "flight.gif").is_file():
         shutil.copyfile(out_dir / "animations" / "flight.gif", figs / "flight.gif")
     (folder / "report.md").write_text(result.markdown, encoding="utf-8")
@@ -942,3 +947,53 @@ def read_report(folder: Path, scenario: Scenario) -> ReportDoc:
     names = tuple(sorted(p.stem for p in (folder / "figures").glob("*.png")))
     gif = (folder / "figures" / "flight.gif").is_file()
     return ReportDoc(md, tex, cfg.get("lang", "en"), names, gif, cfg.get("pdf", "auto"))
+
+
+# ----------------------------------------------------------------------------------------------
+# sweeps
+# ----------------------------------------------------------------------------------------------
+
+
+def write_sweep(frame: pd.DataFrame, params: list[str], out: Path, until: str, lang: str = "en") -> None:
+    """``results.csv``, ``index.json`` (parameters, last stage, the figures) and the plots
+    ``metrics.pdf|png`` and ``heatmap.pdf|png`` (two parameters), beside ``variants/`` and
+    ``cache/``; written through temporary files, so an interrupted write keeps the last ones."""
+    from .stages.figures.style import Labels, paper_style
+    from .sweep import plot_sweep
+
+    out.mkdir(parents=True, exist_ok=True)
+    figs = plot_sweep(frame, params, lang)
+    names = []
+    with paper_style(Labels(lang)):
+        for name, fig in figs.items():
+            for fmt in ("pdf", "png"):
+                tmp = out / f".{name}.{fmt}.tmp"
+                fig.savefig(tmp, format=fmt, dpi=200, metadata={"CreationDate": None} if fmt == "pdf" else {})
+                os.replace(tmp, out / f"{name}.{fmt}")
+            names.append(name)
+    tmp = out / ".results.csv.tmp"
+    write_csv(frame, tmp)
+    os.replace(tmp, out / "results.csv")
+    write_json({"parameters": params, "until": until, "figures": names}, out / "index.json")
+
+
+def read_sweep(folder: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
+    """The results and index of a sweep folder.
+
+    Raises
+    ------
+    ArtifactError
+        When the folder holds no readable sweep.
+    """
+    try:
+        index = json.loads((folder / "index.json").read_text())
+        frame = read_csv(folder / "results.csv", dtype={"status": str, "message": str})
+    except (OSError, ValueError, ArtifactError) as exc:
+        raise ArtifactError(f"{folder}: not a readable sweep ({exc})") from None
+    from .sweep import METRICS, TIMING
+
+    for c in METRICS + TIMING:
+        if c in frame and c not in ("status", "message"):
+            frame[c] = pd.to_numeric(frame[c].replace("", np.nan), errors="coerce")
+    frame["message"] = frame["message"].fillna("")
+    return frame, index

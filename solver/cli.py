@@ -79,6 +79,28 @@ def _parser() -> argparse.ArgumentParser:
     gen.add_argument("--seed", required=True, type=int)
     gen.add_argument("-o", "--output", required=True, type=Path)
 
+    sw = sub.add_parser("sweep", help="run the pipeline over a grid of parameter values")
+    sw.add_argument("scenario", type=Path)
+    sw.add_argument(
+        "--param",
+        dest="params",
+        action="append",
+        required=True,
+        metavar="PATH=VALUES",
+        help="a scenario path (safety.separation, drones.B.v_max, a parameters: name) or a stage "
+        "setting (schedule.objective) = a comma list or start:stop:step (repeatable: a grid)",
+    )
+    sw.add_argument("--zip", action="store_true", help="pair the --param values instead of a grid")
+    sw.add_argument("--until", default="schedule", choices=STAGE_NAMES, help="last stage of each variant")
+    sw.add_argument("--runs", type=int, help="Monte Carlo runs per variant (fidelity.runs)")
+    sw.add_argument("--executor", default="local", choices=("local", "dask"))
+    sw.add_argument("--workers", type=int, help="processes (default: the cores; dask LocalCluster: 2)")
+    sw.add_argument("--scheduler", metavar="ADDRESS", help="a Dask scheduler, tcp://host:8786")
+    sw.add_argument("--out", type=Path, help="sweep folder (default outputs/<scenario name>/sweep/)")
+    sw.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE")
+    sw.add_argument("--lang", choices=("en", "zh"), help="language of the plots")
+    sw.add_argument("--quiet", action="store_true", help="no progress lines")
+
     tpl = sub.add_parser("templates", help="the report templates")
     tpl_sub = tpl.add_subparsers(dest="action", required=True, parser_class=_Parser)
     exp = tpl_sub.add_parser("export", help="copy the bundled report templates into a new folder")
@@ -95,6 +117,8 @@ def main(argv: list[str] | None = None) -> int:
             return _validate(args)
         if args.command == "templates":
             return _templates(args)
+        if args.command == "sweep":
+            return _sweep(args)
         return _generate(args)
     except SolverError as exc:
         if args.debug:
@@ -185,6 +209,32 @@ def _validate(args: argparse.Namespace) -> int:
             lines.append(f"  sensitivity {path}: {', '.join(str(v) for v in values)}")
     print("\n".join(lines))
     return 0
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    from . import sweep as sw
+    from .artifacts import write_sweep
+
+    scenario = load_scenario(args.scenario)
+    sw.check_executor_args(args.executor, args.scheduler)
+    params = [sw.parse_param(item) for item in args.params]
+    out = args.out if args.out is not None else Path("outputs") / scenario.name / "sweep"
+    specs = sw.plan_sweep(
+        scenario, params, out, until=args.until, overrides=args.overrides, runs=args.runs,
+        zipped=args.zip, scenario_file=args.scenario,
+    )
+    log = None if args.quiet else sys.stderr
+    if log:
+        head = f"sweep: {len(specs)} variants of {scenario.name} up to {args.until}"
+        print(f"{head} ({args.executor})", file=log)
+    rows = sw.execute(specs, args.executor, args.workers, args.scheduler, sw.Progress(len(specs), log))
+    frame = sw.results_frame(params, rows)
+    lang = args.lang or scenario.report_lang or "en"
+    write_sweep(frame, [p.path for p in params], out, args.until, lang)
+    ok = int((frame["status"] == "ok").sum())
+    if log:
+        print(f"sweep: {ok}/{len(frame)} variants solved; results in {out}/results.csv", file=log)
+    return 0 if ok else 3
 
 
 def _templates(args: argparse.Namespace) -> int:

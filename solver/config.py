@@ -108,8 +108,8 @@ def parse_overrides(items: list[str], sections: dict[str, type]) -> dict[str, di
             raise ConfigError(f"--set {item!r}: the value must be a single number, word or boolean")
         fields = config_fields(sections[section])
         kind = fields.get(key)
-        if get_origin(kind) is Literal and all(isinstance(c, str) for c in get_args(kind)):
-            value = raw.strip()  # a word, even one YAML reads as a boolean (off, on, yes, no)
+        if kind is str or (get_origin(kind) is Literal and all(isinstance(c, str) for c in get_args(kind))):
+            value = raw.strip()  # text stays text, even what YAML reads as a boolean or number (off, 1)
         if key in fields:
             value = _coerce(value, fields[key], f"{section}.{key}")
         build_config(sections[section], {key: value}, section)

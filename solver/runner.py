@@ -17,6 +17,8 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import os
+import shutil
 import sys
 import time
 from collections.abc import Callable
@@ -44,6 +46,7 @@ from .stages.paths import PathsConfig, PathSet, plan_paths
 from .stages.report import (
     ReportConfig,
     ReportDoc,
+    SweepData,
     TablesConfig,
     TableSet,
     make_report,
@@ -83,9 +86,10 @@ class Stage:
     report's templates), part of its input hash."""
 
 
-PSEUDO_INPUTS = ("configs", "run")
+PSEUDO_INPUTS = ("configs", "run", "sweep")
 """Inputs a stage may require besides other stages: ``configs`` (stage -> resolved settings, the
-config objects) and ``run`` (:class:`~solver.context.RunContext`)."""
+config objects), ``run`` (:class:`~solver.context.RunContext`) and ``sweep`` (the results of a
+``solver sweep`` for the report, or None; see ``report.sweep``)."""
 
 
 def _summary_scenario(s: Scenario) -> str:
@@ -318,10 +322,10 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         name="report",
         config_type=ReportConfig,
-        requires=("scenario", "tables", "figures", "animations", "sensitivity", "run"),
+        requires=("scenario", "tables", "figures", "animations", "sensitivity", "run", "sweep"),
         compute=lambda scenario, cfg, inputs, progress: make_report(
             scenario, inputs["tables"], inputs["figures"], inputs["animations"], inputs["sensitivity"],
-            inputs["run"], cfg,
+            inputs["run"], cfg, inputs["sweep"],
         ),
         write=art.write_report,
         read=art.read_report,
@@ -400,6 +404,8 @@ class RunReport:
     out_dir: Path
     ran: list[str] = dataclasses.field(default_factory=list)
     skipped: list[str] = dataclasses.field(default_factory=list)
+    reused: list[str] = dataclasses.field(default_factory=list)
+    """Stages copied from the shared cache (a subset of ``skipped``)."""
     results: dict[str, Any] = dataclasses.field(default_factory=dict)
 
 
@@ -418,6 +424,12 @@ class Runner:
         Where the scenario came from (recorded in manifests).
     log
         Stream for progress lines (stderr by default); None for silence.
+    command
+        The command line the report's appendix quotes (default: rebuilt from the arguments).
+    cache_dir
+        A stage cache shared by several output folders (a sweep's variants): a stage whose
+        input hash is found there is copied instead of computed, and every computed stage is
+        added to it.
     """
 
     def __init__(
@@ -428,6 +440,7 @@ class Runner:
         scenario_file: Path | None = None,
         log: TextIO | None = sys.stderr,
         command: str | None = None,
+        cache_dir: Path | None = None,
     ) -> None:
         self.scenario = scenario
         self.out_dir = Path(out_dir)
@@ -435,6 +448,7 @@ class Runner:
         self.configs, self.parsed_overrides = stage_configs(self.overrides)
         self.scenario_file = scenario_file
         self.log = log
+        self.cache_dir = Path(cache_dir) if cache_dir is not None else None
         if command is None:
             parts = ["python -m solver run", str(scenario_file or "SCENARIO.yaml")]
             parts += [f"--set {o}" for o in overrides or []]
@@ -456,6 +470,8 @@ class Runner:
         stages before it (so a later stage's setting does not re-run it), ``run`` the context."""
         if name == "run":
             return self.context, _digest(self.context.hashable())
+        if name == "sweep":
+            return self._sweep()
         before = STAGES[: STAGE_NAMES.index(stage.name)]
         configs = {s.name: self.configs[s.name] for s in before}
         hashed = {
@@ -503,6 +519,10 @@ class Runner:
                 else:
                     inputs[req], upstream[req] = results[req], hashes[req]
             manifest = None if force else self._fresh_manifest(stage, upstream)
+            if manifest is None and not force and self.cache_dir is not None:
+                manifest = self._from_cache(stage, upstream)
+                if manifest is not None:
+                    report.reused.append(stage.name)
             if manifest is not None:
                 results[stage.name] = stage.read(self.out_dir / stage.name, self.scenario)
                 hashes[stage.name] = manifest["result_hash"]
@@ -510,6 +530,7 @@ class Runner:
                 self._say(f"{stage.name:<10} up to date  {stage.summary(results[stage.name])}")
             else:
                 results[stage.name], hashes[stage.name] = self._execute(stage, inputs, report, upstream)
+                self._to_cache(stage)
             report.results[stage.name] = results[stage.name]
         return report
 
@@ -556,6 +577,68 @@ class Runner:
             if not path.is_file() or art.sha256_file(path) != digest:
                 return False
         return True
+
+    def _sweep(self) -> tuple[Any, str]:
+        """The sweep the report shows: ``report.sweep`` ("" looks in ``<out>/sweep``, ``off``
+        shows none), read, and hashed by its files."""
+        setting = self.configs["report"].sweep
+        if setting == "off":
+            return None, "off"
+        folder = Path(setting) if setting else self.out_dir / "sweep"
+        if not (folder / "index.json").is_file():
+            if setting:
+                raise ArtifactError(
+                f"report.sweep {setting!r}: no sweep there (run `solver sweep ... --out {setting}`)"
+            )
+            return None, "none"
+        frame, index = art.read_sweep(folder)
+        h = hashlib.sha256()
+        plots = [f"{f}.{e}" for f in index["figures"] for e in ("pdf", "png")]
+        for name in ["results.csv", "index.json", *plots]:
+            if (folder / name).is_file():
+                h.update(name.encode())
+                h.update((folder / name).read_bytes())
+        return SweepData(frame, tuple(index["parameters"]), tuple(index["figures"]), folder), h.hexdigest()
+
+    def _from_cache(self, stage: Stage, upstream: dict[str, str]) -> dict[str, Any] | None:
+        """Copy the stage from the shared cache when it holds these inputs intact."""
+        key = self._inputs_hash(stage, upstream)
+        source = self.cache_dir / stage.name / key
+        try:
+            manifest = json.loads((source / "manifest.json").read_text())
+        except (OSError, ValueError):
+            return None
+        if manifest.get("inputs_hash") != key:
+            return None
+        files = manifest.get("outputs") or {}
+        if not files or any(
+            not (source / n).is_file() or art.sha256_file(source / n) != d for n, d in files.items()
+        ):
+            return None
+        with art.AtomicDir(self.out_dir / stage.name) as tmp:
+            for name in [*files, "manifest.json"]:
+                (tmp / name).parent.mkdir(parents=True, exist_ok=True)
+                shutil.copyfile(source / name, tmp / name)
+        self._say(f"{stage.name:<10} from the shared cache")
+        return manifest
+
+    def _to_cache(self, stage: Stage) -> None:
+        """Add the stage just computed to the shared cache (first writer wins)."""
+        if self.cache_dir is None:
+            return
+        manifest = self._read_manifest(stage.name)
+        if manifest is None:
+            return
+        dest = self.cache_dir / stage.name / manifest["inputs_hash"]
+        if dest.exists():
+            return
+        tmp = dest.parent / f".{dest.name}.tmp-{os.getpid()}"
+        try:
+            dest.parent.mkdir(parents=True, exist_ok=True)
+            shutil.copytree(self.out_dir / stage.name, tmp)
+            os.rename(tmp, dest)
+        except OSError:  # another worker was first, or the disk is full: the cache is optional
+            shutil.rmtree(tmp, ignore_errors=True)
 
     def _fresh_manifest(self, stage: Stage, upstream: dict[str, str]) -> dict[str, Any] | None:
         manifest = self._read_manifest(stage.name)

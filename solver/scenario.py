@@ -42,6 +42,7 @@ TOP_KEYS = (
     "obstacles",
     "drones",
     "objective",
+    "parameters",
     "report",
     "sensitivity",
 )
@@ -50,6 +51,8 @@ STUDY_KEYS = ("report", "sensitivity")
 are kept out of :meth:`Scenario.to_dict` and :meth:`Scenario.digest`, so editing them does not
 re-plan anything."""
 REPORT_KEYS = ("lang", "title")
+PARAMETER_NAME = re.compile(r"^[A-Za-z_][A-Za-z0-9_]{0,63}$")
+PARAMETER_REF = re.compile(r"\$\{([^}]*)\}")
 LANGS = ("en", "zh")
 MAX_SENSITIVITY_PARAMETERS = 6
 MAX_SENSITIVITY_VALUES = 12
@@ -316,6 +319,8 @@ def parse_scenario(data: Any) -> Scenario:
     if not isinstance(data, dict):
         raise ScenarioError(f"the top level must be a mapping of keys, got {_type_name(data)}")
     _check_keys(data, TOP_KEYS, REQUIRED_TOP, "")
+    given = data
+    data = substitute_parameters(data)
 
     name = data["name"]
     if not isinstance(name, str) or not NAME_PATTERN.match(name):
@@ -382,7 +387,7 @@ def parse_scenario(data: Any) -> Scenario:
 
     objective = parse_objective(data.get("objective", "makespan"), "objective", ScenarioError)
     report_lang, report_title = _report_block(data.get("report"))
-    problem = {k: v for k, v in data.items() if k not in STUDY_KEYS}
+    problem = {k: v for k, v in given.items() if k not in STUDY_KEYS}  # ${name} kept, for variants
     try:
         source = json.dumps(problem, sort_keys=True, separators=(",", ":"), allow_nan=False)
     except (TypeError, ValueError):  # a value JSON cannot hold: variants use the resolved form
@@ -413,6 +418,61 @@ def parse_scenario(data: Any) -> Scenario:
         sensitivity = parse_sensitivity(data["sensitivity"], scenario)
         scenario = dataclasses.replace(scenario, sensitivity=sensitivity)
     return scenario
+
+
+def substitute_parameters(data: dict) -> dict:
+    """The document with every ``${name}`` replaced by the value of ``parameters.name``.
+
+    A string that is exactly ``${name}`` takes the value itself (a number stays a number); a
+    longer string gets the value's text and is read again as a YAML scalar, so
+    ``"${d}e3"`` can be a number too. The ``parameters`` block is left out of the result.
+
+    Raises
+    ------
+    ScenarioError
+        For a ``parameters`` block that is not a mapping of names to single values, or a
+        ``${name}`` that it does not declare (naming where it is used).
+    """
+    block = data.get("parameters")
+    if block is None:
+        values: dict[str, Any] = {}
+    else:
+        block = _mapping(block, "parameters")
+        values = {}
+        for name, value in block.items():
+            if not isinstance(name, str) or not PARAMETER_NAME.match(name):
+                raise ScenarioError(f"parameters: {name!r} is not a plain name (letters, digits, '_')")
+            if isinstance(value, (dict, list)) or value is None:
+                raise ScenarioError(
+                    f"parameters.{name} must be a single number, word or boolean, got {value!r}"
+                )
+            values[name] = value
+
+    def walk(node: Any, where: str) -> Any:
+        if isinstance(node, dict):
+            return {k: walk(v, f"{where}.{k}" if where else str(k)) for k, v in node.items()}
+        if isinstance(node, list):
+            return [walk(v, f"{where}[{k}]") for k, v in enumerate(node)]
+        if isinstance(node, str) and "${" in node:
+            for name in PARAMETER_REF.findall(node):
+                if name not in values:
+                    known = ", ".join(values) or "none"
+                    raise ScenarioError(
+                        f"{where}: ${{{name}}} is not declared in parameters (declared: {known})"
+                    )
+            whole = PARAMETER_REF.fullmatch(node.strip())
+            if whole:
+                return values[whole.group(1)]
+            text = PARAMETER_REF.sub(lambda m: str(values[m.group(1)]), node)
+            try:
+                return yaml.safe_load(text)
+            except yaml.YAMLError:
+                return text
+        return node
+
+    return {k: walk(v, k) for k, v in data.items() if k != "parameters" and k not in STUDY_KEYS} | {
+        k: data[k] for k in STUDY_KEYS if k in data
+    }
 
 
 def _report_block(value: Any) -> tuple[str | None, str]:

@@ -1,6 +1,8 @@
 """Variants of a scenario: one setting moved, the rest as given.
 
-A *parameter* is a dotted path. Into the scenario document (its first part a top-level key):
+A *parameter* is a dotted path, or the name of an entry of the scenario's ``parameters:`` block
+(used elsewhere in the file as ``${name}``). Into the scenario document (its first part a
+top-level key):
 ``safety.separation``, ``drone_defaults.v_max``, ``world.resolution``, ``obstacles.2.radius``
 (list items by index), ``drones.B.v_max`` (drones by id) or ``drones.*.v_max`` (every drone).
 Or a stage setting, ``section.key`` such as ``schedule.objective``.
@@ -29,9 +31,14 @@ class Assignment:
     """One parameter set to one value."""
 
     path: str
-    """Dotted parameter path."""
+    """Dotted parameter path, or the name of a ``parameters:`` entry (``dB`` is
+    ``parameters.dB``)."""
     value: Any
     """As written: a number, word, boolean or factor text ``x0.8``."""
+
+    def __post_init__(self) -> None:
+        if "." not in self.path:
+            object.__setattr__(self, "path", f"parameters.{self.path}")
 
     @property
     def is_stage_setting(self) -> bool:
@@ -83,7 +90,7 @@ def parse_sensitivity(value: Any, scenario) -> tuple[tuple[str, tuple[Any, ...]]
     out: list[tuple[str, tuple[Any, ...]]] = []
     for path, values in value.items():
         where = f"sensitivity.{path}"
-        if not isinstance(path, str) or not re.fullmatch(r"[A-Za-z0-9_*-]+(\.[A-Za-z0-9_*-]+)+", path):
+        if not isinstance(path, str) or not re.fullmatch(r"[A-Za-z0-9_*-]+(\.[A-Za-z0-9_*-]+)*", path):
             raise ScenarioError(
                 f"sensitivity: {path!r} is not a dotted parameter path like safety.separation"
             )
@@ -155,6 +162,12 @@ def make_variant(scenario, assignments: list[Assignment]):
 
 def _targets(doc: dict, parts: list[str], scenario, where: str) -> list[tuple[Any, Any, Any]]:
     """``(container, key, current value)`` of every place a path names."""
+    if parts[0] == "parameters":
+        declared = doc.get("parameters") or {}
+        if len(parts) != 2 or parts[1] not in declared:
+            known = ", ".join(map(str, declared)) or "none"
+            name = ".".join(parts[1:])
+            raise ScenarioError(f"{where}: {name!r} is not declared in parameters (declared: {known})")
     if parts[0] == "drones":
         if len(parts) != 3:
             raise ScenarioError(f"{where}: a drone setting is written drones.<id or *>.<field>")

@@ -62,7 +62,24 @@ def test_the_sensitivity_block_is_checked_when_the_file_is_loaded(tiny):
     with pytest.raises(ScenarioError, match=r"sensitivity.safety.separation must be a non-empty list"):
         parse_scenario(tiny)
     tiny["sensitivity"] = {"separation": [1]}
+    with pytest.raises(ScenarioError, match=r"'separation' is not declared in parameters \(declared: none\)"):
+        parse_scenario(tiny)
+    tiny["sensitivity"] = {"safety..separation": [1]}
     with pytest.raises(ScenarioError, match=r"not a dotted parameter path"):
+        parse_scenario(tiny)
+
+
+def test_parameters_block_moves_one_value_everywhere_it_is_used(tiny):
+    tiny["parameters"] = {"dA": 95, "speed": 9.5, "tag": "A"}
+    tiny["drones"][0]["goal"] = ["${dA}", 50, 20]
+    tiny["drones"][0]["v_max"] = "${speed}"
+    tiny["drones"][0]["id"] = "D${tag}"
+    sc = parse_scenario(tiny)
+    assert sc.drones[0].goal[0] == 95 and sc.drones[0].v_max == 9.5 and sc.drones[0].id == "DA"
+    v, _ = make_variant(sc, [Assignment("dA", 80), Assignment("speed", "x2")])
+    assert v.drones[0].goal[0] == 80 and v.drones[0].v_max == 19.0
+    tiny["drones"][1]["goal"] = ["${dB}", 95, 20]
+    with pytest.raises(ScenarioError, match=r"drones\[1\].goal\[0\]: \$\{dB\} is not declared in parameters \(declared: dA, speed, tag\)"):
         parse_scenario(tiny)
 
 

@@ -31,6 +31,7 @@ from pathlib import Path
 from typing import Any, Literal
 
 import jinja2
+import pandas as pd
 import yaml
 
 from ...context import RunContext
@@ -38,7 +39,7 @@ from ...errors import ConfigError, ReportError
 from ...scenario import Scenario
 from ..figures import AnimationSet, FigureSet
 from ..sensitivity import SensitivityResult
-from .tables import Table, TablesConfig, TableSet, make_tables, to_csv, to_latex, to_markdown
+from .tables import Table, TablesConfig, TableSet, make_tables, sweep_table, to_csv, to_latex, to_markdown
 
 BUNDLED_TEMPLATES = Path(__file__).resolve().parents[3] / "report_templates"
 """The default templates (a folder of the repository, beside ``solver/``)."""
@@ -65,6 +66,9 @@ class ReportConfig:
     ``off``: write only the Markdown and LaTeX."""
     max_table_rows: int = 40
     """Longer tables are cut in the report (the full ones are in ``tables/``)."""
+    sweep: str = ""
+    """A ``solver sweep`` folder to show in a section of its own: "" takes ``<out>/sweep`` when
+    there is one (the sweep command's default folder), ``off`` shows none."""
 
     def __post_init__(self) -> None:
         if self.max_table_rows < 1:
@@ -73,6 +77,18 @@ class ReportConfig:
             folder = Path(self.templates)
             if not folder.is_dir():
                 raise ConfigError(f"report.templates {self.templates!r}: no such folder")
+
+
+@dataclass(frozen=True)
+class SweepData:
+    """A sweep's results as the report reads them."""
+
+    frame: pd.DataFrame
+    """``results.csv``."""
+    parameters: tuple[str, ...]
+    figures: tuple[str, ...]
+    """Plot names in the folder (``metrics``, ``heatmap``)."""
+    folder: Path
 
 
 @dataclass(frozen=True)
@@ -90,6 +106,8 @@ class ReportDoc:
     """Whether the Markdown shows ``figures/flight.gif``."""
     pdf: str
     """The ``report.pdf`` setting."""
+    sweep_figures: tuple[str, ...] = ()
+    """Paths of the sweep's plots (without extension), copied as ``figures/sweep_<name>``."""
 
 
 def template_folders(cfg: ReportConfig) -> list[Path]:
@@ -237,9 +255,28 @@ def report_context(
     sens: SensitivityResult,
     run: RunContext,
     cfg: ReportConfig,
+    sweep: SweepData | None = None,
 ) -> dict[str, Any]:
     """The variables every template sees (see the module docstring)."""
     configs = run.configs
+    figure_captions = dict(figures.captions)
+    sweep_context = None
+    if sweep is not None:
+        table = sweep_table(sweep.frame, list(sweep.parameters), cfg.lang)
+        k = len(sweep.parameters)  # the status column; the makespan follows it
+        solved = [r for r, status in zip(table.rows, sweep.frame["status"]) if status == "ok"]
+        makespans = [r[k + 1] for r in solved if r[k + 1] != "-"]
+        sweep_context = {
+            "parameters": list(sweep.parameters),
+            "table": table,
+            "variants": str(len(table.rows)),
+            "solved": str(len(solved)),
+            "makespan_min": min(makespans, key=float, default="-"),
+            "makespan_max": max(makespans, key=float, default="-"),
+            "figures": [f"sweep_{name}" for name in sweep.figures],
+        }
+        for name in sweep.figures:
+            figure_captions[f"sweep_{name}"] = SWEEP_CAPTIONS[cfg.lang][name]
     return {
         "lang": cfg.lang,
         "title": scenario.report_title,
@@ -253,7 +290,8 @@ def report_context(
         "tables": {t.name: t for t in tables.tables},
         "facts": tables.facts,
         "codes": tables.codes,
-        "figures": dict(figures.captions),
+        "figures": figure_captions,
+        "sweep": sweep_context,
         "animation": animations is not None,
         "settings": configs,
         "sensitivity": {
@@ -272,6 +310,18 @@ def report_context(
         },
         "max_table_rows": cfg.max_table_rows,
     }
+
+
+SWEEP_CAPTIONS = {
+    "en": {
+        "metrics": "Parameter sweep: each metric against each parameter, one line per value of the others.",
+        "heatmap": "Parameter sweep: makespan over the two parameters.",
+    },
+    "zh": {
+        "metrics": "参数扫描：各指标随各参数的变化，每条曲线对应其余参数的一组取值。",
+        "heatmap": "参数扫描：完工时间随两个参数的变化。",
+    },
+}
 
 
 def _render(env: jinja2.Environment, name: str, context: dict[str, Any], fmt: str, cfg: ReportConfig) -> str:
@@ -305,6 +355,7 @@ def make_report(
     sens: SensitivityResult,
     run: RunContext,
     cfg: ReportConfig,
+    sweep: SweepData | None = None,
 ) -> ReportDoc:
     """Render ``report.md`` and ``report.tex``.
 
@@ -315,10 +366,11 @@ def make_report(
         (named with the file and line).
     """
     env = _environment(cfg)
-    context = report_context(scenario, tables, figures, animations, sens, run, cfg)
+    context = report_context(scenario, tables, figures, animations, sens, run, cfg, sweep)
     markdown = _render(env, "report.md.j2", context, "md", cfg)
     latex = _render(env, "report.tex.j2", context, "tex", cfg)
-    return ReportDoc(markdown, latex, cfg.lang, tuple(figures.names), animations is not None, cfg.pdf)
+    extra = tuple(str(sweep.folder / name) for name in sweep.figures) if sweep is not None else ()
+    return ReportDoc(markdown, latex, cfg.lang, tuple(figures.names), animations is not None, cfg.pdf, extra)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -386,6 +438,7 @@ def build_pdf(folder: Path, name: str = "report") -> Path:
 __all__ = [
     "ReportConfig",
     "ReportDoc",
+    "SweepData",
     "Table",
     "TableSet",
     "TablesConfig",

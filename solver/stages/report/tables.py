@@ -227,6 +227,9 @@ ZH: dict[str, str] = {
     "sum of arrival times": "到达时刻之和",
     "Path total": "路径总长",
     "off": "未运行",
+    "ok": "求解成功",
+    "error": "出错",
+    "Parameter sweep": "参数扫描",
 }
 
 
@@ -728,3 +731,28 @@ def to_markdown(table: Table, max_rows: int | None = None, more: str = "... {n} 
         lines.append("")
         lines.append(more.format(n=left, name=table.name))
     return "\n".join(lines) + "\n"
+
+
+def sweep_table(frame: pd.DataFrame, params: list[str], lang: str = "en") -> Table:
+    """The rows of a parameter sweep (``sweep/results.csv``) as a report table."""
+    w = _Words(lang)
+    has_traj = frame["trajectory_makespan_s"].notna().any()
+    has_fid = frame["tracking_rmse_m"].notna().any()
+    header = [*params, w("Status"), w.head("Makespan", "s"), w.head("Delay", "s"), w.head("Total time", "s"),
+              w("Boxes"), w.head("Least separation", "m")]
+    if has_traj:
+        header.append(w.head("Makespan (trajectories)", "s"))
+    if has_fid:
+        header.append(w.head("Tracking RMSE", "m"))
+    rows = []
+    for r in frame.to_dict("records"):
+        cells = [str(r[p]) for p in params]
+        cells += [w(str(r["status"])), num(r["makespan_s"]), num(r["delay_s"]), num(r["total_time_s"]),
+                  count(r["boxes"]), num(r["min_separation_m"])]
+        if has_traj:
+            cells.append(num(r["trajectory_makespan_s"]))
+        if has_fid:
+            cells.append(num(r["tracking_rmse_m"], 3))
+        rows.append(tuple(cells))
+    align = "l" * (len(params) + 1) + "r" * (len(header) - len(params) - 1)
+    return Table("sweep", w("Parameter sweep"), tuple(header), tuple(rows), align)

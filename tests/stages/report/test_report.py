@@ -119,3 +119,25 @@ def test_template_export_command(tmp_path, capsys):
     assert main(["templates", "export", str(tmp_path / "t")]) == 2
     assert "not empty" in capsys.readouterr().err
     assert main(["run", str(DATA / "sanity.yaml"), "--templates", str(tmp_path / "nope")]) == 2
+
+
+def test_a_sweep_beside_the_run_becomes_a_section_of_the_report(sanity_report):
+    lang, out, _ = sanity_report
+    if lang != "en":
+        pytest.skip("one language is enough")
+    from solver import sweep as sw
+    from solver.artifacts import write_sweep
+
+    sc = load_scenario(DATA / "sanity.yaml")
+    params = [sw.parse_param("safety.separation=5,10"), sw.parse_param("schedule.strategy=milp,prioritized")]
+    rows = sw.execute(sw.plan_sweep(sc, params, out / "sweep"), "local", workers=1)
+    write_sweep(sw.results_frame(params, rows), [p.path for p in params], out / "sweep", "schedule")
+    report = Runner(sc, out, overrides=FAST + ["report.pdf=off"], log=None).run()
+    assert report.ran == ["report"]
+    md = (out / "report" / "report.md").read_text()
+    section = md.split("### Parameter sweep", 1)[1]
+    assert "ran 4 variants" in section and "| safety.separation | schedule.strategy |" in section
+    assert (out / "report" / "figures" / "sweep_heatmap.png").is_file()
+    # switched off, the section goes
+    Runner(sc, out, overrides=FAST + ["report.pdf=off", "report.sweep=off"], log=None).run()
+    assert "Parameter sweep" not in (out / "report" / "report.md").read_text()

@@ -1,0 +1,583 @@
+"""Parameter sweeps: the pipeline over a grid of variants, locally in parallel or on Dask.
+
+A sweep is ``--param PATH=VALUES`` items: ``PATH`` is any parameter of :mod:`solver.variants`
+(a scenario path, a ``parameters:`` name) or any stage setting ``section.key``; ``VALUES`` a
+comma list (``5,10,20``, ``x0.8,x1``, ``milp,prioritized``) or a range ``start:stop:step`` (stop
+included when the steps land on it). Several parameters make the full grid, or with ``zip``
+the values side by side.
+
+Each variant runs the pipeline up to ``until`` in its own folder ``OUT/variants/<key>/``, with
+a stage cache shared by all variants (``OUT/cache/``), so a variant reuses every stage its
+change does not reach (a fidelity setting does not re-plan the paths). Its row of metrics is
+kept beside it (``row.json``): running the same sweep again computes only the variants that
+are missing. A variant without a solution is a row with its status and message.
+
+:func:`run_variant` is the unit of work, a plain function of plain data, so the same call
+runs in a local process pool or on a Dask worker and gives the same row.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import json
+import math
+import sys
+import time
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from .errors import ConfigError, InfeasibleError, NoPathError, SolverError
+
+METRICS = (
+    "status",
+    "makespan_s",
+    "first_arrival_s",
+    "total_time_s",
+    "bound_s",
+    "delay_s",
+    "boxes",
+    "milp_gap",
+    "min_separation_m",
+    "min_clearance_m",
+    "trajectory_makespan_s",
+    "tracking_rmse_m",
+    "violation_probability",
+    "message",
+)
+"""Result columns after the parameters (deterministic)."""
+TIMING = ("milp_time_s", "wall_time_s")
+"""Result columns that are wall times (they differ from run to run)."""
+EXECUTORS = ("local", "dask")
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One ``--param``: a path and its values, in order."""
+
+    path: str
+    values: tuple[Any, ...]
+
+
+def parse_values(text: str, where: str) -> tuple[Any, ...]:
+    """``5,10,20`` or ``start:stop:step`` (numbers), each item read as a YAML scalar.
+
+    Raises
+    ------
+    ConfigError
+        For an empty list, a range that is not three numbers with a step of the right sign, or
+        more than 1000 values.
+    """
+    text = text.strip()
+    if not text:
+        raise ConfigError(f"{where}: no values")
+    if text.count(":") == 2 and "," not in text:
+        try:
+            start, stop, step = (float(x) for x in text.split(":"))
+        except ValueError:
+            raise ConfigError(f"{where}: a range is start:stop:step, three numbers; got {text!r}") from None
+        if step == 0 or (stop - start) * step < 0 or not all(map(math.isfinite, (start, stop, step))):
+            raise ConfigError(f"{where}: the range {text!r} never reaches its stop")
+        n = int(math.floor((stop - start) / step + 1e-9)) + 1
+        if n > 1000:
+            raise ConfigError(f"{where}: the range {text!r} has {n} values; at most 1000")
+        values = [start + k * step for k in range(n)]
+        if start.is_integer() and step.is_integer():  # whole numbers stay whole
+            return tuple(int(round(v)) for v in values)
+        return tuple(float(f"{v:.10g}") for v in values)  # 0.1 + 0.2 is written 0.3
+    items = [t.strip() for t in text.split(",")]
+    if any(not t for t in items):
+        raise ConfigError(f"{where}: an empty value in {text!r}")
+    if len(items) > 1000:
+        raise ConfigError(f"{where}: {len(items)} values; at most 1000")
+    out_items: list[Any] = []
+    for t in items:
+        try:
+            v = yaml.safe_load(t)
+        except yaml.YAMLError:
+            v = t
+        if isinstance(v, (dict, list)) or v is None:
+            v = t
+        out_items.append(v)
+    return tuple(out_items)
+
+
+def parse_param(item: str) -> Parameter:
+    """``PATH=VALUES`` -> :class:`Parameter`.
+
+    Raises
+    ------
+    ConfigError
+        For an item without ``=`` or with a malformed path or values.
+    """
+    if "=" not in item:
+        raise ConfigError(f"--param {item!r}: expected PATH=VALUES, e.g. safety.separation=10,15,20")
+    path, values = item.split("=", 1)
+    path = path.strip()
+    if not path or any(not part for part in path.split(".")):
+        raise ConfigError(f"--param {item!r}: {path!r} is not a parameter path")
+    return Parameter(path, parse_values(values, f"--param {path}"))
+
+
+def combinations(params: list[Parameter], zipped: bool = False) -> list[tuple[tuple[str, Any], ...]]:
+    """The variants: the full grid (first parameter slowest), or the values side by side.
+
+    Raises
+    ------
+    ConfigError
+        For ``zipped`` parameters with different numbers of values, or a repeated path.
+    """
+    paths = [p.path for p in params]
+    if len(set(paths)) != len(paths):
+        raise ConfigError(f"--param: a path is given twice ({', '.join(paths)})")
+    if zipped:
+        lengths = {len(p.values) for p in params}
+        if len(lengths) > 1:
+            raise ConfigError("--zip needs the same number of values for every --param: "
+                              + ", ".join(f"{p.path} has {len(p.values)}" for p in params))
+        return [tuple((p.path, p.values[k]) for p in params) for k in range(len(params[0].values))]
+    return [tuple(zip(paths, combo)) for combo in itertools.product(*(p.values for p in params))]
+
+
+@dataclass(frozen=True)
+class VariantSpec:
+    """Everything a worker needs to run one variant (plain data; picklable)."""
+
+    key: str
+    """Short digest of the variant; names its folder."""
+    assignments: tuple[tuple[str, Any], ...]
+    document: str
+    """The base scenario's problem document (JSON)."""
+    study: str
+    """The base scenario's report/sensitivity blocks (JSON)."""
+    overrides: tuple[str, ...]
+    """``--set`` items of the run: the sweep's own, then the variant's stage settings."""
+    until: str
+    folder: str
+    cache: str
+    scenario_file: str | None = None
+
+
+def _is_stage_setting(path: str) -> bool:
+    from .variants import Assignment
+
+    return Assignment(path, 0).is_stage_setting
+
+
+def plan_sweep(
+    scenario,
+    params: list[Parameter],
+    out: Path,
+    until: str = "schedule",
+    overrides: Iterable[str] = (),
+    runs: int | None = None,
+    zipped: bool = False,
+    scenario_file: Path | None = None,
+) -> list[VariantSpec]:
+    """The variants of a sweep, each checked before anything runs.
+
+    Raises
+    ------
+    ConfigError, ScenarioError
+        Naming the parameter and value, for a value that makes the scenario or a stage setting
+        invalid, or an unknown stage.
+    """
+    from .runner import CODE_DIGEST, STAGE_NAMES, stage_configs
+    from .variants import Assignment, make_variant
+
+    if until not in STAGE_NAMES:
+        raise ConfigError(f"--until {until!r}: stages are {', '.join(STAGE_NAMES)}")
+    base_overrides = list(overrides)
+    if runs is not None:
+        if runs < 1:
+            raise ConfigError(f"--runs must be at least 1, got {runs}")
+        base_overrides.append(f"fidelity.runs={runs}")
+    if not any(o.startswith("fidelity.workers=") for o in base_overrides):
+        base_overrides.append("fidelity.workers=1")  # the sweep is the parallel level
+    stage_configs(base_overrides)  # the sweep's own --set items
+    document = json.dumps(scenario.problem_document(), sort_keys=True)
+    study = json.dumps(scenario.study_dict(), sort_keys=True)
+    specs = []
+    for combo in combinations(params, zipped):
+        scen = [Assignment(p, v) for p, v in combo if not _is_stage_setting(p)]
+        variant, _ = make_variant(scenario, scen) if scen else (scenario, {})
+        sets = [f"{p}={v}" for p, v in combo if _is_stage_setting(p)]
+        try:
+            stage_configs(base_overrides + sets)
+        except ConfigError as exc:
+            label = ", ".join(f"{p}={v}" for p, v in combo)
+            raise ConfigError(f"variant {label}: {exc}") from None
+        key = hashlib.sha256(
+            json.dumps(
+                {"problem": variant.digest(), "sets": base_overrides + sets, "until": until,
+                 "code": CODE_DIGEST, "study": study},
+                sort_keys=True,
+            ).encode()
+        ).hexdigest()[:16]
+        specs.append(
+            VariantSpec(
+                key=key,
+                assignments=tuple(combo),
+                document=document,
+                study=study,
+                overrides=tuple(base_overrides + sets),
+                until=until,
+                folder=str(out / "variants" / key),
+                cache=str(out / "cache"),
+                scenario_file=str(scenario_file) if scenario_file else None,
+            )
+        )
+    return specs
+
+
+def _finite(x: Any) -> float:
+    try:
+        x = float(x)
+    except (TypeError, ValueError):
+        return float("nan")
+    return x if math.isfinite(x) else float("nan")
+
+
+def run_variant(spec: VariantSpec) -> dict[str, Any]:
+    """Run one variant (or read its stored row) and return its row of metrics.
+
+    Never raises for a variant without a solution: the row's ``status`` is ``ok``,
+    ``no_path``, ``infeasible`` (no timetable, or no trajectory within the limits) or ``error``
+    (anything else), with the message.
+    """
+    from .runner import Runner
+    from .scenario import parse_scenario
+    from .variants import Assignment, make_variant
+
+    folder = Path(spec.folder)
+    stored = _stored(spec)
+    if stored is not None:
+        return stored
+    t0 = time.perf_counter()
+    row: dict[str, Any] = {"key": spec.key}
+    row.update({p: v for p, v in spec.assignments})
+    row.update({c: float("nan") for c in METRICS if c not in ("status", "message")})
+    row.update({c: float("nan") for c in TIMING})
+    try:
+        base = parse_scenario(json.loads(spec.document) | _study_blocks(spec.study))
+        scen = [Assignment(p, v) for p, v in spec.assignments if not _is_stage_setting(p)]
+        variant, _ = make_variant(base, scen) if scen else (base, {})
+        runner = Runner(variant, folder, overrides=list(spec.overrides), log=None, cache_dir=Path(spec.cache),
+                        scenario_file=Path(spec.scenario_file) if spec.scenario_file else None)
+        report = runner.run(until=spec.until)
+        row.update(_metrics(report.results))
+        row["status"], row["message"] = "ok", ""
+    except NoPathError as exc:
+        row["status"], row["message"] = "no_path", str(exc)
+    except InfeasibleError as exc:
+        row["status"], row["message"] = "infeasible", str(exc)
+    except SolverError as exc:
+        row["status"], row["message"] = "error", str(exc)
+    except Exception as exc:  # a bug in one variant must not stop the sweep
+        row["status"], row["message"] = "error", f"internal error: {type(exc).__name__}: {exc}"
+    row["wall_time_s"] = time.perf_counter() - t0
+    folder.mkdir(parents=True, exist_ok=True)
+    tmp = folder / ".row.json.tmp"
+    tmp.write_text(json.dumps(_jsonable(row), sort_keys=True))
+    tmp.replace(folder / "row.json")
+    return row | {"cached": False}
+
+
+def _study_blocks(study: str) -> dict[str, Any]:
+    data = json.loads(study)
+    out: dict[str, Any] = {}
+    rep = data.get("report") or {}
+    if rep.get("lang") or rep.get("title"):
+        out["report"] = {k: v for k, v in rep.items() if v}
+    if data.get("sensitivity"):
+        out["sensitivity"] = {p: list(v) for p, v in data["sensitivity"]}
+    return out
+
+
+def _jsonable(row: dict[str, Any]) -> dict[str, Any]:
+    return {k: (None if isinstance(v, float) and not math.isfinite(v) else v) for k, v in row.items()}
+
+
+def _metrics(results: dict[str, Any]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    sched = results.get("schedule")
+    if sched is not None:
+        tt = sched.timetable
+        out.update(
+            makespan_s=sched.makespan,
+            first_arrival_s=float(tt.arrivals.min()),
+            total_time_s=float((tt.arrivals - tt.departures).sum()),
+            bound_s=sched.makespan_bound,
+            delay_s=sched.makespan - sched.makespan_bound,
+            milp_gap=_finite(sched.stats.gap),
+            milp_time_s=sched.stats.solve_time_s,
+            min_separation_m=_finite(sched.verification.min_separation),
+            min_clearance_m=_finite(sched.verification.min_clearance),
+        )
+    conflicts = results.get("conflicts")
+    if conflicts is not None:
+        out["boxes"] = len(conflicts)
+    traj = results.get("trajectory")
+    if traj is not None:
+        out.update(
+            trajectory_makespan_s=max(float(d.breaks[-1]) for d in traj.drones),
+            min_separation_m=_finite(traj.verification.min_separation),
+            min_clearance_m=_finite(traj.verification.min_clearance),
+        )
+    fid = results.get("fidelity")
+    if fid is not None:
+        out["tracking_rmse_m"] = _finite(fid.metrics.get("tracking_rmse_m"))
+        out["violation_probability"] = _finite(fid.metrics.get("violation_probability"))
+    return out
+
+
+# ----------------------------------------------------------------------------------------------
+# Executors
+# ----------------------------------------------------------------------------------------------
+
+
+@dataclass
+class Progress:
+    """A text progress bar with an ETA, one line every ``every`` seconds (and at the end)."""
+
+    total: int
+    log: TextIO | None = sys.stderr
+    every: float = 2.0
+    start: float = field(default_factory=time.perf_counter)
+    last: float = 0.0
+    done: int = 0
+    failed: int = 0
+    cached: int = 0
+
+    def __call__(self, row: dict[str, Any]) -> None:
+        self.done += 1
+        self.failed += row.get("status") != "ok"
+        self.cached += bool(row.get("cached"))
+        now = time.perf_counter()
+        if self.log is None or (now - self.last < self.every and self.done < self.total):
+            return
+        self.last = now
+        width = 24
+        filled = int(width * self.done / max(self.total, 1))
+        computed = self.done - self.cached
+        rate = (now - self.start) / computed if computed else 0.0
+        eta = rate * (self.total - self.done)
+        extra = f", {self.failed} without solution" if self.failed else ""
+        extra += f", {self.cached} stored" if self.cached else ""
+        tail = f"about {eta:.0f} s left" if self.done < self.total else f"done in {now - self.start:.1f} s"
+        print(f"sweep [{'#' * filled}{'.' * (width - filled)}] {self.done}/{self.total} variants{extra}; "
+              f"{tail}", file=self.log, flush=True)
+
+
+def execute(
+    specs: list[VariantSpec],
+    executor: str = "local",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    progress: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run every variant and return the rows in the order of ``specs``.
+
+    ``local``: a process pool of ``workers`` processes (default: the cores). ``dask``: the
+    Dask cluster at ``scheduler`` (``tcp://host:8786``), or a ``LocalCluster`` of ``workers``
+    processes when no address is given.
+
+    Raises
+    ------
+    ConfigError
+        For an unknown executor, ``dask`` without the ``distributed`` package, or a scheduler
+        that cannot be reached.
+    """
+    if executor not in EXECUTORS:
+        raise ConfigError(f"--executor {executor!r}: one of {', '.join(EXECUTORS)}")
+    if workers is not None and workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {workers}")
+    rows: list[dict[str, Any] | None] = [None] * len(specs)
+
+    def done(k: int, row: dict[str, Any]) -> None:
+        rows[k] = row
+        if progress is not None:
+            progress(row)
+
+    todo = []
+    for k, spec in enumerate(specs):  # stored rows need no worker
+        row = _stored(spec)
+        if row is not None:
+            done(k, row)
+        else:
+            todo.append(k)
+    if todo and executor == "local":
+        _run_local(specs, todo, workers, done)
+    elif todo:
+        _run_dask(specs, todo, workers, scheduler, done)
+    return [r for r in rows if r is not None]
+
+
+def _run_local(specs, todo, workers, done) -> None:
+    import multiprocessing as mp
+    import os
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+
+    n = min(workers or os.cpu_count() or 1, len(todo))
+    if n == 1:
+        for k in todo:
+            done(k, run_variant(specs[k]))
+        return
+    # spawn: a fresh interpreter per worker (solvers and numba do not like being forked)
+    with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
+        futures = {pool.submit(run_variant, specs[k]): k for k in todo}
+        for fut in as_completed(futures):
+            done(futures[fut], fut.result())
+
+
+def _stored(spec: VariantSpec) -> dict[str, Any] | None:
+    path = Path(spec.folder) / "row.json"
+    try:
+        row = json.loads(path.read_text())
+    except (OSError, ValueError):
+        return None
+    return row | {"cached": True} if row.get("key") == spec.key else None
+
+
+def _run_dask(specs, todo, workers, scheduler, done) -> None:
+    try:
+        from dask.distributed import Client, LocalCluster, as_completed
+    except ImportError:
+        raise ConfigError(
+            "--executor dask needs Dask distributed: pip install '.[cluster]' (or dask[distributed])"
+        ) from None
+    cluster = None
+    try:
+        if scheduler:
+            try:
+                client = Client(scheduler, timeout="10s")
+            except OSError as exc:
+                raise ConfigError(f"--scheduler {scheduler}: cannot connect ({exc})") from None
+        else:
+            cluster = LocalCluster(n_workers=workers or 2, threads_per_worker=1, processes=True,
+                                   dashboard_address=None)
+            client = Client(cluster)
+        with client:
+            chosen = [specs[k] for k in todo]
+            futures = client.map(run_variant, chosen, key=[f"variant-{s.key}" for s in chosen], pure=False)
+            index = {f.key: k for k, f in zip(todo, futures)}
+            for fut in as_completed(futures):
+                done(index[fut.key], fut.result())
+    finally:
+        if cluster is not None:
+            cluster.close()
+
+
+# ----------------------------------------------------------------------------------------------
+# Results
+# ----------------------------------------------------------------------------------------------
+
+
+def results_frame(params: list[Parameter], rows: list[dict[str, Any]]) -> pd.DataFrame:
+    """One row per variant: the parameters, :data:`METRICS`, then :data:`TIMING`."""
+    columns = [p.path for p in params] + list(METRICS) + list(TIMING)
+    frame = pd.DataFrame([{c: r.get(c) for c in columns} for r in rows], columns=columns)
+    for c in METRICS + TIMING:
+        if c not in ("status", "message"):
+            frame[c] = pd.to_numeric(frame[c], errors="coerce")
+    frame["message"] = frame["message"].fillna("")
+    return frame
+
+
+def sweep_summary(frame: pd.DataFrame, params: list[str]) -> dict[str, Any]:
+    """Counts and ranges for the report and the command's last line."""
+    ok = frame[frame["status"] == "ok"]
+    out: dict[str, Any] = {"variants": len(frame), "ok": len(ok), "failed": len(frame) - len(ok)}
+    if len(ok):
+        out["makespan_min"] = float(ok["makespan_s"].min())
+        out["makespan_max"] = float(ok["makespan_s"].max())
+    return out
+
+
+def plot_sweep(frame: pd.DataFrame, params: list[str], lang: str = "en") -> dict[str, Any]:
+    """``metrics``: each metric against each parameter (one line per value of the others);
+    ``heatmap``: the makespan over two parameters (only for a sweep of exactly two)."""
+    from matplotlib.figure import Figure
+
+    from .stages.figures.style import DOUBLE, Labels, color, paper_style
+
+    labels = Labels(lang)
+    figs: dict[str, Any] = {}
+    metrics = [m for m in ("makespan_s", "delay_s", "total_time_s", "boxes", "min_separation_m",
+                           "trajectory_makespan_s", "tracking_rmse_m") if frame[m].notna().any()]
+    names = {
+        "makespan_s": "makespan [s]",
+        "delay_s": "delay over bound [s]",
+        "total_time_s": "total flight time [s]",
+        "boxes": "conflict boxes", "min_separation_m": "least separation [m]",
+        "trajectory_makespan_s": "makespan of the trajectories [s]", "tracking_rmse_m": "tracking RMSE [m]",
+    }
+    ok = frame[frame["status"] == "ok"]
+    with paper_style(labels):
+        if metrics and len(ok):
+            fig = Figure(figsize=(DOUBLE, 1.6 * len(metrics) + 0.4), layout="constrained")
+            axes = np.atleast_2d(fig.subplots(len(metrics), len(params), squeeze=False))
+            for c, p in enumerate(params):
+                xs = list(dict.fromkeys(frame[p].tolist()))
+                pos = {v: k for k, v in enumerate(xs)}
+                others = [q for q in params if q != p]
+                groups = ok.groupby(others, sort=False) if others else [((), ok)]
+                for r, m in enumerate(metrics):
+                    ax = axes[r, c]
+                    for g, (gkey, part) in enumerate(list(groups)[:6]):
+                        label = ", ".join(f"{q}={v}" for q, v in zip(others, np.atleast_1d(gkey))) or None
+                        ax.plot([pos[v] for v in part[p]], part[m], "o-", ms=3, color=color(g), label=label)
+                    ax.set_xticks(range(len(xs)), [str(v) for v in xs])
+                    ax.set_ylabel(labels(names[m]))
+                    if r == len(metrics) - 1:
+                        ax.set_xlabel(p)
+                    if r == 0 and others:
+                        ax.legend(fontsize=6)
+            figs["metrics"] = fig
+        if len(params) == 2 and len(ok):
+            p, q = params
+            xs = list(dict.fromkeys(frame[p].tolist()))
+            ys = list(dict.fromkeys(frame[q].tolist()))
+            grid = np.full((len(ys), len(xs)), np.nan)
+            for d in ok.to_dict("records"):
+                grid[ys.index(d[q]), xs.index(d[p])] = d["makespan_s"]
+            fig = Figure(figsize=(0.6 * DOUBLE, 0.45 * DOUBLE), layout="constrained")
+            ax = fig.subplots()
+            im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
+            ax.set_xticks(range(len(xs)), [str(v) for v in xs])
+            ax.set_yticks(range(len(ys)), [str(v) for v in ys])
+            ax.set_xlabel(p)
+            ax.set_ylabel(q)
+            fig.colorbar(im, ax=ax, label=labels("makespan [s]"))
+            figs["heatmap"] = fig
+    return figs
+
+
+def check_executor_args(executor: str, scheduler: str | None) -> None:
+    if scheduler and executor != "dask":
+        raise ConfigError("--scheduler needs --executor dask")
+
+
+__all__ = [
+    "METRICS",
+    "TIMING",
+    "Parameter",
+    "Progress",
+    "VariantSpec",
+    "check_executor_args",
+    "combinations",
+    "execute",
+    "parse_param",
+    "parse_values",
+    "plan_sweep",
+    "plot_sweep",
+    "results_frame",
+    "run_variant",
+    "sweep_summary",
+]
