@@ -954,10 +954,13 @@ def read_report(folder: Path, scenario: Scenario) -> ReportDoc:
 # ----------------------------------------------------------------------------------------------
 
 
-def write_sweep(frame: pd.DataFrame, params: list[str], out: Path, until: str, lang: str = "en") -> None:
+def write_sweep(
+    frame: pd.DataFrame, params: list[str], out: Path, until: str, lang: str = "en", scenario_digest: str = ""
+) -> None:
     """``results.csv``, ``index.json`` (parameters, last stage, the figures) and the plots
     ``metrics.pdf|png`` and ``heatmap.pdf|png`` (two parameters), beside ``variants/`` and
-    ``cache/``; written through temporary files, so an interrupted write keeps the last ones."""
+    ``cache/``; written through temporary files, so an interrupted write keeps the last ones.
+    ``scenario_digest`` is the base problem's (the report shows only a sweep of its own problem)."""
     from .stages.figures.style import Labels, paper_style
     from .sweep import plot_sweep
 
@@ -974,7 +977,8 @@ def write_sweep(frame: pd.DataFrame, params: list[str], out: Path, until: str, l
     tmp = out / ".results.csv.tmp"
     write_csv(frame, tmp)
     os.replace(tmp, out / "results.csv")
-    write_json({"parameters": params, "until": until, "figures": names}, out / "index.json")
+    index = {"parameters": params, "until": until, "figures": names, "scenario": scenario_digest}
+    write_json(index, out / "index.json")
 
 
 def read_sweep(folder: Path) -> tuple[pd.DataFrame, dict[str, Any]]:

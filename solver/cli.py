@@ -230,10 +230,16 @@ def _sweep(args: argparse.Namespace) -> int:
     rows = sw.execute(specs, args.executor, args.workers, args.scheduler, sw.Progress(len(specs), log))
     frame = sw.results_frame(params, rows)
     lang = args.lang or scenario.report_lang or "en"
-    write_sweep(frame, [p.path for p in params], out, args.until, lang)
+    write_sweep(frame, [p.path for p in params], out, args.until, lang, scenario.digest())
     ok = int((frame["status"] == "ok").sum())
     if log:
         print(f"sweep: {ok}/{len(frame)} variants solved; results in {out}/results.csv", file=log)
+        if args.out is None:
+            print(
+                f"sweep: the report shows it after `python -m solver run {args.scenario}` (only the "
+                "report stage re-runs when the rest is up to date)",
+                file=log,
+            )
     return 0 if ok else 3
 
 

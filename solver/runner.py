@@ -21,6 +21,7 @@ import os
 import shutil
 import sys
 import time
+import uuid
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -592,6 +593,9 @@ class Runner:
             )
             return None, "none"
         frame, index = art.read_sweep(folder)
+        if index.get("scenario") != self.scenario.digest():
+            self._say(f"report     the sweep in {folder} is of another version of the scenario: not shown")
+            return None, "other"
         h = hashlib.sha256()
         plots = [f"{f}.{e}" for f in index["figures"] for e in ("pdf", "png")]
         for name in ["results.csv", "index.json", *plots]:
@@ -632,7 +636,7 @@ class Runner:
         dest = self.cache_dir / stage.name / manifest["inputs_hash"]
         if dest.exists():
             return
-        tmp = dest.parent / f".{dest.name}.tmp-{os.getpid()}"
+        tmp = dest.parent / f".{dest.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
         try:
             dest.parent.mkdir(parents=True, exist_ok=True)
             shutil.copytree(self.out_dir / stage.name, tmp)

@@ -423,9 +423,11 @@ def parse_scenario(data: Any) -> Scenario:
 def substitute_parameters(data: dict) -> dict:
     """The document with every ``${name}`` replaced by the value of ``parameters.name``.
 
-    A string that is exactly ``${name}`` takes the value itself (a number stays a number); a
-    longer string gets the value's text and is read again as a YAML scalar, so
-    ``"${d}e3"`` can be a number too. The ``parameters`` block is left out of the result.
+    Only a document with a ``parameters`` block is touched (elsewhere ``${...}`` is plain
+    text). A string that is exactly ``${name}`` takes the value itself, so a number stays a
+    number; in a longer string the value's text is put in and the string stays text. The
+    ``parameters`` block is left out of the result; ``report`` and ``sensitivity`` are kept as
+    they are.
 
     Raises
     ------
@@ -435,18 +437,15 @@ def substitute_parameters(data: dict) -> dict:
     """
     block = data.get("parameters")
     if block is None:
-        values: dict[str, Any] = {}
-    else:
-        block = _mapping(block, "parameters")
-        values = {}
-        for name, value in block.items():
-            if not isinstance(name, str) or not PARAMETER_NAME.match(name):
-                raise ScenarioError(f"parameters: {name!r} is not a plain name (letters, digits, '_')")
-            if isinstance(value, (dict, list)) or value is None:
-                raise ScenarioError(
-                    f"parameters.{name} must be a single number, word or boolean, got {value!r}"
-                )
-            values[name] = value
+        return dict(data)
+    block = _mapping(block, "parameters")
+    values: dict[str, Any] = {}
+    for name, value in block.items():
+        if not isinstance(name, str) or not PARAMETER_NAME.match(name):
+            raise ScenarioError(f"parameters: {name!r} is not a plain name (letters, digits, '_')")
+        if isinstance(value, (dict, list)) or value is None:
+            raise ScenarioError(f"parameters.{name} must be a single number, word or boolean, got {value!r}")
+        values[name] = value
 
     def walk(node: Any, where: str) -> Any:
         if isinstance(node, dict):
@@ -463,16 +462,11 @@ def substitute_parameters(data: dict) -> dict:
             whole = PARAMETER_REF.fullmatch(node.strip())
             if whole:
                 return values[whole.group(1)]
-            text = PARAMETER_REF.sub(lambda m: str(values[m.group(1)]), node)
-            try:
-                return yaml.safe_load(text)
-            except yaml.YAMLError:
-                return text
+            return PARAMETER_REF.sub(lambda m: str(values[m.group(1)]), node)
         return node
 
-    return {k: walk(v, k) for k, v in data.items() if k != "parameters" and k not in STUDY_KEYS} | {
-        k: data[k] for k in STUDY_KEYS if k in data
-    }
+    out = {k: walk(v, k) for k, v in data.items() if k != "parameters" and k not in STUDY_KEYS}
+    return out | {k: data[k] for k in STUDY_KEYS if k in data}
 
 
 def _report_block(value: Any) -> tuple[str | None, str]:

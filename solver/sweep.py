@@ -31,7 +31,6 @@ from typing import Any, TextIO
 
 import numpy as np
 import pandas as pd
-import yaml
 
 from .errors import ConfigError, InfeasibleError, NoPathError, SolverError
 
@@ -96,16 +95,21 @@ def parse_values(text: str, where: str) -> tuple[Any, ...]:
         raise ConfigError(f"{where}: an empty value in {text!r}")
     if len(items) > 1000:
         raise ConfigError(f"{where}: {len(items)} values; at most 1000")
-    out_items: list[Any] = []
-    for t in items:
-        try:
-            v = yaml.safe_load(t)
-        except yaml.YAMLError:
-            v = t
-        if isinstance(v, (dict, list)) or v is None:
-            v = t
-        out_items.append(v)
-    return tuple(out_items)
+    return tuple(_value(t) for t in items)
+
+
+def _value(text: str) -> Any:
+    """A number (``10``, ``2.5``, ``1e1``), else the text itself (``on`` stays the word ``on``;
+    a stage setting reads it again as its own type)."""
+    try:
+        return int(text)
+    except ValueError:
+        pass
+    try:
+        v = float(text)
+    except ValueError:
+        return text
+    return v if math.isfinite(v) else text
 
 
 def parse_param(item: str) -> Parameter:
@@ -200,6 +204,9 @@ def plan_sweep(
         base_overrides.append(f"fidelity.runs={runs}")
     if not any(o.startswith("fidelity.workers=") for o in base_overrides):
         base_overrides.append("fidelity.workers=1")  # the sweep is the parallel level
+    if not any(o.startswith("sensitivity.enabled=") for o in base_overrides):
+        base_overrides.append("sensitivity.enabled=false")  # the sweep is the sensitivity study
+    out = Path(out).resolve()  # workers on other machines get the same absolute folder
     stage_configs(base_overrides)  # the sweep's own --set items
     document = json.dumps(scenario.problem_document(), sort_keys=True)
     study = json.dumps(scenario.study_dict(), sort_keys=True)
@@ -213,11 +220,13 @@ def plan_sweep(
         except ConfigError as exc:
             label = ", ".join(f"{p}={v}" for p, v in combo)
             raise ConfigError(f"variant {label}: {exc}") from None
+        # the assignments are part of the key: two ways of writing one problem (10 and x1) are
+        # two rows, each in its own folder (the stage cache makes the second one cheap)
         key = hashlib.sha256(
             json.dumps(
-                {"problem": variant.digest(), "sets": base_overrides + sets, "until": until,
-                 "code": CODE_DIGEST, "study": study},
-                sort_keys=True,
+                {"assignments": [[p, v] for p, v in combo], "problem": variant.digest(),
+                 "sets": base_overrides + sets, "until": until, "code": CODE_DIGEST, "study": study},
+                sort_keys=True, default=str,
             ).encode()
         ).hexdigest()[:16]
         specs.append(
@@ -433,7 +442,18 @@ def _run_local(specs, todo, workers, done) -> None:
     with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
         futures = {pool.submit(run_variant, specs[k]): k for k in todo}
         for fut in as_completed(futures):
-            done(futures[fut], fut.result())
+            done(futures[fut], _result(fut, specs[futures[fut]]))
+
+
+def _result(fut, spec: VariantSpec) -> dict[str, Any]:
+    """A future's row; a worker that died (killed, out of memory) gives an error row."""
+    try:
+        return fut.result()
+    except Exception as exc:
+        row: dict[str, Any] = {"key": spec.key, **dict(spec.assignments), "cached": False}
+        row.update({c: float("nan") for c in METRICS + TIMING if c not in ("status", "message")})
+        row["status"], row["message"] = "error", f"the worker failed: {type(exc).__name__}: {exc}"
+        return row
 
 
 def _stored(spec: VariantSpec) -> dict[str, Any] | None:
@@ -442,7 +462,9 @@ def _stored(spec: VariantSpec) -> dict[str, Any] | None:
         row = json.loads(path.read_text())
     except (OSError, ValueError):
         return None
-    return row | {"cached": True} if row.get("key") == spec.key else None
+    if row.get("key") != spec.key or row.get("status") == "error":  # errors are tried again
+        return None
+    return row | {"cached": True}
 
 
 def _run_dask(specs, todo, workers, scheduler, done) -> None:
@@ -468,7 +490,7 @@ def _run_dask(specs, todo, workers, scheduler, done) -> None:
             futures = client.map(run_variant, chosen, key=[f"variant-{s.key}" for s in chosen], pure=False)
             index = {f.key: k for k, f in zip(todo, futures)}
             for fut in as_completed(futures):
-                done(index[fut.key], fut.result())
+                done(index[fut.key], _result(fut, specs[index[fut.key]]))
     finally:
         if cluster is not None:
             cluster.close()

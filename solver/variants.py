@@ -17,12 +17,15 @@ The sensitivity section of the report and the sweeps of a later stage both build
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import math
 import re
 from typing import Any
 
 from .errors import ScenarioError
 
+SENSITIVITY_STAGES = ("paths", "conflicts", "schedule")
+"""The stages the sensitivity analysis runs: the only stage settings its parameters may name."""
 FACTOR = re.compile(r"^\s*[x×*]\s*([0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*$")
 
 
@@ -37,7 +40,9 @@ class Assignment:
     """As written: a number, word, boolean or factor text ``x0.8``."""
 
     def __post_init__(self) -> None:
-        if "." not in self.path:
+        from .scenario import TOP_KEYS
+
+        if "." not in self.path and self.path not in TOP_KEYS:
             object.__setattr__(self, "path", f"parameters.{self.path}")
 
     @property
@@ -78,7 +83,7 @@ def parse_sensitivity(value: Any, scenario) -> tuple[tuple[str, tuple[Any, ...]]
         For a block that is not a mapping of non-empty lists, too many parameters or values, a
         path that does not lead to a setting, or a value that makes the scenario invalid.
     """
-    from .scenario import MAX_SENSITIVITY_PARAMETERS, MAX_SENSITIVITY_VALUES
+    from .scenario import MAX_SENSITIVITY_PARAMETERS, MAX_SENSITIVITY_VALUES, TOP_KEYS
 
     if not isinstance(value, dict) or not value:
         raise ScenarioError("sensitivity must be a mapping of parameter paths to lists of values")
@@ -106,6 +111,14 @@ def parse_sensitivity(value: Any, scenario) -> tuple[tuple[str, tuple[Any, ...]]
             a = Assignment(path, v)
             if not a.is_stage_setting:
                 make_variant(scenario, [a])
+        section = Assignment(path, 0).path.split(".", 1)[0]
+        if Assignment(path, 0).is_stage_setting and section not in SENSITIVITY_STAGES:
+            close = difflib.get_close_matches(section, list(TOP_KEYS) + list(SENSITIVITY_STAGES), n=1)
+            hint = f" (did you mean {close[0]}?)" if close else ""
+            raise ScenarioError(
+                f"sensitivity.{path}: {section!r} is neither a part of the scenario nor a stage the "
+                f"analysis runs ({', '.join(SENSITIVITY_STAGES)}){hint}"
+            )
         out.append((path, tuple(values)))
     return tuple(out)
 
@@ -141,7 +154,7 @@ def make_variant(scenario, assignments: list[Assignment]):
                 raise ScenarioError(f"{where}: factors apply to scenario values, give the setting itself")
             settings.setdefault(parts[0], {})[parts[1]] = a.value
             continue
-        for container, key, current in _targets(doc, a.path.split("."), scenario, where):
+        for container, key, current in _targets(doc, a.path.split("."), where):
             factor = factor_of(a.value)
             if factor is None:
                 container[key] = a.value
@@ -152,7 +165,8 @@ def make_variant(scenario, assignments: list[Assignment]):
     try:
         variant = parse_scenario(doc)
     except ScenarioError as exc:
-        raise ScenarioError(f"{where}: {exc}") from None
+        given = ", ".join(f"{a.path} = {a.value}" for a in assignments if not a.is_stage_setting)
+        raise ScenarioError(f"{given}: {exc}") from None
     variant = dataclasses.replace(
         variant, report_lang=scenario.report_lang, report_title=scenario.report_title,
         sensitivity=scenario.sensitivity,
@@ -160,34 +174,34 @@ def make_variant(scenario, assignments: list[Assignment]):
     return variant, settings
 
 
-def _targets(doc: dict, parts: list[str], scenario, where: str) -> list[tuple[Any, Any, Any]]:
-    """``(container, key, current value)`` of every place a path names."""
+def _targets(doc: dict, parts: list[str], where: str) -> list[tuple[Any, Any, Any]]:
+    """``(container, key, current value)`` of every place a path names; ``container`` is in the
+    document as written (``${name}`` kept), the current value is the one the scenario means."""
+    from .scenario import DRONE_FIELD_DEFAULTS, substitute_parameters
+
+    resolved = substitute_parameters(doc)
     if parts[0] == "parameters":
         declared = doc.get("parameters") or {}
         if len(parts) != 2 or parts[1] not in declared:
             known = ", ".join(map(str, declared)) or "none"
             name = ".".join(parts[1:])
             raise ScenarioError(f"{where}: {name!r} is not declared in parameters (declared: {known})")
+        return [(declared, parts[1], declared[parts[1]])]
     if parts[0] == "drones":
         if len(parts) != 3:
             raise ScenarioError(f"{where}: a drone setting is written drones.<id or *>.<field>")
         ident, key = parts[1], parts[2]
-        from .scenario import DRONE_FIELDS
-
-        resolved = {d.id: d for d in scenario.drones}
-        chosen = [item for item in doc["drones"] if ident == "*" or str(item.get("id")) == ident]
+        pairs = list(zip(doc["drones"], resolved["drones"]))
+        chosen = [(raw, res) for raw, res in pairs if ident == "*" or str(res.get("id")) == ident]
         if not chosen:
-            raise ScenarioError(f"{where}: no drone has the id {ident!r}; ids: {', '.join(resolved)}")
-        out = []
-        for item in chosen:
-            drone = resolved.get(str(item.get("id")))
-            if key in DRONE_FIELDS and drone is not None:
-                current = getattr(drone, key)
-            else:
-                current = item.get(key)
-            out.append((item, key, current))
-        return out
+            ids = ", ".join(str(res.get("id")) for _, res in pairs)
+            raise ScenarioError(f"{where}: no drone has the id {ident!r}; ids: {ids}")
+        defaults = resolved.get("drone_defaults") or {}
+        return [
+            (raw, key, res.get(key, defaults.get(key, DRONE_FIELD_DEFAULTS.get(key)))) for raw, res in chosen
+        ]
     node: Any = doc
+    mirror: Any = resolved
     for k, part in enumerate(parts[:-1]):
         if isinstance(node, list):
             if not part.isdigit() or int(part) >= len(node):
@@ -195,17 +209,20 @@ def _targets(doc: dict, parts: list[str], scenario, where: str) -> list[tuple[An
                     f"{where}: {'.'.join(parts[:k])} has items 0..{len(node) - 1}, not {part!r}"
                 )
             node = node[int(part)]
+            mirror = mirror[int(part)] if isinstance(mirror, list) and int(part) < len(mirror) else None
         elif isinstance(node, dict):
             if node.get(part) is None:
                 node[part] = {}
             node = node[part]
+            mirror = mirror.get(part) if isinstance(mirror, dict) else None
         else:
             raise ScenarioError(f"{where}: {'.'.join(parts[: k + 1])} is not a section")
     last = parts[-1]
     if isinstance(node, list):
         if not last.isdigit() or int(last) >= len(node):
             raise ScenarioError(f"{where}: no item {last!r}")
-        return [(node, int(last), node[int(last)])]
+        current = mirror[int(last)] if isinstance(mirror, list) and int(last) < len(mirror) else None
+        return [(node, int(last), current)]
     if not isinstance(node, dict):
         raise ScenarioError(f"{where}: {'.'.join(parts[:-1])} is not a section")
-    return [(node, last, node.get(last))]
+    return [(node, last, mirror.get(last) if isinstance(mirror, dict) else None)]

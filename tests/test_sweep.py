@@ -19,6 +19,7 @@ from tests.conftest import DATA
 
 def test_values_lists_ranges_and_words():
     assert sw.parse_values("5,10,20", "p") == (5, 10, 20)
+    assert sw.parse_values("1e1,2.5,on,12:30", "p") == (10.0, 2.5, "on", "12:30")
     assert sw.parse_values("10:30:10", "p") == (10, 20, 30)
     assert sw.parse_values("0.1:0.5:0.1", "p") == (0.1, 0.2, 0.3, 0.4, 0.5)
     assert sw.parse_values("x0.8,x1", "p") == ("x0.8", "x1")
@@ -40,6 +41,15 @@ def test_grid_and_zip():
     assert sw.combinations([a, sw.Parameter("c.z", (7, 8))], zipped=True) == [
         (("a.x", 1), ("c.z", 7)), (("a.x", 2), ("c.z", 8))
     ]
+
+
+def test_two_ways_of_writing_one_value_are_two_rows(tmp_path):
+    sc = load_scenario(DATA / "sanity.yaml")
+    specs = sw.plan_sweep(sc, [sw.parse_param("safety.separation=10,x1,5")], tmp_path)
+    assert len({s.key for s in specs}) == 3
+    rows = sw.execute(specs, "local", workers=2)
+    assert [r["safety.separation"] for r in rows] == [10, "x1", 5]
+    assert rows[0]["makespan_s"] == rows[1]["makespan_s"]
 
 
 def test_bad_values_are_refused_before_anything_runs(tmp_path):
@@ -105,9 +115,12 @@ def test_the_shared_cache_reuses_the_stages_a_variant_does_not_change(tmp_path):
     # one paths, conflicts, schedule and trajectory for both variants; two fidelity runs
     for stage, n in (("paths", 1), ("schedule", 1), ("trajectory", 1), ("fidelity", 2)):
         assert len(list((tmp_path / "cache" / stage).iterdir())) == n, stage
-    manifest = json.loads((tmp_path / "variants" / specs[1].key / "trajectory" / "manifest.json").read_text())
-    first = json.loads((tmp_path / "variants" / specs[0].key / "trajectory" / "manifest.json").read_text())
-    assert manifest["inputs_hash"] == first["inputs_hash"]
+    # the second variant copied its trajectory: the same manifest, wall time to the microsecond
+    # included (a stage computed twice would differ there); its fidelity it computed itself
+    folders = [tmp_path / "variants" / spec.key for spec in specs]
+    for stage, same in (("paths", True), ("trajectory", True), ("fidelity", False)):
+        a, b = (json.loads((f / stage / "manifest.json").read_text()) for f in folders)
+        assert (a["wall_time_s"] == b["wall_time_s"]) is same, stage
 
 
 def test_dask_executor_on_an_in_process_cluster_gives_the_local_rows(small_sweep, tmp_path):

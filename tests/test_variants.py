@@ -78,8 +78,27 @@ def test_parameters_block_moves_one_value_everywhere_it_is_used(tiny):
     assert sc.drones[0].goal[0] == 95 and sc.drones[0].v_max == 9.5 and sc.drones[0].id == "DA"
     v, _ = make_variant(sc, [Assignment("dA", 80), Assignment("speed", "x2")])
     assert v.drones[0].goal[0] == 80 and v.drones[0].v_max == 19.0
+    # a factor and a drone id work on what the ${...} stands for
+    tiny["parameters"]["sep"] = 12
+    tiny["safety"]["separation"] = "${sep}"
+    sc = parse_scenario(tiny)
+    v, _ = make_variant(sc, [Assignment("safety.separation", "x0.5"), Assignment("drones.DA.a_max", 2)])
+    assert v.separation == 6 and v.drones[0].a_max == 2
+    v, _ = make_variant(sc, [Assignment("drones.*.v_max", "x0.5")])
+    assert [d.v_max for d in v.drones] == [4.75, 4.0]
+    # mixed text stays text; without a parameters block ${...} is plain text
+    tiny["description"] = "Separation ${sep}: tight #1"
+    assert parse_scenario(tiny).description == "Separation 12: tight #1"
+    plain = dict(tiny, description="costs ${x}")
+    del plain["parameters"]
+    plain["safety"] = {"obstacle_clearance": 4.0, "separation": 10.0}
+    plain["drones"] = [dict(d, id="A", goal=[95, 50, 20], v_max=9.5) if d["id"] == "D${tag}" else d for d in plain["drones"]]
+    assert parse_scenario(plain).description == "costs ${x}"
+    # a one-word path that is a top-level key is the scenario's, not a parameter
+    v, _ = make_variant(sc, [Assignment("objective", "total_time")])
+    assert v.objective == "total_time"
     tiny["drones"][1]["goal"] = ["${dB}", 95, 20]
-    with pytest.raises(ScenarioError, match=r"drones\[1\].goal\[0\]: \$\{dB\} is not declared in parameters \(declared: dA, speed, tag\)"):
+    with pytest.raises(ScenarioError, match=r"drones\[1\].goal\[0\]: \$\{dB\} is not declared in parameters \(declared: dA, speed, tag, sep\)"):
         parse_scenario(tiny)
 
 

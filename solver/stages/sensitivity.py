@@ -33,13 +33,11 @@ import pandas as pd
 from ..config import build_config
 from ..errors import ConfigError, NoPathError, ScenarioError, SolverError
 from ..scenario import Scenario
+from ..variants import SENSITIVITY_STAGES as SWEEPABLE_STAGES
 from ..variants import Assignment, make_variant
 from .conflicts import ConflictsConfig, find_conflicts
 from .paths import PathsConfig, PathSet, plan_paths
 from .schedule import ScheduleConfig, plan_schedule
-
-SWEEPABLE_STAGES = ("paths", "conflicts", "schedule")
-"""Stage settings a sensitivity parameter may name: the stages the variants run through."""
 
 COLUMNS = (
     "parameter",

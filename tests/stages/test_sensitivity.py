@@ -7,7 +7,7 @@ import dataclasses
 import numpy as np
 import pytest
 
-from solver.errors import ConfigError
+from solver.errors import ConfigError, ScenarioError
 from solver.runner import stage_configs
 from solver.scenario import load_scenario, parse_scenario
 from solver.stages.conflicts import find_conflicts
@@ -84,8 +84,11 @@ def test_stage_settings_can_move_and_others_are_refused(base):
     assert list(res.table["status"]) == ["optimal", "optimal"]
     assert res.table.iloc[0]["makespan_s"] <= res.table.iloc[1]["makespan_s"] + 1e-9
     data["sensitivity"] = {"trajectory.degree": [5, 7]}
-    with pytest.raises(ConfigError, match=r"sensitivity.trajectory.degree: the analysis runs through the schedule"):
-        analyse_sensitivity(parse_scenario(data), paths, configs, SensitivityConfig())
+    with pytest.raises(ScenarioError, match=r"sensitivity.trajectory.degree: 'trajectory' is neither a part of the scenario nor a stage the analysis runs"):
+        parse_scenario(data)
+    data["sensitivity"] = {"safty.separation": [5, 7]}  # found when the file is loaded
+    with pytest.raises(ScenarioError, match=r"did you mean safety\?"):
+        parse_scenario(data)
     data["sensitivity"] = {"schedule.strategy": ["fastest"]}
     with pytest.raises(ConfigError, match=r"schedule.strategy must be one of"):
         analyse_sensitivity(parse_scenario(data), paths, configs, SensitivityConfig())

@@ -170,8 +170,10 @@ def latex_escape(text: Any) -> str:
 
 
 def markdown_escape(text: Any) -> str:
-    """Text safe in Markdown prose: ``*``, ``_`` and backticks escaped."""
-    return re.sub(r"([*_`])", r"\\\1", str(text))
+    """Text safe in Markdown prose: emphasis, code, link and HTML characters escaped, and a
+    ``#``, ``>``, ``-`` or ``+`` that would start a heading, quote or list at a line's start."""
+    text = re.sub(r"([\\*_`\[\]<>|])", r"\\\1", str(text))
+    return re.sub(r"(?m)^(\s*)([#>+-])", r"\1\\\2", text)
 
 
 class _Numbers:

@@ -79,7 +79,8 @@ class TableSet:
     lang: str
     codes: dict[str, str] = field(default_factory=dict)
     """Untranslated words the templates branch on: ``schedule_status`` (``optimal``,
-    ``time_limit``, ...), ``strategy``, ``objective``."""
+    ``time_limit``, ...), ``strategy``, ``objective``, ``nees_consistent`` (``yes`` when the
+    mean NEES lies inside its 95% band)."""
 
     def __getitem__(self, name: str) -> Table:
         for t in self.tables:
@@ -312,7 +313,10 @@ def make_tables(
         _solver_table(schedule, trajectory, fidelity, w),
     ]
     tables.insert(0, _results_table(scenario, paths, conflicts, schedule, trajectory, fidelity, w))
+    m = fidelity.metrics
+    consistent = m["nees_lower_95"] <= m["nees_mean"] <= m["nees_upper_95"]
     codes = {
+        "nees_consistent": "yes" if consistent else "no",
         "schedule_status": schedule.stats.status,
         "strategy": schedule.stats.strategy,
         "objective": scenario.objective,
