@@ -512,16 +512,6 @@ def results_frame(params: list[Parameter], rows: list[dict[str, Any]]) -> pd.Dat
     return frame
 
 
-def sweep_summary(frame: pd.DataFrame, params: list[str]) -> dict[str, Any]:
-    """Counts and ranges for the report and the command's last line."""
-    ok = frame[frame["status"] == "ok"]
-    out: dict[str, Any] = {"variants": len(frame), "ok": len(ok), "failed": len(frame) - len(ok)}
-    if len(ok):
-        out["makespan_min"] = float(ok["makespan_s"].min())
-        out["makespan_max"] = float(ok["makespan_s"].max())
-    return out
-
-
 def plot_sweep(frame: pd.DataFrame, params: list[str], lang: str = "en") -> dict[str, Any]:
     """``metrics``: each metric against each parameter (one line per value of the others);
     ``heatmap``: the makespan over two parameters (only for a sweep of exactly two)."""
@@ -601,5 +591,4 @@ __all__ = [
     "plot_sweep",
     "results_frame",
     "run_variant",
-    "sweep_summary",
 ]
