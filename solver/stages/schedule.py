@@ -30,7 +30,9 @@ length ``s_{i,0} = 0 < ... < s_{i,n} = L_i``. The decision variables are the tim
   after another: ``lb(t_{i,k}) = e_i + tau(s_{i,k})``, ``ub(t_{i,k}) = H - tau(L_i - s_{i,k})``.
 
 **Objectives**: ``makespan`` ``max_i t_{i,n}``, ``total_time`` ``sum_i (t_{i,n} - t_{i,0})``,
-``sum_of_arrivals`` ``sum_i t_{i,n}``, or a weighted sum. Ties are broken lexicographically:
+``sum_of_arrivals`` ``sum_i t_{i,n}``, ``first_arrival`` ``min_i t_{i,n}`` (one more binary per
+drone picks the one that lands first: ``F >= t_{i,n} - ub(t_{i,n}) (1 - z_i)``, ``sum_i z_i = 1``),
+or a weighted sum. Ties are broken lexicographically:
 with the passing orders fixed and the objective held at its optimum, an LP moves every key time
 as early as it can go, so the timetable is unique (deterministic) and drones fly early and wait
 last.
@@ -71,7 +73,8 @@ class ScheduleConfig:
     """How the timetable is decided (see the module docstring)."""
     objective: str = ""
     """Empty: the scenario's ``objective`` (makespan by default); otherwise ``makespan``,
-    ``total_time``, ``sum_of_arrivals`` or a weighted mix such as ``makespan:1,total_time:0.1``."""
+    ``total_time``, ``sum_of_arrivals``, ``first_arrival`` or a weighted mix such as
+    ``makespan:1,total_time:0.1``."""
     buffer: float = 0.0
     """Time buffer ``tau_b`` between one drone leaving a box and the other entering it [s]."""
     solver: Literal["highs", "cbc"] = "highs"
@@ -421,6 +424,16 @@ def _solve_milp(
         terms.append(w["total_time"] * pulp.lpSum(tvar[i][-1] - tvar[i][0] for i in who))
     if "sum_of_arrivals" in w:
         terms.append(w["sum_of_arrivals"] * pulp.lpSum(tvar[i][-1] for i in who))
+    chooser: list[pulp.LpVariable] = []
+    if "first_arrival" in w:
+        # min_i t_{i,n}: one binary z_i picks the drone that lands first; cfirst >= t_{i,n} binds
+        # only for it (big-M from t_{i,n}'s own upper bound)
+        cfirst = model.add_variable("first_arrival", lowBound=0)
+        chooser = [model.add_variable(f"z_first_{i}", cat=pulp.LpBinary) for i in who]
+        model += pulp.lpSum(chooser) == 1, "one_lands_first"
+        for i, z in zip(who, chooser):
+            model += cfirst >= tvar[i][-1] - float(ubs[i][-1]) * (1 - z), f"first_arrival_{i}"
+        terms.append(w["first_arrival"] * cfirst)
     primary = pulp.lpSum(terms)
     model += primary
 
@@ -463,7 +476,7 @@ def _solve_milp(
     # value found, move every key time as early as it can go (sum of all times, an LP). This
     # makes the timetable unique, hence deterministic, and has drones fly early and wait last.
     value = float(pulp.value(primary))
-    for y in binaries.values():
+    for y in [*binaries.values(), *chooser]:
         y.lowBound = y.upBound = round(y.value() or 0.0)
     model += primary <= value + 1e-7 * max(1.0, abs(value)), "hold_objective"
     model.setObjective(pulp.lpSum(v for i in free for v in tvar[i]))
@@ -561,6 +574,7 @@ def _objective_value(prob: _Problem, times: dict[int, FloatArray], who: list[int
         w.get("makespan", 0.0) * arr.max()
         + w.get("total_time", 0.0) * (arr - dep).sum()
         + w.get("sum_of_arrivals", 0.0) * arr.sum()
+        + w.get("first_arrival", 0.0) * arr.min()
     )
 
 

@@ -149,19 +149,31 @@ def _lp_for_order(scenario, result, conflicts, order, objective):
             row([(offs[i] + a2, 1), (offs[j] + b1, -1)], 0.0)
         else:
             row([(offs[j] + b2, 1), (offs[i] + a1, -1)], 0.0)
-    c = np.zeros(nv)
-    if objective == "makespan":
-        c[-1] = 1.0
-    else:
+    if objective == "first_arrival":  # min over drones of the least arrival of each
+        costs = []
         for i in range(len(s_all)):
-            c[offs[i + 1] - 1] += 1.0
-            c[offs[i]] -= 1.0
-    res = linprog(c, A_ub=np.array(A), b_ub=np.array(b), bounds=bounds, method="highs")
-    return res.fun if res.status == 0 else math.inf
+            c = np.zeros(nv)
+            c[offs[i + 1] - 1] = 1.0
+            costs.append(c)
+    else:
+        c = np.zeros(nv)
+        if objective == "makespan":
+            c[-1] = 1.0
+        else:
+            for i in range(len(s_all)):
+                c[offs[i + 1] - 1] += 1.0
+                c[offs[i]] -= 1.0
+        costs = [c]
+    best = math.inf
+    for c in costs:
+        res = linprog(c, A_ub=np.array(A), b_ub=np.array(b), bounds=bounds, method="highs")
+        if res.status == 0:
+            best = min(best, res.fun)
+    return best
 
 
 @pytest.mark.parametrize("seed", range(8))
-@pytest.mark.parametrize("objective", ["makespan", "total_time"])
+@pytest.mark.parametrize("objective", ["makespan", "total_time", "first_arrival"])
 def test_milp_is_optimal_against_enumerating_every_order(seed, objective):
     rng = np.random.default_rng(seed)
     for _ in range(100):
@@ -236,3 +248,16 @@ def test_time_limit_uses_the_incumbent_and_says_so():
     if r.stats.status == "time_limit":
         assert r.stats.gap > 0 and math.isfinite(r.stats.best_bound)
     assert r.verification.ok  # whatever the solver's state, the plan is verified
+
+
+def test_first_arrival_lands_one_drone_as_early_as_it_can_alone():
+    scenario = load_scenario(DATA / "swap.yaml")  # every path crosses every other
+    paths = plan_paths(scenario, PathsConfig())
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    first = plan_schedule(scenario, paths, conflicts, ScheduleConfig(objective="first_arrival", compare=False))
+    alone = float(np.min(first.earliest + first.lower_bounds))
+    assert first.timetable.arrivals.min() == pytest.approx(alone, abs=1e-6)
+    assert first.stats.objective == pytest.approx(alone, abs=1e-6) and first.verification.ok
+    makespan = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
+    assert makespan.timetable.arrivals.min() >= first.timetable.arrivals.min() - 1e-9
+    assert first.makespan >= makespan.makespan - 1e-9

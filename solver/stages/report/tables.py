@@ -226,6 +226,7 @@ ZH: dict[str, str] = {
     "makespan": "完工时间",
     "total flight time": "总飞行时间",
     "sum of arrival times": "到达时刻之和",
+    "first arrival": "最早到达时刻",
     "Path total": "路径总长",
     "off": "未运行",
     "ok": "求解成功",
@@ -359,6 +360,7 @@ OBJECTIVE_WORDS = {
     "makespan": "makespan",
     "total_time": "total flight time",
     "sum_of_arrivals": "sum of arrival times",
+    "first_arrival": "first arrival",
 }
 STRATEGY_ZH = {"milp": "混合整数规划", "prioritized": "优先级", "none": "无协调"}
 
