@@ -21,12 +21,13 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConfigError, NoPathError
-from ..geometry import Obstacle, segment_clearance
+from ..geometry import Cylinder, Obstacle, Sphere, segment_clearance
 from ..kernels.astar import DIRECTIONS, OPPOSITE, astar
 from ..scenario import Drone, Scenario, format_point, grid_shape
 
@@ -54,6 +55,11 @@ class PathsConfig:
     margin [m] to an obstacle is pushed straight away from it to that distance, where both its
     segments still keep the clearance: room for the smooth trajectory to round the corner at
     speed instead of grazing the clearance zone. 0 keeps the tightest paths."""
+    planner: Literal["astar", "tangent", "auto"] = "astar"
+    """``astar``: the grid search and shortening above. ``tangent``: the exact shortest path
+    among disks (:mod:`solver.tangent`), for 2D scenarios whose obstacles are all circles, with
+    the disks grown by the clearance plus ``smoothing_margin``; a drone whose exact path would
+    leave the world's bounds falls back to A*. ``auto``: ``tangent`` where it applies, else A*."""
 
     def __post_init__(self) -> None:
         if not (self.climb_weight >= 0 and math.isfinite(self.climb_weight)):
@@ -266,10 +272,28 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
         When a start or goal cannot be joined to the grid, or a goal cannot be reached; names
         the drone.
     """
-    grid = build_grid(scenario)
+    disks = _disks(scenario, cfg)
+    if cfg.planner == "tangent" and disks is None:
+        raise ConfigError(
+            "paths.planner=tangent needs a 2D scenario whose obstacles are all circles "
+            "(cylinders or spheres); use astar or auto"
+        )
+    grid = build_grid(scenario) if disks is None or cfg.planner == "astar" else None
     waypoints, grid_paths, expansions, costs, times = [], [], [], [], []
     for k, drone in enumerate(scenario.drones):
         t0 = time.perf_counter()
+        exact = _tangent_path(scenario, drone, disks) if disks is not None else None
+        if exact is not None:
+            waypoints.append(exact[0])
+            grid_paths.append(exact[0])
+            expansions.append(exact[2])
+            costs.append(exact[1])
+            times.append(time.perf_counter() - t0)
+            if progress is not None:
+                progress(k + 1, len(scenario.drones))
+            continue
+        if grid is None:
+            grid = build_grid(scenario)
         raw, cost, n_exp = _search(scenario, grid, drone, cfg)
         if cfg.shorten:
             short = shorten(raw, scenario.obstacles, scenario.obstacle_clearance, cfg.refine_sweeps)
@@ -294,6 +318,43 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
         astar_cost=np.array(costs),
         time_s=np.array(times),
     )
+
+
+def _disks(scenario: Scenario, cfg: PathsConfig) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+    """Centres, radii plus clearance, and those plus ``smoothing_margin``, of the obstacles
+    when the tangent planner applies; else None."""
+    if cfg.planner == "astar" or scenario.dimension != 2:
+        return None
+    centers, radii = [], []
+    for o in scenario.obstacles:
+        if isinstance(o, Cylinder | Sphere):
+            centers.append(o.center[:2])
+            radii.append(o.radius + scenario.obstacle_clearance)
+        else:
+            return None
+    base = np.array(radii, dtype=float)
+    return np.array(centers, dtype=float).reshape(-1, 2), base, base + cfg.smoothing_margin
+
+
+def _tangent_path(scenario: Scenario, drone: Drone, disks) -> tuple[FloatArray, float, int] | None:
+    """The exact path as (n, 3) waypoints, its length and the graph's size; None when there is
+    none or it leaves the bounds (A* then takes the drone)."""
+    from ..tangent import shortest_path_among_disks
+
+    centers, base, grown = disks
+    # a station inside a grown disk (it keeps the clearance, not the margin) shrinks that disk
+    # to pass through it, never below the clearance
+    start, goal = drone.start[:2], drone.goal[:2]
+    near = np.minimum(np.linalg.norm(centers - start, axis=1), np.linalg.norm(centers - goal, axis=1))
+    radii = np.clip(near, base, grown)
+    found = shortest_path_among_disks(start, goal, centers, radii)
+    if found is None:
+        return None
+    lo, hi = scenario.bounds_min[:2], scenario.bounds_max[:2]
+    if np.any(found.polyline < lo - 1e-9) or np.any(found.polyline > hi + 1e-9):
+        return None
+    pts = np.column_stack([found.polyline, np.zeros(len(found.polyline))])
+    return pts, found.length, found.nodes
 
 
 def _climb_cost(dz: FloatArray, cfg: PathsConfig) -> FloatArray:

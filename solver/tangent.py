@@ -1,0 +1,176 @@
+"""Exact shortest paths in the plane among circular obstacles: the tangent visibility graph.
+
+With every obstacle a disk of radius ``R_k = r_k + c`` (its radius grown by the clearance), a
+shortest path from ``S`` to ``G`` consists of straight segments tangent to the disks and arcs
+along their boundaries. The graph's nodes are ``S``, ``G`` and the tangent points:
+
+* point to disk: ``P`` at distance ``d > R`` from the centre touches the circle at angles
+  ``phi +- acos(R / d)`` (``phi`` the direction from the centre to ``P``);
+* disk to disk, centres ``d`` apart, ``phi`` the direction from disk 1 to disk 2: the outer
+  bitangents touch both circles at ``phi +- acos((R1 - R2) / d)`` (when ``d > |R1 - R2|``), the
+  inner ones touch circle 1 at ``phi +- acos((R1 + R2) / d)`` and circle 2 opposite,
+  ``+ pi`` (when ``d > R1 + R2``).
+
+A segment is an edge when it enters no disk (exact point-to-segment distances); consecutive
+tangent points on one circle are joined by the arc between them, of length ``R dtheta``, when no
+other disk covers it. Dijkstra (scipy) gives the shortest path. Arcs are handed on as polylines
+whose vertices lie on the circle of radius ``R / cos(dtheta / 2)``, so every chord stays outside
+the disk: the polyline keeps the clearance and is at most ``arc_step^2 / 8`` relatively longer
+than the arc.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from numpy.typing import NDArray
+from scipy.sparse.csgraph import dijkstra
+
+FloatArray = NDArray[np.float64]
+TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class DiskPath:
+    """A shortest path among disks."""
+
+    length: float
+    """Exact length of the segments and arcs [m]."""
+    polyline: FloatArray
+    """(n, 2) [m]: start, the tangent points, arc vertices (outside the disks), goal."""
+    nodes: int
+    """Nodes of the tangent graph."""
+
+
+def _seg_clear(p: FloatArray, q: FloatArray, centers: FloatArray, radii: FloatArray) -> bool:
+    """True when the segment ``pq`` enters no disk (touching allowed)."""
+    if len(radii) == 0:
+        return True
+    d = q - p
+    dd = float(d @ d)
+    w = centers - p
+    t = np.clip((w @ d) / dd, 0.0, 1.0) if dd > 0 else np.zeros(len(radii))
+    closest = p + t[:, None] * d
+    dist = np.linalg.norm(centers - closest, axis=1)
+    return bool(np.all(dist >= radii * (1 - 1e-9) - 1e-9))
+
+
+def shortest_path_among_disks(
+    start: FloatArray, goal: FloatArray, centers: FloatArray, radii: FloatArray, arc_step_deg: float = 5.0
+) -> DiskPath | None:
+    """The shortest path from ``start`` to ``goal`` that enters no disk, or None.
+
+    Parameters
+    ----------
+    start, goal
+        (2,) [m], outside every disk.
+    centers, radii
+        (m, 2) and (m,) [m]: the disks (obstacle radius plus clearance).
+    arc_step_deg
+        Largest angle between polyline vertices on an arc.
+    """
+    start = np.asarray(start, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    centers = np.asarray(centers, dtype=float).reshape(-1, 2)
+    radii = np.asarray(radii, dtype=float)
+    pts: list[FloatArray] = [start, goal]
+    disk_of: list[int] = [-1, -1]
+    angle_of: list[float] = [0.0, 0.0]
+    edges: dict[tuple[int, int], float] = {}
+
+    def node(k: int, theta: float) -> int:
+        theta = math.remainder(theta, 2 * math.pi)
+        pts.append(centers[k] + radii[k] * np.array([math.cos(theta), math.sin(theta)]))
+        disk_of.append(k)
+        angle_of.append(theta)
+        return len(pts) - 1
+
+    def segment(a: int, b: int) -> None:
+        if _seg_clear(pts[a], pts[b], centers, radii):
+            w = float(np.linalg.norm(pts[b] - pts[a]))
+            edges[(a, b)] = min(w, edges.get((a, b), math.inf))
+
+    segment(0, 1)
+    m = len(radii)
+    for p in (0, 1):  # point to disk
+        for k in range(m):
+            v = pts[p] - centers[k]
+            d = float(np.hypot(*v))
+            if d <= radii[k] * (1 + 1e-12):  # on the circle: the point is its own tangent point
+                q = node(k, math.atan2(v[1], v[0]))
+                edges[(p, q)] = 0.0
+                continue
+            phi, a = math.atan2(v[1], v[0]), math.acos(radii[k] / d)
+            for s in (1, -1):
+                segment(p, node(k, phi + s * a))
+    for k in range(m):  # disk to disk
+        for j in range(k + 1, m):
+            v = centers[j] - centers[k]
+            d = float(np.hypot(*v))
+            phi = math.atan2(v[1], v[0])
+            if d > abs(radii[k] - radii[j]):
+                a = math.acos((radii[k] - radii[j]) / d)
+                for s in (1, -1):
+                    segment(node(k, phi + s * a), node(j, phi + s * a))
+            if d > radii[k] + radii[j]:
+                a = math.acos((radii[k] + radii[j]) / d)
+                for s in (1, -1):
+                    segment(node(k, phi + s * a), node(j, phi + s * a + math.pi))
+    arcs: dict[tuple[int, int], tuple[int, float, float]] = {}
+    for k in range(m):  # arcs between neighbouring tangent points of one circle
+        idx = [i for i in range(2, len(pts)) if disk_of[i] == k]
+        if len(idx) < 2:
+            continue
+        idx.sort(key=lambda i: angle_of[i])
+        others = [j for j in range(m) if j != k]
+        for a, b in zip(idx, idx[1:] + idx[:1]):
+            t0 = angle_of[a]
+            t1 = angle_of[b] if angle_of[b] > t0 else angle_of[b] + 2 * math.pi
+            span = t1 - t0
+            if span <= TOL or span >= 2 * math.pi - TOL:
+                continue
+            ts = np.linspace(t0, t1, max(3, int(math.ceil(math.degrees(span) / 1.0)) + 1))
+            ring = centers[k] + radii[k] * np.column_stack([np.cos(ts), np.sin(ts)])
+            if others:
+                dist = np.linalg.norm(ring[:, None, :] - centers[others][None, :, :], axis=2)
+                if np.any(dist < radii[others][None, :] * (1 - 1e-9)):
+                    continue
+            w = radii[k] * span
+            if w < edges.get((a, b), math.inf):
+                edges[(a, b)] = w
+                arcs[(a, b)] = (k, t0, t1)
+    n = len(pts)
+    rows, cols, vals = [], [], []
+    for (a, b), w in edges.items():
+        rows += [a, b]
+        cols += [b, a]
+        vals += [max(w, 1e-12)] * 2
+    graph = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
+    dist, pred = dijkstra(graph, directed=True, indices=0, return_predecessors=True)
+    if not math.isfinite(dist[1]):
+        return None
+    chain = [1]
+    while chain[-1] != 0:
+        chain.append(int(pred[chain[-1]]))
+    chain.reverse()
+    out: list[FloatArray] = [pts[0]]
+    for a, b in zip(chain, chain[1:]):
+        arc = arcs.get((a, b)) if (a, b) in arcs else None
+        back = arcs.get((b, a)) if arc is None else None
+        if arc is not None or back is not None:
+            k, t0, t1 = arc if arc is not None else back
+            steps = max(1, int(math.ceil(math.degrees(t1 - t0) / arc_step_deg)))
+            dt = (t1 - t0) / steps
+            grown = radii[k] / math.cos(dt / 2)
+            mids = t0 + dt * (np.arange(steps) + 0.5)
+            if arc is None:
+                mids = mids[::-1]
+            ring = centers[k] + grown * np.column_stack([np.cos(mids), np.sin(mids)])
+            out.extend(ring)
+        out.append(pts[b])
+    poly = np.array(out)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(poly, axis=0), axis=1) > 1e-9])
+    return DiskPath(float(dist[1]), poly[keep], n)
