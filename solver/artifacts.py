@@ -617,9 +617,12 @@ def write_trajectory(result: TrajectorySet, folder: Path, inputs: dict) -> None:
     )
 
 
-def trajectory_stats(result: TrajectorySet, scenario: Scenario, samples: list | None = None) -> pd.DataFrame:
-    """Per drone: times, pieces, largest speed and acceleration ratios, snap cost, method, least
-    clearance and separation (exact per sampled chord), repair rounds."""
+def trajectory_stats(
+    result: TrajectorySet, scenario: Scenario, samples: list | None = None, distances: bool = True
+) -> pd.DataFrame:
+    """Per drone: times, pieces, largest speed and acceleration ratios, snap cost, method, and
+    (with ``distances``) least clearance and separation, exact per sampled chord, and repair
+    rounds. The separation is O(n^2) in the drones: leave it out where it is not shown."""
     if samples is None:
         samples = [result.samples(i) for i in range(len(result.drones))]
     rows = []
@@ -637,8 +640,9 @@ def trajectory_stats(result: TrajectorySet, scenario: Scenario, samples: list | 
             }
         )
     stats = pd.DataFrame(rows)
-    stats["least_clearance_m"] = _per_drone_clearance(scenario, samples)
-    stats["least_separation_m"] = _per_drone_separation(result, samples)
+    if distances:
+        stats["least_clearance_m"] = _per_drone_clearance(scenario, samples)
+        stats["least_separation_m"] = _per_drone_separation(result, samples)
     stats["repair_rounds"] = result.repair_rounds
     return stats
 

@@ -216,7 +216,6 @@ def _sweep(args: argparse.Namespace) -> int:
     from .artifacts import write_sweep
 
     scenario = load_scenario(args.scenario)
-    sw.check_executor_args(args.executor, args.scheduler)
     params = [sw.parse_param(item) for item in args.params]
     out = args.out if args.out is not None else Path("outputs") / scenario.name / "sweep"
     specs = sw.plan_sweep(

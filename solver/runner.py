@@ -291,7 +291,7 @@ STAGES: tuple[Stage, ...] = (
         compute=lambda scenario, cfg, inputs, progress: make_tables(
             scenario, inputs["paths"], inputs["conflicts"], inputs["schedule"], inputs["trajectory"],
             inputs["fidelity"], inputs["sensitivity"], cfg,
-            art.trajectory_stats(inputs["trajectory"], scenario),
+            art.trajectory_stats(inputs["trajectory"], scenario, distances=False),
         ),
         write=art.write_tables,
         read=art.read_tables,

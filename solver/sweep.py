@@ -22,6 +22,7 @@ import hashlib
 import itertools
 import json
 import math
+import re
 import sys
 import time
 from collections.abc import Callable, Iterable
@@ -101,10 +102,8 @@ def parse_values(text: str, where: str) -> tuple[Any, ...]:
 def _value(text: str) -> Any:
     """A number (``10``, ``2.5``, ``1e1``), else the text itself (``on`` stays the word ``on``;
     a stage setting reads it again as its own type)."""
-    try:
+    if re.fullmatch(r"[-+]?\d+", text):
         return int(text)
-    except ValueError:
-        pass
     try:
         v = float(text)
     except ValueError:
@@ -405,6 +404,8 @@ def execute(
     """
     if executor not in EXECUTORS:
         raise ConfigError(f"--executor {executor!r}: one of {', '.join(EXECUTORS)}")
+    if scheduler and executor != "dask":
+        raise ConfigError("--scheduler needs --executor dask")
     if workers is not None and workers < 1:
         raise ConfigError(f"--workers must be at least 1, got {workers}")
     rows: list[dict[str, Any] | None] = [None] * len(specs)
@@ -539,10 +540,10 @@ def plot_sweep(frame: pd.DataFrame, params: list[str], lang: str = "en") -> dict
                 xs = list(dict.fromkeys(frame[p].tolist()))
                 pos = {v: k for k, v in enumerate(xs)}
                 others = [q for q in params if q != p]
-                groups = ok.groupby(others, sort=False) if others else [((), ok)]
+                groups = list(ok.groupby(others, sort=False))[:6] if others else [((), ok)]
                 for r, m in enumerate(metrics):
                     ax = axes[r, c]
-                    for g, (gkey, part) in enumerate(list(groups)[:6]):
+                    for g, (gkey, part) in enumerate(groups):
                         label = ", ".join(f"{q}={v}" for q, v in zip(others, np.atleast_1d(gkey))) or None
                         ax.plot([pos[v] for v in part[p]], part[m], "o-", ms=3, color=color(g), label=label)
                     ax.set_xticks(range(len(xs)), [str(v) for v in xs])
@@ -571,18 +572,12 @@ def plot_sweep(frame: pd.DataFrame, params: list[str], lang: str = "en") -> dict
     return figs
 
 
-def check_executor_args(executor: str, scheduler: str | None) -> None:
-    if scheduler and executor != "dask":
-        raise ConfigError("--scheduler needs --executor dask")
-
-
 __all__ = [
     "METRICS",
     "TIMING",
     "Parameter",
     "Progress",
     "VariantSpec",
-    "check_executor_args",
     "combinations",
     "execute",
     "parse_param",
