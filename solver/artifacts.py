@@ -49,6 +49,7 @@ from .stages.report import (
 from .stages.schedule import ScheduleConfig, ScheduleResult, SolverStats, StrategyRow, Timetable
 from .stages.sensitivity import COLUMNS as SENSITIVITY_COLUMNS
 from .stages.sensitivity import SensitivityResult
+from .stages.study import StudyResult
 from .stages.trajectory import DroneTrajectory, TrajectorySet
 from .verify import VIOLATION_COLUMNS, Motion, Verification, pair_min_distance
 
@@ -200,6 +201,14 @@ def _points_frame(ids: tuple[str, ...], paths: tuple[np.ndarray, ...]) -> pd.Dat
 def write_paths(paths: PathSet, folder: Path, inputs: dict | None = None) -> None:
     write_csv(_points_frame(paths.drone_ids, paths.waypoints), folder / "waypoints.csv")
     write_csv(_points_frame(paths.drone_ids, paths.grid_paths), folder / "grid_paths.csv")
+    if paths.alternatives:
+        rows = []
+        for i, drone in enumerate(paths.drone_ids):
+            for r, w in enumerate(paths.routes(i)):
+                rows.append(
+                    pd.DataFrame({"drone": drone, "route": r, "k": np.arange(len(w)), "x": w[:, 0], "y": w[:, 1], "z": w[:, 2]})
+                )
+        write_csv(pd.concat(rows, ignore_index=True), folder / "routes.csv")
     stats = pd.DataFrame(
         {
             "drone": list(paths.drone_ids),
@@ -241,7 +250,25 @@ def read_paths(folder: Path, scenario: Scenario) -> PathSet:
         expansions=stats.loc[list(ids), "expansions"].to_numpy(dtype=np.int64),
         astar_cost=stats.loc[list(ids), "astar_cost_m"].to_numpy(dtype=float),
         time_s=timing.loc[list(ids), "time_s"].to_numpy(dtype=float),
+        alternatives=_read_routes(folder / "routes.csv", ids),
     )
+
+
+def _read_routes(path: Path, ids: tuple[str, ...]) -> tuple[tuple[np.ndarray, ...], ...]:
+    """Alternative routes (route >= 1) per drone from ``routes.csv``; () without the file."""
+    if not path.exists():
+        return ()
+    df = read_csv(path, dtype={"drone": str})
+    out = []
+    for drone in ids:
+        mine = df[(df["drone"] == drone) & (df["route"] >= 1)]
+        out.append(
+            tuple(
+                g.sort_values("k")[["x", "y", "z"]].to_numpy(dtype=float)
+                for _, g in sorted(mine.groupby("route"), key=lambda item: item[0])
+            )
+        )
+    return tuple(out)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -261,6 +288,9 @@ CONFLICT_COLUMNS = [
     "y",
     "z",
     "reason",
+    "route_i",
+    "route_j",
+    "group",
 ]
 
 
@@ -280,6 +310,9 @@ def write_conflicts(conflicts: ConflictSet, folder: Path, inputs: dict | None = 
             "y": conflicts.location[:, 1],
             "z": conflicts.location[:, 2],
             "reason": list(conflicts.reason),
+            "route_i": conflicts.routes[:, 0],
+            "route_j": conflicts.routes[:, 1],
+            "group": conflicts.group,
         },
         columns=CONFLICT_COLUMNS,
     )
@@ -332,6 +365,8 @@ def read_conflicts(folder: Path, scenario: Scenario) -> ConflictSet:
         reason=tuple(df["reason"]),
         pairs_checked=int(counts["pairs_checked"]),
         segment_pairs_checked=int(counts["segment_pairs_checked"]),
+        routes=df[["route_i", "route_j"]].to_numpy(dtype=np.int64).reshape(m, 2) if "route_i" in df else None,
+        group=df["group"].to_numpy(dtype=np.int64).reshape(m) if "group" in df else None,
     )
 
 
@@ -359,6 +394,8 @@ def write_verification(ver: Verification, folder: Path) -> dict:
         "min_clearance_drone": ver.min_clearance_drone,
         "max_speed_ratio": _json_float(ver.max_speed_ratio),
         "max_accel_ratio": _json_float(ver.max_accel_ratio),
+        "min_sight_depth": _json_float(ver.min_sight_depth),
+        "max_curvature_ratio": _json_float(ver.max_curvature_ratio),
         "violations": len(ver.violations),
     }
 
@@ -389,6 +426,8 @@ def read_verification(folder: Path, summary: dict) -> Verification:
         max_speed_ratio=float(summary["max_speed_ratio"]),
         max_accel_ratio=float(summary["max_accel_ratio"]),
         violations=rows,
+        min_sight_depth=float(summary.get("min_sight_depth", "inf")),
+        max_curvature_ratio=float(summary.get("max_curvature_ratio", "nan")),
     )
 
 
@@ -418,6 +457,7 @@ def write_schedule(result: ScheduleResult, folder: Path, inputs: dict) -> None:
         pd.DataFrame(
             {
                 "drone": list(tt.drone_ids),
+                "route": result.routes,
                 "length_m": [s[-1] for s in tt.s],
                 "earliest_departure_s": result.earliest,
                 "departure_s": dep,
@@ -446,8 +486,12 @@ def write_schedule(result: ScheduleResult, folder: Path, inputs: dict) -> None:
                     for (i, j), f in zip(conflicts.pairs, result.box_first)
                 ],
                 "slack_s": result.box_slack,
+                "reason": list(conflicts.reason),
+                "route_i": conflicts.routes[:, 0],
+                "route_j": conflicts.routes[:, 1],
+                "group": conflicts.group,
             },
-            columns=["box", "drone_i", "drone_j", "a1", "a2", "b1", "b2", "first", "slack_s"],
+            columns=["box", "drone_i", "drone_j", "a1", "a2", "b1", "b2", "first", "slack_s", "reason", "route_i", "route_j", "group"],
         ),
         folder / "boxes.csv",
     )
@@ -505,7 +549,7 @@ def read_schedule(folder: Path, scenario: Scenario) -> ScheduleResult:
         dtype=np.int8,
     )
     kinds = {f: t for f, t in StrategyRow.__annotations__.items()}
-    cast = {"str": str, "int": int, "float": float}
+    cast = {"str": str, "int": int, "float": lambda v: float("nan") if v == "" else float(v)}
     comparison = tuple(
         StrategyRow(**{k: cast[kinds[k]](v) for k, v in row.items()})
         for row in read_csv(folder / "strategies.csv", dtype={"strategy": str, "status": str}).to_dict(
@@ -533,13 +577,14 @@ def read_schedule(folder: Path, scenario: Scenario) -> ScheduleResult:
         timetable=Timetable(ids, tuple(s_all), tuple(t_all), tuple(p_all)),
         objective=info["objective_name"],
         box_first=first,
-        box_slack=boxes["slack_s"].to_numpy(dtype=float),
+        box_slack=pd.to_numeric(boxes["slack_s"], errors="coerce").to_numpy(dtype=float),
         lower_bounds=drones.loc[list(ids), "lower_bound_s"].to_numpy(dtype=float),
         earliest=drones.loc[list(ids), "earliest_departure_s"].to_numpy(dtype=float),
         stats=stats,
         verification=read_verification(folder, info["verification"]),
         config=config,
         comparison=comparison,
+        routes=drones.loc[list(ids), "route"].to_numpy(dtype=np.int64) if "route" in drones else None,
     )
 
 
@@ -794,6 +839,41 @@ def read_fidelity(folder: Path, scenario: Scenario) -> FidelityResult:
 # ----------------------------------------------------------------------------------------------
 # figures and animations
 # ----------------------------------------------------------------------------------------------
+
+
+def write_study(result: StudyResult, folder: Path, inputs: dict | None = None) -> None:
+    """``answers.csv``, ``sweeps.csv``, ``thresholds.csv``, ``plans.npz``, ``info.json`` and
+    ``timing.json`` (volatile)."""
+    write_csv(result.answers, folder / "answers.csv")
+    write_csv(result.sweeps, folder / "sweeps.csv")
+    write_csv(result.thresholds, folder / "thresholds.csv")
+    arrays = {f"{label}__{k}": p for label, plan in result.plans.items() for k, p in enumerate(plan)}
+    write_npz(arrays, folder / "plans.npz")
+    write_json({"labels": result.labels, "plans": list(result.plans)}, folder / "info.json")
+    write_json({"solve_s": result.solve_s}, folder / "timing.json")
+
+
+def read_study(folder: Path, scenario: Scenario) -> StudyResult:
+    def frame(name: str) -> pd.DataFrame:
+        path = folder / name
+        if path.exists() and not path.read_text(encoding="utf-8").strip():
+            return pd.DataFrame()  # no study: the frame had no columns
+        return read_csv(path, na_values=[""])
+
+    try:
+        info = json.loads((folder / "info.json").read_text())
+        arrays = read_npz(folder / "plans.npz")
+        plans = {
+            label: tuple(arrays[f"{label}__{k}"] for k in range(len(scenario.drones))) for label in info["plans"]
+        }
+        answers, sweeps, thresholds = frame("answers.csv"), frame("sweeps.csv"), frame("thresholds.csv")
+    except (OSError, ValueError, KeyError) as exc:
+        raise ArtifactError(f"{folder}: unreadable study artifact ({exc})") from None
+    for df in (answers, sweeps, thresholds):
+        for col in df.columns:
+            if df[col].dtype == object:
+                df[col] = df[col].fillna("")
+    return StudyResult(answers, plans, sweeps, thresholds, dict(info["labels"]))
 
 
 def write_figures(result: FigureSet, folder: Path, inputs: dict | None = None) -> None:

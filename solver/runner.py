@@ -31,7 +31,7 @@ from . import __version__
 from . import artifacts as art
 from .config import build_config, config_to_dict, parse_overrides
 from .context import RunContext, package_versions
-from .errors import ArtifactError, ConfigError
+from .errors import ArtifactError, ConfigError, ScenarioError
 from .scenario import Scenario
 from .stages.conflicts import ConflictsConfig, ConflictSet, find_conflicts
 from .stages.fidelity import FidelityConfig, FidelityResult, check_fidelity
@@ -56,6 +56,7 @@ from .stages.report import (
 )
 from .stages.schedule import ScheduleConfig, ScheduleResult, plan_schedule
 from .stages.sensitivity import SensitivityConfig, SensitivityResult, analyse_sensitivity
+from .stages.study import StudyConfig, StudyResult, run_study
 from .stages.trajectory import TrajectoryConfig, TrajectorySet, plan_trajectories
 
 
@@ -126,11 +127,14 @@ def _summary_schedule(r: ScheduleResult) -> str:
         if st.binaries:
             gap = f", gap {st.gap:.1e}" if st.gap == st.gap else ""
             head += f", {st.binaries} binaries{gap}"
+    clearance = max(ver.min_clearance, 0.0) if ver.min_clearance > -1e-6 else ver.min_clearance
     checks = (
-        f"min separation {ver.min_separation:.2f} m, min clearance {ver.min_clearance:.2f} m"
+        f"min separation {ver.min_separation:.2f} m, min clearance {clearance:.2f} m"
         if ver.min_separation < float("inf")
-        else f"min clearance {ver.min_clearance:.2f} m"
+        else f"min clearance {clearance:.2f} m"
     )
+    if ver.min_sight_depth < float("inf"):
+        checks += f", line of sight blocked by >= {ver.min_sight_depth:.2f} m"
     verdict = "verified" if ver.ok else f"{len(ver.violations)} VIOLATIONS"
     return (
         f"{head}; makespan {r.makespan:.2f} s (bound {r.makespan_bound:.2f} s, "
@@ -150,11 +154,24 @@ def _summary_trajectory(r: TrajectorySet) -> str:
     if r.buffer > r.schedule.config.buffer - 1e-12 and r.buffer > 0:
         extra.append(f"schedule buffer {r.buffer:g} s")
     note = f" ({', '.join(extra)})" if extra else ""
+    arcs = sum(1 for d in r.drones if d.method.startswith("dubins"))
+    kinds = [f"{qp} QP", f"{len(r.drones) - qp - arcs} closed form"]
+    if arcs:
+        kinds.append(f"{arcs} line-and-arc")
+    checks = [
+        f"min separation {ver.min_separation:.2f} m",
+        f"min clearance {max(ver.min_clearance, 0.0) if ver.min_clearance > -1e-6 else ver.min_clearance:.2f} m",
+        f"max |v|/v_max {ver.max_speed_ratio:.3f}",
+    ]
+    if ver.max_accel_ratio == ver.max_accel_ratio:
+        checks.append(f"max |a|/a_max {ver.max_accel_ratio:.3f}")
+    if ver.max_curvature_ratio == ver.max_curvature_ratio:
+        checks.append(f"max curvature x R_min {ver.max_curvature_ratio:.3f}")
+    if ver.min_sight_depth < float("inf"):
+        checks.append(f"line of sight blocked by >= {ver.min_sight_depth:.2f} m")
     return (
-        f"{len(r.drones)} trajectories ({qp} QP, {len(r.drones) - qp} closed form), makespan "
-        f"{makespan:.2f} s{note}; verified: min separation {ver.min_separation:.2f} m, min clearance "
-        f"{ver.min_clearance:.2f} m, max |v|/v_max {ver.max_speed_ratio:.3f}, max |a|/a_max "
-        f"{ver.max_accel_ratio:.3f}"
+        f"{len(r.drones)} trajectories ({', '.join(kinds)}), makespan "
+        f"{makespan:.2f} s{note}; verified: {', '.join(checks)}"
     )
 
 
@@ -171,6 +188,22 @@ def _summary_fidelity(r: FidelityResult) -> str:
         f"{m['nees_mean']:.2f}; min separation {m['min_separation_m']:.2f} m, min clearance "
         f"{m['min_clearance_m']:.2f} m, violations in {m['violation_probability']:.0%} of runs{solve}"
     )
+
+
+def _summary_study(r: StudyResult) -> str:
+    if r.empty:
+        return "no study block (or study.enabled=false)"
+    parts = []
+    for row in r.answers.to_dict("records"):
+        if row.get("status") in ("optimal", "feasible", "time_limit"):
+            parts.append(
+                f"{row['label']}: first {row['first_arrival_s']:.2f} s, last {row['last_arrival_s']:.2f} s, "
+                f"{row['giving_way']} gives way"
+            )
+        else:
+            parts.append(f"{row['label']}: no solution ({row.get('status')})")
+    sweeps = r.sweeps["sweep"].nunique() if len(r.sweeps) else 0
+    return f"{'; '.join(parts)}; {sweeps} sweeps, {len(r.sweeps)} rows, {len(r.thresholds)} thresholds"
 
 
 def _summary_sensitivity(r: SensitivityResult) -> str:
@@ -285,13 +318,24 @@ STAGES: tuple[Stage, ...] = (
         unit="variants",
     ),
     Stage(
+        name="study",
+        config_type=StudyConfig,
+        requires=("scenario", "configs"),
+        compute=lambda scenario, cfg, inputs, progress: run_study(scenario, inputs["configs"], cfg, progress),
+        write=art.write_study,
+        read=art.read_study,
+        summary=_summary_study,
+        volatile=("timing.json",),
+        unit="variants",
+    ),
+    Stage(
         name="tables",
         config_type=TablesConfig,
-        requires=("scenario", "paths", "conflicts", "schedule", "trajectory", "fidelity", "sensitivity"),
+        requires=("scenario", "paths", "conflicts", "schedule", "trajectory", "fidelity", "sensitivity", "study"),
         compute=lambda scenario, cfg, inputs, progress: make_tables(
             scenario, inputs["paths"], inputs["conflicts"], inputs["schedule"], inputs["trajectory"],
             inputs["fidelity"], inputs["sensitivity"], cfg,
-            art.trajectory_stats(inputs["trajectory"], scenario, distances=False),
+            art.trajectory_stats(inputs["trajectory"], scenario, distances=False), inputs["study"],
         ),
         write=art.write_tables,
         read=art.read_tables,
@@ -310,10 +354,10 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         name="figures",
         config_type=FiguresConfig,
-        requires=("scenario", "paths", "conflicts", "schedule", "trajectory", "fidelity", "sensitivity"),
+        requires=("scenario", "paths", "conflicts", "schedule", "trajectory", "fidelity", "sensitivity", "study"),
         compute=lambda scenario, cfg, inputs, progress: make_figures(
             scenario, inputs["paths"], inputs["conflicts"], inputs["schedule"], inputs["trajectory"],
-            inputs["fidelity"], cfg, inputs["sensitivity"],
+            inputs["fidelity"], cfg, inputs["sensitivity"], inputs["study"],
         ),
         write=art.write_figures,
         read=art.read_figures,
@@ -323,10 +367,10 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         name="report",
         config_type=ReportConfig,
-        requires=("scenario", "tables", "figures", "animations", "sensitivity", "run", "sweep"),
+        requires=("scenario", "tables", "figures", "animations", "sensitivity", "run", "sweep", "study"),
         compute=lambda scenario, cfg, inputs, progress: make_report(
             scenario, inputs["tables"], inputs["figures"], inputs["animations"], inputs["sensitivity"],
-            inputs["run"], cfg, inputs["sweep"],
+            inputs["run"], cfg, inputs["sweep"], inputs["study"],
         ),
         write=art.write_report,
         read=art.read_report,
@@ -340,7 +384,7 @@ STAGES: tuple[Stage, ...] = (
     ),
 )
 STAGE_NAMES = tuple(s.name for s in STAGES)
-STUDY_STAGES = ("sensitivity", "tables", "report")
+STUDY_STAGES = ("sensitivity", "study", "tables", "report")
 """Stages that read the scenario's ``report`` and ``sensitivity`` blocks (only their input hash
 covers those blocks, so editing them re-plans nothing)."""
 LANG_SECTIONS = ("tables", "figures", "animations", "report")
@@ -445,7 +489,12 @@ class Runner:
     ) -> None:
         self.scenario = scenario
         self.out_dir = Path(out_dir)
-        self.overrides = lang_overrides(scenario, list(overrides or []))
+        if scenario.settings:
+            try:
+                stage_configs(list(scenario.settings))
+            except ConfigError as exc:
+                raise ScenarioError(str(exc).replace("--set ", "settings: ")) from None
+        self.overrides = lang_overrides(scenario, list(scenario.settings) + list(overrides or []))
         self.configs, self.parsed_overrides = stage_configs(self.overrides)
         self.scenario_file = scenario_file
         self.log = log

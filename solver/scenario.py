@@ -42,11 +42,14 @@ TOP_KEYS = (
     "obstacles",
     "drones",
     "objective",
+    "couplings",
     "parameters",
     "report",
     "sensitivity",
+    "study",
+    "settings",
 )
-STUDY_KEYS = ("report", "sensitivity")
+STUDY_KEYS = ("report", "sensitivity", "study", "settings")
 """Top-level blocks that say how to study and report the problem, not what the problem is: they
 are kept out of :meth:`Scenario.to_dict` and :meth:`Scenario.digest`, so editing them does not
 re-plan anything."""
@@ -62,7 +65,13 @@ WORLD_KEYS = ("bounds", "resolution", "dimension")
 BOUNDS_KEYS = ("min", "max")
 SAFETY_KEYS = ("obstacle_clearance", "separation")
 DRONE_FIELDS = ("v_max", "a_max", "earliest_departure", "latest_departure", "latest_arrival", "v_min")
-DRONE_KEYS = ("id", "start", "goal") + DRONE_FIELDS
+MOTIONS = ("multirotor", "fixed_speed")
+FIXED_SPEED_FIELDS = ("speed", "min_turn_radius")
+"""The limits of a ``motion: fixed_speed`` drone, in place of ``v_max`` and ``a_max``."""
+DRONE_KEYS = ("id", "start", "goal", "motion") + DRONE_FIELDS + FIXED_SPEED_FIELDS
+DEFAULT_KEYS = ("motion",) + DRONE_FIELDS + FIXED_SPEED_FIELDS
+COUPLING_TYPES = ("line_of_sight_blocked",)
+COUPLING_KEYS = ("type", "drones", "obstacle")
 DRONE_FIELD_DEFAULTS: dict[str, float] = {
     "earliest_departure": 0.0,
     "latest_departure": math.inf,
@@ -103,6 +112,17 @@ class Drone:
     """Deadline for reaching the goal [s]; +inf when unbounded."""
     v_min: float = 0.0
     """Least speed while airborne [m/s]; 0 lets a multirotor slow down and hover."""
+    motion: str = "multirotor"
+    """``multirotor`` (may slow down and hover) or ``fixed_speed`` (always flies at ``v_max``,
+    its ``speed``; a wait is a holding pattern or a longer path)."""
+    min_turn_radius: float = 0.0
+    """Least radius of curvature of the flown path [m]; > 0 for a fixed-speed drone, whose
+    ``a_max`` is then the centripetal ``speed^2 / min_turn_radius``; 0 for a multirotor."""
+
+    @property
+    def fixed_speed(self) -> bool:
+        """True for a ``motion: fixed_speed`` drone."""
+        return self.motion == "fixed_speed"
 
     def __post_init__(self) -> None:
         for field in ("start", "goal"):
@@ -111,6 +131,19 @@ class Drone:
                 raise ValueError(f"Drone.{field} must have shape (3,), got {value.shape}")
             value.setflags(write=False)
             object.__setattr__(self, field, value)
+
+
+@dataclass(frozen=True)
+class Coupling:
+    """A constraint that ties two drones together beyond their separation."""
+
+    type: str
+    """``line_of_sight_blocked``: while both are airborne, the segment joining the two drones
+    meets the obstacle (they never see each other)."""
+    drones: tuple[int, int]
+    """Indices of the two drones in :attr:`Scenario.drones`, in the file's order."""
+    obstacle: int
+    """Index of the obstacle in :attr:`Scenario.obstacles`."""
 
 
 @dataclass(frozen=True)
@@ -144,9 +177,16 @@ class Scenario:
     """``report.lang``: language of the report, tables and figures (None: not set, English)."""
     report_title: str = ""
     """``report.title``: the paper's title ("" for the default title)."""
+    couplings: tuple[Coupling, ...] = ()
+    """Couplings between drones (``couplings``), in file order."""
     sensitivity: tuple[tuple[str, tuple[Any, ...]], ...] = ()
     """``sensitivity``: (parameter path, values) pairs, in file order (see :mod:`solver.variants`);
     empty for the default sweep."""
+    settings: tuple[str, ...] = ()
+    """``settings``: stage settings the file recommends, as ``section.key=value`` items; ``--set``
+    items given on the command line come after them and win."""
+    study: Any = None
+    """``study``: the parametric study block (:mod:`solver.stages.study`), or None."""
     source: str = dataclasses.field(default="", compare=False, repr=False)
     """The problem part of the document as given (JSON, study blocks left out); variants are
     made from it, so that ``drone_defaults`` keep their meaning. "" for a scenario built in code."""
@@ -185,14 +225,12 @@ class Scenario:
             obstacles.append(item)
 
         def drone(d: Drone) -> dict[str, Any]:
-            out: dict[str, Any] = {
-                "id": d.id,
-                "start": pt(d.start),
-                "goal": pt(d.goal),
-                "v_max": d.v_max,
-                "a_max": d.a_max,
-                "earliest_departure": d.earliest_departure,
-            }
+            out: dict[str, Any] = {"id": d.id, "start": pt(d.start), "goal": pt(d.goal)}
+            if d.fixed_speed:
+                out.update(motion=d.motion, speed=d.v_max, min_turn_radius=d.min_turn_radius)
+            else:
+                out.update(v_max=d.v_max, a_max=d.a_max)
+            out["earliest_departure"] = d.earliest_departure
             for key in ("latest_departure", "latest_arrival"):
                 if math.isfinite(getattr(d, key)):
                     out[key] = getattr(d, key)
@@ -200,7 +238,7 @@ class Scenario:
                 out["v_min"] = d.v_min
             return out
 
-        return {
+        out = {
             "name": self.name,
             "description": self.description,
             "world": {
@@ -216,6 +254,13 @@ class Scenario:
             "drones": [drone(d) for d in self.drones],
             "objective": self.objective,
         }
+        if self.couplings:  # only when present, so older problems keep their digest
+            ids = self.drone_ids
+            out["couplings"] = [
+                {"type": c.type, "drones": [ids[c.drones[0]], ids[c.drones[1]]], "obstacle": c.obstacle}
+                for c in self.couplings
+            ]
+        return out
 
     def digest(self) -> str:
         """SHA-256 of the canonical form: equal for files that mean the same problem."""
@@ -223,11 +268,14 @@ class Scenario:
         return hashlib.sha256(text.encode()).hexdigest()
 
     def study_dict(self) -> dict[str, Any]:
-        """The ``report`` and ``sensitivity`` blocks, resolved (JSON-ready)."""
-        return {
+        """The ``report``, ``sensitivity`` and ``study`` blocks, resolved (JSON-ready)."""
+        out: dict[str, Any] = {
             "report": {"lang": self.report_lang, "title": self.report_title},
             "sensitivity": [[path, list(values)] for path, values in self.sensitivity],
         }
+        if self.study is not None:
+            out["study"] = self.study.to_dict()
+        return out
 
     def problem_document(self) -> dict[str, Any]:
         """A fresh copy of the problem as given (``to_dict()`` for a scenario built in code)."""
@@ -358,9 +406,12 @@ def parse_scenario(data: Any) -> Scenario:
 
     defaults_raw = data.get("drone_defaults") or {}
     defaults = _mapping(defaults_raw, "drone_defaults")
-    _check_keys(defaults, DRONE_FIELDS, (), "drone_defaults")
+    _check_keys(defaults, DEFAULT_KEYS, (), "drone_defaults")
     for key, value in defaults.items():
-        _drone_number(key, value, "drone_defaults")
+        if key == "motion":
+            _motion(value, "drone_defaults.motion")
+        else:
+            _drone_number(key, value, "drone_defaults")
 
     obstacles_raw = data.get("obstacles") or []
     if not isinstance(obstacles_raw, list):
@@ -385,6 +436,7 @@ def parse_scenario(data: Any) -> Scenario:
         seen_ids[drone.id] = k
         drones.append(drone)
 
+    couplings = _couplings(data.get("couplings"), drones, obstacles)
     objective = parse_objective(data.get("objective", "makespan"), "objective", ScenarioError)
     report_lang, report_title = _report_block(data.get("report"))
     problem = {k: v for k, v in given.items() if k not in STUDY_KEYS}  # ${name} kept, for variants
@@ -405,8 +457,10 @@ def parse_scenario(data: Any) -> Scenario:
         obstacles=obstacles,
         drones=tuple(drones),
         objective=objective,
+        couplings=couplings,
         report_lang=report_lang,
         report_title=report_title,
+        settings=_settings_block(data.get("settings")),
         source=source,
     )
     for k, drone in enumerate(scenario.drones):
@@ -417,7 +471,27 @@ def parse_scenario(data: Any) -> Scenario:
 
         sensitivity = parse_sensitivity(data["sensitivity"], scenario)
         scenario = dataclasses.replace(scenario, sensitivity=sensitivity)
+    if data.get("study") is not None:
+        from .stages.study import parse_study  # the study stage builds on this module
+
+        scenario = dataclasses.replace(scenario, study=parse_study(data["study"], scenario))
     return scenario
+
+
+def _settings_block(value: Any) -> tuple[str, ...]:
+    """``{section: {key: value}}`` as ``section.key=value`` items (checked by the runner)."""
+    if value is None:
+        return ()
+    block = _mapping(value, "settings")
+    out = []
+    for section, items in block.items():
+        for key, item in _mapping(items, f"settings.{section}").items():
+            if isinstance(item, (dict, list)):
+                raise ScenarioError(f"settings.{section}.{key} must be a plain value, got {_type_name(item)}")
+            text = yaml.safe_dump(item, default_flow_style=True).strip()
+            text = text[: -len("...")].strip() if text.endswith("...") else text
+            out.append(f"{section}.{key}={text}")
+    return tuple(out)
 
 
 def substitute_parameters(data: dict) -> dict:
@@ -717,8 +791,24 @@ def _drone(item: Any, k: int, dimension: int, defaults: dict) -> Drone:
     goal = _point(item["goal"], dimension, f"{where}.goal")
     if np.array_equal(start, goal):
         raise ScenarioError(f"{where}: start and goal are the same point {format_point(start, dimension)}")
+    if "motion" in item:
+        motion = _motion(item["motion"], f"{where}.motion")
+    else:
+        motion = _motion(defaults.get("motion", "multirotor"), "drone_defaults.motion")
+    # a fixed-speed drone has a speed and a turning radius in place of v_max and a_max; the
+    # other kind's keys are refused on the drone itself and ignored in drone_defaults
+    own, other = (FIXED_SPEED_FIELDS, ("v_max", "a_max", "v_min"))
+    if motion == "multirotor":
+        own, other = ("v_max", "a_max"), FIXED_SPEED_FIELDS
+    for key in other:
+        if key in item:
+            raise ScenarioError(
+                f"{where}.{key} has no meaning for a {motion} drone"
+                + (" (it flies at its speed; give speed and min_turn_radius)" if motion == "fixed_speed" else
+                   " (give v_max and a_max, or motion: fixed_speed)")
+            )
     values: dict[str, float] = {}
-    for field in DRONE_FIELDS:
+    for field in tuple(f for f in DRONE_FIELDS if f not in other) + (own if motion == "fixed_speed" else ()):
         if field in item:
             values[field] = _drone_number(field, item[field], where)
         elif field in defaults:
@@ -727,6 +817,13 @@ def _drone(item: Any, k: int, dimension: int, defaults: dict) -> Drone:
             values[field] = DRONE_FIELD_DEFAULTS[field]
         else:
             raise ScenarioError(f"missing key {where}.{field} (set it here or in drone_defaults)")
+    if motion == "fixed_speed":
+        speed = values.pop("speed")
+        radius = values.pop("min_turn_radius")
+        values.update(v_max=speed, a_max=speed * speed / radius, min_turn_radius=radius)
+    else:
+        values.setdefault("v_min", 0.0)
+    values["motion"] = motion
     if values["latest_departure"] < values["earliest_departure"]:
         raise ScenarioError(
             f"{where}: latest_departure {values['latest_departure']:g} s is before "
@@ -737,11 +834,62 @@ def _drone(item: Any, k: int, dimension: int, defaults: dict) -> Drone:
             f"{where}: latest_arrival {values['latest_arrival']:g} s is not after "
             f"earliest_departure {values['earliest_departure']:g} s"
         )
-    if values["v_min"] >= values["v_max"]:
+    if values.get("v_min", 0.0) >= values["v_max"]:
         raise ScenarioError(
             f"{where}: v_min {values['v_min']:g} m/s is not below v_max {values['v_max']:g} m/s"
         )
     return Drone(id=ident, start=start, goal=goal, **values)
+
+
+def _motion(value: Any, where: str) -> str:
+    if value not in MOTIONS:
+        close = difflib.get_close_matches(str(value), list(MOTIONS), n=1, cutoff=0.6)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ScenarioError(f"{where} {value!r} is not a known motion{hint}; known: {', '.join(MOTIONS)}")
+    return str(value)
+
+
+def _couplings(raw: Any, drones: list[Drone], obstacles: tuple[Obstacle, ...]) -> tuple[Coupling, ...]:
+    """The ``couplings`` list: each names its type, two distinct drones and an obstacle index."""
+    if raw is None:
+        return ()
+    if not isinstance(raw, list):
+        raise ScenarioError(f"couplings must be a list, got {_type_name(raw)}")
+    index = {d.id: k for k, d in enumerate(drones)}
+    out: list[Coupling] = []
+    for k, item in enumerate(raw):
+        where = f"couplings[{k}]"
+        item = _mapping(item, where)
+        _check_keys(item, COUPLING_KEYS, COUPLING_KEYS, where)
+        kind = item["type"]
+        if kind not in COUPLING_TYPES:
+            close = difflib.get_close_matches(str(kind), list(COUPLING_TYPES), n=1, cutoff=0.6)
+            hint = f" (did you mean {close[0]!r}?)" if close else ""
+            raise ScenarioError(
+                f"{where}.type {kind!r} is not a known coupling{hint}; known: {', '.join(COUPLING_TYPES)}"
+            )
+        pair = item["drones"]
+        if not isinstance(pair, list) or len(pair) != 2:
+            raise ScenarioError(f"{where}.drones must be a list of two drone ids, got {pair!r}")
+        ids = []
+        for name in pair:
+            if str(name) not in index:
+                close = difflib.get_close_matches(str(name), list(index), n=1, cutoff=0.6)
+                hint = f" (did you mean {close[0]!r}?)" if close else ""
+                raise ScenarioError(f"{where}.drones: {name!r} is not a drone id{hint}")
+            ids.append(index[str(name)])
+        if ids[0] == ids[1]:
+            raise ScenarioError(f"{where}.drones names drone {pair[0]!r} twice; a coupling joins two drones")
+        obstacle = item["obstacle"]
+        if isinstance(obstacle, bool) or not isinstance(obstacle, int) or not 0 <= obstacle < len(obstacles):
+            raise ScenarioError(
+                f"{where}.obstacle must be the index of an obstacle (0..{len(obstacles) - 1}), "
+                f"got {obstacle!r}"
+                if obstacles
+                else f"{where}.obstacle {obstacle!r}: the scenario has no obstacles"
+            )
+        out.append(Coupling(str(kind), (min(ids), max(ids)), int(obstacle)))
+    return tuple(out)
 
 
 def format_point(p, dimension: int) -> str:

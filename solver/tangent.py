@@ -58,8 +58,28 @@ def _seg_clear(p: FloatArray, q: FloatArray, centers: FloatArray, radii: FloatAr
     return bool(np.all(dist >= radii * (1 - 1e-9) - 1e-9))
 
 
+def _crosses(p: FloatArray, q: FloatArray, rays) -> bool:
+    """True when the segment ``pq`` crosses any ray ``(origin (2,), direction (2,))``."""
+    d = q - p
+    for o, u in rays:
+        den = d[0] * u[1] - d[1] * u[0]
+        if abs(den) < 1e-15:
+            continue
+        w = o - p
+        t = (w[0] * u[1] - w[1] * u[0]) / den  # along pq
+        lam = (w[0] * d[1] - w[1] * d[0]) / den  # along the ray
+        if -1e-12 <= t <= 1 + 1e-12 and lam >= 0:
+            return True
+    return False
+
+
 def shortest_path_among_disks(
-    start: FloatArray, goal: FloatArray, centers: FloatArray, radii: FloatArray, arc_step_deg: float = 5.0
+    start: FloatArray,
+    goal: FloatArray,
+    centers: FloatArray,
+    radii: FloatArray,
+    arc_step_deg: float = 5.0,
+    blocked=(),
 ) -> DiskPath | None:
     """The shortest path from ``start`` to ``goal`` that enters no disk, or None.
 
@@ -71,7 +91,13 @@ def shortest_path_among_disks(
         (m, 2) and (m,) [m]: the disks (obstacle radius plus clearance).
     arc_step_deg
         Largest angle between polyline vertices on an arc.
+    blocked
+        Rays ``(k, u)``: the half-line from disk ``k``'s centre in the unit direction ``u``
+        (2,) may not be crossed; blocking the ray on one side of a disk makes the path pass it
+        on the other (see :func:`route_candidates`).
     """
+    origins = np.asarray(centers, dtype=float).reshape(-1, 2)
+    rays = [(origins[k], np.asarray(u, dtype=float)) for k, u in blocked]
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
     centers = np.asarray(centers, dtype=float).reshape(-1, 2)
@@ -89,7 +115,7 @@ def shortest_path_among_disks(
         return len(pts) - 1
 
     def segment(a: int, b: int) -> None:
-        if _seg_clear(pts[a], pts[b], centers, radii):
+        if _seg_clear(pts[a], pts[b], centers, radii) and not (rays and _crosses(pts[a], pts[b], rays)):
             w = float(np.linalg.norm(pts[b] - pts[a]))
             edges[(a, b)] = min(w, edges.get((a, b), math.inf))
 
@@ -134,6 +160,8 @@ def shortest_path_among_disks(
                 continue
             ts = np.linspace(t0, t1, max(3, int(math.ceil(math.degrees(span) / 1.0)) + 1))
             ring = centers[k] + radii[k] * np.column_stack([np.cos(ts), np.sin(ts)])
+            if rays and any(_crosses(ring[q], ring[q + 1], rays) for q in range(len(ring) - 1)):
+                continue
             if others:
                 dist = np.linalg.norm(ring[:, None, :] - centers[others][None, :, :], axis=2)
                 if np.any(dist < radii[others][None, :] * (1 - 1e-9)):
@@ -174,3 +202,68 @@ def shortest_path_among_disks(
     poly = np.array(out)
     keep = np.concatenate([[True], np.linalg.norm(np.diff(poly, axis=0), axis=1) > 1e-9])
     return DiskPath(float(dist[1]), poly[keep], n)
+
+
+def path_rays(polyline: FloatArray, centers: FloatArray, normal: FloatArray) -> frozenset[tuple[int, int]]:
+    """Which side rays a polyline crosses: ``(k, +1)`` for the ray from disk ``k``'s centre along
+    ``normal``, ``(k, -1)`` for the one against it."""
+    out = set()
+    for k, c in enumerate(np.asarray(centers, dtype=float).reshape(-1, 2)):
+        for sign in (1, -1):
+            ray = [(c, sign * normal)]
+            if any(_crosses(polyline[q], polyline[q + 1], ray) for q in range(len(polyline) - 1)):
+                out.add((k, sign))
+    return frozenset(out)
+
+
+def route_candidates(
+    start: FloatArray,
+    goal: FloatArray,
+    centers: FloatArray,
+    radii: FloatArray,
+    count: int,
+    arc_step_deg: float = 5.0,
+    max_solves: int = 64,
+) -> list[DiskPath]:
+    """Up to ``count`` shortest paths that pass the disks on different sides, shortest first.
+
+    Each disk ``k`` has two side rays, from its centre along ``+n`` and ``-n`` with ``n`` the
+    normal of the chord ``start -> goal``; a path's *signature* is the set of side rays it
+    crosses, so two paths with different signatures go round some disk on different sides
+    (different homotopy classes). Best-first search over sets of blocked rays (Lawler's
+    scheme): the shortest path under a set of blocked rays is expanded by blocking, one at a
+    time, each ray it crosses; a signature is kept the first time it comes out of the queue,
+    which is when its shortest path is the shortest left.
+    """
+    import heapq
+
+    start = np.asarray(start, dtype=float)
+    goal = np.asarray(goal, dtype=float)
+    chord = goal - start
+    normal = np.array([-chord[1], chord[0]]) / max(float(np.hypot(*chord)), 1e-12)
+    first = shortest_path_among_disks(start, goal, centers, radii, arc_step_deg)
+    if first is None:
+        return []
+    heap: list = [(first.length, 0, frozenset(), first)]
+    seen_blocks: set[frozenset] = {frozenset()}
+    found: list[DiskPath] = []
+    signatures: set[frozenset] = set()
+    solves, tick = 1, 1
+    while heap and len(found) < count:
+        _, _, blocks, path = heapq.heappop(heap)
+        sig = path_rays(path.polyline, centers, normal)
+        if sig not in signatures:  # a class seen already is still expanded: others lie beyond it
+            signatures.add(sig)
+            found.append(path)
+        for ray in sorted(sig):
+            child = blocks | {ray}
+            if child in seen_blocks or solves >= max_solves:
+                continue
+            seen_blocks.add(child)
+            solves += 1
+            rays = [(k, sign * normal) for k, sign in sorted(child)]
+            alt = shortest_path_among_disks(start, goal, centers, radii, arc_step_deg, blocked=rays)
+            if alt is not None:
+                heapq.heappush(heap, (alt.length, tick, child, alt))
+                tick += 1
+    return found

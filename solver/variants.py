@@ -197,9 +197,13 @@ def _targets(doc: dict, parts: list[str], where: str) -> list[tuple[Any, Any, An
             ids = ", ".join(str(res.get("id")) for _, res in pairs)
             raise ScenarioError(f"{where}: no drone has the id {ident!r}; ids: {ids}")
         defaults = resolved.get("drone_defaults") or {}
-        return [
-            (raw, key, res.get(key, defaults.get(key, DRONE_FIELD_DEFAULTS.get(key)))) for raw, res in chosen
-        ]
+        out = []
+        for raw, res in chosen:
+            field = key
+            if key == "v_max" and res.get("motion", defaults.get("motion")) == "fixed_speed":
+                field = "speed"  # a fixed-speed drone's speed is its v_max
+            out.append((raw, field, res.get(field, defaults.get(field, DRONE_FIELD_DEFAULTS.get(field)))))
+        return out
     node: Any = doc
     mirror: Any = resolved
     for k, part in enumerate(parts[:-1]):

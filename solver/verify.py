@@ -35,6 +35,9 @@ from .scenario import Scenario
 FloatArray = NDArray[np.float64]
 TOLERANCE = 1e-6
 """Absolute tolerance [m, m/s, s] of every check: rounding, not a safety margin."""
+SPEED_TOLERANCE = 1e-4
+"""Relative tolerance of a fixed-speed drone's constant speed and curvature: the polynomial
+pieces that carry its arcs match them to about 1e-7."""
 
 
 @dataclass(frozen=True)
@@ -89,7 +92,15 @@ class Verification:
     """Largest ``|a| / a_max``; NaN for piecewise-linear motion (checked by reachability)."""
     violations: tuple[tuple, ...]
     """Rows ``(kind, drone, other, t, x, y, z, value, limit)``; kind is ``separation``,
-    ``clearance``, ``speed``, ``min_speed`` or ``acceleration``."""
+    ``clearance``, ``speed``, ``min_speed``, ``acceleration``, ``line_of_sight`` (value: how far
+    outside the obstacle the joining segment passes [m]), ``constant_speed`` (value: ``|v|``) or
+    ``curvature`` (value: ``|v x a| / |v|^3`` [1/m])."""
+    min_sight_depth: float = math.inf
+    """Least depth by which a coupled pair's joining segment passes through its obstacle,
+    ``-max g`` over the common samples [m] (negative: they saw each other; +inf: no coupling)."""
+    max_curvature_ratio: float = math.nan
+    """Largest curvature times ``min_turn_radius`` of a fixed-speed drone (NaN: none, or a
+    timetable)."""
 
     @property
     def ok(self) -> bool:
@@ -152,9 +163,19 @@ def verify(scenario: Scenario, motions: list[Motion], piecewise_linear: bool = T
             if d < sep - TOLERANCE:
                 rows.append(("separation", motions[i].drone, motions[j].drone, t, *where, d, sep))
 
+    min_depth = math.inf
+    index = {m.drone: k for k, m in enumerate(motions)}
+    for c in scenario.couplings:
+        a, b = (motions[index[scenario.drones[k].id]] for k in c.drones)
+        depth, row = sight_check(a, b, scenario.obstacles[c.obstacle])
+        min_depth = min(min_depth, depth)
+        if row is not None:
+            rows.append(row)
+
     # Clearance, speed, acceleration, drone by drone.
     min_clr, min_clr_drone = math.inf, None
     max_v_ratio, max_a_ratio = 0.0, math.nan
+    max_kappa_ratio = math.nan
     for m in motions:
         d = drones[m.drone]
         p0, p1 = m.p[:-1], m.p[1:]
@@ -183,6 +204,22 @@ def verify(scenario: Scenario, motions: list[Motion], piecewise_linear: bool = T
             k = int(np.argmin(speed))
             if speed[k] < d.v_min - TOLERANCE:
                 rows.append(("min_speed", m.drone, "", float(times[k]), *places[k], float(speed[k]), d.v_min))
+        if d.fixed_speed and m.v is not None:
+            # flies at its speed from take-off to landing, on arcs no tighter than its radius
+            dev = np.abs(speed - d.v_max)
+            k = int(np.argmax(dev))
+            if dev[k] > SPEED_TOLERANCE * d.v_max:
+                row = ("constant_speed", m.drone, "", float(times[k]), *places[k], float(speed[k]), d.v_max)
+                rows.append(row)
+            if m.a is not None:
+                kappa = curvature(m.v, m.a)
+                k = int(np.argmax(kappa))
+                ratio = float(kappa[k]) * d.min_turn_radius
+                max_kappa_ratio = ratio if math.isnan(max_kappa_ratio) else max(max_kappa_ratio, ratio)
+                if ratio > 1 + SPEED_TOLERANCE:
+                    limit = 1.0 / d.min_turn_radius
+                    rows.append(("curvature", m.drone, "", float(m.t[k]), *m.p[k], float(kappa[k]), limit))
+            continue  # its a_max is the centripetal v^2 / R: the curvature check above
         if m.a is not None:
             acc = np.linalg.norm(m.a, axis=1)
             k = int(np.argmax(acc))
@@ -190,7 +227,7 @@ def verify(scenario: Scenario, motions: list[Motion], piecewise_linear: bool = T
             max_a_ratio = ratio if math.isnan(max_a_ratio) else max(max_a_ratio, ratio)
             if acc[k] > d.a_max + TOLERANCE:
                 rows.append(("acceleration", m.drone, "", float(m.t[k]), *m.p[k], float(acc[k]), d.a_max))
-        elif piecewise_linear:
+        elif piecewise_linear and not d.fixed_speed:
             s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(p1 - p0, axis=1))])
             elapsed = m.t - m.t[0]
             remaining = m.t[-1] - m.t
@@ -212,7 +249,41 @@ def verify(scenario: Scenario, motions: list[Motion], piecewise_linear: bool = T
         violations=tuple(
             tuple(float(x) if isinstance(x, (np.floating, float)) else x for x in r) for r in rows
         ),
+        min_sight_depth=float(min_depth),
+        max_curvature_ratio=float(max_kappa_ratio),
     )
+
+
+def curvature(v: FloatArray, a: FloatArray) -> FloatArray:
+    """Curvature ``|v x a| / |v|^3`` [1/m] of each sample (0 where the drone is at rest)."""
+    cross = np.linalg.norm(np.cross(v, a), axis=1)
+    speed = np.linalg.norm(v, axis=1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        return np.where(speed > 1e-9, cross / np.maximum(speed, 1e-12) ** 3, 0.0)
+
+
+def sight_check(a: Motion, b: Motion, obstacle, dt: float = 0.05) -> tuple[float, tuple | None]:
+    """Line-of-sight check of two drones past ``obstacle`` over their common airborne time.
+
+    At every sample time of either motion, and every ``dt`` between, the least signed distance
+    ``g`` to the obstacle over the segment joining them must be ``<= 0`` (the segment meets the
+    obstacle). Returns the least depth ``-max g`` [m] and the worst violating row, or None.
+    """
+    t0, t1 = max(a.t[0], b.t[0]), min(a.t[-1], b.t[-1])
+    if t1 - t0 <= 1e-9:
+        return math.inf, None
+    grid = np.arange(t0, t1, dt)
+    ts = np.union1d(np.union1d(a.t[(a.t >= t0) & (a.t <= t1)], b.t[(b.t >= t0) & (b.t <= t1)]), grid)
+    ts = np.union1d(ts, [t0, t1])
+    # the landing instant is not airborne
+    ts = ts[(ts > t0 - 1e-12) & (ts < t1 - 1e-9)]
+    pa, pb = a.position(ts), b.position(ts)
+    g = obstacle.segment_distance(pa, pb)
+    k = int(np.argmax(g))
+    if g[k] > TOLERANCE:
+        mid = 0.5 * (pa[k] + pb[k])
+        return float(-g[k]), ("line_of_sight", a.drone, b.drone, float(ts[k]), *mid, float(g[k]), 0.0)
+    return float(-g[k]), None
 
 
 def pair_min_distance(a: Motion, b: Motion) -> tuple[float, float, FloatArray]:

@@ -67,12 +67,20 @@ def test_the_paths_stage_uses_it_and_it_is_never_longer_than_the_grid_path():
         [{"id": "A", "start": [10, 100], "goal": [390, 100]}, {"id": "B", "start": [10, 20], "goal": [390, 180]}],
     )
     exact = plan_paths(sc, PathsConfig(planner="tangent", smoothing_margin=0.0))
-    grid = plan_paths(sc, PathsConfig(smoothing_margin=0.0))
+    grid = plan_paths(sc, PathsConfig(planner="astar", smoothing_margin=0.0))
     assert np.all(exact.lengths <= grid.lengths + 1e-6)
     assert exact.lengths[0] == pytest.approx(exact.astar_cost[0], rel=1e-3)
     assert np.all(exact.waypoints[0][:, 2] == 0)
+    # auto: the grid for multirotors, the exact planner for fixed-speed drones
     auto = plan_paths(sc, PathsConfig(planner="auto", smoothing_margin=0.0))
-    assert np.allclose(auto.lengths, exact.lengths)
+    assert np.allclose(auto.lengths, grid.lengths)
+    fixed = dict(motion="fixed_speed", speed=5.0, min_turn_radius=5.0)
+    sc_fixed = _flat(
+        [{"type": "cylinder", "center": [120, 100], "radius": 30}, {"type": "sphere", "center": [250, 90], "radius": 25}],
+        [{"id": "A", "start": [10, 100], "goal": [390, 100], **fixed}, {"id": "B", "start": [10, 20], "goal": [390, 180], **fixed}],
+    )
+    auto_fixed = plan_paths(sc_fixed, PathsConfig(planner="auto", smoothing_margin=0.0))
+    assert np.allclose(auto_fixed.lengths, exact.lengths)
 
 
 def test_it_is_refused_where_it_does_not_apply():

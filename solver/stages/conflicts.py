@@ -12,20 +12,37 @@ and likewise for ``b``; both intervals are solved exactly
 bounding box, so the pair's joint progress ``(s_i(t), s_j(t))`` stays out of all conflicts
 exactly when it stays out of every box.
 
-A box carries a ``reason``: here always ``"separation"``; other couplings (for example
-line-of-sight) add boxes of their own with the same representation.
+A box carries a ``reason``: ``"separation"`` or ``"line_of_sight"``.
+
+**Line of sight.** A coupling ``line_of_sight_blocked`` of drones ``i``, ``j`` and obstacle ``O``
+forbids the set ``V = {(s, r) : g(s, r) > -m}`` with ``g(s, r) = min_{x in [P_i(s), P_j(r)]}
+sd_O(x)`` the least signed distance to ``O`` over the segment joining the drones (negative when
+the segment passes through ``O``) and ``m = conflicts.sight_margin``. ``V`` is not convex, so it
+is covered by boxes (a staircase). The rectangle is cut into cells of ``h_i x h_j`` (at most
+``conflicts.sight_step``); moving either end of the segment by ``delta`` changes ``g`` by at
+most ``delta`` (``sd_O`` is 1-Lipschitz), and within a cell each end moves at most half a cell,
+so a cell is forbidden when ``g(centre) > -m - max(h_i, h_j) / 2``: the cover is conservative.
+Forbidden cells are grouped into connected components (8-neighbours). Each component is cut into
+strips of ``conflicts.sight_strip`` cells along ``r``; each maximal run of forbidden cells of a
+strip becomes a box, and boxes of consecutive strips with the same run merge. A monotone path
+through the coordination space passes a connected set wholly on one side, so all the boxes of
+one component share one passing order (their ``group``): one binary per component.
+
+**Routes.** With alternative routes per drone (:attr:`PathSet.alternatives`) every pair of
+routes gets its own boxes; ``routes`` says which (the schedule picks one route per drone).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..errors import ConfigError
-from ..geometry import segment_interval_within, segment_segment_closest
+from ..errors import ConfigError, InfeasibleError
+from ..geometry import Obstacle, segment_interval_within, segment_segment_closest
 from ..scenario import Scenario
 from .paths import PathSet
 
@@ -42,10 +59,25 @@ class ConflictsConfig:
     merge: bool = True
     """Merge overlapping boxes of a pair into their bounding box (false keeps one box per
     segment pair, an ablation)."""
+    sight_margin: float = 0.5
+    """Line of sight counts as blocked only where the joining segment passes at least this deep
+    inside the obstacle [m], >= 0: room for the turns and holds of the flown trajectory."""
+    sight_step: float = 0.0
+    """Largest cell edge of the line-of-sight grid in arc length [m]; 0: the shorter path's
+    length / 1000 (at least 0.25 m)."""
+    sight_strip: int = 2
+    """Cells per staircase step along the second drone's path (>= 1): the cover exceeds the
+    exact region by at most this many cells plus one."""
 
     def __post_init__(self) -> None:
         if not (self.margin >= 0 and math.isfinite(self.margin)):
             raise ConfigError(f"conflicts.margin must be >= 0, got {self.margin}")
+        if not (self.sight_margin >= 0 and math.isfinite(self.sight_margin)):
+            raise ConfigError(f"conflicts.sight_margin must be >= 0, got {self.sight_margin}")
+        if not (self.sight_step >= 0 and math.isfinite(self.sight_step)):
+            raise ConfigError(f"conflicts.sight_step must be >= 0 (0: auto), got {self.sight_step}")
+        if not 1 <= self.sight_strip <= 100:
+            raise ConfigError(f"conflicts.sight_strip must be in 1..100, got {self.sight_strip}")
 
 
 @dataclass(frozen=True)
@@ -65,15 +97,25 @@ class ConflictSet:
     location: FloatArray
     """(n_boxes, 3) [m] midpoint of the closest points."""
     reason: tuple[str, ...]
-    """(n_boxes,) why the box is forbidden: ``"separation"``."""
+    """(n_boxes,) why the box is forbidden: ``"separation"`` or ``"line_of_sight"``."""
     pairs_checked: int
     """Drone pairs whose path bounding boxes overlapped (the rest were pruned)."""
     segment_pairs_checked: int
     """Segment pairs whose distance was computed exactly."""
+    routes: NDArray[np.int64] | None = None
+    """(n_boxes, 2) route of drone i and of drone j the box belongs to (None: all route 0)."""
+    group: NDArray[np.int64] | None = None
+    """(n_boxes,) boxes with one group share one passing order (None: each box its own)."""
 
     def __post_init__(self) -> None:
         n = len(self.reason)
+        if self.routes is None:
+            object.__setattr__(self, "routes", np.zeros((n, 2), dtype=np.int64))
+        if self.group is None:
+            object.__setattr__(self, "group", np.arange(n, dtype=np.int64))
         shapes = {
+            "routes": (n, 2),
+            "group": (n,),
             "pairs": (n, 2),
             "a": (n, 2),
             "b": (n, 2),
@@ -87,46 +129,193 @@ class ConflictSet:
     def __len__(self) -> int:
         return len(self.reason)
 
+    def on_routes(self, routes) -> NDArray[np.bool_]:
+        """(n_boxes,) true for the boxes of the given routes (one index per drone)."""
+        r = np.asarray(routes, dtype=np.int64)
+        if len(self) == 0:
+            return np.zeros(0, dtype=bool)
+        return (self.routes[:, 0] == r[self.pairs[:, 0]]) & (self.routes[:, 1] == r[self.pairs[:, 1]])
+
+    def select(self, keep: NDArray[np.bool_]) -> ConflictSet:
+        """The boxes where ``keep`` is true (the counts stay those of the whole search)."""
+        return dataclasses.replace(
+            self,
+            pairs=self.pairs[keep],
+            a=self.a[keep],
+            b=self.b[keep],
+            min_distance=self.min_distance[keep],
+            location=self.location[keep],
+            reason=tuple(r for r, k in zip(self.reason, keep) if k),
+            routes=self.routes[keep],
+            group=self.group[keep],
+        )
+
 
 def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> ConflictSet:
-    """Conflict boxes of every pair of drones (see the module docstring).
+    """Conflict boxes of every pair of drones and routes (see the module docstring).
 
     Pruning: a pair is skipped when its paths' bounding boxes, grown by ``d``, do not overlap;
     within a pair only segment pairs whose grown bounding boxes overlap are measured.
+
+    Raises
+    ------
+    InfeasibleError
+        When two coupled drones see each other at their start (every order is forbidden).
     """
     d = scenario.separation + cfg.margin
     n = len(paths.drone_ids)
-    segs = [_segments(w) for w in paths.waypoints]
-    path_lo = np.array([w.min(axis=0) for w in paths.waypoints])
-    path_hi = np.array([w.max(axis=0) for w in paths.waypoints])
-    out_pairs, out_a, out_b, out_dmin, out_loc = [], [], [], [], []
+    routes = [paths.routes(i) for i in range(n)]
+    segs = [[_segments(w) for w in rs] for rs in routes]
+    path_lo = [[w.min(axis=0) for w in rs] for rs in routes]
+    path_hi = [[w.max(axis=0) for w in rs] for rs in routes]
+    rows: list[tuple] = []  # (i, j, ri, rj, a1, a2, b1, b2, dmin, loc, reason, group)
     pairs_checked = 0
     seg_checked = 0
     if d > 0:
         for i in range(n):
-            near = np.all((path_hi[i + 1 :] >= path_lo[i] - d) & (path_lo[i + 1 :] <= path_hi[i] + d), axis=1)
-            for j in (np.flatnonzero(near) + i + 1).tolist():
+            for j in range(i + 1, n):
+                for ri in range(len(routes[i])):
+                    for rj in range(len(routes[j])):
+                        lo_i, hi_i = path_lo[i][ri], path_hi[i][ri]
+                        lo_j, hi_j = path_lo[j][rj], path_hi[j][rj]
+                        if not (np.all(hi_j >= lo_i - d) and np.all(lo_j <= hi_i + d)):
+                            continue
+                        pairs_checked += 1
+                        boxes, checked = _pair_boxes(segs[i][ri], segs[j][rj], d, cfg.merge)
+                        seg_checked += checked
+                        for a1, a2, b1, b2, dmin, loc in boxes:
+                            rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "separation", -1))
+    groups = 0
+    for c in scenario.couplings:
+        i, j = c.drones
+        obstacle = scenario.obstacles[c.obstacle]
+        for ri, wi in enumerate(routes[i]):
+            for rj, wj in enumerate(routes[j]):
                 pairs_checked += 1
-                boxes, checked = _pair_boxes(segs[i], segs[j], d, cfg.merge)
-                seg_checked += checked
-                for a1, a2, b1, b2, dmin, loc in boxes:
-                    out_pairs.append((i, j))
-                    out_a.append((a1, a2))
-                    out_b.append((b1, b2))
-                    out_dmin.append(dmin)
-                    out_loc.append(loc)
-    m = len(out_pairs)
+                found, cells = sight_boxes(wi, wj, obstacle, cfg)
+                seg_checked += cells
+                if any(b[0] <= 0.0 and b[2] <= 0.0 for b in found) and _sees(wi[0], wj[0], obstacle, cfg):
+                    ids = scenario.drone_ids
+                    raise InfeasibleError(
+                        f"couplings: drones {ids[i]} and {ids[j]} see each other at their starts "
+                        f"(the segment between them passes outside obstacle {c.obstacle})",
+                        status="infeasible",
+                    )
+                used = set()
+                for a1, a2, b1, b2, dmin, loc, comp in found:
+                    rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "line_of_sight", groups + comp))
+                    used.add(comp)
+                groups += len(used)
+    rows.sort(key=lambda r: (r[0], r[1], r[2], r[3], r[10] != "separation", r[4], r[6]))
+    m = len(rows)
+    group = np.array([r[11] for r in rows], dtype=np.int64).reshape(m)
+    own = group < 0
+    group[own] = groups + np.arange(int(own.sum()))
+    # renumber in order of first appearance, so that equal inputs give equal files
+    _, first, inverse = np.unique(group, return_index=True, return_inverse=True)
+    order = np.argsort(np.argsort(first))
+    group = order[inverse].astype(np.int64).reshape(m)
     return ConflictSet(
         drone_ids=paths.drone_ids,
-        pairs=np.array(out_pairs, dtype=np.int64).reshape(m, 2),
-        a=np.array(out_a, dtype=float).reshape(m, 2),
-        b=np.array(out_b, dtype=float).reshape(m, 2),
-        min_distance=np.array(out_dmin, dtype=float).reshape(m),
-        location=np.array(out_loc, dtype=float).reshape(m, 3),
-        reason=("separation",) * m,
+        pairs=np.array([(r[0], r[1]) for r in rows], dtype=np.int64).reshape(m, 2),
+        a=np.array([(r[4], r[5]) for r in rows], dtype=float).reshape(m, 2),
+        b=np.array([(r[6], r[7]) for r in rows], dtype=float).reshape(m, 2),
+        min_distance=np.array([r[8] for r in rows], dtype=float).reshape(m),
+        location=np.array([r[9] for r in rows], dtype=float).reshape(m, 3),
+        reason=tuple(r[10] for r in rows),
         pairs_checked=pairs_checked,
         segment_pairs_checked=seg_checked,
+        routes=np.array([(r[2], r[3]) for r in rows], dtype=np.int64).reshape(m, 2),
+        group=group,
     )
+
+
+def _sees(p: FloatArray, q: FloatArray, obstacle: Obstacle, cfg: ConflictsConfig) -> bool:
+    return bool(obstacle.segment_distance(p[None, :], q[None, :])[0] > -cfg.sight_margin)
+
+
+def _arcs(points: FloatArray) -> FloatArray:
+    return np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
+
+
+def _along(points: FloatArray, arcs: FloatArray, s: FloatArray) -> FloatArray:
+    return np.stack([np.interp(s, arcs, points[:, c]) for c in range(3)], axis=1)
+
+
+def sight_boxes(
+    wi: FloatArray, wj: FloatArray, obstacle: Obstacle, cfg: ConflictsConfig
+) -> tuple[list[tuple], int]:
+    """Staircase cover of the region where drones on polylines ``wi`` and ``wj`` would see each
+    other past ``obstacle`` (see the module docstring).
+
+    Returns
+    -------
+    boxes
+        ``(a1, a2, b1, b2, clear, location, component)``: arc-length intervals [m], the largest
+        ``g`` in the box (how far outside the obstacle the sight line passes) [m], the midpoint of
+        the two drones there (3,) [m], and the connected component of the box.
+    cells
+        Cells evaluated.
+    """
+    from scipy import ndimage
+
+    arc_i, arc_j = _arcs(wi), _arcs(wj)
+    li, lj = float(arc_i[-1]), float(arc_j[-1])
+    step = cfg.sight_step or max(0.25, min(li, lj) / 1000.0)
+    ni, nj = max(1, math.ceil(li / step)), max(1, math.ceil(lj / step))
+    hi_, hj_ = li / ni, lj / nj
+    xi = _along(wi, arc_i, (np.arange(ni) + 0.5) * hi_)
+    xj = _along(wj, arc_j, (np.arange(nj) + 0.5) * hj_)
+    g = np.empty((ni, nj))
+    chunk = max(1, 400_000 // max(nj, 1))
+    for k0 in range(0, ni, chunk):
+        block = xi[k0 : k0 + chunk]
+        p0 = np.repeat(block, nj, axis=0)
+        p1 = np.tile(xj, (len(block), 1))
+        g[k0 : k0 + chunk] = obstacle.segment_distance(p0, p1).reshape(len(block), nj)
+    forbidden = g > -cfg.sight_margin - 0.5 * max(hi_, hj_)
+    labels, count = ndimage.label(forbidden, structure=np.ones((3, 3), dtype=int))
+    boxes: list[tuple] = []
+    strip = cfg.sight_strip
+    for comp in range(1, count + 1):
+        mine = labels == comp
+        cols = np.flatnonzero(mine.any(axis=0))
+        open_runs: dict[tuple[int, int], list] = {}
+        for c0 in range(int(cols.min()) // strip * strip, int(cols.max()) + 1, strip):
+            c1 = min(c0 + strip, nj)
+            rows_in = mine[:, c0:c1].any(axis=1)
+            runs = _runs(rows_in)
+            still = {}
+            for r0, r1 in runs:
+                key = (r0, r1)
+                if key in open_runs:
+                    box = open_runs.pop(key)
+                    box[3] = c1
+                else:
+                    box = [r0, r1, c0, c1]
+                still[key] = box
+            for box in open_runs.values():
+                boxes.append(_sight_box(box, g, hi_, hj_, xi, xj, comp - 1))
+            open_runs = still
+        for box in open_runs.values():
+            boxes.append(_sight_box(box, g, hi_, hj_, xi, xj, comp - 1))
+    boxes.sort(key=lambda b: (b[6], b[2], b[0]))
+    return boxes, ni * nj
+
+
+def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """Maximal runs ``[r0, r1)`` of true entries."""
+    edges = np.diff(np.concatenate([[0], mask.astype(np.int8), [0]]))
+    starts, stops = np.flatnonzero(edges == 1), np.flatnonzero(edges == -1)
+    return list(zip(starts.tolist(), stops.tolist()))
+
+
+def _sight_box(box, g, hi_, hj_, xi, xj, comp) -> tuple:
+    r0, r1, c0, c1 = box
+    sub = g[r0:r1, c0:c1]
+    k = np.unravel_index(int(np.argmax(sub)), sub.shape)
+    loc = 0.5 * (xi[r0 + k[0]] + xj[c0 + k[1]])
+    return (r0 * hi_, r1 * hi_, c0 * hj_, c1 * hj_, float(sub[k]), loc, comp)
 
 
 @dataclass(frozen=True)

@@ -18,6 +18,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass
@@ -55,11 +56,20 @@ class PathsConfig:
     margin [m] to an obstacle is pushed straight away from it to that distance, where both its
     segments still keep the clearance: room for the smooth trajectory to round the corner at
     speed instead of grazing the clearance zone. 0 keeps the tightest paths."""
-    planner: Literal["astar", "tangent", "auto"] = "astar"
+    planner: Literal["astar", "tangent", "auto"] = "auto"
     """``astar``: the grid search and shortening above. ``tangent``: the exact shortest path
     among disks (:mod:`solver.tangent`), for 2D scenarios whose obstacles are all circles, with
     the disks grown by the clearance plus ``smoothing_margin``; a drone whose exact path would
-    leave the world's bounds falls back to A*. ``auto``: ``tangent`` where it applies, else A*."""
+    leave the world's bounds falls back to A*. ``auto``: ``tangent`` where it applies for the
+    fixed-speed drones (their lines and arcs follow its arcs) and the drones of a coupling (it
+    gives the routes round either side), A* for the other drones (fewer, pushed-off waypoints
+    suit the minimum-snap stage better than the arcs' many short chords)."""
+    candidates: int = 0
+    """Routes per drone that pass the obstacles on different sides (distinct homotopy classes,
+    :func:`solver.tangent.route_candidates`); the schedule picks one per drone with one binary
+    per route. 1 keeps one route; 0 (auto) gives 2 to the drones of a coupling, where the side
+    decides the answer, and 1 to the rest. Only the tangent planner makes alternatives so far:
+    a drone planned on the grid keeps one route."""
 
     def __post_init__(self) -> None:
         if not (self.climb_weight >= 0 and math.isfinite(self.climb_weight)):
@@ -72,6 +82,8 @@ class PathsConfig:
             raise ConfigError(f"paths.refine_sweeps must be in 0..100, got {self.refine_sweeps}")
         if not (0 <= self.smoothing_margin <= 1e3):
             raise ConfigError(f"paths.smoothing_margin must be in [0, 1000], got {self.smoothing_margin}")
+        if not 0 <= self.candidates <= 8:
+            raise ConfigError(f"paths.candidates must be in 0..8 (0: auto), got {self.candidates}")
         if not 1 <= self.join_radius_cells <= 10:
             raise ConfigError(f"paths.join_radius_cells must be in 1..10, got {self.join_radius_cells}")
 
@@ -122,9 +134,18 @@ class PathSet:
     """(n_drones,) [m] A* path cost including climb and descent weights."""
     time_s: FloatArray
     """(n_drones,) [s] wall time per drone (not part of the deterministic results)."""
+    alternatives: tuple[tuple[FloatArray, ...], ...] = ()
+    """Per drone, further routes (m, 3) [m] in other homotopy classes, shortest first (empty
+    tuples, or () for none at all); route 0 of a drone is ``waypoints``."""
 
     def __post_init__(self) -> None:
         n = len(self.drone_ids)
+        if self.alternatives and len(self.alternatives) != n:
+            raise ValueError("PathSet.alternatives: one tuple per drone")
+        for alts in self.alternatives:
+            for w in alts:
+                if w.ndim != 2 or w.shape[1] != 3 or len(w) < 2:
+                    raise ValueError("PathSet: every path is an (n >= 2, 3) array")
         if not (len(self.waypoints) == len(self.grid_paths) == n):
             raise ValueError("PathSet: one waypoint list and one grid path per drone")
         for name in ("expansions", "astar_cost", "time_s"):
@@ -138,6 +159,26 @@ class PathSet:
     def lengths(self) -> FloatArray:
         """(n_drones,) [m] length of each shortened path."""
         return np.array([path_length(w) for w in self.waypoints])
+
+    def routes(self, i: int) -> tuple[FloatArray, ...]:
+        """Every route of drone ``i``: ``waypoints[i]`` first, then its alternatives."""
+        return (self.waypoints[i],) + (self.alternatives[i] if self.alternatives else ())
+
+    def chosen(self, routes) -> PathSet:
+        """The same drones on the given routes (one index per drone): ``waypoints`` and the
+        drawn grid paths become those routes, the others the alternatives."""
+        routes = [int(r) for r in routes]
+        if not self.alternatives or not any(routes):
+            return self
+        way, grid, alts = [], [], []
+        for i, r in enumerate(routes):
+            all_routes = self.routes(i)
+            way.append(all_routes[r])
+            grid.append(self.grid_paths[i] if r == 0 else all_routes[r])
+            alts.append(tuple(w for q, w in enumerate(all_routes) if q != r))
+        return dataclasses.replace(
+            self, waypoints=tuple(way), grid_paths=tuple(grid), alternatives=tuple(alts)
+        )
 
     @property
     def raw_lengths(self) -> FloatArray:
@@ -278,11 +319,15 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
             "paths.planner=tangent needs a 2D scenario whose obstacles are all circles "
             "(cylinders or spheres); use astar or auto"
         )
-    grid = build_grid(scenario) if disks is None or cfg.planner == "astar" else None
-    waypoints, grid_paths, expansions, costs, times = [], [], [], [], []
+    grid = None
+    waypoints, grid_paths, expansions, costs, times, alternatives = [], [], [], [], [], []
+    coupled = {i for c in scenario.couplings for i in c.drones}
     for k, drone in enumerate(scenario.drones):
         t0 = time.perf_counter()
-        exact = _tangent_path(scenario, drone, disks) if disks is not None else None
+        count = cfg.candidates or (2 if k in coupled else 1)
+        use = disks is not None and (cfg.planner == "tangent" or drone.fixed_speed or k in coupled)
+        exact = _tangent_path(scenario, drone, disks, count) if use else None
+        alternatives.append(exact[3] if exact is not None else ())
         if exact is not None:
             waypoints.append(exact[0])
             grid_paths.append(exact[0])
@@ -317,6 +362,7 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
         expansions=np.array(expansions, dtype=np.int64),
         astar_cost=np.array(costs),
         time_s=np.array(times),
+        alternatives=tuple(alternatives) if any(alternatives) else (),
     )
 
 
@@ -336,25 +382,30 @@ def _disks(scenario: Scenario, cfg: PathsConfig) -> tuple[FloatArray, FloatArray
     return np.array(centers, dtype=float).reshape(-1, 2), base, base + cfg.smoothing_margin
 
 
-def _tangent_path(scenario: Scenario, drone: Drone, disks) -> tuple[FloatArray, float, int] | None:
-    """The exact path as (n, 3) waypoints, its length and the graph's size; None when there is
-    none or it leaves the bounds (A* then takes the drone)."""
-    from ..tangent import shortest_path_among_disks
+def _tangent_path(
+    scenario: Scenario, drone: Drone, disks, count: int = 1
+) -> tuple[FloatArray, float, int, tuple[FloatArray, ...]] | None:
+    """The exact path as (n, 3) waypoints, its length, the graph's size and up to ``count - 1``
+    alternative routes; None when there is none or it leaves the bounds (A* then takes the
+    drone). Alternatives that leave the bounds are dropped."""
+    from ..tangent import route_candidates
 
     centers, base, grown = disks
     # a station inside a grown disk (it keeps the clearance, not the margin) shrinks that disk
     # to pass through it, never below the clearance
     start, goal = drone.start[:2], drone.goal[:2]
     near = np.minimum(np.linalg.norm(centers - start, axis=1), np.linalg.norm(centers - goal, axis=1))
-    radii = np.clip(near, base, grown)
-    found = shortest_path_among_disks(start, goal, centers, radii)
-    if found is None:
-        return None
+    # a fixed-speed drone's fillets stay outside the arcs' polylines: no smoothing margin
+    radii = base if drone.fixed_speed else np.clip(near, base, grown)
+    routes = route_candidates(start, goal, centers, radii, max(count, 1))
     lo, hi = scenario.bounds_min[:2], scenario.bounds_max[:2]
-    if np.any(found.polyline < lo - 1e-9) or np.any(found.polyline > hi + 1e-9):
-        return None
+    inside = [r for r in routes if not (np.any(r.polyline < lo - 1e-9) or np.any(r.polyline > hi + 1e-9))]
+    if not routes or inside[:1] != routes[:1]:
+        return None  # none, or the shortest leaves the bounds: the grid takes the drone
+    found = routes[0]
     pts = np.column_stack([found.polyline, np.zeros(len(found.polyline))])
-    return pts, found.length, found.nodes
+    alts = tuple(np.column_stack([r.polyline, np.zeros(len(r.polyline))]) for r in inside[1:count])
+    return pts, found.length, found.nodes, alts
 
 
 def _climb_cost(dz: FloatArray, cfg: PathsConfig) -> FloatArray:

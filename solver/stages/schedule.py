@@ -172,6 +172,8 @@ class StrategyRow:
     clearance_violations: int
     min_separation: float
     status: str
+    sight_violations: int = 0
+    """Samples where two coupled drones see each other."""
 
 
 @dataclass(frozen=True)
@@ -194,6 +196,13 @@ class ScheduleResult:
     config: ScheduleConfig
     """The settings that made it (a later stage that re-solves starts from them)."""
     comparison: tuple[StrategyRow, ...] = field(default=())
+    routes: NDArray[np.int64] | None = None
+    """(n_drones,) route of each drone (index into :meth:`PathSet.routes`); None: all 0."""
+
+    def __post_init__(self) -> None:
+        if self.routes is None:
+            n = len(self.timetable.drone_ids)
+            object.__setattr__(self, "routes", np.zeros(n, dtype=np.int64))
 
     @property
     def makespan(self) -> float:
@@ -212,14 +221,25 @@ class ScheduleResult:
 
 @dataclass(frozen=True)
 class _Keys:
+    tracks: tuple[tuple[int, int], ...]
+    """(drone, route) of every track: one per route of every drone."""
     s: tuple[FloatArray, ...]
+    """Per track, key arc lengths [m]."""
     points: tuple[FloatArray, ...]
+    """Per track, key positions (n, 3) [m]."""
+    box_tracks: NDArray[np.int64]
+    """(n_boxes, 2) track of drone i and of drone j of each box."""
     box_keys: NDArray[np.int64]
-    """(n_boxes, 4) key indices of a1, a2 (on drone i) and b1, b2 (on drone j)."""
+    """(n_boxes, 4) key indices of a1, a2 (on track i) and b1, b2 (on track j)."""
+
+    def of(self, drone: int) -> list[int]:
+        """Tracks of a drone, route 0 first."""
+        return [k for k, (i, _) in enumerate(self.tracks) if i == drone]
 
 
 def _key_points(paths: PathSet, conflicts: ConflictSet, snap: float = 0.0) -> _Keys:
-    """Key points of every drone, and the key index of each box boundary.
+    """Key points of every track (a drone on one of its routes), and the key index of each box
+    boundary.
 
     A box's lower boundary (``a1``, ``b1``) within ``snap`` metres above an existing key point
     moves down onto it, an upper boundary (``a2``, ``b2``) within ``snap`` below one moves up onto
@@ -227,22 +247,30 @@ def _key_points(paths: PathSet, conflicts: ConflictSet, snap: float = 0.0) -> _K
     trajectory is a sliver of a few millimetres.
     """
     n = len(paths.drone_ids)
-    arcs = [
-        np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(w, axis=0), axis=1))])
-        for w in paths.waypoints
-    ]
+    tracks = tuple((i, r) for i in range(n) for r in range(len(paths.routes(i))))
+    index = {t: k for k, t in enumerate(tracks)}
+    lines = [paths.routes(i)[r] for i, r in tracks]
+    arcs = [np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(w, axis=0), axis=1))]) for w in lines]
     keys: list[list[float]] = [list(a) for a in arcs]
-    # boundaries per drone: (value, is_lower, box, slot)
-    bounds: list[list[tuple[float, bool, int, int]]] = [[] for _ in range(n)]
-    for b, ((i, j), a, bb) in enumerate(zip(conflicts.pairs, conflicts.a, conflicts.b)):
-        bounds[i] += [(float(a[0]), True, b, 0), (float(a[1]), False, b, 1)]
-        bounds[j] += [(float(bb[0]), True, b, 2), (float(bb[1]), False, b, 3)]
+    # boundaries per track: (value, is_lower, box, slot)
+    bounds: list[list[tuple[float, bool, int, int]]] = [[] for _ in tracks]
+    box_tracks = np.zeros((len(conflicts), 2), dtype=np.int64)
+    boxes = zip(conflicts.pairs, conflicts.routes, conflicts.a, conflicts.b)
+    for b, ((i, j), (ri, rj), a, bb) in enumerate(boxes):
+        ti, tj = index[(int(i), int(ri))], index[(int(j), int(rj))]
+        box_tracks[b] = ti, tj
+        bounds[ti] += [(float(a[0]), True, b, 0), (float(a[1]), False, b, 1)]
+        bounds[tj] += [(float(bb[0]), True, b, 2), (float(bb[1]), False, b, 3)]
     snapped = np.zeros((len(conflicts), 4))
-    for k in range(n):
+    for k in range(len(tracks)):
         length = arcs[k][-1]
+        have = np.array(keys[k])
+        added: list[float] = []
         for value, lower, b, slot in sorted(bounds[k]):
             value = min(max(value, 0.0), length)
-            have = np.array(keys[k])
+            if added:
+                have = np.concatenate([have, added])
+                added = []
             if lower:
                 below = have[(have <= value + _KEY_TOL) & (have >= value - snap)]
                 value = float(below.max()) if below.size else value
@@ -251,20 +279,21 @@ def _key_points(paths: PathSet, conflicts: ConflictSet, snap: float = 0.0) -> _K
                 value = float(above.min()) if above.size else value
             if not np.any(np.abs(have - value) <= _KEY_TOL):
                 keys[k].append(value)
+                added.append(value)
             snapped[b, slot] = value
     s_all, p_all = [], []
-    for k in range(n):
+    for k in range(len(tracks)):
         length = arcs[k][-1]
         vals = np.unique(np.clip(np.array(keys[k]), 0.0, length))
         vals = vals[np.r_[True, np.diff(vals) > _KEY_TOL]]
         vals[-1] = length
         s_all.append(vals)
-        p_all.append(_point_at(paths.waypoints[k], arcs[k], vals))
+        p_all.append(_point_at(lines[k], arcs[k], vals))
     box_keys = np.zeros((len(conflicts), 4), dtype=np.int64)
-    for b, (i, j) in enumerate(conflicts.pairs):
-        owners = (i, i, j, j)
+    for b in range(len(conflicts)):
+        owners = (box_tracks[b, 0],) * 2 + (box_tracks[b, 1],) * 2
         box_keys[b] = [_nearest(s_all[owners[q]], snapped[b, q]) for q in range(4)]
-    return _Keys(tuple(s_all), tuple(p_all), box_keys)
+    return _Keys(tracks, tuple(s_all), tuple(p_all), box_tracks, box_keys)
 
 
 def _nearest(values: FloatArray, x: float) -> int:
@@ -281,6 +310,22 @@ def _point_at(waypoints: FloatArray, arcs: FloatArray, s: FloatArray) -> FloatAr
     return out
 
 
+def least_time(drone, s: FloatArray) -> FloatArray:
+    """Least time to cover arc length ``s`` from the start [s]: ``s / v`` for a fixed-speed
+    drone (it is at speed from the start), :func:`min_time_from_rest` for a multirotor."""
+    if drone.fixed_speed:
+        return np.maximum(np.asarray(s, dtype=float), 0.0) / drone.v_max
+    return min_time_from_rest(s, drone.v_max, drone.a_max)
+
+
+def least_flight_time(drone, length: float) -> float:
+    """Least flight time over a path of ``length`` [s]: ``L / v`` fixed-speed, else
+    :func:`rest_to_rest_time`."""
+    if drone.fixed_speed:
+        return length / drone.v_max
+    return rest_to_rest_time(length, drone.v_max, drone.a_max)
+
+
 # ----------------------------------------------------------------------------------------------
 # The model
 # ----------------------------------------------------------------------------------------------
@@ -294,20 +339,27 @@ class _Problem:
     cfg: ScheduleConfig
     weights: dict[str, float]
     lengths: FloatArray
+    """(n_tracks,) [m]"""
     lower_bounds: FloatArray
+    """(n_tracks,) [s] least flight time of each track."""
     horizon: float
+
+    def drone(self, track: int):
+        return self.scenario.drones[self.keys.tracks[track][0]]
 
 
 def _problem(scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig) -> _Problem:
     keys = _key_points(paths, conflicts, cfg.key_snap)
     lengths = np.array([s[-1] for s in keys.s])
-    lbs = np.array([rest_to_rest_time(L, d.v_max, d.a_max) for L, d in zip(lengths, scenario.drones)])
+    lbs = np.array([least_flight_time(scenario.drones[i], L) for L, (i, _) in zip(lengths, keys.tracks)])
     start = max(
         [d.earliest_departure for d in scenario.drones]
         + [d.latest_departure for d in scenario.drones if math.isfinite(d.latest_departure)]
         + [d.latest_arrival for d in scenario.drones if math.isfinite(d.latest_arrival)]
     )
-    horizon = start + float(np.sum(lbs)) + cfg.buffer * len(scenario.drones) + 1.0
+    longest = [max(lbs[k] for k in keys.of(i)) for i in range(len(scenario.drones))]
+    horizon = start + float(np.sum(longest)) * (2.0 if scenario.couplings else 1.0)
+    horizon += cfg.buffer * len(scenario.drones) + 1.0
     objective = cfg.objective or scenario.objective
     return _Problem(
         scenario,
@@ -321,33 +373,37 @@ def _problem(scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: Sc
     )
 
 
-def _bounds(prob: _Problem, i: int) -> tuple[FloatArray, FloatArray]:
-    d = prob.scenario.drones[i]
-    s = prob.keys.s[i]
-    L = prob.lengths[i]
-    lo = d.earliest_departure + min_time_from_rest(s, d.v_max, d.a_max)
-    hi = prob.horizon - min_time_from_rest(L - s, d.v_max, d.a_max)
+def _bounds(prob: _Problem, k: int) -> tuple[FloatArray, FloatArray]:
+    d = prob.drone(k)
+    s = prob.keys.s[k]
+    L = prob.lengths[k]
+    lo = d.earliest_departure + least_time(d, s)
+    hi = prob.horizon - least_time(d, L - s)
     if math.isfinite(d.latest_departure):
         hi = np.minimum(hi, d.latest_departure + (s / d.v_min if d.v_min > 0 else np.inf))
         hi[0] = min(hi[0], d.latest_departure)
     if math.isfinite(d.latest_arrival):
-        hi = np.minimum(hi, d.latest_arrival - min_time_from_rest(L - s, d.v_max, d.a_max))
+        hi = np.minimum(hi, d.latest_arrival - least_time(d, L - s))
     return lo, hi
 
 
 def _solve_milp(
     prob: _Problem,
     free: list[int],
-    fixed: dict[int, FloatArray],
+    fixed: dict[int, tuple[int, FloatArray]],
     objective_drones: list[int] | None = None,
-) -> tuple[dict[int, FloatArray], NDArray[np.int8], SolverStats]:
-    """Build and solve the MILP for the drones in ``free``, with ``fixed`` timetables as data.
+) -> tuple[dict[int, tuple[int, FloatArray]], NDArray[np.int8], SolverStats]:
+    """Build and solve the MILP for the drones in ``free``, with ``fixed`` drones' (route,
+    times) as data. Returns the chosen (route, key times) of every free drone.
 
+    A drone with several routes has one binary per route (``sum_r x_{i,r} = 1``); a box of two
+    routes binds only when both are chosen (its big-M grows by ``M (2 - x_{i,r} - x_{j,q})``).
     Boxes between two fixed drones are ignored (already decided); boxes between a free and a
-    fixed drone constrain the free one only.
+    fixed drone constrain the free one only, and only on the fixed drone's chosen route.
     """
     cfg = prob.cfg
     scenario = prob.scenario
+    keys = prob.keys
     # CBC reports its solution to six decimals; a margin on every time constraint keeps the
     # rounded solution feasible, so that it still verifies. HiGHS reports full precision.
     guard = 1e-5 if cfg.solver == "cbc" else 0.0
@@ -355,75 +411,122 @@ def _solve_milp(
     tvar: dict[int, list] = {}
     lbs: dict[int, FloatArray] = {}
     ubs: dict[int, FloatArray] = {}
+    pick: dict[int, object] = {}  # track -> route binary, or 1 for a drone with one route
     for i in free:
-        lo, hi = _bounds(prob, i)
-        if np.any(lo > hi + 1e-9):
+        mine = keys.of(i)
+        usable = []
+        for k in mine:
+            lo, hi = _bounds(prob, k)
+            if np.any(lo > hi + 1e-9):
+                continue
+            usable.append(k)
+            lbs[k], ubs[k] = lo, np.maximum(hi, lo)
+        if not usable:
             d = scenario.drones[i]
             raise InfeasibleError(
                 f"drone {d.id}: even flying alone at full speed it cannot meet its window "
                 f"(earliest departure {d.earliest_departure:g} s, least flight time "
-                f"{prob.lower_bounds[i]:.2f} s, latest_departure {d.latest_departure:g} s, "
+                f"{min(prob.lower_bounds[k] for k in mine):.2f} s, "
+                f"latest_departure {d.latest_departure:g} s, "
                 f"latest_arrival {d.latest_arrival:g} s)",
                 status="infeasible",
             )
-        lbs[i], ubs[i] = lo, np.maximum(hi, lo)
-        tvar[i] = [
-            model.add_variable(f"t_{i}_{k}", lowBound=float(lo[k]), upBound=float(ubs[i][k]))
-            for k in range(len(lo))
-        ]
+        if len(usable) == 1:
+            pick[usable[0]] = 1
+        else:
+            for k in usable:
+                pick[k] = model.add_variable(f"x_{i}_{keys.tracks[k][1]}", cat=pulp.LpBinary)
+            model += pulp.lpSum(pick[k] for k in usable) == 1, f"one_route_{i}"
         d = scenario.drones[i]
-        s = prob.keys.s[i]
-        L = prob.lengths[i]
-        t = tvar[i]
-        for k in range(len(s) - 1):
-            ds = float(s[k + 1] - s[k])
-            model += t[k + 1] - t[k] >= ds / d.v_max + guard, f"speed_{i}_{k}"
-            if d.v_min > 0:
-                model += t[k + 1] - t[k] <= ds / d.v_min - guard, f"minspeed_{i}_{k}"
-        tin = min_time_from_rest(s, d.v_max, d.a_max)
-        tout = min_time_from_rest(L - s, d.v_max, d.a_max)
-        for k in range(1, len(s) - 1):
-            model += t[k] - t[0] >= float(tin[k]) + guard, f"from_rest_{i}_{k}"
-            model += t[-1] - t[k] >= float(tout[k]) + guard, f"to_rest_{i}_{k}"
-        model += t[-1] - t[0] >= float(prob.lower_bounds[i]) + guard, f"rest_to_rest_{i}"
+        for k in usable:
+            lo, hi = lbs[k], ubs[k]
+            tvar[k] = [
+                model.add_variable(
+                    f"t_{i}_{keys.tracks[k][1]}_{q}", lowBound=float(lo[q]), upBound=float(hi[q])
+                )
+                for q in range(len(lo))
+            ]
+            s = keys.s[k]
+            L = prob.lengths[k]
+            t = tvar[k]
+            for q in range(len(s) - 1):
+                ds = float(s[q + 1] - s[q])
+                name = f"{i}_{keys.tracks[k][1]}_{q}"
+                if d.fixed_speed and q > 0:
+                    # at speed all the way; a wait is a hold at the start (a loiter or a
+                    # longer first leg, made by the trajectory stage)
+                    model += t[q + 1] - t[q] == ds / d.v_max, f"speed_{name}"
+                    continue
+                model += t[q + 1] - t[q] >= ds / d.v_max + guard, f"speed_{name}"
+                if d.v_min > 0:
+                    model += t[q + 1] - t[q] <= ds / d.v_min - guard, f"minspeed_{name}"
+            if d.fixed_speed:
+                continue
+            tin = least_time(d, s)
+            tout = least_time(d, L - s)
+            for q in range(1, len(s) - 1):
+                model += t[q] - t[0] >= float(tin[q]) + guard, f"from_rest_{i}_{keys.tracks[k][1]}_{q}"
+                model += t[-1] - t[q] >= float(tout[q]) + guard, f"to_rest_{i}_{keys.tracks[k][1]}_{q}"
+            rest = f"rest_to_rest_{i}_{keys.tracks[k][1]}"
+            model += t[-1] - t[0] >= float(prob.lower_bounds[k]) + guard, rest
 
-    def time_of(i: int, k: int):
-        return tvar[i][k] if i in tvar else float(fixed[i][k])
+    fixed_track = {_track(keys, i, r): times for i, (r, times) in fixed.items()}
 
-    def bound_of(i: int, k: int, upper: bool) -> float:
-        if i in tvar:
-            return float(ubs[i][k] if upper else lbs[i][k])
-        return float(fixed[i][k])
+    def time_of(k: int, q: int):
+        return tvar[k][q] if k in tvar else float(fixed_track[k][q])
+
+    def bound_of(k: int, q: int, upper: bool) -> float:
+        if k in tvar:
+            return float(ubs[k][q] if upper else lbs[k][q])
+        return float(fixed_track[k][q])
 
     n_boxes = len(prob.conflicts)
-    binaries: dict[int, pulp.LpVariable] = {}
+    binaries: dict[int, pulp.LpVariable] = {}  # group -> binary
+    box_group: dict[int, int] = {}
     tau = cfg.buffer + guard
     for b in range(n_boxes):
-        i, j = (int(x) for x in prob.conflicts.pairs[b])
-        if i not in tvar and j not in tvar:
+        ti, tj = (int(x) for x in keys.box_tracks[b])
+        if ti not in tvar and tj not in tvar:
             continue
-        if i not in tvar and i not in fixed or j not in tvar and j not in fixed:
-            continue  # a drone not scheduled yet (prioritized): its boxes come later
-        a1, a2, b1, b2 = (int(x) for x in prob.keys.box_keys[b])
-        y = model.add_variable(f"y_{b}", cat=pulp.LpBinary)
-        binaries[b] = y
-        m1 = bound_of(i, a2, True) + tau - bound_of(j, b1, False)
-        m2 = bound_of(j, b2, True) + tau - bound_of(i, a1, False)
-        model += time_of(i, a2) + tau - time_of(j, b1) <= max(m1, 0.0) * (1 - y), f"box_{b}_i_first"
-        model += time_of(j, b2) + tau - time_of(i, a1) <= max(m2, 0.0) * y, f"box_{b}_j_first"
+        if ti not in tvar and ti not in fixed_track or tj not in tvar and tj not in fixed_track:
+            continue  # a route not chosen, or a drone not scheduled yet (prioritized)
+        g = int(prob.conflicts.group[b])
+        if g not in binaries:
+            binaries[g] = model.add_variable(f"y_{g}", cat=pulp.LpBinary)
+        y = binaries[g]
+        box_group[b] = g
+        a1, a2, b1, b2 = (int(x) for x in keys.box_keys[b])
+        m1 = max(bound_of(ti, a2, True) + tau - bound_of(tj, b1, False), 0.0)
+        m2 = max(bound_of(tj, b2, True) + tau - bound_of(ti, a1, False), 0.0)
+        off = 2 - pick.get(ti, 1) - pick.get(tj, 1)  # 0 when both routes are chosen
+        model += time_of(ti, a2) + tau - time_of(tj, b1) <= m1 * (1 - y) + m1 * off, f"box_{b}_i_first"
+        model += time_of(tj, b2) + tau - time_of(ti, a1) <= m2 * y + m2 * off, f"box_{b}_j_first"
 
     who = free if objective_drones is None else objective_drones
+    arrival, departure, arrival_ub = {}, {}, {}
+    for i in who:
+        mine = [k for k in keys.of(i) if k in tvar]
+        arrival_ub[i] = max(float(ubs[k][-1]) for k in mine)
+        if len(mine) == 1:
+            arrival[i], departure[i] = tvar[mine[0]][-1], tvar[mine[0]][0]
+            continue
+        arrival[i] = model.add_variable(f"arrival_{i}", lowBound=min(float(lbs[k][-1]) for k in mine))
+        departure[i] = model.add_variable(f"departure_{i}", lowBound=0)
+        for k in mine:
+            r = keys.tracks[k][1]
+            model += arrival[i] >= tvar[k][-1] - float(ubs[k][-1]) * (1 - pick[k]), f"arrival_{i}_{r}"
+            model += departure[i] <= tvar[k][0] + prob.horizon * (1 - pick[k]), f"departure_{i}_{r}"
     terms = []
     w = prob.weights
     if "makespan" in w:
         cmax = model.add_variable("makespan", lowBound=0)
         for i in who:
-            model += cmax >= tvar[i][-1], f"makespan_{i}"
+            model += cmax >= arrival[i], f"makespan_{i}"
         terms.append(w["makespan"] * cmax)
     if "total_time" in w:
-        terms.append(w["total_time"] * pulp.lpSum(tvar[i][-1] - tvar[i][0] for i in who))
+        terms.append(w["total_time"] * pulp.lpSum(arrival[i] - departure[i] for i in who))
     if "sum_of_arrivals" in w:
-        terms.append(w["sum_of_arrivals"] * pulp.lpSum(tvar[i][-1] for i in who))
+        terms.append(w["sum_of_arrivals"] * pulp.lpSum(arrival[i] for i in who))
     chooser: list[pulp.LpVariable] = []
     if "first_arrival" in w:
         # min_i t_{i,n}: one binary z_i picks the drone that lands first; cfirst >= t_{i,n} binds
@@ -432,7 +535,7 @@ def _solve_milp(
         chooser = [model.add_variable(f"z_first_{i}", cat=pulp.LpBinary) for i in who]
         model += pulp.lpSum(chooser) == 1, "one_lands_first"
         for i, z in zip(who, chooser):
-            model += cfirst >= tvar[i][-1] - float(ubs[i][-1]) * (1 - z), f"first_arrival_{i}"
+            model += cfirst >= arrival[i] - arrival_ub[i] * (1 - z), f"first_arrival_{i}"
         terms.append(w["first_arrival"] * cfirst)
     primary = pulp.lpSum(terms)
     model += primary
@@ -466,20 +569,28 @@ def _solve_milp(
                 f"({cfg.solver}); raise the limit or use schedule.strategy=prioritized",
                 status=status,
             )
+        what = "conflict boxes" + (" and line-of-sight couplings" if scenario.couplings else "")
         raise InfeasibleError(
-            "no timetable keeps every pair out of its conflict boxes within the deadlines of "
+            f"no timetable keeps every pair out of its {what} within the deadlines of "
             + (", ".join(deadlines) if deadlines else "the drones (check the time windows)"),
             status=status,
         )
     n_vars, n_cons = len(model.variables()), model.numConstraints()
-    # Second, lexicographic pass: with the passing orders fixed and the objective held at the
-    # value found, move every key time as early as it can go (sum of all times, an LP). This
-    # makes the timetable unique, hence deterministic, and has drones fly early and wait last.
+    # Second, lexicographic pass: with the passing orders and routes fixed and the objective held
+    # at the value found, move every key time as early as it can go (sum of all times, an LP).
+    # This makes the timetable unique, hence deterministic, and has drones fly early and wait
+    # last. A fixed-speed drone's hold in the air costs more than a later take-off.
     value = float(pulp.value(primary))
-    for y in [*binaries.values(), *chooser]:
+    route_bins = [v for v in pick.values() if not isinstance(v, int)]
+    for y in [*binaries.values(), *chooser, *route_bins]:
         y.lowBound = y.upBound = round(y.value() or 0.0)
     model += primary <= value + 1e-7 * max(1.0, abs(value)), "hold_objective"
-    model.setObjective(pulp.lpSum(v for i in free for v in tvar[i]))
+    tie = []
+    for k, t in tvar.items():
+        tie.append(pulp.lpSum(t))
+        if prob.drone(k).fixed_speed and len(t) > 1:
+            tie.append(len(t) * (t[1] - t[0]))
+    model.setObjective(pulp.lpSum(tie))
     t0 = time.perf_counter()
     model.solve(make_solver())
     elapsed += time.perf_counter() - t0
@@ -488,14 +599,20 @@ def _solve_milp(
             f"the tie-breaking pass of the {cfg.solver} solve failed (status {pulp.LpStatus[model.status]})",
             status="solver_error",
         )
-    times = {i: np.array([v.value() for v in tvar[i]], dtype=float) for i in free}
+    chosen: dict[int, tuple[int, FloatArray]] = {}
     for i in free:
-        # Solver round-off can put a time a hair outside its bounds or order; restore both.
-        times[i] = np.clip(times[i], lbs[i], ubs[i])
+        for k in keys.of(i):
+            if k in tvar and (isinstance(pick[k], int) or round(pick[k].value() or 0.0) == 1):
+                times = np.array([v.value() for v in tvar[k]], dtype=float)
+                # Solver round-off can put a time a hair outside its bounds or order; restore both.
+                chosen[i] = (keys.tracks[k][1], np.clip(times, lbs[k], ubs[k]))
+                break
     first = np.zeros(n_boxes, dtype=np.int8)
-    for b, y in binaries.items():
-        first[b] = 1 if (y.value() or 0.0) > 0.5 else -1
-    objective = _objective_value(prob, {**fixed, **times}, who)
+    chosen_tracks = {_track(keys, i, r) for i, (r, _) in {**fixed, **chosen}.items()}
+    for b, g in box_group.items():
+        if set(int(x) for x in keys.box_tracks[b]) <= chosen_tracks:
+            first[b] = 1 if (binaries[g].value() or 0.0) > 0.5 else -1
+    objective = _objective_value(prob, {**fixed, **chosen}, who)
     gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
     stats = SolverStats(
         strategy=cfg.strategy,
@@ -506,11 +623,15 @@ def _solve_milp(
         gap=max(gap, 0.0) if math.isfinite(gap) else gap,
         solve_time_s=elapsed,
         variables=n_vars,
-        binaries=len(binaries),
+        binaries=len(binaries) + len(route_bins) + len(chooser),
         constraints=n_cons,
         solves=1,
     )
-    return times, first, stats
+    return chosen, first, stats
+
+
+def _track(keys: _Keys, drone: int, route: int) -> int:
+    return keys.tracks.index((drone, route))
 
 
 _BANNER_DONE = False
@@ -566,9 +687,9 @@ def _status(model: pulp.LpProblem, solver: str) -> tuple[str, float]:
     return "no_solution", math.nan
 
 
-def _objective_value(prob: _Problem, times: dict[int, FloatArray], who: list[int]) -> float:
-    arr = np.array([times[i][-1] for i in who])
-    dep = np.array([times[i][0] for i in who])
+def _objective_value(prob: _Problem, chosen: dict[int, tuple[int, FloatArray]], who: list[int]) -> float:
+    arr = np.array([chosen[i][1][-1] for i in who])
+    dep = np.array([chosen[i][1][0] for i in who])
     w = prob.weights
     return float(
         w.get("makespan", 0.0) * arr.max()
@@ -578,13 +699,14 @@ def _objective_value(prob: _Problem, times: dict[int, FloatArray], who: list[int
     )
 
 
-def _full_speed(prob: _Problem, i: int) -> FloatArray:
-    """Times at the key points of drone i flying its fastest rest-to-rest profile from e_i."""
-    d = prob.scenario.drones[i]
-    s = prob.keys.s[i]
-    L = prob.lengths[i]
-    T = prob.lower_bounds[i]
-    rel = np.maximum(min_time_from_rest(s, d.v_max, d.a_max), T - min_time_from_rest(L - s, d.v_max, d.a_max))
+def _full_speed(prob: _Problem, k: int) -> FloatArray:
+    """Times at the key points of track k flown at its fastest (rest-to-rest for a multirotor)
+    from the drone's earliest departure."""
+    d = prob.drone(k)
+    s = prob.keys.s[k]
+    L = prob.lengths[k]
+    T = prob.lower_bounds[k]
+    rel = np.maximum(least_time(d, s), T - least_time(d, L - s))
     rel[0], rel[-1] = 0.0, T
     return d.earliest_departure + np.maximum.accumulate(rel)
 
@@ -598,21 +720,22 @@ def _priority(prob: _Problem) -> list[int]:
     n = len(prob.scenario.drones)
     if prob.cfg.priority == "order":
         return list(range(n))
-    return sorted(range(n), key=lambda i: (-prob.lengths[i], prob.scenario.drones[i].id))
+    first = [prob.keys.of(i)[0] for i in range(n)]
+    return sorted(range(n), key=lambda i: (-prob.lengths[first[i]], prob.scenario.drones[i].id))
 
 
 def _run_strategy(
     prob: _Problem, strategy: str
-) -> tuple[dict[int, FloatArray], NDArray[np.int8], SolverStats]:
+) -> tuple[dict[int, tuple[int, FloatArray]], NDArray[np.int8], SolverStats]:
     n = len(prob.scenario.drones)
     cfg = prob.cfg
     if strategy == "none":
-        times = {i: _full_speed(prob, i) for i in range(n)}
+        chosen = {i: (0, _full_speed(prob, prob.keys.of(i)[0])) for i in range(n)}
         stats = SolverStats(
             "none",
             "-",
             "feasible",
-            _objective_value(prob, times, list(range(n))),
+            _objective_value(prob, chosen, list(range(n))),
             math.nan,
             math.nan,
             0.0,
@@ -621,16 +744,16 @@ def _run_strategy(
             0,
             0,
         )
-        return times, np.zeros(len(prob.conflicts), dtype=np.int8), stats
+        return chosen, np.zeros(len(prob.conflicts), dtype=np.int8), stats
     if strategy == "milp":
         return _solve_milp(prob, list(range(n)), {})
-    fixed: dict[int, FloatArray] = {}
+    fixed: dict[int, tuple[int, FloatArray]] = {}
     first = np.zeros(len(prob.conflicts), dtype=np.int8)
     total_time, worst, variables, binaries, constraints = 0.0, "optimal", 0, 0, 0
     for i in _priority(prob):
-        times, chosen, stats = _solve_milp(prob, [i], fixed, objective_drones=[i])
-        fixed[i] = times[i]
-        first = np.where(chosen != 0, chosen, first)
+        chosen, picked, stats = _solve_milp(prob, [i], fixed, objective_drones=[i])
+        fixed[i] = chosen[i]
+        first = np.where(picked != 0, picked, first)
         total_time += stats.solve_time_s
         variables += stats.variables
         binaries += stats.binaries
@@ -656,7 +779,7 @@ def _run_strategy(
 def plan_schedule(
     scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig
 ) -> ScheduleResult:
-    """Timetable of every drone that keeps every pair out of its conflict boxes.
+    """Timetable (and route) of every drone that keeps every pair out of its conflict boxes.
 
     Raises
     ------
@@ -665,8 +788,8 @@ def plan_schedule(
         the solver finds none within its time limit.
     """
     prob = _problem(scenario, paths, conflicts, cfg)
-    times, first, stats = _run_strategy(prob, cfg.strategy)
-    table = _timetable(prob, times)
+    chosen, first, stats = _run_strategy(prob, cfg.strategy)
+    table = _timetable(prob, chosen)
     check = verify(scenario, table.motions())
     if cfg.strategy != "none" and not check.ok:
         kind, drone, other, t, x, y, z, value, limit = check.violations[0]
@@ -676,53 +799,69 @@ def plan_schedule(
             f"t = {t:.2f} s near ({x:.1f}, {y:.1f}, {z:.1f}): {value:.3f} against {limit:.3f}",
             status="unverified",
         )
-    slack = _slack(prob, times, first)
+    slack = _slack(prob, chosen, first)
     comparison = []
     if cfg.compare:
         for strategy in STRATEGIES:
             if strategy == cfg.strategy:
-                t_s, st, ver = times, stats, check
+                c_s, st, ver = chosen, stats, check
             else:
-                t_s, _, st = _run_strategy(prob, strategy)
-                ver = verify(scenario, _timetable(prob, t_s).motions())
-            comparison.append(_row(prob, strategy, t_s, st, ver))
+                try:
+                    c_s, _, st = _run_strategy(prob, strategy)
+                except InfeasibleError as exc:  # a coupling can leave a weaker strategy without a plan
+                    comparison.append(_failed_row(strategy, exc))
+                    continue
+                ver = verify(scenario, _timetable(prob, c_s).motions())
+            comparison.append(_row(prob, strategy, c_s, st, ver))
     objective = cfg.objective or scenario.objective
+    routes = np.array([chosen[i][0] for i in range(len(scenario.drones))], dtype=np.int64)
+    tracks = [_track(prob.keys, i, int(r)) for i, r in enumerate(routes)]
     return ScheduleResult(
         timetable=table,
         objective=objective,
         box_first=first,
         box_slack=slack,
-        lower_bounds=prob.lower_bounds,
+        lower_bounds=prob.lower_bounds[tracks],
         earliest=np.array([d.earliest_departure for d in scenario.drones]),
         stats=stats,
         verification=check,
         config=cfg,
         comparison=tuple(comparison),
+        routes=routes,
     )
 
 
-def _timetable(prob: _Problem, times: dict[int, FloatArray]) -> Timetable:
-    ts = []
+def _timetable(prob: _Problem, chosen: dict[int, tuple[int, FloatArray]]) -> Timetable:
+    ts, ss, ps = [], [], []
     for i in range(len(prob.scenario.drones)):
-        t = times[i].copy()
+        route, times = chosen[i]
+        k = _track(prob.keys, i, route)
+        t = times.copy()
         d = prob.scenario.drones[i]
-        s = prob.keys.s[i]
+        s = prob.keys.s[k]
         # Enforce the speed limit exactly against solver round-off (a forward pass only ever
         # delays, and the shift is at the 1e-9 s level).
-        for k in range(len(t) - 1):
-            t[k + 1] = max(t[k + 1], t[k] + (s[k + 1] - s[k]) / d.v_max)
+        for q in range(len(t) - 1):
+            t[q + 1] = max(t[q + 1], t[q] + (s[q + 1] - s[q]) / d.v_max)
         ts.append(t)
-    return Timetable(prob.scenario.drone_ids, prob.keys.s, tuple(ts), prob.keys.points)
+        ss.append(s)
+        ps.append(prob.keys.points[k])
+    return Timetable(prob.scenario.drone_ids, tuple(ss), tuple(ts), tuple(ps))
 
 
-def _slack(prob: _Problem, times: dict[int, FloatArray], first: NDArray[np.int8]) -> FloatArray:
-    out = np.zeros(len(prob.conflicts))
+def _slack(prob: _Problem, chosen: dict[int, tuple[int, FloatArray]], first: NDArray[np.int8]) -> FloatArray:
+    """Slack of each box's chosen side [s]; NaN for a box of a route that was not chosen."""
+    out = np.full(len(prob.conflicts), np.nan)
     tau = prob.cfg.buffer
+    keys = prob.keys
+    times = {_track(keys, i, r): t for i, (r, t) in chosen.items()}
     for b in range(len(prob.conflicts)):
-        i, j = (int(x) for x in prob.conflicts.pairs[b])
-        a1, a2, b1, b2 = (int(x) for x in prob.keys.box_keys[b])
-        i_first = times[j][b1] - (times[i][a2] + tau)
-        j_first = times[i][a1] - (times[j][b2] + tau)
+        ti, tj = (int(x) for x in keys.box_tracks[b])
+        if ti not in times or tj not in times:
+            continue
+        a1, a2, b1, b2 = (int(x) for x in keys.box_keys[b])
+        i_first = times[tj][b1] - (times[ti][a2] + tau)
+        j_first = times[ti][a1] - (times[tj][b2] + tau)
         if first[b] == 1:
             out[b] = i_first
         elif first[b] == -1:
@@ -732,11 +871,12 @@ def _slack(prob: _Problem, times: dict[int, FloatArray], first: NDArray[np.int8]
     return out
 
 
-def _row(prob: _Problem, strategy: str, times: dict[int, FloatArray], stats: SolverStats, ver: Verification):
+def _row(prob: _Problem, strategy: str, chosen: dict, stats: SolverStats, ver: Verification):
     n = len(prob.scenario.drones)
-    arr = np.array([times[i][-1] for i in range(n)])
-    dep = np.array([times[i][0] for i in range(n)])
-    bound = float(np.max(np.array([d.earliest_departure for d in prob.scenario.drones]) + prob.lower_bounds))
+    arr = np.array([chosen[i][1][-1] for i in range(n)])
+    dep = np.array([chosen[i][1][0] for i in range(n)])
+    lbs = np.array([prob.lower_bounds[_track(prob.keys, i, chosen[i][0])] for i in range(n)])
+    bound = float(np.max(np.array([d.earliest_departure for d in prob.scenario.drones]) + lbs))
     return StrategyRow(
         strategy=strategy,
         makespan=float(arr.max()),
@@ -748,7 +888,13 @@ def _row(prob: _Problem, strategy: str, times: dict[int, FloatArray], stats: Sol
         clearance_violations=ver.count("clearance"),
         min_separation=ver.min_separation,
         status=stats.status,
+        sight_violations=ver.count("line_of_sight"),
     )
+
+
+def _failed_row(strategy: str, exc: InfeasibleError) -> StrategyRow:
+    nan = math.nan
+    return StrategyRow(strategy, nan, nan, nan, nan, nan, 0, 0, nan, getattr(exc, "status", "infeasible"))
 
 
 __all__ = ["OBJECTIVES", "STRATEGIES", "ScheduleConfig", "ScheduleResult", "plan_schedule"]

@@ -233,7 +233,7 @@ def _evaluate(
         "delay_s": result.makespan - result.makespan_bound,
         "total_time_s": float(flight.sum()),
         "waiting_s": float(np.maximum(flight - result.lower_bounds, 0.0).sum()),
-        "path_m": float(paths.lengths.sum()),
+        "path_m": float(paths.chosen(result.routes).lengths.sum()),
         "boxes": len(conflicts),
         "binaries": result.stats.binaries,
         "min_separation_m": ver.min_separation if np.isfinite(ver.min_separation) else float("nan"),

@@ -703,27 +703,44 @@ def plan_trajectories(
     per_piece = [np.full(len(t) - 1, cfg.samples_per_piece) for t in sched.timetable.t]
     radius = [np.full(len(t) - 1, cfg.max_deviation) for t in sched.timetable.t]
     last: Verification | None = None
+    fixed = [i for i, d in enumerate(scenario.drones) if d.fixed_speed]
+    option = dict.fromkeys(fixed, 0)  # which holding pattern each fixed-speed drone flies
     for rounds in range(cfg.repair_rounds + 1):
         trajs, stretch = _solve_all(scenario, sched, cfg, per_piece, radius, stretch, progress)
         if cfg.time_weight > 0:
             better = _time_term_stretch(sched, stretch, cfg)
             if better > stretch * 1.001:
                 trajs, stretch = _solve_all(scenario, sched, cfg, per_piece, radius, better, progress)
+        holds = {}
+        for i in fixed:
+            trajs[i], holds[i] = _fixed_speed(scenario, sched, i, option)
         check = _verify_all(scenario, trajs, cfg.sample_dt)
         if check.ok:
             return TrajectorySet(
                 tuple(trajs), stretch, sched.config.buffer, rounds, check, sched, cfg.sample_dt
             )
         last = check
+        index = {d.id: k for k, d in enumerate(scenario.drones)}
+        # a violation during a fixed-speed drone's hold: fly the next holding pattern
+        moved = set()
+        for _kind, drone, other, t, *_ in check.violations:
+            for name in (drone, other):
+                i = index.get(name)
+                if i in holds and i not in moved and holds[i][0] <= t <= holds[i][1] + 1e-9:
+                    option[i] += 1
+                    moved.add(i)
+        if moved:
+            continue
+        if all(index[row[1]] in option for row in check.violations):
+            break  # only fixed-speed drones fail, outside their holds: nothing left to repair
         kinds = {row[0] for row in check.violations}
         if "separation" in kinds:
             new_cfg = replace(sched.config, buffer=sched.config.buffer + cfg.buffer_step, compare=False)
             sched = plan_schedule(scenario, paths, conflicts, new_cfg)
             per_piece = [np.full(len(t) - 1, cfg.samples_per_piece) for t in sched.timetable.t]
             radius = [np.full(len(t) - 1, cfg.max_deviation) for t in sched.timetable.t]
-        index = {d.id: k for k, d in enumerate(scenario.drones)}
         for kind, drone, _other, t, *_ in check.violations:
-            if kind == "separation":
+            if kind in ("separation", "line_of_sight") or index[drone] in option:
                 continue
             i = index[drone]
             k = int(
@@ -742,10 +759,44 @@ def plan_trajectories(
         for kind, drone, other, t, _x, _y, _z, value, limit in last.violations[:5]
     )
     raise InfeasibleError(
-        f"trajectories still fail verification after {cfg.repair_rounds} repair rounds "
+        f"trajectories still fail verification after {rounds} repair rounds "
         f"({len(last.violations)} violations): {rows}",
         "unverified",
     )
+
+
+def _fixed_speed(
+    scenario: Scenario, sched: ScheduleResult, i: int, option: dict[int, int]
+) -> tuple[DroneTrajectory, tuple[float, float]]:
+    """Line-and-arc trajectory of fixed-speed drone ``i`` through its timetable, with the hold
+    the schedule gave it at the start flown as holding pattern ``option[i]``
+    (:mod:`solver.dubins`); also the time window of the hold.
+
+    The timetable flies every leg at speed after the first key point, and holds for
+    ``w = t_1 - t_0 - s_1 / v`` before it: that is ``v w`` metres of extra path at the start.
+    """
+    from .. import dubins
+
+    d = scenario.drones[i]
+    tt = sched.timetable
+    t, s, pts = tt.t[i], tt.s[i], tt.points[i]
+    t0 = time.perf_counter()
+    hold = max(0.0, float(t[1] - t[0] - (s[1] - s[0]) / d.v_max))
+    extra = d.v_max * hold
+    try:
+        segments = dubins.fillet(pts, d.min_turn_radius)
+        options = dubins.hold_options(extra, d.min_turn_radius)
+        if option[i] >= len(options):
+            raise dubins.CurveError(
+                f"every holding pattern for its {hold:.1f} s hold at the start breaks a constraint"
+            )
+        segments = dubins.with_hold(segments, extra, d.min_turn_radius, options[option[i]])
+    except dubins.CurveError as exc:
+        raise InfeasibleError(f"drone {d.id} (fixed speed): {exc}", "infeasible") from None
+    breaks, coeffs = dubins.to_pieces(segments, d.v_max, float(t[0]), _endpoint_maps(4)[0])
+    method = "dubins" if hold <= 0 else f"dubins+{options[option[i]][0]}"
+    tr = DroneTrajectory(d.id, breaks, coeffs, 0.0, method, time.perf_counter() - t0)
+    return tr, (float(t[0]), float(t[0]) + hold)
 
 
 def _time_term_stretch(sched: ScheduleResult, stretch: float, cfg: TrajectoryConfig) -> float:
@@ -771,7 +822,10 @@ def _solve_all(scenario, sched, cfg, per_piece, radius, stretch, progress=None):
     meet its limits (bisection to 1 % on the drones that need more time)."""
 
     reach = scenario.obstacle_clearance + math.sqrt(2.0) * cfg.max_deviation + 1e-6
-    planes = [corridor_halfspaces(scenario, pts, reach) for pts in sched.timetable.points]
+    planes = [
+        None if d.fixed_speed else corridor_halfspaces(scenario, pts, reach)
+        for d, pts in zip(scenario.drones, sched.timetable.points)
+    ]
 
     problems: dict[int, _DroneProblem] = {}
 
@@ -787,6 +841,8 @@ def _solve_all(scenario, sched, cfg, per_piece, radius, stretch, progress=None):
     for i in range(n):
         if progress is not None:
             progress(i, n)
+        if scenario.drones[i].fixed_speed:
+            continue  # flown as lines and arcs (_fixed_speed), at its own speed
         if attempt(i, stretch) is not None:
             continue
         lo, hi = stretch, None
@@ -810,10 +866,12 @@ def _solve_all(scenario, sched, cfg, per_piece, radius, stretch, progress=None):
             else:
                 lo = mid
         stretch = hi
-    trajs = [attempt(i, stretch) for i in range(n)]
-    if any(t is None for t in trajs):
+    trajs = [None if scenario.drones[i].fixed_speed else attempt(i, stretch) for i in range(n)]
+    if any(t is None and not scenario.drones[i].fixed_speed for i, t in enumerate(trajs)):
         # A larger stretch only loosens the limits, so this is Clarabel failing numerically.
-        bad = next(scenario.drones[i].id for i, t in enumerate(trajs) if t is None)
+        bad = next(
+            d.id for d, t in zip(scenario.drones, trajs) if t is None and not d.fixed_speed
+        )
         raise InfeasibleError(
             f"drone {bad}: Clarabel failed numerically on the trajectory QP at stretch {stretch:.3f}; "
             f"try another trajectory.max_piece_time or samples_per_piece",

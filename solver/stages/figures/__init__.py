@@ -20,8 +20,10 @@ from ..fidelity import FidelityResult
 from ..paths import PathSet
 from ..schedule import ScheduleResult
 from ..sensitivity import SensitivityResult
+from ..study import StudyResult
 from ..trajectory import TrajectorySet
 from . import closed_loop, plots
+from . import study as study_plots
 from .animation import Animation, build_animation
 from .style import Labels, paper_style
 
@@ -102,6 +104,8 @@ class AnimationSet:
 
 
 CAPTIONS_EN = {
+    "study_plans": "The verified plan under each objective of the study: every drone's flown path.",
+    "study_sweep": "{label}: the answer as {p} varies (first and last arrival, the hold of the drone that gives way; dotted: where the answer changes).",
     "top_view": "Top view: obstacles with their clearance zones, grid paths, shortened paths, "
     "trajectories, conflicts.",
     "view_3d": "3D view of the obstacles and the trajectories.",
@@ -121,6 +125,8 @@ CAPTIONS_EN = {
     "sensitivity": "Sensitivity: makespan of the schedule and its lower bound as one parameter moves.",
 }
 CAPTIONS_ZH = {
+    "study_plans": "研究中各优化目标下经过验证的方案：每架无人机的飞行路径。",
+    "study_sweep": "{label}：{p} 变化时的答案（先到与后到时刻、让行无人机的等待时间；虚线为答案改变处）。",
     "top_view": "俯视图：障碍物及其安全距离区、栅格路径、简化路径、轨迹与冲突点。",
     "view_3d": "障碍物与轨迹的三维视图。",
     "space_time": "时空图：各无人机的归一化进度，冲突区域内的时段以阴影标出。",
@@ -146,6 +152,7 @@ def make_figures(
     fid: FidelityResult,
     cfg: FiguresConfig,
     sens: SensitivityResult | None = None,
+    study: StudyResult | None = None,
 ) -> FigureSet:
     """Every figure of the plan and of the closed loop, as matplotlib figures.
 
@@ -153,6 +160,8 @@ def make_figures(
     trajectory stage's (its buffer may have been raised), at its common time stretch.
     """
     tt = traj.schedule.timetable
+    paths = paths.chosen(traj.schedule.routes)
+    conflicts = conflicts.select(conflicts.on_routes(traj.schedule.routes))
     flown = replace(tt, t=tuple(t * traj.stretch for t in tt.t))
     sched = replace(traj.schedule, timetable=flown, comparison=sched.comparison)
     labels = Labels(cfg.lang)
@@ -186,6 +195,17 @@ def make_figures(
             if fig is not None:
                 figs[name] = fig
                 captions[name] = caps[name]
+        if study is not None and not study.empty:
+            fig = study_plots.plans(scenario, study, labels)
+            if fig is not None:
+                figs["study_plans"] = fig
+                captions["study_plans"] = caps["study_plans"]
+            for label in dict.fromkeys(study.sweeps["sweep"]) if len(study.sweeps) else ():
+                fig = study_plots.sweep(study, label, labels)
+                if fig is not None:
+                    name = study_plots.figure_name(label)
+                    figs[name] = fig
+                    captions[name] = caps["study_sweep"].format(label=label, p=study.labels.get(label, ""))
         for i, j in plots.worst_pairs(conflicts, cfg.coordination_pairs):
             name = f"coordination_{ids[i]}_{ids[j]}"
             figs[name] = plots.coordination(scenario, conflicts, sched, (i, j), labels)

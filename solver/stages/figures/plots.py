@@ -21,7 +21,7 @@ from ..paths import PathSet
 from ..schedule import ScheduleResult
 from ..sensitivity import SensitivityResult
 from ..trajectory import TrajectorySet
-from .style import CLEARANCE, DOUBLE, LIMIT, OBSTACLE, SINGLE, Labels, color
+from .style import CLEARANCE, DOUBLE, LIMIT, OBSTACLE, SIGHT, SINGLE, Labels, color
 
 FloatArray = NDArray[np.float64]
 
@@ -128,8 +128,16 @@ def _labelled(scenario: Scenario, width: float, top: float) -> bool:
     )
 
 
-def _frame(ax, scenario: Scenario, labels: Labels) -> None:
-    lo, hi = scenario.bounds_min, scenario.bounds_max
+def _frame(ax, scenario: Scenario, labels: Labels, content: FloatArray | None = None) -> None:
+    """Axes over the world's bounds; over the ``content`` points (k, 3) plus a margin instead when
+    they fill less than half of the bounds along an axis (a world sized for a parameter sweep)."""
+    lo, hi = scenario.bounds_min.copy(), scenario.bounds_max.copy()
+    if content is not None and len(content):
+        c_lo, c_hi = content.min(axis=0), content.max(axis=0)
+        pad = 0.08 * float(np.max(c_hi[:2] - c_lo[:2]))
+        for k in range(2):
+            if c_hi[k] - c_lo[k] < 0.5 * (hi[k] - lo[k]):
+                lo[k], hi[k] = max(lo[k], c_lo[k] - pad), min(hi[k], c_hi[k] + pad)
     ax.set_xlim(lo[0], hi[0])
     ax.set_ylim(lo[1], hi[1])
     ax.set_aspect("equal")
@@ -182,12 +190,17 @@ def top_view(
         ax.plot(*drone.goal[:2], marker="*", ms=8, color=col, mec="black", mew=0.5, zorder=5)
     ax.plot([], [], marker="o", ls="none", color="white", mec="black", label=labels("start"))
     ax.plot([], [], marker="*", ls="none", color="white", mec="black", ms=8, label=labels("goal"))
-    if len(conflicts):
-        loc = conflicts.location
+    near = np.array([r == "separation" for r in conflicts.reason], dtype=bool)
+    if near.any():
+        loc = conflicts.location[near]
         ax.scatter(
             loc[:, 0], loc[:, 1], marker="x", s=18, color="black", lw=0.8, zorder=6, label=labels("conflict")
         )
-    _frame(ax, scenario, labels)
+    seen = [traj.samples(k)[1] for k in range(len(scenario.drones))]
+    for o in scenario.obstacles:
+        o_lo, o_hi = o.aabb()
+        seen.append(np.array([np.nan_to_num(o_lo, posinf=0, neginf=0), np.nan_to_num(o_hi, posinf=0, neginf=0)]))
+    _frame(ax, scenario, labels, np.concatenate(seen))
     ax.set_title(labels("Top view"))
     side_legend(ax)
     return fig
@@ -296,21 +309,24 @@ def coordination(
     tt = sched.timetable
     fig = _fig(SINGLE, SINGLE)
     ax = fig.add_subplot()
-    first = True
+    shown: set[str] = set()
     for b in np.flatnonzero((conflicts.pairs[:, 0] == i) & (conflicts.pairs[:, 1] == j)):
         (a0, a1), (b0, b1) = conflicts.a[b], conflicts.b[b]
+        sight = conflicts.reason[b] == "line_of_sight"
+        tint = SIGHT if sight else LIMIT
+        name = "line of sight open" if sight else "conflict box"
         ax.add_patch(
             Rectangle(
                 (a0, b0),
                 a1 - a0,
                 b1 - b0,
-                facecolor=LIMIT,
+                facecolor=tint,
                 alpha=0.35,
-                edgecolor=LIMIT,
-                label=labels("conflict box") if first else None,
+                edgecolor=tint if not sight else "none",
+                label=labels(name) if name not in shown else None,
             )
         )
-        first = False
+        shown.add(name)
     t = np.linspace(min(tt.t[i][0], tt.t[j][0]), max(tt.t[i][-1], tt.t[j][-1]), 2000)
     ax.plot(
         _progress(sched, i, t),
@@ -347,8 +363,8 @@ def space_time(scenario: Scenario, conflicts: ConflictSet, sched: ScheduleResult
         ax.plot(t_all, s / length, color=color(k), lw=1.3, gid=_gid(drone.id), label=drone.id)
         for b in range(len(conflicts)):
             i, j = conflicts.pairs[b]
-            if k not in (i, j):
-                continue
+            if k not in (i, j) or conflicts.reason[b] != "separation":
+                continue  # a line-of-sight region spans whole paths: nothing to shade
             lo, hi = conflicts.a[b] if k == i else conflicts.b[b]
             inside = air & (s >= lo) & (s <= hi)
             ax.plot(

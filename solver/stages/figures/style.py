@@ -48,6 +48,8 @@ DOUBLE = 7.2
 OBSTACLE = "#7F7F7F"
 CLEARANCE = "#BFBFBF"
 LIMIT = "#D55E00"
+SIGHT = "#CC79A7"
+"""Where two coupled drones would see each other (line-of-sight regions)."""
 
 CJK_FONTS = (
     "Noto Sans CJK SC",
@@ -82,6 +84,18 @@ ZH = {
     "3D view": "三维视图",
     "arc length of {i} [m]": "{i} 的弧长 [米]",
     "conflict box": "冲突区域",
+    "line of sight open": "视线未被遮挡",
+    "first arrival": "先到者到达时刻",
+    "last arrival": "后到者到达时刻",
+    "makespan": "最晚到达时刻",
+    "no solution": "无解",
+    "answer changes": "答案改变处",
+    "arrival [s]": "到达时刻 [s]",
+    "hold of the drone giving way [s]": "让行无人机的等待时间 [s]",
+    "{label}: the answer as {p} varies": "{label}：{p} 变化时的答案",
+    "nobody waits": "无需等待",
+    "{d} gives way": "{d} 让行",
+    "{label} ({name}): who gives way, and the hold [s]": "{label}（{name}）：谁让行，等待多久 [s]",
     "schedule": "调度",
     "Coordination diagram {i} - {j}": "协调图 {i} - {j}",
     "progress s / L": "进度 s / L",

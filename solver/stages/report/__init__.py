@@ -39,7 +39,21 @@ from ...errors import ConfigError, ReportError
 from ...scenario import Scenario
 from ..figures import AnimationSet, FigureSet
 from ..sensitivity import SensitivityResult
-from .tables import Table, TablesConfig, TableSet, make_tables, sweep_table, to_csv, to_latex, to_markdown
+from ..study import StudyResult
+from .tables import (
+    OBJECTIVE_WORDS,
+    Table,
+    TablesConfig,
+    TableSet,
+    _short,
+    _Words,
+    answer_text,
+    make_tables,
+    sweep_table,
+    to_csv,
+    to_latex,
+    to_markdown,
+)
 
 BUNDLED_TEMPLATES = Path(__file__).resolve().parents[3] / "report_templates"
 """The default templates (a folder of the repository, beside ``solver/``)."""
@@ -258,6 +272,7 @@ def report_context(
     run: RunContext,
     cfg: ReportConfig,
     sweep: SweepData | None = None,
+    study: StudyResult | None = None,
 ) -> dict[str, Any]:
     """The variables every template sees (see the module docstring)."""
     configs = run.configs
@@ -294,6 +309,7 @@ def report_context(
         "codes": tables.codes,
         "figures": figure_captions,
         "sweep": sweep_context,
+        "study": _study_context(scenario, study, tables, figure_captions, cfg.lang),
         "animation": animations is not None,
         "settings": configs,
         "sensitivity": {
@@ -349,6 +365,62 @@ def _render(env: jinja2.Environment, name: str, context: dict[str, Any], fmt: st
     return re.sub(r"\n{3,}", "\n\n", text)
 
 
+def _study_context(
+    scenario: Scenario, study: StudyResult | None, tables: TableSet, figures: dict[str, str], lang: str
+) -> dict[str, Any] | None:
+    """What the templates say about the ``study`` stage: its objectives (keys into ``facts``) and
+    its sweeps (value ranges, figure and table names, thresholds in words); None without one."""
+    if study is None or study.empty or scenario.study is None:
+        return None
+    w = _Words(lang)
+    names = set(tables.names)
+    objectives = []
+    for row in study.answers.to_dict("records"):
+        key = re.sub(r"[^A-Za-z0-9]+", "_", str(row["label"]))
+        objectives.append(
+            {
+                "label": str(row["label"]),
+                "key": "study_summary." + key,
+                "objective": w(OBJECTIVE_WORDS.get(str(row["objective"]), str(row["objective"]))),
+                "solved": row.get("status") in ("optimal", "feasible", "time_limit"),
+                "waits": str(row.get("giving_way", "none")) not in ("none", "", "nan"),
+            }
+        )
+    cols = ["first_arrival_s", "last_arrival_s", "hold_s", "answer"]
+    same = len(study.answers) > 1 and all(c in study.answers for c in cols) and all(
+        study.answers[c].nunique() == 1 for c in cols
+    )
+    sweeps = []
+    for sw in scenario.study.sweeps:
+        name = "study_" + (re.sub(r"[^A-Za-z0-9]+", "_", sw.label).strip("_") or "sweep")
+        th = study.thresholds[study.thresholds["sweep"] == sw.label] if len(study.thresholds) else study.thresholds
+        sweeps.append(
+            {
+                "label": sw.label,
+                "parameters": list(sw.parameters),
+                "ranges": [f"{_short(min(v))}-{_short(max(v))}" for v in sw.values],
+                "count": str(len(sw.values[0]) if len(sw.values) == 1 else len(sw.values[0]) * len(sw.values[1])),
+                "tolerance": _short(sw.tolerance) if sw.tolerance > 0 and len(sw.parameters) == 1 else "",
+                "objectives": [w(OBJECTIVE_WORDS.get(o, o)) + f" ({study.labels.get(o, o)})" for o in sw.objectives],
+                "figure": name if name in figures else "",
+                "table": name if name in names else "",
+                "thresholds": [
+                    {
+                        "objective": study.labels.get(str(t["objective"]), str(t["objective"])),
+                        "parameter": str(t["parameter"]),
+                        "lo": _short(t["lo"]),
+                        "hi": _short(t["hi"]),
+                        "mid": _short(0.5 * (float(t["lo"]) + float(t["hi"]))),
+                        "before": answer_text(str(t["before"]), w),
+                        "after": answer_text(str(t["after"]), w),
+                    }
+                    for t in th.to_dict("records")
+                ],
+            }
+        )
+    return {"objectives": objectives, "same": same, "sweeps": sweeps, "plans": "study_plans" in figures}
+
+
 def make_report(
     scenario: Scenario,
     tables: TableSet,
@@ -358,6 +430,7 @@ def make_report(
     run: RunContext,
     cfg: ReportConfig,
     sweep: SweepData | None = None,
+    study: StudyResult | None = None,
 ) -> ReportDoc:
     """Render ``report.md`` and ``report.tex``.
 
@@ -368,7 +441,7 @@ def make_report(
         (named with the file and line).
     """
     env = _environment(cfg)
-    context = report_context(scenario, tables, figures, animations, sens, run, cfg, sweep)
+    context = report_context(scenario, tables, figures, animations, sens, run, cfg, sweep, study)
     markdown = _render(env, "report.md.j2", context, "md", cfg)
     latex = _render(env, "report.tex.j2", context, "tex", cfg)
     extra = tuple(str(sweep.folder / name) for name in sweep.figures) if sweep is not None else ()

@@ -9,6 +9,7 @@ these cells (through :attr:`TableSet.facts`), so the text and the tables cannot 
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -22,6 +23,7 @@ from ..fidelity import FidelityResult
 from ..paths import PathSet
 from ..schedule import ScheduleResult
 from ..sensitivity import SensitivityResult
+from ..study import StudyResult
 from ..trajectory import TrajectorySet
 
 DASH = "-"
@@ -180,6 +182,35 @@ ZH: dict[str, str] = {
     "spheres": "球",
     "sphere": "球",
     "separation": "机间距离",
+    "line_of_sight": "视线",
+    "Answers under each objective": "各优化目标下的解答",
+    "Key figures of the answers": "解答的关键数值",
+    "Question": "问题",
+    "Drone": "无人机",
+    "Side": "绕行方向",
+    "left": "左侧",
+    "right": "右侧",
+    "straight": "直行",
+    "Path length": "路径长度",
+    "Hold": "等待时间",
+    "Arrival": "到达时刻",
+    "Where the answer changes": "答案改变的临界值",
+    "Between": "区间",
+    "Answer below": "临界值以下的答案",
+    "Answer above": "临界值以上的答案",
+    "first": "先到",
+    "last": "后到",
+    "gives way": "让行",
+    "hold": "等待",
+    "the answer over the sweep": "参数扫描下的答案",
+    "first arrival": "先到者到达时刻",
+    "first to land": "先到者",
+    "last arrival": "后到者到达时刻",
+    "drone giving way": "让行无人机",
+    "its hold": "让行等待时间",
+    "path it adds while holding": "等待折合的航程",
+    "answer": "答案",
+    "no solution": "无解",
     "clearance": "避障距离",
     "Speed ratio": "速度比",
     "Acceleration ratio": "加速度比",
@@ -294,6 +325,7 @@ def make_tables(
     sensitivity: SensitivityResult,
     cfg: TablesConfig,
     trajectory_stats: pd.DataFrame,
+    study: StudyResult | None = None,
 ) -> TableSet:
     """Every result table of a run, in report order.
 
@@ -303,7 +335,7 @@ def make_tables(
     w = _Words(cfg.lang)
     tables = [
         _scenario_table(scenario, w),
-        _paths_table(scenario, paths, w),
+        _paths_table(scenario, paths.chosen(schedule.routes), w),
         _conflicts_table(conflicts, schedule, w),
         _schedule_table(schedule, w),
         _trajectory_table(trajectory_stats, w),
@@ -313,14 +345,23 @@ def make_tables(
         _sensitivity_table(sensitivity, w),
         _solver_table(schedule, trajectory, fidelity, w),
     ]
-    tables.insert(0, _results_table(scenario, paths, conflicts, schedule, trajectory, fidelity, w))
+    tables.insert(
+        0, _results_table(scenario, paths.chosen(schedule.routes), conflicts, schedule, trajectory, fidelity, w)
+    )
+    if study is not None and not study.empty:
+        tables += _study_tables(scenario, study, w)
     m = fidelity.metrics
     consistent = m["nees_lower_95"] <= m["nees_mean"] <= m["nees_upper_95"]
+    motions = {d.motion for d in scenario.drones}
     codes = {
         "nees_consistent": "yes" if consistent else "no",
         "schedule_status": schedule.stats.status,
         "strategy": schedule.stats.strategy,
         "objective": scenario.objective,
+        "motion": motions.pop() if len(motions) == 1 else "mixed",
+        "couplings": "yes" if scenario.couplings else "no",
+        "study": "yes" if study is not None and not study.empty else "no",
+        "routes": "yes" if paths.alternatives else "no",
     }
     return TableSet(tuple(tables), cfg.lang, codes)
 
@@ -412,18 +453,33 @@ def _paths_table(s: Scenario, p: PathSet, w: _Words) -> Table:
 
 
 def _conflicts_table(c: ConflictSet, sched: ScheduleResult, w: _Words) -> Table:
+    """One row per separation box and one per line-of-sight region (its boxes share one order),
+    on the routes the schedule chose."""
     rows = []
-    for k in range(len(c)):
+    keep = c.on_routes(sched.routes)
+    done: set[int] = set()
+    for k in np.flatnonzero(keep):
         i, j = (int(x) for x in c.pairs[k])
         first = sched.box_first[k] if k < len(sched.box_first) else 0
         who = c.drone_ids[i] if first == 1 else c.drone_ids[j] if first == -1 else DASH
+        box, a, b, dist = str(k), c.a[k], c.b[k], num(c.min_distance[k], 2)
+        if c.reason[k] == "line_of_sight":
+            g = int(c.group[k])
+            if g in done:
+                continue
+            done.add(g)
+            mine = keep & (c.group == g)
+            box = f"{k}+{int(mine.sum()) - 1}"
+            a = (c.a[mine, 0].min(), c.a[mine, 1].max())
+            b = (c.b[mine, 0].min(), c.b[mine, 1].max())
+            dist = DASH
         rows.append(
             (
                 f"{c.drone_ids[i]}-{c.drone_ids[j]}",
-                str(k),
-                f"{num(c.a[k, 0], 1)}-{num(c.a[k, 1], 1)}",
-                f"{num(c.b[k, 0], 1)}-{num(c.b[k, 1], 1)}",
-                num(c.min_distance[k], 2),
+                box,
+                f"{num(a[0], 1)}-{num(a[1], 1)}",
+                f"{num(b[0], 1)}-{num(b[1], 1)}",
+                dist,
                 w(c.reason[k]),
                 who,
             )
@@ -625,6 +681,112 @@ def _sensitivity_table(r: SensitivityResult, w: _Words) -> Table:
         rows,
         "llrrrrrrr",
     )
+
+
+def answer_text(text: str, w: _Words) -> str:
+    """An answer of the study (``A gives way, A-B opposite sides``) in the table language."""
+    if w.lang != "zh":
+        return text
+    for en, zh in (("none gives way", "无需让行"), (" gives way", " 让行"), ("opposite sides", "异侧绕行"),
+                   ("same side", "同侧绕行"), ("no solution", "无解"), (", ", "，")):
+        text = text.replace(en, zh)
+    return text
+
+
+def _study_tables(s: Scenario, st: StudyResult, w: _Words) -> list[Table]:
+    """The study's answers (one row per objective and drone, plus their key figures), its
+    thresholds, and one table per one-parameter sweep (the grid values)."""
+    rows, items = [], []
+    for r in st.answers.to_dict("records"):
+        label = str(r["label"])
+        objective = w(OBJECTIVE_WORDS.get(str(r["objective"]), str(r["objective"])))
+        solved = r.get("status") in ("optimal", "feasible", "time_limit")
+        for d in s.drones:
+            rows.append(
+                (
+                    label,
+                    objective,
+                    d.id,
+                    w(str(r.get(f"side_{d.id}", DASH))) if solved else DASH,
+                    num(r.get(f"length_{d.id}"), 1) if solved else DASH,
+                    num(r.get(f"hold_{d.id}"), 2) if solved else DASH,
+                    num(r.get(f"arrival_{d.id}"), 2) if solved else DASH,
+                )
+            )
+        key = re.sub(r"[^A-Za-z0-9]+", "_", label)
+        giving = str(r.get("giving_way", "")) if solved else DASH
+        items += [
+            (f"{key}.first_arrival", f"{label}: {w('first arrival')}", num(r.get("first_arrival_s")) if solved else DASH, "s"),
+            (f"{key}.first_drone", f"{label}: {w('first to land')}", str(r.get("first_drone", DASH)) if solved else DASH, ""),
+            (f"{key}.last_arrival", f"{label}: {w('last arrival')}", num(r.get("last_arrival_s")) if solved else DASH, "s"),
+            (f"{key}.giving_way", f"{label}: {w('drone giving way')}", w("none") if giving == "none" else giving, ""),
+            (f"{key}.hold", f"{label}: {w('its hold')}", num(r.get("hold_s")) if solved else DASH, "s"),
+            (f"{key}.added", f"{label}: {w('path it adds while holding')}", num(r.get("added_m"), 1) if solved else DASH, "m"),
+            (f"{key}.answer", f"{label}: {w('answer')}", answer_text(str(r.get("answer", DASH)), w), ""),
+        ]
+    out = [
+        Table(
+            "study_answers",
+            w("Answers under each objective"),
+            (w("Question"), w("Objective"), w("Drone"), w("Side"), w.head("Path length", "m"), w.head("Hold", "s"),
+             w.head("Arrival", "s")),
+            tuple(rows),
+            "lllrrrr",
+        ),
+        _kv("study_summary", "Key figures of the answers", w, items),
+    ]
+    th = st.thresholds
+    out.append(
+        Table(
+            "study_thresholds",
+            w("Where the answer changes"),
+            (w("Question"), w("Objective"), w("Parameter"), w("Between"), w("Answer below"), w("Answer above")),
+            tuple(
+                (
+                    str(t["sweep"]),
+                    w(OBJECTIVE_WORDS.get(str(t["objective"]), str(t["objective"]))),
+                    str(t["parameter"]),
+                    f"{_short(t['lo'])}-{_short(t['hi'])}",
+                    answer_text(str(t["before"]), w),
+                    answer_text(str(t["after"]), w),
+                )
+                for t in th.to_dict("records")
+            ),
+            "llllll",
+        )
+    )
+    if not len(st.sweeps):
+        return out
+    for label in dict.fromkeys(st.sweeps["sweep"]):
+        part = st.sweeps[(st.sweeps["sweep"] == label) & (~st.sweeps["refined"].astype(bool))]
+        if "v2" in part and part["v2"].notna().any():
+            continue  # a map: its figure carries it
+        objectives = list(dict.fromkeys(part["objective"]))
+        header = [str(part["p1"].iloc[0])]
+        for o in objectives:
+            name = st.labels.get(o, o)
+            header += [f"{name} " + w.head("first", "s"), f"{name} " + w.head("last", "s"), f"{name} " + w("gives way"),
+                       f"{name} " + w.head("hold", "s")]
+        body = []
+        for v in dict.fromkeys(part["v1"]):
+            cells = [_short(v)]
+            for o in objectives:
+                r = part[(part["v1"] == v) & (part["objective"] == o)].to_dict("records")[0]
+                ok = r.get("status") in ("optimal", "feasible", "time_limit")
+                giving = str(r.get("giving_way", DASH)) if ok else w("no solution")
+                cells += [num(r.get("first_arrival_s")) if ok else DASH, num(r.get("last_arrival_s")) if ok else DASH,
+                          w("none") if giving == "none" else giving, num(r.get("hold_s")) if ok else DASH]
+            body.append(tuple(cells))
+        name = "study_" + (re.sub(r"[^A-Za-z0-9]+", "_", str(label)).strip("_") or "sweep")
+        out.append(Table(name, f"{label}: " + w("the answer over the sweep"), tuple(header), tuple(body),
+                         "r" * len(header)))
+    return out
+
+
+def _short(x: Any) -> str:
+    """A sweep value: whole numbers without decimals, others to four significant decimals."""
+    x = float(x)
+    return str(int(round(x))) if abs(x - round(x)) < 1e-9 else f"{x:.4g}" if abs(x) < 1000 else f"{x:.1f}"
 
 
 def _solver_table(sched: ScheduleResult, traj: TrajectorySet, f: FidelityResult, w: _Words) -> Table:

@@ -1,0 +1,266 @@
+"""Line-and-arc (Dubins-style) curves flown at constant speed, for fixed-speed drones.
+
+A fixed-speed drone cannot stop or turn on the spot, so its path is a chain of straight lines
+and circular arcs of radius at least ``R = min_turn_radius``, flown at its ``speed`` ``v``:
+
+* **Fillets.** Each interior corner of the planned polyline, where the heading turns by
+  ``theta``, is replaced by an arc of radius ``R`` tangent to both legs: it starts
+  ``T = R tan(theta / 2)`` before the corner and ends ``T`` after it, with its centre at ``R``
+  from both legs on the inside of the turn. The legs must be long enough for the tangent lengths
+  of both their ends.
+* **Holds.** A wait ``w`` at the start becomes extra path of length ``E = v w`` flown there:
+  ``n = floor(E / (2 pi R))`` full loiter circles of radius ``E / (2 pi n) in [R, 2 R)`` tangent
+  to the first leg (the drone comes back to the start with its heading), or, for a wait shorter
+  than one circle, an S-shaped bump on the first leg: arcs of radius ``R`` turning by
+  ``+phi, -2 phi, +phi``, which add ``4 R (phi - sin phi)`` over a base of ``4 R sin phi``
+  (``phi`` solved by bisection).
+* **Pieces.** Every line and arc is carried by degree-7 polynomial pieces in scaled time that
+  match position, velocity, acceleration and jerk of the exact curve at both ends of each
+  piece (arcs are cut into pieces of at most ``MAX_PIECE_ANGLE``); their deviation from the
+  circle is below ``1e-9`` of the radius, so the speed stays ``v`` and the curvature
+  ``1 / R`` to that precision.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+FloatArray = NDArray[np.float64]
+MAX_PIECE_ANGLE = 0.25
+"""Largest turn of one polynomial piece on an arc [rad]."""
+RADIUS_FACTOR = 1.0 + 1e-4
+"""Arcs are flown this much wider than the least radius, so round-off never tightens them."""
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One line or arc of a curve."""
+
+    start: FloatArray
+    """(3,) [m] first point."""
+    length: float
+    """[m] > 0."""
+    direction: FloatArray
+    """(3,) unit heading at the start."""
+    center: FloatArray | None = None
+    """(3,) [m] centre of the arc; None for a line."""
+    normal: FloatArray | None = None
+    """(3,) unit vector from the start point towards the centre (arcs)."""
+
+    @property
+    def radius(self) -> float:
+        return math.inf if self.center is None else float(np.linalg.norm(self.start - self.center))
+
+    def derivatives(self, sigma: float, speed: float) -> FloatArray:
+        """Position and its first three time derivatives (4, 3) at arc length ``sigma``."""
+        if self.center is None:
+            p = self.start + sigma * self.direction
+            return np.stack([p, speed * self.direction, np.zeros(3), np.zeros(3)])
+        rho = self.radius
+        phi = sigma / rho
+        w = speed / rho
+        e1 = -self.normal  # centre -> start
+        e2 = self.direction
+        c, s = math.cos(phi), math.sin(phi)
+        p = self.center + rho * (c * e1 + s * e2)
+        v = speed * (-s * e1 + c * e2)
+        a = -speed * w * (c * e1 + s * e2)
+        j = -w * w * v
+        return np.stack([p, v, a, j])
+
+    def end(self, speed: float = 1.0) -> tuple[FloatArray, FloatArray]:
+        d = self.derivatives(self.length, speed)
+        return d[0], d[1] / speed
+
+
+def line(p: FloatArray, q: FloatArray) -> Segment:
+    d = q - p
+    length = float(np.linalg.norm(d))
+    return Segment(np.asarray(p, dtype=float), length, d / length)
+
+
+def arc(start: FloatArray, heading: FloatArray, normal: FloatArray, radius: float, angle: float) -> Segment:
+    """Arc from ``start`` with unit ``heading``, turning towards unit ``normal`` (perpendicular
+    to the heading) on a circle of ``radius``, through ``angle`` [rad] > 0."""
+    start = np.asarray(start, dtype=float)
+    return Segment(
+        start, radius * angle, np.asarray(heading, float), start + radius * normal, np.asarray(normal, float)
+    )
+
+
+class CurveError(ValueError):
+    """A polyline cannot be flown with the turning radius (the message says where)."""
+
+
+def _turn_normal(u1: FloatArray, u2: FloatArray) -> FloatArray:
+    n = u2 - (u2 @ u1) * u1
+    return n / np.linalg.norm(n)
+
+
+def fillet(points: FloatArray, radius: float) -> list[Segment]:
+    """Lines and arcs of ``radius`` through a polyline (n, 3), start and goal kept exactly.
+
+    Raises
+    ------
+    CurveError
+        When two turns need more straight leg between them than there is.
+    """
+    rho = radius * RADIUS_FACTOR
+    pts = np.asarray(points, dtype=float)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
+    pts = pts[keep]
+    # points on a straight leg (the schedule's key points) are not corners
+    if len(pts) > 2:
+        d = np.diff(pts, axis=0)
+        u = d / np.linalg.norm(d, axis=1)[:, None]
+        bend = np.einsum("ij,ij->i", u[:-1], u[1:]) < 1 - 1e-12
+        pts = pts[np.concatenate([[True], bend, [True]])]
+    legs = np.diff(pts, axis=0)
+    lengths = np.linalg.norm(legs, axis=1)
+    units = legs / lengths[:, None]
+    n = len(pts)
+    tangent = np.zeros(n)
+    turn = np.zeros(n)
+    for k in range(1, n - 1):
+        cos = float(np.clip(units[k - 1] @ units[k], -1.0, 1.0))
+        turn[k] = math.acos(cos)
+        if turn[k] > 1e-9:
+            if turn[k] > math.pi - 1e-6:
+                raise CurveError(f"waypoint {k} turns back on itself; a fixed-speed drone cannot")
+            tangent[k] = rho * math.tan(turn[k] / 2)
+    for k in range(n - 1):
+        need = tangent[k] + tangent[k + 1]
+        if need > lengths[k] + 1e-9:
+            raise CurveError(
+                f"leg {k} ({lengths[k]:.1f} m) is shorter than the {need:.1f} m its two turns need "
+                f"at a turning radius of {radius:g} m"
+            )
+    out: list[Segment] = []
+    cursor = pts[0]
+    for k in range(1, n):
+        stop = pts[k] - tangent[k] * units[k - 1] if k < n - 1 else pts[k]
+        if np.linalg.norm(stop - cursor) > 1e-9:
+            out.append(line(cursor, stop))
+        if k < n - 1 and turn[k] > 1e-9:
+            seg = arc(stop, units[k - 1], _turn_normal(units[k - 1], units[k]), rho, turn[k])
+            out.append(seg)
+            cursor = pts[k] + tangent[k] * units[k]
+        else:
+            cursor = stop
+    return out
+
+
+def _side_normals(heading: FloatArray) -> list[FloatArray]:
+    """Left then right unit normals of a heading, in the horizontal plane when it is not
+    vertical."""
+    up = np.array([0.0, 0.0, 1.0])
+    n = np.cross(up, heading)
+    if np.linalg.norm(n) < 1e-9:
+        n = np.cross(np.array([1.0, 0.0, 0.0]), heading)
+    n = n / np.linalg.norm(n)
+    return [n, -n]
+
+
+def loiter(start: FloatArray, heading: FloatArray, extra: float, radius: float, side: int) -> list[Segment]:
+    """Full circles that add ``extra`` >= 2 pi radius of path at ``start`` (see the module
+    docstring); ``side`` 0 turns left, 1 right."""
+    loops = max(1, int(math.floor(extra / (2 * math.pi * radius * RADIUS_FACTOR))))
+    rho = extra / (2 * math.pi * loops)
+    return [arc(start, heading, _side_normals(heading)[side], rho, 2 * math.pi * loops)]
+
+
+def bump(
+    start: FloatArray, heading: FloatArray, extra: float, radius: float, side: int
+) -> tuple[list[Segment], float]:
+    """S-shaped detour adding ``extra`` < 4 pi radius of path to a straight leg from ``start``;
+    returns its arcs and the length of leg it replaces, ``4 R sin phi``."""
+    rho = radius * RADIUS_FACTOR
+    lo, hi = 0.0, math.pi
+    for _ in range(100):
+        mid = 0.5 * (lo + hi)
+        if 4 * rho * (mid - math.sin(mid)) < extra:
+            lo = mid
+        else:
+            hi = mid
+    phi = 0.5 * (lo + hi)
+    n = _side_normals(heading)[side]
+    first = arc(start, heading, n, rho, phi)
+    p, h = first.end()
+    # each next arc turns the other way: its centre lies opposite the last one's, across the
+    # point where they meet
+    second = arc(p, h, (p - first.center) / rho, rho, 2 * phi)
+    p, h = second.end()
+    third = arc(p, h, (p - second.center) / rho, rho, phi)
+    return [first, second, third], 4 * rho * math.sin(phi)
+
+
+def hold_options(extra: float, radius: float) -> list[tuple[str, int]]:
+    """The ways to add ``extra`` metres at the start, in the order they are tried."""
+    if extra <= 1e-9:
+        return [("none", 0)]
+    if extra >= 2 * math.pi * radius * RADIUS_FACTOR:
+        return [("loiter", 0), ("loiter", 1)]
+    return [("bump", 0), ("bump", 1)]
+
+
+def with_hold(segments: list[Segment], extra: float, radius: float, option: tuple[str, int]) -> list[Segment]:
+    """``segments`` with ``extra`` metres of holding pattern at the start (see
+    :func:`hold_options`).
+
+    Raises
+    ------
+    CurveError
+        When a bump is needed and the first straight leg is too short for it.
+    """
+    kind, side = option
+    if kind == "none":
+        return list(segments)
+    first = segments[0]
+    if kind == "loiter":
+        return loiter(first.start, first.direction, extra, radius, side) + list(segments)
+    if first.center is not None:
+        raise CurveError("the path turns right at its start; no straight leg to lengthen for a short hold")
+    arcs, base = bump(first.start, first.direction, extra, radius, side)
+    if base > first.length + 1e-9:
+        raise CurveError(
+            f"a hold of {extra:.1f} m needs {base:.1f} m of straight first leg, "
+            f"which has {first.length:.1f} m"
+        )
+    rest = []
+    if first.length - base > 1e-9:
+        rest = [line(first.start + base * first.direction, first.start + first.length * first.direction)]
+    return arcs + rest + list(segments[1:])
+
+
+def to_pieces(
+    segments: list[Segment], speed: float, t0: float, hermite: FloatArray
+) -> tuple[FloatArray, FloatArray]:
+    """Breaks (m + 1,) [s] and degree-7 coefficients (m, 8, 3) of the curve flown at ``speed``
+    from ``t0``; ``hermite`` (8, 8) maps scaled endpoint derivatives to coefficients."""
+    breaks = [t0]
+    coeffs = []
+    t = t0
+    for seg in segments:
+        parts = 1 if seg.center is None else max(1, math.ceil(seg.length / seg.radius / MAX_PIECE_ANGLE))
+        step = seg.length / parts
+        for q in range(parts):
+            a, b = q * step, (q + 1) * step if q < parts - 1 else seg.length
+            dur = (b - a) / speed
+            da, db = seg.derivatives(a, speed), seg.derivatives(b, speed)
+            scale = dur ** np.arange(4)[:, None]
+            ends = np.concatenate([da * scale, db * scale])  # (8, 3) in scaled time
+            coeffs.append(hermite @ ends)
+            t += dur
+            breaks.append(t)
+    return np.array(breaks), np.array(coeffs)
+
+
+def curve_length(segments: list[Segment]) -> float:
+    return float(sum(seg.length for seg in segments))
+
+
+__all__ = ["CurveError", "Segment", "fillet", "hold_options", "to_pieces", "with_hold"]
