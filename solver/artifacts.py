@@ -206,7 +206,10 @@ def write_paths(paths: PathSet, folder: Path, inputs: dict | None = None) -> Non
         for i, drone in enumerate(paths.drone_ids):
             for r, w in enumerate(paths.routes(i)):
                 rows.append(
-                    pd.DataFrame({"drone": drone, "route": r, "k": np.arange(len(w)), "x": w[:, 0], "y": w[:, 1], "z": w[:, 2]})
+                    pd.DataFrame(
+                        {"drone": drone, "route": r, "k": np.arange(len(w)), "x": w[:, 0], "y": w[:, 1],
+                         "z": w[:, 2]}
+                    )
                 )
         write_csv(pd.concat(rows, ignore_index=True), folder / "routes.csv")
     stats = pd.DataFrame(
@@ -491,7 +494,10 @@ def write_schedule(result: ScheduleResult, folder: Path, inputs: dict) -> None:
                 "route_j": conflicts.routes[:, 1],
                 "group": conflicts.group,
             },
-            columns=["box", "drone_i", "drone_j", "a1", "a2", "b1", "b2", "first", "slack_s", "reason", "route_i", "route_j", "group"],
+            columns=[
+                "box", "drone_i", "drone_j", "a1", "a2", "b1", "b2", "first", "slack_s", "reason", "route_i",
+                "route_j", "group",
+            ],
         ),
         folder / "boxes.csv",
     )
@@ -864,7 +870,8 @@ def read_study(folder: Path, scenario: Scenario) -> StudyResult:
         info = json.loads((folder / "info.json").read_text())
         arrays = read_npz(folder / "plans.npz")
         plans = {
-            label: tuple(arrays[f"{label}__{k}"] for k in range(len(scenario.drones))) for label in info["plans"]
+            label: tuple(arrays[f"{label}__{k}"] for k in range(len(scenario.drones)))
+            for label in info["plans"]
         }
         answers, sweeps, thresholds = frame("answers.csv"), frame("sweeps.csv"), frame("thresholds.csv")
     except (OSError, ValueError, KeyError) as exc:

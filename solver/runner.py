@@ -116,6 +116,11 @@ def _summary_conflicts(c: ConflictSet) -> str:
     )
 
 
+def _rounded(clearance: float) -> float:
+    """A clearance of -1e-12 m (touching, within round-off) is shown as 0.00, not -0.00."""
+    return max(clearance, 0.0) if clearance > -1e-6 else clearance
+
+
 def _summary_schedule(r: ScheduleResult) -> str:
     st = r.stats
     ver = r.verification
@@ -127,7 +132,7 @@ def _summary_schedule(r: ScheduleResult) -> str:
         if st.binaries:
             gap = f", gap {st.gap:.1e}" if st.gap == st.gap else ""
             head += f", {st.binaries} binaries{gap}"
-    clearance = max(ver.min_clearance, 0.0) if ver.min_clearance > -1e-6 else ver.min_clearance
+    clearance = _rounded(ver.min_clearance)
     checks = (
         f"min separation {ver.min_separation:.2f} m, min clearance {clearance:.2f} m"
         if ver.min_separation < float("inf")
@@ -160,7 +165,7 @@ def _summary_trajectory(r: TrajectorySet) -> str:
         kinds.append(f"{arcs} line-and-arc")
     checks = [
         f"min separation {ver.min_separation:.2f} m",
-        f"min clearance {max(ver.min_clearance, 0.0) if ver.min_clearance > -1e-6 else ver.min_clearance:.2f} m",
+        f"min clearance {_rounded(ver.min_clearance):.2f} m",
         f"max |v|/v_max {ver.max_speed_ratio:.3f}",
     ]
     if ver.max_accel_ratio == ver.max_accel_ratio:
@@ -188,6 +193,14 @@ def _summary_fidelity(r: FidelityResult) -> str:
         f"{m['nees_mean']:.2f}; min separation {m['min_separation_m']:.2f} m, min clearance "
         f"{m['min_clearance_m']:.2f} m, violations in {m['violation_probability']:.0%} of runs{solve}"
     )
+
+
+def _study_blocks(scenario: Scenario, stage: str) -> dict | None:
+    """The study blocks a stage's input hash covers: the ``study`` stage reads only its own."""
+    if stage not in STUDY_STAGES:
+        return None
+    blocks = scenario.study_dict()
+    return {"study": blocks.get("study")} if stage == "study" else blocks
 
 
 def _summary_study(r: StudyResult) -> str:
@@ -331,7 +344,9 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         name="tables",
         config_type=TablesConfig,
-        requires=("scenario", "paths", "conflicts", "schedule", "trajectory", "fidelity", "sensitivity", "study"),
+        requires=(
+            "scenario", "paths", "conflicts", "schedule", "trajectory", "fidelity", "sensitivity", "study",
+        ),
         compute=lambda scenario, cfg, inputs, progress: make_tables(
             scenario, inputs["paths"], inputs["conflicts"], inputs["schedule"], inputs["trajectory"],
             inputs["fidelity"], inputs["sensitivity"], cfg,
@@ -354,7 +369,9 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         name="figures",
         config_type=FiguresConfig,
-        requires=("scenario", "paths", "conflicts", "schedule", "trajectory", "fidelity", "sensitivity", "study"),
+        requires=(
+            "scenario", "paths", "conflicts", "schedule", "trajectory", "fidelity", "sensitivity", "study",
+        ),
         compute=lambda scenario, cfg, inputs, progress: make_figures(
             scenario, inputs["paths"], inputs["conflicts"], inputs["schedule"], inputs["trajectory"],
             inputs["fidelity"], cfg, inputs["sensitivity"], inputs["study"],
@@ -493,7 +510,7 @@ class Runner:
             try:
                 stage_configs(list(scenario.settings))
             except ConfigError as exc:
-                raise ScenarioError(str(exc).replace("--set ", "settings: ")) from None
+                raise ScenarioError("settings: " + str(exc).replace("--set ", "")) from None
         self.overrides = lang_overrides(scenario, list(scenario.settings) + list(overrides or []))
         self.configs, self.parsed_overrides = stage_configs(self.overrides)
         self.scenario_file = scenario_file
@@ -604,7 +621,7 @@ class Runner:
                     for k, v in config_to_dict(self.configs[stage.name]).items()
                     if k not in getattr(stage.config_type, "unhashed", ())
                 },
-                "study": self.scenario.study_dict() if stage.name in STUDY_STAGES else None,
+                "study": _study_blocks(self.scenario, stage.name),
                 "files": stage.fingerprint(self.configs[stage.name]) if stage.fingerprint else None,
                 "upstream": upstream,
             }

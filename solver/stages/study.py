@@ -225,7 +225,9 @@ def pass_relation(wi: FloatArray, wj: FloatArray, obstacle) -> str:
         a, b = w[k], w[k + 1]
         t = float(np.clip((centre - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-12), 0.0, 1.0))
         out.append(a + t * (b - a) - centre)
-    cos = float(out[0][:2] @ out[1][:2]) / max(float(np.linalg.norm(out[0][:2]) * np.linalg.norm(out[1][:2])), 1e-12)
+    cos = float(out[0][:2] @ out[1][:2]) / max(
+        float(np.linalg.norm(out[0][:2]) * np.linalg.norm(out[1][:2])), 1e-12
+    )
     return "opposite sides" if cos < 0 else "same side"
 
 
@@ -268,7 +270,9 @@ def answer_row(scenario: Scenario, paths: PathSet, sched: ScheduleResult) -> dic
     return row
 
 
-def _solve(variant: Scenario, configs: dict[str, Any], objectives: tuple[str, ...], coarse: float) -> list[dict]:
+def _solve(
+    variant: Scenario, configs: dict[str, Any], objectives: tuple[str, ...], coarse: float
+) -> list[dict]:
     """One variant: paths and conflicts once, a schedule per objective; a row per objective."""
     cfg_c = configs["conflicts"]
     if coarse > 1:
@@ -295,7 +299,12 @@ def _solve(variant: Scenario, configs: dict[str, Any], objectives: tuple[str, ..
 
 def _failed(objective: str, exc: Exception) -> dict[str, Any]:
     status = getattr(exc, "status", None) or ("no_path" if "path" in type(exc).__name__.lower() else "error")
-    return {"objective": objective, "status": status, "answer": f"no solution ({status})", "message": str(exc)}
+    return {
+        "objective": objective,
+        "status": status,
+        "answer": f"no solution ({status})",
+        "message": str(exc),
+    }
 
 
 def _worker(args):
@@ -358,9 +367,17 @@ def run_study(
             answers.append({"label": o.label, **_failed(o.objective, exc)})
         else:
             answers.append(
-                {"label": o.label, "objective": o.objective, **answer_row(scenario, paths, traj.schedule), "message": ""}
+                {
+                    "label": o.label,
+                    "objective": o.objective,
+                    **answer_row(scenario, paths, traj.schedule),
+                    "message": "",
+                }
             )
-            plans[o.label] = tuple(traj.samples(i)[1][:: max(1, int(round(1.0 / traj.sample_dt)))] for i in range(len(scenario.drones)))
+            plans[o.label] = tuple(
+                traj.samples(i)[1][:: max(1, int(round(1.0 / traj.sample_dt)))]
+                for i in range(len(scenario.drones))
+            )
         done += 1
         if progress is not None:
             progress(done, total)
@@ -369,9 +386,11 @@ def run_study(
     thresholds: list[dict[str, Any]] = []
     coarse = cfg.sight_step_factor
     for sw in study.sweeps:
-        grid = [(v,) for v in sw.values[0]] if len(sw.values) == 1 else [
-            (a, b) for a in sw.values[0] for b in sw.values[1]
-        ]
+        grid = (
+            [(v,) for v in sw.values[0]]
+            if len(sw.values) == 1
+            else [(a, b) for a in sw.values[0] for b in sw.values[1]]
+        )
         jobs = [(scenario, tuple(zip(sw.parameters, g)), configs, sw.objectives, coarse) for g in grid]
 
         def tick(_k, _n, base=done):
@@ -388,14 +407,23 @@ def run_study(
                 found = _bisect(scenario, configs, sw, o, grid, results, coarse)
                 for lo, hi, before, after, extra in found:
                     thresholds.append(
-                        {"sweep": sw.label, "objective": o, "parameter": sw.parameters[0], "lo": lo, "hi": hi,
-                         "before": before, "after": after}
+                        {
+                            "sweep": sw.label,
+                            "objective": o,
+                            "parameter": sw.parameters[0],
+                            "lo": lo,
+                            "hi": hi,
+                            "before": before,
+                            "after": after,
+                        }
                     )
                     for v, r in extra:
                         rows.append({"sweep": sw.label, **_values(sw, (v,)), "refined": True, **r})
     sweeps = pd.DataFrame(rows)
     if len(sweeps):
-        sweeps = sweeps.sort_values(["sweep", "objective", "v1"] + (["v2"] if "v2" in sweeps else []), kind="stable")
+        sweeps = sweeps.sort_values(
+            ["sweep", "objective", "v1"] + (["v2"] if "v2" in sweeps else []), kind="stable"
+        )
         sweeps = sweeps.reset_index(drop=True)
     columns = ["sweep", "objective", "parameter", "lo", "hi", "before", "after"]
     return StudyResult(
@@ -442,6 +470,7 @@ def _map(jobs: list, workers: int, tick) -> list:
 
 def _bisect(scenario, configs, sw: StudySweep, objective: str, grid, results, coarse):
     """Brackets narrower than the tolerance around every change of answer of ``objective``."""
+
     def answer_at(res):
         return next(r["answer"] for r in res if r["objective"] == objective)
 

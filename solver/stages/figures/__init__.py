@@ -105,7 +105,8 @@ class AnimationSet:
 
 CAPTIONS_EN = {
     "study_plans": "The verified plan under each objective of the study: every drone's flown path.",
-    "study_sweep": "{label}: the answer as {p} varies (first and last arrival, the hold of the drone that gives way; dotted: where the answer changes).",
+    "study_sweep": "{label}: the answer as {p} varies (first and last arrival, the hold of the drone that "
+    "gives way; dotted: where the answer changes).",
     "top_view": "Top view: obstacles with their clearance zones, grid paths, shortened paths, "
     "trajectories, conflicts.",
     "view_3d": "3D view of the obstacles and the trajectories.",

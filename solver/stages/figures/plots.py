@@ -199,7 +199,8 @@ def top_view(
     seen = [traj.samples(k)[1] for k in range(len(scenario.drones))]
     for o in scenario.obstacles:
         o_lo, o_hi = o.aabb()
-        seen.append(np.array([np.nan_to_num(o_lo, posinf=0, neginf=0), np.nan_to_num(o_hi, posinf=0, neginf=0)]))
+        corners = [np.nan_to_num(o_lo, posinf=0, neginf=0), np.nan_to_num(o_hi, posinf=0, neginf=0)]
+        seen.append(np.array(corners))
     _frame(ax, scenario, labels, np.concatenate(seen))
     ax.set_title(labels("Top view"))
     side_legend(ax)

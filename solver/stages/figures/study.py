@@ -76,17 +76,39 @@ def sweep(study: StudyResult, label: str, labels: Labels) -> Figure | None:
         ok = group[group["status"].isin(SOLVED)].sort_values("v1")
         name = study.labels.get(objective, objective)
         x = ok["v1"].astype(float)
-        top.plot(x, ok["first_arrival_s"], color=color(k), lw=1.2, ls="-", label=f"{name}: " + labels("first arrival"))
-        top.plot(x, ok["last_arrival_s"], color=color(k), lw=1.2, ls="--", label=f"{name}: " + labels("last arrival"))
+        top.plot(
+            x,
+            ok["first_arrival_s"],
+            color=color(k),
+            lw=1.2,
+            ls="-",
+            label=f"{name}: " + labels("first arrival"),
+        )
+        top.plot(
+            x,
+            ok["last_arrival_s"],
+            color=color(k),
+            lw=1.2,
+            ls="--",
+            label=f"{name}: " + labels("last arrival"),
+        )
         bottom.plot(x, ok["hold_s"], color=color(k), lw=1.2, marker=".", ms=3, label=name)
         bad = group[~group["status"].isin(SOLVED)]
         if len(bad):
-            bottom.plot(bad["v1"].astype(float), np.zeros(len(bad)), "x", color=LIMIT, label=labels("no solution"))
+            bottom.plot(
+                bad["v1"].astype(float), np.zeros(len(bad)), "x", color=LIMIT, label=labels("no solution")
+            )
     marked = False
     for t in study.thresholds[study.thresholds["sweep"] == label].to_dict("records"):
         mid = 0.5 * (float(t["lo"]) + float(t["hi"]))
         for ax in (top, bottom):
-            ax.axvline(mid, color="gray", lw=0.7, ls=":", label=labels("answer changes") if ax is top and not marked else None)
+            ax.axvline(
+                mid,
+                color="gray",
+                lw=0.7,
+                ls=":",
+                label=labels("answer changes") if ax is top and not marked else None,
+            )
         marked = True
     top.set_ylabel(labels("arrival [s]"))
     bottom.set_ylabel(labels("hold of the drone giving way [s]"))
@@ -118,14 +140,28 @@ def sweep_map(study: StudyResult, label: str, labels: Labels) -> Figure | None:
     dx = (xs[1] - xs[0]) if len(xs) > 1 else 1.0
     dy = (ys[1] - ys[0]) if len(ys) > 1 else 1.0
     extent = (xs[0] - dx / 2, xs[-1] + dx / 2, ys[0] - dy / 2, ys[-1] + dy / 2)
-    ax.imshow(code, origin="lower", extent=extent, aspect="auto", cmap=ListedColormap(palette or ["#DDDDDD"]),
-              vmin=-0.5, vmax=max(len(who) - 0.5, 0.5), alpha=0.75, interpolation="nearest")
+    ax.imshow(
+        code,
+        origin="lower",
+        extent=extent,
+        aspect="auto",
+        cmap=ListedColormap(palette or ["#DDDDDD"]),
+        vmin=-0.5,
+        vmax=max(len(who) - 0.5, 0.5),
+        alpha=0.75,
+        interpolation="nearest",
+    )
     for i, y in enumerate(ys):
         for j, x in enumerate(xs):
             text = "x" if math.isnan(hold[i, j]) else f"{hold[i, j]:.0f}"
             ax.text(x, y, text, ha="center", va="center", fontsize=6)
     for k, w in enumerate(who):
-        ax.fill_between([], [], color=palette[k], label=labels("nobody waits") if w == "none" else labels("{d} gives way", d=w))
+        ax.fill_between(
+            [],
+            [],
+            color=palette[k],
+            label=labels("nobody waits") if w == "none" else labels("{d} gives way", d=w),
+        )
     ax.set_xlabel(str(rows["p1"].iloc[0]))
     ax.set_ylabel(str(rows["p2"].iloc[0]))
     name = study.labels.get(objective, objective)

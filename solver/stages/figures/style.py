@@ -87,8 +87,6 @@ ZH = {
     "line of sight open": "视线未被遮挡",
     "first arrival": "先到者到达时刻",
     "last arrival": "后到者到达时刻",
-    "makespan": "最晚到达时刻",
-    "no solution": "无解",
     "answer changes": "答案改变处",
     "arrival [s]": "到达时刻 [s]",
     "hold of the drone giving way [s]": "让行无人机的等待时间 [s]",

@@ -22,6 +22,7 @@ and builds ``report.pdf`` with latexmk (see :func:`build_pdf`).
 from __future__ import annotations
 
 import hashlib
+import math
 import os
 import re
 import shutil
@@ -393,15 +394,18 @@ def _study_context(
     sweeps = []
     for sw in scenario.study.sweeps:
         name = "study_" + (re.sub(r"[^A-Za-z0-9]+", "_", sw.label).strip("_") or "sweep")
-        th = study.thresholds[study.thresholds["sweep"] == sw.label] if len(study.thresholds) else study.thresholds
+        th = study.thresholds
+        th = th[th["sweep"] == sw.label] if len(th) else th
         sweeps.append(
             {
                 "label": sw.label,
                 "parameters": list(sw.parameters),
                 "ranges": [f"{_short(min(v))}-{_short(max(v))}" for v in sw.values],
-                "count": str(len(sw.values[0]) if len(sw.values) == 1 else len(sw.values[0]) * len(sw.values[1])),
+                "count": str(math.prod(len(v) for v in sw.values)),
                 "tolerance": _short(sw.tolerance) if sw.tolerance > 0 and len(sw.parameters) == 1 else "",
-                "objectives": [w(OBJECTIVE_WORDS.get(o, o)) + f" ({study.labels.get(o, o)})" for o in sw.objectives],
+                "objectives": [
+                    w(OBJECTIVE_WORDS.get(o, o)) + f" ({study.labels.get(o, o)})" for o in sw.objectives
+                ],
                 "figure": name if name in figures else "",
                 "table": name if name in names else "",
                 "thresholds": [

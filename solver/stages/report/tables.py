@@ -186,14 +186,12 @@ ZH: dict[str, str] = {
     "Answers under each objective": "各优化目标下的解答",
     "Key figures of the answers": "解答的关键数值",
     "Question": "问题",
-    "Drone": "无人机",
     "Side": "绕行方向",
     "left": "左侧",
     "right": "右侧",
     "straight": "直行",
     "Path length": "路径长度",
     "Hold": "等待时间",
-    "Arrival": "到达时刻",
     "Where the answer changes": "答案改变的临界值",
     "Between": "区间",
     "Answer below": "临界值以下的答案",
@@ -203,7 +201,6 @@ ZH: dict[str, str] = {
     "gives way": "让行",
     "hold": "等待",
     "the answer over the sweep": "参数扫描下的答案",
-    "first arrival": "先到者到达时刻",
     "first to land": "先到者",
     "last arrival": "后到者到达时刻",
     "drone giving way": "让行无人机",
@@ -346,7 +343,8 @@ def make_tables(
         _solver_table(schedule, trajectory, fidelity, w),
     ]
     tables.insert(
-        0, _results_table(scenario, paths.chosen(schedule.routes), conflicts, schedule, trajectory, fidelity, w)
+        0,
+        _results_table(scenario, paths.chosen(schedule.routes), conflicts, schedule, trajectory, fidelity, w),
     )
     if study is not None and not study.empty:
         tables += _study_tables(scenario, study, w)
@@ -715,21 +713,27 @@ def _study_tables(s: Scenario, st: StudyResult, w: _Words) -> list[Table]:
             )
         key = re.sub(r"[^A-Za-z0-9]+", "_", label)
         giving = str(r.get("giving_way", "")) if solved else DASH
-        items += [
-            (f"{key}.first_arrival", f"{label}: {w('first arrival')}", num(r.get("first_arrival_s")) if solved else DASH, "s"),
-            (f"{key}.first_drone", f"{label}: {w('first to land')}", str(r.get("first_drone", DASH)) if solved else DASH, ""),
-            (f"{key}.last_arrival", f"{label}: {w('last arrival')}", num(r.get("last_arrival_s")) if solved else DASH, "s"),
-            (f"{key}.giving_way", f"{label}: {w('drone giving way')}", w("none") if giving == "none" else giving, ""),
-            (f"{key}.hold", f"{label}: {w('its hold')}", num(r.get("hold_s")) if solved else DASH, "s"),
-            (f"{key}.added", f"{label}: {w('path it adds while holding')}", num(r.get("added_m"), 1) if solved else DASH, "m"),
-            (f"{key}.answer", f"{label}: {w('answer')}", answer_text(str(r.get("answer", DASH)), w), ""),
-        ]
+
+        cells = {
+            "first_arrival": ("first arrival", num(r.get("first_arrival_s")), "s"),
+            "first_drone": ("first to land", str(r.get("first_drone", DASH)), ""),
+            "last_arrival": ("last arrival", num(r.get("last_arrival_s")), "s"),
+            "giving_way": ("drone giving way", w("none") if giving == "none" else giving, ""),
+            "hold": ("its hold", num(r.get("hold_s")), "s"),
+            "added": ("path it adds while holding", num(r.get("added_m"), 1), "m"),
+        }
+        for name, (quantity, value, unit) in cells.items():
+            items.append((f"{key}.{name}", f"{label}: {w(quantity)}", value if solved else DASH, unit))
+        answer = answer_text(str(r.get("answer", DASH)), w)
+        items.append((f"{key}.answer", f"{label}: {w('answer')}", answer, ""))
     out = [
         Table(
             "study_answers",
             w("Answers under each objective"),
-            (w("Question"), w("Objective"), w("Drone"), w("Side"), w.head("Path length", "m"), w.head("Hold", "s"),
-             w.head("Arrival", "s")),
+            (
+                w("Question"), w("Objective"), w("Drone"), w("Side"), w.head("Path length", "m"),
+                w.head("Hold", "s"), w.head("Arrival", "s"),
+            ),
             tuple(rows),
             "lllrrrr",
         ),
@@ -740,7 +744,10 @@ def _study_tables(s: Scenario, st: StudyResult, w: _Words) -> list[Table]:
         Table(
             "study_thresholds",
             w("Where the answer changes"),
-            (w("Question"), w("Objective"), w("Parameter"), w("Between"), w("Answer below"), w("Answer above")),
+            (
+                w("Question"), w("Objective"), w("Parameter"), w("Between"), w("Answer below"),
+                w("Answer above"),
+            ),
             tuple(
                 (
                     str(t["sweep"]),
@@ -765,8 +772,10 @@ def _study_tables(s: Scenario, st: StudyResult, w: _Words) -> list[Table]:
         header = [str(part["p1"].iloc[0])]
         for o in objectives:
             name = st.labels.get(o, o)
-            header += [f"{name} " + w.head("first", "s"), f"{name} " + w.head("last", "s"), f"{name} " + w("gives way"),
-                       f"{name} " + w.head("hold", "s")]
+            header += [
+                f"{name} " + w.head("first", "s"), f"{name} " + w.head("last", "s"),
+                f"{name} " + w("gives way"), f"{name} " + w.head("hold", "s"),
+            ]
         body = []
         for v in dict.fromkeys(part["v1"]):
             cells = [_short(v)]
@@ -774,8 +783,12 @@ def _study_tables(s: Scenario, st: StudyResult, w: _Words) -> list[Table]:
                 r = part[(part["v1"] == v) & (part["objective"] == o)].to_dict("records")[0]
                 ok = r.get("status") in ("optimal", "feasible", "time_limit")
                 giving = str(r.get("giving_way", DASH)) if ok else w("no solution")
-                cells += [num(r.get("first_arrival_s")) if ok else DASH, num(r.get("last_arrival_s")) if ok else DASH,
-                          w("none") if giving == "none" else giving, num(r.get("hold_s")) if ok else DASH]
+                cells += [
+                    num(r.get("first_arrival_s")) if ok else DASH,
+                    num(r.get("last_arrival_s")) if ok else DASH,
+                    w("none") if giving == "none" else giving,
+                    num(r.get("hold_s")) if ok else DASH,
+                ]
             body.append(tuple(cells))
         name = "study_" + (re.sub(r"[^A-Za-z0-9]+", "_", str(label)).strip("_") or "sweep")
         out.append(Table(name, f"{label}: " + w("the answer over the sweep"), tuple(header), tuple(body),
