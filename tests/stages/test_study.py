@@ -15,7 +15,6 @@ from solver.stages.paths import PathsConfig, plan_paths
 from solver.stages.schedule import ScheduleConfig, plan_schedule
 from solver.stages.study import StudyConfig, answer_row, parse_study, run_study, side_of
 from solver.variants import Assignment, make_variant
-
 from tests.stages.test_fixed_speed import contest
 
 
