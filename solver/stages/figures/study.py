@@ -55,9 +55,14 @@ def plans(scenario: Scenario, study: StudyResult, labels: Labels) -> Figure | No
         ax.set_ylabel(labels("y [m]"))
         row = answers.get(name, {})
         objective = labels(str(row.get("objective", "")).replace("_", " "))
-        ax.set_title(f"{name}: {objective}", fontsize="medium")
-        if k == 0:
-            ax.legend(loc="best", fontsize="small")
+        holds = [
+            labels("{d} holds {s:.0f} s", d=d.id, s=float(row[f"hold_{d.id}"]))
+            for d in scenario.drones
+            if isinstance(row.get(f"hold_{d.id}"), float) and row[f"hold_{d.id}"] > 0
+        ]
+        ax.set_title(f"{name}: {objective}" + (f" ({', '.join(holds)})" if holds else ""), fontsize="medium")
+        if k == len(names) - 1:
+            ax.legend(loc="center left", bbox_to_anchor=(1.02, 0.5), fontsize="small", frameon=False)
     return fig
 
 

@@ -92,6 +92,7 @@ ZH = {
     "hold of the drone giving way [s]": "让行无人机的等待时间 [s]",
     "{label}: the answer as {p} varies": "{label}：{p} 变化时的答案",
     "nobody waits": "无需等待",
+    "{d} holds {s:.0f} s": "{d} 等待 {s:.0f} s",
     "{d} gives way": "{d} 让行",
     "{label} ({name}): who gives way, and the hold [s]": "{label}（{name}）：谁让行，等待多久 [s]",
     "schedule": "调度",
