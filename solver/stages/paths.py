@@ -68,8 +68,8 @@ class PathsConfig:
     """Routes per drone that pass the obstacles on different sides (distinct homotopy classes,
     :func:`solver.tangent.route_candidates`); the schedule picks one per drone with one binary
     per route. 1 keeps one route; 0 (auto) gives 2 to the drones of a coupling, where the side
-    decides the answer, and 1 to the rest. Only the tangent planner makes alternatives so far:
-    a drone planned on the grid keeps one route."""
+    decides the answer, and 1 to the rest. On the grid a blocked side ray is a wall of closed
+    cells (:func:`_grid_alternatives`)."""
 
     def __post_init__(self) -> None:
         if not (self.climb_weight >= 0 and math.isfinite(self.climb_weight)):
@@ -340,14 +340,9 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
         if grid is None:
             grid = build_grid(scenario)
         raw, cost, n_exp = _search(scenario, grid, drone, cfg)
-        if cfg.shorten:
-            short = shorten(raw, scenario.obstacles, scenario.obstacle_clearance, cfg.refine_sweeps)
-            if cfg.smoothing_margin > 0:
-                bounds = (scenario.bounds_min, scenario.bounds_max)
-                c = scenario.obstacle_clearance
-                short = _push_off(short, scenario.obstacles, c, cfg.smoothing_margin, bounds)
-        else:
-            short = raw.copy()
+        short = _finish(scenario, raw, cfg)
+        if count > 1:
+            alternatives[-1] = _grid_alternatives(scenario, grid, drone, cfg, short, count)
         waypoints.append(short)
         grid_paths.append(raw)
         expansions.append(n_exp)
@@ -408,17 +403,111 @@ def _tangent_path(
     return pts, found.length, found.nodes, alts
 
 
+def _finish(scenario: Scenario, raw: FloatArray, cfg: PathsConfig) -> FloatArray:
+    """The grid path shortened and pushed off the obstacles (as the settings say)."""
+    if not cfg.shorten:
+        return raw.copy()
+    short = shorten(raw, scenario.obstacles, scenario.obstacle_clearance, cfg.refine_sweeps)
+    if cfg.smoothing_margin > 0:
+        bounds = (scenario.bounds_min, scenario.bounds_max)
+        short = _push_off(short, scenario.obstacles, scenario.obstacle_clearance, cfg.smoothing_margin, bounds)
+    return short
+
+
+def _obstacle_centres(scenario: Scenario) -> FloatArray:
+    """(m, 2) [m] horizontal centre of every obstacle (where its side rays start)."""
+    out = []
+    for o in scenario.obstacles:
+        if isinstance(o, Cylinder):
+            out.append(o.center)
+        else:
+            lo, hi = o.aabb()
+            out.append(0.5 * (lo[:2] + hi[:2]))
+    return np.array(out, dtype=float).reshape(-1, 2)
+
+
+def _grid_alternatives(
+    scenario: Scenario, grid: OccupancyGrid, drone: Drone, cfg: PathsConfig, first: FloatArray, count: int
+) -> tuple[FloatArray, ...]:
+    """Up to ``count - 1`` further routes of a grid-planned drone in other homotopy classes.
+
+    The same best-first search over side rays as :func:`solver.tangent.route_candidates`, with
+    a blocked ray made a wall on the grid: every cell whose centre lies within one cell of the
+    ray (horizontally, at every height) is closed, so no move crosses it. The shortened path of
+    each search gives the signature; a search that finds nothing (a wall across a station) is
+    skipped.
+    """
+    import heapq
+
+    from ..tangent import path_rays
+
+    centres = _obstacle_centres(scenario)
+    if not len(centres):
+        return ()
+    chord = drone.goal[:2] - drone.start[:2]
+    normal = np.array([-chord[1], chord[0]]) / max(float(np.hypot(*chord)), 1e-12)
+    cells = grid.origin[:2] + np.stack(
+        np.meshgrid(np.arange(grid.shape[0]), np.arange(grid.shape[1]), indexing="ij"), axis=-1
+    ) * grid.cell
+
+    def wall(k: int, sign: int) -> NDArray[np.bool_]:
+        rel = cells - centres[k]
+        along = rel @ (sign * normal)
+        across = np.abs(rel @ np.array([normal[1], -normal[0]]))
+        return (along >= 0) & (across <= grid.cell)
+
+    def solve(blocks: frozenset) -> FloatArray | None:
+        shut = np.zeros(grid.shape[:2], dtype=bool)
+        for k, sign in blocks:
+            shut |= wall(k, sign)
+        closed = np.broadcast_to(shut[:, :, None], grid.shape)
+        edges = np.where(closed, np.uint32(0), grid.edges)
+        for d, (dx, dy, dz) in enumerate(DIRECTIONS):
+            src, dst = _shifted(grid.shape, (dx, dy, dz))
+            if src is not None:
+                edges[src] &= np.where(closed[dst], ~(np.uint32(1) << np.uint32(d)), np.uint32(0xFFFFFFFF))
+        walled = dataclasses.replace(grid, free=grid.free & ~closed, edges=edges)
+        try:
+            raw, _, _ = _search(scenario, walled, drone, cfg, direct=False)
+        except NoPathError:
+            return None
+        return _finish(scenario, raw, cfg)
+
+    heap: list = [(path_length(first), 0, frozenset(), first)]
+    tried = {frozenset()}
+    signatures: set[frozenset] = set()
+    found: list[FloatArray] = []
+    tick, solves = 1, 1
+    while heap and len(found) < count:
+        _, _, blocks, path = heapq.heappop(heap)
+        sig = path_rays(path[:, :2], centres, normal)
+        if sig not in signatures:
+            signatures.add(sig)
+            found.append(path)
+        for ray in sorted(sig):
+            child = blocks | {ray}
+            if child in tried or solves >= 4 * count + 8:
+                continue
+            tried.add(child)
+            solves += 1
+            alt = solve(child)
+            if alt is not None:
+                heapq.heappush(heap, (path_length(alt), tick, child, alt))
+                tick += 1
+    return tuple(found[1:])
+
+
 def _climb_cost(dz: FloatArray, cfg: PathsConfig) -> FloatArray:
     return cfg.climb_weight * np.maximum(dz, 0.0) + cfg.descent_weight * np.maximum(-dz, 0.0)
 
 
 def _search(
-    scenario: Scenario, grid: OccupancyGrid, drone: Drone, cfg: PathsConfig
+    scenario: Scenario, grid: OccupancyGrid, drone: Drone, cfg: PathsConfig, direct: bool = True
 ) -> tuple[FloatArray, float, int]:
     c = scenario.obstacle_clearance
     obstacles = scenario.obstacles
-    direct, _ = segment_clearance(obstacles, drone.start[None], drone.goal[None], reach=c)
-    if direct[0] >= c:
+    clear, _ = segment_clearance(obstacles, drone.start[None], drone.goal[None], reach=c)
+    if direct and clear[0] >= c:
         pts = np.stack([drone.start, drone.goal])
         length = float(np.linalg.norm(drone.goal - drone.start))
         cost = length + float(_climb_cost(np.array([drone.goal[2] - drone.start[2]]), cfg)[0])
