@@ -410,7 +410,8 @@ def _finish(scenario: Scenario, raw: FloatArray, cfg: PathsConfig) -> FloatArray
     short = shorten(raw, scenario.obstacles, scenario.obstacle_clearance, cfg.refine_sweeps)
     if cfg.smoothing_margin > 0:
         bounds = (scenario.bounds_min, scenario.bounds_max)
-        short = _push_off(short, scenario.obstacles, scenario.obstacle_clearance, cfg.smoothing_margin, bounds)
+        c = scenario.obstacle_clearance
+        short = _push_off(short, scenario.obstacles, c, cfg.smoothing_margin, bounds)
     return short
 
 
