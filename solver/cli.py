@@ -195,12 +195,25 @@ def _validate(args: argparse.Namespace) -> int:
     shown = s.drones[:15]
     for d in shown:
         dist = float(((d.goal - d.start) ** 2).sum() ** 0.5)
+        limits = (
+            f"fixed speed {d.v_max:g} m/s, turning radius >= {d.min_turn_radius:g} m"
+            if d.fixed_speed
+            else f"v_max {d.v_max:g} m/s, a_max {d.a_max:g} m/s^2"
+        )
         lines.append(
-            f"    {d.id:<10} {pt(d.start)} -> {pt(d.goal)}  {dist:.0f} m, v_max {d.v_max:g} m/s, "
-            f"a_max {d.a_max:g} m/s^2, departs >= {d.earliest_departure:g} s"
+            f"    {d.id:<10} {pt(d.start)} -> {pt(d.goal)}  {dist:.0f} m, {limits}, "
+            f"departs >= {d.earliest_departure:g} s"
         )
     if len(s.drones) > len(shown):
         lines.append(f"    ... and {len(s.drones) - len(shown)} more")
+    for c in s.couplings:
+        pair = f"{s.drones[c.drones[0]].id} and {s.drones[c.drones[1]].id}"
+        lines.append(f"  coupling   {c.type}: {pair}, obstacle {c.obstacle}")
+    if s.settings:
+        lines.append(f"  settings   {', '.join(s.settings)}")
+    if s.study is not None:
+        parts = [o.label for o in s.study.objectives] + [w.label for w in s.study.sweeps]
+        lines.append(f"  study      {', '.join(parts)}")
     if s.report_lang or s.report_title:
         title = f", title {s.report_title!r}" if s.report_title else ""
         lines.append(f"  report     lang {s.report_lang or 'en'}{title}")

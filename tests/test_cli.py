@@ -243,3 +243,11 @@ def test_trajectory_samples_follow_the_contract(tmp_path):
     for name in ["polynomials.json", "stats.csv", "verification.csv"]:
         assert (out / "trajectory" / name).is_file()
     assert len(pd.read_csv(out / "trajectory" / "verification.csv")) == 0
+
+
+def test_validate_shows_fixed_speed_drones_couplings_and_the_study(capsys):
+    assert main(["validate", str(DATA / "shenzhen2023c.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert "fixed speed 10 m/s, turning radius >= 30 m" in out
+    assert "coupling   line_of_sight_blocked: A and B, obstacle 0" in out
+    assert "study      Q1, Q2, Q3, Q4, Q5" in out
