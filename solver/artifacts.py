@@ -876,10 +876,14 @@ def read_study(folder: Path, scenario: Scenario) -> StudyResult:
         answers, sweeps, thresholds = frame("answers.csv"), frame("sweeps.csv"), frame("thresholds.csv")
     except (OSError, ValueError, KeyError) as exc:
         raise ArtifactError(f"{folder}: unreadable study artifact ({exc})") from None
+    text = {
+        "label", "sweep", "objective", "status", "answer", "message", "giving_way", "first_drone", "sides",
+        "parameter", "before", "after", "p1", "p2",
+    }
     for df in (answers, sweeps, thresholds):
         for col in df.columns:
-            if df[col].dtype == object:
-                df[col] = df[col].fillna("")
+            if col in text or col.startswith("side_"):  # labels such as "3" stay text
+                df[col] = df[col].astype(object).where(df[col].notna(), "").astype(str)
     return StudyResult(answers, plans, sweeps, thresholds, dict(info["labels"]))
 
 

@@ -488,8 +488,11 @@ def _settings_block(value: Any) -> tuple[str, ...]:
         for key, item in _mapping(items, f"settings.{section}").items():
             if isinstance(item, (dict, list)):
                 raise ScenarioError(f"settings.{section}.{key} must be a plain value, got {_type_name(item)}")
-            text = yaml.safe_dump(item, default_flow_style=True).strip()
-            text = text[: -len("...")].strip() if text.endswith("...") else text
+            if isinstance(item, str):
+                text = item  # as --set takes it: text settings are read as given
+            else:
+                text = yaml.safe_dump(item, default_flow_style=True).strip()
+                text = text[: -len("...")].strip() if text.endswith("...") else text
             out.append(f"{section}.{key}={text}")
     return tuple(out)
 

@@ -266,8 +266,11 @@ def sight_check(a: Motion, b: Motion, obstacle, dt: float = 0.05) -> tuple[float
     """Line-of-sight check of two drones past ``obstacle`` over their common airborne time.
 
     At every sample time of either motion, and every ``dt`` between, the least signed distance
-    ``g`` to the obstacle over the segment joining them must be ``<= 0`` (the segment meets the
-    obstacle). Returns the least depth ``-max g`` [m] and the worst violating row, or None.
+    ``g`` to the obstacle over the segment joining them must be ``<= -u h / 2``, with ``h`` the
+    sample spacing there and ``u`` the faster drone's speed over it: between two samples each end
+    of the segment moves at most ``u h / 2`` from the nearer one, and ``g`` is 1-Lipschitz in
+    either end, so the segment meets the obstacle at every moment, not only at the samples.
+    Returns the least depth ``-max g`` [m] and the worst violating row, or None.
     """
     t0, t1 = max(a.t[0], b.t[0]), min(a.t[-1], b.t[-1])
     if t1 - t0 <= 1e-9:
@@ -279,8 +282,15 @@ def sight_check(a: Motion, b: Motion, obstacle, dt: float = 0.05) -> tuple[float
     ts = ts[(ts > t0 - 1e-12) & (ts < t1 - 1e-9)]
     pa, pb = a.position(ts), b.position(ts)
     g = obstacle.segment_distance(pa, pb)
-    k = int(np.argmax(g))
-    if g[k] > TOLERANCE:
+    # the drift allowance of each sample: half the larger step either way, of either drone (the
+    # landing instant closes the last step)
+    ea, eb = a.position(np.append(ts, t1)), b.position(np.append(ts, t1))
+    step = np.maximum(
+        np.linalg.norm(np.diff(ea, axis=0), axis=1), np.linalg.norm(np.diff(eb, axis=0), axis=1)
+    )
+    slack = 0.5 * np.maximum(step, np.r_[0.0, step[:-1]])
+    k = int(np.argmax(g + slack))
+    if g[k] + slack[k] > TOLERANCE:
         mid = 0.5 * (pa[k] + pb[k])
         return float(-g[k]), ("line_of_sight", a.drone, b.drone, float(ts[k]), *mid, float(g[k]), 0.0)
     return float(-g[k]), None

@@ -194,7 +194,11 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
                 pairs_checked += 1
                 found, cells = sight_boxes(wi, wj, obstacle, cfg)
                 seg_checked += cells
-                if any(b[0] <= 0.0 and b[2] <= 0.0 for b in found) and _sees(wi[0], wj[0], obstacle, cfg):
+                di, dj = scenario.drones[i], scenario.drones[j]
+                together = di.latest_departure == di.earliest_departure == dj.earliest_departure == (
+                    dj.latest_departure
+                )  # both must take off at one instant: nothing can order them
+                if together and _sees(wi[0], wj[0], obstacle, cfg):
                     ids = scenario.drone_ids
                     raise InfeasibleError(
                         f"couplings: drones {ids[i]} and {ids[j]} see each other at their starts "

@@ -390,12 +390,16 @@ def _tangent_path(
     # to pass through it, never below the clearance
     start, goal = drone.start[:2], drone.goal[:2]
     near = np.minimum(np.linalg.norm(centers - start, axis=1), np.linalg.norm(centers - goal, axis=1))
-    # a fixed-speed drone's fillets stay outside the arcs' polylines: no smoothing margin
-    radii = base if drone.fixed_speed else np.clip(near, base, grown)
+    # a fixed-speed drone's fillets stay outside the arcs' polylines, so it needs no smoothing
+    # margin; but it cannot turn tighter than its radius: its disks are at least that wide
+    if drone.fixed_speed:
+        radii = np.clip(near, base, np.maximum(base, drone.min_turn_radius * 1.001))
+    else:
+        radii = np.clip(near, base, grown)
     routes = route_candidates(start, goal, centers, radii, max(count, 1))
     lo, hi = scenario.bounds_min[:2], scenario.bounds_max[:2]
     inside = [r for r in routes if not (np.any(r.polyline < lo - 1e-9) or np.any(r.polyline > hi + 1e-9))]
-    if not routes or inside[:1] != routes[:1]:
+    if not routes or not inside or inside[0] is not routes[0]:
         return None  # none, or the shortest leaves the bounds: the grid takes the drone
     found = routes[0]
     pts = np.column_stack([found.polyline, np.zeros(len(found.polyline))])

@@ -162,7 +162,8 @@ def parse_study(value: Any, scenario: Scenario) -> Study:
                 vals = parse_values(text, f"{where}.values")
             except ConfigError as exc:
                 raise ScenarioError(str(exc)) from None
-            _check_assignment(scenario, str(p), vals[0], where)
+            for v in vals:  # every value alone (a grid's pairs are checked as they run)
+                _check_assignment(scenario, str(p), v, where)
             values.append(vals)
         if math.prod(len(v) for v in values) > MAX_STUDY_VARIANTS:
             raise ScenarioError(f"{where}: more than {MAX_STUDY_VARIANTS} variants")
@@ -235,22 +236,26 @@ def answer_row(scenario: Scenario, paths: PathSet, sched: ScheduleResult) -> dic
     """Arrivals, lengths, sides and holds of a solved schedule, and its answer."""
     tt = sched.timetable
     row: dict[str, Any] = {"status": sched.stats.status}
-    holds = []
+    holds, delays = [], []
     sides = []
     for k, d in enumerate(scenario.drones):
         route = paths.routes(k)[int(sched.routes[k])]
         hold = float(tt.t[k][-1] - tt.t[k][0] - sched.lower_bounds[k])
         hold = hold if hold > 1e-6 else 0.0
+        # the delay counts a later take-off too: the drone that gives way is the one delayed most
+        delay = float(tt.t[k][-1] - d.earliest_departure - sched.lower_bounds[k])
         side = side_of(route)
         row[f"arrival_{d.id}"] = float(tt.t[k][-1])
         row[f"length_{d.id}"] = float(tt.s[k][-1])
         row[f"hold_{d.id}"] = hold
+        row[f"delay_{d.id}"] = delay if delay > 1e-6 else 0.0
         row[f"side_{d.id}"] = side
         holds.append(hold)
+        delays.append(delay)
         sides.append(f"{d.id}:{side}")
     arrivals = tt.arrivals
-    k = int(np.argmax(holds))
-    giving = scenario.drones[k].id if holds[k] > 1e-3 else "none"
+    k = int(np.argmax(delays))
+    giving = scenario.drones[k].id if delays[k] > 1e-3 else "none"
     relations = []
     for c in scenario.couplings:
         i, j = c.drones

@@ -726,15 +726,17 @@ def plan_trajectories(
         for _kind, drone, other, t, *_ in check.violations:
             for name in (drone, other):
                 i = index.get(name)
-                if i in holds and i not in moved and holds[i][0] <= t <= holds[i][1] + 1e-9:
+                start, end = holds.get(i, (0.0, 0.0))
+                if i not in moved and start < end and start <= t <= end:
                     option[i] += 1
                     moved.add(i)
         if moved:
             continue
-        if all(index[row[1]] in option for row in check.violations):
-            break  # only fixed-speed drones fail, outside their holds: nothing left to repair
         kinds = {row[0] for row in check.violations}
-        if "separation" in kinds:
+        pairwise = bool(kinds & {"separation", "line_of_sight"})
+        if not pairwise and all(index[row[1]] in option for row in check.violations):
+            break  # only fixed-speed drones fail, outside their holds, alone: nothing left to repair
+        if pairwise:
             new_cfg = replace(sched.config, buffer=sched.config.buffer + cfg.buffer_step, compare=False)
             sched = plan_schedule(scenario, paths, conflicts, new_cfg)
             per_piece = [np.full(len(t) - 1, cfg.samples_per_piece) for t in sched.timetable.t]
@@ -790,13 +792,16 @@ def _fixed_speed(
             raise dubins.CurveError(
                 f"every holding pattern for its {hold:.1f} s hold at the start breaks a constraint"
             )
-        segments = dubins.with_hold(segments, extra, d.min_turn_radius, options[option[i]])
+        held = dubins.with_hold(segments, extra, d.min_turn_radius, options[option[i]])
     except dubins.CurveError as exc:
         raise InfeasibleError(f"drone {d.id} (fixed speed): {exc}", "infeasible") from None
-    breaks, coeffs = dubins.to_pieces(segments, d.v_max, float(t[0]), _endpoint_maps(4)[0])
-    method = "dubins" if hold <= 0 else f"dubins+{options[option[i]][0]}"
+    breaks, coeffs = dubins.to_pieces(held, d.v_max, float(t[0]), _endpoint_maps(4)[0])
+    kind = options[option[i]][0]
+    method = "dubins" if kind == "none" else f"dubins+{kind}"
+    # the holding pattern's own arcs (a loiter: its circles; a bump: its three arcs)
+    span = sum(seg.length for seg in held[: {"none": 0, "loiter": 1, "bump": 3}[kind]]) / d.v_max
     tr = DroneTrajectory(d.id, breaks, coeffs, 0.0, method, time.perf_counter() - t0)
-    return tr, (float(t[0]), float(t[0]) + hold)
+    return tr, (float(t[0]), float(t[0]) + span)
 
 
 def _time_term_stretch(sched: ScheduleResult, stretch: float, cfg: TrajectoryConfig) -> float:

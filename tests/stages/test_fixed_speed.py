@@ -209,3 +209,74 @@ def test_the_bundled_dataset_runs_to_the_trajectory(tmp_path):
     rows = np.array([[float(x) for x in line.split(",")[1:]] for line in samples[1:]])
     v = rows[:, [header.index(c) - 1 for c in ("vx", "vy", "vz")]]
     np.testing.assert_allclose(np.linalg.norm(v, axis=1), 10.0, rtol=1e-6)
+
+
+def test_a_shortest_route_outside_the_bounds_falls_back_without_a_crash():
+    sc = contest()
+    doc = sc.problem_document()
+    doc["world"]["bounds"]["max"] = [11000, 500.2]  # the northern route leaves the world
+    tight = parse_scenario(doc)
+    paths = plan_paths(tight, PathsConfig())
+    for i in range(2):
+        for r in paths.routes(i):
+            assert r[:, 1].max() <= 500.2 + 1e-9
+
+
+def test_seeing_each_other_at_the_starts_is_refused_only_when_both_must_take_off_at_once():
+    from solver.errors import InfeasibleError
+
+    def pair(**window):
+        return parse_scenario(
+            {
+                "name": "p",
+                "world": {"dimension": 2, "bounds": {"min": [-1500, -800], "max": [1500, 800]}, "resolution": 10},
+                "safety": {"obstacle_clearance": 0.0, "separation": 0.0},
+                "drone_defaults": {"motion": "fixed_speed", "speed": V, "min_turn_radius": RMIN, **window},
+                "obstacles": [{"type": "cylinder", "center": [0, 0], "radius": R}],
+                "couplings": [{"type": "line_of_sight_blocked", "drones": ["A", "B"], "obstacle": 0}],
+                "drones": [
+                    {"id": "A", "start": [-1000, 0], "goal": [1000, 0]},
+                    {"id": "B", "start": [-1000, 100], "goal": [1000, 100]},
+                ],
+            }
+        )
+
+    fixed = pair(earliest_departure=0.0, latest_departure=0.0)
+    with pytest.raises(InfeasibleError, match="see each other at their starts"):
+        find_conflicts(fixed, plan_paths(fixed, PathsConfig()), ConflictsConfig())
+    free = pair()  # one may wait on the ground until the other is out of sight
+    paths = plan_paths(free, PathsConfig())
+    sched = plan_schedule(free, paths, find_conflicts(free, paths, ConflictsConfig()), ScheduleConfig(compare=False))
+    assert sched.verification.ok and max(sched.timetable.departures) > 0
+
+
+def test_a_pillar_smaller_than_the_turning_radius_is_rounded_at_the_radius():
+    sc = parse_scenario(
+        {
+            "name": "p",
+            "world": {"dimension": 2, "bounds": {"min": [-300, -300], "max": [300, 300]}, "resolution": 5},
+            "safety": {"obstacle_clearance": 2.0, "separation": 0.0},
+            "drone_defaults": {"motion": "fixed_speed", "speed": V, "min_turn_radius": RMIN},
+            "obstacles": [{"type": "cylinder", "center": [0, 0], "radius": 10}],
+            "drones": [{"id": "A", "start": [-200, 0], "goal": [200, 0]}],
+        }
+    )
+    paths = plan_paths(sc, PathsConfig())
+    sched = plan_schedule(sc, paths, find_conflicts(sc, paths, ConflictsConfig()), ScheduleConfig(compare=False))
+    traj = plan_trajectories(sc, paths, find_conflicts(sc, paths, ConflictsConfig()), sched, TrajectoryConfig())
+    assert traj.verification.ok
+    assert traj.verification.min_clearance >= RMIN - 10 - 1e-6  # it keeps the radius, not just the clearance
+
+
+def test_the_sight_check_is_continuous_between_samples():
+    # blocked at both samples, open mid-interval: the segment sweeps past the disk's edge
+    cyl = contest().obstacles[0]
+    pa = np.array([[422.0, -327, 0], [-799, -705, 0]])
+    pb = np.array([[-516.0, -748, 0], [685, -294, 0]])
+    assert _sees(pa[:1], pb[:1]).sum() == 0 and _sees(pa[1:], pb[1:]).sum() == 0  # blocked at both ends
+    mid = 0.5 * (pa[:1] + pa[1:]), 0.5 * (pb[:1] + pb[1:])
+    assert _sees(*mid).all()  # open half-way (by 19 m)
+    a = Motion("a", np.array([0.0, 1.0, 2.0]), np.vstack([pa, pa[-1:]]))
+    b = Motion("b", np.array([0.0, 1.0, 2.0]), np.vstack([pb, pb[-1:]]))
+    depth, row = sight_check(a, b, cyl, dt=10.0)  # samples at 0 and 1 only
+    assert depth > 0 and row is not None and row[0] == "line_of_sight"

@@ -121,3 +121,14 @@ def test_an_empty_study_when_the_scenario_has_none():
     assert run_study(contest(), configs, StudyConfig()).empty
     sc = dataclasses.replace(contest(), study=parse_study({"objectives": ["makespan"]}, contest()))
     assert run_study(sc, configs, StudyConfig(enabled=False)).empty
+
+
+def test_every_value_of_a_sweep_is_checked_at_load():
+    with pytest.raises(ScenarioError, match="study.sweeps\\[0\\]"):
+        parse_scenario({**_with_parameters(), "study": {"sweeps": [{"parameter": "vB", "values": [10, 12, -1]}]}})
+
+
+def test_a_text_setting_reaches_its_stage_as_written(tmp_path):
+    sc = parse_scenario({**_with_parameters(), "settings": {"schedule": {"objective": "makespan: 1, total_time: 0.1"}}})
+    runner = Runner(sc, tmp_path, log=None)
+    assert runner.configs["schedule"].objective == "makespan:1,total_time:0.1"
