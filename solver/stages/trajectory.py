@@ -486,14 +486,28 @@ def _satisfies(
     return not (np.any(P < lo - tol) or np.any(P > hi + tol))
 
 
-def _cost_factor(lay: _Layout) -> FloatArray:
+COST_SPREAD = 1e8
+"""Largest ratio of two pieces' cost weights ``w_k = T_k^(1 - 2r)`` in the conic program."""
+
+
+def _cost_factor(lay: _Layout, spread: float | None = None) -> FloatArray:
     """``F`` with ``F^T F = H``: per piece ``sqrt(w_k) chol(G_r[r:, r:])^T`` on coefficients r..D
-    (the lower ones do not enter the cost)."""
+    (the lower ones do not enter the cost).
+
+    A weight below ``max_k w_k / spread`` is raised to it. With ``r = 4`` the weights go as
+    ``T^-7``: a 0.02 s piece beside a 1.5 s one is 10^13 times heavier, and Clarabel then fails
+    on problems that are feasible. Raising the lightest weights changes the objective only on
+    the long pieces of such plans (a little more snap is charged there); the constraints and the
+    verification are untouched, and without such a spread ``F^T F = H`` exactly.
+    """
+    spread = COST_SPREAD if spread is None else spread
     r = lay.N - int(np.count_nonzero(np.abs(np.diag(lay.hess[: lay.N, : lay.N])) > 0))
+    lead = np.array([lay.hess[k * lay.N + r, k * lay.N + r] for k in range(lay.n)])
+    floor = lead.max() / spread
     blocks = []
     for k in range(lay.n):
         sl = slice(k * lay.N + r, (k + 1) * lay.N)
-        g = lay.hess[sl, sl]
+        g = lay.hess[sl, sl] * (max(lead[k], floor) / lead[k] if lead[k] > 0 else 1.0)
         f = np.zeros((lay.N - r, lay.n * lay.N))
         f[:, sl] = np.linalg.cholesky(g).T
         blocks.append(f)
@@ -527,10 +541,16 @@ class _QP:
         D = P - smp.start
         along = cp.sum(cp.multiply(D, smp.axis), axis=1)
         perp = D - cp.multiply(cp.reshape(along, (M, 1), order="C"), smp.axis)
+        # The sampled derivative rows carry 1 / T_k and 1 / T_k^2: a 0.05 s piece beside a 30 s one
+        # spans six orders of magnitude, which Clarabel cannot always handle (it called feasible
+        # problems infeasible). Each row is scaled to unit size, and its limit with it.
+        nv = np.abs(smp.sv).max(axis=1)
+        na = np.abs(smp.sa).max(axis=1)
+        nv, na = np.where(nv > 0, nv, 1.0), np.where(na > 0, na, 1.0)
         cons = [
             self.a_eq @ C == self.b_eq,
-            cp.norm(smp.sv @ C, 2, axis=1) <= self.v_lim,
-            cp.norm(smp.sa @ C, 2, axis=1) <= self.a_lim,
+            cp.norm((smp.sv / nv[:, None]) @ C, 2, axis=1) <= self.v_lim * (1.0 / nv),
+            cp.norm((smp.sa / na[:, None]) @ C, 2, axis=1) <= self.a_lim * (1.0 / na),
             cp.norm(perp, 2, axis=1) <= smp.radius,
             along >= -smp.radius,
             along <= smp.length + smp.radius,

@@ -205,3 +205,36 @@ def test_time_term_trades_snap_for_time(sanity_result):
     t1 = float((tt.arrivals - tt.departures).sum())
     f = lambda a: j1 * a**-7 + rho * t1 * a  # noqa: E731
     assert f(slow.stretch) <= min(f(slow.stretch * 0.99), f(slow.stretch * 1.01))
+
+
+def test_a_stiff_timetable_still_solves():
+    # Drone D05 of `solver generate --kind forest --drones 50 --seed 1`: pieces from 0.02 s to
+    # 1.5 s, so snap weights T^-7 spread over 10^13 and derivative rows over 10^6. Clarabel called
+    # this feasible problem infeasible at every stretch until the rows were scaled and the weights'
+    # spread bounded; the closed form here overshoots the speed limit eightfold.
+    import json
+    import math
+    from pathlib import Path
+
+    from solver.generate import generate
+    from solver.scenario import parse_scenario
+    from solver.stages import trajectory as tj
+
+    data = json.loads((Path(__file__).parent.parent / "data" / "stiff_timetable.json").read_text())
+    sc = parse_scenario(generate("forest", 50, None, 1))
+    points, times = np.array(data["points"]), np.array(data["times"])
+    cfg = tj.TrajectoryConfig()
+    reach = sc.obstacle_clearance + math.sqrt(2.0) * cfg.max_deviation + 1e-6
+    planes = tj.corridor_halfspaces(sc, points, reach)
+    n = len(times) - 1
+    problem = tj._DroneProblem(
+        sc, data["drone"], points, times, cfg, np.full(n, cfg.samples_per_piece), np.full(n, cfg.max_deviation), planes
+    )
+    d = sc.drones[data["drone"]]
+    closed_speed = np.linalg.norm(problem.smp.sv @ problem.closed, axis=1).max()
+    assert closed_speed > 5 * d.v_max
+    tr = problem.solve(4.0)
+    assert tr is not None and tr.method == "qp"
+    t = np.linspace(tr.breaks[0], tr.breaks[-1], 4000)
+    assert np.linalg.norm(tr.evaluate(t, 1), axis=1).max() <= d.v_max * 1.01
+    np.testing.assert_allclose(tr.evaluate(4.0 * times, 0), points, atol=1e-6)
