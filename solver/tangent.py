@@ -235,24 +235,53 @@ def route_candidates(
     time, each ray it crosses; a signature is kept the first time it comes out of the queue,
     which is when its shortest path is the shortest left.
     """
-    import heapq
-
     start = np.asarray(start, dtype=float)
     goal = np.asarray(goal, dtype=float)
-    chord = goal - start
-    normal = np.array([-chord[1], chord[0]]) / max(float(np.hypot(*chord)), 1e-12)
+    normal = chord_normal(start, goal)
     first = shortest_path_among_disks(start, goal, centers, radii, arc_step_deg)
     if first is None:
         return []
-    heap: list = [(first.length, 0, frozenset(), first)]
+
+    def solve(blocks: frozenset) -> DiskPath | None:
+        rays = [(k, sign * normal) for k, sign in sorted(blocks)]
+        return shortest_path_among_disks(start, goal, centers, radii, arc_step_deg, blocked=rays)
+
+    return best_first_routes(
+        first,
+        solve,
+        length=lambda p: p.length,
+        signature=lambda p: path_rays(p.polyline, centers, normal),
+        count=count,
+        max_solves=max_solves,
+    )
+
+
+def chord_normal(start: FloatArray, goal: FloatArray) -> FloatArray:
+    """(2,) unit normal of the horizontal chord ``start -> goal`` (its left side)."""
+    chord = np.asarray(goal, dtype=float)[:2] - np.asarray(start, dtype=float)[:2]
+    return np.array([-chord[1], chord[0]]) / max(float(np.hypot(*chord)), 1e-12)
+
+
+def best_first_routes(first, solve, length, signature, count: int, max_solves: int) -> list:
+    """Lawler's best-first search over sets of blocked side rays (see :func:`route_candidates`).
+
+    ``solve(blocks)`` gives the shortest route with the rays ``blocks`` (a frozenset of ``(k,
+    sign)``) blocked, or None; ``signature(route)`` the set of rays it crosses; ``length(route)``
+    its length. A route whose signature is new is kept; every route is expanded by blocking, one
+    at a time, each ray it crosses (a class seen already is still expanded: others lie beyond
+    it), with at most ``max_solves`` calls of ``solve`` in all.
+    """
+    import heapq
+
+    heap: list = [(length(first), 0, frozenset(), first)]
     seen_blocks: set[frozenset] = {frozenset()}
-    found: list[DiskPath] = []
+    found: list = []
     signatures: set[frozenset] = set()
     solves, tick = 1, 1
     while heap and len(found) < count:
         _, _, blocks, path = heapq.heappop(heap)
-        sig = path_rays(path.polyline, centers, normal)
-        if sig not in signatures:  # a class seen already is still expanded: others lie beyond it
+        sig = signature(path)
+        if sig not in signatures:
             signatures.add(sig)
             found.append(path)
         for ray in sorted(sig):
@@ -261,9 +290,8 @@ def route_candidates(
                 continue
             seen_blocks.add(child)
             solves += 1
-            rays = [(k, sign * normal) for k, sign in sorted(child)]
-            alt = shortest_path_among_disks(start, goal, centers, radii, arc_step_deg, blocked=rays)
+            alt = solve(child)
             if alt is not None:
-                heapq.heappush(heap, (alt.length, tick, child, alt))
+                heapq.heappush(heap, (length(alt), tick, child, alt))
                 tick += 1
     return found

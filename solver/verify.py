@@ -280,11 +280,11 @@ def sight_check(a: Motion, b: Motion, obstacle, dt: float = 0.05) -> tuple[float
     ts = np.union1d(ts, [t0, t1])
     # the landing instant is not airborne
     ts = ts[(ts > t0 - 1e-12) & (ts < t1 - 1e-9)]
-    pa, pb = a.position(ts), b.position(ts)
-    g = obstacle.segment_distance(pa, pb)
-    # the drift allowance of each sample: half the larger step either way, of either drone (the
-    # landing instant closes the last step)
+    # positions at the samples and at the landing instant, which closes the last step
     ea, eb = a.position(np.append(ts, t1)), b.position(np.append(ts, t1))
+    pa, pb = ea[:-1], eb[:-1]
+    g = obstacle.segment_distance(pa, pb)
+    # the drift allowance of each sample: half the larger step either way, of either drone
     step = np.maximum(
         np.linalg.norm(np.diff(ea, axis=0), axis=1), np.linalg.norm(np.diff(eb, axis=0), axis=1)
     )

@@ -265,7 +265,7 @@ def sight_boxes(
 
     arc_i, arc_j = _arcs(wi), _arcs(wj)
     li, lj = float(arc_i[-1]), float(arc_j[-1])
-    step = cfg.sight_step or max(0.25, min(li, lj) / 1000.0)
+    step = cfg.sight_step or default_sight_step(li, lj)
     ni, nj = max(1, math.ceil(li / step)), max(1, math.ceil(lj / step))
     hi_, hj_ = li / ni, lj / nj
     xi = _along(wi, arc_i, (np.arange(ni) + 0.5) * hi_)
@@ -305,6 +305,12 @@ def sight_boxes(
             boxes.append(_sight_box(box, g, hi_, hj_, xi, xj, comp - 1))
     boxes.sort(key=lambda b: (b[6], b[2], b[0]))
     return boxes, ni * nj
+
+
+def default_sight_step(li: float, lj: float) -> float:
+    """The line-of-sight cell edge when ``conflicts.sight_step`` is 0: the shorter of the two path
+    lengths / 1000, at least 0.25 m."""
+    return max(0.25, min(li, lj) / 1000.0)
 
 
 def _runs(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:

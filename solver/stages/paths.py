@@ -442,15 +442,12 @@ def _grid_alternatives(
     each search gives the signature; a search that finds nothing (a wall across a station) is
     skipped.
     """
-    import heapq
-
-    from ..tangent import path_rays
+    from ..tangent import best_first_routes, chord_normal, path_rays
 
     centres = _obstacle_centres(scenario)
     if not len(centres):
         return ()
-    chord = drone.goal[:2] - drone.start[:2]
-    normal = np.array([-chord[1], chord[0]]) / max(float(np.hypot(*chord)), 1e-12)
+    normal = chord_normal(drone.start, drone.goal)
     cells = grid.origin[:2] + np.stack(
         np.meshgrid(np.arange(grid.shape[0]), np.arange(grid.shape[1]), indexing="ij"), axis=-1
     ) * grid.cell
@@ -478,27 +475,14 @@ def _grid_alternatives(
             return None
         return _finish(scenario, raw, cfg)
 
-    heap: list = [(path_length(first), 0, frozenset(), first)]
-    tried = {frozenset()}
-    signatures: set[frozenset] = set()
-    found: list[FloatArray] = []
-    tick, solves = 1, 1
-    while heap and len(found) < count:
-        _, _, blocks, path = heapq.heappop(heap)
-        sig = path_rays(path[:, :2], centres, normal)
-        if sig not in signatures:
-            signatures.add(sig)
-            found.append(path)
-        for ray in sorted(sig):
-            child = blocks | {ray}
-            if child in tried or solves >= 4 * count + 8:
-                continue
-            tried.add(child)
-            solves += 1
-            alt = solve(child)
-            if alt is not None:
-                heapq.heappush(heap, (path_length(alt), tick, child, alt))
-                tick += 1
+    found = best_first_routes(
+        first,
+        solve,
+        length=path_length,
+        signature=lambda p: path_rays(p[:, :2], centres, normal),
+        count=count,
+        max_solves=4 * count + 8,
+    )
     return tuple(found[1:])
 
 

@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import re
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -44,7 +45,7 @@ import pandas as pd
 from ..errors import ConfigError, ScenarioError, SolverError
 from ..scenario import Scenario, parse_objective
 from ..variants import Assignment, make_variant
-from .conflicts import find_conflicts
+from .conflicts import default_sight_step, find_conflicts
 from .paths import PathSet, plan_paths
 from .schedule import ScheduleResult, plan_schedule
 
@@ -186,6 +187,16 @@ def parse_study(value: Any, scenario: Scenario) -> Study:
     return Study(tuple(objectives), tuple(sweeps))
 
 
+def label_key(label: str) -> str:
+    """A study label as a key (``Q1``, ``Q 3`` -> ``Q_3``): letters, digits and ``_``."""
+    return re.sub(r"[^A-Za-z0-9]+", "_", str(label))
+
+
+def sweep_name(label: str) -> str:
+    """The file stem of a sweep's table and figure: ``study_<label>``."""
+    return "study_" + (label_key(label).strip("_") or "sweep")
+
+
 def _check_assignment(scenario: Scenario, path: str, value: Any, where: str) -> None:
     a = Assignment(path, value)
     if a.is_stage_setting:
@@ -281,9 +292,8 @@ def _solve(
     """One variant: paths and conflicts once, a schedule per objective; a row per objective."""
     cfg_c = configs["conflicts"]
     if coarse > 1:
-        base = cfg_c.sight_step or max(
-            0.25, min(float(np.linalg.norm(d.goal - d.start)) for d in variant.drones) / 1000.0
-        )
+        chords = [float(np.linalg.norm(d.goal - d.start)) for d in variant.drones]
+        base = cfg_c.sight_step or default_sight_step(min(chords), min(chords))
         cfg_c = dataclasses.replace(cfg_c, sight_step=base * coarse)
     rows = []
     try:

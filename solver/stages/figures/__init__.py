@@ -20,7 +20,7 @@ from ..fidelity import FidelityResult
 from ..paths import PathSet
 from ..schedule import ScheduleResult
 from ..sensitivity import SensitivityResult
-from ..study import StudyResult
+from ..study import StudyResult, sweep_name
 from ..trajectory import TrajectorySet
 from . import closed_loop, plots
 from . import study as study_plots
@@ -204,7 +204,7 @@ def make_figures(
             for label in dict.fromkeys(study.sweeps["sweep"]) if len(study.sweeps) else ():
                 fig = study_plots.sweep(study, label, labels)
                 if fig is not None:
-                    name = study_plots.figure_name(label)
+                    name = sweep_name(label)
                     figs[name] = fig
                     captions[name] = caps["study_sweep"].format(label=label, p=study.labels.get(label, ""))
         for i, j in plots.worst_pairs(conflicts, cfg.coordination_pairs):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import re
 
 import numpy as np
 from matplotlib.colors import ListedColormap
@@ -15,11 +14,6 @@ from .plots import _fig, draw_obstacles, side_legend
 from .style import DOUBLE, LIMIT, Labels, color
 
 SOLVED = ("optimal", "feasible", "time_limit")
-
-
-def figure_name(label: str) -> str:
-    """``study_<label>`` with the label reduced to letters, digits and ``_``."""
-    return "study_" + (re.sub(r"[^A-Za-z0-9]+", "_", label).strip("_") or "sweep")
 
 
 def plans(scenario: Scenario, study: StudyResult, labels: Labels) -> Figure | None:
@@ -175,4 +169,4 @@ def sweep_map(study: StudyResult, label: str, labels: Labels) -> Figure | None:
     return fig
 
 
-__all__ = ["figure_name", "plans", "sweep", "sweep_map"]
+__all__ = ["plans", "sweep", "sweep_map"]

@@ -40,7 +40,7 @@ from ...errors import ConfigError, ReportError
 from ...scenario import Scenario
 from ..figures import AnimationSet, FigureSet
 from ..sensitivity import SensitivityResult
-from ..study import StudyResult
+from ..study import StudyResult, label_key, sweep_name
 from .tables import (
     OBJECTIVE_WORDS,
     Table,
@@ -377,7 +377,7 @@ def _study_context(
     names = set(tables.names)
     objectives = []
     for row in study.answers.to_dict("records"):
-        key = re.sub(r"[^A-Za-z0-9]+", "_", str(row["label"]))
+        key = label_key(str(row["label"]))
         objectives.append(
             {
                 "label": str(row["label"]),
@@ -393,7 +393,7 @@ def _study_context(
     )
     sweeps = []
     for sw in scenario.study.sweeps:
-        name = "study_" + (re.sub(r"[^A-Za-z0-9]+", "_", sw.label).strip("_") or "sweep")
+        name = sweep_name(sw.label)
         th = study.thresholds
         th = th[th["sweep"] == sw.label] if len(th) else th
         sweeps.append(

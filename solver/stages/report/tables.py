@@ -9,7 +9,6 @@ these cells (through :attr:`TableSet.facts`), so the text and the tables cannot 
 from __future__ import annotations
 
 import math
-import re
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
@@ -23,7 +22,7 @@ from ..fidelity import FidelityResult
 from ..paths import PathSet
 from ..schedule import ScheduleResult
 from ..sensitivity import SensitivityResult
-from ..study import StudyResult
+from ..study import StudyResult, label_key, sweep_name
 from ..trajectory import TrajectorySet
 
 DASH = "-"
@@ -711,7 +710,7 @@ def _study_tables(s: Scenario, st: StudyResult, w: _Words) -> list[Table]:
                     num(r.get(f"arrival_{d.id}"), 2) if solved else DASH,
                 )
             )
-        key = re.sub(r"[^A-Za-z0-9]+", "_", label)
+        key = label_key(label)
         giving = str(r.get("giving_way", "")) if solved else DASH
 
         cells = {
@@ -790,7 +789,7 @@ def _study_tables(s: Scenario, st: StudyResult, w: _Words) -> list[Table]:
                     num(r.get("hold_s")) if ok else DASH,
                 ]
             body.append(tuple(cells))
-        name = "study_" + (re.sub(r"[^A-Za-z0-9]+", "_", str(label)).strip("_") or "sweep")
+        name = sweep_name(str(label))
         out.append(Table(name, f"{label}: " + w("the answer over the sweep"), tuple(header), tuple(body),
                          "r" * len(header)))
     return out
