@@ -11,7 +11,7 @@ ARGS ?=
 REPORT_LANG := $(filter en zh,$(LANG))
 TEX_PACKAGES := texlive-xetex texlive-latex-recommended texlive-latex-extra texlive-lang-chinese latexmk
 
-.PHONY: setup system-deps report test lint bench clean
+.PHONY: setup system-deps report test lint bench bench-all clean
 
 setup: $(VENV)/.installed
 
@@ -44,7 +44,12 @@ lint: setup
 test: lint
 	$(BIN)/python -m pytest
 
+# The scale benchmark: one table (about 25 minutes on 2 cores; QUICK=1 stops at 50 drones).
 bench: setup
+	$(BIN)/python benchmarks/bench_scale.py $(if $(QUICK),--quick)
+
+# Every benchmark script, each with its own tables.
+bench-all: bench
 	$(BIN)/python benchmarks/bench_paths.py
 	$(BIN)/python benchmarks/bench_schedule.py
 	$(BIN)/python benchmarks/bench_trajectory.py

@@ -339,6 +339,8 @@ def write_conflicts(conflicts: ConflictSet, folder: Path, inputs: dict | None = 
             "conflicting_pairs": len(rows),
             "pairs_checked": conflicts.pairs_checked,
             "segment_pairs_checked": conflicts.segment_pairs_checked,
+            "distance_m": conflicts.distance,
+            "merged": conflicts.merged,
         },
         folder / "counts.json",
     )
@@ -370,6 +372,8 @@ def read_conflicts(folder: Path, scenario: Scenario) -> ConflictSet:
         segment_pairs_checked=int(counts["segment_pairs_checked"]),
         routes=df[["route_i", "route_j"]].to_numpy(dtype=np.int64).reshape(m, 2) if "route_i" in df else None,
         group=df["group"].to_numpy(dtype=np.int64).reshape(m) if "group" in df else None,
+        distance=None if counts.get("distance_m") is None else float(counts["distance_m"]),
+        merged=bool(counts.get("merged", True)),
     )
 
 
@@ -651,6 +655,7 @@ def write_trajectory(result: TrajectorySet, folder: Path, inputs: dict) -> None:
             "buffer_s": result.buffer,
             "repair_rounds": result.repair_rounds,
             "sample_dt_s": result.sample_dt,
+            "widened_pairs": [{"drone_i": a, "drone_j": b, "extra_m": e} for a, b, e in result.widened],
             "verification": summary,
         },
         folder / "summary.json",
@@ -659,8 +664,13 @@ def write_trajectory(result: TrajectorySet, folder: Path, inputs: dict) -> None:
     write_csv(
         pd.concat(
             [
-                pd.DataFrame({"drone": d, "k": np.arange(len(s)), "s": s, "t": t * result.stretch})
-                for d, s, t in zip(tt.drone_ids, tt.s, tt.t)
+                pd.DataFrame(
+                    {
+                        "drone": d, "k": np.arange(len(s)), "s": s, "t": t * result.stretch,
+                        "x": p[:, 0], "y": p[:, 1], "z": p[:, 2],
+                    }
+                )
+                for d, s, t, p in zip(tt.drone_ids, tt.s, tt.t, tt.points)
             ],
             ignore_index=True,
         ),
@@ -745,19 +755,22 @@ def read_trajectory(folder: Path, scenario: Scenario) -> TrajectorySet:
             )
         )
     sched = read_schedule(folder.parent / "schedule", scenario)
-    # The trajectory stage may have re-solved the schedule with a larger buffer: its own
-    # timetable.csv holds the key times the curves pass (stretched); the points are the same.
+    # The trajectory stage may have re-solved the schedule (a larger buffer, wider boxes for some
+    # pairs): its own timetable.csv holds the key points the curves pass and their times
+    # (stretched).
     stretch = float(summary["stretch"])
     table = read_csv(folder / "timetable.csv", dtype={"drone": str})
-    times = []
-    for drone, s_keys in zip(scenario.drone_ids, sched.timetable.s):
+    ss, times, points = [], [], []
+    for drone in scenario.drone_ids:
         rows = table[table["drone"] == drone].sort_values("k")
-        if len(rows) != len(s_keys):
-            raise ArtifactError(f"{folder / 'timetable.csv'}: key points of drone {drone} do not match")
+        if len(rows) < 2:
+            raise ArtifactError(f"{folder / 'timetable.csv'}: no key points for drone {drone}")
+        ss.append(rows["s"].to_numpy(dtype=float))
         times.append(rows["t"].to_numpy(dtype=float) / stretch)
+        points.append(rows[["x", "y", "z"]].to_numpy(dtype=float).reshape(-1, 3))
     sched = replace(
         sched,
-        timetable=Timetable(scenario.drone_ids, sched.timetable.s, tuple(times), sched.timetable.points),
+        timetable=Timetable(scenario.drone_ids, tuple(ss), tuple(times), tuple(points)),
         config=replace(sched.config, buffer=float(summary["buffer_s"])),
     )
     return TrajectorySet(
@@ -768,6 +781,9 @@ def read_trajectory(folder: Path, scenario: Scenario) -> TrajectorySet:
         verification=read_verification(folder, summary["verification"]),
         schedule=sched,
         sample_dt=float(summary["sample_dt_s"]),
+        widened=tuple(
+            (w["drone_i"], w["drone_j"], float(w["extra_m"])) for w in summary.get("widened_pairs", [])
+        ),
     )
 
 

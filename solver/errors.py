@@ -57,6 +57,9 @@ class InfeasibleError(SolverError, RuntimeError):
         super().__init__(message)
         self.status = status
 
+    def __reduce__(self):  # keep the status across processes
+        return (type(self), (str(self), self.status))
+
 
 class ReportError(SolverError, RuntimeError):
     """The report could not be built (a LaTeX error, with its first message)."""

@@ -98,10 +98,9 @@ def _forest(rng: np.random.Generator, n_drones: int, n_obs: int) -> dict[str, An
             )
     else:
         raise ScenarioError(f"--obstacles {n_obs}: cannot place that many trees in the forest")
-    stations = _spread(rng, n_drones, lambda: rng.uniform(50.0, size - 50.0), separation)
+    stations = _stations(rng, n_drones, (50.0, size - 50.0), (10.0, top - 10.0), separation)
     drones = []
-    for k, (y0, y1) in enumerate(stations):
-        z0, z1 = rng.uniform(20.0, 100.0, size=2)
+    for k, ((y0, z0), (y1, z1)) in enumerate(stations):
         west, east = [40.0, _r(y0), _r(z0)], [size - 40.0, _r(y1), _r(z1)]
         start, goal = (west, east) if k % 2 == 0 else (east, west)
         drones.append({"id": f"D{k:02d}", "start": start, "goal": goal})
@@ -114,20 +113,28 @@ def _forest(rng: np.random.Generator, n_drones: int, n_obs: int) -> dict[str, An
     }
 
 
-def _spread(rng: np.random.Generator, n: int, draw, spacing: float) -> list[tuple[float, float]]:
-    """``n`` pairs (start coordinate, goal coordinate), each side at least ``spacing`` apart."""
-    starts: list[float] = []
-    goals: list[float] = []
+def _stations(
+    rng: np.random.Generator, n: int, ys: tuple[float, float], zs: tuple[float, float], spacing: float
+) -> list[tuple[tuple[float, float], tuple[float, float]]]:
+    """``n`` pairs (west station, east station) of ``(y, z)`` points, the stations of each side
+    at least ``spacing`` apart (random sequential addition)."""
+    west: list[tuple[float, float]] = []
+    east: list[tuple[float, float]] = []
+
+    def free(side: list[tuple[float, float]], p: tuple[float, float]) -> bool:
+        return all(math.hypot(p[0] - q[0], p[1] - q[1]) >= spacing for q in side)
+
     for _ in range(_MAX_TRIES):
-        if len(starts) == n:
+        if len(west) == n:
             break
-        a, b = draw(), draw()
-        if all(abs(a - s) >= spacing for s in starts) and all(abs(b - g) >= spacing for g in goals):
-            starts.append(a)
-            goals.append(b)
+        w = (float(rng.uniform(*ys)), float(rng.uniform(*zs)))
+        e = (float(rng.uniform(*ys)), float(rng.uniform(*zs)))
+        if free(west, w) and free(east, e):
+            west.append(w)
+            east.append(e)
     else:
         raise ScenarioError(f"--drones {n}: cannot place that many stations {spacing:g} m apart")
-    return list(zip(starts, goals))
+    return list(zip(west, east))
 
 
 def _city(rng: np.random.Generator, n_drones: int, n_obs: int) -> dict[str, Any]:

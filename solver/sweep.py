@@ -203,6 +203,9 @@ def plan_sweep(
         base_overrides.append(f"fidelity.runs={runs}")
     if not any(o.startswith("fidelity.workers=") for o in base_overrides):
         base_overrides.append("fidelity.workers=1")  # the sweep is the parallel level
+    for stage in ("paths", "trajectory"):
+        if not any(o.startswith(f"{stage}.workers=") for o in base_overrides):
+            base_overrides.append(f"{stage}.workers=1")
     if not any(o.startswith("sensitivity.enabled=") for o in base_overrides):
         base_overrides.append("sensitivity.enabled=false")  # the sweep is the sensitivity study
     out = Path(out).resolve()  # workers on other machines get the same absolute folder

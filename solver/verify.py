@@ -24,7 +24,7 @@ Every failure becomes a row of the violation table (kind, drones, time, place, v
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -101,6 +101,9 @@ class Verification:
     max_curvature_ratio: float = math.nan
     """Largest curvature times ``min_turn_radius`` of a fixed-speed drone (NaN: none, or a
     timetable)."""
+    close_pairs: tuple[tuple[str, str, float], ...] = field(default=(), compare=False)
+    """Pairs that came within ``separation + near`` of each other, with their least distance
+    [m] (only when :func:`verify` was asked for them; not an artifact)."""
 
     @property
     def ok(self) -> bool:
@@ -130,7 +133,9 @@ def rest_to_rest_time(length: float, v_max: float, a_max: float) -> float:
     return 2.0 * math.sqrt(max(length, 0.0) / a_max)
 
 
-def verify(scenario: Scenario, motions: list[Motion], piecewise_linear: bool = True) -> Verification:
+def verify(
+    scenario: Scenario, motions: list[Motion], piecewise_linear: bool = True, near: float = 0.0
+) -> Verification:
     """Check separation, clearance, speed and acceleration of all motions together.
 
     Parameters
@@ -142,6 +147,8 @@ def verify(scenario: Scenario, motions: list[Motion], piecewise_linear: bool = T
     piecewise_linear
         True for a timetable (reachability stands in for the acceleration check); false for
         sampled smooth trajectories (``v`` and ``a`` must be given).
+    near
+        Also list the pairs closer than ``separation + near`` [m] (``close_pairs``).
     """
     drones = {d.id: d for d in scenario.drones}
     rows: list[tuple] = []
@@ -152,16 +159,19 @@ def verify(scenario: Scenario, motions: list[Motion], piecewise_linear: bool = T
     lo = np.array([m.p.min(axis=0) for m in motions])
     hi = np.array([m.p.max(axis=0) for m in motions])
     best, best_pair, best_t = math.inf, None, math.nan
+    close = []
     for i in range(len(motions)):
         for j in range(i + 1, len(motions)):
             gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo[i] - hi[j], lo[j] - hi[i])))
-            if gap >= max(best, sep):
+            if gap >= max(best, sep + near):
                 continue
             d, t, where = pair_min_distance(motions[i], motions[j])
             if d < best:
                 best, best_pair, best_t = d, (motions[i].drone, motions[j].drone), t
             if d < sep - TOLERANCE:
                 rows.append(("separation", motions[i].drone, motions[j].drone, t, *where, d, sep))
+            if near > 0 and d < sep + near:
+                close.append((motions[i].drone, motions[j].drone, float(d)))
 
     min_depth = math.inf
     index = {m.drone: k for k, m in enumerate(motions)}
@@ -251,6 +261,7 @@ def verify(scenario: Scenario, motions: list[Motion], piecewise_linear: bool = T
         ),
         min_sight_depth=float(min_depth),
         max_curvature_ratio=float(max_kappa_ratio),
+        close_pairs=tuple(close),
     )
 
 

@@ -106,6 +106,11 @@ class ConflictSet:
     """(n_boxes, 2) route of drone i and of drone j the box belongs to (None: all route 0)."""
     group: NDArray[np.int64] | None = None
     """(n_boxes,) boxes with one group share one passing order (None: each box its own)."""
+    distance: float | None = None
+    """``d``: the separation plus ``conflicts.margin`` the separation boxes were built at [m]
+    (None: the scenario's separation)."""
+    merged: bool = True
+    """Whether overlapping boxes of a pair were merged (``conflicts.merge``)."""
 
     def __post_init__(self) -> None:
         n = len(self.reason)
@@ -210,17 +215,32 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
                     rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "line_of_sight", groups + comp))
                     used.add(comp)
                 groups += len(used)
-    rows.sort(key=lambda r: (r[0], r[1], r[2], r[3], r[10] != "separation", r[4], r[6]))
+    return _assemble(paths.drone_ids, rows, groups, pairs_checked, seg_checked, d, cfg.merge)
+
+
+def _assemble(
+    drone_ids: tuple[str, ...],
+    rows: list[tuple],
+    groups: int,
+    pairs_checked: int,
+    seg_checked: int,
+    distance: float | None,
+    merged: bool,
+) -> ConflictSet:
+    """The :class:`ConflictSet` of box rows ``(i, j, ri, rj, a1, a2, b1, b2, dmin, loc, reason,
+    group)``, a group of -1 meaning a box of its own; ``groups`` shared groups are numbered
+    below it. Rows are sorted and groups renumbered in order of first appearance, so that equal
+    inputs give equal files."""
+    rows = sorted(rows, key=lambda r: (r[0], r[1], r[2], r[3], r[10] != "separation", r[4], r[6]))
     m = len(rows)
     group = np.array([r[11] for r in rows], dtype=np.int64).reshape(m)
     own = group < 0
     group[own] = groups + np.arange(int(own.sum()))
-    # renumber in order of first appearance, so that equal inputs give equal files
     _, first, inverse = np.unique(group, return_index=True, return_inverse=True)
     order = np.argsort(np.argsort(first))
     group = order[inverse].astype(np.int64).reshape(m)
     return ConflictSet(
-        drone_ids=paths.drone_ids,
+        drone_ids=drone_ids,
         pairs=np.array([(r[0], r[1]) for r in rows], dtype=np.int64).reshape(m, 2),
         a=np.array([(r[4], r[5]) for r in rows], dtype=float).reshape(m, 2),
         b=np.array([(r[6], r[7]) for r in rows], dtype=float).reshape(m, 2),
@@ -231,6 +251,51 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
         segment_pairs_checked=seg_checked,
         routes=np.array([(r[2], r[3]) for r in rows], dtype=np.int64).reshape(m, 2),
         group=group,
+        distance=distance,
+        merged=merged,
+    )
+
+
+def widen_pairs(
+    scenario: Scenario, paths: PathSet, conflicts: ConflictSet, extra: dict[tuple[int, int], float]
+) -> ConflictSet:
+    """``conflicts`` with the separation boxes of each drone pair ``(i, j)`` in ``extra`` rebuilt
+    at the distance ``d + extra[(i, j)]`` (all their route pairs); every other box is kept.
+
+    The trajectory stage's repair: a smooth curve leaves its polyline (by up to the corridor's
+    tube), so two drones whose polylines keep ``d`` can still come closer; widening that pair's
+    boxes, or giving it boxes where it had none, makes the schedule keep them further apart.
+    """
+    d = scenario.separation if conflicts.distance is None else conflicts.distance
+    keep = [
+        k for k in range(len(conflicts))
+        if conflicts.reason[k] != "separation"
+        or (int(conflicts.pairs[k, 0]), int(conflicts.pairs[k, 1])) not in extra
+    ]
+    shared = conflicts.reason  # line-of-sight boxes keep their groups; the rest are their own
+    rows = [
+        (
+            int(conflicts.pairs[k, 0]), int(conflicts.pairs[k, 1]),
+            int(conflicts.routes[k, 0]), int(conflicts.routes[k, 1]),
+            float(conflicts.a[k, 0]), float(conflicts.a[k, 1]),
+            float(conflicts.b[k, 0]), float(conflicts.b[k, 1]),
+            float(conflicts.min_distance[k]), conflicts.location[k],
+            shared[k], int(conflicts.group[k]) if shared[k] != "separation" else -1,
+        )
+        for k in keep
+    ]
+    groups = int(conflicts.group.max()) + 1 if len(conflicts) else 0
+    checked = 0
+    for (i, j), more in sorted(extra.items()):
+        for ri, wi in enumerate(paths.routes(i)):
+            for rj, wj in enumerate(paths.routes(j)):
+                boxes, count = _pair_boxes(_segments(wi), _segments(wj), d + more, conflicts.merged)
+                checked += count
+                for a1, a2, b1, b2, dmin, loc in boxes:
+                    rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "separation", -1))
+    return _assemble(
+        conflicts.drone_ids, rows, groups, conflicts.pairs_checked, conflicts.segment_pairs_checked + checked,
+        conflicts.distance, conflicts.merged,
     )
 
 

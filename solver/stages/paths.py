@@ -20,7 +20,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import multiprocessing as mp
+import os
 import time
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Literal
 
@@ -70,8 +73,16 @@ class PathsConfig:
     per route. 1 keeps one route; 0 (auto) gives 2 to the drones of a coupling, where the side
     decides the answer, and 1 to the rest. On the grid a blocked side ray is a wall of closed
     cells (:func:`_grid_alternatives`)."""
+    workers: int = 0
+    """Processes for the per-drone searches (0: one per core from 8 drones on; 1: here). The
+    paths do not depend on it."""
+
+    unhashed = ("workers",)
+    """Settings that change how, not what, the stage computes: left out of the input hash."""
 
     def __post_init__(self) -> None:
+        if not 0 <= self.workers <= 256:
+            raise ConfigError(f"paths.workers must be in 0..256 (0: the cores), got {self.workers}")
         if not (self.climb_weight >= 0 and math.isfinite(self.climb_weight)):
             raise ConfigError(f"paths.climb_weight must be >= 0, got {self.climb_weight}")
         if not (self.descent_weight >= 0 and math.isfinite(self.descent_weight)):
@@ -319,37 +330,35 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
             "paths.planner=tangent needs a 2D scenario whose obstacles are all circles "
             "(cylinders or spheres); use astar or auto"
         )
-    grid = None
-    waypoints, grid_paths, expansions, costs, times, alternatives = [], [], [], [], [], []
     coupled = {i for c in scenario.couplings for i in c.drones}
-    for k, drone in enumerate(scenario.drones):
-        t0 = time.perf_counter()
-        count = cfg.candidates or (2 if k in coupled else 1)
-        use = disks is not None and (cfg.planner == "tangent" or drone.fixed_speed or k in coupled)
-        exact = _tangent_path(scenario, drone, disks, count) if use else None
-        alternatives.append(exact[3] if exact is not None else ())
-        if exact is not None:
-            waypoints.append(exact[0])
-            grid_paths.append(exact[0])
-            expansions.append(exact[2])
-            costs.append(exact[1])
-            times.append(time.perf_counter() - t0)
+    on_grid = [
+        not (disks is not None and (cfg.planner == "tangent" or d.fixed_speed or k in coupled))
+        for k, d in enumerate(scenario.drones)
+    ]
+    grid = build_grid(scenario) if any(on_grid) else None
+    job = _PathJob(scenario, cfg, grid, disks, frozenset(coupled))
+    n = len(scenario.drones)
+    workers = cfg.workers or ((os.cpu_count() or 1) if sum(on_grid) >= 8 else 1)
+    if workers > 1 and n > 1:
+        # forked workers inherit the grid (copy on write) instead of receiving it
+        global _JOB
+        _JOB = job
+        try:
+            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
+                results = []
+                for k, res in enumerate(pool.map(_plan_shared, range(n))):
+                    results.append(res)
+                    if progress is not None:
+                        progress(k + 1, n)
+        finally:
+            _JOB = None
+    else:
+        results = []
+        for k in range(n):
+            results.append(job.plan(k))
             if progress is not None:
-                progress(k + 1, len(scenario.drones))
-            continue
-        if grid is None:
-            grid = build_grid(scenario)
-        raw, cost, n_exp = _search(scenario, grid, drone, cfg)
-        short = _finish(scenario, raw, cfg)
-        if count > 1:
-            alternatives[-1] = _grid_alternatives(scenario, grid, drone, cfg, short, count)
-        waypoints.append(short)
-        grid_paths.append(raw)
-        expansions.append(n_exp)
-        costs.append(cost)
-        times.append(time.perf_counter() - t0)
-        if progress is not None:
-            progress(k + 1, len(scenario.drones))
+                progress(k + 1, n)
+    waypoints, grid_paths, expansions, costs, times, alternatives = (list(x) for x in zip(*results))
     return PathSet(
         drone_ids=scenario.drone_ids,
         waypoints=tuple(waypoints),
@@ -359,6 +368,42 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
         time_s=np.array(times),
         alternatives=tuple(alternatives) if any(alternatives) else (),
     )
+
+
+@dataclass(frozen=True)
+class _PathJob:
+    """What every drone's search shares: the scenario, settings, grid and disks."""
+
+    scenario: Scenario
+    cfg: PathsConfig
+    grid: object
+    disks: tuple | None
+    coupled: frozenset
+
+    def plan(self, k: int) -> tuple:
+        """Drone ``k``'s waypoints, grid path, expansions, A* cost, time [s] and alternatives."""
+        scenario, cfg, disks = self.scenario, self.cfg, self.disks
+        drone = scenario.drones[k]
+        t0 = time.perf_counter()
+        count = cfg.candidates or (2 if k in self.coupled else 1)
+        use = disks is not None and (cfg.planner == "tangent" or drone.fixed_speed or k in self.coupled)
+        exact = _tangent_path(scenario, drone, disks, count) if use else None
+        if exact is not None:
+            return exact[0], exact[0], exact[2], exact[1], time.perf_counter() - t0, exact[3]
+        grid = self.grid if self.grid is not None else build_grid(scenario)
+        raw, cost, n_exp = _search(scenario, grid, drone, cfg)
+        short = _finish(scenario, raw, cfg)
+        alts = _grid_alternatives(scenario, grid, drone, cfg, short, count) if count > 1 else ()
+        return short, raw, n_exp, cost, time.perf_counter() - t0, alts
+
+
+_JOB: _PathJob | None = None
+"""The shared job of a forked pool (set just before the fork)."""
+
+
+def _plan_shared(k: int) -> tuple:
+    assert _JOB is not None
+    return _JOB.plan(k)
 
 
 def _disks(scenario: Scenario, cfg: PathsConfig) -> tuple[FloatArray, FloatArray, FloatArray] | None:

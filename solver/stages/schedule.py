@@ -85,6 +85,13 @@ class ScheduleConfig:
     """Relative MIP gap at which the solver stops."""
     priority: Literal["length", "order"] = "length"
     """Order of the prioritized strategy: decreasing path length, or scenario order."""
+    split: bool = True
+    """Solve the MILP of each connected component of the conflict graph (drones joined by a
+    box or a coupling) on its own, when the objective allows it (makespan, total time, sum of
+    arrivals): the same optimum, in smaller problems."""
+    warm_start: int = 100
+    """Give HiGHS the prioritized timetable as its first solution when a component has at least
+    this many boxes (0: never). Small problems solve to optimality without it."""
     compare: bool = True
     """Also compute the other strategies for the comparison table (``strategies.csv``)."""
     key_snap: float = 1.0
@@ -97,6 +104,8 @@ class ScheduleConfig:
             )
         if not (self.buffer >= 0 and math.isfinite(self.buffer)):
             raise ConfigError(f"schedule.buffer must be >= 0, got {self.buffer}")
+        if self.warm_start < 0:
+            raise ConfigError(f"schedule.warm_start must be >= 0 boxes (0: never), got {self.warm_start}")
         if not (self.time_limit > 0 and math.isfinite(self.time_limit)):
             raise ConfigError(f"schedule.time_limit must be positive, got {self.time_limit}")
         if not (0 <= self.key_snap <= 100):
@@ -392,6 +401,9 @@ def _solve_milp(
     free: list[int],
     fixed: dict[int, tuple[int, FloatArray]],
     objective_drones: list[int] | None = None,
+    orders: NDArray[np.int8] | None = None,
+    start: tuple[dict[int, tuple[int, FloatArray]], NDArray[np.int8]] | None = None,
+    time_limit: float | None = None,
 ) -> tuple[dict[int, tuple[int, FloatArray]], NDArray[np.int8], SolverStats]:
     """Build and solve the MILP for the drones in ``free``, with ``fixed`` drones' (route,
     times) as data. Returns the chosen (route, key times) of every free drone.
@@ -400,6 +412,8 @@ def _solve_milp(
     routes binds only when both are chosen (its big-M grows by ``M (2 - x_{i,r} - x_{j,q})``).
     Boxes between two fixed drones are ignored (already decided); boxes between a free and a
     fixed drone constrain the free one only, and only on the fixed drone's chosen route.
+    ``orders[b]`` 1 or -1 fixes box ``b``'s passing order (its group's binary); 0 leaves it free.
+    ``start``: a (route, times) per drone and passing orders per box to start HiGHS from.
     """
     cfg = prob.cfg
     scenario = prob.scenario
@@ -494,6 +508,8 @@ def _solve_milp(
         if g not in binaries:
             binaries[g] = model.add_variable(f"y_{g}", cat=pulp.LpBinary)
         y = binaries[g]
+        if orders is not None and orders[b] != 0:
+            y.lowBound = y.upBound = 1 if orders[b] > 0 else 0
         box_group[b] = g
         a1, a2, b1, b2 = (int(x) for x in keys.box_keys[b])
         m1 = max(bound_of(ti, a2, True) + tau - bound_of(tj, b1, False), 0.0)
@@ -540,18 +556,41 @@ def _solve_milp(
     primary = pulp.lpSum(terms)
     model += primary
 
-    def make_solver():
+    limit = cfg.time_limit if time_limit is None else time_limit
+    first_values: dict[str, float] = {}
+    if start is not None:
+        times, orders0 = start
+        for b, g in box_group.items():
+            if orders0[b] != 0:
+                first_values[binaries[g].name] = 1.0 if orders0[b] > 0 else 0.0
+        for i in free:
+            if i not in times:
+                continue
+            route, t = times[i]
+            for k in keys.of(i):
+                if k in tvar:
+                    mine = keys.tracks[k][1] == route
+                    if not isinstance(pick[k], int):
+                        first_values[pick[k].name] = 1.0 if mine else 0.0
+                    if mine and len(t) == len(tvar[k]):
+                        for var, value in zip(tvar[k], t):
+                            first_values[var.name] = float(value)
+
+    def make_solver(with_start: bool = False):
         if cfg.solver == "highs":
             _silence_highs_banner()
-            return pulp.HiGHS(msg=False, timeLimit=cfg.time_limit, gapRel=cfg.mip_gap, threads=1)
+            options = dict(msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1)
+            if with_start and first_values:
+                return _HiGHSWithStart(first_values, **options)
+            return pulp.HiGHS(**options)
         with warnings.catch_warnings():
             # PuLP 3.3 deprecates its bundled CBC for PuLP 4; it is still the one CBC that
             # installs with PuLP alone, so keep it and keep the warning out of the user's way.
             warnings.simplefilter("ignore", DeprecationWarning)
-            return pulp.PULP_CBC_CMD(msg=False, timeLimit=cfg.time_limit, gapRel=cfg.mip_gap, threads=1)
+            return pulp.PULP_CBC_CMD(msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1)
 
     t0 = time.perf_counter()
-    model.solve(make_solver())
+    model.solve(make_solver(with_start=True))
     elapsed = time.perf_counter() - t0
 
     status, bound = _status(model, cfg.solver)
@@ -565,7 +604,7 @@ def _solve_milp(
         ]
         if status == "no_solution":
             raise InfeasibleError(
-                f"no timetable found within schedule.time_limit {cfg.time_limit:g} s "
+                f"no timetable found within schedule.time_limit {limit:g} s "
                 f"({cfg.solver}); raise the limit or use schedule.strategy=prioritized",
                 status=status,
             )
@@ -635,6 +674,25 @@ def _track(keys: _Keys, drone: int, route: int) -> int:
 
 
 _BANNER_DONE = False
+
+
+class _HiGHSWithStart(pulp.HiGHS):
+    """PuLP's HiGHS interface with a (partial) first solution: ``start`` maps variable names to
+    values; HiGHS completes and uses it as its first incumbent."""
+
+    def __init__(self, start: dict[str, float], **options) -> None:
+        super().__init__(**options)
+        self.start = start
+
+    def callSolver(self, lp) -> None:  # noqa: N802 (PuLP's name)
+        index, value = [], []
+        for var in lp.variables():
+            if var.name in self.start:
+                index.append(var.index)
+                value.append(float(self.start[var.name]))
+        if index:
+            lp.solverModel.setSolution(len(index), np.array(index, dtype=np.int32), np.array(value))
+        lp.solverModel.run()
 
 
 def _silence_highs_banner() -> None:
@@ -725,7 +783,7 @@ def _priority(prob: _Problem) -> list[int]:
 
 
 def _run_strategy(
-    prob: _Problem, strategy: str
+    prob: _Problem, strategy: str, orders: NDArray[np.int8] | None = None
 ) -> tuple[dict[int, tuple[int, FloatArray]], NDArray[np.int8], SolverStats]:
     n = len(prob.scenario.drones)
     cfg = prob.cfg
@@ -746,7 +804,7 @@ def _run_strategy(
         )
         return chosen, np.zeros(len(prob.conflicts), dtype=np.int8), stats
     if strategy == "milp":
-        return _solve_milp(prob, list(range(n)), {})
+        return _milp_by_components(prob, orders)
     fixed: dict[int, tuple[int, FloatArray]] = {}
     first = np.zeros(len(prob.conflicts), dtype=np.int8)
     total_time, worst, variables, binaries, constraints = 0.0, "optimal", 0, 0, 0
@@ -776,10 +834,102 @@ def _run_strategy(
     return fixed, first, stats
 
 
+SEPARABLE = {"makespan", "total_time", "sum_of_arrivals"}
+"""Objectives whose optimum over the whole fleet is the optimum of each component: the largest
+of their makespans, or the sum of their sums."""
+
+
+def components(prob: _Problem) -> list[list[int]]:
+    """The drones joined, directly or through others, by a conflict box or a coupling; each
+    component sorted, components in the order of their first drone."""
+    n = len(prob.scenario.drones)
+    parent = list(range(n))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    links = [tuple(map(int, p)) for p in prob.conflicts.pairs] + [c.drones for c in prob.scenario.couplings]
+    for i, j in links:
+        a, b = root(i), root(j)
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(root(i), []).append(i)
+    return sorted(groups.values(), key=lambda g: g[0])
+
+
+def _milp_by_components(
+    prob: _Problem, orders: NDArray[np.int8] | None
+) -> tuple[dict[int, tuple[int, FloatArray]], NDArray[np.int8], SolverStats]:
+    """The ``milp`` strategy: one MILP, or one per component (:func:`components`) when
+    ``split`` is on and the objective is separable; each started from the prioritized
+    timetable when it has ``warm_start`` boxes or more. The components share the time limit."""
+    cfg = prob.cfg
+    n = len(prob.scenario.drones)
+    parts = components(prob) if cfg.split and set(prob.weights) <= SEPARABLE else [list(range(n))]
+    if len(parts) == 1 and not (cfg.warm_start and len(prob.conflicts) >= cfg.warm_start):
+        return _solve_milp(prob, list(range(n)), {}, orders=orders)
+    start = None
+    if cfg.warm_start and cfg.solver == "highs" and len(prob.conflicts) >= cfg.warm_start:
+        try:
+            pri, pri_first, _ = _run_strategy(prob, "prioritized")
+            start = (pri, pri_first)
+        except InfeasibleError:
+            start = None
+    box_drones = prob.conflicts.pairs[:, 0] if len(prob.conflicts) else np.zeros(0, dtype=np.int64)
+    chosen: dict[int, tuple[int, FloatArray]] = {}
+    first = np.zeros(len(prob.conflicts), dtype=np.int8)
+    stats_all: list[SolverStats] = []
+    t_start = time.perf_counter()
+    for part in parts:
+        mine = np.isin(box_drones, part)
+        use = start if start is not None and int(mine.sum()) >= cfg.warm_start else None
+        left = max(1.0, cfg.time_limit - (time.perf_counter() - t_start))
+        c, f, st = _solve_milp(
+            prob, part, {}, objective_drones=part, orders=orders, start=use, time_limit=left
+        )
+        chosen.update(c)
+        first = np.where(mine, f, first)
+        stats_all.append(st)
+    if len(stats_all) == 1:
+        return chosen, first, stats_all[0]
+    objective = _objective_value(prob, chosen, list(range(n)))
+    bounds = [st.best_bound for st in stats_all]
+    bound = max(bounds) if "makespan" in prob.weights else float(sum(bounds))
+    gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
+    order = ("optimal", "feasible", "time_limit")
+    worst = max((st.status for st in stats_all), key=lambda x: order.index(x) if x in order else len(order))
+    stats = SolverStats(
+        strategy="milp",
+        solver=cfg.solver,
+        status=worst,
+        objective=objective,
+        best_bound=bound,
+        gap=max(gap, 0.0) if math.isfinite(gap) else gap,
+        solve_time_s=sum(st.solve_time_s for st in stats_all),
+        variables=sum(st.variables for st in stats_all),
+        binaries=sum(st.binaries for st in stats_all),
+        constraints=sum(st.constraints for st in stats_all),
+        solves=len(stats_all),
+    )
+    return chosen, first, stats
+
+
 def plan_schedule(
-    scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig
+    scenario: Scenario,
+    paths: PathSet,
+    conflicts: ConflictSet,
+    cfg: ScheduleConfig,
+    orders: NDArray[np.int8] | None = None,
 ) -> ScheduleResult:
     """Timetable (and route) of every drone that keeps every pair out of its conflict boxes.
+
+    ``orders`` (n_boxes,): 1 or -1 fixes a box's passing order (the ``milp`` strategy; a repair
+    that keeps what it does not need to change), 0 leaves it to the solver.
 
     Raises
     ------
@@ -788,7 +938,7 @@ def plan_schedule(
         the solver finds none within its time limit.
     """
     prob = _problem(scenario, paths, conflicts, cfg)
-    chosen, first, stats = _run_strategy(prob, cfg.strategy)
+    chosen, first, stats = _run_strategy(prob, cfg.strategy, orders)
     table = _timetable(prob, chosen)
     check = verify(scenario, table.motions())
     if cfg.strategy != "none" and not check.ok:

@@ -324,6 +324,12 @@ def _failed(objective: str, exc: Exception) -> dict[str, Any]:
 
 def _worker(args):
     scenario, assignments, configs, objectives, coarse = args
+    # the variants are the parallel level: each solves its drones' trajectories in its process
+    configs = {
+        **configs,
+        "paths": dataclasses.replace(configs["paths"], workers=1),
+        "trajectory": dataclasses.replace(configs["trajectory"], workers=1),
+    }
     variant, _ = make_variant(scenario, [Assignment(p, v) for p, v in assignments])
     return _solve(variant, configs, objectives, coarse)
 

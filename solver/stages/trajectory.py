@@ -49,13 +49,14 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
+from scipy import sparse
 
 from ..errors import ConfigError, InfeasibleError
 from ..geometry import convex_argmin_on_segments
 from ..kernels.minsnap import endpoint_closed_form
 from ..scenario import Scenario
 from ..verify import Motion, Verification, verify
-from .conflicts import ConflictSet
+from .conflicts import ConflictSet, widen_pairs
 from .paths import PathSet
 from .schedule import ScheduleResult, plan_schedule
 
@@ -69,7 +70,7 @@ class TrajectoryConfig:
     order: Literal["snap", "jerk"] = "snap"
     """Derivative whose squared integral is minimised."""
     degree: int = 7
-    """Polynomial degree per piece (>= 7 for snap, >= 5 for jerk)."""
+    """Polynomial degree per piece (7..15)."""
     samples_per_piece: int = 12
     """Points per piece where limits and corridor are imposed (>= 10)."""
     max_deviation: float = 3.0
@@ -83,7 +84,13 @@ class TrajectoryConfig:
     max_stretch: float = 4.0
     """Largest total stretch factor."""
     buffer_step: float = 1.0
-    """Time buffer added to the schedule when a separation repair is needed [s]."""
+    """Time buffer added to the schedule when a line-of-sight repair is needed [s]."""
+    margin_step: float = 2.0
+    """Extra distance, beyond its shortfall, that a pair of drones that came too close gets in
+    the separation of its conflict boxes before the schedule is solved again [m]."""
+    workers: int = 0
+    """Processes for the per-drone problems (0: one per core; 1: here). The results do not
+    depend on it."""
     max_piece_time: float = 1.5
     """Pieces longer than this are split by free C^3 joints (better conditioning) [s]."""
     time_weight: float = 0.0
@@ -92,11 +99,18 @@ class TrajectoryConfig:
     limit_margin: float = 0.02
     """Speed and acceleration are held this fraction below their limits at the samples, so
     that the curve between samples keeps the limits."""
+    clearance_margin: float = 0.0
+    """The corridor's obstacle half-spaces keep this much more than the clearance at the
+    samples, so that the curve between samples (and the solver's tolerance) keeps it [m]."""
+
+    unhashed = ("workers",)
+    """Settings that change how, not what, the stage computes: left out of the input hash."""
 
     def __post_init__(self) -> None:
-        low = 7 if self.order == "snap" else 5
-        if not low <= self.degree <= 15:
-            raise ConfigError(f"trajectory.degree must be in {low}..15 for {self.order}, got {self.degree}")
+        # degree 7 carries position and three derivatives at both ends of a piece, which the
+        # constrained problem's free variables are (see free_map)
+        if not 7 <= self.degree <= 15:
+            raise ConfigError(f"trajectory.degree must be in 7..15, got {self.degree}")
         if not 10 <= self.samples_per_piece <= 200:
             raise ConfigError(
                 f"trajectory.samples_per_piece must be in 10..200, got {self.samples_per_piece}"
@@ -105,7 +119,11 @@ class TrajectoryConfig:
             raise ConfigError(f"trajectory.time_weight must be >= 0, got {self.time_weight}")
         if not 0 <= self.limit_margin < 0.5:
             raise ConfigError(f"trajectory.limit_margin must be in [0, 0.5), got {self.limit_margin}")
-        for name in ("max_deviation", "sample_dt", "buffer_step", "max_piece_time"):
+        if not 0 <= self.workers <= 256:
+            raise ConfigError(f"trajectory.workers must be in 0..256 (0: the cores), got {self.workers}")
+        if not (0 <= self.clearance_margin <= 1):
+            raise ConfigError(f"trajectory.clearance_margin must be in [0, 1] m, got {self.clearance_margin}")
+        for name in ("max_deviation", "sample_dt", "buffer_step", "margin_step", "max_piece_time"):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise ConfigError(f"trajectory.{name} must be positive, got {value}")
@@ -162,6 +180,9 @@ class TrajectorySet:
     """The timetable the trajectories pass through (re-solved if the buffer was raised)."""
     sample_dt: float
     """[s]"""
+    widened: tuple[tuple[str, str, float], ...] = ()
+    """Drone pairs whose conflict boxes the separation repair rebuilt wider, and by how much
+    [m] (``schedule`` avoids the wider boxes)."""
 
     def samples(self, i: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Times (m,), positions, velocities and accelerations (m, 3) of drone i every
@@ -225,6 +246,8 @@ class _Layout:
     a_eq: FloatArray  # (rows, nN)
     b_eq: FloatArray  # (rows, 3)
     hover: NDArray[np.bool_]
+    points: FloatArray  # (n + 1, 3) knots (the free ones: a reference on the segment)
+    fixed: NDArray[np.bool_]  # (n + 1,) knots whose position is prescribed
 
 
 def _layout(
@@ -274,7 +297,8 @@ def _layout(
     for k in range(1, n):
         for q in (0, 1, 2, 3) if not fixed[k] else (1, 2, 3):
             add({k - 1: b1[q] / T[k - 1] ** q, k: -b0[q] / T[k] ** q}, zero)
-    return _Layout(n, N, T, hess, scale, rows[:count], rhs[:count], hover)
+    points = np.asarray(points, dtype=float)
+    return _Layout(n, N, T, hess, scale, rows[:count], rhs[:count], hover, points, fixed)
 
 
 def closed_form(
@@ -347,6 +371,79 @@ def _closed_form(lay: _Layout) -> tuple[FloatArray, float]:
     return c.reshape(lay.n, lay.N, 3), cost
 
 
+def free_map(lay: _Layout) -> tuple[sparse.csr_matrix, FloatArray]:
+    """``G`` (nN, nz) and ``g_0`` (nN, 3) with ``c = G z + g_0`` for every coefficient vector
+    that meets the equalities of :func:`_layout`, ``z`` (nz, 3) the free quantities.
+
+    Piece ``k``'s coefficients in scaled time are ``c_k = E^{-1} e_k`` with ``e_k = (p_k, T_k
+    v_k, T_k^2 a_k, T_k^3 j_k, p_{k+1}, T_k v_{k+1}, T_k^2 a_{k+1}, T_k^3 j_{k+1}, c_{k,8},
+    ..., c_{k,D})`` and ``E`` the rows of position and its first three derivatives at
+    ``tau = 0`` and ``1`` plus the unit rows of coefficients 8..D (invertible: the Hermite
+    system of degree 7). The free quantities are the positions of free joints, the velocity,
+    acceleration and jerk of every knot (in real time, so shared by the pieces that meet there:
+    continuity holds by construction) except at departure, arrival and both ends of a hover
+    (there they are zero), and the coefficients above degree 7 of every piece but a hover
+    (which is the constant). Prescribed positions go into ``g_0``. So every equality of the
+    problem holds exactly, with no equality constraint left for the solver.
+    """
+    n, N = lay.n, lay.N
+    D = N - 1
+    if D < 7:
+        raise ValueError("free_map: degree >= 7")
+    e = np.vstack(
+        [_basis(np.array([0.0]), q, D) for q in range(4)]
+        + [_basis(np.array([1.0]), q, D) for q in range(4)]
+        + [np.eye(N)[j : j + 1] for j in range(8, N)]
+    )
+    inv = np.linalg.inv(e)
+    zero = np.zeros(n + 1, dtype=bool)
+    zero[[0, n]] = True
+    zero[:-1] |= lay.hover
+    zero[1:] |= lay.hover
+    index: dict[tuple[int, int], int] = {}
+    for m in range(n + 1):
+        if not lay.fixed[m]:
+            index[(m, 0)] = len(index)
+        if not zero[m]:
+            for q in (1, 2, 3):
+                index[(m, q)] = len(index)
+    for k in range(n):
+        if not lay.hover[k]:
+            for j in range(8, N):
+                index[(-1 - k, j)] = len(index)
+    rows, cols, vals = [], [], []
+    g0 = np.zeros((n * N, 3))
+    span = np.arange(N)
+    T = lay.durations
+    # The unknown for derivative q at knot m is tau_m^q d^q p/dt^q, tau_m the shorter duration of
+    # the pieces that meet there: its column then carries (T_k / tau_m)^q, near 1, where the raw
+    # derivative's would carry T_k^q (1e-5 for a 0.03 s piece, 3 for a 1.5 s one).
+    tau = np.minimum(np.r_[T[0], T], np.r_[T, T[-1]])
+    for k in range(n):
+        block = k * N + span
+        for side, m in ((0, k), (1, k + 1)):
+            for q in range(4):
+                col = inv[:, 4 * side + q]
+                if q == 0 and lay.fixed[m]:
+                    g0[block] += np.outer(col, lay.points[m])
+                elif (m, q) in index:
+                    rows.append(block)
+                    cols.append(np.full(N, index[(m, q)]))
+                    vals.append(col * (T[k] / tau[m]) ** q)
+        for j in range(8, N):
+            if (-1 - k, j) in index:
+                rows.append(block)
+                cols.append(np.full(N, index[(-1 - k, j)]))
+                vals.append(inv[:, j])
+    if rows:
+        r, c, v = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+        keep = v != 0
+        g = sparse.csr_matrix((v[keep], (r[keep], c[keep])), shape=(n * N, len(index)))
+    else:
+        g = sparse.csr_matrix((n * N, 0))
+    return g, g0
+
+
 # ----------------------------------------------------------------------------------------------
 # Constraints at samples
 # ----------------------------------------------------------------------------------------------
@@ -355,9 +452,9 @@ def _closed_form(lay: _Layout) -> tuple[FloatArray, float]:
 @dataclass(frozen=True)
 class _Samples:
     piece: NDArray[np.int64]  # (M,)
-    sp: FloatArray  # (M, nN) position rows
-    sv: FloatArray  # (M, nN) velocity rows (real time)
-    sa: FloatArray  # (M, nN) acceleration rows (real time)
+    sp: sparse.csr_matrix  # (M, nN) position rows
+    sv: sparse.csr_matrix  # (M, nN) velocity rows (real time)
+    sa: sparse.csr_matrix  # (M, nN) acceleration rows (real time)
     start: FloatArray  # (M, 3) segment start of the row's piece
     axis: FloatArray  # (M, 3) unit direction (0 for hover)
     length: FloatArray  # (M,)
@@ -368,19 +465,19 @@ class _Samples:
 
 
 def corridor_halfspaces(
-    scenario: Scenario, points: FloatArray, reach: float
+    scenario: Scenario, points: FloatArray, reach: float, margin: float = 0.0
 ) -> list[tuple[FloatArray, FloatArray]]:
     """Per segment ``[points[k], points[k + 1]]``: the half-spaces ``n . p >= b`` (normals (h, 3),
     offsets (h,)) of the obstacles within ``reach`` of it.
 
     For a convex obstacle and its point ``q`` nearest to the segment, the plane through ``q``
     normal to ``p_s - q`` (``p_s`` the segment's nearest point) supports the obstacle and has
-    the whole segment on its far side; shifted by the clearance ``c`` it bounds a region every
-    point of which keeps ``c`` from that obstacle.
+    the whole segment on its far side; shifted by the clearance ``c`` (plus ``margin``) it
+    bounds a region every point of which keeps ``c`` from that obstacle.
     """
     a, e = points[:-1], points[1:]
     out: list[tuple[list, list]] = [([], []) for _ in range(len(a))]
-    c = scenario.obstacle_clearance
+    c = scenario.obstacle_clearance + margin
     lo_seg, hi_seg = np.minimum(a, e), np.maximum(a, e)
     for obs in scenario.obstacles:
         lo, hi = obs.aabb()
@@ -413,17 +510,15 @@ def _samples(
     lies on (a long segment may carry several pieces) and ``halfspaces`` its corridor planes."""
     n, N = lay.n, lay.N
     degree = N - 1
-    pieces, sp, sv, sa, starts, axes, lengths, rads = [], [], [], [], [], [], [], []
+    pieces, starts, axes, lengths, rads = [], [], [], [], []
+    blocks: dict[int, list[FloatArray]] = {0: [], 1: [], 2: []}
     h_rows, h_norm, h_off = [], [], []
     row0 = 0
     for k in range(n):
         m = int(per_piece[k])
         tau = np.linspace(0.0, 1.0, m)
-        block = np.zeros((m, n * N))
-        for q, target in ((0, sp), (1, sv), (2, sa)):
-            b = block.copy()
-            b[:, k * N : (k + 1) * N] = _basis(tau, q, degree) / lay.durations[k] ** q
-            target.append(b)
+        for q in (0, 1, 2):
+            blocks[q].append(_basis(tau, q, degree) / lay.durations[k] ** q)
         a, e = segments[k, 0], segments[k, 1]
         seg = e - a
         L = float(np.linalg.norm(seg))
@@ -440,11 +535,19 @@ def _samples(
             h_off.append(np.full(m, offset))
         row0 += m
     cat = np.concatenate
+    piece = cat(pieces)
+    # row r of piece k touches only that piece's N coefficients: columns k N .. k N + N - 1
+    cols = (piece[:, None] * N + np.arange(N)[None, :]).ravel()
+    rows = np.repeat(np.arange(row0), N)
+
+    def matrix(q: int) -> sparse.csr_matrix:
+        return sparse.csr_matrix((np.vstack(blocks[q]).ravel(), (rows, cols)), shape=(row0, n * N))
+
     return _Samples(
-        piece=cat(pieces),
-        sp=np.vstack(sp),
-        sv=np.vstack(sv),
-        sa=np.vstack(sa),
+        piece=piece,
+        sp=matrix(0),
+        sv=matrix(1),
+        sa=matrix(2),
         start=np.vstack(starts),
         axis=np.vstack(axes),
         length=cat(lengths),
@@ -453,6 +556,35 @@ def _samples(
         half_normal=np.vstack(h_norm) if h_norm else np.zeros((0, 3)),
         half_offset=cat(h_off) if h_off else np.zeros(0),
     )
+
+
+FAMILIES = ("v", "a", "tube", "along", "bounds", "half")
+"""Kinds of sampled inequality: speed, acceleration, tube, the tube's end caps, world bounds
+(one row per sample) and obstacle half-spaces (one row per half-space and sample)."""
+
+
+def _excess(
+    scenario: Scenario, smp: _Samples, c: FloatArray, v_lim: float, a_lim: float, alpha: float = 1.0
+) -> dict[str, FloatArray]:
+    """By how much coefficients (nN, 3) exceed each sampled inequality (positive: violated),
+    per family of :data:`FAMILIES`, with every duration stretched by ``alpha``: ``|v| - v_lim``,
+    ``|a| - a_lim``, ``|perp| - R``, ``max(-R - along, along - L - R)``, the largest excess over
+    the world bounds, ``offset - n . p`` [m/s, m/s^2, m]."""
+    P, V, A = smp.sp @ c, smp.sv @ c / alpha, smp.sa @ c / alpha**2
+    D = P - smp.start
+    along = np.einsum("ij,ij->i", D, smp.axis)
+    perp = D - along[:, None] * smp.axis
+    lo, hi = scenario.bounds_min, scenario.bounds_max
+    return {
+        "v": np.linalg.norm(V, axis=1) - v_lim,
+        "a": np.linalg.norm(A, axis=1) - a_lim,
+        "tube": np.linalg.norm(perp, axis=1) - smp.radius,
+        "along": np.maximum(-smp.radius - along, along - smp.length - smp.radius),
+        "bounds": np.maximum(lo - P, P - hi).max(axis=1),
+        "half": smp.half_offset - np.einsum("ij,ij->i", P[smp.half_rows], smp.half_normal)
+        if len(smp.half_rows)
+        else np.zeros(0),
+    }
 
 
 def _satisfies(
@@ -466,24 +598,8 @@ def _satisfies(
 ) -> bool:
     """Whether coefficients (nN, 3) meet every sampled inequality (limits scaled by ``keep``) when
     every duration is stretched by ``alpha``."""
-    P, V, A = smp.sp @ c, smp.sv @ c / alpha, smp.sa @ c / alpha**2
-    if np.any(np.linalg.norm(V, axis=1) > keep * drone.v_max + tol):
-        return False
-    if np.any(np.linalg.norm(A, axis=1) > keep * drone.a_max + tol):
-        return False
-    D = P - smp.start
-    along = np.einsum("ij,ij->i", D, smp.axis)
-    perp = D - along[:, None] * smp.axis
-    if np.any(np.linalg.norm(perp, axis=1) > smp.radius + tol):
-        return False
-    if np.any(along < -smp.radius - tol) or np.any(along > smp.length + smp.radius + tol):
-        return False
-    if len(smp.half_rows) and np.any(
-        np.einsum("ij,ij->i", P[smp.half_rows], smp.half_normal) < smp.half_offset - tol
-    ):
-        return False
-    lo, hi = scenario.bounds_min, scenario.bounds_max
-    return not (np.any(P < lo - tol) or np.any(P > hi + tol))
+    excess = _excess(scenario, smp, c, keep * drone.v_max, keep * drone.a_max, alpha)
+    return all(not np.any(e > tol) for e in excess.values())
 
 
 COST_SPREAD = 1e8
@@ -519,75 +635,236 @@ class _NeedsStretch(Exception):
 
 
 class _QP:
-    """The constrained problem of one drone in cvxpy, built once; solved by Clarabel.
+    """The constrained problem of one drone in cvxpy, solved by Clarabel on a working set.
 
-    The limits are cvxpy Parameters, so that the problem is compiled once and re-solved for
-    every time stretch the bisection tries (see :class:`_DroneProblem`).
+    **Variables.** The free quantities ``z`` of :func:`free_map` (``c = G z + g_0``), so the
+    equalities (key points, rest, continuity, hovers) hold by construction and the solver sees
+    only the cost and the sampled inequalities: about a third of the unknowns of the
+    coefficients, and no equality rows.
+
+    **Working set.** Most sampled inequalities are slack at the optimum (a drone is at its
+    speed limit on a few legs and near the tube's wall at a few corners), and Clarabel's time
+    grows with every cone. So the problem is solved with a working set ``W`` of the sampled
+    rows: those where the closed form ``c_0`` exceeds the inequality or comes within a band of
+    it; then every row is checked at the solution, the violated ones (and those within the band)
+    join ``W``, and it is solved again, until none is violated. The problem on ``W`` is a
+    relaxation of the full one, so (i) a solution that meets every row is the full problem's
+    optimum (the cost is strictly convex in ``z``, so the optimum is unique) and (ii) a working
+    set found infeasible proves the full problem infeasible. Each solve starts from the same
+    working set, so its result depends on its limits alone.
     """
 
-    def __init__(self, scenario: Scenario, lay: _Layout, smp: _Samples) -> None:
+    MAX_ROUNDS = 60
+    """Working-set rounds before the full problem is solved instead (:meth:`_full`)."""
+    OPTIONS: dict = {}
+    """Clarabel settings."""
+
+    def __init__(
+        self, scenario: Scenario, lay: _Layout, smp: _Samples, reference: FloatArray | None = None
+    ) -> None:
         import cvxpy as cp
 
         self.cp = cp
-        C = cp.Variable((lay.n * lay.N, 3))
-        factor = _cost_factor(lay)
-        # Rows of the equalities carry 1 / T^q factors; scale each to unit size for the solver.
-        norms = np.abs(lay.a_eq).max(axis=1)
-        self.a_eq, self.b_eq = lay.a_eq / norms[:, None], lay.b_eq / norms[:, None]
+        self.scenario, self.lay, self.smp = scenario, lay, smp
+        g, g0 = free_map(lay)
+        self.g, self.g0 = g, g0
+        factor = sparse.csr_matrix(_cost_factor(lay))
+        self.cost_map, self.cost_offset = factor @ g, factor @ g0
+        # sampled rows as affine maps of z: position, velocity, acceleration
+        self.maps = {q: (m @ g, m @ g0) for q, m in ((0, smp.sp), (1, smp.sv), (2, smp.sa))}
+        # The sampled derivative rows carry 1 / T_k and 1 / T_k^2: a 0.05 s piece beside a 30 s one
+        # spans six orders of magnitude, which Clarabel cannot always handle (it called feasible
+        # problems infeasible). Each row is scaled to unit size, and its limit with it.
+        self.norms = {}
+        for q in (1, 2):
+            m = self.maps[q][0]
+            nrm = abs(m).max(axis=1).toarray().ravel() if m.shape[1] else np.zeros(m.shape[0])
+            self.norms[q] = np.where(nrm > 0, nrm, 1.0)
         self.v_lim = cp.Parameter(nonneg=True)
         self.a_lim = cp.Parameter(nonneg=True)
+        M, K = smp.sp.shape[0], len(smp.half_rows)
+        self.active = {f: np.zeros(K if f == "half" else M, dtype=bool) for f in FAMILIES}
+        self.reference = reference
+        self.problem = None
+        self.Z = None
+        self.rounds = 0
+        """Working-set rounds of the last solve."""
+        self.fallbacks = 0
+        """Solves that took every row (Clarabel failed on a working set)."""
+
+    def _scale(self, v_lim: float, a_lim: float) -> dict[str, FloatArray | float]:
+        smp = self.smp
+        return {"v": v_lim, "a": a_lim, "tube": smp.radius, "along": smp.radius, "bounds": 1.0, "half": 1.0}
+
+    def _grow(self, c: FloatArray, v_lim: float, a_lim: float, tol: float) -> bool:
+        """Add to the working set, per family and polynomial piece, the row that ``c`` violates
+        most (beyond ``tol``); whether any row was added.
+
+        One row per piece and round: a closed form far outside its corridor violates hundreds
+        of rows of which a handful bind at the optimum, and the next solution, pulled in by the
+        worst ones, no longer violates most of the others."""
+        excess = _excess(self.scenario, self.smp, c, v_lim, a_lim)
+        scale = self._scale(v_lim, a_lim)
+        added = False
+        for f in FAMILIES:
+            e = excess[f]
+            bad = np.flatnonzero((e > tol * np.maximum(np.asarray(scale[f]), 1.0)) & ~self.active[f])
+            if not len(bad):
+                continue
+            piece = self.smp.piece[self.smp.half_rows[bad]] if f == "half" else self.smp.piece[bad]
+            order = np.lexsort((-e[bad], piece))  # by piece, worst first
+            first = np.r_[True, piece[order][1:] != piece[order][:-1]]
+            self.active[f][bad[order][first]] = True
+            self.problem = None
+            added = True
+        return added
+
+    def _build(self) -> None:
+        cp, smp = self.cp, self.smp
+        nz = self.g.shape[1]
+        Z = cp.Variable((nz, 3))
+
+        def rows(q: int, idx):
+            m, off = self.maps[q]
+            return m[idx] @ Z + off[idx]
+
+        cons = []
+        act = {f: np.flatnonzero(self.active[f]) for f in FAMILIES}
+        for f, q, lim in (("v", 1, self.v_lim), ("a", 2, self.a_lim)):
+            idx = act[f]
+            if len(idx):
+                w = 1.0 / self.norms[q][idx]
+                m, off = self.maps[q]
+                scaled = (sparse.diags(w) @ m[idx]) @ Z + off[idx] * w[:, None]
+                cons.append(cp.norm(scaled, 2, axis=1) <= lim * w)
+        for f in ("tube", "along"):
+            idx = act[f]
+            if not len(idx):
+                continue
+            D = rows(0, idx) - smp.start[idx]
+            u = smp.axis[idx]
+            along = cp.sum(cp.multiply(D, u), axis=1)
+            if f == "tube":
+                perp = D - cp.multiply(cp.reshape(along, (len(idx), 1), order="C"), u)
+                cons.append(cp.norm(perp, 2, axis=1) <= smp.radius[idx])
+            else:
+                cons += [along >= -smp.radius[idx], along <= smp.length[idx] + smp.radius[idx]]
+        if len(act["bounds"]):
+            P = rows(0, act["bounds"])
+            m = len(act["bounds"])
+            cons += [
+                P >= np.tile(self.scenario.bounds_min, (m, 1)),
+                P <= np.tile(self.scenario.bounds_max, (m, 1)),
+            ]
+        if len(act["half"]):
+            idx = act["half"]
+            P = rows(0, smp.half_rows[idx])
+            cons.append(cp.sum(cp.multiply(P, smp.half_normal[idx]), axis=1) >= smp.half_offset[idx])
+        self.Z = Z
+        # |F c|^2 with the factor (not F^T F, whose condition number is the square of F's)
+        cost = cp.sum_squares(self.cost_map @ Z + self.cost_offset)
+        self.problem = cp.Problem(cp.Minimize(cost), cons)
+
+    def solve(self, drone_id: str, v_lim: float, a_lim: float, tol: float = 1e-7) -> FloatArray | None:
+        """Coefficients (nN, 3), or None when the limits cannot be met."""
+        cp = self.cp
+        self.v_lim.value = v_lim
+        self.a_lim.value = a_lim
+        if self.g.shape[1] == 0:  # nothing free (one rest-to-rest piece of degree 7): c = g_0
+            excess = _excess(self.scenario, self.smp, self.g0, v_lim, a_lim)
+            return self.g0 if all(not np.any(e > tol) for e in excess.values()) else None
+        # every solve starts from the same working set, so that its result is a function of the
+        # limits alone (not of the stretches tried before)
+        for f in FAMILIES:
+            self.active[f][:] = False
+        self.problem = None
+        if self.reference is not None:
+            self._grow(self.reference, v_lim, a_lim, tol)
+        for rounds in range(1, self.MAX_ROUNDS + 1):
+            self.rounds = rounds
+            if self.problem is None:
+                self._build()
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": checked below
+                    self.problem.solve(solver=cp.CLARABEL, **self.OPTIONS)
+                status = self.problem.status
+            except cp.error.SolverError:
+                status = "solver_error"
+            if status == "infeasible":
+                return None  # a working set is a relaxation: its certificate covers the full problem
+            if status not in ("optimal", "optimal_inaccurate") or self.Z.value is None:
+                # Clarabel stops without a certificate (or runs out of iterations) now and then
+                # on a working set: the full problem decides.
+                return self._full(drone_id, v_lim, a_lim, status)
+            c = self.g @ np.asarray(self.Z.value) + self.g0
+            if self._inaccurate(c, v_lim, a_lim):
+                return self._full(drone_id, v_lim, a_lim, status)
+            if not self._grow(c, v_lim, a_lim, tol):
+                return c
+        return self._full(drone_id, v_lim, a_lim, "rounds")
+
+    def _inaccurate(self, c: FloatArray, v_lim: float, a_lim: float, tol: float = 1e-6) -> bool:
+        """Whether ``c`` breaks a row of the working set beyond ``tol`` (relative): an answer
+        Clarabel called optimal that is not."""
+        excess = _excess(self.scenario, self.smp, c, v_lim, a_lim)
+        scale = self._scale(v_lim, a_lim)
+        for f in FAMILIES:
+            limit = tol * np.maximum(np.broadcast_to(np.asarray(scale[f], dtype=float), excess[f].shape), 1.0)
+            if np.any((excess[f] > limit) & self.active[f]):
+                return True
+        return False
+
+    def _full(self, drone_id: str, v_lim: float, a_lim: float, why: str) -> FloatArray | None:
+        """Every sampled row, in the polynomial coefficients with the equalities as constraints
+        (the formulation before the free variables, slower but the one Clarabel solves most
+        reliably with every row); the solution is projected onto the equalities. None when
+        Clarabel finds it infeasible or stops without a certificate (at the edge of feasibility,
+        where a little more time is what helps)."""
+        cp, lay, smp = self.cp, self.lay, self.smp
+        self.fallbacks += 1
+        for f in FAMILIES:
+            self.active[f][:] = True
+        C = cp.Variable((lay.n * lay.N, 3))
+        norms = np.abs(lay.a_eq).max(axis=1)
+        a_eq, b_eq = lay.a_eq / norms[:, None], lay.b_eq / norms[:, None]
         P = smp.sp @ C
         M = P.shape[0]
         D = P - smp.start
         along = cp.sum(cp.multiply(D, smp.axis), axis=1)
         perp = D - cp.multiply(cp.reshape(along, (M, 1), order="C"), smp.axis)
-        # The sampled derivative rows carry 1 / T_k and 1 / T_k^2: a 0.05 s piece beside a 30 s one
-        # spans six orders of magnitude, which Clarabel cannot always handle (it called feasible
-        # problems infeasible). Each row is scaled to unit size, and its limit with it.
-        nv = np.abs(smp.sv).max(axis=1)
-        na = np.abs(smp.sa).max(axis=1)
+        nv = abs(smp.sv).max(axis=1).toarray().ravel()
+        na = abs(smp.sa).max(axis=1).toarray().ravel()
         nv, na = np.where(nv > 0, nv, 1.0), np.where(na > 0, na, 1.0)
         cons = [
-            self.a_eq @ C == self.b_eq,
-            cp.norm((smp.sv / nv[:, None]) @ C, 2, axis=1) <= self.v_lim * (1.0 / nv),
-            cp.norm((smp.sa / na[:, None]) @ C, 2, axis=1) <= self.a_lim * (1.0 / na),
+            a_eq @ C == b_eq,
+            cp.norm(sparse.diags(1.0 / nv) @ smp.sv @ C, 2, axis=1) <= v_lim / nv,
+            cp.norm(sparse.diags(1.0 / na) @ smp.sa @ C, 2, axis=1) <= a_lim / na,
             cp.norm(perp, 2, axis=1) <= smp.radius,
             along >= -smp.radius,
             along <= smp.length + smp.radius,
-            P >= np.tile(scenario.bounds_min, (M, 1)),
-            P <= np.tile(scenario.bounds_max, (M, 1)),
+            P >= np.tile(self.scenario.bounds_min, (M, 1)),
+            P <= np.tile(self.scenario.bounds_max, (M, 1)),
         ]
         if len(smp.half_rows):
             cons.append(cp.sum(cp.multiply(P[smp.half_rows, :], smp.half_normal), axis=1) >= smp.half_offset)
-        self.C = C
-        self.problem = cp.Problem(cp.Minimize(cp.sum_squares(factor @ C)), cons)
-
-    def solve(self, drone_id: str, v_lim: float, a_lim: float) -> FloatArray | None:
-        """Coefficients (nN, 3), or None when the limits cannot be met."""
-        cp = self.cp
-        self.v_lim.value = v_lim
-        self.a_lim.value = a_lim
+        problem = cp.Problem(cp.Minimize(cp.sum_squares(_cost_factor(lay) @ C)), cons)
         try:
             with warnings.catch_warnings():
-                warnings.simplefilter("ignore", UserWarning)  # "may be inaccurate": checked below
-                self.problem.solve(solver=cp.CLARABEL)
+                warnings.simplefilter("ignore", UserWarning)
+                problem.solve(solver=cp.CLARABEL)
         except cp.error.SolverError:
-            # Clarabel stops without a certificate on problems at the edge of feasibility, which
-            # is where too-tight times put it; a little more time is what helps.
             return None
-        status = self.problem.status
-        # user_limit: Clarabel ran out of iterations, which happens on the same edge-of-
-        # feasibility problems; a looser (stretched) one is what helps there too
-        if status in ("infeasible", "infeasible_inaccurate", "user_limit"):
+        if problem.status in ("infeasible", "infeasible_inaccurate", "user_limit"):
             return None
-        if status not in ("optimal", "optimal_inaccurate") or self.C.value is None:
+        if problem.status not in ("optimal", "optimal_inaccurate") or C.value is None:
             raise InfeasibleError(
-                f"drone {drone_id}: Clarabel ended the trajectory QP with status {status}", status
+                f"drone {drone_id}: Clarabel ended the trajectory QP with status {problem.status} "
+                f"(after {why} on its working set)",
+                problem.status,
             )
-        # Interior-point solutions meet equalities to ~1e-9; project onto them exactly
-        # (least-norm correction c - A^+ (A c - b)), so key points, rest and continuity hold.
-        c = np.asarray(self.C.value)
-        return c - np.linalg.lstsq(self.a_eq, self.a_eq @ c - self.b_eq, rcond=None)[0]
+        c = np.asarray(C.value)
+        return c - np.linalg.lstsq(a_eq, a_eq @ c - b_eq, rcond=None)[0]
 
 
 def _solve_qp(scenario: Scenario, drone, lay: _Layout, smp: _Samples, keep: float) -> FloatArray:
@@ -671,6 +948,16 @@ class _DroneProblem:
         self.qp: _QP | None = None
         self.setup_s = time.perf_counter() - t0
 
+    def estimate(self) -> float:
+        """The stretch at which the closed form meets the speed and acceleration limits:
+        ``max(|v| / v_lim, sqrt(|a| / a_lim))`` over the samples (at that stretch the velocities
+        scale by ``1/alpha`` and the accelerations by ``1/alpha^2``). It ignores the corridor, so
+        it only ranks the drones by the time they need."""
+        d = self.drone
+        v = np.linalg.norm(self.smp.sv @ self.closed, axis=1).max(initial=0.0)
+        a = np.linalg.norm(self.smp.sa @ self.closed, axis=1).max(initial=0.0)
+        return float(max(v / (self.keep * d.v_max), math.sqrt(a / (self.keep * d.a_max)), 1e-9))
+
     def solve(self, alpha: float) -> DroneTrajectory | None:
         """The trajectory with every time stretched by ``alpha``, or None if the limits cannot
         be met."""
@@ -680,7 +967,7 @@ class _DroneProblem:
         flat = self.closed
         if not _satisfies(self.scenario, d, self.smp, flat, self.keep, alpha):
             if self.qp is None:
-                self.qp = _QP(self.scenario, self.lay, self.smp)
+                self.qp = _QP(self.scenario, self.lay, self.smp, self.closed)
             flat = self.qp.solve(d.id, self.keep * d.v_max * alpha, self.keep * d.a_max * alpha**2)
             if flat is None:
                 return None
@@ -718,6 +1005,11 @@ def plan_trajectories(
         When the limits cannot be met even stretched by ``max_stretch``, or verification still
         fails after ``repair_rounds`` rounds; the message carries the remaining violations.
     """
+    with _Drones(scenario, cfg, progress) as drones:
+        return _plan(scenario, paths, conflicts, schedule, cfg, drones)
+
+
+def _plan(scenario, paths, conflicts, schedule, cfg, drones: _Drones) -> TrajectorySet:
     sched = schedule
     stretch = 1.0
     per_piece = [np.full(len(t) - 1, cfg.samples_per_piece) for t in sched.timetable.t]
@@ -725,19 +1017,24 @@ def plan_trajectories(
     last: Verification | None = None
     fixed = [i for i, d in enumerate(scenario.drones) if d.fixed_speed]
     option = dict.fromkeys(fixed, 0)  # which holding pattern each fixed-speed drone flies
+    widened: dict[tuple[int, int], float] = {}  # extra separation of the pairs that came too close
+    boxes = conflicts  # the boxes the current schedule keeps out of
     for rounds in range(cfg.repair_rounds + 1):
-        trajs, stretch = _solve_all(scenario, sched, cfg, per_piece, radius, stretch, progress)
+        trajs, stretch = drones.solve_all(sched, per_piece, radius, stretch)
         if cfg.time_weight > 0:
             better = _time_term_stretch(sched, stretch, cfg)
             if better > stretch * 1.001:
-                trajs, stretch = _solve_all(scenario, sched, cfg, per_piece, radius, better, progress)
+                trajs, stretch = drones.solve_all(sched, per_piece, radius, better)
         holds = {}
         for i in fixed:
             trajs[i], holds[i] = _fixed_speed(scenario, sched, i, option)
-        check = _verify_all(scenario, trajs, cfg.sample_dt)
+        check = _verify_all(scenario, trajs, cfg.sample_dt, near=cfg.margin_step)
         if check.ok:
             return TrajectorySet(
-                tuple(trajs), stretch, sched.config.buffer, rounds, check, sched, cfg.sample_dt
+                tuple(trajs), stretch, sched.config.buffer, rounds, check, sched, cfg.sample_dt,
+                widened=tuple(
+                    (scenario.drone_ids[i], scenario.drone_ids[j], e) for (i, j), e in sorted(widened.items())
+                ),
             )
         last = check
         index = {d.id: k for k, d in enumerate(scenario.drones)}
@@ -757,10 +1054,41 @@ def plan_trajectories(
         if not pairwise and all(index[row[1]] in option for row in check.violations):
             break  # only fixed-speed drones fail, outside their holds, alone: nothing left to repair
         if pairwise:
-            new_cfg = replace(sched.config, buffer=sched.config.buffer + cfg.buffer_step, compare=False)
-            sched = plan_schedule(scenario, paths, conflicts, new_cfg)
+            # Separation: the pair's boxes are rebuilt wider by its shortfall plus margin_step
+            # (smooth curves leave their polylines, so polylines that keep d are not enough).
+            # Line of sight: the time buffer of every box grows by buffer_step.
+            # Pairs that came within margin_step of the separation are widened too (by what
+            # they lack of it), so that the re-solved schedule does not bring them closer.
+            short: dict[tuple[int, int], float] = {}
+            if "separation" in kinds:
+                for drone, other, dist in check.close_pairs:
+                    key = tuple(sorted((index[drone], index[other])))
+                    short[key] = scenario.separation - dist
+            for key, gap in short.items():
+                widened[key] = widened.get(key, 0.0) + max(gap + cfg.margin_step, 0.0)
+            buffer = sched.config.buffer + (cfg.buffer_step if "line_of_sight" in kinds else 0.0)
+            new_cfg = replace(sched.config, buffer=buffer, compare=False)
+            new_boxes = (
+                widen_pairs(scenario, paths, conflicts, widened) if widened else conflicts
+            )
+            # Only the widened pairs' passing orders are decided again; every other box keeps its
+            # order, so the drones away from the trouble keep their timetables (and trajectories).
+            orders = _kept_orders(boxes, sched.box_first, new_boxes, set(short)) if short else None
+            boxes = new_boxes
+            before = sched
+            try:
+                sched = plan_schedule(scenario, paths, boxes, new_cfg, orders)
+            except InfeasibleError:
+                if orders is None:
+                    raise
+                sched = plan_schedule(scenario, paths, boxes, new_cfg)  # the kept orders block it
+            sched = _same_where_unchanged(before, sched)
+            old_per, old_rad = per_piece, radius
             per_piece = [np.full(len(t) - 1, cfg.samples_per_piece) for t in sched.timetable.t]
             radius = [np.full(len(t) - 1, cfg.max_deviation) for t in sched.timetable.t]
+            for i in range(len(per_piece)):  # a drone whose timetable stayed keeps its repairs
+                if sched.timetable.t[i] is before.timetable.t[i]:
+                    per_piece[i], radius[i] = old_per[i], old_rad[i]
         for kind, drone, _other, t, *_ in check.violations:
             if kind in ("separation", "line_of_sight") or index[drone] in option:
                 continue
@@ -785,6 +1113,44 @@ def plan_trajectories(
         f"({len(last.violations)} violations): {rows}",
         "unverified",
     )
+
+
+def _same_where_unchanged(before: ScheduleResult, after: ScheduleResult, tol: float = 1e-9) -> ScheduleResult:
+    """``after`` with the key points and times of ``before`` for every drone whose timetable the
+    re-solve left unchanged (to ``tol`` [s, m]: the LP's rounding), so that its trajectory is
+    found in the memo instead of being solved again."""
+    a, b = before.timetable, after.timetable
+    s, t, p = list(b.s), list(b.t), list(b.points)
+    for i in range(len(t)):
+        if (
+            a.t[i].shape == b.t[i].shape
+            and np.abs(a.t[i] - b.t[i]).max() <= tol
+            and np.abs(a.points[i] - b.points[i]).max() <= tol
+        ):
+            s[i], t[i], p[i] = a.s[i], a.t[i], a.points[i]
+    return replace(after, timetable=replace(b, s=tuple(s), t=tuple(t), points=tuple(p)))
+
+
+def _kept_orders(
+    old: ConflictSet, first: NDArray[np.int8], new: ConflictSet, changed: set
+) -> NDArray[np.int8]:
+    """Passing orders (1, -1) for the boxes of ``new`` that ``old`` has too, outside the drone
+    pairs in ``changed``; 0 (free) for the rest. Boxes are matched by pair, routes, reason and
+    extent."""
+
+    def key(cs: ConflictSet, b: int) -> tuple:
+        return (
+            *map(int, cs.pairs[b]), *map(int, cs.routes[b]), cs.reason[b],
+            *np.round(cs.a[b], 9), *np.round(cs.b[b], 9),
+        )
+
+    known = {key(old, b): int(first[b]) for b in range(len(old)) if b < len(first)}
+    out = np.zeros(len(new), dtype=np.int8)
+    for b in range(len(new)):
+        if (int(new.pairs[b, 0]), int(new.pairs[b, 1])) in changed:
+            continue
+        out[b] = known.get(key(new, b), 0)
+    return out
 
 
 def _fixed_speed(
@@ -842,72 +1208,261 @@ def _time_term_stretch(sched: ScheduleResult, stretch: float, cfg: TrajectoryCon
     return float(min(max(best, stretch), cfg.max_stretch))
 
 
-def _solve_all(scenario, sched, cfg, per_piece, radius, stretch, progress=None):
-    """Trajectories of every drone at the least common stretch >= ``stretch`` that lets each
-    meet its limits (bisection to 1 % on the drones that need more time)."""
+def _grid_halvings(step: float) -> int:
+    """``H``: the stretch search brackets the least feasible stretch to ``step^(1/H) <= 1.01``
+    (``H`` a power of two), so it tries the stretches ``s_0 step^(j/H)``, ``j = 0, 1, ...``."""
+    h = 1
+    while step ** (1.0 / h) > 1.01:
+        h *= 2
+    return h
 
+
+@dataclass(frozen=True)
+class _Job:
+    """One drone's work on the stretch grid ``s_0 step^(j/H)``: with ``at`` set, its
+    trajectory at ``j = at``; with ``start`` set, the least feasible ``j >= floor``, trying
+    ``start`` first; with neither, an estimate of that ``j`` (:meth:`_DroneProblem.estimate`)."""
+
+    scenario: Scenario
+    i: int
+    points: FloatArray
+    times: FloatArray
+    per_piece: NDArray[np.int64]
+    radius: FloatArray
+    cfg: TrajectoryConfig
+    s0: float
+    at: int | None = None
+    start: int | None = None
+    floor: int = 0
+
+
+def _run_job(job: _Job) -> tuple[int, DroneTrajectory | None]:
+    """``(j, trajectory at j)`` of a :class:`_Job` (an estimate: ``(j, None)``); a search raises
+    :class:`InfeasibleError` when even ``max_stretch`` is not enough.
+
+    The search tries ``start``; if it is feasible, it bisects ``j`` down to ``floor``; if not,
+    it tries ``j + H, j + 2H, ...`` (the factor ``step`` each) until one is feasible and bisects
+    between the last infeasible and the first feasible one. A larger stretch only loosens the
+    limits, so this finds the least feasible ``j >= floor`` of one grid for every drone, and the
+    fleet's stretch, the largest of them, does not depend on the order of the work.
+    """
+    cfg, scenario = job.cfg, job.scenario
     reach = scenario.obstacle_clearance + math.sqrt(2.0) * cfg.max_deviation + 1e-6
-    planes = [
-        None if d.fixed_speed else corridor_halfspaces(scenario, pts, reach)
-        for d, pts in zip(scenario.drones, sched.timetable.points)
-    ]
+    planes = corridor_halfspaces(scenario, job.points, reach, cfg.clearance_margin)
+    problem = _DroneProblem(scenario, job.i, job.points, job.times, cfg, job.per_piece, job.radius, planes)
+    h = _grid_halvings(cfg.stretch_step)
 
-    problems: dict[int, _DroneProblem] = {}
+    def stretch(j: int) -> float:
+        return job.s0 * cfg.stretch_step ** (j / h) if j else job.s0
 
-    def attempt(i: int, alpha: float) -> DroneTrajectory | None:
-        if i not in problems:
-            tt = sched.timetable
-            problems[i] = _DroneProblem(
-                scenario, i, tt.points[i], tt.t[i], cfg, per_piece[i], radius[i], planes[i]
-            )
-        return problems[i].solve(alpha)
-
-    n = len(scenario.drones)
-    for i in range(n):
-        if progress is not None:
-            progress(i, n)
-        if scenario.drones[i].fixed_speed:
-            continue  # flown as lines and arcs (_fixed_speed), at its own speed
-        if attempt(i, stretch) is not None:
-            continue
-        lo, hi = stretch, None
-        alpha = stretch
+    if job.at is None and job.start is None:
+        need = problem.estimate()
+        if need <= job.s0:
+            return 0, None
+        return max(0, math.ceil(h * math.log(need / job.s0) / math.log(cfg.stretch_step) - 1e-9)), None
+    if job.at is not None:
+        return job.at, problem.solve(stretch(job.at))
+    best = problem.solve(stretch(job.start))
+    if best is not None:
+        lo, hi = job.floor - 1, job.start
+    else:
+        lo, hi, j = job.start, None, job.start
         while hi is None:
-            alpha *= cfg.stretch_step
-            if alpha > cfg.max_stretch + 1e-9:
+            j += h
+            if stretch(j) > cfg.max_stretch + 1e-9:
                 raise InfeasibleError(
-                    f"drone {scenario.drones[i].id}: its speed and acceleration limits cannot be met "
-                    f"even with every time stretched by trajectory.max_stretch {cfg.max_stretch:g}",
+                    f"drone {scenario.drones[job.i].id}: its speed and acceleration limits cannot be "
+                    f"met even with every time stretched by trajectory.max_stretch {cfg.max_stretch:g}",
                     "infeasible",
                 )
-            if attempt(i, alpha) is not None:
-                hi = alpha
+            tr = problem.solve(stretch(j))
+            if tr is not None:
+                hi, best = j, tr
             else:
-                lo = alpha
-        while hi / lo > 1.01:
-            mid = math.sqrt(lo * hi)
-            if attempt(i, mid) is not None:
-                hi = mid
-            else:
-                lo = mid
-        stretch = hi
-    trajs = [None if scenario.drones[i].fixed_speed else attempt(i, stretch) for i in range(n)]
-    if any(t is None and not scenario.drones[i].fixed_speed for i, t in enumerate(trajs)):
-        # A larger stretch only loosens the limits, so this is Clarabel failing numerically.
-        bad = next(
-            d.id for d, t in zip(scenario.drones, trajs) if t is None and not d.fixed_speed
-        )
-        raise InfeasibleError(
-            f"drone {bad}: Clarabel failed numerically on the trajectory QP at stretch {stretch:.3f}; "
-            f"try another trajectory.max_piece_time or samples_per_piece",
-            "solver_error",
-        )
-    return trajs, stretch
+                lo = j
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        tr = problem.solve(stretch(mid))
+        if tr is not None:
+            hi, best = mid, tr
+        else:
+            lo = mid
+    return hi, best
 
 
-def _verify_all(scenario: Scenario, trajs: list[DroneTrajectory], dt: float) -> Verification:
+class _Drones:
+    """The per-drone problems of the stage, run here or on a process pool, with a memo of the
+    trajectories already solved (a repair round re-solves only the drones whose timetable,
+    samples or tube changed)."""
+
+    def __init__(self, scenario: Scenario, cfg: TrajectoryConfig, progress=None) -> None:
+        self.scenario, self.cfg, self.progress = scenario, cfg, progress
+        self.memo: dict[tuple, DroneTrajectory] = {}
+        self.pool = None
+
+    def __enter__(self) -> _Drones:
+        return self
+
+    def __exit__(self, *exc) -> None:
+        if self.pool is not None:
+            self.pool.shutdown(cancel_futures=True)
+
+    PARALLEL_FROM = 8
+    """With ``workers`` 0, a pool is used from this many multirotors on (a pool's start costs
+    more than a few small problems)."""
+
+    def _workers(self) -> int:
+        import os
+
+        if self.cfg.workers:
+            return self.cfg.workers
+        many = sum(not d.fixed_speed for d in self.scenario.drones) >= self.PARALLEL_FROM
+        return (os.cpu_count() or 1) if many else 1
+
+    def _map(self, jobs: list[_Job], tick) -> list[tuple[int, DroneTrajectory | None]]:
+        workers = self._workers()
+        if workers == 1 or len(jobs) <= 1:
+            out = []
+            for job in jobs:
+                out.append(_run_job(job))
+                tick()
+            return out
+        self._start_pool(workers)
+        futures = [self.pool.submit(_run_job, job) for job in jobs]
+        out = []
+        for fut in futures:  # in order, so that the first error is the serial run's
+            out.append(fut.result())
+            tick()
+        return out
+
+    def _chain(self, order: list[int], make, tick) -> dict[int, tuple[int, DroneTrajectory | None]]:
+        """Run ``make(i, top)`` for the drones in ``order``, ``top`` the largest ``j`` found so
+        far when drone ``i``'s job starts; up to ``workers`` jobs at a time. Which ``top`` a
+        job sees depends on timing, its final ``j`` does not (see :meth:`solve_all`)."""
+        out: dict[int, tuple[int, DroneTrajectory | None]] = {}
+        top = [0]
+
+        def done(i: int, res) -> None:
+            out[i] = res
+            top[0] = max(top[0], res[0])
+            tick()
+
+        workers = self._workers()
+        if workers == 1 or len(order) <= 1:
+            for i in order:
+                done(i, _run_job(make(i, top[0])))
+            return out
+        from concurrent.futures import FIRST_COMPLETED, wait
+
+        self._start_pool(workers)
+        pending, queue, errors = {}, list(order), {}
+        while queue or pending:
+            while queue and len(pending) < workers:
+                i = queue.pop(0)
+                pending[self.pool.submit(_run_job, make(i, top[0]))] = i
+            finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+            for fut in sorted(finished, key=lambda f: order.index(pending[f])):
+                i = pending.pop(fut)
+                try:
+                    done(i, fut.result())
+                except InfeasibleError as exc:
+                    errors[i] = exc
+            if errors:
+                queue.clear()
+        if errors:
+            raise errors[min(errors, key=order.index)]
+        return out
+
+    def _start_pool(self, workers: int) -> None:
+        if self.pool is None:
+            from concurrent.futures import ProcessPoolExecutor
+
+            import cvxpy  # noqa: F401  (imported once here, inherited by the forked workers)
+
+            self.pool = ProcessPoolExecutor(max_workers=workers)
+
+    def solve_all(self, sched, per_piece, radius, stretch: float):
+        """Trajectories of every drone at the least common stretch ``>= stretch`` (on the grid
+        of :func:`_run_job`) that lets each meet its limits; fixed-speed drones are None here.
+
+        The drones go in the order of the time their closed forms need (most first). The first
+        one per worker searches its least feasible ``j``; each later one is tried at the largest
+        ``j`` found so far and searches upward only if that is not enough; last, the drones
+        solved below the final ``j`` are solved at it. A drone's search returns
+        ``max(its least j, the j it started at)``, so the final ``j`` is the largest least
+        ``j`` of the fleet whatever the order and timing, and each solve is a function of its
+        drone and stretch alone: the result does not depend on the workers.
+        """
+        scenario, cfg = self.scenario, self.cfg
+        tt = sched.timetable
+        n = len(scenario.drones)
+        todo = [i for i in range(n) if not scenario.drones[i].fixed_speed]
+        keys = {
+            i: (i, tt.points[i].tobytes(), tt.t[i].tobytes(), per_piece[i].tobytes(), radius[i].tobytes())
+            for i in todo
+        }
+        h = _grid_halvings(cfg.stretch_step)
+
+        def alpha(j: int) -> float:
+            return stretch * cfg.stretch_step ** (j / h) if j else stretch
+
+        def job(i: int, **kw) -> _Job:
+            return _Job(scenario, i, tt.points[i], tt.t[i], per_piece[i], radius[i], cfg, stretch, **kw)
+
+        done = [0]
+
+        def tick() -> None:
+            done[0] += 1
+            if self.progress is not None:
+                self.progress(min(done[0], len(todo)), len(todo))
+
+        found: dict[int, int] = {}  # drone -> a feasible j (the least one >= the j it was tried at)
+        for i in todo:
+            if (*keys[i], alpha(0)) in self.memo:
+                found[i] = 0
+                tick()
+        rest = [i for i in todo if i not in found]
+
+        def run(jobs: list[_Job], count: bool = True) -> None:
+            for jb, (j, tr) in zip(jobs, self._map(jobs, tick if count else lambda: None)):
+                found[jb.i] = j
+                if tr is not None:
+                    self.memo[(*keys[jb.i], alpha(j))] = tr
+
+        if rest:
+            need = dict(zip(rest, (j for j, _ in self._map([job(i) for i in rest], lambda: None))))
+            order = sorted(rest, key=lambda i: (-need[i], i))
+            lead = set(order[: self._workers()])
+
+            def make(i: int, top: int) -> _Job:
+                if i in lead:  # a stretch carried over from an earlier round was enough then
+                    return job(i, start=0 if stretch > 1.0 else need[i])
+                return job(i, start=top, floor=top)
+
+            for i, (j, tr) in self._chain(order, make, tick).items():
+                found[i] = j
+                if tr is not None:
+                    self.memo[(*keys[i], alpha(j))] = tr
+        top = max(found.values(), default=0)
+        again = [i for i in todo if (*keys[i], alpha(top)) not in self.memo]
+        run([job(i, at=top) for i in again], count=False)
+        trajs = [self.memo.get((*keys[i], alpha(top))) if i in keys else None for i in range(n)]
+        bad = [scenario.drones[i].id for i in todo if trajs[i] is None]
+        if bad:
+            # A larger stretch only loosens the limits, so this is Clarabel failing numerically.
+            raise InfeasibleError(
+                f"drone {bad[0]}: Clarabel failed numerically on the trajectory QP at stretch "
+                f"{alpha(top):.3f}; try another trajectory.max_piece_time or samples_per_piece",
+                "solver_error",
+            )
+        return trajs, alpha(top)
+
+
+def _verify_all(
+    scenario: Scenario, trajs: list[DroneTrajectory], dt: float, near: float = 0.0
+) -> Verification:
     motions = []
     for tr in trajs:
         t, p, v, a = _sample(tr, dt)
         motions.append(Motion(tr.drone, t, p, v, a))
-    return verify(scenario, motions, piecewise_linear=False)
+    return verify(scenario, motions, piecewise_linear=False, near=near)

@@ -1,0 +1,242 @@
+"""Scale machinery: free variables, working sets, parallel work identical to serial, widened
+boxes, kept orders, MILP components and warm starts, generated forests."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from solver.generate import generate
+from solver.scenario import load_scenario, parse_scenario
+from solver.stages import trajectory as T
+from solver.stages.conflicts import ConflictsConfig, find_conflicts, widen_pairs
+from solver.stages.paths import PathsConfig, plan_paths
+from solver.stages.schedule import ScheduleConfig, _problem, components, plan_schedule
+from tests.conftest import DATA
+from tests.oracles import make_pathset
+
+
+def _knots(seed: int, n: int = 7):
+    rng = np.random.default_rng(seed)
+    pts = np.cumsum(rng.uniform(-20, 20, size=(n + 1, 3)), axis=0)
+    pts[3] = pts[2]  # a hover piece between knots 2 and 3
+    times = np.concatenate([[0.0], np.cumsum(rng.uniform(0.5, 4.0, size=n))])
+    fixed = np.ones(n + 1, dtype=bool)
+    fixed[5] = False  # a free joint
+    return pts, times, fixed
+
+
+@pytest.mark.parametrize("degree", [7, 9])
+@pytest.mark.parametrize("seed", range(3))
+def test_free_map_meets_every_equality_for_any_free_values(seed, degree):
+    # oracle: the equality rows of the KKT formulation (_layout)
+    pts, times, fixed = _knots(seed)
+    lay = T._layout(pts, times, 4, degree, fixed)
+    g, g0 = T.free_map(lay)
+    rng = np.random.default_rng(100 + seed)
+    for _ in range(3):
+        z = rng.normal(scale=10.0, size=(g.shape[1], 3))
+        c = g @ z + g0
+        residual = lay.a_eq @ c - lay.b_eq
+        assert np.abs(residual).max() <= 1e-8 * max(1.0, np.abs(c).max())
+    # and it spans them: the KKT optimum is G z + g0 for the least-squares z
+    c_kkt, _ = T._closed_form(lay)
+    z, *_ = np.linalg.lstsq(g.toarray(), c_kkt.reshape(-1, 3) - g0, rcond=None)
+    assert np.abs(g @ z + g0 - c_kkt.reshape(-1, 3)).max() <= 1e-6 * np.abs(c_kkt).max()
+
+
+def _tight_problem():
+    # a zig-zag flown fast: the speed limit, the tube and the world bounds all bind somewhere
+    pts = np.array([[0, 0, 10], [40, 0, 10], [40, 30, 12], [80, 30, 10], [80, 0, 14], [120, 0, 10]], float)
+    times = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(pts, axis=0), axis=1) / 9.0)])
+    sc = parse_scenario(
+        {
+            "name": "z",
+            "world": {"bounds": {"min": [-20, -20, 0], "max": [140, 50, 16]}, "resolution": 10.0},
+            "safety": {"obstacle_clearance": 1.0, "separation": 5.0},
+            "drone_defaults": {"v_max": 10.0, "a_max": 4.0},
+            "drones": [{"id": "A", "start": pts[0].tolist(), "goal": pts[-1].tolist()}],
+        }
+    )
+    return sc, pts, times
+
+
+def _full_problem_in_coefficients(sc, prob, v_lim, a_lim):
+    """Oracle: the whole sampled problem in the polynomial coefficients with the equalities as
+    constraints (a formulation independent of the free variables and the working set)."""
+    import cvxpy as cp
+
+    lay, smp = prob.lay, prob.smp
+    C = cp.Variable((lay.n * lay.N, 3))
+    norms = np.abs(lay.a_eq).max(axis=1)
+    P = smp.sp @ C
+    D = P - smp.start
+    along = cp.sum(cp.multiply(D, smp.axis), axis=1)
+    perp = D - cp.multiply(cp.reshape(along, (P.shape[0], 1), order="C"), smp.axis)
+    cons = [
+        (lay.a_eq / norms[:, None]) @ C == lay.b_eq / norms[:, None],
+        cp.norm(smp.sv @ C, 2, axis=1) <= v_lim,
+        cp.norm(smp.sa @ C, 2, axis=1) <= a_lim,
+        cp.norm(perp, 2, axis=1) <= smp.radius,
+        along >= -smp.radius,
+        along <= smp.length + smp.radius,
+        P >= sc.bounds_min,
+        P <= sc.bounds_max,
+    ]
+    problem = cp.Problem(cp.Minimize(cp.sum_squares(T._cost_factor(lay) @ C)), cons)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # cvxpy picks its SciPy backend here
+        problem.solve(solver=cp.CLARABEL)
+    return np.asarray(C.value)
+
+
+@pytest.mark.parametrize("radius, alpha", [(1000.0, 1.5), (3.0, 2.0)])
+def test_the_working_set_gives_the_full_problems_optimum(radius, alpha):
+    sc, pts, times = _tight_problem()
+    cfg = T.TrajectoryConfig()
+    n = len(pts) - 1
+    planes = T.corridor_halfspaces(sc, pts, 10.0)
+    prob = T._DroneProblem(sc, 0, pts, times, cfg, np.full(n, 12), np.full(n, radius), planes)
+    tr = prob.solve(alpha)
+    assert tr is not None and tr.method == "qp"
+    assert prob.qp.rounds >= 2  # it had to grow
+    rows = sum(int(a.sum()) for a in prob.qp.active.values())
+    assert rows < prob.smp.sp.shape[0]  # a fraction of one family's rows
+    keep = 1.0 - cfg.limit_margin
+    v_lim, a_lim = keep * 10.0 * alpha, keep * 4.0 * alpha**2
+    c = tr.coeffs.reshape(-1, 3)
+    worst = {f: float(e.max(initial=-1.0)) for f, e in T._excess(sc, prob.smp, c, v_lim, a_lim).items()}
+    assert max(worst.values()) <= 1e-6
+    oracle = _full_problem_in_coefficients(sc, prob, v_lim, a_lim)
+    assert max(float(e.max(initial=-1.0)) for e in T._excess(sc, prob.smp, oracle, v_lim, a_lim).values()) <= 1e-5
+    cost = lambda x: float(np.sum(x * (prob.lay.hess @ x)))  # noqa: E731
+    assert cost(c) == pytest.approx(cost(oracle), rel=1e-4)
+
+
+def test_an_infeasible_working_set_means_an_infeasible_problem():
+    sc, pts, times = _tight_problem()
+    cfg = T.TrajectoryConfig()
+    n = len(pts) - 1
+    prob = T._DroneProblem(
+        sc, 0, pts, times, cfg, np.full(n, 12), np.full(n, 1.0), T.corridor_halfspaces(sc, pts, 10.0)
+    )
+    assert prob.solve(0.5) is None  # twice as fast as the limits allow
+    prob.qp.MAX_ROUNDS = 0
+    assert prob.solve(0.5) is None  # the full problem agrees
+
+
+def test_parallel_trajectories_are_identical_to_serial():
+    sc = load_scenario(DATA / "sanity.yaml")
+    paths = plan_paths(sc, PathsConfig())
+    conflicts = find_conflicts(sc, paths, ConflictsConfig())
+    sched = plan_schedule(sc, paths, conflicts, ScheduleConfig(compare=False))
+    one = T.plan_trajectories(sc, paths, conflicts, sched, T.TrajectoryConfig(workers=1))
+    two = T.plan_trajectories(sc, paths, conflicts, sched, T.TrajectoryConfig(workers=2))
+    assert one.stretch == two.stretch
+    for a, b in zip(one.drones, two.drones):
+        assert np.array_equal(a.breaks, b.breaks) and np.array_equal(a.coeffs, b.coeffs)
+
+
+def test_parallel_paths_are_identical_to_serial():
+    sc = parse_scenario(generate("forest", 4, 12, 3))
+    one = plan_paths(sc, PathsConfig(workers=1))
+    two = plan_paths(sc, PathsConfig(workers=2))
+    for a, b in zip(one.waypoints + one.grid_paths, two.waypoints + two.grid_paths):
+        assert np.array_equal(a, b)
+    assert np.array_equal(one.expansions, two.expansions)
+
+
+CROSS = ([[-50, 0, 0], [50, 0, 0]], [[0, -50, 0], [0, 50, 0]])
+PARALLEL = ([[-50, 0, 0], [50, 0, 0]], [[-50, 30, 0], [50, 30, 0]], [[-50, 60, 0], [50, 60, 0]])
+
+
+def _scenario(polylines, separation=10.0):
+    drones = [
+        {"id": f"D{k}", "start": list(map(float, w[0])), "goal": list(map(float, w[-1]))}
+        for k, w in enumerate(polylines)
+    ]
+    return parse_scenario(
+        {
+            "name": "s",
+            "world": {"bounds": {"min": [-200, -200, -200], "max": [200, 200, 200]}, "resolution": 10.0},
+            "safety": {"obstacle_clearance": 0.0, "separation": separation},
+            "drone_defaults": {"v_max": 10.0, "a_max": 5.0},
+            "drones": drones,
+        }
+    )
+
+
+def test_widened_pairs_get_the_boxes_of_the_larger_separation():
+    # oracle: find_conflicts with the separation raised, for that pair; the others unchanged
+    lines = PARALLEL
+    paths = make_pathset(*lines)
+    base = find_conflicts(_scenario(lines, 25.0), paths, ConflictsConfig())
+    assert len(base) == 0  # 30 m apart
+    wide = widen_pairs(_scenario(lines, 25.0), paths, base, {(0, 1): 10.0})
+    oracle = find_conflicts(_scenario(lines, 35.0), paths, ConflictsConfig())
+    mine = [(tuple(p), tuple(a), tuple(b)) for p, a, b in zip(wide.pairs, wide.a, wide.b)]
+    want = [(tuple(p), tuple(a), tuple(b)) for p, a, b in zip(oracle.pairs, oracle.a, oracle.b) if tuple(p) == (0, 1)]
+    assert mine == want and len(mine) == 1
+
+
+def test_kept_orders_fix_every_box_but_the_changed_pairs():
+    lines = (*CROSS, [[-50, 5, 0], [50, 5, 0]])
+    sc = _scenario(lines)
+    paths = make_pathset(*lines)
+    boxes = find_conflicts(sc, paths, ConflictsConfig())
+    sched = plan_schedule(sc, paths, boxes, ScheduleConfig(compare=False))
+    wide = widen_pairs(sc, paths, boxes, {(0, 1): 4.0})
+    orders = T._kept_orders(boxes, sched.box_first, wide, {(0, 1)})
+    for b in range(len(wide)):
+        pair = tuple(int(x) for x in wide.pairs[b])
+        assert (orders[b] == 0) == (pair == (0, 1))
+    # with the orders fixed against the solver's choice, the schedule follows them
+    flipped = -orders
+    again = plan_schedule(sc, paths, wide, ScheduleConfig(compare=False), flipped)
+    kept = flipped != 0
+    assert np.array_equal(again.box_first[kept], flipped[kept])
+    assert again.verification.ok
+
+
+def test_components_split_the_milp_without_changing_its_optimum():
+    # two crossings far apart: two components; oracle: the single MILP
+    far = [[[p[0] + 120, p[1], p[2]] for p in w] for w in CROSS]
+    lines = (*CROSS, *far)
+    sc = _scenario(lines)
+    paths = make_pathset(*lines)
+    boxes = find_conflicts(sc, paths, ConflictsConfig())
+    parts = components(_problem(sc, paths, boxes, ScheduleConfig()))
+    assert parts == [[0, 1], [2, 3]]
+    for objective in ("makespan", "total_time"):
+        split = plan_schedule(sc, paths, boxes, ScheduleConfig(objective=objective, compare=False))
+        whole = plan_schedule(sc, paths, boxes, ScheduleConfig(objective=objective, compare=False, split=False))
+        assert split.stats.solves == 2 and whole.stats.solves == 1
+        assert split.stats.objective == pytest.approx(whole.stats.objective, abs=1e-6)
+        assert split.verification.ok
+
+
+def test_a_warm_start_is_never_worse_than_prioritized_planning():
+    sc = parse_scenario(generate("forest", 12, 20, 2))
+    paths = plan_paths(sc, PathsConfig())
+    boxes = find_conflicts(sc, paths, ConflictsConfig())
+    assert len(boxes) > 0
+    pri = plan_schedule(sc, paths, boxes, ScheduleConfig(strategy="prioritized", compare=False))
+    # a time limit that stops the search early: the start is the floor
+    warm = plan_schedule(sc, paths, boxes, ScheduleConfig(compare=False, warm_start=1, time_limit=0.01))
+    assert warm.verification.ok
+    assert warm.makespan <= pri.makespan + 1e-6
+
+
+@pytest.mark.parametrize("n", [100, 200])
+def test_generated_forests_place_a_swarm(n):
+    data = generate("forest", n, None, 1)
+    sc = parse_scenario(data)
+    assert len(sc.drones) == n
+    for side in (40.0, 1460.0):
+        pts = np.array([d.start for d in sc.drones if d.start[0] == side] + [d.goal for d in sc.drones if d.goal[0] == side])
+        gaps = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2) + np.eye(len(pts)) * 1e9
+        assert gaps.min() >= sc.separation - 1e-6
+        assert math.isclose(len(pts), n)
