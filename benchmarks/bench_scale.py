@@ -13,7 +13,8 @@
    process, with its peak memory; each stage's growth with the drones as a fitted exponent
    ``t ~ n^b``, plotted to ``benchmarks/scaling.png``.
 
-``--quick`` stops at 50 drones (parts 2, 3 and 6). The inputs are kept in
+``--quick`` stops at 50 drones (parts 2, 3 and 6); ``--only=pipeline`` runs part 6 alone. The
+inputs are kept in
 ``benchmarks/inputs/`` (forests of seed 1: ``forest_<n>.yaml``).
 """
 
@@ -306,10 +307,15 @@ from pathlib import Path
 from solver.runner import Runner
 from solver.scenario import load_scenario
 times = {}
-def log(line):
-    m = re.match(r"^(\w+)\s+([\d.]+) s\b", line.strip())
-    if m:
-        times[m.group(1)] = float(m.group(2))
+class Log:
+    def write(self, text):
+        for line in text.splitlines():
+            m = re.match(r"^(\w+)\s+([\d.]+) s\b", line.strip())
+            if m:
+                times[m.group(1)] = float(m.group(2))
+    def flush(self):
+        pass
+log = Log()
 t0 = time.perf_counter()
 Runner(load_scenario(sys.argv[1]), Path(sys.argv[2]), log=log).run(until="trajectory")
 wall = time.perf_counter() - t0
@@ -396,13 +402,15 @@ def plot(results: dict, fits: dict) -> None:
 
 def main() -> None:
     quick = "--quick" in sys.argv
+    only = next((a.split("=", 1)[1] for a in sys.argv if a.startswith("--only=")), None)
     print(f"machine: {machine()}", flush=True)
-    part_astar()
-    sizes = (5, 10, 20, 50) if quick else (5, 10, 20, 50, 100, 200)
-    cases = part_conflicts(sizes)
-    part_milp(cases, [n for n in sizes if n <= 100])
-    part_minsnap(cases)
-    part_mpc()
+    if only != "pipeline":
+        part_astar()
+        sizes = (5, 10, 20, 50) if quick else (5, 10, 20, 50, 100, 200)
+        cases = part_conflicts(sizes)
+        part_milp(cases, [n for n in sizes if n <= 100])
+        part_minsnap(cases)
+        part_mpc()
     runs = part_pipeline((10, 20, 50) if quick else (10, 20, 50, 100))
     fit_exponents(runs)
     print()

@@ -28,15 +28,19 @@ norm is bounded): ``|v| <= v_max``, ``|a| <= a_max``; the safe corridor of the p
 obstacle point nearest to the segment and ``n`` the outward normal there: the supporting plane
 of a convex obstacle, shifted by the clearance ``c``, so every point of the corridor keeps the
 clearance from every obstacle, and the segment itself lies inside. Solved with cvxpy and
-Clarabel.
+Clarabel in the free variables of the endpoint form (:func:`free_map`: every equality holds by
+construction) on a working set of the sampled rows (:class:`_QP`).
 
 **Feasibility, verification, repair.** If the limits cannot be met at the scheduled times, all
 times are stretched by one common factor (which keeps every pair's relative timing, so the
-coordination survives). The sampled trajectories of all drones are then verified together;
-where a piece violates clearance or a limit between its samples, it gets twice the samples and
-half the tube; where two drones come too close, the schedule is re-solved with a larger time
-buffer. After ``repair_rounds`` rounds without success the stage fails with the violation table
-(exit status 3): an unverified trajectory is never handed out.
+coordination survives): the least of the grid ``s_0 step^(j/H)`` that every drone meets, found
+drone by drone in parallel processes (:class:`_Drones`). The sampled trajectories of all drones
+are then verified together; where a piece violates clearance or a limit between its samples, it
+gets twice the samples and half the tube; where two drones come too close, their conflict boxes
+are rebuilt wider (and those of the pairs that came near) and the schedule is re-solved with
+every other passing order kept; a line-of-sight violation raises the time buffer. After
+``repair_rounds`` rounds without success the stage fails with the violation table (exit status
+3): an unverified trajectory is never handed out.
 """
 
 from __future__ import annotations
