@@ -91,7 +91,8 @@ class ScheduleConfig:
     arrivals): the same optimum, in smaller problems."""
     warm_start: int = 100
     """Give HiGHS the prioritized timetable as its first solution when a component has at least
-    this many boxes (0: never). Small problems solve to optimality without it."""
+    this many passing-order binaries (box groups; 0: never). Small problems solve to optimality
+    without it."""
     compare: bool = True
     """Also compute the other strategies for the comparison table (``strategies.csv``)."""
     key_snap: float = 1.0
@@ -105,7 +106,7 @@ class ScheduleConfig:
         if not (self.buffer >= 0 and math.isfinite(self.buffer)):
             raise ConfigError(f"schedule.buffer must be >= 0, got {self.buffer}")
         if self.warm_start < 0:
-            raise ConfigError(f"schedule.warm_start must be >= 0 boxes (0: never), got {self.warm_start}")
+            raise ConfigError(f"schedule.warm_start must be >= 0 binaries (0: never), got {self.warm_start}")
         if not (self.time_limit > 0 and math.isfinite(self.time_limit)):
             raise ConfigError(f"schedule.time_limit must be positive, got {self.time_limit}")
         if not (0 <= self.key_snap <= 100):
@@ -871,10 +872,12 @@ def _milp_by_components(
     cfg = prob.cfg
     n = len(prob.scenario.drones)
     parts = components(prob) if cfg.split and set(prob.weights) <= SEPARABLE else [list(range(n))]
-    if len(parts) == 1 and not (cfg.warm_start and len(prob.conflicts) >= cfg.warm_start):
+    orders_total = len(np.unique(prob.conflicts.group)) if len(prob.conflicts) else 0
+    big = bool(cfg.warm_start) and orders_total >= cfg.warm_start
+    if len(parts) == 1 and not big:
         return _solve_milp(prob, list(range(n)), {}, orders=orders)
     start = None
-    if cfg.warm_start and cfg.solver == "highs" and len(prob.conflicts) >= cfg.warm_start:
+    if big and cfg.solver == "highs":
         try:
             pri, pri_first, _ = _run_strategy(prob, "prioritized")
             start = (pri, pri_first)
@@ -887,7 +890,8 @@ def _milp_by_components(
     t_start = time.perf_counter()
     for part in parts:
         mine = np.isin(box_drones, part)
-        use = start if start is not None and int(mine.sum()) >= cfg.warm_start else None
+        binaries = len(np.unique(prob.conflicts.group[mine]))
+        use = start if start is not None and binaries >= cfg.warm_start else None
         left = max(1.0, cfg.time_limit - (time.perf_counter() - t_start))
         c, f, st = _solve_milp(
             prob, part, {}, objective_drones=part, orders=orders, start=use, time_limit=left
