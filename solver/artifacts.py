@@ -656,6 +656,7 @@ def write_trajectory(result: TrajectorySet, folder: Path, inputs: dict) -> None:
             "repair_rounds": result.repair_rounds,
             "sample_dt_s": result.sample_dt,
             "widened_pairs": [{"drone_i": a, "drone_j": b, "extra_m": e} for a, b, e in result.widened],
+            "routes": [int(r) for r in result.schedule.routes],
             "verification": summary,
         },
         folder / "summary.json",
@@ -768,10 +769,14 @@ def read_trajectory(folder: Path, scenario: Scenario) -> TrajectorySet:
         ss.append(rows["s"].to_numpy(dtype=float))
         times.append(rows["t"].to_numpy(dtype=float) / stretch)
         points.append(rows[["x", "y", "z"]].to_numpy(dtype=float).reshape(-1, 3))
+    routes = sched.routes
+    if "routes" in summary:  # a repair may have re-solved the schedule onto other routes
+        routes = np.array(summary["routes"], dtype=np.int64)
     sched = replace(
         sched,
         timetable=Timetable(scenario.drone_ids, tuple(ss), tuple(times), tuple(points)),
         config=replace(sched.config, buffer=float(summary["buffer_s"])),
+        routes=routes,
     )
     return TrajectorySet(
         drones=tuple(drones),

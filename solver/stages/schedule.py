@@ -868,10 +868,13 @@ def _milp_by_components(
 ) -> tuple[dict[int, tuple[int, FloatArray]], NDArray[np.int8], SolverStats]:
     """The ``milp`` strategy: one MILP, or one per component (:func:`components`) when
     ``split`` is on and the objective is separable; each started from the prioritized
-    timetable when it has ``warm_start`` boxes or more. The components share the time limit."""
+    timetable when it has ``warm_start`` binaries or more. Each solve has the time limit."""
     cfg = prob.cfg
     n = len(prob.scenario.drones)
-    parts = components(prob) if cfg.split and set(prob.weights) <= SEPARABLE else [list(range(n))]
+    # a max and a sum together do not separate: a component off the makespan would trade its
+    # own sum for a makespan that does not count
+    separable = set(prob.weights) <= SEPARABLE and (len(prob.weights) == 1 or "makespan" not in prob.weights)
+    parts = components(prob) if cfg.split and separable else [list(range(n))]
     orders_total = len(np.unique(prob.conflicts.group)) if len(prob.conflicts) else 0
     big = bool(cfg.warm_start) and orders_total >= cfg.warm_start
     if len(parts) == 1 and not big:
@@ -887,15 +890,11 @@ def _milp_by_components(
     chosen: dict[int, tuple[int, FloatArray]] = {}
     first = np.zeros(len(prob.conflicts), dtype=np.int8)
     stats_all: list[SolverStats] = []
-    t_start = time.perf_counter()
     for part in parts:
         mine = np.isin(box_drones, part)
         binaries = len(np.unique(prob.conflicts.group[mine]))
         use = start if start is not None and binaries >= cfg.warm_start else None
-        left = max(1.0, cfg.time_limit - (time.perf_counter() - t_start))
-        c, f, st = _solve_milp(
-            prob, part, {}, objective_drones=part, orders=orders, start=use, time_limit=left
-        )
+        c, f, st = _solve_milp(prob, part, {}, objective_drones=part, orders=orders, start=use)
         chosen.update(c)
         first = np.where(mine, f, first)
         stats_all.append(st)

@@ -1221,6 +1221,17 @@ def _grid_halvings(step: float) -> int:
     return h
 
 
+def _grid_top(s0: float, cfg: TrajectoryConfig) -> int:
+    """The largest ``j`` with ``s_0 step^(j/H) <= max_stretch`` (-1 when ``s_0`` is beyond it)."""
+    if s0 > cfg.max_stretch + 1e-9:
+        return -1
+    h = _grid_halvings(cfg.stretch_step)
+    j = int(math.floor(h * math.log(cfg.max_stretch / s0) / math.log(cfg.stretch_step) + 1e-9))
+    while j > 0 and s0 * cfg.stretch_step ** (j / h) > cfg.max_stretch + 1e-9:
+        j -= 1
+    return max(j, 0)
+
+
 @dataclass(frozen=True)
 class _Job:
     """One drone's work on the stretch grid ``s_0 step^(j/H)``: with ``at`` set, its
@@ -1266,19 +1277,27 @@ def _run_job(job: _Job) -> tuple[int, DroneTrajectory | None]:
         return max(0, math.ceil(h * math.log(need / job.s0) / math.log(cfg.stretch_step) - 1e-9)), None
     if job.at is not None:
         return job.at, problem.solve(stretch(job.at))
-    best = problem.solve(stretch(job.start))
+    top = _grid_top(job.s0, cfg)  # the last grid point within max_stretch
+
+    def beyond() -> InfeasibleError:
+        return InfeasibleError(
+            f"drone {scenario.drones[job.i].id}: its speed and acceleration limits cannot be "
+            f"met even with every time stretched by trajectory.max_stretch {cfg.max_stretch:g}",
+            "infeasible",
+        )
+
+    if job.floor > top:
+        raise beyond()
+    start = min(max(job.start, job.floor), top)
+    best = problem.solve(stretch(start))
     if best is not None:
-        lo, hi = job.floor - 1, job.start
+        lo, hi = job.floor - 1, start
     else:
-        lo, hi, j = job.start, None, job.start
+        lo, hi, j = start, None, start
         while hi is None:
-            j += h
-            if stretch(j) > cfg.max_stretch + 1e-9:
-                raise InfeasibleError(
-                    f"drone {scenario.drones[job.i].id}: its speed and acceleration limits cannot be "
-                    f"met even with every time stretched by trajectory.max_stretch {cfg.max_stretch:g}",
-                    "infeasible",
-                )
+            if j >= top:
+                raise beyond()
+            j = min(j + h, top)
             tr = problem.solve(stretch(j))
             if tr is not None:
                 hi, best = j, tr
@@ -1311,6 +1330,10 @@ class _Drones:
         if self.pool is not None:
             self.pool.shutdown(cancel_futures=True)
 
+    LEAD = 2
+    """Drones (most in need first) whose least stretch is searched from their own estimate; the
+    others start at the largest found so far. Fixed, so that serial and parallel runs try the
+    same stretches for them."""
     PARALLEL_FROM = 8
     """With ``workers`` 0, a pool is used from this many multirotors on (a pool's start costs
     more than a few small problems)."""
@@ -1436,7 +1459,7 @@ class _Drones:
         if rest:
             need = dict(zip(rest, (j for j, _ in self._map([job(i) for i in rest], lambda: None))))
             order = sorted(rest, key=lambda i: (-need[i], i))
-            lead = set(order[: self._workers()])
+            lead = set(order[: self.LEAD])
 
             def make(i: int, top: int) -> _Job:
                 if i in lead:  # a stretch carried over from an earlier round was enough then

@@ -240,3 +240,40 @@ def test_generated_forests_place_a_swarm(n):
         gaps = np.linalg.norm(pts[:, None, :] - pts[None, :, :], axis=2) + np.eye(len(pts)) * 1e9
         assert gaps.min() >= sc.separation - 1e-6
         assert math.isclose(len(pts), n)
+
+
+class _Threshold:
+    """A stand-in drone problem, feasible exactly from stretch ``need`` on."""
+
+    need = 1.0
+    tried: list = []
+
+    def __init__(self, *args, **kwargs) -> None:
+        pass
+
+    def solve(self, alpha):
+        type(self).tried.append(alpha)
+        return object() if alpha >= type(self).need else None
+
+
+@pytest.mark.parametrize("need", [1.0, 1.37, 2.9, 3.999, 4.5])
+@pytest.mark.parametrize("start", [0, 3, 40, 500])
+def test_the_stretch_search_finds_the_least_grid_point_within_max_stretch(monkeypatch, need, start):
+    # oracle: the least grid point s0 1.05^(j/8) >= need by enumeration, or an error past max_stretch
+    from solver.errors import InfeasibleError
+
+    monkeypatch.setattr(T, "_DroneProblem", _Threshold)
+    monkeypatch.setattr(T, "corridor_halfspaces", lambda *a, **k: [])
+    _Threshold.need = need
+    cfg = T.TrajectoryConfig()
+    grid = [j for j in range(2000) if 1.05 ** (j / 8) <= cfg.max_stretch + 1e-9]
+    want = next((j for j in grid if 1.05 ** (j / 8) >= need), None)
+    sc, pts, times = _tight_problem()
+    job = T._Job(sc, 0, pts, times, np.full(5, 12), np.full(5, 3.0), cfg, 1.0, start=start)
+    if want is None:
+        with pytest.raises(InfeasibleError, match="max_stretch"):
+            T._run_job(job)
+        assert max(_Threshold.tried) <= cfg.max_stretch + 1e-9
+    else:
+        j, tr = T._run_job(job)
+        assert j == want and tr is not None
