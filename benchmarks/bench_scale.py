@@ -20,6 +20,7 @@ inputs are kept in
 
 from __future__ import annotations
 
+import contextlib
 import heapq
 import json
 import math
@@ -39,6 +40,7 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
 from bench_paths import _edges, _pillar_grid  # noqa: E402
+from bench_trajectory import equality_qp  # noqa: E402
 
 from solver.generate import generate  # noqa: E402
 from solver.kernels.astar import DIRECTIONS, astar  # noqa: E402
@@ -58,13 +60,11 @@ def row(part: str, figure: str, value: str) -> None:
 
 def machine() -> str:
     cpu = platform.processor() or platform.machine()
-    try:
+    with contextlib.suppress(OSError):  # no /proc (not Linux): keep what platform says
         for line in Path("/proc/cpuinfo").read_text().splitlines():
             if line.startswith("model name"):
                 cpu = line.split(":", 1)[1].strip()
                 break
-    except OSError:
-        pass
     try:
         kb = next(
             int(x.split()[1])
@@ -231,8 +231,6 @@ def part_milp(cases: dict, sizes) -> None:
 
 def part_minsnap(cases: dict) -> None:
     print("4. minimum snap per drone: closed form against cvxpy", flush=True)
-    import cvxpy as cp
-
     from solver.stages import trajectory as T
 
     sc, paths, conflicts = cases[50]
@@ -246,14 +244,7 @@ def part_minsnap(cases: dict) -> None:
         T.closed_form(knots, times, fixed=fixed)
 
     def qp():
-        lay = T._layout(knots, times, 4, 7, fixed)
-        c = cp.Variable((lay.n * lay.N, 3))
-        norms = np.abs(lay.a_eq).max(axis=1)
-        prob = cp.Problem(
-            cp.Minimize(cp.sum_squares(T._cost_factor(lay) @ c)),
-            [(lay.a_eq / norms[:, None]) @ c == lay.b_eq / norms[:, None]],
-        )
-        prob.solve(solver=cp.CLARABEL)
+        equality_qp(knots, times, fixed)
 
     def median(f, k):
         ts = []
@@ -314,7 +305,7 @@ class Log:
             if m:
                 times[m.group(1)] = float(m.group(2))
     def flush(self):
-        pass
+        return None  # nothing is buffered
 log = Log()
 t0 = time.perf_counter()
 Runner(load_scenario(sys.argv[1]), Path(sys.argv[2]), log=log).run(until="trajectory")

@@ -37,6 +37,21 @@ def _median(fn, repeats=5) -> float:
     return statistics.median(times)
 
 
+def equality_qp(points, times, fixed=None) -> None:
+    """The unconstrained minimum-snap problem in cvxpy + Clarabel (the equalities only): what
+    the closed form is measured against."""
+    import cvxpy as cp
+
+    lay = T._layout(points, times, 4, 7, fixed)
+    c = cp.Variable((lay.n * lay.N, 3))
+    norms = np.abs(lay.a_eq).max(axis=1)
+    prob = cp.Problem(
+        cp.Minimize(cp.sum_squares(T._cost_factor(lay) @ c)),
+        [(lay.a_eq / norms[:, None]) @ c == lay.b_eq / norms[:, None]],
+    )
+    prob.solve(solver=cp.CLARABEL)
+
+
 def per_drone() -> None:
     rng = np.random.default_rng(0)
     steps = rng.uniform(-40, 40, size=(20, 3))
@@ -81,17 +96,8 @@ def per_drone() -> None:
     def closed():
         T.closed_form(pts, times)
 
-    def equality_qp():
-        import cvxpy as cp
-
-        lay = T._layout(pts, times, 4, 7)
-        c = cp.Variable((lay.n * lay.N, 3))
-        norms = np.abs(lay.a_eq).max(axis=1)
-        prob = cp.Problem(
-            cp.Minimize(cp.sum_squares(T._cost_factor(lay) @ c)),
-            [(lay.a_eq / norms[:, None]) @ c == lay.b_eq / norms[:, None]],
-        )
-        prob.solve(solver=cp.CLARABEL)
+    def equalities_only():
+        equality_qp(pts, times)
 
     def compiled_resolve():
         prob = T._DroneProblem(scenario, 0, pts, times, cfg, per, rad, planes)
@@ -102,7 +108,7 @@ def per_drone() -> None:
     t_con = _median(constrained)
     t_four = _median(compiled_resolve)
     t_qp = _median(unconstrained_qp)
-    t_eq = _median(equality_qp)
+    t_eq = _median(equalities_only)
     t_cf = _median(closed, repeats=21)
     print("one drone, 20 pieces, degree 7, 12 samples per piece")
     print(f"  constrained solve (construction + Clarabel): {t_con * 1e3:8.1f} ms   (goal < 500 ms)")

@@ -370,9 +370,11 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
     )
 
 
-@dataclass(frozen=True)
+@dataclass
 class _PathJob:
-    """What every drone's search shares: the scenario, settings, grid and disks."""
+    """What every drone's search shares: the scenario, settings, grid and disks. The grid is
+    built here on first need (a tangent-planned drone whose exact path leaves the bounds falls
+    back to A*) and then kept."""
 
     scenario: Scenario
     cfg: PathsConfig
@@ -390,7 +392,9 @@ class _PathJob:
         exact = _tangent_path(scenario, drone, disks, count) if use else None
         if exact is not None:
             return exact[0], exact[0], exact[2], exact[1], time.perf_counter() - t0, exact[3]
-        grid = self.grid if self.grid is not None else build_grid(scenario)
+        if self.grid is None:
+            self.grid = build_grid(scenario)
+        grid = self.grid
         raw, cost, n_exp = _search(scenario, grid, drone, cfg)
         short = _finish(scenario, raw, cfg)
         alts = _grid_alternatives(scenario, grid, drone, cfg, short, count) if count > 1 else ()

@@ -353,6 +353,9 @@ class _Problem:
     lower_bounds: FloatArray
     """(n_tracks,) [s] least flight time of each track."""
     horizon: float
+    runs: dict = field(default_factory=dict)
+    """Strategy results already computed on this problem (the prioritized plan serves both as
+    the MILP's start and as a row of the comparison)."""
 
     def drone(self, track: int):
         return self.scenario.drones[self.keys.tracks[track][0]]
@@ -787,7 +790,6 @@ def _run_strategy(
     prob: _Problem, strategy: str, orders: NDArray[np.int8] | None = None
 ) -> tuple[dict[int, tuple[int, FloatArray]], NDArray[np.int8], SolverStats]:
     n = len(prob.scenario.drones)
-    cfg = prob.cfg
     if strategy == "none":
         chosen = {i: (0, _full_speed(prob, prob.keys.of(i)[0])) for i in range(n)}
         stats = SolverStats(
@@ -806,6 +808,15 @@ def _run_strategy(
         return chosen, np.zeros(len(prob.conflicts), dtype=np.int8), stats
     if strategy == "milp":
         return _milp_by_components(prob, orders)
+    if "prioritized" not in prob.runs:
+        prob.runs["prioritized"] = _prioritized(prob)
+    return prob.runs["prioritized"]
+
+
+def _prioritized(prob: _Problem) -> tuple[dict[int, tuple[int, FloatArray]], NDArray[np.int8], SolverStats]:
+    """The ``prioritized`` strategy: drones in priority order, each with the earlier ones fixed."""
+    n = len(prob.scenario.drones)
+    cfg = prob.cfg
     fixed: dict[int, tuple[int, FloatArray]] = {}
     first = np.zeros(len(prob.conflicts), dtype=np.int8)
     total_time, worst, variables, binaries, constraints = 0.0, "optimal", 0, 0, 0

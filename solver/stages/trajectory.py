@@ -1262,15 +1262,19 @@ def _run_job(job: _Job) -> tuple[int, DroneTrajectory | None]:
     fleet's stretch, the largest of them, does not depend on the order of the work.
     """
     cfg, scenario = job.cfg, job.scenario
-    reach = scenario.obstacle_clearance + math.sqrt(2.0) * cfg.max_deviation + 1e-6
-    planes = corridor_halfspaces(scenario, job.points, reach, cfg.clearance_margin)
+    estimate = job.at is None and job.start is None
+    if estimate:  # the closed form's speeds and accelerations do not need the corridor
+        planes = [(np.zeros((0, 3)), np.zeros(0))] * (len(job.points) - 1)
+    else:
+        reach = scenario.obstacle_clearance + math.sqrt(2.0) * cfg.max_deviation + 1e-6
+        planes = corridor_halfspaces(scenario, job.points, reach, cfg.clearance_margin)
     problem = _DroneProblem(scenario, job.i, job.points, job.times, cfg, job.per_piece, job.radius, planes)
     h = _grid_halvings(cfg.stretch_step)
 
     def stretch(j: int) -> float:
         return job.s0 * cfg.stretch_step ** (j / h) if j else job.s0
 
-    if job.at is None and job.start is None:
+    if estimate:
         need = problem.estimate()
         if need <= job.s0:
             return 0, None

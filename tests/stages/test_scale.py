@@ -249,7 +249,7 @@ class _Threshold:
     tried: list = []
 
     def __init__(self, *args, **kwargs) -> None:
-        pass
+        """Takes the real problem's arguments and needs none of them."""
 
     def solve(self, alpha):
         type(self).tried.append(alpha)
