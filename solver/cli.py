@@ -2,7 +2,10 @@
 
 Exit status: 0 success; 1 internal error (a bug: rerun with ``--debug`` for the traceback);
 2 bad input (scenario, settings, arguments, stored artifacts), nothing written; 3 a valid problem
-without a solution (the reason is printed); 130 interrupted.
+without a solution (the reason is printed); 4 the run could not finish for a reason outside the
+problem (a solver gave up, a worker died, a file could not be written); 130 interrupted (Ctrl-C,
+SIGINT); 143 terminated (SIGTERM). Interrupted or terminated, the stages already finished are
+kept, the one running leaves nothing behind, and the next run resumes after the last finished.
 """
 
 from __future__ import annotations
@@ -10,6 +13,7 @@ from __future__ import annotations
 import argparse
 import os
 import shlex
+import signal
 import sys
 import tempfile
 from pathlib import Path
@@ -17,7 +21,7 @@ from pathlib import Path
 import yaml
 
 from . import __version__
-from .errors import ConfigError, ScenarioError, SolverError
+from .errors import ConfigError, RunFailure, ScenarioError, SolverError
 from .generate import DEFAULT_OBSTACLES, KINDS, generate
 from .runner import LANG_SECTIONS, STAGE_NAMES, Runner
 from .scenario import MAX_GRID_CELLS, grid_shape, load_scenario, parse_scenario
@@ -108,8 +112,40 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that it unwinds like Ctrl-C: every ``finally`` and
+    ``with`` runs, the stage being written is dropped, the workers are stopped."""
+
+
+def _on_sigterm(signum, frame) -> None:
+    raise Terminated()
+
+
+MAX_MESSAGE = 400
+"""Longest error line printed (a value quoted from a hostile file can be long)."""
+
+
+def _one_line(text: str) -> str:
+    line = " ".join(str(text).split())
+    return line if len(line) <= MAX_MESSAGE else line[: MAX_MESSAGE - 3] + "..."
+
+
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
+    previous = None
+    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:  # not when embedded with its own
+        try:
+            previous = signal.signal(signal.SIGTERM, _on_sigterm)
+        except ValueError:  # not the main thread
+            previous = None
+    try:
+        return _main(args)
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+
+
+def _main(args: argparse.Namespace) -> int:
     try:
         if args.command == "run":
             return _run(args)
@@ -123,23 +159,45 @@ def main(argv: list[str] | None = None) -> int:
     except SolverError as exc:
         if args.debug:
             raise
-        print(f"error: {exc}", file=sys.stderr)
+        print(f"error: {_one_line(str(exc))}", file=sys.stderr)
         return exc.exit_status
-    except KeyboardInterrupt:
-        print("interrupted: finished stages are kept, the next run resumes after them", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        what = "terminated" if isinstance(exc, Terminated) else "interrupted"
+        print(f"{what}: finished stages are kept, the next run resumes after them", file=sys.stderr)
+        return 143 if isinstance(exc, Terminated) else 130
+    except OSError as exc:  # the disk, not the problem: full, read-only, gone
+        if args.debug:
+            raise
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"error: {_one_line(where + (exc.strerror or str(exc)))}", file=sys.stderr)
+        return RunFailure.exit_status
     except Exception as exc:  # a bug: one line unless --debug
         if args.debug:
             raise
         print(
-            f"internal error: {type(exc).__name__}: {exc} (rerun with --debug for details)", file=sys.stderr
+            f"internal error: {_one_line(f'{type(exc).__name__}: {exc}')} (rerun with --debug for details)",
+            file=sys.stderr,
         )
         return 1
+
+
+def _check_out(out: Path, flag: str) -> None:
+    """Refuse an output folder that cannot be one, before anything is written."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{flag} {out}: is a file, not a folder")
+    parent = out
+    while not parent.exists():
+        parent = parent.parent
+    if not parent.is_dir():
+        raise ConfigError(f"{flag} {out}: {parent} is a file, not a folder")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(f"{flag} {out}: {parent} is not writable")
 
 
 def _run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     out = args.out if args.out is not None else Path("outputs") / scenario.name
+    _check_out(out, "--out" if args.out is not None else "the output folder")
     overrides = list(args.overrides)
     command = ["python", "-m", "solver", "run", str(args.scenario)]
     if args.out is not None:
@@ -231,6 +289,9 @@ def _sweep(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     params = [sw.parse_param(item) for item in args.params]
     out = args.out if args.out is not None else Path("outputs") / scenario.name / "sweep"
+    _check_out(out, "--out" if args.out is not None else "the sweep folder")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers must be at least 1, got {args.workers}")
     specs = sw.plan_sweep(
         scenario, params, out, until=args.until, overrides=args.overrides, runs=args.runs,
         zipped=args.zip, scenario_file=args.scenario,
@@ -268,6 +329,8 @@ def _templates(args: argparse.Namespace) -> int:
 
 
 def _generate(args: argparse.Namespace) -> int:
+    if args.seed < 0:
+        raise ConfigError(f"--seed must be zero or positive, got {args.seed}")
     data = generate(args.kind, args.drones, args.obstacles, args.seed)
     parse_scenario(data)  # never write a file the loader would refuse
     text = yaml.safe_dump(data, sort_keys=False, default_flow_style=None, width=100)

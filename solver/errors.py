@@ -4,7 +4,10 @@ Every error the toolkit raises on purpose is a :class:`SolverError`. The CLI map
 one readable line and an exit status (:attr:`SolverError.exit_status`):
 
 * 2 -- the input is wrong (:class:`ScenarioError`, :class:`ConfigError`, :class:`ArtifactError`);
-* 3 -- the input is valid but has no solution (:class:`NoPathError`, :class:`InfeasibleError`).
+* 3 -- the input is valid but has no solution (:class:`NoPathError`, :class:`InfeasibleError`);
+* 4 -- the run could not finish for a reason outside the problem: a solver failed or ran out of
+  time without an answer, a worker process died, a file could not be written
+  (:class:`RunFailure`); the problem may well have a solution.
 """
 
 from __future__ import annotations
@@ -59,6 +62,18 @@ class InfeasibleError(SolverError, RuntimeError):
 
     def __reduce__(self):  # keep the status across processes
         return (type(self), (str(self), self.status))
+
+
+class RunFailure(SolverError, RuntimeError):
+    """The run could not finish for a reason outside the problem, and says what to change.
+
+    A solver that stops without an answer (a time limit reached before any solution, a
+    numerical failure), a worker process killed by the system (for lack of memory), an output
+    folder that cannot be written. Nothing is decided about the problem itself, so this is not
+    status 3.
+    """
+
+    exit_status = 4
 
 
 class ReportError(SolverError, RuntimeError):

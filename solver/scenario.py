@@ -29,6 +29,15 @@ from .errors import ScenarioError
 from .geometry import Box, Cylinder, Obstacle, Sphere
 
 NAME_PATTERN = re.compile(r"^[A-Za-z0-9_-]{1,64}$")
+MAX_FILE_BYTES = 2_000_000
+"""Largest scenario file read (a generated 200-drone forest is 18 kB)."""
+MAX_VALUES = 1_000_000
+"""Most values (mappings, lists and scalars) a document may hold once its YAML aliases are
+expanded: a few aliases of aliases ("billion laughs") would otherwise expand beyond memory."""
+MAX_DRONES = 1000
+MAX_OBSTACLES = 10_000
+MAX_TEXT = 10_000
+"""Longest ``description`` [characters]."""
 MAX_GRID_CELLS = 50_000_000
 """Largest A* grid accepted. The grid keeps 5 bytes per cell (occupancy, edge mask) and a search
 24 more (cost, parent, heap position) plus 24 per queued cell, so this is at most about 2.6 GB."""
@@ -298,6 +307,14 @@ def load_scenario(path: str | Path) -> Scenario:
     """
     path = Path(path)
     try:
+        size = path.stat().st_size if path.is_file() else 0
+    except OSError:
+        size = 0
+    if size > MAX_FILE_BYTES:
+        raise ScenarioError(
+            f"{path}: {size:,} bytes is too large for a scenario file (at most {MAX_FILE_BYTES:,})"
+        )
+    try:
         text = path.read_text(encoding="utf-8")
     except FileNotFoundError:
         raise ScenarioError(f"{path}: no such file") from None
@@ -325,10 +342,37 @@ def parse_scenario_text(text: str, source: str = "<scenario>") -> Scenario:
         raise ScenarioError(f"{source}: YAML nesting too deep") from None
     if data is None:
         raise ScenarioError(f"{source}: the file is empty")
+    if _expanded_size(data, MAX_VALUES) > MAX_VALUES:
+        raise ScenarioError(
+            f"{source}: its YAML aliases expand to more than {MAX_VALUES:,} values (aliases of "
+            "aliases); write the values out"
+        )
     try:
         return parse_scenario(data)
     except ScenarioError as exc:
         raise ScenarioError(f"{source}: {exc}") from None
+
+
+def _expanded_size(data: Any, limit: int) -> int:
+    """Number of values in ``data`` with every alias expanded (shared objects counted once per
+    reference), or any number above ``limit`` once that is exceeded.
+
+    ``size(node) = 1 + sum(size(child))``, memoised by object identity, so the cost is that of
+    the distinct objects, not of the expansion."""
+    sizes: dict[int, int] = {}
+    stack: list[tuple[Any, bool]] = [(data, False)]
+    while stack:
+        node, ready = stack.pop()
+        if not isinstance(node, (dict, list)) or id(node) in sizes:
+            continue
+        children = [c for c in (node.values() if isinstance(node, dict) else node) if isinstance(c, (dict, list))]
+        if not ready:
+            stack.append((node, True))
+            stack.extend((c, False) for c in children if id(c) not in sizes)
+            continue
+        total = 1 + len(node) - len(children) + sum(sizes.get(id(c), 1) for c in children)
+        sizes[id(node)] = min(total, limit + 1)
+    return sizes.get(id(data), 1)
 
 
 class _UniqueKeyLoader(yaml.SafeLoader):
@@ -381,6 +425,8 @@ def parse_scenario(data: Any) -> Scenario:
         description = ""
     if not isinstance(description, str):
         raise ScenarioError(f"description must be text, got {_type_name(description)}")
+    if len(description) > MAX_TEXT:
+        raise ScenarioError(f"description has {len(description):,} characters; at most {MAX_TEXT:,}")
 
     world = _mapping(data["world"], "world")
     _check_keys(world, WORLD_KEYS, ("bounds", "resolution"), "world")
@@ -416,6 +462,8 @@ def parse_scenario(data: Any) -> Scenario:
     obstacles_raw = data.get("obstacles") or []
     if not isinstance(obstacles_raw, list):
         raise ScenarioError(f"obstacles must be a list, got {_type_name(obstacles_raw)}")
+    if len(obstacles_raw) > MAX_OBSTACLES:
+        raise ScenarioError(f"obstacles: {len(obstacles_raw):,} obstacles; at most {MAX_OBSTACLES:,}")
     obstacles = tuple(_obstacle(item, k, dimension) for k, item in enumerate(obstacles_raw))
 
     drones_raw = data["drones"]
@@ -424,6 +472,11 @@ def parse_scenario(data: Any) -> Scenario:
             f"drones must be a non-empty list, got {_type_name(drones_raw)}"
             if not isinstance(drones_raw, list)
             else "drones is empty: a scenario needs at least one drone"
+        )
+    if len(drones_raw) > MAX_DRONES:
+        raise ScenarioError(
+            f"drones: {len(drones_raw):,} drones; at most {MAX_DRONES:,} (the pairwise conflict "
+            "search and the schedule grow with the square of the fleet)"
         )
     drones: list[Drone] = []
     seen_ids: dict[str, int] = {}
@@ -677,8 +730,14 @@ def _type_name(value: Any) -> str:
     if isinstance(value, dict):
         return "a mapping"
     if isinstance(value, (int, float)):
-        return f"the number {value}"
+        return f"the number {_short(value)}"
     return type(value).__name__
+
+
+def _short(value: Any, width: int = 40) -> str:
+    """``value`` as text, cut to ``width`` characters (a hostile file's values can be huge)."""
+    text = repr(value) if isinstance(value, str) else str(value)
+    return text if len(text) <= width else text[: width - 3] + "..."
 
 
 def _check_keys(mapping: dict, allowed, required, where: str) -> None:
@@ -704,6 +763,8 @@ def _mapping(value: Any, where: str) -> dict:
 def _number(value: Any, where: str, positive: bool = False, nonneg: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ScenarioError(f"{where} must be a number, got {_type_name(value)}")
+    if isinstance(value, int) and abs(value) > 10**9:  # float() of a 400-digit integer overflows
+        raise ScenarioError(f"{where} = {_short(value)} is out of range (|value| <= 1e9)")
     x = float(value)
     if not math.isfinite(x):
         raise ScenarioError(f"{where} must be a finite number, got {value}")

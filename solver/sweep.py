@@ -433,9 +433,10 @@ def execute(
 
 
 def _run_local(specs, todo, workers, done) -> None:
-    import multiprocessing as mp
     import os
-    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures import as_completed
+
+    from .pool import process_pool
 
     n = min(workers or os.cpu_count() or 1, len(todo))
     if n == 1:
@@ -443,7 +444,7 @@ def _run_local(specs, todo, workers, done) -> None:
             done(k, run_variant(specs[k]))
         return
     # spawn: a fresh interpreter per worker (solvers and numba do not like being forked)
-    with ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
+    with process_pool(n, "--workers", "spawn") as pool:
         futures = {pool.submit(run_variant, specs[k]): k for k in todo}
         for fut in as_completed(futures):
             done(futures[fut], _result(fut, specs[futures[fut]]))

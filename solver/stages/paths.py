@@ -23,7 +23,6 @@ import math
 import multiprocessing as mp
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from typing import Literal
 
@@ -33,6 +32,7 @@ from numpy.typing import NDArray
 from ..errors import ConfigError, NoPathError
 from ..geometry import Cylinder, Obstacle, Sphere, segment_clearance
 from ..kernels.astar import DIRECTIONS, OPPOSITE, astar
+from ..pool import process_pool
 from ..scenario import Drone, Scenario, format_point, grid_shape
 
 FloatArray = NDArray[np.float64]
@@ -344,7 +344,7 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
         global _JOB
         _JOB = job
         try:
-            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("fork")) as pool:
+            with process_pool(workers, "paths.workers", "fork") as pool:
                 results = []
                 for k, res in enumerate(pool.map(_plan_shared, range(n))):
                     results.append(res)

@@ -54,7 +54,7 @@ import numpy as np
 import pulp
 from numpy.typing import NDArray
 
-from ..errors import ConfigError, InfeasibleError
+from ..errors import ConfigError, InfeasibleError, RunFailure
 from ..scenario import OBJECTIVES, Scenario, objective_weights, parse_objective
 from ..verify import Motion, Verification, min_time_from_rest, rest_to_rest_time, verify
 from .conflicts import ConflictSet
@@ -607,10 +607,10 @@ def _solve_milp(
             or math.isfinite(scenario.drones[i].latest_departure)
         ]
         if status == "no_solution":
-            raise InfeasibleError(
-                f"no timetable found within schedule.time_limit {limit:g} s "
-                f"({cfg.solver}); raise the limit or use schedule.strategy=prioritized",
-                status=status,
+            raise RunFailure(
+                f"{cfg.solver} stopped ({_solver_said(model, cfg.solver)}) without a timetable and "
+                f"without proving that none exists (schedule.time_limit {limit:g} s): raise the "
+                "limit or use schedule.strategy=prioritized"
             )
         what = "conflict boxes" + (" and line-of-sight couplings" if scenario.couplings else "")
         raise InfeasibleError(
@@ -638,9 +638,8 @@ def _solve_milp(
     model.solve(make_solver())
     elapsed += time.perf_counter() - t0
     if _status(model, cfg.solver)[0] not in ("optimal", "feasible", "time_limit"):
-        raise InfeasibleError(
-            f"the tie-breaking pass of the {cfg.solver} solve failed (status {pulp.LpStatus[model.status]})",
-            status="solver_error",
+        raise RunFailure(
+            f"the tie-breaking pass of the {cfg.solver} solve failed (status {pulp.LpStatus[model.status]})"
         )
     chosen: dict[int, tuple[int, FloatArray]] = {}
     for i in free:
@@ -747,6 +746,14 @@ def _status(model: pulp.LpProblem, solver: str) -> tuple[str, float]:
     if status == "Infeasible":
         return "infeasible", math.nan
     return "no_solution", math.nan
+
+
+def _solver_said(model: pulp.LpProblem, solver: str) -> str:
+    """The solver's own word for how a solve ended, for messages."""
+    if solver == "highs":
+        h = model.solverModel
+        return str(h.modelStatusToString(h.getModelStatus()))
+    return pulp.LpStatus[model.status]
 
 
 def _objective_value(prob: _Problem, chosen: dict[int, tuple[int, FloatArray]], who: list[int]) -> float:

@@ -478,10 +478,11 @@ def _map(jobs: list, workers: int, tick) -> list:
             tick(k + 1, len(jobs))
         return out
     import concurrent.futures as cf
-    import multiprocessing as mp
+
+    from ..pool import process_pool
 
     out: list = [None] * len(jobs)
-    with cf.ProcessPoolExecutor(max_workers=n, mp_context=mp.get_context("spawn")) as pool:
+    with process_pool(n, "study.workers", "spawn") as pool:
         futures = {pool.submit(_worker, job): k for k, job in enumerate(jobs)}
         for count, fut in enumerate(cf.as_completed(futures), start=1):
             out[futures[fut]] = fut.result()

@@ -46,8 +46,10 @@ every other passing order kept; a line-of-sight violation raises the time buffer
 from __future__ import annotations
 
 import math
+import multiprocessing as mp
 import time
 import warnings
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, replace
 from typing import Literal
 
@@ -55,9 +57,10 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import sparse
 
-from ..errors import ConfigError, InfeasibleError
+from ..errors import ConfigError, InfeasibleError, RunFailure
 from ..geometry import convex_argmin_on_segments
 from ..kernels.minsnap import endpoint_closed_form
+from ..pool import start_pool, stop_pool, worker_died
 from ..scenario import Scenario
 from ..verify import Motion, Verification, verify
 from .conflicts import ConflictSet, widen_pairs
@@ -823,8 +826,14 @@ class _QP:
         """Every sampled row, in the polynomial coefficients with the equalities as constraints
         (the formulation before the free variables, slower but the one Clarabel solves most
         reliably with every row); the solution is projected onto the equalities. None when
-        Clarabel finds it infeasible or stops without a certificate (at the edge of feasibility,
-        where a little more time is what helps)."""
+        Clarabel finds it infeasible or reaches its iteration limit (at the edge of feasibility,
+        where a little more time is what helps).
+
+        Raises
+        ------
+        RunFailure
+            When Clarabel fails (an exception, or a status that is neither a solution, nor
+            infeasibility, nor the iteration limit)."""
         cp, lay, smp = self.cp, self.lay, self.smp
         self.fallbacks += 1
         for f in FAMILIES:
@@ -857,15 +866,16 @@ class _QP:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
                 problem.solve(solver=cp.CLARABEL)
-        except cp.error.SolverError:
-            return None
+        except cp.error.SolverError as exc:
+            raise RunFailure(f"drone {drone_id}: Clarabel failed on the trajectory QP ({exc})") from None
+        # an iteration limit at the edge of feasibility counts as infeasible at this stretch:
+        # the search moves on to a longer one (README, "trajectory")
         if problem.status in ("infeasible", "infeasible_inaccurate", "user_limit"):
             return None
         if problem.status not in ("optimal", "optimal_inaccurate") or C.value is None:
-            raise InfeasibleError(
+            raise RunFailure(
                 f"drone {drone_id}: Clarabel ended the trajectory QP with status {problem.status} "
-                f"(after {why} on its working set)",
-                problem.status,
+                f"(after {why} on its working set), neither a solution nor a proof that none exists"
             )
         c = np.asarray(C.value)
         return c - np.linalg.lstsq(a_eq, a_eq @ c - b_eq, rcond=None)[0]
@@ -1330,9 +1340,12 @@ class _Drones:
     def __enter__(self) -> _Drones:
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, exc_type, exc, tb) -> None:
         if self.pool is not None:
-            self.pool.shutdown(cancel_futures=True)
+            stop_pool(self.pool, failed=exc_type is not None)
+            self.pool = None
+        if exc_type is not None and issubclass(exc_type, BrokenProcessPool):
+            raise worker_died("trajectory.workers") from None
 
     LEAD = 2
     """Drones (most in need first) whose least stretch is searched from their own estimate; the
@@ -1406,11 +1419,9 @@ class _Drones:
 
     def _start_pool(self, workers: int) -> None:
         if self.pool is None:
-            from concurrent.futures import ProcessPoolExecutor
-
             import cvxpy  # noqa: F401  (imported once here, inherited by the forked workers)
 
-            self.pool = ProcessPoolExecutor(max_workers=workers)
+            self.pool = start_pool(workers, "fork" if "fork" in mp.get_all_start_methods() else None)
 
     def solve_all(self, sched, per_piece, radius, stretch: float):
         """Trajectories of every drone at the least common stretch ``>= stretch`` (on the grid
@@ -1481,10 +1492,9 @@ class _Drones:
         bad = [scenario.drones[i].id for i in todo if trajs[i] is None]
         if bad:
             # A larger stretch only loosens the limits, so this is Clarabel failing numerically.
-            raise InfeasibleError(
+            raise RunFailure(
                 f"drone {bad[0]}: Clarabel failed numerically on the trajectory QP at stretch "
-                f"{alpha(top):.3f}; try another trajectory.max_piece_time or samples_per_piece",
-                "solver_error",
+                f"{alpha(top):.3f}; try another trajectory.max_piece_time or samples_per_piece"
             )
         return trajs, alpha(top)
 

@@ -28,7 +28,6 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -36,6 +35,7 @@ import pandas as pd
 from numpy.typing import NDArray
 from scipy.stats import chi2
 
+from ...pool import process_pool
 from ...scenario import Scenario
 from ...verify import TOLERANCE
 from ..trajectory import DroneTrajectory, TrajectorySet
@@ -105,7 +105,7 @@ def fly_plan(
             if progress:
                 progress(k + 1, len(jobs))
     else:
-        with ProcessPoolExecutor(max_workers=workers) as pool:
+        with process_pool(workers, "fidelity.workers") as pool:
             for k, res in enumerate(pool.map(simulate_run, jobs)):
                 results.append(res)
                 if progress:
