@@ -1,0 +1,126 @@
+"""Interrupted runs: Ctrl-C (SIGINT to the whole process group, as a terminal sends it) and
+SIGTERM (to the main process, as ``kill`` sends it) while a stage runs.
+
+Each case starts ``python -m solver run --until fidelity`` on a copy of an output folder that
+holds the stages before the one to interrupt, so the run skips to that stage at once; the signal is sent as
+the stage before it reports. Then: exit status 130 or 143, one line, no traceback; no temporary
+folder or half-written file; every stage folder left intact (its files match its manifest); no
+worker process left running; and the next run resumes after the last finished stage.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from solver import artifacts as art
+from solver.runner import STAGE_NAMES
+from tests.conftest import DATA, REPO
+
+SETTINGS = [
+    "--set", "fidelity.runs=4", "--set", "fidelity.workers=2", "--set", "animations.max_frames=20",
+]
+DONE = re.compile(r"^(\w+)\s+(?:\d+\.\d+ s|up to date)\s")
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory) -> Path:
+    out = tmp_path_factory.mktemp("finished") / "sanity"
+    subprocess.run(
+        [sys.executable, "-m", "solver", "run", str(DATA / "sanity.yaml"), "--out", str(out), "--quiet", *SETTINGS,
+         "--until", "trajectory"],
+        cwd=REPO, check=True, timeout=600,
+    )
+    return out
+
+
+def _intact(folder: Path) -> bool:
+    manifest = json.loads((folder / "manifest.json").read_text())
+    return all(art.sha256_file(folder / name) == digest for name, digest in manifest["outputs"].items())
+
+
+def _survivors(marker: str) -> list[int]:
+    """Processes still running whose command line names ``marker`` (our out folder)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                cmd = (entry / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+            except OSError:
+                continue
+            if marker in cmd:
+                found.append(int(entry.name))
+    return found
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to look for stray workers")
+@pytest.mark.parametrize(
+    "first,sig,group",
+    [
+        ("trajectory", signal.SIGTERM, False),  # lands in trajectory or fidelity
+        ("trajectory", signal.SIGINT, True),
+        ("fidelity", signal.SIGINT, True),  # a pool of two workers: the terminal's Ctrl-C reaches them too
+        ("fidelity", signal.SIGTERM, False),  # only the main process is told: it must stop its workers
+    ],
+)
+def test_interrupted_run_keeps_finished_stages_and_resumes(finished, tmp_path, first, sig, group):
+    out = tmp_path / "out"
+    shutil.copytree(finished, out)
+    for name in STAGE_NAMES[STAGE_NAMES.index(first):]:
+        shutil.rmtree(out / name, ignore_errors=True)
+    kept = {name: (out / name / "manifest.json").read_bytes() for name in STAGE_NAMES[: STAGE_NAMES.index(first)]}
+    trigger = STAGE_NAMES[STAGE_NAMES.index(first) - 1]
+    cmd = [sys.executable, "-m", "solver", "run", str(DATA / "sanity.yaml"), "--out", str(out), *SETTINGS]
+    proc = subprocess.Popen(cmd + ["--until", "fidelity"], cwd=REPO, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    lines = []
+    try:
+        for line in proc.stderr:
+            lines.append(line)
+            m = DONE.match(line)
+            if m and m.group(1) == trigger:
+                time.sleep(0.3)  # into the stage's work
+                if group:
+                    os.killpg(proc.pid, sig)
+                else:
+                    proc.send_signal(sig)
+                break
+        _, rest = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    lines += rest.splitlines(keepends=True)
+    err = "".join(lines)
+    assert proc.returncode == (130 if sig == signal.SIGINT else 143), err
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1].startswith("interrupted" if sig == signal.SIGINT else "terminated")
+
+    deadline = time.time() + 10
+    while _survivors(str(out)) and time.time() < deadline:
+        time.sleep(0.2)
+    assert not _survivors(str(out)), "worker processes outlived the run"
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".")], "temporary folders left behind"
+    finished_now = [m.group(1) for m in map(DONE.match, lines) if m]
+    for name in STAGE_NAMES:
+        if (out / name).exists():
+            assert _intact(out / name), name
+    for name, manifest in kept.items():
+        assert (out / name / "manifest.json").read_bytes() == manifest
+    interrupted = next(n for n in STAGE_NAMES if n not in finished_now)
+    assert not (out / interrupted).exists()
+
+    again = subprocess.run(cmd + ["--until", interrupted], cwd=REPO, capture_output=True, text=True, timeout=600)
+    assert again.returncode == 0, again.stderr
+    status = {m.group(1): m.group(0) for m in map(DONE.match, again.stderr.splitlines()) if m}
+    for name in STAGE_NAMES[: STAGE_NAMES.index(interrupted)]:
+        assert "up to date" in status[name], again.stderr
+    assert "up to date" not in status[interrupted]
+    assert _intact(out / interrupted)
