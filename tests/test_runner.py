@@ -180,3 +180,51 @@ def test_editing_the_study_blocks_replans_nothing(sanity, tmp_path):
     report = Runner(changed, tmp_path, overrides=["fidelity.runs=1"], log=None).run(until="tables")
     assert report.ran == ["sensitivity", "tables"]
     assert list(report.results["sensitivity"].table["value"]) == ["8", "10"]
+
+
+TAMPERED = [  # every stage up to the tables, and every kind of damage
+    ("scenario", "edited"), ("paths", "truncated"), ("conflicts", "deleted"), ("schedule", "manifest"),
+    ("trajectory", "edited"), ("fidelity", "deleted"), ("sensitivity", "truncated"), ("tables", "manifest"),
+]
+FAST = ["fidelity.runs=2", "fidelity.workers=1"]
+
+
+@pytest.fixture(scope="module")
+def tables_run(tmp_path_factory):
+    """A sanity run up to the tables, made once; each test tampers with a copy."""
+    out = tmp_path_factory.mktemp("tamper") / "run"
+    Runner(load_scenario(DATA / "sanity.yaml"), out, overrides=FAST, log=None).run(until="tables")
+    return out
+
+
+def _tamper(folder: Path, how: str) -> str:
+    manifest = json.loads((folder / "manifest.json").read_text())
+    volatile = {"config.json", "timing.csv", "timing.npz", "metrics.json", "solver.json", "strategies.csv"}
+    name = next(n for n in sorted(manifest["outputs"]) if n not in volatile and not n.startswith("solver."))
+    path = folder / name
+    if how == "edited":
+        data = path.read_bytes()
+        mid = len(data) // 2
+        path.write_bytes(data[:mid] + (b"1" if data[mid] != ord("1") else b"2") + data[mid + 1 :])
+    elif how == "truncated":
+        path.write_bytes(path.read_bytes()[:7])
+    elif how == "deleted":
+        path.unlink()
+    else:  # the manifest itself, half written
+        (folder / "manifest.json").write_text('{"stage": "' + folder.name)
+    return name
+
+
+@pytest.mark.parametrize("stage,how", TAMPERED)
+def test_tampered_artifacts_are_recomputed_not_trusted(tables_run, tmp_path, stage, how):
+    import shutil
+
+    out = tmp_path / "run"
+    shutil.copytree(tables_run, out)
+    name = _tamper(out / stage, how)
+    original = (tables_run / stage / name).read_bytes()
+    report = Runner(load_scenario(DATA / "sanity.yaml"), out, overrides=FAST, log=None).run(until="tables")
+    assert stage in report.ran
+    assert (out / stage / name).read_bytes() == original  # recomputed, the same bytes
+    # the same result: nothing downstream runs again
+    assert report.ran == [stage]
