@@ -336,8 +336,13 @@ def parse_scenario_text(text: str, source: str = "<scenario>") -> Scenario:
         where = f"line {mark.line + 1}, column {mark.column + 1}: " if mark else ""
         problem = exc.problem or exc.context or "invalid YAML"
         raise ScenarioError(f"{source}: YAML syntax error at {where}{problem}") from None
+    except yaml.reader.ReaderError as exc:
+        char = exc.character if isinstance(exc.character, int) else ord(exc.character)
+        raise ScenarioError(
+            f"{source}: character #x{char:04x} at position {exc.position} is not allowed in YAML text"
+        ) from None
     except yaml.YAMLError as exc:
-        raise ScenarioError(f"{source}: YAML error: {exc}") from None
+        raise ScenarioError(f"{source}: YAML error: {' '.join(str(exc).split())}") from None
     except RecursionError:
         raise ScenarioError(f"{source}: YAML nesting too deep") from None
     if data is None:
@@ -365,7 +370,8 @@ def _expanded_size(data: Any, limit: int) -> int:
         node, ready = stack.pop()
         if not isinstance(node, (dict, list)) or id(node) in sizes:
             continue
-        children = [c for c in (node.values() if isinstance(node, dict) else node) if isinstance(c, (dict, list))]
+        items = node.values() if isinstance(node, dict) else node
+        children = [c for c in items if isinstance(c, (dict, list))]
         if not ready:
             stack.append((node, True))
             stack.extend((c, False) for c in children if id(c) not in sizes)

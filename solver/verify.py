@@ -9,6 +9,8 @@ densely sampled smooth trajectories are that to within their sampling). The chec
   linear, so ``min |r(t)|`` is in closed form at ``t* = clip(tau_k - r_k . w / |w|^2)``. Only
   while both drones are airborne, from departure to arrival; a drone that lands at the instant
   another takes off does not meet it.
+* **World bounds**, exact for piecewise-linear motion (the world is a convex box): every point
+  within ``world.bounds``; the value of a row is how far outside [m].
 * **Clearance**, exact per straight piece (segment-to-obstacle distance,
   :func:`solver.geometry.segment_clearance`).
 * **Speed** ``|v| <= v_max`` (and ``>= v_min`` when set) per piece, or at the samples when
@@ -92,7 +94,7 @@ class Verification:
     """Largest ``|a| / a_max``; NaN for piecewise-linear motion (checked by reachability)."""
     violations: tuple[tuple, ...]
     """Rows ``(kind, drone, other, t, x, y, z, value, limit)``; kind is ``separation``,
-    ``clearance``, ``speed``, ``min_speed``, ``acceleration``, ``line_of_sight`` (value: how far
+    ``clearance``, ``bounds``, ``speed``, ``min_speed``, ``acceleration``, ``line_of_sight`` (value: how far
     outside the obstacle the joining segment passes [m]), ``constant_speed`` (value: ``|v|``) or
     ``curvature`` (value: ``|v x a| / |v|^3`` [1/m])."""
     min_sight_depth: float = math.inf
@@ -188,6 +190,11 @@ def verify(
     max_kappa_ratio = math.nan
     for m in motions:
         d = drones[m.drone]
+        # World bounds: a box is convex, so straight pieces between points inside stay inside.
+        out = np.maximum(scenario.bounds_min - m.p, m.p - scenario.bounds_max).max(axis=1)
+        k = int(np.argmax(out))
+        if out[k] > TOLERANCE:
+            rows.append(("bounds", m.drone, "", float(m.t[k]), *m.p[k], float(out[k]), 0.0))
         p0, p1 = m.p[:-1], m.p[1:]
         moving = np.linalg.norm(p1 - p0, axis=1) > 0.0
         if scenario.obstacles and moving.any():

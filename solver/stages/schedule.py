@@ -955,8 +955,10 @@ def plan_schedule(
     Raises
     ------
     InfeasibleError
-        When no timetable meets the deadlines (names the drones and their deadlines), or when
-        the solver finds none within its time limit.
+        When no timetable meets the deadlines (names the drones and their deadlines).
+    RunFailure
+        When the solver stops without a timetable and without proving that none exists (its
+        time limit), or its tie-breaking pass fails.
     """
     prob = _problem(scenario, paths, conflicts, cfg)
     chosen, first, stats = _run_strategy(prob, cfg.strategy, orders)

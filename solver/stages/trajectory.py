@@ -1018,6 +1018,8 @@ def plan_trajectories(
     InfeasibleError
         When the limits cannot be met even stretched by ``max_stretch``, or verification still
         fails after ``repair_rounds`` rounds; the message carries the remaining violations.
+    RunFailure
+        When Clarabel fails (neither a solution nor a certificate), or a worker process dies.
     """
     with _Drones(scenario, cfg, progress) as drones:
         return _plan(scenario, paths, conflicts, schedule, cfg, drones)
@@ -1506,4 +1508,41 @@ def _verify_all(
     for tr in trajs:
         t, p, v, a = _sample(tr, dt)
         motions.append(Motion(tr.drone, t, p, v, a))
-    return verify(scenario, motions, piecewise_linear=False, near=near)
+    check = verify(scenario, motions, piecewise_linear=False, near=near)
+    # the samples' bounds rows are replaced by the exact check of the polynomials
+    rows = [r for r in check.violations if r[0] != "bounds"]
+    rows += [r for tr in trajs if (r := bounds_excursion(scenario, tr)) is not None]
+    return replace(check, violations=tuple(rows))
+
+
+def bounds_excursion(scenario: Scenario, tr: DroneTrajectory, tol: float = 1e-6) -> tuple | None:
+    """The violation row of the point of ``tr`` farthest outside ``world.bounds``, exact in
+    continuous time, or None when it stays inside (to ``tol`` [m]).
+
+    On each piece a coordinate is ``x(tau) = sum_j c_j tau^j``, ``tau`` in ``[0, 1]``; its
+    extremes are at ``tau = 0, 1`` and at the real roots of ``x'(tau) = sum_j j c_j tau^(j-1)``
+    inside, so the check evaluates exactly those points.
+    """
+    lo, hi = scenario.bounds_min, scenario.bounds_max
+    worst, where = tol, None
+    degree = tr.coeffs.shape[1] - 1
+    j = np.arange(1, degree + 1)
+    for k in range(tr.coeffs.shape[0]):
+        for axis in range(3):
+            c = tr.coeffs[k, :, axis]
+            taus = [0.0, 1.0]
+            d = j * c[1:]
+            if np.any(d != 0):
+                roots = np.roots(d[::-1])
+                real = roots[np.abs(roots.imag) <= 1e-9].real
+                taus += [float(x) for x in real if 0.0 < x < 1.0]
+            x = np.polyval(c[::-1], np.array(taus))
+            excess = np.maximum(lo[axis] - x, x - hi[axis])
+            m = int(np.argmax(excess))
+            if excess[m] > worst:
+                t = tr.breaks[k] + taus[m] * (tr.breaks[k + 1] - tr.breaks[k])
+                worst, where = float(excess[m]), float(t)
+    if where is None:
+        return None
+    p = tr.evaluate(np.array([where]), 0)[0]
+    return ("bounds", tr.drone, "", where, *p, worst, 0.0)
