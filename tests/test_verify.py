@@ -106,3 +106,47 @@ def test_time_formulas():
     assert rest_to_rest_time(10.0, 10.0, 2.0) == pytest.approx(2 * math.sqrt(5.0))
     assert min_time_from_rest(np.array([4.0]), 10.0, 2.0)[0] == pytest.approx(2.0)
     assert min_time_from_rest(np.array([100.0]), 10.0, 2.0)[0] == pytest.approx(100 / 10 + 10 / 4)
+
+
+def _box_world():
+    return parse_scenario(
+        {
+            "name": "bounds",
+            "world": {"bounds": {"min": [0, 0, 0], "max": [100, 100, 40]}, "resolution": 5.0},
+            "safety": {"obstacle_clearance": 0.0, "separation": 1.0},
+            "drone_defaults": {"v_max": 50.0, "a_max": 50.0},
+            "drones": [{"id": "A", "start": [2, 50, 20], "goal": [98, 50, 20]}],
+        }
+    )
+
+
+def test_a_point_outside_the_world_is_a_bounds_violation():
+    s = _box_world()
+    t = np.array([0.0, 1.0, 2.0, 3.0])
+    p = np.array([[2, 50, 20], [-0.5, 50, 20], [50, 50, 41.25], [98, 50, 20]], dtype=float)
+    ver = verify(s, [Motion("A", t, p)])
+    rows = [r for r in ver.violations if r[0] == "bounds"]
+    assert len(rows) == 1 and rows[0][7] == pytest.approx(1.25)  # the worst: 1.25 m above the top
+    inside = p.copy()
+    inside[1, 0], inside[2, 2] = 0.0, 40.0  # on the boundary is inside
+    assert not [r for r in verify(s, [Motion("A", t, inside)]).violations if r[0] == "bounds"]
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-3, 3), min_size=8 * 3 * 2, max_size=8 * 3 * 2), st.floats(0.5, 5))
+def test_polynomial_bounds_excursion_against_dense_sampling(raw, duration):
+    from solver.stages.trajectory import DroneTrajectory, bounds_excursion
+
+    s = _box_world()
+    c = np.array(raw).reshape(2, 8, 3)
+    c[:, 0, :] += [1.0, 50.0, 20.0]  # each piece starts near the west edge, x = 1 m
+    tr = DroneTrajectory("A", np.array([0.0, duration, 2 * duration]), c, 0.0, "qp", 0.0)
+    t = np.linspace(0.0, 2 * duration, 200_001)
+    p = tr.evaluate(t, 0)
+    dense = float(np.maximum(s.bounds_min - p, p - s.bounds_max).max())
+    row = bounds_excursion(s, tr)
+    if dense > 1e-3:
+        assert row is not None and row[7] >= dense - 1e-9  # exact: never below what sampling sees
+        assert row[7] <= dense + 1e-3  # and the samples 1e-5 of the time apart get close to it
+    elif dense < -1e-3:
+        assert row is None

@@ -1521,18 +1521,26 @@ def bounds_excursion(scenario: Scenario, tr: DroneTrajectory, tol: float = 1e-6)
 
     On each piece a coordinate is ``x(tau) = sum_j c_j tau^j``, ``tau`` in ``[0, 1]``; its
     extremes are at ``tau = 0, 1`` and at the real roots of ``x'(tau) = sum_j j c_j tau^(j-1)``
-    inside, so the check evaluates exactly those points.
+    inside, so the check evaluates exactly those points. Top coefficients below ``1e-13`` of the
+    largest are dropped first (they move ``x'`` by less than that on ``[0, 1]`` but would put
+    the companion matrix's roots at infinity), and 17 evenly spaced points are evaluated too, in
+    case a root is lost to round-off.
     """
     lo, hi = scenario.bounds_min, scenario.bounds_max
     worst, where = tol, None
     degree = tr.coeffs.shape[1] - 1
     j = np.arange(1, degree + 1)
+    grid = [float(x) for x in np.linspace(0.0, 1.0, 17)]
     for k in range(tr.coeffs.shape[0]):
         for axis in range(3):
             c = tr.coeffs[k, :, axis]
-            taus = [0.0, 1.0]
+            taus = list(grid)
             d = j * c[1:]
-            if np.any(d != 0):
+            top = np.abs(d).max(initial=0.0)
+            if top > 0:
+                keep = np.nonzero(np.abs(d) > 1e-13 * top)[0]
+                d = d[: keep[-1] + 1]
+            if len(d) > 1:
                 roots = np.roots(d[::-1])
                 real = roots[np.abs(roots.imag) <= 1e-9].real
                 taus += [float(x) for x in real if 0.0 < x < 1.0]
