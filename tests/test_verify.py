@@ -150,3 +150,25 @@ def test_polynomial_bounds_excursion_against_dense_sampling(raw, duration):
         assert row[7] <= dense + 1e-3  # and the samples 1e-5 of the time apart get close to it
     elif dense < -1e-3:
         assert row is None
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-3, 3), min_size=8 * 3 * 2, max_size=8 * 3 * 2), st.floats(0.5, 5))
+def test_polynomial_speed_and_acceleration_maxima_against_dense_sampling(raw, duration):
+    from solver.stages.trajectory import DroneTrajectory, limit_excursions
+
+    tr = DroneTrajectory("A", np.array([0.0, duration, 2 * duration]), np.array(raw).reshape(2, 8, 3), 0.0, "qp", 0.0)
+    # each closed piece sampled on its own (random pieces do not join: a joint has two values)
+    tau = np.linspace(0.0, 1.0, 100_001)[:, None]
+    j = np.arange(8)[None, :]
+    vs, accs = [], []
+    for c in tr.coeffs:
+        vs.append(np.linalg.norm((j[:, 1:] * tau ** (j[:, 1:] - 1)) @ c[1:] / duration, axis=1).max())
+        d2 = (j[:, 2:] * (j[:, 2:] - 1) * tau ** (j[:, 2:] - 2)) @ c[2:] / duration**2
+        accs.append(np.linalg.norm(d2, axis=1).max())
+    v, a = max(vs), max(accs)
+    rows, v_ratio, a_ratio = limit_excursions(tr, 1.0, 1.0)
+    assert v - 1e-9 <= v_ratio <= v * (1 + 1e-6) + 1e-9  # exact: at least what sampling sees, and close
+    assert a - 1e-9 <= a_ratio <= a * (1 + 1e-6) + 1e-9
+    kinds = {r[0] for r in rows}
+    assert ("speed" in kinds) == (v_ratio > 1 + 1e-6) and ("acceleration" in kinds) == (a_ratio > 1 + 1e-6)

@@ -54,6 +54,7 @@ from dataclasses import dataclass, replace
 from typing import Literal
 
 import numpy as np
+from numpy.polynomial import polynomial as P
 from numpy.typing import NDArray
 from scipy import sparse
 
@@ -1509,10 +1510,47 @@ def _verify_all(
         t, p, v, a = _sample(tr, dt)
         motions.append(Motion(tr.drone, t, p, v, a))
     check = verify(scenario, motions, piecewise_linear=False, near=near)
-    # the samples' bounds rows are replaced by the exact check of the polynomials
-    rows = [r for r in check.violations if r[0] != "bounds"]
-    rows += [r for tr in trajs if (r := bounds_excursion(scenario, tr)) is not None]
-    return replace(check, violations=tuple(rows))
+    # Between the samples, a polynomial may pass a bound or a limit that the samples keep: the
+    # world bounds (every drone) and the speed and acceleration limits (multirotors) are checked
+    # exactly on the polynomials instead, and their sampled rows dropped.
+    exact = {tr.drone for tr, d in zip(trajs, scenario.drones) if not d.fixed_speed}
+    rows = [
+        r for r in check.violations
+        if r[0] != "bounds" and not (r[0] in ("speed", "acceleration") and r[1] in exact)
+    ]
+    v_ratio, a_ratio = check.max_speed_ratio, check.max_accel_ratio
+    for tr, d in zip(trajs, scenario.drones):
+        row = bounds_excursion(scenario, tr)
+        if row is not None:
+            rows.append(row)
+        if d.fixed_speed:
+            continue
+        found, vr, ar = limit_excursions(tr, d.v_max, d.a_max)
+        rows += found
+        v_ratio = max(v_ratio, vr)
+        a_ratio = ar if math.isnan(a_ratio) else max(a_ratio, ar)
+    rows.sort(key=lambda r: (r[0], r[3], r[1], r[2]))
+    return replace(check, violations=tuple(rows), max_speed_ratio=v_ratio, max_accel_ratio=a_ratio)
+
+
+_NET = np.linspace(0.0, 1.0, 17)
+
+
+def _critical_taus(c: FloatArray) -> FloatArray:
+    """Where the polynomial ``sum_j c_j tau^j`` (ascending ``c``) can take its extremes on
+    ``[0, 1]``: the ends, the real roots of its derivative inside, and a net of 17 points (in
+    case round-off loses a root). Top coefficients of the derivative below ``1e-13`` of its
+    largest are dropped first: they change it by less than that on ``[0, 1]`` but would put
+    companion-matrix roots at infinity."""
+    taus = [_NET]
+    d = P.polyder(c)
+    top = np.abs(d).max(initial=0.0)
+    if top > 0:
+        d = d[: np.nonzero(np.abs(d) > 1e-13 * top)[0][-1] + 1]
+        if len(d) > 1:
+            r = P.polyroots(d)
+            taus.append(r.real[(np.abs(r.imag) <= 1e-9) & (r.real > 0.0) & (r.real < 1.0)])
+    return np.concatenate(taus)
 
 
 def bounds_excursion(scenario: Scenario, tr: DroneTrajectory, tol: float = 1e-6) -> tuple | None:
@@ -1520,37 +1558,52 @@ def bounds_excursion(scenario: Scenario, tr: DroneTrajectory, tol: float = 1e-6)
     continuous time, or None when it stays inside (to ``tol`` [m]).
 
     On each piece a coordinate is ``x(tau) = sum_j c_j tau^j``, ``tau`` in ``[0, 1]``; its
-    extremes are at ``tau = 0, 1`` and at the real roots of ``x'(tau) = sum_j j c_j tau^(j-1)``
-    inside, so the check evaluates exactly those points. Top coefficients below ``1e-13`` of the
-    largest are dropped first (they move ``x'`` by less than that on ``[0, 1]`` but would put
-    the companion matrix's roots at infinity), and 17 evenly spaced points are evaluated too, in
-    case a root is lost to round-off.
+    extremes are among :func:`_critical_taus`, so the check evaluates those points.
     """
     lo, hi = scenario.bounds_min, scenario.bounds_max
     worst, where = tol, None
-    degree = tr.coeffs.shape[1] - 1
-    j = np.arange(1, degree + 1)
-    grid = [float(x) for x in np.linspace(0.0, 1.0, 17)]
     for k in range(tr.coeffs.shape[0]):
         for axis in range(3):
             c = tr.coeffs[k, :, axis]
-            taus = list(grid)
-            d = j * c[1:]
-            top = np.abs(d).max(initial=0.0)
-            if top > 0:
-                keep = np.nonzero(np.abs(d) > 1e-13 * top)[0]
-                d = d[: keep[-1] + 1]
-            if len(d) > 1:
-                roots = np.roots(d[::-1])
-                real = roots[np.abs(roots.imag) <= 1e-9].real
-                taus += [float(x) for x in real if 0.0 < x < 1.0]
-            x = np.polyval(c[::-1], np.array(taus))
+            taus = _critical_taus(c)
+            x = P.polyval(taus, c)
             excess = np.maximum(lo[axis] - x, x - hi[axis])
             m = int(np.argmax(excess))
             if excess[m] > worst:
-                t = tr.breaks[k] + taus[m] * (tr.breaks[k + 1] - tr.breaks[k])
-                worst, where = float(excess[m]), float(t)
+                worst = float(excess[m])
+                where = float(tr.breaks[k] + taus[m] * (tr.breaks[k + 1] - tr.breaks[k]))
     if where is None:
         return None
     p = tr.evaluate(np.array([where]), 0)[0]
     return ("bounds", tr.drone, "", where, *p, worst, 0.0)
+
+
+def limit_excursions(tr: DroneTrajectory, v_max: float, a_max: float, tol: float = 1e-6):
+    """``(rows, max |v| / v_max, max |a| / a_max)`` of ``tr``, exact in continuous time: a row
+    for the fastest point if it passes ``v_max + tol`` and for the point of largest
+    acceleration if it passes ``a_max + tol``.
+
+    On a piece of duration ``T``, ``v = x'(tau) / T`` and ``a = x''(tau) / T^2`` per axis, so
+    ``|v|^2`` and ``|a|^2`` are polynomials in ``tau`` (degrees ``2(D - 1)`` and ``2(D - 2)``)
+    whose maxima are among their :func:`_critical_taus`.
+    """
+    best = {"speed": (0.0, 0.0), "acceleration": (0.0, 0.0)}
+    for k in range(tr.coeffs.shape[0]):
+        dur = tr.breaks[k + 1] - tr.breaks[k]
+        vel = [P.polyder(tr.coeffs[k, :, axis]) / dur for axis in range(3)]
+        acc = [P.polyder(v) / dur for v in vel]
+        for kind, parts in (("speed", vel), ("acceleration", acc)):
+            sq = P.polyadd(P.polyadd(P.polymul(parts[0], parts[0]), P.polymul(parts[1], parts[1])),
+                           P.polymul(parts[2], parts[2]))
+            taus = _critical_taus(sq)
+            values = np.sqrt(np.maximum(P.polyval(taus, sq), 0.0))
+            m = int(np.argmax(values))
+            if values[m] > best[kind][0]:
+                best[kind] = (float(values[m]), float(tr.breaks[k] + taus[m] * dur))
+    rows = []
+    for kind, limit in (("speed", v_max), ("acceleration", a_max)):
+        value, t = best[kind]
+        if value > limit + tol:
+            p = tr.evaluate(np.array([t]), 0)[0]
+            rows.append((kind, tr.drone, "", t, *p, value, limit))
+    return rows, best["speed"][0] / v_max, best["acceleration"][0] / a_max
