@@ -187,6 +187,8 @@ def _summary_fidelity(r: FidelityResult) -> str:
         if m["mpc_steps"]
         else ""
     )
+    if m.get("mpc_failures"):
+        solve += f"; {m['mpc_failures']} MPC solves failed and were flown with the PD law"
     return (
         f"{m['runs']} runs ({m['controller']}, {m['estimator']}): tracking RMSE {m['tracking_rmse_m']:.3f} m "
         f"(max {m['tracking_max_m']:.2f} m), estimation RMSE {m['estimation_rmse_m']:.3f} m, NEES "

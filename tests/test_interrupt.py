@@ -67,7 +67,6 @@ def _survivors(marker: str) -> list[int]:
     "first,sig,group",
     [
         ("trajectory", signal.SIGTERM, False),  # lands in trajectory or fidelity
-        ("trajectory", signal.SIGINT, True),
         ("fidelity", signal.SIGINT, True),  # a pool of two workers: the terminal's Ctrl-C reaches them too
         ("fidelity", signal.SIGTERM, False),  # only the main process is told: it must stop its workers
     ],

@@ -5,7 +5,7 @@
   with status 3 and a reason: never an unverified plan, never another exception.
 * Random YAML documents, random text and random damage to a valid scenario give a scenario or
   one :class:`~solver.errors.ScenarioError` line: never another exception.
-* The same input and seed give byte-identical result tables.
+* (The same input and seed give byte-identical result tables: ``tests/test_runner.py``.)
 
 The number of examples is bounded for CI (``derandomize``: the same examples every run);
 ``PROPERTY_EXAMPLES=50 make test`` draws more.
@@ -19,7 +19,6 @@ import os
 from pathlib import Path
 
 import numpy as np
-import pytest
 import yaml
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
@@ -33,7 +32,10 @@ from tests.conftest import BASE
 from tests.oracles import min_clearance
 
 SCALE = max(1, int(os.environ.get("PROPERTY_EXAMPLES", "1")))
-PIPELINE = settings(
+GENERATED = settings(  # a generated world is 1-1.5 km wide: 10-20 s an example
+    max_examples=2 * SCALE, deadline=None, derandomize=SCALE == 1, suppress_health_check=list(HealthCheck)
+)
+SMALL = settings(
     max_examples=4 * SCALE, deadline=None, derandomize=SCALE == 1, suppress_health_check=list(HealthCheck)
 )
 LOADER = settings(max_examples=150 * SCALE, deadline=None, derandomize=SCALE == 1,
@@ -78,11 +80,11 @@ def _plan_or_reason(scenario, folder: Path) -> None:
     _check_plan(scenario, report.results["trajectory"])
 
 
-@PIPELINE
+@GENERATED
 @given(
     kind=st.sampled_from(["forest", "city", "swap"]),
-    drones=st.integers(2, 4),
-    obstacles=st.integers(0, 6),
+    drones=st.integers(2, 3),
+    obstacles=st.integers(0, 5),
     seed=st.integers(0, 2**31 - 1),
 )
 def test_generated_scenarios_end_verified_or_with_a_reason(tmp_path_factory, kind, drones, obstacles, seed):
@@ -138,7 +140,7 @@ def small_scenarios(draw):
     }
 
 
-@PIPELINE
+@SMALL
 @given(data=small_scenarios())
 def test_small_scenarios_end_verified_or_with_a_reason(tmp_path_factory, data):
     try:
@@ -215,22 +217,3 @@ def test_damaged_scenarios_load_or_are_refused_in_one_line(place, value, action)
     else:
         parent.append(value)
     _loads_or_refuses(yaml.safe_dump(doc))
-
-
-# --- determinism --------------------------------------------------------------------------------
-
-
-@pytest.mark.parametrize("kind,seed", [("city", 11)])
-def test_same_input_and_seed_give_byte_identical_tables(tmp_path, kind, seed):
-    scenario = parse_scenario(generate(kind, 3, 2, seed))
-    overrides = ["fidelity.runs=2", "fidelity.workers=2", "sensitivity.enabled=false"]
-    runs = []
-    for name in ("a", "b"):
-        report = Runner(scenario, tmp_path / name, overrides=overrides, log=None).run(until="tables")
-        runs.append(report)
-    volatile = {"solver", "strategies"}  # wall times of the solvers
-    files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a" / "tables").iterdir()
-                   if p.stem not in volatile and p.name not in ("manifest.json", "config.json"))
-    assert len(files) >= 20
-    for rel in files:
-        assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes(), rel

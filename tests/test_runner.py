@@ -228,3 +228,13 @@ def test_tampered_artifacts_are_recomputed_not_trusted(tables_run, tmp_path, sta
     assert (out / stage / name).read_bytes() == original  # recomputed, the same bytes
     # the same result: nothing downstream runs again
     assert report.ran == [stage]
+
+
+def test_same_input_gives_byte_identical_tables(tables_run, tmp_path):
+    Runner(load_scenario(DATA / "sanity.yaml"), tmp_path, overrides=FAST, log=None).run(until="tables")
+    volatile = {"solver", "strategies"}  # the solvers' wall times
+    names = sorted(p.name for p in (tables_run / "tables").iterdir() if p.stem not in volatile)
+    assert len(names) >= 30
+    for name in names:
+        if name != "manifest.json":
+            assert (tmp_path / "tables" / name).read_bytes() == (tables_run / "tables" / name).read_bytes(), name
