@@ -584,9 +584,7 @@ def _solve_milp(
         if cfg.solver == "highs":
             _silence_highs_banner()
             options = dict(msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1)
-            if with_start and first_values:
-                return _HiGHSWithStart(first_values, **options)
-            return pulp.HiGHS(**options)
+            return _HiGHS(first_values if with_start else {}, **options)
         with warnings.catch_warnings():
             # PuLP 3.3 deprecates its bundled CBC for PuLP 4; it is still the one CBC that
             # installs with PuLP alone, so keep it and keep the warning out of the user's way.
@@ -679,23 +677,38 @@ def _track(keys: _Keys, drone: int, route: int) -> int:
 _BANNER_DONE = False
 
 
-class _HiGHSWithStart(pulp.HiGHS):
-    """PuLP's HiGHS interface with a (partial) first solution: ``start`` maps variable names to
-    values; HiGHS completes and uses it as its first incumbent."""
+class _HiGHS(pulp.HiGHS):
+    """PuLP's HiGHS interface with a (partial) first solution, and a solve that Ctrl-C stops.
+
+    ``start`` maps variable names to values; HiGHS completes and uses it as its first
+    incumbent. The solve runs in highspy's solver thread while the main thread waits in steps
+    of 0.1 s, so that SIGINT and SIGTERM reach Python at once (a plain ``run()`` holds them
+    until HiGHS returns, up to ``schedule.time_limit``); on either the solve is cancelled,
+    joined, and the interruption goes on up.
+    """
 
     def __init__(self, start: dict[str, float], **options) -> None:
         super().__init__(**options)
         self.start = start
 
     def callSolver(self, lp) -> None:  # noqa: N802 (PuLP's name)
+        highs = lp.solverModel
         index, value = [], []
         for var in lp.variables():
             if var.name in self.start:
                 index.append(var.index)
                 value.append(float(self.start[var.name]))
         if index:
-            lp.solverModel.setSolution(len(index), np.array(index, dtype=np.int32), np.array(value))
-        lp.solverModel.run()
+            highs.setSolution(len(index), np.array(index, dtype=np.int32), np.array(value))
+        highs.HandleUserInterrupt = True  # lets cancelSolve() stop it
+        highs.startSolve()
+        try:
+            while not highs.wait(0.1)[0]:
+                pass
+        except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (solver.cli.Terminated)
+            highs.cancelSolve()
+            highs.joinSolve()
+            raise
 
 
 def _silence_highs_banner() -> None:

@@ -261,3 +261,34 @@ def test_first_arrival_lands_one_drone_as_early_as_it_can_alone():
     makespan = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
     assert makespan.timetable.arrivals.min() >= first.timetable.arrivals.min() - 1e-9
     assert first.makespan >= makespan.makespan - 1e-9
+
+
+def test_ctrl_c_stops_a_highs_solve_at_once():
+    """Not a speed test: a plain ``run()`` holds SIGINT until HiGHS returns (here its 60 s
+    limit); the solver thread lets it through, and the solve is cancelled."""
+    import os
+    import random
+    import signal
+    import threading
+    import time
+
+    import pulp
+
+    from solver.stages.schedule import _HiGHS
+
+    rng = random.Random(1)
+    n = 300
+    model = pulp.LpProblem("knapsacks", pulp.LpMaximize)
+    x = [model.add_variable(f"x{i}", cat=pulp.LpBinary) for i in range(n)]
+    model += pulp.lpSum(rng.randint(1000, 2005) * v for v in x)
+    for k in range(20):
+        model += pulp.lpSum(rng.randint(1000, 2000) * v for v in x) <= 150000 + k
+    timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
+    t0 = time.perf_counter()
+    timer.start()
+    try:
+        with pytest.raises(KeyboardInterrupt):
+            model.solve(_HiGHS({}, msg=False, timeLimit=60, threads=1))
+    finally:
+        timer.cancel()
+    assert time.perf_counter() - t0 < 30  # cancelled, not run to its 60 s limit
