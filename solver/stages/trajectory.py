@@ -1553,25 +1553,47 @@ def _critical_taus(c: FloatArray) -> FloatArray:
     return np.concatenate(taus)
 
 
+def _bernstein(n: int) -> FloatArray:
+    """(n + 1, n + 1) ``M`` with ``b = M a``: the Bernstein coefficients on ``[0, 1]`` of the
+    polynomial with monomial coefficients ``a`` (ascending), ``b_i = sum_{j <= i} C(i, j) /
+    C(n, j) a_j``. The polynomial lies between ``min b`` and ``max b`` on ``[0, 1]``."""
+    m = np.zeros((n + 1, n + 1))
+    for i in range(n + 1):
+        for j in range(i + 1):
+            m[i, j] = math.comb(i, j) / math.comb(n, j)
+    return m
+
+
+def _squared_norm(c: FloatArray) -> FloatArray:
+    """(k, 2L - 1) ascending coefficients of ``|p(tau)|^2`` for pieces ``c`` (k, L, 3)."""
+    k, L, _ = c.shape
+    outer = np.einsum("kia,kja->kij", c, c).reshape(k, L * L)
+    spread = np.zeros((L * L, 2 * L - 1))
+    spread[np.arange(L * L), (np.arange(L)[:, None] + np.arange(L)[None, :]).ravel()] = 1.0
+    return outer @ spread
+
+
 def bounds_excursion(scenario: Scenario, tr: DroneTrajectory, tol: float = 1e-6) -> tuple | None:
     """The violation row of the point of ``tr`` farthest outside ``world.bounds``, exact in
     continuous time, or None when it stays inside (to ``tol`` [m]).
 
-    On each piece a coordinate is ``x(tau) = sum_j c_j tau^j``, ``tau`` in ``[0, 1]``; its
-    extremes are among :func:`_critical_taus`, so the check evaluates those points.
+    On each piece a coordinate is ``x(tau) = sum_j c_j tau^j``, ``tau`` in ``[0, 1]``; it lies
+    within its Bernstein coefficients, so only the pieces whose coefficients leave the bounds
+    are looked at closely: their extremes are among :func:`_critical_taus`.
     """
     lo, hi = scenario.bounds_min, scenario.bounds_max
+    hull = np.einsum("ij,kjc->kic", _bernstein(tr.coeffs.shape[1] - 1), tr.coeffs)
+    suspect = (hull.min(axis=1) < lo - tol) | (hull.max(axis=1) > hi + tol)  # (pieces, 3)
     worst, where = tol, None
-    for k in range(tr.coeffs.shape[0]):
-        for axis in range(3):
-            c = tr.coeffs[k, :, axis]
-            taus = _critical_taus(c)
-            x = P.polyval(taus, c)
-            excess = np.maximum(lo[axis] - x, x - hi[axis])
-            m = int(np.argmax(excess))
-            if excess[m] > worst:
-                worst = float(excess[m])
-                where = float(tr.breaks[k] + taus[m] * (tr.breaks[k + 1] - tr.breaks[k]))
+    for k, axis in zip(*np.nonzero(suspect)):
+        c = tr.coeffs[k, :, axis]
+        taus = _critical_taus(c)
+        x = P.polyval(taus, c)
+        excess = np.maximum(lo[axis] - x, x - hi[axis])
+        m = int(np.argmax(excess))
+        if excess[m] > worst:
+            worst = float(excess[m])
+            where = float(tr.breaks[k] + taus[m] * (tr.breaks[k + 1] - tr.breaks[k]))
     if where is None:
         return None
     p = tr.evaluate(np.array([where]), 0)[0]
@@ -1584,26 +1606,32 @@ def limit_excursions(tr: DroneTrajectory, v_max: float, a_max: float, tol: float
     acceleration if it passes ``a_max + tol``.
 
     On a piece of duration ``T``, ``v = x'(tau) / T`` and ``a = x''(tau) / T^2`` per axis, so
-    ``|v|^2`` and ``|a|^2`` are polynomials in ``tau`` (degrees ``2(D - 1)`` and ``2(D - 2)``)
-    whose maxima are among their :func:`_critical_taus`.
+    ``|v|^2`` and ``|a|^2`` are polynomials in ``tau`` (degrees ``2(D - 1)`` and ``2(D - 2)``).
+    The largest Bernstein coefficient of each bounds it from above on its piece and its values
+    on a net of 17 points from below; only the pieces whose upper bound reaches the largest
+    lower bound (or the limit) can hold the maximum, and for those it is found exactly among
+    :func:`_critical_taus`.
     """
-    best = {"speed": (0.0, 0.0), "acceleration": (0.0, 0.0)}
-    for k in range(tr.coeffs.shape[0]):
-        dur = tr.breaks[k + 1] - tr.breaks[k]
-        vel = [P.polyder(tr.coeffs[k, :, axis]) / dur for axis in range(3)]
-        acc = [P.polyder(v) / dur for v in vel]
-        for kind, parts in (("speed", vel), ("acceleration", acc)):
-            sq = P.polyadd(P.polyadd(P.polymul(parts[0], parts[0]), P.polymul(parts[1], parts[1])),
-                           P.polymul(parts[2], parts[2]))
-            taus = _critical_taus(sq)
-            values = np.sqrt(np.maximum(P.polyval(taus, sq), 0.0))
+    c = tr.coeffs
+    N = c.shape[1]
+    dur = np.diff(tr.breaks)[:, None, None]
+    vel = c[:, 1:, :] * np.arange(1, N)[None, :, None] / dur
+    acc = vel[:, 1:, :] * np.arange(1, N - 1)[None, :, None] / dur
+    rows, ratios = [], []
+    for kind, parts, limit in (("speed", vel, v_max), ("acceleration", acc, a_max)):
+        sq = _squared_norm(parts)
+        upper = (sq @ _bernstein(sq.shape[1] - 1).T).max(axis=1)
+        lower = (sq @ np.vander(_NET, sq.shape[1], increasing=True).T).max(axis=1)
+        floor = min(float(lower.max()), (limit + tol) ** 2)
+        value, t = math.sqrt(max(float(lower.max()), 0.0)), 0.0
+        for k in np.nonzero(upper >= floor)[0]:
+            taus = _critical_taus(sq[k])
+            values = np.sqrt(np.maximum(P.polyval(taus, sq[k]), 0.0))
             m = int(np.argmax(values))
-            if values[m] > best[kind][0]:
-                best[kind] = (float(values[m]), float(tr.breaks[k] + taus[m] * dur))
-    rows = []
-    for kind, limit in (("speed", v_max), ("acceleration", a_max)):
-        value, t = best[kind]
+            if values[m] >= value:
+                value, t = float(values[m]), float(tr.breaks[k] + taus[m] * (tr.breaks[k + 1] - tr.breaks[k]))
         if value > limit + tol:
             p = tr.evaluate(np.array([t]), 0)[0]
             rows.append((kind, tr.drone, "", t, *p, value, limit))
-    return rows, best["speed"][0] / v_max, best["acceleration"][0] / a_max
+        ratios.append(value / limit)
+    return rows, ratios[0], ratios[1]
