@@ -62,6 +62,12 @@ def _survivors(marker: str) -> list[int]:
     return found
 
 
+def _as_at_a_terminal() -> None:
+    """SIGINT as a terminal's program has it: a job started in the background of a script (a
+    CI runner, say) inherits SIGINT ignored, and Python then leaves it ignored."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to look for stray workers")
 @pytest.mark.parametrize(
     "first,sig,group",
@@ -79,7 +85,10 @@ def test_interrupted_run_keeps_finished_stages_and_resumes(finished, tmp_path, f
     kept = {name: (out / name / "manifest.json").read_bytes() for name in STAGE_NAMES[: STAGE_NAMES.index(first)]}
     trigger = STAGE_NAMES[STAGE_NAMES.index(first) - 1]
     cmd = [sys.executable, "-m", "solver", "run", str(DATA / "sanity.yaml"), "--out", str(out), *SETTINGS]
-    proc = subprocess.Popen(cmd + ["--until", "fidelity"], cwd=REPO, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    proc = subprocess.Popen(
+        cmd + ["--until", "fidelity"], cwd=REPO, stderr=subprocess.PIPE, text=True, start_new_session=True,
+        preexec_fn=_as_at_a_terminal,
+    )
     lines = []
     try:
         for line in proc.stderr:

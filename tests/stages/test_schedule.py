@@ -283,6 +283,8 @@ def test_ctrl_c_stops_a_highs_solve_at_once():
     model += pulp.lpSum(rng.randint(1000, 2005) * v for v in x)
     for k in range(20):
         model += pulp.lpSum(rng.randint(1000, 2000) * v for v in x) <= 150000 + k
+    # a test run started in the background of a script inherits SIGINT ignored
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(1.0, os.kill, (os.getpid(), signal.SIGINT))
     t0 = time.perf_counter()
     timer.start()
@@ -291,4 +293,5 @@ def test_ctrl_c_stops_a_highs_solve_at_once():
             model.solve(_HiGHS({}, msg=False, timeLimit=60, threads=1))
     finally:
         timer.cancel()
+        signal.signal(signal.SIGINT, previous)
     assert time.perf_counter() - t0 < 30  # cancelled, not run to its 60 s limit
