@@ -347,7 +347,10 @@ def parse_scenario_text(text: str, source: str = "<scenario>") -> Scenario:
         raise ScenarioError(f"{source}: YAML nesting too deep") from None
     if data is None:
         raise ScenarioError(f"{source}: the file is empty")
-    if _expanded_size(data, MAX_VALUES) > MAX_VALUES:
+    size = _expanded_size(data, MAX_VALUES)
+    if size < 0:
+        raise ScenarioError(f"{source}: a YAML alias refers to a value that contains it (a cycle)")
+    if size > MAX_VALUES:
         raise ScenarioError(
             f"{source}: its YAML aliases expand to more than {MAX_VALUES:,} values (aliases of "
             "aliases); write the values out"
@@ -360,11 +363,13 @@ def parse_scenario_text(text: str, source: str = "<scenario>") -> Scenario:
 
 def _expanded_size(data: Any, limit: int) -> int:
     """Number of values in ``data`` with every alias expanded (shared objects counted once per
-    reference), or any number above ``limit`` once that is exceeded.
+    reference), any number above ``limit`` once that is exceeded, or -1 when a value contains
+    itself (``&a [*a]``: an endless expansion).
 
     ``size(node) = 1 + sum(size(child))``, memoised by object identity, so the cost is that of
     the distinct objects, not of the expansion."""
     sizes: dict[int, int] = {}
+    open_: set[int] = set()  # entered, not yet sized: met again below itself, a cycle
     stack: list[tuple[Any, bool]] = [(data, False)]
     while stack:
         node, ready = stack.pop()
@@ -373,9 +378,17 @@ def _expanded_size(data: Any, limit: int) -> int:
         items = node.values() if isinstance(node, dict) else node
         children = [c for c in items if isinstance(c, (dict, list))]
         if not ready:
+            if id(node) in open_:
+                return -1
+            open_.add(id(node))
             stack.append((node, True))
-            stack.extend((c, False) for c in children if id(c) not in sizes)
+            for c in children:
+                if id(c) in open_:
+                    return -1
+                if id(c) not in sizes:
+                    stack.append((c, False))
             continue
+        open_.discard(id(node))
         total = 1 + len(node) - len(children) + sum(sizes.get(id(c), 1) for c in children)
         sizes[id(node)] = min(total, limit + 1)
     return sizes.get(id(data), 1)

@@ -97,6 +97,7 @@ CASES: dict[str, Callable[[Path], list[str]]] = {
     "yaml-syntax": lambda t: ["run", _text(t, "name: tiny\nworld: [unclosed\n")],
     "duplicate-key": lambda t: ["run", _text(t, "name: a\nname: b\n")],
     "alias-bomb": lambda t: ["run", _text(t, _bomb())],
+    "alias-cycle": lambda t: ["run", _text(t, "name: tiny\ndescription: &a [1, *a]\n")],
     "deep-nesting": lambda t: ["run", _text(t, "name: " + "[" * 3000 + "]" * 3000 + "\n")],
     "empty": lambda t: ["run", _text(t, "# nothing but a comment\n")],
     "not-mapping": lambda t: ["run", _text(t, "- name: tiny\n")],
