@@ -711,6 +711,9 @@ class Runner:
             os.rename(tmp, dest)
         except OSError:  # another worker was first, or the disk is full: the cache is optional
             shutil.rmtree(tmp, ignore_errors=True)
+        except BaseException:  # interrupted mid-copy: no half copy left in the cache
+            shutil.rmtree(tmp, ignore_errors=True)
+            raise
 
     def _fresh_manifest(self, stage: Stage, upstream: dict[str, str]) -> dict[str, Any] | None:
         manifest = self._read_manifest(stage.name)
