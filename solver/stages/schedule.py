@@ -703,8 +703,9 @@ class _HiGHS(pulp.HiGHS):
         highs.HandleUserInterrupt = True  # lets cancelSolve() stop it
         highs.startSolve()
         try:
-            while not highs.wait(0.1)[0]:
-                pass
+            finished = False
+            while not finished:  # short waits, so that a signal is seen within 0.1 s
+                finished, _ = highs.wait(0.1)
         except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (solver.cli.Terminated)
             highs.cancelSolve()
             highs.joinSolve()

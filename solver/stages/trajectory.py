@@ -45,6 +45,7 @@ every other passing order kept; a line-of-sight violation raises the time buffer
 
 from __future__ import annotations
 
+import functools
 import math
 import multiprocessing as mp
 import time
@@ -1553,6 +1554,7 @@ def _critical_taus(c: FloatArray) -> FloatArray:
     return np.concatenate(taus)
 
 
+@functools.cache
 def _bernstein(n: int) -> FloatArray:
     """(n + 1, n + 1) ``M`` with ``b = M a``: the Bernstein coefficients on ``[0, 1]`` of the
     polynomial with monomial coefficients ``a`` (ascending), ``b_i = sum_{j <= i} C(i, j) /
@@ -1568,9 +1570,15 @@ def _squared_norm(c: FloatArray) -> FloatArray:
     """(k, 2L - 1) ascending coefficients of ``|p(tau)|^2`` for pieces ``c`` (k, L, 3)."""
     k, L, _ = c.shape
     outer = np.einsum("kia,kja->kij", c, c).reshape(k, L * L)
+    return outer @ _spread(L)
+
+
+@functools.cache
+def _spread(L: int) -> FloatArray:
+    """(L^2, 2L - 1) 0/1: entry ``(i L + j, i + j)`` is 1 (the product ``tau^i tau^j``)."""
     spread = np.zeros((L * L, 2 * L - 1))
     spread[np.arange(L * L), (np.arange(L)[:, None] + np.arange(L)[None, :]).ravel()] = 1.0
-    return outer @ spread
+    return spread
 
 
 def bounds_excursion(scenario: Scenario, tr: DroneTrajectory, tol: float = 1e-6) -> tuple | None:
