@@ -212,11 +212,17 @@ def write_paths(paths: PathSet, folder: Path, inputs: dict | None = None) -> Non
                     )
                 )
         write_csv(pd.concat(rows, ignore_index=True), folder / "routes.csv")
+    if paths.flights:
+        write_csv(_flight_frame(paths), folder / "flight.csv")
+    flights = [paths.flight(i) for i in range(len(paths.drone_ids))]
     stats = pd.DataFrame(
         {
             "drone": list(paths.drone_ids),
             "raw_length_m": paths.raw_lengths,
             "length_m": paths.lengths,
+            "flight_length_m": [f.length for f in flights],
+            "arcs": [sum(seg.center is not None for seg in f.segments) for f in flights],
+            "stops": [len(f.stops) for f in flights],
             "straight_m": [float(np.linalg.norm(w[-1] - w[0])) for w in paths.waypoints],
             "waypoints": [len(w) for w in paths.waypoints],
             "grid_points": [len(w) for w in paths.grid_paths],
@@ -226,6 +232,73 @@ def write_paths(paths: PathSet, folder: Path, inputs: dict | None = None) -> Non
     )
     write_csv(stats, folder / "stats.csv")
     write_csv(pd.DataFrame({"drone": list(paths.drone_ids), "time_s": paths.time_s}), folder / "timing.csv")
+
+
+FLIGHT_COLUMNS = [
+    "drone", "route", "k", "kind", "x", "y", "z", "length", "dx", "dy", "dz",
+    "cx", "cy", "cz", "nx", "ny", "nz",
+]
+
+
+def _flight_frame(paths: PathSet) -> pd.DataFrame:
+    """Every line and arc of every flight path (start, length, heading; centre and the normal
+    towards it for an arc), then its stops (``length``: their arc length) and its goal."""
+    nan3 = [math.nan] * 3
+    rows = []
+    for i, drone in enumerate(paths.drone_ids):
+        for r, f in enumerate(paths.flights[i]):
+            k = 0
+            for seg in f.segments:
+                arc = seg.center is not None
+                rows.append(
+                    [drone, r, k, "arc" if arc else "line", *seg.start, seg.length, *seg.direction,
+                     *(seg.center if arc else nan3), *(seg.normal if arc else nan3)]
+                )
+                k += 1
+            for stop in f.stops:
+                rows.append([drone, r, k, "stop", *nan3, stop, *nan3, *nan3, *nan3])
+                k += 1
+            rows.append([drone, r, k, "goal", *f.goal, 0.0, *nan3, *nan3, *nan3])
+    return pd.DataFrame(rows, columns=FLIGHT_COLUMNS)
+
+
+def _read_flights(path: Path, ids: tuple[str, ...], routes: list[int]) -> tuple:
+    """Flight paths per drone and route from ``flight.csv``; () without the file."""
+    from .dubins import Segment
+    from .flightpath import FlightPath
+
+    if not path.exists():
+        return ()
+    df = read_csv(path, dtype={"drone": str, "kind": str})
+    for col in FLIGHT_COLUMNS[4:]:
+        df[col] = pd.to_numeric(df[col], errors="coerce")
+    out = []
+    for drone, count in zip(ids, routes):
+        mine = []
+        for r in range(count):
+            rows = df[(df["drone"] == drone) & (df["route"] == r)].sort_values("k")
+            segs, stops, goal = [], [], None
+            for row in rows.itertuples(index=False):
+                if row.kind in ("line", "arc"):
+                    arc = row.kind == "arc"
+                    segs.append(
+                        Segment(
+                            np.array([row.x, row.y, row.z]),
+                            float(row.length),
+                            np.array([row.dx, row.dy, row.dz]),
+                            np.array([row.cx, row.cy, row.cz]) if arc else None,
+                            np.array([row.nx, row.ny, row.nz]) if arc else None,
+                        )
+                    )
+                elif row.kind == "stop":
+                    stops.append(float(row.length))
+                elif row.kind == "goal":
+                    goal = np.array([row.x, row.y, row.z])
+            if not segs or goal is None:
+                raise ArtifactError(f"{path}: no flight path for drone {drone}, route {r}")
+            mine.append(FlightPath(tuple(segs), tuple(stops), goal))
+        out.append(tuple(mine))
+    return tuple(out)
 
 
 def _read_points(path: Path, ids: tuple[str, ...]) -> tuple[np.ndarray, ...]:
@@ -246,6 +319,8 @@ def read_paths(folder: Path, scenario: Scenario) -> PathSet:
     missing = [d for d in ids if d not in stats.index or d not in timing.index]
     if missing:
         raise ArtifactError(f"{folder / 'stats.csv'}: no row for drone {missing[0]}")
+    alternatives = _read_routes(folder / "routes.csv", ids)
+    counts = [1 + (len(alternatives[k]) if alternatives else 0) for k in range(len(ids))]
     return PathSet(
         drone_ids=ids,
         waypoints=_read_points(folder / "waypoints.csv", ids),
@@ -253,7 +328,8 @@ def read_paths(folder: Path, scenario: Scenario) -> PathSet:
         expansions=stats.loc[list(ids), "expansions"].to_numpy(dtype=np.int64),
         astar_cost=stats.loc[list(ids), "astar_cost_m"].to_numpy(dtype=float),
         time_s=timing.loc[list(ids), "time_s"].to_numpy(dtype=float),
-        alternatives=_read_routes(folder / "routes.csv", ids),
+        alternatives=alternatives,
+        flights=_read_flights(folder / "flight.csv", ids, counts),
     )
 
 
@@ -532,6 +608,70 @@ def write_schedule(result: ScheduleResult, folder: Path, inputs: dict) -> None:
     )
     rows = [r.__dict__ for r in result.comparison]
     write_csv(pd.DataFrame(rows, columns=list(StrategyRow.__dataclass_fields__)), folder / "strategies.csv")
+    if result.plans:
+        write_csv(_plans_frame(result), folder / "plans.csv")
+        write_csv(_holds_frame(result), folder / "holds.csv")
+
+
+def _plans_frame(result: ScheduleResult) -> pd.DataFrame:
+    """How each drone flies: ``topp`` (its flight path), ``corners`` (its polyline, stopping at
+    every corner) or ``fixed_speed``; its departure and holds."""
+    rows = []
+    for drone, plan, t in zip(result.timetable.drone_ids, result.plans, result.timetable.t):
+        if plan is None:
+            rows.append({"drone": drone, "flight": "fixed_speed", "departure_s": float(t[0]), "holds": 0})
+        else:
+            kind = "corners" if plan.corners else "topp"
+            rows.append(
+                {"drone": drone, "flight": kind, "departure_s": plan.departure, "holds": len(plan.holds),
+                 "v_plan_m_s": plan.v_max, "a_plan_m_s2": plan.a_max}
+            )
+    columns = ["drone", "flight", "departure_s", "holds", "v_plan_m_s", "a_plan_m_s2"]
+    return pd.DataFrame(rows, columns=columns)
+
+
+HOLD_COLUMNS = ["drone", "s_m", "kind", "loss_s", "speed_m_s", "hover_s", "cap_m2_s2"]
+
+
+def _holds_frame(result: ScheduleResult) -> pd.DataFrame:
+    """Every hold: where [m], a dip or a stop, what it costs [s], its least speed and hover."""
+    rows = []
+    for drone, plan in zip(result.timetable.drone_ids, result.plans):
+        for h in plan.holds if plan is not None else ():
+            rows.append(
+                [drone, h.s, "stop" if h.cap <= 0 else "dip", h.loss, math.sqrt(h.cap), h.hover, h.cap]
+            )
+    return pd.DataFrame(rows, columns=HOLD_COLUMNS)
+
+
+def _read_plans(folder: Path, ids: tuple[str, ...]) -> tuple:
+    """The plans of ``plans.csv`` and ``holds.csv``; () without them."""
+    from .stages.holds import FlightPlan, HeldAt
+
+    if not (folder / "plans.csv").exists():
+        return ()
+    plans = read_csv(folder / "plans.csv", dtype={"drone": str, "flight": str}).set_index("drone")
+    holds = read_csv(folder / "holds.csv", dtype={"drone": str, "kind": str})
+    out = []
+    for drone in ids:
+        if drone not in plans.index:
+            raise ArtifactError(f"{folder / 'plans.csv'}: no row for drone {drone}")
+        row = plans.loc[drone]
+        if row["flight"] == "fixed_speed":
+            out.append(None)
+            continue
+        mine = holds[holds["drone"] == drone]
+        held = tuple(
+            HeldAt(float(h.s_m), float(h.loss_s), float(h.cap_m2_s2), float(h.hover_s))
+            for h in mine.itertuples(index=False)
+        )
+        out.append(
+            FlightPlan(
+                float(row["departure_s"]), float(row["v_plan_m_s"]), float(row["a_plan_m_s2"]), held,
+                corners=row["flight"] == "corners",
+            )
+        )
+    return tuple(out)
 
 
 def read_schedule(folder: Path, scenario: Scenario) -> ScheduleResult:
@@ -595,6 +735,7 @@ def read_schedule(folder: Path, scenario: Scenario) -> ScheduleResult:
         config=config,
         comparison=comparison,
         routes=drones.loc[list(ids), "route"].to_numpy(dtype=np.int64) if "route" in drones else None,
+        plans=_read_plans(folder, ids),
     )
 
 
@@ -661,6 +802,9 @@ def write_trajectory(result: TrajectorySet, folder: Path, inputs: dict) -> None:
         },
         folder / "summary.json",
     )
+    if result.schedule.plans:  # a repair may have re-solved the schedule: the plans flown
+        write_csv(_plans_frame(result.schedule), folder / "plans.csv")
+        write_csv(_holds_frame(result.schedule), folder / "holds.csv")
     tt = result.schedule.timetable
     write_csv(
         pd.concat(
@@ -777,6 +921,7 @@ def read_trajectory(folder: Path, scenario: Scenario) -> TrajectorySet:
         timetable=Timetable(scenario.drone_ids, tuple(ss), tuple(times), tuple(points)),
         config=replace(sched.config, buffer=float(summary["buffer_s"])),
         routes=routes,
+        plans=_read_plans(folder, scenario.drone_ids) or sched.plans,
     )
     return TrajectorySet(
         drones=tuple(drones),

@@ -14,7 +14,8 @@ densely sampled smooth trajectories are that to within their sampling). The chec
 * **Clearance**, exact per straight piece (segment-to-obstacle distance,
   :func:`solver.geometry.segment_clearance`).
 * **Speed** ``|v| <= v_max`` (and ``>= v_min`` when set) per piece, or at the samples when
-  velocities are given.
+  velocities are given (a multirotor's least speed from the first sample that reaches it to
+  the last: it takes off and lands at rest).
 * **Acceleration** ``|a| <= a_max`` at the samples when accelerations are given; for a
   piecewise-linear timetable, whose speed jumps at its key points, the check is the
   reachability condition the schedule model imposes: from rest, arc length ``s`` takes at least
@@ -218,7 +219,13 @@ def verify(
         if speed[k] > d.v_max + TOLERANCE:
             rows.append(("speed", m.drone, "", float(times[k]), *places[k], float(speed[k]), d.v_max))
         if d.v_min > 0:
-            k = int(np.argmin(speed))
+            span = np.arange(len(speed))
+            if m.v is not None and not d.fixed_speed:
+                # a multirotor takes off from rest and lands at rest: the least speed holds
+                # from the first sample that reaches it to the last
+                fast = np.flatnonzero(speed >= d.v_min - TOLERANCE)
+                span = np.arange(fast[0], fast[-1] + 1) if fast.size else span
+            k = int(span[np.argmin(speed[span])])
             if speed[k] < d.v_min - TOLERANCE:
                 rows.append(("min_speed", m.drone, "", float(times[k]), *places[k], float(speed[k]), d.v_min))
         if d.fixed_speed and m.v is not None:

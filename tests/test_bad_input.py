@@ -167,7 +167,8 @@ CASES: dict[str, Callable[[Path], list[str]]] = {
     "walled-off-goal": lambda t: ["run", _yaml(t, _walled), "--until", "paths"],
     "impossible-deadlines": lambda t: ["run", _yaml(t, _drone(0, latest_arrival=3.0)), "--until", "schedule"],
     "limits-beyond-stretch": lambda t: [
-        "run", _yaml(t, lambda d: d["drone_defaults"].update(a_max=0.05)), "--until", "trajectory",
+        "run", _yaml(t), "--until", "trajectory", "--set", "schedule.accel_reserve=0",
+        "--set", "schedule.speed_reserve=0", "--set", "trajectory.method=minsnap",
         "--set", "trajectory.max_stretch=1",
     ],
 }
@@ -178,21 +179,25 @@ CASES: dict[str, Callable[[Path], list[str]]] = {
 def _no_timetable(t: Path, mp: pytest.MonkeyPatch) -> list[str]:
     """HiGHS stopping without a solution (at its time limit, say): forced, since a real one
     depends on the machine's speed."""
-    from solver.stages import schedule
+    from solver.stages.schedule import milp
 
-    mp.setattr(schedule, "_status", lambda model, solver: ("no_solution", float("nan")))
+    mp.setattr(milp, "solve_status", lambda model, solver: ("no_solution", float("nan")))
     return ["run", _yaml(t), "--until", "schedule"]
 
 
 def _clarabel_fails(t: Path, mp: pytest.MonkeyPatch) -> list[str]:
-    """Clarabel raising on every QP (the drones need the QP: a tight acceleration limit)."""
+    """Clarabel raising on every QP of the minimum-snap ablation (the drones need the QP: a tight
+    acceleration limit)."""
     import cvxpy
 
     def fail(self, *args, **kwargs):
         raise cvxpy.error.SolverError("Solver 'CLARABEL' failed. Try another solver")
 
     mp.setattr(cvxpy.Problem, "solve", fail)
-    return ["run", _yaml(t, lambda d: d["drone_defaults"].update(a_max=0.5)), "--until", "trajectory"]
+    return [
+        "run", _yaml(t, lambda d: d["drone_defaults"].update(a_max=0.5)), "--until", "trajectory",
+        "--set", "trajectory.method=minsnap",
+    ]
 
 
 def _die(k: int):

@@ -30,6 +30,15 @@ one component share one passing order (their ``group``): one binary per componen
 
 **Routes.** With alternative routes per drone (:attr:`PathSet.alternatives`) every pair of
 routes gets its own boxes; ``routes`` says which (the schedule picks one route per drone).
+
+**Flight paths.** The boxes are measured on what the drones fly: each route's flight path
+(:meth:`PathSet.flight`, lines and arcs), as the polyline of its chords
+(:meth:`solver.flightpath.FlightPath.chords`, sagitta ``e`` at most ``CHORD_SAGITTA``). A point
+of the path at arc length ``sigma`` lies within ``e`` of the chord point at the same fraction of
+its chord, so the boxes of a pair are built at ``d + e_i + e_j`` on the chords (and the
+line-of-sight cells forbidden ``e_i + e_j`` earlier), and their ends are mapped from chord length
+to arc length along the path, linearly between the chords' ends: the boxes cover every point
+where the paths themselves come closer than ``d``.
 """
 
 from __future__ import annotations
@@ -47,6 +56,8 @@ from ..scenario import Scenario
 from .paths import PathSet
 
 FloatArray = NDArray[np.float64]
+CHORD_SAGITTA = 0.01
+"""Largest sagitta of the chords on which the boxes of an arc are measured [m]."""
 
 
 @dataclass(frozen=True)
@@ -169,7 +180,8 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
     """
     d = scenario.separation + cfg.margin
     n = len(paths.drone_ids)
-    routes = [paths.routes(i) for i in range(n)]
+    chords = [[_Chords.of(paths, i, r) for r in range(len(paths.routes(i)))] for i in range(n)]
+    routes = [[c.points for c in cs] for cs in chords]
     segs = [[_segments(w) for w in rs] for rs in routes]
     path_lo = [[w.min(axis=0) for w in rs] for rs in routes]
     path_hi = [[w.max(axis=0) for w in rs] for rs in routes]
@@ -181,14 +193,17 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
             for j in range(i + 1, n):
                 for ri in range(len(routes[i])):
                     for rj in range(len(routes[j])):
+                        ci, cj = chords[i][ri], chords[j][rj]
+                        grown = d + ci.sagitta + cj.sagitta
                         lo_i, hi_i = path_lo[i][ri], path_hi[i][ri]
                         lo_j, hi_j = path_lo[j][rj], path_hi[j][rj]
-                        if not (np.all(hi_j >= lo_i - d) and np.all(lo_j <= hi_i + d)):
+                        if not (np.all(hi_j >= lo_i - grown) and np.all(lo_j <= hi_i + grown)):
                             continue
                         pairs_checked += 1
-                        boxes, checked = _pair_boxes(segs[i][ri], segs[j][rj], d, cfg.merge)
+                        boxes, checked = _pair_boxes(segs[i][ri], segs[j][rj], grown, cfg.merge)
                         seg_checked += checked
                         for a1, a2, b1, b2, dmin, loc in boxes:
+                            a1, a2, b1, b2 = ci.sigma(a1), ci.sigma(a2), cj.sigma(b1), cj.sigma(b2)
                             rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "separation", -1))
     groups = 0
     for c in scenario.couplings:
@@ -197,7 +212,8 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
         for ri, wi in enumerate(routes[i]):
             for rj, wj in enumerate(routes[j]):
                 pairs_checked += 1
-                found, cells = sight_boxes(wi, wj, obstacle, cfg)
+                ci, cj = chords[i][ri], chords[j][rj]
+                found, cells = sight_boxes(wi, wj, obstacle, cfg, ci.sagitta + cj.sagitta)
                 seg_checked += cells
                 di, dj = scenario.drones[i], scenario.drones[j]
                 together = di.latest_departure == di.earliest_departure == dj.earliest_departure == (
@@ -212,6 +228,7 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
                     )
                 used = set()
                 for a1, a2, b1, b2, dmin, loc, comp in found:
+                    a1, a2, b1, b2 = ci.sigma(a1), ci.sigma(a2), cj.sigma(b1), cj.sigma(b2)
                     rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "line_of_sight", groups + comp))
                     used.add(comp)
                 groups += len(used)
@@ -287,11 +304,15 @@ def widen_pairs(
     groups = int(conflicts.group.max()) + 1 if len(conflicts) else 0
     checked = 0
     for (i, j), more in sorted(extra.items()):
-        for ri, wi in enumerate(paths.routes(i)):
-            for rj, wj in enumerate(paths.routes(j)):
-                boxes, count = _pair_boxes(_segments(wi), _segments(wj), d + more, conflicts.merged)
+        for ri in range(len(paths.routes(i))):
+            for rj in range(len(paths.routes(j))):
+                ci, cj = _Chords.of(paths, i, ri), _Chords.of(paths, j, rj)
+                grown = d + more + ci.sagitta + cj.sagitta
+                si, sj = _segments(ci.points), _segments(cj.points)
+                boxes, count = _pair_boxes(si, sj, grown, conflicts.merged)
                 checked += count
                 for a1, a2, b1, b2, dmin, loc in boxes:
+                    a1, a2, b1, b2 = ci.sigma(a1), ci.sigma(a2), cj.sigma(b1), cj.sigma(b2)
                     rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "separation", -1))
     return _assemble(
         conflicts.drone_ids, rows, groups, conflicts.pairs_checked, conflicts.segment_pairs_checked + checked,
@@ -312,10 +333,11 @@ def _along(points: FloatArray, arcs: FloatArray, s: FloatArray) -> FloatArray:
 
 
 def sight_boxes(
-    wi: FloatArray, wj: FloatArray, obstacle: Obstacle, cfg: ConflictsConfig
+    wi: FloatArray, wj: FloatArray, obstacle: Obstacle, cfg: ConflictsConfig, extra: float = 0.0
 ) -> tuple[list[tuple], int]:
     """Staircase cover of the region where drones on polylines ``wi`` and ``wj`` would see each
-    other past ``obstacle`` (see the module docstring).
+    other past ``obstacle`` (see the module docstring); ``extra`` [m] widens it (the sagitta of
+    chords that stand for arcs).
 
     Returns
     -------
@@ -342,7 +364,7 @@ def sight_boxes(
         p0 = np.repeat(block, nj, axis=0)
         p1 = np.tile(xj, (len(block), 1))
         g[k0 : k0 + chunk] = obstacle.segment_distance(p0, p1).reshape(len(block), nj)
-    forbidden = g > -cfg.sight_margin - 0.5 * max(hi_, hj_)
+    forbidden = g > -cfg.sight_margin - 0.5 * max(hi_, hj_) - extra
     labels, count = ndimage.label(forbidden, structure=np.ones((3, 3), dtype=int))
     boxes: list[tuple] = []
     strip = cfg.sight_strip
@@ -391,6 +413,25 @@ def _sight_box(box, g, hi_, hj_, xi, xj, comp) -> tuple:
     k = np.unravel_index(int(np.argmax(sub)), sub.shape)
     loc = 0.5 * (xi[r0 + k[0]] + xj[c0 + k[1]])
     return (r0 * hi_, r1 * hi_, c0 * hj_, c1 * hj_, float(sub[k]), loc, comp)
+
+
+@dataclass(frozen=True)
+class _Chords:
+    """A route's flight path as chords: their points, chord length and arc length at each."""
+
+    points: FloatArray
+    chord: FloatArray
+    arc: FloatArray
+    sagitta: float
+
+    @classmethod
+    def of(cls, paths: PathSet, i: int, r: int) -> _Chords:
+        pts, arc, sag = paths.flight(i, r).chords(CHORD_SAGITTA)
+        return cls(pts, _arcs(pts), arc, sag)
+
+    def sigma(self, c: float) -> float:
+        """Arc length along the path at chord length ``c``."""
+        return float(np.interp(c, self.chord, self.arc))
 
 
 @dataclass(frozen=True)

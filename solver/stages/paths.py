@@ -14,6 +14,10 @@
    point of the grid path whose straight segment keeps the clearance (exact distance), then pull
    each interior waypoint toward the segment joining its neighbours as far as the clearance
    allows, and pull the string once more.
+5. **Flight path.** Every route of a multirotor gets its corners rounded by the widest circular
+   arcs that its legs and the clearance allow (:func:`solver.flightpath.round_corners`): the
+   path the later stages time and fly. A fixed-speed drone's flight path is its polyline (its
+   own arcs, of its turning radius, come in the trajectory stage).
 """
 
 from __future__ import annotations
@@ -30,6 +34,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ..errors import ConfigError, NoPathError
+from ..flightpath import FlightPath, polyline_path, round_corners
 from ..geometry import Cylinder, Obstacle, Sphere, segment_clearance
 from ..kernels.astar import DIRECTIONS, OPPOSITE, astar
 from ..pool import process_pool
@@ -73,6 +78,12 @@ class PathsConfig:
     per route. 1 keeps one route; 0 (auto) gives 2 to the drones of a coupling, where the side
     decides the answer, and 1 to the rest. On the grid a blocked side ray is a wall of closed
     cells (:func:`_grid_alternatives`)."""
+    round_corners: bool = True
+    """Round every corner of a multirotor's route by a circular arc (the flight path); false
+    keeps the polyline, and the drone stops at each corner (an ablation)."""
+    arc_margin: float = 0.02
+    """The arcs keep this much more than ``obstacle_clearance`` [m]: room for the chords between
+    the verifier's samples, which pass inside an arc by up to ``a_max dt^2 / 8``."""
     workers: int = 0
     """Processes for the per-drone searches (0: one per core from 8 drones on; 1: here). The
     paths do not depend on it."""
@@ -95,6 +106,8 @@ class PathsConfig:
             raise ConfigError(f"paths.smoothing_margin must be in [0, 1000], got {self.smoothing_margin}")
         if not 0 <= self.candidates <= 8:
             raise ConfigError(f"paths.candidates must be in 0..8 (0: auto), got {self.candidates}")
+        if not (0 <= self.arc_margin <= 10):
+            raise ConfigError(f"paths.arc_margin must be in [0, 10] m, got {self.arc_margin}")
         if not 1 <= self.join_radius_cells <= 10:
             raise ConfigError(f"paths.join_radius_cells must be in 1..10, got {self.join_radius_cells}")
 
@@ -148,9 +161,16 @@ class PathSet:
     alternatives: tuple[tuple[FloatArray, ...], ...] = ()
     """Per drone, further routes (m, 3) [m] in other homotopy classes, shortest first (empty
     tuples, or () for none at all); route 0 of a drone is ``waypoints``."""
+    flights: tuple[tuple[FlightPath, ...], ...] = ()
+    """Per drone, the flight path of each route, route 0 first (() for none: every route's
+    polyline, stopping at its corners)."""
 
     def __post_init__(self) -> None:
         n = len(self.drone_ids)
+        if self.flights and (
+            len(self.flights) != n or any(len(f) != len(self.routes(i)) for i, f in enumerate(self.flights))
+        ):
+            raise ValueError("PathSet.flights: one flight path per route of every drone")
         if self.alternatives and len(self.alternatives) != n:
             raise ValueError("PathSet.alternatives: one tuple per drone")
         for alts in self.alternatives:
@@ -175,20 +195,33 @@ class PathSet:
         """Every route of drone ``i``: ``waypoints[i]`` first, then its alternatives."""
         return (self.waypoints[i],) + (self.alternatives[i] if self.alternatives else ())
 
+    def flight(self, i: int, route: int = 0) -> FlightPath:
+        """The flight path of drone ``i`` on ``route``."""
+        if self.flights:
+            return self.flights[i][route]
+        return polyline_path(self.routes(i)[route], stop_at_corners=True)
+
     def chosen(self, routes) -> PathSet:
         """The same drones on the given routes (one index per drone): ``waypoints`` and the
         drawn grid paths become those routes, the others the alternatives."""
         routes = [int(r) for r in routes]
         if not self.alternatives or not any(routes):
             return self
-        way, grid, alts = [], [], []
+        way, grid, alts, flights = [], [], [], []
         for i, r in enumerate(routes):
             all_routes = self.routes(i)
             way.append(all_routes[r])
             grid.append(self.grid_paths[i] if r == 0 else all_routes[r])
             alts.append(tuple(w for q, w in enumerate(all_routes) if q != r))
+            if self.flights:
+                mine = self.flights[i]
+                flights.append((mine[r],) + tuple(f for q, f in enumerate(mine) if q != r))
         return dataclasses.replace(
-            self, waypoints=tuple(way), grid_paths=tuple(grid), alternatives=tuple(alts)
+            self,
+            waypoints=tuple(way),
+            grid_paths=tuple(grid),
+            alternatives=tuple(alts),
+            flights=tuple(flights),
         )
 
     @property
@@ -358,7 +391,7 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
             results.append(job.plan(k))
             if progress is not None:
                 progress(k + 1, n)
-    waypoints, grid_paths, expansions, costs, times, alternatives = (list(x) for x in zip(*results))
+    waypoints, grid_paths, expansions, costs, times, alternatives, flights = (list(x) for x in zip(*results))
     return PathSet(
         drone_ids=scenario.drone_ids,
         waypoints=tuple(waypoints),
@@ -367,6 +400,18 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
         astar_cost=np.array(costs),
         time_s=np.array(times),
         alternatives=tuple(alternatives) if any(alternatives) else (),
+        flights=tuple(flights),
+    )
+
+
+def flight_paths(scenario: Scenario, drone: Drone, routes, cfg: PathsConfig) -> tuple[FlightPath, ...]:
+    """The flight path of each route (see the module docstring)."""
+    if drone.fixed_speed:
+        return tuple(polyline_path(w) for w in routes)
+    if not cfg.round_corners:
+        return tuple(polyline_path(w, stop_at_corners=True) for w in routes)
+    return tuple(
+        round_corners(w, scenario.obstacles, scenario.obstacle_clearance, cfg.arc_margin) for w in routes
     )
 
 
@@ -383,7 +428,8 @@ class _PathJob:
     coupled: frozenset
 
     def plan(self, k: int) -> tuple:
-        """Drone ``k``'s waypoints, grid path, expansions, A* cost, time [s] and alternatives."""
+        """Drone ``k``'s waypoints, grid path, expansions, A* cost, time [s], alternatives and
+        the flight path of every route."""
         scenario, cfg, disks = self.scenario, self.cfg, self.disks
         drone = scenario.drones[k]
         t0 = time.perf_counter()
@@ -391,14 +437,16 @@ class _PathJob:
         use = disks is not None and (cfg.planner == "tangent" or drone.fixed_speed or k in self.coupled)
         exact = _tangent_path(scenario, drone, disks, count) if use else None
         if exact is not None:
-            return exact[0], exact[0], exact[2], exact[1], time.perf_counter() - t0, exact[3]
+            flights = flight_paths(scenario, drone, (exact[0], *exact[3]), cfg)
+            return exact[0], exact[0], exact[2], exact[1], time.perf_counter() - t0, exact[3], flights
         if self.grid is None:
             self.grid = build_grid(scenario)
         grid = self.grid
         raw, cost, n_exp = _search(scenario, grid, drone, cfg)
         short = _finish(scenario, raw, cfg)
         alts = _grid_alternatives(scenario, grid, drone, cfg, short, count) if count > 1 else ()
-        return short, raw, n_exp, cost, time.perf_counter() - t0, alts
+        flights = flight_paths(scenario, drone, (short, *alts), cfg)
+        return short, raw, n_exp, cost, time.perf_counter() - t0, alts, flights
 
 
 _JOB: _PathJob | None = None

@@ -1,4 +1,15 @@
-"""Stage ``trajectory``: minimum-snap trajectories through the timetable, verified and repaired.
+"""Stage ``trajectory``: the flown trajectories, verified and repaired.
+
+**Method** ``topp`` (the default). The schedule has decided how each multirotor flies its flight
+path: its departure and holds, on the time-optimal profile (:mod:`solver.stages.holds`). This
+stage writes that flight as polynomial pieces (:func:`solver.flight.fly`: exact on lines,
+Hermite to about 1e-9 m on arcs) and verifies all drones together, the speed, acceleration and
+world bounds exactly on the polynomials. The flight meets the timetable by construction, so
+no time is stretched. Should two drones still come too close (the samples between the
+schedule's checks), their boxes are rebuilt wider and the schedule solved again, as below.
+
+**Method** ``minsnap`` (an ablation, the earlier default): a minimum-snap curve through the
+timetable's key points at their times, as follows.
 
 **Pieces.** Drone ``i``'s trajectory is a piecewise polynomial of degree ``D`` (7) per axis, one
 piece between consecutive key points of the schedule, piece ``k`` lasting ``T_k = t_{k+1} -
@@ -60,6 +71,8 @@ from numpy.typing import NDArray
 from scipy import sparse
 
 from ..errors import ConfigError, InfeasibleError, RunFailure
+from ..flight import evaluate as _evaluate_pieces
+from ..flight import fly
 from ..geometry import convex_argmin_on_segments
 from ..kernels.minsnap import endpoint_closed_form
 from ..pool import start_pool, stop_pool, worker_died
@@ -67,7 +80,7 @@ from ..scenario import Scenario
 from ..verify import Motion, Verification, verify
 from .conflicts import ConflictSet, widen_pairs
 from .paths import PathSet
-from .schedule import ScheduleResult, plan_schedule
+from .schedule import ScheduleResult, flown_path, plan_schedule
 
 FloatArray = NDArray[np.float64]
 
@@ -76,6 +89,10 @@ FloatArray = NDArray[np.float64]
 class TrajectoryConfig:
     """Settings of the ``trajectory`` stage."""
 
+    method: Literal["topp", "minsnap"] = "topp"
+    """``topp``: fly the schedule's plan, the time-optimal profile along each flight path;
+    ``minsnap``: a minimum-snap curve through the timetable's key points (an ablation; the
+    settings below up to ``clearance_margin`` are its own)."""
     order: Literal["snap", "jerk"] = "snap"
     """Derivative whose squared integral is minimised."""
     degree: int = 7
@@ -116,6 +133,8 @@ class TrajectoryConfig:
     """Settings that change how, not what, the stage computes: left out of the input hash."""
 
     def __post_init__(self) -> None:
+        if self.method not in ("topp", "minsnap"):
+            raise ConfigError(f"trajectory.method must be topp or minsnap, got {self.method!r}")
         # degree 7 carries position and three derivatives at both ends of a piece, which the
         # constrained problem's free variables are (see free_map)
         if not 7 <= self.degree <= 15:
@@ -153,9 +172,11 @@ class DroneTrajectory:
     """(n, D + 1, 3) coefficients in scaled time: ``p(t) = sum_j c[k, j] tau^j``,
     ``tau = (t - breaks[k]) / (breaks[k + 1] - breaks[k])`` [m]."""
     cost: float
-    """Integral of the squared snap (or jerk) [m^2 / s^7 (s^5)]."""
+    """Integral of the squared snap (or jerk) [m^2 / s^7 (s^5)] of a minimum-snap curve; NaN
+    for a flight whose acceleration jumps (``topp``: its snap is not finite)."""
     method: str
-    """``closed_form`` or ``qp``."""
+    """``topp`` (the time-optimal flight), ``corners`` (the baseline's, stopping at each
+    corner), ``dubins...`` (a fixed-speed drone), or ``closed_form`` / ``qp`` (minimum snap)."""
     solve_time_s: float
 
     def __post_init__(self) -> None:
@@ -165,12 +186,7 @@ class DroneTrajectory:
 
     def evaluate(self, t: FloatArray, r: int = 0) -> FloatArray:
         """``r``-th time derivative (k, 3) at times (k,) within ``[breaks[0], breaks[-1]]``."""
-        t = np.clip(np.asarray(t, dtype=float), self.breaks[0], self.breaks[-1])
-        k = np.clip(np.searchsorted(self.breaks, t, side="right") - 1, 0, len(self.breaks) - 2)
-        dur = self.breaks[k + 1] - self.breaks[k]
-        tau = (t - self.breaks[k]) / dur
-        basis = _basis(tau, r, self.coeffs.shape[1] - 1)
-        return np.einsum("mj,mjc->mc", basis, self.coeffs[k]) / (dur**r)[:, None]
+        return _evaluate_pieces(self.breaks, self.coeffs, t, r)
 
 
 @dataclass(frozen=True)
@@ -1023,12 +1039,151 @@ def plan_trajectories(
     RunFailure
         When Clarabel fails (neither a solution nor a certificate), or a worker process dies.
     """
+    if cfg.method == "topp" and schedule.plans:
+        return _plan_flights(scenario, paths, conflicts, schedule, cfg, progress)
     with _Drones(scenario, cfg, progress) as drones:
         return _plan(scenario, paths, conflicts, schedule, cfg, drones)
 
 
-def _plan(scenario, paths, conflicts, schedule, cfg, drones: _Drones) -> TrajectorySet:
+def flown(scenario: Scenario, paths: PathSet, sched: ScheduleResult, i: int) -> DroneTrajectory:
+    """Multirotor ``i``'s trajectory: its plan flown along its path (:func:`solver.flight.fly`)."""
+    d = scenario.drones[i]
+    plan = sched.plans[i]
+    t0 = time.perf_counter()
+    path = flown_path(paths, i, int(sched.routes[i]), plan.corners)
+    prof = plan.profile(path)
+    breaks, coeffs = fly(path, prof, plan.departure)
+    method = "corners" if plan.corners else "topp"
+    return DroneTrajectory(d.id, breaks, coeffs, math.nan, method, time.perf_counter() - t0)
+
+
+def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> TrajectorySet:
+    """The ``topp`` method (see the module docstring): fly, verify, and where two drones still
+    come too close, widen their boxes and solve the schedule again."""
     sched = schedule
+    fixed = [i for i, d in enumerate(scenario.drones) if d.fixed_speed]
+    option = dict.fromkeys(fixed, 0)
+    widened: dict[tuple[int, int], float] = {}
+    boxes = conflicts
+    n = len(scenario.drones)
+    last: Verification | None = None
+    rounds = 0
+    for rounds in range(cfg.repair_rounds + 1):
+        trajs: list[DroneTrajectory | None] = []
+        holds = {}
+        for i in range(n):
+            if i in option:
+                tr, holds[i] = _fixed_speed(scenario, sched, i, option)
+            else:
+                tr = flown(scenario, paths, sched, i)
+            trajs.append(tr)
+            if progress is not None:
+                progress(i + 1, n)
+        check = _verify_all(scenario, trajs, cfg.sample_dt, near=cfg.margin_step)
+        if check.ok:
+            return TrajectorySet(
+                tuple(trajs), 1.0, sched.config.buffer, rounds, check, sched, cfg.sample_dt,
+                widened=tuple(
+                    (scenario.drone_ids[i], scenario.drone_ids[j], e) for (i, j), e in sorted(widened.items())
+                ),
+            )
+        last = check
+        index = {d.id: k for k, d in enumerate(scenario.drones)}
+        moved = _next_holding_patterns(check, holds, option, index)
+        if moved:
+            continue
+        kinds = {row[0] for row in check.violations}
+        if not kinds & {"separation", "line_of_sight"}:
+            break  # a limit or the clearance: nothing a new timetable changes
+        sched, boxes = _resolve(scenario, paths, conflicts, boxes, sched, check, widened, cfg, index)
+    assert last is not None
+    raise _unverified(last, rounds)
+
+
+def _next_holding_patterns(check: Verification, holds: dict, option: dict, index: dict) -> set:
+    """A violation during a fixed-speed drone's hold: that drone flies its next holding pattern."""
+    moved = set()
+    for _kind, drone, other, t, *_ in check.violations:
+        for name in (drone, other):
+            i = index.get(name)
+            start, end = holds.get(i, (0.0, 0.0))
+            if i not in moved and start < end and start <= t <= end:
+                option[i] += 1
+                moved.add(i)
+    return moved
+
+
+def _resolve(scenario, paths, conflicts, boxes, sched, check, widened, cfg, index):
+    """The schedule solved again after a pairwise violation: the pairs that came too close get
+    boxes wider by their shortfall plus ``margin_step`` (and those that came within
+    ``margin_step`` of the separation, by what they lack of it); a line-of-sight violation raises
+    the time buffer by ``buffer_step``. Only the widened pairs' passing orders are decided again,
+    so the drones away from the trouble keep their timetables. Returns the new schedule and its
+    boxes; ``widened`` is updated."""
+    kinds = {row[0] for row in check.violations}
+    short: dict[tuple[int, int], float] = {}
+    if "separation" in kinds:
+        for drone, other, dist in check.close_pairs:
+            key = tuple(sorted((index[drone], index[other])))
+            short[key] = scenario.separation - dist
+    for key, gap in short.items():
+        widened[key] = widened.get(key, 0.0) + max(gap + cfg.margin_step, 0.0)
+    buffer = sched.config.buffer + (cfg.buffer_step if "line_of_sight" in kinds else 0.0)
+    new_cfg = replace(sched.config, buffer=buffer, compare=False)
+    new_boxes = widen_pairs(scenario, paths, conflicts, widened) if widened else conflicts
+    orders = _kept_orders(boxes, sched.box_first, new_boxes, set(short)) if short else None
+    try:
+        new = plan_schedule(scenario, paths, new_boxes, new_cfg, orders)
+    except InfeasibleError:
+        if orders is None:
+            raise
+        new = plan_schedule(scenario, paths, new_boxes, new_cfg)  # the kept orders block it
+    return new, new_boxes
+
+
+def _unverified(last: Verification, rounds: int) -> InfeasibleError:
+    rows = "; ".join(
+        f"{kind} {drone}{'/' + other if other else ''} at {t:.2f} s: {value:.3f} vs {limit:.3f}"
+        for kind, drone, other, t, _x, _y, _z, value, limit in last.violations[:5]
+    )
+    return InfeasibleError(
+        f"trajectories still fail verification after {rounds} repair rounds "
+        f"({len(last.violations)} violations): {rows}",
+        "unverified",
+    )
+
+
+ARC_SAGITTA = 0.01
+"""Largest sagitta [m] of the chords between the key points that ``minsnap`` adds on arcs."""
+
+
+def dense_on_arcs(paths: PathSet, sched: ScheduleResult) -> ScheduleResult:
+    """``sched`` with key points added along the arcs of each multirotor's flight, at the times
+    its plan passes them, so that each chord between key points stays within ``ARC_SAGITTA`` of
+    the arc (the minimum-snap corridor is built around the chords)."""
+    if not sched.plans:
+        return sched
+    tt = sched.timetable
+    ss, ts, ps = list(tt.s), list(tt.t), list(tt.points)
+    for i, plan in enumerate(sched.plans):
+        if plan is None or plan.corners:
+            continue
+        path = flown_path(paths, i, int(sched.routes[i]), plan.corners)
+        _, sigma, _ = path.chords(ARC_SAGITTA)
+        extra = sigma[~np.isin(np.round(sigma, 9), np.round(tt.s[i], 9))]
+        if not len(extra):
+            continue
+        prof = plan.profile(path)
+        s_all = np.concatenate([tt.s[i], extra])
+        t_all = np.concatenate([tt.t[i], plan.departure + prof.time(extra)])
+        order = np.lexsort((s_all, t_all))
+        ss[i], ts[i] = s_all[order], t_all[order]
+        ps[i] = np.concatenate([tt.points[i], path.position(extra)])[order]
+    return replace(sched, timetable=replace(tt, s=tuple(ss), t=tuple(ts), points=tuple(ps)))
+
+
+def _plan(scenario, paths, conflicts, schedule, cfg, drones: _Drones) -> TrajectorySet:
+    sched = dense_on_arcs(paths, schedule)
     stretch = 1.0
     per_piece = [np.full(len(t) - 1, cfg.samples_per_piece) for t in sched.timetable.t]
     radius = [np.full(len(t) - 1, cfg.max_deviation) for t in sched.timetable.t]
@@ -1100,7 +1255,7 @@ def _plan(scenario, paths, conflicts, schedule, cfg, drones: _Drones) -> Traject
                 if orders is None:
                     raise
                 sched = plan_schedule(scenario, paths, boxes, new_cfg)  # the kept orders block it
-            sched = _same_where_unchanged(before, sched)
+            sched = _same_where_unchanged(before, dense_on_arcs(paths, sched))
             old_per, old_rad = per_piece, radius
             per_piece = [np.full(len(t) - 1, cfg.samples_per_piece) for t in sched.timetable.t]
             radius = [np.full(len(t) - 1, cfg.max_deviation) for t in sched.timetable.t]

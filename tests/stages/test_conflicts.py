@@ -26,23 +26,20 @@ def _scenario(separation: float, n: int):
     )
 
 
-def _sample_path(points: np.ndarray, step: float):
-    seg = np.linalg.norm(np.diff(points, axis=0), axis=1)
-    cum = np.concatenate([[0.0], np.cumsum(seg)])
-    s = np.arange(0.0, cum[-1], step)
-    s = np.append(s, cum[-1])
-    k = np.clip(np.searchsorted(cum, s, side="right") - 1, 0, len(seg) - 1)
-    t = np.where(seg[k] > 0, (s - cum[k]) / np.where(seg[k] > 0, seg[k], 1), 0)
-    return s, points[k] + t[:, None] * (points[k + 1] - points[k])
+def _sample_flight(paths, i: int, step: float):
+    """Arc lengths and points every ``step`` along drone i's flight path (lines and arcs)."""
+    f = paths.flight(i)
+    s = np.append(np.arange(0.0, f.length, step), f.length)
+    return s, f.position(s)
 
 
 def _assert_boxes_cover(conflicts, paths, d, step=0.25):
-    """Every sampled (s, r) closer than d lies inside a box of its pair."""
+    """Every sampled (s, r) of the flight paths closer than d lies inside a box of its pair."""
     n = len(paths.waypoints)
     for i in range(n):
-        si, pi = _sample_path(paths.waypoints[i], step)
+        si, pi = _sample_flight(paths, i, step)
         for j in range(i + 1, n):
-            sj, pj = _sample_path(paths.waypoints[j], step)
+            sj, pj = _sample_flight(paths, j, step)
             dist = np.linalg.norm(pi[:, None, :] - pj[None, :, :], axis=2)
             ii, jj = np.nonzero(dist < d)
             sel = (conflicts.pairs[:, 0] == i) & (conflicts.pairs[:, 1] == j)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from solver.scenario import parse_scenario
 from solver.stages.conflicts import ConflictsConfig, find_conflicts
@@ -54,13 +55,14 @@ def test_the_schedule_sends_them_round_opposite_sides_and_gains_by_it():
     results = {}
     for k in (1, 2):
         paths = plan_paths(sc, PathsConfig(candidates=k))
-        sched = plan_schedule(sc, paths, find_conflicts(sc, paths, ConflictsConfig()), ScheduleConfig(compare=False))
+        cfg = ScheduleConfig(compare=False, speed_reserve=0.0, accel_reserve=0.0)  # the bound's own limits
+        sched = plan_schedule(sc, paths, find_conflicts(sc, paths, ConflictsConfig()), cfg)
         results[k] = (paths, sched)
     paths, sched = results[2]
     a, b = (paths.routes(i)[int(sched.routes[i])] for i in range(2))
     # flying towards each other, opposite sides of the pillar means both on their own right
     # or both on their left; then nobody waits
     assert _side(a) * _side(b) > 0
-    assert sched.makespan == sched.makespan_bound
+    assert sched.makespan == pytest.approx(sched.makespan_bound, abs=1e-6)
     assert results[1][1].makespan > sched.makespan + 1.0
     assert sched.verification.ok

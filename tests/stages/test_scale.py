@@ -14,7 +14,7 @@ from solver.scenario import load_scenario, parse_scenario
 from solver.stages import trajectory as T
 from solver.stages.conflicts import ConflictsConfig, find_conflicts, widen_pairs
 from solver.stages.paths import PathsConfig, plan_paths
-from solver.stages.schedule import ScheduleConfig, _problem, components, plan_schedule
+from solver.stages.schedule import ScheduleConfig, components, make_problem, plan_schedule
 from tests.conftest import DATA
 from tests.oracles import make_pathset
 
@@ -208,7 +208,7 @@ def test_components_split_the_milp_without_changing_its_optimum():
     sc = _scenario(lines)
     paths = make_pathset(*lines)
     boxes = find_conflicts(sc, paths, ConflictsConfig())
-    parts = components(_problem(sc, paths, boxes, ScheduleConfig()))
+    parts = components(make_problem(sc, paths, boxes, ScheduleConfig()))
     assert parts == [[0, 1], [2, 3]]
     for objective in ("makespan", "total_time"):
         split = plan_schedule(sc, paths, boxes, ScheduleConfig(objective=objective, compare=False))

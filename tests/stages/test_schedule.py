@@ -1,4 +1,7 @@
-"""Stage schedule: exact waits, serial swaps, optimality against enumeration, infeasibility."""
+"""Stage schedule: exact waits, serial swaps, optimality against enumeration, infeasibility.
+
+Most tests fly straight lines without the controller's reserves (``EXACT``), where the
+time-optimal flight is the textbook trapezoid: the oracle is written here in closed form."""
 
 from __future__ import annotations
 
@@ -37,8 +40,28 @@ def _scenario(paths, separation=10.0, v_max=10.0, a_max=5.0, extra=None, objecti
     )
 
 
+EXACT = {"speed_reserve": 0.0, "accel_reserve": 0.0}
+"""No reserve: the plan flies at the drones' limits (the textbook answers)."""
+
+
+def _cfg(**kw) -> ScheduleConfig:
+    return ScheduleConfig(**{**EXACT, **kw})
+
+
+def trapezoid_time(s, length, v, a):
+    """Time at arc length ``s`` of the rest-to-rest trapezoid (or triangle) over ``length``."""
+    s = np.asarray(s, dtype=float)
+    if length >= v * v / a:
+        total = length / v + v / a
+        knee = v * v / (2 * a)
+        mid = s / v + v / (2 * a)
+        return np.where(s <= knee, np.sqrt(2 * s / a), np.where(s <= length - knee, mid, total - np.sqrt(2 * np.maximum(length - s, 0) / a)))
+    total = 2 * math.sqrt(length / a)
+    return np.where(s <= length / 2, np.sqrt(2 * s / a), total - np.sqrt(2 * np.maximum(length - s, 0) / a))
+
+
 def _solve(polylines, cfg=None, **kw):
-    cfg = cfg or ScheduleConfig()
+    cfg = cfg or _cfg()
     scenario = _scenario(polylines, **kw)
     paths = make_pathset(*polylines)
     conflicts = find_conflicts(scenario, paths, ConflictsConfig())
@@ -54,36 +77,37 @@ def test_crossing_drones_the_later_waits_exactly_the_computed_time():
     # against its own least flight time T(100) = 100/10 + 10/5 = 12 s: a wait of exactly 2 s.
     _, _, r = _solve(CROSS)
     arrivals = sorted(r.timetable.arrivals)
-    assert arrivals[0] == pytest.approx(12.0, abs=1e-6)
-    assert arrivals[1] == pytest.approx(14.0, abs=1e-6)
+    assert arrivals[0] == pytest.approx(12.0, abs=1e-5)
+    assert arrivals[1] == pytest.approx(14.0, abs=1e-5)
     assert r.makespan_bound == pytest.approx(12.0)
     assert r.stats.status == "optimal" and r.verification.ok
     assert r.verification.min_separation >= 10.0 - 1e-6
 
 
 def test_buffer_adds_to_the_wait():
-    _, _, r = _solve(CROSS, ScheduleConfig(buffer=1.5))
-    assert r.makespan == pytest.approx(15.5, abs=1e-6)
+    _, _, r = _solve(CROSS, _cfg(buffer=1.5))
+    assert r.makespan == pytest.approx(15.5, abs=1e-5)
 
 
 def test_head_on_swap_in_a_corridor_is_serial():
     _, c, r = _solve(([[0, 0, 0], [100, 0, 0]], [[100, 0, 0], [0, 0, 0]]))
     assert len(c) == 1 and c.a[0] == pytest.approx([0, 100]) and c.b[0] == pytest.approx([0, 100])
     T = rest_to_rest_time(100.0, 10.0, 5.0)
-    assert r.makespan == pytest.approx(2 * T, abs=1e-6)
+    assert r.makespan == pytest.approx(2 * T, abs=1e-5)
     first, second = np.argsort(r.timetable.arrivals)
-    assert r.timetable.departures[second] == pytest.approx(r.timetable.arrivals[first], abs=1e-6)
+    assert r.timetable.departures[second] == pytest.approx(r.timetable.arrivals[first], abs=1e-5)
     assert r.verification.ok
 
 
 def test_strategy_none_shows_the_conflict_and_prioritized_resolves_it():
-    _, _, r = _solve(CROSS, ScheduleConfig(strategy="none"))
+    _, _, r = _solve(CROSS, _cfg(strategy="none"))
     assert r.verification.count("separation") == 1 and r.makespan == pytest.approx(12.0)
-    _, _, p = _solve(CROSS, ScheduleConfig(strategy="prioritized"))
-    assert p.verification.ok and p.makespan == pytest.approx(14.0, abs=1e-6)
+    _, _, p = _solve(CROSS, _cfg(strategy="prioritized"))
+    assert p.verification.ok and p.makespan == pytest.approx(14.0, abs=1e-5)
     rows = {row.strategy: row for row in p.comparison}
-    assert set(rows) == {"milp", "prioritized", "none"}
+    assert set(rows) == {"milp", "prioritized", "baseline", "none"}
     assert rows["none"].separation_violations == 1 and rows["milp"].separation_violations == 0
+    assert rows["baseline"].separation_violations == 0
 
 
 def test_infeasible_deadlines_name_the_drones():
@@ -105,70 +129,62 @@ def test_latest_departure_forces_the_order():
 
 
 def test_min_speed_keeps_a_drone_moving():
+    # a least airborne speed: no dip or hover; the later one gives way by leaving later
     _, _, r = _solve(CROSS, extra={0: {"v_min": 8.0}, 1: {"v_min": 8.0}})
-    for s, t in zip(r.timetable.s, r.timetable.t):
-        assert np.all(np.diff(s) / np.diff(t) >= 8.0 - 1e-6)
+    assert all(not plan.holds for plan in r.plans)
+    assert sorted(r.timetable.arrivals)[1] == pytest.approx(14.0, abs=1e-5)
     assert r.verification.ok
 
 
-def _lp_for_order(scenario, result, conflicts, order, objective):
-    """Independent LP for a fixed passing order, solved with scipy's linprog."""
-    s_all = result.timetable.s
-    offs = np.cumsum([0] + [len(s) for s in s_all])
-    nv = offs[-1] + 1  # times, then the makespan variable
+def _lp_for_order(scenario, conflicts, order, objective):
+    """Independent LP for a fixed passing order on straight lines with departures only (each
+    drone flies the trapezoid from its departure ``t_i``), solved with scipy's linprog: box
+    ``(i, j)`` with i first needs ``t_i + T_i(a2) <= t_j + T_j(b1)``."""
+    n = len(scenario.drones)
+    lengths = [float(np.linalg.norm(np.array(d.goal) - np.array(d.start))) for d in scenario.drones]
+
+    def tau(i, s):
+        d = scenario.drones[i]
+        return float(trapezoid_time(s, lengths[i], d.v_max, d.a_max))
+
+    flight = [tau(i, lengths[i]) for i in range(n)]
     A, b = [], []
-
-    def row(pairs, rhs):
-        r = np.zeros(nv)
-        for idx, coef in pairs:
-            r[idx] += coef
-        A.append(r)
-        b.append(rhs)
-
-    bounds = [(None, None)] * nv
-    for i, d in enumerate(scenario.drones):
-        s = s_all[i]
-        o = offs[i]
-        L = s[-1]
-        bounds[o] = (d.earliest_departure, None)
-        for k in range(len(s) - 1):
-            row([(o + k, 1), (o + k + 1, -1)], -(s[k + 1] - s[k]) / d.v_max)
-        for k in range(1, len(s)):
-            row([(o, 1), (o + k, -1)], -float(min_time_from_rest(np.array([s[k]]), d.v_max, d.a_max)[0]))
-            row(
-                [(o + k - 1, 1), (o + len(s) - 1, -1)],
-                -float(min_time_from_rest(np.array([L - s[k - 1]]), d.v_max, d.a_max)[0]),
-            )
-        row([(o, 1), (o + len(s) - 1, -1)], -rest_to_rest_time(L, d.v_max, d.a_max))
-        row([(o + len(s) - 1, 1), (nv - 1, -1)], 0.0)
     for bx, first in enumerate(order):
-        i, j = conflicts.pairs[bx]
-        a1, a2 = (int(np.argmin(np.abs(s_all[i] - x))) for x in conflicts.a[bx])
-        b1, b2 = (int(np.argmin(np.abs(s_all[j] - x))) for x in conflicts.b[bx])
-        if first:
-            row([(offs[i] + a2, 1), (offs[j] + b1, -1)], 0.0)
+        i, j = (int(x) for x in conflicts.pairs[bx])
+        (a1, a2), (b1, b2) = conflicts.a[bx], conflicts.b[bx]
+        row = np.zeros(n + 1)
+        if first:  # t_i + tau_i(a2) <= t_j + tau_j(b1)
+            row[i], row[j] = 1, -1
+            A.append(row)
+            b.append(tau(j, b1) - tau(i, a2))
         else:
-            row([(offs[j] + b2, 1), (offs[i] + a1, -1)], 0.0)
-    if objective == "first_arrival":  # min over drones of the least arrival of each
-        costs = []
-        for i in range(len(s_all)):
-            c = np.zeros(nv)
-            c[offs[i + 1] - 1] = 1.0
-            costs.append(c)
-    else:
-        c = np.zeros(nv)
-        if objective == "makespan":
-            c[-1] = 1.0
-        else:
-            for i in range(len(s_all)):
-                c[offs[i + 1] - 1] += 1.0
-                c[offs[i]] -= 1.0
-        costs = [c]
+            row[j], row[i] = 1, -1
+            A.append(row)
+            b.append(tau(i, a1) - tau(j, b2))
+    bounds = [(d.earliest_departure, None) for d in scenario.drones] + [(None, None)]
+    for i in range(n):  # makespan variable above every arrival
+        row = np.zeros(n + 1)
+        row[i], row[n] = 1, -1
+        A.append(row)
+        b.append(-flight[i])
+    costs = []
+    if objective == "makespan":
+        c = np.zeros(n + 1)
+        c[n] = 1.0
+        costs, offset = [c], 0.0
+    elif objective == "total_time":  # flight times are fixed: departures do not change them
+        costs, offset = [np.zeros(n + 1)], float(sum(flight))
+    else:  # first arrival: the least over drones of the earliest each can land
+        for i in range(n):
+            c = np.zeros(n + 1)
+            c[i] = 1.0
+            costs.append((c, flight[i]))
     best = math.inf
-    for c in costs:
+    for item in costs:
+        c, off = item if isinstance(item, tuple) else (item, offset)
         res = linprog(c, A_ub=np.array(A), b_ub=np.array(b), bounds=bounds, method="highs")
         if res.status == 0:
-            best = min(best, res.fun)
+            best = min(best, res.fun + off)
     return best
 
 
@@ -194,18 +210,19 @@ def test_milp_is_optimal_against_enumerating_every_order(seed, objective):
         conflicts = find_conflicts(scenario, make_pathset(*polylines), ConflictsConfig())
         if 1 <= len(conflicts) <= 5:
             break
-    result = plan_schedule(scenario, make_pathset(*polylines), conflicts, ScheduleConfig(mip_gap=0.0))
+    cfg = _cfg(mip_gap=0.0, holds=False, key_snap=0.0)
+    result = plan_schedule(scenario, make_pathset(*polylines), conflicts, cfg)
     best = min(
-        _lp_for_order(scenario, result, conflicts, order, objective)
+        _lp_for_order(scenario, conflicts, order, objective)
         for order in itertools.product([True, False], repeat=len(conflicts))
     )
-    assert result.stats.objective == pytest.approx(best, rel=1e-6, abs=1e-6)
+    assert result.stats.objective == pytest.approx(best, rel=1e-6, abs=1e-5)
     assert result.verification.ok
 
 
 def test_cbc_and_highs_agree():
     _, _, h = _solve(CROSS)
-    _, _, c = _solve(CROSS, ScheduleConfig(solver="cbc"))
+    _, _, c = _solve(CROSS, _cfg(solver="cbc"))
     # CBC's model keeps 1e-5 s of margin per constraint against its six-decimal output
     assert h.stats.objective == pytest.approx(c.stats.objective, abs=1e-3)
     assert c.stats.solver == "cbc" and math.isnan(c.stats.best_bound)
@@ -254,11 +271,11 @@ def test_first_arrival_lands_one_drone_as_early_as_it_can_alone():
     scenario = load_scenario(DATA / "swap.yaml")  # every path crosses every other
     paths = plan_paths(scenario, PathsConfig())
     conflicts = find_conflicts(scenario, paths, ConflictsConfig())
-    first = plan_schedule(scenario, paths, conflicts, ScheduleConfig(objective="first_arrival", compare=False))
+    first = plan_schedule(scenario, paths, conflicts, _cfg(objective="first_arrival", compare=False))
     alone = float(np.min(first.earliest + first.lower_bounds))
     assert first.timetable.arrivals.min() == pytest.approx(alone, abs=1e-6)
     assert first.stats.objective == pytest.approx(alone, abs=1e-6) and first.verification.ok
-    makespan = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
+    makespan = plan_schedule(scenario, paths, conflicts, _cfg(compare=False))
     assert makespan.timetable.arrivals.min() >= first.timetable.arrivals.min() - 1e-9
     assert first.makespan >= makespan.makespan - 1e-9
 
@@ -274,7 +291,7 @@ def test_ctrl_c_stops_a_highs_solve_at_once():
 
     import pulp
 
-    from solver.stages.schedule import _HiGHS
+    from solver.stages.schedule import HiGHS
 
     rng = random.Random(1)
     n = 300
@@ -290,7 +307,7 @@ def test_ctrl_c_stops_a_highs_solve_at_once():
     timer.start()
     try:
         with pytest.raises(KeyboardInterrupt):
-            model.solve(_HiGHS({}, msg=False, timeLimit=60, threads=1))
+            model.solve(HiGHS({}, msg=False, timeLimit=60, threads=1))
     finally:
         timer.cancel()
         signal.signal(signal.SIGINT, previous)

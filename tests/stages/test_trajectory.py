@@ -1,4 +1,6 @@
-"""Stage trajectory: the closed form as oracle, continuity, limits, corridors, stretch."""
+"""Stage trajectory: the flown plan (``topp``) against the path and its profile; the
+minimum-snap ablation (``minsnap``) with the closed form as oracle, continuity, limits,
+corridors, stretch."""
 
 from __future__ import annotations
 
@@ -68,7 +70,59 @@ def _trajectories(name, **cfg):
 
 @pytest.fixture(scope="module")
 def sanity_result():
+    return _trajectories("sanity", method="minsnap")
+
+
+@pytest.fixture(scope="module")
+def sanity_flight():
     return _trajectories("sanity")
+
+
+def test_the_flight_follows_its_path_and_profile(sanity_flight):
+    # positions on the flight path at the profile's speed; continuous position and velocity;
+    # at rest at both ends; every key point of the timetable at its time; no stretch
+    scenario, sched, result = sanity_flight
+    assert result.stretch == 1.0 and result.verification.ok
+    paths = plan_paths(scenario, PathsConfig())
+    for i, tr in enumerate(result.drones):
+        assert tr.method == "topp"
+        d = scenario.drones[i]
+        path = paths.flight(i)
+        prof = sched.plans[i].profile(path)
+        s = np.linspace(0.0, path.length, 400)
+        t = sched.plans[i].departure + prof.time(s)
+        np.testing.assert_allclose(tr.evaluate(t), path.position(s), atol=1e-6)
+        speed = np.linalg.norm(tr.evaluate(t, 1), axis=1)
+        np.testing.assert_allclose(speed, np.sqrt(prof.x(s)), atol=1e-6)
+        for r in (0, 1):
+            joints = tr.breaks[1:-1]
+            jump = np.abs(tr.evaluate(joints - 1e-9, r) - tr.evaluate(joints + 1e-9, r)).max()
+            assert jump <= 1e-6 * max(1.0, d.v_max)
+        assert tr.evaluate(tr.breaks[:1])[0] == pytest.approx(d.start, abs=1e-9)
+        assert tr.evaluate(tr.breaks[-1:])[0] == pytest.approx(d.goal, abs=1e-9)
+        assert np.abs(tr.evaluate(tr.breaks[[0, -1]], 1)).max() <= 1e-9
+        np.testing.assert_allclose(tr.evaluate(sched.timetable.t[i]), sched.timetable.points[i], atol=1e-6)
+
+
+def test_the_flight_keeps_the_limits_and_the_clearance_at_dense_samples(sanity_flight):
+    scenario, sched, result = sanity_flight
+    for i, tr in enumerate(result.drones):
+        d = scenario.drones[i]
+        plan = sched.plans[i]
+        assert plan.v_max <= d.v_max and plan.a_max <= d.a_max
+        t = np.linspace(tr.breaks[0], tr.breaks[-1], 20001)
+        assert np.linalg.norm(tr.evaluate(t, 1), axis=1).max() <= plan.v_max * (1 + 1e-9)
+        assert np.linalg.norm(tr.evaluate(t, 2), axis=1).max() <= plan.a_max * (1 + 1e-9)
+        assert min_clearance(scenario.obstacles, tr.evaluate(t)) >= scenario.obstacle_clearance - 1e-6
+
+
+def test_flight_samples_every_dt_from_departure_to_arrival(sanity_flight):
+    _, _, result = sanity_flight
+    t, p, v, a = result.samples(0)
+    assert t[0] == result.drones[0].breaks[0] and t[-1] == result.drones[0].breaks[-1]
+    assert np.allclose(np.diff(t)[:-1], 0.05)
+    assert np.abs(v[[0, -1]]).max() <= 1e-9  # at rest; its acceleration steps (a bang-bang profile)
+    assert math.isnan(result.drones[0].cost)
 
 
 def test_continuity_rest_and_key_points(sanity_result):
@@ -123,7 +177,7 @@ def _corridor_against_free_curve(data: dict, polyline) -> tuple[float, float]:
     paths = make_pathset(polyline)
     conflicts = find_conflicts(scenario, paths, ConflictsConfig())
     sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
-    result = plan_trajectories(scenario, paths, conflicts, sched, TrajectoryConfig())
+    result = plan_trajectories(scenario, paths, conflicts, sched, TrajectoryConfig(method="minsnap"))
     tr = result.drones[0]
     assert tr.method == "qp" and result.verification.ok
     t = np.linspace(tr.breaks[0], tr.breaks[-1], 20001)
@@ -153,7 +207,7 @@ def test_only_the_corridor_keeps_the_curve_off_an_obstacle_beside_a_bend():
 
 def test_same_input_same_trajectories(sanity_result):
     _, _, a = sanity_result
-    _, _, b = _trajectories("sanity")
+    _, _, b = _trajectories("sanity", method="minsnap")
     for x, y in zip(a.drones, b.drones):
         assert np.array_equal(x.breaks, y.breaks) and np.array_equal(x.coeffs, y.coeffs)
 
@@ -195,12 +249,13 @@ def test_time_term_trades_snap_for_time(sanity_result):
     paths = plan_paths(scenario, PathsConfig())
     conflicts = find_conflicts(scenario, paths, ConflictsConfig())
     rho = 10.0
-    slow = plan_trajectories(scenario, paths, conflicts, sched, TrajectoryConfig(time_weight=rho))
+    slow = plan_trajectories(scenario, paths, conflicts, sched, TrajectoryConfig(method="minsnap", time_weight=rho))
     assert fast.stretch < slow.stretch < 4.0 and slow.verification.ok
     assert sum(t.cost for t in slow.drones) < sum(t.cost for t in fast.drones)
     # the chosen stretch minimises J1 a^-7 + rho T1 a, J1 the unconstrained cost and T1 the
-    # flight time at the scheduled times (checked on the function itself)
-    tt = sched.timetable
+    # flight time at the scheduled times (checked on the function itself), on the key points the
+    # curves pass (the timetable's, and more along the arcs)
+    tt = T.dense_on_arcs(paths, sched).timetable
     j1 = sum(closed_form(p, t)[1] for p, t in zip(tt.points, tt.t))
     t1 = float((tt.arrivals - tt.departures).sum())
     f = lambda a: j1 * a**-7 + rho * t1 * a  # noqa: E731

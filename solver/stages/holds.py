@@ -1,0 +1,262 @@
+"""The timing model of a multirotor on its flight path, for the schedule: time-optimal flight
+with departure delays and holds.
+
+A drone flies its :class:`~solver.flightpath.FlightPath` with the time-optimal profile
+``x*(s)`` (:mod:`solver.topp`): it reaches arc length ``s`` at ``t_0 + tau*(s)``. To give way it
+may leave later (``t_0``) or *hold* at a few points ``h`` chosen before its conflicts:
+
+* a **hold** at ``h`` costs ``W_h >= 0`` seconds. ``W_h < W_stop(h)`` is a *dip*: the drone
+  brakes to a speed cap at ``h`` and speeds up again, the cap chosen so that the flight is
+  ``W_h`` longer (bisection: the loss grows as the cap falls); ``W_h >= W_stop(h)`` is a *stop*
+  at ``h`` with a hover of ``W_h - W_stop(h)``. ``W_stop`` is the loss of stopping without
+  hovering: the time-optimal flight with rest at ``h`` less the free one;
+* a hold changes the profile only on its *zone* ``(z_s, z_e)``, where the stopped profile is
+  below ``x*`` (braking into ``h``, speeding up after it). Holds are placed so that their zones
+  do not overlap, which makes their losses add up exactly; and so that the zone ends at a box
+  entry ``e`` at the latest: the drone is back at full speed when it reaches the conflict. The
+  hold of entry ``e`` is where the curve of full acceleration that reaches ``x*(e)`` at ``e``
+  starts from rest.
+
+At a key point ``s`` the time is then, for every zone, exact outside it and bounded inside:
+
+====================  ======================================  ==================
+where ``s`` is        earliest (an entry: ``t >= ...``)        latest (an exit)
+====================  ======================================  ==================
+``s <= z_s``          ``+ 0``                                  ``+ 0``
+``z_s < s < h``       ``+ 0``                                  ``+ W_h``
+``h <= s < z_e``      ``+ W_h - R_h(s)``                       ``+ W_h``
+``s >= z_e``          ``+ W_h``                                ``+ W_h``
+====================  ======================================  ==================
+
+with ``R_h(s) = W_stop - (t_stop(s) - t*(s))`` the part of a stop's loss still to come at
+``s`` (a dip, pointwise faster than the stop, has at most that much to come). The schedule
+keeps an exit's latest time before the other drone's entry's earliest time, so the flown plan
+keeps every passing order whatever the dip's exact shape. All of this is linear in ``t_0`` and
+the ``W_h``: no binary beyond the passing orders.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..flightpath import FlightPath
+from ..topp import Profile, Track, profile
+
+FloatArray = NDArray[np.float64]
+_TOL = 1e-7
+
+
+@dataclass(frozen=True)
+class Hold:
+    """A point where a drone may dip or stop."""
+
+    s: float
+    """Arc length of the hold [m]."""
+    stop_loss: float
+    """``W_stop``: time lost by stopping there without hovering [s]."""
+    zone: tuple[float, float]
+    """``(z_s, z_e)`` [m]: where a stop there changes the profile."""
+
+
+@dataclass(frozen=True)
+class TrackTiming:
+    """The timing model of one drone on one route, at its key points."""
+
+    path: FlightPath
+    track: Track
+    base: Profile
+    """The time-optimal profile (rest at the start, the goal and the path's sharp corners)."""
+    keys: FloatArray
+    """(n,) [m] key arc lengths, increasing, 0 first, the length last."""
+    tau: FloatArray
+    """(n,) [s] ``tau*(s)`` at the keys."""
+    holds: tuple[Hold, ...]
+    lo_coef: FloatArray
+    """(n, n_holds) 1 where ``W_h`` counts in a key's earliest time."""
+    lo_const: FloatArray
+    """(n, n_holds) [s] ``-R_h(s)`` where it counts, else 0."""
+    up_coef: FloatArray
+    """(n, n_holds) 1 where ``W_h`` counts in a key's latest time."""
+
+    @property
+    def duration(self) -> float:
+        return self.base.duration
+
+    def plan(self, departure: float, losses: FloatArray) -> FlightPlan:
+        """The flight with each hold's loss ``W_h`` (dips and stops, see the module docstring)."""
+        used = []
+        for hold, w in zip(self.holds, np.asarray(losses, dtype=float)):
+            if w <= 1e-9:
+                continue
+            if w >= hold.stop_loss - 1e-12:
+                used.append(HeldAt(hold.s, float(w), 0.0, max(float(w) - hold.stop_loss, 0.0)))
+            else:
+                used.append(HeldAt(hold.s, float(w), self._dip_cap(hold, float(w)), 0.0))
+        return FlightPlan(float(departure), self.track.v_max, self.track.a_max, tuple(used))
+
+    def _dip_cap(self, hold: Hold, loss: float) -> float:
+        """The speed cap ``x`` at the hold whose profile is ``loss`` longer than the free one."""
+        top = float(self.base.x(np.array([hold.s]))[0])
+        rests = [(s, 0.0) for s in self.path.stops]
+        lo, hi = 0.0, math.sqrt(top)  # speeds: the loss falls as the cap rises
+        for _ in range(60):
+            mid = 0.5 * (lo + hi)
+            extra = profile(self.track, rests + [(hold.s, mid * mid)]).duration - self.base.duration
+            if extra > loss:
+                lo = mid
+            else:
+                hi = mid
+        return lo * lo  # the deeper side: a hair more loss than asked, never less
+
+
+@dataclass(frozen=True)
+class HeldAt:
+    """A hold as flown."""
+
+    s: float
+    """Arc length [m]."""
+    loss: float
+    """Time it costs against the free flight [s]."""
+    cap: float
+    """Speed cap ``sdot^2`` there [m^2/s^2]: 0 for a stop."""
+    hover: float
+    """Time at rest there [s] (a stop only)."""
+
+
+@dataclass(frozen=True)
+class FlightPlan:
+    """How one multirotor flies its path: when it leaves, where it holds, at which limits."""
+
+    departure: float
+    """[s]"""
+    v_max: float
+    """Speed the plan may reach [m/s] (the drone's, less the reserve kept for feedback)."""
+    a_max: float
+    """Acceleration the plan may use [m/s^2] (the drone's, less the reserve kept for
+    feedback)."""
+    holds: tuple[HeldAt, ...] = ()
+    corners: bool = False
+    """It flies its polyline and stops at every corner (the ``baseline`` strategy)."""
+
+    def profile(self, path: FlightPath) -> Profile:
+        """The flown profile along ``path``."""
+        caps = [(s, 0.0) for s in path.stops] + [(h.s, h.cap) for h in self.holds]
+        hovers = [(h.s, h.hover) for h in self.holds if h.hover > 0]
+        return profile(path.track(self.v_max, self.a_max), caps, hovers)
+
+
+def planned_limits(v_max: float, a_max: float, cfg) -> tuple[float, float]:
+    """The limits a plan uses: ``v_max (1 - r_v)`` and ``a_max (1 - r_a)``, with the reserves
+    ``r_v``, ``r_a`` of the schedule's settings ``cfg``, left to the controller. (With no reserve
+    the polynomial pieces of an arc pass the limits by about 1e-10 of them, inside the
+    verifier's tolerance.)"""
+    return v_max * (1 - cfg.speed_reserve), a_max * (1 - cfg.accel_reserve)
+
+
+def timing(
+    path: FlightPath, v_max: float, a_max: float, keys: FloatArray, entries: FloatArray, holds: bool = True
+) -> TrackTiming:
+    """The timing model of a drone flying ``path`` at the limits ``v_max``, ``a_max`` (those of
+    :func:`planned_limits`) with keys ``keys`` (increasing) and box entries ``entries`` (arc
+    lengths where it may have to give way)."""
+    track = path.track(v_max, a_max)
+    rests = [(s, 0.0) for s in path.stops]
+    base = profile(track, rests)
+    keys = np.asarray(keys, dtype=float)
+    tau = base.time(keys)
+    chosen: list[Hold] = []
+    stopped: list[Profile] = []
+    if holds:
+        last_end = 0.0
+        for e in np.unique(np.asarray(entries, dtype=float)):
+            h = _hold_for(track, base, float(e))
+            if h is None or h <= 1e-3 or h >= track.total - 1e-3:
+                continue
+            if any(abs(h - s) <= 1e-6 for s in path.stops):
+                continue
+            prof = profile(track, rests + [(h, 0.0)])
+            loss = prof.duration - base.duration
+            if loss <= 1e-9:
+                continue
+            zs, ze = _zone(base, prof, h)
+            if zs < last_end - 1e-9 or ze > e + 1e-6:
+                continue
+            chosen.append(Hold(h, float(loss), (zs, ze)))
+            stopped.append(prof)
+            last_end = ze
+    n, m = len(keys), len(chosen)
+    lo_coef, lo_const, up_coef = np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, m))
+    for j, (hold, prof) in enumerate(zip(chosen, stopped)):
+        zs, ze = hold.zone
+        inside = (keys > zs + _TOL) & (keys < ze - _TOL)
+        after = keys >= ze - _TOL
+        up_coef[inside | after, j] = 1.0
+        lo_coef[after, j] = 1.0
+        late = inside & (keys >= hold.s - _TOL)
+        if late.any():
+            delta = prof.time(keys[late], leave=True) - tau[late]
+            lo_coef[late, j] = 1.0
+            lo_const[late, j] = -(hold.stop_loss - delta)
+    return TrackTiming(path, track, base, keys, tau, tuple(chosen), lo_coef, lo_const, up_coef)
+
+
+def _hold_for(track: Track, base: Profile, e: float) -> float | None:
+    """The latest point from which a drone at rest, at full acceleration, meets the profile at
+    ``e``: the curve of full acceleration through ``(e, x*(e))`` followed back to rest."""
+    x = float(base.x(np.array([e]))[0])
+    s = e
+    a = track.a_max
+    while x > 0:
+        k = track.element(s - 1e-12) if s > 0 else 0
+        start = float(track.starts[k])
+        if s <= 0:
+            return None
+        if x > track.ceiling(k) * (1 + 1e-9):
+            return None  # the curve would have to pass above the ceiling of an arc
+        kappa = float(track.curvature[k])
+        if kappa <= 0:
+            back = x / (2.0 * a)
+            if s - back >= start:
+                return s - back
+            x -= 2.0 * a * (s - start)
+        else:
+            amp = a / kappa
+            theta = math.asin(min(x / amp, 1.0))
+            back = theta / (2.0 * kappa)
+            if s - back >= start:
+                return s - back
+            x = amp * math.sin(theta - 2.0 * kappa * (s - start))
+        s = start
+    return s
+
+
+def _zone(base: Profile, stopped: Profile, h: float) -> tuple[float, float]:
+    """``(z_s, z_e)``: where ``stopped`` is below ``base`` around ``h`` (bisection)."""
+
+    def below(s: float) -> bool:
+        xb = float(base.x(np.array([s]))[0])
+        return float(stopped.x(np.array([s]))[0]) < xb - 1e-9 * max(1.0, xb)
+
+    lo, hi = 0.0, h
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if below(mid):
+            hi = mid
+        else:
+            lo = mid
+    zs = lo
+    lo, hi = h, float(base.s[-1])
+    for _ in range(80):
+        mid = 0.5 * (lo + hi)
+        if below(mid):
+            lo = mid
+        else:
+            hi = mid
+    return zs, hi
+
+
+__all__ = ["FlightPlan", "HeldAt", "Hold", "TrackTiming", "planned_limits", "timing"]

@@ -1,0 +1,572 @@
+"""The MILP of the schedule (see the package docstring for the model) and its solver wrappers."""
+
+from __future__ import annotations
+
+import math
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import pulp
+from numpy.typing import NDArray
+
+from ...errors import InfeasibleError, RunFailure
+from ...scenario import Scenario, objective_weights
+from ...topp import profile
+from ..conflicts import ConflictSet
+from ..holds import TrackTiming, planned_limits, timing
+from ..paths import PathSet
+from .keys import Keys, key_points
+from .model import ScheduleConfig, SolverStats, TrackPlan
+
+FloatArray = NDArray[np.float64]
+GUARD = 1e-6
+"""Every box constraint keeps this much time to spare [s]: the realized holds match the model to
+about 1e-12 s."""
+
+
+@dataclass
+class Problem:
+    scenario: Scenario
+    paths: PathSet
+    keys: Keys
+    conflicts: ConflictSet
+    cfg: ScheduleConfig
+    weights: dict[str, float]
+    lengths: FloatArray
+    """(n_tracks,) [m]"""
+    lower_bounds: FloatArray
+    """(n_tracks,) [s] least flight time of each track: the time-optimal flight at the drone's
+    own limits (the plan keeps a reserve, so it is slower)."""
+    durations: FloatArray
+    """(n_tracks,) [s] flight time of each track as planned, alone (at the planned limits)."""
+    timings: dict[int, TrackTiming]
+    """The timing model of every multirotor track."""
+    horizon: float
+    runs: dict = field(default_factory=dict)
+    """Strategy results already computed on this problem (the prioritized plan serves both as
+    the MILP's start and as a row of the comparison)."""
+
+    def drone(self, track: int):
+        return self.scenario.drones[self.keys.tracks[track][0]]
+
+
+def least_time(drone, s: FloatArray) -> FloatArray:
+    """Least time to cover arc length ``s`` from the start of a fixed-speed drone (at speed
+    from the start) [s]."""
+    return np.maximum(np.asarray(s, dtype=float), 0.0) / drone.v_max
+
+
+def make_problem(scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig) -> Problem:
+    keys = key_points(paths, conflicts, cfg.key_snap)
+    lengths = np.array([s[-1] for s in keys.s])
+    timings: dict[int, TrackTiming] = {}
+    lbs = np.zeros(len(keys.tracks))
+    durations = np.zeros(len(keys.tracks))
+    for k, (i, r) in enumerate(keys.tracks):
+        d = scenario.drones[i]
+        if d.fixed_speed:
+            lbs[k] = durations[k] = lengths[k] / d.v_max
+            continue
+        holds = cfg.holds and d.v_min <= 0
+        path = paths.flight(i, r)
+        v, a = planned_limits(d.v_max, d.a_max, cfg)
+        tm = timing(path, v, a, keys.s[k], keys.entries(k), holds)
+        timings[k] = tm
+        durations[k] = tm.duration
+        lbs[k] = profile(path.track(d.v_max, d.a_max), [(s, 0.0) for s in path.stops]).duration
+    start = max(
+        [d.earliest_departure for d in scenario.drones]
+        + [d.latest_departure for d in scenario.drones if math.isfinite(d.latest_departure)]
+        + [d.latest_arrival for d in scenario.drones if math.isfinite(d.latest_arrival)]
+    )
+    longest = [max(durations[k] for k in keys.of(i)) for i in range(len(scenario.drones))]
+    horizon = start + float(np.sum(longest)) * (2.0 if scenario.couplings else 1.0)
+    horizon += cfg.buffer * len(scenario.drones) + 1.0
+    objective = cfg.objective or scenario.objective
+    return Problem(
+        scenario,
+        paths,
+        keys,
+        conflicts,
+        cfg,
+        objective_weights(objective, "objective"),
+        lengths,
+        lbs,
+        durations,
+        timings,
+        horizon,
+    )
+
+
+def fixed_speed_bounds(prob: Problem, k: int) -> tuple[FloatArray, FloatArray]:
+    """Earliest and latest times at the keys of a fixed-speed track."""
+    d = prob.drone(k)
+    s = prob.keys.s[k]
+    L = prob.lengths[k]
+    lo = d.earliest_departure + least_time(d, s)
+    hi = prob.horizon - least_time(d, L - s)
+    if math.isfinite(d.latest_departure):
+        hi = np.minimum(hi, d.latest_departure + (s / d.v_min if d.v_min > 0 else np.inf))
+        hi[0] = min(hi[0], d.latest_departure)
+    if math.isfinite(d.latest_arrival):
+        hi = np.minimum(hi, d.latest_arrival - least_time(d, L - s))
+    return lo, hi
+
+
+def track_feasible(prob: Problem, k: int) -> bool:
+    """Whether the drone can fly track ``k`` alone within its window."""
+    d = prob.drone(k)
+    if k not in prob.timings:
+        lo, hi = fixed_speed_bounds(prob, k)
+        return not np.any(lo > hi + 1e-9)
+    T = prob.timings[k].duration
+    return min(prob.horizon - T, d.latest_departure, d.latest_arrival - T) >= d.earliest_departure - 1e-9
+
+
+class _Track:
+    """The variables of one track in the model and its key times as expressions: ``up(q)`` the
+    latest time at key ``q`` (an exit), ``lo(q)`` the earliest (an entry), with the bounds the
+    big-M constants need."""
+
+    def __init__(self, model: pulp.LpProblem, prob: Problem, k: int, guard: float) -> None:
+        self.k = k
+        d = prob.drone(k)
+        i, r = prob.keys.tracks[k]
+        name = f"{i}_{r}"
+        self.tm = prob.timings.get(k)
+        H = prob.horizon
+        if self.tm is None:  # fixed speed: a variable per key
+            lo, hi = fixed_speed_bounds(prob, k)
+            hi = np.maximum(hi, lo)
+            self.lb_lo, self.ub_up = lo, hi
+            self.t = [
+                model.add_variable(f"t_{name}_{q}", lowBound=float(lo[q]), upBound=float(hi[q]))
+                for q in range(len(lo))
+            ]
+            s = prob.keys.s[k]
+            for q in range(len(s) - 1):
+                ds = float(s[q + 1] - s[q])
+                if q > 0:
+                    # at speed all the way; a wait is a hold at the start (a loiter or a
+                    # longer first leg, made by the trajectory stage)
+                    model += self.t[q + 1] - self.t[q] == ds / d.v_max, f"speed_{name}_{q}"
+                else:
+                    model += self.t[q + 1] - self.t[q] >= ds / d.v_max + guard, f"speed_{name}_{q}"
+            self.departure, self.arrival = self.t[0], self.t[-1]
+            self.holds: list = []
+            return
+        tm = self.tm
+        T = tm.duration
+        latest_dep = max(min(H - T, d.latest_departure, d.latest_arrival - T), d.earliest_departure)
+        self.departure = model.add_variable(f"dep_{name}", lowBound=d.earliest_departure, upBound=latest_dep)
+        self.holds = [
+            model.add_variable(f"w_{name}_{j}", lowBound=0.0, upBound=H) for j in range(len(tm.holds))
+        ]
+        self.arrival = self.departure + T + pulp.lpSum(self.holds)
+        model += self.arrival <= min(H, d.latest_arrival), f"arrive_{name}"
+        self.lb_lo = d.earliest_departure + tm.tau + tm.lo_const.sum(axis=1)
+        self.ub_up = H - (T - tm.tau)
+
+    def up(self, q: int):
+        if self.tm is None:
+            return self.t[q]
+        tm = self.tm
+        return (
+            self.departure + float(tm.tau[q]) + pulp.lpSum(w for w, c in zip(self.holds, tm.up_coef[q]) if c)
+        )
+
+    def lo(self, q: int):
+        if self.tm is None:
+            return self.t[q]
+        tm = self.tm
+        return (
+            self.departure
+            + float(tm.tau[q] + tm.lo_const[q].sum())
+            + pulp.lpSum(w for w, c in zip(self.holds, tm.lo_coef[q]) if c)
+        )
+
+    def start_values(self, plan: TrackPlan) -> dict[str, float]:
+        if self.tm is None:
+            return (
+                {v.name: float(x) for v, x in zip(self.t, plan.arrive)}
+                if len(plan.arrive) == len(self.t)
+                else {}
+            )
+        out = {self.departure.name: plan.departure}
+        if plan.flight is not None:
+            by_s = {round(h.s, 9): h.loss for h in plan.flight.holds}
+            for var, hold in zip(self.holds, self.tm.holds):
+                out[var.name] = by_s.get(round(hold.s, 9), 0.0)
+        return out
+
+    def plan(self, prob: Problem, route: int) -> TrackPlan:
+        if self.tm is None:
+            times = np.array([v.value() for v in self.t], dtype=float)
+            lo, hi = fixed_speed_bounds(prob, self.k)
+            times = np.clip(times, lo, np.maximum(hi, lo))
+            return TrackPlan(route, prob.keys.s[self.k], prob.keys.points[self.k], times, times.copy())
+        departure = float(self.departure.value())
+        losses = np.array([max(float(w.value() or 0.0), 0.0) for w in self.holds])
+        return realize(prob, self.k, route, departure, losses)
+
+
+def realize(prob: Problem, k: int, route: int, departure: float, losses: FloatArray) -> TrackPlan:
+    """The track plan of a multirotor from its departure and hold losses."""
+    tm = prob.timings[k]
+    flight = tm.plan(departure, losses)
+    prof = flight.profile(tm.path)
+    arrive = departure + prof.time(tm.keys)
+    leave = departure + prof.time(tm.keys, leave=True)
+    return TrackPlan(route, tm.keys, prob.keys.points[k], arrive, leave, flight, prof)
+
+
+def solve_milp(
+    prob: Problem,
+    free: list[int],
+    fixed: dict[int, TrackPlan],
+    objective_drones: list[int] | None = None,
+    orders: NDArray[np.int8] | None = None,
+    start: tuple[dict[int, TrackPlan], NDArray[np.int8]] | None = None,
+    time_limit: float | None = None,
+) -> tuple[dict[int, TrackPlan], NDArray[np.int8], SolverStats]:
+    """Build and solve the MILP for the drones in ``free``, with ``fixed`` drones' plans as data.
+    Returns the chosen plan of every free drone.
+
+    A drone with several routes has one binary per route (``sum_r x_{i,r} = 1``); a box of two
+    routes binds only when both are chosen (its big-M grows by ``M (2 - x_{i,r} - x_{j,q})``).
+    Boxes between two fixed drones are ignored (already decided); boxes between a free and a
+    fixed drone constrain the free one only, and only on the fixed drone's chosen route.
+    ``orders[b]`` 1 or -1 fixes box ``b``'s passing order (its group's binary); 0 leaves it free.
+    ``start``: plans per drone and passing orders per box to start HiGHS from.
+    """
+    cfg = prob.cfg
+    scenario = prob.scenario
+    keys = prob.keys
+    # CBC reports its solution to six decimals; a margin on every time constraint keeps the
+    # rounded solution feasible, so that it still verifies. HiGHS reports full precision.
+    guard = 1e-5 if cfg.solver == "cbc" else 0.0
+    model = pulp.LpProblem("schedule", pulp.LpMinimize)
+    tracks: dict[int, _Track] = {}
+    pick: dict[int, object] = {}  # track -> route binary, or 1 for a drone with one route
+    for i in free:
+        mine = keys.of(i)
+        usable = []
+        for k in mine:
+            if track_feasible(prob, k):
+                usable.append(k)
+                tracks[k] = _Track(model, prob, k, guard)
+        if not usable:
+            d = scenario.drones[i]
+            raise InfeasibleError(
+                f"drone {d.id}: even flying alone at full speed it cannot meet its window "
+                f"(earliest departure {d.earliest_departure:g} s, least flight time "
+                f"{min(prob.durations[k] for k in mine):.2f} s, "
+                f"latest_departure {d.latest_departure:g} s, "
+                f"latest_arrival {d.latest_arrival:g} s)",
+                status="infeasible",
+            )
+        if len(usable) == 1:
+            pick[usable[0]] = 1
+        else:
+            for k in usable:
+                pick[k] = model.add_variable(f"x_{i}_{keys.tracks[k][1]}", cat=pulp.LpBinary)
+            model += pulp.lpSum(pick[k] for k in usable) == 1, f"one_route_{i}"
+
+    fixed_track = {keys.track(i, p.route): p for i, p in fixed.items()}
+
+    def up(k: int, q: int):
+        return tracks[k].up(q) if k in tracks else float(fixed_track[k].arrive[q])
+
+    def lo(k: int, q: int):
+        return tracks[k].lo(q) if k in tracks else float(fixed_track[k].leave[q])
+
+    def ub_up(k: int, q: int) -> float:
+        return float(tracks[k].ub_up[q]) if k in tracks else float(fixed_track[k].arrive[q])
+
+    def lb_lo(k: int, q: int) -> float:
+        return float(tracks[k].lb_lo[q]) if k in tracks else float(fixed_track[k].leave[q])
+
+    n_boxes = len(prob.conflicts)
+    binaries: dict[int, pulp.LpVariable] = {}  # group -> binary
+    box_group: dict[int, int] = {}
+    tau = cfg.buffer + guard + GUARD
+    for b in range(n_boxes):
+        ti, tj = (int(x) for x in keys.box_tracks[b])
+        if ti not in tracks and tj not in tracks:
+            continue
+        if ti not in tracks and ti not in fixed_track or tj not in tracks and tj not in fixed_track:
+            continue  # a route not chosen, or a drone not scheduled yet (prioritized)
+        g = int(prob.conflicts.group[b])
+        if g not in binaries:
+            binaries[g] = model.add_variable(f"y_{g}", cat=pulp.LpBinary)
+        y = binaries[g]
+        if orders is not None and orders[b] != 0:
+            y.lowBound = y.upBound = 1 if orders[b] > 0 else 0
+        box_group[b] = g
+        a1, a2, b1, b2 = (int(x) for x in keys.box_keys[b])
+        m1 = max(ub_up(ti, a2) + tau - lb_lo(tj, b1), 0.0)
+        m2 = max(ub_up(tj, b2) + tau - lb_lo(ti, a1), 0.0)
+        off = 2 - pick.get(ti, 1) - pick.get(tj, 1)  # 0 when both routes are chosen
+        model += up(ti, a2) + tau - lo(tj, b1) <= m1 * (1 - y) + m1 * off, f"box_{b}_i_first"
+        model += up(tj, b2) + tau - lo(ti, a1) <= m2 * y + m2 * off, f"box_{b}_j_first"
+
+    who = free if objective_drones is None else objective_drones
+    arrival, departure, arrival_ub = {}, {}, {}
+    for i in who:
+        mine = [k for k in keys.of(i) if k in tracks]
+        arrival_ub[i] = max(float(tracks[k].ub_up[-1]) for k in mine)
+        if len(mine) == 1:
+            arrival[i], departure[i] = tracks[mine[0]].arrival, tracks[mine[0]].departure
+            continue
+        low = min(float(prob.durations[k]) + prob.drone(k).earliest_departure for k in mine)
+        arrival[i] = model.add_variable(f"arrival_{i}", lowBound=low)
+        departure[i] = model.add_variable(f"departure_{i}", lowBound=0)
+        for k in mine:
+            r = keys.tracks[k][1]
+            model += (
+                arrival[i] >= tracks[k].arrival - float(tracks[k].ub_up[-1]) * (1 - pick[k]),
+                f"arrival_{i}_{r}",
+            )
+            model += departure[i] <= tracks[k].departure + prob.horizon * (1 - pick[k]), f"departure_{i}_{r}"
+    terms = []
+    w = prob.weights
+    if "makespan" in w:
+        cmax = model.add_variable("makespan", lowBound=0)
+        for i in who:
+            model += cmax >= arrival[i], f"makespan_{i}"
+        terms.append(w["makespan"] * cmax)
+    if "total_time" in w:
+        terms.append(w["total_time"] * pulp.lpSum(arrival[i] - departure[i] for i in who))
+    if "sum_of_arrivals" in w:
+        terms.append(w["sum_of_arrivals"] * pulp.lpSum(arrival[i] for i in who))
+    chooser: list[pulp.LpVariable] = []
+    if "first_arrival" in w:
+        # min_i t_{i,n}: one binary z_i picks the drone that lands first; cfirst >= t_{i,n} binds
+        # only for it (big-M from t_{i,n}'s own upper bound)
+        cfirst = model.add_variable("first_arrival", lowBound=0)
+        chooser = [model.add_variable(f"z_first_{i}", cat=pulp.LpBinary) for i in who]
+        model += pulp.lpSum(chooser) == 1, "one_lands_first"
+        for i, z in zip(who, chooser):
+            model += cfirst >= arrival[i] - arrival_ub[i] * (1 - z), f"first_arrival_{i}"
+        terms.append(w["first_arrival"] * cfirst)
+    primary = pulp.lpSum(terms)
+    model += primary
+
+    limit = cfg.time_limit if time_limit is None else time_limit
+    first_values: dict[str, float] = {}
+    if start is not None:
+        plans0, orders0 = start
+        for b, g in box_group.items():
+            if orders0[b] != 0:
+                first_values[binaries[g].name] = 1.0 if orders0[b] > 0 else 0.0
+        for i in free:
+            if i not in plans0:
+                continue
+            p0 = plans0[i]
+            for k in keys.of(i):
+                if k in tracks:
+                    mine = keys.tracks[k][1] == p0.route
+                    if not isinstance(pick[k], int):
+                        first_values[pick[k].name] = 1.0 if mine else 0.0
+                    if mine:
+                        first_values.update(tracks[k].start_values(p0))
+
+    t0 = time.perf_counter()
+    model.solve(make_solver(cfg, limit, first_values))
+    elapsed = time.perf_counter() - t0
+
+    status, bound = solve_status(model, cfg.solver)
+    if status == "infeasible" or status == "no_solution":
+        deadlines = [
+            f"{scenario.drones[i].id} (latest_departure {scenario.drones[i].latest_departure:g} s, "
+            f"latest_arrival {scenario.drones[i].latest_arrival:g} s)"
+            for i in free
+            if math.isfinite(scenario.drones[i].latest_arrival)
+            or math.isfinite(scenario.drones[i].latest_departure)
+        ]
+        if status == "no_solution":
+            raise RunFailure(
+                f"{cfg.solver} stopped ({solver_said(model, cfg.solver)}) without a timetable and "
+                f"without proving that none exists (schedule.time_limit {limit:g} s): raise the "
+                "limit or use schedule.strategy=prioritized"
+            )
+        what = "conflict boxes" + (" and line-of-sight couplings" if scenario.couplings else "")
+        raise InfeasibleError(
+            f"no timetable keeps every pair out of its {what} within the deadlines of "
+            + (", ".join(deadlines) if deadlines else "the drones (check the time windows)"),
+            status=status,
+        )
+    n_vars, n_cons = len(model.variables()), model.numConstraints()
+    # Second, lexicographic pass: with the passing orders and routes fixed and the objective held
+    # at the value found, land every drone as early as it can and hold as little as it can (a
+    # wait on the ground costs nothing in the air): an LP. This makes the timetable unique, hence
+    # deterministic. A fixed-speed drone's hold in the air costs more than a later take-off.
+    value = float(pulp.value(primary))
+    route_bins = [v for v in pick.values() if not isinstance(v, int)]
+    for y in [*binaries.values(), *chooser, *route_bins]:
+        y.lowBound = y.upBound = round(y.value() or 0.0)
+    model += primary <= value + 1e-7 * max(1.0, abs(value)), "hold_objective"
+    tie = []
+    for tr in tracks.values():
+        if tr.tm is None:
+            tie.append(pulp.lpSum(tr.t))
+            if len(tr.t) > 1:
+                tie.append(len(tr.t) * (tr.t[1] - tr.t[0]))
+        else:
+            tie.append(tr.arrival + pulp.lpSum(tr.holds))
+    model.setObjective(pulp.lpSum(tie))
+    t0 = time.perf_counter()
+    model.solve(make_solver(cfg, limit, {}))
+    elapsed += time.perf_counter() - t0
+    if solve_status(model, cfg.solver)[0] not in ("optimal", "feasible", "time_limit"):
+        raise RunFailure(
+            f"the tie-breaking pass of the {cfg.solver} solve failed (status {pulp.LpStatus[model.status]})"
+        )
+    chosen: dict[int, TrackPlan] = {}
+    for i in free:
+        for k in keys.of(i):
+            if k in tracks and (isinstance(pick[k], int) or round(pick[k].value() or 0.0) == 1):
+                chosen[i] = tracks[k].plan(prob, keys.tracks[k][1])
+                break
+    first = np.zeros(n_boxes, dtype=np.int8)
+    chosen_tracks = {keys.track(i, p.route) for i, p in {**fixed, **chosen}.items()}
+    for b, g in box_group.items():
+        if set(int(x) for x in keys.box_tracks[b]) <= chosen_tracks:
+            first[b] = 1 if (binaries[g].value() or 0.0) > 0.5 else -1
+    objective = objective_value(prob, {**fixed, **chosen}, who)
+    gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
+    stats = SolverStats(
+        strategy=cfg.strategy,
+        solver=cfg.solver,
+        status=status,
+        objective=objective,
+        best_bound=bound,
+        gap=max(gap, 0.0) if math.isfinite(gap) else gap,
+        solve_time_s=elapsed,
+        variables=n_vars,
+        binaries=len(binaries) + len(route_bins) + len(chooser),
+        constraints=n_cons,
+        solves=1,
+    )
+    return chosen, first, stats
+
+
+def objective_value(prob: Problem, chosen: dict[int, TrackPlan], who: list[int]) -> float:
+    arr = np.array([chosen[i].arrival for i in who])
+    dep = np.array([chosen[i].departure for i in who])
+    w = prob.weights
+    return float(
+        w.get("makespan", 0.0) * arr.max()
+        + w.get("total_time", 0.0) * (arr - dep).sum()
+        + w.get("sum_of_arrivals", 0.0) * arr.sum()
+        + w.get("first_arrival", 0.0) * arr.min()
+    )
+
+
+_BANNER_DONE = False
+
+
+class HiGHS(pulp.HiGHS):
+    """PuLP's HiGHS interface with a (partial) first solution, and a solve that Ctrl-C stops.
+
+    ``start`` maps variable names to values; HiGHS completes and uses it as its first
+    incumbent. The solve runs in highspy's solver thread while the main thread waits in steps
+    of 0.1 s, so that SIGINT and SIGTERM reach Python at once (a plain ``run()`` holds them
+    until HiGHS returns, up to ``schedule.time_limit``); on either the solve is cancelled,
+    joined, and the interruption goes on up.
+    """
+
+    def __init__(self, start: dict[str, float], **options) -> None:
+        super().__init__(**options)
+        self.start = start
+
+    def callSolver(self, lp) -> None:  # noqa: N802 (PuLP's name)
+        highs = lp.solverModel
+        index, value = [], []
+        for var in lp.variables():
+            if var.name in self.start:
+                index.append(var.index)
+                value.append(float(self.start[var.name]))
+        if index:
+            highs.setSolution(len(index), np.array(index, dtype=np.int32), np.array(value))
+        highs.HandleUserInterrupt = True  # lets cancelSolve() stop it
+        highs.startSolve()
+        try:
+            finished = False
+            while not finished:  # short waits, so that a signal is seen within 0.1 s
+                finished, _ = highs.wait(0.1)
+        except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (solver.cli.Terminated)
+            highs.cancelSolve()
+            highs.joinSolve()
+            raise
+
+
+def make_solver(cfg: ScheduleConfig, limit: float, start: dict[str, float]):
+    if cfg.solver == "highs":
+        _silence_highs_banner()
+        return HiGHS(start, msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1)
+    with warnings.catch_warnings():
+        # PuLP 3.3 deprecates its bundled CBC for PuLP 4; it is still the one CBC that
+        # installs with PuLP alone, so keep it and keep the warning out of the user's way.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        return pulp.PULP_CBC_CMD(msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1)
+
+
+def _silence_highs_banner() -> None:
+    """HiGHS prints a copyright banner on stdout when its first instance is built, whatever the
+    options; build that first instance with file descriptor 1 pointed at /dev/null."""
+    global _BANNER_DONE
+    if _BANNER_DONE:
+        return
+    import os
+    import sys
+
+    import highspy
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    _BANNER_DONE = True
+
+
+def solve_status(model: pulp.LpProblem, solver: str) -> tuple[str, float]:
+    """(status, best bound) after a solve."""
+    if solver == "highs":
+        import highspy
+
+        h = model.solverModel
+        ms = h.getModelStatus()
+        info = h.getInfo()
+        has_solution = info.primal_solution_status == 2
+        bound = float(info.mip_dual_bound) if info.mip_node_count >= 0 else math.nan
+        if ms == highspy.HighsModelStatus.kOptimal:
+            return "optimal", bound
+        if ms in (highspy.HighsModelStatus.kInfeasible, highspy.HighsModelStatus.kUnboundedOrInfeasible):
+            return "infeasible", math.nan
+        if ms == highspy.HighsModelStatus.kTimeLimit:
+            return ("time_limit" if has_solution else "no_solution"), bound
+        return ("feasible" if has_solution else "no_solution"), bound
+    status = pulp.LpStatus[model.status]
+    if model.sol_status == pulp.LpSolutionOptimal:
+        return "optimal", math.nan
+    if model.sol_status == pulp.LpSolutionIntegerFeasible:
+        return "time_limit", math.nan
+    if status == "Infeasible":
+        return "infeasible", math.nan
+    return "no_solution", math.nan
+
+
+def solver_said(model: pulp.LpProblem, solver: str) -> str:
+    """The solver's own word for how a solve ended, for messages."""
+    if solver == "highs":
+        h = model.solverModel
+        return str(h.modelStatusToString(h.getModelStatus()))
+    return pulp.LpStatus[model.status]

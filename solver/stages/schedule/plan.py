@@ -1,0 +1,201 @@
+"""``plan_schedule``: the stage's computation, its verification and its comparison table."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...errors import InfeasibleError
+from ...flight import fly, sample
+from ...flightpath import polyline_path
+from ...scenario import Scenario
+from ...verify import Motion, Verification, verify
+from ..conflicts import ConflictSet
+from ..paths import PathSet
+from .milp import Problem, make_problem
+from .model import STRATEGIES, ScheduleConfig, ScheduleResult, SolverStats, StrategyRow, Timetable, TrackPlan
+from .strategies import run_strategy
+
+FloatArray = NDArray[np.float64]
+SAMPLE_DT = 0.05
+"""Spacing of the samples on which a multirotor's flight is verified here [s] (the trajectory
+stage checks its polynomials exactly)."""
+
+
+def plan_schedule(
+    scenario: Scenario,
+    paths: PathSet,
+    conflicts: ConflictSet,
+    cfg: ScheduleConfig,
+    orders: NDArray[np.int8] | None = None,
+) -> ScheduleResult:
+    """Timetable (and route) of every drone that keeps every pair out of its conflict boxes.
+
+    ``orders`` (n_boxes,): 1 or -1 fixes a box's passing order (the ``milp`` strategy; a repair
+    that keeps what it does not need to change), 0 leaves it to the solver.
+
+    Raises
+    ------
+    InfeasibleError
+        When no timetable meets the deadlines (names the drones and their deadlines).
+    RunFailure
+        When the solver stops without a timetable and without proving that none exists (its
+        time limit), or its tie-breaking pass fails.
+    """
+    prob = make_problem(scenario, paths, conflicts, cfg)
+    chosen, first, stats = run_strategy(prob, cfg.strategy, orders)
+    table = timetable(prob, chosen)
+    check = verify(scenario, flight_motions(prob, chosen))
+    if cfg.strategy != "none" and not check.ok:
+        kind, drone, other, t, x, y, z, value, limit = check.violations[0]
+        raise InfeasibleError(
+            f"the {cfg.strategy} timetable failed verification ({len(check.violations)} "
+            f"violations); first: {kind} of drone {drone}{' and ' + other if other else ''} at "
+            f"t = {t:.2f} s near ({x:.1f}, {y:.1f}, {z:.1f}): {value:.3f} against {limit:.3f}",
+            status="unverified",
+        )
+    slack = box_slack(prob, chosen, first) if cfg.strategy != "baseline" else np.full(len(conflicts), np.nan)
+    comparison = []
+    if cfg.compare:
+        for strategy in STRATEGIES:
+            if strategy == cfg.strategy:
+                c_s, st, ver = chosen, stats, check
+            else:
+                try:
+                    c_s, _, st = run_strategy(prob, strategy)
+                except InfeasibleError as exc:  # a coupling can leave a weaker strategy without a plan
+                    comparison.append(failed_row(strategy, exc))
+                    continue
+                ver = verify(scenario, flight_motions(prob, c_s))
+            comparison.append(strategy_row(prob, strategy, c_s, st, ver))
+    objective = cfg.objective or scenario.objective
+    routes = np.array([chosen[i].route for i in range(len(scenario.drones))], dtype=np.int64)
+    tracks = [prob.keys.track(i, int(r)) for i, r in enumerate(routes)]
+    return ScheduleResult(
+        timetable=table,
+        objective=objective,
+        box_first=first,
+        box_slack=slack,
+        lower_bounds=prob.lower_bounds[tracks],
+        earliest=np.array([d.earliest_departure for d in scenario.drones]),
+        stats=stats,
+        verification=check,
+        config=cfg,
+        comparison=tuple(comparison),
+        routes=routes,
+        plans=tuple(chosen[i].flight for i in range(len(scenario.drones))),
+    )
+
+
+def flown_path(paths: PathSet, i: int, route: int, corners: bool):
+    """The path drone ``i`` flies: its flight path on ``route``, or its polyline stopping at
+    every corner (the baseline)."""
+    if corners:
+        return polyline_path(paths.routes(i)[route], stop_at_corners=True)
+    return paths.flight(i, route)
+
+
+def flight_motions(prob: Problem, chosen: dict[int, TrackPlan], paths_override=None) -> list[Motion]:
+    """The motion of every drone for the verifier: a multirotor's flight sampled every
+    ``SAMPLE_DT`` with its velocity and acceleration; a fixed-speed drone's timetable."""
+    out = []
+    for i, d in enumerate(prob.scenario.drones):
+        plan = chosen[i]
+        if plan.flight is None:
+            out.append(Motion(d.id, plan.arrive, plan.points))
+            continue
+        path = flown_path(prob.paths, i, plan.route, plan.flight.corners)
+        breaks, coeffs = fly(path, plan.profile, plan.flight.departure)
+        t, p, v, a = sample(breaks, coeffs, SAMPLE_DT)
+        out.append(Motion(d.id, t, p, v, a))
+    return out
+
+
+def timetable(prob: Problem, chosen: dict[int, TrackPlan]) -> Timetable:
+    """Key points and times of every drone; a multirotor also at its holds, twice where it
+    hovers (arriving, leaving)."""
+    ts, ss, ps = [], [], []
+    for i in range(len(prob.scenario.drones)):
+        plan = chosen[i]
+        if plan.flight is None:
+            t = plan.arrive.copy()
+            d = prob.scenario.drones[i]
+            # the speed exactly, against solver round-off (a forward pass only ever delays)
+            for q in range(len(t) - 1):
+                t[q + 1] = max(t[q + 1], t[q] + (plan.s[q + 1] - plan.s[q]) / d.v_max)
+            ts.append(t)
+            ss.append(plan.s)
+            ps.append(plan.points)
+            continue
+        path = flown_path(prob.paths, i, plan.route, plan.flight.corners)
+        s = np.unique(np.concatenate([plan.s, [h.s for h in plan.flight.holds]]))
+        dep = plan.flight.departure
+        arrive = dep + plan.profile.time(s)
+        leave = dep + plan.profile.time(s, leave=True)
+        rows_s, rows_t = [], []
+        for q in range(len(s)):
+            rows_s.append(s[q])
+            rows_t.append(arrive[q])
+            if leave[q] > arrive[q] + 1e-9:
+                rows_s.append(s[q])
+                rows_t.append(leave[q])
+        s_out, t_out = np.array(rows_s), np.array(rows_t)
+        keep = np.r_[True, np.diff(t_out) > 1e-12]
+        s_out, t_out = s_out[keep], t_out[keep]
+        ts.append(t_out)
+        ss.append(s_out)
+        ps.append(path.position(s_out))
+    return Timetable(prob.scenario.drone_ids, tuple(ss), tuple(ts), tuple(ps))
+
+
+def box_slack(prob: Problem, chosen: dict[int, TrackPlan], first: NDArray[np.int8]) -> FloatArray:
+    """Slack of each box's chosen side [s]: the other drone's entry less this one's exit (less
+    the buffer); NaN for a box of a route that was not chosen."""
+    out = np.full(len(prob.conflicts), np.nan)
+    tau = prob.cfg.buffer
+    keys = prob.keys
+    plans = {keys.track(i, p.route): p for i, p in chosen.items()}
+    for b in range(len(prob.conflicts)):
+        ti, tj = (int(x) for x in keys.box_tracks[b])
+        if ti not in plans or tj not in plans:
+            continue
+        a1, a2, b1, b2 = (int(x) for x in keys.box_keys[b])
+        i_first = plans[tj].leave[b1] - (plans[ti].arrive[a2] + tau)
+        j_first = plans[ti].leave[a1] - (plans[tj].arrive[b2] + tau)
+        if first[b] == 1:
+            out[b] = i_first
+        elif first[b] == -1:
+            out[b] = j_first
+        else:
+            out[b] = max(i_first, j_first)
+    return out
+
+
+def strategy_row(
+    prob: Problem, strategy: str, chosen: dict, stats: SolverStats, ver: Verification
+) -> StrategyRow:
+    n = len(prob.scenario.drones)
+    arr = np.array([chosen[i].arrival for i in range(n)])
+    dep = np.array([chosen[i].departure for i in range(n)])
+    lbs = np.array([prob.lower_bounds[prob.keys.track(i, chosen[i].route)] for i in range(n)])
+    bound = float(np.max(np.array([d.earliest_departure for d in prob.scenario.drones]) + lbs))
+    return StrategyRow(
+        strategy=strategy,
+        makespan=float(arr.max()),
+        total_time=float((arr - dep).sum()),
+        sum_of_arrivals=float(arr.sum()),
+        delay_over_bound=float(arr.max() - bound),
+        solve_time_s=stats.solve_time_s,
+        separation_violations=ver.count("separation"),
+        clearance_violations=ver.count("clearance"),
+        min_separation=ver.min_separation,
+        status=stats.status,
+        sight_violations=ver.count("line_of_sight"),
+    )
+
+
+def failed_row(strategy: str, exc: InfeasibleError) -> StrategyRow:
+    nan = math.nan
+    return StrategyRow(strategy, nan, nan, nan, nan, nan, 0, 0, nan, getattr(exc, "status", "infeasible"))

@@ -1,0 +1,336 @@
+"""The strategies: ``milp`` (by components), ``prioritized``, ``baseline`` and ``none``."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...errors import InfeasibleError
+from ...flight import evaluate, fly
+from ...flightpath import polyline_path
+from ..holds import FlightPlan, planned_limits
+from .milp import Problem, objective_value, realize, solve_milp, track_feasible
+from .model import SolverStats, TrackPlan
+
+FloatArray = NDArray[np.float64]
+Result = tuple[dict[int, TrackPlan], NDArray[np.int8], SolverStats]
+SEPARABLE = {"makespan", "total_time", "sum_of_arrivals"}
+"""Objectives whose optimum over the whole fleet is the optimum of each component: the largest
+of their makespans, or the sum of their sums."""
+CHECK_DT = 0.05
+"""Sample spacing of the baseline's separation checks [s]."""
+
+
+def _stats(strategy: str, solver: str, status: str, objective: float, seconds: float = 0.0, solves: int = 0):
+    return SolverStats(strategy, solver, status, objective, math.nan, math.nan, seconds, 0, 0, 0, solves)
+
+
+def run_strategy(prob: Problem, strategy: str, orders: NDArray[np.int8] | None = None) -> Result:
+    if strategy == "none":
+        return _none(prob)
+    if strategy == "milp":
+        return milp_by_components(prob, orders)
+    if strategy == "baseline":
+        if "baseline" not in prob.runs:
+            prob.runs["baseline"] = baseline(prob)
+        return prob.runs["baseline"]
+    if "prioritized" not in prob.runs:
+        prob.runs["prioritized"] = prioritized(prob)
+    return prob.runs["prioritized"]
+
+
+def _none(prob: Problem) -> Result:
+    """Everyone leaves at its earliest departure and flies its fastest: shows what goes wrong."""
+    n = len(prob.scenario.drones)
+    chosen = {}
+    for i in range(n):
+        k = prob.keys.of(i)[0]
+        d = prob.scenario.drones[i]
+        if k in prob.timings:
+            chosen[i] = realize(prob, k, 0, d.earliest_departure, np.zeros(len(prob.timings[k].holds)))
+        else:
+            times = d.earliest_departure + prob.keys.s[k] / d.v_max
+            chosen[i] = TrackPlan(0, prob.keys.s[k], prob.keys.points[k], times, times.copy())
+    stats = _stats("none", "-", "feasible", objective_value(prob, chosen, list(range(n))))
+    return chosen, np.zeros(len(prob.conflicts), dtype=np.int8), stats
+
+
+def priority(prob: Problem) -> list[int]:
+    """Drones in the order the prioritized and baseline strategies place them: decreasing least
+    flight time (``priority: length``), or scenario order."""
+    n = len(prob.scenario.drones)
+    if prob.cfg.priority == "order":
+        return list(range(n))
+    first = [prob.keys.of(i)[0] for i in range(n)]
+    return sorted(range(n), key=lambda i: (-prob.durations[first[i]], prob.scenario.drones[i].id))
+
+
+def prioritized(prob: Problem) -> Result:
+    """The ``prioritized`` strategy: drones in priority order, each with the earlier ones fixed."""
+    n = len(prob.scenario.drones)
+    cfg = prob.cfg
+    fixed: dict[int, TrackPlan] = {}
+    first = np.zeros(len(prob.conflicts), dtype=np.int8)
+    total_time, worst, variables, binaries, constraints = 0.0, "optimal", 0, 0, 0
+    for i in priority(prob):
+        chosen, picked, stats = solve_milp(prob, [i], fixed, objective_drones=[i])
+        fixed[i] = chosen[i]
+        first = np.where(picked != 0, picked, first)
+        total_time += stats.solve_time_s
+        variables += stats.variables
+        binaries += stats.binaries
+        constraints += stats.constraints
+        if stats.status != "optimal":
+            worst = stats.status
+    stats = SolverStats(
+        "prioritized",
+        cfg.solver,
+        worst,
+        objective_value(prob, fixed, list(range(n))),
+        math.nan,
+        math.nan,
+        total_time,
+        variables,
+        binaries,
+        constraints,
+        n,
+    )
+    return fixed, first, stats
+
+
+def baseline_paths(prob: Problem) -> list:
+    """The path each drone flies in the ``baseline``: its route-0 polyline, stopping at every
+    corner (a multirotor), or as planned (a fixed-speed drone)."""
+    out = []
+    for i, d in enumerate(prob.scenario.drones):
+        way = prob.paths.waypoints[i]
+        out.append(polyline_path(way, stop_at_corners=not d.fixed_speed))
+    return out
+
+
+def baseline(prob: Problem) -> Result:
+    """The plan anyone could make by hand from the paths: every multirotor flies its polyline
+    and stops at every corner (a rest-to-rest trapezoid per leg, on the clear polyline within
+    the limits), a fixed-speed drone flies its route at speed; they give way only by leaving
+    later. Longest flight first, each next drone takes the least delay, in steps of
+    ``schedule.baseline_step``, that keeps the separation (and the line-of-sight couplings)
+    from every drone placed before it, checked on samples every ``CHECK_DT``; a pair that the
+    verifier still finds too close moves the later drone on by a step."""
+    import time
+
+    from ...verify import verify
+    from .plan import flight_motions  # here: plan imports this module
+
+    t_start = time.perf_counter()
+    scenario, cfg = prob.scenario, prob.cfg
+    n = len(scenario.drones)
+    paths = baseline_paths(prob)
+    flights = []
+    for i, d in enumerate(scenario.drones):
+        if d.fixed_speed:
+            flights.append(None)
+            continue
+        plan = FlightPlan(d.earliest_departure, *planned_limits(d.v_max, d.a_max, cfg), corners=True)
+        flights.append(plan.profile(paths[i]))
+    duration = [
+        paths[i].length / d.v_max if d.fixed_speed else flights[i].duration
+        for i, d in enumerate(scenario.drones)
+    ]
+    order = sorted(range(n), key=lambda i: (-duration[i], scenario.drones[i].id))
+    placed: dict[int, tuple[FloatArray, FloatArray]] = {}  # drone -> (times, positions) samples
+    delays: dict[int, float] = {}
+    coupled = {}
+    for c in scenario.couplings:
+        coupled.setdefault(c.drones[0], []).append((c.drones[1], c.obstacle))
+        coupled.setdefault(c.drones[1], []).append((c.drones[0], c.obstacle))
+
+    def motion(i: int, departure: float) -> tuple[FloatArray, FloatArray]:
+        d = scenario.drones[i]
+        if d.fixed_speed:
+            t = departure + paths[i].starts / d.v_max
+            corners = np.vstack([[seg.start for seg in paths[i].segments], paths[i].goal])
+            ts = np.append(np.arange(t[0], t[-1], CHECK_DT), t[-1])
+            return ts, np.stack([np.interp(ts, t, corners[:, c]) for c in range(3)], axis=1)
+        breaks, coeffs = fly(paths[i], flights[i], departure)
+        ts = np.arange(breaks[0], breaks[-1], CHECK_DT)
+        ts = np.append(ts, breaks[-1])
+        return ts, evaluate(breaks, coeffs, ts)
+
+    def clear(i: int, ts: FloatArray, ps: FloatArray) -> bool:
+        for j, (tj, pj) in placed.items():
+            lo, hi = max(ts[0], tj[0]), min(ts[-1], tj[-1])
+            if hi - lo <= 1e-9:
+                continue
+            grid = np.union1d(ts[(ts >= lo) & (ts <= hi)], tj[(tj >= lo) & (tj <= hi)])
+            grid = grid[(grid > lo) & (grid < hi)] if len(grid) > 2 else grid
+            if len(grid) == 0:
+                continue
+            a = np.stack([np.interp(grid, ts, ps[:, c]) for c in range(3)], axis=1)
+            b = np.stack([np.interp(grid, tj, pj[:, c]) for c in range(3)], axis=1)
+            if np.linalg.norm(a - b, axis=1).min() < scenario.separation:
+                return False
+            for other, obstacle in coupled.get(i, []):
+                if other == j:
+                    g = scenario.obstacles[obstacle].segment_distance(a, b)
+                    if np.any(g > -1e-9):
+                        return False
+        return True
+
+    def place(i: int, start: float) -> None:
+        d = scenario.drones[i]
+        delay = start
+        latest = d.latest_departure - d.earliest_departure
+        while True:
+            if delay > latest + 1e-9 or d.earliest_departure + delay + duration[i] > prob.horizon * 4:
+                raise InfeasibleError(
+                    f"baseline: drone {d.id} finds no departure within its window that keeps clear "
+                    "of the drones before it",
+                    status="infeasible",
+                )
+            ts, ps = motion(i, d.earliest_departure + delay)
+            if clear(i, ts, ps):
+                placed[i], delays[i] = (ts, ps), delay
+                return
+            delay += cfg.baseline_step
+
+    for i in order:
+        place(i, 0.0)
+    chosen = _baseline_plans(prob, paths, flights, delays)
+    for _ in range(n):  # the exact check of the sampled chords; rarely moves anyone
+        check = verify(scenario, flight_motions(prob, chosen, paths))
+        late = {}
+        for kind, a, b, *_ in check.violations:
+            if kind in ("separation", "line_of_sight") and b:
+                ia, ib = scenario.drone_ids.index(a), scenario.drone_ids.index(b)
+                later = ia if order.index(ia) > order.index(ib) else ib
+                late[later] = True
+        if not late:
+            break
+        for i in late:
+            del placed[i]
+            place(i, delays[i] + cfg.baseline_step)
+        chosen = _baseline_plans(prob, paths, flights, delays)
+    stats = _stats(
+        "baseline",
+        "-",
+        "feasible",
+        objective_value(prob, chosen, list(range(n))),
+        time.perf_counter() - t_start,
+    )
+    return chosen, np.zeros(len(prob.conflicts), dtype=np.int8), stats
+
+
+def _baseline_plans(prob: Problem, paths, flights, delays: dict[int, float]) -> dict[int, TrackPlan]:
+    out = {}
+    for i, d in enumerate(prob.scenario.drones):
+        dep = d.earliest_departure + delays[i]
+        s = paths[i].starts
+        points = paths[i].position(s)
+        if d.fixed_speed:
+            times = dep + s / d.v_max
+            out[i] = TrackPlan(0, s, points, times, times.copy())
+            continue
+        times = dep + flights[i].time(s)
+        v, a = planned_limits(d.v_max, d.a_max, prob.cfg)
+        out[i] = TrackPlan(0, s, points, times, times.copy(), FlightPlan(dep, v, a, corners=True), flights[i])
+    return out
+
+
+def components(prob: Problem) -> list[list[int]]:
+    """The drones joined, directly or through others, by a conflict box or a coupling; each
+    component sorted, components in the order of their first drone."""
+    n = len(prob.scenario.drones)
+    parent = list(range(n))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    links = [tuple(map(int, p)) for p in prob.conflicts.pairs] + [c.drones for c in prob.scenario.couplings]
+    for i, j in links:
+        a, b = root(i), root(j)
+        if a != b:
+            parent[max(a, b)] = min(a, b)
+    groups: dict[int, list[int]] = {}
+    for i in range(n):
+        groups.setdefault(root(i), []).append(i)
+    return sorted(groups.values(), key=lambda g: g[0])
+
+
+def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None) -> Result:
+    """The ``milp`` strategy: one MILP, or one per component (:func:`components`) when
+    ``split`` is on and the objective is separable; each started from the prioritized
+    timetable when it has ``warm_start`` binaries or more. Each solve has the time limit."""
+    cfg = prob.cfg
+    n = len(prob.scenario.drones)
+    # a max and a sum together do not separate: a component off the makespan would trade its
+    # own sum for a makespan that does not count
+    separable = set(prob.weights) <= SEPARABLE and (len(prob.weights) == 1 or "makespan" not in prob.weights)
+    parts = components(prob) if cfg.split and separable else [list(range(n))]
+    orders_total = len(np.unique(prob.conflicts.group)) if len(prob.conflicts) else 0
+    big = bool(cfg.warm_start) and orders_total >= cfg.warm_start
+    if len(parts) == 1 and not big:
+        return solve_milp(prob, list(range(n)), {}, orders=orders)
+    start = None
+    if big and cfg.solver == "highs":
+        try:
+            pri, pri_first, _ = run_strategy(prob, "prioritized")
+            start = (pri, pri_first)
+        except InfeasibleError:
+            start = None
+    box_drones = prob.conflicts.pairs[:, 0] if len(prob.conflicts) else np.zeros(0, dtype=np.int64)
+    chosen: dict[int, TrackPlan] = {}
+    first = np.zeros(len(prob.conflicts), dtype=np.int8)
+    stats_all: list[SolverStats] = []
+    for part in parts:
+        mine = np.isin(box_drones, part)
+        binaries = len(np.unique(prob.conflicts.group[mine]))
+        use = start if start is not None and binaries >= cfg.warm_start else None
+        c, f, st = solve_milp(prob, part, {}, objective_drones=part, orders=orders, start=use)
+        chosen.update(c)
+        first = np.where(mine, f, first)
+        stats_all.append(st)
+    if len(stats_all) == 1:
+        return chosen, first, stats_all[0]
+    objective = objective_value(prob, chosen, list(range(n)))
+    # a component without binaries is an LP: its optimum is its bound
+    bounds = [
+        st.objective if not math.isfinite(st.best_bound) and st.binaries == 0 else st.best_bound
+        for st in stats_all
+    ]
+    if any(not math.isfinite(b) for b in bounds):
+        bound = math.nan
+    else:
+        bound = max(bounds) if "makespan" in prob.weights else float(sum(bounds))
+    gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
+    order = ("optimal", "feasible", "time_limit")
+    worst = max((st.status for st in stats_all), key=lambda x: order.index(x) if x in order else len(order))
+    stats = SolverStats(
+        strategy="milp",
+        solver=cfg.solver,
+        status=worst,
+        objective=objective,
+        best_bound=bound,
+        gap=max(gap, 0.0) if math.isfinite(gap) else gap,
+        solve_time_s=sum(st.solve_time_s for st in stats_all),
+        variables=sum(st.variables for st in stats_all),
+        binaries=sum(st.binaries for st in stats_all),
+        constraints=sum(st.constraints for st in stats_all),
+        solves=len(stats_all),
+    )
+    return chosen, first, stats
+
+
+__all__ = [
+    "SEPARABLE",
+    "baseline",
+    "components",
+    "milp_by_components",
+    "prioritized",
+    "run_strategy",
+    "track_feasible",
+]
