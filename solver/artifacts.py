@@ -417,6 +417,8 @@ def write_conflicts(conflicts: ConflictSet, folder: Path, inputs: dict | None = 
             "segment_pairs_checked": conflicts.segment_pairs_checked,
             "distance_m": conflicts.distance,
             "merged": conflicts.merged,
+            "cover": conflicts.cover,
+            "strip_m": conflicts.strip,
         },
         folder / "counts.json",
     )
@@ -450,6 +452,8 @@ def read_conflicts(folder: Path, scenario: Scenario) -> ConflictSet:
         group=df["group"].to_numpy(dtype=np.int64).reshape(m) if "group" in df else None,
         distance=None if counts.get("distance_m") is None else float(counts["distance_m"]),
         merged=bool(counts.get("merged", True)),
+        cover=str(counts.get("cover", "box")),
+        strip=float(counts.get("strip_m", 0.0)),
     )
 
 

@@ -262,14 +262,15 @@ def chord_normal(start: FloatArray, goal: FloatArray) -> FloatArray:
     return np.array([-chord[1], chord[0]]) / max(float(np.hypot(*chord)), 1e-12)
 
 
-def best_first_routes(first, solve, length, signature, count: int, max_solves: int) -> list:
+def best_first_routes(first, solve, length, signature, count: int, max_solves: int, order=None) -> list:
     """Lawler's best-first search over sets of blocked side rays (see :func:`route_candidates`).
 
     ``solve(blocks)`` gives the shortest route with the rays ``blocks`` (a frozenset of ``(k,
     sign)``) blocked, or None; ``signature(route)`` the set of rays it crosses; ``length(route)``
     its length. A route whose signature is new is kept; every route is expanded by blocking, one
     at a time, each ray it crosses (a class seen already is still expanded: others lie beyond
-    it), with at most ``max_solves`` calls of ``solve`` in all.
+    it), with at most ``max_solves`` calls of ``solve`` in all; ``order`` (a key on rays) says
+    which rays of a route to block first (default: their own order).
     """
     import heapq
 
@@ -284,7 +285,7 @@ def best_first_routes(first, solve, length, signature, count: int, max_solves: i
         if sig not in signatures:
             signatures.add(sig)
             found.append(path)
-        for ray in sorted(sig):
+        for ray in sorted(sig, key=order):
             child = blocks | {ray}
             if child in seen_blocks or solves >= max_solves:
                 continue

@@ -35,6 +35,7 @@ polygonal limits bracket the circle from inside and outside.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 
@@ -291,6 +292,23 @@ class Profile:
         lin = self.p1[k] + 2.0 * self.p2[k] * d
         sin = self.p1[k] * np.sin(self.p2[k] + self.p3[k] * d)
         return np.maximum(np.where(self.kind[k] == LIN, lin, sin), 0.0)
+
+    def x_at(self, s: float) -> float:
+        """``sdot^2`` at one arc length (no arrays: for bisections)."""
+        k = bisect.bisect_right(self._bounds, s) - 1
+        k = min(max(k, 0), len(self.kind) - 1)
+        d = s - self._bounds[k]
+        if self.kind[k] == LIN:
+            return max(float(self.p1[k]) + 2.0 * float(self.p2[k]) * d, 0.0)
+        return max(float(self.p1[k]) * math.sin(float(self.p2[k]) + float(self.p3[k]) * d), 0.0)
+
+    @property
+    def _bounds(self) -> list[float]:
+        cached = self.__dict__.get("_bounds_list")
+        if cached is None:
+            cached = [float(v) for v in self.s]
+            object.__setattr__(self, "_bounds_list", cached)
+        return cached
 
     def _piece(self, s: FloatArray) -> NDArray[np.int64]:
         k = np.searchsorted(self.s, s, side="right") - 1

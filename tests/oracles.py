@@ -60,3 +60,54 @@ def make_pathset(*polylines):
         astar_cost=np.zeros(n),
         time_s=np.zeros(n),
     )
+
+
+def toppra_time(segments, v_max: float, a_max: float, inner: bool = True, sides: int = 128, grid: int = 3000) -> float:
+    """Time-optimal duration from toppra (Pham and Pham, 2018) along lines and arcs
+    (:class:`solver.dubins.Segment`) with ``|v| <= v_max`` and ``|a| <= a_max``, the circle of
+    accelerations in the plane of a planar path replaced by a polygon of ``sides`` sides: drawn
+    inside it (``inner``: a slower answer than the true one) or around it (faster). Rest to
+    rest; the time is that of toppra's grid profile (constant ``sddot`` between grid points)."""
+    import toppra
+    import toppra.algorithm
+    from toppra.constraint import DiscretizationType, LinearConstraint
+
+    starts = np.concatenate([[0.0], np.cumsum([s.length for s in segments])])
+
+    class Path(toppra.interpolator.AbstractGeometricPath):
+        def __call__(self, ss, order=0):
+            ss = np.atleast_1d(ss)
+            out = np.zeros((len(ss), 3))
+            for q, s in enumerate(ss):
+                k = min(max(int(np.searchsorted(starts, s, side="right") - 1), 0), len(segments) - 1)
+                out[q] = segments[k].derivatives(s - starts[k], 1.0)[order]
+            return out
+
+        @property
+        def dof(self):
+            return 3
+
+        @property
+        def path_interval(self):
+            return np.array([0.0, starts[-1]])
+
+    class Disc(LinearConstraint):
+        def __init__(self):
+            super().__init__()
+            th = 2 * np.pi * np.arange(sides) / sides
+            self.rows = np.stack([np.cos(th), np.sin(th), 0 * th], axis=1)
+            self.g = a_max * (np.cos(np.pi / sides) if inner else 1.0)
+            self.set_discretization_type(DiscretizationType.Interpolation)
+
+        def compute_constraint_params(self, path, gridpoints, *args, **kwargs):
+            n = len(gridpoints)
+            f = np.repeat(self.rows[None], n, axis=0)
+            g = np.full((n, sides), self.g)
+            xbound = np.zeros((n, 2))
+            xbound[:, 1] = v_max**2  # |p'(s)| = 1: speed^2 is sdot^2
+            return path(gridpoints, 1), path(gridpoints, 2), np.zeros((n, 3)), f, g, None, xbound
+
+    points = np.linspace(0.0, starts[-1], grid)
+    algo = toppra.algorithm.TOPPRA([Disc()], Path(), gridpoints=points, solver_wrapper="seidel")
+    sd = algo.compute_parameterization(0.0, 0.0)[1]
+    return float(np.sum(2 * np.diff(points) / (sd[:-1] + sd[1:])))

@@ -8,9 +8,21 @@ is "i at s while j at r". The pair is in conflict at ``(s, r)`` when
 For one segment ``e`` of ``i`` and one segment ``f`` of ``j`` the conflicting set is convex, and
 its bounding box is ``[a1, a2] x [b1, b2]`` with ``[a1, a2] = {s in e : dist(P_i(s), f) <= d}``
 and likewise for ``b``; both intervals are solved exactly
-(:func:`solver.geometry.segment_interval_within`). Boxes that overlap are merged into their
-bounding box, so the pair's joint progress ``(s_i(t), s_j(t))`` stays out of all conflicts
-exactly when it stays out of every box.
+(:func:`solver.geometry.segment_interval_within`).
+
+**Cover** (``conflicts.cover``). ``box``: boxes that overlap are merged into their bounding
+box, so the pair's joint progress ``(s_i(t), s_j(t))`` stays out of all conflicts exactly when
+it stays out of every box; one box, one passing order. But one box forbids *following*: two
+drones flying the same way along a shared stretch form a long diagonal band, and its bounding
+box makes the second wait until the first has left the whole stretch. ``staircase`` (the
+default) covers the set more tightly where the two segments head the same way (within 60
+degrees, where the set lies along the diagonal): ``[a1, a2]`` is cut into strips of at most
+``conflicts.strip`` (auto: ``d / 4``) and each strip ``[s_k, s_k+1]`` gets the exact interval of
+``f`` within ``d`` of the sub-segment ``P_i([s_k, s_k+1])``, so the strip boxes cover the set;
+segments that cross or meet head on keep one box each, merged with the boxes they overlap (a
+strip gains nothing there). Boxes of a pair that overlap or touch form one connected set, which
+a monotone joint progress passes wholly on one side: they share one passing order (their
+``group``), so a follower may trail the leader at about ``d`` plus a strip.
 
 A box carries a ``reason``: ``"separation"`` or ``"line_of_sight"``.
 
@@ -38,7 +50,9 @@ of the path at arc length ``sigma`` lies within ``e`` of the chord point at the 
 its chord, so the boxes of a pair are built at ``d + e_i + e_j`` on the chords (and the
 line-of-sight cells forbidden ``e_i + e_j`` earlier), and their ends are mapped from chord length
 to arc length along the path, linearly between the chords' ends: the boxes cover every point
-where the paths themselves come closer than ``d``.
+where the paths themselves come closer than ``d``. They are built a little wider still, by
+``(a_i + a_j) dt^2 / 8`` (:func:`_sampling`): the verifier joins samples ``dt`` apart by straight
+lines, which stray that far from accelerating drones.
 """
 
 from __future__ import annotations
@@ -46,6 +60,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 from numpy.typing import NDArray
@@ -58,6 +73,22 @@ from .paths import PathSet
 FloatArray = NDArray[np.float64]
 CHORD_SAGITTA = 0.01
 """Largest sagitta of the chords on which the boxes of an arc are measured [m]."""
+SAMPLE_DT = 0.05
+"""The verifier's sample spacing the boxes leave room for [s] (``trajectory.sample_dt``)."""
+
+
+def _sampling(scenario: Scenario, i: int, j: int) -> float:
+    """Room for the verifier's samples [m]: it joins them by straight lines at constant speed,
+    which stray from an accelerating drone by up to ``a_max dt^2 / 8``; a pair whose plan
+    touches the separation would be found closer than it is by up to the sum of theirs."""
+    a = scenario.drones[i].a_max + scenario.drones[j].a_max
+    return a * SAMPLE_DT**2 / 8.0 + 1e-4
+STRIP_MERGE = 0.02
+"""Overlapping strips of a staircase merge where their bounding box is at most this much larger
+than their own areas (strips of neighbouring chords that tile one box)."""
+FOLLOW = 0.5
+"""Segments whose headings' cosine reaches this get a staircase (the drones head the same
+way, within 60 degrees); the others one box."""
 
 
 @dataclass(frozen=True)
@@ -67,9 +98,15 @@ class ConflictsConfig:
     margin: float = 0.0
     """Extra distance added to ``safety.separation`` when building boxes [m], >= 0 (a buffer for
     the later smoothing of the paths)."""
+    cover: Literal["staircase", "box"] = "staircase"
+    """How the forbidden set of a pair is covered (see the module docstring): strips that share
+    one passing order, or one bounding box per connected set (an ablation, the earlier
+    default)."""
+    strip: float = 0.0
+    """Largest strip of the staircase cover along the first drone's path [m]; 0: ``d / 4``."""
     merge: bool = True
-    """Merge overlapping boxes of a pair into their bounding box (false keeps one box per
-    segment pair, an ablation)."""
+    """With ``cover: box``, merge overlapping boxes of a pair into their bounding box (false keeps
+    one box per segment pair, an ablation)."""
     sight_margin: float = 0.5
     """Line of sight counts as blocked only where the joining segment passes at least this deep
     inside the obstacle [m], >= 0: room for the turns and holds of the flown trajectory."""
@@ -87,6 +124,8 @@ class ConflictsConfig:
             raise ConfigError(f"conflicts.sight_margin must be >= 0, got {self.sight_margin}")
         if not (self.sight_step >= 0 and math.isfinite(self.sight_step)):
             raise ConfigError(f"conflicts.sight_step must be >= 0 (0: auto), got {self.sight_step}")
+        if not (self.strip >= 0 and math.isfinite(self.strip)):
+            raise ConfigError(f"conflicts.strip must be >= 0 m (0: auto), got {self.strip}")
         if not 1 <= self.sight_strip <= 100:
             raise ConfigError(f"conflicts.sight_strip must be in 1..100, got {self.sight_strip}")
 
@@ -122,6 +161,10 @@ class ConflictSet:
     (None: the scenario's separation)."""
     merged: bool = True
     """Whether overlapping boxes of a pair were merged (``conflicts.merge``)."""
+    cover: str = "box"
+    """How the separation boxes cover each pair's forbidden set (``conflicts.cover``)."""
+    strip: float = 0.0
+    """The staircase's largest strip as set (0: ``d / 4``) [m]."""
 
     def __post_init__(self) -> None:
         n = len(self.reason)
@@ -188,24 +231,28 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
     rows: list[tuple] = []  # (i, j, ri, rj, a1, a2, b1, b2, dmin, loc, reason, group)
     pairs_checked = 0
     seg_checked = 0
+    groups = 0
     if d > 0:
         for i in range(n):
             for j in range(i + 1, n):
                 for ri in range(len(routes[i])):
                     for rj in range(len(routes[j])):
                         ci, cj = chords[i][ri], chords[j][rj]
-                        grown = d + ci.sagitta + cj.sagitta
+                        grown = d + ci.sagitta + cj.sagitta + _sampling(scenario, i, j)
                         lo_i, hi_i = path_lo[i][ri], path_hi[i][ri]
                         lo_j, hi_j = path_lo[j][rj], path_hi[j][rj]
                         if not (np.all(hi_j >= lo_i - grown) and np.all(lo_j <= hi_i + grown)):
                             continue
                         pairs_checked += 1
-                        boxes, checked = _pair_boxes(segs[i][ri], segs[j][rj], grown, cfg.merge)
+                        boxes, checked = _pair_cover(segs[i][ri], segs[j][rj], grown, cfg, d)
                         seg_checked += checked
-                        for a1, a2, b1, b2, dmin, loc in boxes:
+                        used = set()
+                        for a1, a2, b1, b2, dmin, loc, comp in boxes:
                             a1, a2, b1, b2 = ci.sigma(a1), ci.sigma(a2), cj.sigma(b1), cj.sigma(b2)
-                            rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "separation", -1))
-    groups = 0
+                            group = -1 if comp < 0 else groups + comp
+                            used.add(comp)
+                            rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "separation", group))
+                        groups += len(used - {-1})
     for c in scenario.couplings:
         i, j = c.drones
         obstacle = scenario.obstacles[c.obstacle]
@@ -232,7 +279,9 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
                     rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "line_of_sight", groups + comp))
                     used.add(comp)
                 groups += len(used)
-    return _assemble(paths.drone_ids, rows, groups, pairs_checked, seg_checked, d, cfg.merge)
+    return _assemble(
+        paths.drone_ids, rows, groups, pairs_checked, seg_checked, d, cfg.merge, cfg.cover, cfg.strip
+    )
 
 
 def _assemble(
@@ -243,6 +292,8 @@ def _assemble(
     seg_checked: int,
     distance: float | None,
     merged: bool,
+    cover: str = "box",
+    strip: float = 0.0,
 ) -> ConflictSet:
     """The :class:`ConflictSet` of box rows ``(i, j, ri, rj, a1, a2, b1, b2, dmin, loc, reason,
     group)``, a group of -1 meaning a box of its own; ``groups`` shared groups are numbered
@@ -270,6 +321,8 @@ def _assemble(
         group=group,
         distance=distance,
         merged=merged,
+        cover=cover,
+        strip=strip,
     )
 
 
@@ -303,20 +356,25 @@ def widen_pairs(
     ]
     groups = int(conflicts.group.max()) + 1 if len(conflicts) else 0
     checked = 0
+    cfg = ConflictsConfig(cover=conflicts.cover, strip=conflicts.strip, merge=conflicts.merged)
     for (i, j), more in sorted(extra.items()):
         for ri in range(len(paths.routes(i))):
             for rj in range(len(paths.routes(j))):
                 ci, cj = _Chords.of(paths, i, ri), _Chords.of(paths, j, rj)
-                grown = d + more + ci.sagitta + cj.sagitta
+                grown = d + more + ci.sagitta + cj.sagitta + _sampling(scenario, i, j)
                 si, sj = _segments(ci.points), _segments(cj.points)
-                boxes, count = _pair_boxes(si, sj, grown, conflicts.merged)
+                boxes, count = _pair_cover(si, sj, grown, cfg, d + more)
                 checked += count
-                for a1, a2, b1, b2, dmin, loc in boxes:
+                used = set()
+                for a1, a2, b1, b2, dmin, loc, comp in boxes:
                     a1, a2, b1, b2 = ci.sigma(a1), ci.sigma(a2), cj.sigma(b1), cj.sigma(b2)
-                    rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "separation", -1))
+                    used.add(comp)
+                    group = -1 if comp < 0 else groups + comp
+                    rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "separation", group))
+                groups += len(used - {-1})
     return _assemble(
         conflicts.drone_ids, rows, groups, conflicts.pairs_checked, conflicts.segment_pairs_checked + checked,
-        conflicts.distance, conflicts.merged,
+        conflicts.distance, conflicts.merged, conflicts.cover, conflicts.strip,
     )
 
 
@@ -488,9 +546,112 @@ def _pair_boxes(si: _Segments, sj: _Segments, d: float, merge: bool):
     ], checked
 
 
-def _merge(boxes: list) -> list:
-    """Merge boxes that overlap (closed intervals) into their bounding box until none overlap."""
+def _pair_cover(si: _Segments, sj: _Segments, d: float, cfg: ConflictsConfig, nominal: float):
+    """The boxes of one pair of polylines at distance ``d``, as ``(a1, a2, b1, b2, dmin, loc,
+    comp)`` in chord length: with ``cover: box`` the (merged) bounding boxes, each its own
+    passing order (``comp = -1``); with ``staircase`` (see the module docstring) strips where the
+    two segments head the same way (``u_e . u_f >= FOLLOW``: there the set lies along the
+    diagonal of the coordination space and a follower gains by them) and one bounding box where
+    they cross or meet head on (there a strip gains nothing); ``comp`` is the connected set each
+    box belongs to, numbered from 0. ``nominal`` [m] sets the automatic strip width
+    (``nominal / 4``). Also returns the segment pairs measured."""
+    if cfg.cover == "box":
+        boxes, checked = _pair_boxes(si, sj, d, cfg.merge)
+        return [(*bx, -1) for bx in boxes], checked
+    overlap = np.all(
+        (si.hi[:, None, :] >= sj.lo[None, :, :] - d) & (si.lo[:, None, :] <= sj.hi[None, :, :] + d),
+        axis=2,
+    )
+    e, f = np.nonzero(overlap)
+    if e.size == 0:
+        return [], 0
+    checked = int(e.size)
+    dist, _, _ = segment_segment_closest(si.p0[e], si.p1[e], sj.p0[f], sj.p1[f])
+    close = dist < d
+    if not close.any():
+        return [], checked
+    e, f = e[close], f[close]
+    lo_i, hi_i, _ = segment_interval_within(si.p0[e], si.p1[e], sj.p0[f], sj.p1[f], d)
+    ue = (si.p1[e] - si.p0[e]) / np.maximum(si.length[e], 1e-300)[:, None]
+    uf = (sj.p1[f] - sj.p0[f]) / np.maximum(sj.length[f], 1e-300)[:, None]
+    follow = np.einsum("ij,ij->i", ue, uf) >= FOLLOW
+    width = cfg.strip or nominal / 4.0
+    # pieces as parameters of segment e: one per crossing pair, strips for a following one
+    owner, t0, t1 = [], [], []
+    for k in range(len(e)):
+        span = (hi_i[k] - lo_i[k]) * si.length[e[k]]
+        parts = max(1, math.ceil(span / width - 1e-9)) if follow[k] else 1
+        cuts = lo_i[k] + (hi_i[k] - lo_i[k]) * np.arange(parts + 1) / parts
+        owner += [k] * parts
+        t0 += list(cuts[:-1])
+        t1 += list(cuts[1:])
+    owner = np.array(owner)
+    t0, t1 = np.array(t0), np.array(t1)
+    ee, ff = e[owner], f[owner]
+    d1 = si.p1[ee] - si.p0[ee]
+    q0 = si.p0[ee] + t0[:, None] * d1
+    q1 = si.p0[ee] + t1[:, None] * d1
+    lo_j, hi_j, some = segment_interval_within(sj.p0[ff], sj.p1[ff], q0, q1, d)
+    dmin, u, w = segment_segment_closest(q0, q1, sj.p0[ff], sj.p1[ff])
+    strips, boxes = [], []
+    for k in np.flatnonzero(some):
+        a1 = si.s0[ee[k]] + t0[k] * si.length[ee[k]]
+        a2 = si.s0[ee[k]] + t1[k] * si.length[ee[k]]
+        b1 = sj.s0[ff[k]] + lo_j[k] * sj.length[ff[k]]
+        b2 = sj.s0[ff[k]] + hi_j[k] * sj.length[ff[k]]
+        cp = q0[k] + u[k] * (q1[k] - q0[k])
+        cq = sj.p0[ff[k]] + w[k] * (sj.p1[ff[k]] - sj.p0[ff[k]])
+        (strips if follow[owner[k]] else boxes).append([a1, a2, b1, b2, float(dmin[k]), 0.5 * (cp + cq)])
+    return _staircase(_merge(boxes) + _merge(strips, STRIP_MERGE)), checked
+
+
+def _staircase(pieces: list) -> list:
+    """Pieces grouped into connected sets (boxes that overlap or touch):
+    ``(a1, a2, b1, b2, dmin, loc, comp)``, sorted, ``comp`` numbered in order of first
+    appearance."""
+    n = len(pieces)
+    if n == 0:
+        return []
+    parent = list(range(n))
+
+    def root(x: int) -> int:
+        while parent[x] != x:
+            parent[x] = parent[parent[x]]
+            x = parent[x]
+        return x
+
+    arr = np.array([bx[:4] for bx in pieces], dtype=float).reshape(n, 4)
+    tol = 1e-9
+    for p in range(n):
+        touch = (
+            (arr[p, 0] <= arr[p + 1 :, 1] + tol)
+            & (arr[p + 1 :, 0] <= arr[p, 1] + tol)
+            & (arr[p, 2] <= arr[p + 1 :, 3] + tol)
+            & (arr[p + 1 :, 2] <= arr[p, 3] + tol)
+        )
+        for q in np.flatnonzero(touch) + p + 1:
+            a, b = root(p), root(int(q))
+            if a != b:
+                parent[max(a, b)] = min(a, b)
+    order = sorted(range(n), key=lambda k: (arr[k, 0], arr[k, 2], arr[k, 1], arr[k, 3]))
+    number: dict[int, int] = {}
+    out = []
+    for k in order:
+        bx = pieces[k]
+        comp = number.setdefault(root(k), len(number))
+        out.append((float(bx[0]), float(bx[1]), float(bx[2]), float(bx[3]), bx[4], bx[5], comp))
+    return out
+
+
+def _merge(boxes: list, waste: float | None = None) -> list:
+    """Merge boxes that overlap (closed intervals) into their bounding box until none overlap;
+    with ``waste``, only where the bounding box exceeds the two boxes' areas by at most that
+    fraction (strips that tile a box, not the steps of a staircase)."""
     boxes = [list(bx) for bx in boxes]
+
+    def area(b) -> float:
+        return (b[1] - b[0]) * (b[3] - b[2])
+
     changed = True
     while changed:
         changed = False
@@ -498,6 +659,10 @@ def _merge(boxes: list) -> list:
             for q in range(p + 1, len(boxes)):
                 x, y = boxes[p], boxes[q]
                 if x[0] <= y[1] and y[0] <= x[1] and x[2] <= y[3] and y[2] <= x[3]:
+                    if waste is not None:
+                        hull = (max(x[1], y[1]) - min(x[0], y[0])) * (max(x[3], y[3]) - min(x[2], y[2]))
+                        if hull > (1 + waste) * (area(x) + area(y)):
+                            continue
                     closer = x if x[4] <= y[4] else y
                     boxes[p] = [
                         min(x[0], y[0]),

@@ -19,20 +19,19 @@ may leave later (``t_0``) or *hold* at a few points ``h`` chosen before its conf
 
 At a key point ``s`` the time is then, for every zone, exact outside it and bounded inside:
 
-====================  ======================================  ==================
-where ``s`` is        earliest (an entry: ``t >= ...``)        latest (an exit)
-====================  ======================================  ==================
-``s <= z_s``          ``+ 0``                                  ``+ 0``
-``z_s < s < h``       ``+ 0``                                  ``+ W_h``
-``h <= s < z_e``      ``+ W_h - R_h(s)``                       ``+ W_h``
-``s >= z_e``          ``+ W_h``                                ``+ W_h``
-====================  ======================================  ==================
+====================  ==================================  ==================
+where ``s`` is        earliest (an entry: ``t >= ...``)    latest (an exit)
+====================  ==================================  ==================
+``s <= z_s``          ``+ 0``                              ``+ 0``
+``z_s < s < z_e``     ``+ 0``                              ``+ W_h``
+``s >= z_e``          ``+ W_h``                            ``+ W_h``
+====================  ==================================  ==================
 
-with ``R_h(s) = W_stop - (t_stop(s) - t*(s))`` the part of a stop's loss still to come at
-``s`` (a dip, pointwise faster than the stop, has at most that much to come). The schedule
-keeps an exit's latest time before the other drone's entry's earliest time, so the flown plan
-keeps every passing order whatever the dip's exact shape. All of this is linear in ``t_0`` and
-the ``W_h``: no binary beyond the passing orders.
+(a hold only delays, by at most its loss). Both bounds are exact where the hold is not used
+(``W_h = 0``), and the entry the hold is placed for lies at ``z_e``, where they are exact
+whatever ``W_h``. The schedule keeps an exit's latest time before the other drone's entry's
+earliest time, so the flown plan keeps every passing order whatever the dip's exact shape.
+All of this is linear in ``t_0`` and the ``W_h``: no binary beyond the passing orders.
 """
 
 from __future__ import annotations
@@ -77,8 +76,6 @@ class TrackTiming:
     holds: tuple[Hold, ...]
     lo_coef: FloatArray
     """(n, n_holds) 1 where ``W_h`` counts in a key's earliest time."""
-    lo_const: FloatArray
-    """(n, n_holds) [s] ``-R_h(s)`` where it counts, else 0."""
     up_coef: FloatArray
     """(n, n_holds) 1 where ``W_h`` counts in a key's latest time."""
 
@@ -169,45 +166,36 @@ def timing(
     keys = np.asarray(keys, dtype=float)
     tau = base.time(keys)
     chosen: list[Hold] = []
-    stopped: list[Profile] = []
     if holds:
         last_end = 0.0
         for e in np.unique(np.asarray(entries, dtype=float)):
             h = _hold_for(track, base, float(e))
-            if h is None or h <= 1e-3 or h >= track.total - 1e-3:
-                continue
+            if h is None or h <= max(1e-3, last_end) or h >= track.total - 1e-3:
+                continue  # no room, or inside the last hold's zone (that hold serves e)
             if any(abs(h - s) <= 1e-6 for s in path.stops):
                 continue
             prof = profile(track, rests + [(h, 0.0)])
             loss = prof.duration - base.duration
-            if loss <= 1e-9:
-                continue
+            if loss <= 1e-9 or (last_end > 0 and _below(base, prof, last_end)):
+                continue  # nothing to lose, or its zone would reach into the last hold's
             zs, ze = _zone(base, prof, h)
             if zs < last_end - 1e-9 or ze > e + 1e-6:
                 continue
             chosen.append(Hold(h, float(loss), (zs, ze)))
-            stopped.append(prof)
             last_end = ze
     n, m = len(keys), len(chosen)
-    lo_coef, lo_const, up_coef = np.zeros((n, m)), np.zeros((n, m)), np.zeros((n, m))
-    for j, (hold, prof) in enumerate(zip(chosen, stopped)):
+    lo_coef, up_coef = np.zeros((n, m)), np.zeros((n, m))
+    for j, hold in enumerate(chosen):
         zs, ze = hold.zone
-        inside = (keys > zs + _TOL) & (keys < ze - _TOL)
-        after = keys >= ze - _TOL
-        up_coef[inside | after, j] = 1.0
-        lo_coef[after, j] = 1.0
-        late = inside & (keys >= hold.s - _TOL)
-        if late.any():
-            delta = prof.time(keys[late], leave=True) - tau[late]
-            lo_coef[late, j] = 1.0
-            lo_const[late, j] = -(hold.stop_loss - delta)
-    return TrackTiming(path, track, base, keys, tau, tuple(chosen), lo_coef, lo_const, up_coef)
+        up_coef[keys > zs + _TOL, j] = 1.0
+        lo_coef[keys >= ze - _TOL, j] = 1.0
+    return TrackTiming(path, track, base, keys, tau, tuple(chosen), lo_coef, up_coef)
 
 
 def _hold_for(track: Track, base: Profile, e: float) -> float | None:
     """The latest point from which a drone at rest, at full acceleration, meets the profile at
     ``e``: the curve of full acceleration through ``(e, x*(e))`` followed back to rest."""
-    x = float(base.x(np.array([e]))[0])
+    x = base.x_at(e)
     s = e
     a = track.a_max
     while x > 0:
@@ -234,15 +222,20 @@ def _hold_for(track: Track, base: Profile, e: float) -> float | None:
     return s
 
 
+def _below(base: Profile, stopped: Profile, s: float) -> bool:
+    xb = base.x_at(s)
+    return stopped.x_at(s) < xb - 1e-9 * max(1.0, xb)
+
+
 def _zone(base: Profile, stopped: Profile, h: float) -> tuple[float, float]:
-    """``(z_s, z_e)``: where ``stopped`` is below ``base`` around ``h`` (bisection)."""
+    """``(z_s, z_e)``: where ``stopped`` is below ``base`` around ``h`` (bisection to 1e-12 of
+    the path)."""
 
     def below(s: float) -> bool:
-        xb = float(base.x(np.array([s]))[0])
-        return float(stopped.x(np.array([s]))[0]) < xb - 1e-9 * max(1.0, xb)
+        return _below(base, stopped, s)
 
     lo, hi = 0.0, h
-    for _ in range(80):
+    for _ in range(55):
         mid = 0.5 * (lo + hi)
         if below(mid):
             hi = mid
@@ -250,7 +243,7 @@ def _zone(base: Profile, stopped: Profile, h: float) -> tuple[float, float]:
             lo = mid
     zs = lo
     lo, hi = h, float(base.s[-1])
-    for _ in range(80):
+    for _ in range(55):
         mid = 0.5 * (lo + hi)
         if below(mid):
             lo = mid

@@ -75,9 +75,10 @@ class PathsConfig:
     candidates: int = 0
     """Routes per drone that pass the obstacles on different sides (distinct homotopy classes,
     :func:`solver.tangent.route_candidates`); the schedule picks one per drone with one binary
-    per route. 1 keeps one route; 0 (auto) gives 2 to the drones of a coupling, where the side
-    decides the answer, and 1 to the rest. On the grid a blocked side ray is a wall of closed
-    cells (:func:`_grid_alternatives`)."""
+    per route. 1 keeps one route; 0 (auto) gives 2 to every multirotor and to the drones of a
+    coupling, where the side decides the answer, and 1 to the other fixed-speed drones. On the
+    grid a blocked side ray is a wall of closed cells (:func:`_grid_alternatives`). The schedule
+    offers a drone its other routes only where it loses time on route 0."""
     round_corners: bool = True
     """Round every corner of a multirotor's route by a circular arc (the flight path); false
     keeps the polyline, and the drone stops at each corner (an ablation)."""
@@ -433,7 +434,7 @@ class _PathJob:
         scenario, cfg, disks = self.scenario, self.cfg, self.disks
         drone = scenario.drones[k]
         t0 = time.perf_counter()
-        count = cfg.candidates or (2 if k in self.coupled else 1)
+        count = cfg.candidates or (2 if k in self.coupled or not drone.fixed_speed else 1)
         use = disks is not None and (cfg.planner == "tangent" or drone.fixed_speed or k in self.coupled)
         exact = _tangent_path(scenario, drone, disks, count) if use else None
         if exact is not None:
@@ -528,6 +529,12 @@ def _obstacle_centres(scenario: Scenario) -> FloatArray:
     return np.array(out, dtype=float).reshape(-1, 2)
 
 
+GRID_SOLVES = 4
+"""Searches per route that the grid's alternative routes may take (each is an A* on the whole
+grid): the best-first search is cut short, so a grid drone's alternative is the shortest found
+within them, not always the second-shortest class."""
+
+
 def _grid_alternatives(
     scenario: Scenario, grid: OccupancyGrid, drone: Drone, cfg: PathsConfig, first: FloatArray, count: int
 ) -> tuple[FloatArray, ...]:
@@ -559,18 +566,31 @@ def _grid_alternatives(
         shut = np.zeros(grid.shape[:2], dtype=bool)
         for k, sign in blocks:
             shut |= wall(k, sign)
-        closed = np.broadcast_to(shut[:, :, None], grid.shape)
-        edges = np.where(closed, np.uint32(0), grid.edges)
+        ix, iy = np.nonzero(shut)
+        free = grid.free.copy()
+        free[ix, iy, :] = False
+        edges = grid.edges.copy()
+        edges[ix, iy, :] = 0
+        nx, ny, nz = grid.shape
+        zs = np.arange(nz)
         for d, (dx, dy, dz) in enumerate(DIRECTIONS):
-            src, dst = _shifted(grid.shape, (dx, dy, dz))
-            if src is not None:
-                edges[src] &= np.where(closed[dst], ~(np.uint32(1) << np.uint32(d)), np.uint32(0xFFFFFFFF))
-        walled = dataclasses.replace(grid, free=grid.free & ~closed, edges=edges)
+            # the move d from cell c - (dx, dy, dz) enters the closed cell c: drop it
+            sx, sy, sz = ix - dx, iy - dy, zs - dz
+            ok = (sx >= 0) & (sx < nx) & (sy >= 0) & (sy < ny)
+            zok = (sz >= 0) & (sz < nz)
+            if ok.any() and zok.any():
+                edges[sx[ok][:, None], sy[ok][:, None], sz[zok][None, :]] &= ~(np.uint32(1) << np.uint32(d))
+        walled = dataclasses.replace(grid, free=free, edges=edges)
         try:
             raw, _, _ = _search(scenario, walled, drone, cfg, direct=False)
         except NoPathError:
             return None
         return _finish(scenario, raw, cfg)
+
+    # the side rays nearest the middle of the route first: a conflict is likelier there than
+    # near the stations, and few searches are tried on the grid
+    middle = first[len(first) // 2, :2] if len(first) > 2 else 0.5 * (first[0, :2] + first[-1, :2])
+    near_middle = np.linalg.norm(centres - middle, axis=1)
 
     found = best_first_routes(
         first,
@@ -578,7 +598,8 @@ def _grid_alternatives(
         length=path_length,
         signature=lambda p: path_rays(p[:, :2], centres, normal),
         count=count,
-        max_solves=4 * count + 8,
+        max_solves=GRID_SOLVES * count,
+        order=lambda ray: (float(near_middle[ray[0]]), ray),
     )
     return tuple(found[1:])
 

@@ -8,10 +8,14 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from solver.scenario import load_scenario, parse_scenario
-from solver.stages.conflicts import ConflictsConfig, find_conflicts
+from solver.stages.conflicts import SAMPLE_DT, ConflictsConfig, find_conflicts
 from solver.stages.paths import PathsConfig, plan_paths
 from tests.conftest import DATA
 from tests.oracles import make_pathset as _pathset
+
+ROOM = 2 * 1.0 * SAMPLE_DT**2 / 8 + 1e-4
+"""The boxes' room for the verifier's samples at a_max = 1 (the drones of ``_scenario``)."""
+BOX = ConflictsConfig(cover="box")
 
 
 def _scenario(separation: float, n: int):
@@ -63,8 +67,9 @@ def test_perpendicular_crossing_gives_the_exact_box():
     paths = _pathset([[-50, 0, 0], [50, 0, 0]], [[0, -50, 0], [0, 50, 0]])
     c = find_conflicts(_scenario(d, 2), paths, ConflictsConfig())
     assert len(c) == 1
-    assert c.a[0] == pytest.approx([40.0, 60.0], abs=1e-9)
-    assert c.b[0] == pytest.approx([40.0, 60.0], abs=1e-9)
+    g = d + ROOM
+    assert c.a[0] == pytest.approx([50 - g, 50 + g], abs=1e-9)
+    assert c.b[0] == pytest.approx([50 - g, 50 + g], abs=1e-9)
     assert c.min_distance[0] == pytest.approx(0.0, abs=1e-12)
     assert c.location[0] == pytest.approx([0, 0, 0], abs=1e-9)
     assert c.reason == ("separation",)
@@ -72,9 +77,9 @@ def test_perpendicular_crossing_gives_the_exact_box():
 
 def test_parallel_tracks_closer_than_separation_conflict_along_the_overlap():
     paths = _pathset([[0, 0, 0], [100, 0, 0]], [[30, 5, 0], [60, 5, 0]])
-    c = find_conflicts(_scenario(10.0, 2), paths, ConflictsConfig())
+    c = find_conflicts(_scenario(10.0, 2), paths, BOX)
     # points of i within 10 of j's segment: x in [30 - sqrt(75), 60 + sqrt(75)]
-    half = np.sqrt(100 - 25)
+    half = np.sqrt((10 + ROOM) ** 2 - 25)
     assert c.a[0] == pytest.approx([30 - half, 60 + half], abs=1e-9)
     assert c.b[0] == pytest.approx([0.0, 30.0], abs=1e-9)
     assert c.min_distance[0] == pytest.approx(5.0)
@@ -90,7 +95,22 @@ def test_far_apart_paths_and_zero_separation_give_no_boxes():
 def test_margin_grows_the_boxes():
     paths = _pathset([[-50, 0, 0], [50, 0, 0]], [[0, -50, 0], [0, 50, 0]])
     c = find_conflicts(_scenario(10.0, 2), paths, ConflictsConfig(margin=5.0))
-    assert c.a[0] == pytest.approx([35.0, 65.0], abs=1e-9)
+    assert c.a[0] == pytest.approx([35.0 - ROOM, 65.0 + ROOM], abs=1e-9)
+
+
+def test_the_staircase_follows_a_band_that_one_box_would_fill():
+    # two parallel tracks 5 m apart, the same way: the set is a band along the diagonal of the
+    # coordination space; its strips cover it (dense sampling, below) in far less area than
+    # its bounding box, and they share one passing order
+    paths = _pathset([[0, 0, 0], [100, 0, 0]], [[0, 5, 0], [100, 5, 0]])
+    sc = _scenario(10.0, 2)
+    stairs = find_conflicts(sc, paths, ConflictsConfig(strip=2.0))
+    one = find_conflicts(sc, paths, BOX)
+    assert len(one) == 1 and len(stairs) > 40 and len(set(stairs.group.tolist())) == 1
+    area = lambda c: float(np.sum((c.a[:, 1] - c.a[:, 0]) * (c.b[:, 1] - c.b[:, 0])))  # noqa: E731
+    band = 100 * 2 * np.sqrt(100 - 25)  # |s - r| < sqrt(75), roughly, over 100 m
+    assert area(stairs) < 1.3 * band < area(one)
+    _assert_boxes_cover(stairs, paths, 10.0)
 
 
 coord = st.floats(-40, 40, allow_nan=False, allow_infinity=False)
@@ -106,8 +126,9 @@ def test_boxes_cover_every_close_pair(p, q, r, d, merge):
     if any(len(w) < 2 for w in paths_in):
         return
     paths = _pathset(*paths_in)
-    c = find_conflicts(_scenario(d, 3), paths, ConflictsConfig(merge=merge))
+    c = find_conflicts(_scenario(d, 3), paths, ConflictsConfig(cover="box", merge=merge))
     _assert_boxes_cover(c, paths, d)
+    _assert_boxes_cover(find_conflicts(_scenario(d, 3), paths, ConflictsConfig(strip=d / 3)), paths, d)
     if merge:
         # merged boxes of one pair never overlap
         for i, j in {(int(a), int(b)) for a, b in c.pairs}:

@@ -17,7 +17,7 @@ from solver.scenario import load_scenario, parse_scenario
 from solver.stages.conflicts import ConflictsConfig, find_conflicts
 from solver.stages.paths import PathsConfig, plan_paths
 from solver.stages.schedule import ScheduleConfig, plan_schedule
-from solver.verify import min_time_from_rest, rest_to_rest_time
+from solver.verify import rest_to_rest_time
 from tests.conftest import DATA
 from tests.oracles import make_pathset
 
@@ -42,6 +42,9 @@ def _scenario(paths, separation=10.0, v_max=10.0, a_max=5.0, extra=None, objecti
 
 EXACT = {"speed_reserve": 0.0, "accel_reserve": 0.0}
 """No reserve: the plan flies at the drones' limits (the textbook answers)."""
+ROOM = 1e-3
+"""[s] the boxes are a few millimetres wider than the separation (room for the verifier's
+samples, :func:`solver.stages.conflicts._sampling`): a wait is that much longer."""
 
 
 def _cfg(**kw) -> ScheduleConfig:
@@ -77,8 +80,8 @@ def test_crossing_drones_the_later_waits_exactly_the_computed_time():
     # against its own least flight time T(100) = 100/10 + 10/5 = 12 s: a wait of exactly 2 s.
     _, _, r = _solve(CROSS)
     arrivals = sorted(r.timetable.arrivals)
-    assert arrivals[0] == pytest.approx(12.0, abs=1e-5)
-    assert arrivals[1] == pytest.approx(14.0, abs=1e-5)
+    assert arrivals[0] == pytest.approx(12.0, abs=ROOM)
+    assert arrivals[1] == pytest.approx(14.0, abs=ROOM)
     assert r.makespan_bound == pytest.approx(12.0)
     assert r.stats.status == "optimal" and r.verification.ok
     assert r.verification.min_separation >= 10.0 - 1e-6
@@ -86,7 +89,7 @@ def test_crossing_drones_the_later_waits_exactly_the_computed_time():
 
 def test_buffer_adds_to_the_wait():
     _, _, r = _solve(CROSS, _cfg(buffer=1.5))
-    assert r.makespan == pytest.approx(15.5, abs=1e-5)
+    assert r.makespan == pytest.approx(15.5, abs=ROOM)
 
 
 def test_head_on_swap_in_a_corridor_is_serial():
@@ -103,7 +106,7 @@ def test_strategy_none_shows_the_conflict_and_prioritized_resolves_it():
     _, _, r = _solve(CROSS, _cfg(strategy="none"))
     assert r.verification.count("separation") == 1 and r.makespan == pytest.approx(12.0)
     _, _, p = _solve(CROSS, _cfg(strategy="prioritized"))
-    assert p.verification.ok and p.makespan == pytest.approx(14.0, abs=1e-5)
+    assert p.verification.ok and p.makespan == pytest.approx(14.0, abs=ROOM)
     rows = {row.strategy: row for row in p.comparison}
     assert set(rows) == {"milp", "prioritized", "baseline", "none"}
     assert rows["none"].separation_violations == 1 and rows["milp"].separation_violations == 0
@@ -132,7 +135,7 @@ def test_min_speed_keeps_a_drone_moving():
     # a least airborne speed: no dip or hover; the later one gives way by leaving later
     _, _, r = _solve(CROSS, extra={0: {"v_min": 8.0}, 1: {"v_min": 8.0}})
     assert all(not plan.holds for plan in r.plans)
-    assert sorted(r.timetable.arrivals)[1] == pytest.approx(14.0, abs=1e-5)
+    assert sorted(r.timetable.arrivals)[1] == pytest.approx(14.0, abs=ROOM)
     assert r.verification.ok
 
 
@@ -312,3 +315,48 @@ def test_ctrl_c_stops_a_highs_solve_at_once():
         timer.cancel()
         signal.signal(signal.SIGINT, previous)
     assert time.perf_counter() - t0 < 30  # cancelled, not run to its 60 s limit
+
+
+def test_a_hold_before_the_second_conflict_lets_the_first_pass_on_time():
+    # X flies west to east; P crosses its path early (at x = -60) just after X passes, Q late
+    # (at x = 60) just before X gets there. Leaving 1 s later lets Q pass, but then P has to
+    # wait too; a dip of 1 s between the two (the cruise at 10 m/s down to
+    # 10 - sqrt(1 * 5 * 10) m/s and back, which loses (v - v')^2 / (a v) = 1 s) delays X only
+    # where it must. Oracle: the sum of arrivals by hand, 23 + 13 + 22 s against 23 + 14 + 22 s.
+    lines = ([[-100, 0, 0], [100, 0, 0]], [[-60, -50, 0], [-60, 50, 0]], [[60, 50, 0], [60, -50, 0]])
+    extra = {1: {"earliest_departure": 1.0}, 2: {"earliest_departure": 10.0}}
+    results = {}
+    for holds in (True, False):
+        cfg = _cfg(holds=holds, objective="sum_of_arrivals", compare=False)
+        _, _, results[holds] = _solve(lines, cfg, extra=extra)
+        assert results[holds].verification.ok
+    assert results[True].stats.objective == pytest.approx(58.0, abs=3 * ROOM)
+    assert results[False].stats.objective == pytest.approx(59.0, abs=3 * ROOM)
+    (dip,) = results[True].plans[0].holds
+    assert dip.hover == 0.0 and dip.loss == pytest.approx(1.0, abs=ROOM)
+    assert math.sqrt(dip.cap) == pytest.approx(10 - math.sqrt(50.0 * dip.loss), abs=1e-6)
+    assert results[True].timetable.departures[0] == 0.0  # it left on time
+
+
+def test_a_follower_trails_at_the_separation_where_one_box_makes_it_wait_out_the_stretch():
+    # A and B fly the same line the same way, B starting 5 m behind A, separation 10 m. By hand:
+    # with the same profile, B keeps 10 m from A when A has gained 5 m by B's departure, and the
+    # binding moments are A's take-off and landing, where it covers 1/2 a delta^2 in delta: so
+    # B leaves delta = sqrt(2 * 5 / a) after A. The staircase's strips of width w allow a gap of
+    # up to 10 + w, delta <= sqrt(2 (5 + w) / a); one box makes B wait until A has left the line.
+    lines = ([[-150, 0, 0], [150, 0, 0]], [[-155, 0, 0], [145, 0, 0]])
+    a = 5.0
+    exact = math.sqrt(2 * 5.0 / a)
+    for strip in (2.5, 0.5):
+        scenario = _scenario(lines)
+        paths = make_pathset(*lines)
+        conflicts = find_conflicts(scenario, paths, ConflictsConfig(strip=strip))
+        r = plan_schedule(scenario, paths, conflicts, _cfg(compare=False, key_snap=0.0))
+        delta = float(np.ptp(r.timetable.departures))
+        room = 2 * a * 0.05**2 / 8 + 1e-4  # the boxes' room for the verifier's samples
+        assert exact - 1e-6 <= delta <= math.sqrt(2 * (5.0 + strip + room) / a) + 1e-5
+        assert r.verification.ok and r.verification.min_separation >= 10.0 - 1e-6
+    scenario = _scenario(lines)
+    box = find_conflicts(scenario, make_pathset(*lines), ConflictsConfig(cover="box"))
+    one = plan_schedule(scenario, make_pathset(*lines), box, _cfg(compare=False))
+    assert float(np.ptp(one.timetable.departures)) > 25.0  # it waits for A to clear the stretch

@@ -115,6 +115,8 @@ CAPTIONS_EN = {
     "distances": "Least pairwise distance and least obstacle clearance against time, with the required "
     "values.",
     "profiles": "Speed and acceleration of every drone, with the limits.",
+    "speed_profile": "Speed along its flight path of the drone that loses most against its own "
+    "time-optimal flight: as flown, its time-optimal profile alone, the corner speeds and the limits.",
     "strategies": "Strategy comparison: makespan and total flight time (separation violations on the bars).",
     "estimation_error": "Position estimation error of one drone (first run) with the EKF's 3-sigma band.",
     "nees": "NEES averaged over the Monte Carlo runs, with its 95% chi-square bounds.",
@@ -133,6 +135,8 @@ CAPTIONS_ZH = {
     "space_time": "时空图：各无人机的归一化进度，冲突区域内的时段以阴影标出。",
     "distances": "最小机间距离与最小障碍距离随时间的变化及其要求值。",
     "profiles": "各无人机的速度与加速度及其限值。",
+    "speed_profile": "相对自身时间最优飞行损失最多的无人机沿飞行路径的速度："
+    "实际飞行、单独飞行的时间最优剖面、转弯限速与限值。",
     "strategies": "策略比较：完工时间与总飞行时间（柱上为间隔违规次数）。",
     "estimation_error": "一架无人机（第一次运行）的位置估计误差及 EKF 的 3σ 区间。",
     "nees": "蒙特卡洛运行平均的 NEES 及其 95% 卡方置信界。",
@@ -183,6 +187,7 @@ def make_figures(
             ("space_time", lambda: plots.space_time(scenario, conflicts, sched, labels)),
             ("distances", lambda: plots.distances(scenario, traj, labels)),
             ("profiles", lambda: plots.profiles(scenario, traj, labels)),
+            ("speed_profile", lambda: plots.speed_along_path(scenario, paths, sched, traj, labels)),
             ("strategies", lambda: plots.strategies(sched, labels)),
             ("estimation_error", lambda: closed_loop.estimation_error(scenario, fid, drone, labels)),
             ("nees", lambda: closed_loop.nees(scenario, fid, labels)),

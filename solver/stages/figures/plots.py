@@ -444,6 +444,51 @@ def profiles(scenario: Scenario, traj: TrajectorySet, labels: Labels) -> Figure:
     return fig
 
 
+def speed_along_path(scenario: Scenario, paths, sched: ScheduleResult, traj: TrajectorySet, labels: Labels):
+    """Speed along its flight path of the drone that loses most against its own time-optimal
+    flight: as flown, its time-optimal profile alone at its own limits, the corner speeds
+    ``min(v_max, sqrt(a_max R))`` that bound it, ``v_max`` and the plan's limit. None without a
+    multirotor plan."""
+    from ...topp import profile
+
+    if not sched.plans or all(p is None for p in sched.plans):
+        return None
+    delay = [
+        -np.inf if p is None else float(tr.breaks[-1] - sched.earliest[k] - sched.lower_bounds[k])
+        for k, (p, tr) in enumerate(zip(sched.plans, traj.drones))
+    ]
+    k = int(np.argmax(delay))
+    d, plan = scenario.drones[k], sched.plans[k]
+    path = paths.flight(k) if not plan.corners else None
+    if path is None:
+        from ...flightpath import polyline_path
+
+        path = polyline_path(paths.waypoints[k], stop_at_corners=True)
+    fig = _fig(DOUBLE, 0.38 * DOUBLE)
+    ax = fig.subplots(1, 1)
+    t, p, v, _ = traj.samples(k)
+    s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(p, axis=0), axis=1))])
+    ax.plot(s, np.linalg.norm(v, axis=1), color=color(k), lw=1.2, label=labels("flown"))
+    grid = np.linspace(0.0, path.length, 2000)
+    alone = profile(path.track(d.v_max, d.a_max), [(x, 0.0) for x in path.stops])
+    ax.plot(grid, np.sqrt(alone.x(grid)), color="0.35", lw=0.9, ls=":", label=labels("time-optimal alone"))
+    starts, kappa = path.starts, path.curvature
+    caps = np.minimum(d.v_max, np.sqrt(d.a_max / np.maximum(kappa, 1e-12)))
+    if np.any(kappa > 0):
+        cap_s = np.repeat(starts, 2)[1:-1]
+        ax.plot(cap_s, np.repeat(caps, 2), color=LIMIT, lw=0.8, alpha=0.6, label=labels("corner speed"))
+    ax.axhline(d.v_max, color=LIMIT, ls="--", lw=0.9, label=labels("limit"))
+    if plan.v_max < d.v_max - 1e-9:
+        ax.axhline(plan.v_max, color=LIMIT, ls="-.", lw=0.7, label=labels("planned limit"))
+    ax.set_ylim(0, d.v_max * 1.15)
+    ax.set_xlim(0, path.length)
+    ax.set_xlabel(labels("arc length along its path [m]"))
+    ax.set_ylabel(labels("speed [m/s]"))
+    ax.set_title(labels("Drone {d}: speed along its path", d=d.id))
+    side_legend(ax)
+    return fig
+
+
 def strategies(sched: ScheduleResult, labels: Labels) -> Figure | None:
     """Makespan and total flight time of the strategies, separation violations written on the bars."""
     rows = list(sched.comparison)

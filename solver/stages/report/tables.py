@@ -218,6 +218,12 @@ ZH: dict[str, str] = {
     "Makespan over bound": "完工时间/下界",
     "Makespan (trajectories)": "完工时间(光滑轨迹)",
     "Time stretch": "时间伸缩系数",
+    "Flown makespan over bound": "实飞完工时间/下界",
+    "Baseline makespan": "基线完工时间",
+    "Flown makespan over the baseline": "实飞完工时间/基线",
+    "Late start": "推迟起飞",
+    "Holds": "途中等待次数",
+    "Held": "途中等待时间",
     "Tracking RMSE": "跟踪均方根误差",
     "Estimation RMSE": "估计均方根误差",
     "Mean NEES": "平均 NEES",
@@ -400,7 +406,12 @@ OBJECTIVE_WORDS = {
     "sum_of_arrivals": "sum of arrival times",
     "first_arrival": "first arrival",
 }
-STRATEGY_ZH = {"milp": "混合整数规划", "prioritized": "优先级", "none": "无协调"}
+STRATEGY_ZH = {
+    "milp": "混合整数规划",
+    "prioritized": "优先级",
+    "baseline": "基线(拐角停、推迟起飞)",
+    "none": "无协调",
+}
 
 
 def strategy_words(name: str, w: _Words) -> str:
@@ -499,11 +510,16 @@ def _conflicts_table(c: ConflictSet, sched: ScheduleResult, w: _Words) -> Table:
 
 
 def _schedule_table(r: ScheduleResult, w: _Words) -> Table:
+    """Per drone: departure, arrival, flight, its time-optimal flight alone, the delay against it
+    (1.0 / 0 for most: no stretch is shared), how much of it is a later start and how much the
+    holds on the way (dips and stops, :mod:`solver.stages.holds`)."""
     tt = r.timetable
     rows = []
     for k, d in enumerate(tt.drone_ids):
         dep, arr = float(tt.t[k][0]), float(tt.t[k][-1])
         flight = arr - dep
+        plan = r.plans[k] if r.plans else None
+        holds = plan.holds if plan is not None else ()
         rows.append(
             (
                 d,
@@ -512,7 +528,9 @@ def _schedule_table(r: ScheduleResult, w: _Words) -> Table:
                 num(flight),
                 num(r.lower_bounds[k]),
                 num(arr - (r.earliest[k] + r.lower_bounds[k])),
-                num(max(flight - r.lower_bounds[k], 0.0)),
+                num(dep - r.earliest[k]),
+                str(len(holds)),
+                num(sum(h.loss for h in holds)),
             )
         )
     return Table(
@@ -525,10 +543,12 @@ def _schedule_table(r: ScheduleResult, w: _Words) -> Table:
             w.head("Flight", "s"),
             w.head("Least time", "s"),
             w.head("Delay", "s"),
-            w.head("Waiting", "s"),
+            w.head("Late start", "s"),
+            w("Holds"),
+            w.head("Held", "s"),
         ),
         tuple(rows),
-        "lrrrrrr",
+        "lrrrrrrrr",
     )
 
 
@@ -841,6 +861,8 @@ def _results_table(
     m = f.metrics
     makespan_traj = max(float(d.breaks[-1]) for d in traj.drones)
     pairs = len({(int(i), int(j)) for i, j in c.pairs})
+    base = next((row.makespan for row in sched.comparison if row.strategy == "baseline"), math.nan)
+    bound = sched.makespan_bound
     return _kv(
         "results",
         "Key results",
@@ -855,6 +877,9 @@ def _results_table(
             ("bound", "Makespan lower bound", num(sched.makespan_bound), "s"),
             ("ratio", "Makespan over bound", num(sched.makespan / sched.makespan_bound, 3), ""),
             ("makespan_trajectory", "Makespan (trajectories)", num(makespan_traj), "s"),
+            ("ratio_trajectory", "Flown makespan over bound", num(makespan_traj / bound, 3), ""),
+            ("baseline", "Baseline makespan", num(base), "s"),
+            ("over_baseline", "Flown makespan over the baseline", num(makespan_traj / base, 3), ""),
             ("stretch", "Time stretch", num(traj.stretch, 3), ""),
             ("min_separation", "Least separation", num(traj.verification.min_separation), "m"),
             ("min_clearance", "Least clearance", num(traj.verification.min_clearance), "m"),

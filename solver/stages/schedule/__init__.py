@@ -26,7 +26,7 @@ length.
   with ``M1_b = ub(t_i^exit(a2)) + tau_b - lb(t_j^entry(b1))`` and ``M2_b`` alike. The bounds come
   from the horizon ``H = max(latest departure, deadline or earliest departure) + sum_i (T_i +
   tau_b)``, within which the drones can always fly one after another (``T_i`` the time-optimal
-  flight): ``ub(t^exit(s)) = H - (T_i - tau*(s))``, ``lb(t^entry(s)) = e_i + tau*(s) - sum R``.
+  flight): ``ub(t^exit(s)) = H - (T_i - tau*(s))``, ``lb(t^entry(s)) = e_i + tau*(s)``.
   Boxes of a group (a staircase, a line-of-sight region) share one binary.
 
 **Objectives**: ``makespan`` ``max_i t_{i,n}``, ``total_time`` ``sum_i (t_{i,n} - t_{i,0})``,

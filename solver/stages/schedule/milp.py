@@ -21,6 +21,8 @@ from .keys import Keys, key_points
 from .model import ScheduleConfig, SolverStats, TrackPlan
 
 FloatArray = NDArray[np.float64]
+TIE_LIMIT = 30.0
+"""Least time limit of the tie-breaking LP [s]."""
 GUARD = 1e-6
 """Every box constraint keeps this much time to spare [s]: the realized holds match the model to
 about 1e-12 s."""
@@ -166,7 +168,7 @@ class _Track:
         ]
         self.arrival = self.departure + T + pulp.lpSum(self.holds)
         model += self.arrival <= min(H, d.latest_arrival), f"arrive_{name}"
-        self.lb_lo = d.earliest_departure + tm.tau + tm.lo_const.sum(axis=1)
+        self.lb_lo = d.earliest_departure + tm.tau
         self.ub_up = H - (T - tm.tau)
 
     def up(self, q: int):
@@ -183,7 +185,7 @@ class _Track:
         tm = self.tm
         return (
             self.departure
-            + float(tm.tau[q] + tm.lo_const[q].sum())
+            + float(tm.tau[q])
             + pulp.lpSum(w for w, c in zip(self.holds, tm.lo_coef[q]) if c)
         )
 
@@ -199,6 +201,14 @@ class _Track:
             by_s = {round(h.s, 9): h.loss for h in plan.flight.holds}
             for var, hold in zip(self.holds, self.tm.holds):
                 out[var.name] = by_s.get(round(hold.s, 9), 0.0)
+        return out
+
+    def idle_values(self) -> dict[str, float]:
+        """A start for a route not taken: the earliest flight, no holds."""
+        if self.tm is None:
+            return {v.name: float(x) for v, x in zip(self.t, self.lb_lo)}
+        out = {self.departure.name: float(self.departure.lowBound)}
+        out.update({w.name: 0.0 for w in self.holds})
         return out
 
     def plan(self, prob: Problem, route: int) -> TrackPlan:
@@ -219,7 +229,10 @@ def realize(prob: Problem, k: int, route: int, departure: float, losses: FloatAr
     prof = flight.profile(tm.path)
     arrive = departure + prof.time(tm.keys)
     leave = departure + prof.time(tm.keys, leave=True)
-    return TrackPlan(route, tm.keys, prob.keys.points[k], arrive, leave, flight, prof)
+    w = np.asarray(losses, dtype=float)
+    up = departure + tm.tau + tm.up_coef @ w
+    lo = departure + tm.tau + tm.lo_coef @ w
+    return TrackPlan(route, tm.keys, prob.keys.points[k], arrive, leave, flight, prof, up, lo)
 
 
 def solve_milp(
@@ -230,10 +243,12 @@ def solve_milp(
     orders: NDArray[np.int8] | None = None,
     start: tuple[dict[int, TrackPlan], NDArray[np.int8]] | None = None,
     time_limit: float | None = None,
+    allowed: dict[int, set[int]] | None = None,
 ) -> tuple[dict[int, TrackPlan], NDArray[np.int8], SolverStats]:
     """Build and solve the MILP for the drones in ``free``, with ``fixed`` drones' plans as data.
     Returns the chosen plan of every free drone.
 
+    ``allowed`` maps a drone to the routes it may take (missing: all of them).
     A drone with several routes has one binary per route (``sum_r x_{i,r} = 1``); a box of two
     routes binds only when both are chosen (its big-M grows by ``M (2 - x_{i,r} - x_{j,q})``).
     Boxes between two fixed drones are ignored (already decided); boxes between a free and a
@@ -251,7 +266,7 @@ def solve_milp(
     tracks: dict[int, _Track] = {}
     pick: dict[int, object] = {}  # track -> route binary, or 1 for a drone with one route
     for i in free:
-        mine = keys.of(i)
+        mine = [k for k in keys.of(i) if i not in (allowed or {}) or keys.tracks[k][1] in allowed[i]]
         usable = []
         for k in mine:
             if track_feasible(prob, k):
@@ -276,17 +291,25 @@ def solve_milp(
 
     fixed_track = {keys.track(i, p.route): p for i, p in fixed.items()}
 
+    def fixed_up(k: int, q: int) -> float:
+        p = fixed_track[k]
+        return float((p.arrive if p.up is None else p.up)[q])
+
+    def fixed_lo(k: int, q: int) -> float:
+        p = fixed_track[k]
+        return float((p.leave if p.lo is None else p.lo)[q])
+
     def up(k: int, q: int):
-        return tracks[k].up(q) if k in tracks else float(fixed_track[k].arrive[q])
+        return tracks[k].up(q) if k in tracks else fixed_up(k, q)
 
     def lo(k: int, q: int):
-        return tracks[k].lo(q) if k in tracks else float(fixed_track[k].leave[q])
+        return tracks[k].lo(q) if k in tracks else fixed_lo(k, q)
 
     def ub_up(k: int, q: int) -> float:
-        return float(tracks[k].ub_up[q]) if k in tracks else float(fixed_track[k].arrive[q])
+        return float(tracks[k].ub_up[q]) if k in tracks else fixed_up(k, q)
 
     def lb_lo(k: int, q: int) -> float:
-        return float(tracks[k].lb_lo[q]) if k in tracks else float(fixed_track[k].leave[q])
+        return float(tracks[k].lb_lo[q]) if k in tracks else fixed_lo(k, q)
 
     n_boxes = len(prob.conflicts)
     binaries: dict[int, pulp.LpVariable] = {}  # group -> binary
@@ -370,14 +393,39 @@ def solve_milp(
                     mine = keys.tracks[k][1] == p0.route
                     if not isinstance(pick[k], int):
                         first_values[pick[k].name] = 1.0 if mine else 0.0
-                    if mine:
-                        first_values.update(tracks[k].start_values(p0))
+                    # a route not taken: anything its window allows (its boxes are off)
+                    first_values.update(tracks[k].start_values(p0) if mine else tracks[k].idle_values())
+            if isinstance(arrival[i], pulp.LpVariable) if i in arrival else False:
+                first_values[arrival[i].name] = p0.arrival
+                first_values[departure[i].name] = p0.departure
+        for g in binaries.values():
+            first_values.setdefault(g.name, 0.0)
+        arrivals0 = {i: plans0[i].arrival for i in who if i in plans0}
+        if len(arrivals0) == len(who):
+            if "makespan" in w:
+                first_values["makespan"] = max(arrivals0.values())
+            if "first_arrival" in w:
+                lead = min(arrivals0, key=arrivals0.get)
+                first_values["first_arrival"] = arrivals0[lead]
+                for i, z in zip(who, chooser):
+                    first_values[z.name] = 1.0 if i == lead else 0.0
 
     t0 = time.perf_counter()
     model.solve(make_solver(cfg, limit, first_values))
     elapsed = time.perf_counter() - t0
 
     status, bound = solve_status(model, cfg.solver)
+    if status == "no_solution" and start is not None and all(i in start[0] for i in free):
+        # stopped before it took up its start (the start is a solution of this model): keep it
+        plans0, orders0 = start
+        chosen = {i: plans0[i] for i in free}
+        first = np.where(np.isin(np.arange(n_boxes), list(box_group)), orders0, 0).astype(np.int8)
+        objective = objective_value(prob, {**fixed, **chosen}, who)
+        stats = SolverStats(
+            cfg.strategy, cfg.solver, "time_limit", objective, math.nan, math.nan, elapsed,
+            len(model.variables()), len(binaries), model.numConstraints(), 1,
+        )
+        return chosen, first, stats
     if status == "infeasible" or status == "no_solution":
         deadlines = [
             f"{scenario.drones[i].id} (latest_departure {scenario.drones[i].latest_departure:g} s, "
@@ -417,13 +465,20 @@ def solve_milp(
         else:
             tie.append(tr.arrival + pulp.lpSum(tr.holds))
     model.setObjective(pulp.lpSum(tie))
+    found = {v.name: v.varValue for v in model.variables()}
     t0 = time.perf_counter()
-    model.solve(make_solver(cfg, limit, {}))
+    # an LP: it gets time of its own, whatever the search's limit; should it stop short, the
+    # first pass's solution stands (it meets every constraint; only the ties stay unbroken)
+    model.solve(make_solver(cfg, max(limit, TIE_LIMIT), {}))
     elapsed += time.perf_counter() - t0
-    if solve_status(model, cfg.solver)[0] not in ("optimal", "feasible", "time_limit"):
+    tie_status = solve_status(model, cfg.solver)[0]
+    if tie_status == "infeasible":
         raise RunFailure(
             f"the tie-breaking pass of the {cfg.solver} solve failed (status {pulp.LpStatus[model.status]})"
         )
+    if tie_status == "no_solution":
+        for v in model.variables():
+            v.varValue = found[v.name]
     chosen: dict[int, TrackPlan] = {}
     for i in free:
         for k in keys.of(i):

@@ -41,6 +41,16 @@ def run_strategy(prob: Problem, strategy: str, orders: NDArray[np.int8] | None =
     return prob.runs["prioritized"]
 
 
+def _prioritized_start(prob: Problem, allowed: dict[int, set[int]] | None) -> Result:
+    """The prioritized plan on the routes ``allowed`` (a start for the MILP of those routes)."""
+    if allowed is None:
+        return run_strategy(prob, "prioritized")
+    key = ("prioritized", tuple(sorted((i, tuple(sorted(r))) for i, r in allowed.items())))
+    if key not in prob.runs:
+        prob.runs[key] = prioritized(prob, allowed)
+    return prob.runs[key]
+
+
 def _none(prob: Problem) -> Result:
     """Everyone leaves at its earliest departure and flies its fastest: shows what goes wrong."""
     n = len(prob.scenario.drones)
@@ -67,15 +77,17 @@ def priority(prob: Problem) -> list[int]:
     return sorted(range(n), key=lambda i: (-prob.durations[first[i]], prob.scenario.drones[i].id))
 
 
-def prioritized(prob: Problem) -> Result:
-    """The ``prioritized`` strategy: drones in priority order, each with the earlier ones fixed."""
+def prioritized(prob: Problem, allowed: dict[int, set[int]] | None = None) -> Result:
+    """The ``prioritized`` strategy: drones in priority order, each with the earlier ones fixed
+    (seen through the model's bounds of their times, so that the plan is a solution of the whole
+    MILP too); on the routes ``allowed`` (default: all)."""
     n = len(prob.scenario.drones)
     cfg = prob.cfg
     fixed: dict[int, TrackPlan] = {}
     first = np.zeros(len(prob.conflicts), dtype=np.int8)
     total_time, worst, variables, binaries, constraints = 0.0, "optimal", 0, 0, 0
     for i in priority(prob):
-        chosen, picked, stats = solve_milp(prob, [i], fixed, objective_drones=[i])
+        chosen, picked, stats = solve_milp(prob, [i], fixed, objective_drones=[i], allowed=allowed)
         fixed[i] = chosen[i]
         first = np.where(picked != 0, picked, first)
         total_time += stats.solve_time_s
@@ -262,9 +274,55 @@ def components(prob: Problem) -> list[list[int]]:
 
 
 def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None) -> Result:
-    """The ``milp`` strategy: one MILP, or one per component (:func:`components`) when
-    ``split`` is on and the objective is separable; each started from the prioritized
-    timetable when it has ``warm_start`` binaries or more. Each solve has the time limit."""
+    """The ``milp`` strategy. With alternative routes, in two rounds that keep the MILP small
+    where the routes do not pay: first every drone on its route 0 (a drone of a coupling on any
+    of its routes: there the side is the question); then, if some drones lose time against
+    their own time-optimal flight, every drone of their components (:func:`components`) may
+    take any route, started from the first round's plan, which stays in reach: the better of
+    the two is kept. A first round stopped by the time limit is kept as it is. Each round is
+    :func:`milp_rounds`."""
+    n = len(prob.scenario.drones)
+    many = [i for i in range(n) if len(prob.keys.of(i)) > 1]
+    if not many:
+        return milp_rounds(prob, orders)
+    coupled = {i for c in prob.scenario.couplings for i in c.drones}
+    base = {i: {0} for i in many if i not in coupled}
+    try:
+        chosen, first, stats = milp_rounds(prob, orders, base)
+    except InfeasibleError:
+        return milp_rounds(prob, orders)
+    if stats.status != "optimal":
+        return chosen, first, stats  # the larger problem would not do better within the limit
+    losing = {
+        i for i in range(n)
+        if chosen[i].arrival > prob.scenario.drones[i].earliest_departure
+        + prob.durations[prob.keys.track(i, chosen[i].route)] + 1e-3
+    }
+    unlock = {i for part in components(prob) if set(part) & losing for i in part}
+    if not unlock & set(base):
+        return chosen, first, stats
+    wider = {i: r for i, r in base.items() if i not in unlock}
+    again, first2, stats2 = milp_rounds(prob, orders, wider, start=(chosen, first))
+    total = stats.solve_time_s + stats2.solve_time_s
+    better = stats2.objective < stats.objective - 1e-9
+    pick = (again, first2, stats2) if better else (chosen, first, stats)
+    st = pick[2]
+    merged = SolverStats(
+        st.strategy, st.solver, st.status, st.objective, st.best_bound, st.gap, total, st.variables,
+        st.binaries, st.constraints, stats.solves + stats2.solves,
+    )
+    return pick[0], pick[1], merged
+
+
+def milp_rounds(
+    prob: Problem,
+    orders: NDArray[np.int8] | None,
+    allowed: dict[int, set[int]] | None = None,
+    start: tuple[dict[int, TrackPlan], NDArray[np.int8]] | None = None,
+) -> Result:
+    """One MILP, or one per component (:func:`components`) when ``split`` is on and the
+    objective is separable; each started from ``start``, or from the prioritized timetable when
+    it has ``warm_start`` binaries or more. Each solve has the time limit."""
     cfg = prob.cfg
     n = len(prob.scenario.drones)
     # a max and a sum together do not separate: a component off the makespan would trade its
@@ -274,11 +332,10 @@ def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None) -> Result
     orders_total = len(np.unique(prob.conflicts.group)) if len(prob.conflicts) else 0
     big = bool(cfg.warm_start) and orders_total >= cfg.warm_start
     if len(parts) == 1 and not big:
-        return solve_milp(prob, list(range(n)), {}, orders=orders)
-    start = None
-    if big and cfg.solver == "highs":
+        return solve_milp(prob, list(range(n)), {}, orders=orders, start=start, allowed=allowed)
+    if start is None and big and cfg.solver == "highs":
         try:
-            pri, pri_first, _ = run_strategy(prob, "prioritized")
+            pri, pri_first, _ = _prioritized_start(prob, allowed)
             start = (pri, pri_first)
         except InfeasibleError:
             start = None
@@ -289,8 +346,10 @@ def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None) -> Result
     for part in parts:
         mine = np.isin(box_drones, part)
         binaries = len(np.unique(prob.conflicts.group[mine]))
-        use = start if start is not None and binaries >= cfg.warm_start else None
-        c, f, st = solve_milp(prob, part, {}, objective_drones=part, orders=orders, start=use)
+        use = start if start is not None and (binaries >= cfg.warm_start or allowed is not None) else None
+        c, f, st = solve_milp(
+            prob, part, {}, objective_drones=part, orders=orders, start=use, allowed=allowed
+        )
         chosen.update(c)
         first = np.where(mine, f, first)
         stats_all.append(st)

@@ -1,0 +1,144 @@
+"""The quality of the flown plan: makespan over its lower bound, against the baseline.
+
+    .venv/bin/python benchmarks/bench_plan.py [--quick] [--only NAME ...] [--set section.key=value ...]
+
+For each scenario (the bundled multirotor datasets and generated ones of several kinds and
+sizes) the pipeline runs through ``trajectory`` and one row gives:
+
+* ``bound``: the makespan's lower bound, the largest of every drone's time-optimal flight alone
+  along its flight path at its own limits (plus its earliest departure);
+* ``timetable`` and ``flown``: the schedule's makespan and the verified trajectories', and
+  their ratios to the bound and to each other;
+* ``baseline``: the plan anyone could make by hand from the same paths (each polyline flown
+  stopping at every corner, giving way only by leaving later), verified the same way, and
+  ``flown / baseline``;
+* ``alone``: the worst ratio, over the drones that no box touches, of their arrival to their
+  own time-optimal flight;
+* the solve times of ``schedule`` and ``trajectory`` [s], and the MILP's status and gap.
+
+Same inputs, same numbers (the times aside): ratios are what to compare between versions.
+``--quick`` leaves out the 100-drone forest.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from solver.config import parse_overrides  # noqa: E402
+from solver.generate import generate  # noqa: E402
+from solver.scenario import load_scenario, parse_scenario  # noqa: E402
+from solver.stages.conflicts import ConflictsConfig, find_conflicts  # noqa: E402
+from solver.stages.paths import PathsConfig, plan_paths  # noqa: E402
+from solver.stages.schedule import ScheduleConfig, plan_schedule  # noqa: E402
+from solver.stages.trajectory import TrajectoryConfig, plan_trajectories  # noqa: E402
+
+SCENARIOS = [
+    ("city", lambda: load_scenario(ROOT / "data" / "city.yaml")),
+    ("swap", lambda: load_scenario(ROOT / "data" / "swap.yaml")),
+    ("plane", lambda: load_scenario(ROOT / "data" / "plane.yaml")),
+    ("sanity", lambda: load_scenario(ROOT / "data" / "sanity.yaml")),
+    ("forest_10", lambda: load_scenario(ROOT / "benchmarks" / "inputs" / "forest_10.yaml")),
+    ("forest_20", lambda: load_scenario(ROOT / "benchmarks" / "inputs" / "forest_20.yaml")),
+    ("forest_50", lambda: load_scenario(ROOT / "benchmarks" / "inputs" / "forest_50.yaml")),
+    ("swap_16_s1", lambda: parse_scenario(generate("swap", 16, None, 1))),
+    ("swap_12_s3", lambda: parse_scenario(generate("swap", 12, None, 3))),
+    ("city_12_s2", lambda: parse_scenario(generate("city", 12, None, 2))),
+    ("city_20_s5", lambda: parse_scenario(generate("city", 20, None, 5))),
+    ("forest_30_s7", lambda: parse_scenario(generate("forest", 30, 60, 7))),
+    ("forest_100", lambda: load_scenario(ROOT / "benchmarks" / "inputs" / "forest_100.yaml")),
+]
+
+
+def run(name: str, make, overrides: dict) -> dict:
+    scenario = make()
+    cfgs = {
+        "paths": PathsConfig(),
+        "conflicts": ConflictsConfig(),
+        "schedule": ScheduleConfig(),
+        "trajectory": TrajectoryConfig(),
+    }
+    for stage, values in overrides.items():
+        cfgs[stage] = dataclasses.replace(cfgs[stage], **values)
+    paths = plan_paths(scenario, cfgs["paths"])
+    conflicts = find_conflicts(scenario, paths, cfgs["conflicts"])
+    t0 = time.perf_counter()
+    sched = plan_schedule(scenario, paths, conflicts, cfgs["schedule"])
+    t1 = time.perf_counter()
+    traj = plan_trajectories(scenario, paths, conflicts, sched, cfgs["trajectory"])
+    t2 = time.perf_counter()
+    rows = {r.strategy: r for r in sched.comparison}
+    flown = max(tr.breaks[-1] for tr in traj.drones)
+    bound = sched.makespan_bound
+    touched = set(conflicts.pairs.ravel().tolist()) | {i for c in scenario.couplings for i in c.drones}
+    alone = [
+        (tr.breaks[-1] - sched.earliest[i]) / sched.lower_bounds[i]
+        for i, tr in enumerate(traj.drones)
+        if i not in touched
+    ]
+    base = rows["baseline"].makespan if "baseline" in rows else float("nan")
+    return {
+        "scenario": name,
+        "drones": len(scenario.drones),
+        "boxes": len(conflicts),
+        "bound": bound,
+        "timetable": sched.makespan,
+        "flown": flown,
+        "flown/bound": flown / bound,
+        "flown/timetable": flown / sched.makespan,
+        "baseline": base,
+        "flown/baseline": flown / base,
+        "alone": max(alone) if alone else float("nan"),
+        "status": f"{sched.stats.status} {sched.stats.gap:.1e}" if np.isfinite(sched.stats.gap) else sched.stats.status,
+        "schedule_s": t1 - t0,
+        "trajectory_s": t2 - t1,
+        "repairs": traj.repair_rounds,
+    }
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--only", nargs="*", default=None)
+    ap.add_argument("--set", action="append", default=[], dest="overrides")
+    args = ap.parse_args()
+    sections = {"paths": PathsConfig, "conflicts": ConflictsConfig, "schedule": ScheduleConfig,
+                "trajectory": TrajectoryConfig}
+    overrides = parse_overrides(args.overrides, sections)
+    names = [n for n, _ in SCENARIOS]
+    todo = [
+        (n, f) for n, f in SCENARIOS
+        if (args.only is None or n in args.only) and not (args.quick and n == "forest_100")
+    ]
+    if args.only:
+        unknown = set(args.only) - set(names)
+        if unknown:
+            raise SystemExit(f"unknown scenario {sorted(unknown)}; one of {names}")
+    cols = [
+        "scenario", "drones", "boxes", "bound", "timetable", "flown", "flown/bound", "flown/timetable",
+        "baseline", "flown/baseline", "alone", "status", "schedule_s", "trajectory_s", "repairs",
+    ]
+    print("| " + " | ".join(cols) + " |")
+    print("|" + "---|" * len(cols))
+    for name, make in todo:
+        r = run(name, make, overrides)
+        cells = []
+        for c in cols:
+            v = r[c]
+            if isinstance(v, float):
+                cells.append(f"{v:.3f}" if "/" in c or c == "alone" else f"{v:.2f}")
+            else:
+                cells.append(str(v))
+        print("| " + " | ".join(cells) + " |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
