@@ -160,7 +160,12 @@ def _summary_trajectory(r: TrajectorySet) -> str:
         extra.append(f"schedule buffer {r.buffer:g} s")
     note = f" ({', '.join(extra)})" if extra else ""
     arcs = sum(1 for d in r.drones if d.method.startswith("dubins"))
-    kinds = [f"{qp} QP", f"{len(r.drones) - qp - arcs} closed form"]
+    flown = sum(1 for d in r.drones if d.method in ("topp", "corners"))
+    kinds = []
+    if flown:
+        kinds.append(f"{flown} time-optimal along their paths")
+    if qp or len(r.drones) - qp - arcs - flown:
+        kinds += [f"{qp} QP", f"{len(r.drones) - qp - arcs - flown} closed form"]
     if arcs:
         kinds.append(f"{arcs} line-and-arc")
     checks = [

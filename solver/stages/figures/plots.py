@@ -445,10 +445,10 @@ def profiles(scenario: Scenario, traj: TrajectorySet, labels: Labels) -> Figure:
 
 
 def speed_along_path(scenario: Scenario, paths, sched: ScheduleResult, traj: TrajectorySet, labels: Labels):
-    """Speed along its flight path of the drone that loses most against its own time-optimal
-    flight: as flown, its time-optimal profile alone at its own limits, the corner speeds
-    ``min(v_max, sqrt(a_max R))`` that bound it, ``v_max`` and the plan's limit. None without a
-    multirotor plan."""
+    """Speed along its flight path of the drone that holds longest on the way (else the one that
+    loses most against its own time-optimal flight): as flown, its time-optimal profile alone at
+    its own limits, the corner speeds ``min(v_max, sqrt(a_max R))`` that bound it, ``v_max`` and
+    the plan's limit. None without a multirotor plan."""
     from ...topp import profile
 
     if not sched.plans or all(p is None for p in sched.plans):
@@ -457,7 +457,8 @@ def speed_along_path(scenario: Scenario, paths, sched: ScheduleResult, traj: Tra
         -np.inf if p is None else float(tr.breaks[-1] - sched.earliest[k] - sched.lower_bounds[k])
         for k, (p, tr) in enumerate(zip(sched.plans, traj.drones))
     ]
-    k = int(np.argmax(delay))
+    held = [0.0 if p is None else sum(h.loss for h in p.holds) for p in sched.plans]
+    k = int(np.argmax(held)) if max(held) > 0 else int(np.argmax(delay))
     d, plan = scenario.drones[k], sched.plans[k]
     path = paths.flight(k) if not plan.corners else None
     if path is None:

@@ -365,6 +365,8 @@ def make_tables(
         "couplings": "yes" if scenario.couplings else "no",
         "study": "yes" if study is not None and not study.empty else "no",
         "routes": "yes" if paths.alternatives else "no",
+        "flight": "topp" if any(d.method in ("topp", "corners") for d in trajectory.drones) else "minsnap",
+        "rerouted": "yes" if np.any(np.asarray(schedule.routes) != 0) else "no",
     }
     return TableSet(tuple(tables), cfg.lang, codes)
 
