@@ -97,7 +97,7 @@ def run(name: str, make, overrides: dict) -> dict:
         "baseline": base,
         "flown/baseline": flown / base,
         "alone": max(alone) if alone else float("nan"),
-        "status": f"{sched.stats.status} {sched.stats.gap:.1e}" if np.isfinite(sched.stats.gap) else sched.stats.status,
+        "status": sched.stats.status + (f" {sched.stats.gap:.1e}" if np.isfinite(sched.stats.gap) else ""),
         "schedule_s": t1 - t0,
         "trajectory_s": t2 - t1,
         "repairs": traj.repair_rounds,

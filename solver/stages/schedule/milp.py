@@ -24,8 +24,8 @@ FloatArray = NDArray[np.float64]
 TIE_LIMIT = 30.0
 """Least time limit of the tie-breaking LP [s]."""
 GUARD = 1e-6
-"""Every box constraint keeps this much time to spare [s]: the realized holds match the model to
-about 1e-12 s."""
+"""Every box constraint of a multirotor keeps this much time to spare [s]: its realized holds
+match the model to about 1e-12 s."""
 
 
 @dataclass
@@ -267,11 +267,7 @@ def solve_milp(
     pick: dict[int, object] = {}  # track -> route binary, or 1 for a drone with one route
     for i in free:
         mine = [k for k in keys.of(i) if i not in (allowed or {}) or keys.tracks[k][1] in allowed[i]]
-        usable = []
-        for k in mine:
-            if track_feasible(prob, k):
-                usable.append(k)
-                tracks[k] = _Track(model, prob, k, guard)
+        usable = [k for k in mine if track_feasible(prob, k)]
         if not usable:
             d = scenario.drones[i]
             raise InfeasibleError(
@@ -288,6 +284,8 @@ def solve_milp(
             for k in usable:
                 pick[k] = model.add_variable(f"x_{i}_{keys.tracks[k][1]}", cat=pulp.LpBinary)
             model += pulp.lpSum(pick[k] for k in usable) == 1, f"one_route_{i}"
+        for k in usable:  # after the route binaries, as the variables have always been made
+            tracks[k] = _Track(model, prob, k, guard)
 
     fixed_track = {keys.track(i, p.route): p for i, p in fixed.items()}
 
@@ -314,7 +312,6 @@ def solve_milp(
     n_boxes = len(prob.conflicts)
     binaries: dict[int, pulp.LpVariable] = {}  # group -> binary
     box_group: dict[int, int] = {}
-    tau = cfg.buffer + guard + GUARD
     for b in range(n_boxes):
         ti, tj = (int(x) for x in keys.box_tracks[b])
         if ti not in tracks and tj not in tracks:
@@ -329,6 +326,9 @@ def solve_milp(
             y.lowBound = y.upBound = 1 if orders[b] > 0 else 0
         box_group[b] = g
         a1, a2, b1, b2 = (int(x) for x in keys.box_keys[b])
+        # fixed-speed times are exact; a multirotor's holds are realized to about 1e-12 s
+        exact = ti not in prob.timings and tj not in prob.timings
+        tau = cfg.buffer + guard + (0.0 if exact else GUARD)
         m1 = max(ub_up(ti, a2) + tau - lb_lo(tj, b1), 0.0)
         m2 = max(ub_up(tj, b2) + tau - lb_lo(ti, a1), 0.0)
         off = 2 - pick.get(ti, 1) - pick.get(tj, 1)  # 0 when both routes are chosen
