@@ -473,9 +473,15 @@ def solve_milp(
     elapsed += time.perf_counter() - t0
     tie_status = solve_status(model, cfg.solver)[0]
     if tie_status == "infeasible":
-        raise RunFailure(
-            f"the tie-breaking pass of the {cfg.solver} solve failed (status {pulp.LpStatus[model.status]})"
-        )
+        # the orders rounded from the solver's binaries (feasible to its tolerance) cannot quite
+        # hold its objective: time them afresh, the orders fixed, for the objective alone
+        del model.constraints["hold_objective"]
+        model.setObjective(primary)
+        model.solve(make_solver(cfg, max(limit, TIE_LIMIT), {}))
+        tie_status = solve_status(model, cfg.solver)[0]
+        if tie_status == "infeasible":
+            said = pulp.LpStatus[model.status]
+            raise RunFailure(f"the tie-breaking pass of the {cfg.solver} solve failed (status {said})")
     if tie_status == "no_solution":
         for v in model.variables():
             v.varValue = found[v.name]
@@ -561,7 +567,11 @@ class HiGHS(pulp.HiGHS):
 def make_solver(cfg: ScheduleConfig, limit: float, start: dict[str, float]):
     if cfg.solver == "highs":
         _silence_highs_banner()
-        return HiGHS(start, msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1)
+        # binaries integral to 1e-9 (HiGHS's default 1e-6, times a big-M of hundreds of seconds,
+        # let a box be passed a millisecond early, and its rounded order then failed)
+        return HiGHS(
+            start, msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1, mip_feasibility_tolerance=1e-9
+        )
     with warnings.catch_warnings():
         # PuLP 3.3 deprecates its bundled CBC for PuLP 4; it is still the one CBC that
         # installs with PuLP alone, so keep it and keep the warning out of the user's way.
