@@ -72,13 +72,17 @@ def _state(prof: Profile, k: int, s: float) -> tuple[float, float, float]:
 def fly(path: FlightPath, prof: Profile, t0: float) -> tuple[FloatArray, FloatArray]:
     """Breaks (m + 1,) [s] from the departure ``t0`` and coefficients (m, 8, 3) of the flight."""
     starts = path.starts
-    hovers = {round(h, 9): w for h, w in prof.hovers}
+    # each hover before the piece that starts where it is (a cap of zero makes a boundary there)
+    at_piece: dict[int, float] = {}
+    for h, w in prof.hovers:
+        k = int(np.argmin(np.abs(prof.s[:-1] - h)))
+        at_piece[k] = at_piece.get(k, 0.0) + w
     breaks = [t0]
     coeffs: list[FloatArray] = []
     t = t0
     for k in range(len(prof.kind)):
         s0, s1 = float(prof.s[k]), float(prof.s[k + 1])
-        w = hovers.pop(round(s0, 9), 0.0)
+        w = at_piece.get(k, 0.0)
         if w > 0:
             c = np.zeros((DEGREE + 1, 3))
             c[0] = path.position(np.array([s0]))[0]

@@ -75,3 +75,19 @@ def test_the_bounds_hold_the_flown_times_at_every_key(share):
         outside &= (keys <= h.zone[0]) | (keys >= h.zone[1])
     np.testing.assert_allclose(arrive[outside], up[outside], atol=1e-9)
     np.testing.assert_allclose(leave[outside], lo[outside], atol=1e-9)
+
+
+def test_a_hover_is_flown_at_rest_where_the_plan_stops():
+    from solver.flight import evaluate, fly
+
+    v, a, e = 10.0, 2.0, 100.0
+    tm = timing(_line(300.0), v, a, np.array([0.0, e, 300.0]), np.array([e]))
+    plan = tm.plan(3.0, np.array([12.0]))
+    prof = plan.profile(tm.path)
+    breaks, coeffs = fly(tm.path, prof, plan.departure)
+    assert breaks[-1] - breaks[0] == pytest.approx(prof.duration, abs=1e-9)
+    (held,) = plan.holds
+    arrive = plan.departure + prof.time(np.array([held.s]))[0]
+    t = np.linspace(arrive, arrive + held.hover, 50)
+    np.testing.assert_allclose(evaluate(breaks, coeffs, t), np.tile([held.s, 0.0, 0.0], (50, 1)), atol=1e-9)
+    np.testing.assert_allclose(evaluate(breaks, coeffs, t, 1), 0.0, atol=1e-9)
