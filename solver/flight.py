@@ -7,11 +7,12 @@ acceleration or a joint of a line and an arc:
 * on a line where the tangential acceleration ``c`` is constant the motion is a polynomial:
   ``p(t) = p_0 + u (sdot_0 tau + c tau^2 / 2)``, written exactly;
 * on an arc, or where the profile follows ``x = A sin(theta)``, the piece is cut into parts of
-  at most ``MAX_ANGLE`` of turn (and ``MAX_DURATION``), and each part is the degree-7
+  at most ``MAX_ANGLE`` of turn (and ``MAX_DURATION``, and where the speed changes
+  ``SCALE_SHARE`` of the motion's time scale ``sqrt(R / a)``), and each part is the degree-7
   polynomial that matches position, velocity, acceleration and jerk of the exact motion at both
   of its ends (Hermite), from ``v = p' sdot``, ``a = p'' sdot^2 + p' sddot``,
   ``j = p''' sdot^3 + 3 p'' sdot sddot + p' sdddot``; the difference from the exact motion is
-  below 1e-9 m;
+  about 1e-9 m, and its speed and acceleration stray by at most about 1e-7 of themselves;
 * a hover is a constant piece.
 
 The coefficients are in scaled time, ``p(t) = sum_j c_j tau^j`` with ``tau = (t - t_k) / T_k``,
@@ -29,10 +30,13 @@ from .flightpath import FlightPath
 from .topp import LIN, Profile, _piece_time
 
 FloatArray = NDArray[np.float64]
-MAX_ANGLE = 0.25
+MAX_ANGLE = 0.1
 """Largest turn [rad] of one Hermite part on an arc."""
 MAX_DURATION = 1.0
 """Largest duration [s] of one Hermite part."""
+SCALE_SHARE = 0.05
+"""Largest duration of a Hermite part on an arc where the speed changes, as a share of the
+motion's time scale ``sqrt(R / a)``."""
 DEGREE = 7
 
 
@@ -109,6 +113,11 @@ def fly(path: FlightPath, prof: Profile, t0: float) -> tuple[FloatArray, FloatAr
             continue
         turn = (s1 - s0) / segment.radius if segment.center is not None else 0.0
         parts = max(1, math.ceil(turn / MAX_ANGLE), math.ceil(duration / MAX_DURATION))
+        if segment.center is not None and prof.kind[k] != LIN:
+            # speeding up or braking on an arc: the motion's own time scale is sqrt(R / a)
+            # (``p1 = a / kappa``), short where the drone is slow on a tight arc
+            scale = segment.radius / math.sqrt(max(prof.p1[k], 1e-300))
+            parts = max(parts, math.ceil(duration / (SCALE_SHARE * scale)))
         grid = s0 + (s1 - s0) * np.arange(parts + 1) / parts
         tq = [0.0]
         for q in range(parts):

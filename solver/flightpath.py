@@ -84,8 +84,13 @@ class FlightPath:
         return np.array([0.0 if seg.center is None else 1.0 / seg.radius for seg in self.segments])
 
     def track(self, v_max: float, a_max: float) -> Track:
-        """The timing view (:class:`solver.topp.Track`)."""
-        return Track(np.array([seg.length for seg in self.segments]), self.curvature, v_max, a_max)
+        """The timing view (:class:`solver.topp.Track`). An arc so wide that its centripetal
+        acceleration at ``v_max`` is below 1e-6 of ``a_max`` is timed as a line: the total
+        acceleration then exceeds the tangential one by less than 1e-12 of itself, and the arc's
+        formulas would lose digits to its huge radius."""
+        kappa = self.curvature
+        kappa = np.where(kappa * v_max * v_max < 1e-6 * a_max, 0.0, kappa)
+        return Track(np.array([seg.length for seg in self.segments]), kappa, v_max, a_max)
 
     def _locate(self, s: float) -> tuple[int, float]:
         starts = self.starts

@@ -872,7 +872,8 @@ def _drone(item: Any, k: int, dimension: int, defaults: dict) -> Drone:
     _check_keys(item, DRONE_KEYS, ("start", "goal"), where)
     start = _point(item["start"], dimension, f"{where}.start")
     goal = _point(item["goal"], dimension, f"{where}.goal")
-    if np.array_equal(start, goal):
+    if np.linalg.norm(np.asarray(start, dtype=float) - np.asarray(goal, dtype=float)) < 1e-3:
+        # (closer than a millimetre: nothing to fly)
         raise ScenarioError(f"{where}: start and goal are the same point {format_point(start, dimension)}")
     if "motion" in item:
         motion = _motion(item["motion"], f"{where}.motion")

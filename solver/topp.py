@@ -26,7 +26,8 @@ curve from rest at the goal (Bobrow; Shin and McKay): every feasible profile lie
 and their minimum is feasible, because a forward curve only ever meets a backward one from below.
 The time is ``t(s) = int ds / sqrt(x*(s))``, in closed form: ``2 ds / (sqrt(x_0) + sqrt(x_1))``
 on a piece where ``x`` is linear, an incomplete elliptic integral where it follows the sine
-(:func:`_sine_integral`).
+(:func:`_sine_integral`; over a short stretch, where that difference would lose digits, a
+Gauss-Legendre rule after a change of variable, :func:`_short_sine_integral`).
 
 :func:`profile` builds ``x*`` as exact pieces (:class:`Profile`); the schedule takes its times,
 the trajectory stage its states. It is tested against ``toppra`` (Pham and Pham, 2018), whose
@@ -245,7 +246,24 @@ def _piece_time(kind: int, p1: float, p2: float, p3: float, length: float) -> fl
             return math.inf
         return 2.0 * length / (r0 + r1)
     theta1 = p2 + p3 * length
-    return (_sine_integral(theta1) - _sine_integral(p2)) / (p3 * math.sqrt(p1))
+    lo, hi = sorted((min(max(p2, 0.0), 0.5 * math.pi), min(max(theta1, 0.0), 0.5 * math.pi)))
+    if hi - lo > 0.1:
+        return (_sine_integral(hi) - _sine_integral(lo)) / (abs(p3) * math.sqrt(p1))
+    return _short_sine_integral(lo, hi) / (abs(p3) * math.sqrt(p1))
+
+
+_GL_NODES, _GL_WEIGHTS = np.polynomial.legendre.leggauss(24)
+
+
+def _short_sine_integral(lo: float, hi: float) -> float:
+    """``int_lo^hi dtheta / sqrt(sin theta)`` over a short interval, where the difference of
+    :func:`_sine_integral` would lose digits: with ``theta = lo + u^2`` the integrand
+    ``2 u / sqrt(sin(lo + u^2))`` is smooth even at ``lo = 0`` (rest), and 24-point
+    Gauss-Legendre takes it to rounding."""
+    width = math.sqrt(hi - lo)
+    u = 0.5 * width * (_GL_NODES + 1.0)
+    f = 2.0 * u / np.sqrt(np.maximum(np.sin(lo + u * u), 1e-300))
+    return float(0.5 * width * np.dot(_GL_WEIGHTS, f))
 
 
 def _sine_integral(theta: float) -> float:

@@ -85,3 +85,22 @@ def test_chords_lie_within_their_sagitta_of_the_path():
         on_path = path.position(sigma[k] + f * (sigma[k + 1] - sigma[k]))
         on_chord = pts[k] + f[:, None] * (pts[k + 1] - pts[k])
         assert np.linalg.norm(on_path - on_chord, axis=1).max() <= worst + 1e-9
+
+
+@pytest.mark.parametrize(
+    "points, v, a",
+    [([[0, 0, 5], [10, 0, 5], [10, 10, 5]], 5.0, 2.0), ([[0, 0, 5], [50, 0, 5], [50, 1, 5]], 10.0, 3.0)],
+)
+def test_flown_arcs_keep_the_limits_exactly_even_from_rest(points, v, a):
+    # tight arcs entered slowly (short legs, a stop and a hover mid-way): the polynomial pieces
+    # stay within the verifier's tolerance of the limits (an earlier cut overshot by 6e-5)
+    from solver.flight import fly
+    from solver.stages.trajectory import DroneTrajectory, limit_excursions
+    from solver.topp import profile
+
+    path = round_corners(np.array(points, dtype=float), (), 0.5, 0.02)
+    for stop in ([], [(0.5 * path.length, 0.0)]):
+        prof = profile(path.track(v, a), stop, [(s, 2.0) for s, _ in stop])
+        breaks, coeffs = fly(path, prof, 0.0)
+        rows, v_ratio, a_ratio = limit_excursions(DroneTrajectory("x", breaks, coeffs, math.nan, "topp", 0.0), v, a)
+        assert not rows and v_ratio <= 1 + 5e-7 and a_ratio <= 1 + 5e-7  # the verifier: 1e-6 absolute

@@ -342,15 +342,14 @@ def widen_pairs(
         if conflicts.reason[k] != "separation"
         or (int(conflicts.pairs[k, 0]), int(conflicts.pairs[k, 1])) not in extra
     ]
-    shared = conflicts.reason  # line-of-sight boxes keep their groups; the rest are their own
-    rows = [
+    rows = [  # the boxes kept keep their groups (a staircase, a line-of-sight region)
         (
             int(conflicts.pairs[k, 0]), int(conflicts.pairs[k, 1]),
             int(conflicts.routes[k, 0]), int(conflicts.routes[k, 1]),
             float(conflicts.a[k, 0]), float(conflicts.a[k, 1]),
             float(conflicts.b[k, 0]), float(conflicts.b[k, 1]),
             float(conflicts.min_distance[k]), conflicts.location[k],
-            shared[k], int(conflicts.group[k]) if shared[k] != "separation" else -1,
+            conflicts.reason[k], int(conflicts.group[k]),
         )
         for k in keep
     ]

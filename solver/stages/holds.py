@@ -149,8 +149,8 @@ class FlightPlan:
 def planned_limits(v_max: float, a_max: float, cfg) -> tuple[float, float]:
     """The limits a plan uses: ``v_max (1 - r_v)`` and ``a_max (1 - r_a)``, with the reserves
     ``r_v``, ``r_a`` of the schedule's settings ``cfg``, left to the controller. (With no reserve
-    the polynomial pieces of an arc pass the limits by about 1e-10 of them, inside the
-    verifier's tolerance.)"""
+    the polynomial pieces of an arc may pass the limits by up to about 1e-7 of them, inside the
+    verifier's tolerance of 1e-6.)"""
     return v_max * (1 - cfg.speed_reserve), a_max * (1 - cfg.accel_reserve)
 
 
@@ -194,15 +194,18 @@ def timing(
 
 def _hold_for(track: Track, base: Profile, e: float) -> float | None:
     """The latest point from which a drone at rest, at full acceleration, meets the profile at
-    ``e``: the curve of full acceleration through ``(e, x*(e))`` followed back to rest."""
+    ``e``: the curve of full acceleration through ``(e, x*(e))`` followed back to rest, element
+    by element (None when it would pass above an arc's ceiling or reach back past the start)."""
     x = base.x_at(e)
     s = e
     a = track.a_max
+    # the element that holds the stretch just before e
+    k = int(np.searchsorted(track.starts, e, side="left") - 1)
+    k = min(max(k, 0), len(track.length) - 1)
     while x > 0:
-        k = track.element(s - 1e-12) if s > 0 else 0
-        start = float(track.starts[k])
-        if s <= 0:
+        if k < 0:
             return None
+        start = float(track.starts[k])
         if x > track.ceiling(k) * (1 + 1e-9):
             return None  # the curve would have to pass above the ceiling of an arc
         kappa = float(track.curvature[k])
@@ -219,6 +222,7 @@ def _hold_for(track: Track, base: Profile, e: float) -> float | None:
                 return s - back
             x = amp * math.sin(theta - 2.0 * kappa * (s - start))
         s = start
+        k -= 1
     return s
 
 

@@ -91,3 +91,12 @@ def test_a_hover_is_flown_at_rest_where_the_plan_stops():
     t = np.linspace(arrive, arrive + held.hover, 50)
     np.testing.assert_allclose(evaluate(breaks, coeffs, t), np.tile([held.s, 0.0, 0.0], (50, 1)), atol=1e-9)
     np.testing.assert_allclose(evaluate(breaks, coeffs, t, 1), 0.0, atol=1e-9)
+
+
+def test_a_hold_far_along_a_long_path_is_placed():
+    # element boundaries past 16.4 km, where 1e-12 m is below a float's step: the walk back from
+    # the entry must still move from element to element (it used to loop for ever there)
+    path = round_corners(np.array([[0.0, 0, 0], [17000.0, 0, 0], [17000.0, 400, 0]]), (), 1.0, 0.0)
+    e = path.starts[1] + 5.0
+    tm = timing(path, 15.0, 2.0, np.array([0.0, e, path.length]), np.array([e]))
+    assert len(tm.holds) == 1 and tm.holds[0].zone[1] <= e + 1e-6

@@ -277,3 +277,17 @@ def test_the_stretch_search_finds_the_least_grid_point_within_max_stretch(monkey
     else:
         j, tr = T._run_job(job)
         assert j == want and tr is not None
+
+
+def test_widening_one_pair_keeps_the_staircase_of_another_under_one_order():
+    # drones 2 and 3 fly the same way 20 m apart, inside the 25 m separation (one staircase, one
+    # binary); widening pair (0, 1) must leave that staircase's boxes sharing their one order
+    lines = (*PARALLEL, [[-100, 80, 0], [100, 80, 0]])
+    paths = make_pathset(*lines)
+    sc = _scenario(lines, 25.0)
+    base = find_conflicts(sc, paths, ConflictsConfig())
+    mine = (base.pairs[:, 0] == 2) & (base.pairs[:, 1] == 3)
+    assert mine.sum() > 1 and len(set(base.group[mine].tolist())) == 1
+    wide = widen_pairs(sc, paths, base, {(0, 1): 10.0})
+    kept = (wide.pairs[:, 0] == 2) & (wide.pairs[:, 1] == 3)
+    assert kept.sum() == mine.sum() and len(set(wide.group[kept].tolist())) == 1

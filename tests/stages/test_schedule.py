@@ -360,3 +360,27 @@ def test_a_follower_trails_at_the_separation_where_one_box_makes_it_wait_out_the
     box = find_conflicts(scenario, make_pathset(*lines), ConflictsConfig(cover="box"))
     one = plan_schedule(scenario, make_pathset(*lines), box, _cfg(compare=False))
     assert float(np.ptp(one.timetable.departures)) > 25.0  # it waits for A to clear the stretch
+
+
+def test_a_least_speed_the_corners_cannot_keep_is_said_not_called_infeasible():
+    # an L-shaped polyline stops at its corner: a drone with a least speed cannot fly it as the
+    # toolkit models it, and the run says so (status 4), without claiming there is no solution
+    from solver.errors import RunFailure
+
+    lines = ([[-50, 0, 0], [0, 0, 0], [0, 50, 0]],)
+    scenario = _scenario(lines, extra={0: {"v_min": 3.0}})
+    paths = make_pathset(*lines)
+    with pytest.raises(RunFailure, match=r"drone D0 \(route 0\): its path has a corner no arc fits"):
+        plan_schedule(scenario, paths, find_conflicts(scenario, paths, ConflictsConfig()), _cfg())
+
+
+def test_a_baseline_that_misses_a_deadline_is_a_row_without_a_plan():
+    # the head-on swap in a corridor: the baseline sends D0 first (the same flight time, so by id)
+    # and D1 after it, which misses D1's latest arrival; the MILP sends D1 first. The baseline
+    # only gave up (its row says not_found), it proved nothing.
+    lines = ([[0, 0, 0], [100, 0, 0]], [[100, 0, 0], [0, 0, 0]])
+    T = rest_to_rest_time(100.0, 10.0, 5.0)
+    _, _, r = _solve(lines, _cfg(), extra={1: {"latest_arrival": T + 1.0}})
+    rows = {row.strategy: row for row in r.comparison}
+    assert r.verification.ok and r.timetable.arrivals[1] <= T + 1.0
+    assert rows["baseline"].status == "not_found" and math.isnan(rows["baseline"].makespan)

@@ -254,6 +254,7 @@ ZH: dict[str, str] = {
     "feasible": "可行",
     "time_limit": "达到时限",
     "infeasible": "不可行",
+    "not_found": "未找到方案",
     "no_path": "无路径",
     "unverified": "未通过校验",
     "makespan": "完工时间",

@@ -46,6 +46,9 @@ class Problem:
     timings: dict[int, TrackTiming]
     """The timing model of every multirotor track."""
     horizon: float
+    unflyable: dict[int, str] = field(default_factory=dict)
+    """Tracks a drone cannot fly as the toolkit models it, and why (a least speed above what a
+    corner allows)."""
     runs: dict = field(default_factory=dict)
     """Strategy results already computed on this problem (the prioritized plan serves both as
     the MILP's start and as a row of the comparison)."""
@@ -64,6 +67,7 @@ def make_problem(scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg
     keys = key_points(paths, conflicts, cfg.key_snap)
     lengths = np.array([s[-1] for s in keys.s])
     timings: dict[int, TrackTiming] = {}
+    unflyable: dict[int, str] = {}
     lbs = np.zeros(len(keys.tracks))
     durations = np.zeros(len(keys.tracks))
     for k, (i, r) in enumerate(keys.tracks):
@@ -74,6 +78,10 @@ def make_problem(scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg
         holds = cfg.holds and d.v_min <= 0
         path = paths.flight(i, r)
         v, a = planned_limits(d.v_max, d.a_max, cfg)
+        if d.v_min > 0:
+            reason = _least_speed_problem(d, path, v, a, r)
+            if reason:
+                unflyable[k] = reason
         tm = timing(path, v, a, keys.s[k], keys.entries(k), holds)
         timings[k] = tm
         durations[k] = tm.duration
@@ -99,7 +107,32 @@ def make_problem(scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg
         durations,
         timings,
         horizon,
+        unflyable,
     )
+
+
+def _least_speed_problem(d, path, v: float, a: float, route: int) -> str:
+    """Why a multirotor with a least airborne speed cannot fly ``path`` at or above it as the
+    toolkit models it ('' when it can): the toolkit does not model a least speed below what a
+    corner allows."""
+    where = f"drone {d.id} (route {route})"
+    if v < d.v_min:
+        return (
+            f"{where}: its least speed v_min {d.v_min:g} m/s is above the speed the plan may reach, "
+            f"{v:g} m/s (schedule.speed_reserve): lower the reserve"
+        )
+    if path.stops:
+        return (
+            f"{where}: its path has a corner no arc fits (at {path.stops[0]:.1f} m), where it would "
+            f"stop, below its v_min {d.v_min:g} m/s; the toolkit cannot plan that least speed"
+        )
+    for seg in path.segments:
+        if seg.center is not None and math.sqrt(a * seg.radius) < d.v_min:
+            return (
+                f"{where}: a corner of radius {seg.radius:.1f} m allows {math.sqrt(a * seg.radius):.2f} m/s, "
+                f"below its v_min {d.v_min:g} m/s; the toolkit cannot plan that least speed there"
+            )
+    return ""
 
 
 def fixed_speed_bounds(prob: Problem, k: int) -> tuple[FloatArray, FloatArray]:
@@ -118,7 +151,9 @@ def fixed_speed_bounds(prob: Problem, k: int) -> tuple[FloatArray, FloatArray]:
 
 
 def track_feasible(prob: Problem, k: int) -> bool:
-    """Whether the drone can fly track ``k`` alone within its window."""
+    """Whether the drone can fly track ``k`` alone within its window (and as modelled)."""
+    if k in prob.unflyable:
+        return False
     d = prob.drone(k)
     if k not in prob.timings:
         lo, hi = fixed_speed_bounds(prob, k)
@@ -270,6 +305,9 @@ def solve_milp(
         usable = [k for k in mine if track_feasible(prob, k)]
         if not usable:
             d = scenario.drones[i]
+            why = [prob.unflyable[k] for k in mine if k in prob.unflyable]
+            if why:
+                raise RunFailure(why[0])
             raise InfeasibleError(
                 f"drone {d.id}: even flying alone at full speed it cannot meet its window "
                 f"(earliest departure {d.earliest_departure:g} s, least flight time "

@@ -7,7 +7,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ...errors import InfeasibleError
+from ...errors import InfeasibleError, RunFailure
 from ...flight import fly, sample
 from ...flightpath import polyline_path
 from ...scenario import Scenario
@@ -65,7 +65,7 @@ def plan_schedule(
             else:
                 try:
                     c_s, _, st = run_strategy(prob, strategy)
-                except InfeasibleError as exc:  # a coupling can leave a weaker strategy without a plan
+                except (InfeasibleError, RunFailure) as exc:  # a weaker strategy without a plan
                     comparison.append(failed_row(strategy, exc))
                     continue
                 ver = verify(scenario, flight_motions(prob, c_s))
@@ -196,6 +196,9 @@ def strategy_row(
     )
 
 
-def failed_row(strategy: str, exc: InfeasibleError) -> StrategyRow:
+def failed_row(strategy: str, exc: Exception) -> StrategyRow:
+    """The row of a strategy that found no plan: ``infeasible`` where it proved there is none
+    (for its own model), ``not_found`` where it only gave up."""
     nan = math.nan
-    return StrategyRow(strategy, nan, nan, nan, nan, nan, 0, 0, nan, getattr(exc, "status", "infeasible"))
+    status = getattr(exc, "status", "infeasible") if isinstance(exc, InfeasibleError) else "not_found"
+    return StrategyRow(strategy, nan, nan, nan, nan, nan, 0, 0, nan, status)

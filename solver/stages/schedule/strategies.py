@@ -7,7 +7,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ...errors import InfeasibleError
+from ...errors import InfeasibleError, RunFailure
 from ...flight import evaluate, fly
 from ...flightpath import polyline_path
 from ..holds import FlightPlan, planned_limits
@@ -138,6 +138,12 @@ def baseline(prob: Problem) -> Result:
     t_start = time.perf_counter()
     scenario, cfg = prob.scenario, prob.cfg
     n = len(scenario.drones)
+    slow = [d.id for d in scenario.drones if not d.fixed_speed and d.v_min > 0]
+    if slow:
+        raise RunFailure(
+            f"baseline: drone {slow[0]} has a least speed, which a flight that stops at every "
+            "corner cannot keep"
+        )
     paths = baseline_paths(prob)
     flights = []
     for i, d in enumerate(scenario.drones):
@@ -196,12 +202,16 @@ def baseline(prob: Problem) -> Result:
         latest = d.latest_departure - d.earliest_departure
         while True:
             if delay > latest + 1e-9 or d.earliest_departure + delay + duration[i] > prob.horizon * 4:
-                raise InfeasibleError(
+                raise RunFailure(
                     f"baseline: drone {d.id} finds no departure within its window that keeps clear "
-                    "of the drones before it",
-                    status="infeasible",
+                    "of the drones before it"
                 )
             ts, ps = motion(i, d.earliest_departure + delay)
+            if ts[-1] > d.latest_arrival + 1e-9:
+                raise RunFailure(
+                    f"baseline: drone {d.id} cannot leave late enough to keep clear of the drones "
+                    f"before it and still land by its latest_arrival {d.latest_arrival:g} s"
+                )
             if clear(i, ts, ps):
                 placed[i], delays[i] = (ts, ps), delay
                 return
