@@ -289,11 +289,16 @@ def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None) -> Result
     of its routes: there the side is the question); then, if some drones lose time against
     their own time-optimal flight, every drone of their components (:func:`components`) may
     take any route, started from the first round's plan, which stays in reach: the better of
-    the two is kept. A first round stopped by the time limit is kept as it is. Each round is
-    :func:`milp_rounds`."""
+    the two is kept. A first round stopped by the time limit is kept as it is. A problem with
+    ``warm_start`` passing orders or more is solved in one round with every route open, started
+    from the prioritized plan on every route (a first round on route 0 stopped by the limit could
+    end worse than that plan). Each round is :func:`milp_rounds`."""
     n = len(prob.scenario.drones)
     many = [i for i in range(n) if len(prob.keys.of(i)) > 1]
-    if not many:
+    orders_total = len(np.unique(prob.conflicts.group)) if len(prob.conflicts) else 0
+    if not many or (prob.cfg.warm_start and orders_total >= prob.cfg.warm_start):
+        # a large problem in one round, every route open, started from the prioritized plan on
+        # every route: so that a search the time limit stops is never worse than that plan
         return milp_rounds(prob, orders)
     coupled = {i for c in prob.scenario.couplings for i in c.drones}
     base = {i: {0} for i in many if i not in coupled}
