@@ -265,8 +265,10 @@ def test_time_limit_uses_the_incumbent_and_says_so():
         assert "no timetable found within schedule.time_limit 0.02 s" in str(exc)
         return
     assert r.stats.status in ("time_limit", "optimal")
-    if r.stats.status == "time_limit":
-        assert r.stats.gap > 0 and math.isfinite(r.stats.best_bound)
+    if r.stats.status == "time_limit":  # a gap where the solver has a bound yet, none where not
+        assert (r.stats.gap > 0 and math.isfinite(r.stats.best_bound)) or (
+            math.isnan(r.stats.gap) and not math.isfinite(r.stats.best_bound)
+        )
     assert r.verification.ok  # whatever the solver's state, the plan is verified
 
 

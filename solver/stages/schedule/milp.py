@@ -453,7 +453,7 @@ def solve_milp(
     elapsed = time.perf_counter() - t0
 
     status, bound = solve_status(model, cfg.solver)
-    if status == "no_solution" and start is not None and all(i in start[0] for i in free):
+    if status == "no_solution" and _start_fits(start, free, orders, box_group):
         # stopped before it took up its start (the start is a solution of this model): keep it
         plans0, orders0 = start
         chosen = {i: plans0[i] for i in free}
@@ -535,6 +535,14 @@ def solve_milp(
         if set(int(x) for x in keys.box_tracks[b]) <= chosen_tracks:
             first[b] = 1 if (binaries[g].value() or 0.0) > 0.5 else -1
     objective = objective_value(prob, {**fixed, **chosen}, who)
+    if _start_fits(start, free, orders, box_group):
+        # a search stopped short can end worse than the plan it started from (HiGHS may set a
+        # start aside): the start is a solution of this model, so it stands then
+        begun = objective_value(prob, {**fixed, **{i: start[0][i] for i in free}}, who)
+        if begun < objective - 1e-9:
+            chosen = {i: start[0][i] for i in free}
+            first = np.where(np.isin(np.arange(n_boxes), list(box_group)), start[1], 0).astype(np.int8)
+            objective = begun
     gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
     stats = SolverStats(
         strategy=cfg.strategy,
@@ -550,6 +558,16 @@ def solve_milp(
         solves=1,
     )
     return chosen, first, stats
+
+
+def _start_fits(start, free: list[int], orders, box_group: dict[int, int]) -> bool:
+    """Whether ``start`` is a whole solution of this model: a plan for every free drone, and the
+    passing orders that ``orders`` fixes."""
+    if start is None or not all(i in start[0] for i in free):
+        return False
+    if orders is None:
+        return True
+    return all(orders[b] == 0 or start[1][b] == orders[b] for b in box_group)
 
 
 def objective_value(prob: Problem, chosen: dict[int, TrackPlan], who: list[int]) -> float:
