@@ -56,23 +56,6 @@ def hermite7() -> FloatArray:
 _HERMITE = hermite7()
 
 
-def _state(prof: Profile, k: int, s: float) -> tuple[float, float, float]:
-    """``(sdot, sddot, sdddot)`` at ``s`` on piece ``k`` of the profile (its own formula, also at
-    its end)."""
-    d = s - prof.s[k]
-    if prof.kind[k] == LIN:
-        x = max(prof.p1[k] + 2.0 * prof.p2[k] * d, 0.0)
-        return math.sqrt(x), float(prof.p2[k]), 0.0
-    theta = prof.p2[k] + prof.p3[k] * d
-    x = max(prof.p1[k] * math.sin(theta), 0.0)
-    sd = math.sqrt(x)
-    return (
-        sd,
-        0.5 * prof.p1[k] * prof.p3[k] * math.cos(theta),
-        -0.5 * prof.p1[k] * prof.p3[k] ** 2 * math.sin(theta) * sd,
-    )
-
-
 def fly(path: FlightPath, prof: Profile, t0: float) -> tuple[FloatArray, FloatArray]:
     """Breaks (m + 1,) [s] from the departure ``t0`` and coefficients (m, 8, 3) of the flight."""
     starts = path.starts
@@ -101,7 +84,7 @@ def fly(path: FlightPath, prof: Profile, t0: float) -> tuple[FloatArray, FloatAr
         if duration <= 1e-12:
             continue
         if segment.center is None and prof.kind[k] == LIN:
-            sd0, sdd, _ = _state(prof, k, s0)
+            sd0, sdd, _ = prof.state_in(k, s0)
             p0 = path.kinematics(s0, 0.0, 0.0, 0.0, segment=seg)[0]
             c = np.zeros((DEGREE + 1, 3))
             c[0] = p0
@@ -123,7 +106,7 @@ def fly(path: FlightPath, prof: Profile, t0: float) -> tuple[FloatArray, FloatAr
         for q in range(parts):
             tq.append(tq[-1] + _sub_time(prof, k, grid[q] - s0, grid[q + 1] - s0))
         tq[-1] = duration  # the same quadrature as the profile's, to the last digit
-        ends = [path.kinematics(float(g), *_state(prof, k, float(g)), segment=seg) for g in grid]
+        ends = [path.kinematics(float(g), *prof.state_in(k, float(g)), segment=seg) for g in grid]
         for q in range(parts):
             dur = tq[q + 1] - tq[q]
             if dur <= 1e-12:

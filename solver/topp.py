@@ -334,7 +334,11 @@ class Profile:
 
     def state(self, s: float) -> tuple[float, float, float]:
         """``(sdot, sddot, sdddot)`` at arc length ``s`` (the piece that starts there)."""
-        k = int(self._piece(np.array([s]))[0])
+        return self.state_in(int(self._piece(np.array([s]))[0]), s)
+
+    def state_in(self, k: int, s: float) -> tuple[float, float, float]:
+        """``(sdot, sddot, sdddot)`` at ``s`` by piece ``k``'s own formula (also at its end):
+        ``sddot = x' / 2``, ``sdddot = x'' sdot / 2``."""
         d = s - self.s[k]
         if self.kind[k] == LIN:
             x = max(self.p1[k] + 2.0 * self.p2[k] * d, 0.0)

@@ -508,12 +508,17 @@ def _segments(points: FloatArray) -> _Segments:
     return _Segments(p0, p1, s0, length, np.minimum(p0, p1), np.maximum(p0, p1))
 
 
-def _pair_boxes(si: _Segments, sj: _Segments, d: float, merge: bool):
+def _near(si: _Segments, sj: _Segments, d: float):
+    """Segment pairs ``(e, f)`` whose bounding boxes, grown by ``d``, overlap."""
     overlap = np.all(
         (si.hi[:, None, :] >= sj.lo[None, :, :] - d) & (si.lo[:, None, :] <= sj.hi[None, :, :] + d),
         axis=2,
     )
-    e, f = np.nonzero(overlap)
+    return np.nonzero(overlap)
+
+
+def _pair_boxes(si: _Segments, sj: _Segments, d: float, merge: bool):
+    e, f = _near(si, sj, d)
     if e.size == 0:
         return [], 0
     dist, s, t = segment_segment_closest(si.p0[e], si.p1[e], sj.p0[f], sj.p1[f])
@@ -557,11 +562,7 @@ def _pair_cover(si: _Segments, sj: _Segments, d: float, cfg: ConflictsConfig, no
     if cfg.cover == "box":
         boxes, checked = _pair_boxes(si, sj, d, cfg.merge)
         return [(*bx, -1) for bx in boxes], checked
-    overlap = np.all(
-        (si.hi[:, None, :] >= sj.lo[None, :, :] - d) & (si.lo[:, None, :] <= sj.hi[None, :, :] + d),
-        axis=2,
-    )
-    e, f = np.nonzero(overlap)
+    e, f = _near(si, sj, d)
     if e.size == 0:
         return [], 0
     checked = int(e.size)

@@ -73,6 +73,7 @@ from scipy import sparse
 from ..errors import ConfigError, InfeasibleError, RunFailure
 from ..flight import evaluate as _evaluate_pieces
 from ..flight import fly
+from ..flight import sample as _sample_pieces
 from ..geometry import convex_argmin_on_segments
 from ..kernels.minsnap import endpoint_closed_form
 from ..pool import start_pool, stop_pool, worker_died
@@ -217,14 +218,7 @@ class TrajectorySet:
 
 
 def _sample(tr: DroneTrajectory, dt: float):
-    t0, t1 = tr.breaks[0], tr.breaks[-1]
-    n = int(math.floor((t1 - t0) / dt + 1e-9))
-    t = t0 + dt * np.arange(n + 1)
-    if t1 - t[-1] > 1e-9:
-        t = np.append(t, t1)
-    else:
-        t[-1] = t1
-    return t, tr.evaluate(t, 0), tr.evaluate(t, 1), tr.evaluate(t, 2)
+    return _sample_pieces(tr.breaks, tr.coeffs, dt)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -1120,6 +1114,21 @@ def _resolve(scenario, paths, conflicts, boxes, sched, check, widened, cfg, inde
     the time buffer by ``buffer_step``. Only the widened pairs' passing orders are decided again,
     so the drones away from the trouble keep their timetables. Returns the new schedule and its
     boxes; ``widened`` is updated."""
+    new_cfg, new_boxes, orders = _widened(
+        scenario, paths, conflicts, boxes, sched, check, widened, cfg, index
+    )
+    try:
+        new = plan_schedule(scenario, paths, new_boxes, new_cfg, orders)
+    except InfeasibleError:
+        if orders is None:
+            raise
+        new = plan_schedule(scenario, paths, new_boxes, new_cfg)  # the kept orders block it
+    return new, new_boxes
+
+
+def _widened(scenario, paths, conflicts, boxes, sched, check, widened, cfg, index):
+    """The settings, boxes and kept passing orders of a schedule solved again after a pairwise
+    violation (see :func:`_resolve`); ``widened`` is updated."""
     kinds = {row[0] for row in check.violations}
     short: dict[tuple[int, int], float] = {}
     if "separation" in kinds:
@@ -1131,14 +1140,10 @@ def _resolve(scenario, paths, conflicts, boxes, sched, check, widened, cfg, inde
     buffer = sched.config.buffer + (cfg.buffer_step if "line_of_sight" in kinds else 0.0)
     new_cfg = replace(sched.config, buffer=buffer, compare=False)
     new_boxes = widen_pairs(scenario, paths, conflicts, widened) if widened else conflicts
+    # only the widened pairs' passing orders are decided again: every other box keeps its order,
+    # so the drones away from the trouble keep their timetables (and trajectories)
     orders = _kept_orders(boxes, sched.box_first, new_boxes, set(short)) if short else None
-    try:
-        new = plan_schedule(scenario, paths, new_boxes, new_cfg, orders)
-    except InfeasibleError:
-        if orders is None:
-            raise
-        new = plan_schedule(scenario, paths, new_boxes, new_cfg)  # the kept orders block it
-    return new, new_boxes
+    return new_cfg, new_boxes, orders
 
 
 def _unverified(last: Verification, rounds: int) -> InfeasibleError:
@@ -1212,14 +1217,7 @@ def _plan(scenario, paths, conflicts, schedule, cfg, drones: _Drones) -> Traject
         last = check
         index = {d.id: k for k, d in enumerate(scenario.drones)}
         # a violation during a fixed-speed drone's hold: fly the next holding pattern
-        moved = set()
-        for _kind, drone, other, t, *_ in check.violations:
-            for name in (drone, other):
-                i = index.get(name)
-                start, end = holds.get(i, (0.0, 0.0))
-                if i not in moved and start < end and start <= t <= end:
-                    option[i] += 1
-                    moved.add(i)
+        moved = _next_holding_patterns(check, holds, option, index)
         if moved:
             continue
         kinds = {row[0] for row in check.violations}
@@ -1227,26 +1225,9 @@ def _plan(scenario, paths, conflicts, schedule, cfg, drones: _Drones) -> Traject
         if not pairwise and all(index[row[1]] in option for row in check.violations):
             break  # only fixed-speed drones fail, outside their holds, alone: nothing left to repair
         if pairwise:
-            # Separation: the pair's boxes are rebuilt wider by its shortfall plus margin_step
-            # (smooth curves leave their polylines, so polylines that keep d are not enough).
-            # Line of sight: the time buffer of every box grows by buffer_step.
-            # Pairs that came within margin_step of the separation are widened too (by what
-            # they lack of it), so that the re-solved schedule does not bring them closer.
-            short: dict[tuple[int, int], float] = {}
-            if "separation" in kinds:
-                for drone, other, dist in check.close_pairs:
-                    key = tuple(sorted((index[drone], index[other])))
-                    short[key] = scenario.separation - dist
-            for key, gap in short.items():
-                widened[key] = widened.get(key, 0.0) + max(gap + cfg.margin_step, 0.0)
-            buffer = sched.config.buffer + (cfg.buffer_step if "line_of_sight" in kinds else 0.0)
-            new_cfg = replace(sched.config, buffer=buffer, compare=False)
-            new_boxes = (
-                widen_pairs(scenario, paths, conflicts, widened) if widened else conflicts
+            new_cfg, new_boxes, orders = _widened(
+                scenario, paths, conflicts, boxes, sched, check, widened, cfg, index
             )
-            # Only the widened pairs' passing orders are decided again; every other box keeps its
-            # order, so the drones away from the trouble keep their timetables (and trajectories).
-            orders = _kept_orders(boxes, sched.box_first, new_boxes, set(short)) if short else None
             boxes = new_boxes
             before = sched
             try:

@@ -14,7 +14,7 @@ from solver.scenario import load_scenario, parse_scenario
 from solver.stages import trajectory as T
 from solver.stages.conflicts import ConflictsConfig, find_conflicts, widen_pairs
 from solver.stages.paths import PathsConfig, plan_paths
-from solver.stages.schedule import ScheduleConfig, components, make_problem, plan_schedule
+from solver.stages.schedule import ScheduleConfig, components, make_problem, milp, plan_schedule
 from tests.conftest import DATA
 from tests.oracles import make_pathset
 
@@ -218,14 +218,18 @@ def test_components_split_the_milp_without_changing_its_optimum():
         assert split.verification.ok
 
 
-def test_a_warm_start_is_never_worse_than_prioritized_planning():
+def test_a_warm_start_is_never_worse_than_prioritized_planning(monkeypatch):
     sc = parse_scenario(generate("forest", 12, 20, 2))
     paths = plan_paths(sc, PathsConfig())
     boxes = find_conflicts(sc, paths, ConflictsConfig())
     assert len(boxes) > 0
     pri = plan_schedule(sc, paths, boxes, ScheduleConfig(strategy="prioritized", compare=False))
-    # a time limit that stops the search early: the start is the floor
-    warm = plan_schedule(sc, paths, boxes, ScheduleConfig(compare=False, warm_start=1, time_limit=0.01))
+    # the search started from the prioritized plan stopped almost at once (the drone-by-drone
+    # solves of that plan keep their limit, so the start is the same plan as above, whatever the
+    # machine's load): whatever HiGHS has by then, the start is the floor
+    real = milp.make_solver
+    monkeypatch.setattr(milp, "make_solver", lambda cfg, limit, start: real(cfg, 1e-3 if start else limit, start))
+    warm = plan_schedule(sc, paths, boxes, ScheduleConfig(compare=False, warm_start=1))
     assert warm.verification.ok
     assert warm.makespan <= pri.makespan + 1e-6
 

@@ -293,3 +293,32 @@ def test_a_stiff_timetable_still_solves():
     t = np.linspace(tr.breaks[0], tr.breaks[-1], 4000)
     assert np.linalg.norm(tr.evaluate(t, 1), axis=1).max() <= d.v_max * 1.01
     np.testing.assert_allclose(tr.evaluate(4.0 * times, 0), points, atol=1e-6)
+
+
+def test_a_pair_still_too_close_gets_wider_boxes_and_a_new_schedule(monkeypatch):
+    # the flown plan keeps the separation by construction; a violation is forced in the first
+    # check, as if two drones had come 1 m too close between the schedule's samples: the stage
+    # widens that pair's boxes, solves the schedule again and flies the new plan, verified
+    scenario = load_scenario(DATA / "sanity.yaml")
+    paths = plan_paths(scenario, PathsConfig())
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
+    real = T._verify_all
+    calls = []
+
+    def verify_once_too_close(sc, trajs, dt, near=0.0):
+        check = real(sc, trajs, dt, near)
+        calls.append(1)
+        if len(calls) > 1:
+            return check
+        a, b = sc.drone_ids[0], sc.drone_ids[1]
+        row = ("separation", a, b, 1.0, 0.0, 0.0, 0.0, sc.separation - 1.0, sc.separation)
+        from dataclasses import replace
+
+        return replace(check, violations=(row,), close_pairs=((a, b, sc.separation - 1.0),))
+
+    monkeypatch.setattr(T, "_verify_all", verify_once_too_close)
+    result = plan_trajectories(scenario, paths, conflicts, sched, TrajectoryConfig())
+    assert result.repair_rounds == 1 and result.verification.ok
+    (pair,) = result.widened
+    assert pair[:2] == (scenario.drone_ids[0], scenario.drone_ids[1]) and pair[2] == pytest.approx(3.0)
