@@ -54,10 +54,33 @@ from .stages.report import (
     make_tables,
     templates_digest,
 )
+from .stages.safety import SafetyConfig, SafetyResult, plan_margins
 from .stages.schedule import ScheduleConfig, ScheduleResult, plan_schedule
 from .stages.sensitivity import SensitivityConfig, SensitivityResult, analyse_sensitivity
 from .stages.study import StudyConfig, StudyResult, run_study
 from .stages.trajectory import TrajectoryConfig, TrajectorySet, plan_trajectories
+
+
+class _Pipeline:
+    """The stages of ``stage.settings_of``, computed in memory (nothing written) for a trial
+    result of ``stage`` (see :class:`~solver.stages.safety.Pipeline`)."""
+
+    def __init__(self, runner: Runner, stage: Stage) -> None:
+        self.runner, self.stage = runner, stage
+
+    def fly(self, trial: Any, round_: int) -> dict[str, Any]:
+        runner = self.runner
+        results: dict[str, Any] = {"scenario": runner.scenario, self.stage.name: trial}
+        for s in STAGES:
+            if s.name not in self.stage.settings_of:
+                continue
+            inputs = {r: results[r] if r in results else runner._pseudo(r, s)[0] for r in s.requires}
+            progress = runner._progress(self.stage.name, s.unit)
+            results[s.name] = s.compute(runner.scenario, runner.configs[s.name], inputs, progress)
+        return results
+
+    def say(self, line: str) -> None:
+        self.runner._say(f"{self.stage.name:<10} {line}")
 
 
 @dataclass(frozen=True)
@@ -86,12 +109,16 @@ class Stage:
     fingerprint: Callable[[Any], str] | None = None
     """``fingerprint(cfg)``: a digest of files outside the package that the stage reads (the
     report's templates), part of its input hash."""
+    settings_of: tuple[str, ...] = ()
+    """Later stages whose settings the stage's ``configs`` input holds too, and that its
+    ``pipeline`` input computes (the ``safety`` stage plans and flies with them)."""
 
 
-PSEUDO_INPUTS = ("configs", "run", "sweep")
+PSEUDO_INPUTS = ("configs", "run", "sweep", "pipeline")
 """Inputs a stage may require besides other stages: ``configs`` (stage -> resolved settings, the
-config objects), ``run`` (:class:`~solver.context.RunContext`) and ``sweep`` (the results of a
-``solver sweep`` for the report, or None; see ``report.sweep``)."""
+config objects), ``run`` (:class:`~solver.context.RunContext`), ``sweep`` (the results of a
+``solver sweep`` for the report, or None; see ``report.sweep``) and ``pipeline`` (the stages of
+``settings_of``, computed in memory for a trial result of this stage: see :class:`_Pipeline`)."""
 
 
 def _summary_scenario(s: Scenario) -> str:
@@ -145,6 +172,24 @@ def _summary_schedule(r: ScheduleResult) -> str:
         f"{head}; makespan {r.makespan:.2f} s (bound {r.makespan_bound:.2f} s, "
         f"x{r.makespan / r.makespan_bound:.3f}); {verdict}: {checks}"
     )
+
+
+def _summary_safety(r: SafetyResult) -> str:
+    buffers = (
+        f"buffers {r.clearance_buffer:.2f} m on the clearance, {r.separation_buffer:.2f} m on the "
+        "separation"
+    )
+    if r.mode == "auto":
+        last = r.rounds[-1]
+        return (
+            f"{len(r.rounds)} round{'s' if len(r.rounds) > 1 else ''}, {buffers}: "
+            f"{last.violating_runs} of {last.runs} closed-loop runs breach (probability "
+            f"{last.probability:.2f}, 95 % interval {last.ci_low:.2f}-{last.ci_high:.2f}; target "
+            f"{r.target:g})"
+        )
+    if r.mode == "fixed-speed":
+        return f"no buffers ({r.note})"
+    return f"{buffers} ({'safety.margin=0' if r.mode == 'off' else 'safety.margin'}, not flown here)"
 
 
 def _summary_trajectory(r: TrajectorySet) -> str:
@@ -269,10 +314,25 @@ STAGES: tuple[Stage, ...] = (
         summary=_summary_scenario,
     ),
     Stage(
+        name="safety",
+        config_type=SafetyConfig,
+        requires=("scenario", "configs", "pipeline"),
+        compute=lambda scenario, cfg, inputs, progress: plan_margins(
+            scenario, cfg, inputs["pipeline"], inputs["configs"]
+        ),
+        write=art.write_safety,
+        read=art.read_safety,
+        summary=_summary_safety,
+        unit="runs",
+        settings_of=("paths", "conflicts", "schedule", "trajectory", "fidelity"),
+    ),
+    Stage(
         name="paths",
         config_type=PathsConfig,
-        requires=("scenario",),
-        compute=lambda scenario, cfg, inputs, progress: plan_paths(scenario, cfg, progress),
+        requires=("scenario", "safety"),
+        compute=lambda scenario, cfg, inputs, progress: plan_paths(
+            inputs["safety"].planning(scenario), cfg, progress
+        ),
         write=art.write_paths,
         read=art.read_paths,
         summary=_summary_paths,
@@ -281,8 +341,10 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         name="conflicts",
         config_type=ConflictsConfig,
-        requires=("paths",),
-        compute=lambda scenario, cfg, inputs, progress: find_conflicts(scenario, inputs["paths"], cfg),
+        requires=("paths", "safety"),
+        compute=lambda scenario, cfg, inputs, progress: find_conflicts(
+            inputs["safety"].planning(scenario), inputs["paths"], cfg
+        ),
         write=art.write_conflicts,
         read=art.read_conflicts,
         summary=_summary_conflicts,
@@ -290,9 +352,9 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         name="schedule",
         config_type=ScheduleConfig,
-        requires=("paths", "conflicts"),
+        requires=("paths", "conflicts", "safety"),
         compute=lambda scenario, cfg, inputs, progress: plan_schedule(
-            scenario, inputs["paths"], inputs["conflicts"], cfg
+            inputs["safety"].planning(scenario), inputs["paths"], inputs["conflicts"], cfg
         ),
         write=art.write_schedule,
         read=art.read_schedule,
@@ -302,9 +364,10 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         name="trajectory",
         config_type=TrajectoryConfig,
-        requires=("scenario", "paths", "conflicts", "schedule"),
+        requires=("scenario", "paths", "conflicts", "schedule", "safety"),
         compute=lambda scenario, cfg, inputs, progress: plan_trajectories(
-            scenario, inputs["paths"], inputs["conflicts"], inputs["schedule"], cfg, progress
+            inputs["safety"].planning(scenario), inputs["paths"], inputs["conflicts"], inputs["schedule"],
+            cfg, progress,
         ),
         write=art.write_trajectory,
         read=art.read_trajectory,
@@ -327,9 +390,10 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         name="sensitivity",
         config_type=SensitivityConfig,
-        requires=("scenario", "paths", "configs"),
+        requires=("scenario", "paths", "configs", "safety"),
         compute=lambda scenario, cfg, inputs, progress: analyse_sensitivity(
-            scenario, inputs["paths"], inputs["configs"], cfg, progress
+            scenario, inputs["paths"], inputs["configs"], cfg, progress,
+            (inputs["safety"].clearance_buffer, inputs["safety"].separation_buffer),
         ),
         write=art.write_sensitivity,
         read=art.read_sensitivity,
@@ -353,11 +417,13 @@ STAGES: tuple[Stage, ...] = (
         config_type=TablesConfig,
         requires=(
             "scenario", "paths", "conflicts", "schedule", "trajectory", "fidelity", "sensitivity", "study",
+            "safety",
         ),
         compute=lambda scenario, cfg, inputs, progress: make_tables(
             scenario, inputs["paths"], inputs["conflicts"], inputs["schedule"], inputs["trajectory"],
             inputs["fidelity"], inputs["sensitivity"], cfg,
             art.trajectory_stats(inputs["trajectory"], scenario, distances=False), inputs["study"],
+            inputs["safety"],
         ),
         write=art.write_tables,
         read=art.read_tables,
@@ -378,10 +444,11 @@ STAGES: tuple[Stage, ...] = (
         config_type=FiguresConfig,
         requires=(
             "scenario", "paths", "conflicts", "schedule", "trajectory", "fidelity", "sensitivity", "study",
+            "safety",
         ),
         compute=lambda scenario, cfg, inputs, progress: make_figures(
             scenario, inputs["paths"], inputs["conflicts"], inputs["schedule"], inputs["trajectory"],
-            inputs["fidelity"], cfg, inputs["sensitivity"], inputs["study"],
+            inputs["fidelity"], cfg, inputs["sensitivity"], inputs["study"], inputs["safety"],
         ),
         write=art.write_figures,
         read=art.read_figures,
@@ -546,7 +613,10 @@ class Runner:
             return self.context, _digest(self.context.hashable())
         if name == "sweep":
             return self._sweep()
-        before = STAGES[: STAGE_NAMES.index(stage.name)]
+        if name == "pipeline":
+            return _Pipeline(self, stage), ""  # what it computes is hashed by ``configs`` and the code
+        before = [s for s in STAGES[: STAGE_NAMES.index(stage.name)]]
+        before += [_BY_NAME[n] for n in stage.settings_of]
         configs = {s.name: self.configs[s.name] for s in before}
         hashed = {
             s.name: {
@@ -582,6 +652,7 @@ class Runner:
             self._execute(stage, inputs, report)
             return report
         last = STAGE_NAMES.index(until) if until else len(STAGES) - 1
+        self._handover = ("", {})
         results: dict[str, Any] = {}
         hashes: dict[str, str] = {}
         for stage in STAGES[: last + 1]:
@@ -763,7 +834,11 @@ class Runner:
         cfg = self.configs[stage.name]
         t0 = time.perf_counter()
         progress = self._progress(stage.name, stage.unit)
-        result = stage.compute(self.scenario, cfg, inputs, progress)
+        result = self._handed_over(stage, inputs)
+        if result is None:
+            result = stage.compute(self.scenario, cfg, inputs, progress)
+        if getattr(result, "handover", None):
+            self._handover = (stage.name, result.handover)
         final = self.out_dir / stage.name
         with art.AtomicDir(final) as tmp:
             note = stage.write(result, tmp, inputs)
@@ -799,6 +874,20 @@ class Runner:
         if note:
             self._say(f"{'':<10} note: {note}")
         return result, manifest["result_hash"]
+
+    def _handed_over(self, stage: Stage, inputs: dict[str, Any]) -> Any:
+        """The result of ``stage`` that an earlier stage computed on the way with the same
+        inputs (the ``safety`` loop's last round), or None. Same inputs: every upstream result
+        is the very object handed over with it (the handing stage's own result aside)."""
+        origin, handed = getattr(self, "_handover", ("", {}))
+        if stage.name not in handed:
+            return None
+        for req in stage.requires:
+            if req in PSEUDO_INPUTS or req in ("scenario", origin):
+                continue
+            if req not in handed or inputs.get(req) is not handed[req]:
+                return None
+        return handed[stage.name]
 
     def _progress(self, name: str, unit: str = "drones") -> Callable[[int, int], None] | None:
         if self.log is None:

@@ -199,6 +199,11 @@ class Scenario:
     source: str = dataclasses.field(default="", compare=False, repr=False)
     """The problem part of the document as given (JSON, study blocks left out); variants are
     made from it, so that ``drone_defaults`` keep their meaning. "" for a scenario built in code."""
+    clearance_buffer: float = 0.0
+    """Part of :attr:`obstacle_clearance` that is a planning buffer [m] (:meth:`buffered`): the
+    problem's own clearance is ``obstacle_clearance - clearance_buffer``."""
+    separation_buffer: float = 0.0
+    """Part of :attr:`separation` that is a planning buffer [m] (:meth:`buffered`)."""
 
     def __post_init__(self) -> None:
         for field in ("bounds_min", "bounds_max"):
@@ -211,6 +216,31 @@ class Scenario:
     @property
     def drone_ids(self) -> tuple[str, ...]:
         return tuple(d.id for d in self.drones)
+
+    def buffered(self, clearance: float, separation: float) -> Scenario:
+        """The planning scenario: this problem with its clearance and separation raised by the
+        buffers ``clearance`` and ``separation`` [m] (>= 0), on top of any buffers it has."""
+        if clearance == 0.0 and separation == 0.0:
+            return self
+        return dataclasses.replace(
+            self,
+            obstacle_clearance=self.obstacle_clearance + clearance,
+            separation=self.separation + separation,
+            clearance_buffer=self.clearance_buffer + clearance,
+            separation_buffer=self.separation_buffer + separation,
+        )
+
+    def distance_words(self, which: str) -> str:
+        """``"8 m"`` or ``"8.7 m (8 m and a 0.7 m buffer)"``: the clearance (``which`` =
+        ``"clearance"``) or the separation, for messages."""
+        value, buffer = (
+            (self.obstacle_clearance, self.clearance_buffer)
+            if which == "clearance"
+            else (self.separation, self.separation_buffer)
+        )
+        if buffer == 0.0:
+            return f"{value:g} m"
+        return f"{value:.3g} m ({value - buffer:g} m and a {buffer:.2g} m buffer)"
 
     def to_dict(self) -> dict[str, Any]:
         """Canonical plain form (the resolved scenario), written in the file's own format."""
@@ -263,6 +293,11 @@ class Scenario:
             "drones": [drone(d) for d in self.drones],
             "objective": self.objective,
         }
+        if self.clearance_buffer or self.separation_buffer:  # a planning scenario (buffered)
+            out["safety"]["buffers"] = {
+                "obstacle_clearance": self.clearance_buffer,
+                "separation": self.separation_buffer,
+            }
         if self.couplings:  # only when present, so older problems keep their digest
             ids = self.drone_ids
             out["couplings"] = [

@@ -20,12 +20,16 @@ def sanity():
     return load_scenario(DATA / "sanity.yaml")
 
 
+# the runner's caching, without the margin loop's flights (tests/stages/safety has those)
+OFF = ["safety.margin=0"]
+
+
 def test_second_run_skips_and_results_round_trip(sanity, tmp_path):
-    first = Runner(sanity, tmp_path, log=None).run(until="trajectory")
-    assert first.ran == ["scenario", "paths", "conflicts", "schedule", "trajectory"]
+    first = Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory")
+    assert first.ran == ["scenario", "safety", "paths", "conflicts", "schedule", "trajectory"]
     files = {p: p.read_bytes() for p in tmp_path.rglob("*.csv")}
-    second = Runner(sanity, tmp_path, log=None).run(until="trajectory")
-    assert second.ran == [] and second.skipped == ["scenario", "paths", "conflicts", "schedule", "trajectory"]
+    second = Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory")
+    assert second.ran == [] and second.skipped == list(STAGE_NAMES[:6])
     # what is read back is bit for bit what was computed
     a, b = first.results["paths"], second.results["paths"]
     for x, y in zip(a.waypoints + a.grid_paths, b.waypoints + b.grid_paths):
@@ -36,8 +40,8 @@ def test_second_run_skips_and_results_round_trip(sanity, tmp_path):
 
 
 def test_same_input_gives_byte_identical_results(sanity, tmp_path):
-    Runner(sanity, tmp_path / "a", log=None).run(until="trajectory")
-    Runner(sanity, tmp_path / "b", log=None).run(until="trajectory")
+    Runner(sanity, tmp_path / "a", overrides=OFF, log=None).run(until="trajectory")
+    Runner(sanity, tmp_path / "b", overrides=OFF, log=None).run(until="trajectory")
     files = [
         ("paths", "waypoints.csv"),
         ("paths", "stats.csv"),
@@ -51,19 +55,21 @@ def test_same_input_gives_byte_identical_results(sanity, tmp_path):
 
 
 def test_force_reruns_everything(sanity, tmp_path):
-    Runner(sanity, tmp_path, log=None).run(until="trajectory")
-    assert Runner(sanity, tmp_path, log=None).run(until="trajectory", force=True).ran == list(STAGE_NAMES[:5])
+    Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory")
+    assert Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory", force=True).ran == list(STAGE_NAMES[:6])
 
 
 def test_until_stops_early(sanity, tmp_path):
-    report = Runner(sanity, tmp_path, log=None).run(until="paths")
-    assert report.ran == ["scenario", "paths"] and not (tmp_path / "conflicts").exists()
+    report = Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="paths")
+    assert report.ran == ["scenario", "safety", "paths"] and not (tmp_path / "conflicts").exists()
 
 
 def test_set_reruns_that_stage_and_is_recorded(sanity, tmp_path):
-    Runner(sanity, tmp_path, log=None).run(until="trajectory")
-    report = Runner(sanity, tmp_path, overrides=["conflicts.margin=3"], log=None).run(until="trajectory")
-    assert report.ran == ["conflicts", "schedule", "trajectory"]  # bigger boxes, new timetable
+    Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory")
+    report = Runner(sanity, tmp_path, overrides=[*OFF, "conflicts.margin=3"], log=None).run(until="trajectory")
+    # bigger boxes, new timetable (the safety stage reads every planning setting: it runs again,
+    # and with the margin off its result, hence the paths, stays the same)
+    assert report.ran == ["safety", "conflicts", "schedule", "trajectory"]
     manifest = json.loads((tmp_path / "conflicts" / "manifest.json").read_text())
     assert manifest["overrides"] == ["conflicts.margin=3"]
     config = json.loads((tmp_path / "conflicts" / "config.json").read_text())
@@ -71,10 +77,10 @@ def test_set_reruns_that_stage_and_is_recorded(sanity, tmp_path):
 
 
 def test_unchanged_upstream_results_do_not_rerun_downstream(sanity, tmp_path):
-    Runner(sanity, tmp_path, log=None).run(until="trajectory")
+    Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory")
     # a setting that changes how paths are computed but not what they are
-    report = Runner(sanity, tmp_path, overrides=["paths.join_radius_cells=4"], log=None).run(until="trajectory")
-    assert report.ran == ["paths"] and "conflicts" in report.skipped
+    report = Runner(sanity, tmp_path, overrides=[*OFF, "paths.join_radius_cells=4"], log=None).run(until="trajectory")
+    assert report.ran == ["safety", "paths"] and "conflicts" in report.skipped
 
 
 def test_bad_set_is_refused_before_anything_runs(sanity, tmp_path):
@@ -94,30 +100,30 @@ def test_bad_set_is_refused_before_anything_runs(sanity, tmp_path):
 
 
 def test_only_reruns_one_stage_from_stored_artifacts(sanity, tmp_path):
-    Runner(sanity, tmp_path, log=None).run(until="trajectory")
-    report = Runner(sanity, tmp_path, overrides=["conflicts.merge=false"], log=None).run(only="conflicts")
+    Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory")
+    report = Runner(sanity, tmp_path, overrides=[*OFF, "conflicts.merge=false"], log=None).run(only="conflicts")
     assert report.ran == ["conflicts"]
 
 
 def test_only_without_upstream_is_refused(sanity, tmp_path):
     with pytest.raises(ArtifactError, match="--only needs the artifacts of stage 'paths'"):
-        Runner(sanity, tmp_path, log=None).run(only="conflicts")
+        Runner(sanity, tmp_path, overrides=OFF, log=None).run(only="conflicts")
 
 
 def test_corrupted_artifact_is_detected_and_recomputed(sanity, tmp_path):
-    Runner(sanity, tmp_path, log=None).run(until="trajectory")
+    Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory")
     path = tmp_path / "paths" / "waypoints.csv"
     good = path.read_bytes()
     path.write_text(path.read_text().replace("A,0", "A,0", 1) + "A,9,1,1,1\n")
     with pytest.raises(ArtifactError, match="do not match their manifest"):
-        Runner(sanity, tmp_path, log=None).run(only="conflicts")
-    report = Runner(sanity, tmp_path, log=None).run(until="trajectory")
+        Runner(sanity, tmp_path, overrides=OFF, log=None).run(only="conflicts")
+    report = Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory")
     assert "paths" in report.ran
     assert path.read_bytes() == good
 
 
 def test_failed_stage_keeps_the_last_good_artifacts(sanity, tmp_path, monkeypatch):
-    Runner(sanity, tmp_path, log=None).run(until="trajectory")
+    Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory")
     before = {p: p.read_bytes() for p in (tmp_path / "conflicts").iterdir()}
 
     def broken(result, folder, inputs):
@@ -133,24 +139,24 @@ def test_failed_stage_keeps_the_last_good_artifacts(sanity, tmp_path, monkeypatc
     )
     monkeypatch.setattr(runner_module, "STAGES", stages)
     with pytest.raises(KeyboardInterrupt):
-        Runner(sanity, tmp_path, overrides=["conflicts.margin=1"], log=None).run(until="trajectory")
+        Runner(sanity, tmp_path, overrides=[*OFF, "conflicts.margin=1"], log=None).run(until="trajectory")
     after = {p: p.read_bytes() for p in (tmp_path / "conflicts").iterdir()}
     assert before == after
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 
 def test_interrupted_commit_is_recovered(sanity, tmp_path):
-    Runner(sanity, tmp_path, log=None).run(until="trajectory")
+    Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory")
     # simulate a crash between the two renames of a commit: only the moved-aside copy remains
     (tmp_path / "conflicts").rename(tmp_path / ".conflicts.old-999")
     (tmp_path / ".paths.tmp-999").mkdir()
-    report = Runner(sanity, tmp_path, log=None).run(until="trajectory")
+    report = Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory")
     assert report.ran == [] and not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
 
 
 def test_trajectory_round_trips_through_its_artifacts(sanity, tmp_path):
-    first = Runner(sanity, tmp_path, log=None).run(until="trajectory").results["trajectory"]
-    again = Runner(sanity, tmp_path, log=None).run(until="trajectory").results["trajectory"]
+    first = Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory").results["trajectory"]
+    again = Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory").results["trajectory"]
     assert again.stretch == first.stretch and again.buffer == first.buffer
     for a, b in zip(first.drones, again.drones):
         assert (a.breaks == b.breaks).all() and (a.coeffs == b.coeffs).all()

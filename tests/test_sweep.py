@@ -108,7 +108,8 @@ def test_two_workers_give_the_same_rows_and_a_second_run_computes_nothing(small_
 def test_the_shared_cache_reuses_the_stages_a_variant_does_not_change(tmp_path):
     sc = load_scenario(DATA / "sanity.yaml")
     params = [sw.parse_param("fidelity.noise_scale=0.5,1")]
-    specs = sw.plan_sweep(sc, params, tmp_path, until="fidelity", runs=1)
+    # without the margin loop, which sizes each variant's buffers from its own flights
+    specs = sw.plan_sweep(sc, params, tmp_path, until="fidelity", runs=1, overrides=["safety.margin=0"])
     rows = sw.execute(specs, "local", workers=1)
     assert [r["status"] for r in rows] == ["ok", "ok"]
     assert rows[0]["tracking_rmse_m"] != rows[1]["tracking_rmse_m"]

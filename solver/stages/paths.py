@@ -635,8 +635,9 @@ def _search(
     if not math.isfinite(result.cost):
         raise NoPathError(
             f"drone {drone.id}: goal {format_point(drone.goal, scenario.dimension)} cannot be reached "
-            f"from start {format_point(drone.start, scenario.dimension)} keeping {c:g} m clearance "
-            f"(safety.obstacle_clearance): it is walled off ({result.expansions} cells searched)"
+            f"from start {format_point(drone.start, scenario.dimension)} keeping "
+            f"{scenario.distance_words('clearance')} clearance (safety.obstacle_clearance): it is "
+            f"walled off ({result.expansions} cells searched)"
         )
     pts = np.concatenate([drone.start[None], grid.centres(result.cells), drone.goal[None]])
     return pts, result.cost, result.expansions
@@ -678,7 +679,8 @@ def _join(
     raise NoPathError(
         f"drone {drone.id}: {'start' if leaving else 'goal'} {format_point(point, scenario.dimension)} "
         f"cannot be joined to the free grid: no free cell within {cfg.join_radius_cells} cells is "
-        f"reachable by a straight segment that keeps {c:g} m clearance; try a finer world.resolution"
+        f"reachable by a straight segment that keeps {scenario.distance_words('clearance')} "
+        "clearance; try a finer world.resolution"
     )
 
 

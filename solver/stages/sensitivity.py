@@ -153,6 +153,7 @@ def analyse_sensitivity(
     configs: dict[str, Any],
     cfg: SensitivityConfig,
     progress: Callable[[int, int], None] | None = None,
+    buffers: tuple[float, float] = (0.0, 0.0),
 ) -> SensitivityResult:
     """Run every one-at-a-time variant through paths, conflicts and schedule.
 
@@ -167,6 +168,9 @@ def analyse_sensitivity(
         the schedule's strategy comparison is switched off for variants).
     cfg
         This stage's settings.
+    buffers
+        The plan's clearance and separation buffers [m] (the ``safety`` stage): every variant
+        plans with them on top of its own distances.
 
     Raises
     ------
@@ -177,7 +181,7 @@ def analyse_sensitivity(
         return SensitivityResult(pd.DataFrame(columns=list(COLUMNS)), (), "off")
     parameters = cfg.parameters(scenario)
     check_stage_settings(scenario, parameters)
-    base_key = _path_inputs(scenario)
+    base_key = _path_inputs(scenario.buffered(*buffers))
     rows: list[dict[str, Any]] = []
     times: list[float] = []
     total = sum(len(v) for _, v in parameters)
@@ -188,6 +192,7 @@ def analyse_sensitivity(
             a = Assignment(path, value)
             t0 = time.perf_counter()
             variant, settings = make_variant(scenario, [a])
+            variant = variant.buffered(*buffers)
             key = repr((variant.digest(), sorted((k, sorted(v.items())) for k, v in settings.items())))
             if key not in cache:
                 cache[key] = _evaluate(variant, settings, paths, base_key, configs)

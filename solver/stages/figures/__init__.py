@@ -18,6 +18,7 @@ from ...scenario import Scenario
 from ..conflicts import ConflictSet
 from ..fidelity import FidelityResult
 from ..paths import PathSet
+from ..safety import SafetyResult
 from ..schedule import ScheduleResult
 from ..sensitivity import SensitivityResult
 from ..study import StudyResult, sweep_name
@@ -121,6 +122,10 @@ CAPTIONS_EN = {
     "estimation_error": "Position estimation error of one drone (first run) with the EKF's 3-sigma band.",
     "nees": "NEES averaged over the Monte Carlo runs, with its 95% chi-square bounds.",
     "tracking_error": "Tracking error over time: mean over runs per drone and the 5-95% band.",
+    "margins": "The buffers' trade-off. Left: the share of the closed-loop runs (all rounds) whose "
+    "deficit against the planning distance exceeds a buffer, measured and fitted (Gumbel), with the "
+    "buffers chosen (dotted). Right: each round's violation probability with its 95% interval, and "
+    "the makespan of its plan.",
     "solve_times": "Distribution of the MPC solve times against the 50 ms budget.",
     "spread": "Flown paths of every Monte Carlo run around the reference, zoomed where a run came "
     "closest to an obstacle.",
@@ -141,6 +146,8 @@ CAPTIONS_ZH = {
     "estimation_error": "一架无人机（第一次运行）的位置估计误差及 EKF 的 3σ 区间。",
     "nees": "蒙特卡洛运行平均的 NEES 及其 95% 卡方置信界。",
     "tracking_error": "跟踪误差随时间的变化：各无人机的运行平均与 5-95% 区间。",
+    "margins": "缓冲的权衡。左：闭环运行（各轮）中相对规划距离的亏缺超过某一缓冲的比例，实测与 Gumbel "
+    "拟合，点线为所选缓冲。右：各轮的违例概率及其 95% 置信区间，以及该轮方案的完工时间。",
     "solve_times": "MPC 求解时间分布与 50 毫秒预算。",
     "spread": "全部蒙特卡洛运行的实际飞行路径与参考轨迹，并放大最接近障碍物之处。",
     "coordination": "一对无人机的协调图：冲突区域与调度下的联合进度。",
@@ -158,6 +165,7 @@ def make_figures(
     cfg: FiguresConfig,
     sens: SensitivityResult | None = None,
     study: StudyResult | None = None,
+    safety: SafetyResult | None = None,
 ) -> FigureSet:
     """Every figure of the plan and of the closed loop, as matplotlib figures.
 
@@ -194,6 +202,7 @@ def make_figures(
             ("tracking_error", lambda: closed_loop.tracking_error(scenario, fid, labels)),
             ("solve_times", lambda: closed_loop.solve_times(fid, labels)),
             ("spread", lambda: closed_loop.spread(scenario, fid, labels)),
+            ("margins", lambda: closed_loop.margins(safety, labels)),
             ("sensitivity", lambda: plots.sensitivity(sens, labels) if sens is not None else None),
         ]
         for name, make in items:

@@ -8,10 +8,12 @@ import warnings
 import numpy as np
 from matplotlib.figure import Figure
 from matplotlib.patches import Rectangle
+from scipy import stats
 
 from ...geometry import signed_distance
 from ...scenario import Scenario
 from ..fidelity import FidelityResult
+from ..safety import SafetyResult
 from .plots import _aspect_height, _fig, _frame, _gid, draw_obstacles, side_legend
 from .style import DOUBLE, LIMIT, SINGLE, Labels, color
 
@@ -176,4 +178,53 @@ def spread(scenario: Scenario, fid: FidelityResult, labels: Labels) -> Figure:
     zoom.set_xlabel(labels("x [m]"))
     zoom.set_title(labels("zoom"))
     fig.suptitle(labels("Monte Carlo spread") + f" ({fid.metrics['runs']})", fontsize=9)
+    return fig
+
+
+def margins(safety: SafetyResult | None, labels: Labels) -> Figure | None:
+    """The buffers' trade-off. Left: the share of the measured runs (all rounds) whose deficit
+    exceeds a buffer, for each distance, with the fitted Gumbel tail and the buffers chosen.
+    Right: each round of the loop, its violation probability with the 95% interval and the
+    makespan of its plan."""
+    if safety is None or not safety.rounds:
+        return None
+    d = np.asarray(safety.deficits, dtype=np.float64).reshape(-1, 4)
+    fig = _fig(DOUBLE, 0.4 * DOUBLE)
+    left, right = fig.subplots(1, 2)
+    top = max(0.5, safety.clearance_buffer, safety.separation_buffer)
+    for col, name, chosen, k in ((2, "clearance", safety.clearance_buffer, 0), (3, "separation",
+                                                                               safety.separation_buffer, 1)):
+        x = d[:, col]
+        x = x[np.isfinite(x)]
+        if not len(x):
+            continue
+        top = max(top, float(x.max()))
+        grid = np.linspace(0.0, 1.3 * top, 200)
+        share = (x[None, :] > grid[:, None]).mean(axis=1)
+        left.step(grid, share, where="post", color=color(k), lw=1.0, label=labels("measured, " + name))
+        if len(x) >= 3 and np.ptp(x) > 1e-9:
+            loc, scale = stats.gumbel_r.fit(x)
+            left.plot(grid, stats.gumbel_r.sf(grid, loc, scale), color=color(k), lw=0.8, ls="--",
+                      label=labels("Gumbel fit, " + name))
+        left.axvline(chosen, color=color(k), lw=0.8, ls=":")
+    left.axhline(safety.target, color=LIMIT, lw=0.8, ls="--", label=labels("target"))
+    left.set_yscale("symlog", linthresh=0.01)
+    left.set_ylim(0, 1.05)
+    left.set_xlabel(labels("buffer [m]"))
+    left.set_ylabel(labels("share of runs beyond it"))
+    left.legend(loc="upper right", fontsize="small")
+    r = np.array([x.round for x in safety.rounds])
+    p = np.array([x.probability for x in safety.rounds])
+    lo = np.array([x.ci_low for x in safety.rounds])
+    hi = np.array([x.ci_high for x in safety.rounds])
+    right.errorbar(r, p, yerr=[p - lo, hi - p], fmt="o", color=color(0), capsize=3,
+                   label=labels("violation probability"))
+    right.axhline(safety.target, color=LIMIT, lw=0.8, ls="--")
+    right.set_xticks(r)
+    right.set_xlabel(labels("round"))
+    right.set_ylabel(labels("violation probability"))
+    right.set_ylim(0, 1.05)
+    twin = right.twinx()
+    twin.plot(r, [x.makespan for x in safety.rounds], "s-", color=color(1), lw=0.8, label=labels("makespan"))
+    twin.set_ylabel(labels("makespan [s]"))
     return fig

@@ -20,6 +20,7 @@ from ...scenario import Scenario, objective_weights
 from ..conflicts import ConflictSet
 from ..fidelity import FidelityResult
 from ..paths import PathSet
+from ..safety import SafetyResult, clopper_pearson
 from ..schedule import ScheduleResult
 from ..sensitivity import SensitivityResult
 from ..study import StudyResult, label_key, sweep_name
@@ -235,6 +236,19 @@ ZH: dict[str, str] = {
     "NEES 95% band": "NEES 95% 置信带",
     "NEES inside band": "NEES 落在置信带内比例",
     "Separation margin p95": "间距裕量 95% 分位",
+    "Violation probability 95% interval": "违例概率 95% 置信区间",
+    "Clearance buffer": "避障缓冲",
+    "Separation buffer": "间距缓冲",
+    "Target violation probability": "目标违例概率",
+    "Margin rounds": "裕量迭代轮次",
+    "Makespan without buffers": "无缓冲时的完工时间",
+    "Makespan cost of the buffers": "缓冲带来的完工时间增加",
+    "Clean runs for a claim of the target": "证明达到目标所需的无违例次数",
+    "Round": "轮次",
+    "Breaching runs": "违例次数",
+    "Clearance / separation": "避障 / 间距",
+    "95% interval": "95% 置信区间",
+    "plan": "规划",
     "Clearance margin p95": "避障裕量 95% 分位",
     "Solver": "求解器",
     "Objective value": "目标函数值",
@@ -329,6 +343,7 @@ def make_tables(
     cfg: TablesConfig,
     trajectory_stats: pd.DataFrame,
     study: StudyResult | None = None,
+    safety: SafetyResult | None = None,
 ) -> TableSet:
     """Every result table of a run, in report order.
 
@@ -342,8 +357,9 @@ def make_tables(
         _conflicts_table(conflicts, schedule, w),
         _schedule_table(schedule, w),
         _trajectory_table(trajectory_stats, w),
-        _verification_table(scenario, schedule, trajectory, fidelity, w),
-        _fidelity_table(fidelity, w),
+        _verification_table(scenario, schedule, trajectory, fidelity, w, safety),
+        _fidelity_table(fidelity, w, safety),
+        *([_safety_table(safety, w)] if safety is not None and safety.rounds else []),
         _strategies_table(schedule, w),
         _sensitivity_table(sensitivity, w),
         _solver_table(schedule, trajectory, fidelity, w),
@@ -368,6 +384,10 @@ def make_tables(
         "routes": "yes" if paths.alternatives else "no",
         "flight": "topp" if any(d.method in ("topp", "corners") for d in trajectory.drones) else "minsnap",
         "rerouted": "yes" if np.any(np.asarray(schedule.routes) != 0) else "no",
+        "margin": safety.mode if safety is not None else "off",
+        "margin_met": "-" if safety is None or safety.met is None else "yes" if safety.met else "no",
+        "buffered": "yes" if safety is not None and (safety.clearance_buffer or safety.separation_buffer)
+        else "no",
     }
     return TableSet(tuple(tables), cfg.lang, codes)
 
@@ -588,14 +608,26 @@ def _trajectory_table(stats: pd.DataFrame, w: _Words) -> Table:
 
 
 def _verification_table(
-    s: Scenario, sched: ScheduleResult, traj: TrajectorySet, fid: FidelityResult, w: _Words
+    s: Scenario,
+    sched: ScheduleResult,
+    traj: TrajectorySet,
+    fid: FidelityResult,
+    w: _Words,
+    safety: SafetyResult | None = None,
 ) -> Table:
     vs, vt, m = sched.verification, traj.verification, fid.metrics
     closed_violations = m.get("separation_violations", 0) + m.get("clearance_violations", 0)
+    b_s = safety.separation_buffer if safety is not None else 0.0
+    b_c = safety.clearance_buffer if safety is not None else 0.0
+
+    def limit(value: float, buffer: float) -> str:
+        text = ">= " + num(value, 2)
+        return text + f" ({w('plan')} {num(value + buffer, 2)})" if buffer else text
+
     rows = (
-        (w.head("Least separation", "m"), ">= " + num(s.separation, 2), num(vs.min_separation),
+        (w.head("Least separation", "m"), limit(s.separation, b_s), num(vs.min_separation),
          num(vt.min_separation), num(m.get("min_separation_m"))),
-        (w.head("Least clearance", "m"), ">= " + num(s.obstacle_clearance, 2), num(vs.min_clearance),
+        (w.head("Least clearance", "m"), limit(s.obstacle_clearance, b_c), num(vs.min_clearance),
          num(vt.min_clearance), num(m.get("min_clearance_m"))),
         ("max |v|/v_max", "<= 1", num(vs.max_speed_ratio, 3), num(vt.max_speed_ratio, 3),
          num(m.get("max_speed_ratio"), 3)),
@@ -611,8 +643,30 @@ def _verification_table(
     )
 
 
-def _fidelity_table(f: FidelityResult, w: _Words) -> Table:
+def _fidelity_table(f: FidelityResult, w: _Words, safety: SafetyResult | None = None) -> Table:
     m = f.metrics
+    runs, p = int(m["runs"]), float(m["violation_probability"])
+    lo, hi = clopper_pearson(int(round(p * runs)), runs) if runs else (math.nan, math.nan)
+    extra: list[tuple[str, str, str, str]] = [
+        ("violation_interval", "Violation probability 95% interval",
+         f"{num(100 * lo, 1)}-{num(100 * hi, 1)}", "%"),
+    ]
+    if safety is not None:
+        extra += [
+            ("clearance_buffer", "Clearance buffer", num(safety.clearance_buffer, 2), "m"),
+            ("separation_buffer", "Separation buffer", num(safety.separation_buffer, 2), "m"),
+        ]
+        if safety.rounds:
+            free = safety.rounds[0].makespan
+            last = safety.rounds[-1].makespan
+            extra += [
+                ("target_violation", "Target violation probability", num(100 * safety.target, 0), "%"),
+                ("margin_rounds", "Margin rounds", str(len(safety.rounds)), ""),
+                ("makespan_unbuffered", "Makespan without buffers", num(free), "s"),
+                ("buffer_cost", "Makespan cost of the buffers", num(100 * (last / free - 1.0), 1), "%"),
+            ]
+        claim = str(safety.runs_for_claim)
+        extra.append(("runs_for_claim", "Clean runs for a claim of the target", claim, ""))
     return _kv(
         "fidelity",
         "Closed-loop fidelity",
@@ -632,7 +686,40 @@ def _fidelity_table(f: FidelityResult, w: _Words) -> Table:
             ("violation_probability", "Violation probability", num(100 * m["violation_probability"], 0), "%"),
             ("separation_margin", "Separation margin p95", num(m.get("separation_margin_p95_m"), 3), "m"),
             ("clearance_margin", "Clearance margin p95", num(m.get("clearance_margin_p95_m"), 3), "m"),
+            *extra,
         ],
+    )
+
+
+def _safety_table(r: SafetyResult, w: _Words) -> Table:
+    rows = tuple(
+        (
+            str(x.round),
+            num(x.clearance_buffer),
+            num(x.separation_buffer),
+            f"{x.violating_runs}/{x.runs}",
+            f"{x.clearance_runs} / {x.separation_runs}",
+            num(100 * x.probability, 0),
+            f"{num(100 * x.ci_low, 1)}-{num(100 * x.ci_high, 1)}",
+            num(x.makespan),
+        )
+        for x in r.rounds
+    )
+    return Table(
+        "safety",
+        w("Margin rounds"),
+        (
+            w("Round"),
+            w.head("Clearance buffer", "m"),
+            w.head("Separation buffer", "m"),
+            w("Breaching runs"),
+            w("Clearance / separation"),
+            w.head("Violation probability", "%"),
+            w.head("95% interval", "%"),
+            w.head("Makespan", "s"),
+        ),
+        rows,
+        "rrrrrrrr",
     )
 
 

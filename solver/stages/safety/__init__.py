@@ -1,0 +1,19 @@
+"""The ``safety`` stage: buffers on the clearance and the separation, sized from the closed
+loop so that the flown plan keeps the problem's distances (see :mod:`.margins`)."""
+
+from .config import SafetyConfig
+from .margins import Pipeline, SafetyResult, SafetyRound, plan_margins, station_room
+from .sizing import clopper_pearson, runs_for_claim, size_buffer, tail_quantile
+
+__all__ = [
+    "Pipeline",
+    "SafetyConfig",
+    "SafetyResult",
+    "SafetyRound",
+    "clopper_pearson",
+    "plan_margins",
+    "runs_for_claim",
+    "size_buffer",
+    "station_room",
+    "tail_quantile",
+]

@@ -1,0 +1,233 @@
+"""The margin loop: plan, fly the closed loop, size the buffers, plan again (the ``safety``
+stage's entry point, :func:`plan_margins`).
+
+Round ``r`` plans with the buffers ``b_r`` (``b_1 = 0``) and flies the plan ``fidelity.runs``
+times. When the share of runs that breach the problem's own distances is at most
+``safety.target_violation``, the round's plan is the plan. Otherwise every distance gets the
+buffer :func:`~.sizing.size_buffer` of the deficits of all rounds so far, at the quantile
+``1 - design_share * target / 2`` (see :mod:`.sizing`), and the next round plans with it. The
+stages after this one plan with :meth:`SafetyResult.planning`; every check and table still
+measures against the problem's distances.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...errors import InfeasibleError, NoPathError
+from ...scenario import Scenario
+from .config import SafetyConfig
+from .sizing import clopper_pearson, runs_for_claim, size_buffer
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class SafetyRound:
+    """One round of the loop: the plan made with these buffers, flown ``runs`` times."""
+
+    round: int
+    clearance_buffer: float
+    """[m]"""
+    separation_buffer: float
+    """[m]"""
+    runs: int
+    violating_runs: int
+    """Runs with a breach of the problem's clearance or separation."""
+    clearance_runs: int
+    """Runs that breach the clearance."""
+    separation_runs: int
+    """Runs that breach the separation."""
+    probability: float
+    """``violating_runs / runs``."""
+    ci_low: float
+    """Clopper-Pearson 95 % interval of the probability."""
+    ci_high: float
+    makespan: float
+    """Latest arrival of the verified trajectories [s]."""
+    clearance_deficit_max: float
+    """Largest run deficit against the planning clearance [m] (-inf without obstacles)."""
+    separation_deficit_max: float
+    """Largest run deficit against the planning separation [m] (-inf with one drone)."""
+
+
+@dataclass(frozen=True)
+class SafetyResult:
+    """Output of the ``safety`` stage."""
+
+    mode: str
+    """``auto`` (sized by the loop), ``fixed`` (given buffers), ``off`` (no buffer) or
+    ``fixed-speed`` (``auto`` on a problem with fixed-speed drones: no buffer)."""
+    clearance_buffer: float
+    """Added to the problem's obstacle clearance for planning [m]."""
+    separation_buffer: float
+    """Added to the problem's separation for planning [m]."""
+    target: float
+    """``safety.target_violation``."""
+    rounds: tuple[SafetyRound, ...] = ()
+    """The loop's rounds (``auto``), the last one the plan handed on."""
+    note: str = ""
+    """What limited the buffers, or why there are none."""
+    deficits: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 4)), compare=False)
+    """(runs of all rounds, 4): round, run, clearance deficit and separation deficit [m] of each
+    run against its round's planning distances (-inf where there is nothing to measure)."""
+    handover: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+    """The last round's stage results (name -> result), computed here and handed to the stages
+    that would compute them again with the same inputs; never written."""
+
+    def planning(self, scenario: Scenario) -> Scenario:
+        """The scenario the planning stages plan with (the buffers added)."""
+        return scenario.buffered(self.clearance_buffer, self.separation_buffer)
+
+    @property
+    def met(self) -> bool | None:
+        """Whether the last round met the target (None without rounds)."""
+        if not self.rounds:
+            return None
+        return self.rounds[-1].probability <= self.target + 1e-12
+
+    @property
+    def runs_for_claim(self) -> int:
+        """Runs, none of them breaching, that would show the target at 95 % confidence."""
+        return runs_for_claim(self.target)
+
+
+class Pipeline(Protocol):
+    """What the runner lends this stage: the stages after it, computed in memory."""
+
+    def fly(self, trial: SafetyResult, round_: int) -> dict[str, Any]:
+        """The results of the planning stages and ``fidelity`` with ``trial``'s buffers."""
+
+    def say(self, line: str) -> None:
+        """A progress line."""
+
+
+def station_room(scenario: Scenario) -> float:
+    """Largest clearance buffer the starts and goals allow [m]: their least obstacle distance
+    beyond the clearance (inf without obstacles)."""
+    room = math.inf
+    for d in scenario.drones:
+        for p in (d.start, d.goal):
+            for o in scenario.obstacles:
+                room = min(room, float(o.signed_distance(p[None, :])[0]) - scenario.obstacle_clearance)
+    return max(room, 0.0)
+
+
+def plan_margins(
+    scenario: Scenario, cfg: SafetyConfig, pipeline: Pipeline | None, configs: dict[str, Any] | None = None
+) -> SafetyResult:
+    """The buffers of the plan (see the module docstring).
+
+    Raises
+    ------
+    InfeasibleError
+        When ``auto`` does not reach the target within ``safety.rounds`` rounds (the message
+        names the probability reached), or the buffers it needs leave no plan.
+    """
+    fixed = cfg.buffers()
+    if fixed is not None:
+        mode = "off" if fixed == (0.0, 0.0) else "fixed"
+        return SafetyResult(mode, fixed[0], fixed[1], cfg.target_violation)
+    if any(d.fixed_speed for d in scenario.drones):
+        return SafetyResult(
+            "fixed-speed", 0.0, 0.0, cfg.target_violation,
+            note="fixed-speed drones fly their own model: no buffers",
+        )
+    schedule = (configs or {}).get("schedule")
+    if schedule is not None and schedule.strategy == "none":
+        return SafetyResult(
+            "off", 0.0, 0.0, cfg.target_violation,
+            note="schedule.strategy=none coordinates nobody: no buffers are sized for it",
+        )
+    if pipeline is None:
+        raise ValueError("safety.margin=auto needs the pipeline")  # pragma: no cover
+    share = cfg.design_share * cfg.target_violation
+    has_obstacles = bool(scenario.obstacles)
+    has_pairs = len(scenario.drones) > 1
+    alpha_c = share / (2 if has_pairs else 1)
+    alpha_s = share / (2 if has_obstacles else 1)
+    room = station_room(scenario)
+    b_c = b_s = 0.0
+    deficits_c: list[float] = []
+    deficits_s: list[float] = []
+    rounds: list[SafetyRound] = []
+    table: list[FloatArray] = []
+    note = ""
+    for r in range(1, cfg.rounds + 1):
+        trial = SafetyResult("auto", b_c, b_s, cfg.target_violation, tuple(rounds), note)
+        pipeline.say(
+            f"round {r}/{cfg.rounds}: planning with buffers of {b_c:.2f} m on the clearance and "
+            f"{b_s:.2f} m on the separation, then flying it"
+        )
+        try:
+            results = pipeline.fly(trial, r)
+        except (NoPathError, InfeasibleError) as exc:
+            if r == 1:
+                raise
+            raise InfeasibleError(
+                f"safety.target_violation {cfg.target_violation:g}: {_said(rounds[-1])}; the buffers "
+                f"it needs ({b_c:.2f} m on the clearance, {b_s:.2f} m on the separation) leave no "
+                f"plan: {exc}",
+                status="unsafe",
+            ) from None
+        fid = results["fidelity"]
+        runs = fid.per_run
+        c_plan = scenario.obstacle_clearance + b_c
+        s_plan = scenario.separation + b_s
+        m_c = c_plan - runs["min_clearance_m"].to_numpy(dtype=float)
+        m_s = s_plan - runs["min_separation_m"].to_numpy(dtype=float)
+        breach_c = m_c > b_c + 1e-9
+        breach_s = m_s > b_s + 1e-9
+        n = len(runs)
+        k = int(np.sum(breach_c | breach_s))
+        lo, hi = clopper_pearson(k, n)
+        makespan = max(float(tr.breaks[-1]) for tr in results["trajectory"].drones)
+        rounds.append(
+            SafetyRound(
+                r, b_c, b_s, n, k, int(breach_c.sum()), int(breach_s.sum()), k / n if n else math.nan,
+                lo, hi, makespan, _top(m_c), _top(m_s),
+            )
+        )
+        table.append(np.column_stack([np.full(n, r), runs["run"].to_numpy(dtype=float), m_c, m_s]))
+        pipeline.say(f"round {r}/{cfg.rounds}: {_said(rounds[-1])}")
+        if n and k / n <= cfg.target_violation + 1e-12:
+            return SafetyResult(
+                "auto", b_c, b_s, cfg.target_violation, tuple(rounds), note, np.concatenate(table),
+                handover=results,
+            )
+        deficits_c += [float(x) for x in m_c - b_c]
+        deficits_s += [float(x) for x in m_s - b_s]
+        b_c = size_buffer(np.array(deficits_c), alpha_c, b_c, bool(breach_c.any()), cfg.step)
+        b_s = size_buffer(np.array(deficits_s), alpha_s, b_s, bool(breach_s.any()), cfg.step)
+        if b_c > room:
+            b_c = room
+            note = (
+                f"the clearance buffer is held at {room:.2f} m: a start or goal lies that close "
+                "to the clearance"
+            )
+    last = rounds[-1]
+    raise InfeasibleError(
+        f"safety.target_violation {cfg.target_violation:g} not met after {cfg.rounds} rounds: "
+        f"{_said(last)}{'; ' + note if note else ''}. Raise safety.rounds, or improve the flight "
+        f"(fidelity settings); safety.margin=0 plans without buffers",
+        status="unsafe",
+    )
+
+
+def _top(x: np.ndarray) -> float:
+    x = x[np.isfinite(x)]
+    return float(x.max()) if len(x) else -math.inf
+
+
+def _said(r: SafetyRound) -> str:
+    return (
+        f"{r.violating_runs} of {r.runs} closed-loop runs breach the distances (probability "
+        f"{r.probability:.2f}, 95 % interval {r.ci_low:.3f}-{r.ci_high:.3f}) with buffers of "
+        f"{r.clearance_buffer:.2f} m on the clearance and {r.separation_buffer:.2f} m on the separation"
+    )
+

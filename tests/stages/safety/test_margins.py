@@ -1,0 +1,98 @@
+"""The margin loop: two drones side by side that the unbuffered plan breaches in flight and
+the buffered one keeps; fixed margins; the limits of the loop."""
+
+from __future__ import annotations
+
+import copy
+
+import pytest
+
+from solver.errors import InfeasibleError
+from solver.runner import Runner
+from solver.scenario import parse_scenario
+from solver.stages.safety import SafetyConfig, plan_margins, station_room
+
+# two lanes exactly one separation apart, flown the same way: the unbuffered plan flies them
+# side by side at 10.000 m
+CROSSING = {
+    "name": "lanes",
+    "world": {"bounds": {"min": [0, 0, 0], "max": [120, 120, 20]}, "resolution": 4.0},
+    "safety": {"obstacle_clearance": 3.0, "separation": 10.0},
+    "drone_defaults": {"v_max": 8.0, "a_max": 3.0},
+    "obstacles": [],
+    "drones": [
+        {"id": "A", "start": [5, 55, 10], "goal": [115, 55, 10]},
+        {"id": "B", "start": [5, 65, 10], "goal": [115, 65, 10]},
+    ],
+}
+FLY = ["fidelity.runs=12", "fidelity.workers=1", "fidelity.seed=7"]
+
+
+def _run(tmp_path, *overrides):
+    sc = parse_scenario(copy.deepcopy(CROSSING))
+    return Runner(sc, tmp_path, overrides=[*FLY, *overrides], log=None).run(until="fidelity").results
+
+
+def test_the_buffered_pair_keeps_the_separation_in_every_run(tmp_path):
+    # oracle: the closed loop's own measure of each run (the least distance of the flown pair)
+    bare = _run(tmp_path / "bare", "safety.margin=0")
+    assert bare["safety"].mode == "off" and bare["safety"].separation_buffer == 0.0
+    breached = (bare["fidelity"].per_run["min_separation_m"] < 10.0).sum()
+    assert breached >= 6  # the plan flies them at exactly 10 m: the flight comes closer
+    safe = _run(tmp_path / "safe")
+    result = safe["safety"]
+    assert result.mode == "auto" and result.met
+    assert result.rounds[0].violating_runs == breached  # round 1 is the unbuffered plan
+    assert len(result.rounds) >= 2 and result.separation_buffer > 0.0
+    flown = safe["fidelity"].per_run["min_separation_m"]
+    assert (flown >= 10.0).all()  # every run of this seed keeps the problem's separation
+    # the plan keeps the buffered separation; the checks report against the problem's 10 m
+    assert safe["trajectory"].verification.min_separation >= 10.0 + result.separation_buffer - 1e-6
+    assert safe["fidelity"].metrics["separation_required_m"] == 10.0
+    # the buffers cost time, stated in the rounds
+    assert result.rounds[-1].makespan >= result.rounds[0].makespan - 1e-9
+
+
+def test_the_fidelity_stage_flies_the_loops_last_plan(tmp_path):
+    safe = _run(tmp_path)
+    last = safe["safety"].rounds[-1]
+    assert safe["fidelity"].metrics["violation_probability"] == pytest.approx(last.probability)
+    # read back from the artifacts, the rounds are the same
+    again = Runner(parse_scenario(copy.deepcopy(CROSSING)), tmp_path, overrides=FLY, log=None).run(
+        until="fidelity"
+    )
+    assert again.ran == [] and again.results["safety"].rounds == safe["safety"].rounds
+
+
+def test_fixed_margins_are_planned_without_flying():
+    sc = parse_scenario(copy.deepcopy(CROSSING))
+    r = plan_margins(sc, SafetyConfig(margin="0.5,1.5"), None)
+    assert (r.mode, r.clearance_buffer, r.separation_buffer, r.rounds) == ("fixed", 0.5, 1.5, ())
+    planning = r.planning(sc)
+    assert (planning.obstacle_clearance, planning.separation) == (3.5, 11.5)
+    assert (planning.clearance_buffer, planning.separation_buffer) == (0.5, 1.5)
+    assert planning.digest() != sc.digest() and r.planning(sc).drones == sc.drones
+    assert plan_margins(sc, SafetyConfig(margin="0"), None).planning(sc) is sc
+
+
+@pytest.mark.parametrize("text", ["-1", "a", "1,2,3", "nan"])
+def test_a_bad_margin_names_the_setting(text):
+    from solver.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="safety.margin must be auto"):
+        SafetyConfig(margin=text)
+
+
+def test_a_target_out_of_reach_ends_in_status_3_naming_the_probability(tmp_path):
+    # sensors ten times noisier and one round only: the loop cannot reach 5 %
+    with pytest.raises(InfeasibleError, match=r"not met after 1 rounds: \d+ of 12 closed-loop runs breach") as exc:
+        _run(tmp_path, "fidelity.noise_scale=10", "safety.rounds=1")
+    assert exc.value.exit_status == 3 and exc.value.status == "unsafe"
+    assert not (tmp_path / "paths").exists()  # nothing planned is handed out
+
+
+def test_the_clearance_buffer_is_held_by_the_stations():
+    data = copy.deepcopy(CROSSING)
+    data["obstacles"] = [{"type": "sphere", "center": [5, 45, 10], "radius": 6.5}]
+    sc = parse_scenario(data)
+    assert station_room(sc) == pytest.approx(10.0 - 6.5 - 3.0)
