@@ -855,7 +855,7 @@ def _obstacle(item: Any, k: int, dimension: int) -> Obstacle:
     kind = item.get("type")
     if kind is None:
         raise ScenarioError(f"missing key {where}.type (one of: {', '.join(OBSTACLE_KEYS)})")
-    if kind not in OBSTACLE_KEYS:
+    if not isinstance(kind, str) or kind not in OBSTACLE_KEYS:  # a list is not hashable: test str first
         close = difflib.get_close_matches(str(kind), list(OBSTACLE_KEYS), n=1, cutoff=0.6)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise ScenarioError(

@@ -77,7 +77,8 @@ def test_bad_scenario_one_line_status_2_nothing_written(tiny, tmp_path, monkeypa
 def test_bad_input_does_not_overwrite_earlier_results(tiny, tmp_path, capsys):
     path = _write(tmp_path, tiny)
     out = tmp_path / "out"
-    assert main(["run", str(path), "--out", str(out), "--quiet", "--until", "trajectory"]) == 0
+    assert main(["run", str(path), "--out", str(out), "--quiet", "--until", "trajectory",
+                 "--set", "safety.margin=0"]) == 0
     snapshot = {p: p.read_bytes() for p in out.rglob("*") if p.is_file()}
     assert main(["run", str(path), "--out", str(out), "--set", "paths.nope=1"]) == 2
     tiny["drones"][0]["v_max"] = "fast"
@@ -200,7 +201,7 @@ def test_impossible_deadlines_exit_3_naming_the_drones(tiny, tmp_path, capsys):
 
 def test_schedule_outputs_and_strategy_setting(tmp_path, capsys):
     out = tmp_path / "o"
-    args = ["run", str(DATA / "sanity.yaml"), "--out", str(out), "--until", "schedule"]
+    args = ["run", str(DATA / "sanity.yaml"), "--out", str(out), "--until", "schedule", "--set", "safety.margin=0"]
     assert main([*args, "--set", "schedule.strategy=none"]) == 0
     for name in [
         "schedule.csv",
@@ -225,7 +226,8 @@ def test_trajectory_samples_follow_the_contract(tmp_path):
     from solver.scenario import load_scenario
 
     out = tmp_path / "o"
-    assert main(["run", str(DATA / "sanity.yaml"), "--out", str(out), "--quiet", "--until", "trajectory"]) == 0
+    assert main(["run", str(DATA / "sanity.yaml"), "--out", str(out), "--quiet", "--until", "trajectory",
+                 "--set", "safety.margin=0"]) == 0
     df = pd.read_csv(out / "trajectory" / "samples.csv", dtype={"drone": str})
     assert list(df.columns) == ["drone", "t", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az"]
     scenario = load_scenario(DATA / "sanity.yaml")

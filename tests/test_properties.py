@@ -72,7 +72,8 @@ def _check_plan(scenario, result) -> None:
 
 def _plan_or_reason(scenario, folder: Path) -> None:
     try:
-        report = Runner(scenario, folder, log=None).run(until="trajectory")
+        # the planning stages on any scenario (the margin loop and its flights: tests/stages/safety)
+        report = Runner(scenario, folder, overrides=["safety.margin=0"], log=None).run(until="trajectory")
     except (NoPathError, InfeasibleError) as exc:  # status 3: a reason, in one line
         text = str(exc)
         assert text and "\n" not in text

@@ -308,3 +308,10 @@ def test_objective_forms(tiny):
         r"objective: the weight of makespan must be a positive number",
     )
     _bad(tiny, lambda d: d.update(objective=3), r"objective must be one of makespan")
+
+
+def test_an_obstacle_type_that_is_a_list_is_refused_in_one_line(tiny):
+    # found by the property test: an unhashable type once raised a TypeError
+    tiny["obstacles"][0]["type"] = []
+    with pytest.raises(ScenarioError, match=r"obstacles\[0\].type \[\] is not a known obstacle type"):
+        parse_scenario(tiny)
