@@ -590,6 +590,8 @@ class Runner:
         self.scenario_file = scenario_file
         self.log = log
         self.cache_dir = Path(cache_dir) if cache_dir is not None else None
+        self._handover: tuple[str, dict[str, Any]] = ("", {})
+        """The stage that handed results over in this run, and those results by stage name."""
         if command is None:
             parts = ["python -m solver run", str(scenario_file or "SCENARIO.yaml")]
             parts += [f"--set {o}" for o in overrides or []]
@@ -615,7 +617,7 @@ class Runner:
             return self._sweep()
         if name == "pipeline":
             return _Pipeline(self, stage), ""  # what it computes is hashed by ``configs`` and the code
-        before = [s for s in STAGES[: STAGE_NAMES.index(stage.name)]]
+        before = list(STAGES[: STAGE_NAMES.index(stage.name)])
         before += [_BY_NAME[n] for n in stage.settings_of]
         configs = {s.name: self.configs[s.name] for s in before}
         hashed = {
@@ -879,7 +881,7 @@ class Runner:
         """The result of ``stage`` that an earlier stage computed on the way with the same
         inputs (the ``safety`` loop's last round), or None. Same inputs: every upstream result
         is the very object handed over with it (the handing stage's own result aside)."""
-        origin, handed = getattr(self, "_handover", ("", {}))
+        origin, handed = self._handover
         if stage.name not in handed:
             return None
         for req in stage.requires:

@@ -238,22 +238,19 @@ def _zone(base: Profile, stopped: Profile, h: float) -> tuple[float, float]:
     def below(s: float) -> bool:
         return _below(base, stopped, s)
 
-    lo, hi = 0.0, h
+    return _edge(below, h, 0.0), _edge(below, h, float(base.s[-1]))
+
+
+def _edge(below, inner: float, outer: float) -> float:
+    """Bisection between ``inner`` (``below`` holds) and ``outer`` (it does not): the last point
+    found where it does not, next to the edge."""
     for _ in range(55):
-        mid = 0.5 * (lo + hi)
+        mid = 0.5 * (outer + inner)
         if below(mid):
-            hi = mid
+            inner = mid
         else:
-            lo = mid
-    zs = lo
-    lo, hi = h, float(base.s[-1])
-    for _ in range(55):
-        mid = 0.5 * (lo + hi)
-        if below(mid):
-            lo = mid
-        else:
-            hi = mid
-    return zs, hi
+            outer = mid
+    return outer
 
 
 __all__ = ["FlightPlan", "HeldAt", "Hold", "TrackTiming", "planned_limits", "timing"]

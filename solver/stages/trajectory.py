@@ -1075,12 +1075,7 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
                 progress(i + 1, n)
         check = _verify_all(scenario, trajs, cfg.sample_dt, near=cfg.margin_step)
         if check.ok:
-            return TrajectorySet(
-                tuple(trajs), 1.0, sched.config.buffer, rounds, check, sched, cfg.sample_dt,
-                widened=tuple(
-                    (scenario.drone_ids[i], scenario.drone_ids[j], e) for (i, j), e in sorted(widened.items())
-                ),
-            )
+            return _verified(scenario, trajs, 1.0, sched, rounds, check, widened, cfg)
         last = check
         index = {d.id: k for k, d in enumerate(scenario.drones)}
         moved = _next_holding_patterns(check, holds, option, index)
@@ -1146,6 +1141,15 @@ def _widened(scenario, paths, conflicts, boxes, sched, check, widened, cfg, inde
     return new_cfg, new_boxes, orders
 
 
+def _verified(scenario, trajs, stretch: float, sched, rounds: int, check, widened, cfg) -> TrajectorySet:
+    """The stage's result once ``check`` passed; ``widened`` maps index pairs to their extra [m]."""
+    ids = scenario.drone_ids
+    return TrajectorySet(
+        tuple(trajs), stretch, sched.config.buffer, rounds, check, sched, cfg.sample_dt,
+        widened=tuple((ids[i], ids[j], e) for (i, j), e in sorted(widened.items())),
+    )
+
+
 def _unverified(last: Verification, rounds: int) -> InfeasibleError:
     rows = "; ".join(
         f"{kind} {drone}{'/' + other if other else ''} at {t:.2f} s: {value:.3f} vs {limit:.3f}"
@@ -1208,12 +1212,7 @@ def _plan(scenario, paths, conflicts, schedule, cfg, drones: _Drones) -> Traject
             trajs[i], holds[i] = _fixed_speed(scenario, sched, i, option)
         check = _verify_all(scenario, trajs, cfg.sample_dt, near=cfg.margin_step)
         if check.ok:
-            return TrajectorySet(
-                tuple(trajs), stretch, sched.config.buffer, rounds, check, sched, cfg.sample_dt,
-                widened=tuple(
-                    (scenario.drone_ids[i], scenario.drone_ids[j], e) for (i, j), e in sorted(widened.items())
-                ),
-            )
+            return _verified(scenario, trajs, stretch, sched, rounds, check, widened, cfg)
         last = check
         index = {d.id: k for k, d in enumerate(scenario.drones)}
         # a violation during a fixed-speed drone's hold: fly the next holding pattern

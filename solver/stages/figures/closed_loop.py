@@ -13,7 +13,7 @@ from scipy import stats
 from ...geometry import signed_distance
 from ...scenario import Scenario
 from ..fidelity import FidelityResult
-from ..safety import SafetyResult
+from ..safety import SafetyResult, gumbel_fit
 from .plots import _aspect_height, _fig, _frame, _gid, draw_obstacles, side_legend
 from .style import DOUBLE, LIMIT, SINGLE, Labels, color
 
@@ -202,9 +202,9 @@ def margins(safety: SafetyResult | None, labels: Labels) -> Figure | None:
         grid = np.linspace(0.0, 1.3 * top, 200)
         share = (x[None, :] > grid[:, None]).mean(axis=1)
         left.step(grid, share, where="post", color=color(k), lw=1.0, label=labels("measured, " + name))
-        if len(x) >= 3 and np.ptp(x) > 1e-9:
-            loc, scale = stats.gumbel_r.fit(x)
-            left.plot(grid, stats.gumbel_r.sf(grid, loc, scale), color=color(k), lw=0.8, ls="--",
+        fit = gumbel_fit(x)
+        if fit is not None:
+            left.plot(grid, stats.gumbel_r.sf(grid, *fit), color=color(k), lw=0.8, ls="--",
                       label=labels("Gumbel fit, " + name))
         left.axvline(chosen, color=color(k), lw=0.8, ls=":")
     left.axhline(safety.target, color=LIMIT, lw=0.8, ls="--", label=labels("target"))

@@ -3,7 +3,7 @@ loop so that the flown plan keeps the problem's distances (see :mod:`.margins`).
 
 from .config import SafetyConfig
 from .margins import Pipeline, SafetyResult, SafetyRound, plan_margins, station_room
-from .sizing import clopper_pearson, runs_for_claim, size_buffer, tail_quantile
+from .sizing import clopper_pearson, gumbel_fit, runs_for_claim, size_buffer, tail_quantile
 
 __all__ = [
     "Pipeline",
@@ -11,6 +11,7 @@ __all__ = [
     "SafetyResult",
     "SafetyRound",
     "clopper_pearson",
+    "gumbel_fit",
     "plan_margins",
     "runs_for_claim",
     "size_buffer",

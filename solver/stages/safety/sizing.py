@@ -48,6 +48,17 @@ def runs_for_claim(p: float, level: float = 0.95) -> int:
     return int(math.ceil(math.log(1.0 - level) / math.log(1.0 - p) - 1e-12))
 
 
+def gumbel_fit(x: FloatArray) -> tuple[float, float] | None:
+    """``(mu, beta)`` of the Gumbel law fitted to the finite samples ``x`` by maximum
+    likelihood; None for fewer than 3 of them or samples that do not vary."""
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    if len(x) < 3 or float(np.ptp(x)) < 1e-9:
+        return None
+    loc, scale = stats.gumbel_r.fit(x)
+    return float(loc), float(scale)
+
+
 def tail_quantile(deficits: FloatArray, q: float) -> float:
     """The ``q`` quantile of run maxima ``deficits`` [m] from a Gumbel fit (see the module
     docstring), and never below the largest sample when ``q >= 1 - 1/n``; the largest sample when
@@ -57,10 +68,10 @@ def tail_quantile(deficits: FloatArray, q: float) -> float:
     x = x[np.isfinite(x)]
     if len(x) == 0:
         return -math.inf
-    if len(x) < 3 or float(np.ptp(x)) < 1e-9:
+    fit = gumbel_fit(x)
+    if fit is None:
         return float(x.max())
-    loc, scale = stats.gumbel_r.fit(x)
-    fitted = float(stats.gumbel_r.ppf(q, loc, scale))
+    fitted = float(stats.gumbel_r.ppf(q, *fit))
     # a quantile beyond the sample's reach is never below its largest value
     return max(fitted, float(x.max())) if q >= 1.0 - 1.0 / len(x) else fitted
 
@@ -75,4 +86,4 @@ def size_buffer(pooled: FloatArray, alpha: float, current: float, breached: bool
     return float(nxt)
 
 
-__all__ = ["clopper_pearson", "runs_for_claim", "size_buffer", "tail_quantile"]
+__all__ = ["clopper_pearson", "gumbel_fit", "runs_for_claim", "size_buffer", "tail_quantile"]
