@@ -109,3 +109,34 @@ def plant_step(p, v, a0, w, u, dt, lag, k):
             a_new[i, j] = u[i, j] + (a0[i, j] - u[i, j]) * e_full
             a_mean[i, j] = u[i, j] + (a0[i, j] - u[i, j]) * gain
     return p_new, v_new, a_new, a_mean
+
+
+@njit(cache=True)
+def ekf_predict_rows(x, P, rows, m, f0, q, d, dt, k, wind_mean, phi):
+    """In place, for each ``r``: drone ``i = rows[r]`` predicts with reading ``m[r]``:
+    ``F = df/dx`` at the prior, ``x_i = f(x_i, m_r)``, ``P_i = F P_i F^T + Q``."""
+    for r in range(len(rows)):
+        i = rows[r]
+        f = ekf_jacobian(x[i], f0, d, dt, k)
+        x[i] = ekf_transition(x[i], m[r], d, dt, k, wind_mean, phi)
+        P[i] = (f @ P[i]) @ np.ascontiguousarray(f.T) + q
+
+
+@njit(cache=True)
+def ekf_update_rows(x, P, rows, z, R):
+    """In place, for each ``r``: drone ``i = rows[r]`` takes the position fix ``z[r]``
+    (``H = [I 0]``): ``K = P H^T (H P H^T + R)^-1``, ``x += K (z - H x)`` and the Joseph form
+    ``P = (I - K H) P (I - K H)^T + K R K^T``."""
+    d = z.shape[1]
+    n = x.shape[1]
+    eye = np.eye(n)
+    for r in range(len(rows)):
+        i = rows[r]
+        pht = P[i][:, :d].copy()
+        s = pht[:d, :].copy() + R
+        gain = pht @ np.linalg.inv(s)
+        y = z[r] - x[i, :d]
+        x[i] = x[i] + gain @ y
+        ikh = eye.copy()
+        ikh[:, :d] -= gain
+        P[i] = (ikh @ P[i]) @ np.ascontiguousarray(ikh.T) + (gain @ R) @ np.ascontiguousarray(gain.T)

@@ -98,16 +98,39 @@ class MPCSolution:
     solve_ms: float
     """Wall time of update + solve [ms]."""
     ok: bool
-    """OSQP reported 'solved' (else the caller falls back)."""
+    """Clarabel reported 'solved' or 'almost solved', or the fast path held (else the caller
+    falls back)."""
     iterations: int = 0
     inputs: FloatArray | None = None
     """(N, d) the planned commands ``u_ref + du`` as solved (before the final clip to
     ``a_max`` of ``command``) [m/s^2]."""
 
 
+@dataclass
+class MPCBatch:
+    """One MPC step of n drones (the fields of :class:`MPCSolution` with a leading axis n;
+    ``commands`` and ``positions`` are zero where ``ok`` is false)."""
+
+    commands: FloatArray
+    """(n, d) [m/s^2]."""
+    positions: FloatArray
+    """(n, N + 1, d) [m]."""
+    slack: FloatArray
+    """(n,) [m or m/s]; inf where not solved."""
+    solve_ms: FloatArray
+    """(n,) wall time [ms]: the fast path's share of the batch, plus the conic solve if any."""
+    ok: NDArray[np.bool_]
+    iterations: NDArray[np.int64]
+    """(n,) Clarabel's iterations (0: the fast path held)."""
+    inputs: FloatArray
+    """(n, N, d) planned commands before the final clip [m/s^2]."""
+
+
 class MPC:
-    """Linear MPC of one drone in condensed form, built once and re-solved each control step
-    (see the module docstring)."""
+    """Linear MPC in condensed form for the drones that share its settings (their speed and
+    acceleration limits may differ: :meth:`solve_many`), built once: the condensed matrices and
+    the conic problem's structure; each step updates only ``q``, ``b`` and the avoidance rows
+    of ``A`` (see the module docstring)."""
 
     def __init__(self, s: MPCSettings) -> None:
         self.s = s
@@ -256,7 +279,7 @@ class MPC:
         normals: FloatArray,
         bounds: FloatArray,
     ) -> MPCSolution:
-        """Solve one step, in deviations from the reference.
+        """Solve one step of one drone at the settings' limits (:meth:`solve_many` for one row).
 
         Parameters
         ----------
@@ -272,71 +295,128 @@ class MPC:
             (N, slots, d) avoidance normals for steps 1..N (zeros for an unused slot).
         bounds
             (N, slots) right-hand sides ``lb`` of ``n . p_k + s >= lb`` (-inf unused).
+        """
+        t0 = time.perf_counter()
+        out = self.solve_many(
+            x0[None], x_ref[None], u_ref[None], dist[None], normals[None], bounds[None],
+            np.array([self.s.v_max]), np.array([self.s.a_max]),
+        )
+        solve_ms = (time.perf_counter() - t0) * 1e3
+        return MPCSolution(
+            out.commands[0], out.positions[0], float(out.slack[0]), solve_ms, bool(out.ok[0]),
+            int(out.iterations[0]), out.inputs[0],
+        )
+
+    def solve_many(
+        self,
+        x0: FloatArray,
+        x_ref: FloatArray,
+        u_ref: FloatArray,
+        dist: FloatArray,
+        normals: FloatArray,
+        bounds: FloatArray,
+        v_max: FloatArray,
+        a_max: FloatArray,
+    ) -> MPCBatch:
+        """Solve one step of ``n`` drones that share the settings but their limits ``v_max``,
+        ``a_max`` (n,); the other arguments are those of :meth:`solve` with a leading axis n.
 
         With ``x = x_ref + dx``, ``u = u_ref + du``: ``dx_{k+1} = A dx_k + B du_k + c_k``,
         ``c_k = A x_ref,k + B u_ref,k + E d_k - x_ref,k+1``, so ``dX = Sx dx_0 + Su dU + Sc c``.
-        **Fast path:** the unconstrained optimum ``dU* = -H^-1 Su' Wx (Sx dx_0 + Sc c)`` is the
-        solution whenever it meets every constraint with zero slack (convex problem, all
-        multipliers zero). Otherwise Clarabel solves the conic problem.
+        **Fast path**, for all drones at once: the unconstrained optimum ``dU* = -H^-1 Su' Wx
+        (Sx dx_0 + Sc c)`` is the solution whenever it meets every constraint with zero slack
+        (convex problem, all multipliers zero). The drones for which it does not go one by one
+        to Clarabel (the problem's data updated for each).
         """
         s = self.s
         d, n_h, nx = s.dimension, s.horizon, self.nx
+        n = len(x0)
         t0 = time.perf_counter()
-        dx0 = x0 - x_ref[0]
-        c = x_ref[:-1] @ self.A.T + u_ref @ self.B.T + dist @ self.E.T - x_ref[1:]
-        free = self._sx @ dx0 + self._sc @ c.reshape(-1)  # dX without inputs
-        du = -self._gain @ free
-        dxs = (free + self._su @ du).reshape(n_h, nx)
-        p_ref, v_ref = x_ref[1:, :d], x_ref[1:, d : 2 * d]
-        pos = p_ref + dxs[:, :d]
-        vel = v_ref + dxs[:, d : 2 * d]
-        u_all = u_ref + (self._t_map @ du).reshape(n_h, d)
+        dx0 = x0 - x_ref[:, 0]
+        c = x_ref[:, :-1] @ self.A.T + u_ref @ self.B.T + dist @ self.E.T - x_ref[:, 1:]
+        free = dx0 @ self._sx.T + c.reshape(n, -1) @ self._sc.T  # dX without inputs, (n, N nx)
+        du = -free @ self._gain.T
+        dxs = (free + du @ self._su.T).reshape(n, n_h, nx)
+        p_ref, v_ref = x_ref[:, 1:, :d], x_ref[:, 1:, d : 2 * d]
+        pos = p_ref + dxs[:, :, :d]
+        vel = v_ref + dxs[:, :, d : 2 * d]
+        u_all = u_ref + (du @ self._t_map.T).reshape(n, n_h, d)
         cs = self._cs
-        normals, bounds = normals[cs], bounds[cs]
+        normals, bounds = normals[:, cs], bounds[:, cs]
         active = bounds > -np.inf
-        lhs = np.einsum("ksj,kj->ks", normals, pos[cs])
+        lhs = np.einsum("iksj,ikj->iks", normals, pos[:, cs])
         feasible = (
-            np.all(np.einsum("kj,kj->k", u_all, u_all) <= s.a_max**2)
-            and np.all(np.einsum("kj,kj->k", vel[cs], vel[cs]) <= s.v_max**2)
-            and np.all(lhs[active] >= bounds[active])
+            np.all(np.einsum("ikj,ikj->ik", u_all, u_all) <= a_max[:, None] ** 2, axis=1)
+            & np.all(np.einsum("ikj,ikj->ik", vel[:, cs], vel[:, cs]) <= v_max[:, None] ** 2, axis=1)
+            & np.all(np.where(active, lhs >= bounds, True), axis=(1, 2))
         )
-        iterations = 0
-        slack = 0.0
-        if not feasible:
-            free_r = free.reshape(n_h, nx)
-            q = self._q.copy()
-            q[: self.nu] = 2.0 * self._su.T @ (self._wx * free)
-            b = self._b.copy()
-            b[: self.r_spd].reshape(n_h, d + 1)[:, 1:] = u_ref
-            spd = b[self.r_spd : self.r_avo].reshape(len(cs), d + 1)
-            spd[:, 1:] = v_ref[cs] + free_r[cs, d : 2 * d]
-            base = np.einsum("ksj,kj->ks", normals, p_ref[cs] + free_r[cs, :d])
-            lb = np.where(active, bounds, base - 1e3)
-            b[self.r_avo : self.r_slk] = (base - lb).reshape(-1)
-            data = self._A.data
-            for ci, k in enumerate(cs):
-                coef = -np.einsum("sj,jc->sc", normals[ci], self._su_p[k][:, : self._width[k]])
-                for m_ in range(self.slots):
-                    data[self._avo_pos[ci][m_]] = coef[m_]
-            self.solver.update(q=q, b=b, A=data)
-            sol = self.solver.solve()
-            iterations = int(sol.iterations)
-            status = str(sol.status)
-            if status not in ("Solved", "AlmostSolved"):
-                solve_ms = (time.perf_counter() - t0) * 1e3
-                return MPCSolution(np.zeros(d), np.zeros((n_h + 1, d)), math.inf, solve_ms, False, iterations)
-            y = np.array(sol.x)
-            du = y[: self.nu]
-            dxs = (free + self._su @ du).reshape(n_h, nx)
-            pos = p_ref + dxs[:, :d]
-            u_all = u_ref + (self._t_map @ du).reshape(n_h, d)
-            slack = float(max(0.0, y[self.nu :].max()))
-        solve_ms = (time.perf_counter() - t0) * 1e3
-        u0 = u_all[0]
-        norm = float(np.sqrt(u0 @ u0))
-        if norm > s.a_max:  # the solver's tolerance
-            u0 = u0 * (s.a_max / norm)
-        return MPCSolution(u0, np.vstack([x0[:d], pos]), slack, solve_ms, True, iterations, u_all)
+        fast_ms = (time.perf_counter() - t0) * 1e3 / n
+        solve_ms = np.full(n, fast_ms)
+        iterations = np.zeros(n, dtype=np.int64)
+        slack = np.zeros(n)
+        ok = np.ones(n, dtype=bool)
+        for i in np.flatnonzero(~feasible):
+            t1 = time.perf_counter()
+            y, iterations[i], ok[i] = self._conic(
+                free[i], u_ref[i], p_ref[i], v_ref[i], normals[i], bounds[i], active[i], v_max[i], a_max[i]
+            )
+            if ok[i]:
+                du_i = y[: self.nu]
+                dxs_i = (free[i] + self._su @ du_i).reshape(n_h, nx)
+                pos[i] = p_ref[i] + dxs_i[:, :d]
+                u_all[i] = u_ref[i] + (self._t_map @ du_i).reshape(n_h, d)
+                slack[i] = float(max(0.0, y[self.nu :].max()))
+            else:
+                slack[i] = math.inf
+            solve_ms[i] += (time.perf_counter() - t1) * 1e3
+        u0 = u_all[:, 0].copy()
+        norm = np.sqrt(np.einsum("ij,ij->i", u0, u0))
+        over = norm > a_max  # the solver's tolerance
+        u0[over] *= (a_max[over] / norm[over])[:, None]
+        u0[~ok] = 0.0
+        positions = np.concatenate([x0[:, None, :d], pos], axis=1)
+        positions[~ok] = 0.0
+        return MPCBatch(u0, positions, slack, solve_ms, ok, iterations, u_all)
+
+    def _conic(
+        self,
+        free: FloatArray,
+        u_ref: FloatArray,
+        p_ref: FloatArray,
+        v_ref: FloatArray,
+        normals: FloatArray,
+        bounds: FloatArray,
+        active: NDArray[np.bool_],
+        v_max: float,
+        a_max: float,
+    ) -> tuple[FloatArray, int, bool]:
+        """Clarabel on one drone's conic problem (``normals``, ``bounds`` at the constrained
+        steps already); its solution ``y``, iterations and whether it solved."""
+        s = self.s
+        d, n_h, nx = s.dimension, s.horizon, self.nx
+        cs = self._cs
+        free_r = free.reshape(n_h, nx)
+        q = self._q.copy()
+        q[: self.nu] = 2.0 * self._su.T @ (self._wx * free)
+        b = self._b.copy()
+        acc = b[: self.r_spd].reshape(n_h, d + 1)
+        acc[:, 0] = a_max
+        acc[:, 1:] = u_ref
+        spd = b[self.r_spd : self.r_avo].reshape(len(cs), d + 1)
+        spd[:, 0] = v_max
+        spd[:, 1:] = v_ref[cs] + free_r[cs, d : 2 * d]
+        base = np.einsum("ksj,kj->ks", normals, p_ref[cs] + free_r[cs, :d])
+        lb = np.where(active, bounds, base - 1e3)
+        b[self.r_avo : self.r_slk] = (base - lb).reshape(-1)
+        data = self._A.data
+        for ci, k in enumerate(cs):
+            coef = -np.einsum("sj,jc->sc", normals[ci], self._su_p[k][:, : self._width[k]])
+            for m_ in range(self.slots):
+                data[self._avo_pos[ci][m_]] = coef[m_]
+        self.solver.update(q=q, b=b, A=data)
+        sol = self.solver.solve()
+        ok = str(sol.status) in ("Solved", "AlmostSolved")
+        return np.array(sol.x), int(sol.iterations), ok
 
 
 def pd_command(

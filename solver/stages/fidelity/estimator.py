@@ -33,13 +33,33 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 from numpy.typing import NDArray
 
-from ...kernels.flight import ekf_jacobian, ekf_transition
+from ...kernels.flight import ekf_jacobian, ekf_predict_rows, ekf_transition, ekf_update_rows
 
 FloatArray = NDArray[np.float64]
 
 
+def ekf_model(
+    d: int, dt: float, gust_time: float, gust_var: FloatArray, accel_var: float, bias_walk_var: float
+) -> tuple[float, FloatArray, FloatArray]:
+    """``(phi, Q (4d, 4d), F0 (4d, 4d))``: the gust decay per step, the process noise and the
+    drag-free part of the Jacobian (see the module docstring)."""
+    phi = math.exp(-dt / gust_time)
+    eye = np.eye(d)
+    g = np.vstack([0.5 * dt * dt * eye, dt * eye, np.zeros((2 * d, d))])
+    q = accel_var * (g @ g.T)
+    q[2 * d : 3 * d, 2 * d : 3 * d] += bias_walk_var * dt * eye
+    q[3 * d :, 3 * d :] += np.diag(np.asarray(gust_var, dtype=float) * (1.0 - phi**2))
+    f = np.eye(4 * d)
+    f[:d, d : 2 * d] = dt * eye
+    f[:d, 2 * d : 3 * d] = -0.5 * dt * dt * eye
+    f[d : 2 * d, 2 * d : 3 * d] = -dt * eye
+    f[3 * d :, 3 * d :] = phi * eye
+    return phi, q, f
+
+
 class DroneEKF(ExtendedKalmanFilter):
-    """EKF of one drone (see the module docstring for the model).
+    """EKF of one drone on filterpy (see the module docstring for the model): the reference that
+    :class:`EKFBank`, which the simulation runs, is tested against.
 
     Parameters
     ----------
@@ -85,23 +105,11 @@ class DroneEKF(ExtendedKalmanFilter):
         self.dt = dt
         self.k = drag
         self.wind_mean = np.asarray(wind_mean, dtype=float)
-        self.phi = math.exp(-dt / gust_time)
-        eye = np.eye(d)
-        g = np.vstack([0.5 * dt * dt * eye, dt * eye, np.zeros((2 * d, d))])
-        q = accel_var * (g @ g.T)
-        q[2 * d : 3 * d, 2 * d : 3 * d] += bias_walk_var * dt * eye
-        q[3 * d :, 3 * d :] += np.diag(np.asarray(gust_var, dtype=float) * (1.0 - self.phi**2))
-        self.Q = q
+        self.phi, self.Q, self._F0 = ekf_model(d, dt, gust_time, gust_var, accel_var, bias_walk_var)
         self.R = np.asarray(gps_cov, dtype=float)
         self.x = np.asarray(x0, dtype=float).copy()
         self.P = np.asarray(P0, dtype=float).copy()
-        f = np.eye(4 * d)
-        f[:d, d : 2 * d] = dt * eye
-        f[:d, 2 * d : 3 * d] = -0.5 * dt * dt * eye
-        f[d : 2 * d, 2 * d : 3 * d] = -dt * eye
-        f[3 * d :, 3 * d :] = self.phi * eye
-        self._F0 = f
-        self._H = np.hstack([eye, np.zeros((d, 3 * d))])
+        self._H = np.hstack([np.eye(d), np.zeros((d, 3 * d))])
 
     def transition(self, x: FloatArray, m: FloatArray) -> FloatArray:
         """``f(x, m)`` of the module docstring (compiled: :func:`solver.kernels.flight.ekf_transition`)."""
@@ -137,3 +145,79 @@ class DroneEKF(ExtendedKalmanFilter):
             return float(e @ np.linalg.solve(self.P, e))
         e = e[states]
         return float(e @ np.linalg.solve(self.P[np.ix_(states, states)], e))
+
+
+class EKFBank:
+    """The filters of all drones of a run in arrays, stepped together by compiled kernels
+    (:func:`solver.kernels.flight.ekf_predict_rows`, :func:`~solver.kernels.flight.ekf_update_rows`):
+    the same model and arithmetic as :class:`DroneEKF`, without its per-call overhead (tested
+    equal to it). ``x`` (n, 4d) and ``P`` (n, 4d, 4d); a drone's rows are set by :meth:`start`.
+    The parameters are those of :class:`DroneEKF`, shared by all drones."""
+
+    def __init__(
+        self,
+        n: int,
+        dimension: int,
+        dt: float,
+        drag: float,
+        wind_mean: FloatArray,
+        gust_time: float,
+        gust_var: FloatArray,
+        accel_var: float,
+        bias_walk_var: float,
+        gps_cov: FloatArray,
+    ) -> None:
+        d = self.d = dimension
+        self.dt, self.k = dt, drag
+        self.wind_mean = np.asarray(wind_mean, dtype=float)
+        self.phi, self.Q, self._F0 = ekf_model(d, dt, gust_time, gust_var, accel_var, bias_walk_var)
+        self.R = np.ascontiguousarray(gps_cov, dtype=float)
+        self.x = np.zeros((n, 4 * d))
+        self.P = np.tile(np.eye(4 * d), (n, 1, 1))
+
+    def start(self, i: int, x0: FloatArray, P0: FloatArray) -> None:
+        """Drone ``i``'s filter starts at ``x0`` (4d,) with covariance ``P0`` (4d, 4d)."""
+        self.x[i] = x0
+        self.P[i] = P0
+
+    def predict(self, rows: NDArray[np.int64], m: FloatArray) -> None:
+        """One prediction of drones ``rows`` with their accelerometer readings ``m`` (len(rows), d)."""
+        ekf_predict_rows(self.x, self.P, rows, m, self._F0, self.Q, self.d, self.dt, self.k,
+                         self.wind_mean, self.phi)
+
+    def update(self, rows: NDArray[np.int64], z: FloatArray) -> None:
+        """GPS update of drones ``rows`` with fixes ``z`` (len(rows), d)."""
+        ekf_update_rows(self.x, self.P, rows, z, self.R)
+
+    def nees(self, rows: NDArray[np.int64], truth: FloatArray, states: NDArray[np.int64]) -> FloatArray:
+        """(len(rows),) ``e^T P^-1 e`` over ``states`` (see :meth:`DroneEKF.nees`), ``truth``
+        (len(rows), 4d)."""
+        e = (truth - self.x[rows])[:, states]
+        cov = self.P[rows][:, states][:, :, states]
+        return np.einsum("ij,ij->i", e, np.linalg.solve(cov, e[:, :, None])[:, :, 0])
+
+    def position_std(self, rows: NDArray[np.int64]) -> FloatArray:
+        """(len(rows), d) the filters' standard deviations of the position [m]."""
+        d = self.d
+        return np.sqrt(np.diagonal(self.P[rows], axis1=1, axis2=2)[:, :d])
+
+
+class RawGpsBank:
+    """The EKF ablation, with :class:`EKFBank`'s interface: the last raw fix as the position, the
+    plan's velocity as the velocity (set by the controller each period), the mean wind as the
+    wind; no covariance. (Differencing 10 Hz fixes of 1 m noise gives velocities off by some
+    15 m/s, and the loop runs away.)"""
+
+    def __init__(self, n: int, dimension: int, wind_mean: FloatArray) -> None:
+        self.d = dimension
+        self.wind_mean = np.asarray(wind_mean, dtype=float)
+        self.x = np.zeros((n, 4 * dimension))
+
+    def start(self, i: int, x0: FloatArray, P0: FloatArray | None = None) -> None:
+        self.x[i] = x0
+
+    def predict(self, rows: NDArray[np.int64], m: FloatArray) -> None:
+        """No estimator, so the accelerometer goes unused."""
+
+    def update(self, rows: NDArray[np.int64], z: FloatArray) -> None:
+        self.x[rows, : self.d] = z

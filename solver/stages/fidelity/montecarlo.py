@@ -18,7 +18,9 @@
   ``separation_margin_p95_m`` / ``clearance_margin_p95_m`` the 95th percentile over runs of the
   worst breach: what to add to the planning distances so that 95% of runs keep the scenario's;
 * MPC wall time per solve (all steps, and the steps that needed the conic solver because a
-  constraint was active), and the steps where a slack was active (a soft constraint given up).
+  constraint was active; the drones airborne at an instant share one batched fast path, whose
+  time is split evenly among them), and the steps where a slack was active (a soft constraint
+  given up).
   The ``mpc_*_ms_*`` keys (:data:`TIMING_KEYS`) are wall times, the only metrics that differ
   between two runs of the same input.
 """

@@ -38,7 +38,7 @@ from ...verify import Motion, pair_min_distance
 from ..trajectory import DroneTrajectory
 from .config import FidelityConfig
 from .controller import MPC, MPCSettings, pd_command
-from .estimator import DroneEKF
+from .estimator import EKFBank, RawGpsBank
 
 FloatArray = NDArray[np.float64]
 SLACK_ACTIVE = 1e-3
@@ -148,11 +148,6 @@ def _drag(v: FloatArray, w: FloatArray, k: float) -> FloatArray:
     return -k * np.linalg.norm(r, axis=-1, keepdims=True) * r
 
 
-def _saturate(u: FloatArray, limit: float) -> FloatArray:
-    norm = float(np.sqrt(u @ u))
-    return u if norm <= limit else u * (limit / norm)
-
-
 class _Plant:
     """Truth of the airborne drones, stepped together (vectorised over drones)."""
 
@@ -188,22 +183,6 @@ class _Plant:
         return meas
 
 
-class _RawGps:
-    """The EKF ablation: the last raw fix as the position, the plan's velocity as the velocity
-    (set by the controller each period), the mean wind as the wind. (Differencing 10 Hz fixes
-    of 1 m noise gives velocities off by some 15 m/s, and the loop runs away.)"""
-
-    def __init__(self, d: int, p0: FloatArray, v0: FloatArray, wind_mean: FloatArray) -> None:
-        self.d = d
-        self.x = np.concatenate([p0, v0, np.zeros(d), wind_mean])
-
-    def predict_accel(self, m: FloatArray) -> None:
-        """No estimator, so the accelerometer goes unused (the interface of :class:`DroneEKF`)."""
-
-    def update_gps(self, z: FloatArray) -> None:
-        self.x[: self.d] = z
-
-
 def nees_states(cfg: FidelityConfig, d: int) -> NDArray[np.int64]:
     """Indices of the EKF states whose truth is random under ``cfg``: the NEES is taken over
     them only (a state with no randomness has a floored variance and no error, and would only
@@ -231,7 +210,8 @@ def _lift(points: FloatArray) -> FloatArray:
 
 
 class _Flight:
-    """The state of one run: plant, estimators, controllers and recorders."""
+    """The state of one run: plant, filters, controller and recorders, all drones in arrays
+    and stepped together (the drones airborne at a tick form the rows of every step)."""
 
     def __init__(self, job: RunJob) -> None:
         sc, cfg = job.scenario, job.cfg
@@ -242,18 +222,38 @@ class _Flight:
         n_h = self.n_h = cfg.horizon
         self.h = cfg.control_dt
         self.rng = np.random.default_rng([cfg.seed, job.run])
-        self.plant = _Plant(cfg, d, nd, self.rng)
+        plant = self.plant = _Plant(cfg, d, nd, self.rng)
         s = cfg.noise_scale
         self.gps_std = s * np.sqrt(np.array([cfg.gps_var_xy, cfg.gps_var_xy, cfg.gps_var_z])[:d])
         # truth's initial errors, and the filter's model of them (floored: P0 stays invertible)
         self.init_std = s * np.array([cfg.initial_position_std, cfg.initial_velocity_std, cfg.accel_bias_std])
         floors = np.maximum(self.init_std, [1e-4, 1e-4, 1e-5])
-        g_std = np.maximum(self.plant.g_std, 1e-4)
+        g_std = np.maximum(plant.g_std, 1e-4)
         self.P0 = np.diag(np.concatenate([np.repeat(floors, d), g_std]) ** 2)
-        self.gps_cov = np.diag(np.maximum(self.gps_std**2, 1e-8))
+        gps_cov = np.diag(np.maximum(self.gps_std**2, 1e-8))
         self.nees_states = nees_states(cfg, d)
-        self.estimators: list = [None] * nd
-        self.mpcs: list[MPC | None] = [None] * nd
+        self.ekf = cfg.estimator == "ekf"
+        if self.ekf:
+            self.filters: EKFBank | RawGpsBank = EKFBank(
+                nd, d, cfg.dt, cfg.drag, plant.w_mean, cfg.gust_time, g_std**2,
+                max(plant.accel_std**2, 1e-10), max(plant.walk_std**2 / cfg.dt, 1e-12), gps_cov,
+            )
+        else:
+            self.filters = RawGpsBank(nd, d, plant.w_mean)
+        self.v_max = np.array([dr.v_max for dr in sc.drones])
+        self.a_max = np.array([dr.a_max for dr in sc.drones])
+        self.mpc: MPC | None = None
+        if cfg.controller == "mpc":  # one condensed model for all drones; their limits per solve
+            self.mpc = MPC(
+                MPCSettings(
+                    dimension=d, horizon=n_h, block=cfg.input_block, step=self.h,
+                    lag=cfg.actuator_lag, v_max=float(self.v_max[0]), a_max=float(self.a_max[0]),
+                    w_position=cfg.w_position, w_velocity=cfg.w_velocity, w_input=cfg.w_input,
+                    w_terminal=cfg.w_terminal, slack_linear=cfg.slack_penalty,
+                    slack_quadratic=0.1 * cfg.slack_penalty, obstacle_slots=cfg.obstacle_slots,
+                    neighbour_slots=cfg.neighbour_slots,
+                )
+            )
         self.act_model = np.zeros((nd, d))
         self.predicted = np.zeros((nd, n_h + 1, d))
         self.has_pred = np.zeros(nd, dtype=bool)
@@ -265,60 +265,56 @@ class _Flight:
         self.qp_steps = np.zeros(nd, dtype=np.int64)
         self.failures = np.zeros(nd, dtype=np.int64)
         self.max_speed = np.zeros(nd)
-        self.solve_ms: list[float] = []
-        self.solve_qp: list[bool] = []
+        self.solve_ms: list[FloatArray] = []
+        self.solve_qp: list[NDArray[np.bool_]] = []
         self.hist: dict[str, np.ndarray] | None = None
         if job.record:
             names = ("truth_p", "truth_v", "est_p", "est_v", "est_std", "command", "gps")
             self.hist = {name: np.full((nd, n_ticks, d), np.nan) for name in names}
             self.hist["slack"] = np.full((nd, n_ticks), np.nan)
-        self.check_t: list[list[float]] = [[] for _ in range(nd)]
-        self.check_p: list[list[FloatArray]] = [[] for _ in range(nd)]
-        self.reach = np.array([sc.obstacle_clearance + dr.v_max * n_h * self.h + 5.0 for dr in sc.drones])
+        # the flown positions are checked at every control instant and every half period
+        sub = cfg.substeps
+        per_check = max(1, sub // 2)
+        self.check_steps = [k for k in range(sub) if (k + 1) % per_check == 0 and k + 1 < sub]
+        offsets = np.array([0.0] + [(k + 1) * cfg.dt for k in self.check_steps])
+        self.check_t = self.ref.t[:n_ticks, None] + offsets[None, :]
+        self.check_p = np.full((nd, n_ticks, len(offsets), d), np.nan)
+        self.reach = sc.obstacle_clearance + self.v_max * n_h * self.h + 5.0
+        boxes = [o.aabb() for o in sc.obstacles]
+        self.obs_lo = np.array([lo for lo, _ in boxes]).reshape(-1, 3)
+        self.obs_hi = np.array([hi for _, hi in boxes]).reshape(-1, 3)
 
     # -- the loop ------------------------------------------------------------------------------
 
     def fly(self) -> RunResult:
         ref, cfg, d = self.ref, self.cfg, self.d
-        sub = cfg.substeps
-        per_check = max(1, sub // 2)
-        plant = self.plant
+        plant, filters = self.plant, self.filters
         for n in range(ref.n_ticks):
-            t = float(ref.t[n])
             for i in np.flatnonzero(ref.first == n):
                 self._start(int(i), n)
-            airborne = np.flatnonzero((ref.first <= n) & (n <= ref.last))
-            if len(airborne) == 0:
+            air = np.flatnonzero((ref.first <= n) & (n <= ref.last))
+            if len(air) == 0:
                 continue
-            z_all = plant.p[airborne] + self.gps_std * self.rng.standard_normal((len(airborne), d))
-            for row, i in enumerate(airborne):
-                self.estimators[i].update_gps(z_all[row])
-            sd = self._obstacle_distances(airborne)
-            commands = np.zeros((len(airborne), d))
-            new_pred: dict[int, FloatArray | None] = {}
-            for row, i in enumerate(airborne):
-                commands[row], new_pred[int(i)] = self._control(int(i), n, airborne, sd[row], z_all[row])
-            for i, pred in new_pred.items():
-                self.has_pred[i] = pred is not None
-                if pred is not None:
-                    self.predicted[i] = pred
-            for i in airborne:
-                self.check_t[i].append(t)
-                self.check_p[i].append(plant.p[i].copy())
-            landed = airborne[ref.last[airborne] <= n]
-            self.has_pred[landed] = False  # no longer an obstacle to the others
-            flying = airborne[ref.last[airborne] > n]
+            z = plant.p[air] + self.gps_std * self.rng.standard_normal((len(air), d))
+            filters.update(air, z)
+            commands, pred, solved = self._control(air, n, z)
+            self.has_pred[air] = solved
+            if pred is not None:
+                self.predicted[air[solved]] = pred[solved]
+            self.check_p[air, n, 0] = plant.p[air]
+            going = ref.last[air] > n
+            self.has_pred[air[~going]] = False  # landed: no longer an obstacle to the others
+            flying = air[going]
             if len(flying) == 0:
                 continue
-            u_fly = commands[np.searchsorted(airborne, flying)]
-            for step in range(sub):
+            u_fly = commands[going]
+            check = 1
+            for step in range(cfg.substeps):
                 meas = plant.step(flying, u_fly)
-                for row, i in enumerate(flying):
-                    self.estimators[i].predict_accel(meas[row])
-                if (step + 1) % per_check == 0 and step + 1 < sub:
-                    for i in flying:
-                        self.check_t[i].append(t + (step + 1) * cfg.dt)
-                        self.check_p[i].append(plant.p[i].copy())
+                filters.predict(flying, meas)
+                if check < self.check_p.shape[2] and step == self.check_steps[check - 1]:
+                    self.check_p[flying, n, check] = plant.p[flying]
+                    check += 1
         clearance, separation = self._safety()
         return RunResult(
             run=self.job.run,
@@ -332,13 +328,13 @@ class _Flight:
             slack_steps=self.slack_steps,
             qp_steps=self.qp_steps,
             failures=self.failures,
-            solve_ms=np.array(self.solve_ms, dtype=np.float32),
-            solve_qp=np.array(self.solve_qp, dtype=bool),
+            solve_ms=np.concatenate([np.zeros(0), *self.solve_ms]).astype(np.float32),
+            solve_qp=np.concatenate([np.zeros(0, bool), *self.solve_qp]),
             history=self.hist,
         )
 
     def _start(self, i: int, n: int) -> None:
-        """Drone i takes off at tick n: truth = reference + initial errors; filter and MPC."""
+        """Drone i takes off at tick n: truth = reference + initial errors; its filter."""
         ref, cfg, d, plant, rng = self.ref, self.cfg, self.d, self.plant, self.rng
         sp, sv, sb = self.init_std
         plant.p[i] = ref.p[i, n] + sp * rng.standard_normal(d)
@@ -348,145 +344,134 @@ class _Flight:
         # the thrust that holds the reference acceleration against the drag (known to the autopilot)
         plant.a[i] = ref.a[i, n] - _drag(ref.v[i, n], plant.w[i], cfg.drag)
         self.act_model[i] = plant.a[i]
-        x0 = np.concatenate([ref.p[i, n], ref.v[i, n], np.zeros(d), plant.w_mean])
-        if cfg.estimator == "ekf":
-            self.estimators[i] = DroneEKF(
-                d, cfg.dt, cfg.drag, plant.w_mean, cfg.gust_time, np.maximum(plant.g_std, 1e-4) ** 2,
-                max(plant.accel_std**2, 1e-10), max(plant.walk_std**2 / cfg.dt, 1e-12), self.gps_cov,
-                x0, self.P0,
-            )
-        else:
-            self.estimators[i] = _RawGps(d, ref.p[i, n], ref.v[i, n], plant.w_mean)
-        if cfg.controller == "mpc":
-            dr = self.sc.drones[i]
-            self.mpcs[i] = MPC(
-                MPCSettings(
-                    dimension=d, horizon=self.n_h, block=cfg.input_block, step=self.h,
-                    lag=cfg.actuator_lag, v_max=dr.v_max, a_max=dr.a_max, w_position=cfg.w_position,
-                    w_velocity=cfg.w_velocity, w_input=cfg.w_input, w_terminal=cfg.w_terminal,
-                    slack_linear=cfg.slack_penalty,
-                    slack_quadratic=0.1 * cfg.slack_penalty, obstacle_slots=cfg.obstacle_slots,
-                    neighbour_slots=cfg.neighbour_slots,
-                )
-            )
+        self.filters.start(i, np.concatenate([ref.p[i, n], ref.v[i, n], np.zeros(d), plant.w_mean]), self.P0)
         self.has_pred[i] = False
 
-    def _obstacle_distances(self, airborne: NDArray[np.int64]) -> FloatArray:
-        """(n_airborne, n_obstacles) signed distances of the estimates."""
-        d = self.d
-        pts = _lift(np.array([self.estimators[i].x[:d] for i in airborne]))
-        if not self.sc.obstacles:
-            return np.zeros((len(airborne), 0))
-        return np.column_stack([o.signed_distance(pts) for o in self.sc.obstacles])
-
     def _control(
-        self, i: int, n: int, airborne: NDArray[np.int64], sd: FloatArray, z: FloatArray
-    ) -> tuple[FloatArray, FloatArray | None]:
-        """Record the state at tick n and compute drone i's command (and its MPC prediction)."""
-        ref, cfg, d, n_h, plant = self.ref, self.cfg, self.d, self.n_h, self.plant
-        e = self.estimators[i]
-        if isinstance(e, _RawGps):
-            e.x[d : 2 * d] = ref.v[i, n]
-        p_hat, v_hat, w_hat = e.x[:d], e.x[d : 2 * d], e.x[3 * d :]
-        if isinstance(e, DroneEKF):
-            truth = np.concatenate([plant.p[i], plant.v[i], plant.b[i], plant.w[i]])
-            if len(self.nees_states):
-                self.nees[i, n] = e.nees(truth, self.nees_states)
-        self.trk[i, n] = np.linalg.norm(plant.p[i] - ref.p[i, n])
-        self.truth_p[i, n] = plant.p[i]
-        self.est[i, n] = np.linalg.norm(p_hat - plant.p[i])
-        dr = self.sc.drones[i]
-        self.max_speed[i] = max(self.max_speed[i], float(np.linalg.norm(plant.v[i])) / dr.v_max)
+        self, air: NDArray[np.int64], n: int, z: FloatArray
+    ) -> tuple[FloatArray, FloatArray | None, NDArray[np.bool_]]:
+        """Record the state of drones ``air`` at tick n and compute their commands (len(air), d),
+        their MPC predictions (len(air), N + 1, d) or None, and where the MPC solved."""
+        ref, cfg, d, n_h, plant, filters = self.ref, self.cfg, self.d, self.n_h, self.plant, self.filters
+        if not self.ekf:
+            filters.x[air, d : 2 * d] = ref.v[air, n]
+        x = filters.x[air]
+        p_hat, v_hat, w_hat = x[:, :d], x[:, d : 2 * d], x[:, 3 * d :]
+        if self.ekf and len(self.nees_states):
+            truth = np.concatenate([plant.p[air], plant.v[air], plant.b[air], plant.w[air]], axis=1)
+            self.nees[air, n] = filters.nees(air, truth, self.nees_states)
+        self.trk[air, n] = np.linalg.norm(plant.p[air] - ref.p[air, n], axis=1)
+        self.truth_p[air, n] = plant.p[air]
+        self.est[air, n] = np.linalg.norm(p_hat - plant.p[air], axis=1)
+        speed = np.linalg.norm(plant.v[air], axis=1) / self.v_max[air]
+        self.max_speed[air] = np.maximum(self.max_speed[air], speed)
         ks = slice(n, n + n_h + 1)
-        r_p, r_v, r_a, r_j = ref.p[i, ks], ref.v[i, ks], ref.a[i, ks], ref.j[i, ks]
-        dist = _drag(r_v, w_hat, cfg.drag)
+        r_p, r_v, r_a, r_j = ref.p[air, ks], ref.v[air, ks], ref.a[air, ks], ref.j[air, ks]
+        dist = _drag(r_v, w_hat[:, None, :], cfg.drag)
         a_ref = r_a - dist
         u_ff = a_ref + cfg.actuator_lag * r_j
-        slack = 0.0
+        pd = pd_command(p_hat, v_hat, r_p[:, 0], r_v[:, 0], u_ff[:, 0], cfg.pd_kp, cfg.pd_kd)
+        slack = np.zeros(len(air))
         pred = None
-        mpc = self.mpcs[i]
-        if mpc is None:
-            u = pd_command(p_hat, v_hat, r_p[0], r_v[0], u_ff[0], cfg.pd_kp, cfg.pd_kd)
+        solved = np.zeros(len(air), dtype=bool)
+        if self.mpc is None:
+            u = pd
         else:
-            x0 = np.concatenate([p_hat, v_hat, self.act_model[i]])
-            if self.has_pred[i]:
-                own = self.predicted[i]
-                guess = np.vstack([own[2:], own[-1:]])  # steps 1..N of this period
-            else:
-                guess = r_p[1:]
-            normals, bounds = self._avoidance(i, guess, p_hat, sd, airborne)
-            sol = mpc.solve(x0, np.hstack([r_p, r_v, a_ref]), u_ff[:-1], dist[:-1], normals, bounds)
+            x0 = np.concatenate([p_hat, v_hat, self.act_model[air]], axis=1)
+            own = self.predicted[air]
+            shifted = np.concatenate([own[:, 2:], own[:, -1:]], axis=1)  # steps 1..N of this period
+            guess = np.where(self.has_pred[air][:, None, None], shifted, r_p[:, 1:])
+            normals, bounds = self._avoidance(air, guess, p_hat)
+            sol = self.mpc.solve_many(
+                x0, np.concatenate([r_p, r_v, a_ref], axis=2), u_ff[:, :-1], dist[:, :-1], normals, bounds,
+                self.v_max[air], self.a_max[air],
+            )
             self.solve_ms.append(sol.solve_ms)
             self.solve_qp.append(sol.iterations > 0)
-            if sol.iterations > 0:
-                self.qp_steps[i] += 1
-            if sol.ok:
-                u, slack, pred = sol.command, sol.slack, sol.positions
-            else:
-                self.failures[i] += 1
-                u = pd_command(p_hat, v_hat, r_p[0], r_v[0], u_ff[0], cfg.pd_kp, cfg.pd_kd)
-            if slack > SLACK_ACTIVE:
-                self.slack_steps[i] += 1
-        u = _saturate(u, dr.a_max)
-        self.act_model[i] = u + (self.act_model[i] - u) * math.exp(-self.h / cfg.actuator_lag)
+            self.qp_steps[air] += sol.iterations > 0
+            solved = sol.ok
+            self.failures[air] += ~solved
+            u = np.where(solved[:, None], sol.commands, pd)
+            slack = np.where(solved, sol.slack, 0.0)
+            self.slack_steps[air] += slack > SLACK_ACTIVE
+            pred = sol.positions
+        norm = np.linalg.norm(u, axis=1)
+        lim = self.a_max[air]
+        over = norm > lim
+        u[over] *= (lim[over] / norm[over])[:, None]
+        self.act_model[air] = u + (self.act_model[air] - u) * math.exp(-self.h / cfg.actuator_lag)
         if self.hist is not None:
             hst = self.hist
-            hst["truth_p"][i, n] = plant.p[i]
-            hst["truth_v"][i, n] = plant.v[i]
-            hst["est_p"][i, n] = p_hat
-            hst["est_v"][i, n] = v_hat
-            if isinstance(e, DroneEKF):
-                hst["est_std"][i, n] = np.sqrt(np.diag(e.P)[:d])
-            hst["command"][i, n] = u
-            hst["gps"][i, n] = z
-            hst["slack"][i, n] = slack
-        return u, pred
+            hst["truth_p"][air, n] = plant.p[air]
+            hst["truth_v"][air, n] = plant.v[air]
+            hst["est_p"][air, n] = p_hat
+            hst["est_v"][air, n] = v_hat
+            if self.ekf:
+                hst["est_std"][air, n] = filters.position_std(air)
+            hst["command"][air, n] = u
+            hst["gps"][air, n] = z
+            hst["slack"][air, n] = slack
+        return u, pred, solved
 
     def _avoidance(
-        self, i: int, guess: FloatArray, p_hat: FloatArray, sd: FloatArray, airborne: NDArray[np.int64]
+        self, air: NDArray[np.int64], guess: FloatArray, p_hat: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
-        """Half-spaces ``n . p_k >= lb`` of drone i for steps 1..N, linearised at ``guess``.
+        """Half-spaces ``n . p_k >= lb`` of drones ``air`` for steps 1..N, linearised at
+        ``guess`` (len(air), N, d): normals (len(air), N, slots, d) and bounds (len(air), N, slots).
 
-        Obstacle slot: ``c`` the obstacle point nearest to ``guess_k``, ``n`` the unit vector
-        from it, ``lb = n . c + clearance`` (the tangent plane of a convex obstacle, shifted).
-        Neighbour slot: ``q_k`` the other drone's predicted position, ``n`` the unit vector
-        from it, ``lb = n . q_k + separation``.
+        Obstacle slot (the nearest obstacles within reach of the estimate ``p_hat``): ``c`` the
+        obstacle point nearest to ``guess_k``, ``n`` the unit vector from it, ``lb = n . c +
+        clearance`` (the tangent plane of a convex obstacle, shifted). Neighbour slot (the
+        nearest other drones within reach): ``q_k`` the other drone's predicted position, ``n``
+        the unit vector from it, ``lb = n . q_k + separation``.
         """
         cfg, d, n_h, sc = self.cfg, self.d, self.n_h, self.sc
+        m = len(air)
         slots = cfg.obstacle_slots + cfg.neighbour_slots
-        normals = np.zeros((n_h, slots, d))
-        bounds = np.full((n_h, slots), -np.inf)
-        if cfg.obstacle_slots and len(sd):
-            near = np.flatnonzero(sd < self.reach[i])
-            near = near[np.argsort(sd[near], kind="stable")][: cfg.obstacle_slots]
-            for slot, o in enumerate(near):
-                c = _surface_points(sc.obstacles[o], guess)
-                _fill(normals, bounds, slot, guess, c, sc.obstacle_clearance)
-        if cfg.neighbour_slots:
-            others = [int(j) for j in airborne if j != i]
-            if others:
-                est_pos = np.array([self.estimators[j].x[:d] for j in others])
-                gap = np.linalg.norm(est_pos - p_hat, axis=1)
-                v_i = sc.drones[i].v_max
-                rng_ = np.array([sc.separation + (v_i + sc.drones[j].v_max) * n_h * self.h for j in others])
-                pick = np.flatnonzero(gap < rng_)
-                pick = pick[np.argsort(gap[pick], kind="stable")][: cfg.neighbour_slots]
-                for k, q in enumerate(pick):
-                    j = others[q]
-                    if self.has_pred[j]:
-                        traj = np.vstack([self.predicted[j][2:], self.predicted[j][-1:]])
-                    else:
-                        traj = np.repeat(est_pos[q][None, :], n_h, axis=0)
-                    _fill(normals, bounds, cfg.obstacle_slots + k, guess, traj, sc.separation)
+        normals = np.zeros((m, n_h, slots, d))
+        bounds = np.full((m, n_h, slots), -np.inf)
+        if cfg.obstacle_slots and sc.obstacles:
+            pts = _lift(p_hat)
+            reach = self.reach[air, None]
+            # the distance to an obstacle's bounding box is at most the distance to it: only
+            # the obstacles whose box is within reach need the exact distance
+            out = np.maximum(self.obs_lo[None] - pts[:, None], pts[:, None] - self.obs_hi[None])
+            sd = np.where(np.linalg.norm(np.maximum(out, 0.0), axis=2) < reach, 0.0, np.inf)
+            for o in np.flatnonzero(np.isfinite(sd).any(axis=0)):
+                rows = np.flatnonzero(np.isfinite(sd[:, o]))
+                sd[rows, o] = sc.obstacles[o].signed_distance(pts[rows])
+            order, valid = _nearest(np.where(sd < reach, sd, np.inf), cfg.obstacle_slots)
+            for o in np.unique(order[valid]):
+                rows, slot = np.nonzero((order == o) & valid)
+                c = _surface_points(sc.obstacles[o], guess[rows].reshape(-1, d)).reshape(len(rows), n_h, d)
+                _fill(normals, bounds, rows, slot, guess[rows], c, sc.obstacle_clearance)
+        if cfg.neighbour_slots and m > 1:
+            gap = np.linalg.norm(p_hat[:, None] - p_hat[None], axis=2)
+            vm = self.v_max[air]
+            reach = sc.separation + (vm[:, None] + vm[None]) * n_h * self.h
+            np.fill_diagonal(reach, -np.inf)
+            order, valid = _nearest(np.where(gap < reach, gap, np.inf), cfg.neighbour_slots)
+            own = self.predicted[air]
+            trajs = np.where(
+                self.has_pred[air][:, None, None],
+                np.concatenate([own[:, 2:], own[:, -1:]], axis=1),
+                np.repeat(p_hat[:, None], n_h, axis=1),
+            )
+            for k in range(order.shape[1]):
+                rows = np.flatnonzero(valid[:, k])
+                _fill(normals, bounds, rows, cfg.obstacle_slots + k, guess[rows], trajs[order[rows, k]],
+                      sc.separation)
         return normals, bounds
 
     def _safety(self) -> tuple[FloatArray, FloatArray]:
         """Least clearance per drone and distance per pair of the flown (piecewise-linear) paths."""
-        sc, nd = self.sc, self.nd
-        motions = [
-            Motion(sc.drones[i].id, np.array(self.check_t[i]), _lift(np.array(self.check_p[i])))
-            for i in range(nd)
-        ]
+        sc, nd, d = self.sc, self.nd, self.d
+        t_all = self.check_t.reshape(-1)
+        motions = []
+        for i in range(nd):
+            p = self.check_p[i].reshape(-1, d)
+            keep = np.isfinite(p[:, 0])
+            motions.append(Motion(sc.drones[i].id, t_all[keep], _lift(p[keep])))
         clearance = np.full(nd, np.inf)
         if sc.obstacles:
             for i, m in enumerate(motions):
@@ -498,6 +483,13 @@ class _Flight:
                 dist, _, _ = pair_min_distance(motions[i], motions[j])
                 separation[i, j] = separation[j, i] = dist
         return clearance, separation
+
+
+def _nearest(key: FloatArray, k: int) -> tuple[NDArray[np.int64], NDArray[np.bool_]]:
+    """Per row, the columns of the ``k`` least finite ``key`` values in order (ties by column)
+    and which of them exist: (rows, min(k, columns)) each."""
+    order = np.argsort(key, axis=1, kind="stable")[:, :k]
+    return order, np.isfinite(np.take_along_axis(key, order, axis=1))
 
 
 def _surface_points(obstacle, guess: FloatArray) -> FloatArray:
@@ -523,11 +515,14 @@ def _surface_points(obstacle, guess: FloatArray) -> FloatArray:
     return c
 
 
-def _fill(normals: FloatArray, bounds: FloatArray, slot: int, guess: FloatArray, anchor: FloatArray,
-          distance: float) -> None:
-    """Half-spaces ``n_k . p_k >= n_k . anchor_k + distance`` with ``n_k`` from anchor to guess."""
+def _fill(normals: FloatArray, bounds: FloatArray, rows: NDArray[np.int64], slot, guess: FloatArray,
+          anchor: FloatArray, distance: float) -> None:
+    """Half-spaces ``n_k . p_k >= n_k . anchor_k + distance`` with ``n_k`` from anchor to guess,
+    into ``rows`` and ``slot`` (an int or one per row); ``guess``, ``anchor`` (len(rows), N, d).
+    Where the two coincide there is no direction, and the slot stays unused."""
     diff = guess - anchor
-    norm = np.linalg.norm(diff, axis=1)
+    norm = np.linalg.norm(diff, axis=2)
     ok = norm > 1e-9
-    normals[ok, slot] = diff[ok] / norm[ok, None]
-    bounds[ok, slot] = np.einsum("kj,kj->k", normals[ok, slot], anchor[ok]) + distance
+    unit = np.where(ok[..., None], diff / np.where(ok, norm, 1.0)[..., None], 0.0)
+    normals[rows, :, slot] = unit
+    bounds[rows, :, slot] = np.where(ok, np.einsum("rkj,rkj->rk", unit, anchor) + distance, -np.inf)

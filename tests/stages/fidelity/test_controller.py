@@ -135,3 +135,33 @@ def test_mpc_respects_its_bounds_on_random_states():
         cs = sorted(set(range(s.block - 1, N, s.block)) | {N - 1})
         y = sol.positions[1:, 1][cs]
         assert np.all(y >= -1.0 - sol.slack - 1e-4)
+
+
+def test_one_batch_of_drones_with_their_own_limits_equals_each_drone_against_the_oracle():
+    """solve_many on drones that differ in v_max and a_max, some free and some constrained:
+    each row equals the direct formulation at that drone's limits."""
+    s = _settings()
+    mpc = MPC(s)
+    rng = np.random.default_rng(4)
+    x_ref = _reference(10.0)
+    dist = np.zeros((N, 3))
+    u_ref = np.zeros((N, 3))
+    limits = [(12.0, 4.0), (9.5, 4.0), (12.0, 2.0), (14.0, 6.0)]
+    x0 = np.tile(x_ref[0], (4, 1))
+    x0[:, :3] += rng.normal(scale=0.3, size=(4, 3))
+    x0[2, 3:6] += [-6.0, 3.0, 0.0]  # wants more than its a_max of 2
+    normals = np.zeros((4, N, 2, 3))
+    bounds = np.full((4, N, 2), -np.inf)
+    normals[3, :, 0] = [0.0, 1.0, 0.0]  # drone 3 behind a wall y >= 0.5
+    bounds[3, :, 0] = 0.5
+    out = mpc.solve_many(
+        x0, np.tile(x_ref, (4, 1, 1)), np.tile(u_ref, (4, 1, 1)), np.tile(dist, (4, 1, 1)), normals, bounds,
+        np.array([v for v, _ in limits]), np.array([a for _, a in limits]),
+    )
+    assert out.ok.all()
+    assert (out.iterations > 0).tolist() == [False, True, True, True]  # drone 1: the reference flies above its 9.5
+    for i, (v_max, a_max) in enumerate(limits):
+        mine = _settings(v_max=v_max, a_max=a_max)
+        u_want, p_want, _ = _oracle(mine, x0[i], x_ref, u_ref, dist, normals[i], bounds[i])
+        np.testing.assert_allclose(out.commands[i], u_want, atol=2e-3)
+        np.testing.assert_allclose(out.positions[i], p_want, atol=2e-3)

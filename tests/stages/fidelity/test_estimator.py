@@ -92,3 +92,40 @@ def test_nees_is_the_mahalanobis_distance():
     truth = ekf.x + rng.normal(size=12)
     e = truth - ekf.x
     assert math.isclose(ekf.nees(truth), float(e @ np.linalg.inv(ekf.P) @ e), rel_tol=1e-9)
+
+
+def test_the_bank_the_simulation_runs_is_the_filterpy_ekf_of_each_drone():
+    """EKFBank (compiled, all drones in arrays) against one DroneEKF (filterpy) per drone, with
+    drag, on a subset of the drones at each step; d = 2 and 3."""
+    from solver.stages.fidelity.estimator import EKFBank
+
+    rng = np.random.default_rng(11)
+    for d in (2, 3):
+        args = (d, 0.01, 0.02, np.array([2.0, -1.0, 0.0])[:d], 5.0, np.full(d, 0.25), 0.02**2, 1e-6,
+                np.diag([1.0, 1.0, 2.0])[:d, :d])
+        bank = EKFBank(3, *args)
+        ekfs = []
+        for i in range(3):
+            P0 = np.diag(rng.uniform(0.1, 1.0, 4 * d))
+            x0 = rng.normal(scale=3.0, size=4 * d)
+            ekfs.append(DroneEKF(*args, x0, P0))
+            bank.start(i, x0, P0)
+        for step in range(200):
+            rows = np.array([0, 2]) if step % 3 else np.arange(3)
+            m = rng.normal(size=(len(rows), d))
+            bank.predict(rows, m)
+            for r, i in enumerate(rows):
+                ekfs[i].predict_accel(m[r])
+            if step % 10 == 9:
+                z = rng.normal(size=(len(rows), d))
+                bank.update(rows, z)
+                for r, i in enumerate(rows):
+                    ekfs[i].update_gps(z[r])
+        truth = bank.x + rng.normal(size=bank.x.shape)
+        states = np.arange(d, 4 * d)
+        got = bank.nees(np.arange(3), truth, states)
+        for i, ekf in enumerate(ekfs):
+            np.testing.assert_allclose(bank.x[i], ekf.x, rtol=1e-10, atol=1e-12)
+            np.testing.assert_allclose(bank.P[i], ekf.P, rtol=1e-10, atol=1e-14)
+            assert math.isclose(got[i], ekf.nees(truth[i], states), rel_tol=1e-9)
+            np.testing.assert_allclose(bank.position_std(np.array([i]))[0], np.sqrt(np.diag(ekf.P)[:d]))
