@@ -939,7 +939,8 @@ class _DroneProblem:
     the cost by the constant ``alpha^(1 - 2r)``, and divides the sampled velocities by ``alpha``
     and accelerations by ``alpha^2``. So the same coefficients serve, and the coefficients for
     stretch ``alpha`` solve the base problem with the limits ``alpha v_max`` and
-    ``alpha^2 a_max``: the closed form is computed once and the QP compiled once.
+    ``alpha^2 a_max``: the closed form is computed once (the QP is rebuilt at each solve,
+    :meth:`_QP.solve`).
     """
 
     def __init__(

@@ -87,6 +87,29 @@ def test_the_ekf_is_consistent_over_runs():
     assert calm["nees_dof"] == 9 and abs(calm["nees_mean"] - 9) < 1.0 and calm["nees_inside_fraction"] > 0.85
 
 
+@pytest.mark.parametrize("factor", [0.5, 2.0])
+def test_a_filter_whose_gps_noise_is_halved_or_doubled_fails_the_consistency_test(monkeypatch, factor):
+    """The test above can fail: the same runs with the filter's R (not the sensor's) halved or
+    doubled leave the average NEES off its expected value by more than it allows, halved R also
+    most per-instant averages outside their bounds."""
+    import solver.stages.fidelity.simulate as simulate
+    from solver.stages.fidelity.estimator import EKFBank
+
+    class WrongR(EKFBank):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.R = self.R * factor
+
+    monkeypatch.setattr(simulate, "EKFBank", WrongR)  # inherited by the forked workers
+    plan = tuple(replace(tr, breaks=tr.breaks * (30.0 / 70.0)) for tr in PLAN)
+    m = fly_plan(scenario(), plan, FidelityConfig(runs=20, workers=2, horizon=10)).metrics
+    assert abs(m["nees_mean"] - 12) >= 1.0  # the check above requires < 1
+    if factor < 1:  # overconfident: the errors are larger than the filter believes
+        assert m["nees_mean"] > m["nees_upper_95"] and m["nees_inside_fraction"] < 0.5
+    else:  # underconfident
+        assert m["nees_mean"] < 12 - 1.0
+
+
 def test_ablations_switch_the_estimator_and_the_controller():
     sc = scenario()
     base = dict(runs=1, workers=1, seed=4)
