@@ -70,27 +70,35 @@ def _check_plan(scenario, result) -> None:
             assert d.min() >= scenario.separation - TOL, (scenario.drones[i].id, scenario.drones[j].id)
 
 
-def _plan_or_reason(scenario, folder: Path) -> None:
+def _plan_or_reason(scenario, folder: Path) -> str:
+    """``plan`` (checked) or ``reason`` (status 3 in one line)."""
     try:
         # the planning stages on any scenario (the margin loop and its flights: tests/stages/safety)
         report = Runner(scenario, folder, overrides=["safety.margin=0"], log=None).run(until="trajectory")
     except (NoPathError, InfeasibleError) as exc:  # status 3: a reason, in one line
         text = str(exc)
         assert text and "\n" not in text
-        return
+        return "reason"
     _check_plan(scenario, report.results["trajectory"])
+    return "plan"
 
 
-@GENERATED
-@given(
-    kind=st.sampled_from(["forest", "city", "swap"]),
-    drones=st.integers(2, 3),
-    obstacles=st.integers(0, 5),
-    seed=st.integers(0, 2**31 - 1),
-)
-def test_generated_scenarios_end_verified_or_with_a_reason(tmp_path_factory, kind, drones, obstacles, seed):
-    scenario = parse_scenario(generate(kind, drones, obstacles, seed))
-    _plan_or_reason(scenario, tmp_path_factory.mktemp("gen"))
+def test_generated_scenarios_end_verified_or_with_a_reason(tmp_path_factory):
+    outcomes: list[str] = []
+
+    @GENERATED
+    @given(
+        kind=st.sampled_from(["forest", "city", "swap"]),
+        drones=st.integers(2, 3),
+        obstacles=st.integers(0, 5),
+        seed=st.integers(0, 2**31 - 1),
+    )
+    def each(kind, drones, obstacles, seed):
+        scenario = parse_scenario(generate(kind, drones, obstacles, seed))
+        outcomes.append(_plan_or_reason(scenario, tmp_path_factory.mktemp("gen")))
+
+    each()
+    assert "plan" in outcomes, outcomes  # a test that only ever sees refusals checks no plan
 
 
 @st.composite
@@ -141,15 +149,21 @@ def small_scenarios(draw):
     }
 
 
-@SMALL
-@given(data=small_scenarios())
-def test_small_scenarios_end_verified_or_with_a_reason(tmp_path_factory, data):
-    try:
-        scenario = parse_scenario(data)
-    except ScenarioError:
-        assume(False)  # a station inside an obstacle, start == goal: refused, tested elsewhere
-        return
-    _plan_or_reason(scenario, tmp_path_factory.mktemp("small"))
+def test_small_scenarios_end_verified_or_with_a_reason(tmp_path_factory):
+    outcomes: list[str] = []
+
+    @SMALL
+    @given(data=small_scenarios())
+    def each(data):
+        try:
+            scenario = parse_scenario(data)
+        except ScenarioError:
+            assume(False)  # a station inside an obstacle, start == goal: refused, tested elsewhere
+            return
+        outcomes.append(_plan_or_reason(scenario, tmp_path_factory.mktemp("small")))
+
+    each()
+    assert "plan" in outcomes, outcomes
 
 
 # --- the loader ---------------------------------------------------------------------------------

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from solver.errors import ConfigError, InfeasibleError
+from solver.errors import ConfigError, InfeasibleError, RunFailure
 from solver.scenario import load_scenario, parse_scenario
 from solver.stages.conflicts import ConflictsConfig, find_conflicts
 from solver.stages.paths import PathsConfig, plan_paths
@@ -261,8 +261,8 @@ def test_time_limit_uses_the_incumbent_and_says_so():
     assert len(conflicts) > 40
     try:
         r = plan_schedule(scenario, paths, conflicts, ScheduleConfig(time_limit=0.02, compare=False))
-    except InfeasibleError as exc:  # no incumbent yet at the limit on a slow machine
-        assert "no timetable found within schedule.time_limit 0.02 s" in str(exc)
+    except RunFailure as exc:  # no incumbent yet at the limit on a slow machine: status 4
+        assert "without a timetable and without proving that none exists (schedule.time_limit 0.02 s)" in str(exc)
         return
     assert r.stats.status in ("time_limit", "optimal")
     if r.stats.status == "time_limit":  # a gap where the solver has a bound yet, none where not
