@@ -78,12 +78,15 @@ def tail_quantile(deficits: FloatArray, q: float) -> float:
 
 def size_buffer(pooled: FloatArray, alpha: float, current: float, breached: bool, step: float) -> float:
     """The next buffer of one distance [m]: the ``1 - alpha`` quantile of the pooled deficits,
-    never below the current buffer, and at least ``step`` above it when this round breached."""
+    never below the current buffer, and at least ``step`` above it when this round breached;
+    rounded up to whole centimetres, so that the buffer, and the plan made with it, does not move
+    with the last digits of the flights' arithmetic (symmetric worlds have routes of equal
+    length whose choice such a digit can flip)."""
     need = tail_quantile(pooled, 1.0 - alpha)
     nxt = max(current, need if math.isfinite(need) else 0.0, 0.0)
     if breached:
         nxt = max(nxt, current + step)
-    return float(nxt)
+    return math.ceil(round(nxt * 100.0, 6)) / 100.0
 
 
 __all__ = ["clopper_pearson", "gumbel_fit", "runs_for_claim", "size_buffer", "tail_quantile"]

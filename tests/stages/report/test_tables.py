@@ -106,5 +106,5 @@ def test_result_tables_match_their_snapshots(bundled_tables, dataframe_regressio
         frames.append(long)
     snapshot = pd.concat(frames, ignore_index=True)
     dataframe_regression.check(
-        snapshot, basename=f"tables_{name}", default_tolerance={"atol": 0.011, "rtol": 0.02}
+        snapshot, basename=f"tables_{name}", default_tolerance={"atol": 0.011, "rtol": 0.0}
     )

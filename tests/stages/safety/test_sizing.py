@@ -63,4 +63,12 @@ def test_a_buffer_never_shrinks_and_grows_after_a_breach():
     assert size_buffer(low, 0.0125, 0.5, False, 0.1) == 0.5  # never below the current one
     assert size_buffer(low, 0.0125, 0.5, True, 0.1) == pytest.approx(0.6)  # a breach: a step up
     high = stats.gumbel_r.rvs(0.4, 0.1, size=40, random_state=1)
-    assert size_buffer(high, 0.0125, 0.0, True, 0.1) == pytest.approx(tail_quantile(high, 0.9875))
+    q = tail_quantile(high, 0.9875)
+    got = size_buffer(high, 0.0125, 0.0, True, 0.1)
+    assert q <= got < q + 0.01 and got == round(got, 2)  # the quantile, up to the next centimetre
+
+
+def test_a_buffer_does_not_move_with_the_last_digits_of_the_deficits():
+    high = stats.gumbel_r.rvs(0.4, 0.1, size=40, random_state=1)
+    assert size_buffer(high, 0.0125, 0.0, True, 0.1) == size_buffer(high + 1e-10, 0.0125, 0.0, True, 0.1)
+    assert size_buffer(np.array([0.3]), 0.0125, 0.3, False, 0.1) == 0.3  # a whole centimetre stays
