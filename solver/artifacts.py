@@ -777,6 +777,7 @@ def write_trajectory(result: TrajectorySet, folder: Path, inputs: dict) -> None:
                     "coefficients": tr.coeffs.tolist(),
                     "cost": tr.cost,
                     "method": tr.method,
+                    "iteration_limits": tr.iteration_limits,
                 }
                 for tr in result.drones
             ],
@@ -801,6 +802,7 @@ def write_trajectory(result: TrajectorySet, folder: Path, inputs: dict) -> None:
             "stretch": result.stretch,
             "buffer_s": result.buffer,
             "repair_rounds": result.repair_rounds,
+            "qp_iteration_limits": sum(tr.iteration_limits for tr in result.drones),
             "sample_dt_s": result.sample_dt,
             "widened_pairs": [{"drone_i": a, "drone_j": b, "extra_m": e} for a, b, e in result.widened],
             "routes": [int(r) for r in result.schedule.routes],
@@ -849,6 +851,7 @@ def trajectory_stats(
                 "max_accel_ratio": float(np.linalg.norm(a, axis=1).max() / d.a_max),
                 "snap_cost": tr.cost,
                 "method": tr.method,
+                "qp_iteration_limits": tr.iteration_limits,
             }
         )
     stats = pd.DataFrame(rows)
@@ -903,6 +906,7 @@ def read_trajectory(folder: Path, scenario: Scenario) -> TrajectorySet:
                 cost=float(d["cost"]),
                 method=d["method"],
                 solve_time_s=float(timing.loc[drone, "solve_time_s"]),
+                iteration_limits=int(d.get("iteration_limits", 0)),
             )
         )
     sched = read_schedule(folder.parent / "schedule", scenario)

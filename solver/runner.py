@@ -203,6 +203,9 @@ def _summary_trajectory(r: TrajectorySet) -> str:
         extra.append(f"{r.repair_rounds} repair rounds")
     if r.buffer > r.schedule.config.buffer - 1e-12 and r.buffer > 0:
         extra.append(f"schedule buffer {r.buffer:g} s")
+    limits = sum(d.iteration_limits for d in r.drones)
+    if limits:
+        extra.append(f"{limits} stretches counted infeasible at Clarabel's iteration limit")
     note = f" ({', '.join(extra)})" if extra else ""
     arcs = sum(1 for d in r.drones if d.method.startswith("dubins"))
     flown = sum(1 for d in r.drones if d.method in ("topp", "corners"))

@@ -126,9 +126,10 @@ class TrajectoryConfig:
     limit_margin: float = 0.02
     """Speed and acceleration are held this fraction below their limits at the samples, so
     that the curve between samples keeps the limits."""
-    clearance_margin: float = 0.0
+    clearance_margin: float = 0.01
     """The corridor's obstacle half-spaces keep this much more than the clearance at the
-    samples, so that the curve between samples (and the solver's tolerance) keeps it [m]."""
+    samples, so that the curve between samples (and the solver's tolerance) keeps it [m]
+    (0 leaves curves that touch the clearance to the repair rounds)."""
 
     unhashed = ("workers",)
     """Settings that change how, not what, the stage computes: left out of the input hash."""
@@ -179,6 +180,10 @@ class DroneTrajectory:
     """``topp`` (the time-optimal flight), ``corners`` (the baseline's, stopping at each
     corner), ``dubins...`` (a fixed-speed drone), or ``closed_form`` / ``qp`` (minimum snap)."""
     solve_time_s: float
+    iteration_limits: int = 0
+    """Stretches of this drone's search at which Clarabel stopped the full QP at its iteration
+    limit, counted as infeasible there (the search went on to a longer stretch; minimum snap
+    only, 0 elsewhere)."""
 
     def __post_init__(self) -> None:
         n = len(self.breaks) - 1
@@ -710,6 +715,8 @@ class _QP:
         """Working-set rounds of the last solve."""
         self.fallbacks = 0
         """Solves that took every row (Clarabel failed on a working set)."""
+        self.iteration_limits = 0
+        """Full solves that Clarabel stopped at its iteration limit (counted as infeasible)."""
 
     def _scale(self, v_lim: float, a_lim: float) -> dict[str, FloatArray | float]:
         smp = self.smp
@@ -882,7 +889,10 @@ class _QP:
             raise RunFailure(f"drone {drone_id}: Clarabel failed on the trajectory QP ({exc})") from None
         # an iteration limit at the edge of feasibility counts as infeasible at this stretch:
         # the search moves on to a longer one (README, "trajectory")
-        if problem.status in ("infeasible", "infeasible_inaccurate", "user_limit"):
+        if problem.status == "user_limit":
+            self.iteration_limits += 1  # recorded with the trajectory (DroneTrajectory.iteration_limits)
+            return None
+        if problem.status in ("infeasible", "infeasible_inaccurate"):
             return None
         if problem.status not in ("optimal", "optimal_inaccurate") or C.value is None:
             raise RunFailure(
@@ -1008,6 +1018,7 @@ class _DroneProblem:
             cost=cost,
             method=method,
             solve_time_s=self.setup_s + time.perf_counter() - t0,
+            iteration_limits=self.qp.iteration_limits if self.qp is not None else 0,
         )
 
 
@@ -1464,6 +1475,8 @@ def _run_job(job: _Job) -> tuple[int, DroneTrajectory | None]:
             hi, best = mid, tr
         else:
             lo = mid
+    if problem.qp is not None:  # the limits met by the solves after the one kept
+        best = replace(best, iteration_limits=problem.qp.iteration_limits)
     return hi, best
 
 

@@ -322,3 +322,43 @@ def test_a_pair_still_too_close_gets_wider_boxes_and_a_new_schedule(monkeypatch)
     assert result.repair_rounds == 1 and result.verification.ok
     (pair,) = result.widened
     assert pair[:2] == (scenario.drone_ids[0], scenario.drone_ids[1]) and pair[2] == pytest.approx(3.0)
+
+
+def test_a_stretch_stopped_at_the_iteration_limit_is_counted(monkeypatch):
+    """Clarabel stopped at its iteration limit on the first full QP: that stretch counts as
+    infeasible (the search goes on to a longer one) and the count reaches the trajectory, its
+    artifacts and the progress line, never silently."""
+    import cvxpy as cp
+
+    from solver import artifacts
+    from solver.runner import _summary_trajectory
+
+    real = cp.Problem.solve
+    calls = {"n": 0}
+
+    def starved(self, *args, **kwargs):  # the first two solves (working set, then full) get 1 iteration
+        calls["n"] += 1
+        if calls["n"] <= 2:
+            kwargs["max_iter"] = 1
+        return real(self, *args, **kwargs)
+
+    monkeypatch.setattr(cp.Problem, "solve", starved)
+    data = {
+        "name": "corner",
+        "world": {"bounds": {"min": [-10, -30, -10], "max": [110, 110, 10]}, "resolution": 2.0},
+        "safety": {"obstacle_clearance": 1.0, "separation": 5.0},
+        "drone_defaults": {"v_max": 8.0, "a_max": 3.0},
+        "obstacles": [{"type": "box", "min": [20, -12, -10], "max": [40, -3, 10]}],
+        "drones": [{"id": "D0", "start": [0, 0, 0], "goal": [50, 50, 0]}],
+    }
+    scenario = parse_scenario(data)
+    paths = make_pathset([[0, 0, 0], [50, 0, 0], [50, 50, 0]])
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
+    cfg = TrajectoryConfig(method="minsnap", workers=1)
+    result = plan_trajectories(scenario, paths, conflicts, sched, cfg)
+    assert result.verification.ok and result.drones[0].method == "qp"
+    assert result.drones[0].iteration_limits == 1
+    assert "1 stretches counted infeasible at Clarabel's iteration limit" in _summary_trajectory(result)
+    stats = artifacts.trajectory_stats(result, scenario)
+    assert stats["qp_iteration_limits"].tolist() == [1]
