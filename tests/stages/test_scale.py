@@ -218,6 +218,23 @@ def test_components_split_the_milp_without_changing_its_optimum():
         assert split.verification.ok
 
 
+@pytest.mark.parametrize("lone_first", [True, False])
+def test_a_component_without_binaries_gives_the_split_milp_a_finite_bound_in_any_order(lone_first):
+    # a crossing and a drone alone far off (no box: an LP, whose solver reports no MIP bound);
+    # its optimum is its bound, so the split problem's bound and gap are finite, whatever the
+    # order of the components
+    lone = [[100.0, 150.0, 0.0], [160.0, 150.0, 0.0]]
+    lines = (lone, *CROSS) if lone_first else (*CROSS, lone)
+    sc = _scenario(lines)
+    paths = make_pathset(*lines)
+    boxes = find_conflicts(sc, paths, ConflictsConfig())
+    split = plan_schedule(sc, paths, boxes, ScheduleConfig(compare=False))
+    assert split.stats.solves == 2
+    st = split.stats
+    assert math.isfinite(st.best_bound) and st.best_bound <= st.objective + 1e-6
+    assert math.isfinite(st.gap) and 0.0 <= st.gap <= 1e-6
+
+
 def test_a_warm_start_is_never_worse_than_prioritized_planning(monkeypatch):
     sc = parse_scenario(generate("forest", 12, 20, 2))
     paths = plan_paths(sc, PathsConfig())
