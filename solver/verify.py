@@ -38,6 +38,9 @@ from .scenario import Scenario
 FloatArray = NDArray[np.float64]
 TOLERANCE = 1e-6
 """Absolute tolerance [m, m/s, s] of every check: rounding, not a safety margin."""
+SIGHT_RESOLUTION = 5e-4
+"""[m] The line-of-sight check proves the segment blocked to within this (half the least step
+it refines to; :func:`sight_check`)."""
 SPEED_TOLERANCE = 1e-4
 """Relative tolerance of a fixed-speed drone's constant speed and curvature: the polynomial
 pieces that carry its arcs match them to about 1e-7."""
@@ -290,12 +293,22 @@ def curvature(v: FloatArray, a: FloatArray) -> FloatArray:
 def sight_check(a: Motion, b: Motion, obstacle, dt: float = 0.05) -> tuple[float, tuple | None]:
     """Line-of-sight check of two drones past ``obstacle`` over their common airborne time.
 
-    At every sample time of either motion, and every ``dt`` between, the least signed distance
-    ``g`` to the obstacle over the segment joining them must be ``<= -u h / 2``, with ``h`` the
-    sample spacing there and ``u`` the faster drone's speed over it: between two samples each end
-    of the segment moves at most ``u h / 2`` from the nearer one, and ``g`` is 1-Lipschitz in
-    either end, so the segment meets the obstacle at every moment, not only at the samples.
-    Returns the least depth ``-max g`` [m] and the worst violating row, or None.
+    The least signed distance ``g(t)`` from the obstacle to the segment joining the two drones
+    must stay ``<= 0`` (the segment meets the obstacle). ``g`` is evaluated at every sample time
+    of either motion and every ``dt`` between; on an interval ``[u, w]`` between two of these
+    both motions are straight, each end of the segment moves by at most ``D`` (the larger of the
+    two drones' steps) and ``g`` is 1-Lipschitz in either end, so
+
+        max_[u, w] g <= (g(u) + g(w) + D) / 2
+
+    (the meeting point of the two cones from the ends). An interval where that bound is not
+    ``<= 0`` is halved and both halves checked again, until every interval is proven blocked or
+    ``g > 0`` is found at a point (a violation), or the interval's steps are shorter than
+    ``2`` :data:`SIGHT_RESOLUTION` with ``g <= 0`` at both ends. So the check is exact to
+    :data:`SIGHT_RESOLUTION` on the piecewise-linear motions, with work only where the segment
+    grazes the obstacle.
+    Returns the least depth ``-max g`` over the points evaluated [m] and the worst violating
+    row, or None.
     """
     t0, t1 = max(a.t[0], b.t[0]), min(a.t[-1], b.t[-1])
     if t1 - t0 <= 1e-9:
@@ -303,22 +316,51 @@ def sight_check(a: Motion, b: Motion, obstacle, dt: float = 0.05) -> tuple[float
     grid = np.arange(t0, t1, dt)
     ts = np.union1d(np.union1d(a.t[(a.t >= t0) & (a.t <= t1)], b.t[(b.t >= t0) & (b.t <= t1)]), grid)
     ts = np.union1d(ts, [t0, t1])
-    # the landing instant is not airborne
-    ts = ts[(ts > t0 - 1e-12) & (ts < t1 - 1e-9)]
-    # positions at the samples and at the landing instant, which closes the last step
-    ea, eb = a.position(np.append(ts, t1)), b.position(np.append(ts, t1))
-    pa, pb = ea[:-1], eb[:-1]
+    ts = ts[(ts > t0 - 1e-12) & (ts <= t1)]
+    if ts[-1] < t1 - 1e-9:
+        ts = np.append(ts, t1)
+    ts[-1] = t1  # the landing instant closes the last interval but is not airborne itself
+    pa, pb = a.position(ts), b.position(ts)
     g = obstacle.segment_distance(pa, pb)
-    # the drift allowance of each sample: half the larger step either way, of either drone
-    step = np.maximum(
-        np.linalg.norm(np.diff(ea, axis=0), axis=1), np.linalg.norm(np.diff(eb, axis=0), axis=1)
-    )
-    slack = 0.5 * np.maximum(step, np.r_[0.0, step[:-1]])
-    k = int(np.argmax(g + slack))
-    if g[k] + slack[k] > TOLERANCE:
-        mid = 0.5 * (pa[k] + pb[k])
-        return float(-g[k]), ("line_of_sight", a.drone, b.drone, float(ts[k]), *mid, float(g[k]), 0.0)
-    return float(-g[k]), None
+    airborne = ts < t1 - 1e-9
+    worst_t, worst_g, worst_mid = float(ts[0]), -math.inf, 0.5 * (pa[0] + pb[0])
+
+    def note(t, gv, ma, mb, alive):
+        nonlocal worst_t, worst_g, worst_mid
+        gv = np.where(alive, gv, -np.inf)
+        if len(gv) and gv.max() > worst_g:
+            k = int(np.argmax(gv))
+            worst_t, worst_g, worst_mid = float(t[k]), float(gv[k]), 0.5 * (ma[k] + mb[k])
+
+    note(ts, g, pa, pb, airborne)
+    # the open intervals [u, w] still to prove
+    u, w = ts[:-1], ts[1:]
+    gu, gw = g[:-1], g[1:]
+    au, aw, bu, bw = pa[:-1], pa[1:], pb[:-1], pb[1:]
+    for _ in range(60):
+        if worst_g > TOLERANCE:
+            break
+        drift = np.maximum(np.linalg.norm(aw - au, axis=1), np.linalg.norm(bw - bu, axis=1))
+        # proven, or blocked at both ends of a step shorter than the resolution (a drone that
+        # rides the obstacle's boundary keeps g = 0, which no bound of this kind can prove)
+        open_ = (0.5 * (gu + gw + drift) > TOLERANCE) & (drift > 2.0 * SIGHT_RESOLUTION)
+        if not open_.any():
+            break
+        u, w, gu, gw = u[open_], w[open_], gu[open_], gw[open_]
+        au, aw, bu, bw = au[open_], aw[open_], bu[open_], bw[open_]
+        m = 0.5 * (u + w)
+        am, bm = 0.5 * (au + aw), 0.5 * (bu + bw)  # both straight on [u, w]
+        gm = obstacle.segment_distance(am, bm)
+        note(m, gm, am, bm, m < t1 - 1e-9)
+        u, w = np.concatenate([u, m]), np.concatenate([m, w])
+        gu, gw = np.concatenate([gu, gm]), np.concatenate([gm, gw])
+        au, aw = np.concatenate([au, am]), np.concatenate([am, aw])
+        bu, bw = np.concatenate([bu, bm]), np.concatenate([bm, bw])
+    else:  # not settled after 60 halvings (a graze within rounding): counted against the plan
+        worst_g = max(worst_g, TOLERANCE * 2)
+    if worst_g > TOLERANCE:
+        return float(-worst_g), ("line_of_sight", a.drone, b.drone, worst_t, *worst_mid, float(worst_g), 0.0)
+    return float(-worst_g), None
 
 
 def pair_min_distance(a: Motion, b: Motion) -> tuple[float, float, FloatArray]:

@@ -279,4 +279,27 @@ def test_the_sight_check_is_continuous_between_samples():
     a = Motion("a", np.array([0.0, 1.0, 2.0]), np.vstack([pa, pa[-1:]]))
     b = Motion("b", np.array([0.0, 1.0, 2.0]), np.vstack([pb, pb[-1:]]))
     depth, row = sight_check(a, b, cyl, dt=10.0)  # samples at 0 and 1 only
-    assert depth > 0 and row is not None and row[0] == "line_of_sight"
+    assert depth == pytest.approx(-19.0, abs=1.0) and row is not None and row[0] == "line_of_sight"  # open by 19 m
+
+
+@pytest.mark.parametrize("gap", [0.05, -0.01])
+def test_the_sight_check_is_exact_where_the_segment_grazes_the_disk(gap):
+    """One 1 s step (a segment sweeping past a disk) against dense sampling of the same motion:
+    a disk 5 cm wider than the segment's farthest pass is proven blocked (a bound from the two
+    samples alone cannot: each end moves some 1,300 m), and one 1 cm narrower is found open by 1 cm."""
+    from solver.geometry import Cylinder
+
+    pa = np.array([[422.0, -327, 0], [-799, -705, 0]])
+    pb = np.array([[-516.0, -748, 0], [685, -294, 0]])
+    s = np.linspace(0.0, 1.0, 400001)[:, None]
+    seg_a, seg_b = pa[0] + s * (pa[1] - pa[0]), pb[0] + s * (pb[1] - pb[0])
+    # the oracle: the largest distance of the segment from the centre over the step
+    farthest = float((Cylinder((0.0, 0.0), 1.0).segment_distance(seg_a, seg_b) + 1.0).max())
+    disk = Cylinder((0.0, 0.0), farthest + gap)
+    a = Motion("a", np.array([0.0, 1.0]), pa)
+    b = Motion("b", np.array([0.0, 1.0]), pb)
+    depth, row = sight_check(a, b, disk, dt=10.0)
+    if gap > 0:
+        assert row is None and depth == pytest.approx(gap, abs=1e-3)
+    else:
+        assert row is not None and depth == pytest.approx(gap, abs=1e-3)
