@@ -101,24 +101,110 @@ def _turn_normal(u1: FloatArray, u2: FloatArray) -> FloatArray:
     return n / np.linalg.norm(n)
 
 
-def fillet(points: FloatArray, radius: float) -> list[Segment]:
+def _corners(points: FloatArray) -> FloatArray:
+    """The polyline without repeated points and without the points on a straight leg (the
+    schedule's key points), which are not corners."""
+    pts = np.asarray(points, dtype=float)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
+    pts = pts[keep]
+    if len(pts) > 2:
+        d = np.diff(pts, axis=0)
+        u = d / np.linalg.norm(d, axis=1)[:, None]
+        bend = np.einsum("ij,ij->i", u[:-1], u[1:]) < 1 - 1e-12
+        pts = pts[np.concatenate([[True], bend, [True]])]
+    return pts
+
+
+def fillet(points: FloatArray, radius: float, circles: tuple = ()) -> list[Segment]:
     """Lines and arcs of ``radius`` through a polyline (n, 3), start and goal kept exactly.
+
+    A run of vertices that traces a circle about one of ``circles`` ((2,) centres [m]) the way
+    :mod:`solver.tangent` writes an arc -- ``m`` vertices at ``rho / cos(delta / 2)`` from the
+    centre on equal angles ``delta``, whose chords and the two legs into and out of the run
+    touch the circle of radius ``rho`` -- is flown as that circle's arc from where the leg in
+    touches it to where the leg out leaves it (when ``rho`` is at least ``radius``), not as the
+    polyline with its corners rounded: the exact route (the polyline is longer than the arc by
+    a factor of about ``1 + delta^2 / 12``).
 
     Raises
     ------
     CurveError
         When two turns need more straight leg between them than there is.
     """
+    pts = _corners(points)
+    out: list[Segment] = []
+    chunk = [pts[0]]
+    k = 1
+    while k < len(pts) - 1:
+        run = None
+        for c2 in circles:
+            run = _circle_run(pts, k, np.array([c2[0], c2[1], pts[k, 2]], dtype=float), radius)
+            if run is not None:
+                break
+        if run is None:
+            chunk.append(pts[k])
+            k += 1
+            continue
+        last, enter, seg = run
+        chunk.append(enter)
+        if len(chunk) > 1:
+            out += _fillet_polyline(np.array(chunk), radius)
+        out.append(seg)
+        chunk = [seg.end()[0]]
+        k = last + 1
+    chunk.append(pts[-1])
+    if len(chunk) > 1:
+        out += _fillet_polyline(np.array(chunk), radius)
+    return out
+
+
+def _touch(c: FloatArray, p: FloatArray, q: FloatArray) -> tuple[FloatArray, float, float]:
+    """The foot of the perpendicular from ``c`` on the line ``pq``, its parameter along ``pq``
+    (0 at p, 1 at q) and its distance from ``c``."""
+    d = q - p
+    t = float((c - p) @ d / (d @ d))
+    foot = p + t * d
+    return foot, t, float(np.linalg.norm(foot - c))
+
+
+def _circle_run(
+    pts: FloatArray, k: int, c: FloatArray, radius: float
+) -> tuple[int, FloatArray, Segment] | None:
+    """``(last vertex of the run, where the leg in touches the circle, the arc)`` for a run of
+    tangent-graph arc vertices starting at ``pts[k]`` about ``c`` (see :func:`fillet`), or None."""
+    n = len(pts)
+    dist = np.linalg.norm(pts - c, axis=1)
+    rg = dist[k]
+    last = k
+    while last + 1 < n - 1 and abs(dist[last + 1] - rg) <= 1e-7 * rg and abs(pts[last + 1, 2] - c[2]) <= 1e-9:
+        last += 1
+    enter, t_in, rho = _touch(c, pts[k - 1], pts[k])
+    leave, t_out, rho_out = _touch(c, pts[last], pts[last + 1])
+    if not (rho >= radius and 0.0 <= t_in < 1.0 and 0.0 < t_out <= 1.0 and abs(rho_out - rho) <= 1e-7 * rho):
+        return None
+    ang = np.unwrap(np.arctan2([enter[1] - c[1], *(pts[k : last + 1, 1] - c[1]), leave[1] - c[1]],
+                               [enter[0] - c[0], *(pts[k : last + 1, 0] - c[0]), leave[0] - c[0]]))
+    steps = last - k + 1
+    sweep = float(ang[-1] - ang[0])
+    delta = sweep / steps
+    want = ang[0] + delta * (np.arange(steps) + 0.5)
+    if (
+        abs(delta) < 1e-9
+        or abs(delta) >= math.pi / 2
+        or np.abs(ang[1:-1] - want).max() > 1e-7
+        or abs(rg * math.cos(delta / 2) - rho) > 1e-7 * rho
+    ):
+        return None
+    e1 = (enter - c) / rho
+    up = np.array([0.0, 0.0, 1.0 if sweep > 0 else -1.0])
+    heading = np.cross(up, e1)  # the leg in's direction (it touches the circle here)
+    return last, enter, arc(enter, heading, -e1, rho, abs(sweep))
+
+
+def _fillet_polyline(points: FloatArray, radius: float) -> list[Segment]:
+    """:func:`fillet` of a polyline without arcs (corners rounded at ``radius``)."""
     rho = radius * RADIUS_FACTOR
-    pts = np.asarray(points, dtype=float)
-    keep = np.concatenate([[True], np.linalg.norm(np.diff(pts, axis=0), axis=1) > 1e-9])
-    pts = pts[keep]
-    # points on a straight leg (the schedule's key points) are not corners
-    if len(pts) > 2:
-        d = np.diff(pts, axis=0)
-        u = d / np.linalg.norm(d, axis=1)[:, None]
-        bend = np.einsum("ij,ij->i", u[:-1], u[1:]) < 1 - 1e-12
-        pts = pts[np.concatenate([[True], bend, [True]])]
+    pts = _corners(points)
     legs = np.diff(pts, axis=0)
     lengths = np.linalg.norm(legs, axis=1)
     units = legs / lengths[:, None]

@@ -284,3 +284,29 @@ def test_pieces_follow_the_speed_and_start_time():
         assert np.diff(tr.breaks)[on_arc].max() <= dubins.MAX_PIECE_ANGLE * RHO / speed * (1 + 1e-12)
         assert tr.breaks[-1] - t0 == pytest.approx((350.0 - 2 * RHO) / speed + arc_time, rel=1e-12)
         _check_motion(tr, speed, RADIUS)
+
+
+def test_the_tangent_graphs_arcs_are_flown_as_arcs():
+    """A shortest path among three disks (segments, arcs, a bitangent between two disks) as the
+    tangent graph writes it (arcs as polylines of 5 degree steps): flown with its disks named,
+    its length is the exact one of the graph (1e-9), every arc has its disk's radius and centre
+    and the curve is tangent-continuous; without them, the polyline's corners are rounded."""
+    from solver.tangent import shortest_path_among_disks
+
+    centers = np.array([[0.0, 0.0], [400.0, 150.0], [900.0, -60.0]])
+    radii = np.array([120.0, 90.0, 150.0])
+    path = shortest_path_among_disks(np.array([-500.0, 20.0]), np.array([1500.0, 40.0]), centers, radii)
+    pts = np.column_stack([path.polyline, np.zeros(len(path.polyline))])
+    segs = dubins.fillet(pts, RADIUS, tuple(map(tuple, centers)))
+    assert dubins.curve_length(segs) == pytest.approx(path.length, rel=1e-9, abs=1e-6)
+    arcs = [s for s in segs if s.center is not None]
+    assert len(arcs) >= 2 and all(
+        any(np.allclose(s.center[:2], c) and s.radius == pytest.approx(r, rel=1e-9) for c, r in zip(centers, radii))
+        for s in arcs
+    )
+    for a, b in zip(segs, segs[1:]):
+        end, heading = a.end()
+        np.testing.assert_allclose(end, b.start, atol=1e-6)
+        np.testing.assert_allclose(heading, b.direction, atol=1e-6)
+    rounded = dubins.fillet(pts, RADIUS)
+    assert dubins.curve_length(rounded) > path.length + 1e-2

@@ -43,6 +43,12 @@ from ..scenario import Drone, Scenario, format_point, grid_shape
 FloatArray = NDArray[np.float64]
 
 
+ARC_MARGIN = 0.01
+"""[m] A fixed-speed drone's tangent-graph disks are this much wider than the clearance: it flies
+their arcs exactly, and a chord of ``u`` metres between two samples of the verifier dips
+``u^2 / (8 rho)`` inside its arc (under 1 cm up to ``u`` = 6.3 m, 125 m/s at 0.05 s, on a 500 m
+disk; 31 m/s on a 30 m one)."""
+
 @dataclass(frozen=True)
 class PathsConfig:
     """Settings of the ``paths`` stage."""
@@ -488,10 +494,11 @@ def _tangent_path(
     # to pass through it, never below the clearance
     start, goal = drone.start[:2], drone.goal[:2]
     near = np.minimum(np.linalg.norm(centers - start, axis=1), np.linalg.norm(centers - goal, axis=1))
-    # a fixed-speed drone's fillets stay outside the arcs' polylines, so it needs no smoothing
-    # margin; but it cannot turn tighter than its radius: its disks are at least that wide
+    # a fixed-speed drone flies the arcs themselves (solver.dubins.fillet), so its disks are
+    # ARC_MARGIN wider than the clearance, which keeps the chords between the verifier's samples
+    # outside it; it cannot turn tighter than its radius: its disks are at least that wide
     if drone.fixed_speed:
-        radii = np.clip(near, base, np.maximum(base, drone.min_turn_radius * 1.001))
+        radii = np.clip(near, base, np.maximum(base + ARC_MARGIN, drone.min_turn_radius * 1.001))
     else:
         radii = np.clip(near, base, grown)
     routes = route_candidates(start, goal, centers, radii, max(count, 1))

@@ -1337,7 +1337,8 @@ def _fixed_speed(
     hold = max(0.0, float(t[1] - t[0] - (s[1] - s[0]) / d.v_max))
     extra = d.v_max * hold
     try:
-        segments = dubins.fillet(pts, d.min_turn_radius)
+        circles = tuple(o.center for o in scenario.obstacles if o.kind == "cylinder")
+        segments = dubins.fillet(pts, d.min_turn_radius, circles)
         options = dubins.hold_options(extra, d.min_turn_radius)
         if option[i] >= len(options):
             raise dubins.CurveError(
