@@ -20,11 +20,13 @@ relative to its chord from start to goal: ``left`` when ``sum_k (g - s) x (p_k -
 
 **Sweeps.** Each sweep value (or pair of values, on a grid) is a variant of the problem
 (:func:`solver.variants.make_variant`), run through ``paths -> conflicts -> schedule`` once per
-objective. Its *answer* is the giving-way drone and, for every coupled pair, whether the two pass
-their obstacle on opposite sides or the same side (:func:`pass_relation`; unlike left and right
-it does not flip between the mirror images of a symmetric problem). Between
-two neighbouring values of a one-parameter sweep whose answers differ, the value where the
-answer changes is located by bisection until the bracket is narrower than the sweep's
+objective (and, with fixed-speed drones, ``trajectory``: their holds shortened to what the flight
+needs on the exact geometry, the times those flown). Its *answer* is the giving-way drone
+and, for every coupled pair, whether the two pass their obstacle on opposite sides or the same
+side (:func:`pass_relation`; unlike left and right it does not flip between the mirror images of
+a symmetric problem). Between two neighbouring values of a one-parameter sweep whose answers
+differ, the value where the answer changes is located by bisection until the bracket is
+narrower than the sweep's
 ``tolerance``; the bracket ``[lo, hi]`` is reported with the answers on both sides. (The
 answer is assumed to change once inside a bracket; the sweep's spacing is what rules out more.)
 """
@@ -48,6 +50,7 @@ from ..variants import Assignment, make_variant
 from .conflicts import default_sight_step, find_conflicts
 from .paths import PathSet, plan_paths
 from .schedule import ScheduleResult, plan_schedule
+from .trajectory import plan_trajectories
 
 FloatArray = np.ndarray
 MAX_STUDY_VARIANTS = 2000
@@ -301,10 +304,13 @@ def _solve(
         conflicts = find_conflicts(variant, paths, cfg_c)
     except SolverError as exc:
         return [_failed(o, exc) for o in objectives]
+    fixed = any(d.fixed_speed for d in variant.drones)
     for o in objectives:
         cfg_s = dataclasses.replace(configs["schedule"], objective=o, compare=False)
         try:
             sched = plan_schedule(variant, paths, conflicts, cfg_s)
+            if fixed:  # the holds the flight needs on the exact geometry, not the cover's
+                sched = plan_trajectories(variant, paths, conflicts, sched, configs["trajectory"]).schedule
         except SolverError as exc:
             rows.append(_failed(o, exc))
             continue
@@ -365,8 +371,6 @@ def run_study(
     progress: Callable[[int, int], None] | None = None,
 ) -> StudyResult:
     """Answer the ``study:`` block (see the module docstring); an empty result without one."""
-    from .trajectory import plan_trajectories
-
     study = scenario.study
     if study is None or not cfg.enabled:
         return StudyResult(pd.DataFrame(), {}, pd.DataFrame(), pd.DataFrame(), {})

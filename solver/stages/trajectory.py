@@ -70,6 +70,7 @@ from numpy.polynomial import polynomial as P
 from numpy.typing import NDArray
 from scipy import sparse
 
+from .. import dubins
 from ..errors import ConfigError, InfeasibleError, RunFailure
 from ..flight import evaluate as _evaluate_pieces
 from ..flight import fly
@@ -1087,6 +1088,7 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
                 progress(i + 1, n)
         check = _verify_all(scenario, trajs, cfg.sample_dt, near=cfg.margin_step)
         if check.ok:
+            trajs, sched, check = _tightened(scenario, sched, trajs, option, check, cfg)
             return _verified(scenario, trajs, 1.0, sched, rounds, check, widened, cfg)
         last = check
         index = {d.id: k for k, d in enumerate(scenario.drones)}
@@ -1224,6 +1226,7 @@ def _plan(scenario, paths, conflicts, schedule, cfg, drones: _Drones) -> Traject
             trajs[i], holds[i] = _fixed_speed(scenario, sched, i, option)
         check = _verify_all(scenario, trajs, cfg.sample_dt, near=cfg.margin_step)
         if check.ok:
+            trajs, sched, check = _tightened(scenario, sched, trajs, option, check, cfg)
             return _verified(scenario, trajs, stretch, sched, rounds, check, widened, cfg)
         last = check
         index = {d.id: k for k, d in enumerate(scenario.drones)}
@@ -1328,7 +1331,7 @@ def _fixed_speed(
     The timetable flies every leg at speed after the first key point, and holds for
     ``w = t_1 - t_0 - s_1 / v`` before it: that is ``v w`` metres of extra path at the start.
     """
-    from .. import dubins
+
 
     d = scenario.drones[i]
     tt = sched.timetable
@@ -1354,6 +1357,100 @@ def _fixed_speed(
     span = sum(seg.length for seg in held[: {"none": 0, "loiter": 1, "bump": 3}[kind]]) / d.v_max
     tr = DroneTrajectory(d.id, breaks, coeffs, 0.0, method, time.perf_counter() - t0)
     return tr, (float(t[0]), float(t[0]) + span)
+
+
+HOLD_TOLERANCE = 1e-3
+"""[s] A fixed-speed drone's hold is shortened (:func:`_tightened`) to within this of the least
+one its verified flight allows."""
+
+
+def _hold_of(scenario: Scenario, sched: ScheduleResult, i: int) -> float:
+    """The hold at the start of fixed-speed drone ``i`` in the timetable (see :func:`_fixed_speed`)."""
+    t, s = sched.timetable.t[i], sched.timetable.s[i]
+    return max(0.0, float(t[1] - t[0] - (s[1] - s[0]) / scenario.drones[i].v_max))
+
+
+def _with_hold(scenario: Scenario, sched: ScheduleResult, i: int, hold: float) -> ScheduleResult:
+    """``sched`` with fixed-speed drone ``i`` holding ``hold`` at its start (every later key point
+    as much earlier or later)."""
+    tt = sched.timetable
+    t = tt.t[i].copy()
+    t[1:] += hold - _hold_of(scenario, sched, i)
+    times = list(tt.t)
+    times[i] = t
+    return replace(sched, timetable=replace(tt, t=tuple(times)))
+
+
+def _tightened(scenario, sched, trajs, option, check, cfg):
+    """Each fixed-speed drone that holds, the longest hold first, holds the least its flight
+    allows: bisection on the hold (to :data:`HOLD_TOLERANCE`; 0 tried first) between 0 and the
+    schedule's, each try flown with every holding pattern in turn and kept only when the whole
+    plan verifies. The schedule's hold comes from its conservative cover of the line of sight;
+    the verifier checks the flown curves against the exact geometry, so the kept hold is the
+    least the exact condition allows (within the tolerance), where the feasible holds form an
+    interval. Returns the trajectories, the schedule and the verification."""
+    order = sorted((i for i in option if _hold_of(scenario, sched, i) > HOLD_TOLERANCE),
+                   key=lambda i: (-_hold_of(scenario, sched, i), i))
+    memo: dict = {}
+    for i in order:
+        best = _try_hold(scenario, sched, trajs, option, i, 0.0, cfg, memo)
+        if best is None:
+            lo, hi = 0.0, _hold_of(scenario, sched, i)
+            while hi - lo > HOLD_TOLERANCE:
+                mid = 0.5 * (lo + hi)
+                found = _try_hold(scenario, sched, trajs, option, i, mid, cfg, memo)
+                if found is None:
+                    lo = mid
+                else:
+                    hi, best = mid, found
+        if best is not None:
+            sched, trajs, check, option[i] = best
+    return trajs, _flown_times(scenario, sched, trajs, option), check
+
+
+def _try_hold(scenario, sched, trajs, option, i: int, hold: float, cfg, memo: dict):
+    """Fixed-speed drone ``i`` flown with ``hold`` at its start, each holding pattern in turn
+    (the one it flies now first): ``(schedule, trajectories, verification, pattern)`` of the
+    first that verifies, or None."""
+    d = scenario.drones[i]
+    trial_sched = _with_hold(scenario, sched, i, hold)
+    count = len(dubins.hold_options(d.v_max * hold, d.min_turn_radius))
+    first = option[i] if option[i] < count else 0
+    for k in [first, *(k for k in range(count) if k != first)]:
+        try:
+            tr, (start, end) = _fixed_speed(scenario, trial_sched, i, {**option, i: k})
+        except InfeasibleError:
+            continue
+        trial = list(trajs)
+        trial[i] = tr
+        got = _verify_all(scenario, trial, cfg.sample_dt, near=cfg.margin_step, memo=memo)
+        if got.ok:
+            return trial_sched, trial, got, k
+        if not any(start <= row[3] <= end for row in got.violations):
+            return None  # it fails after the holding pattern, which the others fly alike
+    return None
+
+
+def _flown_times(scenario, sched, trajs, option) -> ScheduleResult:
+    """The timetable the fixed-speed drones fly: their key times along the flown curve (its arcs
+    are shorter than the polyline's chords the schedule timed) and their least flight time the
+    curve's length over the speed, so that arrivals, holds and bounds are those flown."""
+    if not option:
+        return sched
+    tt = sched.timetable
+    times, bounds = list(tt.t), sched.lower_bounds.copy()
+    circles = tuple(o.center for o in scenario.obstacles if o.kind == "cylinder")
+    for i in option:
+        d = scenario.drones[i]
+        t, s = tt.t[i], tt.s[i]
+        curve = dubins.curve_length(dubins.fillet(tt.points[i], d.min_turn_radius, circles))
+        hold = _hold_of(scenario, sched, i)
+        out = t.copy()
+        out[1:] = t[0] + hold + (s[1:] - s[0]) / (s[-1] - s[0]) * curve / d.v_max
+        out[-1] = trajs[i].breaks[-1]  # the flown arrival
+        times[i] = out
+        bounds[i] = curve / d.v_max
+    return replace(sched, timetable=replace(tt, t=tuple(times)), lower_bounds=bounds)
 
 
 def _time_term_stretch(sched: ScheduleResult, stretch: float, cfg: TrajectoryConfig) -> float:
@@ -1654,12 +1751,20 @@ class _Drones:
 
 
 def _verify_all(
-    scenario: Scenario, trajs: list[DroneTrajectory], dt: float, near: float = 0.0
+    scenario: Scenario, trajs: list[DroneTrajectory], dt: float, near: float = 0.0, memo: dict | None = None
 ) -> Verification:
+    """The verifier on every trajectory sampled every ``dt``, with the bounds and the limits
+    checked exactly on the polynomials; ``memo`` keeps the samples of trajectories met before
+    (keyed by the object), for a caller that re-verifies with one drone changed."""
     motions = []
     for tr in trajs:
-        t, p, v, a = _sample(tr, dt)
-        motions.append(Motion(tr.drone, t, p, v, a))
+        motion = memo.get(id(tr)) if memo is not None else None
+        if motion is None or motion[0] is not tr:
+            t, p, v, a = _sample(tr, dt)
+            motion = (tr, Motion(tr.drone, t, p, v, a))
+            if memo is not None:
+                memo[id(tr)] = motion
+        motions.append(motion[1])
     check = verify(scenario, motions, piecewise_linear=False, near=near)
     # Between the samples, a polynomial may pass a bound or a limit that the samples keep: the
     # world bounds (every drone) and the speed and acceleration limits (multirotors) are checked

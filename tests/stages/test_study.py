@@ -14,6 +14,7 @@ from solver.stages.conflicts import ConflictsConfig, find_conflicts
 from solver.stages.paths import PathsConfig, plan_paths
 from solver.stages.schedule import ScheduleConfig, plan_schedule
 from solver.stages.study import StudyConfig, answer_row, parse_study, run_study, side_of
+from solver.stages.trajectory import TrajectoryConfig, plan_trajectories
 from solver.variants import Assignment, make_variant
 from tests.stages.test_fixed_speed import contest
 
@@ -91,12 +92,13 @@ def test_a_threshold_is_bracketed_within_the_tolerance_and_both_sides_check_out(
     assert 17 < lo < hi < 21 and hi - lo <= 0.05
     assert th["before"].iloc[0].startswith("A gives way") and th["after"].iloc[0].startswith("none")
 
-    def answer(v):  # solved again, directly, at full line-of-sight resolution
+    def answer(v):  # solved again, directly, at full line-of-sight resolution, and flown
         variant, _ = make_variant(sc, [Assignment("vB", v)])
         paths = plan_paths(variant, PathsConfig())
-        sched = plan_schedule(variant, paths, find_conflicts(variant, paths, ConflictsConfig()),
-                              ScheduleConfig(objective="makespan", compare=False))
-        return answer_row(variant, paths, sched)["giving_way"]
+        conflicts = find_conflicts(variant, paths, ConflictsConfig())
+        sched = plan_schedule(variant, paths, conflicts, ScheduleConfig(objective="makespan", compare=False))
+        flown = plan_trajectories(variant, paths, conflicts, sched, TrajectoryConfig()).schedule
+        return answer_row(variant, paths, flown)["giving_way"]
 
     assert answer(lo - 0.05) == "A" and answer(hi + 0.05) == "none"
     assert result.answers["label"].tolist() == ["Q2"]

@@ -1,0 +1,150 @@
+"""The 2023 Shenzhen Cup C answers to the digits a jury checks, against an oracle of the exact
+geometry computed here: the shortest routes in closed form (tangents and the arc of the circle),
+the line of sight sampled every 0.01 s, the least hold and the thresholds by bisection. The
+oracle reproduces the published answers (Q1 466.36 s, Q2 350 sqrt(3) = 606.22 s, Q3 2092.8 m,
+Q4 19.01 m/s); the toolkit must match it."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from solver.runner import stage_configs
+from solver.scenario import parse_scenario
+from solver.stages.conflicts import ConflictsConfig, find_conflicts
+from solver.stages.paths import PathsConfig, plan_paths
+from solver.stages.schedule import ScheduleConfig, plan_schedule
+from solver.stages.study import StudyConfig, answer_row, run_study
+from solver.stages.trajectory import TrajectoryConfig, plan_trajectories
+from tests.stages.test_fixed_speed import R, V, contest
+
+XA = -1000.0
+
+
+def exact_route(x0: float, x1: float, up: bool, step: float = 1e-4) -> np.ndarray:
+    """(n, 3) the shortest route from (x0, 0) to (x1, 0) round the circle on the upper (``up``)
+    or lower side: the tangent from each station and the arc between the tangent points,
+    sampled every ``step`` rad (vertices on the circle)."""
+    sign = 1.0 if up else -1.0
+
+    def tangent_angle(x: float) -> float:  # the tangent point's polar angle, upper side
+        a = math.acos(R / abs(x))
+        return math.pi - a if x < 0 else a
+
+    t0, t1 = tangent_angle(x0), tangent_angle(x1)
+    n = max(2, int(math.ceil(abs(t1 - t0) / step)) + 1)
+    ang = np.linspace(t0, t1, n)
+    ring = np.column_stack([R * np.cos(ang), sign * R * np.sin(ang), np.zeros(n)])
+    return np.vstack([[x0, 0.0, 0.0], ring, [x1, 0.0, 0.0]])
+
+
+def _length(w: np.ndarray) -> float:
+    return float(np.linalg.norm(np.diff(w, axis=0), axis=1).sum())
+
+
+def _at(w: np.ndarray, s: np.ndarray) -> np.ndarray:
+    arc = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(w, axis=0), axis=1))])
+    return np.stack([np.interp(s, arc, w[:, k]) for k in range(3)], axis=1)
+
+
+def _blocked(pa: np.ndarray, pb: np.ndarray) -> np.ndarray:
+    """The segment meets the closed disk (closed-form distance of the centre to the segment)."""
+    d = pb - pa
+    t = np.clip(-(pa[:, :2] * d[:, :2]).sum(axis=1) / np.maximum((d[:, :2] ** 2).sum(axis=1), 1e-12), 0, 1)
+    return np.linalg.norm(pa[:, :2] + t[:, None] * d[:, :2], axis=1) <= R + 1e-9
+
+
+def unseen(d_b: float, v_b: float, hold: float, dt: float = 0.01) -> bool:
+    """A holds ``hold`` at its start (on the upper route), B flies the lower one at once: the
+    line of sight stays blocked at every ``dt`` while both fly."""
+    wa, wb = exact_route(XA, d_b, True), exact_route(d_b, XA, False)
+    la, lb = _length(wa), _length(wb)
+    t = np.arange(0.0, min(hold + la / V, lb / v_b), dt)
+    return bool(_blocked(_at(wa, np.clip(V * (t - hold), 0, la)), _at(wb, np.minimum(v_b * t, lb))).all())
+
+
+def least_hold(d_b: float, v_b: float) -> float:
+    if unseen(d_b, v_b, 0.0):
+        return 0.0
+    lo, hi = 0.0, 400.0
+    while hi - lo > 1e-4:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (lo, mid) if unseen(d_b, v_b, mid) else (mid, hi)
+    return hi
+
+
+def _threshold(lo: float, hi: float, waits) -> float:
+    """The value where A starts or stops having to wait, by bisection (``waits(lo) != waits(hi)``)."""
+    first = waits(lo)
+    assert waits(hi) != first
+    while hi - lo > 1e-4 * max(1.0, abs(lo)):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if waits(mid) == first else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+@pytest.fixture(scope="module")
+def oracle():
+    q1 = _length(exact_route(3500.0, XA, False)) / V
+    hold = least_hold(3500.0, 10.0)
+    q3 = _threshold(2000.0, 2200.0, lambda d: not unseen(d, 10.0, 0.0))
+    q4 = _threshold(18.0, 20.0, lambda v: not unseen(3500.0, v, 0.0))
+    return {"q1": q1, "q2": q1 + hold, "q3": q3, "q4": q4}
+
+
+def test_the_oracle_gives_the_published_answers(oracle):
+    assert oracle["q1"] == pytest.approx(466.36, abs=0.005)
+    assert oracle["q2"] == pytest.approx(350 * math.sqrt(3), abs=0.01)
+    assert oracle["q3"] == pytest.approx(2092.8, abs=0.5)
+    assert oracle["q4"] == pytest.approx(19.01, abs=0.005)
+
+
+@pytest.mark.parametrize("objective", ["first_arrival", "makespan"])
+def test_the_flown_answers_of_q1_and_q2_are_the_exact_ones(oracle, objective):
+    sc = contest(objective=objective)
+    paths = plan_paths(sc, PathsConfig())
+    conflicts = find_conflicts(sc, paths, ConflictsConfig())
+    sched = plan_schedule(sc, paths, conflicts, ScheduleConfig(objective=objective, compare=False))
+    traj = plan_trajectories(sc, paths, conflicts, sched, TrajectoryConfig())
+    assert traj.verification.ok
+    row = answer_row(sc, paths, traj.schedule)
+    assert row["first_drone"] == "B" and row["giving_way"] == "A"
+    assert row["first_arrival_s"] <= 466.37 and row["first_arrival_s"] == pytest.approx(oracle["q1"], abs=0.01)
+    assert row["last_arrival_s"] <= 606.25 and row["last_arrival_s"] == pytest.approx(oracle["q2"], abs=0.02)
+    # the answers are the flights: each drone lands when its trajectory ends
+    assert [float(tr.breaks[-1]) for tr in traj.drones] == pytest.approx(
+        [row["arrival_A"], row["arrival_B"]], abs=1e-9
+    )
+
+
+def test_the_thresholds_of_q3_and_q4_are_within_a_thousandth_of_the_exact_ones(oracle):
+    data = {
+        "name": "c",
+        "parameters": {"dB": 3500.0, "vB": 10.0},
+        "world": {"dimension": 2, "bounds": {"min": [-2000, -2000], "max": [11000, 2000]}, "resolution": 10},
+        "safety": {"obstacle_clearance": 0.0, "separation": 0.0},
+        "drone_defaults": {"motion": "fixed_speed", "speed": V, "min_turn_radius": 30.0,
+                           "earliest_departure": 0.0, "latest_departure": 0.0},
+        "obstacles": [{"type": "cylinder", "center": [0, 0], "radius": R}],
+        "couplings": [{"type": "line_of_sight_blocked", "drones": ["A", "B"], "obstacle": 0}],
+        "objective": "makespan",
+        "drones": [
+            {"id": "A", "start": [XA, 0], "goal": ["${dB}", 0]},
+            {"id": "B", "start": ["${dB}", 0], "goal": [XA, 0], "speed": "${vB}"},
+        ],
+        "study": {
+            "objectives": [{"objective": "makespan", "label": "Q2"}],
+            "sweeps": [
+                {"label": "Q3", "parameter": "dB", "values": "2000:2200:200", "tolerance": 1},
+                {"label": "Q4", "parameter": "vB", "values": "18:20:2", "tolerance": 0.01},
+            ],
+        },
+    }
+    configs, _ = stage_configs([])
+    th = run_study(parse_scenario(data), configs, StudyConfig(workers=1)).thresholds.set_index("sweep")
+    for label, exact in (("Q3", oracle["q3"]), ("Q4", oracle["q4"])):
+        lo, hi = float(th.loc[label, "lo"]), float(th.loc[label, "hi"])
+        assert abs(0.5 * (lo + hi) - exact) <= 1e-3 * exact, (label, lo, hi, exact)
+        assert lo - 1e-3 * exact <= exact <= hi + 1e-3 * exact
