@@ -127,10 +127,11 @@ class TrajectoryConfig:
     limit_margin: float = 0.02
     """Speed and acceleration are held this fraction below their limits at the samples, so
     that the curve between samples keeps the limits."""
-    clearance_margin: float = 0.01
+    clearance_margin: float = 0.0
     """The corridor's obstacle half-spaces keep this much more than the clearance at the
     samples, so that the curve between samples (and the solver's tolerance) keeps it [m]
-    (0 leaves curves that touch the clearance to the repair rounds)."""
+    (0 leaves curves that touch the clearance to the repair rounds; 0.01 spares those rounds
+    but leaves drone D15 of ``benchmarks/inputs/forest_20.yaml`` without a feasible stretch)."""
 
     unhashed = ("workers",)
     """Settings that change how, not what, the stage computes: left out of the input hash."""
