@@ -11,22 +11,31 @@ ARGS ?=
 REPORT_LANG := $(filter en zh,$(LANG))
 TEX_PACKAGES := texlive-xetex texlive-latex-recommended texlive-latex-extra texlive-lang-chinese latexmk
 
-.PHONY: setup system-deps report test lint bench bench-all clean
+.PHONY: setup system-deps report-deps report test lint bench bench-all clean
 
 setup: $(VENV)/.installed
 
 # Debian packages beyond PyPI: TeX (XeLaTeX, ctex, latexmk) for report.pdf, and a CJK font for
 # the Chinese figures (without it they fall back to English labels, with a warning). Without
-# TeX the report stage writes report.md and report.tex and says how to get the PDF. Needs root
-# and apt; does nothing when everything is there.
+# TeX the report stage writes report.md and report.tex and says how to get the PDF.
+# `make system-deps` installs them (root or password-less sudo, apt); `make report` does the
+# same first when they are missing and it can (NO_SYSTEM_DEPS=1 skips the step), and otherwise
+# says what to install. Nothing happens when everything is there.
+SYSTEM_PACKAGES := fonts-noto-cjk $(TEX_PACKAGES)
+HAVE_SYSTEM_DEPS = { fc-list 2>/dev/null | grep -qi "Noto Sans CJK" && command -v latexmk >/dev/null \
+	&& command -v xelatex >/dev/null && kpsewhich ctexart.cls >/dev/null && kpsewhich adjustbox.sty >/dev/null; }
+SUDO = $(if $(filter 0,$(shell id -u)),,sudo -n)
+
 system-deps:
-	@if command -v apt-get >/dev/null 2>&1; then \
-		if ! fc-list | grep -qi "Noto Sans CJK" || ! command -v latexmk >/dev/null || ! command -v xelatex >/dev/null \
-			|| ! kpsewhich ctexart.cls >/dev/null || ! kpsewhich adjustbox.sty >/dev/null; then \
-			apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends \
-				fonts-noto-cjk $(TEX_PACKAGES) >/dev/null; \
-		fi; \
-	else echo "system-deps: no apt-get here; install TeX ($(TEX_PACKAGES)) and a CJK font yourself"; fi
+	@if $(HAVE_SYSTEM_DEPS); then :; \
+	elif command -v apt-get >/dev/null 2>&1 && { [ "$$(id -u)" = 0 ] || sudo -n true 2>/dev/null; }; then \
+		echo "installing $(SYSTEM_PACKAGES) from the Debian packages (TeX for report.pdf, a CJK font; about 1 GB, 3-10 minutes)"; \
+		$(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends \
+			$(SYSTEM_PACKAGES) >/dev/null; \
+	else echo "system-deps: cannot install here (needs apt and root or password-less sudo); for report.pdf install TeX with XeLaTeX, ctex, adjustbox and latexmk (Debian: $(SYSTEM_PACKAGES)) and a CJK font yourself"; fi
+
+report-deps:
+	@if [ "$(NO_SYSTEM_DEPS)" = 1 ] || $(HAVE_SYSTEM_DEPS); then :; else $(MAKE) --no-print-directory system-deps; fi
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -34,7 +43,7 @@ $(VENV)/.installed: pyproject.toml
 	$(BIN)/python -m pip install --quiet -e '.[dev,cluster]'
 	touch $@
 
-report: setup
+report: setup report-deps
 	LC_ALL=C.UTF-8 LANG=C.UTF-8 $(BIN)/python -m solver run $(DATASET) $(if $(OUT),--out $(OUT)) \
 		$(if $(REPORT_LANG),--lang $(REPORT_LANG)) $(ARGS)
 
