@@ -1396,7 +1396,17 @@ def _tightened(scenario, sched, trajs, option, check, cfg):
     for i in order:
         best = _try_hold(scenario, sched, trajs, option, i, 0.0, cfg, memo)
         if best is None:
+            # the cover's hold is a little long, as a rule: step down from it by 1, 2, 4 s ...
+            # to a hold that fails, then bisect between the two
             lo, hi = 0.0, _hold_of(scenario, sched, i)
+            step = 1.0
+            while hi - step > lo + HOLD_TOLERANCE:
+                found = _try_hold(scenario, sched, trajs, option, i, hi - step, cfg, memo)
+                if found is None:
+                    lo = hi - step
+                    break
+                hi, best = hi - step, found
+                step *= 2.0
             while hi - lo > HOLD_TOLERANCE:
                 mid = 0.5 * (lo + hi)
                 found = _try_hold(scenario, sched, trajs, option, i, mid, cfg, memo)
