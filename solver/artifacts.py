@@ -16,6 +16,7 @@ import io
 import json
 import math
 import os
+import re
 import shutil
 import zipfile
 from dataclasses import replace
@@ -47,6 +48,7 @@ from .stages.report import (
     to_latex,
     to_markdown,
 )
+from .stages.report.review import PLOTLY_JS, plotly_script, without_pdf
 from .stages.safety import SafetyResult, SafetyRound
 from .stages.schedule import ScheduleConfig, ScheduleResult, SolverStats, StrategyRow, Timetable
 from .stages.sensitivity import COLUMNS as SENSITIVITY_COLUMNS
@@ -1263,19 +1265,43 @@ def write_report(result: ReportDoc, folder: Path, inputs: dict) -> str | None:
         shutil.copyfile(out_dir / "animations" / "flight.gif", figs / "flight.gif")
     (folder / "report.md").write_text(result.markdown, encoding="utf-8")
     (folder / "report.tex").write_text(result.latex, encoding="utf-8")
+    line, built = _write_pdf(result, folder)
+    if result.review:
+        shutil.copyfile(plotly_script(), folder / PLOTLY_JS)
+        page = result.review if built else without_pdf(result.review, result.lang)
+        (out_dir / "index.html").write_text(page, encoding="utf-8")
+        size = sum(f.stat().st_size for f in _page_files(out_dir, folder, page)) // 1024
+        line = (f"{line}; " if line else "") + f"review page index.html ({size} kB with what it shows)"
+    return line
+
+
+def _page_files(out_dir: Path, folder: Path, page: str) -> list[Path]:
+    """The files the review page links or loads that exist, the page included (``report/...``
+    in this stage's own folder, which the runner moves into place after the write)."""
+    refs = sorted(set(re.findall(r'(?:src|href)="([^"#:]+)"', page)))
+    files = [out_dir / "index.html"]
+    for r in refs:
+        f = folder / r[len("report/"):] if r.startswith("report/") else out_dir / r
+        if f.is_file():
+            files.append(f)
+    return files
+
+
+def _write_pdf(result: ReportDoc, folder: Path) -> tuple[str | None, bool]:
+    """Build ``report.pdf`` as the setting says: a line for the user and whether it was built."""
     if result.pdf == "off":
-        return None
+        return None, False
     if not tex_available():
         if result.pdf == "on":
             raise ReportError(TEX_HINT.replace("report.pdf not built", "report.pdf=on"))
-        return TEX_HINT
+        return TEX_HINT, False
     try:
         pdf = build_pdf(folder)
     except ReportError as exc:
         if result.pdf == "on":
             raise
-        return f"report.pdf not built: {exc} (report.log in the report folder has the details)"
-    return f"report.pdf built ({pdf.stat().st_size // 1024} kB)"
+        return f"report.pdf not built: {exc} (report.log in the report folder has the details)", False
+    return f"report.pdf built ({pdf.stat().st_size // 1024} kB)", True
 
 
 def read_report(folder: Path, scenario: Scenario) -> ReportDoc:
@@ -1287,7 +1313,9 @@ def read_report(folder: Path, scenario: Scenario) -> ReportDoc:
         raise ArtifactError(f"{folder}: unreadable report artifact ({exc})") from None
     names = tuple(sorted(p.stem for p in (folder / "figures").glob("*.png")))
     gif = (folder / "figures" / "flight.gif").is_file()
-    return ReportDoc(md, tex, cfg.get("lang", "en"), names, gif, cfg.get("pdf", "auto"))
+    page = folder.parent / "index.html"
+    review = page.read_text(encoding="utf-8") if page.is_file() else ""
+    return ReportDoc(md, tex, cfg.get("lang", "en"), names, gif, cfg.get("pdf", "auto"), (), review)
 
 
 # ----------------------------------------------------------------------------------------------

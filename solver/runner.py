@@ -461,10 +461,13 @@ STAGES: tuple[Stage, ...] = (
     Stage(
         name="report",
         config_type=ReportConfig,
-        requires=("scenario", "tables", "figures", "animations", "sensitivity", "run", "sweep", "study"),
+        requires=(
+            "scenario", "tables", "figures", "animations", "sensitivity", "run", "sweep", "study",
+            "trajectory",
+        ),
         compute=lambda scenario, cfg, inputs, progress: make_report(
             scenario, inputs["tables"], inputs["figures"], inputs["animations"], inputs["sensitivity"],
-            inputs["run"], cfg, inputs["sweep"], inputs["study"],
+            inputs["run"], cfg, inputs["sweep"], inputs["study"], inputs["trajectory"],
         ),
         write=art.write_report,
         read=art.read_report,

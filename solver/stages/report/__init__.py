@@ -41,6 +41,8 @@ from ...scenario import Scenario
 from ..figures import AnimationSet, FigureSet
 from ..sensitivity import SensitivityResult
 from ..study import StudyResult, label_key, sweep_name
+from ..trajectory import TrajectorySet
+from .review import review_page
 from .tables import (
     OBJECTIVE_WORDS,
     Table,
@@ -123,6 +125,8 @@ class ReportDoc:
     """The ``report.pdf`` setting."""
     sweep_figures: tuple[str, ...] = ()
     """Paths of the sweep's plots (without extension), copied as ``figures/sweep_<name>``."""
+    review: str = ""
+    """The run's review page (``outputs/<name>/index.html``, :mod:`.review`); empty without one."""
 
 
 def template_folders(cfg: ReportConfig) -> list[Path]:
@@ -435,8 +439,9 @@ def make_report(
     cfg: ReportConfig,
     sweep: SweepData | None = None,
     study: StudyResult | None = None,
+    trajectory: TrajectorySet | None = None,
 ) -> ReportDoc:
-    """Render ``report.md`` and ``report.tex``.
+    """Render ``report.md``, ``report.tex`` and, given the trajectories, the review page.
 
     Raises
     ------
@@ -449,7 +454,16 @@ def make_report(
     markdown = _render(env, "report.md.j2", context, "md", cfg)
     latex = _render(env, "report.tex.j2", context, "tex", cfg)
     extra = tuple(str(sweep.folder / name) for name in sweep.figures) if sweep is not None else ()
-    return ReportDoc(markdown, latex, cfg.lang, tuple(figures.names), animations is not None, cfg.pdf, extra)
+    page = ""
+    if trajectory is not None:
+        shown = [(name, figures.captions.get(name, name)) for name in figures.names]
+        page = review_page(
+            env, scenario, tables, shown, animations is not None, trajectory, cfg.lang, run.command,
+            context["run"]["config_yaml"],
+        )
+    return ReportDoc(
+        markdown, latex, cfg.lang, tuple(figures.names), animations is not None, cfg.pdf, extra, page
+    )
 
 
 # ----------------------------------------------------------------------------------------------

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import re
+import shutil
+import subprocess
 from pathlib import Path
 
 import pandas as pd
@@ -17,6 +19,7 @@ from tests.conftest import DATA
 
 FAST = ["fidelity.runs=2", "fidelity.workers=1", "animations.max_frames=20", "figures.dpi=60"]
 needs_tex = pytest.mark.skipif(not tex_available(), reason="latexmk and xelatex are not installed")
+CHROMIUM = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome") if shutil.which(n)), None)
 
 
 @pytest.fixture(scope="module", params=["en", "zh"])
@@ -142,3 +145,51 @@ def test_a_sweep_beside_the_run_becomes_a_section_of_the_report(sanity_report):
     # switched off, the section goes
     Runner(sc, out, overrides=FAST + ["report.pdf=off", "report.sweep=off"], log=None).run()
     assert "Parameter sweep" not in (out / "report" / "report.md").read_text()
+
+
+# --- the review page (outputs/<name>/index.html) --------------------------------------------------
+
+
+def _refs(page: str) -> list[str]:
+    return sorted(set(re.findall(r'(?:src|href)="([^"#]+)"', page)))
+
+
+def test_the_page_shows_the_run_and_links_only_inside_its_folder(sanity_report):
+    lang, out, run = sanity_report
+    page = (out / "index.html").read_text(encoding="utf-8")
+    refs = _refs(page)
+    assert not [r for r in refs if re.match(r"[a-z]+:", r)], "a link or a script leaves the folder"
+    missing = [r for r in refs if not (out / r).is_file()]
+    assert not missing, missing
+    figures = run.results["figures"]
+    for name in figures.names:  # every figure, with its caption
+        assert f'src="figures/{name}.png"' in page
+    for t in run.results["tables"].tables:
+        assert f'id="table-{t.name}"' in page
+    for card in re.findall(r'class="card" href="#(table-[a-z_]+)"', page):
+        assert f'id="{card}"' in page
+    assert 'src="animations/flight.mp4"' in page and 'src="report/plotly.min.js"' in page
+    assert "report/report.md" in page and ("report/report.pdf" in page or "not built" in page or "未生成" in page)
+    assert ('lang="zh"' in page) == (lang == "zh")
+    assert "Plotly.newPlot" in page and '"frames":' in page
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Chromium is not installed (Debian: apt-get install chromium)")
+def test_headless_chromium_draws_the_page_offline(sanity_report, tmp_path):
+    lang, out, _ = sanity_report
+    if lang != "en":
+        pytest.skip("one language is enough for the browser")
+    base = [CHROMIUM, "--headless=new", "--no-sandbox", "--disable-gpu", "--hide-scrollbars",
+            "--host-resolver-rules=MAP * ~NOTFOUND", "--virtual-time-budget=20000",
+            "--allow-file-access-from-files"]
+    url = (out / "index.html").as_uri()
+    dom = subprocess.run([*base, "--dump-dom", url], capture_output=True, text=True, timeout=180).stdout
+    assert 'data-drawn="yes"' in dom, "the 3D view was not drawn"
+    assert 'data-media="ok"' in dom, "an image or the video did not load"
+    shot = tmp_path / "review.png"
+    subprocess.run([*base, f"--screenshot={shot}", "--window-size=1280,2000", url], capture_output=True,
+                   timeout=180)
+    assert shot.is_file() and shot.stat().st_size > 20_000
+    keep = Path(__file__).resolve().parents[3] / "outputs" / "test-screenshots"
+    keep.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(shot, keep / "review_sanity.png")
