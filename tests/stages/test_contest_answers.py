@@ -148,3 +148,34 @@ def test_the_thresholds_of_q3_and_q4_are_within_a_thousandth_of_the_exact_ones(o
         lo, hi = float(th.loc[label, "lo"]), float(th.loc[label, "hi"])
         assert abs(0.5 * (lo + hi) - exact) <= 1e-3 * exact, (label, lo, hi, exact)
         assert lo - 1e-3 * exact <= exact <= hi + 1e-3 * exact
+
+
+def test_outside_the_model_both_drones_bending_land_by_600_44_s_which_the_verifier_accepts():
+    """Q2 beyond the published answer: B rides the circle from 14.11 deg below the axis and A
+    leaves it 14.12 deg above, each joined to its straight leg by a 30 m fillet, A holding
+    118.70 s in 6 loiter loops. The plan (built by the independent geometry of
+    ``contest_wider_geometry``) keeps the turning radius and stays hidden: the toolkit's own
+    line-of-sight proof accepts it on samples every 0.01 s, and the later arrival is 600.443 s,
+    5.8 s before 350 sqrt(3). (No plan lands before 600 s: at T/2 both drones are within 5 T of
+    B's station, a ball that misses the disk when T < 600.)"""
+    from solver.geometry import Cylinder
+    from solver.verify import Motion, sight_check
+    from tests.stages import contest_wider_geometry as g
+
+    hold = 118.70074445 + 0.001
+    pb = g.route_B(beta=np.radians(-14.11061049))
+    pa = g.route_A(beta=np.radians(14.11638093), extra=g.loiter_at_start(g.SA, np.pi / 6, hold))
+    assert pa.min_turn_radius() >= 30.0 - 1e-9 and pb.min_turn_radius() >= 30.0 - 1e-9
+    assert pa.heading_continuity() < 1e-6 and pb.heading_continuity() < 1e-6
+    assert max(pa.T, pb.T) == pytest.approx(600.443, abs=0.002)
+
+    def motion(name, path):
+        t = np.append(np.arange(0.0, path.T, 0.01), path.T)
+        return Motion(name, t, np.column_stack([path.pos(t), np.zeros(len(t))]))
+
+    a, b = motion("A", pa), motion("B", pb)
+    disk = Cylinder((0.0, 0.0), R)
+    depth, row = sight_check(a, b, disk)
+    assert row is None, row
+    for m in (a, b):  # outside the disk (the chords of the ridden arc dip by (0.1 m)^2 / 8R)
+        assert disk.segment_distance(m.p[:-1], m.p[1:]).min() >= -1e-5
