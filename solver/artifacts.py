@@ -808,6 +808,8 @@ def write_trajectory(result: TrajectorySet, folder: Path, inputs: dict) -> None:
             "sample_dt_s": result.sample_dt,
             "widened_pairs": [{"drone_i": a, "drone_j": b, "extra_m": e} for a, b, e in result.widened],
             "routes": [int(r) for r in result.schedule.routes],
+            # the least flight times of the timetable handed on (a fixed-speed drone's: its flown curve)
+            "lower_bounds_s": [float(b) for b in result.schedule.lower_bounds],
             "verification": summary,
         },
         folder / "summary.json",
@@ -928,12 +930,16 @@ def read_trajectory(folder: Path, scenario: Scenario) -> TrajectorySet:
     routes = sched.routes
     if "routes" in summary:  # a repair may have re-solved the schedule onto other routes
         routes = np.array(summary["routes"], dtype=np.int64)
+    bounds = sched.lower_bounds
+    if "lower_bounds_s" in summary:
+        bounds = np.array(summary["lower_bounds_s"], dtype=float)
     sched = replace(
         sched,
         timetable=Timetable(scenario.drone_ids, tuple(ss), tuple(times), tuple(points)),
         config=replace(sched.config, buffer=float(summary["buffer_s"])),
         routes=routes,
         plans=_read_plans(folder, scenario.drone_ids) or sched.plans,
+        lower_bounds=bounds,
     )
     return TrajectorySet(
         drones=tuple(drones),

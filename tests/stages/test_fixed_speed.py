@@ -303,3 +303,14 @@ def test_the_sight_check_is_exact_where_the_segment_grazes_the_disk(gap):
         assert row is None and depth == pytest.approx(gap, abs=1e-3)
     else:
         assert row is not None and depth == pytest.approx(gap, abs=1e-3)
+
+
+def test_the_flown_timetable_and_its_bounds_round_trip_through_the_artifacts(tmp_path):
+    sc = contest(objective="makespan")
+    first = Runner(sc, tmp_path, log=None).run(until="trajectory").results["trajectory"]
+    again = Runner(sc, tmp_path, log=None).run(until="trajectory").results["trajectory"]
+    np.testing.assert_array_equal(again.schedule.lower_bounds, first.schedule.lower_bounds)
+    for a, b in zip(first.schedule.timetable.t, again.schedule.timetable.t):
+        np.testing.assert_allclose(a, b, rtol=1e-15, atol=1e-12)
+    # the bounds are the flown curves' (the exact route: 4663.60 m plus the 1 cm disks' margin)
+    assert first.schedule.lower_bounds == pytest.approx([466.3607, 466.3607], abs=1e-3)
