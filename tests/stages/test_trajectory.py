@@ -4,6 +4,7 @@ corridors, stretch."""
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -189,17 +190,21 @@ def _corridor_against_free_curve(data: dict, polyline) -> tuple[float, float]:
     )
 
 
+CORNER = {
+    "name": "corner",
+    "world": {"bounds": {"min": [-10, -30, -10], "max": [110, 110, 10]}, "resolution": 2.0},
+    "safety": {"obstacle_clearance": 1.0, "separation": 5.0},
+    "drone_defaults": {"v_max": 8.0, "a_max": 3.0},
+    "obstacles": [{"type": "box", "min": [20, -12, -10], "max": [40, -3, 10]}],
+    "drones": [{"id": "D0", "start": [0, 0, 0], "goal": [50, 50, 0]}],
+}
+"""An L-shaped path turning left at (50, 0) with a block 3 m beside its first leg (clearance 1 m)."""
+
+
 def test_only_the_corridor_keeps_the_curve_off_an_obstacle_beside_a_bend():
     # an L-shaped path turning left at (50, 0); a block lies 3 m beside the first leg (clearance
     # 1 m). Through the corner at speed, a curve swings out along that leg and hits the block
-    data = {
-        "name": "corner",
-        "world": {"bounds": {"min": [-10, -30, -10], "max": [110, 110, 10]}, "resolution": 2.0},
-        "safety": {"obstacle_clearance": 1.0, "separation": 5.0},
-        "drone_defaults": {"v_max": 8.0, "a_max": 3.0},
-        "obstacles": [{"type": "box", "min": [20, -12, -10], "max": [40, -3, 10]}],
-        "drones": [{"id": "D0", "start": [0, 0, 0], "goal": [50, 50, 0]}],
-    }
+    data = copy.deepcopy(CORNER)
     kept, free = _corridor_against_free_curve(data, [[0, 0, 0], [50, 0, 0], [50, 50, 0]])
     assert kept >= 1.0 - 1e-6
     assert free < 1.0  # the unconstrained curve through the same points at the same times
@@ -343,14 +348,7 @@ def test_a_stretch_stopped_at_the_iteration_limit_is_counted(monkeypatch):
         return real(self, *args, **kwargs)
 
     monkeypatch.setattr(cp.Problem, "solve", starved)
-    data = {
-        "name": "corner",
-        "world": {"bounds": {"min": [-10, -30, -10], "max": [110, 110, 10]}, "resolution": 2.0},
-        "safety": {"obstacle_clearance": 1.0, "separation": 5.0},
-        "drone_defaults": {"v_max": 8.0, "a_max": 3.0},
-        "obstacles": [{"type": "box", "min": [20, -12, -10], "max": [40, -3, 10]}],
-        "drones": [{"id": "D0", "start": [0, 0, 0], "goal": [50, 50, 0]}],
-    }
+    data = copy.deepcopy(CORNER)
     scenario = parse_scenario(data)
     paths = make_pathset([[0, 0, 0], [50, 0, 0], [50, 50, 0]])
     conflicts = find_conflicts(scenario, paths, ConflictsConfig())
