@@ -1584,8 +1584,9 @@ def _run_job(job: _Job) -> tuple[int, DroneTrajectory | None]:
             hi, best = mid, tr
         else:
             lo = mid
-    if problem.qp is not None:  # the limits met by the solves after the one kept
-        best = replace(best, iteration_limits=problem.qp.iteration_limits)
+    qp = getattr(problem, "qp", None)
+    if qp is not None:  # the iteration limits met by the solves after the one kept
+        best = replace(best, iteration_limits=qp.iteration_limits)
     return hi, best
 
 
