@@ -80,7 +80,9 @@ def test_the_paths_stage_uses_it_and_it_is_never_longer_than_the_grid_path():
         [{"id": "A", "start": [10, 100], "goal": [390, 100], **fixed}, {"id": "B", "start": [10, 20], "goal": [390, 180], **fixed}],
     )
     auto_fixed = plan_paths(sc_fixed, PathsConfig(planner="auto", smoothing_margin=0.0))
-    assert np.allclose(auto_fixed.lengths, exact.lengths)
+    # a fixed-speed drone's disks are ARC_MARGIN (1 cm) wider, so its routes are a few mm longer
+    assert np.all(auto_fixed.lengths >= exact.lengths - 1e-9)
+    assert np.allclose(auto_fixed.lengths, exact.lengths, rtol=0, atol=0.02)
 
 
 def test_it_is_refused_where_it_does_not_apply():
