@@ -16,6 +16,9 @@ from solver.scenario import load_scenario
 from solver.variants import Assignment, make_variant
 from tests.conftest import DATA
 
+NO_LOOP = ["safety.margin=0"]
+"""The sweeps tested here plan without the margin loop (its flights per variant: tests/stages/safety)."""
+
 
 def test_values_lists_ranges_and_words():
     assert sw.parse_values("5,10,20", "p") == (5, 10, 20)
@@ -45,7 +48,7 @@ def test_grid_and_zip():
 
 def test_two_ways_of_writing_one_value_are_two_rows(tmp_path):
     sc = load_scenario(DATA / "sanity.yaml")
-    specs = sw.plan_sweep(sc, [sw.parse_param("safety.separation=10,x1,5")], tmp_path)
+    specs = sw.plan_sweep(sc, [sw.parse_param("safety.separation=10,x1,5")], tmp_path, overrides=NO_LOOP)
     assert len({s.key for s in specs}) == 3
     rows = sw.execute(specs, "local", workers=2)
     assert [r["safety.separation"] for r in rows] == [10, "x1", 5]
@@ -74,7 +77,7 @@ def small_sweep(tmp_path_factory):
     sc = load_scenario(DATA / "sanity.yaml")
     params = [sw.parse_param("safety.separation=5,10,15"), sw.parse_param("drones.A.latest_arrival=2,500")]
     out = tmp_path_factory.mktemp("sweep1")
-    specs = sw.plan_sweep(sc, params, out)
+    specs = sw.plan_sweep(sc, params, out, overrides=NO_LOOP)
     rows = sw.execute(specs, "local", workers=1)
     return sc, params, specs, rows, out
 
@@ -87,7 +90,7 @@ def test_rows_equal_the_pipeline_run_directly_and_failures_are_rows(small_sweep,
         if row["status"] != "ok":
             continue
         variant, _ = make_variant(sc, [Assignment(p, v) for p, v in spec.assignments])
-        direct = Runner(variant, tmp_path / spec.key, log=None).run(until="schedule").results
+        direct = Runner(variant, tmp_path / spec.key, overrides=NO_LOOP, log=None).run(until="schedule").results
         assert row["makespan_s"] == direct["schedule"].makespan
         assert row["boxes"] == len(direct["conflicts"])
         assert row["delay_s"] == pytest.approx(direct["schedule"].makespan - direct["schedule"].makespan_bound)
@@ -100,7 +103,7 @@ def test_two_workers_give_the_same_rows_and_a_second_run_computes_nothing(small_
     sc, params, specs, rows, out = small_sweep
     again = sw.execute(specs, "local", workers=2)
     assert all(r["cached"] for r in again) and _deterministic(again) == _deterministic(rows)
-    fresh = sw.plan_sweep(sc, params, tmp_path)
+    fresh = sw.plan_sweep(sc, params, tmp_path, overrides=NO_LOOP)
     parallel = sw.execute(fresh, "local", workers=2)
     assert not any(r["cached"] for r in parallel) and _deterministic(parallel) == _deterministic(rows)
 
@@ -109,7 +112,7 @@ def test_the_shared_cache_reuses_the_stages_a_variant_does_not_change(tmp_path):
     sc = load_scenario(DATA / "sanity.yaml")
     params = [sw.parse_param("fidelity.noise_scale=0.5,1")]
     # without the margin loop, which sizes each variant's buffers from its own flights
-    specs = sw.plan_sweep(sc, params, tmp_path, until="fidelity", runs=1, overrides=["safety.margin=0"])
+    specs = sw.plan_sweep(sc, params, tmp_path, until="fidelity", runs=1, overrides=NO_LOOP)
     rows = sw.execute(specs, "local", workers=1)
     assert [r["status"] for r in rows] == ["ok", "ok"]
     assert rows[0]["tracking_rmse_m"] != rows[1]["tracking_rmse_m"]
@@ -127,7 +130,7 @@ def test_the_shared_cache_reuses_the_stages_a_variant_does_not_change(tmp_path):
 def test_dask_executor_on_an_in_process_cluster_gives_the_local_rows(small_sweep, tmp_path):
     distributed = pytest.importorskip("distributed")
     sc, params, _, rows, _ = small_sweep
-    specs = sw.plan_sweep(sc, params, tmp_path)
+    specs = sw.plan_sweep(sc, params, tmp_path, overrides=NO_LOOP)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=False,
                                   dashboard_address=None) as cluster:
         dask_rows = sw.execute(specs, "dask", scheduler=cluster.scheduler_address)
@@ -137,7 +140,8 @@ def test_dask_executor_on_an_in_process_cluster_gives_the_local_rows(small_sweep
 def test_sweep_command_writes_results_and_plots(tmp_path, capsys):
     out = tmp_path / "sw"
     code = main(["sweep", str(DATA / "sanity.yaml"), "--param", "safety.separation=5,10",
-                 "--param", "drones.*.v_max=x0.9,x1", "--out", str(out), "--workers", "1"])
+                 "--param", "drones.*.v_max=x0.9,x1", "--out", str(out), "--workers", "1",
+                 "--set", "safety.margin=0"])
     assert code == 0
     frame = pd.read_csv(out / "results.csv")
     assert len(frame) == 4 and set(frame["status"]) == {"ok"}

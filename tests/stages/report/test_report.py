@@ -133,7 +133,7 @@ def test_a_sweep_beside_the_run_becomes_a_section_of_the_report(sanity_report):
 
     sc = load_scenario(DATA / "sanity.yaml")
     params = [sw.parse_param("safety.separation=5,10"), sw.parse_param("schedule.strategy=milp,prioritized")]
-    rows = sw.execute(sw.plan_sweep(sc, params, out / "sweep"), "local", workers=1)
+    rows = sw.execute(sw.plan_sweep(sc, params, out / "sweep", overrides=["safety.margin=0"]), "local", workers=1)
     write_sweep(sw.results_frame(params, rows), [p.path for p in params], out / "sweep", "schedule", "en",
                 sc.digest())
     report = Runner(sc, out, overrides=FAST + ["report.pdf=off"], log=None).run()
