@@ -11,7 +11,7 @@ ARGS ?=
 REPORT_LANG := $(filter en zh,$(LANG))
 TEX_PACKAGES := texlive-xetex texlive-latex-recommended texlive-latex-extra texlive-lang-chinese latexmk
 
-.PHONY: setup system-deps report-deps report test lint bench bench-all clean
+.PHONY: setup system-deps report-deps report test test-fast lint bench bench-all clean
 
 setup: $(VENV)/.installed
 
@@ -52,6 +52,11 @@ lint: setup
 
 test: lint
 	$(BIN)/python -m pytest
+
+# The edit-test loop: lint and the tests not marked slow (unit tests and small scenarios;
+# the modules that run the pipeline through several stages are marked in tests/conftest.py).
+test-fast: lint
+	$(BIN)/python -m pytest -m "not slow"
 
 # The scale benchmark: one table (about 25 minutes on 2 cores; QUICK=1 stops at 50 drones).
 bench: setup

@@ -31,3 +31,18 @@ BASE = {
 def tiny() -> dict:
     """A valid 3D scenario mapping; tests mutate their own deep copy."""
     return copy.deepcopy(BASE)
+
+
+SLOW_MODULES = {
+    "test_sweep.py", "test_report.py", "test_stage.py", "test_figures.py", "test_scale.py", "test_margins.py",
+    "test_interrupt.py", "test_cli.py", "test_runner.py", "test_tables.py", "test_properties.py",
+    "test_contest_answers.py", "test_study.py",
+}
+"""Modules that run the pipeline through several stages (or many variants): marked ``slow``, so
+that ``make test-fast`` (``pytest -m "not slow"``) keeps to the unit tests and small scenarios."""
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if item.path.name in SLOW_MODULES:
+            item.add_marker(pytest.mark.slow)
