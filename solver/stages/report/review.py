@@ -176,12 +176,13 @@ def view_figure(
     every = max(1, len(times) // 15)  # about fifteen labelled ticks
     lo, hi = scenario.bounds_min, scenario.bounds_max
     span = np.maximum(hi - lo, 1e-9)
+    z_range = [float(lo[2]), float(hi[2])] if hi[2] > lo[2] else [-1.0, 1.0]  # a 2D world is flat
     layout = {
         "margin": {"l": 0, "r": 0, "t": 0, "b": 0},
         "scene": {
             "xaxis": {"range": [float(lo[0]), float(hi[0])], "title": "x [m]"},
             "yaxis": {"range": [float(lo[1]), float(hi[1])], "title": "y [m]"},
-            "zaxis": {"range": [float(lo[2]), float(hi[2])], "title": "z [m]"},
+            "zaxis": {"range": z_range, "title": "z [m]"},
             "aspectmode": "manual",
             "aspectratio": {
                 "x": 1.0, "y": float(span[1] / span[0]), "z": float(max(span[2] / span[0], 0.05)),
