@@ -1240,17 +1240,8 @@ def _plan(scenario, paths, conflicts, schedule, cfg, drones: _Drones) -> Traject
         if not pairwise and all(index[row[1]] in option for row in check.violations):
             break  # only fixed-speed drones fail, outside their holds, alone: nothing left to repair
         if pairwise:
-            new_cfg, new_boxes, orders = _widened(
-                scenario, paths, conflicts, boxes, sched, check, widened, cfg, index
-            )
-            boxes = new_boxes
             before = sched
-            try:
-                sched = plan_schedule(scenario, paths, boxes, new_cfg, orders)
-            except InfeasibleError:
-                if orders is None:
-                    raise
-                sched = plan_schedule(scenario, paths, boxes, new_cfg)  # the kept orders block it
+            sched, boxes = _resolve(scenario, paths, conflicts, boxes, sched, check, widened, cfg, index)
             sched = _same_where_unchanged(before, dense_on_arcs(paths, sched))
             old_per, old_rad = per_piece, radius
             per_piece = [np.full(len(t) - 1, cfg.samples_per_piece) for t in sched.timetable.t]
@@ -1450,12 +1441,12 @@ def _flown_times(scenario, sched, trajs, option) -> ScheduleResult:
         return sched
     tt = sched.timetable
     times, bounds = list(tt.t), sched.lower_bounds.copy()
-    circles = tuple(o.center for o in scenario.obstacles if o.kind == "cylinder")
     for i in option:
         d = scenario.drones[i]
         t, s = tt.t[i], tt.s[i]
-        curve = dubins.curve_length(dubins.fillet(tt.points[i], d.min_turn_radius, circles))
         hold = _hold_of(scenario, sched, i)
+        # flown at the speed from departure: the holding pattern's v * hold, then the curve
+        curve = d.v_max * (float(trajs[i].breaks[-1] - trajs[i].breaks[0]) - hold)
         out = t.copy()
         out[1:] = t[0] + hold + (s[1:] - s[0]) / (s[-1] - s[0]) * curve / d.v_max
         out[-1] = trajs[i].breaks[-1]  # the flown arrival
@@ -1584,9 +1575,8 @@ def _run_job(job: _Job) -> tuple[int, DroneTrajectory | None]:
             hi, best = mid, tr
         else:
             lo = mid
-    qp = getattr(problem, "qp", None)
-    if qp is not None:  # the iteration limits met by the solves after the one kept
-        best = replace(best, iteration_limits=qp.iteration_limits)
+    if problem.qp is not None:  # the iteration limits met by the solves after the one kept
+        best = replace(best, iteration_limits=problem.qp.iteration_limits)
     return hi, best
 
 

@@ -268,6 +268,7 @@ class _Threshold:
 
     need = 1.0
     tried: list = []
+    qp = None  # no QP, so no iteration limits to count
 
     def __init__(self, *args, **kwargs) -> None:
         """Takes the real problem's arguments and needs none of them."""
