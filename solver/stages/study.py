@@ -254,7 +254,10 @@ def answer_row(scenario: Scenario, paths: PathSet, sched: ScheduleResult) -> dic
     sides = []
     for k, d in enumerate(scenario.drones):
         route = paths.routes(k)[int(sched.routes[k])]
-        hold = float(tt.t[k][-1] - tt.t[k][0] - sched.lower_bounds[k])
+        # a fixed-speed drone flies its route at speed after its hold (its route may be bent,
+        # longer than its least flight time); a multirotor's waiting is all it loses
+        flight = (tt.s[k][-1] - tt.s[k][0]) / d.v_max if d.fixed_speed else sched.lower_bounds[k]
+        hold = float(tt.t[k][-1] - tt.t[k][0] - flight)
         hold = hold if hold > 1e-6 else 0.0
         # the delay counts a later take-off too: the drone that gives way is the one delayed most
         delay = float(tt.t[k][-1] - d.earliest_departure - sched.lower_bounds[k])
@@ -264,6 +267,10 @@ def answer_row(scenario: Scenario, paths: PathSet, sched: ScheduleResult) -> dic
         row[f"hold_{d.id}"] = hold
         row[f"delay_{d.id}"] = delay if delay > 1e-6 else 0.0
         row[f"side_{d.id}"] = side
+        # how much longer than its shortest route the drone flies (a bent route, see
+        # solver.bend): its flight less its least flight time
+        extra = float(flight - sched.lower_bounds[k]) * d.v_max if d.fixed_speed else 0.0
+        row[f"bend_{d.id}"] = extra if extra > 1e-3 else 0.0
         holds.append(hold)
         delays.append(delay)
         sides.append(f"{d.id}:{side}")
@@ -284,6 +291,7 @@ def answer_row(scenario: Scenario, paths: PathSet, sched: ScheduleResult) -> dic
         hold_s=float(holds[k]) if giving != "none" else 0.0,
         added_m=float(holds[k] * scenario.drones[k].v_max) if giving != "none" else 0.0,
         sides=" ".join(sides),
+        bent=" ".join(d.id for d in scenario.drones if row[f"bend_{d.id}"] > 0),
         answer=f"{giving} gives way" + "".join(f", {r}" for r in relations),
     )
     return row
@@ -309,8 +317,10 @@ def _solve(
         cfg_s = dataclasses.replace(configs["schedule"], objective=o, compare=False)
         try:
             sched = plan_schedule(variant, paths, conflicts, cfg_s)
-            if fixed:  # the holds the flight needs on the exact geometry, not the cover's
-                sched = plan_trajectories(variant, paths, conflicts, sched, configs["trajectory"]).schedule
+            if fixed:  # the holds the flight needs on the exact geometry, not the cover's, on
+                # the shortest routes (no bent-route search: a sweep maps the routes' model)
+                cfg_t = dataclasses.replace(configs["trajectory"], bend_evaluations=0)
+                sched = plan_trajectories(variant, paths, conflicts, sched, cfg_t).schedule
         except SolverError as exc:
             rows.append(_failed(o, exc))
             continue

@@ -101,13 +101,19 @@ def test_the_oracle_gives_the_published_answers(oracle):
     assert oracle["q4"] == pytest.approx(19.01, abs=0.005)
 
 
-@pytest.mark.parametrize("objective", ["first_arrival", "makespan"])
-def test_the_flown_answers_of_q1_and_q2_are_the_exact_ones(oracle, objective):
+def _flown(objective: str, cfg: TrajectoryConfig):
     sc = contest(objective=objective)
     paths = plan_paths(sc, PathsConfig())
     conflicts = find_conflicts(sc, paths, ConflictsConfig())
     sched = plan_schedule(sc, paths, conflicts, ScheduleConfig(objective=objective, compare=False))
-    traj = plan_trajectories(sc, paths, conflicts, sched, TrajectoryConfig())
+    return sc, paths, plan_trajectories(sc, paths, conflicts, sched, cfg)
+
+
+@pytest.mark.parametrize("objective", ["first_arrival", "makespan"])
+def test_the_flown_answers_of_q1_and_q2_on_the_shortest_routes_are_the_exact_ones(oracle, objective):
+    # Q1 does not search bent routes (the first to land flies its shortest route unheld); Q2
+    # without the search is the published model
+    sc, paths, traj = _flown(objective, TrajectoryConfig(bend_evaluations=0 if objective == "makespan" else 100))
     assert traj.verification.ok
     row = answer_row(sc, paths, traj.schedule)
     assert row["first_drone"] == "B" and row["giving_way"] == "A"
@@ -117,6 +123,34 @@ def test_the_flown_answers_of_q1_and_q2_are_the_exact_ones(oracle, objective):
     assert [float(tr.breaks[-1]) for tr in traj.drones] == pytest.approx(
         [row["arrival_A"], row["arrival_B"]], abs=1e-9
     )
+
+
+def test_q2_with_bent_routes_lands_before_the_published_answer_checked_on_the_exact_geometry(oracle):
+    """The trajectory stage's search for bent routes (solver.bend) lands the later drone about
+    5.7 s before 350 sqrt(3); the flown plan is checked here apart from the toolkit's verifier:
+    the line of sight in closed form every 0.01 s, the distance to the centre, the speed and the
+    curvature on the trajectories sampled every 0.01 s. (No plan lands before 600 s; the
+    independent geometry of contest_wider_geometry reaches 600.443 s with drones riding the
+    circle itself, which the toolkit's routes keep 1 cm off: docs/contest-2023c.md.)"""
+    sc, paths, traj = _flown("makespan", TrajectoryConfig())
+    assert traj.verification.ok
+    row = answer_row(sc, paths, traj.schedule)
+    assert 600.0 < row["last_arrival_s"] <= 600.6 < oracle["q2"] - 5
+    assert row["first_arrival_s"] >= oracle["q1"] - 1e-6  # no drone beats its shortest route
+    assert row["bent"] == "A B" and row["bend_A"] > 10 and row["bend_B"] > 10
+    for d in ("A", "B"):  # arrival = hold + the flown length at speed
+        assert row[f"arrival_{d}"] == pytest.approx(row[f"hold_{d}"] + row[f"length_{d}"] / V, abs=1e-6)
+    t = np.arange(0.0, min(row["arrival_A"], row["arrival_B"]), 0.01)
+    pos = [np.asarray(tr.evaluate(t, 0)) for tr in traj.drones]
+    assert _blocked(pos[0], pos[1]).all()
+    for tr in traj.drones:
+        ts = np.arange(float(tr.breaks[0]), float(tr.breaks[-1]), 0.01)
+        p, v, a = (np.asarray(tr.evaluate(ts, r)) for r in (0, 1, 2))
+        assert np.linalg.norm(p[:, :2], axis=1).min() >= R - 1e-6
+        speed = np.linalg.norm(v, axis=1)
+        assert speed == pytest.approx(V, rel=1e-6)
+        curvature = np.abs(v[:, 0] * a[:, 1] - v[:, 1] * a[:, 0]) / speed**3
+        assert curvature.max() <= 1 / 30.0 * (1 + 1e-6)
 
 
 def test_the_thresholds_of_q3_and_q4_are_within_a_thousandth_of_the_exact_ones(oracle):
@@ -142,7 +176,7 @@ def test_the_thresholds_of_q3_and_q4_are_within_a_thousandth_of_the_exact_ones(o
             ],
         },
     }
-    configs, _ = stage_configs([])
+    configs, _ = stage_configs(["trajectory.bend_evaluations=0"])  # the thresholds only
     th = run_study(parse_scenario(data), configs, StudyConfig(workers=1)).thresholds.set_index("sweep")
     for label, exact in (("Q3", oracle["q3"]), ("Q4", oracle["q4"])):
         lo, hi = float(th.loc[label, "lo"]), float(th.loc[label, "hi"])

@@ -307,10 +307,15 @@ def test_the_sight_check_is_exact_where_the_segment_grazes_the_disk(gap):
 
 def test_the_flown_timetable_and_its_bounds_round_trip_through_the_artifacts(tmp_path):
     sc = contest(objective="makespan")
-    first = Runner(sc, tmp_path, log=None).run(until="trajectory").results["trajectory"]
-    again = Runner(sc, tmp_path, log=None).run(until="trajectory").results["trajectory"]
+    few = ["trajectory.bend_evaluations=10"]  # enough tries for a bent plan, which is what is read back
+    first = Runner(sc, tmp_path, few, log=None).run(until="trajectory").results["trajectory"]
+    again = Runner(sc, tmp_path, few, log=None).run(until="trajectory").results["trajectory"]
+    assert first.schedule.makespan < 606.0
     np.testing.assert_array_equal(again.schedule.lower_bounds, first.schedule.lower_bounds)
     for a, b in zip(first.schedule.timetable.t, again.schedule.timetable.t):
         np.testing.assert_allclose(a, b, rtol=1e-15, atol=1e-12)
-    # the bounds are the flown curves' (the exact route: 4663.60 m plus the 1 cm disks' margin)
+    for a, b in zip(first.schedule.timetable.s, again.schedule.timetable.s):
+        np.testing.assert_allclose(a, b, rtol=1e-15, atol=1e-9)
+    # the bounds are the shortest flown curves' (the exact route: 4663.60 m plus the 1 cm disks' margin),
+    # also when the routes flown are bent
     assert first.schedule.lower_bounds == pytest.approx([466.3607, 466.3607], abs=1e-3)

@@ -84,7 +84,7 @@ def test_a_threshold_is_bracketed_within_the_tolerance_and_both_sides_check_out(
             "sweeps": [{"label": "Q4", "parameter": "vB", "values": "17:21:2", "tolerance": 0.05}],
         }}
     )
-    configs, _ = stage_configs([])
+    configs, _ = stage_configs(["trajectory.bend_evaluations=0"])  # sweeps keep the shortest routes
     result = run_study(sc, configs, StudyConfig(workers=1))
     th = result.thresholds
     assert len(th) == 1
@@ -97,7 +97,7 @@ def test_a_threshold_is_bracketed_within_the_tolerance_and_both_sides_check_out(
         paths = plan_paths(variant, PathsConfig())
         conflicts = find_conflicts(variant, paths, ConflictsConfig())
         sched = plan_schedule(variant, paths, conflicts, ScheduleConfig(objective="makespan", compare=False))
-        flown = plan_trajectories(variant, paths, conflicts, sched, TrajectoryConfig()).schedule
+        flown = plan_trajectories(variant, paths, conflicts, sched, TrajectoryConfig(bend_evaluations=0)).schedule
         return answer_row(variant, paths, flown)["giving_way"]
 
     assert answer(lo - 0.05) == "A" and answer(hi + 0.05) == "none"

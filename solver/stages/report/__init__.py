@@ -389,6 +389,7 @@ def _study_context(
                 "objective": w(OBJECTIVE_WORDS.get(str(row["objective"]), str(row["objective"]))),
                 "solved": row.get("status") in ("optimal", "feasible", "time_limit"),
                 "waits": str(row.get("giving_way", "none")) not in ("none", "", "nan"),
+                "bent": len(str(row.get("bent") or "").replace("nan", "").split()),
             }
         )
     cols = ["first_arrival_s", "last_arrival_s", "hold_s", "answer"]

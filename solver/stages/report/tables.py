@@ -206,6 +206,8 @@ ZH: dict[str, str] = {
     "drone giving way": "让行无人机",
     "its hold": "让行等待时间",
     "path it adds while holding": "等待折合的航程",
+    "routes ridden further": "沿圆多飞的无人机",
+    "Beyond shortest": "超出最短路线",
     "answer": "答案",
     "no solution": "无解",
     "clearance": "避障距离",
@@ -791,6 +793,13 @@ def _sensitivity_table(r: SensitivityResult, w: _Words) -> Table:
     )
 
 
+def _joined(names: list[str], w: _Words) -> str:
+    """``A``, ``A and B``, ``A, B and C`` (Chinese: ``A、B``)."""
+    if w.lang == "zh" or len(names) < 2:
+        return "、".join(names)
+    return ", ".join(names[:-1]) + " and " + names[-1]
+
+
 def answer_text(text: str, w: _Words) -> str:
     """An answer of the study (``A gives way, A-B opposite sides``) in the table language."""
     if w.lang != "zh":
@@ -817,6 +826,7 @@ def _study_tables(s: Scenario, st: StudyResult, w: _Words) -> list[Table]:
                     d.id,
                     w(str(r.get(f"side_{d.id}", DASH))) if solved else DASH,
                     num(r.get(f"length_{d.id}"), 1) if solved else DASH,
+                    num(r.get(f"bend_{d.id}", 0.0), 1) if solved else DASH,
                     num(r.get(f"hold_{d.id}"), 2) if solved else DASH,
                     num(r.get(f"arrival_{d.id}"), 2) if solved else DASH,
                 )
@@ -831,6 +841,7 @@ def _study_tables(s: Scenario, st: StudyResult, w: _Words) -> list[Table]:
             "giving_way": ("drone giving way", w("none") if giving == "none" else giving, ""),
             "hold": ("its hold", num(r.get("hold_s")), "s"),
             "added": ("path it adds while holding", num(r.get("added_m"), 1), "m"),
+            "bent": ("routes ridden further", _joined(str(r.get("bent") or "").split(), w) or w("none"), ""),
         }
         for name, (quantity, value, unit) in cells.items():
             items.append((f"{key}.{name}", f"{label}: {w(quantity)}", value if solved else DASH, unit))
@@ -842,10 +853,10 @@ def _study_tables(s: Scenario, st: StudyResult, w: _Words) -> list[Table]:
             w("Answers under each objective"),
             (
                 w("Question"), w("Objective"), w("Drone"), w("Side"), w.head("Path length", "m"),
-                w.head("Hold", "s"), w.head("Arrival", "s"),
+                w.head("Beyond shortest", "m"), w.head("Hold", "s"), w.head("Arrival", "s"),
             ),
             tuple(rows),
-            "lllrrrr",
+            "lllrrrrr",
         ),
         _kv("study_summary", "Key figures of the answers", w, items),
     ]
