@@ -1,6 +1,6 @@
 """Stage ``report``: the contest paper, rendered from Jinja2 templates into Markdown and LaTeX.
 
-The templates (``report_templates/`` at the top of the repository, or a user's copy given by
+The templates (``templates/`` inside this package, or a user's copy given by
 ``report.templates``) are ``<lang>/report.md.j2`` and ``<lang>/report.tex.j2``. Both include
 the shared body ``<lang>/body.j2``, which is written once against the format macros of
 ``partials/md.j2`` or ``partials/tex.j2`` (sections, equations, figures, tables, lists), so the
@@ -58,7 +58,7 @@ from .tables import (
     to_markdown,
 )
 
-BUNDLED_TEMPLATES = Path(__file__).resolve().parents[3] / "report_templates"
+BUNDLED_TEMPLATES = Path(__file__).resolve().parent / "templates"
 """The default templates (a folder of the repository, beside ``solver/``)."""
 
 TEMPLATE_NAMES = ("report.md.j2", "report.tex.j2")
