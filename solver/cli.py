@@ -23,8 +23,8 @@ import yaml
 from . import __version__
 from .errors import ConfigError, RunFailure, ScenarioError, SolverError
 from .generate import DEFAULT_OBSTACLES, KINDS, generate
-from .runner import LANG_SECTIONS, STAGE_NAMES, Runner
 from .scenario import MAX_GRID_CELLS, grid_shape, load_scenario, parse_scenario
+from .stage_names import LANG_SECTIONS, STAGE_NAMES
 
 
 class _Parser(argparse.ArgumentParser):
@@ -195,6 +195,8 @@ def _check_out(out: Path, flag: str) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from .runner import Runner  # the stages load here, not for `validate` or `generate`
+
     scenario = load_scenario(args.scenario)
     out = args.out if args.out is not None else Path("outputs") / scenario.name
     _check_out(out, "--out" if args.out is not None else "the output folder")

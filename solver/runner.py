@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from . import __version__
+from .stage_names import LANG_SECTIONS, STAGE_NAMES
 from . import artifacts as art
 from .config import build_config, config_to_dict, parse_overrides
 from .context import RunContext, package_versions
@@ -480,12 +481,11 @@ STAGES: tuple[Stage, ...] = (
         fingerprint=templates_digest,
     ),
 )
-STAGE_NAMES = tuple(s.name for s in STAGES)
+if tuple(s.name for s in STAGES) != STAGE_NAMES:  # the command line's list, loaded without the stages
+    raise ImportError("solver.stage_names.STAGE_NAMES is not the order of solver.runner.STAGES")
 STUDY_STAGES = ("sensitivity", "study", "tables", "report")
 """Stages that read the scenario's ``report`` and ``sensitivity`` blocks (only their input hash
 covers those blocks, so editing them re-plans nothing)."""
-LANG_SECTIONS = ("tables", "figures", "animations", "report")
-"""Stages with a ``lang`` setting; one language choice sets them all."""
 
 
 def lang_overrides(scenario: Scenario, overrides: list[str]) -> list[str]:

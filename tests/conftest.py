@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import shutil
 from pathlib import Path
 
 import pytest
@@ -46,3 +47,33 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.path.name in SLOW_MODULES:
             item.add_marker(pytest.mark.slow)
+
+
+SHARED = ["fidelity.runs=2", "fidelity.workers=1", "animations.max_frames=30", "figures.dpi=100"]
+"""Settings of the shared run of ``data/sanity.yaml`` (:func:`sanity_shared`): every stage, each
+cheap enough for a test."""
+
+
+@pytest.fixture(scope="session")
+def sanity_shared(tmp_path_factory):
+    """``(scenario, folder, run report)`` of one run of ``data/sanity.yaml`` through every stage
+    with :data:`SHARED`, made once per test session for the tests that only read its artifacts;
+    a test that writes into a run works on :func:`copied_run`."""
+    from solver.runner import Runner
+    from solver.scenario import load_scenario
+
+    out = tmp_path_factory.mktemp("sanity_shared") / "run"
+    sc = load_scenario(DATA / "sanity.yaml")
+    report = Runner(sc, out, overrides=SHARED, scenario_file=DATA / "sanity.yaml", log=None).run()
+    return sc, out, report
+
+
+def copied_run(shared, dest: Path, overrides: list[str] = ()):
+    """A copy of the shared run in ``dest``, run again with :data:`SHARED` and ``overrides``
+    (only the stages they change run): ``(folder, run report)``."""
+    from solver.runner import Runner
+
+    sc, out, _ = shared
+    shutil.copytree(out, dest)
+    report = Runner(sc, dest, overrides=SHARED + list(overrides), scenario_file=DATA / "sanity.yaml", log=None).run()
+    return dest, report

@@ -174,6 +174,27 @@ def test_argument_errors_exit_2(capsys):
     assert exc.value.code == 2
 
 
+def test_validate_and_generate_load_no_stage(tmp_path):
+    """Checking a file loads the scenario's modules only: no solver, plotting or compiled kernels."""
+    code = (
+        "import sys; from solver.cli import main; "
+        f"assert main(['validate', {str(DATA / 'city.yaml')!r}]) == 0; "
+        f"assert main(['generate', '--kind', 'swap', '--drones', '3', '--seed', '1', '-o', {str(tmp_path / 'g.yaml')!r}]) == 0; "
+        "heavy = {'matplotlib', 'pulp', 'numba', 'cvxpy', 'pandas', 'plotly', 'highspy', 'filterpy', 'jinja2'}; "
+        "print(sorted({m.split('.')[0] for m in sys.modules} & heavy))"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=REPO)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.strip().splitlines()[-1] == "[]"
+
+
+def test_the_command_line_lists_the_runners_stages():
+    from solver.runner import STAGES
+    from solver.stage_names import STAGE_NAMES
+
+    assert tuple(s.name for s in STAGES) == STAGE_NAMES
+
+
 def test_module_entry_point_runs(tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "solver", "validate", str(DATA / "sanity.yaml")],

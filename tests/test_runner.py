@@ -196,11 +196,10 @@ FAST = ["fidelity.runs=2", "fidelity.workers=1"]
 
 
 @pytest.fixture(scope="module")
-def tables_run(tmp_path_factory):
-    """A sanity run up to the tables, made once; each test tampers with a copy."""
-    out = tmp_path_factory.mktemp("tamper") / "run"
-    Runner(load_scenario(DATA / "sanity.yaml"), out, overrides=FAST, log=None).run(until="tables")
-    return out
+def tables_run(sanity_shared):
+    """The shared sanity run (its stages up to the tables are those of ``FAST``); each test
+    tampers with a copy."""
+    return sanity_shared[1]
 
 
 def _tamper(folder: Path, how: str) -> str:

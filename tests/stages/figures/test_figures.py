@@ -14,18 +14,15 @@ from PIL import Image
 from solver.runner import Runner
 from solver.scenario import load_scenario, parse_scenario
 from solver.stages.figures import FiguresConfig, make_figures, style
-from tests.conftest import DATA
+from tests.conftest import DATA, SHARED
 
 FAST = ["fidelity.runs=2", "fidelity.workers=1", "animations.max_frames=30"]
 ALL_DRONES = ("top_view", "view_3d", "space_time", "distances", "profiles", "nees", "tracking_error", "spread")
 
 
 @pytest.fixture(scope="module")
-def sanity_run(tmp_path_factory):
-    out = tmp_path_factory.mktemp("fig")
-    sc = load_scenario(DATA / "sanity.yaml")
-    report = Runner(sc, out, overrides=FAST, log=None).run(until="figures")
-    return sc, out, report
+def sanity_run(sanity_shared):
+    return sanity_shared
 
 
 def _drones_drawn(fig) -> set[str]:
@@ -86,7 +83,7 @@ def test_animations_have_the_frames_asked_for(sanity_run):
 def test_figures_are_reproducible_bytes(sanity_run, tmp_path):
     sc, out, _ = sanity_run
     again = tmp_path / "again"
-    Runner(sc, again, overrides=FAST, log=None).run(until="figures")
+    Runner(sc, again, overrides=SHARED, log=None).run(until="figures")
     for name in ("top_view.pdf", "top_view.png", "space_time.pdf", "nees.png"):
         assert (out / "figures" / name).read_bytes() == (again / "figures" / name).read_bytes(), name
     assert (out / "animations" / "flight.gif").read_bytes() == (again / "animations" / "flight.gif").read_bytes()

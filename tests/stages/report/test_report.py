@@ -15,19 +15,18 @@ from solver.errors import ConfigError
 from solver.runner import Runner
 from solver.scenario import load_scenario
 from solver.stages.report import BUNDLED_TEMPLATES, export_templates, tex_available
-from tests.conftest import DATA
+from tests.conftest import DATA, SHARED, copied_run
 
-FAST = ["fidelity.runs=2", "fidelity.workers=1", "animations.max_frames=20", "figures.dpi=60"]
+FAST = SHARED
 needs_tex = pytest.mark.skipif(not tex_available(), reason="latexmk and xelatex are not installed")
 CHROMIUM = next((shutil.which(n) for n in ("chromium", "chromium-browser", "google-chrome") if shutil.which(n)), None)
 
 
 @pytest.fixture(scope="module", params=["en", "zh"])
-def sanity_report(request, tmp_path_factory):
-    out = tmp_path_factory.mktemp(f"report_{request.param}")
-    sc = load_scenario(DATA / "sanity.yaml")
-    overrides = FAST + [f"report.lang={request.param}"]
-    run = Runner(sc, out, overrides=overrides, scenario_file=DATA / "sanity.yaml", log=None).run()
+def sanity_report(request, tmp_path_factory, sanity_shared):
+    """The shared sanity run, copied (these tests write into it) in each language."""
+    out = tmp_path_factory.mktemp(f"report_{request.param}") / "run"
+    out, run = copied_run(sanity_shared, out, [f"report.lang={request.param}"])
     return request.param, out, run
 
 

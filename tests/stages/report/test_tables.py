@@ -86,7 +86,9 @@ def _long(table: Table) -> pd.DataFrame:
 
 
 @pytest.fixture(scope="module", params=["sanity", "plane"])
-def bundled_tables(request, tmp_path_factory):
+def bundled_tables(request, tmp_path_factory, sanity_shared):
+    if request.param == "sanity":  # the shared run: its settings up to the tables are these
+        return "sanity", sanity_shared[2].results["tables"]
     sc = load_scenario(DATA / f"{request.param}.yaml")
     out = tmp_path_factory.mktemp(request.param)
     report = Runner(sc, out, overrides=["fidelity.runs=2", "fidelity.workers=1"], log=None).run(until="tables")
