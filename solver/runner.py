@@ -28,12 +28,12 @@ from pathlib import Path
 from typing import Any, TextIO
 
 from . import __version__
-from .stage_names import LANG_SECTIONS, STAGE_NAMES
 from . import artifacts as art
 from .config import build_config, config_to_dict, parse_overrides
 from .context import RunContext, package_versions
 from .errors import ArtifactError, ConfigError, ScenarioError
 from .scenario import Scenario
+from .stage_names import LANG_SECTIONS, STAGE_NAMES
 from .stages.conflicts import ConflictsConfig, ConflictSet, find_conflicts
 from .stages.fidelity import FidelityConfig, FidelityResult, check_fidelity
 from .stages.figures import (

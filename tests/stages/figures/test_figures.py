@@ -12,7 +12,7 @@ import pytest
 from PIL import Image
 
 from solver.runner import Runner
-from solver.scenario import load_scenario, parse_scenario
+from solver.scenario import parse_scenario
 from solver.stages.figures import FiguresConfig, make_figures, style
 from tests.conftest import DATA, SHARED
 
