@@ -1,4 +1,4 @@
-"""Command line: ``solver run | validate | generate | templates export``.
+"""Command line: ``solver run | validate | generate | sweep | compare | templates export``.
 
 Exit status: 0 success; 1 internal error (a bug: rerun with ``--debug`` for the traceback);
 2 bad input (scenario, settings, arguments, stored artifacts), nothing written; 3 a valid problem
@@ -105,6 +105,11 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--lang", choices=("en", "zh"), help="language of the plots")
     sw.add_argument("--quiet", action="store_true", help="no progress lines")
 
+    cmp_ = sub.add_parser("compare", help="set several runs side by side (one page and a Markdown table)")
+    cmp_.add_argument("runs", nargs="+", type=Path, metavar="RUN", help="run folders written by `solver run`")
+    cmp_.add_argument("--out", type=Path, help="folder of compare.html and compare.md (default outputs/compare/)")
+    cmp_.add_argument("--names", help="labels of the runs, comma-separated (default: the folder names)")
+
     tpl = sub.add_parser("templates", help="the report templates")
     tpl_sub = tpl.add_subparsers(dest="action", required=True, parser_class=_Parser)
     exp = tpl_sub.add_parser("export", help="copy the bundled report templates into a new folder")
@@ -155,6 +160,8 @@ def _main(args: argparse.Namespace) -> int:
             return _templates(args)
         if args.command == "sweep":
             return _sweep(args)
+        if args.command == "compare":
+            return _compare(args)
         return _generate(args)
     except SolverError as exc:
         if args.debug:
@@ -316,6 +323,27 @@ def _sweep(args: argparse.Namespace) -> int:
                 file=log,
             )
     return 0 if ok else 3
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from .compare import read_run, write_comparison
+
+    if len(args.runs) < 2:
+        raise ConfigError(f"compare needs at least two run folders, got {len(args.runs)}")
+    names = [n.strip() for n in args.names.split(",")] if args.names else [p.resolve().name for p in args.runs]
+    if len(names) != len(args.runs) or not all(names):
+        raise ConfigError(f"--names {args.names!r}: one non-empty label per run ({len(args.runs)})")
+    if len(set(names)) != len(names):
+        raise ConfigError(f"--names {','.join(names)}: the labels must differ (name the runs with --names)")
+    for p in args.runs:
+        if not p.is_dir():
+            raise ConfigError(f"compare {p}: no such folder")
+    runs = [read_run(p, n) for p, n in zip(args.runs, names)]  # all read before anything is written
+    out = args.out if args.out is not None else Path("outputs") / "compare"
+    _check_out(out, "--out")
+    md, page = write_comparison(runs, out)
+    print(f"wrote {page} and {md}")
+    return 0
 
 
 def _templates(args: argparse.Namespace) -> int:

@@ -68,12 +68,12 @@ def sanity_shared(tmp_path_factory):
     return sc, out, report
 
 
-def copied_run(shared, dest: Path, overrides: list[str] = ()):
-    """A copy of the shared run in ``dest``, run again with :data:`SHARED` and ``overrides``
-    (only the stages they change run): ``(folder, run report)``."""
+def copied_run(shared, dest: Path, overrides: list[str] = (), until: str | None = None):
+    """A copy of the shared run in ``dest``, run again (up to ``until``) with :data:`SHARED` and
+    ``overrides`` (only the stages they change run): ``(folder, run report)``."""
     from solver.runner import Runner
 
     sc, out, _ = shared
     shutil.copytree(out, dest)
-    report = Runner(sc, dest, overrides=SHARED + list(overrides), scenario_file=DATA / "sanity.yaml", log=None).run()
-    return dest, report
+    runner = Runner(sc, dest, overrides=SHARED + list(overrides), scenario_file=DATA / "sanity.yaml", log=None)
+    return dest, runner.run(until=until)
