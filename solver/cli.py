@@ -107,7 +107,7 @@ def _parser() -> argparse.ArgumentParser:
 
     cmp_ = sub.add_parser("compare", help="set several runs side by side (one page and a Markdown table)")
     cmp_.add_argument("runs", nargs="+", type=Path, metavar="RUN", help="run folders written by `solver run`")
-    cmp_.add_argument("--out", type=Path, help="folder of compare.html and compare.md (default outputs/compare/)")
+    cmp_.add_argument("--out", type=Path, help="folder of compare.html and compare.md (outputs/compare/)")
     cmp_.add_argument("--names", help="labels of the runs, comma-separated (default: the folder names)")
 
     tpl = sub.add_parser("templates", help="the report templates")
@@ -330,7 +330,9 @@ def _compare(args: argparse.Namespace) -> int:
 
     if len(args.runs) < 2:
         raise ConfigError(f"compare needs at least two run folders, got {len(args.runs)}")
-    names = [n.strip() for n in args.names.split(",")] if args.names else [p.resolve().name for p in args.runs]
+    names = [p.resolve().name for p in args.runs]
+    if args.names:
+        names = [n.strip() for n in args.names.split(",")]
     if len(names) != len(args.runs) or not all(names):
         raise ConfigError(f"--names {args.names!r}: one non-empty label per run ({len(args.runs)})")
     if len(set(names)) != len(names):

@@ -56,7 +56,9 @@ def read_run(folder: Path, label: str) -> Run:
     """
     folder = Path(folder)
     if not (folder / "tables" / "index.json").is_file():
-        raise ConfigError(f"compare {folder}: no result tables (tables/index.json); run `solver run` into it first")
+        raise ConfigError(
+            f"compare {folder}: no result tables (tables/index.json); run `solver run` into it first"
+        )
     tables = read_tables(folder / "tables", None)
     figures: tuple[dict, ...] = ()
     index = folder / "figures" / "index.json"
@@ -66,7 +68,8 @@ def read_run(folder: Path, label: str) -> Run:
     for cfg in sorted(folder.glob("*/config.json")):
         stage = cfg.parent.name
         for key, value in sorted(json.loads(cfg.read_text(encoding="utf-8")).items()):
-            settings[f"{stage}.{key}"] = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+            text = value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+            settings[f"{stage}.{key}"] = text
     scenario = folder.name
     yaml_file = folder / "scenario" / "scenario.yaml"
     if yaml_file.is_file():
