@@ -1,6 +1,6 @@
-"""Every row of the README's bad-input table, run through the command line.
+"""Every row of the bad-input table in docs/bad-input.md, run through the command line.
 
-The table (README, "Exit status and bad input") is the specification: each row has an id, the
+The table (docs/bad-input.md, "Every kind of bad input") is the specification: each row has an id, the
 exit status and a fragment of the one line the user gets. This module has one case per id that
 builds that input; a test checks that the two lists are the same, and each case checks its row:
 the status, one line on stderr holding the fragment, no traceback, and for status 2 nothing
@@ -21,16 +21,16 @@ import yaml
 from solver.cli import main
 from tests.conftest import BASE, REPO
 
-README = REPO / "README.md"
+TABLE_FILE = REPO / "docs" / "bad-input.md"
 ROW = re.compile(r"^\| `([a-z0-9-]+)` \|(.*)\| (\d+) \| `([^`]+)` \|\s*$")
 
 
 def _table() -> dict[str, tuple[int, str]]:
     rows = {}
-    for line in README.read_text(encoding="utf-8").splitlines():
+    for line in TABLE_FILE.read_text(encoding="utf-8").splitlines():
         m = ROW.match(line)
         if m:
-            assert m.group(1) not in rows, f"README: row {m.group(1)} twice"
+            assert m.group(1) not in rows, f"docs/bad-input.md: row {m.group(1)} twice"
             rows[m.group(1)] = (int(m.group(3)), m.group(4))
     return rows
 
