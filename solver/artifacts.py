@@ -48,7 +48,8 @@ from .stages.report import (
     to_latex,
     to_markdown,
 )
-from .stages.report.review import PLOTLY_JS, plotly_script, without_pdf
+from .stages.report.docx import build_docx
+from .stages.report.review import DOCX_LINK, PLOTLY_JS, plotly_script, without_pdf
 from .stages.safety import SafetyResult, SafetyRound
 from .stages.schedule import ScheduleConfig, ScheduleResult, SolverStats, StrategyRow, Timetable
 from .stages.sensitivity import COLUMNS as SENSITIVITY_COLUMNS
@@ -1252,8 +1253,9 @@ def read_tables(folder: Path, scenario: Scenario) -> TableSet:
 
 
 def write_report(result: ReportDoc, folder: Path, inputs: dict) -> str | None:
-    """``report.md``, ``report.tex``, ``figures/`` (PNG and PDF of every figure, and the GIF) and,
-    with TeX, ``report.pdf``. Returns a line for the user when the PDF was not built."""
+    """``report.md``, ``report.tex``, ``figures/`` (PNG and PDF of every figure, and the GIF),
+    ``report.docx`` (unless ``report.docx=false``) and, with TeX, ``report.pdf``. Returns a line
+    for the user (whether the PDF was built, the review page's size)."""
     out_dir: Path = inputs["run"].out_dir
     figs = folder / "figures"
     figs.mkdir()
@@ -1272,9 +1274,13 @@ def write_report(result: ReportDoc, folder: Path, inputs: dict) -> str | None:
     (folder / "report.md").write_text(result.markdown, encoding="utf-8")
     (folder / "report.tex").write_text(result.latex, encoding="utf-8")
     line, built = _write_pdf(result, folder)
+    if result.docx:
+        docx = build_docx(folder, result.lang)
+        line = (f"{line}; " if line else "") + f"report.docx ({docx.stat().st_size // 1024} kB)"
     if result.review:
         shutil.copyfile(plotly_script(), folder / PLOTLY_JS)
         page = result.review if built else without_pdf(result.review, result.lang)
+        page = page if result.docx else page.replace(DOCX_LINK, "", 1)
         (out_dir / "index.html").write_text(page, encoding="utf-8")
         size = sum(f.stat().st_size for f in _page_files(out_dir, folder, page)) // 1024
         line = (f"{line}; " if line else "") + f"review page index.html ({size} kB with what it shows)"
@@ -1321,7 +1327,9 @@ def read_report(folder: Path, scenario: Scenario) -> ReportDoc:
     gif = (folder / "figures" / "flight.gif").is_file()
     page = folder.parent / "index.html"
     review = page.read_text(encoding="utf-8") if page.is_file() else ""
-    return ReportDoc(md, tex, cfg.get("lang", "en"), names, gif, cfg.get("pdf", "auto"), (), review)
+    return ReportDoc(
+        md, tex, cfg.get("lang", "en"), names, gif, cfg.get("pdf", "auto"), (), review, cfg.get("docx", True)
+    )
 
 
 # ----------------------------------------------------------------------------------------------

@@ -475,7 +475,7 @@ STAGES: tuple[Stage, ...] = (
         summary=_summary_report,
         # the text quotes wall times (solver statistics); the PDF carries a build id
         volatile=(
-            "report.md", "report.tex", "report.pdf", "report.log", "figures/solve_times.pdf",
+            "report.md", "report.tex", "report.pdf", "report.docx", "report.log", "figures/solve_times.pdf",
             "figures/solve_times.png",
         ),
         fingerprint=templates_digest,

@@ -81,6 +81,8 @@ class ReportConfig:
     pdf: Literal["auto", "on", "off"] = "auto"
     """``auto``: build report.pdf when latexmk and xelatex are found; ``on``: fail without them;
     ``off``: write only the Markdown and LaTeX."""
+    docx: bool = True
+    """Also write ``report.docx``, the paper for Word (pandoc, :mod:`.docx`)."""
     max_table_rows: int = 40
     """Longer tables are cut in the report (the full ones are in ``tables/``)."""
     sweep: str = ""
@@ -127,6 +129,8 @@ class ReportDoc:
     """Paths of the sweep's plots (without extension), copied as ``figures/sweep_<name>``."""
     review: str = ""
     """The run's review page (``outputs/<name>/index.html``, :mod:`.review`); empty without one."""
+    docx: bool = True
+    """The ``report.docx`` setting."""
 
 
 def template_folders(cfg: ReportConfig) -> list[Path]:
@@ -463,7 +467,8 @@ def make_report(
             context["run"]["config_yaml"],
         )
     return ReportDoc(
-        markdown, latex, cfg.lang, tuple(figures.names), animations is not None, cfg.pdf, extra, page
+        markdown, latex, cfg.lang, tuple(figures.names), animations is not None, cfg.pdf, extra, page,
+        cfg.docx,
     )
 
 

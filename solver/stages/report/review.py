@@ -238,6 +238,7 @@ def review_page(
 
 
 PDF_LINK = '<a href="report/report.pdf">report.pdf</a> · '
+DOCX_LINK = '<a href="report/report.docx">report.docx</a> · '
 
 
 def without_pdf(page: str, lang: str) -> str:

@@ -79,6 +79,33 @@ def test_the_numbers_in_the_abstract_are_the_tables(sanity_report):
 
 
 @needs_tex
+def test_the_word_copy_has_the_papers_headings_tables_images_and_equations(sanity_report):
+    import zipfile
+
+    import docx
+
+    lang, out, _ = sanity_report
+    md = (out / "report" / "report.md").read_text(encoding="utf-8")
+    path = out / "report" / "report.docx"
+    doc = docx.Document(str(path))
+    heads = [p.text for p in doc.paragraphs if p.style.name.startswith("Heading")]
+    md_heads = [line.lstrip("#").strip().replace("`", "").replace("\\", "") for line in md.splitlines()
+                if re.match(r"^#{1,6} ", line)]
+    assert heads == md_heads
+    separators = [line for line in md.splitlines() if re.match(r"^\|(:?-+:?\|)+$", line)]
+    assert len(doc.tables) == len(separators) >= 10
+    assert len(doc.inline_shapes) == md.count("![") >= 10
+    with zipfile.ZipFile(path) as z:
+        body = z.read("word/document.xml").decode("utf-8")
+        styles = z.read("word/styles.xml").decode("utf-8")
+    assert len(re.findall(r"<m:oMathPara>", body)) == md.count("$$") // 2 > 0  # display equations as Word's
+    default = re.search(r"<w:rPrDefault>.*?</w:rPrDefault>", styles, flags=re.S).group(0)
+    if lang == "zh":
+        assert 'w:eastAsia="SimSun"' in default and 'w:val="zh-CN"' in default
+    else:
+        assert 'w:val="en-US"' in default
+
+
 def test_the_pdf_is_built_and_has_no_dangling_reference(sanity_report):
     _, out, _ = sanity_report
     pdf = out / "report" / "report.pdf"
