@@ -896,7 +896,7 @@ class _QP:
         except cp.error.SolverError as exc:
             raise RunFailure(f"drone {drone_id}: Clarabel failed on the trajectory QP ({exc})") from None
         # an iteration limit at the edge of feasibility counts as infeasible at this stretch:
-        # the search moves on to a longer one (README, "trajectory")
+        # the search moves on to a longer one (docs/stages/trajectory.md)
         if problem.status == "user_limit":
             self.iteration_limits += 1  # recorded with the trajectory (DroneTrajectory.iteration_limits)
             return None
