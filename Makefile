@@ -49,6 +49,7 @@ report: setup report-deps
 
 lint: setup
 	$(BIN)/ruff check solver tests benchmarks
+	$(BIN)/python -m pytest -p no:cacheprovider --durations-min=60 tests/test_layers.py
 
 test: lint
 	$(BIN)/python -m pytest

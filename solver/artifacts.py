@@ -1345,7 +1345,7 @@ def write_sweep(
     ``cache/``; written through temporary files, so an interrupted write keeps the last ones.
     ``scenario_digest`` is the base problem's (the report shows only a sweep of its own problem)."""
     from .stages.figures.style import Labels, paper_style
-    from .sweep import plot_sweep
+    from .stages.figures.sweep_plot import plot_sweep
 
     out.mkdir(parents=True, exist_ok=True)
     figs = plot_sweep(frame, params, lang)
@@ -1377,7 +1377,7 @@ def read_sweep(folder: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
         frame = read_csv(folder / "results.csv", dtype={"status": str, "message": str})
     except (OSError, ValueError, ArtifactError) as exc:
         raise ArtifactError(f"{folder}: not a readable sweep ({exc})") from None
-    from .sweep import METRICS, TIMING
+    from .sweep_columns import METRICS, TIMING
 
     for c in METRICS + TIMING:
         if c in frame and c not in ("status", "message"):

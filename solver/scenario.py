@@ -579,7 +579,7 @@ def parse_scenario(data: Any) -> Scenario:
         sensitivity = parse_sensitivity(data["sensitivity"], scenario)
         scenario = dataclasses.replace(scenario, sensitivity=sensitivity)
     if data.get("study") is not None:
-        from .stages.study import parse_study  # the study stage builds on this module
+        from .study_block import parse_study  # the study block builds on this module
 
         scenario = dataclasses.replace(scenario, study=parse_study(data["study"], scenario))
     return scenario

@@ -22,7 +22,6 @@ import hashlib
 import itertools
 import json
 import math
-import re
 import sys
 import time
 from collections.abc import Callable, Iterable
@@ -30,30 +29,12 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, TextIO
 
-import numpy as np
 import pandas as pd
 
 from .errors import ConfigError, InfeasibleError, NoPathError, SolverError
+from .sweep_columns import METRICS, TIMING
+from .values import parse_values
 
-METRICS = (
-    "status",
-    "makespan_s",
-    "first_arrival_s",
-    "total_time_s",
-    "bound_s",
-    "delay_s",
-    "boxes",
-    "milp_gap",
-    "min_separation_m",
-    "min_clearance_m",
-    "trajectory_makespan_s",
-    "tracking_rmse_m",
-    "violation_probability",
-    "message",
-)
-"""Result columns after the parameters (deterministic)."""
-TIMING = ("milp_time_s", "wall_time_s")
-"""Result columns that are wall times (they differ from run to run)."""
 EXECUTORS = ("local", "dask")
 
 
@@ -63,52 +44,6 @@ class Parameter:
 
     path: str
     values: tuple[Any, ...]
-
-
-def parse_values(text: str, where: str) -> tuple[Any, ...]:
-    """``5,10,20`` or ``start:stop:step`` (numbers), each item read as a YAML scalar.
-
-    Raises
-    ------
-    ConfigError
-        For an empty list, a range that is not three numbers with a step of the right sign, or
-        more than 1000 values.
-    """
-    text = text.strip()
-    if not text:
-        raise ConfigError(f"{where}: no values")
-    if text.count(":") == 2 and "," not in text:
-        try:
-            start, stop, step = (float(x) for x in text.split(":"))
-        except ValueError:
-            raise ConfigError(f"{where}: a range is start:stop:step, three numbers; got {text!r}") from None
-        if step == 0 or (stop - start) * step < 0 or not all(map(math.isfinite, (start, stop, step))):
-            raise ConfigError(f"{where}: the range {text!r} never reaches its stop")
-        n = int(math.floor((stop - start) / step + 1e-9)) + 1
-        if n > 1000:
-            raise ConfigError(f"{where}: the range {text!r} has {n} values; at most 1000")
-        values = [start + k * step for k in range(n)]
-        if start.is_integer() and step.is_integer():  # whole numbers stay whole
-            return tuple(int(round(v)) for v in values)
-        return tuple(float(f"{v:.10g}") for v in values)  # 0.1 + 0.2 is written 0.3
-    items = [t.strip() for t in text.split(",")]
-    if any(not t for t in items):
-        raise ConfigError(f"{where}: an empty value in {text!r}")
-    if len(items) > 1000:
-        raise ConfigError(f"{where}: {len(items)} values; at most 1000")
-    return tuple(_value(t) for t in items)
-
-
-def _value(text: str) -> Any:
-    """A number (``10``, ``2.5``, ``1e1``), else the text itself (``on`` stays the word ``on``;
-    a stage setting reads it again as its own type)."""
-    if re.fullmatch(r"[-+]?\d+", text):
-        return int(text)
-    try:
-        v = float(text)
-    except ValueError:
-        return text
-    return v if math.isfinite(v) else text
 
 
 def parse_param(item: str) -> Parameter:
@@ -517,65 +452,6 @@ def results_frame(params: list[Parameter], rows: list[dict[str, Any]]) -> pd.Dat
     return frame
 
 
-def plot_sweep(frame: pd.DataFrame, params: list[str], lang: str = "en") -> dict[str, Any]:
-    """``metrics``: each metric against each parameter (one line per value of the others);
-    ``heatmap``: the makespan over two parameters (only for a sweep of exactly two)."""
-    from matplotlib.figure import Figure
-
-    from .stages.figures.style import DOUBLE, Labels, color, paper_style
-
-    labels = Labels(lang)
-    figs: dict[str, Any] = {}
-    metrics = [m for m in ("makespan_s", "delay_s", "total_time_s", "boxes", "min_separation_m",
-                           "trajectory_makespan_s", "tracking_rmse_m") if frame[m].notna().any()]
-    names = {
-        "makespan_s": "makespan [s]",
-        "delay_s": "delay over bound [s]",
-        "total_time_s": "total flight time [s]",
-        "boxes": "conflict boxes", "min_separation_m": "least separation [m]",
-        "trajectory_makespan_s": "makespan of the trajectories [s]", "tracking_rmse_m": "tracking RMSE [m]",
-    }
-    ok = frame[frame["status"] == "ok"]
-    with paper_style(labels):
-        if metrics and len(ok):
-            fig = Figure(figsize=(DOUBLE, 1.6 * len(metrics) + 0.4), layout="constrained")
-            axes = np.atleast_2d(fig.subplots(len(metrics), len(params), squeeze=False))
-            for c, p in enumerate(params):
-                xs = list(dict.fromkeys(frame[p].tolist()))
-                pos = {v: k for k, v in enumerate(xs)}
-                others = [q for q in params if q != p]
-                groups = list(ok.groupby(others, sort=False))[:6] if others else [((), ok)]
-                for r, m in enumerate(metrics):
-                    ax = axes[r, c]
-                    for g, (gkey, part) in enumerate(groups):
-                        label = ", ".join(f"{q}={v}" for q, v in zip(others, np.atleast_1d(gkey))) or None
-                        ax.plot([pos[v] for v in part[p]], part[m], "o-", ms=3, color=color(g), label=label)
-                    ax.set_xticks(range(len(xs)), [str(v) for v in xs])
-                    ax.set_ylabel(labels(names[m]))
-                    if r == len(metrics) - 1:
-                        ax.set_xlabel(p)
-                    if r == 0 and others:
-                        ax.legend(fontsize=6)
-            figs["metrics"] = fig
-        if len(params) == 2 and len(ok):
-            p, q = params
-            xs = list(dict.fromkeys(frame[p].tolist()))
-            ys = list(dict.fromkeys(frame[q].tolist()))
-            grid = np.full((len(ys), len(xs)), np.nan)
-            for d in ok.to_dict("records"):
-                grid[ys.index(d[q]), xs.index(d[p])] = d["makespan_s"]
-            fig = Figure(figsize=(0.6 * DOUBLE, 0.45 * DOUBLE), layout="constrained")
-            ax = fig.subplots()
-            im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
-            ax.set_xticks(range(len(xs)), [str(v) for v in xs])
-            ax.set_yticks(range(len(ys)), [str(v) for v in ys])
-            ax.set_xlabel(p)
-            ax.set_ylabel(q)
-            fig.colorbar(im, ax=ax, label=labels("makespan [s]"))
-            figs["heatmap"] = fig
-    return figs
-
-
 __all__ = [
     "METRICS",
     "TIMING",
@@ -587,7 +463,6 @@ __all__ = [
     "parse_param",
     "parse_values",
     "plan_sweep",
-    "plot_sweep",
     "results_frame",
     "run_variant",
 ]

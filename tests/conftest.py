@@ -37,7 +37,7 @@ def tiny() -> dict:
 SLOW_MODULES = {
     "test_sweep.py", "test_report.py", "test_stage.py", "test_figures.py", "test_scale.py", "test_margins.py",
     "test_interrupt.py", "test_cli.py", "test_runner.py", "test_tables.py", "test_properties.py",
-    "test_contest_answers.py", "test_study.py",
+    "test_contest_answers.py", "test_study.py", "test_compare.py",
 }
 """Modules that run the pipeline through several stages (or many variants): marked ``slow``, so
 that ``make test-fast`` (``pytest -m "not slow"``) keeps to the unit tests and small scenarios."""

@@ -15,13 +15,14 @@ from matplotlib.figure import Figure
 
 from ...errors import ConfigError
 from ...scenario import Scenario
+from ...study_block import sweep_name
 from ..conflicts import ConflictSet
 from ..fidelity import FidelityResult
 from ..paths import PathSet
 from ..safety import SafetyResult
 from ..schedule import ScheduleResult
 from ..sensitivity import SensitivityResult
-from ..study import StudyResult, sweep_name
+from ..study import StudyResult
 from ..trajectory import TrajectorySet
 from . import closed_loop, plots
 from . import study as study_plots

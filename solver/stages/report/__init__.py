@@ -38,9 +38,10 @@ import yaml
 from ...context import RunContext
 from ...errors import ConfigError, ReportError
 from ...scenario import Scenario
+from ...study_block import label_key, sweep_name
 from ..figures import AnimationSet, FigureSet
 from ..sensitivity import SensitivityResult
-from ..study import StudyResult, label_key, sweep_name
+from ..study import StudyResult
 from ..trajectory import TrajectorySet
 from .review import review_page
 from .tables import (

@@ -17,13 +17,14 @@ import numpy as np
 import pandas as pd
 
 from ...scenario import Scenario, objective_weights
+from ...study_block import label_key, sweep_name
 from ..conflicts import ConflictSet
 from ..fidelity import FidelityResult
 from ..paths import PathSet
 from ..safety import SafetyResult, clopper_pearson
 from ..schedule import ScheduleResult
 from ..sensitivity import SensitivityResult
-from ..study import StudyResult, label_key, sweep_name
+from ..study import StudyResult
 from ..trajectory import TrajectorySet
 
 DASH = "-"
