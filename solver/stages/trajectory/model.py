@@ -1,0 +1,168 @@
+"""The trajectory stage's settings and results: :class:`TrajectoryConfig`, one drone's
+piecewise polynomial (:class:`DroneTrajectory`) and the set the stage hands on."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...errors import ConfigError
+from ...flight import evaluate as _evaluate_pieces
+from ...flight import sample as _sample_pieces
+from ...verify import Verification
+from ..schedule import ScheduleResult
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class TrajectoryConfig:
+    """Settings of the ``trajectory`` stage."""
+
+    method: Literal["topp", "minsnap"] = "topp"
+    """``topp``: fly the schedule's plan, the time-optimal profile along each flight path;
+    ``minsnap``: a minimum-snap curve through the timetable's key points (an ablation; the
+    settings below up to ``clearance_margin`` are its own)."""
+    order: Literal["snap", "jerk"] = "snap"
+    """Derivative whose squared integral is minimised."""
+    degree: int = 7
+    """Polynomial degree per piece (7..15)."""
+    samples_per_piece: int = 12
+    """Points per piece where limits and corridor are imposed (>= 10)."""
+    max_deviation: float = 3.0
+    """Tube radius R of the corridor around each segment [m] (> 0)."""
+    sample_dt: float = 0.05
+    """Spacing of ``samples.csv`` and of the verification samples [s]."""
+    repair_rounds: int = 6
+    """Verification-and-repair rounds before giving up."""
+    stretch_step: float = 1.05
+    """Factor by which all times are stretched when the limits cannot be met."""
+    max_stretch: float = 4.0
+    """Largest total stretch factor."""
+    buffer_step: float = 1.0
+    """Time buffer added to the schedule when a line-of-sight repair is needed [s]."""
+    margin_step: float = 2.0
+    """Extra distance, beyond its shortfall, that a pair of drones that came too close gets in
+    the separation of its conflict boxes before the schedule is solved again [m]."""
+    workers: int = 0
+    """Processes for the per-drone problems (0: one per core; 1: here). The results do not
+    depend on it."""
+    max_piece_time: float = 1.5
+    """Pieces longer than this are split by free C^3 joints (better conditioning) [s]."""
+    time_weight: float = 0.0
+    """Weight rho of a time term: minimise ``J + rho sum_i (arrival_i - departure_i)`` over the
+    common stretch as well [m^2 s^-8 for snap]; 0 flies as fast as the limits allow."""
+    limit_margin: float = 0.02
+    """Speed and acceleration are held this fraction below their limits at the samples, so
+    that the curve between samples keeps the limits."""
+    clearance_margin: float = 0.0
+    """The corridor's obstacle half-spaces keep this much more than the clearance at the
+    samples, so that the curve between samples (and the solver's tolerance) keeps it [m]
+    (0 leaves curves that touch the clearance to the repair rounds; 0.01 spares those rounds
+    but leaves drone D15 of ``benchmarks/inputs/forest_20.yaml`` without a feasible stretch)."""
+
+    bend_evaluations: int = 100
+    """Tries of the search for bent routes of fixed-speed drones (:func:`_bent`: a route ridden
+    further along its circle so that a holding drone holds less; 0: off)."""
+
+    unhashed = ("workers",)
+    """Settings that change how, not what, the stage computes: left out of the input hash."""
+
+    def __post_init__(self) -> None:
+        if self.method not in ("topp", "minsnap"):
+            raise ConfigError(f"trajectory.method must be topp or minsnap, got {self.method!r}")
+        # degree 7 carries position and three derivatives at both ends of a piece, which the
+        # constrained problem's free variables are (see free_map)
+        if not 7 <= self.degree <= 15:
+            raise ConfigError(f"trajectory.degree must be in 7..15, got {self.degree}")
+        if not 10 <= self.samples_per_piece <= 200:
+            raise ConfigError(
+                f"trajectory.samples_per_piece must be in 10..200, got {self.samples_per_piece}"
+            )
+        if not (self.time_weight >= 0 and math.isfinite(self.time_weight)):
+            raise ConfigError(f"trajectory.time_weight must be >= 0, got {self.time_weight}")
+        if not 0 <= self.limit_margin < 0.5:
+            raise ConfigError(f"trajectory.limit_margin must be in [0, 0.5), got {self.limit_margin}")
+        if not 0 <= self.workers <= 256:
+            raise ConfigError(f"trajectory.workers must be in 0..256 (0: the cores), got {self.workers}")
+        if not (0 <= self.clearance_margin <= 1):
+            raise ConfigError(f"trajectory.clearance_margin must be in [0, 1] m, got {self.clearance_margin}")
+        for name in ("max_deviation", "sample_dt", "buffer_step", "margin_step", "max_piece_time"):
+            value = getattr(self, name)
+            if not (value > 0 and math.isfinite(value)):
+                raise ConfigError(f"trajectory.{name} must be positive, got {value}")
+        if not 0 <= self.bend_evaluations <= 10000:
+            raise ConfigError(f"trajectory.bend_evaluations must be in 0..10000, got {self.bend_evaluations}")
+        if not 0 <= self.repair_rounds <= 20:
+            raise ConfigError(f"trajectory.repair_rounds must be in 0..20, got {self.repair_rounds}")
+        if not (1 < self.stretch_step <= 2 and 1 <= self.max_stretch <= 100):
+            raise ConfigError("trajectory.stretch_step must be in (1, 2] and max_stretch in [1, 100]")
+
+
+@dataclass(frozen=True)
+class DroneTrajectory:
+    """Piecewise polynomial of one drone."""
+
+    drone: str
+    breaks: FloatArray
+    """(n + 1,) [s] piece boundaries (absolute times); departure first, arrival last."""
+    coeffs: FloatArray
+    """(n, D + 1, 3) coefficients in scaled time: ``p(t) = sum_j c[k, j] tau^j``,
+    ``tau = (t - breaks[k]) / (breaks[k + 1] - breaks[k])`` [m]."""
+    cost: float
+    """Integral of the squared snap (or jerk) [m^2 / s^7 (s^5)] of a minimum-snap curve; NaN
+    for a flight whose acceleration jumps (``topp``: its snap is not finite)."""
+    method: str
+    """``topp`` (the time-optimal flight), ``corners`` (the baseline's, stopping at each
+    corner), ``dubins...`` (a fixed-speed drone), or ``closed_form`` / ``qp`` (minimum snap)."""
+    solve_time_s: float
+    iteration_limits: int = 0
+    """Stretches of this drone's search at which Clarabel stopped the full QP at its iteration
+    limit, counted as infeasible there (the search went on to a longer stretch; minimum snap
+    only, 0 elsewhere)."""
+
+    def __post_init__(self) -> None:
+        n = len(self.breaks) - 1
+        if n < 1 or self.coeffs.ndim != 3 or self.coeffs.shape[0] != n or self.coeffs.shape[2] != 3:
+            raise ValueError("DroneTrajectory: coeffs must be (pieces, degree + 1, 3)")
+
+    def evaluate(self, t: FloatArray, r: int = 0) -> FloatArray:
+        """``r``-th time derivative (k, 3) at times (k,) within ``[breaks[0], breaks[-1]]``."""
+        return _evaluate_pieces(self.breaks, self.coeffs, t, r)
+
+
+@dataclass(frozen=True)
+class TrajectorySet:
+    """Output of the ``trajectory`` stage."""
+
+    drones: tuple[DroneTrajectory, ...]
+    stretch: float
+    """Common time stretch applied to the schedule (1: none)."""
+    buffer: float
+    """Schedule time buffer in the end [s]."""
+    repair_rounds: int
+    """Rounds of repair that were needed (0: verified at once)."""
+    verification: Verification
+    schedule: ScheduleResult
+    """The timetable the trajectories pass through (re-solved if the buffer was raised)."""
+    sample_dt: float
+    """[s]"""
+    widened: tuple[tuple[str, str, float], ...] = ()
+    """Drone pairs whose conflict boxes the separation repair rebuilt wider, and by how much
+    [m] (``schedule`` avoids the wider boxes)."""
+
+    def samples(self, i: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """Times (m,), positions, velocities and accelerations (m, 3) of drone i every
+        ``sample_dt`` from departure to arrival (both included)."""
+        tr = self.drones[i]
+        return _sample(tr, self.sample_dt)
+
+
+def _sample(tr: DroneTrajectory, dt: float):
+    return _sample_pieces(tr.breaks, tr.coeffs, dt)
+
+
