@@ -76,6 +76,10 @@ def violations() -> list[str]:
         for line, target in imports(path):
             if target == "solver" or target == me:
                 continue
+            file = SOLVER.parent / target.replace(".", "/")
+            if not (file.with_suffix(".py").is_file() or (file / "__init__.py").is_file()):
+                out.append(f"{path.relative_to(SOLVER.parent)}:{line} imports {target}, which does not exist")
+                continue
             a, b = ORDER.index(layer(me)), ORDER.index(layer(target))
             where = f"{path.relative_to(SOLVER.parent)}:{line} imports {target}"
             if b > a:
@@ -100,7 +104,10 @@ def test_the_check_sees_an_upward_import(tmp_path, monkeypatch):
     (probe / "scenario.py").write_text(text + "\n\ndef _f():\n    from .stages.study import run_study\n")
     (probe / "stages").mkdir()
     (probe / "stages" / "paths.py").write_text("from .trajectory import plan_trajectories\n")
+    (probe / "stages" / "trajectory.py").write_text("def f():\n    from .dubins import Segment\n")
+    (probe / "stages" / "study.py").write_text("")
     monkeypatch.setattr(sys.modules[__name__], "SOLVER", probe)
     found = violations()
     assert any("scenario.py" in v and "scenario may not import stages" in v for v in found)
     assert any("stage paths may not import the later stage trajectory" in v for v in found)
+    assert any("imports solver.stages.dubins, which does not exist" in v for v in found)
