@@ -97,11 +97,9 @@ def test_every_import_goes_down_the_layers():
 def test_the_check_sees_an_upward_import(tmp_path, monkeypatch):
     assert layer("solver.scenario") == "scenario" and layer("solver.stages.study") == "stages"
     assert layer("solver.tangent") == "foundations" and layer("solver.cli") == "command line"
-    bad = SOLVER / "scenario.py"
-    text = bad.read_text(encoding="utf-8")
     probe = tmp_path / "solver"
     probe.mkdir()
-    (probe / "scenario.py").write_text(text + "\n\ndef _f():\n    from .stages.study import run_study\n")
+    (probe / "scenario.py").write_text("def _f():\n    from .stages.study import run_study\n")
     (probe / "stages").mkdir()
     (probe / "stages" / "paths.py").write_text("from .trajectory import plan_trajectories\n")
     (probe / "stages" / "trajectory.py").write_text("def f():\n    from .dubins import Segment\n")
