@@ -46,8 +46,9 @@ def layer(module: str) -> str:
 
 
 def stage(module: str) -> str | None:
-    if module in STAGE_OF:
-        return STAGE_OF[module]
+    for prefix in sorted(STAGE_OF, key=len, reverse=True):
+        if module == prefix or module.startswith(prefix + "."):
+            return STAGE_OF[prefix]
     parts = module.split(".")
     return parts[2] if len(parts) > 2 and parts[1] == "stages" else None
 

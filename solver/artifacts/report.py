@@ -123,14 +123,15 @@ def write_report(result: ReportDoc, folder: Path, inputs: dict) -> str | None:
         page = page if result.docx else page.replace(DOCX_LINK, "", 1)
         (out_dir / "index.html").write_text(page, encoding="utf-8")
         size = sum(f.stat().st_size for f in _page_files(out_dir, folder, page)) // 1024
-        line = (f"{line}; " if line else "") + f"review page index.html ({size} kB with what it shows)"
+        line = (f"{line}; " if line else "") + f"review page index.html ({size} kB with what it loads)"
     return line
 
 
 def _page_files(out_dir: Path, folder: Path, page: str) -> list[Path]:
-    """The files the review page links or loads that exist, the page included (``report/...``
-    in this stage's own folder, which the runner moves into place after the write)."""
-    refs = sorted(set(re.findall(r'(?:src|href)="([^"#:]+)"', page)))
+    """The files the review page loads (its ``src`` references: the figures, the video and
+    plotly's script; not the paper it links to) that exist, the page included (``report/...`` in
+    this stage's own folder, which the runner moves into place after the write)."""
+    refs = sorted(set(re.findall(r'src="([^"#:]+)"', page)))
     files = [out_dir / "index.html"]
     for r in refs:
         f = folder / r[len("report/"):] if r.startswith("report/") else out_dir / r

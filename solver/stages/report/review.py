@@ -47,13 +47,14 @@ WORDS = {
         "their clearance as a transparent shell.", "animation": "Animation", "figures": "Figures",
         "tables": "Tables",
         "paper": "The paper", "run": "The run", "command": "Command", "settings": "Resolved settings",
-        "time": "t", "no_pdf": "(not built: TeX was missing)",
+        "time": "t", "no_pdf": "(not built: TeX was missing)", "view_loading": "Drawing the 3D view ...",
     },
     "zh": {
         "headline": "主要结果", "view": "实际飞行方案", "view_note":
         "拖动旋转，滚轮缩放；滑块选择时刻。障碍物为实体，其避障距离为半透明外壳。", "animation": "动画",
         "figures": "图", "tables": "表", "paper": "论文", "run": "本次运行", "command": "命令",
         "settings": "各阶段设置", "time": "t", "no_pdf": "（未生成：缺少 TeX）",
+        "view_loading": "正在绘制三维视图……",
     },
 }
 
