@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 import shutil
@@ -115,8 +116,13 @@ def write_report(result: ReportDoc, folder: Path, inputs: dict) -> str | None:
     (folder / "report.tex").write_text(result.latex, encoding="utf-8")
     line, built = _write_pdf(result, folder)
     if result.docx:
-        docx = build_docx(folder, result.lang)
-        line = (f"{line}; " if line else "") + f"report.docx ({docx.stat().st_size // 1024} kB)"
+        try:  # the paper stands without its Word copy: a failed conversion is a line, as for the PDF
+            docx = build_docx(folder, result.lang)
+            note = f"report.docx ({docx.stat().st_size // 1024} kB)"
+        except (ReportError, OSError) as exc:
+            note = f"report.docx not built: {exc}"
+            result = dataclasses.replace(result, docx=False)
+        line = (f"{line}; " if line else "") + note
     if result.review:
         shutil.copyfile(plotly_script(), folder / PLOTLY_JS)
         page = result.review if built else without_pdf(result.review, result.lang)

@@ -106,6 +106,26 @@ def test_the_word_copy_has_the_papers_headings_tables_images_and_equations(sanit
         assert 'w:val="en-US"' in default
 
 
+def test_a_failed_word_conversion_is_a_line_not_a_failed_run(sanity_shared, tmp_path, monkeypatch):
+    import shutil as sh
+
+    from solver.artifacts import report as report_artifacts
+    from solver.errors import ReportError
+
+    def broken(folder, lang, name="report"):
+        raise ReportError("report.docx not built: pandoc crashed")
+
+    monkeypatch.setattr(report_artifacts, "build_docx", broken)
+    sc, shared, _ = sanity_shared
+    out = tmp_path / "run"
+    sh.copytree(shared, out)
+    run = Runner(sc, out, overrides=SHARED + ["report.pdf=off"], log=None).run(only="report")
+    assert run.ran == ["report"]
+    assert not (out / "report" / "report.docx").exists()
+    page = (out / "index.html").read_text(encoding="utf-8")
+    assert "report.docx" not in page and (out / "report" / "report.md").is_file()
+
+
 def test_the_pdf_is_built_and_has_no_dangling_reference(sanity_report):
     _, out, _ = sanity_report
     pdf = out / "report" / "report.pdf"
