@@ -29,7 +29,7 @@ SUDO = $(if $(filter 0,$(shell id -u)),,sudo -n)
 system-deps:
 	@if $(HAVE_SYSTEM_DEPS); then :; \
 	elif command -v apt-get >/dev/null 2>&1 && { [ "$$(id -u)" = 0 ] || sudo -n true 2>/dev/null; }; then \
-		echo "installing $(SYSTEM_PACKAGES) from the Debian packages (TeX for report.pdf, a CJK font; about 1 GB, 3-10 minutes)"; \
+		echo "installing $(SYSTEM_PACKAGES) from the Debian packages (TeX for report.pdf, a CJK font; about 1 GB: under a minute on a fast mirror, longer on a slow one)"; \
 		$(SUDO) apt-get update -qq && DEBIAN_FRONTEND=noninteractive $(SUDO) apt-get install -y -qq --no-install-recommends \
 			$(SYSTEM_PACKAGES) >/dev/null; \
 	else echo "system-deps: cannot install here (needs apt and root or password-less sudo); for report.pdf install TeX with XeLaTeX, ctex, adjustbox and latexmk (Debian: $(SYSTEM_PACKAGES)) and a CJK font yourself"; fi
