@@ -23,6 +23,8 @@ import os
 from dataclasses import dataclass
 from pathlib import Path
 
+import yaml
+
 from .artifacts import read_tables
 from .errors import ConfigError
 from .stages.report.review import HEADLINE, table_html
@@ -73,10 +75,9 @@ def read_run(folder: Path, label: str) -> Run:
     scenario = folder.name
     yaml_file = folder / "scenario" / "scenario.yaml"
     if yaml_file.is_file():
-        for line in yaml_file.read_text(encoding="utf-8").splitlines():
-            if line.startswith("name:"):
-                scenario = line.split(":", 1)[1].strip().strip("'\"")
-                break
+        data = yaml.safe_load(yaml_file.read_text(encoding="utf-8"))
+        if isinstance(data, dict) and data.get("name"):
+            scenario = str(data["name"])
     return Run(folder, label, tables, figures, settings, scenario)
 
 

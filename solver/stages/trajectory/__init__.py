@@ -318,15 +318,7 @@ def _plan(scenario, paths, conflicts, schedule, cfg, drones: _Drones) -> Traject
                 per_piece[i][k] = min(200, 2 * per_piece[i][k])
                 radius[i][k] = radius[i][k] / 2
     assert last is not None
-    rows = "; ".join(
-        f"{kind} {drone}{'/' + other if other else ''} at {t:.2f} s: {value:.3f} vs {limit:.3f}"
-        for kind, drone, other, t, _x, _y, _z, value, limit in last.violations[:5]
-    )
-    raise InfeasibleError(
-        f"trajectories still fail verification after {rounds} repair rounds "
-        f"({len(last.violations)} violations): {rows}",
-        "unverified",
-    )
+    raise _unverified(last, rounds)
 
 
 def _same_where_unchanged(before: ScheduleResult, after: ScheduleResult, tol: float = 1e-9) -> ScheduleResult:

@@ -32,8 +32,6 @@ def _fixed_speed(
     The timetable flies every leg at speed after the first key point, and holds for
     ``w = t_1 - t_0 - s_1 / v`` before it: that is ``v w`` metres of extra path at the start.
     """
-
-
     d = scenario.drones[i]
     tt = sched.timetable
     t, s, pts = tt.t[i], tt.s[i], tt.points[i]
