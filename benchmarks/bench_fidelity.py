@@ -22,7 +22,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from solver.runner import Runner  # noqa: E402
+from solver.pipeline import Runner  # noqa: E402
 from solver.scenario import load_scenario, parse_scenario  # noqa: E402
 from solver.stages.fidelity import FidelityConfig, check_fidelity  # noqa: E402
 

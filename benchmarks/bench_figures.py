@@ -17,7 +17,7 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from solver.runner import Runner  # noqa: E402
+from solver.pipeline import Runner  # noqa: E402
 from solver.scenario import load_scenario  # noqa: E402
 
 

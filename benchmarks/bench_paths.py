@@ -28,7 +28,8 @@ from solver.generate import generate  # noqa: E402
 from solver.kernels.astar import DIRECTIONS, astar  # noqa: E402
 from solver.scenario import parse_scenario  # noqa: E402
 from solver.stages.conflicts import ConflictsConfig, find_conflicts  # noqa: E402
-from solver.stages.paths import PathsConfig, _shifted, build_grid, plan_paths  # noqa: E402
+from solver.stages.paths import PathsConfig, build_grid, plan_paths  # noqa: E402
+from solver.stages.paths.grid import shifted  # noqa: E402
 
 
 def _pillar_grid(shape=(200, 200, 40), n_pillars=400, seed=0) -> np.ndarray:
@@ -51,7 +52,7 @@ def _pillar_grid(shape=(200, 200, 40), n_pillars=400, seed=0) -> np.ndarray:
 def _edges(free: np.ndarray) -> np.ndarray:
     edges = np.zeros(free.shape, dtype=np.uint32)
     for d, step in enumerate(DIRECTIONS):
-        src, dst = _shifted(free.shape, tuple(step))
+        src, dst = shifted(free.shape, tuple(step))
         edges[src] |= (free[src] & free[dst]).astype(np.uint32) << np.uint32(d)
     return edges
 

@@ -25,7 +25,7 @@ sys.path.insert(0, str(ROOT))
 
 from solver.errors import SolverError  # noqa: E402
 from solver.generate import generate  # noqa: E402
-from solver.runner import Runner  # noqa: E402
+from solver.pipeline import Runner  # noqa: E402
 from solver.scenario import load_scenario, parse_scenario  # noqa: E402
 
 SCENARIOS = [

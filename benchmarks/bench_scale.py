@@ -273,7 +273,7 @@ def part_mpc() -> None:
     print("5. MPC per control step (4-drone cruise, 2 runs)", flush=True)
     from bench_fidelity import CRUISE
 
-    from solver.runner import Runner
+    from solver.pipeline import Runner
     from solver.stages.fidelity import FidelityConfig, check_fidelity
 
     sc = parse_scenario(CRUISE)
@@ -295,7 +295,7 @@ def part_mpc() -> None:
 _CHILD = r"""
 import json, re, resource, sys, time
 from pathlib import Path
-from solver.runner import Runner
+from solver.pipeline import Runner
 from solver.scenario import load_scenario
 times = {}
 class Log:

@@ -23,8 +23,8 @@ import yaml
 from . import __version__
 from .errors import ConfigError, RunFailure, ScenarioError, SolverError
 from .generate import DEFAULT_OBSTACLES, KINDS, generate
+from .pipeline.registry import STAGE_NAMES
 from .scenario import MAX_GRID_CELLS, grid_shape, load_scenario, parse_scenario
-from .stage_names import LANG_SECTIONS, STAGE_NAMES
 
 
 class _Parser(argparse.ArgumentParser):
@@ -202,7 +202,8 @@ def _check_out(out: Path, flag: str) -> None:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from .runner import Runner  # the stages load here, not for `validate` or `generate`
+    from .pipeline import Runner  # the stages load here, not for `validate` or `generate`
+    from .pipeline.registry import lang_sections
 
     scenario = load_scenario(args.scenario)
     out = args.out if args.out is not None else Path("outputs") / scenario.name
@@ -212,7 +213,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.out is not None:
         command += ["--out", str(args.out)]
     if args.lang:
-        overrides += [f"{section}.lang={args.lang}" for section in LANG_SECTIONS]
+        overrides += [f"{section}.lang={args.lang}" for section in lang_sections()]
         command += ["--lang", args.lang]
     if args.templates is not None:
         if not args.templates.is_dir():
@@ -293,7 +294,7 @@ def _validate(args: argparse.Namespace) -> int:
 
 def _sweep(args: argparse.Namespace) -> int:
     from . import sweep as sw
-    from .artifacts import write_sweep
+    from .pipeline.sweep_files import write_sweep
 
     scenario = load_scenario(args.scenario)
     params = [sw.parse_param(item) for item in args.params]

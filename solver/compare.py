@@ -25,10 +25,10 @@ from pathlib import Path
 
 import yaml
 
-from .artifacts import read_tables
 from .errors import ConfigError
 from .stages.report.review import HEADLINE, table_html
-from .stages.report.tables import Table, TableSet, to_markdown
+from .stages.tables import Table, TableSet, to_markdown
+from .stages.tables.artifacts import read_tables
 
 DASH = "-"
 

@@ -126,7 +126,8 @@ def plan_sweep(
         Naming the parameter and value, for a value that makes the scenario or a stage setting
         invalid, or an unknown stage.
     """
-    from .runner import CODE_DIGEST, STAGE_NAMES, stage_configs
+    from .pipeline.manifest import CODE_DIGEST
+    from .pipeline.registry import STAGE_NAMES, stage_configs
     from .variants import Assignment, make_variant
 
     if until not in STAGE_NAMES:
@@ -197,7 +198,7 @@ def run_variant(spec: VariantSpec) -> dict[str, Any]:
     ``no_path``, ``infeasible`` (no timetable, or no trajectory within the limits) or ``error``
     (anything else), with the message.
     """
-    from .runner import Runner
+    from .pipeline import Runner
     from .scenario import parse_scenario
     from .variants import Assignment, make_variant
 

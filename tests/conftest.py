@@ -59,7 +59,7 @@ def sanity_shared(tmp_path_factory):
     """``(scenario, folder, run report)`` of one run of ``data/sanity.yaml`` through every stage
     with :data:`SHARED`, made once per test session for the tests that only read its artifacts;
     a test that writes into a run works on :func:`copied_run`."""
-    from solver.runner import Runner
+    from solver.pipeline import Runner
     from solver.scenario import load_scenario
 
     out = tmp_path_factory.mktemp("sanity_shared") / "run"
@@ -71,7 +71,7 @@ def sanity_shared(tmp_path_factory):
 def copied_run(shared, dest: Path, overrides: list[str] = (), until: str | None = None):
     """A copy of the shared run in ``dest``, run again (up to ``until``) with :data:`SHARED` and
     ``overrides`` (only the stages they change run): ``(folder, run report)``."""
-    from solver.runner import Runner
+    from solver.pipeline import Runner
 
     sc, out, _ = shared
     shutil.copytree(out, dest)

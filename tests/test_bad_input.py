@@ -207,9 +207,9 @@ def _die(k: int):
 
 
 def _worker_dies(t: Path, mp: pytest.MonkeyPatch) -> list[str]:
-    from solver.stages import paths
+    from solver.stages.paths import search
 
-    mp.setattr(paths, "_plan_shared", _die)
+    mp.setattr(search, "_plan_shared", _die)
     return ["run", _yaml(t), "--until", "paths", "--set", "paths.workers=2"]
 
 

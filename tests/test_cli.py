@@ -188,9 +188,9 @@ def test_validate_and_generate_load_no_stage(tmp_path):
     assert proc.stdout.strip().splitlines()[-1] == "[]"
 
 
-def test_the_command_line_lists_the_runners_stages():
-    from solver.runner import STAGES
-    from solver.stage_names import STAGE_NAMES
+def test_every_registered_stage_loads_under_its_name():
+    from solver.pipeline import STAGES
+    from solver.pipeline.registry import STAGE_NAMES
 
     assert tuple(s.name for s in STAGES) == STAGE_NAMES
 

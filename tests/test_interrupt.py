@@ -22,8 +22,8 @@ from pathlib import Path
 
 import pytest
 
-from solver import artifacts as art
-from solver.runner import STAGE_NAMES
+from solver import files as art
+from solver.pipeline.registry import STAGE_NAMES
 from tests.conftest import DATA, REPO
 
 SETTINGS = [

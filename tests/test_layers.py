@@ -11,25 +11,20 @@ import ast
 import sys
 from pathlib import Path
 
-from solver.stage_names import STAGE_NAMES
+from solver.pipeline.registry import STAGE_NAMES
 
 SOLVER = Path(__file__).resolve().parents[1] / "solver"
 LAYERS = {
     "command line": ("solver.cli", "solver.__main__", "solver.compare"),
     "sweep": ("solver.sweep",),
-    "pipeline": ("solver.runner", "solver.artifacts"),
+    "pipeline": ("solver.pipeline",),
     "stages": ("solver.stages",),
     "verifier": ("solver.verify",),
     "scenario": ("solver.scenario", "solver.variants", "solver.generate", "solver.study_block"),
 }
 ORDER = ["foundations", "scenario", "verifier", "stages", "pipeline", "sweep", "command line"]
 STAGE_OF = {  # the stage a module of solver/stages belongs to (its package, or as named here)
-    "solver.stages.holds": "schedule",
-    "solver.stages.figures.animation": "animations",
-    "solver.stages.figures.plots": "animations",  # the drawing the animation and the figures share
-    "solver.stages.figures.style": "animations",
-    "solver.stages.figures.sweep_plot": "figures",
-    "solver.stages.report.tables": "tables",
+    "solver.stages.drawing": "animations",  # the drawing the animation and the figures share
 }
 
 
@@ -110,3 +105,12 @@ def test_the_check_sees_an_upward_import(tmp_path, monkeypatch):
     assert any("scenario.py" in v and "scenario may not import stages" in v for v in found)
     assert any("stage paths may not import the later stage trajectory" in v for v in found)
     assert any("imports solver.stages.dubins, which does not exist" in v for v in found)
+
+
+def test_the_pipeline_knows_the_stages_only_through_their_record_and_the_registry():
+    """The runner, the manifests and the cache import no stage but the ``Stage`` record; the
+    registry names the stage modules and loads them, importing none by name."""
+    for name in ("runner.py", "manifest.py", "cache.py", "registry.py"):
+        path = SOLVER / "pipeline" / name
+        stages = {m for _, m in imports(path) if m.startswith("solver.stages")}
+        assert stages <= {"solver.stages.base", "solver.stages.base.PSEUDO_INPUTS"}, (name, stages)

@@ -25,7 +25,7 @@ from hypothesis import strategies as st
 
 from solver.errors import InfeasibleError, NoPathError, ScenarioError
 from solver.generate import generate
-from solver.runner import Runner
+from solver.pipeline import Runner
 from solver.scenario import parse_scenario, parse_scenario_text
 from solver.stages.trajectory import _sample
 from tests.conftest import BASE

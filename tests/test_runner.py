@@ -2,15 +2,16 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from solver import artifacts
 from solver.errors import ArtifactError, ConfigError
-from solver.runner import STAGE_NAMES, Runner
+from solver.pipeline import STAGES, Runner
+from solver.pipeline.registry import STAGE_NAMES
 from solver.scenario import load_scenario, parse_scenario
 from tests.conftest import DATA
 
@@ -130,16 +131,11 @@ def test_failed_stage_keeps_the_last_good_artifacts(sanity, tmp_path, monkeypatc
         (folder / "conflicts.csv").write_text("half")
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(artifacts, "write_conflicts", broken)
-    import solver.runner as runner_module
-
-    stages = tuple(
-        s if s.name != "conflicts" else runner_module.Stage(**{**s.__dict__, "write": broken})
-        for s in runner_module.STAGES
-    )
-    monkeypatch.setattr(runner_module, "STAGES", stages)
+    stages = tuple(dataclasses.replace(s, write=broken) if s.name == "conflicts" else s for s in STAGES)
     with pytest.raises(KeyboardInterrupt):
-        Runner(sanity, tmp_path, overrides=[*OFF, "conflicts.margin=1"], log=None).run(until="trajectory")
+        Runner(sanity, tmp_path, overrides=[*OFF, "conflicts.margin=1"], log=None, stages=stages).run(
+            until="trajectory"
+        )
     after = {p: p.read_bytes() for p in (tmp_path / "conflicts").iterdir()}
     assert before == after
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]

@@ -11,7 +11,7 @@ import pytest
 from solver import sweep as sw
 from solver.cli import main
 from solver.errors import ConfigError, ScenarioError
-from solver.runner import Runner
+from solver.pipeline import Runner
 from solver.scenario import load_scenario
 from solver.variants import Assignment, make_variant
 from tests.conftest import DATA

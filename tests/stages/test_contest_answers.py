@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from solver.runner import stage_configs
+from solver.pipeline import stage_configs
 from solver.scenario import parse_scenario
 from solver.stages.conflicts import ConflictsConfig, find_conflicts
 from solver.stages.paths import PathsConfig, plan_paths

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from solver.runner import Runner
+from solver.pipeline import Runner
 from solver.scenario import load_scenario, parse_scenario
 from solver.stages.conflicts import ConflictsConfig, find_conflicts
 from solver.stages.paths import PathsConfig, PathSet, plan_paths

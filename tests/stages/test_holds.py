@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from solver.flightpath import round_corners
-from solver.stages.holds import timing
+from solver.stages.schedule.holds import timing
 
 
 def _line(length: float):

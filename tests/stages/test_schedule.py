@@ -44,7 +44,7 @@ EXACT = {"speed_reserve": 0.0, "accel_reserve": 0.0}
 """No reserve: the plan flies at the drones' limits (the textbook answers)."""
 ROOM = 1e-3
 """[s] the boxes are a few millimetres wider than the separation (room for the verifier's
-samples, :func:`solver.stages.conflicts._sampling`): a wait is that much longer."""
+samples, :func:`solver.stages.conflicts.model.sampling_room`): a wait is that much longer."""
 
 
 def _cfg(**kw) -> ScheduleConfig:

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from solver.errors import ConfigError, ScenarioError
-from solver.runner import stage_configs
+from solver.pipeline import stage_configs
 from solver.scenario import load_scenario, parse_scenario
 from solver.stages.conflicts import find_conflicts
 from solver.stages.paths import plan_paths

@@ -8,7 +8,7 @@ import dataclasses
 import pytest
 
 from solver.errors import ScenarioError
-from solver.runner import Runner, stage_configs
+from solver.pipeline import Runner, stage_configs
 from solver.scenario import parse_scenario
 from solver.stages.conflicts import ConflictsConfig, find_conflicts
 from solver.stages.paths import PathsConfig, plan_paths

@@ -335,8 +335,8 @@ def test_a_stretch_stopped_at_the_iteration_limit_is_counted(monkeypatch):
     artifacts and the progress line, never silently."""
     import cvxpy as cp
 
-    from solver import artifacts
-    from solver.runner import _summary_trajectory
+    from solver.stages.trajectory import artifacts
+    from solver.stages.trajectory.stage import summary as trajectory_summary
 
     real = cp.Problem.solve
     calls = {"n": 0}
@@ -357,6 +357,6 @@ def test_a_stretch_stopped_at_the_iteration_limit_is_counted(monkeypatch):
     result = plan_trajectories(scenario, paths, conflicts, sched, cfg)
     assert result.verification.ok and result.drones[0].method == "qp"
     assert result.drones[0].iteration_limits == 1
-    assert "1 stretches counted infeasible at Clarabel's iteration limit" in _summary_trajectory(result)
+    assert "1 stretches counted infeasible at Clarabel's iteration limit" in trajectory_summary(result)
     stats = artifacts.trajectory_stats(result, scenario)
     assert stats["qp_iteration_limits"].tolist() == [1]

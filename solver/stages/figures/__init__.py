@@ -1,13 +1,13 @@
-"""Stages ``animations`` and ``figures``: what a jury looks at first, drawn only from the saved
-artifacts of the stages before.
+"""The ``figures`` stage: what a jury looks at first, drawn only from the saved artifacts of the
+stages before.
 
-Modules: :mod:`.style` (palette, sizes, fonts, Chinese labels), :mod:`.plots` (plan figures),
-:mod:`.closed_loop` (fidelity figures), :mod:`.animation` (GIF and MP4).
+Modules: :mod:`solver.stages.drawing` (palette, sizes, fonts, Chinese labels, and the plan figures
+the animation shares), :mod:`.closed_loop` (fidelity figures), :mod:`.study` (the study's
+figures), :mod:`.sweep_plot` (a sweep's plots).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
@@ -17,6 +17,8 @@ from ...errors import ConfigError
 from ...scenario import Scenario
 from ...study_block import sweep_name
 from ..conflicts import ConflictSet
+from ..drawing import plots
+from ..drawing.style import Labels, paper_style
 from ..fidelity import FidelityResult
 from ..paths import PathSet
 from ..safety import SafetyResult
@@ -24,10 +26,8 @@ from ..schedule import ScheduleResult
 from ..sensitivity import SensitivityResult
 from ..study import StudyResult
 from ..trajectory import TrajectorySet
-from . import closed_loop, plots
+from . import closed_loop
 from . import study as study_plots
-from .animation import Animation, build_animation
-from .style import Labels, paper_style
 
 
 @dataclass(frozen=True)
@@ -53,32 +53,6 @@ class FiguresConfig:
 
 
 @dataclass(frozen=True)
-class AnimationsConfig:
-    """Settings of the ``animations`` stage."""
-
-    lang: Literal["en", "zh"] = "en"
-    """Label language."""
-    max_frames: int = 600
-    """Most frames (rendering time grows with them)."""
-    fps: int = 20
-    """Frames per second; a long flight is sped up to fit ``max_frames``."""
-    trail: float = 10.0
-    """Trail length [s of flight]."""
-    gif_width: int = 480
-    """GIF width [px] (the MP4 is 720 x 540)."""
-
-    def __post_init__(self) -> None:
-        if not 2 <= self.max_frames <= 5000:
-            raise ConfigError(f"animations.max_frames must be in 2..5000, got {self.max_frames}")
-        if not 1 <= self.fps <= 60:
-            raise ConfigError(f"animations.fps must be in 1..60, got {self.fps}")
-        if not (self.trail >= 0 and math.isfinite(self.trail)):
-            raise ConfigError(f"animations.trail must be >= 0, got {self.trail}")
-        if not 120 <= self.gif_width <= 1440 or self.gif_width % 2:
-            raise ConfigError(f"animations.gif_width must be even and in 120..1440, got {self.gif_width}")
-
-
-@dataclass(frozen=True)
 class FigureSet:
     """Output of the ``figures`` stage: figure name -> matplotlib figure (while computed) and the
     files written (when read back)."""
@@ -92,17 +66,6 @@ class FigureSet:
     figures: dict[str, Figure] = field(default_factory=dict, compare=False)
     formats: tuple[str, ...] = ("pdf", "png")
     dpi: int = 200
-
-
-@dataclass(frozen=True)
-class AnimationSet:
-    """Output of the ``animations`` stage."""
-
-    animation: Animation | None
-    """The sampled motion (None when read back)."""
-    frames: int
-    lang: str
-    gif_width: int
 
 
 CAPTIONS_EN = {
@@ -230,17 +193,8 @@ def make_figures(
     return FigureSet(tuple(figs), captions, labels.lang, figs, tuple(cfg.formats.split(",")), cfg.dpi)
 
 
-def make_animation(scenario: Scenario, traj: TrajectorySet, cfg: AnimationsConfig) -> AnimationSet:
-    """The sampled motion the animations show (rendered when written)."""
-    anim = build_animation(scenario, traj, cfg.max_frames, cfg.fps, cfg.trail)
-    return AnimationSet(anim, len(anim.t), cfg.lang, cfg.gif_width)
-
-
 __all__ = [
-    "AnimationSet",
-    "AnimationsConfig",
     "FigureSet",
     "FiguresConfig",
-    "make_animation",
     "make_figures",
 ]

@@ -12,10 +12,10 @@ from scipy import stats
 
 from ...geometry import signed_distance
 from ...scenario import Scenario
+from ..drawing.plots import aspect_height, draw_obstacles, frame_axes, gid, new_figure, side_legend
+from ..drawing.style import DOUBLE, LIMIT, SINGLE, Labels, color
 from ..fidelity import FidelityResult
 from ..safety import SafetyResult, gumbel_fit
-from .plots import _aspect_height, _fig, _frame, _gid, draw_obstacles, side_legend
-from .style import DOUBLE, LIMIT, SINGLE, Labels, color
 
 
 def estimation_error(scenario: Scenario, fid: FidelityResult, drone: int, labels: Labels) -> Figure | None:
@@ -27,7 +27,7 @@ def estimation_error(scenario: Scenario, fid: FidelityResult, drone: int, labels
     err = h["r0_est_p"][drone] - h["r0_truth_p"][drone]
     std = h["r0_est_std"][drone]
     d = err.shape[1]
-    fig = _fig(DOUBLE, 0.22 * DOUBLE * d + 0.3)
+    fig = new_figure(DOUBLE, 0.22 * DOUBLE * d + 0.3)
     axes = np.atleast_1d(fig.subplots(d, 1, sharex=True))
     names = "xyz"
     for a in range(d):
@@ -48,7 +48,7 @@ def estimation_error(scenario: Scenario, fid: FidelityResult, drone: int, labels
             err[ok, a],
             color=color(drone),
             lw=0.8,
-            gid=_gid(scenario.drones[drone].id) if a == 0 else None,
+            gid=gid(scenario.drones[drone].id) if a == 0 else None,
             label=labels("error") if a == 0 else None,
         )
         ax.set_ylabel(f"{names[a]}: " + labels("position error [m]"))
@@ -65,10 +65,10 @@ def nees(scenario: Scenario, fid: FidelityResult, labels: Labels) -> Figure | No
     if not np.isfinite(avg).any():
         return None
     t = fid.histories["t"]
-    fig = _fig(DOUBLE, 0.4 * DOUBLE)
+    fig = new_figure(DOUBLE, 0.4 * DOUBLE)
     ax = fig.add_subplot()
     for k, drone in enumerate(scenario.drones):
-        ax.plot(t, avg[k], color=color(k), lw=0.6, alpha=0.8, gid=_gid(drone.id), label=drone.id)
+        ax.plot(t, avg[k], color=color(k), lw=0.6, alpha=0.8, gid=gid(drone.id), label=drone.id)
     for q, bound in enumerate((m["nees_lower_95"], m["nees_upper_95"])):
         ax.axhline(bound, color=LIMIT, ls="--", lw=1.0, label=labels("95% bounds") if q == 0 else None)
     ax.axhline(m["nees_dof"], color="black", lw=0.8, ls=":")
@@ -83,7 +83,7 @@ def tracking_error(scenario: Scenario, fid: FidelityResult, labels: Labels) -> F
     h = fid.histories
     t = h["t"]
     err = h["tracking_err"].astype(np.float64)  # (K, n, T)
-    fig = _fig(DOUBLE, 0.4 * DOUBLE)
+    fig = new_figure(DOUBLE, 0.4 * DOUBLE)
     ax = fig.add_subplot()
     pooled = err.reshape(-1, err.shape[2])
     have = np.isfinite(pooled).any(axis=0)
@@ -97,7 +97,7 @@ def tracking_error(scenario: Scenario, fid: FidelityResult, labels: Labels) -> F
         warnings.simplefilter("ignore", RuntimeWarning)  # instants where a drone is not airborne
         for k, drone in enumerate(scenario.drones):
             ax.plot(
-                t, np.nanmean(err[:, k], axis=0), color=color(k), lw=0.8, gid=_gid(drone.id), label=drone.id
+                t, np.nanmean(err[:, k], axis=0), color=color(k), lw=0.8, gid=gid(drone.id), label=drone.id
             )
     ax.set_xlabel(labels("time [s]"))
     ax.set_ylabel(labels("tracking error [m]"))
@@ -112,7 +112,7 @@ def solve_times(fid: FidelityResult, labels: Labels) -> Figure | None:
     ms = ms[np.isfinite(ms) & (ms > 0)]
     if not len(ms):
         return None
-    fig = _fig(SINGLE, 0.75 * SINGLE)
+    fig = new_figure(SINGLE, 0.75 * SINGLE)
     ax = fig.add_subplot()
     bins = np.logspace(np.log10(max(ms.min(), 1e-3)), np.log10(max(ms.max(), 60.0)), 60)
     ax.hist(ms, bins=bins, color=color(0), gid="solve_times")
@@ -131,7 +131,7 @@ def spread(scenario: Scenario, fid: FidelityResult, labels: Labels) -> Figure:
     h = fid.histories
     ref = h["reference_p"]
     flown = h["truth_p"].astype(np.float64)  # (K, n, T, d)
-    fig = _fig(DOUBLE, _aspect_height(scenario, DOUBLE * 0.55, 0.4))
+    fig = new_figure(DOUBLE, aspect_height(scenario, DOUBLE * 0.55, 0.4))
     ax, zoom = fig.subplots(1, 2, width_ratios=(1.6, 1.0))
     d = flown.shape[3]
     pts = flown.reshape(-1, d)
@@ -154,7 +154,7 @@ def spread(scenario: Scenario, fid: FidelityResult, labels: Labels) -> Figure:
                     color=color(k),
                     lw=0.4,
                     alpha=0.35,
-                    gid=_gid(drone.id) if (run == 0 and axis is ax) else None,
+                    gid=gid(drone.id) if (run == 0 and axis is ax) else None,
                 )
             axis.plot(
                 ref[k, :, 0],
@@ -164,7 +164,7 @@ def spread(scenario: Scenario, fid: FidelityResult, labels: Labels) -> Figure:
                 ls="--",
                 label=labels("reference") if k == 0 else None,
             )
-    _frame(ax, scenario, labels)
+    frame_axes(ax, scenario, labels)
     ax.add_patch(
         Rectangle(
             (worst[0] - half, worst[1] - half), 2 * half, 2 * half, fill=False, edgecolor="black", lw=0.8
@@ -189,7 +189,7 @@ def margins(safety: SafetyResult | None, labels: Labels) -> Figure | None:
     if safety is None or not safety.rounds:
         return None
     d = np.asarray(safety.deficits, dtype=np.float64).reshape(-1, 4)
-    fig = _fig(DOUBLE, 0.4 * DOUBLE)
+    fig = new_figure(DOUBLE, 0.4 * DOUBLE)
     left, right = fig.subplots(1, 2)
     top = max(0.5, safety.clearance_buffer, safety.separation_buffer)
     for col, name, chosen, k in ((2, "clearance", safety.clearance_buffer, 0), (3, "separation",

@@ -9,9 +9,9 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
 from ...scenario import Scenario
+from ..drawing.plots import draw_obstacles, new_figure, side_legend
+from ..drawing.style import DOUBLE, LIMIT, Labels, color
 from ..study import StudyResult
-from .plots import _fig, draw_obstacles, side_legend
-from .style import DOUBLE, LIMIT, Labels, color
 
 SOLVED = ("optimal", "feasible", "time_limit")
 
@@ -32,7 +32,7 @@ def plans(scenario: Scenario, study: StudyResult, labels: Labels) -> Figure | No
     lo, hi = lo - pad, hi + pad
     aspect = float((hi[1] - lo[1]) / (hi[0] - lo[0]))
     width = DOUBLE / cols
-    fig = _fig(DOUBLE, min(rows * (width * aspect + 0.7), 9.0))
+    fig = new_figure(DOUBLE, min(rows * (width * aspect + 0.7), 9.0))
     answers = {row["label"]: row for row in study.answers.to_dict("records")}
     for k, name in enumerate(names):
         ax = fig.add_subplot(rows, cols, k + 1)
@@ -68,7 +68,7 @@ def sweep(study: StudyResult, label: str, labels: Labels) -> Figure | None:
         return None
     if "v2" in rows and rows["v2"].notna().any():
         return sweep_map(study, label, labels)
-    fig = _fig(DOUBLE, 0.55 * DOUBLE)
+    fig = new_figure(DOUBLE, 0.55 * DOUBLE)
     top, bottom = fig.subplots(2, 1, sharex=True)
     parameter = str(rows["p1"].iloc[0])
     for k, (objective, group) in enumerate(rows.groupby("objective", sort=False)):
@@ -133,7 +133,7 @@ def sweep_map(study: StudyResult, label: str, labels: Labels) -> Figure | None:
         if r["status"] in SOLVED:
             code[i, j] = who.index(str(r["giving_way"]))
             hold[i, j] = float(r["hold_s"])
-    fig = _fig(DOUBLE, 0.6 * DOUBLE)
+    fig = new_figure(DOUBLE, 0.6 * DOUBLE)
     ax = fig.add_subplot()
     palette = ["#DDDDDD" if w == "none" else color(k) for k, w in enumerate(who)]
     dx = (xs[1] - xs[0]) if len(xs) > 1 else 1.0

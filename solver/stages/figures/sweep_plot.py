@@ -9,7 +9,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.figure import Figure
 
-from .style import DOUBLE, Labels, color, paper_style
+from ..drawing.style import DOUBLE, Labels, color, paper_style
 
 
 def plot_sweep(frame: pd.DataFrame, params: list[str], lang: str = "en") -> dict[str, Any]:

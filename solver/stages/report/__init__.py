@@ -39,28 +39,25 @@ from ...context import RunContext
 from ...errors import ConfigError, ReportError
 from ...scenario import Scenario
 from ...study_block import label_key, sweep_name
-from ..figures import AnimationSet, FigureSet
+from ..animations import AnimationSet
+from ..figures import FigureSet
 from ..sensitivity import SensitivityResult
 from ..study import StudyResult
-from ..trajectory import TrajectorySet
-from .review import review_page
-from .tables import (
+from ..tables import (
     OBJECTIVE_WORDS,
-    Table,
-    TablesConfig,
     TableSet,
-    _short,
-    _Words,
+    Words,
     answer_text,
-    make_tables,
+    short_number,
     sweep_table,
-    to_csv,
     to_latex,
     to_markdown,
 )
+from ..trajectory import TrajectorySet
+from .review import review_page
 
 BUNDLED_TEMPLATES = Path(__file__).resolve().parent / "templates"
-"""The default templates (a folder of the repository, beside ``solver/``)."""
+"""The default templates, shipped inside the package."""
 
 TEMPLATE_NAMES = ("report.md.j2", "report.tex.j2")
 TEX_PACKAGES = "texlive-xetex texlive-latex-recommended texlive-latex-extra texlive-lang-chinese latexmk"
@@ -382,7 +379,7 @@ def _study_context(
     its sweeps (value ranges, figure and table names, thresholds in words); None without one."""
     if study is None or study.empty or scenario.study is None:
         return None
-    w = _Words(lang)
+    w = Words(lang)
     names = set(tables.names)
     objectives = []
     for row in study.answers.to_dict("records"):
@@ -410,9 +407,11 @@ def _study_context(
             {
                 "label": sw.label,
                 "parameters": list(sw.parameters),
-                "ranges": [f"{_short(min(v))}-{_short(max(v))}" for v in sw.values],
+                "ranges": [f"{short_number(min(v))}-{short_number(max(v))}" for v in sw.values],
                 "count": str(math.prod(len(v) for v in sw.values)),
-                "tolerance": _short(sw.tolerance) if sw.tolerance > 0 and len(sw.parameters) == 1 else "",
+                "tolerance": (
+                    short_number(sw.tolerance) if sw.tolerance > 0 and len(sw.parameters) == 1 else ""
+                ),
                 "objectives": [
                     w(OBJECTIVE_WORDS.get(o, o)) + f" ({study.labels.get(o, o)})" for o in sw.objectives
                 ],
@@ -422,9 +421,9 @@ def _study_context(
                     {
                         "objective": study.labels.get(str(t["objective"]), str(t["objective"])),
                         "parameter": str(t["parameter"]),
-                        "lo": _short(t["lo"]),
-                        "hi": _short(t["hi"]),
-                        "mid": _short(0.5 * (float(t["lo"]) + float(t["hi"]))),
+                        "lo": short_number(t["lo"]),
+                        "hi": short_number(t["hi"]),
+                        "mid": short_number(0.5 * (float(t["lo"]) + float(t["hi"]))),
                         "before": answer_text(str(t["before"]), w),
                         "after": answer_text(str(t["after"]), w),
                     }
@@ -539,17 +538,10 @@ __all__ = [
     "ReportConfig",
     "ReportDoc",
     "SweepData",
-    "Table",
-    "TableSet",
-    "TablesConfig",
     "build_pdf",
     "export_templates",
     "latex_escape",
     "make_report",
-    "make_tables",
     "tex_available",
     "templates_digest",
-    "to_csv",
-    "to_latex",
-    "to_markdown",
 ]

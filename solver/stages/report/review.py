@@ -20,8 +20,8 @@ from typing import Any
 import numpy as np
 
 from ...scenario import Scenario
+from ..tables import Table, TableSet
 from ..trajectory import TrajectorySet
-from .tables import Table, TableSet
 
 PLOTLY_JS = "plotly.min.js"
 """plotly's bundled script, copied into the report folder (the page loads ``report/plotly.min.js``)."""

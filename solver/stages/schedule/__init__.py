@@ -4,7 +4,7 @@
 :mod:`solver.flightpath`) with the time-optimal profile under ``v_max`` and ``a_max``
 (:mod:`solver.topp`): it reaches arc length ``s`` at ``t_0 + tau*(s)``. It gives way by leaving
 later or by a *hold* ``W_h >= 0`` at a few points before its conflicts, flown as a dip in speed
-or a stop with a hover (:mod:`solver.stages.holds`). Its time at a key point is then an affine
+or a stop with a hover (:mod:`solver.stages.schedule.holds`). Its time at a key point is then an affine
 expression in ``t_0`` and the ``W_h``: exact outside the holds' zones, and bounded inside them
 (the latest time where an exit counts, the earliest where an entry does). A fixed-speed drone
 keeps a time variable per key point: ``t_{k+1} - t_k = (s_{k+1} - s_k) / v`` after the first leg,

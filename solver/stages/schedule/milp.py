@@ -15,8 +15,8 @@ from ...errors import InfeasibleError, RunFailure
 from ...scenario import Scenario, objective_weights
 from ...topp import profile
 from ..conflicts import ConflictSet
-from ..holds import TrackTiming, planned_limits, timing
 from ..paths import PathSet
+from .holds import TrackTiming, planned_limits, timing
 from .keys import Keys, key_points
 from .model import ScheduleConfig, SolverStats, TrackPlan
 

@@ -13,7 +13,7 @@ from ...errors import ConfigError
 from ...scenario import parse_objective
 from ...topp import Profile
 from ...verify import Motion, Verification
-from ..holds import FlightPlan
+from .holds import FlightPlan
 
 FloatArray = NDArray[np.float64]
 STRATEGIES = ("milp", "prioritized", "baseline", "none")

@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 from ...errors import InfeasibleError, RunFailure
 from ...flight import evaluate, fly
 from ...flightpath import polyline_path
-from ..holds import FlightPlan, planned_limits
+from .holds import FlightPlan, planned_limits
 from .milp import Problem, objective_value, realize, solve_milp, track_feasible
 from .model import SolverStats, TrackPlan
 

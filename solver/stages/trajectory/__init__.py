@@ -1,7 +1,7 @@
 """Stage ``trajectory``: the flown trajectories, verified and repaired.
 
 **Method** ``topp`` (the default). The schedule has decided how each multirotor flies its flight
-path: its departure and holds, on the time-optimal profile (:mod:`solver.stages.holds`). This
+path: its departure and holds, on the time-optimal profile (:mod:`solver.stages.schedule.holds`). This
 stage writes that flight as polynomial pieces (:func:`solver.flight.fly`: exact on lines,
 Hermite to about 1e-9 m on arcs) and verifies all drones together, the speed, acceleration and
 world bounds exactly on the polynomials. The flight meets the timetable by construction, so

@@ -10,11 +10,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from solver import artifacts
 from solver.errors import ArtifactError, ConfigError
-from solver.runner import Runner
+from solver.files import read_npz, write_npz
+from solver.pipeline import Runner
 from solver.scenario import load_scenario, parse_scenario
+from solver.stages.base import StageContext
 from solver.stages.fidelity import TIMING_KEYS, FidelityConfig
+from solver.stages.fidelity.artifacts import read_fidelity
 from solver.stages.fidelity.montecarlo import fly_plan
 from tests.conftest import DATA
 from tests.stages.fidelity.test_simulate import PLAN, scenario
@@ -43,7 +45,7 @@ def test_stage_writes_its_artifacts_and_they_do_not_depend_on_the_worker_count(t
     }
     assert m1["runs"] == 2 and m1["nees_dof"] == 12
     # read back as the next stage would
-    res = artifacts.read_fidelity(outs[0], sc)
+    res = read_fidelity(outs[0], StageContext(sc, {}, {}, tmp_path))
     assert res.config.runs == 2 and list(res.per_drone["drone"]) == list(sc.drone_ids)
     assert res.histories["tracking_err"].shape[:2] == (2, len(sc.drones))
     assert "r0_truth_p" in res.histories and "r1_truth_p" not in res.histories
@@ -143,11 +145,11 @@ def test_bad_settings_name_the_field(item, message, tmp_path):
 
 def test_histories_npz_is_reproducible_bytes(tmp_path):
     arrays = {"b": np.arange(5.0), "a": np.ones((2, 3), dtype=np.float32)}
-    artifacts.write_npz(arrays, tmp_path / "x.npz")
+    write_npz(arrays, tmp_path / "x.npz")
     first = (tmp_path / "x.npz").read_bytes()
-    artifacts.write_npz(dict(reversed(list(arrays.items()))), tmp_path / "x.npz")
+    write_npz(dict(reversed(list(arrays.items()))), tmp_path / "x.npz")
     assert (tmp_path / "x.npz").read_bytes() == first
-    back = artifacts.read_npz(tmp_path / "x.npz")
+    back = read_npz(tmp_path / "x.npz")
     assert set(back) == {"a", "b"} and back["a"].dtype == np.float32 and (back["b"] == arrays["b"]).all()
 
 
@@ -155,8 +157,8 @@ def test_fidelity_artifacts_from_an_older_version_are_refused(tmp_path):
     sc = load_scenario(DATA / "sanity.yaml")
     Runner(sc, tmp_path, overrides=["fidelity.runs=1", "fidelity.workers=1"], log=None).run(until="fidelity")
     folder = tmp_path / "fidelity"
-    arrays = artifacts.read_npz(folder / "histories.npz")
+    arrays = read_npz(folder / "histories.npz")
     del arrays["truth_p"]
-    artifacts.write_npz(arrays, folder / "histories.npz")
+    write_npz(arrays, folder / "histories.npz")
     with pytest.raises(ArtifactError, match="without truth_p"):
-        artifacts.read_fidelity(folder, sc)
+        read_fidelity(folder, StageContext(sc, {}, {}, tmp_path))

@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from solver.runner import Runner
+from solver.pipeline import Runner
 from solver.scenario import parse_scenario
-from solver.stages.figures import FiguresConfig, make_figures, style
+from solver.stages.drawing import style
+from solver.stages.figures import FiguresConfig, make_figures
 from tests.conftest import DATA, SHARED
 
 FAST = ["fidelity.runs=2", "fidelity.workers=1", "animations.max_frames=30"]

@@ -12,7 +12,7 @@ import pytest
 
 from solver.cli import main
 from solver.errors import ConfigError
-from solver.runner import Runner
+from solver.pipeline import Runner
 from solver.scenario import load_scenario
 from solver.stages.report import BUNDLED_TEMPLATES, export_templates, tex_available
 from tests.conftest import DATA, SHARED, copied_run
@@ -109,8 +109,8 @@ def test_the_word_copy_has_the_papers_headings_tables_images_and_equations(sanit
 def test_a_failed_word_conversion_is_a_line_not_a_failed_run(sanity_shared, tmp_path, monkeypatch):
     import shutil as sh
 
-    from solver.artifacts import report as report_artifacts
     from solver.errors import ReportError
+    from solver.stages.report import artifacts as report_artifacts
 
     def broken(folder, lang, name="report"):
         raise ReportError("report.docx not built: pandoc crashed")
@@ -175,7 +175,7 @@ def test_a_sweep_beside_the_run_becomes_a_section_of_the_report(sanity_report):
     if lang != "en":
         pytest.skip("one language is enough")
     from solver import sweep as sw
-    from solver.artifacts import write_sweep
+    from solver.pipeline.sweep_files import write_sweep
 
     sc = load_scenario(DATA / "sanity.yaml")
     params = [sw.parse_param("safety.separation=5,10"), sw.parse_param("schedule.strategy=milp,prioritized")]

@@ -4,8 +4,8 @@ report's run in ``test_report.py``."""
 
 from __future__ import annotations
 
-from solver.stages.report import Table, TableSet
 from solver.stages.report.review import PDF_LINK, headline, table_html, without_pdf
+from solver.stages.tables import Table, TableSet
 
 
 def test_a_table_becomes_html_with_its_cells_escaped():

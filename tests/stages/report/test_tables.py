@@ -8,9 +8,9 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from solver.runner import Runner
+from solver.pipeline import Runner
 from solver.scenario import load_scenario
-from solver.stages.report.tables import DASH, Table, num, to_csv, to_latex, to_markdown
+from solver.stages.tables import DASH, Table, num, to_csv, to_latex, to_markdown
 from tests.conftest import DATA
 
 

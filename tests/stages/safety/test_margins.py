@@ -8,7 +8,7 @@ import copy
 import pytest
 
 from solver.errors import InfeasibleError
-from solver.runner import Runner
+from solver.pipeline import Runner
 from solver.scenario import parse_scenario
 from solver.stages.safety import SafetyConfig, plan_margins, station_room
 

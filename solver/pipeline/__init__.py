@@ -1,0 +1,29 @@
+"""The pipeline: the stage registry (:mod:`.registry`), the runner that decides what is stale
+and calls each stage (:mod:`.runner`), manifests (:mod:`.manifest`), the stage cache sweeps
+share (:mod:`.cache`) and a sweep's files (:mod:`.sweep_files`).
+
+The names below load the stages when first asked for (``from solver.pipeline import Runner``),
+so that the command line reads the stage names of :mod:`.registry` without them.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+__all__ = ["STAGES", "RunReport", "Runner", "lang_overrides", "stage_configs"]
+
+
+def __getattr__(name: str) -> Any:
+    if name == "STAGES":
+        from .registry import load_stages
+
+        return load_stages()
+    if name in ("RunReport", "Runner"):
+        from . import runner
+
+        return getattr(runner, name)
+    if name in ("lang_overrides", "stage_configs"):
+        from . import registry
+
+        return getattr(registry, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,83 @@
+"""The stage record: all the runner knows of a stage.
+
+Each stage package declares one :class:`Stage` (its ``STAGE``) and :mod:`solver.pipeline.registry`
+lists them in order. The runner hashes a stage's inputs, decides whether it is up to date, calls
+``compute`` with the upstream results by keyword, and hands ``write`` and ``read`` a
+:class:`StageContext`; it never looks inside a result.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from ..scenario import Scenario
+
+PSEUDO_INPUTS = ("configs", "run", "sweep", "pipeline")
+"""Inputs a stage may require besides other stages, which the runner makes: ``configs`` (stage ->
+resolved settings of the stages before it and of its ``settings_of``), ``run``
+(:class:`~solver.context.RunContext`), ``sweep`` (the results of a ``solver sweep`` for the
+report, or None; see ``report.sweep``) and ``pipeline`` (the stages of ``settings_of``, computed
+in memory for a trial result of this stage; see :class:`~solver.stages.safety.Pipeline`)."""
+
+Progress = Callable[[int, int], None]
+"""``progress(done, total)``: the runner prints a line now and then."""
+
+
+@dataclass(frozen=True)
+class StageContext:
+    """What ``write`` and ``read`` get from the runner besides the stage's own folder."""
+
+    scenario: Scenario
+    """The validated scenario of the run."""
+    upstream: Mapping[str, Any]
+    """The results of the stages (and pseudo-inputs) in ``requires``, by name. With ``--only`` it
+    reads each from its checked folder when first asked for."""
+    folders: Mapping[str, Path]
+    """The artifact folder of each stage in ``requires``, checked against its manifest."""
+    out_dir: Path
+    """The run's output folder (the report writes the review page ``index.html`` at its root)."""
+
+
+@dataclass(frozen=True)
+class Stage:
+    """One pipeline stage as the runner sees it."""
+
+    name: str
+    config: type
+    """The settings dataclass (``--set <name>.<field>=...``); ``unhashed`` lists fields that do
+    not change the result (worker counts)."""
+    requires: tuple[str, ...]
+    """The stages before it whose results it reads, and pseudo-inputs (:data:`PSEUDO_INPUTS`):
+    the keyword names of ``compute``. ``"scenario"`` orders it after the scenario stage, whose
+    result is the first argument of ``compute``."""
+    compute: Callable[..., Any]
+    """``compute(scenario, cfg, *, progress, **upstream) -> result``; pure: no files."""
+    write: Callable[[Any, Path, StageContext], str | None]
+    """``write(result, folder, ctx)``: the artifacts of a result; may return one line for the
+    user (a part it could not make, and why)."""
+    read: Callable[[Path, StageContext], Any]
+    """``read(folder, ctx)``: the result ``write`` stored, bit for bit."""
+    summary: Callable[[Any], str]
+    """The one line the runner prints after the stage."""
+    volatile: tuple[str, ...] = ()
+    """Outputs that are not deterministic (timings); excluded from the result hash."""
+    unit: str = "drones"
+    """What the progress lines count."""
+    fingerprint: Callable[[Any], str] | None = None
+    """``fingerprint(cfg)``: a digest of files outside the package that the stage reads (the
+    report's templates), part of its input hash."""
+    settings_of: tuple[str, ...] = ()
+    """Later stages whose settings the stage's ``configs`` input holds too, and that its
+    ``pipeline`` input computes (the ``safety`` stage plans and flies with them)."""
+    scenario_blocks: tuple[str, ...] = ()
+    """Blocks of :meth:`~solver.scenario.Scenario.study_dict` (``report``, ``sensitivity``,
+    ``study``) the stage reads: only its input hash covers them, so editing them re-plans
+    nothing."""
+
+
+def shown_clearance(clearance: float) -> float:
+    """A clearance of -1e-12 m (touching, within round-off) is shown as 0.00, not -0.00."""
+    return max(clearance, 0.0) if clearance > -1e-6 else clearance

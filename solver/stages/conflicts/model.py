@@ -1,0 +1,153 @@
+"""The conflicts stage's settings and result, and the room the boxes leave for the verifier."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...errors import ConfigError
+from ...scenario import Scenario
+
+FloatArray = NDArray[np.float64]
+CHORD_SAGITTA = 0.01
+"""Largest sagitta of the chords on which the boxes of an arc are measured [m]."""
+SAMPLE_DT = 0.05
+"""The verifier's sample spacing the boxes leave room for [s] (``trajectory.sample_dt``)."""
+
+
+def sampling_room(scenario: Scenario, i: int, j: int) -> float:
+    """Room for the verifier's samples [m]: it joins them by straight lines at constant speed,
+    which stray from an accelerating drone by up to ``a_max dt^2 / 8``; a pair whose plan
+    touches the separation would be found closer than it is by up to the sum of theirs."""
+    a = scenario.drones[i].a_max + scenario.drones[j].a_max
+    return a * SAMPLE_DT**2 / 8.0 + 1e-4
+STRIP_MERGE = 0.02
+"""Overlapping strips of a staircase merge where their bounding box is at most this much larger
+than their own areas (strips of neighbouring chords that tile one box)."""
+FOLLOW = 0.5
+"""Segments whose headings' cosine reaches this get a staircase (the drones head the same
+way, within 60 degrees); the others one box."""
+
+
+@dataclass(frozen=True)
+class ConflictsConfig:
+    """Settings of the ``conflicts`` stage."""
+
+    margin: float = 0.0
+    """Extra distance added to ``safety.separation`` when building boxes [m], >= 0 (a buffer for
+    the later smoothing of the paths)."""
+    cover: Literal["staircase", "box"] = "staircase"
+    """How the forbidden set of a pair is covered (see the module docstring): strips that share
+    one passing order, or one bounding box per connected set (an ablation, the earlier
+    default)."""
+    strip: float = 0.0
+    """Largest strip of the staircase cover along the first drone's path [m]; 0: ``d / 4``."""
+    merge: bool = True
+    """With ``cover: box``, merge overlapping boxes of a pair into their bounding box (false keeps
+    one box per segment pair, an ablation)."""
+    sight_margin: float = 0.5
+    """Line of sight counts as blocked only where the joining segment passes at least this deep
+    inside the obstacle [m], >= 0: room for the turns and holds of the flown trajectory."""
+    sight_step: float = 0.0
+    """Largest cell edge of the line-of-sight grid in arc length [m]; 0: the shorter path's
+    length / 1000 (at least 0.25 m)."""
+    sight_strip: int = 2
+    """Cells per staircase step along the second drone's path (>= 1): the cover exceeds the
+    exact region by at most this many cells plus one."""
+
+    def __post_init__(self) -> None:
+        if not (self.margin >= 0 and math.isfinite(self.margin)):
+            raise ConfigError(f"conflicts.margin must be >= 0, got {self.margin}")
+        if not (self.sight_margin >= 0 and math.isfinite(self.sight_margin)):
+            raise ConfigError(f"conflicts.sight_margin must be >= 0, got {self.sight_margin}")
+        if not (self.sight_step >= 0 and math.isfinite(self.sight_step)):
+            raise ConfigError(f"conflicts.sight_step must be >= 0 (0: auto), got {self.sight_step}")
+        if not (self.strip >= 0 and math.isfinite(self.strip)):
+            raise ConfigError(f"conflicts.strip must be >= 0 m (0: auto), got {self.strip}")
+        if not 1 <= self.sight_strip <= 100:
+            raise ConfigError(f"conflicts.sight_strip must be in 1..100, got {self.sight_strip}")
+
+
+@dataclass(frozen=True)
+class ConflictSet:
+    """Conflict boxes of all drone pairs, in coordination (arc length x arc length) space."""
+
+    drone_ids: tuple[str, ...]
+    """Drone ids, in scenario order."""
+    pairs: NDArray[np.int64]
+    """(n_boxes, 2) drone indices ``(i, j)``, ``i < j``."""
+    a: FloatArray
+    """(n_boxes, 2) [m] arc-length interval ``[a1, a2]`` on drone i's path."""
+    b: FloatArray
+    """(n_boxes, 2) [m] arc-length interval ``[b1, b2]`` on drone j's path."""
+    min_distance: FloatArray
+    """(n_boxes,) [m] least distance between the two paths within the box."""
+    location: FloatArray
+    """(n_boxes, 3) [m] midpoint of the closest points."""
+    reason: tuple[str, ...]
+    """(n_boxes,) why the box is forbidden: ``"separation"`` or ``"line_of_sight"``."""
+    pairs_checked: int
+    """Drone pairs whose path bounding boxes overlapped (the rest were pruned)."""
+    segment_pairs_checked: int
+    """Segment pairs whose distance was computed exactly."""
+    routes: NDArray[np.int64] | None = None
+    """(n_boxes, 2) route of drone i and of drone j the box belongs to (None: all route 0)."""
+    group: NDArray[np.int64] | None = None
+    """(n_boxes,) boxes with one group share one passing order (None: each box its own)."""
+    distance: float | None = None
+    """``d``: the separation plus ``conflicts.margin`` the separation boxes were built at [m]
+    (None: the scenario's separation)."""
+    merged: bool = True
+    """Whether overlapping boxes of a pair were merged (``conflicts.merge``)."""
+    cover: str = "box"
+    """How the separation boxes cover each pair's forbidden set (``conflicts.cover``)."""
+    strip: float = 0.0
+    """The staircase's largest strip as set (0: ``d / 4``) [m]."""
+
+    def __post_init__(self) -> None:
+        n = len(self.reason)
+        if self.routes is None:
+            object.__setattr__(self, "routes", np.zeros((n, 2), dtype=np.int64))
+        if self.group is None:
+            object.__setattr__(self, "group", np.arange(n, dtype=np.int64))
+        shapes = {
+            "routes": (n, 2),
+            "group": (n,),
+            "pairs": (n, 2),
+            "a": (n, 2),
+            "b": (n, 2),
+            "min_distance": (n,),
+            "location": (n, 3),
+        }
+        for name, shape in shapes.items():
+            if np.shape(getattr(self, name)) != shape:
+                raise ValueError(f"ConflictSet.{name} must have shape {shape}")
+
+    def __len__(self) -> int:
+        return len(self.reason)
+
+    def on_routes(self, routes) -> NDArray[np.bool_]:
+        """(n_boxes,) true for the boxes of the given routes (one index per drone)."""
+        r = np.asarray(routes, dtype=np.int64)
+        if len(self) == 0:
+            return np.zeros(0, dtype=bool)
+        return (self.routes[:, 0] == r[self.pairs[:, 0]]) & (self.routes[:, 1] == r[self.pairs[:, 1]])
+
+    def select(self, keep: NDArray[np.bool_]) -> ConflictSet:
+        """The boxes where ``keep`` is true (the counts stay those of the whole search)."""
+        return dataclasses.replace(
+            self,
+            pairs=self.pairs[keep],
+            a=self.a[keep],
+            b=self.b[keep],
+            min_distance=self.min_distance[keep],
+            location=self.location[keep],
+            reason=tuple(r for r, k in zip(self.reason, keep) if k),
+            routes=self.routes[keep],
+            group=self.group[keep],
+        )

@@ -1,0 +1,369 @@
+"""The search: A* on the grid, the exact tangent paths of fixed-speed drones among circles,
+alternative routes and flight paths (steps 3 and 5 of the stage)."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import multiprocessing as mp
+import os
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...errors import ConfigError, NoPathError
+from ...flightpath import FlightPath, polyline_path, round_corners
+from ...geometry import Cylinder, Sphere, segment_clearance
+from ...kernels.astar import DIRECTIONS, astar
+from ...pool import process_pool
+from ...scenario import Drone, Scenario, format_point
+from .grid import build_grid
+from .model import ARC_MARGIN, FloatArray, OccupancyGrid, PathsConfig, PathSet, path_length
+from .shorten import push_off, shorten
+
+
+def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
+    """Shortest clearance-keeping path of every drone.
+
+    Parameters
+    ----------
+    scenario
+        The validated problem.
+    cfg
+        Stage settings.
+    progress
+        Optional callable ``progress(done, total)`` called after each drone.
+
+    Raises
+    ------
+    NoPathError
+        When a start or goal cannot be joined to the grid, or a goal cannot be reached; names
+        the drone.
+    """
+    disks = _disks(scenario, cfg)
+    if cfg.planner == "tangent" and disks is None:
+        raise ConfigError(
+            "paths.planner=tangent needs a 2D scenario whose obstacles are all circles "
+            "(cylinders or spheres); use astar or auto"
+        )
+    coupled = {i for c in scenario.couplings for i in c.drones}
+    on_grid = [
+        not (disks is not None and (cfg.planner == "tangent" or d.fixed_speed or k in coupled))
+        for k, d in enumerate(scenario.drones)
+    ]
+    grid = build_grid(scenario) if any(on_grid) else None
+    job = _PathJob(scenario, cfg, grid, disks, frozenset(coupled))
+    n = len(scenario.drones)
+    workers = cfg.workers or ((os.cpu_count() or 1) if sum(on_grid) >= 8 else 1)
+    if workers > 1 and n > 1 and "fork" in mp.get_all_start_methods():
+        # forked workers inherit the grid (copy on write) instead of receiving it
+        global _JOB
+        _JOB = job
+        try:
+            with process_pool(workers, "paths.workers", "fork") as pool:
+                results = []
+                for k, res in enumerate(pool.map(_plan_shared, range(n))):
+                    results.append(res)
+                    if progress is not None:
+                        progress(k + 1, n)
+        finally:
+            _JOB = None
+    else:
+        results = []
+        for k in range(n):
+            results.append(job.plan(k))
+            if progress is not None:
+                progress(k + 1, n)
+    waypoints, grid_paths, expansions, costs, times, alternatives, flights = (list(x) for x in zip(*results))
+    return PathSet(
+        drone_ids=scenario.drone_ids,
+        waypoints=tuple(waypoints),
+        grid_paths=tuple(grid_paths),
+        expansions=np.array(expansions, dtype=np.int64),
+        astar_cost=np.array(costs),
+        time_s=np.array(times),
+        alternatives=tuple(alternatives) if any(alternatives) else (),
+        flights=tuple(flights),
+    )
+
+
+def flight_paths(scenario: Scenario, drone: Drone, routes, cfg: PathsConfig) -> tuple[FlightPath, ...]:
+    """The flight path of each route (see the module docstring)."""
+    if drone.fixed_speed:
+        return tuple(polyline_path(w) for w in routes)
+    if not cfg.round_corners:
+        return tuple(polyline_path(w, stop_at_corners=True) for w in routes)
+    return tuple(
+        round_corners(w, scenario.obstacles, scenario.obstacle_clearance, cfg.arc_margin) for w in routes
+    )
+
+
+@dataclass
+class _PathJob:
+    """What every drone's search shares: the scenario, settings, grid and disks. The grid is
+    built here on first need (a tangent-planned drone whose exact path leaves the bounds falls
+    back to A*) and then kept."""
+
+    scenario: Scenario
+    cfg: PathsConfig
+    grid: object
+    disks: tuple | None
+    coupled: frozenset
+
+    def plan(self, k: int) -> tuple:
+        """Drone ``k``'s waypoints, grid path, expansions, A* cost, time [s], alternatives and
+        the flight path of every route."""
+        scenario, cfg, disks = self.scenario, self.cfg, self.disks
+        drone = scenario.drones[k]
+        t0 = time.perf_counter()
+        count = cfg.candidates or (2 if k in self.coupled or not drone.fixed_speed else 1)
+        use = disks is not None and (cfg.planner == "tangent" or drone.fixed_speed or k in self.coupled)
+        exact = _tangent_path(scenario, drone, disks, count) if use else None
+        if exact is not None:
+            flights = flight_paths(scenario, drone, (exact[0], *exact[3]), cfg)
+            return exact[0], exact[0], exact[2], exact[1], time.perf_counter() - t0, exact[3], flights
+        if self.grid is None:
+            self.grid = build_grid(scenario)
+        grid = self.grid
+        raw, cost, n_exp = _search(scenario, grid, drone, cfg)
+        short = _finish(scenario, raw, cfg)
+        alts = _grid_alternatives(scenario, grid, drone, cfg, short, count) if count > 1 else ()
+        flights = flight_paths(scenario, drone, (short, *alts), cfg)
+        return short, raw, n_exp, cost, time.perf_counter() - t0, alts, flights
+
+
+_JOB: _PathJob | None = None
+"""The shared job of a forked pool (set just before the fork)."""
+
+
+def _plan_shared(k: int) -> tuple:
+    assert _JOB is not None
+    return _JOB.plan(k)
+
+
+def _disks(scenario: Scenario, cfg: PathsConfig) -> tuple[FloatArray, FloatArray, FloatArray] | None:
+    """Centres, radii plus clearance, and those plus ``smoothing_margin``, of the obstacles
+    when the tangent planner applies; else None."""
+    if cfg.planner == "astar" or scenario.dimension != 2:
+        return None
+    centers, radii = [], []
+    for o in scenario.obstacles:
+        if isinstance(o, Cylinder | Sphere):
+            centers.append(o.center[:2])
+            radii.append(o.radius + scenario.obstacle_clearance)
+        else:
+            return None
+    base = np.array(radii, dtype=float)
+    return np.array(centers, dtype=float).reshape(-1, 2), base, base + cfg.smoothing_margin
+
+
+def _tangent_path(
+    scenario: Scenario, drone: Drone, disks, count: int = 1
+) -> tuple[FloatArray, float, int, tuple[FloatArray, ...]] | None:
+    """The exact path as (n, 3) waypoints, its length, the graph's size and up to ``count - 1``
+    alternative routes; None when there is none or it leaves the bounds (A* then takes the
+    drone). Alternatives that leave the bounds are dropped."""
+    from ...tangent import route_candidates
+
+    centers, base, grown = disks
+    # a station inside a grown disk (it keeps the clearance, not the margin) shrinks that disk
+    # to pass through it, never below the clearance
+    start, goal = drone.start[:2], drone.goal[:2]
+    near = np.minimum(np.linalg.norm(centers - start, axis=1), np.linalg.norm(centers - goal, axis=1))
+    # a fixed-speed drone flies the arcs themselves (solver.dubins.fillet), so its disks are
+    # ARC_MARGIN wider than the clearance, which keeps the chords between the verifier's samples
+    # outside it; it cannot turn tighter than its radius: its disks are at least that wide
+    if drone.fixed_speed:
+        radii = np.clip(near, base, np.maximum(base + ARC_MARGIN, drone.min_turn_radius * 1.001))
+    else:
+        radii = np.clip(near, base, grown)
+    routes = route_candidates(start, goal, centers, radii, max(count, 1))
+    lo, hi = scenario.bounds_min[:2], scenario.bounds_max[:2]
+    inside = [r for r in routes if not (np.any(r.polyline < lo - 1e-9) or np.any(r.polyline > hi + 1e-9))]
+    if not routes or not inside or inside[0] is not routes[0]:
+        return None  # none, or the shortest leaves the bounds: the grid takes the drone
+    found = routes[0]
+    pts = np.column_stack([found.polyline, np.zeros(len(found.polyline))])
+    alts = tuple(np.column_stack([r.polyline, np.zeros(len(r.polyline))]) for r in inside[1:count])
+    return pts, found.length, found.nodes, alts
+
+
+def _finish(scenario: Scenario, raw: FloatArray, cfg: PathsConfig) -> FloatArray:
+    """The grid path shortened and pushed off the obstacles (as the settings say)."""
+    if not cfg.shorten:
+        return raw.copy()
+    short = shorten(raw, scenario.obstacles, scenario.obstacle_clearance, cfg.refine_sweeps)
+    if cfg.smoothing_margin > 0:
+        bounds = (scenario.bounds_min, scenario.bounds_max)
+        c = scenario.obstacle_clearance
+        short = push_off(short, scenario.obstacles, c, cfg.smoothing_margin, bounds)
+    return short
+
+
+def _obstacle_centres(scenario: Scenario) -> FloatArray:
+    """(m, 2) [m] horizontal centre of every obstacle (where its side rays start)."""
+    out = []
+    for o in scenario.obstacles:
+        if isinstance(o, Cylinder):
+            out.append(o.center)
+        else:
+            lo, hi = o.aabb()
+            out.append(0.5 * (lo[:2] + hi[:2]))
+    return np.array(out, dtype=float).reshape(-1, 2)
+
+
+GRID_SOLVES = 4
+"""Searches per route that the grid's alternative routes may take (each is an A* on the whole
+grid): the best-first search is cut short, so a grid drone's alternative is the shortest found
+within them, not always the second-shortest class."""
+
+
+def _grid_alternatives(
+    scenario: Scenario, grid: OccupancyGrid, drone: Drone, cfg: PathsConfig, first: FloatArray, count: int
+) -> tuple[FloatArray, ...]:
+    """Up to ``count - 1`` further routes of a grid-planned drone in other homotopy classes.
+
+    The same best-first search over side rays as :func:`solver.tangent.route_candidates`, with
+    a blocked ray made a wall on the grid: every cell whose centre lies within one cell of the
+    ray (horizontally, at every height) is closed, so no move crosses it. The shortened path of
+    each search gives the signature; a search that finds nothing (a wall across a station) is
+    skipped.
+    """
+    from ...tangent import best_first_routes, chord_normal, path_rays
+
+    centres = _obstacle_centres(scenario)
+    if not len(centres):
+        return ()
+    normal = chord_normal(drone.start, drone.goal)
+    cells = grid.origin[:2] + np.stack(
+        np.meshgrid(np.arange(grid.shape[0]), np.arange(grid.shape[1]), indexing="ij"), axis=-1
+    ) * grid.cell
+
+    def wall(k: int, sign: int) -> NDArray[np.bool_]:
+        rel = cells - centres[k]
+        along = rel @ (sign * normal)
+        across = np.abs(rel @ np.array([normal[1], -normal[0]]))
+        return (along >= 0) & (across <= grid.cell)
+
+    def solve(blocks: frozenset) -> FloatArray | None:
+        shut = np.zeros(grid.shape[:2], dtype=bool)
+        for k, sign in blocks:
+            shut |= wall(k, sign)
+        ix, iy = np.nonzero(shut)
+        free = grid.free.copy()
+        free[ix, iy, :] = False
+        edges = grid.edges.copy()
+        edges[ix, iy, :] = 0
+        nx, ny, nz = grid.shape
+        zs = np.arange(nz)
+        for d, (dx, dy, dz) in enumerate(DIRECTIONS):
+            # the move d from cell c - (dx, dy, dz) enters the closed cell c: drop it
+            sx, sy, sz = ix - dx, iy - dy, zs - dz
+            ok = (sx >= 0) & (sx < nx) & (sy >= 0) & (sy < ny)
+            zok = (sz >= 0) & (sz < nz)
+            if ok.any() and zok.any():
+                edges[sx[ok][:, None], sy[ok][:, None], sz[zok][None, :]] &= ~(np.uint32(1) << np.uint32(d))
+        walled = dataclasses.replace(grid, free=free, edges=edges)
+        try:
+            raw, _, _ = _search(scenario, walled, drone, cfg, direct=False)
+        except NoPathError:
+            return None
+        return _finish(scenario, raw, cfg)
+
+    # the side rays nearest the middle of the route first: a conflict is likelier there than
+    # near the stations, and few searches are tried on the grid
+    middle = first[len(first) // 2, :2] if len(first) > 2 else 0.5 * (first[0, :2] + first[-1, :2])
+    near_middle = np.linalg.norm(centres - middle, axis=1)
+
+    found = best_first_routes(
+        first,
+        solve,
+        length=path_length,
+        signature=lambda p: path_rays(p[:, :2], centres, normal),
+        count=count,
+        max_solves=GRID_SOLVES * count,
+        order=lambda ray: (float(near_middle[ray[0]]), ray),
+    )
+    return tuple(found[1:])
+
+
+def _climb_cost(dz: FloatArray, cfg: PathsConfig) -> FloatArray:
+    return cfg.climb_weight * np.maximum(dz, 0.0) + cfg.descent_weight * np.maximum(-dz, 0.0)
+
+
+def _search(
+    scenario: Scenario, grid: OccupancyGrid, drone: Drone, cfg: PathsConfig, direct: bool = True
+) -> tuple[FloatArray, float, int]:
+    c = scenario.obstacle_clearance
+    obstacles = scenario.obstacles
+    clear, _ = segment_clearance(obstacles, drone.start[None], drone.goal[None], reach=c)
+    if direct and clear[0] >= c:
+        pts = np.stack([drone.start, drone.goal])
+        length = float(np.linalg.norm(drone.goal - drone.start))
+        cost = length + float(_climb_cost(np.array([drone.goal[2] - drone.start[2]]), cfg)[0])
+        return pts, cost, 0
+    src = _join(scenario, grid, drone, cfg, leaving=True)
+    dst = _join(scenario, grid, drone, cfg, leaving=False)
+    result = astar(
+        grid.edges,
+        grid.shape,
+        grid.cell,
+        src,
+        dst,
+        tuple(int(v) for v in grid.nearest_cell(drone.goal)),
+        cfg.climb_weight,
+        cfg.descent_weight,
+        cfg.heuristic_weight,
+    )
+    if not math.isfinite(result.cost):
+        raise NoPathError(
+            f"drone {drone.id}: goal {format_point(drone.goal, scenario.dimension)} cannot be reached "
+            f"from start {format_point(drone.start, scenario.dimension)} keeping "
+            f"{scenario.distance_words('clearance')} clearance (safety.obstacle_clearance): it is "
+            f"walled off ({result.expansions} cells searched)"
+        )
+    pts = np.concatenate([drone.start[None], grid.centres(result.cells), drone.goal[None]])
+    return pts, result.cost, result.expansions
+
+
+def _join(
+    scenario: Scenario, grid: OccupancyGrid, drone: Drone, cfg: PathsConfig, leaving: bool
+) -> tuple[NDArray[np.int64], FloatArray]:
+    """Free cells near the start (``leaving``) or goal joined to it by a clear segment, and the
+    cost of that segment.
+
+    Raises
+    ------
+    NoPathError
+        When no free cell within ``cfg.join_radius_cells`` can be joined.
+    """
+    point = drone.start if leaving else drone.goal
+    c = scenario.obstacle_clearance
+    centre = grid.nearest_cell(point)
+    n = np.array(grid.shape)
+    for r in range(1, cfg.join_radius_cells + 1):
+        lo = np.maximum(centre - r, 0)
+        hi = np.minimum(centre + r, n - 1)
+        axes = [np.arange(lo[k], hi[k] + 1) for k in range(3)]
+        ijk = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
+        ijk = ijk[grid.free[ijk[:, 0], ijk[:, 1], ijk[:, 2]]]
+        if len(ijk) == 0:
+            continue
+        centres = grid.origin + ijk * grid.cell
+        seg_start = np.broadcast_to(point, centres.shape)
+        clear, _ = segment_clearance(scenario.obstacles, seg_start, centres, reach=c)
+        ok = clear >= c
+        if not ok.any():
+            continue
+        ijk, centres = ijk[ok], centres[ok]
+        dz = centres[:, 2] - point[2] if leaving else point[2] - centres[:, 2]
+        cost = np.linalg.norm(centres - point, axis=1) + _climb_cost(dz, cfg)
+        return np.ravel_multi_index(ijk.T, grid.shape).astype(np.int64), cost
+    raise NoPathError(
+        f"drone {drone.id}: {'start' if leaving else 'goal'} {format_point(point, scenario.dimension)} "
+        f"cannot be joined to the free grid: no free cell within {cfg.join_radius_cells} cells is "
+        f"reachable by a straight segment that keeps {scenario.distance_words('clearance')} "
+        "clearance; try a finer world.resolution"
+    )

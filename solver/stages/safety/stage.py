@@ -1,0 +1,42 @@
+"""The ``safety`` stage as the runner sees it: its record, its summary line."""
+
+from __future__ import annotations
+
+from ..base import Stage
+from . import SafetyConfig, SafetyResult, plan_margins
+from .artifacts import read_safety, write_safety
+
+
+def compute(scenario, cfg: SafetyConfig, *, configs, pipeline, progress=None) -> SafetyResult:
+    return plan_margins(scenario, cfg, pipeline, configs)
+
+
+def summary(r: SafetyResult) -> str:
+    buffers = (
+        f"buffers {r.clearance_buffer:.2f} m on the clearance, {r.separation_buffer:.2f} m on the "
+        "separation"
+    )
+    if r.mode == "auto":
+        last = r.rounds[-1]
+        return (
+            f"{len(r.rounds)} round{'s' if len(r.rounds) > 1 else ''}, {buffers}: "
+            f"{last.violating_runs} of {last.runs} closed-loop runs breach (probability "
+            f"{last.probability:.2f}, 95 % interval {last.ci_low:.2f}-{last.ci_high:.2f}; target "
+            f"{r.target:g})"
+        )
+    if r.mode == "fixed-speed":
+        return f"no buffers ({r.note})"
+    return f"{buffers} ({'safety.margin=0' if r.mode == 'off' else 'safety.margin'}, not flown here)"
+
+
+STAGE = Stage(
+    name="safety",
+    config=SafetyConfig,
+    requires=("scenario", "configs", "pipeline"),
+    compute=compute,
+    write=write_safety,
+    read=read_safety,
+    summary=summary,
+    unit="runs",
+    settings_of=("paths", "conflicts", "schedule", "trajectory", "fidelity"),
+)
