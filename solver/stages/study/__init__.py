@@ -254,14 +254,45 @@ def run_study(
         return StudyResult(pd.DataFrame(), {}, pd.DataFrame(), pd.DataFrame(), {})
     t_start = time.perf_counter()
     labels = {o.objective: o.label for o in study.objectives}
-    # answers: the base problem under every objective, flown and verified
+    grid_total = sum(math.prod(len(v) for v in s.values) for s in study.sweeps)
+    total = len(study.objectives) + grid_total
+
+    def tick(done: int) -> None:
+        if progress is not None:
+            progress(done, total)
+
+    answers, plans = _answers(scenario, configs, study.objectives, tick)
+    rows: list[dict[str, Any]] = []
+    thresholds: list[dict[str, Any]] = []
+    done = len(study.objectives)
+    for sw in study.sweeps:
+        done = _sweep(scenario, configs, cfg, sw, rows, thresholds, done, tick)
+    sweeps = pd.DataFrame(rows)
+    if len(sweeps):
+        sweeps = sweeps.sort_values(
+            ["sweep", "objective", "v1"] + (["v2"] if "v2" in sweeps else []), kind="stable"
+        )
+        sweeps = sweeps.reset_index(drop=True)
+    columns = ["sweep", "objective", "parameter", "lo", "hi", "before", "after"]
+    return StudyResult(
+        answers=pd.DataFrame(answers),
+        plans=plans,
+        sweeps=sweeps,
+        thresholds=pd.DataFrame(thresholds, columns=columns),
+        labels={**labels, **{s.label: " x ".join(s.parameters) for s in study.sweeps}},
+        solve_s=time.perf_counter() - t_start,
+    )
+
+
+def _answers(
+    scenario: Scenario, configs: dict[str, Any], objectives: tuple, tick: Callable[[int], None]
+) -> tuple[list[dict[str, Any]], dict[str, tuple]]:
+    """The base problem under every objective, flown and verified: one answer row each, and the
+    flown paths (one sample a second) of those that have a plan."""
     answers, plans = [], {}
     paths = plan_paths(scenario, configs["paths"])
     conflicts = find_conflicts(scenario, paths, configs["conflicts"])
-    grid_total = sum(math.prod(len(v) for v in s.values) for s in study.sweeps)
-    total = len(study.objectives) + grid_total
-    done = 0
-    for o in study.objectives:
+    for done, o in enumerate(objectives, start=1):
         cfg_s = dataclasses.replace(configs["schedule"], objective=o.objective, compare=False)
         try:
             sched = plan_schedule(scenario, paths, conflicts, cfg_s)
@@ -281,62 +312,50 @@ def run_study(
                 traj.samples(i)[1][:: max(1, int(round(1.0 / traj.sample_dt)))]
                 for i in range(len(scenario.drones))
             )
-        done += 1
-        if progress is not None:
-            progress(done, total)
-    # sweeps: a grid of variants, then bisection where a one-parameter answer changes
-    rows: list[dict[str, Any]] = []
-    thresholds: list[dict[str, Any]] = []
+        tick(done)
+    return answers, plans
+
+
+def _sweep(
+    scenario: Scenario,
+    configs: dict[str, Any],
+    cfg: StudyConfig,
+    sw: StudySweep,
+    rows: list[dict[str, Any]],
+    thresholds: list[dict[str, Any]],
+    done: int,
+    tick: Callable[[int], None],
+) -> int:
+    """One sweep: its grid of variants, then bisection where a one-parameter answer changes; adds
+    to ``rows`` and ``thresholds`` and returns the progress count after its grid."""
     coarse = cfg.sight_step_factor
-    for sw in study.sweeps:
-        grid = (
-            [(v,) for v in sw.values[0]]
-            if len(sw.values) == 1
-            else [(a, b) for a in sw.values[0] for b in sw.values[1]]
-        )
-        jobs = [(scenario, tuple(zip(sw.parameters, g)), configs, sw.objectives, coarse) for g in grid]
-
-        def tick(_k, _n, base=done):
-            if progress is not None:
-                progress(base + _k, total)
-
-        results = _map(jobs, cfg.workers, tick)
-        done += len(grid)
-        for g, res in zip(grid, results):
-            for r in res:
-                rows.append({"sweep": sw.label, **_values(sw, g), "refined": False, **r})
-        if len(sw.parameters) == 1 and sw.tolerance > 0:
-            for o in sw.objectives:
-                found = _bisect(scenario, configs, sw, o, grid, results, coarse)
-                for lo, hi, before, after, extra in found:
-                    thresholds.append(
-                        {
-                            "sweep": sw.label,
-                            "objective": o,
-                            "parameter": sw.parameters[0],
-                            "lo": lo,
-                            "hi": hi,
-                            "before": before,
-                            "after": after,
-                        }
-                    )
-                    for v, r in extra:
-                        rows.append({"sweep": sw.label, **_values(sw, (v,)), "refined": True, **r})
-    sweeps = pd.DataFrame(rows)
-    if len(sweeps):
-        sweeps = sweeps.sort_values(
-            ["sweep", "objective", "v1"] + (["v2"] if "v2" in sweeps else []), kind="stable"
-        )
-        sweeps = sweeps.reset_index(drop=True)
-    columns = ["sweep", "objective", "parameter", "lo", "hi", "before", "after"]
-    return StudyResult(
-        answers=pd.DataFrame(answers),
-        plans=plans,
-        sweeps=sweeps,
-        thresholds=pd.DataFrame(thresholds, columns=columns),
-        labels={**labels, **{s.label: " x ".join(s.parameters) for s in study.sweeps}},
-        solve_s=time.perf_counter() - t_start,
+    grid = (
+        [(v,) for v in sw.values[0]]
+        if len(sw.values) == 1
+        else [(a, b) for a in sw.values[0] for b in sw.values[1]]
     )
+    jobs = [(scenario, tuple(zip(sw.parameters, g)), configs, sw.objectives, coarse) for g in grid]
+    results = _map(jobs, cfg.workers, lambda k, _n: tick(done + k))
+    for g, res in zip(grid, results):
+        for r in res:
+            rows.append({"sweep": sw.label, **_values(sw, g), "refined": False, **r})
+    if len(sw.parameters) == 1 and sw.tolerance > 0:
+        for o in sw.objectives:
+            for lo, hi, before, after, extra in _bisect(scenario, configs, sw, o, grid, results, coarse):
+                thresholds.append(
+                    {
+                        "sweep": sw.label,
+                        "objective": o,
+                        "parameter": sw.parameters[0],
+                        "lo": lo,
+                        "hi": hi,
+                        "before": before,
+                        "after": after,
+                    }
+                )
+                for v, r in extra:
+                    rows.append({"sweep": sw.label, **_values(sw, (v,)), "refined": True, **r})
+    return done + len(grid)
 
 
 def _values(sw: StudySweep, g: tuple) -> dict[str, Any]:
