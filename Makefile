@@ -51,13 +51,17 @@ lint: setup
 	$(BIN)/ruff check solver tests benchmarks
 	$(BIN)/python -m pytest -p no:cacheprovider --durations-min=60 tests/test_layers.py
 
+# The suite on every core, up to four workers; a module's tests stay on one worker, so that its
+# module-scoped runs are made once (each worker makes the session's shared run once).
+XDIST = -n auto --maxprocesses=4 --dist loadscope
+
 test: lint
-	$(BIN)/python -m pytest
+	$(BIN)/python -m pytest $(XDIST)
 
 # The edit-test loop: lint and the tests not marked slow (unit tests and small scenarios;
 # the modules that run the pipeline through several stages are marked in tests/conftest.py).
 test-fast: lint
-	$(BIN)/python -m pytest -m "not slow"
+	$(BIN)/python -m pytest $(XDIST) -m "not slow"
 
 # The scale benchmark: one table (about 25 minutes on 2 cores; QUICK=1 stops at 50 drones).
 bench: setup
