@@ -43,7 +43,8 @@ polyline stopping at every corner, give way only by leaving later, longest fligh
 Whatever the strategy, the plan is flown and verified before it is handed on.
 """
 
-from .milp import HiGHS, Problem, make_problem, solve_status
+from .highs import HiGHS, solve_status
+from .milp import Problem, make_problem
 from .model import (
     STRATEGIES,
     ScheduleConfig,

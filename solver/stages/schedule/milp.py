@@ -1,10 +1,10 @@
-"""The MILP of the schedule (see the package docstring for the model) and its solver wrappers."""
+"""The MILP of the schedule (see the package docstring for the model); its solvers are in
+:mod:`.highs`."""
 
 from __future__ import annotations
 
 import math
 import time
-import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -17,6 +17,7 @@ from ...topp import profile
 from ..conflicts import ConflictSet
 from ..holds import TrackTiming, planned_limits, timing
 from ..paths import PathSet
+from .highs import make_solver, solve_status, solver_said
 from .keys import Keys, key_points
 from .model import ScheduleConfig, SolverStats, TrackPlan
 
@@ -270,6 +271,21 @@ def realize(prob: Problem, k: int, route: int, departure: float, losses: FloatAr
     return TrackPlan(route, tm.keys, prob.keys.points[k], arrive, leave, flight, prof, up, lo)
 
 
+@dataclass
+class _Milp:
+    """One model of :func:`solve_milp` and the variables its helpers read back."""
+
+    model: pulp.LpProblem
+    tracks: dict[int, _Track]  # track -> its variables (the usable tracks of the free drones)
+    pick: dict[int, object]  # track -> route binary x_{i,r}, or 1 for a drone with one route
+    binaries: dict[int, pulp.LpVariable] = field(default_factory=dict)  # group -> its y_g
+    box_group: dict[int, int] = field(default_factory=dict)  # box -> group, boxes in the model
+    arrival: dict = field(default_factory=dict)  # drone -> t_{i,n}: a track's, or over its routes
+    departure: dict = field(default_factory=dict)  # drone -> t_{i,0}, the same way
+    chooser: list[pulp.LpVariable] = field(default_factory=list)  # z_i of first_arrival
+    primary: object = None  # the objective
+
+
 def solve_milp(
     prob: Problem,
     free: list[int],
@@ -292,30 +308,74 @@ def solve_milp(
     ``start``: plans per drone and passing orders per box to start HiGHS from.
     """
     cfg = prob.cfg
-    scenario = prob.scenario
-    keys = prob.keys
     # CBC reports its solution to six decimals; a margin on every time constraint keeps the
     # rounded solution feasible, so that it still verifies. HiGHS reports full precision.
     guard = 1e-5 if cfg.solver == "cbc" else 0.0
     model = pulp.LpProblem("schedule", pulp.LpMinimize)
+    m = _Milp(model, *_add_routes(model, prob, free, allowed, guard))
+    _add_boxes(m, prob, fixed, orders, guard)
+    who = free if objective_drones is None else objective_drones
+    _add_objective(m, prob, who)
+
+    limit = cfg.time_limit if time_limit is None else time_limit
+    first_values = _start_values(m, prob, free, who, start)
+    t0 = time.perf_counter()
+    model.solve(make_solver(cfg, limit, first_values))
+    elapsed = time.perf_counter() - t0
+
+    status, bound = solve_status(model, cfg.solver)
+    if status == "no_solution" and _start_fits(start, free, orders, m.box_group):
+        # stopped before it took up its start (the start is a solution of this model): keep it
+        chosen = {i: start[0][i] for i in free}
+        objective = objective_value(prob, {**fixed, **chosen}, who)
+        stats = SolverStats(
+            cfg.strategy, cfg.solver, "time_limit", objective, math.nan, math.nan, elapsed,
+            len(model.variables()), len(m.binaries), model.numConstraints(), 1,
+        )
+        return chosen, _start_orders(start, len(prob.conflicts), m.box_group), stats
+    if status == "infeasible" or status == "no_solution":
+        _raise_no_timetable(model, prob, free, status, limit)
+    n_vars, n_cons = len(model.variables()), model.numConstraints()
+    route_bins = [v for v in m.pick.values() if not isinstance(v, int)]
+    elapsed += _break_ties(m, cfg, limit, route_bins)
+    chosen, first = _read_back(m, prob, free, fixed)
+    objective = objective_value(prob, {**fixed, **chosen}, who)
+    if _start_fits(start, free, orders, m.box_group):
+        # a search stopped short can end worse than the plan it started from (HiGHS may set a
+        # start aside): the start is a solution of this model, so it stands then
+        begun = objective_value(prob, {**fixed, **{i: start[0][i] for i in free}}, who)
+        if begun < objective - 1e-9:
+            chosen = {i: start[0][i] for i in free}
+            first = _start_orders(start, len(prob.conflicts), m.box_group)
+            objective = begun
+    gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
+    stats = SolverStats(
+        strategy=cfg.strategy,
+        solver=cfg.solver,
+        status=status,
+        objective=objective,
+        best_bound=bound,
+        gap=max(gap, 0.0) if math.isfinite(gap) else gap,
+        solve_time_s=elapsed,
+        variables=n_vars,
+        binaries=len(m.binaries) + len(route_bins) + len(m.chooser),
+        constraints=n_cons,
+        solves=1,
+    )
+    return chosen, first, stats
+
+
+def _add_routes(model, prob: Problem, free: list[int], allowed, guard: float) -> tuple[dict, dict]:
+    """The tracks of the free drones' usable routes (allowed, and flyable alone in the window)
+    and their route binaries, ``sum_r x_{i,r} = 1`` (the constant 1 for a single route)."""
+    keys = prob.keys
     tracks: dict[int, _Track] = {}
-    pick: dict[int, object] = {}  # track -> route binary, or 1 for a drone with one route
+    pick: dict[int, object] = {}
     for i in free:
         mine = [k for k in keys.of(i) if i not in (allowed or {}) or keys.tracks[k][1] in allowed[i]]
         usable = [k for k in mine if track_feasible(prob, k)]
         if not usable:
-            d = scenario.drones[i]
-            why = [prob.unflyable[k] for k in mine if k in prob.unflyable]
-            if why:
-                raise RunFailure(why[0])
-            raise InfeasibleError(
-                f"drone {d.id}: even flying alone at full speed it cannot meet its window "
-                f"(earliest departure {d.earliest_departure:g} s, least flight time "
-                f"{min(prob.durations[k] for k in mine):.2f} s, "
-                f"latest_departure {d.latest_departure:g} s, "
-                f"latest_arrival {d.latest_arrival:g} s)",
-                status="infeasible",
-            )
+            _raise_unusable(prob, i, mine)
         if len(usable) == 1:
             pick[usable[0]] = 1
         else:
@@ -324,7 +384,33 @@ def solve_milp(
             model += pulp.lpSum(pick[k] for k in usable) == 1, f"one_route_{i}"
         for k in usable:  # after the route binaries, as the variables have always been made
             tracks[k] = _Track(model, prob, k, guard)
+    return tracks, pick
 
+
+def _raise_unusable(prob: Problem, i: int, mine: list[int]) -> None:
+    """Raise for drone ``i`` with none of its tracks ``mine`` usable: RunFailure when one cannot
+    be flown as modelled, else InfeasibleError (even alone it misses its window)."""
+    d = prob.scenario.drones[i]
+    why = [prob.unflyable[k] for k in mine if k in prob.unflyable]
+    if why:
+        raise RunFailure(why[0])
+    raise InfeasibleError(
+        f"drone {d.id}: even flying alone at full speed it cannot meet its window "
+        f"(earliest departure {d.earliest_departure:g} s, least flight time "
+        f"{min(prob.durations[k] for k in mine):.2f} s, "
+        f"latest_departure {d.latest_departure:g} s, "
+        f"latest_arrival {d.latest_arrival:g} s)",
+        status="infeasible",
+    )
+
+
+def _add_boxes(m: _Milp, prob: Problem, fixed: dict[int, TrackPlan], orders, guard: float) -> None:
+    """The disjunction of every box with a free drone, on its group's order binary ``y``:
+
+        up_i(a2) + tau - lo_j(b1) <= M1 (1 - y) + M1 o,   up_j(b2) + tau - lo_i(a1) <= M2 y + M2 o
+
+    ``o = 2 - x_i - x_j``, ``M`` the left side's upper bound (at least 0), ``tau`` the buffer."""
+    model, tracks, keys = m.model, m.tracks, prob.keys
     fixed_track = {keys.track(i, p.route): p for i, p in fixed.items()}
 
     def fixed_up(k: int, q: int) -> float:
@@ -347,34 +433,39 @@ def solve_milp(
     def lb_lo(k: int, q: int) -> float:
         return float(tracks[k].lb_lo[q]) if k in tracks else fixed_lo(k, q)
 
-    n_boxes = len(prob.conflicts)
-    binaries: dict[int, pulp.LpVariable] = {}  # group -> binary
-    box_group: dict[int, int] = {}
-    for b in range(n_boxes):
+    for b in range(len(prob.conflicts)):
         ti, tj = (int(x) for x in keys.box_tracks[b])
         if ti not in tracks and tj not in tracks:
             continue
         if ti not in tracks and ti not in fixed_track or tj not in tracks and tj not in fixed_track:
             continue  # a route not chosen, or a drone not scheduled yet (prioritized)
         g = int(prob.conflicts.group[b])
-        if g not in binaries:
-            binaries[g] = model.add_variable(f"y_{g}", cat=pulp.LpBinary)
-        y = binaries[g]
+        if g not in m.binaries:
+            m.binaries[g] = model.add_variable(f"y_{g}", cat=pulp.LpBinary)
+        y = m.binaries[g]
         if orders is not None and orders[b] != 0:
             y.lowBound = y.upBound = 1 if orders[b] > 0 else 0
-        box_group[b] = g
+        m.box_group[b] = g
         a1, a2, b1, b2 = (int(x) for x in keys.box_keys[b])
         # fixed-speed times are exact; a multirotor's holds are realized to about 1e-12 s
         exact = ti not in prob.timings and tj not in prob.timings
-        tau = cfg.buffer + guard + (0.0 if exact else GUARD)
+        tau = prob.cfg.buffer + guard + (0.0 if exact else GUARD)
         m1 = max(ub_up(ti, a2) + tau - lb_lo(tj, b1), 0.0)
         m2 = max(ub_up(tj, b2) + tau - lb_lo(ti, a1), 0.0)
-        off = 2 - pick.get(ti, 1) - pick.get(tj, 1)  # 0 when both routes are chosen
+        off = 2 - m.pick.get(ti, 1) - m.pick.get(tj, 1)  # 0 when both routes are chosen
         model += up(ti, a2) + tau - lo(tj, b1) <= m1 * (1 - y) + m1 * off, f"box_{b}_i_first"
         model += up(tj, b2) + tau - lo(ti, a1) <= m2 * y + m2 * off, f"box_{b}_j_first"
 
-    who = free if objective_drones is None else objective_drones
-    arrival, departure, arrival_ub = {}, {}, {}
+
+def _add_objective(m: _Milp, prob: Problem, who: list[int]) -> None:
+    """The arrivals, departures and weighted objective of the drones ``who``:
+
+        w_mk C_max + w_tt sum_i (t_{i,n} - t_{i,0}) + w_sa sum_i t_{i,n} + w_fa C_first
+
+    over several routes ``t_{i,n} >= t_{i,r,n} - ub t_{i,r,n} (1 - x_{i,r})`` (and the departure
+    alike, with the horizon); ``C_max >= t_{i,n}``; ``C_first >= t_{i,n} - ub t_{i,n} (1 - z_i)``."""
+    model, tracks, pick, keys = m.model, m.tracks, m.pick, prob.keys
+    arrival, departure, arrival_ub = m.arrival, m.departure, {}
     for i in who:
         mine = [k for k in keys.of(i) if k in tracks]
         arrival_ub[i] = max(float(tracks[k].ub_up[-1]) for k in mine)
@@ -402,100 +493,108 @@ def solve_milp(
         terms.append(w["total_time"] * pulp.lpSum(arrival[i] - departure[i] for i in who))
     if "sum_of_arrivals" in w:
         terms.append(w["sum_of_arrivals"] * pulp.lpSum(arrival[i] for i in who))
-    chooser: list[pulp.LpVariable] = []
     if "first_arrival" in w:
         # min_i t_{i,n}: one binary z_i picks the drone that lands first; cfirst >= t_{i,n} binds
         # only for it (big-M from t_{i,n}'s own upper bound)
         cfirst = model.add_variable("first_arrival", lowBound=0)
-        chooser = [model.add_variable(f"z_first_{i}", cat=pulp.LpBinary) for i in who]
-        model += pulp.lpSum(chooser) == 1, "one_lands_first"
-        for i, z in zip(who, chooser):
+        m.chooser = [model.add_variable(f"z_first_{i}", cat=pulp.LpBinary) for i in who]
+        model += pulp.lpSum(m.chooser) == 1, "one_lands_first"
+        for i, z in zip(who, m.chooser):
             model += cfirst >= arrival[i] - arrival_ub[i] * (1 - z), f"first_arrival_{i}"
         terms.append(w["first_arrival"] * cfirst)
-    primary = pulp.lpSum(terms)
-    model += primary
+    m.primary = pulp.lpSum(terms)
+    model += m.primary
 
-    limit = cfg.time_limit if time_limit is None else time_limit
+
+def _start_values(m: _Milp, prob: Problem, free: list[int], who: list[int], start) -> dict[str, float]:
+    """HiGHS's first solution by variable name, from ``start`` (empty without one): its orders
+    and plans; order binaries it does not set are 0."""
     first_values: dict[str, float] = {}
-    if start is not None:
-        plans0, orders0 = start
-        for b, g in box_group.items():
-            if orders0[b] != 0:
-                first_values[binaries[g].name] = 1.0 if orders0[b] > 0 else 0.0
-        for i in free:
-            if i not in plans0:
-                continue
-            p0 = plans0[i]
-            for k in keys.of(i):
-                if k in tracks:
-                    mine = keys.tracks[k][1] == p0.route
-                    if not isinstance(pick[k], int):
-                        first_values[pick[k].name] = 1.0 if mine else 0.0
-                    # a route not taken: anything its window allows (its boxes are off)
-                    first_values.update(tracks[k].start_values(p0) if mine else tracks[k].idle_values())
-            if isinstance(arrival[i], pulp.LpVariable) if i in arrival else False:
-                first_values[arrival[i].name] = p0.arrival
-                first_values[departure[i].name] = p0.departure
-        for g in binaries.values():
-            first_values.setdefault(g.name, 0.0)
-        arrivals0 = {i: plans0[i].arrival for i in who if i in plans0}
-        if len(arrivals0) == len(who):
-            if "makespan" in w:
-                first_values["makespan"] = max(arrivals0.values())
-            if "first_arrival" in w:
-                lead = min(arrivals0, key=arrivals0.get)
-                first_values["first_arrival"] = arrivals0[lead]
-                for i, z in zip(who, chooser):
-                    first_values[z.name] = 1.0 if i == lead else 0.0
+    if start is None:
+        return first_values
+    plans0, orders0 = start
+    for b, g in m.box_group.items():
+        if orders0[b] != 0:
+            first_values[m.binaries[g].name] = 1.0 if orders0[b] > 0 else 0.0
+    for i in free:
+        if i in plans0:
+            _start_drone(m, prob, i, plans0[i], first_values)
+    for g in m.binaries.values():
+        first_values.setdefault(g.name, 0.0)
+    arrivals0 = {i: plans0[i].arrival for i in who if i in plans0}
+    if len(arrivals0) == len(who):
+        if "makespan" in prob.weights:
+            first_values["makespan"] = max(arrivals0.values())
+        if "first_arrival" in prob.weights:
+            lead = min(arrivals0, key=arrivals0.get)
+            first_values["first_arrival"] = arrivals0[lead]
+            for i, z in zip(who, m.chooser):
+                first_values[z.name] = 1.0 if i == lead else 0.0
+    return first_values
 
-    t0 = time.perf_counter()
-    model.solve(make_solver(cfg, limit, first_values))
-    elapsed = time.perf_counter() - t0
 
-    status, bound = solve_status(model, cfg.solver)
-    if status == "no_solution" and _start_fits(start, free, orders, box_group):
-        # stopped before it took up its start (the start is a solution of this model): keep it
-        plans0, orders0 = start
-        chosen = {i: plans0[i] for i in free}
-        first = np.where(np.isin(np.arange(n_boxes), list(box_group)), orders0, 0).astype(np.int8)
-        objective = objective_value(prob, {**fixed, **chosen}, who)
-        stats = SolverStats(
-            cfg.strategy, cfg.solver, "time_limit", objective, math.nan, math.nan, elapsed,
-            len(model.variables()), len(binaries), model.numConstraints(), 1,
+def _start_drone(m: _Milp, prob: Problem, i: int, p0: TrackPlan, first_values: dict[str, float]) -> None:
+    """Drone ``i``'s share of the first solution, from its plan ``p0``: route binaries, the
+    variables of every route, its arrival and departure."""
+    keys = prob.keys
+    for k in keys.of(i):
+        if k in m.tracks:
+            mine = keys.tracks[k][1] == p0.route
+            if not isinstance(m.pick[k], int):
+                first_values[m.pick[k].name] = 1.0 if mine else 0.0
+            # a route not taken: anything its window allows (its boxes are off)
+            first_values.update(m.tracks[k].start_values(p0) if mine else m.tracks[k].idle_values())
+    if isinstance(m.arrival[i], pulp.LpVariable) if i in m.arrival else False:
+        first_values[m.arrival[i].name] = p0.arrival
+        first_values[m.departure[i].name] = p0.departure
+
+
+def _start_orders(start, n_boxes: int, box_group: dict[int, int]) -> NDArray[np.int8]:
+    """The passing orders of ``start`` on the boxes in the model, 0 on the others."""
+    return np.where(np.isin(np.arange(n_boxes), list(box_group)), start[1], 0).astype(np.int8)
+
+
+def _raise_no_timetable(model, prob: Problem, free: list[int], status: str, limit: float) -> None:
+    """Raise for a solve without a timetable: RunFailure when the solver stopped without proving
+    that none exists, else InfeasibleError naming the free drones' deadlines."""
+    scenario, cfg = prob.scenario, prob.cfg
+    deadlines = [
+        f"{scenario.drones[i].id} (latest_departure {scenario.drones[i].latest_departure:g} s, "
+        f"latest_arrival {scenario.drones[i].latest_arrival:g} s)"
+        for i in free
+        if math.isfinite(scenario.drones[i].latest_arrival)
+        or math.isfinite(scenario.drones[i].latest_departure)
+    ]
+    if status == "no_solution":
+        raise RunFailure(
+            f"{cfg.solver} stopped ({solver_said(model, cfg.solver)}) without a timetable and "
+            f"without proving that none exists (schedule.time_limit {limit:g} s): raise the "
+            "limit or use schedule.strategy=prioritized"
         )
-        return chosen, first, stats
-    if status == "infeasible" or status == "no_solution":
-        deadlines = [
-            f"{scenario.drones[i].id} (latest_departure {scenario.drones[i].latest_departure:g} s, "
-            f"latest_arrival {scenario.drones[i].latest_arrival:g} s)"
-            for i in free
-            if math.isfinite(scenario.drones[i].latest_arrival)
-            or math.isfinite(scenario.drones[i].latest_departure)
-        ]
-        if status == "no_solution":
-            raise RunFailure(
-                f"{cfg.solver} stopped ({solver_said(model, cfg.solver)}) without a timetable and "
-                f"without proving that none exists (schedule.time_limit {limit:g} s): raise the "
-                "limit or use schedule.strategy=prioritized"
-            )
-        what = "conflict boxes" + (" and line-of-sight couplings" if scenario.couplings else "")
-        raise InfeasibleError(
-            f"no timetable keeps every pair out of its {what} within the deadlines of "
-            + (", ".join(deadlines) if deadlines else "the drones (check the time windows)"),
-            status=status,
-        )
-    n_vars, n_cons = len(model.variables()), model.numConstraints()
-    # Second, lexicographic pass: with the passing orders and routes fixed and the objective held
-    # at the value found, land every drone as early as it can and hold as little as it can (a
-    # wait on the ground costs nothing in the air): an LP. This makes the timetable unique, hence
-    # deterministic. A fixed-speed drone's hold in the air costs more than a later take-off.
+    what = "conflict boxes" + (" and line-of-sight couplings" if scenario.couplings else "")
+    raise InfeasibleError(
+        f"no timetable keeps every pair out of its {what} within the deadlines of "
+        + (", ".join(deadlines) if deadlines else "the drones (check the time windows)"),
+        status=status,
+    )
+
+
+def _break_ties(m: _Milp, cfg: ScheduleConfig, limit: float, route_bins: list) -> float:
+    """Second, lexicographic pass; returns its solve time [s]. With the passing orders and routes
+    fixed and the objective held at the value found, land every drone as early as it can and
+    hold as little as it can (a wait on the ground costs nothing in the air): an LP, which makes
+    the timetable unique, hence deterministic. It minimises
+
+        sum_multirotor (t_n + sum_j w_j) + sum_fixed-speed (sum_q t_q + n (t_1 - t_0))
+
+    (a fixed-speed drone's hold in the air costs more than a later take-off)."""
+    model, primary = m.model, m.primary
     value = float(pulp.value(primary))
-    route_bins = [v for v in pick.values() if not isinstance(v, int)]
-    for y in [*binaries.values(), *chooser, *route_bins]:
+    for y in [*m.binaries.values(), *m.chooser, *route_bins]:
         y.lowBound = y.upBound = round(y.value() or 0.0)
     model += primary <= value + 1e-7 * max(1.0, abs(value)), "hold_objective"
     tie = []
-    for tr in tracks.values():
+    for tr in m.tracks.values():
         if tr.tm is None:
             tie.append(pulp.lpSum(tr.t))
             if len(tr.t) > 1:
@@ -508,7 +607,7 @@ def solve_milp(
     # an LP: it gets time of its own, whatever the search's limit; should it stop short, the
     # first pass's solution stands (it meets every constraint; only the ties stay unbroken)
     model.solve(make_solver(cfg, max(limit, TIE_LIMIT), {}))
-    elapsed += time.perf_counter() - t0
+    elapsed = time.perf_counter() - t0
     tie_status = solve_status(model, cfg.solver)[0]
     if tie_status == "infeasible":
         # the orders rounded from the solver's binaries (feasible to its tolerance) cannot quite
@@ -523,41 +622,25 @@ def solve_milp(
     if tie_status == "no_solution":
         for v in model.variables():
             v.varValue = found[v.name]
+    return elapsed
+
+
+def _read_back(m: _Milp, prob: Problem, free: list[int], fixed: dict[int, TrackPlan]):
+    """The solution: each free drone's plan on its chosen route, and the passing order of each
+    box of the model between chosen tracks (1: ``i`` first, -1: ``j`` first; 0 elsewhere)."""
+    keys = prob.keys
     chosen: dict[int, TrackPlan] = {}
     for i in free:
         for k in keys.of(i):
-            if k in tracks and (isinstance(pick[k], int) or round(pick[k].value() or 0.0) == 1):
-                chosen[i] = tracks[k].plan(prob, keys.tracks[k][1])
+            if k in m.tracks and (isinstance(m.pick[k], int) or round(m.pick[k].value() or 0.0) == 1):
+                chosen[i] = m.tracks[k].plan(prob, keys.tracks[k][1])
                 break
-    first = np.zeros(n_boxes, dtype=np.int8)
+    first = np.zeros(len(prob.conflicts), dtype=np.int8)
     chosen_tracks = {keys.track(i, p.route) for i, p in {**fixed, **chosen}.items()}
-    for b, g in box_group.items():
+    for b, g in m.box_group.items():
         if set(int(x) for x in keys.box_tracks[b]) <= chosen_tracks:
-            first[b] = 1 if (binaries[g].value() or 0.0) > 0.5 else -1
-    objective = objective_value(prob, {**fixed, **chosen}, who)
-    if _start_fits(start, free, orders, box_group):
-        # a search stopped short can end worse than the plan it started from (HiGHS may set a
-        # start aside): the start is a solution of this model, so it stands then
-        begun = objective_value(prob, {**fixed, **{i: start[0][i] for i in free}}, who)
-        if begun < objective - 1e-9:
-            chosen = {i: start[0][i] for i in free}
-            first = np.where(np.isin(np.arange(n_boxes), list(box_group)), start[1], 0).astype(np.int8)
-            objective = begun
-    gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
-    stats = SolverStats(
-        strategy=cfg.strategy,
-        solver=cfg.solver,
-        status=status,
-        objective=objective,
-        best_bound=bound,
-        gap=max(gap, 0.0) if math.isfinite(gap) else gap,
-        solve_time_s=elapsed,
-        variables=n_vars,
-        binaries=len(binaries) + len(route_bins) + len(chooser),
-        constraints=n_cons,
-        solves=1,
-    )
-    return chosen, first, stats
+            first[b] = 1 if (m.binaries[g].value() or 0.0) > 0.5 else -1
+    return chosen, first
 
 
 def _start_fits(start, free: list[int], orders, box_group: dict[int, int]) -> bool:
@@ -580,114 +663,3 @@ def objective_value(prob: Problem, chosen: dict[int, TrackPlan], who: list[int])
         + w.get("sum_of_arrivals", 0.0) * arr.sum()
         + w.get("first_arrival", 0.0) * arr.min()
     )
-
-
-_BANNER_DONE = False
-
-
-class HiGHS(pulp.HiGHS):
-    """PuLP's HiGHS interface with a (partial) first solution, and a solve that Ctrl-C stops.
-
-    ``start`` maps variable names to values; HiGHS completes and uses it as its first
-    incumbent. The solve runs in highspy's solver thread while the main thread waits in steps
-    of 0.1 s, so that SIGINT and SIGTERM reach Python at once (a plain ``run()`` holds them
-    until HiGHS returns, up to ``schedule.time_limit``); on either the solve is cancelled,
-    joined, and the interruption goes on up.
-    """
-
-    def __init__(self, start: dict[str, float], **options) -> None:
-        super().__init__(**options)
-        self.start = start
-
-    def callSolver(self, lp) -> None:  # noqa: N802 (PuLP's name)
-        highs = lp.solverModel
-        index, value = [], []
-        for var in lp.variables():
-            if var.name in self.start:
-                index.append(var.index)
-                value.append(float(self.start[var.name]))
-        if index:
-            highs.setSolution(len(index), np.array(index, dtype=np.int32), np.array(value))
-        highs.HandleUserInterrupt = True  # lets cancelSolve() stop it
-        highs.startSolve()
-        try:
-            finished = False
-            while not finished:  # short waits, so that a signal is seen within 0.1 s
-                finished, _ = highs.wait(0.1)
-        except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (solver.cli.Terminated)
-            highs.cancelSolve()
-            highs.joinSolve()
-            raise
-
-
-def make_solver(cfg: ScheduleConfig, limit: float, start: dict[str, float]):
-    if cfg.solver == "highs":
-        _silence_highs_banner()
-        # binaries integral to 1e-9 (HiGHS's default 1e-6, times a big-M of hundreds of seconds,
-        # let a box be passed a millisecond early, and its rounded order then failed)
-        return HiGHS(
-            start, msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1, mip_feasibility_tolerance=1e-9
-        )
-    with warnings.catch_warnings():
-        # PuLP 3.3 deprecates its bundled CBC for PuLP 4; it is still the one CBC that
-        # installs with PuLP alone, so keep it and keep the warning out of the user's way.
-        warnings.simplefilter("ignore", DeprecationWarning)
-        return pulp.PULP_CBC_CMD(msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1)
-
-
-def _silence_highs_banner() -> None:
-    """HiGHS prints a copyright banner on stdout when its first instance is built, whatever the
-    options; build that first instance with file descriptor 1 pointed at /dev/null."""
-    global _BANNER_DONE
-    if _BANNER_DONE:
-        return
-    import os
-    import sys
-
-    import highspy
-
-    sys.stdout.flush()
-    saved = os.dup(1)
-    try:
-        with open(os.devnull, "w") as null:
-            os.dup2(null.fileno(), 1)
-            highspy.Highs()
-    finally:
-        os.dup2(saved, 1)
-        os.close(saved)
-    _BANNER_DONE = True
-
-
-def solve_status(model: pulp.LpProblem, solver: str) -> tuple[str, float]:
-    """(status, best bound) after a solve."""
-    if solver == "highs":
-        import highspy
-
-        h = model.solverModel
-        ms = h.getModelStatus()
-        info = h.getInfo()
-        has_solution = info.primal_solution_status == 2
-        bound = float(info.mip_dual_bound) if info.mip_node_count >= 0 else math.nan
-        if ms == highspy.HighsModelStatus.kOptimal:
-            return "optimal", bound
-        if ms in (highspy.HighsModelStatus.kInfeasible, highspy.HighsModelStatus.kUnboundedOrInfeasible):
-            return "infeasible", math.nan
-        if ms == highspy.HighsModelStatus.kTimeLimit:
-            return ("time_limit" if has_solution else "no_solution"), bound
-        return ("feasible" if has_solution else "no_solution"), bound
-    status = pulp.LpStatus[model.status]
-    if model.sol_status == pulp.LpSolutionOptimal:
-        return "optimal", math.nan
-    if model.sol_status == pulp.LpSolutionIntegerFeasible:
-        return "time_limit", math.nan
-    if status == "Infeasible":
-        return "infeasible", math.nan
-    return "no_solution", math.nan
-
-
-def solver_said(model: pulp.LpProblem, solver: str) -> str:
-    """The solver's own word for how a solve ended, for messages."""
-    if solver == "highs":
-        h = model.solverModel
-        return str(h.modelStatusToString(h.getModelStatus()))
-    return pulp.LpStatus[model.status]

@@ -1,0 +1,122 @@
+"""The HiGHS and CBC solvers of the schedule's MILP through PuLP: a HiGHS that takes a first
+solution and stops on Ctrl-C, the solver a config asks for, and how a solve ended."""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pulp
+
+from .model import ScheduleConfig
+
+_BANNER_DONE = False
+
+
+class HiGHS(pulp.HiGHS):
+    """PuLP's HiGHS interface with a (partial) first solution, and a solve that Ctrl-C stops.
+
+    ``start`` maps variable names to values; HiGHS completes and uses it as its first
+    incumbent. The solve runs in highspy's solver thread while the main thread waits in steps
+    of 0.1 s, so that SIGINT and SIGTERM reach Python at once (a plain ``run()`` holds them
+    until HiGHS returns, up to ``schedule.time_limit``); on either the solve is cancelled,
+    joined, and the interruption goes on up.
+    """
+
+    def __init__(self, start: dict[str, float], **options) -> None:
+        super().__init__(**options)
+        self.start = start
+
+    def callSolver(self, lp) -> None:  # noqa: N802 (PuLP's name)
+        highs = lp.solverModel
+        index, value = [], []
+        for var in lp.variables():
+            if var.name in self.start:
+                index.append(var.index)
+                value.append(float(self.start[var.name]))
+        if index:
+            highs.setSolution(len(index), np.array(index, dtype=np.int32), np.array(value))
+        highs.HandleUserInterrupt = True  # lets cancelSolve() stop it
+        highs.startSolve()
+        try:
+            finished = False
+            while not finished:  # short waits, so that a signal is seen within 0.1 s
+                finished, _ = highs.wait(0.1)
+        except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (solver.cli.Terminated)
+            highs.cancelSolve()
+            highs.joinSolve()
+            raise
+
+
+def make_solver(cfg: ScheduleConfig, limit: float, start: dict[str, float]):
+    if cfg.solver == "highs":
+        _silence_highs_banner()
+        # binaries integral to 1e-9 (HiGHS's default 1e-6, times a big-M of hundreds of seconds,
+        # let a box be passed a millisecond early, and its rounded order then failed)
+        return HiGHS(
+            start, msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1, mip_feasibility_tolerance=1e-9
+        )
+    with warnings.catch_warnings():
+        # PuLP 3.3 deprecates its bundled CBC for PuLP 4; it is still the one CBC that
+        # installs with PuLP alone, so keep it and keep the warning out of the user's way.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        return pulp.PULP_CBC_CMD(msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1)
+
+
+def _silence_highs_banner() -> None:
+    """HiGHS prints a copyright banner on stdout when its first instance is built, whatever the
+    options; build that first instance with file descriptor 1 pointed at /dev/null."""
+    global _BANNER_DONE
+    if _BANNER_DONE:
+        return
+    import os
+    import sys
+
+    import highspy
+
+    sys.stdout.flush()
+    saved = os.dup(1)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 1)
+            highspy.Highs()
+    finally:
+        os.dup2(saved, 1)
+        os.close(saved)
+    _BANNER_DONE = True
+
+
+def solve_status(model: pulp.LpProblem, solver: str) -> tuple[str, float]:
+    """(status, best bound) after a solve."""
+    if solver == "highs":
+        import highspy
+
+        h = model.solverModel
+        ms = h.getModelStatus()
+        info = h.getInfo()
+        has_solution = info.primal_solution_status == 2
+        bound = float(info.mip_dual_bound) if info.mip_node_count >= 0 else math.nan
+        if ms == highspy.HighsModelStatus.kOptimal:
+            return "optimal", bound
+        if ms in (highspy.HighsModelStatus.kInfeasible, highspy.HighsModelStatus.kUnboundedOrInfeasible):
+            return "infeasible", math.nan
+        if ms == highspy.HighsModelStatus.kTimeLimit:
+            return ("time_limit" if has_solution else "no_solution"), bound
+        return ("feasible" if has_solution else "no_solution"), bound
+    status = pulp.LpStatus[model.status]
+    if model.sol_status == pulp.LpSolutionOptimal:
+        return "optimal", math.nan
+    if model.sol_status == pulp.LpSolutionIntegerFeasible:
+        return "time_limit", math.nan
+    if status == "Infeasible":
+        return "infeasible", math.nan
+    return "no_solution", math.nan
+
+
+def solver_said(model: pulp.LpProblem, solver: str) -> str:
+    """The solver's own word for how a solve ended, for messages."""
+    if solver == "highs":
+        h = model.solverModel
+        return str(h.modelStatusToString(h.getModelStatus()))
+    return pulp.LpStatus[model.status]
