@@ -152,32 +152,75 @@ def baseline(prob: Problem) -> Result:
             continue
         plan = FlightPlan(d.earliest_departure, *planned_limits(d.v_max, d.a_max, cfg), corners=True)
         flights.append(plan.profile(paths[i]))
-    duration = [
-        paths[i].length / d.v_max if d.fixed_speed else flights[i].duration
-        for i, d in enumerate(scenario.drones)
-    ]
-    order = sorted(range(n), key=lambda i: (-duration[i], scenario.drones[i].id))
-    placed: dict[int, tuple[FloatArray, FloatArray]] = {}  # drone -> (times, positions) samples
-    delays: dict[int, float] = {}
-    coupled = {}
-    for c in scenario.couplings:
-        coupled.setdefault(c.drones[0], []).append((c.drones[1], c.obstacle))
-        coupled.setdefault(c.drones[1], []).append((c.drones[0], c.obstacle))
+    placer = _Placer(prob, paths, flights)
+    for i in placer.order:
+        placer.place(i, 0.0)
+    chosen = _baseline_plans(prob, paths, flights, placer.delays)
+    for _ in range(n):  # the exact check of the sampled chords; rarely moves anyone
+        check = verify(scenario, flight_motions(prob, chosen, paths))
+        late = {}
+        for kind, a, b, *_ in check.violations:
+            if kind in ("separation", "line_of_sight") and b:
+                ia, ib = scenario.drone_ids.index(a), scenario.drone_ids.index(b)
+                later = ia if placer.order.index(ia) > placer.order.index(ib) else ib
+                late[later] = True
+        if not late:
+            break
+        for i in late:
+            del placer.placed[i]
+            placer.place(i, placer.delays[i] + cfg.baseline_step)
+        chosen = _baseline_plans(prob, paths, flights, placer.delays)
+    stats = _stats(
+        "baseline",
+        "-",
+        "feasible",
+        objective_value(prob, chosen, list(range(n))),
+        time.perf_counter() - t_start,
+    )
+    return chosen, np.zeros(len(prob.conflicts), dtype=np.int8), stats
 
-    def motion(i: int, departure: float) -> tuple[FloatArray, FloatArray]:
-        d = scenario.drones[i]
+
+class _Placer:
+    """The drones of the ``baseline`` placed one at a time, longest flight first (``order``):
+    each takes the least delay (``delays`` [s]) whose flight, sampled every ``CHECK_DT``, keeps
+    clear of the drones placed before it (``placed``: their sample times and positions)."""
+
+    def __init__(self, prob: Problem, paths: list, flights: list) -> None:
+        scenario = prob.scenario
+        self.prob, self.paths, self.flights = prob, paths, flights
+        self.duration = [
+            paths[i].length / d.v_max if d.fixed_speed else flights[i].duration
+            for i, d in enumerate(scenario.drones)
+        ]
+        duration = self.duration
+        self.order = sorted(range(len(scenario.drones)), key=lambda i: (-duration[i], scenario.drones[i].id))
+        self.placed: dict[int, tuple[FloatArray, FloatArray]] = {}  # drone -> (times, positions)
+        self.delays: dict[int, float] = {}
+        self.coupled: dict[int, list[tuple[int, int]]] = {}  # drone -> (other drone, obstacle)
+        for c in scenario.couplings:
+            self.coupled.setdefault(c.drones[0], []).append((c.drones[1], c.obstacle))
+            self.coupled.setdefault(c.drones[1], []).append((c.drones[0], c.obstacle))
+
+    def motion(self, i: int, departure: float) -> tuple[FloatArray, FloatArray]:
+        """Drone ``i``'s flight from ``departure``, sampled every ``CHECK_DT`` and at its end:
+        times (k,) [s] and positions (k, 3) [m]."""
+        d = self.prob.scenario.drones[i]
+        path = self.paths[i]
         if d.fixed_speed:
-            t = departure + paths[i].starts / d.v_max
-            corners = np.vstack([[seg.start for seg in paths[i].segments], paths[i].goal])
+            t = departure + path.starts / d.v_max
+            corners = np.vstack([[seg.start for seg in path.segments], path.goal])
             ts = np.append(np.arange(t[0], t[-1], CHECK_DT), t[-1])
             return ts, np.stack([np.interp(ts, t, corners[:, c]) for c in range(3)], axis=1)
-        breaks, coeffs = fly(paths[i], flights[i], departure)
+        breaks, coeffs = fly(path, self.flights[i], departure)
         ts = np.arange(breaks[0], breaks[-1], CHECK_DT)
         ts = np.append(ts, breaks[-1])
         return ts, evaluate(breaks, coeffs, ts)
 
-    def clear(i: int, ts: FloatArray, ps: FloatArray) -> bool:
-        for j, (tj, pj) in placed.items():
+    def clear(self, i: int, ts: FloatArray, ps: FloatArray) -> bool:
+        """Whether drone ``i``'s samples keep the separation from every drone placed, and the
+        segment to a coupled one stays blocked by its obstacle, on their common times."""
+        scenario = self.prob.scenario
+        for j, (tj, pj) in self.placed.items():
             lo, hi = max(ts[0], tj[0]), min(ts[-1], tj[-1])
             if hi - lo <= 1e-9:
                 continue
@@ -189,59 +232,42 @@ def baseline(prob: Problem) -> Result:
             b = np.stack([np.interp(grid, tj, pj[:, c]) for c in range(3)], axis=1)
             if np.linalg.norm(a - b, axis=1).min() < scenario.separation:
                 return False
-            for other, obstacle in coupled.get(i, []):
+            for other, obstacle in self.coupled.get(i, []):
                 if other == j:
                     g = scenario.obstacles[obstacle].segment_distance(a, b)
                     if np.any(g > -1e-9):
                         return False
         return True
 
-    def place(i: int, start: float) -> None:
-        d = scenario.drones[i]
+    def place(self, i: int, start: float) -> None:
+        """Place drone ``i`` at the least delay from ``start`` on, in steps of
+        ``schedule.baseline_step``, that keeps it clear.
+
+        Raises
+        ------
+        RunFailure
+            When no delay within its window (or four times the horizon) keeps it clear.
+        """
+        d = self.prob.scenario.drones[i]
         delay = start
         latest = d.latest_departure - d.earliest_departure
+        duration = self.duration[i]
         while True:
-            if delay > latest + 1e-9 or d.earliest_departure + delay + duration[i] > prob.horizon * 4:
+            if delay > latest + 1e-9 or d.earliest_departure + delay + duration > self.prob.horizon * 4:
                 raise RunFailure(
                     f"baseline: drone {d.id} finds no departure within its window that keeps clear "
                     "of the drones before it"
                 )
-            ts, ps = motion(i, d.earliest_departure + delay)
+            ts, ps = self.motion(i, d.earliest_departure + delay)
             if ts[-1] > d.latest_arrival + 1e-9:
                 raise RunFailure(
                     f"baseline: drone {d.id} cannot leave late enough to keep clear of the drones "
                     f"before it and still land by its latest_arrival {d.latest_arrival:g} s"
                 )
-            if clear(i, ts, ps):
-                placed[i], delays[i] = (ts, ps), delay
+            if self.clear(i, ts, ps):
+                self.placed[i], self.delays[i] = (ts, ps), delay
                 return
-            delay += cfg.baseline_step
-
-    for i in order:
-        place(i, 0.0)
-    chosen = _baseline_plans(prob, paths, flights, delays)
-    for _ in range(n):  # the exact check of the sampled chords; rarely moves anyone
-        check = verify(scenario, flight_motions(prob, chosen, paths))
-        late = {}
-        for kind, a, b, *_ in check.violations:
-            if kind in ("separation", "line_of_sight") and b:
-                ia, ib = scenario.drone_ids.index(a), scenario.drone_ids.index(b)
-                later = ia if order.index(ia) > order.index(ib) else ib
-                late[later] = True
-        if not late:
-            break
-        for i in late:
-            del placed[i]
-            place(i, delays[i] + cfg.baseline_step)
-        chosen = _baseline_plans(prob, paths, flights, delays)
-    stats = _stats(
-        "baseline",
-        "-",
-        "feasible",
-        objective_value(prob, chosen, list(range(n))),
-        time.perf_counter() - t_start,
-    )
-    return chosen, np.zeros(len(prob.conflicts), dtype=np.int8), stats
+            delay += self.prob.cfg.baseline_step
 
 
 def _baseline_plans(prob: Problem, paths, flights, delays: dict[int, float]) -> dict[int, TrackPlan]:
