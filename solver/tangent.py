@@ -102,88 +102,133 @@ def shortest_path_among_disks(
     goal = np.asarray(goal, dtype=float)
     centers = np.asarray(centers, dtype=float).reshape(-1, 2)
     radii = np.asarray(radii, dtype=float)
-    pts: list[FloatArray] = [start, goal]
-    disk_of: list[int] = [-1, -1]
-    angle_of: list[float] = [0.0, 0.0]
-    edges: dict[tuple[int, int], float] = {}
-
-    def node(k: int, theta: float) -> int:
-        theta = math.remainder(theta, 2 * math.pi)
-        pts.append(centers[k] + radii[k] * np.array([math.cos(theta), math.sin(theta)]))
-        disk_of.append(k)
-        angle_of.append(theta)
-        return len(pts) - 1
-
-    def segment(a: int, b: int) -> None:
-        if _seg_clear(pts[a], pts[b], centers, radii) and not (rays and _crosses(pts[a], pts[b], rays)):
-            w = float(np.linalg.norm(pts[b] - pts[a]))
-            edges[(a, b)] = min(w, edges.get((a, b), math.inf))
-
-    segment(0, 1)
-    m = len(radii)
-    for p in (0, 1):  # point to disk
-        for k in range(m):
-            v = pts[p] - centers[k]
-            d = float(np.hypot(*v))
-            if d <= radii[k] * (1 + 1e-12):  # on the circle: the point is its own tangent point
-                q = node(k, math.atan2(v[1], v[0]))
-                edges[(p, q)] = 0.0
-                continue
-            phi, a = math.atan2(v[1], v[0]), math.acos(radii[k] / d)
-            for s in (1, -1):
-                segment(p, node(k, phi + s * a))
-    for k in range(m):  # disk to disk
-        for j in range(k + 1, m):
-            v = centers[j] - centers[k]
-            d = float(np.hypot(*v))
-            phi = math.atan2(v[1], v[0])
-            if d > abs(radii[k] - radii[j]):
-                a = math.acos((radii[k] - radii[j]) / d)
-                for s in (1, -1):
-                    segment(node(k, phi + s * a), node(j, phi + s * a))
-            if d > radii[k] + radii[j]:
-                a = math.acos((radii[k] + radii[j]) / d)
-                for s in (1, -1):
-                    segment(node(k, phi + s * a), node(j, phi + s * a + math.pi))
-    arcs: dict[tuple[int, int], tuple[int, float, float]] = {}
-    for k in range(m):  # arcs between neighbouring tangent points of one circle
-        idx = [i for i in range(2, len(pts)) if disk_of[i] == k]
-        if len(idx) < 2:
-            continue
-        idx.sort(key=lambda i: angle_of[i])
-        others = [j for j in range(m) if j != k]
-        for a, b in zip(idx, idx[1:] + idx[:1]):
-            t0 = angle_of[a]
-            t1 = angle_of[b] if angle_of[b] > t0 else angle_of[b] + 2 * math.pi
-            span = t1 - t0
-            if span <= TOL or span >= 2 * math.pi - TOL:
-                continue
-            ts = np.linspace(t0, t1, max(3, int(math.ceil(math.degrees(span) / 1.0)) + 1))
-            ring = centers[k] + radii[k] * np.column_stack([np.cos(ts), np.sin(ts)])
-            if rays and any(_crosses(ring[q], ring[q + 1], rays) for q in range(len(ring) - 1)):
-                continue
-            if others:
-                dist = np.linalg.norm(ring[:, None, :] - centers[others][None, :, :], axis=2)
-                if np.any(dist < radii[others][None, :] * (1 - 1e-9)):
-                    continue
-            w = radii[k] * span
-            if w < edges.get((a, b), math.inf):
-                edges[(a, b)] = w
-                arcs[(a, b)] = (k, t0, t1)
+    graph = _TangentGraph(start, goal, centers, radii, rays)
+    graph.segment(0, 1)
+    graph.point_tangents()
+    graph.bitangents()
+    arcs = graph.arcs()
+    pts, edges = graph.pts, graph.edges
     n = len(pts)
     rows, cols, vals = [], [], []
     for (a, b), w in edges.items():
         rows += [a, b]
         cols += [b, a]
         vals += [max(w, 1e-12)] * 2
-    graph = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
-    dist, pred = dijkstra(graph, directed=True, indices=0, return_predecessors=True)
+    matrix = sp.csr_matrix((vals, (rows, cols)), shape=(n, n))
+    dist, pred = dijkstra(matrix, directed=True, indices=0, return_predecessors=True)
     if not math.isfinite(dist[1]):
         return None
     chain = [1]
     while chain[-1] != 0:
         chain.append(int(pred[chain[-1]]))
     chain.reverse()
+    poly = _polyline(pts, chain, arcs, centers, radii, arc_step_deg)
+    keep = np.concatenate([[True], np.linalg.norm(np.diff(poly, axis=0), axis=1) > 1e-9])
+    return DiskPath(float(dist[1]), poly[keep], n)
+
+
+class _TangentGraph:
+    """The tangent visibility graph being built: nodes ``pts`` (start 0, goal 1, then tangent
+    points, each on disk ``disk_of`` at angle ``angle_of``) and the ``edges`` between them with
+    their lengths [m]."""
+
+    def __init__(self, start: FloatArray, goal: FloatArray, centers: FloatArray, radii: FloatArray, rays):
+        self.centers, self.radii, self.rays = centers, radii, rays
+        self.pts: list[FloatArray] = [start, goal]
+        self.disk_of: list[int] = [-1, -1]
+        self.angle_of: list[float] = [0.0, 0.0]
+        self.edges: dict[tuple[int, int], float] = {}
+
+    def node(self, k: int, theta: float) -> int:
+        """A new node on circle ``k`` at angle ``theta``; returns its index."""
+        theta = math.remainder(theta, 2 * math.pi)
+        self.pts.append(self.centers[k] + self.radii[k] * np.array([math.cos(theta), math.sin(theta)]))
+        self.disk_of.append(k)
+        self.angle_of.append(theta)
+        return len(self.pts) - 1
+
+    def segment(self, a: int, b: int) -> None:
+        """The straight edge ``a - b`` when it enters no disk and crosses no blocked ray."""
+        pts, rays = self.pts, self.rays
+        p, q = pts[a], pts[b]
+        if _seg_clear(p, q, self.centers, self.radii) and not (rays and _crosses(p, q, rays)):
+            w = float(np.linalg.norm(pts[b] - pts[a]))
+            self.edges[(a, b)] = min(w, self.edges.get((a, b), math.inf))
+
+    def point_tangents(self) -> None:
+        """The tangents from start and goal to every circle, at ``phi +- acos(R / d)``."""
+        centers, radii = self.centers, self.radii
+        for p in (0, 1):
+            for k in range(len(radii)):
+                v = self.pts[p] - centers[k]
+                d = float(np.hypot(*v))
+                if d <= radii[k] * (1 + 1e-12):  # on the circle: the point is its own tangent point
+                    q = self.node(k, math.atan2(v[1], v[0]))
+                    self.edges[(p, q)] = 0.0
+                    continue
+                phi, a = math.atan2(v[1], v[0]), math.acos(radii[k] / d)
+                for s in (1, -1):
+                    self.segment(p, self.node(k, phi + s * a))
+
+    def bitangents(self) -> None:
+        """The outer bitangents of every pair of circles, at ``phi +- acos((R1 - R2) / d)``, and
+        the inner ones, at ``phi +- acos((R1 + R2) / d)`` on circle 1 and opposite on circle 2."""
+        centers, radii = self.centers, self.radii
+        m = len(radii)
+        for k in range(m):
+            for j in range(k + 1, m):
+                v = centers[j] - centers[k]
+                d = float(np.hypot(*v))
+                phi = math.atan2(v[1], v[0])
+                if d > abs(radii[k] - radii[j]):
+                    a = math.acos((radii[k] - radii[j]) / d)
+                    for s in (1, -1):
+                        self.segment(self.node(k, phi + s * a), self.node(j, phi + s * a))
+                if d > radii[k] + radii[j]:
+                    a = math.acos((radii[k] + radii[j]) / d)
+                    for s in (1, -1):
+                        self.segment(self.node(k, phi + s * a), self.node(j, phi + s * a + math.pi))
+
+    def arcs(self) -> dict[tuple[int, int], tuple[int, float, float]]:
+        """The arc edges between neighbouring tangent points of one circle, of length
+        ``R dtheta``, that no other disk covers and no blocked ray crosses (where shorter than a
+        segment between the same nodes); returns each arc's ``(disk, theta_0, theta_1)``."""
+        centers, radii, rays, angle_of, edges = self.centers, self.radii, self.rays, self.angle_of, self.edges
+        m = len(radii)
+        arcs: dict[tuple[int, int], tuple[int, float, float]] = {}
+        for k in range(m):
+            idx = [i for i in range(2, len(self.pts)) if self.disk_of[i] == k]
+            if len(idx) < 2:
+                continue
+            idx.sort(key=lambda i: angle_of[i])
+            others = [j for j in range(m) if j != k]
+            for a, b in zip(idx, idx[1:] + idx[:1]):
+                t0 = angle_of[a]
+                t1 = angle_of[b] if angle_of[b] > t0 else angle_of[b] + 2 * math.pi
+                span = t1 - t0
+                if span <= TOL or span >= 2 * math.pi - TOL:
+                    continue
+                ts = np.linspace(t0, t1, max(3, int(math.ceil(math.degrees(span) / 1.0)) + 1))
+                ring = centers[k] + radii[k] * np.column_stack([np.cos(ts), np.sin(ts)])
+                if rays and any(_crosses(ring[q], ring[q + 1], rays) for q in range(len(ring) - 1)):
+                    continue
+                if others:
+                    dist = np.linalg.norm(ring[:, None, :] - centers[others][None, :, :], axis=2)
+                    if np.any(dist < radii[others][None, :] * (1 - 1e-9)):
+                        continue
+                w = radii[k] * span
+                if w < edges.get((a, b), math.inf):
+                    edges[(a, b)] = w
+                    arcs[(a, b)] = (k, t0, t1)
+        return arcs
+
+
+def _polyline(
+    pts: list, chain: list[int], arcs: dict, centers: FloatArray, radii: FloatArray, arc_step_deg: float
+) -> FloatArray:
+    """(n, 2) [m] the nodes of ``chain`` with every arc between them as vertices on the circle
+    of radius ``R / cos(dtheta / 2)`` (every chord outside the disk), at most ``arc_step_deg``
+    apart."""
     out: list[FloatArray] = [pts[0]]
     for a, b in zip(chain, chain[1:]):
         arc = arcs.get((a, b)) if (a, b) in arcs else None
@@ -199,9 +244,7 @@ def shortest_path_among_disks(
             ring = centers[k] + grown * np.column_stack([np.cos(mids), np.sin(mids)])
             out.extend(ring)
         out.append(pts[b])
-    poly = np.array(out)
-    keep = np.concatenate([[True], np.linalg.norm(np.diff(poly, axis=0), axis=1) > 1e-9])
-    return DiskPath(float(dist[1]), poly[keep], n)
+    return np.array(out)
 
 
 def path_rays(polyline: FloatArray, centers: FloatArray, normal: FloatArray) -> frozenset[tuple[int, int]]:

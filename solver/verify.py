@@ -158,26 +158,7 @@ def verify(
     """
     drones = {d.id: d for d in scenario.drones}
     rows: list[tuple] = []
-    sep = scenario.separation
-    clr = scenario.obstacle_clearance
-
-    # Separation, pair by pair with a bounding-box lower bound to prune.
-    lo = np.array([m.p.min(axis=0) for m in motions])
-    hi = np.array([m.p.max(axis=0) for m in motions])
-    best, best_pair, best_t = math.inf, None, math.nan
-    close = []
-    for i in range(len(motions)):
-        for j in range(i + 1, len(motions)):
-            gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo[i] - hi[j], lo[j] - hi[i])))
-            if gap >= max(best, sep + near):
-                continue
-            d, t, where = pair_min_distance(motions[i], motions[j])
-            if d < best:
-                best, best_pair, best_t = d, (motions[i].drone, motions[j].drone), t
-            if d < sep - TOLERANCE:
-                rows.append(("separation", motions[i].drone, motions[j].drone, t, *where, d, sep))
-            if near > 0 and d < sep + near:
-                close.append((motions[i].drone, motions[j].drone, float(d)))
+    best, best_pair, best_t, close = _separation(scenario, motions, near, rows)
 
     min_depth = math.inf
     index = {m.drone: k for k, m in enumerate(motions)}
@@ -194,76 +175,19 @@ def verify(
     max_kappa_ratio = math.nan
     for m in motions:
         d = drones[m.drone]
-        # World bounds: a box is convex, so straight pieces between points inside stay inside.
-        out = np.maximum(scenario.bounds_min - m.p, m.p - scenario.bounds_max).max(axis=1)
-        k = int(np.argmax(out))
-        if out[k] > TOLERANCE:
-            rows.append(("bounds", m.drone, "", float(m.t[k]), *m.p[k], float(out[k]), 0.0))
-        p0, p1 = m.p[:-1], m.p[1:]
-        moving = np.linalg.norm(p1 - p0, axis=1) > 0.0
-        if scenario.obstacles and moving.any():
-            c, _ = segment_clearance(scenario.obstacles, p0[moving], p1[moving], reach=clr + 1.0)
-            k = int(np.argmin(c))
-            if c[k] < min_clr:
-                min_clr, min_clr_drone = float(c[k]), m.drone
-            if c[k] < clr - TOLERANCE:
-                t = float(m.t[:-1][moving][k])
-                rows.append(("clearance", m.drone, "", t, *p0[moving][k], float(c[k]), clr))
-        if m.v is not None:
-            speed = np.linalg.norm(m.v, axis=1)
-            times = m.t
-            places = m.p
-        else:
-            speed = np.linalg.norm(p1 - p0, axis=1) / np.diff(m.t)
-            times = m.t[:-1]
-            places = p0
-        k = int(np.argmax(speed))
-        max_v_ratio = max(max_v_ratio, float(speed[k]) / d.v_max)
-        if speed[k] > d.v_max + TOLERANCE:
-            rows.append(("speed", m.drone, "", float(times[k]), *places[k], float(speed[k]), d.v_max))
-        if d.v_min > 0:
-            span = np.arange(len(speed))
-            if m.v is not None and not d.fixed_speed:
-                # a multirotor takes off from rest and lands at rest: the least speed holds
-                # from the first sample that reaches it to the last
-                fast = np.flatnonzero(speed >= d.v_min - TOLERANCE)
-                span = np.arange(fast[0], fast[-1] + 1) if fast.size else span
-            k = int(span[np.argmin(speed[span])])
-            if speed[k] < d.v_min - TOLERANCE:
-                rows.append(("min_speed", m.drone, "", float(times[k]), *places[k], float(speed[k]), d.v_min))
+        clr = _bounds_and_clearance(scenario, m, rows)
+        if clr < min_clr:
+            min_clr, min_clr_drone = clr, m.drone
+        speed, times, places = _speeds(m)
+        max_v_ratio = max(max_v_ratio, _speed_rows(m, d, speed, times, places, rows))
         if d.fixed_speed and m.v is not None:
-            # flies at its speed from take-off to landing, on arcs no tighter than its radius
-            dev = np.abs(speed - d.v_max)
-            k = int(np.argmax(dev))
-            if dev[k] > SPEED_TOLERANCE * d.v_max:
-                row = ("constant_speed", m.drone, "", float(times[k]), *places[k], float(speed[k]), d.v_max)
-                rows.append(row)
-            if m.a is not None:
-                kappa = curvature(m.v, m.a)
-                k = int(np.argmax(kappa))
-                ratio = float(kappa[k]) * d.min_turn_radius
+            ratio = _fixed_speed_rows(m, d, speed, times, places, rows)
+            if ratio is not None:
                 max_kappa_ratio = ratio if math.isnan(max_kappa_ratio) else max(max_kappa_ratio, ratio)
-                if ratio > 1 + SPEED_TOLERANCE:
-                    limit = 1.0 / d.min_turn_radius
-                    rows.append(("curvature", m.drone, "", float(m.t[k]), *m.p[k], float(kappa[k]), limit))
             continue  # its a_max is the centripetal v^2 / R: the curvature check above
-        if m.a is not None:
-            acc = np.linalg.norm(m.a, axis=1)
-            k = int(np.argmax(acc))
-            ratio = float(acc[k]) / d.a_max
+        ratio = _acceleration_rows(m, d, piecewise_linear, rows)
+        if ratio is not None:
             max_a_ratio = ratio if math.isnan(max_a_ratio) else max(max_a_ratio, ratio)
-            if acc[k] > d.a_max + TOLERANCE:
-                rows.append(("acceleration", m.drone, "", float(m.t[k]), *m.p[k], float(acc[k]), d.a_max))
-        elif piecewise_linear and not d.fixed_speed:
-            s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(p1 - p0, axis=1))])
-            elapsed = m.t - m.t[0]
-            remaining = m.t[-1] - m.t
-            need_in = min_time_from_rest(s, d.v_max, d.a_max)
-            need_out = min_time_from_rest(s[-1] - s, d.v_max, d.a_max)
-            short = np.maximum(need_in - elapsed, need_out - remaining)
-            k = int(np.argmax(short))
-            if short[k] > TOLERANCE:
-                rows.append(("acceleration", m.drone, "", float(m.t[k]), *m.p[k], float(short[k]), 0.0))
     rows.sort(key=lambda r: (r[0], r[3], r[1], r[2]))
     return Verification(
         min_separation=best,
@@ -280,6 +204,128 @@ def verify(
         max_curvature_ratio=float(max_kappa_ratio),
         close_pairs=tuple(close),
     )
+
+
+def _separation(scenario: Scenario, motions: list[Motion], near: float, rows: list[tuple]):
+    """Separation, pair by pair, a row per pair closer than ``separation``: ``(least distance
+    [m], its pair, its time [s], the pairs closer than separation + near)``. A pair whose
+    bounding boxes are farther apart than both the least distance so far and
+    ``separation + near`` is skipped (the boxes' gap bounds its distance from below)."""
+    sep = scenario.separation
+    lo = np.array([m.p.min(axis=0) for m in motions])
+    hi = np.array([m.p.max(axis=0) for m in motions])
+    best, best_pair, best_t = math.inf, None, math.nan
+    close = []
+    for i in range(len(motions)):
+        for j in range(i + 1, len(motions)):
+            gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo[i] - hi[j], lo[j] - hi[i])))
+            if gap >= max(best, sep + near):
+                continue
+            d, t, where = pair_min_distance(motions[i], motions[j])
+            if d < best:
+                best, best_pair, best_t = d, (motions[i].drone, motions[j].drone), t
+            if d < sep - TOLERANCE:
+                rows.append(("separation", motions[i].drone, motions[j].drone, t, *where, d, sep))
+            if near > 0 and d < sep + near:
+                close.append((motions[i].drone, motions[j].drone, float(d)))
+    return best, best_pair, best_t, close
+
+
+def _bounds_and_clearance(scenario: Scenario, m: Motion, rows: list[tuple]) -> float:
+    """World bounds and obstacle clearance of one motion, a row for the worst point outside and
+    the worst piece too close; returns its least clearance [m] (+inf: nothing to measure)."""
+    clr = scenario.obstacle_clearance
+    # World bounds: a box is convex, so straight pieces between points inside stay inside.
+    out = np.maximum(scenario.bounds_min - m.p, m.p - scenario.bounds_max).max(axis=1)
+    k = int(np.argmax(out))
+    if out[k] > TOLERANCE:
+        rows.append(("bounds", m.drone, "", float(m.t[k]), *m.p[k], float(out[k]), 0.0))
+    p0, p1 = m.p[:-1], m.p[1:]
+    moving = np.linalg.norm(p1 - p0, axis=1) > 0.0
+    if not (scenario.obstacles and moving.any()):
+        return math.inf
+    c, _ = segment_clearance(scenario.obstacles, p0[moving], p1[moving], reach=clr + 1.0)
+    k = int(np.argmin(c))
+    if c[k] < clr - TOLERANCE:
+        t = float(m.t[:-1][moving][k])
+        rows.append(("clearance", m.drone, "", t, *p0[moving][k], float(c[k]), clr))
+    return float(c[k])
+
+
+def _speeds(m: Motion) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """``|v|`` with its times and places: at the samples when velocities are given, else per
+    straight piece (at its start)."""
+    if m.v is not None:
+        return np.linalg.norm(m.v, axis=1), m.t, m.p
+    p0, p1 = m.p[:-1], m.p[1:]
+    return np.linalg.norm(p1 - p0, axis=1) / np.diff(m.t), m.t[:-1], p0
+
+
+def _speed_rows(m: Motion, d, speed: FloatArray, times: FloatArray, places: FloatArray, rows: list) -> float:
+    """``|v| <= v_max``, and ``|v| >= v_min`` when set (a multirotor with velocities from the
+    first sample that reaches it to the last: it takes off and lands at rest); returns
+    ``max |v| / v_max``."""
+    k = int(np.argmax(speed))
+    ratio = float(speed[k]) / d.v_max
+    if speed[k] > d.v_max + TOLERANCE:
+        rows.append(("speed", m.drone, "", float(times[k]), *places[k], float(speed[k]), d.v_max))
+    if d.v_min > 0:
+        span = np.arange(len(speed))
+        if m.v is not None and not d.fixed_speed:
+            # a multirotor takes off from rest and lands at rest: the least speed holds
+            # from the first sample that reaches it to the last
+            fast = np.flatnonzero(speed >= d.v_min - TOLERANCE)
+            span = np.arange(fast[0], fast[-1] + 1) if fast.size else span
+        k = int(span[np.argmin(speed[span])])
+        if speed[k] < d.v_min - TOLERANCE:
+            rows.append(("min_speed", m.drone, "", float(times[k]), *places[k], float(speed[k]), d.v_min))
+    return ratio
+
+
+def _fixed_speed_rows(m: Motion, d, speed: FloatArray, times: FloatArray, places: FloatArray, rows: list):
+    """A fixed-speed drone flies at its speed from take-off to landing (``||v| - v| <= 1e-4 v``),
+    on arcs no tighter than its radius (``kappa R <= 1``, when accelerations are given);
+    returns the largest ``kappa R`` (None without accelerations)."""
+    dev = np.abs(speed - d.v_max)
+    k = int(np.argmax(dev))
+    if dev[k] > SPEED_TOLERANCE * d.v_max:
+        row = ("constant_speed", m.drone, "", float(times[k]), *places[k], float(speed[k]), d.v_max)
+        rows.append(row)
+    if m.a is None:
+        return None
+    kappa = curvature(m.v, m.a)
+    k = int(np.argmax(kappa))
+    ratio = float(kappa[k]) * d.min_turn_radius
+    if ratio > 1 + SPEED_TOLERANCE:
+        limit = 1.0 / d.min_turn_radius
+        rows.append(("curvature", m.drone, "", float(m.t[k]), *m.p[k], float(kappa[k]), limit))
+    return ratio
+
+
+def _acceleration_rows(m: Motion, d, piecewise_linear: bool, rows: list):
+    """``|a| <= a_max`` at the samples when accelerations are given; for a multirotor's
+    timetable, the reachability the schedule model imposes instead: arc length ``s`` from the
+    start takes at least ``tau(s)`` and the rest ``tau(L - s)`` (:func:`min_time_from_rest`).
+    Returns ``max |a| / a_max`` (None without accelerations)."""
+    if m.a is not None:
+        acc = np.linalg.norm(m.a, axis=1)
+        k = int(np.argmax(acc))
+        ratio = float(acc[k]) / d.a_max
+        if acc[k] > d.a_max + TOLERANCE:
+            rows.append(("acceleration", m.drone, "", float(m.t[k]), *m.p[k], float(acc[k]), d.a_max))
+        return ratio
+    if piecewise_linear and not d.fixed_speed:
+        p0, p1 = m.p[:-1], m.p[1:]
+        s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(p1 - p0, axis=1))])
+        elapsed = m.t - m.t[0]
+        remaining = m.t[-1] - m.t
+        need_in = min_time_from_rest(s, d.v_max, d.a_max)
+        need_out = min_time_from_rest(s[-1] - s, d.v_max, d.a_max)
+        short = np.maximum(need_in - elapsed, need_out - remaining)
+        k = int(np.argmax(short))
+        if short[k] > TOLERANCE:
+            rows.append(("acceleration", m.drone, "", float(m.t[k]), *m.p[k], float(short[k]), 0.0))
+    return None
 
 
 def curvature(v: FloatArray, a: FloatArray) -> FloatArray:
