@@ -72,8 +72,19 @@ def parse_study(value: Any, scenario: Scenario) -> Study:
     unknown = set(value) - {"objectives", "sweeps"}
     if unknown:
         raise ScenarioError(f"study: unknown key {sorted(unknown)[0]!r}; keys: objectives, sweeps")
+    objectives = _study_objectives(value.get("objectives") or [scenario.objective])
+    by_label = {o.label: o.objective for o in objectives} | {o.objective: o.objective for o in objectives}
+    sweeps = [
+        _study_sweep(k, item, scenario, objectives, by_label)
+        for k, item in enumerate(value.get("sweeps") or [])
+    ]
+    return Study(tuple(objectives), tuple(sweeps))
+
+
+def _study_objectives(items: list) -> list[StudyObjective]:
+    """``study.objectives``: each an objective name or ``{objective, label}``, none twice."""
     objectives = []
-    for k, item in enumerate(value.get("objectives") or [scenario.objective]):
+    for k, item in enumerate(items):
         where = f"study.objectives[{k}]"
         if isinstance(item, str):
             item = {"objective": item}
@@ -83,50 +94,56 @@ def parse_study(value: Any, scenario: Scenario) -> Study:
         objectives.append(StudyObjective(name, str(item.get("label") or name)))
     if len({o.objective for o in objectives}) != len(objectives):
         raise ScenarioError("study.objectives: an objective is listed twice")
-    by_label = {o.label: o.objective for o in objectives} | {o.objective: o.objective for o in objectives}
-    sweeps = []
-    for k, item in enumerate(value.get("sweeps") or []):
-        where = f"study.sweeps[{k}]"
-        if not isinstance(item, dict):
-            raise ScenarioError(f"{where} must be a mapping with parameter and values")
-        extra = set(item) - {"label", "parameter", "values", "tolerance", "objectives"}
-        if extra:
-            raise ScenarioError(f"{where}: unknown key {sorted(extra)[0]!r}")
-        if "parameter" not in item or "values" not in item:
-            raise ScenarioError(f"{where} needs parameter and values")
-        params = item["parameter"] if isinstance(item["parameter"], list) else [item["parameter"]]
-        raw = item["values"] if len(params) > 1 else [item["values"]]
-        if not 1 <= len(params) <= 2 or not isinstance(raw, list) or len(raw) != len(params):
-            raise ScenarioError(f"{where}: one or two parameters, each with its values")
-        values = []
-        for p, v in zip(params, raw):
-            text = ",".join(str(x) for x in v) if isinstance(v, list) else str(v)
-            try:
-                vals = parse_values(text, f"{where}.values")
-            except ConfigError as exc:
-                raise ScenarioError(str(exc)) from None
-            for v in vals:  # every value alone (a grid's pairs are checked as they run)
-                _check_assignment(scenario, str(p), v, where)
-            values.append(vals)
-        if math.prod(len(v) for v in values) > MAX_STUDY_VARIANTS:
-            raise ScenarioError(f"{where}: more than {MAX_STUDY_VARIANTS} variants")
-        tol = item.get("tolerance", 0.0)
-        if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not tol >= 0:
-            raise ScenarioError(f"{where}.tolerance must be a number >= 0, got {tol!r}")
-        names = item.get("objectives") or [o.label for o in objectives]
-        if not isinstance(names, list) or any(str(n) not in by_label for n in names):
-            known = ", ".join(o.label for o in objectives)
-            raise ScenarioError(f"{where}.objectives must name objectives of the study ({known})")
-        sweeps.append(
-            StudySweep(
-                str(item.get("label") or f"sweep {k + 1}"),
-                tuple(str(p) for p in params),
-                tuple(values),
-                float(tol),
-                tuple(by_label[str(n)] for n in names),
-            )
-        )
-    return Study(tuple(objectives), tuple(sweeps))
+    return objectives
+
+
+def _study_sweep(
+    k: int, item: Any, scenario: Scenario, objectives: list[StudyObjective], by_label: dict[str, str]
+) -> StudySweep:
+    """``study.sweeps[k]``: one or two parameters with their values (at most
+    ``MAX_STUDY_VARIANTS`` variants), a tolerance ``>= 0`` and objectives of the study."""
+    where = f"study.sweeps[{k}]"
+    if not isinstance(item, dict):
+        raise ScenarioError(f"{where} must be a mapping with parameter and values")
+    extra = set(item) - {"label", "parameter", "values", "tolerance", "objectives"}
+    if extra:
+        raise ScenarioError(f"{where}: unknown key {sorted(extra)[0]!r}")
+    if "parameter" not in item or "values" not in item:
+        raise ScenarioError(f"{where} needs parameter and values")
+    params = item["parameter"] if isinstance(item["parameter"], list) else [item["parameter"]]
+    raw = item["values"] if len(params) > 1 else [item["values"]]
+    if not 1 <= len(params) <= 2 or not isinstance(raw, list) or len(raw) != len(params):
+        raise ScenarioError(f"{where}: one or two parameters, each with its values")
+    values = [_sweep_values(scenario, str(p), v, where) for p, v in zip(params, raw)]
+    if math.prod(len(v) for v in values) > MAX_STUDY_VARIANTS:
+        raise ScenarioError(f"{where}: more than {MAX_STUDY_VARIANTS} variants")
+    tol = item.get("tolerance", 0.0)
+    if isinstance(tol, bool) or not isinstance(tol, (int, float)) or not tol >= 0:
+        raise ScenarioError(f"{where}.tolerance must be a number >= 0, got {tol!r}")
+    names = item.get("objectives") or [o.label for o in objectives]
+    if not isinstance(names, list) or any(str(n) not in by_label for n in names):
+        known = ", ".join(o.label for o in objectives)
+        raise ScenarioError(f"{where}.objectives must name objectives of the study ({known})")
+    return StudySweep(
+        str(item.get("label") or f"sweep {k + 1}"),
+        tuple(str(p) for p in params),
+        tuple(values),
+        float(tol),
+        tuple(by_label[str(n)] for n in names),
+    )
+
+
+def _sweep_values(scenario: Scenario, path: str, raw: Any, where: str) -> tuple:
+    """The values of one swept parameter (a list, or text as ``solver sweep`` takes it), each
+    tried alone on the scenario (a grid's pairs are checked as they run)."""
+    text = ",".join(str(x) for x in raw) if isinstance(raw, list) else str(raw)
+    try:
+        vals = parse_values(text, f"{where}.values")
+    except ConfigError as exc:
+        raise ScenarioError(str(exc)) from None
+    for v in vals:
+        _check_assignment(scenario, path, v, where)
+    return vals
 
 
 def label_key(label: str) -> str:

@@ -177,7 +177,7 @@ def make_variant(scenario, assignments: list[Assignment]):
 def _targets(doc: dict, parts: list[str], where: str) -> list[tuple[Any, Any, Any]]:
     """``(container, key, current value)`` of every place a path names; ``container`` is in the
     document as written (``${name}`` kept), the current value is the one the scenario means."""
-    from .scenario import DRONE_FIELD_DEFAULTS, substitute_parameters
+    from .scenario import substitute_parameters
 
     resolved = substitute_parameters(doc)
     if parts[0] == "parameters":
@@ -188,22 +188,35 @@ def _targets(doc: dict, parts: list[str], where: str) -> list[tuple[Any, Any, An
             raise ScenarioError(f"{where}: {name!r} is not declared in parameters (declared: {known})")
         return [(declared, parts[1], declared[parts[1]])]
     if parts[0] == "drones":
-        if len(parts) != 3:
-            raise ScenarioError(f"{where}: a drone setting is written drones.<id or *>.<field>")
-        ident, key = parts[1], parts[2]
-        pairs = list(zip(doc["drones"], resolved["drones"]))
-        chosen = [(raw, res) for raw, res in pairs if ident == "*" or str(res.get("id")) == ident]
-        if not chosen:
-            ids = ", ".join(str(res.get("id")) for _, res in pairs)
-            raise ScenarioError(f"{where}: no drone has the id {ident!r}; ids: {ids}")
-        defaults = resolved.get("drone_defaults") or {}
-        out = []
-        for raw, res in chosen:
-            field = key
-            if key == "v_max" and res.get("motion", defaults.get("motion")) == "fixed_speed":
-                field = "speed"  # a fixed-speed drone's speed is its v_max
-            out.append((raw, field, res.get(field, defaults.get(field, DRONE_FIELD_DEFAULTS.get(field)))))
-        return out
+        return _drone_targets(doc, resolved, parts, where)
+    return _section_target(doc, resolved, parts, where)
+
+
+def _drone_targets(doc: dict, resolved: dict, parts: list[str], where: str) -> list[tuple[Any, Any, Any]]:
+    """The targets of ``drones.<id or *>.<field>``: the field of the drone with that id, or of
+    every drone (a fixed-speed drone's ``v_max`` is its ``speed``)."""
+    from .scenario import DRONE_FIELD_DEFAULTS
+
+    if len(parts) != 3:
+        raise ScenarioError(f"{where}: a drone setting is written drones.<id or *>.<field>")
+    ident, key = parts[1], parts[2]
+    pairs = list(zip(doc["drones"], resolved["drones"]))
+    chosen = [(raw, res) for raw, res in pairs if ident == "*" or str(res.get("id")) == ident]
+    if not chosen:
+        ids = ", ".join(str(res.get("id")) for _, res in pairs)
+        raise ScenarioError(f"{where}: no drone has the id {ident!r}; ids: {ids}")
+    defaults = resolved.get("drone_defaults") or {}
+    out = []
+    for raw, res in chosen:
+        field = key
+        if key == "v_max" and res.get("motion", defaults.get("motion")) == "fixed_speed":
+            field = "speed"  # a fixed-speed drone's speed is its v_max
+        out.append((raw, field, res.get(field, defaults.get(field, DRONE_FIELD_DEFAULTS.get(field)))))
+    return out
+
+
+def _section_target(doc: dict, resolved: dict, parts: list[str], where: str) -> list[tuple[Any, Any, Any]]:
+    """The one target of a path through sections and list items (a missing section is made)."""
     node: Any = doc
     mirror: Any = resolved
     for k, part in enumerate(parts[:-1]):

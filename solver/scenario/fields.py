@@ -154,14 +154,7 @@ def _obstacle(item: Any, k: int, dimension: int) -> Obstacle:
 def _drone(item: Any, k: int, dimension: int, defaults: dict) -> Drone:
     where = f"drones[{k}]"
     item = _mapping(item, where)
-    ident = item.get("id")
-    if ident is None:
-        raise ScenarioError(f"missing key {where}.id")
-    if isinstance(ident, bool) or not isinstance(ident, (str, int)):
-        raise ScenarioError(f"{where}.id must be text, got {_type_name(ident)}")
-    ident = str(ident)
-    if not NAME_PATTERN.match(ident):
-        raise ScenarioError(f"{where}.id {ident!r} is not a plain name: use 1-64 letters, digits, '_' or '-'")
+    ident = _drone_id(item, where)
     where = f"{where} (id {ident})"
     _check_keys(item, DRONE_KEYS, ("start", "goal"), where)
     start = _point(item["start"], dimension, f"{where}.start")
@@ -173,6 +166,28 @@ def _drone(item: Any, k: int, dimension: int, defaults: dict) -> Drone:
         motion = _motion(item["motion"], f"{where}.motion")
     else:
         motion = _motion(defaults.get("motion", "multirotor"), "drone_defaults.motion")
+    values = _drone_values(item, where, motion, defaults)
+    _check_drone_window(values, where)
+    return Drone(id=ident, start=start, goal=goal, **values)
+
+
+def _drone_id(item: dict, where: str) -> str:
+    """A drone's ``id``: given, text or an integer, and a plain name."""
+    ident = item.get("id")
+    if ident is None:
+        raise ScenarioError(f"missing key {where}.id")
+    if isinstance(ident, bool) or not isinstance(ident, (str, int)):
+        raise ScenarioError(f"{where}.id must be text, got {_type_name(ident)}")
+    ident = str(ident)
+    if not NAME_PATTERN.match(ident):
+        raise ScenarioError(f"{where}.id {ident!r} is not a plain name: use 1-64 letters, digits, '_' or '-'")
+    return ident
+
+
+def _drone_values(item: dict, where: str, motion: str, defaults: dict) -> dict:
+    """The numbers of a drone of kind ``motion``: its own, else ``drone_defaults``', else the
+    built-in defaults. A fixed-speed drone's ``speed`` and ``min_turn_radius`` ``R`` become
+    ``v_max = speed`` and ``a_max = speed^2 / R``."""
     # a fixed-speed drone has a speed and a turning radius in place of v_max and a_max; the
     # other kind's keys are refused on the drone itself and ignored in drone_defaults
     own, other = (FIXED_SPEED_FIELDS, ("v_max", "a_max", "v_min"))
@@ -202,6 +217,12 @@ def _drone(item: Any, k: int, dimension: int, defaults: dict) -> Drone:
     else:
         values.setdefault("v_min", 0.0)
     values["motion"] = motion
+    return values
+
+
+def _check_drone_window(values: dict, where: str) -> None:
+    """``earliest_departure <= latest_departure < latest_arrival`` (strictly after the
+    earliest departure) and ``v_min < v_max``."""
     if values["latest_departure"] < values["earliest_departure"]:
         raise ScenarioError(
             f"{where}: latest_departure {values['latest_departure']:g} s is before "
@@ -216,7 +237,6 @@ def _drone(item: Any, k: int, dimension: int, defaults: dict) -> Drone:
         raise ScenarioError(
             f"{where}: v_min {values['v_min']:g} m/s is not below v_max {values['v_max']:g} m/s"
         )
-    return Drone(id=ident, start=start, goal=goal, **values)
 
 
 def _motion(value: Any, where: str) -> str:

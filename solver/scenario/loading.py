@@ -193,34 +193,8 @@ def parse_scenario(data: Any) -> Scenario:
     given = data
     data = substitute_parameters(data)
 
-    name = data["name"]
-    if not isinstance(name, str) or not NAME_PATTERN.match(name):
-        raise ScenarioError(
-            f"name {name!r} is not a plain name: use 1-64 letters, digits, '_' or '-' "
-            "(it names the output folder)"
-        )
-    description = data.get("description", "")
-    if description is None:
-        description = ""
-    if not isinstance(description, str):
-        raise ScenarioError(f"description must be text, got {_type_name(description)}")
-    if len(description) > MAX_TEXT:
-        raise ScenarioError(f"description has {len(description):,} characters; at most {MAX_TEXT:,}")
-
-    world = _mapping(data["world"], "world")
-    _check_keys(world, WORLD_KEYS, ("bounds", "resolution"), "world")
-    dimension = world.get("dimension", 3)
-    if isinstance(dimension, bool) or dimension not in (2, 3):
-        raise ScenarioError(f"world.dimension must be 2 or 3, got {dimension!r}")
-    bounds = _mapping(world["bounds"], "world.bounds")
-    _check_keys(bounds, BOUNDS_KEYS, BOUNDS_KEYS, "world.bounds")
-    lo = _point(bounds["min"], dimension, "world.bounds.min")
-    hi = _point(bounds["max"], dimension, "world.bounds.max")
-    for k in range(dimension):
-        if not lo[k] < hi[k]:
-            axis = "xyz"[k]
-            raise ScenarioError(f"world.bounds: min.{axis} = {lo[k]:g} is not below max.{axis} = {hi[k]:g}")
-    resolution = _number(world["resolution"], "world.resolution", positive=True)
+    name, description = _name_block(data)
+    dimension, lo, hi, resolution = _world_block(data["world"])
 
     safety = _mapping(data["safety"], "safety")
     _check_keys(safety, SAFETY_KEYS, SAFETY_KEYS, "safety")
@@ -229,44 +203,9 @@ def parse_scenario(data: Any) -> Scenario:
 
     _check_grid_size(lo, hi, resolution, dimension)
 
-    defaults_raw = data.get("drone_defaults") or {}
-    defaults = _mapping(defaults_raw, "drone_defaults")
-    _check_keys(defaults, DEFAULT_KEYS, (), "drone_defaults")
-    for key, value in defaults.items():
-        if key == "motion":
-            _motion(value, "drone_defaults.motion")
-        else:
-            _drone_number(key, value, "drone_defaults")
-
-    obstacles_raw = data.get("obstacles") or []
-    if not isinstance(obstacles_raw, list):
-        raise ScenarioError(f"obstacles must be a list, got {_type_name(obstacles_raw)}")
-    if len(obstacles_raw) > MAX_OBSTACLES:
-        raise ScenarioError(f"obstacles: {len(obstacles_raw):,} obstacles; at most {MAX_OBSTACLES:,}")
-    obstacles = tuple(_obstacle(item, k, dimension) for k, item in enumerate(obstacles_raw))
-
-    drones_raw = data["drones"]
-    if not isinstance(drones_raw, list) or not drones_raw:
-        raise ScenarioError(
-            f"drones must be a non-empty list, got {_type_name(drones_raw)}"
-            if not isinstance(drones_raw, list)
-            else "drones is empty: a scenario needs at least one drone"
-        )
-    if len(drones_raw) > MAX_DRONES:
-        raise ScenarioError(
-            f"drones: {len(drones_raw):,} drones; at most {MAX_DRONES:,} (the pairwise conflict "
-            "search and the schedule grow with the square of the fleet)"
-        )
-    drones: list[Drone] = []
-    seen_ids: dict[str, int] = {}
-    for k, item in enumerate(drones_raw):
-        drone = _drone(item, k, dimension, defaults)
-        if drone.id in seen_ids:
-            raise ScenarioError(
-                f"drones[{k}]: id {drone.id!r} is already used by drones[{seen_ids[drone.id]}]"
-            )
-        seen_ids[drone.id] = k
-        drones.append(drone)
+    defaults = _defaults_block(data.get("drone_defaults") or {})
+    obstacles = _obstacles_block(data.get("obstacles") or [], dimension)
+    drones = _drones_block(data["drones"], dimension, defaults)
 
     couplings = _couplings(data.get("couplings"), drones, obstacles)
     objective = parse_objective(data.get("objective", "makespan"), "objective", ScenarioError)
@@ -308,6 +247,92 @@ def parse_scenario(data: Any) -> Scenario:
 
         scenario = dataclasses.replace(scenario, study=parse_study(data["study"], scenario))
     return scenario
+
+
+def _name_block(data: dict) -> tuple[str, str]:
+    """``name`` (a plain name: it names the output folder) and ``description`` (text, '' when
+    missing)."""
+    name = data["name"]
+    if not isinstance(name, str) or not NAME_PATTERN.match(name):
+        raise ScenarioError(
+            f"name {name!r} is not a plain name: use 1-64 letters, digits, '_' or '-' "
+            "(it names the output folder)"
+        )
+    description = data.get("description", "")
+    if description is None:
+        description = ""
+    if not isinstance(description, str):
+        raise ScenarioError(f"description must be text, got {_type_name(description)}")
+    if len(description) > MAX_TEXT:
+        raise ScenarioError(f"description has {len(description):,} characters; at most {MAX_TEXT:,}")
+    return name, description
+
+
+def _world_block(value: Any) -> tuple[int, NDArray[np.float64], NDArray[np.float64], float]:
+    """The ``world`` block: its dimension (2 or 3), bounds ``min < max`` on every axis [m] and
+    grid resolution [m]."""
+    world = _mapping(value, "world")
+    _check_keys(world, WORLD_KEYS, ("bounds", "resolution"), "world")
+    dimension = world.get("dimension", 3)
+    if isinstance(dimension, bool) or dimension not in (2, 3):
+        raise ScenarioError(f"world.dimension must be 2 or 3, got {dimension!r}")
+    bounds = _mapping(world["bounds"], "world.bounds")
+    _check_keys(bounds, BOUNDS_KEYS, BOUNDS_KEYS, "world.bounds")
+    lo = _point(bounds["min"], dimension, "world.bounds.min")
+    hi = _point(bounds["max"], dimension, "world.bounds.max")
+    for k in range(dimension):
+        if not lo[k] < hi[k]:
+            axis = "xyz"[k]
+            raise ScenarioError(f"world.bounds: min.{axis} = {lo[k]:g} is not below max.{axis} = {hi[k]:g}")
+    resolution = _number(world["resolution"], "world.resolution", positive=True)
+    return dimension, lo, hi, resolution
+
+
+def _defaults_block(value: Any) -> dict:
+    """The ``drone_defaults`` mapping, each of its values checked as a drone's would be."""
+    defaults = _mapping(value, "drone_defaults")
+    _check_keys(defaults, DEFAULT_KEYS, (), "drone_defaults")
+    for key, item in defaults.items():
+        if key == "motion":
+            _motion(item, "drone_defaults.motion")
+        else:
+            _drone_number(key, item, "drone_defaults")
+    return defaults
+
+
+def _obstacles_block(value: Any, dimension: int) -> tuple:
+    """The ``obstacles`` list (at most ``MAX_OBSTACLES``), each obstacle checked."""
+    if not isinstance(value, list):
+        raise ScenarioError(f"obstacles must be a list, got {_type_name(value)}")
+    if len(value) > MAX_OBSTACLES:
+        raise ScenarioError(f"obstacles: {len(value):,} obstacles; at most {MAX_OBSTACLES:,}")
+    return tuple(_obstacle(item, k, dimension) for k, item in enumerate(value))
+
+
+def _drones_block(value: Any, dimension: int, defaults: dict) -> list[Drone]:
+    """The ``drones`` list: 1 to ``MAX_DRONES`` drones, each checked, with unique ids."""
+    if not isinstance(value, list) or not value:
+        raise ScenarioError(
+            f"drones must be a non-empty list, got {_type_name(value)}"
+            if not isinstance(value, list)
+            else "drones is empty: a scenario needs at least one drone"
+        )
+    if len(value) > MAX_DRONES:
+        raise ScenarioError(
+            f"drones: {len(value):,} drones; at most {MAX_DRONES:,} (the pairwise conflict "
+            "search and the schedule grow with the square of the fleet)"
+        )
+    drones: list[Drone] = []
+    seen_ids: dict[str, int] = {}
+    for k, item in enumerate(value):
+        drone = _drone(item, k, dimension, defaults)
+        if drone.id in seen_ids:
+            raise ScenarioError(
+                f"drones[{k}]: id {drone.id!r} is already used by drones[{seen_ids[drone.id]}]"
+            )
+        seen_ids[drone.id] = k
+        drones.append(drone)
+    return drones
 
 
 def _settings_block(value: Any) -> tuple[str, ...]:
