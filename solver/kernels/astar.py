@@ -173,30 +173,10 @@ def _astar(edges, nx, ny, nz, h, w_up, w_down, weight, src_idx, src_cost, dst_id
     box_lo = (dst_i.min(), dst_j.min(), dst_k.min())
     box_hi = (dst_i.max(), dst_j.max(), dst_k.max())
 
-    # Flat offsets and step costs of the 26 moves.
     nd = dirs.shape[0]
-    off = np.empty(nd, dtype=np.int64)
-    step = np.empty(nd)
-    for d in range(nd):
-        off[d] = (dirs[d, 0] * ny + dirs[d, 1]) * nz + dirs[d, 2]
-        length = math.sqrt(float(dirs[d, 0] ** 2 + dirs[d, 1] ** 2 + dirs[d, 2] ** 2)) * h
-        climb = 0.0
-        if dirs[d, 2] > 0:
-            climb = w_up * h
-        elif dirs[d, 2] < 0:
-            climb = w_down * h
-        step[d] = length + climb
-
+    off, step = _moves(dirs, ny, nz, h, w_up, w_down)
     qi, qj, qk = q[0], q[1], q[2]
-    # Shift K that makes the heuristic admissible at every goal cell.
-    shift = -np.inf
-    for k in range(dst_idx.shape[0]):
-        c = dst_idx[k]
-        dz = (qk - c % nz) * h
-        phi = w_up * dz if dz > 0 else -w_down * dz
-        val = h * _octile(c // (ny * nz) - qi, (c // nz) % ny - qj, c % nz - qk) + phi - dst_cost[k]
-        if val > shift:
-            shift = val
+    shift = _shift(dst_idx, dst_cost, ny, nz, h, w_up, w_down, qi, qj, qk)
 
     size = 0
     # Sources are unique (the wrapper keeps each cell's cheapest cost).
@@ -251,6 +231,47 @@ def _astar(edges, nx, ny, nz, h, w_up, w_down, weight, src_idx, src_cost, dst_id
 
     if best_cost == np.inf:
         return np.inf, np.empty(0, dtype=np.int64), expansions
+    return best_cost, _trace(parent, goal), expansions
+
+
+@numba.njit(cache=True)
+def _moves(dirs, ny, nz, h, w_up, w_down):
+    """Flat offsets (26,) of the moves and their costs ``h |d| + w_up h max(dz, 0) + w_down h
+    max(-dz, 0)`` [m]."""
+    nd = dirs.shape[0]
+    off = np.empty(nd, dtype=np.int64)
+    step = np.empty(nd)
+    for d in range(nd):
+        off[d] = (dirs[d, 0] * ny + dirs[d, 1]) * nz + dirs[d, 2]
+        length = math.sqrt(float(dirs[d, 0] ** 2 + dirs[d, 1] ** 2 + dirs[d, 2] ** 2)) * h
+        climb = 0.0
+        if dirs[d, 2] > 0:
+            climb = w_up * h
+        elif dirs[d, 2] < 0:
+            climb = w_down * h
+        step[d] = length + climb
+    return off, step
+
+
+@numba.njit(cache=True)
+def _shift(dst_idx, dst_cost, ny, nz, h, w_up, w_down, qi, qj, qk):
+    """The shift ``K = max_c (h oct(c - q) + phi(z_c) - T_c)`` over the goal cells, which makes
+    the heuristic admissible at every one of them."""
+    shift = -np.inf
+    for k in range(dst_idx.shape[0]):
+        c = dst_idx[k]
+        dz = (qk - c % nz) * h
+        phi = w_up * dz if dz > 0 else -w_down * dz
+        val = h * _octile(c // (ny * nz) - qi, (c // nz) % ny - qj, c % nz - qk) + phi - dst_cost[k]
+        if val > shift:
+            shift = val
+    return shift
+
+
+@numba.njit(cache=True)
+def _trace(parent, goal):
+    """The cells (k,) of the path into ``goal``, source cell first, from the ``parent`` links
+    (-1 at a source)."""
     count = 0
     cur = parent[goal]
     while cur != -1:
@@ -261,7 +282,7 @@ def _astar(edges, nx, ny, nz, h, w_up, w_down, weight, src_idx, src_cost, dst_id
     for k in range(count - 1, -1, -1):
         path[k] = cur
         cur = parent[cur]
-    return best_cost, path, expansions
+    return path
 
 
 def _cheapest(cells, costs) -> tuple[NDArray[np.int64], NDArray[np.float64]]:

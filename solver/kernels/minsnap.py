@@ -23,6 +23,16 @@ import numpy as np
 def endpoint_closed_form(points, times, fixed, m_map, r_tau, r):
     """Coefficients (n, 8, 3) in scaled time and the cost of the minimum-``r`` spline."""
     n = points.shape[0] - 1
+    hess, scale = _hessian(times, r_tau, r, n)
+    value, known = _known_values(points, fixed, n)
+    _solve_free(hess, value, known)
+    return _coefficients(scale, m_map, value, n), _cost(hess, value)
+
+
+@numba.njit(cache=True)
+def _hessian(times, r_tau, r, n):
+    """``H`` (4(n+1), 4(n+1)): piece ``k`` adds ``T_k^(1-2r) S_k R S_k`` on the rows and columns
+    of its two knots; also ``S`` (n, 8), the diagonals ``T_k^(a mod 4)`` of the ``S_k``."""
     size = 4 * (n + 1)
     hess = np.zeros((size, size))
     scale = np.empty((n, 8))
@@ -34,6 +44,15 @@ def endpoint_closed_form(points, times, fixed, m_map, r_tau, r):
         for a in range(8):
             for b in range(8):
                 hess[4 * k + a, 4 * k + b] += w * scale[k, a] * r_tau[a, b] * scale[k, b]
+    return hess, scale
+
+
+@numba.njit(cache=True)
+def _known_values(points, fixed, n):
+    """Values (4(n+1), 3) with the known ones set, and which are known: the positions of fixed
+    knots, the derivatives (zero) at both ends and at both knots of a hover (a piece between two
+    fixed knots at the same place)."""
+    size = 4 * (n + 1)
     value = np.zeros((size, 3))
     known = np.zeros(size, dtype=np.bool_)
     for k in range(n + 1):
@@ -53,6 +72,13 @@ def endpoint_closed_form(points, times, fixed, m_map, r_tau, r):
                 for q in range(1, 4):
                     known[4 * k + q] = True
                     known[4 * k + 4 + q] = True
+    return value, known
+
+
+@numba.njit(cache=True)
+def _solve_free(hess, value, known):
+    """The free values into ``value``: ``H_ff u_f = -H_fp u_p``, equilibrated as
+    ``(D^-1 H_ff D^-1) (D u_f) = -D^-1 H_fp u_p`` with ``D = diag(sqrt |H_ff,aa|)`` (1 where 0)."""
     free = np.flatnonzero(~known)
     fixed_idx = np.flatnonzero(known)
     nf = free.shape[0]
@@ -79,6 +105,11 @@ def endpoint_closed_form(points, times, fixed, m_map, r_tau, r):
         for a in range(nf):
             for c in range(3):
                 value[free[a], c] = sol[a, c] / dia[a]
+
+
+@numba.njit(cache=True)
+def _coefficients(scale, m_map, value, n):
+    """``c_k = M S_k d_k`` (n, 8, 3), ``d_k`` the values of piece ``k``'s two knots."""
     coeffs = np.zeros((n, 8, 3))
     for k in range(n):
         for i in range(8):
@@ -87,6 +118,13 @@ def endpoint_closed_form(points, times, fixed, m_map, r_tau, r):
                 if m != 0.0:
                     for c in range(3):
                         coeffs[k, i, c] += m * value[4 * k + j, c]
+    return coeffs
+
+
+@numba.njit(cache=True)
+def _cost(hess, value):
+    """``sum_c u_c^T H u_c``, over the band ``|a - b| <= 7`` of ``H`` (its only nonzeros)."""
+    size = hess.shape[0]
     cost = 0.0
     for a in range(size):
         for b in range(max(0, a - 7), min(size, a + 8)):
@@ -94,4 +132,4 @@ def endpoint_closed_form(points, times, fixed, m_map, r_tau, r):
             if h != 0.0:
                 for c in range(3):
                     cost += value[a, c] * h * value[b, c]
-    return coeffs, cost
+    return cost
