@@ -228,17 +228,6 @@ def round_corners(points: FloatArray, obstacles, clearance: float, arc_margin: f
     need = clearance + arc_margin
     chosen = np.zeros(n)
 
-    def share(k: int, side: int, others: FloatArray | None) -> float:
-        """Room for corner k on its leg before (side 0) or after (side 1)."""
-        j = k - 1 if side == 0 else k
-        end_leg = j == 0 or j == n - 2
-        if end_leg:
-            return END_SHARE * lengths[j]
-        if others is None:
-            return 0.5 * lengths[j]
-        neighbour = k - 1 if side == 0 else k + 1
-        return max(lengths[j] - others[neighbour], 0.0)
-
     def fit(k: int, cap: float) -> float:
         l = cap
         while l >= MIN_TANGENT:
@@ -250,15 +239,37 @@ def round_corners(points: FloatArray, obstacles, clearance: float, arc_margin: f
     caps = np.zeros(n)
     for k in range(1, n - 1):
         if not sharp[k]:
-            caps[k] = min(share(k, 0, None), share(k, 1, None))
+            caps[k] = min(_share(lengths, k, 0, None), _share(lengths, k, 1, None))
             chosen[k] = fit(k, caps[k])
     # second pass: a corner that used all of its half may take what its neighbours left
     for k in range(1, n - 1):
         if sharp[k] or chosen[k] < caps[k] * (1 - 1e-12):
             continue
-        wider = min(share(k, 0, chosen), share(k, 1, chosen))
+        wider = min(_share(lengths, k, 0, chosen), _share(lengths, k, 1, chosen))
         if wider > caps[k] * (1 + 1e-9):
             chosen[k] = max(chosen[k], fit(k, wider))
+    return _rounded_path(pts, units, turn, chosen)
+
+
+def _share(lengths: FloatArray, k: int, side: int, others: FloatArray | None) -> float:
+    """Room for corner ``k`` on its leg before (side 0) or after (side 1): ``END_SHARE`` of a
+    first or last leg, else half the leg (``others`` None) or what the tangent length
+    ``others`` of the neighbouring corner leaves of it."""
+    n = len(lengths) + 1
+    j = k - 1 if side == 0 else k
+    end_leg = j == 0 or j == n - 2
+    if end_leg:
+        return END_SHARE * lengths[j]
+    if others is None:
+        return 0.5 * lengths[j]
+    neighbour = k - 1 if side == 0 else k + 1
+    return max(lengths[j] - others[neighbour], 0.0)
+
+
+def _rounded_path(pts: FloatArray, units: FloatArray, turn: FloatArray, chosen: FloatArray) -> FlightPath:
+    """The flight path of the polyline ``pts`` with corner ``k`` rounded by the arc of tangent
+    length ``chosen[k]``: lines between the arcs, and a stop at a corner with none."""
+    n = len(pts)
     segs: list[Segment] = []
     stops: list[float] = []
     cursor = pts[0]

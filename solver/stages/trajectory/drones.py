@@ -291,16 +291,7 @@ class _Drones:
                     self.memo[(*keys[jb.i], alpha(j))] = tr
 
         if rest:
-            need = dict(zip(rest, (j for j, _ in self._map([job(i) for i in rest], lambda: None))))
-            order = sorted(rest, key=lambda i: (-need[i], i))
-            lead = set(order[: self.LEAD])
-
-            def make(i: int, top: int) -> _Job:
-                if i in lead:  # a stretch carried over from an earlier round was enough then
-                    return job(i, start=0 if stretch > 1.0 else need[i])
-                return job(i, start=top, floor=top)
-
-            for i, (j, tr) in self._chain(order, make, tick).items():
+            for i, (j, tr) in self._search(rest, job, stretch, tick).items():
                 found[i] = j
                 if tr is not None:
                     self.memo[(*keys[i], alpha(j))] = tr
@@ -316,5 +307,23 @@ class _Drones:
                 f"{alpha(top):.3f}; try another trajectory.max_piece_time or samples_per_piece"
             )
         return trajs, alpha(top)
+
+    def _search(
+        self, rest: list[int], job, stretch: float, tick
+    ) -> dict[int, tuple[int, DroneTrajectory | None]]:
+        """The feasible ``j`` and trajectory of each drone in ``rest``, by :meth:`_chain` in the
+        order of their estimated need (most first): the first :attr:`LEAD` search from their
+        own estimate (from 0 when ``stretch`` was carried over from an earlier round), each
+        later one from the largest ``j`` found so far."""
+        need = dict(zip(rest, (j for j, _ in self._map([job(i) for i in rest], lambda: None))))
+        order = sorted(rest, key=lambda i: (-need[i], i))
+        lead = set(order[: self.LEAD])
+
+        def make(i: int, top: int) -> _Job:
+            if i in lead:  # a stretch carried over from an earlier round was enough then
+                return job(i, start=0 if stretch > 1.0 else need[i])
+            return job(i, start=top, floor=top)
+
+        return self._chain(order, make, tick)
 
 

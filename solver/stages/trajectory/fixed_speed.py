@@ -190,26 +190,14 @@ def _bent(scenario, sched, trajs, option, check, cfg):
         moved = {}
         for (i, side, _), x in zip(axes, e):
             moved.setdefault(i, [0.0, 0.0])[side] = float(x)
-        trial, trial_trajs, patterns = sched, list(trajs), dict(option)
-        try:
-            for i in option:
-                e_in, e_out = moved.get(i, (0.0, 0.0))
-                if e_in or e_out:
-                    poly = bend.bent(ends[i], radius[i], e_in, e_out)
-                    trial = _with_route(scenario, trial, i, poly)
-                if e_in or e_out or incumbent[i] != holds[i]:
-                    trial = _with_hold(scenario, trial, i, incumbent[i])
-                    trial_trajs[i], _ = _fixed_speed(scenario, trial, i, patterns)
-        except (dubins.CurveError, InfeasibleError):
+        tried = _bent_try(scenario, sched, trajs, option, ends, radius, holds, incumbent, moved)
+        if tried is None:
             return None
+        trial, trial_trajs, patterns = tried
         got = _verify_all(scenario, trial_trajs, cfg.sample_dt, near=cfg.margin_step)
-        most = max(option, key=lambda i: (incumbent[i], -i))
-        for more in (2.0, 8.0, 32.0):
-            if got.ok:
-                break
-            found = _try_hold(scenario, trial, trial_trajs, patterns, most, incumbent[most] + more, cfg, {})
-            if found is not None:
-                trial, trial_trajs, got, patterns[most] = found
+        trial, trial_trajs, got = _more_hold(
+            scenario, trial, trial_trajs, patterns, got, option, incumbent, cfg
+        )
         if not got.ok:
             return None
         return (*_tightened(scenario, trial, trial_trajs, patterns, got, cfg, tol), patterns)
@@ -235,6 +223,43 @@ def _bent(scenario, sched, trajs, option, check, cfg):
     trajs, sched, check, patterns = plan
     option.update(patterns)
     return trajs, sched, check
+
+
+def _bent_try(scenario, sched, trajs, option, ends, radius, holds, incumbent, moved):
+    """The plan of one try of :func:`_bent`, not yet verified: each fixed-speed drone's route
+    with its entry and exit moved by ``moved[i]`` [m] along its circles (:func:`solver.bend.bent`
+    on its ``ends`` and turning ``radius``), at the holds ``incumbent`` of the best try so far (a
+    drone neither moved nor held otherwise than in ``holds`` is left as flown). Returns
+    ``(schedule, trajectories, holding patterns)``, or None where a route cannot be bent or
+    flown."""
+    trial, trial_trajs, patterns = sched, list(trajs), dict(option)
+    try:
+        for i in option:
+            e_in, e_out = moved.get(i, (0.0, 0.0))
+            if e_in or e_out:
+                poly = bend.bent(ends[i], radius[i], e_in, e_out)
+                trial = _with_route(scenario, trial, i, poly)
+            if e_in or e_out or incumbent[i] != holds[i]:
+                trial = _with_hold(scenario, trial, i, incumbent[i])
+                trial_trajs[i], _ = _fixed_speed(scenario, trial, i, patterns)
+    except (dubins.CurveError, InfeasibleError):
+        return None
+    return trial, trial_trajs, patterns
+
+
+def _more_hold(scenario, trial, trial_trajs, patterns, got, option, incumbent, cfg):
+    """A try of :func:`_bent` that does not verify, flown with 2, 8 and then 32 s more hold on
+    the drone of ``option`` that holds most (``patterns`` updated to the holding pattern it
+    flies), until one verifies: ``(schedule, trajectories, verification)``, as given when none
+    does."""
+    most = max(option, key=lambda i: (incumbent[i], -i))
+    for more in (2.0, 8.0, 32.0):
+        if got.ok:
+            break
+        found = _try_hold(scenario, trial, trial_trajs, patterns, most, incumbent[most] + more, cfg, {})
+        if found is not None:
+            trial, trial_trajs, got, patterns[most] = found
+    return trial, trial_trajs, got
 
 
 def _arrivals(trajs) -> FloatArray:

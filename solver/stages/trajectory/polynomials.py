@@ -208,21 +208,7 @@ def free_map(lay: _Layout) -> tuple[sparse.csr_matrix, FloatArray]:
         + [np.eye(N)[j : j + 1] for j in range(8, N)]
     )
     inv = np.linalg.inv(e)
-    zero = np.zeros(n + 1, dtype=bool)
-    zero[[0, n]] = True
-    zero[:-1] |= lay.hover
-    zero[1:] |= lay.hover
-    index: dict[tuple[int, int], int] = {}
-    for m in range(n + 1):
-        if not lay.fixed[m]:
-            index[(m, 0)] = len(index)
-        if not zero[m]:
-            for q in (1, 2, 3):
-                index[(m, q)] = len(index)
-    for k in range(n):
-        if not lay.hover[k]:
-            for j in range(8, N):
-                index[(-1 - k, j)] = len(index)
+    index = _free_index(lay)
     rows, cols, vals = [], [], []
     g0 = np.zeros((n * N, 3))
     span = np.arange(N)
@@ -256,3 +242,24 @@ def free_map(lay: _Layout) -> tuple[sparse.csr_matrix, FloatArray]:
     return g, g0
 
 
+def _free_index(lay: _Layout) -> dict[tuple[int, int], int]:
+    """The column of each free quantity of :func:`free_map`: ``(m, 0)`` the position of free
+    knot ``m``; ``(m, q)`` derivative ``q`` = 1, 2, 3 of a knot not at an end or a hover;
+    ``(-1 - k, j)`` coefficient ``j >= 8`` of piece ``k`` unless it is a hover."""
+    n, N = lay.n, lay.N
+    zero = np.zeros(n + 1, dtype=bool)
+    zero[[0, n]] = True
+    zero[:-1] |= lay.hover
+    zero[1:] |= lay.hover
+    index: dict[tuple[int, int], int] = {}
+    for m in range(n + 1):
+        if not lay.fixed[m]:
+            index[(m, 0)] = len(index)
+        if not zero[m]:
+            for q in (1, 2, 3):
+                index[(m, q)] = len(index)
+    for k in range(n):
+        if not lay.hover[k]:
+            for j in range(8, N):
+                index[(-1 - k, j)] = len(index)
+    return index
