@@ -90,6 +90,11 @@ class FidelityConfig:
     """Runs whose full histories are kept in ``histories.npz`` (the first ones)."""
 
     def __post_init__(self) -> None:
+        self._check_ranges()
+        self._check_weights()
+
+    def _check_ranges(self) -> None:
+        """Counts, steps and times in their ranges; ``control_dt`` a multiple of ``dt``."""
         if not 1 <= self.runs <= 10000:
             raise ConfigError(f"fidelity.runs must be in 1..10000, got {self.runs}")
         if not 0 <= self.workers <= 256:
@@ -121,6 +126,9 @@ class FidelityConfig:
             raise ConfigError(
                 f"fidelity.record_runs must be in 0..fidelity.runs ({self.runs}), got {self.record_runs}"
             )
+
+    def _check_weights(self) -> None:
+        """Scales, noise, wind and gains ``>= 0``; the MPC's weights and slack penalty ``> 0``."""
         nonneg = (
             "noise_scale", "wind_scale", "drag", "wind_speed", "gust_std", "gps_var_xy", "gps_var_z",
             "accel_std", "accel_bias_std", "accel_bias_walk", "initial_position_std",

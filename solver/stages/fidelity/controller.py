@@ -184,6 +184,50 @@ class MPC:
         nu = nb * d
         n = nu + 2 * n_c
         self.nu = nu
+        rows, cols, vals, b, cones, first_avo = self._cone_rows(blocks)
+        order = sp.coo_matrix(
+            (np.arange(1, len(vals) + 1, dtype=float), (rows, cols)), shape=(self.m, n)
+        ).tocsc()
+        perm = order.data.astype(np.int64) - 1
+        inverse = np.empty_like(perm)
+        inverse[perm] = np.arange(len(perm))
+        # CSC positions of the avoidance coefficients, grouped per (step, slot)
+        self._avo_pos = [[None] * self.slots for _ in range(n_c)]
+        q = first_avo
+        for ci, k in enumerate(cs):
+            for m_ in range(self.slots):
+                width = int(self._width[k])
+                self._avo_pos[ci][m_] = inverse[q : q + width]
+                q += width + 1
+        self._A = order
+        self._A.data = np.array(vals)[perm]
+        self._b = np.array(b)
+        p_mat = np.zeros((n, n))
+        p_mat[:nu, :nu] = 2.0 * hess
+        p_mat[nu:, nu:] = 2.0 * s.slack_quadratic * np.eye(2 * n_c)
+        self._q = np.zeros(n)
+        self._q[nu:] = s.slack_linear
+        settings = clarabel.DefaultSettings()
+        settings.verbose = False
+        settings.presolve_enable = False  # keeps the rows, so that data can be updated
+        settings.input_sparse_dropzeros = False
+        settings.max_iter = 100
+        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-6
+        settings.tol_ktratio = 1e-5
+        self.solver = clarabel.DefaultSolver(
+            sp.triu(sp.csc_matrix(p_mat)).tocsc(), self._q.copy(), self._A, self._b.copy(), cones, settings
+        )
+
+    def _cone_rows(self, blocks: NDArray[np.int64]) -> tuple[list, list, list, list, list, int]:
+        """The constraint pattern of the conic problem in ``y = (dU, s_v, s_o)``, ``A y + r = b``
+        with ``r`` in the cones, row by row: per step the input cone ``|u_ref_k + du_k| <=
+        a_max``, per constrained step the speed cone ``|v_k| <= v_max + s_v,k`` and an
+        avoidance row per slot (its values set every step), then ``s >= 0``. Sets the first rows
+        of each part (``r_spd``, ``r_avo``, ``r_slk``) and ``m``; returns the triplets, ``b``,
+        the cones and the index of the first avoidance value."""
+        s, d, n_h, cs = self.s, self.s.dimension, self.s.horizon, self._cs
+        n_c, nu = len(cs), self.nu
+        n = nu + 2 * n_c
         rows: list[int] = []
         cols: list[int] = []
         vals: list[float] = []
@@ -237,38 +281,7 @@ class MPC:
             row += 1
         cones.append(clarabel.NonnegativeConeT(row - self.r_avo))
         self.m = row
-        order = sp.coo_matrix(
-            (np.arange(1, len(vals) + 1, dtype=float), (rows, cols)), shape=(self.m, n)
-        ).tocsc()
-        perm = order.data.astype(np.int64) - 1
-        inverse = np.empty_like(perm)
-        inverse[perm] = np.arange(len(perm))
-        # CSC positions of the avoidance coefficients, grouped per (step, slot)
-        self._avo_pos = [[None] * self.slots for _ in range(n_c)]
-        q = first_avo
-        for ci, k in enumerate(cs):
-            for m_ in range(self.slots):
-                width = int(self._width[k])
-                self._avo_pos[ci][m_] = inverse[q : q + width]
-                q += width + 1
-        self._A = order
-        self._A.data = np.array(vals)[perm]
-        self._b = np.array(b)
-        p_mat = np.zeros((n, n))
-        p_mat[:nu, :nu] = 2.0 * hess
-        p_mat[nu:, nu:] = 2.0 * s.slack_quadratic * np.eye(2 * n_c)
-        self._q = np.zeros(n)
-        self._q[nu:] = s.slack_linear
-        settings = clarabel.DefaultSettings()
-        settings.verbose = False
-        settings.presolve_enable = False  # keeps the rows, so that data can be updated
-        settings.input_sparse_dropzeros = False
-        settings.max_iter = 100
-        settings.tol_gap_abs = settings.tol_gap_rel = settings.tol_feas = 1e-6
-        settings.tol_ktratio = 1e-5
-        self.solver = clarabel.DefaultSolver(
-            sp.triu(sp.csc_matrix(p_mat)).tocsc(), self._q.copy(), self._A, self._b.copy(), cones, settings
-        )
+        return rows, cols, vals, b, cones, first_avo
 
     def solve(
         self,
