@@ -44,7 +44,6 @@ Whatever the strategy, the plan is flown and verified before it is handed on.
 """
 
 from .highs import HiGHS, solve_status
-from .milp import Problem, make_problem
 from .model import (
     STRATEGIES,
     ScheduleConfig,
@@ -55,6 +54,7 @@ from .model import (
     TrackPlan,
 )
 from .plan import flight_motions, flown_path, plan_schedule
+from .problem import Problem, make_problem
 from .strategies import components
 
 __all__ = [

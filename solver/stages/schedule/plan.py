@@ -14,8 +14,8 @@ from ...scenario import Scenario
 from ...verify import Motion, Verification, verify
 from ..conflicts import ConflictSet
 from ..paths import PathSet
-from .milp import Problem, make_problem
 from .model import STRATEGIES, ScheduleConfig, ScheduleResult, SolverStats, StrategyRow, Timetable, TrackPlan
+from .problem import Problem, make_problem
 from .strategies import run_strategy
 
 FloatArray = NDArray[np.float64]

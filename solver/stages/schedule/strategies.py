@@ -11,8 +11,9 @@ from ...errors import InfeasibleError, RunFailure
 from ...flight import evaluate, fly
 from ...flightpath import polyline_path
 from .holds import FlightPlan, planned_limits
-from .milp import Problem, objective_value, realize, solve_milp, track_feasible
+from .milp import objective_value, realize, solve_milp
 from .model import SolverStats, TrackPlan
+from .problem import Problem, track_feasible
 
 FloatArray = NDArray[np.float64]
 Result = tuple[dict[int, TrackPlan], NDArray[np.int8], SolverStats]

@@ -1,0 +1,154 @@
+"""The schedule's problem: each drone's tracks (routes), their key points and timings, the
+horizon, and what a track's plan is for a departure and its hold losses."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...scenario import Scenario, objective_weights
+from ...topp import profile
+from ..conflicts import ConflictSet
+from ..paths import PathSet
+from .holds import TrackTiming, planned_limits, timing
+from .keys import Keys, key_points
+from .model import ScheduleConfig
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass
+class Problem:
+    scenario: Scenario
+    paths: PathSet
+    keys: Keys
+    conflicts: ConflictSet
+    cfg: ScheduleConfig
+    weights: dict[str, float]
+    lengths: FloatArray
+    """(n_tracks,) [m]"""
+    lower_bounds: FloatArray
+    """(n_tracks,) [s] least flight time of each track: the time-optimal flight at the drone's
+    own limits (the plan keeps a reserve, so it is slower)."""
+    durations: FloatArray
+    """(n_tracks,) [s] flight time of each track as planned, alone (at the planned limits)."""
+    timings: dict[int, TrackTiming]
+    """The timing model of every multirotor track."""
+    horizon: float
+    unflyable: dict[int, str] = field(default_factory=dict)
+    """Tracks a drone cannot fly as the toolkit models it, and why (a least speed above what a
+    corner allows)."""
+    runs: dict = field(default_factory=dict)
+    """Strategy results already computed on this problem (the prioritized plan serves both as
+    the MILP's start and as a row of the comparison)."""
+
+    def drone(self, track: int):
+        return self.scenario.drones[self.keys.tracks[track][0]]
+
+
+def least_time(drone, s: FloatArray) -> FloatArray:
+    """Least time to cover arc length ``s`` from the start of a fixed-speed drone (at speed
+    from the start) [s]."""
+    return np.maximum(np.asarray(s, dtype=float), 0.0) / drone.v_max
+
+
+def make_problem(scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig) -> Problem:
+    keys = key_points(paths, conflicts, cfg.key_snap)
+    lengths = np.array([s[-1] for s in keys.s])
+    timings: dict[int, TrackTiming] = {}
+    unflyable: dict[int, str] = {}
+    lbs = np.zeros(len(keys.tracks))
+    durations = np.zeros(len(keys.tracks))
+    for k, (i, r) in enumerate(keys.tracks):
+        d = scenario.drones[i]
+        if d.fixed_speed:
+            lbs[k] = durations[k] = lengths[k] / d.v_max
+            continue
+        holds = cfg.holds and d.v_min <= 0
+        path = paths.flight(i, r)
+        v, a = planned_limits(d.v_max, d.a_max, cfg)
+        if d.v_min > 0:
+            reason = _least_speed_problem(d, path, v, a, r)
+            if reason:
+                unflyable[k] = reason
+        tm = timing(path, v, a, keys.s[k], keys.entries(k), holds)
+        timings[k] = tm
+        durations[k] = tm.duration
+        lbs[k] = profile(path.track(d.v_max, d.a_max), [(s, 0.0) for s in path.stops]).duration
+    start = max(
+        [d.earliest_departure for d in scenario.drones]
+        + [d.latest_departure for d in scenario.drones if math.isfinite(d.latest_departure)]
+        + [d.latest_arrival for d in scenario.drones if math.isfinite(d.latest_arrival)]
+    )
+    longest = [max(durations[k] for k in keys.of(i)) for i in range(len(scenario.drones))]
+    horizon = start + float(np.sum(longest)) * (2.0 if scenario.couplings else 1.0)
+    horizon += cfg.buffer * len(scenario.drones) + 1.0
+    objective = cfg.objective or scenario.objective
+    return Problem(
+        scenario,
+        paths,
+        keys,
+        conflicts,
+        cfg,
+        objective_weights(objective, "objective"),
+        lengths,
+        lbs,
+        durations,
+        timings,
+        horizon,
+        unflyable,
+    )
+
+
+def _least_speed_problem(d, path, v: float, a: float, route: int) -> str:
+    """Why a multirotor with a least airborne speed cannot fly ``path`` at or above it as the
+    toolkit models it ('' when it can): the toolkit does not model a least speed below what a
+    corner allows."""
+    where = f"drone {d.id} (route {route})"
+    if v < d.v_min:
+        return (
+            f"{where}: its least speed v_min {d.v_min:g} m/s is above the speed the plan may reach, "
+            f"{v:g} m/s (schedule.speed_reserve): lower the reserve"
+        )
+    if path.stops:
+        return (
+            f"{where}: its path has a corner no arc fits (at {path.stops[0]:.1f} m), where it would "
+            f"stop, below its v_min {d.v_min:g} m/s; the toolkit cannot plan that least speed"
+        )
+    for seg in path.segments:
+        if seg.center is not None and math.sqrt(a * seg.radius) < d.v_min:
+            return (
+                f"{where}: a corner of radius {seg.radius:.1f} m allows {math.sqrt(a * seg.radius):.2f} m/s, "
+                f"below its v_min {d.v_min:g} m/s; the toolkit cannot plan that least speed there"
+            )
+    return ""
+
+
+def fixed_speed_bounds(prob: Problem, k: int) -> tuple[FloatArray, FloatArray]:
+    """Earliest and latest times at the keys of a fixed-speed track."""
+    d = prob.drone(k)
+    s = prob.keys.s[k]
+    L = prob.lengths[k]
+    lo = d.earliest_departure + least_time(d, s)
+    hi = prob.horizon - least_time(d, L - s)
+    if math.isfinite(d.latest_departure):
+        hi = np.minimum(hi, d.latest_departure + (s / d.v_min if d.v_min > 0 else np.inf))
+        hi[0] = min(hi[0], d.latest_departure)
+    if math.isfinite(d.latest_arrival):
+        hi = np.minimum(hi, d.latest_arrival - least_time(d, L - s))
+    return lo, hi
+
+
+def track_feasible(prob: Problem, k: int) -> bool:
+    """Whether the drone can fly track ``k`` alone within its window (and as modelled)."""
+    if k in prob.unflyable:
+        return False
+    d = prob.drone(k)
+    if k not in prob.timings:
+        lo, hi = fixed_speed_bounds(prob, k)
+        return not np.any(lo > hi + 1e-9)
+    T = prob.timings[k].duration
+    return min(prob.horizon - T, d.latest_departure, d.latest_arrival - T) >= d.earliest_departure - 1e-9
