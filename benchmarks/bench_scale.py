@@ -237,7 +237,7 @@ def part_minsnap(cases: dict) -> None:
     sched = plan_schedule(sc, paths, conflicts, ScheduleConfig(compare=False))
     tt = sched.timetable
     i = int(np.argmax([len(t) for t in tt.t]))
-    knots, times, fixed, _, _ = T._split(tt.points[i], tt.t[i], 1.5)
+    knots, times, fixed, _, _ = T.corridor.knots_of(tt.points[i], tt.t[i], 1.5)
     T.closed_form(knots, times, fixed=fixed)  # JIT warm-up
 
     def closed():

@@ -42,11 +42,11 @@ def equality_qp(points, times, fixed=None) -> None:
     the closed form is measured against."""
     import cvxpy as cp
 
-    lay = T._layout(points, times, 4, 7, fixed)
+    lay = T.polynomials.layout(points, times, 4, 7, fixed)
     c = cp.Variable((lay.n * lay.N, 3))
     norms = np.abs(lay.a_eq).max(axis=1)
     prob = cp.Problem(
-        cp.Minimize(cp.sum_squares(T._cost_factor(lay) @ c)),
+        cp.Minimize(cp.sum_squares(T.corridor.cost_factor(lay) @ c)),
         [(lay.a_eq / norms[:, None]) @ c == lay.b_eq / norms[:, None]],
     )
     prob.solve(solver=cp.CLARABEL)
@@ -76,14 +76,15 @@ def per_drone() -> None:
     per, rad = np.full(n, cfg.samples_per_piece), np.full(n, cfg.max_deviation)
 
     def constrained():
-        lay = T._layout(pts, times, 4, 7)
-        smp = T._samples(lay, np.stack([pts[:-1], pts[1:]], axis=1), planes, per, rad)
-        T._solve_qp(scenario, scenario.drones[0], lay, smp, 1.0 - cfg.limit_margin)
+        lay = T.polynomials.layout(pts, times, 4, 7)
+        smp = T.corridor.corridor_samples(lay, np.stack([pts[:-1], pts[1:]], axis=1), planes, per, rad)
+        T.corridor.solve_qp(scenario, scenario.drones[0], lay, smp, 1.0 - cfg.limit_margin)
 
     def unconstrained_qp():
-        lay = T._layout(pts, times, 4, 7)
+        lay = T.polynomials.layout(pts, times, 4, 7)
         none = [(np.zeros((0, 3)), np.zeros(0))] * n
-        smp = T._samples(lay, np.stack([pts[:-1], pts[1:]], axis=1), none, per, np.full(n, 1e6))
+        segments = np.stack([pts[:-1], pts[1:]], axis=1)
+        smp = T.corridor.corridor_samples(lay, segments, none, per, np.full(n, 1e6))
         big = parse_scenario(
             {
                 **scenario.to_dict(),
@@ -91,7 +92,7 @@ def per_drone() -> None:
                 "drones": [{**scenario.to_dict()["drones"][0], "v_max": 1e6, "a_max": 1e6}],
             }
         )
-        T._solve_qp(big, big.drones[0], lay, smp, 1.0)
+        T.corridor.solve_qp(big, big.drones[0], lay, smp, 1.0)
 
     def closed():
         T.closed_form(pts, times)
@@ -100,7 +101,7 @@ def per_drone() -> None:
         equality_qp(pts, times)
 
     def compiled_resolve():
-        prob = T._DroneProblem(scenario, 0, pts, times, cfg, per, rad, planes)
+        prob = T.corridor.DroneProblem(scenario, 0, pts, times, cfg, per, rad, planes)
         for alpha in (1.0, 1.1, 1.2, 1.3):
             prob.solve(alpha)
 

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .flightpath import FlightPath
-from .topp import LIN, Profile, _piece_time
+from .topp import LIN, Profile, piece_time
 
 FloatArray = NDArray[np.float64]
 MAX_ANGLE = 0.1
@@ -80,7 +80,7 @@ def fly(path: FlightPath, prof: Profile, t0: float) -> tuple[FloatArray, FloatAr
             np.clip(np.searchsorted(starts, 0.5 * (s0 + s1), side="right") - 1, 0, len(path.segments) - 1)
         )
         segment = path.segments[seg]
-        duration = _piece_time(int(prof.kind[k]), prof.p1[k], prof.p2[k], prof.p3[k], s1 - s0)
+        duration = piece_time(int(prof.kind[k]), prof.p1[k], prof.p2[k], prof.p3[k], s1 - s0)
         if duration <= 1e-12:
             continue
         if segment.center is None and prof.kind[k] == LIN:
@@ -122,8 +122,8 @@ def _sub_time(prof: Profile, k: int, a: float, b: float) -> float:
     """Time [s] from ``s[k] + a`` to ``s[k] + b`` on piece ``k``."""
     if prof.kind[k] == LIN:
         x0 = prof.p1[k] + 2.0 * prof.p2[k] * a
-        return _piece_time(LIN, x0, prof.p2[k], 0.0, b - a)
-    return _piece_time(int(prof.kind[k]), prof.p1[k], prof.p2[k] + prof.p3[k] * a, prof.p3[k], b - a)
+        return piece_time(LIN, x0, prof.p2[k], 0.0, b - a)
+    return piece_time(int(prof.kind[k]), prof.p1[k], prof.p2[k] + prof.p3[k] * a, prof.p3[k], b - a)
 
 
 def evaluate(breaks: FloatArray, coeffs: FloatArray, t: FloatArray, r: int = 0) -> FloatArray:

@@ -235,7 +235,7 @@ def _copy(out: _Curve, c: _Curve, k: int, lo: float, hi: float) -> None:
         out.add(lo, hi, SIN, c.p1[k], c.p2[k] + c.p3[k] * d, c.p3[k])
 
 
-def _piece_time(kind: int, p1: float, p2: float, p3: float, length: float) -> float:
+def piece_time(kind: int, p1: float, p2: float, p3: float, length: float) -> float:
     """``int_0^length ds / sqrt(x(s))`` of one piece [s]."""
     if length <= 0:
         return 0.0
@@ -367,7 +367,7 @@ class Profile:
                 at = hover_t[np.abs(hover_s - value) <= _EPS].sum() if len(hover_s) else 0.0
                 out[q] = base if leave else base - at
                 continue
-            part = _piece_time(int(self.kind[k]), self.p1[k], self.p2[k], self.p3[k], value - self.s[k])
+            part = piece_time(int(self.kind[k]), self.p1[k], self.p2[k], self.p3[k], value - self.s[k])
             out[q] = base + part
             if leave and len(hover_s):
                 out[q] += hover_t[np.abs(hover_s - value) <= _EPS].sum()
@@ -406,7 +406,7 @@ def _assemble(c: _Curve, total: float, hovers) -> Profile:
     s[-1] = total
     kind = np.array(c.kind, dtype=np.int8)
     p1, p2, p3 = (np.array(v, dtype=float) for v in (c.p1, c.p2, c.p3))
-    dt = np.array([_piece_time(int(kind[k]), p1[k], p2[k], p3[k], s[k + 1] - s[k]) for k in range(len(kind))])
+    dt = np.array([piece_time(int(kind[k]), p1[k], p2[k], p3[k], s[k + 1] - s[k]) for k in range(len(kind))])
     t = np.concatenate([[0.0], np.cumsum(dt)])
     hovers = tuple(sorted((float(h), float(w)) for h, w in hovers if w > 0))
     for h, w in hovers:

@@ -10,9 +10,10 @@ import pytest
 from scipy.optimize import brentq
 
 from solver import dubins
-from solver.stages.trajectory import DroneTrajectory, _endpoint_maps
+from solver.stages.trajectory import DroneTrajectory
+from solver.stages.trajectory.polynomials import endpoint_maps
 
-HERMITE = _endpoint_maps(4)[0]
+HERMITE = endpoint_maps(4)[0]
 SPEED = 10.0
 RADIUS = 30.0
 RHO = RADIUS * dubins.RADIUS_FACTOR  # the radius the arcs are flown at

@@ -27,7 +27,7 @@ from solver.errors import InfeasibleError, NoPathError, ScenarioError
 from solver.generate import generate
 from solver.pipeline import Runner
 from solver.scenario import parse_scenario, parse_scenario_text
-from solver.stages.trajectory import _sample
+from solver.stages.trajectory.model import sample_trajectory
 from tests.conftest import BASE
 from tests.oracles import min_clearance
 
@@ -50,7 +50,7 @@ def _check_plan(scenario, result) -> None:
     assert result.verification.ok, result.verification.violations[:3]
     motions = []
     for drone, tr in zip(scenario.drones, result.drones):
-        t, p, v, a = _sample(tr, DT)
+        t, p, v, a = sample_trajectory(tr, DT)
         assert np.all(p >= scenario.bounds_min - TOL) and np.all(p <= scenario.bounds_max + TOL)
         assert min_clearance(scenario.obstacles, p) >= scenario.obstacle_clearance - TOL, drone.id
         speed = np.linalg.norm(v, axis=1)

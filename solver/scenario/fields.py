@@ -31,7 +31,7 @@ from .model import (
 # ----------------------------------------------------------------------------------------------
 
 
-def _type_name(value: Any) -> str:
+def type_name(value: Any) -> str:
     if value is None:
         return "nothing (null)"
     if isinstance(value, bool):
@@ -53,7 +53,7 @@ def _short(value: Any, width: int = 40) -> str:
     return text if len(text) <= width else text[: width - 3] + "..."
 
 
-def _check_keys(mapping: dict, allowed, required, where: str) -> None:
+def check_keys(mapping: dict, allowed, required, where: str) -> None:
     prefix = f"{where}." if where else ""
     for key in mapping:
         if not isinstance(key, str):
@@ -67,15 +67,15 @@ def _check_keys(mapping: dict, allowed, required, where: str) -> None:
             raise ScenarioError(f"missing key {prefix}{key}")
 
 
-def _mapping(value: Any, where: str) -> dict:
+def as_mapping(value: Any, where: str) -> dict:
     if not isinstance(value, dict):
-        raise ScenarioError(f"{where} must be a mapping, got {_type_name(value)}")
+        raise ScenarioError(f"{where} must be a mapping, got {type_name(value)}")
     return value
 
 
-def _number(value: Any, where: str, positive: bool = False, nonneg: bool = False) -> float:
+def as_number(value: Any, where: str, positive: bool = False, nonneg: bool = False) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ScenarioError(f"{where} must be a number, got {_type_name(value)}")
+        raise ScenarioError(f"{where} must be a number, got {type_name(value)}")
     if isinstance(value, int) and abs(value) > 10**9:  # float() of a 400-digit integer overflows
         raise ScenarioError(f"{where} = {_short(value)} is out of range (|value| <= 1e9)")
     x = float(value)
@@ -90,27 +90,27 @@ def _number(value: Any, where: str, positive: bool = False, nonneg: bool = False
     return x
 
 
-def _point(value: Any, dimension: int, where: str) -> NDArray[np.float64]:
+def as_point(value: Any, dimension: int, where: str) -> NDArray[np.float64]:
     if not isinstance(value, list):
-        raise ScenarioError(f"{where} must be a list of {dimension} numbers, got {_type_name(value)}")
+        raise ScenarioError(f"{where} must be a list of {dimension} numbers, got {type_name(value)}")
     if len(value) != dimension:
         world = f"{dimension}D world (world.dimension: {dimension})"
         raise ScenarioError(f"{where} has {len(value)} coordinates, a point in this {world} has {dimension}")
-    coords = [_number(v, f"{where}[{i}]") for i, v in enumerate(value)]
+    coords = [as_number(v, f"{where}[{i}]") for i, v in enumerate(value)]
     if dimension == 2:
         coords.append(0.0)
     return np.array(coords, dtype=float)
 
 
-def _drone_number(key: str, value: Any, where: str) -> float:
+def drone_number(key: str, value: Any, where: str) -> float:
     if key in ("earliest_departure", "latest_departure", "latest_arrival", "v_min"):
-        return _number(value, f"{where}.{key}", nonneg=True)
-    return _number(value, f"{where}.{key}", positive=True)
+        return as_number(value, f"{where}.{key}", nonneg=True)
+    return as_number(value, f"{where}.{key}", positive=True)
 
 
-def _obstacle(item: Any, k: int, dimension: int) -> Obstacle:
+def obstacle_entry(item: Any, k: int, dimension: int) -> Obstacle:
     where = f"obstacles[{k}]"
-    item = _mapping(item, where)
+    item = as_mapping(item, where)
     kind = item.get("type")
     if kind is None:
         raise ScenarioError(f"missing key {where}.type (one of: {', '.join(OBSTACLE_KEYS)})")
@@ -122,20 +122,20 @@ def _obstacle(item: Any, k: int, dimension: int) -> Obstacle:
             f"known types: {', '.join(OBSTACLE_KEYS)}"
         )
     where = f"{where} ({kind})"
-    _check_keys(item, OBSTACLE_KEYS[kind], OBSTACLE_REQUIRED[kind], where)
+    check_keys(item, OBSTACLE_KEYS[kind], OBSTACLE_REQUIRED[kind], where)
     if kind == "cylinder":
-        center = _point(item["center"], 2, f"{where}.center")
-        radius = _number(item["radius"], f"{where}.radius", positive=True)
+        center = as_point(item["center"], 2, f"{where}.center")
+        radius = as_number(item["radius"], f"{where}.radius", positive=True)
         if dimension == 2 and ("z_min" in item or "z_max" in item):
             raise ScenarioError(f"{where}: z_min and z_max have no meaning in a 2D world")
-        z_min = _number(item["z_min"], f"{where}.z_min") if "z_min" in item else -math.inf
-        z_max = _number(item["z_max"], f"{where}.z_max") if "z_max" in item else math.inf
+        z_min = as_number(item["z_min"], f"{where}.z_min") if "z_min" in item else -math.inf
+        z_max = as_number(item["z_max"], f"{where}.z_max") if "z_max" in item else math.inf
         if not z_min < z_max:
             raise ScenarioError(f"{where}: z_min = {z_min:g} is not below z_max = {z_max:g}")
         return Cylinder((float(center[0]), float(center[1])), radius, z_min, z_max)
     if kind == "box":
-        lo = _point(item["min"], dimension, f"{where}.min")
-        hi = _point(item["max"], dimension, f"{where}.max")
+        lo = as_point(item["min"], dimension, f"{where}.min")
+        hi = as_point(item["max"], dimension, f"{where}.max")
         for a in range(dimension):
             if not lo[a] < hi[a]:
                 axis = "xyz"[a]
@@ -143,29 +143,29 @@ def _obstacle(item: Any, k: int, dimension: int) -> Obstacle:
         if dimension == 2:
             lo[2], hi[2] = -math.inf, math.inf
         return Box(tuple(float(v) for v in lo), tuple(float(v) for v in hi))
-    center = _point(item["center"], dimension, f"{where}.center")
-    radius = _number(item["radius"], f"{where}.radius", positive=True)
+    center = as_point(item["center"], dimension, f"{where}.center")
+    radius = as_number(item["radius"], f"{where}.radius", positive=True)
     if dimension == 2:
         # A circle in the plane: the same as an infinite vertical cylinder.
         return Cylinder((float(center[0]), float(center[1])), radius)
     return Sphere((float(center[0]), float(center[1]), float(center[2])), radius)
 
 
-def _drone(item: Any, k: int, dimension: int, defaults: dict) -> Drone:
+def drone_entry(item: Any, k: int, dimension: int, defaults: dict) -> Drone:
     where = f"drones[{k}]"
-    item = _mapping(item, where)
+    item = as_mapping(item, where)
     ident = _drone_id(item, where)
     where = f"{where} (id {ident})"
-    _check_keys(item, DRONE_KEYS, ("start", "goal"), where)
-    start = _point(item["start"], dimension, f"{where}.start")
-    goal = _point(item["goal"], dimension, f"{where}.goal")
+    check_keys(item, DRONE_KEYS, ("start", "goal"), where)
+    start = as_point(item["start"], dimension, f"{where}.start")
+    goal = as_point(item["goal"], dimension, f"{where}.goal")
     if np.linalg.norm(np.asarray(start, dtype=float) - np.asarray(goal, dtype=float)) < 1e-3:
         # (closer than a millimetre: nothing to fly)
         raise ScenarioError(f"{where}: start and goal are the same point {format_point(start, dimension)}")
     if "motion" in item:
-        motion = _motion(item["motion"], f"{where}.motion")
+        motion = motion_kind(item["motion"], f"{where}.motion")
     else:
-        motion = _motion(defaults.get("motion", "multirotor"), "drone_defaults.motion")
+        motion = motion_kind(defaults.get("motion", "multirotor"), "drone_defaults.motion")
     values = _drone_values(item, where, motion, defaults)
     _check_drone_window(values, where)
     return Drone(id=ident, start=start, goal=goal, **values)
@@ -177,7 +177,7 @@ def _drone_id(item: dict, where: str) -> str:
     if ident is None:
         raise ScenarioError(f"missing key {where}.id")
     if isinstance(ident, bool) or not isinstance(ident, (str, int)):
-        raise ScenarioError(f"{where}.id must be text, got {_type_name(ident)}")
+        raise ScenarioError(f"{where}.id must be text, got {type_name(ident)}")
     ident = str(ident)
     if not NAME_PATTERN.match(ident):
         raise ScenarioError(f"{where}.id {ident!r} is not a plain name: use 1-64 letters, digits, '_' or '-'")
@@ -203,9 +203,9 @@ def _drone_values(item: dict, where: str, motion: str, defaults: dict) -> dict:
     values: dict[str, float] = {}
     for field in tuple(f for f in DRONE_FIELDS if f not in other) + (own if motion == "fixed_speed" else ()):
         if field in item:
-            values[field] = _drone_number(field, item[field], where)
+            values[field] = drone_number(field, item[field], where)
         elif field in defaults:
-            values[field] = _drone_number(field, defaults[field], "drone_defaults")
+            values[field] = drone_number(field, defaults[field], "drone_defaults")
         elif field in DRONE_FIELD_DEFAULTS:
             values[field] = DRONE_FIELD_DEFAULTS[field]
         else:
@@ -239,7 +239,7 @@ def _check_drone_window(values: dict, where: str) -> None:
         )
 
 
-def _motion(value: Any, where: str) -> str:
+def motion_kind(value: Any, where: str) -> str:
     if value not in MOTIONS:
         close = difflib.get_close_matches(str(value), list(MOTIONS), n=1, cutoff=0.6)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
@@ -247,18 +247,18 @@ def _motion(value: Any, where: str) -> str:
     return str(value)
 
 
-def _couplings(raw: Any, drones: list[Drone], obstacles: tuple[Obstacle, ...]) -> tuple[Coupling, ...]:
+def read_couplings(raw: Any, drones: list[Drone], obstacles: tuple[Obstacle, ...]) -> tuple[Coupling, ...]:
     """The ``couplings`` list: each names its type, two distinct drones and an obstacle index."""
     if raw is None:
         return ()
     if not isinstance(raw, list):
-        raise ScenarioError(f"couplings must be a list, got {_type_name(raw)}")
+        raise ScenarioError(f"couplings must be a list, got {type_name(raw)}")
     index = {d.id: k for k, d in enumerate(drones)}
     out: list[Coupling] = []
     for k, item in enumerate(raw):
         where = f"couplings[{k}]"
-        item = _mapping(item, where)
-        _check_keys(item, COUPLING_KEYS, COUPLING_KEYS, where)
+        item = as_mapping(item, where)
+        check_keys(item, COUPLING_KEYS, COUPLING_KEYS, where)
         kind = item["type"]
         if kind not in COUPLING_TYPES:
             close = difflib.get_close_matches(str(kind), list(COUPLING_TYPES), n=1, cutoff=0.6)

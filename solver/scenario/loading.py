@@ -15,17 +15,17 @@ from numpy.typing import NDArray
 
 from ..errors import ScenarioError
 from .fields import (
-    _check_keys,
-    _couplings,
-    _drone,
-    _drone_number,
-    _mapping,
-    _motion,
-    _number,
-    _obstacle,
-    _point,
-    _type_name,
+    as_mapping,
+    as_number,
+    as_point,
+    check_keys,
+    drone_entry,
+    drone_number,
     format_point,
+    motion_kind,
+    obstacle_entry,
+    read_couplings,
+    type_name,
 )
 from .model import (
     BOUNDS_KEYS,
@@ -188,18 +188,18 @@ def parse_scenario(data: Any) -> Scenario:
     ``obstacle_clearance``, a plain ``name``, and a grid that fits in memory.
     """
     if not isinstance(data, dict):
-        raise ScenarioError(f"the top level must be a mapping of keys, got {_type_name(data)}")
-    _check_keys(data, TOP_KEYS, REQUIRED_TOP, "")
+        raise ScenarioError(f"the top level must be a mapping of keys, got {type_name(data)}")
+    check_keys(data, TOP_KEYS, REQUIRED_TOP, "")
     given = data
     data = substitute_parameters(data)
 
     name, description = _name_block(data)
     dimension, lo, hi, resolution = _world_block(data["world"])
 
-    safety = _mapping(data["safety"], "safety")
-    _check_keys(safety, SAFETY_KEYS, SAFETY_KEYS, "safety")
-    clearance = _number(safety["obstacle_clearance"], "safety.obstacle_clearance", nonneg=True)
-    separation = _number(safety["separation"], "safety.separation", nonneg=True)
+    safety = as_mapping(data["safety"], "safety")
+    check_keys(safety, SAFETY_KEYS, SAFETY_KEYS, "safety")
+    clearance = as_number(safety["obstacle_clearance"], "safety.obstacle_clearance", nonneg=True)
+    separation = as_number(safety["separation"], "safety.separation", nonneg=True)
 
     _check_grid_size(lo, hi, resolution, dimension)
 
@@ -207,7 +207,7 @@ def parse_scenario(data: Any) -> Scenario:
     obstacles = _obstacles_block(data.get("obstacles") or [], dimension)
     drones = _drones_block(data["drones"], dimension, defaults)
 
-    couplings = _couplings(data.get("couplings"), drones, obstacles)
+    couplings = read_couplings(data.get("couplings"), drones, obstacles)
     objective = parse_objective(data.get("objective", "makespan"), "objective", ScenarioError)
     report_lang, report_title = _report_block(data.get("report"))
     problem = {k: v for k, v in given.items() if k not in STUDY_KEYS}  # ${name} kept, for variants
@@ -262,7 +262,7 @@ def _name_block(data: dict) -> tuple[str, str]:
     if description is None:
         description = ""
     if not isinstance(description, str):
-        raise ScenarioError(f"description must be text, got {_type_name(description)}")
+        raise ScenarioError(f"description must be text, got {type_name(description)}")
     if len(description) > MAX_TEXT:
         raise ScenarioError(f"description has {len(description):,} characters; at most {MAX_TEXT:,}")
     return name, description
@@ -271,49 +271,49 @@ def _name_block(data: dict) -> tuple[str, str]:
 def _world_block(value: Any) -> tuple[int, NDArray[np.float64], NDArray[np.float64], float]:
     """The ``world`` block: its dimension (2 or 3), bounds ``min < max`` on every axis [m] and
     grid resolution [m]."""
-    world = _mapping(value, "world")
-    _check_keys(world, WORLD_KEYS, ("bounds", "resolution"), "world")
+    world = as_mapping(value, "world")
+    check_keys(world, WORLD_KEYS, ("bounds", "resolution"), "world")
     dimension = world.get("dimension", 3)
     if isinstance(dimension, bool) or dimension not in (2, 3):
         raise ScenarioError(f"world.dimension must be 2 or 3, got {dimension!r}")
-    bounds = _mapping(world["bounds"], "world.bounds")
-    _check_keys(bounds, BOUNDS_KEYS, BOUNDS_KEYS, "world.bounds")
-    lo = _point(bounds["min"], dimension, "world.bounds.min")
-    hi = _point(bounds["max"], dimension, "world.bounds.max")
+    bounds = as_mapping(world["bounds"], "world.bounds")
+    check_keys(bounds, BOUNDS_KEYS, BOUNDS_KEYS, "world.bounds")
+    lo = as_point(bounds["min"], dimension, "world.bounds.min")
+    hi = as_point(bounds["max"], dimension, "world.bounds.max")
     for k in range(dimension):
         if not lo[k] < hi[k]:
             axis = "xyz"[k]
             raise ScenarioError(f"world.bounds: min.{axis} = {lo[k]:g} is not below max.{axis} = {hi[k]:g}")
-    resolution = _number(world["resolution"], "world.resolution", positive=True)
+    resolution = as_number(world["resolution"], "world.resolution", positive=True)
     return dimension, lo, hi, resolution
 
 
 def _defaults_block(value: Any) -> dict:
     """The ``drone_defaults`` mapping, each of its values checked as a drone's would be."""
-    defaults = _mapping(value, "drone_defaults")
-    _check_keys(defaults, DEFAULT_KEYS, (), "drone_defaults")
+    defaults = as_mapping(value, "drone_defaults")
+    check_keys(defaults, DEFAULT_KEYS, (), "drone_defaults")
     for key, item in defaults.items():
         if key == "motion":
-            _motion(item, "drone_defaults.motion")
+            motion_kind(item, "drone_defaults.motion")
         else:
-            _drone_number(key, item, "drone_defaults")
+            drone_number(key, item, "drone_defaults")
     return defaults
 
 
 def _obstacles_block(value: Any, dimension: int) -> tuple:
     """The ``obstacles`` list (at most ``MAX_OBSTACLES``), each obstacle checked."""
     if not isinstance(value, list):
-        raise ScenarioError(f"obstacles must be a list, got {_type_name(value)}")
+        raise ScenarioError(f"obstacles must be a list, got {type_name(value)}")
     if len(value) > MAX_OBSTACLES:
         raise ScenarioError(f"obstacles: {len(value):,} obstacles; at most {MAX_OBSTACLES:,}")
-    return tuple(_obstacle(item, k, dimension) for k, item in enumerate(value))
+    return tuple(obstacle_entry(item, k, dimension) for k, item in enumerate(value))
 
 
 def _drones_block(value: Any, dimension: int, defaults: dict) -> list[Drone]:
     """The ``drones`` list: 1 to ``MAX_DRONES`` drones, each checked, with unique ids."""
     if not isinstance(value, list) or not value:
         raise ScenarioError(
-            f"drones must be a non-empty list, got {_type_name(value)}"
+            f"drones must be a non-empty list, got {type_name(value)}"
             if not isinstance(value, list)
             else "drones is empty: a scenario needs at least one drone"
         )
@@ -325,7 +325,7 @@ def _drones_block(value: Any, dimension: int, defaults: dict) -> list[Drone]:
     drones: list[Drone] = []
     seen_ids: dict[str, int] = {}
     for k, item in enumerate(value):
-        drone = _drone(item, k, dimension, defaults)
+        drone = drone_entry(item, k, dimension, defaults)
         if drone.id in seen_ids:
             raise ScenarioError(
                 f"drones[{k}]: id {drone.id!r} is already used by drones[{seen_ids[drone.id]}]"
@@ -339,12 +339,12 @@ def _settings_block(value: Any) -> tuple[str, ...]:
     """``{section: {key: value}}`` as ``section.key=value`` items (checked by the runner)."""
     if value is None:
         return ()
-    block = _mapping(value, "settings")
+    block = as_mapping(value, "settings")
     out = []
     for section, items in block.items():
-        for key, item in _mapping(items, f"settings.{section}").items():
+        for key, item in as_mapping(items, f"settings.{section}").items():
             if isinstance(item, (dict, list)):
-                raise ScenarioError(f"settings.{section}.{key} must be a plain value, got {_type_name(item)}")
+                raise ScenarioError(f"settings.{section}.{key} must be a plain value, got {type_name(item)}")
             if isinstance(item, str):
                 text = item  # as --set takes it: text settings are read as given
             else:
@@ -372,7 +372,7 @@ def substitute_parameters(data: dict) -> dict:
     block = data.get("parameters")
     if block is None:
         return dict(data)
-    block = _mapping(block, "parameters")
+    block = as_mapping(block, "parameters")
     values: dict[str, Any] = {}
     for name, value in block.items():
         if not isinstance(name, str) or not PARAMETER_NAME.match(name):
@@ -406,14 +406,14 @@ def substitute_parameters(data: dict) -> dict:
 def _report_block(value: Any) -> tuple[str | None, str]:
     if value is None:
         return None, ""
-    block = _mapping(value, "report")
-    _check_keys(block, REPORT_KEYS, (), "report")
+    block = as_mapping(value, "report")
+    check_keys(block, REPORT_KEYS, (), "report")
     lang = block.get("lang")
     if lang is not None and lang not in LANGS:
         raise ScenarioError(f"report.lang must be one of {', '.join(LANGS)}, got {lang!r}")
     title = block.get("title", "") or ""
     if not isinstance(title, str):
-        raise ScenarioError(f"report.title must be text, got {_type_name(title)}")
+        raise ScenarioError(f"report.title must be text, got {type_name(title)}")
     return lang, title.strip()
 
 
@@ -445,7 +445,7 @@ def objective_weights(value: Any, where: str, error: type[Exception] = ScenarioE
         items = list(value.items())
     else:
         raise error(
-            f"{where} must be one of {', '.join(OBJECTIVES)} or a mapping of weights, got {_type_name(value)}"
+            f"{where} must be one of {', '.join(OBJECTIVES)} or a mapping of weights, got {type_name(value)}"
         )
     weights: dict[str, float] = {}
     for name, weight in items:

@@ -22,7 +22,7 @@ def test_endpoint_form_equals_the_kkt_solution(seed, r):
         k = int(rng.integers(1, n - 1))
         pts[k + 1] = pts[k]  # a hover
         fixed[k] = fixed[k + 1] = True
-    c_kkt, j_kkt = T._closed_form(T._layout(pts, times, r, 7, fixed))
-    c_end, j_end = T._closed_form_endpoints(pts, times, fixed, r)
+    c_kkt, j_kkt = T.polynomials.solve_layout(T.polynomials.layout(pts, times, r, 7, fixed))
+    c_end, j_end = T.polynomials.closed_form_endpoints(pts, times, fixed, r)
     assert j_end == pytest.approx(j_kkt, rel=1e-8)
     assert np.abs(c_end - c_kkt).max() <= 1e-7 * max(1.0, np.abs(c_kkt).max())

@@ -34,7 +34,7 @@ def _knots(seed: int, n: int = 7):
 def test_free_map_meets_every_equality_for_any_free_values(seed, degree):
     # oracle: the equality rows of the KKT formulation (_layout)
     pts, times, fixed = _knots(seed)
-    lay = T._layout(pts, times, 4, degree, fixed)
+    lay = T.polynomials.layout(pts, times, 4, degree, fixed)
     g, g0 = T.free_map(lay)
     rng = np.random.default_rng(100 + seed)
     for _ in range(3):
@@ -43,7 +43,7 @@ def test_free_map_meets_every_equality_for_any_free_values(seed, degree):
         residual = lay.a_eq @ c - lay.b_eq
         assert np.abs(residual).max() <= 1e-8 * max(1.0, np.abs(c).max())
     # and it spans them: the KKT optimum is G z + g0 for the least-squares z
-    c_kkt, _ = T._closed_form(lay)
+    c_kkt, _ = T.polynomials.solve_layout(lay)
     z, *_ = np.linalg.lstsq(g.toarray(), c_kkt.reshape(-1, 3) - g0, rcond=None)
     assert np.abs(g @ z + g0 - c_kkt.reshape(-1, 3)).max() <= 1e-6 * np.abs(c_kkt).max()
 
@@ -86,7 +86,7 @@ def _full_problem_in_coefficients(sc, prob, v_lim, a_lim):
         P >= sc.bounds_min,
         P <= sc.bounds_max,
     ]
-    problem = cp.Problem(cp.Minimize(cp.sum_squares(T._cost_factor(lay) @ C)), cons)
+    problem = cp.Problem(cp.Minimize(cp.sum_squares(T.corridor.cost_factor(lay) @ C)), cons)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", UserWarning)  # cvxpy picks its SciPy backend here
         problem.solve(solver=cp.CLARABEL)
@@ -99,7 +99,7 @@ def test_the_working_set_gives_the_full_problems_optimum(radius, alpha):
     cfg = T.TrajectoryConfig()
     n = len(pts) - 1
     planes = T.corridor_halfspaces(sc, pts, 10.0)
-    prob = T._DroneProblem(sc, 0, pts, times, cfg, np.full(n, 12), np.full(n, radius), planes)
+    prob = T.corridor.DroneProblem(sc, 0, pts, times, cfg, np.full(n, 12), np.full(n, radius), planes)
     tr = prob.solve(alpha)
     assert tr is not None and tr.method == "qp"
     assert prob.qp.rounds >= 2  # it had to grow
@@ -108,10 +108,10 @@ def test_the_working_set_gives_the_full_problems_optimum(radius, alpha):
     keep = 1.0 - cfg.limit_margin
     v_lim, a_lim = keep * 10.0 * alpha, keep * 4.0 * alpha**2
     c = tr.coeffs.reshape(-1, 3)
-    worst = {f: float(e.max(initial=-1.0)) for f, e in T._excess(sc, prob.smp, c, v_lim, a_lim).items()}
+    worst = {f: float(e.max(initial=-1.0)) for f, e in T.corridor.corridor_excess(sc, prob.smp, c, v_lim, a_lim).items()}
     assert max(worst.values()) <= 1e-6
     oracle = _full_problem_in_coefficients(sc, prob, v_lim, a_lim)
-    assert max(float(e.max(initial=-1.0)) for e in T._excess(sc, prob.smp, oracle, v_lim, a_lim).values()) <= 1e-5
+    assert max(float(e.max(initial=-1.0)) for e in T.corridor.corridor_excess(sc, prob.smp, oracle, v_lim, a_lim).values()) <= 1e-5
     cost = lambda x: float(np.sum(x * (prob.lay.hess @ x)))  # noqa: E731
     assert cost(c) == pytest.approx(cost(oracle), rel=1e-4)
 
@@ -120,7 +120,7 @@ def test_an_infeasible_working_set_means_an_infeasible_problem():
     sc, pts, times = _tight_problem()
     cfg = T.TrajectoryConfig()
     n = len(pts) - 1
-    prob = T._DroneProblem(
+    prob = T.corridor.DroneProblem(
         sc, 0, pts, times, cfg, np.full(n, 12), np.full(n, 1.0), T.corridor_halfspaces(sc, pts, 10.0)
     )
     assert prob.solve(0.5) is None  # twice as fast as the limits allow
@@ -189,7 +189,7 @@ def test_kept_orders_fix_every_box_but_the_changed_pairs():
     boxes = find_conflicts(sc, paths, ConflictsConfig())
     sched = plan_schedule(sc, paths, boxes, ScheduleConfig(compare=False))
     wide = widen_pairs(sc, paths, boxes, {(0, 1): 4.0})
-    orders = T._kept_orders(boxes, sched.box_first, wide, {(0, 1)})
+    orders = T.kept_orders(boxes, sched.box_first, wide, {(0, 1)})
     for b in range(len(wide)):
         pair = tuple(int(x) for x in wide.pairs[b])
         assert (orders[b] == 0) == (pair == (0, 1))
@@ -291,13 +291,13 @@ def test_the_stretch_search_finds_the_least_grid_point_within_max_stretch(monkey
     grid = [j for j in range(2000) if 1.05 ** (j / 8) <= cfg.max_stretch + 1e-9]
     want = next((j for j in grid if 1.05 ** (j / 8) >= need), None)
     sc, pts, times = _tight_problem()
-    job = T._Job(sc, 0, pts, times, np.full(5, 12), np.full(5, 3.0), cfg, 1.0, start=start)
+    job = T.drones.DroneJob(sc, 0, pts, times, np.full(5, 12), np.full(5, 3.0), cfg, 1.0, start=start)
     if want is None:
         with pytest.raises(InfeasibleError, match="max_stretch"):
-            T._run_job(job)
+            T.drones.run_drone_job(job)
         assert max(_Threshold.tried) <= cfg.max_stretch + 1e-9
     else:
-        j, tr = T._run_job(job)
+        j, tr = T.drones.run_drone_job(job)
         assert j == want and tr is not None
 
 

@@ -50,11 +50,11 @@ def test_qp_without_active_inequalities_equals_the_closed_form(seed):
             "drones": [{"id": "A", "start": pts[0].tolist(), "goal": pts[-1].tolist()}],
         }
     )
-    lay = T._layout(pts, times, 4, 7)
+    lay = T.polynomials.layout(pts, times, 4, 7)
     segments = np.stack([pts[:-1], pts[1:]], axis=1)
     none = [(np.zeros((0, 3)), np.zeros(0))] * (len(pts) - 1)
-    smp = T._samples(lay, segments, none, np.full(len(pts) - 1, 10), np.full(len(pts) - 1, 1e5))
-    c_qp = T._solve_qp(scenario, scenario.drones[0], lay, smp, 1.0)
+    smp = T.corridor.corridor_samples(lay, segments, none, np.full(len(pts) - 1, 10), np.full(len(pts) - 1, 1e5))
+    c_qp = T.corridor.solve_qp(scenario, scenario.drones[0], lay, smp, 1.0)
     c_cf, cost_cf = closed_form(pts, times)
     cost_qp = float(np.einsum("ic,ij,jc->", c_qp, lay.hess, c_qp)) / lay.scale
     assert cost_qp == pytest.approx(cost_cf, rel=1e-6)
@@ -136,9 +136,9 @@ def test_continuity_rest_and_key_points(sanity_result):
             # evaluate the left piece at its end explicitly
             k = np.arange(len(at_joints))
             dur = np.diff(tr.breaks)[k]
-            basis = T._basis(np.ones(len(k)), r, tr.coeffs.shape[1] - 1)
+            basis = T.polynomials.basis(np.ones(len(k)), r, tr.coeffs.shape[1] - 1)
             left = np.einsum("mj,mjc->mc", basis, tr.coeffs[k]) / (dur**r)[:, None]
-            basis0 = T._basis(np.zeros(len(k)), r, tr.coeffs.shape[1] - 1)
+            basis0 = T.polynomials.basis(np.zeros(len(k)), r, tr.coeffs.shape[1] - 1)
             right = (
                 np.einsum("mj,mjc->mc", basis0, tr.coeffs[k + 1]) / (np.diff(tr.breaks)[k + 1] ** r)[:, None]
             )
@@ -287,7 +287,7 @@ def test_a_stiff_timetable_still_solves():
     reach = sc.obstacle_clearance + math.sqrt(2.0) * cfg.max_deviation + 1e-6
     planes = tj.corridor_halfspaces(sc, points, reach)
     n = len(times) - 1
-    problem = tj._DroneProblem(
+    problem = tj.corridor.DroneProblem(
         sc, data["drone"], points, times, cfg, np.full(n, cfg.samples_per_piece), np.full(n, cfg.max_deviation), planes
     )
     d = sc.drones[data["drone"]]
@@ -308,7 +308,7 @@ def test_a_pair_still_too_close_gets_wider_boxes_and_a_new_schedule(monkeypatch)
     paths = plan_paths(scenario, PathsConfig())
     conflicts = find_conflicts(scenario, paths, ConflictsConfig())
     sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
-    real = T._verify_all
+    real = T.checks.verify_all
     calls = []
 
     def verify_once_too_close(sc, trajs, dt, near=0.0):

@@ -45,7 +45,7 @@ construction) on a working set of the sampled rows (:class:`_QP`).
 **Feasibility, verification, repair.** If the limits cannot be met at the scheduled times, all
 times are stretched by one common factor (which keeps every pair's relative timing, so the
 coordination survives): the least of the grid ``s_0 step^(j/H)`` that every drone meets, found
-drone by drone in parallel processes (:class:`_Drones`). The sampled trajectories of all drones
+drone by drone in parallel processes (:class:`Drones`). The sampled trajectories of all drones
 are then verified together; where a piece violates clearance or a limit between its samples, it
 gets twice the samples and half the tube; where two drones come too close, their conflict boxes
 are rebuilt wider (and those of the pairs that came near) and the schedule is re-solved with
@@ -70,9 +70,9 @@ from ...verify import Verification
 from ..conflicts import ConflictSet, widen_pairs
 from ..paths import PathSet
 from ..schedule import ScheduleResult, flown_path, plan_schedule
-from .checks import _verify_all
-from .drones import _Drones, _time_term_stretch
-from .fixed_speed import _fixed_speed, _settled
+from .checks import verify_all
+from .drones import Drones, time_term_stretch
+from .fixed_speed import fixed_speed_flight, settle_fixed_speed
 from .model import DroneTrajectory, TrajectoryConfig, TrajectorySet
 
 FloatArray = NDArray[np.float64]
@@ -103,7 +103,7 @@ def plan_trajectories(
     """
     if cfg.method == "topp" and schedule.plans:
         return _plan_flights(scenario, paths, conflicts, schedule, cfg, progress)
-    with _Drones(scenario, cfg, progress) as drones:
+    with Drones(scenario, cfg, progress) as drones:
         return _plan(scenario, paths, conflicts, schedule, cfg, drones)
 
 
@@ -135,15 +135,15 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
         holds = {}
         for i in range(n):
             if i in option:
-                tr, holds[i] = _fixed_speed(scenario, sched, i, option)
+                tr, holds[i] = fixed_speed_flight(scenario, sched, i, option)
             else:
                 tr = flown(scenario, paths, sched, i)
             trajs.append(tr)
             if progress is not None:
                 progress(i + 1, n)
-        check = _verify_all(scenario, trajs, cfg.sample_dt, near=cfg.margin_step)
+        check = verify_all(scenario, trajs, cfg.sample_dt, near=cfg.margin_step)
         if check.ok:
-            trajs, sched, check = _settled(scenario, sched, trajs, option, check, cfg)
+            trajs, sched, check = settle_fixed_speed(scenario, sched, trajs, option, check, cfg)
             return _verified(scenario, trajs, 1.0, sched, rounds, check, widened, cfg)
         last = check
         index = {d.id: k for k, d in enumerate(scenario.drones)}
@@ -206,7 +206,7 @@ def _widened(scenario, paths, conflicts, boxes, sched, check, widened, cfg, inde
     new_boxes = widen_pairs(scenario, paths, conflicts, widened) if widened else conflicts
     # only the widened pairs' passing orders are decided again: every other box keeps its order,
     # so the drones away from the trouble keep their timetables (and trajectories)
-    orders = _kept_orders(boxes, sched.box_first, new_boxes, set(short)) if short else None
+    orders = kept_orders(boxes, sched.box_first, new_boxes, set(short)) if short else None
     return new_cfg, new_boxes, orders
 
 
@@ -260,7 +260,7 @@ def dense_on_arcs(paths: PathSet, sched: ScheduleResult) -> ScheduleResult:
     return replace(sched, timetable=replace(tt, s=tuple(ss), t=tuple(ts), points=tuple(ps)))
 
 
-def _plan(scenario, paths, conflicts, schedule, cfg, drones: _Drones) -> TrajectorySet:
+def _plan(scenario, paths, conflicts, schedule, cfg, drones: Drones) -> TrajectorySet:
     sched = dense_on_arcs(paths, schedule)
     stretch = 1.0
     per_piece = [np.full(len(t) - 1, cfg.samples_per_piece) for t in sched.timetable.t]
@@ -273,15 +273,15 @@ def _plan(scenario, paths, conflicts, schedule, cfg, drones: _Drones) -> Traject
     for rounds in range(cfg.repair_rounds + 1):
         trajs, stretch = drones.solve_all(sched, per_piece, radius, stretch)
         if cfg.time_weight > 0:
-            better = _time_term_stretch(sched, stretch, cfg)
+            better = time_term_stretch(sched, stretch, cfg)
             if better > stretch * 1.001:
                 trajs, stretch = drones.solve_all(sched, per_piece, radius, better)
         holds = {}
         for i in fixed:
-            trajs[i], holds[i] = _fixed_speed(scenario, sched, i, option)
-        check = _verify_all(scenario, trajs, cfg.sample_dt, near=cfg.margin_step)
+            trajs[i], holds[i] = fixed_speed_flight(scenario, sched, i, option)
+        check = verify_all(scenario, trajs, cfg.sample_dt, near=cfg.margin_step)
         if check.ok:
-            trajs, sched, check = _settled(scenario, sched, trajs, option, check, cfg)
+            trajs, sched, check = settle_fixed_speed(scenario, sched, trajs, option, check, cfg)
             return _verified(scenario, trajs, stretch, sched, rounds, check, widened, cfg)
         last = check
         index = {d.id: k for k, d in enumerate(scenario.drones)}
@@ -337,7 +337,7 @@ def _same_where_unchanged(before: ScheduleResult, after: ScheduleResult, tol: fl
     return replace(after, timetable=replace(b, s=tuple(s), t=tuple(t), points=tuple(p)))
 
 
-def _kept_orders(
+def kept_orders(
     old: ConflictSet, first: NDArray[np.int8], new: ConflictSet, changed: set
 ) -> NDArray[np.int8]:
     """Passing orders (1, -1) for the boxes of ``new`` that ``old`` has too, outside the drone
@@ -358,25 +358,11 @@ def _kept_orders(
         out[b] = known.get(key(new, b), 0)
     return out
 
-# The package's names, as before it was split: the public ones, and those the tests and the
-# benchmarks reach into.
+# The package's public names that live in its modules (the tests and the benchmarks reach the
+# modules' other names through the modules: ``trajectory.corridor.solve_qp``).
 from .checks import bounds_excursion as bounds_excursion  # noqa: E402
 from .checks import limit_excursions as limit_excursions  # noqa: E402
-from .corridor import _cost_factor as _cost_factor  # noqa: E402
-from .corridor import _DroneProblem as _DroneProblem  # noqa: E402
-from .corridor import _excess as _excess  # noqa: E402
-from .corridor import _samples as _samples  # noqa: E402
-from .corridor import _solve_qp as _solve_qp  # noqa: E402
-from .corridor import _split as _split  # noqa: E402
 from .corridor import corridor_halfspaces as corridor_halfspaces  # noqa: E402
-from .drones import _Job as _Job  # noqa: E402
-from .drones import _run_job as _run_job  # noqa: E402
-from .model import _sample as _sample  # noqa: E402
-from .polynomials import _basis as _basis  # noqa: E402
-from .polynomials import _closed_form as _closed_form  # noqa: E402
-from .polynomials import _closed_form_endpoints as _closed_form_endpoints  # noqa: E402
-from .polynomials import _endpoint_maps as _endpoint_maps  # noqa: E402
-from .polynomials import _layout as _layout  # noqa: E402
 from .polynomials import closed_form as closed_form  # noqa: E402
 from .polynomials import free_map as free_map  # noqa: E402
 from .polynomials import gram as gram  # noqa: E402

@@ -13,12 +13,12 @@ from numpy.typing import NDArray
 
 from ...scenario import Scenario
 from ...verify import Motion, Verification, verify
-from .model import DroneTrajectory, _sample
+from .model import DroneTrajectory, sample_trajectory
 
 FloatArray = NDArray[np.float64]
 
 
-def _verify_all(
+def verify_all(
     scenario: Scenario, trajs: list[DroneTrajectory], dt: float, near: float = 0.0, memo: dict | None = None
 ) -> Verification:
     """The verifier on every trajectory sampled every ``dt``, with the bounds and the limits
@@ -28,7 +28,7 @@ def _verify_all(
     for tr in trajs:
         motion = memo.get(id(tr)) if memo is not None else None
         if motion is None or motion[0] is not tr:
-            t, p, v, a = _sample(tr, dt)
+            t, p, v, a = sample_trajectory(tr, dt)
             motion = (tr, Motion(tr.drone, t, p, v, a))
             if memo is not None:
                 memo[id(tr)] = motion

@@ -16,7 +16,7 @@ from ...errors import RunFailure
 from ...geometry import convex_argmin_on_segments
 from ...scenario import Scenario
 from .model import DroneTrajectory, TrajectoryConfig
-from .polynomials import _basis, _closed_form, _closed_form_endpoints, _Layout, _layout, free_map
+from .polynomials import Layout, basis, closed_form_endpoints, free_map, layout, solve_layout
 
 FloatArray = NDArray[np.float64]
 
@@ -76,8 +76,8 @@ def corridor_halfspaces(
     return [(np.array(ns).reshape(-1, 3), np.array(bs)) for ns, bs in out]
 
 
-def _samples(
-    lay: _Layout,
+def corridor_samples(
+    lay: Layout,
     segments: FloatArray,
     halfspaces: list[tuple[FloatArray, FloatArray]],
     per_piece: NDArray[np.int64],
@@ -95,7 +95,7 @@ def _samples(
         m = int(per_piece[k])
         tau = np.linspace(0.0, 1.0, m)
         for q in (0, 1, 2):
-            blocks[q].append(_basis(tau, q, degree) / lay.durations[k] ** q)
+            blocks[q].append(basis(tau, q, degree) / lay.durations[k] ** q)
         a, e = segments[k, 0], segments[k, 1]
         seg = e - a
         L = float(np.linalg.norm(seg))
@@ -140,7 +140,7 @@ FAMILIES = ("v", "a", "tube", "along", "bounds", "half")
 (one row per sample) and obstacle half-spaces (one row per half-space and sample)."""
 
 
-def _excess(
+def corridor_excess(
     scenario: Scenario, smp: _Samples, c: FloatArray, v_lim: float, a_lim: float, alpha: float = 1.0
 ) -> dict[str, FloatArray]:
     """By how much coefficients (nN, 3) exceed each sampled inequality (positive: violated),
@@ -175,7 +175,7 @@ def _satisfies(
 ) -> bool:
     """Whether coefficients (nN, 3) meet every sampled inequality (limits scaled by ``keep``) when
     every duration is stretched by ``alpha``."""
-    excess = _excess(scenario, smp, c, keep * drone.v_max, keep * drone.a_max, alpha)
+    excess = corridor_excess(scenario, smp, c, keep * drone.v_max, keep * drone.a_max, alpha)
     return all(not np.any(e > tol) for e in excess.values())
 
 
@@ -183,7 +183,7 @@ COST_SPREAD = 1e8
 """Largest ratio of two pieces' cost weights ``w_k = T_k^(1 - 2r)`` in the conic program."""
 
 
-def _cost_factor(lay: _Layout, spread: float | None = None) -> FloatArray:
+def cost_factor(lay: Layout, spread: float | None = None) -> FloatArray:
     """``F`` with ``F^T F = H``: per piece ``sqrt(w_k) chol(G_r[r:, r:])^T`` on coefficients r..D
     (the lower ones do not enter the cost).
 
@@ -237,7 +237,7 @@ class _QP:
     """Clarabel settings."""
 
     def __init__(
-        self, scenario: Scenario, lay: _Layout, smp: _Samples, reference: FloatArray | None = None
+        self, scenario: Scenario, lay: Layout, smp: _Samples, reference: FloatArray | None = None
     ) -> None:
         import cvxpy as cp
 
@@ -245,7 +245,7 @@ class _QP:
         self.scenario, self.lay, self.smp = scenario, lay, smp
         g, g0 = free_map(lay)
         self.g, self.g0 = g, g0
-        factor = sparse.csr_matrix(_cost_factor(lay))
+        factor = sparse.csr_matrix(cost_factor(lay))
         self.cost_map, self.cost_offset = factor @ g, factor @ g0
         # sampled rows as affine maps of z: position, velocity, acceleration
         self.maps = {q: (m @ g, m @ g0) for q, m in ((0, smp.sp), (1, smp.sv), (2, smp.sa))}
@@ -282,7 +282,7 @@ class _QP:
         One row per piece and round: a closed form far outside its corridor violates hundreds
         of rows of which a handful bind at the optimum, and the next solution, pulled in by the
         worst ones, no longer violates most of the others."""
-        excess = _excess(self.scenario, self.smp, c, v_lim, a_lim)
+        excess = corridor_excess(self.scenario, self.smp, c, v_lim, a_lim)
         scale = self._scale(v_lim, a_lim)
         added = False
         for f in FAMILIES:
@@ -350,7 +350,7 @@ class _QP:
         self.v_lim.value = v_lim
         self.a_lim.value = a_lim
         if self.g.shape[1] == 0:  # nothing free (one rest-to-rest piece of degree 7): c = g_0
-            excess = _excess(self.scenario, self.smp, self.g0, v_lim, a_lim)
+            excess = corridor_excess(self.scenario, self.smp, self.g0, v_lim, a_lim)
             return self.g0 if all(not np.any(e > tol) for e in excess.values()) else None
         # every solve starts from the same working set, so that its result is a function of the
         # limits alone (not of the stretches tried before)
@@ -386,7 +386,7 @@ class _QP:
     def _inaccurate(self, c: FloatArray, v_lim: float, a_lim: float, tol: float = 1e-6) -> bool:
         """Whether ``c`` breaks a row of the working set beyond ``tol`` (relative): an answer
         Clarabel called optimal that is not."""
-        excess = _excess(self.scenario, self.smp, c, v_lim, a_lim)
+        excess = corridor_excess(self.scenario, self.smp, c, v_lim, a_lim)
         scale = self._scale(v_lim, a_lim)
         for f in FAMILIES:
             limit = tol * np.maximum(np.broadcast_to(np.asarray(scale[f], dtype=float), excess[f].shape), 1.0)
@@ -433,7 +433,7 @@ class _QP:
         ]
         if len(smp.half_rows):
             cons.append(cp.sum(cp.multiply(P[smp.half_rows, :], smp.half_normal), axis=1) >= smp.half_offset)
-        problem = cp.Problem(cp.Minimize(cp.sum_squares(_cost_factor(lay) @ C)), cons)
+        problem = cp.Problem(cp.Minimize(cp.sum_squares(cost_factor(lay) @ C)), cons)
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", UserWarning)
@@ -456,7 +456,7 @@ class _QP:
         return c - np.linalg.lstsq(a_eq, a_eq @ c - b_eq, rcond=None)[0]
 
 
-def _solve_qp(scenario: Scenario, drone, lay: _Layout, smp: _Samples, keep: float) -> FloatArray:
+def solve_qp(scenario: Scenario, drone, lay: Layout, smp: _Samples, keep: float) -> FloatArray:
     """The constrained problem at the base times (a one-off :class:`_QP`)."""
     c = _QP(scenario, lay, smp).solve(drone.id, keep * drone.v_max, keep * drone.a_max)
     if c is None:
@@ -464,7 +464,7 @@ def _solve_qp(scenario: Scenario, drone, lay: _Layout, smp: _Samples, keep: floa
     return c
 
 
-def _split(points: FloatArray, times: FloatArray, max_time: float):
+def knots_of(points: FloatArray, times: FloatArray, max_time: float):
     """Knots of the polynomial: the key points, plus free joints that cut every piece longer than
     ``max_time`` into equal parts (better conditioning; the unconstrained optimum is unchanged,
     since a C^3 joint without a prescribed position only enlarges the spline space).
@@ -494,7 +494,7 @@ def _split(points: FloatArray, times: FloatArray, max_time: float):
     )
 
 
-class _DroneProblem:
+class DroneProblem:
     """One drone's problem at its base (unstretched) times, for any common stretch ``alpha``.
 
     With pieces in scaled time, stretching every duration by ``alpha`` leaves the equalities as
@@ -522,19 +522,19 @@ class _DroneProblem:
         self.r = 4 if cfg.order == "snap" else 3
         self.keep = 1.0 - cfg.limit_margin
         t0 = time.perf_counter()
-        knots, self.ktimes, fixed, segments, parent = _split(points, times, cfg.max_piece_time)
-        self.lay = _layout(knots, self.ktimes, self.r, cfg.degree, fixed)
+        knots, self.ktimes, fixed, segments, parent = knots_of(points, times, cfg.max_piece_time)
+        self.lay = layout(knots, self.ktimes, self.r, cfg.degree, fixed)
         coeffs, _ = (
-            _closed_form_endpoints(knots, self.ktimes, fixed, self.r)
+            closed_form_endpoints(knots, self.ktimes, fixed, self.r)
             if cfg.degree == 7
-            else _closed_form(self.lay)
+            else solve_layout(self.lay)
         )
         self.closed = coeffs.reshape(self.lay.n * self.lay.N, 3)
         # at least 10 samples on every polynomial piece, and each timetable piece keeps at least
         # its own sample count, shared by its parts
         parts = np.bincount(parent, minlength=len(per_piece))
         sub = np.maximum(10, np.ceil(per_piece[parent] / parts[parent]).astype(np.int64) + 1)
-        self.smp = _samples(self.lay, segments, [halfspaces[k] for k in parent], sub, radius[parent])
+        self.smp = corridor_samples(self.lay, segments, [halfspaces[k] for k in parent], sub, radius[parent])
         self.qp: _QP | None = None
         self.setup_s = time.perf_counter() - t0
 

@@ -14,14 +14,14 @@ from ...errors import InfeasibleError, RunFailure
 from ...pool import start_pool, stop_pool, worker_died
 from ...scenario import Scenario
 from ..schedule import ScheduleResult
-from .corridor import _DroneProblem, corridor_halfspaces
+from .corridor import DroneProblem, corridor_halfspaces
 from .model import DroneTrajectory, TrajectoryConfig
 from .polynomials import closed_form
 
 FloatArray = NDArray[np.float64]
 
 
-def _time_term_stretch(sched: ScheduleResult, stretch: float, cfg: TrajectoryConfig) -> float:
+def time_term_stretch(sched: ScheduleResult, stretch: float, cfg: TrajectoryConfig) -> float:
     """The common stretch that minimises ``J(alpha) + rho sum_i T_i alpha``.
 
     With durations scaled by ``alpha`` the unconstrained cost is ``J(alpha) = J_1 alpha^(1 - 2r)``
@@ -60,10 +60,10 @@ def _grid_top(s0: float, cfg: TrajectoryConfig) -> int:
 
 
 @dataclass(frozen=True)
-class _Job:
+class DroneJob:
     """One drone's work on the stretch grid ``s_0 step^(j/H)``: with ``at`` set, its
     trajectory at ``j = at``; with ``start`` set, the least feasible ``j >= floor``, trying
-    ``start`` first; with neither, an estimate of that ``j`` (:meth:`_DroneProblem.estimate`)."""
+    ``start`` first; with neither, an estimate of that ``j`` (:meth:`DroneProblem.estimate`)."""
 
     scenario: Scenario
     i: int
@@ -78,8 +78,8 @@ class _Job:
     floor: int = 0
 
 
-def _run_job(job: _Job) -> tuple[int, DroneTrajectory | None]:
-    """``(j, trajectory at j)`` of a :class:`_Job` (an estimate: ``(j, None)``); a search raises
+def run_drone_job(job: DroneJob) -> tuple[int, DroneTrajectory | None]:
+    """``(j, trajectory at j)`` of a :class:`DroneJob` (an estimate: ``(j, None)``); a search raises
     :class:`InfeasibleError` when even ``max_stretch`` is not enough.
 
     The search tries ``start``; if it is feasible, it bisects ``j`` down to ``floor``; if not,
@@ -95,7 +95,7 @@ def _run_job(job: _Job) -> tuple[int, DroneTrajectory | None]:
     else:
         reach = scenario.obstacle_clearance + math.sqrt(2.0) * cfg.max_deviation + 1e-6
         planes = corridor_halfspaces(scenario, job.points, reach, cfg.clearance_margin)
-    problem = _DroneProblem(scenario, job.i, job.points, job.times, cfg, job.per_piece, job.radius, planes)
+    problem = DroneProblem(scenario, job.i, job.points, job.times, cfg, job.per_piece, job.radius, planes)
     h = _grid_halvings(cfg.stretch_step)
 
     def stretch(j: int) -> float:
@@ -146,7 +146,7 @@ def _run_job(job: _Job) -> tuple[int, DroneTrajectory | None]:
     return hi, best
 
 
-class _Drones:
+class Drones:
     """The per-drone problems of the stage, run here or on a process pool, with a memo of the
     trajectories already solved (a repair round re-solves only the drones whose timetable,
     samples or tube changed)."""
@@ -156,7 +156,7 @@ class _Drones:
         self.memo: dict[tuple, DroneTrajectory] = {}
         self.pool = None
 
-    def __enter__(self) -> _Drones:
+    def __enter__(self) -> Drones:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -182,16 +182,16 @@ class _Drones:
         many = sum(not d.fixed_speed for d in self.scenario.drones) >= self.PARALLEL_FROM
         return (os.cpu_count() or 1) if many else 1
 
-    def _map(self, jobs: list[_Job], tick) -> list[tuple[int, DroneTrajectory | None]]:
+    def _map(self, jobs: list[DroneJob], tick) -> list[tuple[int, DroneTrajectory | None]]:
         workers = self._workers()
         if workers == 1 or len(jobs) <= 1:
             out = []
             for job in jobs:
-                out.append(_run_job(job))
+                out.append(run_drone_job(job))
                 tick()
             return out
         self._start_pool(workers)
-        futures = [self.pool.submit(_run_job, job) for job in jobs]
+        futures = [self.pool.submit(run_drone_job, job) for job in jobs]
         out = []
         for fut in futures:  # in order, so that the first error is the serial run's
             out.append(fut.result())
@@ -213,7 +213,7 @@ class _Drones:
         workers = self._workers()
         if workers == 1 or len(order) <= 1:
             for i in order:
-                done(i, _run_job(make(i, top[0])))
+                done(i, run_drone_job(make(i, top[0])))
             return out
         from concurrent.futures import FIRST_COMPLETED, wait
 
@@ -222,7 +222,7 @@ class _Drones:
         while queue or pending:
             while queue and len(pending) < workers:
                 i = queue.pop(0)
-                pending[self.pool.submit(_run_job, make(i, top[0]))] = i
+                pending[self.pool.submit(run_drone_job, make(i, top[0]))] = i
             finished, _ = wait(pending, return_when=FIRST_COMPLETED)
             for fut in sorted(finished, key=lambda f: order.index(pending[f])):
                 i = pending.pop(fut)
@@ -244,7 +244,7 @@ class _Drones:
 
     def solve_all(self, sched, per_piece, radius, stretch: float):
         """Trajectories of every drone at the least common stretch ``>= stretch`` (on the grid
-        of :func:`_run_job`) that lets each meet its limits; fixed-speed drones are None here.
+        of :func:`run_drone_job`) that lets each meet its limits; fixed-speed drones are None here.
 
         The drones go in the order of the time their closed forms need (most first). The first
         one per worker searches its least feasible ``j``; each later one is tried at the largest
@@ -267,8 +267,8 @@ class _Drones:
         def alpha(j: int) -> float:
             return stretch * cfg.stretch_step ** (j / h) if j else stretch
 
-        def job(i: int, **kw) -> _Job:
-            return _Job(scenario, i, tt.points[i], tt.t[i], per_piece[i], radius[i], cfg, stretch, **kw)
+        def job(i: int, **kw) -> DroneJob:
+            return DroneJob(scenario, i, tt.points[i], tt.t[i], per_piece[i], radius[i], cfg, stretch, **kw)
 
         done = [0]
 
@@ -284,7 +284,7 @@ class _Drones:
                 tick()
         rest = [i for i in todo if i not in found]
 
-        def run(jobs: list[_Job], count: bool = True) -> None:
+        def run(jobs: list[DroneJob], count: bool = True) -> None:
             for jb, (j, tr) in zip(jobs, self._map(jobs, tick if count else lambda: None)):
                 found[jb.i] = j
                 if tr is not None:
@@ -319,7 +319,7 @@ class _Drones:
         order = sorted(rest, key=lambda i: (-need[i], i))
         lead = set(order[: self.LEAD])
 
-        def make(i: int, top: int) -> _Job:
+        def make(i: int, top: int) -> DroneJob:
             if i in lead:  # a stretch carried over from an earlier round was enough then
                 return job(i, start=0 if stretch > 1.0 else need[i])
             return job(i, start=top, floor=top)

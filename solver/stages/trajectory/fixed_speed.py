@@ -15,14 +15,14 @@ from ... import bend, dubins
 from ...errors import InfeasibleError
 from ...scenario import Scenario, objective_weights
 from ..schedule import ScheduleResult
-from .checks import _verify_all
+from .checks import verify_all
 from .model import DroneTrajectory
-from .polynomials import _endpoint_maps
+from .polynomials import endpoint_maps
 
 FloatArray = NDArray[np.float64]
 
 
-def _fixed_speed(
+def fixed_speed_flight(
     scenario: Scenario, sched: ScheduleResult, i: int, option: dict[int, int]
 ) -> tuple[DroneTrajectory, tuple[float, float]]:
     """Line-and-arc trajectory of fixed-speed drone ``i`` through its timetable, with the hold
@@ -49,7 +49,7 @@ def _fixed_speed(
         held = dubins.with_hold(segments, extra, d.min_turn_radius, options[option[i]])
     except dubins.CurveError as exc:
         raise InfeasibleError(f"drone {d.id} (fixed speed): {exc}", "infeasible") from None
-    breaks, coeffs = dubins.to_pieces(held, d.v_max, float(t[0]), _endpoint_maps(4)[0])
+    breaks, coeffs = dubins.to_pieces(held, d.v_max, float(t[0]), endpoint_maps(4)[0])
     kind = options[option[i]][0]
     method = "dubins" if kind == "none" else f"dubins+{kind}"
     # the holding pattern's own arcs (a loiter: its circles; a bump: its three arcs)
@@ -64,7 +64,7 @@ one its verified flight allows."""
 
 
 def _hold_of(scenario: Scenario, sched: ScheduleResult, i: int) -> float:
-    """The hold at the start of fixed-speed drone ``i`` in the timetable (see :func:`_fixed_speed`)."""
+    """The hold at the start of fixed-speed drone ``i`` in the timetable (see :func:`fixed_speed_flight`)."""
     t, s = sched.timetable.t[i], sched.timetable.s[i]
     return max(0.0, float(t[1] - t[0] - (s[1] - s[0]) / scenario.drones[i].v_max))
 
@@ -80,7 +80,7 @@ def _with_hold(scenario: Scenario, sched: ScheduleResult, i: int, hold: float) -
     return replace(sched, timetable=replace(tt, t=tuple(times)))
 
 
-def _settled(scenario, sched, trajs, option, check, cfg):
+def settle_fixed_speed(scenario, sched, trajs, option, check, cfg):
     """A verified plan's fixed-speed drones finished: their holds shortened (:func:`_tightened`),
     their routes bent where that serves the objective (:func:`_bent`), and the timetable of the
     flights (:func:`_flown_times`). Returns the trajectories, the schedule and the verification."""
@@ -99,7 +99,7 @@ def _tightened(scenario, sched, trajs, option, check, cfg, tol: float = HOLD_TOL
     plan verifies. The schedule's hold comes from its conservative cover of the line of sight;
     the verifier checks the flown curves against the exact geometry, so the kept hold is the
     least the exact condition allows (within the tolerance), where the feasible holds form an
-    interval. Returns the trajectories, the schedule (holds at the start, as :func:`_fixed_speed`
+    interval. Returns the trajectories, the schedule (holds at the start, as :func:`fixed_speed_flight`
     reads them) and the verification."""
     order = sorted((i for i in option if _hold_of(scenario, sched, i) > tol),
                    key=lambda i: (-_hold_of(scenario, sched, i), i))
@@ -140,12 +140,12 @@ def _try_hold(scenario, sched, trajs, option, i: int, hold: float, cfg, memo: di
     first = option[i] if option[i] < count else 0
     for k in [first, *(k for k in range(count) if k != first)]:
         try:
-            tr, (start, end) = _fixed_speed(scenario, trial_sched, i, {**option, i: k})
+            tr, (start, end) = fixed_speed_flight(scenario, trial_sched, i, {**option, i: k})
         except InfeasibleError:
             continue
         trial = list(trajs)
         trial[i] = tr
-        got = _verify_all(scenario, trial, cfg.sample_dt, near=cfg.margin_step, memo=memo)
+        got = verify_all(scenario, trial, cfg.sample_dt, near=cfg.margin_step, memo=memo)
         if got.ok:
             return trial_sched, trial, got, k
         if not any(start <= row[3] <= end for row in got.violations):
@@ -194,7 +194,7 @@ def _bent(scenario, sched, trajs, option, check, cfg):
         if tried is None:
             return None
         trial, trial_trajs, patterns = tried
-        got = _verify_all(scenario, trial_trajs, cfg.sample_dt, near=cfg.margin_step)
+        got = verify_all(scenario, trial_trajs, cfg.sample_dt, near=cfg.margin_step)
         trial, trial_trajs, got = _more_hold(
             scenario, trial, trial_trajs, patterns, got, option, incumbent, cfg
         )
@@ -241,7 +241,7 @@ def _bent_try(scenario, sched, trajs, option, ends, radius, holds, incumbent, mo
                 trial = _with_route(scenario, trial, i, poly)
             if e_in or e_out or incumbent[i] != holds[i]:
                 trial = _with_hold(scenario, trial, i, incumbent[i])
-                trial_trajs[i], _ = _fixed_speed(scenario, trial, i, patterns)
+                trial_trajs[i], _ = fixed_speed_flight(scenario, trial, i, patterns)
     except (dubins.CurveError, InfeasibleError):
         return None
     return trial, trial_trajs, patterns

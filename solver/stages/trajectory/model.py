@@ -159,10 +159,10 @@ class TrajectorySet:
         """Times (m,), positions, velocities and accelerations (m, 3) of drone i every
         ``sample_dt`` from departure to arrival (both included)."""
         tr = self.drones[i]
-        return _sample(tr, self.sample_dt)
+        return sample_trajectory(tr, self.sample_dt)
 
 
-def _sample(tr: DroneTrajectory, dt: float):
+def sample_trajectory(tr: DroneTrajectory, dt: float):
     return _sample_pieces(tr.breaks, tr.coeffs, dt)
 
 

@@ -27,7 +27,7 @@ def _falling(j: NDArray[np.int64], r: int) -> FloatArray:
     return np.where(j >= r, out, 0.0)
 
 
-def _basis(tau: FloatArray, r: int, degree: int) -> FloatArray:
+def basis(tau: FloatArray, r: int, degree: int) -> FloatArray:
     """(m, D + 1) rows ``d^r/dtau^r tau^j`` at the given tau."""
     j = np.arange(degree + 1)
     f = _falling(j, r)
@@ -47,7 +47,7 @@ def gram(r: int, degree: int) -> FloatArray:
 
 
 @dataclass(frozen=True)
-class _Layout:
+class Layout:
     """Matrices of one drone's problem (per axis; the three axes share them)."""
 
     n: int
@@ -62,9 +62,9 @@ class _Layout:
     fixed: NDArray[np.bool_]  # (n + 1,) knots whose position is prescribed
 
 
-def _layout(
+def layout(
     points: FloatArray, times: FloatArray, r: int, degree: int, fixed: NDArray[np.bool_] | None = None
-) -> _Layout:
+) -> Layout:
     """Cost and equalities of one drone; ``fixed[k]`` false makes knot k a free joint (no
     position prescribed, position continuous) that splits a long piece."""
     n = len(points) - 1
@@ -91,8 +91,8 @@ def _layout(
         count += 1
 
     zero = np.zeros(3)
-    b0 = {q: _basis(np.array([0.0]), q, degree)[0] for q in range(4)}
-    b1 = {q: _basis(np.array([1.0]), q, degree)[0] for q in range(4)}
+    b0 = {q: basis(np.array([0.0]), q, degree)[0] for q in range(4)}
+    b1 = {q: basis(np.array([1.0]), q, degree)[0] for q in range(4)}
     for k in range(n):
         if fixed[k]:
             add({k: b0[0]}, points[k])
@@ -110,7 +110,7 @@ def _layout(
         for q in (0, 1, 2, 3) if not fixed[k] else (1, 2, 3):
             add({k - 1: b1[q] / T[k - 1] ** q, k: -b0[q] / T[k] ** q}, zero)
     points = np.asarray(points, dtype=float)
-    return _Layout(n, N, T, hess, scale, rows[:count], rhs[:count], hover, points, fixed)
+    return Layout(n, N, T, hess, scale, rows[:count], rhs[:count], hover, points, fixed)
 
 
 def closed_form(
@@ -119,23 +119,23 @@ def closed_form(
     """Unconstrained minimum-snap (``r = 4``) coefficients (n, D + 1, 3) and cost.
 
     Degree 7 (eight coefficients = position and three derivatives at each end of a piece) uses
-    the endpoint-derivative form (:func:`_closed_form_endpoints`); other degrees the KKT system
-    ``[[2H, A^T], [A, 0]] [c; lambda] = [0; b]`` (:func:`_closed_form`).
+    the endpoint-derivative form (:func:`closed_form_endpoints`); other degrees the KKT system
+    ``[[2H, A^T], [A, 0]] [c; lambda] = [0; b]`` (:func:`solve_layout`).
     """
     fixed = np.ones(len(points), dtype=bool) if fixed is None else fixed
     if degree == 7:
-        return _closed_form_endpoints(points, times, fixed, r)
-    return _closed_form(_layout(points, times, r, degree, fixed))
+        return closed_form_endpoints(points, times, fixed, r)
+    return solve_layout(layout(points, times, r, degree, fixed))
 
 
-def _endpoint_maps(r: int) -> tuple[FloatArray, FloatArray]:
+def endpoint_maps(r: int) -> tuple[FloatArray, FloatArray]:
     """``M`` (8, 8) from endpoint derivatives in scaled time to the coefficients of a degree-7
     piece, and ``R = M^T G_r M``, the cost matrix in endpoint derivatives."""
     key = r
     if key not in _ENDPOINT_CACHE:
         a = np.vstack(
-            [_basis(np.array([0.0]), q, 7) for q in range(4)]
-            + [_basis(np.array([1.0]), q, 7) for q in range(4)]
+            [basis(np.array([0.0]), q, 7) for q in range(4)]
+            + [basis(np.array([1.0]), q, 7) for q in range(4)]
         )
         m = np.linalg.inv(a)
         _ENDPOINT_CACHE[key] = (m, m.T @ gram(r, 7) @ m)
@@ -145,12 +145,12 @@ def _endpoint_maps(r: int) -> tuple[FloatArray, FloatArray]:
 _ENDPOINT_CACHE: dict[int, tuple[FloatArray, FloatArray]] = {}
 
 
-def _closed_form_endpoints(
+def closed_form_endpoints(
     points: FloatArray, times: FloatArray, fixed: NDArray[np.bool_], r: int = 4
 ) -> tuple[FloatArray, float]:
     """The degree-7 closed form in endpoint derivatives, compiled
     (:func:`solver.kernels.minsnap.endpoint_closed_form`)."""
-    m_map, r_tau = _endpoint_maps(r)
+    m_map, r_tau = endpoint_maps(r)
     coeffs, cost = endpoint_closed_form(
         np.ascontiguousarray(points, dtype=float),
         np.ascontiguousarray(times, dtype=float),
@@ -162,7 +162,7 @@ def _closed_form_endpoints(
     return coeffs, float(cost)
 
 
-def _closed_form(lay: _Layout) -> tuple[FloatArray, float]:
+def solve_layout(lay: Layout) -> tuple[FloatArray, float]:
     m = lay.a_eq.shape[0]
     nv = lay.n * lay.N
     kkt = np.zeros((nv + m, nv + m))
@@ -183,9 +183,9 @@ def _closed_form(lay: _Layout) -> tuple[FloatArray, float]:
     return c.reshape(lay.n, lay.N, 3), cost
 
 
-def free_map(lay: _Layout) -> tuple[sparse.csr_matrix, FloatArray]:
+def free_map(lay: Layout) -> tuple[sparse.csr_matrix, FloatArray]:
     """``G`` (nN, nz) and ``g_0`` (nN, 3) with ``c = G z + g_0`` for every coefficient vector
-    that meets the equalities of :func:`_layout`, ``z`` (nz, 3) the free quantities.
+    that meets the equalities of :func:`layout`, ``z`` (nz, 3) the free quantities.
 
     Piece ``k``'s coefficients in scaled time are ``c_k = E^{-1} e_k`` with ``e_k = (p_k, T_k
     v_k, T_k^2 a_k, T_k^3 j_k, p_{k+1}, T_k v_{k+1}, T_k^2 a_{k+1}, T_k^3 j_{k+1}, c_{k,8},
@@ -203,8 +203,8 @@ def free_map(lay: _Layout) -> tuple[sparse.csr_matrix, FloatArray]:
     if D < 7:
         raise ValueError("free_map: degree >= 7")
     e = np.vstack(
-        [_basis(np.array([0.0]), q, D) for q in range(4)]
-        + [_basis(np.array([1.0]), q, D) for q in range(4)]
+        [basis(np.array([0.0]), q, D) for q in range(4)]
+        + [basis(np.array([1.0]), q, D) for q in range(4)]
         + [np.eye(N)[j : j + 1] for j in range(8, N)]
     )
     inv = np.linalg.inv(e)
@@ -242,7 +242,7 @@ def free_map(lay: _Layout) -> tuple[sparse.csr_matrix, FloatArray]:
     return g, g0
 
 
-def _free_index(lay: _Layout) -> dict[tuple[int, int], int]:
+def _free_index(lay: Layout) -> dict[tuple[int, int], int]:
     """The column of each free quantity of :func:`free_map`: ``(m, 0)`` the position of free
     knot ``m``; ``(m, q)`` derivative ``q`` = 1, 2, 3 of a knot not at an end or a hover;
     ``(-1 - k, j)`` coefficient ``j >= 8`` of piece ``k`` unless it is a hover."""
