@@ -284,7 +284,7 @@ def test_the_stretch_search_finds_the_least_grid_point_within_max_stretch(monkey
     # oracle: the least grid point s0 1.05^(j/8) >= need by enumeration, or an error past max_stretch
     from solver.errors import InfeasibleError
 
-    monkeypatch.setattr(T.drones, "_DroneProblem", _Threshold)  # where the stretch search looks it up
+    monkeypatch.setattr(T.drones, "DroneProblem", _Threshold)  # where the stretch search looks it up
     monkeypatch.setattr(T.drones, "corridor_halfspaces", lambda *a, **k: [])
     _Threshold.need = need
     cfg = T.TrajectoryConfig()

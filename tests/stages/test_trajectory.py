@@ -322,7 +322,7 @@ def test_a_pair_still_too_close_gets_wider_boxes_and_a_new_schedule(monkeypatch)
 
         return replace(check, violations=(row,), close_pairs=((a, b, sc.separation - 1.0),))
 
-    monkeypatch.setattr(T, "_verify_all", verify_once_too_close)
+    monkeypatch.setattr(T, "verify_all", verify_once_too_close)
     result = plan_trajectories(scenario, paths, conflicts, sched, TrajectoryConfig())
     assert result.repair_rounds == 1 and result.verification.ok
     (pair,) = result.widened
