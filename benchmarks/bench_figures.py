@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/bench_figures.py
 
-Runs the pipeline on data/city.yaml up to ``fidelity`` into outputs/city/ (a cache hit after
+Runs the pipeline on data/city.yaml up to ``study`` into outputs/city/ (a cache hit after
 ``make report``), then times ``--only animations`` and ``--only figures`` (median of 3).
 """
 
@@ -24,7 +24,7 @@ from solver.scenario import load_scenario  # noqa: E402
 def main() -> None:
     city = load_scenario(ROOT / "data" / "city.yaml")
     out = ROOT / "outputs" / "city"
-    Runner(city, out).run(until="fidelity")
+    Runner(city, out).run(until="study")
     times = {}
     for stage in ("animations", "figures"):
         walls = []

@@ -80,13 +80,13 @@ class Ends:
 def arc_runs(points: FloatArray, radius: float, circles: tuple) -> list[ArcRun]:
     """The arc runs of a route (n, 3) about ``circles`` ((2,) centres [m]) that
     :func:`solver.dubins.fillet` flies as arcs at turning radius ``radius``."""
-    pts = dubins._corners(points)
+    pts = dubins.corners(points)
     runs: list[ArcRun] = []
     k = 1
     while k < len(pts) - 1:
         for c2 in circles:
             c = np.array([c2[0], c2[1], pts[k, 2]], dtype=float)
-            run = dubins._circle_run(pts, k, c, radius)
+            run = dubins.circle_run(pts, k, c, radius)
             if run is not None:
                 last, enter, seg = run
                 a_in = math.atan2(enter[1] - c[1], enter[0] - c[0])
@@ -102,7 +102,7 @@ def arc_runs(points: FloatArray, radius: float, circles: tuple) -> list[ArcRun]:
 
 def ends(points: FloatArray, radius: float, circles: tuple) -> Ends:
     """Which ends of a route's arc runs can move, and how far (see :class:`Ends`)."""
-    pts = dubins._corners(points)
+    pts = dubins.corners(points)
     planar = bool(np.all(np.abs(pts[:, 2] - pts[0, 2]) <= 1e-9))
     runs = arc_runs(pts, radius, circles) if planar else []
     entry = runs[0] if runs and runs[0].first == 1 else None

@@ -294,7 +294,7 @@ def _validate(args: argparse.Namespace) -> int:
 
 def _sweep(args: argparse.Namespace) -> int:
     from . import sweep as sw
-    from .pipeline.sweep_files import write_sweep
+    from .stages.report.sweep_files import write_sweep
 
     scenario = load_scenario(args.scenario)
     params = [sw.parse_param(item) for item in args.params]

@@ -61,7 +61,7 @@ def read_run(folder: Path, label: str) -> Run:
         raise ConfigError(
             f"compare {folder}: no result tables (tables/index.json); run `solver run` into it first"
         )
-    tables = read_tables(folder / "tables", None)
+    tables = read_tables(folder / "tables")
     figures: tuple[dict, ...] = ()
     index = folder / "figures" / "index.json"
     if index.is_file():

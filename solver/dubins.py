@@ -101,7 +101,7 @@ def _turn_normal(u1: FloatArray, u2: FloatArray) -> FloatArray:
     return n / np.linalg.norm(n)
 
 
-def _corners(points: FloatArray) -> FloatArray:
+def corners(points: FloatArray) -> FloatArray:
     """The polyline without repeated points and without the points on a straight leg (the
     schedule's key points), which are not corners."""
     pts = np.asarray(points, dtype=float)
@@ -131,14 +131,14 @@ def fillet(points: FloatArray, radius: float, circles: tuple = ()) -> list[Segme
     CurveError
         When two turns need more straight leg between them than there is.
     """
-    pts = _corners(points)
+    pts = corners(points)
     out: list[Segment] = []
     chunk = [pts[0]]
     k = 1
     while k < len(pts) - 1:
         run = None
         for c2 in circles:
-            run = _circle_run(pts, k, np.array([c2[0], c2[1], pts[k, 2]], dtype=float), radius)
+            run = circle_run(pts, k, np.array([c2[0], c2[1], pts[k, 2]], dtype=float), radius)
             if run is not None:
                 break
         if run is None:
@@ -167,7 +167,7 @@ def _touch(c: FloatArray, p: FloatArray, q: FloatArray) -> tuple[FloatArray, flo
     return foot, t, float(np.linalg.norm(foot - c))
 
 
-def _circle_run(
+def circle_run(
     pts: FloatArray, k: int, c: FloatArray, radius: float
 ) -> tuple[int, FloatArray, Segment] | None:
     """``(last vertex of the run, where the leg in touches the circle, the arc)`` for a run of
@@ -204,7 +204,7 @@ def _circle_run(
 def _fillet_polyline(points: FloatArray, radius: float) -> list[Segment]:
     """:func:`fillet` of a polyline without arcs (corners rounded at ``radius``)."""
     rho = radius * RADIUS_FACTOR
-    pts = _corners(points)
+    pts = corners(points)
     legs = np.diff(pts, axis=0)
     lengths = np.linalg.norm(legs, axis=1)
     units = legs / lengths[:, None]

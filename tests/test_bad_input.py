@@ -209,7 +209,7 @@ def _die(k: int):
 def _worker_dies(t: Path, mp: pytest.MonkeyPatch) -> list[str]:
     from solver.stages.paths import search
 
-    mp.setattr(search, "_plan_shared", _die)
+    mp.setattr(search, "plan_shared", _die)
     return ["run", _yaml(t), "--until", "paths", "--set", "paths.workers=2"]
 
 

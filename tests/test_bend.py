@@ -11,7 +11,7 @@ import pytest
 
 from solver import bend, dubins, tangent
 from tests.stages import contest_wider_geometry as g
-from tests.test_dubins import _check_motion, _fly
+from tests.test_dubins import check_motion, fly_segments
 
 RADIUS = g.RMIN / dubins.RADIUS_FACTOR  # so that the fillets are flown at exactly 30 m
 CIRCLES = (np.zeros(2),)
@@ -50,8 +50,8 @@ def test_a_later_exit_is_the_closed_form_route_of_riding_on_and_a_fillet_to_the_
     assert dubins.curve_length(segments) == pytest.approx(oracle.length, abs=1e-6)
     big = [s for s in segments if s.center is not None and s.radius > 100]
     assert len(big) == 1 and big[0].length == pytest.approx(g.R * (2 * math.pi / 3 - beta), abs=1e-6)
-    tr = _fly(segments)
-    _check_motion(tr, 10.0, g.RMIN)
+    tr = fly_segments(segments)
+    check_motion(tr, 10.0, g.RMIN)
     p = tr.evaluate(np.linspace(tr.breaks[0], tr.breaks[-1], 200_001), 0)
     assert np.linalg.norm(p[:, :2], axis=1).min() >= g.R - 1e-6
     np.testing.assert_allclose(p[[0, -1], :2], [g.SA, g.SB], atol=1e-9)
@@ -63,8 +63,8 @@ def test_an_earlier_entry_is_the_closed_form_route_of_a_fillet_onto_the_circle(b
     beta = math.radians(beta_deg)
     segments = _flown(bend.bent(ends, RADIUS, beta + g.ALPHA_B, 0.0))
     assert dubins.curve_length(segments) == pytest.approx(g.route_B(beta=beta).length, abs=1e-6)
-    tr = _fly(segments)
-    _check_motion(tr, 10.0, g.RMIN)
+    tr = fly_segments(segments)
+    check_motion(tr, 10.0, g.RMIN)
     p = tr.evaluate(np.linspace(tr.breaks[0], tr.breaks[-1], 200_001), 0)
     assert np.linalg.norm(p[:, :2], axis=1).min() >= g.R - 1e-6
 

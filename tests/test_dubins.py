@@ -19,7 +19,7 @@ RADIUS = 30.0
 RHO = RADIUS * dubins.RADIUS_FACTOR  # the radius the arcs are flown at
 
 
-def _fly(segments, speed=SPEED, t0=3.0) -> DroneTrajectory:
+def fly_segments(segments, speed=SPEED, t0=3.0) -> DroneTrajectory:
     breaks, coeffs = dubins.to_pieces(segments, speed, t0, HERMITE)
     return DroneTrajectory("x", breaks, coeffs, 0.0, "dubins", 0.0)
 
@@ -37,7 +37,7 @@ def _flown_length(tr: DroneTrajectory, n: int = 200_001) -> float:
     return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
 
 
-def _check_motion(tr: DroneTrajectory, speed: float, radius: float) -> None:
+def check_motion(tr: DroneTrajectory, speed: float, radius: float) -> None:
     """Constant speed, curvature within 1 / radius, velocity the finite difference of the
     evaluated positions (also across breaks, so a jump in position would show), acceleration
     that of the velocities within pieces."""
@@ -80,7 +80,7 @@ def test_right_angle_fillet_has_the_closed_form_length():
     # two legs, less the two tangent lengths R tan(45 deg) = R, plus a quarter circle
     expected = 200.0 + 150.0 - 2 * RHO + math.pi * RHO / 2
     assert dubins.curve_length(segs) == pytest.approx(expected, rel=1e-12)
-    tr = _fly(segs)
+    tr = fly_segments(segs)
     assert tr.breaks[-1] - tr.breaks[0] == pytest.approx(expected / SPEED, rel=1e-12)
     assert _flown_length(tr) == pytest.approx(expected, rel=1e-6)
     # line, quarter arc centred R inside the corner, line
@@ -101,9 +101,9 @@ def test_general_corners_in_3d_have_the_closed_form_length():
     expected = lengths.sum() - np.sum(2 * RHO * np.tan(theta / 2) - RHO * theta)
     segs = dubins.fillet(pts, RADIUS)
     assert dubins.curve_length(segs) == pytest.approx(expected, rel=1e-12)
-    tr = _fly(segs)
+    tr = fly_segments(segs)
     assert _flown_length(tr) == pytest.approx(expected, rel=1e-6)
-    _check_motion(tr, SPEED, RADIUS)
+    check_motion(tr, SPEED, RADIUS)
     ends = tr.evaluate(tr.breaks[[0, -1]], 0)
     np.testing.assert_allclose(ends, pts[[0, -1]], atol=1e-9)
     # every point of the flown curve is within the corner bulge of the polyline: no farther from
@@ -125,13 +125,13 @@ def test_collinear_key_points_are_not_corners():
 
 
 def test_right_angle_start_and_end_are_exact_and_motion_is_smooth():
-    tr = _fly(dubins.fillet(RIGHT_ANGLE, RADIUS))
+    tr = fly_segments(dubins.fillet(RIGHT_ANGLE, RADIUS))
     np.testing.assert_array_equal(tr.evaluate(tr.breaks[:1], 0)[0], RIGHT_ANGLE[0])
     np.testing.assert_allclose(tr.evaluate(tr.breaks[-1:], 0)[0], RIGHT_ANGLE[-1], atol=1e-9)
     # leaves along the first leg, arrives along the last, at speed
     np.testing.assert_allclose(tr.evaluate(tr.breaks[:1], 1)[0], [SPEED, 0, 0], atol=1e-9)
     np.testing.assert_allclose(tr.evaluate(tr.breaks[-1:], 1)[0], [0, SPEED, 0], atol=1e-9)
-    _check_motion(tr, SPEED, RADIUS)
+    check_motion(tr, SPEED, RADIUS)
 
 
 def test_a_short_leg_between_two_turns_is_refused():
@@ -180,19 +180,19 @@ def test_hold_adds_exactly_the_extra_length(extra):
     for option in options:
         segs = dubins.with_hold(base, extra, RADIUS, option)
         assert dubins.curve_length(segs) == pytest.approx(base_length + extra, rel=1e-12)
-        tr = _fly(segs)
+        tr = fly_segments(segs)
         assert tr.breaks[-1] - tr.breaks[0] == pytest.approx((base_length + extra) / SPEED, rel=1e-12)
         assert _flown_length(tr) == pytest.approx(base_length + extra, rel=1e-6)
         ends = tr.evaluate(tr.breaks[[0, -1]], 0)
         np.testing.assert_allclose(ends, RIGHT_ANGLE[[0, -1]], atol=1e-9)
-        _check_motion(tr, SPEED, RADIUS)
+        check_motion(tr, SPEED, RADIUS)
 
 
 @pytest.mark.parametrize("side", [0, 1])
 def test_loiter_returns_to_the_start_with_its_heading(side):
     extra = 2.5 * 2 * math.pi * RADIUS  # two circles of radius extra / (4 pi) = 1.25 R
     segs = dubins.with_hold(dubins.fillet(RIGHT_ANGLE, RADIUS), extra, RADIUS, ("loiter", side))
-    tr = _fly(segs)
+    tr = fly_segments(segs)
     t_back = tr.breaks[0] + extra / SPEED
     np.testing.assert_allclose(tr.evaluate(np.array([t_back]), 0)[0], RIGHT_ANGLE[0], atol=1e-7)
     np.testing.assert_allclose(tr.evaluate(np.array([t_back]), 1)[0], [SPEED, 0, 0], atol=1e-7)
@@ -236,7 +236,7 @@ def test_bump_rejoins_the_first_leg_with_the_closed_form_shape(side, extra):
     phi = brentq(lambda x: 4 * RHO * (x - math.sin(x)) - extra, 1e-9, math.pi, xtol=1e-15)
     base = 4 * RHO * math.sin(phi)
     segs = dubins.with_hold(dubins.fillet(RIGHT_ANGLE, RADIUS), extra, RADIUS, ("bump", side))
-    tr = _fly(segs)
+    tr = fly_segments(segs)
     t_back = tr.breaks[0] + (base + extra) / SPEED
     np.testing.assert_allclose(tr.evaluate(np.array([t_back]), 0)[0], [base, 0.0, 0.0], atol=1e-7)
     np.testing.assert_allclose(tr.evaluate(np.array([t_back]), 1)[0], [SPEED, 0.0, 0.0], atol=1e-7)
@@ -244,7 +244,7 @@ def test_bump_rejoins_the_first_leg_with_the_closed_form_shape(side, extra):
     peak = 2 * RHO * (1 - math.cos(phi))
     assert np.abs(y).max() == pytest.approx(peak, rel=1e-6)
     assert (y[np.argmax(np.abs(y))] > 0) == (side == 0)  # side 0 bulges left (+y)
-    _check_motion(tr, SPEED, RADIUS)
+    check_motion(tr, SPEED, RADIUS)
 
 
 def test_bump_longer_than_the_first_leg_is_refused():
@@ -266,13 +266,13 @@ def test_bump_on_a_path_that_turns_at_once_is_refused():
         dubins.with_hold(segs, 10.0, RADIUS, ("bump", 0))
     # a loiter needs no straight leg
     looped = dubins.with_hold(segs, 2 * math.pi * RADIUS * 1.2, RADIUS, ("loiter", 1))
-    _check_motion(_fly(looped), SPEED, RADIUS)
+    check_motion(fly_segments(looped), SPEED, RADIUS)
 
 
 def test_pieces_follow_the_speed_and_start_time():
     segs = dubins.fillet(RIGHT_ANGLE, RADIUS)
     for speed, t0 in [(10.0, 0.0), (37.5, 120.0)]:
-        tr = _fly(segs, speed=speed, t0=t0)
+        tr = fly_segments(segs, speed=speed, t0=t0)
         assert tr.breaks[0] == t0
         assert np.all(np.diff(tr.breaks) > 0)
         assert tr.coeffs.shape == (len(tr.breaks) - 1, 8, 3)
@@ -284,7 +284,7 @@ def test_pieces_follow_the_speed_and_start_time():
         assert on_arc.sum() >= math.ceil((math.pi / 2) / dubins.MAX_PIECE_ANGLE)
         assert np.diff(tr.breaks)[on_arc].max() <= dubins.MAX_PIECE_ANGLE * RHO / speed * (1 + 1e-12)
         assert tr.breaks[-1] - t0 == pytest.approx((350.0 - 2 * RHO) / speed + arc_time, rel=1e-12)
-        _check_motion(tr, speed, RADIUS)
+        check_motion(tr, speed, RADIUS)
 
 
 def test_the_tangent_graphs_arcs_are_flown_as_arcs():

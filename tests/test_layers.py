@@ -8,6 +8,7 @@ or stays in its layer, and a stage imports only the stages before it (or itself)
 from __future__ import annotations
 
 import ast
+import subprocess
 import sys
 from pathlib import Path
 
@@ -24,7 +25,7 @@ LAYERS = {
 }
 ORDER = ["foundations", "scenario", "verifier", "stages", "pipeline", "sweep", "command line"]
 STAGE_OF = {  # the stage a module of solver/stages belongs to (its package, or as named here)
-    "solver.stages.drawing": "animations",  # the drawing the animation and the figures share
+    "solver.stages.drawing": "scenario",  # the drawing the animation and the figures share: no stage's
 }
 
 
@@ -108,9 +109,17 @@ def test_the_check_sees_an_upward_import(tmp_path, monkeypatch):
 
 
 def test_the_pipeline_knows_the_stages_only_through_their_record_and_the_registry():
-    """The runner, the manifests and the cache import no stage but the ``Stage`` record; the
-    registry names the stage modules and loads them, importing none by name."""
+    """The runner, the manifests and the cache import no stage but the ``Stage`` record, directly
+    or through another module; the registry names the stage modules and loads them, importing
+    none by name."""
     for name in ("runner.py", "manifest.py", "cache.py", "registry.py"):
         path = SOLVER / "pipeline" / name
         stages = {m for _, m in imports(path) if m.startswith("solver.stages")}
         assert stages <= {"solver.stages.base", "solver.stages.base.PSEUDO_INPUTS"}, (name, stages)
+    code = (
+        "import sys, solver.pipeline.runner, solver.pipeline.registry; "
+        "print(sorted(m for m in sys.modules if m.startswith('solver.stages')))"
+    )
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=SOLVER.parent)
+    assert proc.returncode == 0, proc.stderr
+    assert proc.stdout.split() == ["['solver.stages',", "'solver.stages.base']"]

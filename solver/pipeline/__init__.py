@@ -8,7 +8,14 @@ so that the command line reads the stage names of :mod:`.registry` without them.
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:  # what the names are, for type checkers and editors
+    from ..stages.base import Stage
+    from .registry import lang_overrides, stage_configs
+    from .runner import Runner, RunReport
+
+    STAGES: tuple[Stage, ...]
 
 __all__ = ["STAGES", "RunReport", "Runner", "lang_overrides", "stage_configs"]
 

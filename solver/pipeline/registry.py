@@ -19,7 +19,7 @@ from ..scenario import Scenario
 from ..stages.base import PSEUDO_INPUTS, Stage
 
 REGISTRY: tuple[tuple[str, str], ...] = (
-    ("scenario", "solver.stages.scenario"),
+    ("scenario", "solver.stages.scenario.stage"),
     ("safety", "solver.stages.safety.stage"),
     ("paths", "solver.stages.paths.stage"),
     ("conflicts", "solver.stages.conflicts.stage"),
@@ -55,13 +55,13 @@ def load_stages() -> tuple[Stage, ...]:
 
 def check_order(stages: tuple[Stage, ...]) -> None:
     """Raise ImportError unless the names are unique, every stage requires only stages before it
-    (or pseudo-inputs), and ``settings_of`` names stages after it."""
+    (or pseudo-inputs, or its own outside inputs), and ``settings_of`` names stages after it."""
     seen: list[str] = []
     for s in stages:
         if s.name in seen or s.name in PSEUDO_INPUTS:
             raise ImportError(f"stage {s.name!r}: the name is taken")
         for r in s.requires:
-            if r not in seen and r not in PSEUDO_INPUTS:
+            if r not in seen and r not in PSEUDO_INPUTS and r not in s.outside:
                 raise ImportError(f"stage {s.name!r} requires {r!r}, which is not a stage before it")
         seen.append(s.name)
     for s in stages:

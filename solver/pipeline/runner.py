@@ -29,7 +29,6 @@ from ..stages.base import PSEUDO_INPUTS, Stage, StageContext
 from . import cache
 from .manifest import CODE_DIGEST, digest, outputs_intact, read_manifest
 from .registry import check_order, lang_overrides, load_stages, stage_configs
-from .sweep_files import report_sweep
 
 
 class _Pipeline:
@@ -140,6 +139,8 @@ class Runner:
         self.cache_dir = Path(cache_dir) if cache_dir is not None else None
         self._handover: tuple[str, dict[str, Any]] = ("", {})
         """The stage that handed results over in this run, and those results by stage name."""
+        self._loaded: dict[str, Any] = {}
+        """Results ``--only`` read back in this run, by stage name."""
         if command is None:
             parts = ["python -m solver run", str(scenario_file or "SCENARIO.yaml")]
             parts += [f"--set {o}" for o in overrides or []]
@@ -156,13 +157,23 @@ class Runner:
             out_dir=self.out_dir,
         )
 
+    @staticmethod
+    def _made(name: str, stage: Stage) -> bool:
+        """Whether input ``name`` of ``stage`` is made here (a pseudo-input or one of the stage's
+        outside inputs) rather than another stage's result."""
+        return name in PSEUDO_INPUTS or name in stage.outside
+
     def _pseudo(self, name: str, stage: Stage) -> tuple[Any, str]:
-        """Value and hash of a pseudo-input of ``stage``: ``configs`` holds the settings of the
-        stages before it (so a later stage's setting does not re-run it), ``run`` the context."""
+        """Value and hash of an input of ``stage`` made here: ``configs`` holds the settings of the
+        stages before it (so a later stage's setting does not re-run it), ``run`` the context, an
+        outside input what its loader read."""
+        if name in stage.outside:
+            value, digest_, note = stage.outside[name](self.configs[stage.name], self.out_dir, self.scenario)
+            if note:
+                self._say(f"{stage.name:<10} {note}")
+            return value, digest_
         if name == "run":
             return self.context, digest(self.context.hashable())
-        if name == "sweep":
-            return self._sweep()
         if name == "pipeline":
             return _Pipeline(self, stage), ""  # what it computes is hashed by ``configs`` and the code
         before = list(self.stages[: self.stages.index(stage)])
@@ -199,7 +210,7 @@ class Runner:
         report = RunReport(out_dir=self.out_dir)
         if only is not None:
             stage = self.by_name[only]
-            self._loaded: dict[str, Any] = {}
+            self._loaded = {}
             inputs = {req: self._load_upstream(req, stage) for req in stage.requires}
             self._execute(stage, inputs, report)
             return report
@@ -211,7 +222,7 @@ class Runner:
             inputs: dict[str, Any] = {}
             upstream: dict[str, str] = {}
             for req in stage.requires:
-                if req in PSEUDO_INPUTS:
+                if self._made(req, stage):
                     inputs[req], upstream[req] = self._pseudo(req, stage)
                 else:
                     inputs[req], upstream[req] = results[req], hashes[req]
@@ -233,7 +244,7 @@ class Runner:
         return report
 
     def _hash_upstream(self, name: str, stage: Stage) -> str:
-        if name in PSEUDO_INPUTS:
+        if self._made(name, stage):
             return self._pseudo(name, stage)[1]
         m = read_manifest(self.out_dir / name)
         return m["result_hash"] if m else ""
@@ -241,7 +252,7 @@ class Runner:
     # -- internals -----------------------------------------------------------------------------
 
     def _context(self, stage: Stage, upstream: Mapping[str, Any]) -> StageContext:
-        folders = {r: self.out_dir / r for r in stage.requires if r not in PSEUDO_INPUTS}
+        folders = {r: self.out_dir / r for r in stage.requires if not self._made(r, stage)}
         return StageContext(self.scenario, upstream, folders, self.out_dir)
 
     def _compute(self, stage: Stage, inputs: Mapping[str, Any], progress: Callable | None) -> Any:
@@ -269,13 +280,6 @@ class Runner:
             }
         )
 
-    def _sweep(self) -> tuple[Any, str]:
-        """The sweep the report shows (``report.sweep``), and its hash."""
-        data, digest_, note = report_sweep(self.configs["report"].sweep, self.out_dir, self.scenario.digest())
-        if note:
-            self._say(f"report     {note}")
-        return data, digest_
-
     def _from_cache(self, stage: Stage, upstream: dict[str, str]) -> dict[str, Any] | None:
         """Copy the stage from the shared cache when it holds these inputs intact."""
         key = self._inputs_hash(stage, upstream)
@@ -295,7 +299,7 @@ class Runner:
     def _load_upstream(self, name: str, consumer: Stage) -> Any:
         """The stored result of stage ``name`` for ``--only``, checked against its manifest (the
         stages it reads in turn are read when its ``read`` asks for them)."""
-        if name in PSEUDO_INPUTS:
+        if self._made(name, consumer):
             return self._pseudo(name, consumer)[0]
         if name in self._loaded:
             return self._loaded[name]
@@ -382,7 +386,7 @@ class Runner:
         if stage.name not in handed:
             return None
         for req in stage.requires:
-            if req in PSEUDO_INPUTS or req in ("scenario", origin):
+            if self._made(req, stage) or req in ("scenario", origin):
                 continue
             if req not in handed or inputs.get(req) is not handed[req]:
                 return None

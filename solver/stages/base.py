@@ -9,18 +9,22 @@ lists them in order. The runner hashes a stage's inputs, decides whether it is u
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from ..scenario import Scenario
 
-PSEUDO_INPUTS = ("configs", "run", "sweep", "pipeline")
+PSEUDO_INPUTS = ("configs", "run", "pipeline")
 """Inputs a stage may require besides other stages, which the runner makes: ``configs`` (stage ->
 resolved settings of the stages before it and of its ``settings_of``), ``run``
-(:class:`~solver.context.RunContext`), ``sweep`` (the results of a ``solver sweep`` for the
-report, or None; see ``report.sweep``) and ``pipeline`` (the stages of ``settings_of``, computed
-in memory for a trial result of this stage; see :class:`~solver.stages.safety.Pipeline`)."""
+(:class:`~solver.context.RunContext`) and ``pipeline`` (the stages of ``settings_of``, computed
+in memory for a trial result of this stage; see :class:`~solver.stages.safety.Pipeline`). A
+stage's own inputs from outside the pipeline are its ``outside``."""
+
+Outside = Callable[[Any, Path, Scenario], tuple[Any, str, str]]
+"""``load(cfg, out_dir, scenario) -> (value, digest, note)``: an input from outside the pipeline,
+a digest of what it read (part of the input hash), and a line for the user ("" for none)."""
 
 Progress = Callable[[int, int], None]
 """``progress(done, total)``: the runner prints a line now and then."""
@@ -33,8 +37,9 @@ class StageContext:
     scenario: Scenario
     """The validated scenario of the run."""
     upstream: Mapping[str, Any]
-    """The results of the stages (and pseudo-inputs) in ``requires``, by name. With ``--only`` it
-    reads each from its checked folder when first asked for."""
+    """The results of the stages (and pseudo-inputs) in ``requires``, by name. When ``--only``
+    reads a stage's result back, its own upstream is read from the checked folders only when its
+    ``read`` asks for it."""
     folders: Mapping[str, Path]
     """The artifact folder of each stage in ``requires``, checked against its manifest."""
     out_dir: Path
@@ -50,9 +55,9 @@ class Stage:
     """The settings dataclass (``--set <name>.<field>=...``); ``unhashed`` lists fields that do
     not change the result (worker counts)."""
     requires: tuple[str, ...]
-    """The stages before it whose results it reads, and pseudo-inputs (:data:`PSEUDO_INPUTS`):
-    the keyword names of ``compute``. ``"scenario"`` orders it after the scenario stage, whose
-    result is the first argument of ``compute``."""
+    """The stages before it whose results it reads, pseudo-inputs (:data:`PSEUDO_INPUTS`) and the
+    names of its ``outside`` inputs: the keyword names of ``compute``. ``"scenario"`` orders it
+    after the scenario stage, whose result is the first argument of ``compute``."""
     compute: Callable[..., Any]
     """``compute(scenario, cfg, *, progress, **upstream) -> result``; pure: no files."""
     write: Callable[[Any, Path, StageContext], str | None]
@@ -72,6 +77,9 @@ class Stage:
     settings_of: tuple[str, ...] = ()
     """Later stages whose settings the stage's ``configs`` input holds too, and that its
     ``pipeline`` input computes (the ``safety`` stage plans and flies with them)."""
+    outside: Mapping[str, Outside] = field(default_factory=dict)
+    """Inputs from outside the pipeline, by keyword name (the report's ``sweep``: the results of a
+    ``solver sweep``, see ``report.sweep``)."""
     scenario_blocks: tuple[str, ...] = ()
     """Blocks of :meth:`~solver.scenario.Scenario.study_dict` (``report``, ``sensitivity``,
     ``study``) the stage reads: only its input hash covers them, so editing them re-plans

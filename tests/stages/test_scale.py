@@ -32,7 +32,7 @@ def _knots(seed: int, n: int = 7):
 @pytest.mark.parametrize("degree", [7, 9])
 @pytest.mark.parametrize("seed", range(3))
 def test_free_map_meets_every_equality_for_any_free_values(seed, degree):
-    # oracle: the equality rows of the KKT formulation (_layout)
+    # oracle: the equality rows of the KKT formulation (polynomials.layout)
     pts, times, fixed = _knots(seed)
     lay = T.polynomials.layout(pts, times, 4, degree, fixed)
     g, g0 = T.free_map(lay)

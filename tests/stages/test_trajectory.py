@@ -335,8 +335,8 @@ def test_a_stretch_stopped_at_the_iteration_limit_is_counted(monkeypatch):
     artifacts and the progress line, never silently."""
     import cvxpy as cp
 
-    from solver.stages.trajectory import artifacts
     from solver.stages.trajectory.stage import summary as trajectory_summary
+    from solver.stages.trajectory.stats import trajectory_stats
 
     real = cp.Problem.solve
     calls = {"n": 0}
@@ -358,5 +358,5 @@ def test_a_stretch_stopped_at_the_iteration_limit_is_counted(monkeypatch):
     assert result.verification.ok and result.drones[0].method == "qp"
     assert result.drones[0].iteration_limits == 1
     assert "1 stretches counted infeasible at Clarabel's iteration limit" in trajectory_summary(result)
-    stats = artifacts.trajectory_stats(result, scenario)
+    stats = trajectory_stats(result, scenario)
     assert stats["qp_iteration_limits"].tolist() == [1]

@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from PIL import Image
 
 from ...scenario import Scenario
-from ..drawing.plots import draw_obstacles, frame_axes
+from ..drawing.axes import draw_obstacles, frame_axes
 from ..drawing.style import LIMIT, Labels, color
 from ..trajectory import TrajectorySet
 

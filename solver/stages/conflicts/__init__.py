@@ -51,8 +51,8 @@ its chord, so the boxes of a pair are built at ``d + e_i + e_j`` on the chords (
 line-of-sight cells forbidden ``e_i + e_j`` earlier), and their ends are mapped from chord length
 to arc length along the path, linearly between the chords' ends: the boxes cover every point
 where the paths themselves come closer than ``d``. They are built a little wider still, by
-``(a_i + a_j) dt^2 / 8`` (:func:`sampling_room`): the verifier joins samples ``dt`` apart by straight
-lines, which stray that far from accelerating drones.
+``(a_i + a_j) dt^2 / 8`` (:func:`.model.sampling_room`): the verifier joins samples ``dt`` apart by
+straight lines, which stray that far from accelerating drones.
 """
 
 from __future__ import annotations

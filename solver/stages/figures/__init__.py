@@ -1,9 +1,10 @@
 """The ``figures`` stage: what a jury looks at first, drawn only from the saved artifacts of the
 stages before.
 
-Modules: :mod:`solver.stages.drawing` (palette, sizes, fonts, Chinese labels, and the plan figures
-the animation shares), :mod:`.closed_loop` (fidelity figures), :mod:`.study` (the study's
-figures), :mod:`.sweep_plot` (a sweep's plots).
+Modules: :mod:`.plots` (the plan figures), :mod:`.closed_loop` (fidelity figures), :mod:`.study`
+(the study's figures), :mod:`.sweep_plot` (a sweep's plots); they draw with
+:mod:`solver.stages.drawing` (palette, sizes, fonts, Chinese labels, axes), which the animation
+shares.
 """
 
 from __future__ import annotations
@@ -17,7 +18,6 @@ from ...errors import ConfigError
 from ...scenario import Scenario
 from ...study_block import sweep_name
 from ..conflicts import ConflictSet
-from ..drawing import plots
 from ..drawing.style import Labels, paper_style
 from ..fidelity import FidelityResult
 from ..paths import PathSet
@@ -26,7 +26,7 @@ from ..schedule import ScheduleResult
 from ..sensitivity import SensitivityResult
 from ..study import StudyResult
 from ..trajectory import TrajectorySet
-from . import closed_loop
+from . import closed_loop, plots
 from . import study as study_plots
 
 

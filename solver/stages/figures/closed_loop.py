@@ -12,7 +12,7 @@ from scipy import stats
 
 from ...geometry import signed_distance
 from ...scenario import Scenario
-from ..drawing.plots import aspect_height, draw_obstacles, frame_axes, gid, new_figure, side_legend
+from ..drawing.axes import aspect_height, draw_obstacles, frame_axes, gid, new_figure, side_legend
 from ..drawing.style import DOUBLE, LIMIT, SINGLE, Labels, color
 from ..fidelity import FidelityResult
 from ..safety import SafetyResult, gumbel_fit

@@ -9,7 +9,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
 from ...scenario import Scenario
-from ..drawing.plots import draw_obstacles, new_figure, side_legend
+from ..drawing.axes import draw_obstacles, new_figure, side_legend
 from ..drawing.style import DOUBLE, LIMIT, Labels, color
 from ..study import StudyResult
 

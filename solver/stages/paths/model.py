@@ -56,7 +56,7 @@ class PathsConfig:
     :func:`solver.tangent.route_candidates`); the schedule picks one per drone with one binary
     per route. 1 keeps one route; 0 (auto) gives 2 to every multirotor and to the drones of a
     coupling, where the side decides the answer, and 1 to the other fixed-speed drones. On the
-    grid a blocked side ray is a wall of closed cells (:func:`_grid_alternatives`). The schedule
+    grid a blocked side ray is a wall of closed cells (:func:`.search._grid_alternatives`). The schedule
     offers a drone its other routes only where it loses time on route 0."""
     round_corners: bool = True
     """Round every corner of a multirotor's route by a circular arc (the flight path); false

@@ -64,7 +64,7 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
         try:
             with process_pool(workers, "paths.workers", "fork") as pool:
                 results = []
-                for k, res in enumerate(pool.map(_plan_shared, range(n))):
+                for k, res in enumerate(pool.map(plan_shared, range(n))):
                     results.append(res)
                     if progress is not None:
                         progress(k + 1, n)
@@ -138,7 +138,7 @@ _JOB: _PathJob | None = None
 """The shared job of a forked pool (set just before the fork)."""
 
 
-def _plan_shared(k: int) -> tuple:
+def plan_shared(k: int) -> tuple:
     assert _JOB is not None
     return _JOB.plan(k)
 

@@ -6,7 +6,8 @@ the shared body ``<lang>/body.j2``, which is written once against the format mac
 ``partials/md.j2`` or ``partials/tex.j2`` (sections, equations, figures, tables, lists), so the
 two formats say the same thing.
 
-The context of a template (see :func:`report_context`): ``tables`` (name -> :class:`Table`),
+The context of a template (see :func:`report_context`): ``tables`` (name ->
+:class:`~solver.stages.tables.Table`),
 ``facts`` (key -> formatted number, each equal to a cell of a table: no number is typed into a
 template), ``codes`` (untranslated words to branch on, such as ``codes.schedule_status``),
 ``figures`` (name -> caption, only those drawn), ``settings`` (stage -> resolved settings),
@@ -15,8 +16,8 @@ cells), ``run`` (command, file hash, versions, the resolved configuration as YAM
 ``title``, and the helpers ``esc`` (escape text for the format), ``number`` and
 ``render_table``.
 
-Rendering is a pure function of the results; the runner writes the files, copies the figures
-and builds ``report.pdf`` with latexmk (see :func:`build_pdf`).
+Rendering is a pure function of the results; the stage's :mod:`.artifacts` writes the files,
+copies the figures and builds ``report.pdf`` with latexmk (see :func:`build_pdf`).
 """
 
 from __future__ import annotations

@@ -12,6 +12,7 @@ from ..tables import TableSet
 from ..trajectory import TrajectorySet
 from . import ReportConfig, ReportDoc, SweepData, make_report, templates_digest
 from .artifacts import read_report, write_report
+from .sweep_files import report_sweep
 
 
 def compute(
@@ -51,5 +52,6 @@ STAGE = Stage(
         "figures/solve_times.png",
     ),
     fingerprint=templates_digest,
+    outside={"sweep": report_sweep},
     scenario_blocks=("report", "sensitivity", "study"),
 )

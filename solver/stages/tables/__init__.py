@@ -52,7 +52,7 @@ def make_tables(
     """Every result table of a run, in report order.
 
     ``trajectory_stats`` is the per-drone frame of
-    :func:`solver.stages.trajectory.artifacts.trajectory_stats` (sampled speed and acceleration ratios).
+    :func:`solver.stages.trajectory.stats.trajectory_stats` (sampled speed and acceleration ratios).
     """
     w = Words(cfg.lang)
     tables = [

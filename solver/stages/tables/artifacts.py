@@ -26,7 +26,7 @@ def write_tables(result: TableSet, folder: Path, ctx: StageContext | None = None
     write_json({"lang": result.lang, "codes": result.codes, "tables": index}, folder / "index.json")
 
 
-def read_tables(folder: Path, ctx: StageContext) -> TableSet:
+def read_tables(folder: Path, ctx: StageContext | None = None) -> TableSet:
     try:
         data = json.loads((folder / "index.json").read_text())
         tables = []

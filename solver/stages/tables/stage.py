@@ -11,7 +11,7 @@ from ..schedule import ScheduleResult
 from ..sensitivity import SensitivityResult
 from ..study import StudyResult
 from ..trajectory import TrajectorySet
-from ..trajectory.artifacts import trajectory_stats
+from ..trajectory.stats import trajectory_stats
 from . import TablesConfig, TableSet, make_tables
 from .artifacts import read_tables, write_tables
 

@@ -40,7 +40,7 @@ obstacle point nearest to the segment and ``n`` the outward normal there: the su
 of a convex obstacle, shifted by the clearance ``c``, so every point of the corridor keeps the
 clearance from every obstacle, and the segment itself lies inside. Solved with cvxpy and
 Clarabel in the free variables of the endpoint form (:func:`free_map`: every equality holds by
-construction) on a working set of the sampled rows (:class:`_QP`).
+construction) on a working set of the sampled rows (:class:`.corridor._QP`).
 
 **Feasibility, verification, repair.** If the limits cannot be met at the scheduled times, all
 times are stretched by one common factor (which keeps every pair's relative timing, so the

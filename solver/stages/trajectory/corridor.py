@@ -27,7 +27,7 @@ FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)
-class _Samples:
+class Samples:
     piece: NDArray[np.int64]  # (M,)
     sp: sparse.csr_matrix  # (M, nN) position rows
     sv: sparse.csr_matrix  # (M, nN) velocity rows (real time)
@@ -82,7 +82,7 @@ def corridor_samples(
     halfspaces: list[tuple[FloatArray, FloatArray]],
     per_piece: NDArray[np.int64],
     radius: FloatArray,
-) -> _Samples:
+) -> Samples:
     """Sample rows of every piece; ``segments`` (n, 2, 3) is the timetable segment each piece
     lies on (a long segment may carry several pieces) and ``halfspaces`` its corridor planes."""
     n, N = lay.n, lay.N
@@ -120,7 +120,7 @@ def corridor_samples(
     def matrix(q: int) -> sparse.csr_matrix:
         return sparse.csr_matrix((np.vstack(blocks[q]).ravel(), (rows, cols)), shape=(row0, n * N))
 
-    return _Samples(
+    return Samples(
         piece=piece,
         sp=matrix(0),
         sv=matrix(1),
@@ -141,7 +141,7 @@ FAMILIES = ("v", "a", "tube", "along", "bounds", "half")
 
 
 def corridor_excess(
-    scenario: Scenario, smp: _Samples, c: FloatArray, v_lim: float, a_lim: float, alpha: float = 1.0
+    scenario: Scenario, smp: Samples, c: FloatArray, v_lim: float, a_lim: float, alpha: float = 1.0
 ) -> dict[str, FloatArray]:
     """By how much coefficients (nN, 3) exceed each sampled inequality (positive: violated),
     per family of :data:`FAMILIES`, with every duration stretched by ``alpha``: ``|v| - v_lim``,
@@ -167,7 +167,7 @@ def corridor_excess(
 def _satisfies(
     scenario: Scenario,
     drone,
-    smp: _Samples,
+    smp: Samples,
     c: FloatArray,
     keep: float,
     alpha: float = 1.0,
@@ -237,7 +237,7 @@ class _QP:
     """Clarabel settings."""
 
     def __init__(
-        self, scenario: Scenario, lay: Layout, smp: _Samples, reference: FloatArray | None = None
+        self, scenario: Scenario, lay: Layout, smp: Samples, reference: FloatArray | None = None
     ) -> None:
         import cvxpy as cp
 
@@ -456,7 +456,7 @@ class _QP:
         return c - np.linalg.lstsq(a_eq, a_eq @ c - b_eq, rcond=None)[0]
 
 
-def solve_qp(scenario: Scenario, drone, lay: Layout, smp: _Samples, keep: float) -> FloatArray:
+def solve_qp(scenario: Scenario, drone, lay: Layout, smp: Samples, keep: float) -> FloatArray:
     """The constrained problem at the base times (a one-off :class:`_QP`)."""
     c = _QP(scenario, lay, smp).solve(drone.id, keep * drone.v_max, keep * drone.a_max)
     if c is None:

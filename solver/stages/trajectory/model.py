@@ -66,7 +66,7 @@ class TrajectoryConfig:
     but leaves drone D15 of ``benchmarks/inputs/forest_20.yaml`` without a feasible stretch)."""
 
     bend_evaluations: int = 100
-    """Tries of the search for bent routes of fixed-speed drones (:func:`_bent`: a route ridden
+    """Tries of the search for bent routes of fixed-speed drones (:func:`.fixed_speed._bent`: a route ridden
     further along its circle so that a holding drone holds less; 0: off)."""
 
     unhashed = ("workers",)

@@ -175,7 +175,7 @@ def test_a_sweep_beside_the_run_becomes_a_section_of_the_report(sanity_report):
     if lang != "en":
         pytest.skip("one language is enough")
     from solver import sweep as sw
-    from solver.pipeline.sweep_files import write_sweep
+    from solver.stages.report.sweep_files import write_sweep
 
     sc = load_scenario(DATA / "sanity.yaml")
     params = [sw.parse_param("safety.separation=5,10"), sw.parse_param("schedule.strategy=milp,prioritized")]

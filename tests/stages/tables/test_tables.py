@@ -65,7 +65,7 @@ def test_a_table_refuses_ragged_rows():
 
 # ----------------------------------------------------------------------------------------------
 # Snapshots of the result tables of the small bundled datasets.
-# Regenerate after an intended change of results with:  pytest tests/stages/report --force-regen
+# Regenerate after an intended change of results with:  pytest tests/stages/tables --force-regen
 # ----------------------------------------------------------------------------------------------
 
 NUMBER = re.compile(r"^-?\d+(\.\d+)?(e[-+]?\d+)?$")

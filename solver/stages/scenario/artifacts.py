@@ -1,23 +1,17 @@
-"""The ``scenario`` stage: the validated, resolved scenario, stored as ``scenario.yaml`` and a
-table of the drones (``drones.csv``)."""
+"""The ``scenario`` stage's artifacts: ``scenario.yaml`` (the validated, resolved scenario) and
+``drones.csv`` (a table of the drones)."""
 
 from __future__ import annotations
 
-from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import yaml
 
-from ..files import write_csv
-from ..scenario import Scenario
-from .base import Stage, StageContext
-
-
-@dataclass(frozen=True)
-class ScenarioConfig:
-    """The ``scenario`` stage has no settings: it stores the validated, resolved scenario."""
+from ...files import write_csv
+from ...scenario import Scenario
+from ..base import StageContext
 
 
 def write_scenario(scenario: Scenario, folder: Path, ctx: StageContext | None = None) -> None:
@@ -45,18 +39,3 @@ def write_scenario(scenario: Scenario, folder: Path, ctx: StageContext | None = 
 
 def read_scenario_stage(folder: Path, ctx: StageContext) -> Scenario:
     return ctx.scenario
-
-
-def summary(s: Scenario) -> str:
-    return f"{len(s.drones)} drones, {len(s.obstacles)} obstacles, {s.dimension}D"
-
-
-STAGE = Stage(
-    name="scenario",
-    config=ScenarioConfig,
-    requires=(),
-    compute=lambda scenario, cfg, *, progress=None: scenario,
-    write=write_scenario,
-    read=read_scenario_stage,
-    summary=summary,
-)

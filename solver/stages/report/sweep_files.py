@@ -1,4 +1,5 @@
-"""A ``solver sweep``'s artifacts."""
+"""A ``solver sweep``'s files: written by the sweep (:func:`write_sweep`), read by the report
+(:func:`report_sweep`, the ``sweep`` input of the report stage)."""
 
 from __future__ import annotations
 
@@ -11,9 +12,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ..errors import ArtifactError
-from ..files import read_csv, write_csv, write_json
-from ..stages.report import SweepData
+from ...errors import ArtifactError
+from ...files import read_csv, write_csv, write_json
+from . import SweepData
 
 
 def write_sweep(
@@ -23,8 +24,8 @@ def write_sweep(
     ``metrics.pdf|png`` and ``heatmap.pdf|png`` (two parameters), beside ``variants/`` and
     ``cache/``; written through temporary files, so an interrupted write keeps the last ones.
     ``scenario_digest`` is the base problem's (the report shows only a sweep of its own problem)."""
-    from ..stages.drawing.style import Labels, paper_style
-    from ..stages.figures.sweep_plot import plot_sweep
+    from ..drawing.style import Labels, paper_style
+    from ..figures.sweep_plot import plot_sweep
 
     out.mkdir(parents=True, exist_ok=True)
     figs = plot_sweep(frame, params, lang)
@@ -56,7 +57,7 @@ def read_sweep(folder: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
         frame = read_csv(folder / "results.csv", dtype={"status": str, "message": str})
     except (OSError, ValueError, ArtifactError) as exc:
         raise ArtifactError(f"{folder}: not a readable sweep ({exc})") from None
-    from ..sweep_columns import METRICS, TIMING
+    from ...sweep_columns import METRICS, TIMING
 
     for c in METRICS + TIMING:
         if c in frame and c not in ("status", "message"):
@@ -65,15 +66,17 @@ def read_sweep(folder: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
     return frame, index
 
 
-def report_sweep(setting: str, out_dir: Path, scenario_digest: str) -> tuple[SweepData | None, str, str]:
+def report_sweep(cfg, out_dir: Path, scenario) -> tuple[SweepData | None, str, str]:
     """The sweep the report shows: ``report.sweep`` ("" looks in ``<out>/sweep``, ``off`` shows
-    none), read and hashed by its files; and a line for the user when a sweep is left out.
+    none), read and hashed by its files; and a line for the user when a sweep is left out (the
+    report stage's outside input ``sweep``).
 
     Raises
     ------
     ArtifactError
         When ``setting`` names a folder that holds no sweep.
     """
+    setting, scenario_digest = cfg.sweep, scenario.digest()
     if setting == "off":
         return None, "off", ""
     folder = Path(setting) if setting else out_dir / "sweep"
