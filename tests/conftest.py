@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import functools
 import shutil
 from pathlib import Path
 
@@ -77,3 +78,17 @@ def copied_run(shared, dest: Path, overrides: list[str] = (), until: str | None 
     shutil.copytree(out, dest)
     runner = Runner(sc, dest, overrides=SHARED + list(overrides), scenario_file=DATA / "sanity.yaml", log=None)
     return dest, runner.run(until=until)
+
+
+@functools.cache
+def bundled(name: str):
+    """``(scenario, paths, conflicts)`` of ``data/<name>.yaml`` at the default settings, planned
+    once per test session (per pytest-xdist worker) for the tests that only read them; the
+    results are frozen and no test changes their arrays."""
+    from solver.scenario import load_scenario
+    from solver.stages.conflicts import ConflictsConfig, find_conflicts
+    from solver.stages.paths import PathsConfig, plan_paths
+
+    scenario = load_scenario(DATA / f"{name}.yaml")
+    paths = plan_paths(scenario, PathsConfig())
+    return scenario, paths, find_conflicts(scenario, paths, ConflictsConfig())

@@ -7,10 +7,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from solver.scenario import load_scenario, parse_scenario
+from solver.scenario import parse_scenario
 from solver.stages.conflicts import SAMPLE_DT, ConflictsConfig, find_conflicts
-from solver.stages.paths import PathsConfig, plan_paths
-from tests.conftest import DATA
+from tests.conftest import bundled
 from tests.oracles import make_pathset as _pathset
 
 ROOM = 2 * 1.0 * SAMPLE_DT**2 / 8 + 1e-4
@@ -147,9 +146,7 @@ def test_boxes_cover_every_close_pair(p, q, r, d, merge):
 
 @pytest.mark.parametrize("name", ["sanity", "city", "swap", "plane"])
 def test_bundled_datasets_conflicts_cover(name):
-    scenario = load_scenario(DATA / f"{name}.yaml")
-    paths = plan_paths(scenario, PathsConfig())
-    c = find_conflicts(scenario, paths, ConflictsConfig())
+    scenario, paths, c = bundled(name)
     _assert_boxes_cover(c, paths, scenario.separation, step=1.0)
     if name == "swap":
         assert len({(int(i), int(j)) for i, j in c.pairs}) == 15  # every pair crosses

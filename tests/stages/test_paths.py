@@ -12,7 +12,7 @@ from solver.errors import NoPathError
 from solver.generate import generate
 from solver.scenario import load_scenario, parse_scenario
 from solver.stages.paths import PathsConfig, build_grid, path_length, plan_paths
-from tests.conftest import DATA
+from tests.conftest import DATA, bundled
 from tests.oracles import densify, min_clearance
 
 
@@ -30,8 +30,7 @@ def _check_paths(scenario, paths, tol=1e-6):
 
 @pytest.mark.parametrize("name", ["sanity", "city", "swap", "plane"])
 def test_bundled_paths_keep_clearance(name):
-    scenario = load_scenario(DATA / f"{name}.yaml")
-    paths = plan_paths(scenario, PathsConfig())
+    scenario, paths, _ = bundled(name)
     _check_paths(scenario, paths)
     if scenario.dimension == 2:
         assert all(np.all(w[:, 2] == 0.0) for w in paths.waypoints)

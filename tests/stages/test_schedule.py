@@ -13,12 +13,12 @@ import pytest
 from scipy.optimize import linprog
 
 from solver.errors import ConfigError, InfeasibleError, RunFailure
-from solver.scenario import load_scenario, parse_scenario
+from solver.scenario import parse_scenario
 from solver.stages.conflicts import ConflictsConfig, find_conflicts
 from solver.stages.paths import PathsConfig, plan_paths
 from solver.stages.schedule import ScheduleConfig, plan_schedule
 from solver.verify import rest_to_rest_time
-from tests.conftest import DATA
+from tests.conftest import bundled
 from tests.oracles import make_pathset
 
 
@@ -240,9 +240,7 @@ def test_bad_objective_setting_is_refused():
 @pytest.mark.parametrize("name", ["sanity", "city", "swap", "plane"])
 @pytest.mark.parametrize("strategy", ["milp", "prioritized"])
 def test_bundled_datasets_get_a_verified_timetable(name, strategy):
-    scenario = load_scenario(DATA / f"{name}.yaml")
-    paths = plan_paths(scenario, PathsConfig())
-    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    scenario, paths, conflicts = bundled(name)
     r = plan_schedule(scenario, paths, conflicts, ScheduleConfig(strategy=strategy, compare=False))
     assert r.verification.count("separation") == 0 and r.verification.count("clearance") == 0
     assert r.verification.ok
@@ -273,9 +271,7 @@ def test_time_limit_uses_the_incumbent_and_says_so():
 
 
 def test_first_arrival_lands_one_drone_as_early_as_it_can_alone():
-    scenario = load_scenario(DATA / "swap.yaml")  # every path crosses every other
-    paths = plan_paths(scenario, PathsConfig())
-    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    scenario, paths, conflicts = bundled("swap")  # every path crosses every other
     first = plan_schedule(scenario, paths, conflicts, _cfg(objective="first_arrival", compare=False))
     alone = float(np.min(first.earliest + first.lower_bounds))
     assert first.timetable.arrivals.min() == pytest.approx(alone, abs=1e-6)
