@@ -206,7 +206,7 @@ def _halfline(
     a = sign * (alpha - value)
     b = sign * beta
     # a + b s <= 0
-    with np.errstate(invalid="ignore", divide="ignore"):
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # a cut of +-inf clips to [0, 1]
         cut = -a / np.where(b != 0.0, b, 1.0)
     lo = np.where(b > 0.0, 0.0, np.where(b < 0.0, np.maximum(cut, 0.0), np.where(a <= 0, 0.0, 1.0)))
     hi = np.where(b > 0.0, np.minimum(cut, 1.0), np.where(b < 0.0, 1.0, np.where(a <= 0, 1.0, 0.0)))
