@@ -32,7 +32,7 @@ from solver.stages.paths import PathsConfig, build_grid, plan_paths  # noqa: E40
 from solver.stages.paths.grid import shifted  # noqa: E402
 
 
-def _pillar_grid(shape=(200, 200, 40), n_pillars=400, seed=0) -> np.ndarray:
+def pillar_grid(shape=(200, 200, 40), n_pillars=400, seed=0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     nx, ny, nz = shape
     free = np.ones(shape, dtype=bool)
@@ -49,7 +49,7 @@ def _pillar_grid(shape=(200, 200, 40), n_pillars=400, seed=0) -> np.ndarray:
     return free
 
 
-def _edges(free: np.ndarray) -> np.ndarray:
+def free_edges(free: np.ndarray) -> np.ndarray:
     edges = np.zeros(free.shape, dtype=np.uint32)
     for d, step in enumerate(DIRECTIONS):
         src, dst = shifted(free.shape, tuple(step))
@@ -59,8 +59,8 @@ def _edges(free: np.ndarray) -> np.ndarray:
 
 def bench_astar(repeats: int = 3) -> dict:
     shape = (200, 200, 40)
-    free = _pillar_grid(shape)
-    edges = _edges(free)
+    free = pillar_grid(shape)
+    edges = free_edges(free)
     flat = free.reshape(-1)
     start = int(np.ravel_multi_index((2, 2, 2), shape))
     goal = int(np.ravel_multi_index((197, 197, 30), shape))

@@ -39,7 +39,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from bench_paths import _edges, _pillar_grid  # noqa: E402
+from bench_paths import free_edges, pillar_grid  # noqa: E402
 from bench_trajectory import equality_qp  # noqa: E402
 
 from solver.generate import generate  # noqa: E402
@@ -134,8 +134,8 @@ def heapq_astar(
 def part_astar() -> None:
     print("1. A*: compiled kernel against plain-Python heapq, one grid", flush=True)
     shape = (120, 120, 24)
-    free = _pillar_grid(shape, n_pillars=150)
-    edges = _edges(free)
+    free = pillar_grid(shape, n_pillars=150)
+    edges = free_edges(free)
     s, g = (2, 2, 2), (117, 117, 18)
     flat_s = int(np.ravel_multi_index(s, shape))
     flat_g = int(np.ravel_multi_index(g, shape))
