@@ -195,7 +195,8 @@ def test_a_short_hold_is_flown_as_a_bump_and_verifies():
     sched = plan_schedule(sc, paths, conflicts, ScheduleConfig(compare=False))
     hold = sched.timetable.t[0][1] - sched.timetable.t[0][0] - sched.timetable.s[0][1] / V
     assert 0 < hold < 2 * math.pi * RMIN / V
-    traj = plan_trajectories(sc, paths, conflicts, sched, TrajectoryConfig())
+    # the bump itself, on the shortest routes (bent routes are test_contest_answers.py's)
+    traj = plan_trajectories(sc, paths, conflicts, sched, TrajectoryConfig(bend_evaluations=0))
     assert traj.verification.ok and traj.drones[0].method == "dubins+bump"
 
 

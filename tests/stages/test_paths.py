@@ -152,8 +152,7 @@ def test_climb_weight_discourages_climbing():
 
 
 def test_same_input_same_paths():
-    scenario = load_scenario(DATA / "city.yaml")
-    a = plan_paths(scenario, PathsConfig())
+    scenario, a, _ = bundled("city")
     b = plan_paths(scenario, PathsConfig())
     for x, y in zip(a.waypoints + a.grid_paths, b.waypoints + b.grid_paths):
         assert np.array_equal(x, y)

@@ -5,6 +5,7 @@ with a CJK font (and English, with a warning, without one), reproducible bytes."
 from __future__ import annotations
 
 import json
+import shutil
 
 import imageio_ffmpeg
 import numpy as np
@@ -82,9 +83,13 @@ def test_animations_have_the_frames_asked_for(sanity_run):
 
 
 def test_figures_are_reproducible_bytes(sanity_run, tmp_path):
+    # drawn again from the same stored results (that the stages before give the same bytes again
+    # is tests/test_runner.py's)
     sc, out, _ = sanity_run
     again = tmp_path / "again"
-    Runner(sc, again, overrides=SHARED, log=None).run(until="figures")
+    shutil.copytree(out, again)
+    for stage in ("animations", "figures"):
+        Runner(sc, again, overrides=SHARED, log=None).run(only=stage)
     for name in ("top_view.pdf", "top_view.png", "space_time.pdf", "nees.png"):
         assert (out / "figures" / name).read_bytes() == (again / "figures" / name).read_bytes(), name
     assert (out / "animations" / "flight.gif").read_bytes() == (again / "animations" / "flight.gif").read_bytes()
@@ -116,7 +121,7 @@ def test_a_2d_scenario_has_no_3d_view(tmp_path):
             "drones": [{"id": "P", "start": [10, 60], "goal": [190, 60]}, {"id": "Q", "start": [100, 10], "goal": [100, 110]}],
         }
     )
-    report = Runner(sc, tmp_path, overrides=FAST, log=None).run(until="figures")
+    report = Runner(sc, tmp_path, overrides=[*FAST, "safety.margin=0"], log=None).run(until="figures")
     names = report.results["figures"].names
     assert "view_3d" not in names and "top_view" in names and "spread" in names
     with Image.open(tmp_path / "animations" / "flight.gif") as gif:
