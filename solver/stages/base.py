@@ -26,10 +26,6 @@ Outside = Callable[[Any, Path, Scenario], tuple[Any, str, str]]
 """``load(cfg, out_dir, scenario) -> (value, digest, note)``: an input from outside the pipeline,
 a digest of what it read (part of the input hash), and a line for the user ("" for none)."""
 
-Progress = Callable[[int, int], None]
-"""``progress(done, total)``: the runner prints a line now and then."""
-
-
 @dataclass(frozen=True)
 class StageContext:
     """What ``write`` and ``read`` get from the runner besides the stage's own folder."""
@@ -59,7 +55,8 @@ class Stage:
     names of its ``outside`` inputs: the keyword names of ``compute``. ``"scenario"`` orders it
     after the scenario stage, whose result is the first argument of ``compute``."""
     compute: Callable[..., Any]
-    """``compute(scenario, cfg, *, progress, **upstream) -> result``; pure: no files."""
+    """``compute(scenario, cfg, *, progress, **upstream) -> result``; pure: no files.
+    ``progress(done, total)``, or None, is how the runner prints a line now and then."""
     write: Callable[[Any, Path, StageContext], str | None]
     """``write(result, folder, ctx)``: the artifacts of a result; may return one line for the
     user (a part it could not make, and why)."""
