@@ -122,4 +122,4 @@ def test_the_pipeline_knows_the_stages_only_through_their_record_and_the_registr
     )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=SOLVER.parent)
     assert proc.returncode == 0, proc.stderr
-    assert proc.stdout.split() == ["['solver.stages',", "'solver.stages.base']"]
+    assert ast.literal_eval(proc.stdout.strip()) == ["solver.stages", "solver.stages.base"]

@@ -226,9 +226,10 @@ class Runner:
                     inputs[req], upstream[req] = self._pseudo(req, stage)
                 else:
                     inputs[req], upstream[req] = results[req], hashes[req]
-            manifest = None if force else self._fresh_manifest(stage, upstream)
+            key = self._inputs_hash(stage, upstream)
+            manifest = None if force else self._fresh_manifest(stage, key)
             if manifest is None and not force and self.cache_dir is not None:
-                manifest = self._from_cache(stage, upstream)
+                manifest = self._from_cache(stage, key)
                 if manifest is not None:
                     report.reused.append(stage.name)
             if manifest is not None:
@@ -237,7 +238,7 @@ class Runner:
                 report.skipped.append(stage.name)
                 self._say(f"{stage.name:<10} up to date  {stage.summary(results[stage.name])}")
             else:
-                results[stage.name], hashes[stage.name] = self._execute(stage, inputs, report, upstream)
+                results[stage.name], hashes[stage.name] = self._execute(stage, inputs, report, upstream, key)
                 if self.cache_dir is not None:
                     cache.store(self.cache_dir, stage.name, self.out_dir / stage.name)
             report.results[stage.name] = results[stage.name]
@@ -262,7 +263,7 @@ class Runner:
         return stage.compute(self.scenario, self.configs[stage.name], progress=progress, **upstream)
 
     def _inputs_hash(self, stage: Stage, upstream: dict[str, str]) -> str:
-        blocks = self.scenario.study_dict()
+        blocks = self.scenario.study_dict() if stage.scenario_blocks else {}
         return digest(
             {
                 "stage": stage.name,
@@ -280,17 +281,16 @@ class Runner:
             }
         )
 
-    def _from_cache(self, stage: Stage, upstream: dict[str, str]) -> dict[str, Any] | None:
-        """Copy the stage from the shared cache when it holds these inputs intact."""
-        key = self._inputs_hash(stage, upstream)
+    def _from_cache(self, stage: Stage, key: str) -> dict[str, Any] | None:
+        """Copy the stage from the shared cache when it holds its inputs hash ``key`` intact."""
         manifest = cache.fetch(self.cache_dir, stage.name, key, self.out_dir / stage.name)
         if manifest is not None:
             self._say(f"{stage.name:<10} from the shared cache")
         return manifest
 
-    def _fresh_manifest(self, stage: Stage, upstream: dict[str, str]) -> dict[str, Any] | None:
+    def _fresh_manifest(self, stage: Stage, key: str) -> dict[str, Any] | None:
         manifest = read_manifest(self.out_dir / stage.name)
-        if manifest is None or manifest.get("inputs_hash") != self._inputs_hash(stage, upstream):
+        if manifest is None or manifest.get("inputs_hash") != key:
             return None
         if not outputs_intact(self.out_dir / stage.name, manifest):
             return None
@@ -331,9 +331,12 @@ class Runner:
         inputs: dict[str, Any],
         report: RunReport,
         upstream: dict[str, str] | None = None,
+        key: str | None = None,
     ) -> tuple[Any, str]:
         if upstream is None:
             upstream = {req: self._hash_upstream(req, stage) for req in stage.requires}
+        if key is None:
+            key = self._inputs_hash(stage, upstream)
         cfg = self.configs[stage.name]
         t0 = time.perf_counter()
         progress = self._progress(stage.name, stage.unit)
@@ -355,7 +358,7 @@ class Runner:
             manifest = {
                 "stage": stage.name,
                 "solver_version": __version__,
-                "inputs_hash": self._inputs_hash(stage, upstream),
+                "inputs_hash": key,
                 "result_hash": digest(deterministic),
                 "upstream": upstream,
                 "scenario": {
