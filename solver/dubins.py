@@ -23,6 +23,7 @@ and circular arcs of radius at least ``R = min_turn_radius``, flown at its ``spe
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -34,6 +35,9 @@ MAX_PIECE_ANGLE = 0.25
 """Largest turn of one polynomial piece on an arc [rad]."""
 RADIUS_FACTOR = 1.0 + 1e-4
 """Arcs are flown this much wider than the least radius, so round-off never tightens them."""
+
+
+_ZERO = np.zeros(3)
 
 
 @dataclass(frozen=True)
@@ -51,15 +55,16 @@ class Segment:
     normal: FloatArray | None = None
     """(3,) unit vector from the start point towards the centre (arcs)."""
 
-    @property
+    @functools.cached_property
     def radius(self) -> float:
+        """[m] the arc's radius (inf for a line)."""
         return math.inf if self.center is None else float(np.linalg.norm(self.start - self.center))
 
     def derivatives(self, sigma: float, speed: float) -> FloatArray:
         """Position and its first three time derivatives (4, 3) at arc length ``sigma``."""
         if self.center is None:
             p = self.start + sigma * self.direction
-            return np.stack([p, speed * self.direction, np.zeros(3), np.zeros(3)])
+            return np.array([p, speed * self.direction, _ZERO, _ZERO])
         rho = self.radius
         phi = sigma / rho
         w = speed / rho
@@ -70,7 +75,7 @@ class Segment:
         v = speed * (-s * e1 + c * e2)
         a = -speed * w * (c * e1 + s * e2)
         j = -w * w * v
-        return np.stack([p, v, a, j])
+        return np.array([p, v, a, j])
 
     def end(self, speed: float = 1.0) -> tuple[FloatArray, FloatArray]:
         d = self.derivatives(self.length, speed)
@@ -322,6 +327,9 @@ def with_hold(segments: list[Segment], extra: float, radius: float, option: tupl
     return arcs + rest + list(segments[1:])
 
 
+_EXPONENTS = np.arange(4)[:, None]
+
+
 def to_pieces(
     segments: list[Segment], speed: float, t0: float, hermite: FloatArray
 ) -> tuple[FloatArray, FloatArray]:
@@ -333,11 +341,12 @@ def to_pieces(
     for seg in segments:
         parts = 1 if seg.center is None else max(1, math.ceil(seg.length / seg.radius / MAX_PIECE_ANGLE))
         step = seg.length / parts
+        db = seg.derivatives(0.0, speed)
         for q in range(parts):
             a, b = q * step, (q + 1) * step if q < parts - 1 else seg.length
             dur = (b - a) / speed
-            da, db = seg.derivatives(a, speed), seg.derivatives(b, speed)
-            scale = dur ** np.arange(4)[:, None]
+            da, db = db, seg.derivatives(b, speed)  # a piece starts where the one before ends
+            scale = dur ** _EXPONENTS
             ends = np.concatenate([da * scale, db * scale])  # (8, 3) in scaled time
             coeffs.append(hermite @ ends)
             t += dur

@@ -128,18 +128,32 @@ def _sub_time(prof: Profile, k: int, a: float, b: float) -> float:
 
 def evaluate(breaks: FloatArray, coeffs: FloatArray, t: FloatArray, r: int = 0) -> FloatArray:
     """``r``-th time derivative (k, 3) of piecewise polynomials in scaled time at times (k,)."""
+    return _derivatives(breaks, coeffs, t, (r,))[0]
+
+
+def _derivatives(
+    breaks: FloatArray, coeffs: FloatArray, t: FloatArray, orders: tuple[int, ...]
+) -> list[FloatArray]:
+    """:func:`evaluate` for each order of ``orders`` at once: the pieces, the scaled times and
+    their powers found once. With ``d`` the degree and ``tau = (t - t_k) / T_k``, the ``r``-th
+    derivative is ``sum_{j >= r} j! / (j - r)! tau^(j - r) c_kj / T_k^r``."""
     t = np.clip(np.asarray(t, dtype=float), breaks[0], breaks[-1])
     k = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(breaks) - 2)
     dur = breaks[k + 1] - breaks[k]
     tau = (t - breaks[k]) / dur
     degree = coeffs.shape[1] - 1
     j = np.arange(degree + 1)
-    fall = np.ones(degree + 1)
-    for q in range(r):
-        fall *= j - q
-    fall = np.where(j >= r, fall, 0.0)
-    basis = fall[None, :] * np.power(tau[:, None], np.where(j >= r, j - r, 0)[None, :])
-    return np.einsum("mj,mjc->mc", basis, coeffs[k]) / (dur**r)[:, None]
+    powers = np.power(tau[:, None], j[None, :])
+    picked = coeffs[k]
+    out = []
+    for r in orders:
+        fall = np.ones(degree + 1)
+        for q in range(r):
+            fall *= j - q
+        fall = np.where(j >= r, fall, 0.0)
+        basis = fall[None, :] * powers[:, np.where(j >= r, j - r, 0)]
+        out.append(np.einsum("mj,mjc->mc", basis, picked) / (dur**r)[:, None])
+    return out
 
 
 def sample(
@@ -154,7 +168,7 @@ def sample(
         t = np.append(t, t1)
     else:
         t[-1] = t1
-    return t, evaluate(breaks, coeffs, t, 0), evaluate(breaks, coeffs, t, 1), evaluate(breaks, coeffs, t, 2)
+    return (t, *_derivatives(breaks, coeffs, t, (0, 1, 2)))
 
 
 __all__ = ["evaluate", "fly", "hermite7", "sample"]

@@ -140,7 +140,8 @@ def rest_to_rest_time(length: float, v_max: float, a_max: float) -> float:
 
 
 def verify(
-    scenario: Scenario, motions: list[Motion], piecewise_linear: bool = True, near: float = 0.0
+    scenario: Scenario, motions: list[Motion], piecewise_linear: bool = True, near: float = 0.0,
+    memo: dict | None = None,
 ) -> Verification:
     """Check separation, clearance, speed and acceleration of all motions together.
 
@@ -155,6 +156,9 @@ def verify(
         sampled smooth trajectories (``v`` and ``a`` must be given).
     near
         Also list the pairs closer than ``separation + near`` [m] (``close_pairs``).
+    memo
+        Keeps each motion's own checks (clearance, speed, acceleration, curvature), keyed by
+        the object, for a caller that verifies again with one motion changed.
     """
     drones = {d.id: d for d in scenario.drones}
     rows: list[tuple] = []
@@ -174,20 +178,20 @@ def verify(
     max_v_ratio, max_a_ratio = 0.0, math.nan
     max_kappa_ratio = math.nan
     for m in motions:
-        d = drones[m.drone]
-        clr = _bounds_and_clearance(scenario, m, rows)
+        found = memo.get(id(m)) if memo is not None else None
+        if found is None or found[0] is not m or found[1] != piecewise_linear:
+            found = (m, piecewise_linear, *_motion_checks(scenario, m, drones[m.drone], piecewise_linear))
+            if memo is not None:
+                memo[id(m)] = found
+        _, _, clr, v_ratio, kappa, a_ratio, own = found
+        rows.extend(own)
         if clr < min_clr:
             min_clr, min_clr_drone = clr, m.drone
-        speed, times, places = _speeds(m)
-        max_v_ratio = max(max_v_ratio, _speed_rows(m, d, speed, times, places, rows))
-        if d.fixed_speed and m.v is not None:
-            ratio = _fixed_speed_rows(m, d, speed, times, places, rows)
-            if ratio is not None:
-                max_kappa_ratio = ratio if math.isnan(max_kappa_ratio) else max(max_kappa_ratio, ratio)
-            continue  # its a_max is the centripetal v^2 / R: the curvature check above
-        ratio = _acceleration_rows(m, d, piecewise_linear, rows)
-        if ratio is not None:
-            max_a_ratio = ratio if math.isnan(max_a_ratio) else max(max_a_ratio, ratio)
+        max_v_ratio = max(max_v_ratio, v_ratio)
+        if kappa is not None:
+            max_kappa_ratio = kappa if math.isnan(max_kappa_ratio) else max(max_kappa_ratio, kappa)
+        if a_ratio is not None:
+            max_a_ratio = a_ratio if math.isnan(max_a_ratio) else max(max_a_ratio, a_ratio)
     rows.sort(key=lambda r: (r[0], r[3], r[1], r[2]))
     return Verification(
         min_separation=best,
@@ -204,6 +208,19 @@ def verify(
         max_curvature_ratio=float(max_kappa_ratio),
         close_pairs=tuple(close),
     )
+
+
+def _motion_checks(scenario: Scenario, m: Motion, d, piecewise_linear: bool):
+    """One motion's own checks: ``(least clearance [m], max |v| / v_max, largest kappa R of a
+    fixed-speed drone or None, max |a| / a_max or None, its violation rows)``."""
+    rows: list[tuple] = []
+    clr = _bounds_and_clearance(scenario, m, rows)
+    speed, times, places = _speeds(m)
+    v_ratio = _speed_rows(m, d, speed, times, places, rows)
+    if d.fixed_speed and m.v is not None:
+        # its a_max is the centripetal v^2 / R: the curvature check
+        return clr, v_ratio, _fixed_speed_rows(m, d, speed, times, places, rows), None, rows
+    return clr, v_ratio, None, _acceleration_rows(m, d, piecewise_linear, rows), rows
 
 
 def _separation(scenario: Scenario, motions: list[Motion], near: float, rows: list[tuple]):

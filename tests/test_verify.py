@@ -99,6 +99,25 @@ def test_sampled_motion_checks_velocity_and_acceleration():
     assert ver.count("acceleration") == 1 and ver.count("speed") == 0
 
 
+def test_a_memo_of_each_motions_checks_gives_what_a_fresh_verification_gives():
+    # three drones past a sphere, too fast and too close: one motion at a time is replaced, as the
+    # fixed-speed search does, and each verification with the memo equals one without
+    scenario = _scenario(obstacles=[{"type": "sphere", "center": [0, 5, 0], "radius": 2}], n=3)
+    t = np.array([0.0, 5.0, 6.0])
+
+    def motion(k, dy):
+        return Motion(f"D{k}", t, np.array([[-50.0, dy, 0], [0.0, dy, 0], [20.0, dy, 0]]) + [0, 3 * k, 0])
+
+    motions = [motion(k, 0.0) for k in range(3)]
+    memo: dict = {}
+    for k, dy in [(None, 0.0), (1, 4.0), (2, -1.0), (1, 0.5)]:
+        if k is not None:
+            motions[k] = motion(k, dy)
+        got = verify(scenario, motions, memo=memo)
+        assert got == verify(scenario, list(motions)) and got.violations
+    assert len(memo) == 6  # each motion met was checked once
+
+
 def test_time_formulas():
     # trapezoid: accelerate for v/a, cruise, brake for v/a
     assert rest_to_rest_time(100.0, 10.0, 2.0) == pytest.approx(100 / 10 + 10 / 2)

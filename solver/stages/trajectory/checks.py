@@ -23,7 +23,8 @@ def verify_all(
 ) -> Verification:
     """The verifier on every trajectory sampled every ``dt``, with the bounds and the limits
     checked exactly on the polynomials; ``memo`` keeps the samples of trajectories met before
-    (keyed by the object), for a caller that re-verifies with one drone changed."""
+    (keyed by the object) and their own checks, for a caller that re-verifies with one drone
+    changed."""
     motions = []
     for tr in trajs:
         motion = memo.get(id(tr)) if memo is not None else None
@@ -33,7 +34,8 @@ def verify_all(
             if memo is not None:
                 memo[id(tr)] = motion
         motions.append(motion[1])
-    check = verify(scenario, motions, piecewise_linear=False, near=near)
+    own = memo.setdefault("motions", {}) if memo is not None else None
+    check = verify(scenario, motions, piecewise_linear=False, near=near, memo=own)
     # Between the samples, a polynomial may pass a bound or a limit that the samples keep: the
     # world bounds (every drone) and the speed and acceleration limits (multirotors) are checked
     # exactly on the polynomials instead, and their sampled rows dropped.
