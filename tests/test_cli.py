@@ -26,7 +26,7 @@ def _tree(root):
 def test_run_writes_every_stage_into_the_default_folder(tmp_path, monkeypatch, capsys):
     monkeypatch.chdir(tmp_path)
     cheap = ["fidelity.runs=1", "fidelity.workers=1", "animations.max_frames=20", "safety.margin=0", "report.pdf=off",
-             "report.docx=false"]  # every stage writes; the PDF, the Word copy and the margin loop have tests of their own
+             "report.docx=false", "figures.dpi=50"]  # every stage writes; the PDF, the Word copy and the margin loop have tests of their own
     assert main(["run", str(DATA / "sanity.yaml"), *[a for item in cheap for a in ("--set", item)]]) == 0
     out = tmp_path / "outputs" / "sanity"
     for rel in [

@@ -14,10 +14,11 @@ from tests.conftest import copied_run
 
 @pytest.fixture(scope="module")
 def ablation(sanity_shared, tmp_path_factory):
-    """The shared sanity run and a copy planned with prioritized planning instead of the MILP."""
+    """The shared sanity run and a copy planned with prioritized planning instead of the MILP
+    (its figures as PNG only, what the page shows)."""
     base = sanity_shared[1]
     other, _ = copied_run(sanity_shared, tmp_path_factory.mktemp("ablation") / "prioritized",
-                          ["schedule.strategy=prioritized"], until="figures")
+                          ["schedule.strategy=prioritized", "figures.formats=png"], until="figures")
     return base, other
 
 

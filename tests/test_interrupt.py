@@ -26,8 +26,9 @@ from solver import files as art
 from solver.pipeline.registry import STAGE_NAMES
 from tests.conftest import DATA, REPO
 
-SETTINGS = [
+SETTINGS = [  # without the margin loop, which flies before the stages interrupted here
     "--set", "fidelity.runs=4", "--set", "fidelity.workers=2", "--set", "animations.max_frames=20",
+    "--set", "safety.margin=0",
 ]
 DONE = re.compile(r"^(\w+)\s+(?:\d+\.\d+ s|up to date)\s")
 

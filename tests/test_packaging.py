@@ -32,7 +32,9 @@ def test_a_non_editable_install_runs_the_pipeline_to_a_report(tmp_path):
         pytest.skip("pip cannot fetch setuptools for the build (no package index)")
     assert pip.returncode == 0, pip.stderr
     shutil.rmtree(src)  # nothing of the sources is left to import from
-    env = {**os.environ, "PYTHONPATH": str(site), "LC_ALL": "C.UTF-8", "LANG": "C.UTF-8"}
+    # numba would compile the kernels afresh for the new location (half the test's time): they
+    # run as Python here, the same code (tests/kernels tests them compiled)
+    env = {**os.environ, "PYTHONPATH": str(site), "LC_ALL": "C.UTF-8", "LANG": "C.UTF-8", "NUMBA_DISABLE_JIT": "1"}
     where = subprocess.run(
         [sys.executable, "-c", "import solver; print(solver.__file__)"],
         cwd=tmp_path, env=env, capture_output=True, text=True, check=True,

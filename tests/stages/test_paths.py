@@ -152,10 +152,11 @@ def test_climb_weight_discourages_climbing():
 
 
 def test_same_input_same_paths():
-    scenario, a, _ = bundled("city")
+    scenario, a, _ = bundled("swap")
     b = plan_paths(scenario, PathsConfig())
-    for x, y in zip(a.waypoints + a.grid_paths, b.waypoints + b.grid_paths):
-        assert np.array_equal(x, y)
+    for i in range(len(scenario.drones)):
+        assert len(a.routes(i)) == len(b.routes(i)) == 2
+        assert all(np.array_equal(x, y) for x, y in zip(a.routes(i) + (a.grid_paths[i],), b.routes(i) + (b.grid_paths[i],)))
 
 
 def test_pushed_waypoints_stay_inside_the_world():

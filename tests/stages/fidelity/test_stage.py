@@ -75,16 +75,22 @@ def test_a_2d_scenario_flies_in_the_plane(tmp_path):
     assert res.metrics["tracking_rmse_m"] < 1.0 and math.isfinite(res.metrics["min_clearance_m"])
 
 
+CONSISTENCY = FidelityConfig(runs=40, workers=2, controller="pd")
+"""Runs of the consistency tests: the filter does not depend on the controller, and 40 runs
+under the PD controller take half the time of 20 under the MPC."""
+
+
 def test_the_ekf_is_consistent_over_runs():
-    # 20 runs on a short plan: the run-averaged NEES sits inside its 95% bounds about 95% of
+    # 40 runs on a short plan: the run-averaged NEES sits inside its 95% bounds about 95% of
     # the time when Q, R and P0 match the plant's noise; a wrong noise model fails this
     plan = tuple(replace(tr, breaks=tr.breaks * (30.0 / 70.0)) for tr in PLAN)  # 30 s flights
     sc = scenario()
-    m = fly_plan(sc, plan, FidelityConfig(runs=20, workers=2, horizon=10)).metrics
+    m = fly_plan(sc, plan, CONSISTENCY).metrics
     assert m["nees_dof"] == 12
     assert abs(m["nees_mean"] - 12) < 1.0
     assert m["nees_inside_fraction"] > 0.85
     # without wind the wind states are not random: they leave the NEES, which stays consistent
+    # (20 runs under the stage's MPC)
     calm = fly_plan(sc, plan, FidelityConfig(runs=20, workers=2, horizon=10, wind_scale=0.0)).metrics
     assert calm["nees_dof"] == 9 and abs(calm["nees_mean"] - 9) < 1.0 and calm["nees_inside_fraction"] > 0.85
 
@@ -104,7 +110,7 @@ def test_a_filter_whose_gps_noise_is_halved_or_doubled_fails_the_consistency_tes
 
     monkeypatch.setattr(simulate, "EKFBank", WrongR)  # inherited by the forked workers
     plan = tuple(replace(tr, breaks=tr.breaks * (30.0 / 70.0)) for tr in PLAN)
-    m = fly_plan(scenario(), plan, FidelityConfig(runs=20, workers=2, horizon=10)).metrics
+    m = fly_plan(scenario(), plan, CONSISTENCY).metrics
     assert abs(m["nees_mean"] - 12) >= 1.0  # the check above requires < 1
     if factor < 1:  # overconfident: the errors are larger than the filter believes
         assert m["nees_mean"] > m["nees_upper_95"] and m["nees_inside_fraction"] < 0.5

@@ -5,17 +5,21 @@ with a CJK font (and English, with a warning, without one), reproducible bytes."
 from __future__ import annotations
 
 import json
+import re
 import shutil
+from dataclasses import replace
 
 import imageio_ffmpeg
 import numpy as np
 import pytest
+from matplotlib import font_manager
 from PIL import Image
 
 from solver.pipeline import Runner
 from solver.scenario import parse_scenario
 from solver.stages.drawing import style
 from solver.stages.figures import FiguresConfig, make_figures
+from solver.stages.figures.artifacts import write_figures
 from tests.conftest import DATA, SHARED
 
 FAST = ["fidelity.runs=2", "fidelity.workers=1", "animations.max_frames=30"]
@@ -95,15 +99,22 @@ def test_figures_are_reproducible_bytes(sanity_run, tmp_path):
     assert (out / "animations" / "flight.gif").read_bytes() == (again / "animations" / "flight.gif").read_bytes()
 
 
-def test_chinese_labels_need_a_cjk_font(sanity_run, monkeypatch):
+def test_chinese_labels_need_a_cjk_font(sanity_run, monkeypatch, tmp_path):
     sc, _, report = sanity_run
     r = report.results
     args = (sc, r["paths"], r["conflicts"], r["schedule"], r["trajectory"], r["fidelity"])
-    if style.find_cjk_font() is not None:
+    font = style.find_cjk_font()
+    if font is not None:
         figs = make_figures(*args, FiguresConfig(lang="zh"))
         assert figs.lang == "zh"
         assert figs.figures["top_view"].axes[0].get_title() == "俯视图"
         assert figs.figures["profiles"].axes[0].get_ylabel() == "速度 [米/秒]"
+        # the PDF embeds the CJK font (as a TrueType subset, which paper submissions accept)
+        write_figures(replace(figs, names=("top_view",), formats=("pdf",)), tmp_path)
+        pdf = (tmp_path / "top_view.pdf").read_bytes()
+        name = font_manager.get_font(font_manager.findfont(font_manager.FontProperties(family=font))).postscript_name
+        assert re.search(rb"/BaseFont /[A-Z]{6}\+" + re.escape(name.encode()), pdf)
+        assert b"/FontFile2" in pdf and b"/Type3" not in pdf
     monkeypatch.setattr(style, "find_cjk_font", lambda: None)
     with pytest.warns(UserWarning, match="no font with Chinese glyphs"):
         figs = make_figures(*args, FiguresConfig(lang="zh"))
@@ -121,7 +132,8 @@ def test_a_2d_scenario_has_no_3d_view(tmp_path):
             "drones": [{"id": "P", "start": [10, 60], "goal": [190, 60]}, {"id": "Q", "start": [100, 10], "goal": [100, 110]}],
         }
     )
-    report = Runner(sc, tmp_path, overrides=[*FAST, "safety.margin=0"], log=None).run(until="figures")
+    cheap = [*FAST, "safety.margin=0", "figures.formats=png", "figures.dpi=50"]  # what is drawn, not the files
+    report = Runner(sc, tmp_path, overrides=cheap, log=None).run(until="figures")
     names = report.results["figures"].names
     assert "view_3d" not in names and "top_view" in names and "spread" in names
     with Image.open(tmp_path / "animations" / "flight.gif") as gif:

@@ -24,9 +24,12 @@ CHROMIUM = next((shutil.which(n) for n in ("chromium", "chromium-browser", "goog
 
 @pytest.fixture(scope="module", params=["en", "zh"])
 def sanity_report(request, tmp_path_factory, sanity_shared):
-    """The shared sanity run, copied (these tests write into it) in each language."""
+    """The shared sanity run, copied (these tests write into it) in each language; the Chinese
+    figures as PNG only (embedding the CJK font in each PDF figure takes most of their time;
+    tests/stages/figures checks a Chinese PDF figure)."""
     out = tmp_path_factory.mktemp(f"report_{request.param}") / "run"
-    out, run = copied_run(sanity_shared, out, [f"report.lang={request.param}"])
+    lang = [f"report.lang={request.param}"] + (["figures.formats=png"] if request.param == "zh" else [])
+    out, run = copied_run(sanity_shared, out, lang)
     return request.param, out, run
 
 
@@ -229,12 +232,11 @@ def test_headless_chromium_draws_the_page_offline(sanity_report, tmp_path):
             "--host-resolver-rules=MAP * ~NOTFOUND", "--virtual-time-budget=20000",
             "--allow-file-access-from-files"]
     url = (out / "index.html").as_uri()
-    dom = subprocess.run([*base, "--dump-dom", url], capture_output=True, text=True, timeout=180).stdout
+    shot = tmp_path / "review.png"  # one launch gives the page's DOM and its picture
+    dom = subprocess.run([*base, "--dump-dom", f"--screenshot={shot}", "--window-size=1280,2000", url],
+                         capture_output=True, text=True, timeout=180).stdout
     assert 'data-drawn="yes"' in dom, "the 3D view was not drawn"
     assert 'data-media="ok"' in dom, "an image or the video did not load"
-    shot = tmp_path / "review.png"
-    subprocess.run([*base, f"--screenshot={shot}", "--window-size=1280,2000", url], capture_output=True,
-                   timeout=180)
     assert shot.is_file() and shot.stat().st_size > 20_000
     keep = Path(__file__).resolve().parents[3] / "outputs" / "test-screenshots"
     keep.mkdir(parents=True, exist_ok=True)

@@ -33,13 +33,21 @@ def _run(tmp_path, *overrides):
     return Runner(sc, tmp_path, overrides=[*FLY, *overrides], log=None).run(until="fidelity").results
 
 
-def test_the_buffered_pair_keeps_the_separation_in_every_run(tmp_path):
+@pytest.fixture(scope="module")
+def safe_run(tmp_path_factory):
+    """``(folder, results)`` of the margin loop at its defaults on the two lanes (the tests only
+    read it)."""
+    folder = tmp_path_factory.mktemp("safe")
+    return folder, _run(folder)
+
+
+def test_the_buffered_pair_keeps_the_separation_in_every_run(tmp_path, safe_run):
     # oracle: the closed loop's own measure of each run (the least distance of the flown pair)
     bare = _run(tmp_path / "bare", "safety.margin=0")
     assert bare["safety"].mode == "off" and bare["safety"].separation_buffer == 0.0
     breached = (bare["fidelity"].per_run["min_separation_m"] < 10.0).sum()
     assert breached >= 6  # the plan flies them at exactly 10 m: the flight comes closer
-    safe = _run(tmp_path / "safe")
+    safe = safe_run[1]
     result = safe["safety"]
     assert result.mode == "auto" and result.met
     assert result.rounds[0].violating_runs == breached  # round 1 is the unbuffered plan
@@ -53,12 +61,12 @@ def test_the_buffered_pair_keeps_the_separation_in_every_run(tmp_path):
     assert result.rounds[-1].makespan >= result.rounds[0].makespan - 1e-9
 
 
-def test_the_fidelity_stage_flies_the_loops_last_plan(tmp_path):
-    safe = _run(tmp_path)
+def test_the_fidelity_stage_flies_the_loops_last_plan(safe_run):
+    folder, safe = safe_run
     last = safe["safety"].rounds[-1]
     assert safe["fidelity"].metrics["violation_probability"] == pytest.approx(last.probability)
     # read back from the artifacts, the rounds are the same
-    again = Runner(parse_scenario(copy.deepcopy(CROSSING)), tmp_path, overrides=FLY, log=None).run(
+    again = Runner(parse_scenario(copy.deepcopy(CROSSING)), folder, overrides=FLY, log=None).run(
         until="fidelity"
     )
     assert again.ran == [] and again.results["safety"].rounds == safe["safety"].rounds
@@ -84,9 +92,9 @@ def test_a_bad_margin_names_the_setting(text):
 
 
 def test_a_target_out_of_reach_ends_in_status_3_naming_the_probability(tmp_path):
-    # sensors ten times noisier and one round only: the loop cannot reach 5 %
-    with pytest.raises(InfeasibleError, match=r"not met after 1 rounds: \d+ of 12 closed-loop runs breach") as exc:
-        _run(tmp_path, "fidelity.noise_scale=10", "safety.rounds=1")
+    # sensors ten times noisier and one round of four runs: the loop cannot reach 5 %
+    with pytest.raises(InfeasibleError, match=r"not met after 1 rounds: \d+ of 4 closed-loop runs breach") as exc:
+        _run(tmp_path, "fidelity.noise_scale=10", "safety.rounds=1", "fidelity.runs=4")
     assert exc.value.exit_status == 3 and exc.value.status == "unsafe"
     assert not (tmp_path / "paths").exists()  # nothing planned is handed out
 
