@@ -48,9 +48,6 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.path.name in SLOW_MODULES:
             item.add_marker(pytest.mark.slow)
-    # the slow modules first: pytest-xdist hands out modules in this order, and the long ones
-    # left to the end would keep one worker busy while the other waits
-    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
 
 
 SHARED = ["fidelity.runs=2", "fidelity.workers=1", "animations.max_frames=30", "figures.dpi=100"]
