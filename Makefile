@@ -37,12 +37,14 @@ system-deps:
 report-deps:
 	@if [ "$(NO_SYSTEM_DEPS)" = 1 ] || $(HAVE_SYSTEM_DEPS); then :; else $(MAKE) --no-print-directory system-deps; fi
 
-# --no-compile: Python compiles what it imports when it first imports it; byte-compiling every
-# installed package up front took half of the install's time (24 s of 44 s).
+# pip byte-compiles what it installs on one core (24 s of the install's 44 s); compileall does
+# the same on every core. (The byte code must be there before the tests: where
+# PYTHONDONTWRITEBYTECODE is set, Python would compile every module again at every import.)
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet --no-compile -e '.[dev,cluster]'
+	$(BIN)/python -W ignore -m compileall -q -j 0 $(VENV)/lib
 	touch $@
 
 report: setup report-deps
