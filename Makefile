@@ -40,18 +40,19 @@ report-deps:
 # pip byte-compiles what it installs on one core (24 s of the install's 44 s); compileall does
 # the same on every core. (The byte code must be there before the tests: where
 # PYTHONDONTWRITEBYTECODE is set, Python would compile every module again at every import.)
-# Beside it, a small run compiles the numba kernels (A*, the closed loop's filter and plant,
-# the minimum-snap QP's), which numba caches in solver/kernels/__pycache__: about 25 s that the
-# first run, or every test worker, would spend otherwise.
+# Beside it, a small run compiles the numba kernels a run uses (A*, the closed loop's filter
+# and plant), which numba caches in solver/kernels/__pycache__: about 15 s that the first run,
+# or every test worker, would spend otherwise. (The minimum-snap ablation's kernels compile at
+# its first use: 10 s more here for every user.)
 WARM = $(BIN)/python -m solver run data/sanity.yaml --out $(VENV)/warm --quiet --set safety.margin=0 \
 	--set fidelity.runs=1 --set fidelity.workers=1
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
 	$(BIN)/python -m pip install --quiet --no-compile -e '.[dev,cluster]'
-	@echo "byte-compiling the environment and compiling the numba kernels on a small run (about 30 s, once)"
+	@echo "byte-compiling the environment and compiling the numba kernels on a small run (about 20 s, once)"
 	$(BIN)/python -W ignore -m compileall -q -j 0 $(VENV)/lib & compiling=$$!; \
-		$(WARM) --until fidelity && $(WARM) --until trajectory --set trajectory.method=minsnap; \
+		$(WARM) --until fidelity; \
 		warmed=$$?; wait $$compiling && [ $$warmed = 0 ]
 	rm -rf $(VENV)/warm
 	touch $@
