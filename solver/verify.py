@@ -158,7 +158,8 @@ def verify(
         Also list the pairs closer than ``separation + near`` [m] (``close_pairs``).
     memo
         Keeps each motion's own checks (clearance, speed, acceleration, curvature), keyed by
-        the object, for a caller that verifies again with one motion changed.
+        the object, for a caller that verifies again, against the same scenario, with one
+        motion changed.
     """
     drones = {d.id: d for d in scenario.drones}
     rows: list[tuple] = []
