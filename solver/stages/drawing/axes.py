@@ -64,17 +64,7 @@ def draw_obstacles(ax, scenario: Scenario, labels: Labels, clearance: bool = Tru
                     )
                 )
             if _labelled(scenario, min(x1 - x0, y1 - y0), obs.hi[2]):  # how tall: some are flown over
-                ax.text(
-                    (x0 + x1) / 2,
-                    (y0 + y1) / 2,
-                    f"{obs.hi[2]:.0f} m",
-                    ha="center",
-                    va="center",
-                    fontsize=6,
-                    color="white",
-                    zorder=3,
-                    clip_on=True,
-                )
+                _height_label(ax, (x0 + x1) / 2, (y0 + y1) / 2, obs.hi[2])
             ax.add_patch(
                 Rectangle(
                     (x0, y0),
@@ -92,22 +82,18 @@ def draw_obstacles(ax, scenario: Scenario, labels: Labels, clearance: bool = Tru
             r = obs.radius
             top = obs.z_max if isinstance(obs, Cylinder) else obs.center[2] + r
             if _labelled(scenario, 2 * r, top):
-                ax.text(
-                    *center,
-                    f"{top:.0f} m",
-                    ha="center",
-                    va="center",
-                    fontsize=6,
-                    color="white",
-                    zorder=3,
-                    clip_on=True,
-                )
+                _height_label(ax, *center, top)
             if clearance:
                 ax.add_patch(
                     Circle(center, r + c, facecolor=CLEARANCE, edgecolor="none", alpha=0.45, zorder=1, **zkw)
                 )
             ax.add_patch(Circle(center, r, facecolor=OBSTACLE, edgecolor="none", alpha=0.9, zorder=2, **kw))
         first = False
+
+
+def _height_label(ax, x: float, y: float, top: float) -> None:
+    """An obstacle's height ``top`` [m] written on it, at ``(x, y)``."""
+    ax.text(x, y, f"{top:.0f} m", ha="center", va="center", fontsize=6, color="white", zorder=3, clip_on=True)
 
 
 def _labelled(scenario: Scenario, width: float, top: float) -> bool:
