@@ -32,6 +32,7 @@ from numpy.typing import NDArray
 from scipy.optimize import minimize
 
 from . import dubins
+from .linalg import vec_dot, vec_norm
 
 FloatArray = NDArray[np.float64]
 ARC_STEP = math.radians(5.0)
@@ -111,7 +112,7 @@ def ends(points: FloatArray, radius: float, circles: tuple) -> Ends:
     def seen(run: ArcRun | None, p: FloatArray) -> float:
         if run is None:
             return 0.0
-        d = float(np.linalg.norm((p - run.center)[:2]))
+        d = vec_norm((p - run.center)[:2])
         return 2.0 * math.acos(min(1.0, run.rho / d)) if d > run.rho else 0.0
 
     return Ends(pts, entry, exit_, seen(entry, pts[0]), seen(exit_, pts[-1]))
@@ -191,20 +192,20 @@ def _corner(p: FloatArray, h: FloatArray, goal: FloatArray, r: float) -> FloatAr
     drone from heading ``h`` at ``p`` onto the line to ``goal`` (module docstring)."""
     g = (goal - p)[:2]
     cross = h[0] * g[1] - h[1] * g[0]
-    if abs(cross) <= 1e-12 * max(1.0, float(np.linalg.norm(g))) and g @ h[:2] > 0:
+    if abs(cross) <= 1e-12 * max(1.0, vec_norm(g)) and vec_dot(g, h[:2]) > 0:
         return p[None, :].copy()
     s = 1.0 if cross > 0 else -1.0
     perp = np.array([-h[1], h[0]])
     c = p[:2] + r * s * perp
     gc = goal[:2] - c
-    d = float(np.linalg.norm(gc))
+    d = vec_norm(gc)
     if d <= r * (1 + 1e-9):
         raise dubins.CurveError(f"the station is within the turning radius {r:g} m of the circle")
     beta = math.acos(r / d)
     ang = math.atan2(gc[1], gc[0]) - s * beta
     u = np.array([math.cos(ang), math.sin(ang)])
     u0 = -s * perp
-    phi = (s * math.atan2(u0[0] * u[1] - u0[1] * u[0], u0 @ u)) % (2 * math.pi)
+    phi = (s * math.atan2(u0[0] * u[1] - u0[1] * u[0], vec_dot(u0, u))) % (2 * math.pi)
     if phi >= math.pi - 1e-6:
         raise dubins.CurveError("the turn off the circle turns back on itself")
     w = p + r * math.tan(phi / 2) * h

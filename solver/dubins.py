@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .linalg import mat_mul, vec_dot, vec_norm
+
 FloatArray = NDArray[np.float64]
 MAX_PIECE_ANGLE = 0.25
 """Largest turn of one polynomial piece on an arc [rad]."""
@@ -58,7 +60,7 @@ class Segment:
     @functools.cached_property
     def radius(self) -> float:
         """[m] the arc's radius (inf for a line)."""
-        return math.inf if self.center is None else float(np.linalg.norm(self.start - self.center))
+        return math.inf if self.center is None else vec_norm(self.start - self.center)
 
     def derivatives(self, sigma: float, speed: float) -> FloatArray:
         """Position and its first three time derivatives (4, 3) at arc length ``sigma``."""
@@ -84,7 +86,7 @@ class Segment:
 
 def line(p: FloatArray, q: FloatArray) -> Segment:
     d = q - p
-    length = float(np.linalg.norm(d))
+    length = vec_norm(d)
     return Segment(np.asarray(p, dtype=float), length, d / length)
 
 
@@ -102,8 +104,8 @@ class CurveError(ValueError):
 
 
 def _turn_normal(u1: FloatArray, u2: FloatArray) -> FloatArray:
-    n = u2 - (u2 @ u1) * u1
-    return n / np.linalg.norm(n)
+    n = u2 - vec_dot(u2, u1) * u1
+    return n / vec_norm(n)
 
 
 def corners(points: FloatArray) -> FloatArray:
@@ -167,9 +169,9 @@ def _touch(c: FloatArray, p: FloatArray, q: FloatArray) -> tuple[FloatArray, flo
     """The foot of the perpendicular from ``c`` on the line ``pq``, its parameter along ``pq``
     (0 at p, 1 at q) and its distance from ``c``."""
     d = q - p
-    t = float((c - p) @ d / (d @ d))
+    t = vec_dot(c - p, d) / vec_dot(d, d)
     foot = p + t * d
-    return foot, t, float(np.linalg.norm(foot - c))
+    return foot, t, vec_norm(foot - c)
 
 
 def circle_run(
@@ -217,7 +219,7 @@ def _fillet_polyline(points: FloatArray, radius: float) -> list[Segment]:
     tangent = np.zeros(n)
     turn = np.zeros(n)
     for k in range(1, n - 1):
-        cos = float(np.clip(units[k - 1] @ units[k], -1.0, 1.0))
+        cos = float(np.clip(vec_dot(units[k - 1], units[k]), -1.0, 1.0))
         turn[k] = math.acos(cos)
         if turn[k] > 1e-9:
             if turn[k] > math.pi - 1e-6:
@@ -234,7 +236,7 @@ def _fillet_polyline(points: FloatArray, radius: float) -> list[Segment]:
     cursor = pts[0]
     for k in range(1, n):
         stop = pts[k] - tangent[k] * units[k - 1] if k < n - 1 else pts[k]
-        if np.linalg.norm(stop - cursor) > 1e-9:
+        if vec_norm(stop - cursor) > 1e-9:
             out.append(line(cursor, stop))
         if k < n - 1 and turn[k] > 1e-9:
             seg = arc(stop, units[k - 1], _turn_normal(units[k - 1], units[k]), rho, turn[k])
@@ -250,9 +252,9 @@ def _side_normals(heading: FloatArray) -> list[FloatArray]:
     vertical."""
     up = np.array([0.0, 0.0, 1.0])
     n = np.cross(up, heading)
-    if np.linalg.norm(n) < 1e-9:
+    if vec_norm(n) < 1e-9:
         n = np.cross(np.array([1.0, 0.0, 0.0]), heading)
-    n = n / np.linalg.norm(n)
+    n = n / vec_norm(n)
     return [n, -n]
 
 
@@ -348,7 +350,7 @@ def to_pieces(
             da, db = db, seg.derivatives(b, speed)  # a piece starts where the one before ends
             scale = dur ** _EXPONENTS
             ends = np.concatenate([da * scale, db * scale])  # (8, 3) in scaled time
-            coeffs.append(hermite @ ends)
+            coeffs.append(mat_mul(hermite, ends))
             t += dur
             breaks.append(t)
     return np.array(breaks), np.array(coeffs)

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .flightpath import FlightPath
+from .linalg import exact_inverse, mat_mul
 from .topp import LIN, Profile, piece_time
 
 FloatArray = NDArray[np.float64]
@@ -50,7 +51,7 @@ def hermite7() -> FloatArray:
             for j in range(r, 8):
                 row[j] = math.factorial(j) / math.factorial(j - r) * (tau ** (j - r) if j > r else 1.0)
             rows.append(row)
-    return np.linalg.inv(np.array(rows))
+    return exact_inverse(np.array(rows))
 
 
 _HERMITE = hermite7()
@@ -112,7 +113,7 @@ def fly(path: FlightPath, prof: Profile, t0: float) -> tuple[FloatArray, FloatAr
             if dur <= 1e-12:
                 continue
             scale = dur ** np.arange(4)[:, None]
-            coeffs.append(_HERMITE @ np.concatenate([ends[q] * scale, ends[q + 1] * scale]))
+            coeffs.append(mat_mul(_HERMITE, np.concatenate([ends[q] * scale, ends[q + 1] * scale])))
             breaks.append(t + tq[q + 1])
         t += duration
     return np.array(breaks), np.array(coeffs).reshape(-1, DEGREE + 1, 3)

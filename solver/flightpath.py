@@ -36,6 +36,7 @@ from numpy.typing import NDArray
 
 from .dubins import Segment, arc, line
 from .geometry import segment_clearance
+from .linalg import vec_dot, vec_norm
 from .topp import Track
 
 FloatArray = NDArray[np.float64]
@@ -187,8 +188,8 @@ def _clean(points: FloatArray, straight: bool = True) -> FloatArray:
 
 
 def _turn_normal(u1: FloatArray, u2: FloatArray) -> FloatArray:
-    n = u2 - (u2 @ u1) * u1
-    return n / np.linalg.norm(n)
+    n = u2 - vec_dot(u2, u1) * u1
+    return n / vec_norm(n)
 
 
 def _corner_arc(c: FloatArray, u1: FloatArray, u2: FloatArray, turn: float, l: float) -> Segment:
@@ -223,7 +224,7 @@ def round_corners(points: FloatArray, obstacles, clearance: float, arc_margin: f
     units = legs / lengths[:, None]
     turn = np.zeros(n)
     for k in range(1, n - 1):
-        turn[k] = math.acos(float(np.clip(units[k - 1] @ units[k], -1.0, 1.0)))
+        turn[k] = math.acos(float(np.clip(vec_dot(units[k - 1], units[k]), -1.0, 1.0)))
     sharp = turn > math.pi - 1e-3  # a reversal: no arc can round it
     need = clearance + arc_margin
     chosen = np.zeros(n)
@@ -278,7 +279,7 @@ def _rounded_path(pts: FloatArray, units: FloatArray, turn: FloatArray, chosen: 
         corner = k < n - 1
         l = chosen[k] if corner else 0.0
         end = pts[k] - l * units[k - 1]
-        if np.linalg.norm(end - cursor) > 1e-9:
+        if vec_norm(end - cursor) > 1e-9:
             segs.append(line(cursor, end))
             s += segs[-1].length
         if not corner:

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from .errors import ScenarioError
+from .linalg import vec_norm
 from .scenario import parse_scenario
 
 KINDS = ("forest", "city", "swap")
@@ -174,9 +175,9 @@ def _city(rng: np.random.Generator, n_drones: int, n_obs: int) -> dict[str, Any]
             break
         a = np.round(rng.uniform([20.0, 20.0, 15.0], [size - 20.0, size - 20.0, top - 15.0]), 1)
         b = np.round(rng.uniform([20.0, 20.0, 15.0], [size - 20.0, size - 20.0, top - 15.0]), 1)
-        if np.linalg.norm(a[:2] - b[:2]) < 0.4 * size:
+        if vec_norm(a[:2] - b[:2]) < 0.4 * size:
             continue
-        if any(np.linalg.norm(a - u) < separation or np.linalg.norm(b - u) < separation for u in used):
+        if any(vec_norm(a - u) < separation or vec_norm(b - u) < separation for u in used):
             continue
         trial = {"id": f"D{len(drones):02d}", "start": a.tolist(), "goal": b.tolist()}
         try:

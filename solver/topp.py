@@ -44,6 +44,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import special
 
+from .linalg import vec_dot
+
 FloatArray = NDArray[np.float64]
 LIN, SIN = 0, 1
 _EPS = 1e-12
@@ -263,7 +265,7 @@ def _short_sine_integral(lo: float, hi: float) -> float:
     width = math.sqrt(hi - lo)
     u = 0.5 * width * (_GL_NODES + 1.0)
     f = 2.0 * u / np.sqrt(np.maximum(np.sin(lo + u * u), 1e-300))
-    return float(0.5 * width * np.dot(_GL_WEIGHTS, f))
+    return float(0.5 * width * vec_dot(_GL_WEIGHTS, f))
 
 
 def _sine_integral(theta: float) -> float:

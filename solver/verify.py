@@ -33,6 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .geometry import segment_clearance
+from .linalg import vec_norm
 from .scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -236,7 +237,7 @@ def _separation(scenario: Scenario, motions: list[Motion], near: float, rows: li
     close = []
     for i in range(len(motions)):
         for j in range(i + 1, len(motions)):
-            gap = np.linalg.norm(np.maximum(0.0, np.maximum(lo[i] - hi[j], lo[j] - hi[i])))
+            gap = vec_norm(np.maximum(0.0, np.maximum(lo[i] - hi[j], lo[j] - hi[i])))
             if gap >= max(best, sep + near):
                 continue
             d, t, where = pair_min_distance(motions[i], motions[j])

@@ -11,6 +11,7 @@ from numpy.typing import NDArray
 
 from ..errors import ScenarioError
 from ..geometry import Box, Cylinder, Obstacle, Sphere
+from ..linalg import vec_norm
 from .model import (
     COUPLING_KEYS,
     COUPLING_TYPES,
@@ -159,7 +160,7 @@ def drone_entry(item: Any, k: int, dimension: int, defaults: dict) -> Drone:
     check_keys(item, DRONE_KEYS, ("start", "goal"), where)
     start = as_point(item["start"], dimension, f"{where}.start")
     goal = as_point(item["goal"], dimension, f"{where}.goal")
-    if np.linalg.norm(np.asarray(start, dtype=float) - np.asarray(goal, dtype=float)) < 1e-3:
+    if vec_norm(np.asarray(start, dtype=float) - np.asarray(goal, dtype=float)) < 1e-3:
         # (closer than a millimetre: nothing to fly)
         raise ScenarioError(f"{where}: start and goal are the same point {format_point(start, dimension)}")
     if "motion" in item:

@@ -10,6 +10,7 @@ import pandas as pd
 
 from ...errors import ArtifactError
 from ...files import read_csv, write_csv
+from ...linalg import vec_norm
 from ..base import StageContext
 from . import PathSet
 
@@ -50,7 +51,7 @@ def write_paths(paths: PathSet, folder: Path, ctx: StageContext | None = None) -
             "flight_length_m": [f.length for f in flights],
             "arcs": [sum(seg.center is not None for seg in f.segments) for f in flights],
             "stops": [len(f.stops) for f in flights],
-            "straight_m": [float(np.linalg.norm(w[-1] - w[0])) for w in paths.waypoints],
+            "straight_m": [vec_norm(w[-1] - w[0]) for w in paths.waypoints],
             "waypoints": [len(w) for w in paths.waypoints],
             "grid_points": [len(w) for w in paths.grid_paths],
             "expansions": paths.expansions,

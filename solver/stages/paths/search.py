@@ -17,6 +17,7 @@ from ...errors import ConfigError, NoPathError
 from ...flightpath import FlightPath, polyline_path, round_corners
 from ...geometry import Cylinder, Sphere, segment_clearance
 from ...kernels.astar import DIRECTIONS, astar
+from ...linalg import mat_mul, vec_norm
 from ...pool import process_pool
 from ...scenario import Drone, Scenario, format_point
 from .grid import build_grid
@@ -243,8 +244,8 @@ def _grid_alternatives(
 
     def wall(k: int, sign: int) -> NDArray[np.bool_]:
         rel = cells - centres[k]
-        along = rel @ (sign * normal)
-        across = np.abs(rel @ np.array([normal[1], -normal[0]]))
+        along = mat_mul(rel, sign * normal)
+        across = np.abs(mat_mul(rel, np.array([normal[1], -normal[0]])))
         return (along >= 0) & (across <= grid.cell)
 
     def solve(blocks: frozenset) -> FloatArray | None:
@@ -301,7 +302,7 @@ def _search(
     clear, _ = segment_clearance(obstacles, drone.start[None], drone.goal[None], reach=c)
     if direct and clear[0] >= c:
         pts = np.stack([drone.start, drone.goal])
-        length = float(np.linalg.norm(drone.goal - drone.start))
+        length = vec_norm(drone.goal - drone.start)
         cost = length + float(_climb_cost(np.array([drone.goal[2] - drone.start[2]]), cfg)[0])
         return pts, cost, 0
     src = _join(scenario, grid, drone, cfg, leaving=True)

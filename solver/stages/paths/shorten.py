@@ -6,6 +6,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...geometry import Obstacle, segment_clearance
+from ...linalg import vec_dot, vec_norm
 from .model import FloatArray
 
 
@@ -40,7 +41,7 @@ def push_off(
         if nearest is None or best >= clearance + margin or best <= 0:
             continue
         q = nearest.closest_point(w[None])[0]
-        normal = (w - q) / np.linalg.norm(w - q)
+        normal = (w - q) / vec_norm(w - q)
         for frac in (1.0, 0.5, 0.25):
             cand = w + frac * (clearance + margin - best) * normal
             if np.any(cand < bounds[0]) or np.any(cand > bounds[1]):
@@ -81,10 +82,10 @@ def _pull_tight(points: FloatArray, obstacles, clearance: float, sweeps: int) ->
         for k in range(1, len(pts) - 1):
             a, w, b = pts[k - 1], pts[k], pts[k + 1]
             ab = b - a
-            denom = float(ab @ ab)
-            t = 0.0 if denom == 0.0 else float(np.clip((w - a) @ ab / denom, 0.0, 1.0))
+            denom = vec_dot(ab, ab)
+            t = 0.0 if denom == 0.0 else float(np.clip(vec_dot(w - a, ab) / denom, 0.0, 1.0))
             target = a + t * ab
-            if np.linalg.norm(target - w) < 1e-6:
+            if vec_norm(target - w) < 1e-6:
                 continue
             cand = w + _PULL_STEPS[:, None] * (target - w)
             m = len(cand)

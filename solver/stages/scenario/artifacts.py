@@ -5,11 +5,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import yaml
 
 from ...files import write_csv
+from ...linalg import vec_norm
 from ...scenario import Scenario
 from ..base import StageContext
 
@@ -28,7 +28,7 @@ def write_scenario(scenario: Scenario, folder: Path, ctx: StageContext | None = 
                 "goal_x": d.goal[0],
                 "goal_y": d.goal[1],
                 "goal_z": d.goal[2],
-                "straight_m": float(np.linalg.norm(d.goal - d.start)),
+                "straight_m": vec_norm(d.goal - d.start),
                 "v_max": d.v_max,
                 "a_max": d.a_max,
                 "earliest_departure": d.earliest_departure,

@@ -44,6 +44,8 @@ import numpy as np
 import pandas as pd
 
 from ...errors import ConfigError, SolverError
+from ...geometry import point_segment_distance
+from ...linalg import vec_dot, vec_norm
 from ...scenario import Scenario
 from ...study_block import (
     Study,
@@ -96,7 +98,6 @@ def pass_relation(wi: FloatArray, wj: FloatArray, obstacle) -> str:
     """``opposite sides`` or ``same side``: how two paths pass an obstacle, from the directions
     from its centre to each path's closest point (opposite when they are more than 90 degrees
     apart). Unlike left and right, this does not change under a mirror image of the problem."""
-    from ...geometry import point_segment_distance
 
     lo, hi = obstacle.aabb()
     finite = np.isfinite(lo) & np.isfinite(hi)
@@ -106,11 +107,9 @@ def pass_relation(wi: FloatArray, wj: FloatArray, obstacle) -> str:
         d = point_segment_distance(np.repeat(centre[None, :], len(w) - 1, axis=0), w[:-1], w[1:])
         k = int(np.argmin(d))
         a, b = w[k], w[k + 1]
-        t = float(np.clip((centre - a) @ (b - a) / max(float((b - a) @ (b - a)), 1e-12), 0.0, 1.0))
+        t = float(np.clip(vec_dot(centre - a, b - a) / max(vec_dot(b - a, b - a), 1e-12), 0.0, 1.0))
         out.append(a + t * (b - a) - centre)
-    cos = float(out[0][:2] @ out[1][:2]) / max(
-        float(np.linalg.norm(out[0][:2]) * np.linalg.norm(out[1][:2])), 1e-12
-    )
+    cos = vec_dot(out[0][:2], out[1][:2]) / max(vec_norm(out[0][:2]) * vec_norm(out[1][:2]), 1e-12)
     return "opposite sides" if cos < 0 else "same side"
 
 
@@ -171,7 +170,7 @@ def _solve(
     """One variant: paths and conflicts once, a schedule per objective; a row per objective."""
     cfg_c = configs["conflicts"]
     if coarse > 1:
-        chords = [float(np.linalg.norm(d.goal - d.start)) for d in variant.drones]
+        chords = [vec_norm(d.goal - d.start) for d in variant.drones]
         base = cfg_c.sight_step or default_sight_step(min(chords), min(chords))
         cfg_c = dataclasses.replace(cfg_c, sight_step=base * coarse)
     rows = []

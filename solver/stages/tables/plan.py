@@ -6,6 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 
+from ...linalg import vec_norm
 from ...scenario import Scenario
 from ..conflicts import ConflictSet
 from ..fidelity import FidelityResult
@@ -55,7 +56,7 @@ def scenario_table(s: Scenario, w: Words) -> Table:
 def paths_table(s: Scenario, p: PathSet, w: Words) -> Table:
     rows = []
     for k, d in enumerate(s.drones):
-        straight = float(np.linalg.norm(d.goal - d.start))
+        straight = vec_norm(d.goal - d.start)
         rows.append(
             (
                 d.id,

@@ -11,6 +11,7 @@ import numpy as np
 from numpy.polynomial import polynomial as P
 from numpy.typing import NDArray
 
+from ...linalg import mat_mul
 from ...scenario import Scenario
 from ...verify import Motion, Verification, verify
 from .model import DroneTrajectory, sample_trajectory
@@ -95,7 +96,7 @@ def _squared_norm(c: FloatArray) -> FloatArray:
     """(k, 2L - 1) ascending coefficients of ``|p(tau)|^2`` for pieces ``c`` (k, L, 3)."""
     k, L, _ = c.shape
     outer = np.einsum("kia,kja->kij", c, c).reshape(k, L * L)
-    return outer @ _spread(L)
+    return mat_mul(outer, _spread(L))
 
 
 @functools.cache
