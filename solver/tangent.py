@@ -29,6 +29,8 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
+from .linalg import mat_mul, vec_dot, vec_norm
+
 FloatArray = NDArray[np.float64]
 TOL = 1e-9
 
@@ -50,9 +52,9 @@ def _seg_clear(p: FloatArray, q: FloatArray, centers: FloatArray, radii: FloatAr
     if len(radii) == 0:
         return True
     d = q - p
-    dd = float(d @ d)
+    dd = vec_dot(d, d)
     w = centers - p
-    t = np.clip((w @ d) / dd, 0.0, 1.0) if dd > 0 else np.zeros(len(radii))
+    t = np.clip(mat_mul(w, d) / dd, 0.0, 1.0) if dd > 0 else np.zeros(len(radii))
     closest = p + t[:, None] * d
     dist = np.linalg.norm(centers - closest, axis=1)
     return bool(np.all(dist >= radii * (1 - 1e-9) - 1e-9))
@@ -152,7 +154,7 @@ class _TangentGraph:
         pts, rays = self.pts, self.rays
         p, q = pts[a], pts[b]
         if _seg_clear(p, q, self.centers, self.radii) and not (rays and _crosses(p, q, rays)):
-            w = float(np.linalg.norm(pts[b] - pts[a]))
+            w = vec_norm(pts[b] - pts[a])
             self.edges[(a, b)] = min(w, self.edges.get((a, b), math.inf))
 
     def point_tangents(self) -> None:
@@ -305,6 +307,16 @@ def chord_normal(start: FloatArray, goal: FloatArray) -> FloatArray:
     return np.array([-chord[1], chord[0]]) / max(float(np.hypot(*chord)), 1e-12)
 
 
+LENGTH_TIE = 1e-6
+"""[m] Routes whose lengths differ by less than this (on a grid of it) tie, and the one found
+first comes first: a mirror pair of routes round an obstacle then keeps its order whatever the
+last bits of their lengths."""
+
+
+def _length_key(length: float) -> int:
+    return round(length / LENGTH_TIE)
+
+
 def best_first_routes(first, solve, length, signature, count: int, max_solves: int, order=None) -> list:
     """Lawler's best-first search over sets of blocked side rays (see :func:`route_candidates`).
 
@@ -313,11 +325,12 @@ def best_first_routes(first, solve, length, signature, count: int, max_solves: i
     its length. A route whose signature is new is kept; every route is expanded by blocking, one
     at a time, each ray it crosses (a class seen already is still expanded: others lie beyond
     it), with at most ``max_solves`` calls of ``solve`` in all; ``order`` (a key on rays) says
-    which rays of a route to block first (default: their own order).
+    which rays of a route to block first (default: their own order). Routes come out shortest
+    first, ties (within :data:`LENGTH_TIE`) in the order they were found.
     """
     import heapq
 
-    heap: list = [(length(first), 0, frozenset(), first)]
+    heap: list = [(_length_key(length(first)), 0, frozenset(), first)]
     seen_blocks: set[frozenset] = {frozenset()}
     found: list = []
     signatures: set[frozenset] = set()
@@ -336,6 +349,6 @@ def best_first_routes(first, solve, length, signature, count: int, max_solves: i
             solves += 1
             alt = solve(child)
             if alt is not None:
-                heapq.heappush(heap, (length(alt), tick, child, alt))
+                heapq.heappush(heap, (_length_key(length(alt)), tick, child, alt))
                 tick += 1
     return found

@@ -382,3 +382,70 @@ def test_a_baseline_that_misses_a_deadline_is_a_row_without_a_plan():
     rows = {row.strategy: row for row in r.comparison}
     assert r.verification.ok and r.timetable.arrivals[1] <= T + 1.0
     assert rows["baseline"].status == "not_found" and math.isnan(rows["baseline"].makespan)
+
+
+# ----------------------------------------------------------------------------------------------
+# Same plan on any processor: the MILP's data on a grid (solver.stages.schedule.problem.QUANTUM)
+# ----------------------------------------------------------------------------------------------
+
+
+def _ulps(x, seed: int):
+    """``x`` moved by -4 to 4 ulps, as another processor's arithmetic moves it: the same value
+    always by the same amount (a number computed once and used twice stays one number)."""
+    x = np.asarray(x, dtype=float)
+    return x * (1.0 + ((x.view(np.int64) * (seed + 7919)) % 9 - 4) * 2.0**-52)
+
+
+def _plan_with_noise(scenario, paths, conflicts, seed):
+    import dataclasses
+
+    from solver.stages.schedule import make_problem
+    from solver.stages.schedule.strategies import run_strategy
+
+    if seed is not None:
+        conflicts = dataclasses.replace(conflicts, a=_ulps(conflicts.a, seed), b=_ulps(conflicts.b, seed))
+    prob = make_problem(scenario, paths, conflicts, ScheduleConfig(compare=False))
+    if seed is not None:
+        for k, tm in prob.timings.items():
+            prob.timings[k] = dataclasses.replace(tm, tau=_ulps(tm.tau, seed))
+    chosen, first, _ = run_strategy(prob, "milp")
+    n = len(scenario.drones)
+    return [chosen[i].route for i in range(n)], first, np.array([chosen[i].departure for i in range(n)])
+
+
+@pytest.mark.parametrize("name", ["city", "plane-separation-x0.75"])
+def test_the_timetable_does_not_move_with_the_last_bits_of_its_data(name):
+    # Another processor computes the flights a few ulps away (BLAS kernels, SIMD, FMA). Without
+    # the grid, such noise moved these plans to other, equally good ones in 7 and 8 draws of 8
+    # (routes and passing orders; the plane variant is the one that differed between two
+    # machines, issue 31); on the grid, the MILP gets the same numbers.
+    if name == "city":
+        scenario, paths, conflicts = bundled("city")
+    else:
+        from solver.variants import Assignment, make_variant
+
+        base, _, _ = bundled("plane")
+        scenario, _ = make_variant(base, [Assignment("safety.separation", "x0.75")])
+        scenario = scenario.buffered(0.75, 0.0)  # the clearance buffer the safety stage sizes
+        paths = plan_paths(scenario, PathsConfig())
+        conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    routes, first, departures = _plan_with_noise(scenario, paths, conflicts, None)
+    for seed in range(4):
+        r, f, d = _plan_with_noise(scenario, paths, conflicts, seed)
+        assert r == routes, f"draw {seed}: routes {r}, without noise {routes}"
+        assert np.array_equal(f, first), f"draw {seed}: {np.count_nonzero(f != first)} passing orders moved"
+        assert np.allclose(d, departures, rtol=0.0, atol=1e-9)
+
+
+def test_the_grid_rounds_outward_and_leaves_grid_numbers_alone():
+    from solver.stages.schedule.problem import QUANTUM, on_grid
+
+    x = np.array([0.0, 5.0, 82.93420699454346, 1e4 / 3.0])
+    assert np.array_equal(on_grid(x[:2]), x[:2])  # user times like 5 s stay exact
+    up, down = on_grid(x, 1), on_grid(x, -1)
+    assert np.all(up > x) and np.all(down < x)
+    assert np.all(up - x <= 1.5 * QUANTUM) and np.all(x - down <= 1.5 * QUANTUM)
+    assert np.all(np.abs(on_grid(x) - x) <= 0.5 * QUANTUM)
+    q = on_grid(x) / QUANTUM
+    assert np.array_equal(q, np.round(q))  # multiples of the grid, exactly
+    assert isinstance(on_grid(1.0), float)

@@ -7,8 +7,14 @@ later or by a *hold* ``W_h >= 0`` at a few points before its conflicts, flown as
 or a stop with a hover (:mod:`solver.stages.schedule.holds`). Its time at a key point is then an affine
 expression in ``t_0`` and the ``W_h``: exact outside the holds' zones, and bounded inside them
 (the latest time where an exit counts, the earliest where an entry does). A fixed-speed drone
-keeps a time variable per key point: ``t_{k+1} - t_k = (s_{k+1} - s_k) / v`` after the first leg,
-``>=`` on the first (its hold at the start).
+has two time variables, its take-off ``t_0`` and its time ``t_1`` at the first key point after
+it, ``t_1 - t_0 >= s_1 / v`` (its hold at the start), and flies at speed after that: key ``q``
+at ``t_1 + (s_q - s_1) / v``.
+
+**The grid of the data.** Every time the model takes from the flights is a multiple of
+``QUANTUM`` (2^-20 s, about 0.95 us; :mod:`.problem`), an exit rounded a quantum later and an
+entry a quantum earlier: the flights' last bits differ between processors, and HiGHS, given
+numbers that differ at all, may find another of several equally good timetables.
 
 **Key points** of drone ``i``: the joints of its flight path and every boundary of its conflict
 boxes (``a1``, ``a2`` as the box's first drone, ``b1``, ``b2`` as its second), sorted by arc
@@ -34,7 +40,10 @@ length.
 drone picks the one that lands first: ``F >= t_{i,n} - ub(t_{i,n}) (1 - z_i)``, ``sum_i z_i = 1``),
 or a weighted sum. Ties are broken lexicographically: with the passing orders fixed and the
 objective held at its optimum, an LP lands every drone as early as it can and holds as little
-as it can, so the timetable is unique (deterministic) and waits are taken on the ground.
+as it can, so the timetable is unique and waits are taken on the ground. Among passing orders
+and routes of equal objective, the plan is the one HiGHS (one thread, seed 0) finds on the
+gridded model, the same on every machine; a route round or a start replaces another plan only
+when it is better by more than ``TIE_TOLERANCE`` (1e-6 s).
 
 **Strategies**: ``milp`` (the model above), ``prioritized`` (drones in priority order, each
 solved with the earlier ones fixed), ``baseline`` (what anyone could do by hand: fly each

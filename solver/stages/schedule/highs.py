@@ -54,8 +54,12 @@ def make_solver(cfg: ScheduleConfig, limit: float, start: dict[str, float]):
         _silence_highs_banner()
         # binaries integral to 1e-9 (HiGHS's default 1e-6, times a big-M of hundreds of seconds,
         # let a box be passed a millisecond early, and its rounded order then failed)
+        # one thread and a fixed seed: HiGHS then takes the same path on the same model, so that
+        # the same numbers give the same timetable (a solve stopped by the time limit still
+        # depends on the machine's speed: docs/determinism.md)
         return HiGHS(
-            start, msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1, mip_feasibility_tolerance=1e-9
+            start, msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1, random_seed=0,
+            mip_feasibility_tolerance=1e-9,
         )
     with warnings.catch_warnings():
         # PuLP 3.3 deprecates its bundled CBC for PuLP 4; it is still the one CBC that

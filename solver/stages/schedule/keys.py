@@ -13,8 +13,6 @@ from ..paths import PathSet
 
 FloatArray = NDArray[np.float64]
 KEY_TOL = 1e-9
-
-
 @dataclass(frozen=True)
 class Keys:
     tracks: tuple[tuple[int, int], ...]
@@ -51,7 +49,9 @@ def key_points(paths: PathSet, conflicts: ConflictSet, snap: float = 0.0) -> Key
     A box's lower boundary (``a1``, ``b1``) within ``snap`` metres above an existing key point
     moves down onto it, an upper boundary (``a2``, ``b2``) within ``snap`` below one moves up onto
     it: the box only grows, so the schedule stays conservative, and no piece of the later
-    trajectory is a sliver of a few millimetres.
+    trajectory is a sliver of a few millimetres. Boundaries are taken in order of arc length,
+    ties upper ones first, then by box and slot; one within ``KEY_TOL`` of a key is that key, so
+    the last bits of the boundaries' arithmetic do not make keys of their own.
     """
     n = len(paths.drone_ids)
     tracks = tuple((i, r) for i in range(n) for r in range(len(paths.routes(i))))

@@ -12,13 +12,18 @@ import pulp
 from numpy.typing import NDArray
 
 from ...errors import InfeasibleError, RunFailure
+from ...linalg import mat_mul
 from .highs import make_solver, solve_status, solver_said
 from .model import ScheduleConfig, SolverStats, TrackPlan
-from .problem import Problem, fixed_speed_bounds, track_feasible
+from .problem import QUANTUM, Problem, fixed_speed_bounds, on_grid, track_feasible
 
 FloatArray = NDArray[np.float64]
 TIE_LIMIT = 30.0
 """Least time limit of the tie-breaking LP [s]."""
+TIE_TOLERANCE = 1e-6
+"""[s] Two timetables whose objectives differ by less than this tie, and the one that stands
+(the search's start, the first route round) is kept: which of two equally good plans comes out
+does not turn on rounding."""
 GUARD = 1e-6
 """Every box constraint of a multirotor keeps this much time to spare [s]: its realized holds
 match the model to about 1e-12 s."""
@@ -28,7 +33,13 @@ match the model to about 1e-12 s."""
 class _Track:
     """The variables of one track in the model and its key times as expressions: ``up(q)`` the
     latest time at key ``q`` (an exit), ``lo(q)`` the earliest (an entry), with the bounds the
-    big-M constants need."""
+    big-M constants need. Every constant is on the grid of :func:`.problem.on_grid`, outward.
+
+    A multirotor: its departure ``t_0`` and hold losses ``W_h``; key ``q`` at
+    ``t_0 + tau*(s_q) + sum_h W_h``. A fixed-speed drone: its take-off ``t_0`` and its time
+    ``t_1`` at the first key after it (``t_1 - t_0 >= s_1 / v``: a wait is a hold at the start,
+    a loiter or a longer first leg, made by the trajectory stage), and at speed all the way
+    after that: key ``q >= 1`` at ``t_1 + (s_q - s_1) / v``."""
 
     def __init__(self, model: pulp.LpProblem, prob: Problem, k: int, guard: float) -> None:
         self.k = k
@@ -37,28 +48,12 @@ class _Track:
         name = f"{i}_{r}"
         self.tm = prob.timings.get(k)
         H = prob.horizon
-        if self.tm is None:  # fixed speed: a variable per key
-            lo, hi = fixed_speed_bounds(prob, k)
-            hi = np.maximum(hi, lo)
-            self.lb_lo, self.ub_up = lo, hi
-            self.t = [
-                model.add_variable(f"t_{name}_{q}", lowBound=float(lo[q]), upBound=float(hi[q]))
-                for q in range(len(lo))
-            ]
-            s = prob.keys.s[k]
-            for q in range(len(s) - 1):
-                ds = float(s[q + 1] - s[q])
-                if q > 0:
-                    # at speed all the way; a wait is a hold at the start (a loiter or a
-                    # longer first leg, made by the trajectory stage)
-                    model += self.t[q + 1] - self.t[q] == ds / d.v_max, f"speed_{name}_{q}"
-                else:
-                    model += self.t[q + 1] - self.t[q] >= ds / d.v_max + guard, f"speed_{name}_{q}"
-            self.departure, self.arrival = self.t[0], self.t[-1]
-            self.holds: list = []
+        if self.tm is None:
+            self._fixed_speed(model, prob, k, name, guard)
             return
         tm = self.tm
-        T = tm.duration
+        T = on_grid(tm.duration, 1)
+        self.tau_up, self.tau_lo = on_grid(tm.tau, 1), on_grid(tm.tau, -1)
         latest_dep = max(min(H - T, d.latest_departure, d.latest_arrival - T), d.earliest_departure)
         self.departure = model.add_variable(f"dep_{name}", lowBound=d.earliest_departure, upBound=latest_dep)
         self.holds = [
@@ -66,34 +61,65 @@ class _Track:
         ]
         self.arrival = self.departure + T + pulp.lpSum(self.holds)
         model += self.arrival <= min(H, d.latest_arrival), f"arrive_{name}"
-        self.lb_lo = d.earliest_departure + tm.tau
-        self.ub_up = H - (T - tm.tau)
+        self.lb_lo = d.earliest_departure + self.tau_lo
+        self.ub_up = H - (T - self.tau_up)
+
+    def _fixed_speed(self, model: pulp.LpProblem, prob: Problem, k: int, name: str, guard: float) -> None:
+        d = prob.drone(k)
+        lo, hi = fixed_speed_bounds(prob, k)
+        hi = np.maximum(hi, lo)
+        s = prob.keys.s[k]
+        self.after = (s - s[1]) / d.v_max  # (n,) [s] from key 1; exact, for the plan
+        up, down = on_grid(self.after, 1), on_grid(self.after, -1)
+        up[1] = 0.0  # key 1 is t_1 itself, but for the speed (see plan)
+        down[1] = 0.0
+        self.first_leg = float(s[1] - s[0]) / d.v_max
+        t1_lo = on_grid(np.max(lo[1:] - self.after[1:]))
+        t1_hi = max(on_grid(np.min(hi[1:] - self.after[1:])), t1_lo)
+        self.t0 = model.add_variable(f"t_{name}_0", lowBound=on_grid(lo[0]), upBound=on_grid(hi[0]))
+        self.t1 = model.add_variable(f"t_{name}_1", lowBound=t1_lo, upBound=t1_hi)
+        model += self.t1 - self.t0 >= on_grid(self.first_leg) + guard, f"speed_{name}_0"
+        # t_1 as flown may be up to half a quantum later than t_1 as solved (the first leg at
+        # speed, see plan): the exits one quantum later still cover it
+        up[1:] += QUANTUM
+        self.off_up, self.off_lo = up, down
+        self.lb_lo = np.r_[self.t0.lowBound, t1_lo + down[1:]]
+        self.ub_up = np.r_[self.t0.upBound, t1_hi + up[1:]]
+        self.departure, self.arrival = self.t0, self.t1 + float(up[-1])
+        self.holds: list = []
 
     def up(self, q: int):
         if self.tm is None:
-            return self.t[q]
+            return self.t0 if q == 0 else self.t1 + float(self.off_up[q])
         tm = self.tm
         return (
-            self.departure + float(tm.tau[q]) + pulp.lpSum(w for w, c in zip(self.holds, tm.up_coef[q]) if c)
+            self.departure + float(self.tau_up[q])
+            + pulp.lpSum(w for w, c in zip(self.holds, tm.up_coef[q]) if c)
         )
 
     def lo(self, q: int):
         if self.tm is None:
-            return self.t[q]
+            return self.t0 if q == 0 else self.t1 + float(self.off_lo[q])
         tm = self.tm
         return (
             self.departure
-            + float(tm.tau[q])
+            + float(self.tau_lo[q])
             + pulp.lpSum(w for w, c in zip(self.holds, tm.lo_coef[q]) if c)
         )
 
+    def tie_terms(self) -> list:
+        """This track's share of the tie-breaking objective (:func:`_break_ties`)."""
+        if self.tm is None:
+            # sum_q t_q + n (t_1 - t_0), less its constant
+            n = len(self.after)
+            return [self.t0 + (n - 1) * self.t1, n * (self.t1 - self.t0)]
+        return [self.arrival + pulp.lpSum(self.holds)]
+
     def start_values(self, plan: TrackPlan) -> dict[str, float]:
         if self.tm is None:
-            return (
-                {v.name: float(x) for v, x in zip(self.t, plan.arrive)}
-                if len(plan.arrive) == len(self.t)
-                else {}
-            )
+            if len(plan.arrive) != len(self.after):
+                return {}
+            return {self.t0.name: float(plan.arrive[0]), self.t1.name: float(plan.arrive[1])}
         out = {self.departure.name: plan.departure}
         if plan.flight is not None:
             by_s = {round(h.s, 9): h.loss for h in plan.flight.holds}
@@ -104,16 +130,17 @@ class _Track:
     def idle_values(self) -> dict[str, float]:
         """A start for a route not taken: the earliest flight, no holds."""
         if self.tm is None:
-            return {v.name: float(x) for v, x in zip(self.t, self.lb_lo)}
+            return {self.t0.name: float(self.t0.lowBound), self.t1.name: float(self.t1.lowBound)}
         out = {self.departure.name: float(self.departure.lowBound)}
         out.update({w.name: 0.0 for w in self.holds})
         return out
 
     def plan(self, prob: Problem, route: int) -> TrackPlan:
         if self.tm is None:
-            times = np.array([v.value() for v in self.t], dtype=float)
-            lo, hi = fixed_speed_bounds(prob, self.k)
-            times = np.clip(times, lo, np.maximum(hi, lo))
+            t0 = float(self.t0.value())
+            # the first leg at speed at least (the solved t_1 may be half a quantum early)
+            t1 = max(float(self.t1.value()), t0 + self.first_leg)
+            times = np.r_[t0, t1 + self.after[1:]]
             return TrackPlan(route, prob.keys.s[self.k], prob.keys.points[self.k], times, times.copy())
         departure = float(self.departure.value())
         losses = np.array([max(float(w.value() or 0.0), 0.0) for w in self.holds])
@@ -128,8 +155,8 @@ def realize(prob: Problem, k: int, route: int, departure: float, losses: FloatAr
     arrive = departure + prof.time(tm.keys)
     leave = departure + prof.time(tm.keys, leave=True)
     w = np.asarray(losses, dtype=float)
-    up = departure + tm.tau + tm.up_coef @ w
-    lo = departure + tm.tau + tm.lo_coef @ w
+    up = departure + tm.tau + mat_mul(tm.up_coef, w)
+    lo = departure + tm.tau + mat_mul(tm.lo_coef, w)
     return TrackPlan(route, tm.keys, prob.keys.points[k], arrive, leave, flight, prof, up, lo)
 
 
@@ -204,12 +231,14 @@ def solve_milp(
     objective = objective_value(prob, {**fixed, **chosen}, who)
     if _start_fits(start, free, orders, m.box_group):
         # a search stopped short can end worse than the plan it started from (HiGHS may set a
-        # start aside): the start is a solution of this model, so it stands then
+        # start aside): the start is a solution of this model, so it stands then; a tie keeps
+        # the search's
         begun = objective_value(prob, {**fixed, **{i: start[0][i] for i in free}}, who)
-        if begun < objective - 1e-9:
+        if begun < objective - TIE_TOLERANCE:
             chosen = {i: start[0][i] for i in free}
             first = _start_orders(start, len(prob.conflicts), m.box_group)
             objective = begun
+    bound -= _grid_slack(prob, who)
     gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
     stats = SolverStats(
         strategy=cfg.strategy,
@@ -225,6 +254,19 @@ def solve_milp(
         solves=1,
     )
     return chosen, first, stats
+
+
+ARRIVAL_SLACK = 2.5 * QUANTUM
+"""[s] How much later an arrival is in the model than in the flight it stands for (the duration
+rounded up to the grid; a fixed-speed drone's last key also covers its first leg's rounding)."""
+
+
+def _grid_slack(prob: Problem, who: list[int]) -> float:
+    """How much the model's objective can exceed the flights' for one plan, so that HiGHS's bound
+    on the model, less this, bounds the flights' objective of every timetable of the model."""
+    w = prob.weights
+    per_drone = w.get("total_time", 0.0) + w.get("sum_of_arrivals", 0.0)
+    return ARRIVAL_SLACK * (w.get("makespan", 0.0) + w.get("first_arrival", 0.0) + len(who) * per_drone)
 
 
 def _add_routes(model, prob: Problem, free: list[int], allowed, guard: float) -> tuple[dict, dict]:
@@ -277,11 +319,11 @@ def _add_boxes(m: _Milp, prob: Problem, fixed: dict[int, TrackPlan], orders, gua
 
     def fixed_up(k: int, q: int) -> float:
         p = fixed_track[k]
-        return float((p.arrive if p.up is None else p.up)[q])
+        return on_grid((p.arrive if p.up is None else p.up)[q], 1)
 
     def fixed_lo(k: int, q: int) -> float:
         p = fixed_track[k]
-        return float((p.leave if p.lo is None else p.lo)[q])
+        return on_grid((p.leave if p.lo is None else p.lo)[q], -1)
 
     def up(k: int, q: int):
         return tracks[k].up(q) if k in tracks else fixed_up(k, q)
@@ -334,7 +376,7 @@ def _add_objective(m: _Milp, prob: Problem, who: list[int]) -> None:
         if len(mine) == 1:
             arrival[i], departure[i] = tracks[mine[0]].arrival, tracks[mine[0]].departure
             continue
-        low = min(float(prob.durations[k]) + prob.drone(k).earliest_departure for k in mine)
+        low = on_grid(min(float(prob.durations[k]) + prob.drone(k).earliest_departure for k in mine), -1)
         arrival[i] = model.add_variable(f"arrival_{i}", lowBound=low)
         departure[i] = model.add_variable(f"departure_{i}", lowBound=0)
         for k in mine:
@@ -457,12 +499,7 @@ def _break_ties(m: _Milp, cfg: ScheduleConfig, limit: float, route_bins: list) -
     model += primary <= value + 1e-7 * max(1.0, abs(value)), "hold_objective"
     tie = []
     for tr in m.tracks.values():
-        if tr.tm is None:
-            tie.append(pulp.lpSum(tr.t))
-            if len(tr.t) > 1:
-                tie.append(len(tr.t) * (tr.t[1] - tr.t[0]))
-        else:
-            tie.append(tr.arrival + pulp.lpSum(tr.holds))
+        tie += tr.tie_terms()
     model.setObjective(pulp.lpSum(tie))
     found = {v.name: v.varValue for v in model.variables()}
     t0 = time.perf_counter()

@@ -18,6 +18,22 @@ from .keys import Keys, key_points
 from .model import ScheduleConfig
 
 FloatArray = NDArray[np.float64]
+QUANTUM = 2.0**-20
+"""[s] Grid of the MILP's data, about 0.95 us. Every time the model takes from the flights (the
+key times, durations and bounds of a track, the times of a drone already planned, the horizon)
+is a multiple of it, rounded outward where the side matters (an exit a quantum later, an entry
+a quantum earlier). The flights' arithmetic can differ between processors in the last bits,
+and HiGHS, given numbers that differ at all, may take another path to another of several
+equally good timetables; on the grid the numbers are the same unless one lies within those
+last bits of a grid midpoint. The model is conservative by 0.5 to 1.5 quanta at a box; windows
+are rounded to the nearest quantum (docs/determinism.md)."""
+
+
+def on_grid(x, side: int = 0):
+    """``x`` rounded to the nearest multiple of :data:`QUANTUM`, then ``side`` quanta up (1) or
+    down (-1); a float for a float, an array for an array."""
+    out = (np.rint(np.asarray(x, dtype=float) / QUANTUM) + side) * QUANTUM
+    return float(out) if np.ndim(out) == 0 else out
 
 
 @dataclass
@@ -85,7 +101,7 @@ def make_problem(scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg
     )
     longest = [max(durations[k] for k in keys.of(i)) for i in range(len(scenario.drones))]
     horizon = start + float(np.sum(longest)) * (2.0 if scenario.couplings else 1.0)
-    horizon += cfg.buffer * len(scenario.drones) + 1.0
+    horizon = on_grid(horizon + cfg.buffer * len(scenario.drones) + 1.0, 1)
     objective = cfg.objective or scenario.objective
     return Problem(
         scenario,

@@ -11,7 +11,7 @@ from ...errors import InfeasibleError, RunFailure
 from ...flight import evaluate, fly
 from ...flightpath import polyline_path
 from .holds import FlightPlan, planned_limits
-from .milp import objective_value, realize, solve_milp
+from .milp import TIE_TOLERANCE, objective_value, realize, solve_milp
 from .model import SolverStats, TrackPlan
 from .problem import Problem, track_feasible
 
@@ -346,7 +346,7 @@ def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None) -> Result
     wider = {i: r for i, r in base.items() if i not in unlock}
     again, first2, stats2 = milp_rounds(prob, orders, wider, start=(chosen, first))
     total = stats.solve_time_s + stats2.solve_time_s
-    better = stats2.objective < stats.objective - 1e-9
+    better = stats2.objective < stats.objective - TIE_TOLERANCE  # a tie keeps round 1
     pick = (again, first2, stats2) if better else (chosen, first, stats)
     st = pick[2]
     merged = SolverStats(
