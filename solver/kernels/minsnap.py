@@ -21,12 +21,14 @@ import numpy as np
 
 @numba.njit(cache=True)
 def endpoint_closed_form(points, times, fixed, m_map, r_tau, r):
-    """Coefficients (n, 8, 3) in scaled time and the cost of the minimum-``r`` spline."""
+    """Coefficients (n, 8, 3) in scaled time of the minimum-``r`` spline (its cost is summed from
+    them: ``u^T H u`` would add terms of T^-7 p^2, 1e20 for a 0.02 s piece at 1 km, whose
+    rounding outweighs the cost itself)."""
     n = points.shape[0] - 1
     hess, scale = _hessian(times, r_tau, r, n)
     value, known = _known_values(points, fixed, n)
     _solve_free(hess, value, known)
-    return _coefficients(scale, m_map, value, n), _cost(hess, value)
+    return _coefficients(scale, m_map, value, n)
 
 
 @numba.njit(cache=True)
@@ -119,17 +121,3 @@ def _coefficients(scale, m_map, value, n):
                     for c in range(3):
                         coeffs[k, i, c] += m * value[4 * k + j, c]
     return coeffs
-
-
-@numba.njit(cache=True)
-def _cost(hess, value):
-    """``sum_c u_c^T H u_c``, over the band ``|a - b| <= 7`` of ``H`` (its only nonzeros)."""
-    size = hess.shape[0]
-    cost = 0.0
-    for a in range(size):
-        for b in range(max(0, a - 7), min(size, a + 8)):
-            h = hess[a, b]
-            if h != 0.0:
-                for c in range(3):
-                    cost += value[a, c] * h * value[b, c]
-    return cost

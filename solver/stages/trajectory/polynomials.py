@@ -10,6 +10,7 @@ from numpy.typing import NDArray
 from scipy import sparse
 
 from ...kernels.minsnap import endpoint_closed_form
+from ...linalg import exact_inverse, mat_mul
 
 FloatArray = NDArray[np.float64]
 
@@ -137,8 +138,8 @@ def endpoint_maps(r: int) -> tuple[FloatArray, FloatArray]:
             [basis(np.array([0.0]), q, 7) for q in range(4)]
             + [basis(np.array([1.0]), q, 7) for q in range(4)]
         )
-        m = np.linalg.inv(a)
-        _ENDPOINT_CACHE[key] = (m, m.T @ gram(r, 7) @ m)
+        m = exact_inverse(a)
+        _ENDPOINT_CACHE[key] = (m, mat_mul(mat_mul(m.T, gram(r, 7)), m))
     return _ENDPOINT_CACHE[key]
 
 
@@ -149,17 +150,22 @@ def closed_form_endpoints(
     points: FloatArray, times: FloatArray, fixed: NDArray[np.bool_], r: int = 4
 ) -> tuple[FloatArray, float]:
     """The degree-7 closed form in endpoint derivatives, compiled
-    (:func:`solver.kernels.minsnap.endpoint_closed_form`)."""
+    (:func:`solver.kernels.minsnap.endpoint_closed_form`), and its cost
+    ``J = sum_k T_k^(1 - 2r) c_k^T G_r c_k`` from the scaled-time coefficients ``c_k`` of each
+    piece: a sum of terms that are each at least 0, so that rounding cannot make it negative."""
     m_map, r_tau = endpoint_maps(r)
-    coeffs, cost = endpoint_closed_form(
+    times = np.ascontiguousarray(times, dtype=float)
+    coeffs = endpoint_closed_form(
         np.ascontiguousarray(points, dtype=float),
-        np.ascontiguousarray(times, dtype=float),
+        times,
         np.ascontiguousarray(fixed, dtype=np.bool_),
         m_map,
         r_tau,
         r,
     )
-    return coeffs, float(cost)
+    weights = np.diff(times) ** (1 - 2 * r)
+    cost = float(np.einsum("kic,ij,kjc,k->", coeffs, gram(r, 7), coeffs, weights))
+    return coeffs, cost
 
 
 def solve_layout(lay: Layout) -> tuple[FloatArray, float]:
@@ -207,7 +213,7 @@ def free_map(lay: Layout) -> tuple[sparse.csr_matrix, FloatArray]:
         + [basis(np.array([1.0]), q, D) for q in range(4)]
         + [np.eye(N)[j : j + 1] for j in range(8, N)]
     )
-    inv = np.linalg.inv(e)
+    inv = exact_inverse(e)
     index = _free_index(lay)
     rows, cols, vals = [], [], []
     g0 = np.zeros((n * N, 3))
