@@ -37,6 +37,8 @@ system-deps:
 report-deps:
 	@if [ "$(NO_SYSTEM_DEPS)" = 1 ] || $(HAVE_SYSTEM_DEPS); then :; else $(MAKE) --no-print-directory system-deps; fi
 
+# The versions are those of constraints.txt, the ones the tests were run with (same input, same
+# plan: docs/determinism.md).
 # pip byte-compiles what it installs on one core (24 s of the install's 44 s); compileall does
 # the same on every core. (The byte code must be there before the tests: where
 # PYTHONDONTWRITEBYTECODE is set, Python would compile every module again at every import.)
@@ -46,10 +48,10 @@ report-deps:
 # its first use: 10 s more here for every user.)
 WARM = $(BIN)/python -m solver run data/sanity.yaml --out $(VENV)/warm --quiet --set safety.margin=0 \
 	--set fidelity.runs=1 --set fidelity.workers=1
-$(VENV)/.installed: pyproject.toml
+$(VENV)/.installed: pyproject.toml constraints.txt
 	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet --no-compile -e '.[dev,cluster]'
+	$(BIN)/python -m pip install --quiet --no-compile -c constraints.txt -e '.[dev,cluster]'
 	@echo "byte-compiling the environment and compiling the numba kernels on a small run (about 20 s, once)"
 	$(BIN)/python -W ignore -m compileall -q -j 0 $(VENV)/lib & compiling=$$!; \
 		$(WARM) --until fidelity; \
