@@ -449,3 +449,34 @@ def test_the_grid_rounds_outward_and_leaves_grid_numbers_alone():
     q = on_grid(x) / QUANTUM
     assert np.array_equal(q, np.round(q))  # multiples of the grid, exactly
     assert isinstance(on_grid(1.0), float)
+
+
+def test_a_deadline_at_the_least_flight_time_still_gets_its_timetable():
+    # The grid makes the model later by a microsecond or two; a drone whose deadline is its least
+    # flight time exactly must still be planned (the exact model), not called infeasible.
+    from solver.stages.schedule import make_problem
+
+    def scenario(latest=None, **extra):
+        d = {"id": "A", "start": [-100.0, 0.0, 0.0], "goal": [100.0, 0.0, 0.0], "earliest_departure": 0.7}
+        if latest is not None:
+            d["latest_arrival"] = latest
+        d.update(extra)
+        return parse_scenario({
+            "name": "s",
+            "world": {"bounds": {"min": [-200, -200, -200], "max": [200, 200, 200]}, "resolution": 10.0},
+            "safety": {"obstacle_clearance": 0.0, "separation": 10.0},
+            "drone_defaults": {"v_max": 10.0, "a_max": 5.0},
+            "drones": [d],
+        })
+
+    free = scenario()
+    paths = plan_paths(free, PathsConfig())
+    conflicts = find_conflicts(free, paths, ConflictsConfig())
+    least = make_problem(free, paths, conflicts, ScheduleConfig(compare=False)).durations[0]
+    for slack in (0.0, 1e-6):
+        tight = scenario(0.7 + least + slack)
+        result = plan_schedule(tight, paths, conflicts, ScheduleConfig(compare=False))
+        assert result.timetable.t[0][0] >= 0.7
+        assert result.timetable.t[0][-1] <= 0.7 + least + slack + 1e-9
+    with pytest.raises(InfeasibleError, match="latest_arrival"):
+        plan_schedule(scenario(0.7 + least - 1e-4), paths, conflicts, ScheduleConfig(compare=False))

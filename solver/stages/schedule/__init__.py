@@ -14,7 +14,8 @@ at ``t_1 + (s_q - s_1) / v``.
 **The grid of the data.** Every time the model takes from the flights is a multiple of
 ``QUANTUM`` (2^-20 s, about 0.95 us; :mod:`.problem`), an exit rounded a quantum later and an
 entry a quantum earlier: the flights' last bits differ between processors, and HiGHS, given
-numbers that differ at all, may find another of several equally good timetables.
+numbers that differ at all, may find another of several equally good timetables. A model the
+grid makes infeasible is solved again on the exact data.
 
 **Key points** of drone ``i``: the joints of its flight path and every boundary of its conflict
 boxes (``a1``, ``a2`` as the box's first drone, ``b1``, ``b2`` as its second), sorted by arc

@@ -13,6 +13,8 @@ from ..paths import PathSet
 
 FloatArray = NDArray[np.float64]
 KEY_TOL = 1e-9
+
+
 @dataclass(frozen=True)
 class Keys:
     tracks: tuple[tuple[int, int], ...]

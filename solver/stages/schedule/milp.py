@@ -30,10 +30,17 @@ match the model to about 1e-12 s."""
 
 
 
+def _exact(x, side: int = 0):
+    """The data as they are (the model without the grid): a float for a float."""
+    return float(x) if np.ndim(x) == 0 else np.asarray(x, dtype=float)
+
+
 class _Track:
     """The variables of one track in the model and its key times as expressions: ``up(q)`` the
     latest time at key ``q`` (an exit), ``lo(q)`` the earliest (an entry), with the bounds the
-    big-M constants need. Every constant is on the grid of :func:`.problem.on_grid`, outward.
+    big-M constants need. Every time taken from the flights goes through ``rnd``
+    (:func:`.problem.on_grid`, or :func:`_exact` for the model without the grid), outward; the
+    windows the user gave are taken as they are, and bounds derived from them inward.
 
     A multirotor: its departure ``t_0`` and hold losses ``W_h``; key ``q`` at
     ``t_0 + tau*(s_q) + sum_h W_h``. A fixed-speed drone: its take-off ``t_0`` and its time
@@ -41,7 +48,7 @@ class _Track:
     a loiter or a longer first leg, made by the trajectory stage), and at speed all the way
     after that: key ``q >= 1`` at ``t_1 + (s_q - s_1) / v``."""
 
-    def __init__(self, model: pulp.LpProblem, prob: Problem, k: int, guard: float) -> None:
+    def __init__(self, model: pulp.LpProblem, prob: Problem, k: int, guard: float, rnd=on_grid) -> None:
         self.k = k
         d = prob.drone(k)
         i, r = prob.keys.tracks[k]
@@ -49,11 +56,11 @@ class _Track:
         self.tm = prob.timings.get(k)
         H = prob.horizon
         if self.tm is None:
-            self._fixed_speed(model, prob, k, name, guard)
+            self._fixed_speed(model, prob, k, name, guard, rnd)
             return
         tm = self.tm
-        T = on_grid(tm.duration, 1)
-        self.tau_up, self.tau_lo = on_grid(tm.tau, 1), on_grid(tm.tau, -1)
+        self.T = T = rnd(tm.duration, 1)
+        self.tau_up, self.tau_lo = rnd(tm.tau, 1), rnd(tm.tau, -1)
         latest_dep = max(min(H - T, d.latest_departure, d.latest_arrival - T), d.earliest_departure)
         self.departure = model.add_variable(f"dep_{name}", lowBound=d.earliest_departure, upBound=latest_dep)
         self.holds = [
@@ -64,28 +71,36 @@ class _Track:
         self.lb_lo = d.earliest_departure + self.tau_lo
         self.ub_up = H - (T - self.tau_up)
 
-    def _fixed_speed(self, model: pulp.LpProblem, prob: Problem, k: int, name: str, guard: float) -> None:
+    def _fixed_speed(self, model: pulp.LpProblem, prob: Problem, k: int, name: str, guard: float, rnd):
         d = prob.drone(k)
         lo, hi = fixed_speed_bounds(prob, k)
         hi = np.maximum(hi, lo)
         s = prob.keys.s[k]
         self.after = (s - s[1]) / d.v_max  # (n,) [s] from key 1; exact, for the plan
-        up, down = on_grid(self.after, 1), on_grid(self.after, -1)
+        up, down = rnd(self.after, 1), rnd(self.after, -1)
         up[1] = 0.0  # key 1 is t_1 itself, but for the speed (see plan)
         down[1] = 0.0
         self.first_leg = float(s[1] - s[0]) / d.v_max
-        t1_lo = on_grid(np.max(lo[1:] - self.after[1:]))
-        t1_hi = max(on_grid(np.min(hi[1:] - self.after[1:])), t1_lo)
-        self.t0 = model.add_variable(f"t_{name}_0", lowBound=on_grid(lo[0]), upBound=on_grid(hi[0]))
+        # the window inward: the take-off at the user's earliest departure exactly, the latest
+        # times the flight derives from the window rounded into it (as flown, t_1 is at most half
+        # a quantum later than solved, and never earlier; a window too tight for that leaves the
+        # model infeasible, and solve_milp then solves the exact one). The earliest t_1 is
+        # e + s_1 / v, which the first leg's speed (see plan) keeps as flown.
+        t0_hi = max(rnd(hi[0], -1), lo[0])
+        t1_lo = rnd(np.max(lo[1:] - self.after[1:]))
+        t1_hi = rnd(np.min(hi[1:] - self.after[1:]), -1)
+        self.t0 = model.add_variable(f"t_{name}_0", lowBound=float(lo[0]), upBound=t0_hi)
         self.t1 = model.add_variable(f"t_{name}_1", lowBound=t1_lo, upBound=t1_hi)
-        model += self.t1 - self.t0 >= on_grid(self.first_leg) + guard, f"speed_{name}_0"
-        # t_1 as flown may be up to half a quantum later than t_1 as solved (the first leg at
-        # speed, see plan): the exits one quantum later still cover it
-        up[1:] += QUANTUM
+        model += self.t1 - self.t0 >= rnd(self.first_leg) + guard, f"speed_{name}_0"
+        if rnd is on_grid:
+            # t_1 as flown may be up to half a quantum later than t_1 as solved (the first leg
+            # at speed, see plan): the exits one quantum later still cover it
+            up[1:] += QUANTUM
         self.off_up, self.off_lo = up, down
         self.lb_lo = np.r_[self.t0.lowBound, t1_lo + down[1:]]
         self.ub_up = np.r_[self.t0.upBound, t1_hi + up[1:]]
         self.departure, self.arrival = self.t0, self.t1 + float(up[-1])
+        self.arrival_offset = float(up[-1])
         self.holds: list = []
 
     def up(self, q: int):
@@ -114,6 +129,13 @@ class _Track:
             n = len(self.after)
             return [self.t0 + (n - 1) * self.t1, n * (self.t1 - self.t0)]
         return [self.arrival + pulp.lpSum(self.holds)]
+
+    def arrival_of(self, plan: TrackPlan) -> float:
+        """The arrival the model gives the plan ``plan`` of this track (its start values)."""
+        if self.tm is None:
+            return float(plan.arrive[1]) + self.arrival_offset
+        held = sum(h.loss for h in plan.flight.holds) if plan.flight is not None else 0.0
+        return plan.departure + self.T + held
 
     def start_values(self, plan: TrackPlan) -> dict[str, float]:
         if self.tm is None:
@@ -197,22 +219,18 @@ def solve_milp(
     ``start``: plans per drone and passing orders per box to start HiGHS from.
     """
     cfg = prob.cfg
-    # CBC reports its solution to six decimals; a margin on every time constraint keeps the
-    # rounded solution feasible, so that it still verifies. HiGHS reports full precision.
-    guard = 1e-5 if cfg.solver == "cbc" else 0.0
-    model = pulp.LpProblem("schedule", pulp.LpMinimize)
-    m = _Milp(model, *_add_routes(model, prob, free, allowed, guard))
-    _add_boxes(m, prob, fixed, orders, guard)
     who = free if objective_drones is None else objective_drones
-    _add_objective(m, prob, who)
-
     limit = cfg.time_limit if time_limit is None else time_limit
-    first_values = _start_values(m, prob, free, who, start)
-    t0 = time.perf_counter()
-    model.solve(make_solver(cfg, limit, first_values))
-    elapsed = time.perf_counter() - t0
-
-    status, bound = solve_status(model, cfg.solver)
+    grid = on_grid
+    m, status, bound, elapsed = _build_and_solve(prob, free, fixed, who, orders, start, limit, allowed, grid)
+    if status == "infeasible":
+        # the grid makes the model conservative by a few microseconds: a problem feasible only
+        # within them (a deadline at the least flight time) is solved on the exact data, which
+        # alone can prove that no timetable exists
+        grid = _exact
+        m, status, bound, more = _build_and_solve(prob, free, fixed, who, orders, start, limit, allowed, grid)
+        elapsed += more
+    model = m.model
     if status == "no_solution" and _start_fits(start, free, orders, m.box_group):
         # stopped before it took up its start (the start is a solution of this model): keep it
         chosen = {i: start[0][i] for i in free}
@@ -238,7 +256,8 @@ def solve_milp(
             chosen = {i: start[0][i] for i in free}
             first = _start_orders(start, len(prob.conflicts), m.box_group)
             objective = begun
-    bound -= _grid_slack(prob, who)
+    if grid is on_grid:
+        bound -= _grid_slack(prob, who)
     gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
     stats = SolverStats(
         strategy=cfg.strategy,
@@ -256,6 +275,25 @@ def solve_milp(
     return chosen, first, stats
 
 
+def _build_and_solve(prob: Problem, free, fixed, who, orders, start, limit: float, allowed, rnd):
+    """The model of :func:`solve_milp` with its data through ``rnd``, solved: (model, status,
+    bound, seconds)."""
+    cfg = prob.cfg
+    # CBC reports its solution to six decimals; a margin on every time constraint keeps the
+    # rounded solution feasible, so that it still verifies. HiGHS reports full precision.
+    guard = 1e-5 if cfg.solver == "cbc" else 0.0
+    model = pulp.LpProblem("schedule", pulp.LpMinimize)
+    m = _Milp(model, *_add_routes(model, prob, free, allowed, guard, rnd))
+    _add_boxes(m, prob, fixed, orders, guard, rnd)
+    _add_objective(m, prob, who, rnd)
+    first_values = _start_values(m, prob, free, who, start)
+    t0 = time.perf_counter()
+    model.solve(make_solver(cfg, limit, first_values))
+    elapsed = time.perf_counter() - t0
+    status, bound = solve_status(model, cfg.solver)
+    return m, status, bound, elapsed
+
+
 ARRIVAL_SLACK = 2.5 * QUANTUM
 """[s] How much later an arrival is in the model than in the flight it stands for (the duration
 rounded up to the grid; a fixed-speed drone's last key also covers its first leg's rounding)."""
@@ -269,7 +307,7 @@ def _grid_slack(prob: Problem, who: list[int]) -> float:
     return ARRIVAL_SLACK * (w.get("makespan", 0.0) + w.get("first_arrival", 0.0) + len(who) * per_drone)
 
 
-def _add_routes(model, prob: Problem, free: list[int], allowed, guard: float) -> tuple[dict, dict]:
+def _add_routes(model, prob: Problem, free: list[int], allowed, guard: float, rnd) -> tuple[dict, dict]:
     """The tracks of the free drones' usable routes (allowed, and flyable alone in the window)
     and their route binaries, ``sum_r x_{i,r} = 1`` (the constant 1 for a single route)."""
     keys = prob.keys
@@ -287,7 +325,7 @@ def _add_routes(model, prob: Problem, free: list[int], allowed, guard: float) ->
                 pick[k] = model.add_variable(f"x_{i}_{keys.tracks[k][1]}", cat=pulp.LpBinary)
             model += pulp.lpSum(pick[k] for k in usable) == 1, f"one_route_{i}"
         for k in usable:  # after the route binaries, as the variables have always been made
-            tracks[k] = _Track(model, prob, k, guard)
+            tracks[k] = _Track(model, prob, k, guard, rnd)
     return tracks, pick
 
 
@@ -308,7 +346,7 @@ def _raise_unusable(prob: Problem, i: int, mine: list[int]) -> None:
     )
 
 
-def _add_boxes(m: _Milp, prob: Problem, fixed: dict[int, TrackPlan], orders, guard: float) -> None:
+def _add_boxes(m: _Milp, prob: Problem, fixed: dict[int, TrackPlan], orders, guard: float, rnd) -> None:
     """The disjunction of every box with a free drone, on its group's order binary ``y``:
 
         up_i(a2) + tau - lo_j(b1) <= M1 (1 - y) + M1 o,   up_j(b2) + tau - lo_i(a1) <= M2 y + M2 o
@@ -319,11 +357,11 @@ def _add_boxes(m: _Milp, prob: Problem, fixed: dict[int, TrackPlan], orders, gua
 
     def fixed_up(k: int, q: int) -> float:
         p = fixed_track[k]
-        return on_grid((p.arrive if p.up is None else p.up)[q], 1)
+        return rnd((p.arrive if p.up is None else p.up)[q], 1)
 
     def fixed_lo(k: int, q: int) -> float:
         p = fixed_track[k]
-        return on_grid((p.leave if p.lo is None else p.lo)[q], -1)
+        return rnd((p.leave if p.lo is None else p.lo)[q], -1)
 
     def up(k: int, q: int):
         return tracks[k].up(q) if k in tracks else fixed_up(k, q)
@@ -361,7 +399,7 @@ def _add_boxes(m: _Milp, prob: Problem, fixed: dict[int, TrackPlan], orders, gua
         model += up(tj, b2) + tau - lo(ti, a1) <= m2 * y + m2 * off, f"box_{b}_j_first"
 
 
-def _add_objective(m: _Milp, prob: Problem, who: list[int]) -> None:
+def _add_objective(m: _Milp, prob: Problem, who: list[int], rnd) -> None:
     """The arrivals, departures and weighted objective of the drones ``who``:
 
         w_mk C_max + w_tt sum_i (t_{i,n} - t_{i,0}) + w_sa sum_i t_{i,n} + w_fa C_first
@@ -376,7 +414,7 @@ def _add_objective(m: _Milp, prob: Problem, who: list[int]) -> None:
         if len(mine) == 1:
             arrival[i], departure[i] = tracks[mine[0]].arrival, tracks[mine[0]].departure
             continue
-        low = on_grid(min(float(prob.durations[k]) + prob.drone(k).earliest_departure for k in mine), -1)
+        low = rnd(min(float(prob.durations[k]) + prob.drone(k).earliest_departure for k in mine), -1)
         arrival[i] = model.add_variable(f"arrival_{i}", lowBound=low)
         departure[i] = model.add_variable(f"departure_{i}", lowBound=0)
         for k in mine:
@@ -425,7 +463,7 @@ def _start_values(m: _Milp, prob: Problem, free: list[int], who: list[int], star
             _start_drone(m, prob, i, plans0[i], first_values)
     for g in m.binaries.values():
         first_values.setdefault(g.name, 0.0)
-    arrivals0 = {i: plans0[i].arrival for i in who if i in plans0}
+    arrivals0 = {i: _model_arrival(m, prob, i, plans0[i]) for i in who if i in plans0}
     if len(arrivals0) == len(who):
         if "makespan" in prob.weights:
             first_values["makespan"] = max(arrivals0.values())
@@ -449,8 +487,15 @@ def _start_drone(m: _Milp, prob: Problem, i: int, p0: TrackPlan, first_values: d
             # a route not taken: anything its window allows (its boxes are off)
             first_values.update(m.tracks[k].start_values(p0) if mine else m.tracks[k].idle_values())
     if isinstance(m.arrival[i], pulp.LpVariable) if i in m.arrival else False:
-        first_values[m.arrival[i].name] = p0.arrival
+        first_values[m.arrival[i].name] = _model_arrival(m, prob, i, p0)
         first_values[m.departure[i].name] = p0.departure
+
+
+def _model_arrival(m: _Milp, prob: Problem, i: int, p0: TrackPlan) -> float:
+    """Drone ``i``'s arrival in the model for its plan ``p0`` (later than the flown one by the
+    grid's rounding): a start must meet the model's own constraints."""
+    k = prob.keys.track(i, p0.route)
+    return m.tracks[k].arrival_of(p0) if k in m.tracks else p0.arrival
 
 
 def _start_orders(start, n_boxes: int, box_group: dict[int, int]) -> NDArray[np.int8]:

@@ -25,8 +25,9 @@ is a multiple of it, rounded outward where the side matters (an exit a quantum l
 a quantum earlier). The flights' arithmetic can differ between processors in the last bits,
 and HiGHS, given numbers that differ at all, may take another path to another of several
 equally good timetables; on the grid the numbers are the same unless one lies within those
-last bits of a grid midpoint. The model is conservative by 0.5 to 1.5 quanta at a box; windows
-are rounded to the nearest quantum (docs/determinism.md)."""
+last bits of a grid midpoint. The model is conservative by 0.5 to 2.5 quanta at a box; the
+windows the user gave are kept as given and the bounds derived from them rounded inward, and a
+model the grid makes infeasible is solved again on the exact data (docs/determinism.md)."""
 
 
 def on_grid(x, side: int = 0):
