@@ -6,10 +6,10 @@ and LAPACK (OpenBLAS in the wheels), whose kernels are chosen for the processor 
 the last bits of a result differ between processors. A plan must not (a corner's turn angle
 from ``u1 @ u2`` once moved a conflict box by 1e-12 m, and the schedule then picked another of
 two equally good routes: docs/determinism.md). The planning chain uses these instead: sums in
-index order through ``numpy.multiply(...).sum()`` and ``einsum`` (neither calls BLAS, and both
-are the same loop on every processor), and rational arithmetic for the inverses of the small
-integer matrices of the Hermite maps. The closed loop's filter and controller keep BLAS (see
-the docs).
+a fixed order through ``numpy.multiply(...).sum()`` and ``einsum`` (neither calls BLAS, and
+each is the same loop on every processor), and rational arithmetic for the inverses of the
+small integer matrices of the Hermite maps. The closed loop's filter and controller keep BLAS
+(see the docs).
 """
 
 from __future__ import annotations
@@ -24,7 +24,8 @@ FloatArray = NDArray[np.float64]
 
 
 def vec_dot(a: FloatArray, b: FloatArray) -> float:
-    """``a . b`` of two vectors ``(k,)``, summed in index order.
+    """``a . b`` of two vectors ``(k,)``, summed in a fixed order (numpy's pairwise sum, the
+    same on every processor).
 
     Not ``a @ b`` nor ``np.dot``, which call BLAS (see the module docstring). Rows of arrays go
     through ``einsum``, which does not.

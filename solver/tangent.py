@@ -308,9 +308,9 @@ def chord_normal(start: FloatArray, goal: FloatArray) -> FloatArray:
 
 
 LENGTH_TIE = 1e-6
-"""[m] Routes whose lengths differ by less than this (on a grid of it) tie, and the one found
-first comes first: a mirror pair of routes round an obstacle then keeps its order whatever the
-last bits of their lengths."""
+"""[m] Routes whose lengths round to the same multiple of this tie, and the one found first
+comes first: a mirror pair of routes round an obstacle then keeps its order whatever the last
+bits of their lengths (unless a length lies within them of a rounding boundary)."""
 
 
 def _length_key(length: float) -> int:
@@ -326,7 +326,7 @@ def best_first_routes(first, solve, length, signature, count: int, max_solves: i
     at a time, each ray it crosses (a class seen already is still expanded: others lie beyond
     it), with at most ``max_solves`` calls of ``solve`` in all; ``order`` (a key on rays) says
     which rays of a route to block first (default: their own order). Routes come out shortest
-    first, ties (within :data:`LENGTH_TIE`) in the order they were found.
+    first, ties (lengths equal to :data:`LENGTH_TIE`) in the order they were found.
     """
     import heapq
 

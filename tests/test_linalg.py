@@ -1,5 +1,5 @@
 """The BLAS-free linear algebra of the planning chain (solver.linalg): the same values as numpy's
-BLAS calls to rounding, summed in index order, and exact rational inverses."""
+BLAS calls to rounding, summed in a fixed order, and exact rational inverses."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ def test_products_match_numpy_and_sum_in_index_order():
     assert mat_mul(rng.normal(size=(4, 6, 7)), x).shape == (4, 6)  # rows of any shape
     assert vec_dot(x, x) == pytest.approx(float(x @ x), rel=1e-15)
     assert vec_norm(np.array([3.0, 4.0, 12.0])) == 13.0
-    # index order, not BLAS's blocks: (1e16 + 1) - 1e16 loses the 1, as a plain loop does
+    # a fixed order (a plain loop for fewer than eight terms): (1e16 + 1) - 1e16 loses the 1
     u, v = np.array([1e16, 1.0, -1e16]), np.ones(3)
     assert vec_dot(u, v) == (1e16 + 1.0) - 1e16
 

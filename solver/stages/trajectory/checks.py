@@ -154,8 +154,8 @@ def limit_excursions(tr: DroneTrajectory, v_max: float, a_max: float, tol: float
     rows, ratios = [], []
     for kind, parts, limit in (("speed", vel, v_max), ("acceleration", acc, a_max)):
         sq = _squared_norm(parts)
-        upper = (sq @ _bernstein(sq.shape[1] - 1).T).max(axis=1)
-        lower = (sq @ np.vander(_NET, sq.shape[1], increasing=True).T).max(axis=1)
+        upper = mat_mul(sq, _bernstein(sq.shape[1] - 1).T).max(axis=1)
+        lower = mat_mul(sq, np.vander(_NET, sq.shape[1], increasing=True).T).max(axis=1)
         floor = min(float(lower.max()), (limit + tol) ** 2)
         value, t = math.sqrt(max(float(lower.max()), 0.0)), 0.0
         for k in np.nonzero(upper >= floor)[0]:
