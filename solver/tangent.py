@@ -326,7 +326,8 @@ def best_first_routes(first, solve, length, signature, count: int, max_solves: i
     at a time, each ray it crosses (a class seen already is still expanded: others lie beyond
     it), with at most ``max_solves`` calls of ``solve`` in all; ``order`` (a key on rays) says
     which rays of a route to block first (default: their own order). Routes come out shortest
-    first, ties (lengths equal to :data:`LENGTH_TIE`) in the order they were found.
+    first, ties (lengths equal in whole multiples of :data:`LENGTH_TIE`) in the order they were
+    found.
     """
     import heapq
 

@@ -100,7 +100,6 @@ class _Track:
         self.lb_lo = np.r_[self.t0.lowBound, t1_lo + down[1:]]
         self.ub_up = np.r_[self.t0.upBound, t1_hi + up[1:]]
         self.departure, self.arrival = self.t0, self.t1 + float(up[-1])
-        self.arrival_offset = float(up[-1])
         self.holds: list = []
 
     def up(self, q: int):
@@ -133,7 +132,7 @@ class _Track:
     def arrival_of(self, plan: TrackPlan) -> float:
         """The arrival the model gives the plan ``plan`` of this track (its start values)."""
         if self.tm is None:
-            return float(plan.arrive[1]) + self.arrival_offset
+            return float(plan.arrive[1]) + float(self.off_up[-1])
         held = sum(h.loss for h in plan.flight.holds) if plan.flight is not None else 0.0
         return plan.departure + self.T + held
 

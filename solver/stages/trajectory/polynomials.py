@@ -3,6 +3,7 @@ the layout of the unknowns, the closed form and the free variables (see the pack
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -129,16 +130,26 @@ def closed_form(
     return solve_layout(layout(points, times, r, degree, fixed))
 
 
+@functools.cache
+def endpoint_inverse(degree: int) -> FloatArray:
+    """``E^-1`` (D + 1, D + 1), shared (not to be written): ``E`` has the rows of position and its first three
+    derivatives at ``tau = 0`` and ``1``, then the unit rows of coefficients 8..D (the Hermite
+    system of degree 7 for ``D = 7``); exact (:func:`solver.linalg.exact_inverse`), once per
+    degree."""
+    e = np.vstack(
+        [basis(np.array([0.0]), q, degree) for q in range(4)]
+        + [basis(np.array([1.0]), q, degree) for q in range(4)]
+        + [np.eye(degree + 1)[j : j + 1] for j in range(8, degree + 1)]
+    )
+    return exact_inverse(e)
+
+
 def endpoint_maps(r: int) -> tuple[FloatArray, FloatArray]:
     """``M`` (8, 8) from endpoint derivatives in scaled time to the coefficients of a degree-7
     piece, and ``R = M^T G_r M``, the cost matrix in endpoint derivatives."""
     key = r
     if key not in _ENDPOINT_CACHE:
-        a = np.vstack(
-            [basis(np.array([0.0]), q, 7) for q in range(4)]
-            + [basis(np.array([1.0]), q, 7) for q in range(4)]
-        )
-        m = exact_inverse(a)
+        m = endpoint_inverse(7)
         _ENDPOINT_CACHE[key] = (m, mat_mul(mat_mul(m.T, gram(r, 7)), m))
     return _ENDPOINT_CACHE[key]
 
@@ -208,12 +219,7 @@ def free_map(lay: Layout) -> tuple[sparse.csr_matrix, FloatArray]:
     D = N - 1
     if D < 7:
         raise ValueError("free_map: degree >= 7")
-    e = np.vstack(
-        [basis(np.array([0.0]), q, D) for q in range(4)]
-        + [basis(np.array([1.0]), q, D) for q in range(4)]
-        + [np.eye(N)[j : j + 1] for j in range(8, N)]
-    )
-    inv = exact_inverse(e)
+    inv = endpoint_inverse(D)
     index = _free_index(lay)
     rows, cols, vals = [], [], []
     g0 = np.zeros((n * N, 3))
