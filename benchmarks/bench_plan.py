@@ -5,10 +5,16 @@
 For each scenario (the bundled multirotor datasets and generated ones of several kinds and
 sizes) the pipeline runs through ``trajectory`` and one row gives:
 
-* ``bound``: the makespan's lower bound, the largest of every drone's time-optimal flight alone
-  along its flight path at its own limits (plus its earliest departure);
-* ``timetable`` and ``flown``: the schedule's makespan and the verified trajectories', and
-  their ratios to the bound and to each other;
+* ``bound``: the makespan's lower bound for any path (:mod:`solver.stages.schedule.bound`);
+  ``own_path``: the largest of every drone's time-optimal flight alone along its own flight
+  path at its own limits (plus its earliest departure), no bound for other paths;
+* ``timetable`` and ``flown``: the schedule's makespan and the verified trajectories' (the
+  default method), and their ratios to the bound and to each other;
+* ``topp`` and ``flown/topp``: the same schedule flown as it is (``trajectory.method=topp``, the
+  time-optimal flights whose acceleration steps), side by side;
+* ``a_step``: the largest change of acceleration between evaluations 1 ms apart (take-off
+  and landing included), over ``j_max x 1 ms``; ``j/j_max``: the largest jerk on the pieces
+  over ``j_max`` (from the verifier, exact on the polynomials);
 * ``baseline``: the plan anyone could make by hand from the same paths (each polyline flown
   stopping at every corner, giving way only by leaving later), verified the same way, and
   ``flown / baseline``;
@@ -75,21 +81,33 @@ def run(name: str, make, overrides: dict) -> dict:
     t1 = time.perf_counter()
     traj = plan_trajectories(scenario, paths, conflicts, sched, cfgs["trajectory"])
     t2 = time.perf_counter()
+    as_is = dataclasses.replace(cfgs["trajectory"], method="topp")
+    topp = plan_trajectories(scenario, paths, conflicts, sched, as_is)
+    topp_flown = max(tr.breaks[-1] for tr in topp.drones)
     rows = {r.strategy: r for r in sched.comparison}
     flown = max(tr.breaks[-1] for tr in traj.drones)
     bound = sched.makespan_bound
     touched = set(conflicts.pairs.ravel().tolist()) | {i for c in scenario.couplings for i in c.drones}
     alone = [
-        (tr.breaks[-1] - sched.earliest[i]) / sched.lower_bounds[i]
+        (tr.breaks[-1] - sched.earliest[i]) / sched.own_times[i]
         for i, tr in enumerate(traj.drones)
         if i not in touched
     ]
     base = rows["baseline"].makespan if "baseline" in rows else float("nan")
+    steps = [
+        accel_step(tr) / (d.j_max * 1e-3) for tr, d in zip(traj.drones, scenario.drones) if not d.fixed_speed
+    ]
     return {
         "scenario": name,
         "drones": len(scenario.drones),
         "boxes": len(conflicts),
         "bound": bound,
+        "own_path": sched.own_makespan,
+        "topp": topp_flown,
+        "flown/topp": flown / topp_flown,
+        "a_step": max(steps, default=float("nan")),
+        "j/j_max": traj.verification.max_jerk_ratio,
+        "fallback": "yes" if traj.fallback else "-",
         "timetable": sched.makespan,
         "flown": flown,
         "flown/bound": flown / bound,
@@ -102,6 +120,15 @@ def run(name: str, make, overrides: dict) -> dict:
         "trajectory_s": t2 - t1,
         "repairs": traj.repair_rounds,
     }
+
+
+def accel_step(tr, dt: float = 1e-3) -> float:
+    """The largest ``|a(t + dt) - a(t)|`` [m/s^2] on a grid ``dt`` apart from ``dt`` before
+    take-off to ``dt`` after landing (at rest outside the flight)."""
+    t = np.arange(tr.breaks[0] - dt, tr.breaks[-1] + 2 * dt, dt)
+    a = tr.evaluate(np.clip(t, tr.breaks[0], tr.breaks[-1]), 2)
+    a[(t < tr.breaks[0]) | (t > tr.breaks[-1])] = 0.0
+    return float(np.linalg.norm(np.diff(a, axis=0), axis=1).max())
 
 
 def main() -> None:
@@ -123,8 +150,9 @@ def main() -> None:
         if unknown:
             raise SystemExit(f"unknown scenario {sorted(unknown)}; one of {names}")
     cols = [
-        "scenario", "drones", "boxes", "bound", "timetable", "flown", "flown/bound", "flown/timetable",
-        "baseline", "flown/baseline", "alone", "status", "schedule_s", "trajectory_s", "repairs",
+        "scenario", "drones", "boxes", "bound", "own_path", "timetable", "flown", "flown/bound", "topp",
+        "flown/topp", "a_step", "j/j_max", "baseline", "flown/baseline", "alone", "status", "schedule_s",
+        "trajectory_s", "repairs", "fallback",
     ]
     print("| " + " | ".join(cols) + " |")
     print("|" + "---|" * len(cols))
@@ -134,7 +162,7 @@ def main() -> None:
         for c in cols:
             v = r[c]
             if isinstance(v, float):
-                cells.append(f"{v:.3f}" if "/" in c or c == "alone" else f"{v:.2f}")
+                cells.append(f"{v:.3f}" if "/" in c or c in ("alone", "a_step") else f"{v:.2f}")
             else:
                 cells.append(str(v))
         print("| " + " | ".join(cells) + " |", flush=True)

@@ -261,6 +261,7 @@ def _metrics(results: dict[str, Any]) -> dict[str, Any]:
             first_arrival_s=float(tt.arrivals.min()),
             total_time_s=float((tt.arrivals - tt.departures).sum()),
             bound_s=sched.makespan_bound,
+            own_path_s=sched.own_makespan,
             delay_s=sched.makespan - sched.makespan_bound,
             milp_gap=_finite(sched.stats.gap),
             milp_time_s=sched.stats.solve_time_s,

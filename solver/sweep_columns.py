@@ -7,6 +7,7 @@ METRICS = (
     "first_arrival_s",
     "total_time_s",
     "bound_s",
+    "own_path_s",
     "delay_s",
     "boxes",
     "milp_gap",

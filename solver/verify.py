@@ -101,13 +101,16 @@ class Verification:
     """Rows ``(kind, drone, other, t, x, y, z, value, limit)``; kind is ``separation``,
     ``clearance``, ``bounds``, ``speed``, ``min_speed``, ``acceleration``, ``line_of_sight`` (value: how far
     outside the obstacle the joining segment passes [m]), ``constant_speed`` (value: ``|v|``) or
-    ``curvature`` (value: ``|v x a| / |v|^3`` [1/m])."""
+    ``curvature`` (value: ``|v x a| / |v|^3`` [1/m]); on polynomial trajectories also ``jerk`` and
+    ``continuity`` (value: the largest step of acceleration or jerk at a break over its limit)."""
     min_sight_depth: float = math.inf
     """Least depth by which a coupled pair's joining segment passes through its obstacle,
     ``-max g`` over the common samples [m] (negative: they saw each other; +inf: no coupling)."""
     max_curvature_ratio: float = math.nan
     """Largest curvature times ``min_turn_radius`` of a fixed-speed drone (NaN: none, or a
     timetable)."""
+    max_jerk_ratio: float = math.nan
+    """Largest ``|jerk| / j_max`` of a smooth flight, exact on its polynomials (NaN: none)."""
     close_pairs: tuple[tuple[str, str, float], ...] = field(default=(), compare=False)
     """Pairs that came within ``separation + near`` of each other, with their least distance
     [m] (only when :func:`verify` was asked for them; not an artifact)."""

@@ -27,6 +27,7 @@ from solver.errors import InfeasibleError, NoPathError, ScenarioError
 from solver.generate import generate
 from solver.pipeline import Runner
 from solver.scenario import parse_scenario, parse_scenario_text
+from solver.stages.schedule.bound import certified_bounds
 from solver.stages.trajectory.model import sample_trajectory
 from tests.conftest import BASE
 from tests.oracles import min_clearance
@@ -49,8 +50,11 @@ def _check_plan(scenario, result) -> None:
     ``DT`` (a sampled minimum is never below the true one, so this cannot fail a good plan)."""
     assert result.verification.ok, result.verification.violations[:3]
     motions = []
-    for drone, tr in zip(scenario.drones, result.drones):
+    lengths, times = certified_bounds(scenario)  # the bound for any path: below every plan
+    for k, (drone, tr) in enumerate(zip(scenario.drones, result.drones)):
         t, p, v, a = sample_trajectory(tr, DT)
+        assert np.linalg.norm(np.diff(p, axis=0), axis=1).sum() >= lengths[k] - TOL, drone.id
+        assert t[-1] - drone.earliest_departure >= times[k], drone.id
         assert np.all(p >= scenario.bounds_min - TOL) and np.all(p <= scenario.bounds_max + TOL)
         assert min_clearance(scenario.obstacles, p) >= scenario.obstacle_clearance - TOL, drone.id
         speed = np.linalg.norm(v, axis=1)

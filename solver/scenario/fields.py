@@ -191,7 +191,7 @@ def _drone_values(item: dict, where: str, motion: str, defaults: dict) -> dict:
     ``v_max = speed`` and ``a_max = speed^2 / R``."""
     # a fixed-speed drone has a speed and a turning radius in place of v_max and a_max; the
     # other kind's keys are refused on the drone itself and ignored in drone_defaults
-    own, other = (FIXED_SPEED_FIELDS, ("v_max", "a_max", "v_min"))
+    own, other = (FIXED_SPEED_FIELDS, ("v_max", "a_max", "v_min", "j_max"))
     if motion == "multirotor":
         own, other = ("v_max", "a_max"), FIXED_SPEED_FIELDS
     for key in other:

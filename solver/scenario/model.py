@@ -60,7 +60,9 @@ REQUIRED_TOP = ("name", "world", "safety", "drones")
 WORLD_KEYS = ("bounds", "resolution", "dimension")
 BOUNDS_KEYS = ("min", "max")
 SAFETY_KEYS = ("obstacle_clearance", "separation")
-DRONE_FIELDS = ("v_max", "a_max", "earliest_departure", "latest_departure", "latest_arrival", "v_min")
+DRONE_FIELDS = (
+    "v_max", "a_max", "earliest_departure", "latest_departure", "latest_arrival", "v_min", "j_max"
+)
 MOTIONS = ("multirotor", "fixed_speed")
 FIXED_SPEED_FIELDS = ("speed", "min_turn_radius")
 """The limits of a ``motion: fixed_speed`` drone, in place of ``v_max`` and ``a_max``."""
@@ -68,7 +70,13 @@ DRONE_KEYS = ("id", "start", "goal", "motion") + DRONE_FIELDS + FIXED_SPEED_FIEL
 DEFAULT_KEYS = ("motion",) + DRONE_FIELDS + FIXED_SPEED_FIELDS
 COUPLING_TYPES = ("line_of_sight_blocked",)
 COUPLING_KEYS = ("type", "drones", "obstacle")
+J_MAX_DEFAULT = 30.0
+"""Default jerk limit of a multirotor [m/s^3]: at hover thrust ``g`` a multirotor whose thrust
+axis tilts at ``omega`` rad/s changes its acceleration at ``g omega``, and 30 m/s^3 is
+``g x 3 rad/s`` (about 170 deg/s), a tilt rate well inside an ordinary quadrotor's
+(docs/stages/trajectory.md)."""
 DRONE_FIELD_DEFAULTS: dict[str, float] = {
+    "j_max": J_MAX_DEFAULT,
     "earliest_departure": 0.0,
     "latest_departure": math.inf,
     "latest_arrival": math.inf,
@@ -108,6 +116,9 @@ class Drone:
     """Deadline for reaching the goal [s]; +inf when unbounded."""
     v_min: float = 0.0
     """Least speed while airborne [m/s]; 0 lets a multirotor slow down and hover."""
+    j_max: float = J_MAX_DEFAULT
+    """Jerk limit of a multirotor [m/s^3], > 0 (the smooth flight keeps it; see
+    :data:`J_MAX_DEFAULT`)."""
     motion: str = "multirotor"
     """``multirotor`` (may slow down and hover) or ``fixed_speed`` (always flies at ``v_max``,
     its ``speed``; a wait is a holding pattern or a longer path)."""
@@ -256,6 +267,8 @@ class Scenario:
                 out.update(motion=d.motion, speed=d.v_max, min_turn_radius=d.min_turn_radius)
             else:
                 out.update(v_max=d.v_max, a_max=d.a_max)
+                if d.j_max != J_MAX_DEFAULT:
+                    out["j_max"] = d.j_max
             out["earliest_departure"] = d.earliest_departure
             for key in ("latest_departure", "latest_arrival"):
                 if math.isfinite(getattr(d, key)):

@@ -312,11 +312,11 @@ def test_the_flown_timetable_and_its_bounds_round_trip_through_the_artifacts(tmp
     first = Runner(sc, tmp_path, few, log=None).run(until="trajectory").results["trajectory"]
     again = Runner(sc, tmp_path, few, log=None).run(until="trajectory").results["trajectory"]
     assert first.schedule.makespan < 606.0
-    np.testing.assert_array_equal(again.schedule.lower_bounds, first.schedule.lower_bounds)
+    np.testing.assert_array_equal(again.schedule.own_times, first.schedule.own_times)
     for a, b in zip(first.schedule.timetable.t, again.schedule.timetable.t):
         np.testing.assert_allclose(a, b, rtol=1e-15, atol=1e-12)
     for a, b in zip(first.schedule.timetable.s, again.schedule.timetable.s):
         np.testing.assert_allclose(a, b, rtol=1e-15, atol=1e-9)
     # the bounds are the shortest flown curves' (the exact route: 4663.60 m plus the 1 cm disks' margin),
     # also when the routes flown are bent
-    assert first.schedule.lower_bounds == pytest.approx([466.3607, 466.3607], abs=1e-3)
+    assert first.schedule.own_times == pytest.approx([466.3607, 466.3607], abs=1e-3)

@@ -63,6 +63,7 @@ def test_the_schedule_sends_them_round_opposite_sides_and_gains_by_it():
     # flying towards each other, opposite sides of the pillar means both on their own right
     # or both on their left; then nobody waits
     assert _side(a) * _side(b) > 0
-    assert sched.makespan == pytest.approx(sched.makespan_bound, abs=1e-6)
+    assert sched.makespan == pytest.approx(sched.own_makespan, abs=1e-6)  # nobody waits
+    assert sched.makespan_bound <= sched.own_makespan  # the bound for any path
     assert results[1][1].makespan > sched.makespan + 1.0
     assert sched.verification.ok

@@ -273,7 +273,7 @@ def test_time_limit_uses_the_incumbent_and_says_so():
 def test_first_arrival_lands_one_drone_as_early_as_it_can_alone():
     scenario, paths, conflicts = bundled("swap")  # every path crosses every other
     first = plan_schedule(scenario, paths, conflicts, _cfg(objective="first_arrival", compare=False))
-    alone = float(np.min(first.earliest + first.lower_bounds))
+    alone = float(np.min(first.earliest + first.own_times))
     assert first.timetable.arrivals.min() == pytest.approx(alone, abs=1e-6)
     assert first.stats.objective == pytest.approx(alone, abs=1e-6) and first.verification.ok
     makespan = plan_schedule(scenario, paths, conflicts, _cfg(compare=False))

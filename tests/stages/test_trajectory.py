@@ -5,6 +5,7 @@ corridors, stretch."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 
 import numpy as np
@@ -76,7 +77,54 @@ def sanity_result():
 
 @pytest.fixture(scope="module")
 def sanity_flight():
-    return _trajectories("sanity")
+    return _trajectories("sanity", method="topp")
+
+
+@pytest.fixture(scope="module")
+def sanity_smooth():
+    return _trajectories("sanity")  # the default: smooth
+
+
+def test_the_smooth_plan_is_the_flight_averaged_and_delayed_alike(sanity_smooth, sanity_flight):
+    # the default flies every drone smooth (C3, the jerk within j_max: the verifier's exact
+    # checks), each within a sigma^2 / 2 of its time-optimal flight delayed by one common H,
+    # leaving at its departure and landing at most 2 H later
+    from solver.smooth import Window
+
+    scenario, sched, smooth = sanity_smooth
+    _, _, flight = sanity_flight
+    assert smooth.verification.ok and not smooth.fallback
+    assert smooth.verification.max_jerk_ratio <= 1.0
+    H = smooth.delay
+    assert H == pytest.approx(max(0.5 * (t1 + t2) for _, t1, t2 in smooth.windows))
+    for (d, tr, fl, (name, t1, t2)) in zip(scenario.drones, smooth.drones, flight.drones, smooth.windows):
+        assert tr.method == "smooth" and name == d.id and tr.coeffs.shape[1] == 8
+        assert tr.breaks[0] == pytest.approx(fl.breaks[0] + H - 0.5 * (t1 + t2), abs=1e-9)
+        assert fl.breaks[-1] < tr.breaks[-1] <= fl.breaks[-1] + 2 * H + 1e-9
+        t = np.linspace(tr.breaks[0], tr.breaks[-1], 20001)
+        late = fl.evaluate(np.clip(t - H, fl.breaks[0], fl.breaks[-1]))
+        a = d.a_max * (1 - sched.config.accel_reserve)
+        assert np.linalg.norm(tr.evaluate(t) - late, axis=1).max() <= Window(t1, t2).deviation(a) * (1 + 1e-6)
+        # the acceleration is continuous: no change over j_max x 1 ms between samples 1 ms apart
+        u = np.arange(tr.breaks[0] - 1e-3, tr.breaks[-1] + 2e-3, 1e-3)
+        acc = tr.evaluate(np.clip(u, tr.breaks[0], tr.breaks[-1]), 2)
+        acc[(u < tr.breaks[0]) | (u > tr.breaks[-1])] = 0.0
+        assert np.linalg.norm(np.diff(acc, axis=0), axis=1).max() <= d.j_max * 1e-3
+
+
+def test_a_deadline_the_smoothing_would_miss_falls_back_to_the_time_optimal_flights():
+    scenario = load_scenario(DATA / "sanity.yaml")
+    paths = plan_paths(scenario, PathsConfig())
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
+    # the latest arrival of the last drone set to its time-optimal arrival: no room for the window
+    k = int(np.argmax(sched.timetable.arrivals))
+    drones = list(scenario.drones)
+    drones[k] = dataclasses.replace(drones[k], latest_arrival=float(sched.timetable.arrivals[k]) + 1e-6)
+    tight = dataclasses.replace(scenario, drones=tuple(drones))
+    result = plan_trajectories(tight, paths, conflicts, sched, TrajectoryConfig())
+    assert "latest_arrival" in result.fallback and result.delay == 0.0
+    assert all(tr.method == "topp" for tr in result.drones) and result.verification.ok
 
 
 def test_the_flight_follows_its_path_and_profile(sanity_flight):

@@ -328,7 +328,7 @@ def speed_along_path(scenario: Scenario, paths, sched: ScheduleResult, traj: Tra
     if not sched.plans or all(p is None for p in sched.plans):
         return None
     delay = [
-        -np.inf if p is None else float(tr.breaks[-1] - sched.earliest[k] - sched.lower_bounds[k])
+        -np.inf if p is None else float(tr.breaks[-1] - sched.earliest[k] - sched.own_times[k])
         for k, (p, tr) in enumerate(zip(sched.plans, traj.drones))
     ]
     held = [0.0 if p is None else sum(h.loss for h in p.holds) for p in sched.plans]

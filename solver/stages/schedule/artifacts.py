@@ -40,6 +40,7 @@ def write_verification(ver: Verification, folder: Path) -> dict:
         "max_accel_ratio": _json_float(ver.max_accel_ratio),
         "min_sight_depth": _json_float(ver.min_sight_depth),
         "max_curvature_ratio": _json_float(ver.max_curvature_ratio),
+        "max_jerk_ratio": _json_float(ver.max_jerk_ratio),
         "violations": len(ver.violations),
     }
 
@@ -72,6 +73,7 @@ def read_verification(folder: Path, summary: dict) -> Verification:
         violations=rows,
         min_sight_depth=float(summary.get("min_sight_depth", "inf")),
         max_curvature_ratio=float(summary.get("max_curvature_ratio", "nan")),
+        max_jerk_ratio=float(summary.get("max_jerk_ratio", "nan")),
     )
 
 
@@ -107,9 +109,10 @@ def write_schedule(result: ScheduleResult, folder: Path, ctx: StageContext) -> N
                 "departure_s": dep,
                 "arrival_s": arr,
                 "flight_time_s": arr - dep,
-                "lower_bound_s": result.lower_bounds,
-                "delay_s": arr - (result.earliest + result.lower_bounds),
-                "waiting_s": (arr - dep) - result.lower_bounds,
+                "own_time_s": result.own_times,
+                "lower_bound_s": result.bounds if result.bounds is not None else np.nan,
+                "delay_s": arr - (result.earliest + result.own_times),
+                "waiting_s": (arr - dep) - result.own_times,
             }
         ),
         folder / "drones.csv",
@@ -159,7 +162,8 @@ def write_schedule(result: ScheduleResult, folder: Path, ctx: StageContext) -> N
             "constraints": st.constraints,
             "solves": st.solves,
             "makespan_s": result.makespan,
-            "makespan_bound_s": result.makespan_bound,
+            "makespan_bound_s": _json_float(result.makespan_bound),
+            "own_makespan_s": result.own_makespan,
             "makespan_over_bound": result.makespan / result.makespan_bound
             if result.makespan_bound > 0
             else None,
@@ -287,7 +291,8 @@ def read_schedule(folder: Path, ctx: StageContext) -> ScheduleResult:
         objective=info["objective_name"],
         box_first=first,
         box_slack=pd.to_numeric(boxes["slack_s"], errors="coerce").to_numpy(dtype=float),
-        lower_bounds=drones.loc[list(ids), "lower_bound_s"].to_numpy(dtype=float),
+        own_times=drones.loc[list(ids), "own_time_s"].to_numpy(dtype=float),
+        bounds=drones.loc[list(ids), "lower_bound_s"].to_numpy(dtype=float),
         earliest=drones.loc[list(ids), "earliest_departure_s"].to_numpy(dtype=float),
         stats=stats,
         verification=read_verification(folder, info["verification"]),

@@ -204,9 +204,10 @@ class ScheduleResult:
     """(n_boxes,) 1: drone i passes first, -1: drone j first, 0: undecided (strategy none)."""
     box_slack: FloatArray
     """(n_boxes,) [s] slack of the chosen side's constraint (negative: violated)."""
-    lower_bounds: FloatArray
-    """(n_drones,) [s] least flight time of each drone alone on its chosen route: the
-    time-optimal flight along its flight path (multirotors), ``L / v`` (fixed speed)."""
+    own_times: FloatArray
+    """(n_drones,) [s] own-path time: least flight time of each drone alone on its chosen
+    route, the time-optimal flight along its own flight path (multirotors), ``L / v`` (fixed
+    speed). Not a bound for other paths: :attr:`bounds` is."""
     earliest: FloatArray
     """(n_drones,) [s] earliest departures."""
     stats: SolverStats
@@ -216,6 +217,10 @@ class ScheduleResult:
     comparison: tuple[StrategyRow, ...] = field(default=())
     routes: NDArray[np.int64] | None = None
     """(n_drones,) route of each drone (index into :meth:`PathSet.routes`); None: all 0."""
+    bounds: FloatArray | None = None
+    """(n_drones,) [s] certified least flight time of each drone along any obstacle-free path
+    (:mod:`.bound`), without the earliest departure; None: not known (results of an older
+    version)."""
     plans: tuple[FlightPlan | None, ...] = ()
     """Per drone: how a multirotor flies (departure, holds); None for a fixed-speed drone.
     Empty: every drone flies its timetable (results of an older version)."""
@@ -231,5 +236,14 @@ class ScheduleResult:
 
     @property
     def makespan_bound(self) -> float:
-        """Lower bound of the makespan, ``max_i (e_i + T_i)`` [s]."""
-        return float(np.max(self.earliest + self.lower_bounds))
+        """Lower bound of the makespan of any plan, ``max_i (e_i + B_i)`` with ``B_i`` the
+        certified :attr:`bounds` [s]; NaN where they are not known."""
+        if self.bounds is None:
+            return math.nan
+        return float(np.max(self.earliest + self.bounds))
+
+    @property
+    def own_makespan(self) -> float:
+        """Own-path time of the makespan, ``max_i (e_i + T_i)`` with ``T_i`` the
+        :attr:`own_times` [s]: what the drones alone would reach along the toolkit's paths."""
+        return float(np.max(self.earliest + self.own_times))

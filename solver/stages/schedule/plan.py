@@ -78,7 +78,8 @@ def plan_schedule(
         objective=objective,
         box_first=first,
         box_slack=slack,
-        lower_bounds=prob.lower_bounds[tracks],
+        own_times=prob.own_times[tracks],
+        bounds=prob.bounds,
         earliest=np.array([d.earliest_departure for d in scenario.drones]),
         stats=stats,
         verification=check,
@@ -179,8 +180,7 @@ def strategy_row(
     n = len(prob.scenario.drones)
     arr = np.array([chosen[i].arrival for i in range(n)])
     dep = np.array([chosen[i].departure for i in range(n)])
-    lbs = np.array([prob.lower_bounds[prob.keys.track(i, chosen[i].route)] for i in range(n)])
-    bound = float(np.max(np.array([d.earliest_departure for d in prob.scenario.drones]) + lbs))
+    bound = float(np.max(np.array([d.earliest_departure for d in prob.scenario.drones]) + prob.bounds))
     return StrategyRow(
         strategy=strategy,
         makespan=float(arr.max()),

@@ -13,6 +13,7 @@ from ...scenario import Scenario, objective_weights
 from ...topp import profile
 from ..conflicts import ConflictSet
 from ..paths import PathSet
+from .bound import certified_bounds
 from .holds import TrackTiming, planned_limits, timing
 from .keys import Keys, key_points
 from .model import ScheduleConfig
@@ -47,11 +48,14 @@ class Problem:
     weights: dict[str, float]
     lengths: FloatArray
     """(n_tracks,) [m]"""
-    lower_bounds: FloatArray
+    own_times: FloatArray
     """(n_tracks,) [s] least flight time of each track: the time-optimal flight at the drone's
     own limits (the plan keeps a reserve, so it is slower)."""
     durations: FloatArray
     """(n_tracks,) [s] flight time of each track as planned, alone (at the planned limits)."""
+    bounds: FloatArray
+    """(n_drones,) [s] certified least flight time of each drone along any path
+    (:func:`.bound.certified_bounds`)."""
     timings: dict[int, TrackTiming]
     """The timing model of every multirotor track."""
     horizon: float
@@ -114,6 +118,7 @@ def make_problem(scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg
         lengths,
         lbs,
         durations,
+        certified_bounds(scenario)[1],
         timings,
         horizon,
         unflyable,

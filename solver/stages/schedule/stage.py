@@ -43,8 +43,8 @@ def summary(r: ScheduleResult) -> str:
         checks += f", line of sight blocked by >= {ver.min_sight_depth:.2f} m"
     verdict = "verified" if ver.ok else f"{len(ver.violations)} VIOLATIONS"
     return (
-        f"{head}; makespan {r.makespan:.2f} s (bound {r.makespan_bound:.2f} s, "
-        f"x{r.makespan / r.makespan_bound:.3f}); {verdict}: {checks}"
+        f"{head}; makespan {r.makespan:.2f} s (lower bound {r.makespan_bound:.2f} s, "
+        f"x{r.makespan / r.makespan_bound:.3f}; own-path time {r.own_makespan:.2f} s); {verdict}: {checks}"
     )
 
 

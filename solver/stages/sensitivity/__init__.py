@@ -10,8 +10,9 @@ message, and the analysis goes on.
 
 The metrics of each variant (columns of :attr:`SensitivityResult.table`):
 
-* ``makespan_s`` -- latest arrival ``max_i t_i^arr``; ``bound_s`` -- ``max_i (e_i + T(L_i))``,
-  each drone alone on its path; ``delay_s`` = makespan - bound, the price of deconfliction;
+* ``makespan_s`` -- latest arrival ``max_i t_i^arr``; ``bound_s`` -- ``max_i (e_i + B_i)``, the
+  lower bound that holds for any path (:mod:`solver.stages.schedule.bound`); ``own_path_s`` --
+  ``max_i (e_i + T_i)``, each drone alone on its own path; ``delay_s`` = makespan - bound;
 * ``total_time_s`` -- ``sum_i (t_i^arr - t_i^dep)``; ``waiting_s`` -- flight time beyond each
   drone's own least time, summed;
 * ``boxes`` -- conflict boxes, ``binaries`` -- MILP order variables, ``path_m`` -- total path
@@ -45,6 +46,7 @@ COLUMNS = (
     "status",
     "makespan_s",
     "bound_s",
+    "own_path_s",
     "delay_s",
     "total_time_s",
     "waiting_s",
@@ -235,9 +237,10 @@ def _evaluate(
         "status": result.stats.status,
         "makespan_s": result.makespan,
         "bound_s": result.makespan_bound,
+        "own_path_s": result.own_makespan,
         "delay_s": result.makespan - result.makespan_bound,
         "total_time_s": float(flight.sum()),
-        "waiting_s": float(np.maximum(flight - result.lower_bounds, 0.0).sum()),
+        "waiting_s": float(np.maximum(flight - result.own_times, 0.0).sum()),
         "path_m": float(paths.chosen(result.routes).lengths.sum()),
         "boxes": len(conflicts),
         "binaries": result.stats.binaries,

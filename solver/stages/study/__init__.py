@@ -123,11 +123,11 @@ def answer_row(scenario: Scenario, paths: PathSet, sched: ScheduleResult) -> dic
         route = paths.routes(k)[int(sched.routes[k])]
         # a fixed-speed drone flies its route at speed after its hold (its route may be bent,
         # longer than its least flight time); a multirotor's waiting is all it loses
-        flight = (tt.s[k][-1] - tt.s[k][0]) / d.v_max if d.fixed_speed else sched.lower_bounds[k]
+        flight = (tt.s[k][-1] - tt.s[k][0]) / d.v_max if d.fixed_speed else sched.own_times[k]
         hold = float(tt.t[k][-1] - tt.t[k][0] - flight)
         hold = hold if hold > 1e-6 else 0.0
         # the delay counts a later take-off too: the drone that gives way is the one delayed most
-        delay = float(tt.t[k][-1] - d.earliest_departure - sched.lower_bounds[k])
+        delay = float(tt.t[k][-1] - d.earliest_departure - sched.own_times[k])
         side = side_of(route)
         row[f"arrival_{d.id}"] = float(tt.t[k][-1])
         row[f"length_{d.id}"] = float(tt.s[k][-1])
@@ -136,7 +136,7 @@ def answer_row(scenario: Scenario, paths: PathSet, sched: ScheduleResult) -> dic
         row[f"side_{d.id}"] = side
         # how much longer than its shortest route the drone flies (a bent route, see
         # solver.bend): its flight less its least flight time
-        extra = float(flight - sched.lower_bounds[k]) * d.v_max if d.fixed_speed else 0.0
+        extra = float(flight - sched.own_times[k]) * d.v_max if d.fixed_speed else 0.0
         row[f"bend_{d.id}"] = extra if extra > 1e-3 else 0.0
         holds.append(hold)
         delays.append(delay)

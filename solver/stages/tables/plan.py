@@ -135,8 +135,9 @@ def conflicts_table(c: ConflictSet, sched: ScheduleResult, w: Words) -> Table:
 
 
 def schedule_table(r: ScheduleResult, w: Words) -> Table:
-    """Per drone: departure, arrival, flight, its time-optimal flight alone, the delay against it
-    (1.0 / 0 for most: no stretch is shared), how much of it is a later start and how much the
+    """Per drone: departure, arrival, flight, the certified least flight time along any path
+    (:mod:`solver.stages.schedule.bound`), its time-optimal flight alone along its own path
+    (own-path time), the delay against that, how much of it is a later start and how much the
     holds on the way (dips and stops, :mod:`solver.stages.schedule.holds`)."""
     tt = r.timetable
     rows = []
@@ -151,8 +152,9 @@ def schedule_table(r: ScheduleResult, w: Words) -> Table:
                 num(dep),
                 num(arr),
                 num(flight),
-                num(r.lower_bounds[k]),
-                num(arr - (r.earliest[k] + r.lower_bounds[k])),
+                num(r.bounds[k]) if r.bounds is not None else "-",
+                num(r.own_times[k]),
+                num(arr - (r.earliest[k] + r.own_times[k])),
                 num(dep - r.earliest[k]),
                 str(len(holds)),
                 num(sum(h.loss for h in holds)),
@@ -166,14 +168,15 @@ def schedule_table(r: ScheduleResult, w: Words) -> Table:
             w.head("Departure", "s"),
             w.head("Arrival", "s"),
             w.head("Flight", "s"),
-            w.head("Least time", "s"),
+            w.head("Lower bound", "s"),
+            w.head("Own-path time", "s"),
             w.head("Delay", "s"),
             w.head("Late start", "s"),
             w("Holds"),
             w.head("Held", "s"),
         ),
         tuple(rows),
-        "lrrrrrrrr",
+        "lrrrrrrrrr",
     )
 
 

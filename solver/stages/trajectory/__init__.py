@@ -74,6 +74,7 @@ from .checks import verify_all
 from .drones import Drones, time_term_stretch
 from .fixed_speed import fixed_speed_flight, settle_fixed_speed
 from .model import DroneTrajectory, TrajectoryConfig, TrajectorySet
+from .smoothing import missed_windows, smooth_flights
 
 FloatArray = NDArray[np.float64]
 
@@ -101,7 +102,7 @@ def plan_trajectories(
     RunFailure
         When Clarabel fails (neither a solution nor a certificate), or a worker process dies.
     """
-    if cfg.method == "topp" and schedule.plans:
+    if cfg.method in ("smooth", "topp") and schedule.plans:
         return _plan_flights(scenario, paths, conflicts, schedule, cfg, progress)
     with Drones(scenario, cfg, progress) as drones:
         return _plan(scenario, paths, conflicts, schedule, cfg, drones)
@@ -120,8 +121,11 @@ def flown(scenario: Scenario, paths: PathSet, sched: ScheduleResult, i: int) -> 
 
 
 def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> TrajectorySet:
-    """The ``topp`` method (see the module docstring): fly, verify, and where two drones still
-    come too close, widen their boxes and solve the schedule again."""
+    """The ``topp`` and ``smooth`` methods (see the module docstring): fly, verify, and where two
+    drones still come too close, widen their boxes and solve the schedule again. ``smooth``
+    averages a verified time-optimal plan (:mod:`.smoothing`) and verifies it again; where its
+    flights miss a time window, or fail a check other than the separation, the time-optimal
+    plan is handed on with the reason (``fallback``)."""
     sched = schedule
     fixed = [i for i, d in enumerate(scenario.drones) if d.fixed_speed]
     option = dict.fromkeys(fixed, 0)
@@ -144,7 +148,29 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
         check = verify_all(scenario, trajs, cfg.sample_dt, near=cfg.margin_step)
         if check.ok:
             trajs, sched, check = settle_fixed_speed(scenario, sched, trajs, option, check, cfg)
-            return _verified(scenario, trajs, 1.0, sched, rounds, check, widened, cfg)
+            if cfg.method != "smooth":
+                return _verified(scenario, trajs, 1.0, sched, rounds, check, widened, cfg)
+            smooth, delay, windows = smooth_flights(
+                scenario, trajs, sched.config.accel_reserve, cfg.jerk_reserve, cfg.window_share
+            )
+            reason = missed_windows(scenario, smooth)
+            if reason:
+                return _verified(scenario, trajs, 1.0, sched, rounds, check, widened, cfg, fallback=reason)
+            smooth_check = verify_all(scenario, smooth, cfg.sample_dt, near=cfg.margin_step)
+            if smooth_check.ok:
+                return _verified(scenario, smooth, 1.0, sched, rounds, smooth_check, widened, cfg,
+                                 delay=delay, windows=windows)
+            if {row[0] for row in smooth_check.violations} - {"separation"} or rounds == cfg.repair_rounds:
+                rows = "; ".join(f"{r[0]} {r[1]}{'/' + r[2] if r[2] else ''} at {r[3]:.2f} s"
+                                 for r in smooth_check.violations[:3])
+                return _verified(scenario, trajs, 1.0, sched, rounds, check, widened, cfg,
+                                 fallback=f"the smooth flights fail verification: {rows}")
+            # two smooth flights too close: their pair's boxes widen, as for the flights
+            index = {d.id: k for k, d in enumerate(scenario.drones)}
+            sched, boxes = _resolve(
+                scenario, paths, conflicts, boxes, sched, smooth_check, widened, cfg, index
+            )
+            continue
         last = check
         index = {d.id: k for k, d in enumerate(scenario.drones)}
         moved = _next_holding_patterns(check, holds, option, index)
@@ -210,12 +236,16 @@ def _widened(scenario, paths, conflicts, boxes, sched, check, widened, cfg, inde
     return new_cfg, new_boxes, orders
 
 
-def _verified(scenario, trajs, stretch: float, sched, rounds: int, check, widened, cfg) -> TrajectorySet:
+def _verified(
+    scenario, trajs, stretch: float, sched, rounds: int, check, widened, cfg, delay: float = 0.0,
+    windows: tuple = (), fallback: str = ""
+) -> TrajectorySet:
     """The stage's result once ``check`` passed; ``widened`` maps index pairs to their extra [m]."""
     ids = scenario.drone_ids
     return TrajectorySet(
         tuple(trajs), stretch, sched.config.buffer, rounds, check, sched, cfg.sample_dt,
         widened=tuple((ids[i], ids[j], e) for (i, j), e in sorted(widened.items())),
+        delay=delay, windows=windows, fallback=fallback,
     )
 
 

@@ -82,7 +82,11 @@ def write_trajectory(result: TrajectorySet, folder: Path, ctx: StageContext) -> 
             "widened_pairs": [{"drone_i": a, "drone_j": b, "extra_m": e} for a, b, e in result.widened],
             "routes": [int(r) for r in result.schedule.routes],
             # the least flight times of the timetable handed on (a fixed-speed drone's: its flown curve)
-            "lower_bounds_s": [float(b) for b in result.schedule.lower_bounds],
+            "own_times_s": [float(b) for b in result.schedule.own_times],
+            # the smooth flights: their common delay against the schedule, each window, or why not
+            "delay_s": result.delay,
+            "windows": [{"drone": d, "tau1_s": t1, "tau2_s": t2} for d, t1, t2 in result.windows],
+            "fallback": result.fallback,
             "verification": summary,
         },
         folder / "summary.json",
@@ -96,7 +100,7 @@ def write_trajectory(result: TrajectorySet, folder: Path, ctx: StageContext) -> 
             [
                 pd.DataFrame(
                     {
-                        "drone": d, "k": np.arange(len(s)), "s": s, "t": t * result.stretch,
+                        "drone": d, "k": np.arange(len(s)), "s": s, "t": t * result.stretch + result.delay,
                         "x": p[:, 0], "y": p[:, 1], "z": p[:, 2],
                     }
                 )
@@ -140,6 +144,7 @@ def read_trajectory(folder: Path, ctx: StageContext) -> TrajectorySet:
     # pairs): its own timetable.csv holds the key points the curves pass and their times
     # (stretched).
     stretch = float(summary["stretch"])
+    delay = float(summary.get("delay_s", 0.0))
     table = read_csv(folder / "timetable.csv", dtype={"drone": str})
     ss, times, points = [], [], []
     for drone in scenario.drone_ids:
@@ -147,21 +152,21 @@ def read_trajectory(folder: Path, ctx: StageContext) -> TrajectorySet:
         if len(rows) < 2:
             raise ArtifactError(f"{folder / 'timetable.csv'}: no key points for drone {drone}")
         ss.append(rows["s"].to_numpy(dtype=float))
-        times.append(rows["t"].to_numpy(dtype=float) / stretch)
+        times.append((rows["t"].to_numpy(dtype=float) - delay) / stretch)
         points.append(rows[["x", "y", "z"]].to_numpy(dtype=float).reshape(-1, 3))
     routes = sched.routes
     if "routes" in summary:  # a repair may have re-solved the schedule onto other routes
         routes = np.array(summary["routes"], dtype=np.int64)
-    bounds = sched.lower_bounds
-    if "lower_bounds_s" in summary:
-        bounds = np.array(summary["lower_bounds_s"], dtype=float)
+    own = sched.own_times
+    if "own_times_s" in summary:
+        own = np.array(summary["own_times_s"], dtype=float)
     sched = replace(
         sched,
         timetable=Timetable(scenario.drone_ids, tuple(ss), tuple(times), tuple(points)),
         config=replace(sched.config, buffer=float(summary["buffer_s"])),
         routes=routes,
         plans=read_plans(folder, scenario.drone_ids) or sched.plans,
-        lower_bounds=bounds,
+        own_times=own,
     )
     return TrajectorySet(
         drones=tuple(drones),
@@ -174,6 +179,11 @@ def read_trajectory(folder: Path, ctx: StageContext) -> TrajectorySet:
         widened=tuple(
             (w["drone_i"], w["drone_j"], float(w["extra_m"])) for w in summary.get("widened_pairs", [])
         ),
+        delay=delay,
+        windows=tuple(
+            (w["drone"], float(w["tau1_s"]), float(w["tau2_s"])) for w in summary.get("windows", [])
+        ),
+        fallback=str(summary.get("fallback", "")),
     )
 
 

@@ -1,5 +1,6 @@
 """The verifier on polynomial trajectories: sampled for the distances, exact on the polynomials
-for the world bounds and the speed and acceleration limits."""
+for the world bounds and the speed and acceleration limits, and for a smooth flight its jerk
+limit and its continuity (acceleration and jerk without a step at any break)."""
 
 from __future__ import annotations
 
@@ -45,7 +46,7 @@ def verify_all(
         r for r in check.violations
         if r[0] != "bounds" and not (r[0] in ("speed", "acceleration") and r[1] in exact)
     ]
-    v_ratio, a_ratio = check.max_speed_ratio, check.max_accel_ratio
+    v_ratio, a_ratio, j_ratio = check.max_speed_ratio, check.max_accel_ratio, math.nan
     for tr, d in zip(trajs, scenario.drones):
         row = bounds_excursion(scenario, tr)
         if row is not None:
@@ -56,8 +57,16 @@ def verify_all(
         rows += found
         v_ratio = max(v_ratio, vr)
         a_ratio = ar if math.isnan(a_ratio) else max(a_ratio, ar)
+        if tr.method == "smooth":  # continuous in acceleration and jerk, the jerk within j_max
+            found, jr = jerk_excursion(tr, d.j_max)
+            rows += found
+            j_ratio = jr if math.isnan(j_ratio) else max(j_ratio, jr)
+            row = continuity_excursion(tr, d.a_max, d.j_max)
+            if row is not None:
+                rows.append(row)
     rows.sort(key=lambda r: (r[0], r[3], r[1], r[2]))
-    return replace(check, violations=tuple(rows), max_speed_ratio=v_ratio, max_accel_ratio=a_ratio)
+    return replace(check, violations=tuple(rows), max_speed_ratio=v_ratio, max_accel_ratio=a_ratio,
+                   max_jerk_ratio=j_ratio)
 
 
 _NET = np.linspace(0.0, 1.0, 17)
@@ -137,35 +146,80 @@ def bounds_excursion(scenario: Scenario, tr: DroneTrajectory, tol: float = 1e-6)
 def limit_excursions(tr: DroneTrajectory, v_max: float, a_max: float, tol: float = 1e-6):
     """``(rows, max |v| / v_max, max |a| / a_max)`` of ``tr``, exact in continuous time: a row
     for the fastest point if it passes ``v_max + tol`` and for the point of largest
-    acceleration if it passes ``a_max + tol``.
-
-    On a piece of duration ``T``, ``v = x'(tau) / T`` and ``a = x''(tau) / T^2`` per axis, so
-    ``|v|^2`` and ``|a|^2`` are polynomials in ``tau`` (degrees ``2(D - 1)`` and ``2(D - 2)``).
-    The largest Bernstein coefficient of each bounds it from above on its piece and its values
-    on a net of 17 points from below; only the pieces whose upper bound reaches the largest
-    lower bound (or the limit) can hold the maximum, and for those it is found exactly among
-    :func:`_critical_taus`.
-    """
-    c = tr.coeffs
-    N = c.shape[1]
-    dur = np.diff(tr.breaks)[:, None, None]
-    vel = c[:, 1:, :] * np.arange(1, N)[None, :, None] / dur
-    acc = vel[:, 1:, :] * np.arange(1, N - 1)[None, :, None] / dur
+    acceleration if it passes ``a_max + tol`` (see :func:`largest_norm`)."""
     rows, ratios = [], []
-    for kind, parts, limit in (("speed", vel, v_max), ("acceleration", acc, a_max)):
-        sq = _squared_norm(parts)
-        upper = mat_mul(sq, _bernstein(sq.shape[1] - 1).T).max(axis=1)
-        lower = mat_mul(sq, np.vander(_NET, sq.shape[1], increasing=True).T).max(axis=1)
-        floor = min(float(lower.max()), (limit + tol) ** 2)
-        value, t = math.sqrt(max(float(lower.max()), 0.0)), 0.0
-        for k in np.nonzero(upper >= floor)[0]:
-            taus = _critical_taus(sq[k])
-            values = np.sqrt(np.maximum(P.polyval(taus, sq[k]), 0.0))
-            m = int(np.argmax(values))
-            if values[m] >= value:
-                value, t = float(values[m]), float(tr.breaks[k] + taus[m] * (tr.breaks[k + 1] - tr.breaks[k]))
+    for kind, r, limit in (("speed", 1, v_max), ("acceleration", 2, a_max)):
+        value, t = largest_norm(tr, r, (limit + tol) ** 2)
         if value > limit + tol:
             p = tr.evaluate(np.array([t]), 0)[0]
             rows.append((kind, tr.drone, "", t, *p, value, limit))
         ratios.append(value / limit)
     return rows, ratios[0], ratios[1]
+
+
+def jerk_excursion(tr: DroneTrajectory, j_max: float, rel: float = 1e-6):
+    """``(rows, max |j| / j_max)`` of ``tr``, exact in continuous time on every piece: a row
+    for the point of largest jerk if it passes ``j_max (1 + rel)``."""
+    value, t = largest_norm(tr, 3, (j_max * (1 + rel)) ** 2)
+    rows = []
+    if value > j_max * (1 + rel):
+        p = tr.evaluate(np.array([t]), 0)[0]
+        rows.append(("jerk", tr.drone, "", t, *p, value, j_max))
+    return rows, value / j_max
+
+
+def continuity_excursion(tr: DroneTrajectory, a_scale: float, j_scale: float, rel: float = 1e-6):
+    """A row for the largest step of the acceleration or the jerk at a break of ``tr``
+    (take-off and landing included: at rest outside the flight), if it passes ``rel`` of
+    ``a_scale`` or ``j_scale``; None where ``tr`` is C3 to that tolerance. The row's value is
+    the step over its scale."""
+    c = tr.coeffs
+    N = c.shape[1]
+    dur = np.diff(tr.breaks)
+    worst, where = rel, None
+    for r, scale in ((2, a_scale), (3, j_scale)):
+        fall = np.array([math.perm(j, r) for j in range(N)], dtype=float)
+        start = c[:, r, :] * math.factorial(r) / dur[:, None] ** r  # at tau = 0
+        end = np.einsum("j,kjc->kc", fall, c) / dur[:, None] ** r  # at tau = 1
+        zero = np.zeros((1, 3))
+        steps = np.linalg.norm(np.concatenate([start, zero]) - np.concatenate([zero, end]), axis=1) / scale
+        k = int(np.argmax(steps))
+        if steps[k] > worst:
+            worst, where = float(steps[k]), float(tr.breaks[k])
+    if where is None:
+        return None
+    p = tr.evaluate(np.array([where]), 0)[0]
+    return ("continuity", tr.drone, "", where, *p, worst, rel)
+
+
+def largest_norm(tr: DroneTrajectory, r: int, floor_sq: float = math.inf) -> tuple[float, float]:
+    """The largest ``|d^r p / dt^r|`` of ``tr`` and a time it is reached, exact in continuous
+    time.
+
+    On a piece of duration ``T`` the ``r``-th derivative is ``x^(r)(tau) / T^r`` per axis, so its
+    squared norm is a polynomial in ``tau``. The largest Bernstein coefficient of each bounds it
+    from above on its piece and its values on a net of 17 points from below; only the pieces
+    whose upper bound reaches the largest lower bound (or ``floor_sq``, the square of a limit
+    to compare with) can hold the maximum, and for those it is found exactly among
+    :func:`_critical_taus`.
+    """
+    c = tr.coeffs
+    N = c.shape[1]
+    if r >= N:
+        return 0.0, float(tr.breaks[0])
+    dur = np.diff(tr.breaks)[:, None, None]
+    parts = c
+    for q in range(r):
+        parts = parts[:, 1:, :] * np.arange(1, N - q)[None, :, None] / dur
+    sq = _squared_norm(parts)
+    upper = mat_mul(sq, _bernstein(sq.shape[1] - 1).T).max(axis=1)
+    lower = mat_mul(sq, np.vander(_NET, sq.shape[1], increasing=True).T).max(axis=1)
+    floor = min(float(lower.max()), floor_sq)
+    value, t = math.sqrt(max(float(lower.max()), 0.0)), float(tr.breaks[0])
+    for k in np.nonzero(upper >= floor)[0]:
+        taus = _critical_taus(sq[k])
+        values = np.sqrt(np.maximum(P.polyval(taus, sq[k]), 0.0))
+        m = int(np.argmax(values))
+        if values[m] >= value:
+            value, t = float(values[m]), float(tr.breaks[k] + taus[m] * (tr.breaks[k + 1] - tr.breaks[k]))
+    return value, t

@@ -303,7 +303,7 @@ def _flown_times(scenario, sched, trajs, option, shortest: dict[int, float]) -> 
     if not option:
         return sched
     tt = sched.timetable
-    times, lengths, bounds = list(tt.t), list(tt.s), sched.lower_bounds.copy()
+    times, lengths, own = list(tt.t), list(tt.s), sched.own_times.copy()
     for i in option:
         d = scenario.drones[i]
         t, s = tt.t[i], tt.s[i]
@@ -314,7 +314,7 @@ def _flown_times(scenario, sched, trajs, option, shortest: dict[int, float]) -> 
         out[1:] = t[0] + hold + flown[1:] / d.v_max
         out[-1] = trajs[i].breaks[-1]  # the flown arrival
         times[i], lengths[i] = out, s[0] + flown
-        bounds[i] = shortest[i]
-    return replace(sched, timetable=replace(tt, t=tuple(times), s=tuple(lengths)), lower_bounds=bounds)
+        own[i] = shortest[i]
+    return replace(sched, timetable=replace(tt, t=tuple(times), s=tuple(lengths)), own_times=own)
 
 

@@ -23,10 +23,17 @@ FloatArray = NDArray[np.float64]
 class TrajectoryConfig:
     """Settings of the ``trajectory`` stage."""
 
-    method: Literal["topp", "minsnap"] = "topp"
-    """``topp``: fly the schedule's plan, the time-optimal profile along each flight path;
-    ``minsnap``: a minimum-snap curve through the timetable's key points (an ablation; the
-    settings below up to ``clearance_margin`` are its own)."""
+    method: Literal["smooth", "topp", "minsnap"] = "smooth"
+    """``smooth``: the schedule's plan averaged over a short window, continuous in acceleration
+    and jerk within ``j_max`` (:mod:`.smoothing`); ``topp``: the plan as it is, the
+    time-optimal profile along each flight path (its acceleration steps); ``minsnap``: a
+    minimum-snap curve through the timetable's key points (an ablation; the settings below up
+    to ``clearance_margin`` are its own)."""
+    jerk_reserve: float = 0.1
+    """``smooth``: the jerk is held this share below each drone's ``j_max``."""
+    window_share: float = 0.5
+    """``smooth``: the second window's width over the first's, ``tau2 / tau1`` in (0, 1]; the
+    snap is at most ``2 j / tau2``."""
     order: Literal["snap", "jerk"] = "snap"
     """Derivative whose squared integral is minimised."""
     degree: int = 7
@@ -73,8 +80,12 @@ class TrajectoryConfig:
     """Settings that change how, not what, the stage computes: left out of the input hash."""
 
     def __post_init__(self) -> None:
-        if self.method not in ("topp", "minsnap"):
-            raise ConfigError(f"trajectory.method must be topp or minsnap, got {self.method!r}")
+        if self.method not in ("smooth", "topp", "minsnap"):
+            raise ConfigError(f"trajectory.method must be smooth, topp or minsnap, got {self.method!r}")
+        if not 0 <= self.jerk_reserve < 0.9:
+            raise ConfigError(f"trajectory.jerk_reserve must be in [0, 0.9), got {self.jerk_reserve}")
+        if not 0 < self.window_share <= 1:
+            raise ConfigError(f"trajectory.window_share must be in (0, 1], got {self.window_share}")
         # degree 7 carries position and three derivatives at both ends of a piece, which the
         # constrained problem's free variables are (see free_map)
         if not 7 <= self.degree <= 15:
@@ -154,6 +165,12 @@ class TrajectorySet:
     widened: tuple[tuple[str, str, float], ...] = ()
     """Drone pairs whose conflict boxes the separation repair rebuilt wider, and by how much
     [m] (``schedule`` avoids the wider boxes)."""
+    delay: float = 0.0
+    """``smooth``: the delay of every trajectory against the schedule [s] (0: none)."""
+    windows: tuple[tuple[str, float, float], ...] = ()
+    """``smooth``: each multirotor's window ``(drone, tau1, tau2)`` [s]."""
+    fallback: str = ""
+    """Why the ``smooth`` method flew the time-optimal flights instead (``""``: it did not)."""
 
     def samples(self, i: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Times (m,), positions, velocities and accelerations (m, 3) of drone i every

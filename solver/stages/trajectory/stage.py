@@ -38,14 +38,19 @@ def summary(r: TrajectorySet) -> str:
     limits = sum(d.iteration_limits for d in r.drones)
     if limits:
         extra.append(f"{limits} stretches counted infeasible at Clarabel's iteration limit")
+    if r.fallback:
+        extra.append(f"not smoothed: {r.fallback}")
     note = f" ({', '.join(extra)})" if extra else ""
     arcs = sum(1 for d in r.drones if d.method.startswith("dubins"))
     flown = sum(1 for d in r.drones if d.method in ("topp", "corners"))
+    smooth = sum(1 for d in r.drones if d.method == "smooth")
     kinds = []
+    if smooth:
+        kinds.append(f"{smooth} smooth, delayed {r.delay:.3f} s")
     if flown:
         kinds.append(f"{flown} time-optimal along their paths")
-    if qp or len(r.drones) - qp - arcs - flown:
-        kinds += [f"{qp} QP", f"{len(r.drones) - qp - arcs - flown} closed form"]
+    if qp or len(r.drones) - qp - arcs - flown - smooth:
+        kinds += [f"{qp} QP", f"{len(r.drones) - qp - arcs - flown - smooth} closed form"]
     if arcs:
         kinds.append(f"{arcs} line-and-arc")
     checks = [
@@ -55,6 +60,8 @@ def summary(r: TrajectorySet) -> str:
     ]
     if ver.max_accel_ratio == ver.max_accel_ratio:
         checks.append(f"max |a|/a_max {ver.max_accel_ratio:.3f}")
+    if ver.max_jerk_ratio == ver.max_jerk_ratio:
+        checks.append(f"max |j|/j_max {ver.max_jerk_ratio:.3f}")
     if ver.max_curvature_ratio == ver.max_curvature_ratio:
         checks.append(f"max curvature x R_min {ver.max_curvature_ratio:.3f}")
     if ver.min_sight_depth < float("inf"):

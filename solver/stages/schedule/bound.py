@@ -1,0 +1,137 @@
+"""A lower bound on the makespan that holds for every plan, whatever its paths.
+
+Per drone ``i``, ``B_i = e_i + T_i(L_i)``:
+
+* ``L_i`` is a certified lower bound on the length of any obstacle-free path from the start to
+  the goal: ``sqrt(L_xy^2 + dz^2)``, with ``L_xy`` the exact shortest path in the plane among
+  the disks of the obstacles that no allowed height can pass (vertical cylinders spanning the
+  world's height, grown by the clearance; in 2D every cylinder and sphere the plane cuts), by
+  the tangent graph (:func:`solver.tangent.shortest_path_among_disks`), and ``dz`` the change
+  of height. A path's projection avoids those disks, so its plane length is at least ``L_xy``,
+  and ``int sqrt(|dxy|^2 + dz^2) >= sqrt((int |dxy|)^2 + (int |dz|)^2)``. Any other obstacle is
+  left out, and so are the world's bounds: fewer constraints only shorten the shortest path,
+  so the bound stays a bound (the straight line where nothing tighter is proven). A disk that
+  a station lies in (the paths keep the clearance there only from the station on) is shrunk to
+  the station's distance.
+* ``T_i(L)`` is the least time to fly ``L`` from rest to rest at ``v_max`` and ``a_max``:
+  ``L / v + v / a`` when ``L >= v^2 / a``, else ``2 sqrt(L / a)`` (the tangential
+  acceleration ``s''`` of any flight is at most ``|a|``, and its speed ``s'`` is ``|v|``);
+  ``L / v_max`` for a fixed-speed drone. ``T`` grows with ``L``, so ``T(L_i)`` is below the
+  time of every path.
+* ``e_i`` is the earliest departure.
+
+The makespan of any plan the verifier accepts is at least ``max_i B_i``: the verifier lets
+speed and acceleration pass their limits by ``LIMIT_TOLERANCE`` of themselves at most, so the
+times are divided by ``1 + LIMIT_TOLERANCE``.
+
+Only a subset of the disks is given to the tangent graph: those within ``REACH`` times the
+straight distance of the segment from start to goal. Any subset gives a bound (a path among
+more disks is no shorter), and the far ones rarely touch the shortest path.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ...geometry import Cylinder, Sphere, point_segment_distance
+from ...linalg import vec_norm
+from ...scenario import Scenario
+from ...tangent import shortest_path_among_disks
+
+FloatArray = NDArray[np.float64]
+LIMIT_TOLERANCE = 1e-6
+"""Relative excess over a speed or acceleration limit that the verifier accepts."""
+REACH = 0.5
+"""Disks whose centre lies within this share of the straight distance (plus their radius) of
+the straight segment go into the tangent graph."""
+
+
+def rest_to_rest_time(length: float, v_max: float, a_max: float) -> float:
+    """Least time [s] to fly ``length`` [m] from rest to rest at ``v_max``, ``a_max``."""
+    if length <= 0:
+        return 0.0
+    if length >= v_max * v_max / a_max:
+        return length / v_max + v_max / a_max
+    return 2.0 * math.sqrt(length / a_max)
+
+
+def blocking_disks(scenario: Scenario) -> tuple[FloatArray, FloatArray]:
+    """Centres (m, 2) and radii plus clearance (m,) [m] of the obstacles that block every
+    allowed height (see the module docstring)."""
+    z_lo, z_hi = float(scenario.bounds_min[2]), float(scenario.bounds_max[2])
+    centers, radii = [], []
+    for o in scenario.obstacles:
+        r = None
+        if scenario.dimension == 2:
+            if isinstance(o, Cylinder) and o.z_min <= 0.0 <= o.z_max:
+                r = o.radius
+            elif isinstance(o, Sphere) and abs(o.center[2]) < o.radius:
+                r = math.sqrt(o.radius**2 - o.center[2] ** 2)
+        elif isinstance(o, Cylinder) and o.z_min <= z_lo and o.z_max >= z_hi:
+            r = o.radius
+        if r is not None:
+            centers.append(o.center[:2])
+            radii.append(r + scenario.obstacle_clearance)
+    return np.array(centers, dtype=float).reshape(-1, 2), np.array(radii, dtype=float)
+
+
+_LENGTHS: dict[bytes, tuple[float, str]] = {}
+"""Memo of :func:`length_bound` (the schedule's problem is built again in repair rounds)."""
+
+
+def length_bound(
+    start: FloatArray, goal: FloatArray, centers: FloatArray, radii: FloatArray
+) -> tuple[float, str]:
+    """A lower bound [m] on the length of any path from ``start`` to ``goal`` (3,) that enters
+    none of the disks (in the plane), and how it was found: ``tangent`` or ``straight``."""
+    start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
+    key = b"".join(np.ascontiguousarray(x, dtype=float).tobytes() for x in (start, goal, centers, radii))
+    if key not in _LENGTHS:
+        if len(_LENGTHS) > 100_000:
+            _LENGTHS.clear()
+        _LENGTHS[key] = _length_bound(start, goal, centers, radii)
+    return _LENGTHS[key]
+
+
+def _length_bound(
+    start: FloatArray, goal: FloatArray, centers: FloatArray, radii: FloatArray
+) -> tuple[float, str]:
+    straight = float(vec_norm(goal - start))
+    dz = float(goal[2] - start[2]) if len(start) > 2 else 0.0
+    a, b = start[:2], goal[:2]
+    if len(radii) == 0 or float(vec_norm(b - a)) == 0.0:
+        return straight, "straight"
+    reach = point_segment_distance(np.column_stack([centers, np.zeros(len(centers))]),
+                                   np.array([a[0], a[1], 0.0]), np.array([b[0], b[1], 0.0]))
+    if np.all(reach >= radii):  # the line itself is clear: it is the shortest path
+        return straight, "straight"
+    near = reach <= radii + REACH * float(vec_norm(b - a))
+    c, r = centers[near], radii[near].copy()
+    # a station inside a grown disk: the disk shrinks to it (the paths leave a station there)
+    for p in (a, b):
+        r = np.minimum(r, np.linalg.norm(c - p, axis=1) * (1 - 1e-9))
+    keep = r > 0
+    found = shortest_path_among_disks(a, b, c[keep], r[keep])
+    if found is None:  # no way round in the plane: nothing tighter proven than the line
+        return straight, "straight"
+    flat = max(found.length, float(vec_norm(b - a)))
+    return max(math.hypot(flat, dz), straight), "tangent"
+
+
+def certified_bounds(scenario: Scenario) -> tuple[FloatArray, FloatArray]:
+    """Per drone, the certified least path length [m] and least flight time [s] (without the
+    earliest departure); see the module docstring."""
+    centers, radii = blocking_disks(scenario)
+    lengths, times = [], []
+    for d in scenario.drones:
+        length, _ = length_bound(np.asarray(d.start), np.asarray(d.goal), centers, radii)
+        t = length / d.v_max if d.fixed_speed else rest_to_rest_time(length, d.v_max, d.a_max)
+        lengths.append(length)
+        times.append(t / (1.0 + LIMIT_TOLERANCE))
+    return np.array(lengths), np.array(times)
+
+
+__all__ = ["blocking_disks", "certified_bounds", "length_bound", "rest_to_rest_time"]

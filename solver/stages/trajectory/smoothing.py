@@ -1,0 +1,91 @@
+"""The ``smooth`` method: every multirotor's time-optimal flight averaged over a short window
+(:mod:`solver.smooth`), all drones delayed alike.
+
+**Windows.** Drone ``i`` flies its plan at the planned acceleration ``a_i`` (``a_max`` less the
+schedule's reserve) and must keep ``j_i = j_max (1 - jerk_reserve)``. A window of
+``tau1 = 2 a_i / j_i`` keeps any flight within ``j_i`` (an acceleration step of at most
+``2 a_i``); most steps are of ``a_i`` or less, so the search starts at ``tau1 = a_i / j_i`` and,
+while the largest jerk ``J`` found exactly on the polynomials passes ``j_i``, widens ``tau1`` to
+``tau1 J / j_i`` (at most ``2 a_i / j_i``, where the bound holds whatever the flight);
+``tau2 = window_share tau1``. Each drone's window depends on its own flight alone.
+
+**Delay.** A drone's smooth flight is centred on its time-optimal flight, leaving ``h_i`` before
+it and landing ``h_i`` after (``h_i = (tau1 + tau2) / 2``). Every trajectory (fixed-speed drones'
+too) is delayed by one ``H = max_i h_i``, so that no drone leaves before its departure and
+every pair keeps its relative timing: each smooth flight stays within ``a_i sigma_i^2 / 2`` of
+its time-optimal flight delayed by ``H``. A drone that would then miss its latest arrival (or a
+fixed-speed drone its latest departure) makes the method fall back to the time-optimal flights,
+with the reason in ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+from ...scenario import Scenario
+from ...smooth import Window, smooth
+from .checks import jerk_excursion
+from .model import DroneTrajectory
+
+WIDENINGS = 4
+"""Rounds of the window search (see the module docstring)."""
+
+
+def _window_for(tr: DroneTrajectory, a: float, j: float, share: float) -> Window:
+    """The narrowest window of the search that keeps ``tr`` within the jerk ``j``."""
+    tau1, top = a / j, 2.0 * a / j
+    for _ in range(WIDENINGS):
+        window = Window(tau1, share * tau1)
+        breaks, coeffs = smooth(tr.breaks, tr.coeffs, window)
+        _, ratio = jerk_excursion(DroneTrajectory(tr.drone, breaks, coeffs, math.nan, "smooth", 0.0), j)
+        if ratio <= 1.0 + 1e-6 or tau1 >= top:
+            return window
+        tau1 = min(tau1 * ratio * 1.02, top)
+    return Window(top, share * top)
+
+
+def smooth_flights(
+    scenario: Scenario, trajs: list[DroneTrajectory], accel_reserve: float, jerk_reserve: float, share: float
+) -> tuple[list[DroneTrajectory], float, tuple[tuple[str, float, float], ...]]:
+    """The smooth flights of ``trajs`` (the multirotors'; fixed-speed drones delayed only), the
+    common delay ``H`` [s] and each multirotor's window ``(drone, tau1, tau2)``."""
+    windows: dict[int, Window] = {}
+    for i, (d, tr) in enumerate(zip(scenario.drones, trajs)):
+        if d.fixed_speed:
+            continue
+        windows[i] = _window_for(tr, d.a_max * (1 - accel_reserve), d.j_max * (1 - jerk_reserve), share)
+    delay = max((w.half for w in windows.values()), default=0.0)
+    out = []
+    for i, tr in enumerate(trajs):
+        if i not in windows:
+            out.append(replace(tr, breaks=tr.breaks + delay))
+            continue
+        breaks, coeffs = smooth(tr.breaks, tr.coeffs, windows[i])
+        out.append(replace(tr, breaks=breaks + delay, coeffs=coeffs, method="smooth"))
+    rows = tuple((scenario.drones[i].id, w.tau1, w.tau2) for i, w in sorted(windows.items()))
+    return out, delay, rows
+
+
+def missed_windows(scenario: Scenario, trajs: list[DroneTrajectory]) -> str:
+    """Why the smooth flights miss a drone's time window (its latest arrival, or a
+    departure after its latest), or ``""``."""
+    for d, tr in zip(scenario.drones, trajs):
+        if math.isfinite(d.latest_arrival) and tr.breaks[-1] > d.latest_arrival + 1e-9:
+            return (f"drone {d.id} would land at {tr.breaks[-1]:.3f} s, after its latest_arrival "
+                    f"{d.latest_arrival:g} s")
+        if math.isfinite(d.latest_departure) and tr.breaks[0] > d.latest_departure + 1e-9:
+            return (f"drone {d.id} would leave at {tr.breaks[0]:.3f} s, after its latest_departure "
+                    f"{d.latest_departure:g} s")
+    return ""
+
+
+def deviation_bound(scenario: Scenario, windows, accel_reserve: float) -> float:
+    """The largest distance [m] of a smooth flight from its delayed time-optimal flight."""
+    by_id = {d.id: d for d in scenario.drones}
+    return max(
+        (Window(t1, t2).deviation(by_id[i].a_max * (1 - accel_reserve)) for i, t1, t2 in windows), default=0.0
+    )
+
+
+__all__ = ["deviation_bound", "missed_windows", "smooth_flights"]
