@@ -60,6 +60,7 @@ SCENARIOS = [
     ("city_12_s2", lambda: parse_scenario(generate("city", 12, None, 2))),
     ("city_20_s5", lambda: parse_scenario(generate("city", 20, None, 5))),
     ("forest_30_s7", lambda: parse_scenario(generate("forest", 30, 60, 7))),
+    ("window_6", lambda: load_scenario(ROOT / "benchmarks" / "inputs" / "window_6.yaml")),
     ("forest_100", lambda: load_scenario(ROOT / "benchmarks" / "inputs" / "forest_100.yaml")),
 ]
 

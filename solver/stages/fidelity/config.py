@@ -38,6 +38,16 @@ class FidelityConfig:
     wind_scale: float = 1.0
     """Factor on the mean wind and the gusts (0: still air)."""
     # plant ----------------------------------------------------------------------------------
+    plant: Literal["point_mass", "rigid"] = "point_mass"
+    """``point_mass`` (the acceleration follows the command through ``actuator_lag``) or
+    ``rigid`` (a quadrotor: thrust, attitude and rotors with their limits, flown by a geometric
+    attitude controller, :mod:`.rigid`)."""
+    thrust_to_weight: float = 2.0
+    """``rigid``: the largest thrust over the weight."""
+    motor_time: float = 0.05
+    """``rigid``: time constant of the rotor speeds [s]."""
+    attitude_bandwidth: float = 12.0
+    """``rigid``: natural frequency of the attitude loop [rad/s] (damping 0.9)."""
     drag: float = 0.005
     """Quadratic drag ``k`` in ``a_drag = -k |v - w| (v - w)`` [1/m] (0.5 m/s^2 at 10 m/s)."""
     actuator_lag: float = 0.1
@@ -91,7 +101,21 @@ class FidelityConfig:
 
     def __post_init__(self) -> None:
         self._check_ranges()
+        self._check_plant()
         self._check_weights()
+
+    def _check_plant(self) -> None:
+        """The plant's kind and the rigid body's constants in their ranges."""
+        if self.plant not in ("point_mass", "rigid"):
+            raise ConfigError(f"fidelity.plant must be point_mass or rigid, got {self.plant!r}")
+        if not (1.05 <= self.thrust_to_weight <= 20):
+            raise ConfigError(f"fidelity.thrust_to_weight must be in [1.05, 20], got {self.thrust_to_weight}")
+        if not (1.0 <= self.attitude_bandwidth <= 100.0):
+            raise ConfigError(
+                f"fidelity.attitude_bandwidth must be in [1, 100] rad/s, got {self.attitude_bandwidth}"
+            )
+        if not (0.001 <= self.motor_time <= 0.5):
+            raise ConfigError(f"fidelity.motor_time must be in [0.001, 0.5] s, got {self.motor_time}")
 
     def _check_ranges(self) -> None:
         """Counts, steps and times in their ranges; ``control_dt`` a multiple of ``dt``."""

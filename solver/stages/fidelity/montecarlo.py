@@ -17,6 +17,10 @@
   measured here; ``violation_probability`` is the share of runs with any violation, and
   ``separation_margin_p95_m`` / ``clearance_margin_p95_m`` the 95th percentile over runs of the
   worst breach: what to add to the planning distances so that 95% of runs keep the scenario's;
+* with the rigid plant (``fidelity.plant: rigid``): ``rotor_saturation_fraction``, the share of
+  the airborne time (all runs and drones) with a rotor's speed command clipped, and the worst
+  drone's share in a run; the largest tilt [deg], body rate [rad/s] and thrust over the
+  largest (NaN with the point mass);
 * MPC wall time per solve (all steps, and the steps that needed the conic solver because a
   constraint was active; the drones airborne at an instant share one batched fast path, whose
   time is split evenly among them), and the steps where a slack was active (a soft constraint
@@ -96,7 +100,9 @@ def fly_plan(
     progress: Callable[[int, int], None] | None = None,
 ) -> FidelityResult:
     """:func:`check_fidelity` for bare trajectories (one per drone, scenario order)."""
-    ref = build_reference(drones, scenario.dimension, cfg.control_dt, cfg.horizon)
+    ref = build_reference(
+        drones, scenario.dimension, cfg.control_dt, cfg.horizon, cfg.substeps if cfg.plant == "rigid" else 0
+    )
     jobs = [RunJob(scenario, ref, cfg, k, k < cfg.record_runs) for k in range(cfg.runs)]
     workers = cfg.workers or (os.cpu_count() or 1)
     workers = max(1, min(workers, cfg.runs))
@@ -160,6 +166,29 @@ def aggregate(
     qp = np.stack([r.qp_steps for r in results])
     fails = np.stack([r.failures for r in results])
     speed = np.stack([r.max_speed_ratio for r in results])
+    rigid = [r.rigid for r in results if r.rigid is not None]
+    if rigid and len(rigid) == k_runs:
+        body = np.stack(rigid)  # (K, nd, 4)
+        flown = np.stack([r.airborne_s for r in results])  # (K, nd)
+        share = np.where(flown > 0, body[..., 0] / np.where(flown > 0, flown, 1.0), 0.0)
+        rotor = {
+            "rotor_saturation_fraction": float(body[..., 0].sum() / max(flown.sum(), 1e-12)),
+            "rotor_saturation_max_fraction": float(share.max()),
+            "max_tilt_deg": float(np.degrees(body[..., 1].max())),
+            "max_body_rate_rad_s": float(body[..., 2].max()),
+            "max_thrust_ratio": float(body[..., 3].max()),
+        }
+        per_rotor = {
+            "rotor_saturation_fraction": share.max(axis=0),
+            "max_tilt_deg": np.degrees(body[..., 1].max(axis=0)),
+            "max_body_rate_rad_s": body[..., 2].max(axis=0),
+            "max_thrust_ratio": body[..., 3].max(axis=0),
+        }
+    else:
+        rotor = dict.fromkeys(
+            ("rotor_saturation_fraction", "rotor_saturation_max_fraction", "max_tilt_deg",
+             "max_body_rate_rad_s", "max_thrust_ratio"), math.nan)
+        per_rotor = {}
 
     dof = len(nees_states(cfg, scenario.dimension))
     has_nees = bool(np.isfinite(nees).any()) and dof > 0
@@ -215,6 +244,8 @@ def aggregate(
         ),
         "clearance_margin_p95_m": _margin(scenario.obstacle_clearance - clr.min(axis=1)) if clr.size else 0.0,
         "max_speed_ratio": float(speed.max()) if speed.size else math.nan,
+        "plant": cfg.plant,
+        **rotor,
         "mpc_solve_ms_median": float(np.median(solve)) if len(solve) else math.nan,
         "mpc_solve_ms_p95": float(np.percentile(solve, 95)) if len(solve) else math.nan,
         "mpc_solve_ms_max": float(solve.max()) if len(solve) else math.nan,
@@ -245,6 +276,7 @@ def aggregate(
             "mpc_qp_steps": qp.sum(axis=0),
             "mpc_slack_active_steps": slack.sum(axis=0),
             "mpc_failures": fails.sum(axis=0),
+            **per_rotor,
         }
     )
     run_rows = []
@@ -283,6 +315,9 @@ def aggregate(
         "nees_avg": nees_avg.astype(np.float32),
         "truth_p": np.stack([r.truth_p for r in results]),
     }
+    if cfg.plant == "rigid":  # the plan's thrust and body rates, for the rigid body's figure
+        histories["reference_a"] = ref.a[:, :n_ticks].copy()
+        histories["reference_j"] = ref.j[:, :n_ticks].copy()
     for r in results:
         if r.history is not None:
             for name, arr in r.history.items():

@@ -39,6 +39,7 @@ from ..trajectory import DroneTrajectory
 from .config import FidelityConfig
 from .controller import MPC, MPCSettings, pd_command
 from .estimator import EKFBank, RawGpsBank
+from .rigid import RigidBody, RigidFleet
 
 FloatArray = NDArray[np.float64]
 SLACK_ACTIVE = 1e-3
@@ -65,12 +66,18 @@ class Reference:
     """(n_drones,) last airborne tick."""
     n_ticks: int
     """Ticks simulated (the horizon's extension excluded)."""
+    fine_a: FloatArray | None = None
+    """(n_drones, n_ticks substeps + 1, d) the acceleration every plant step [m/s^2] (for the
+    rigid plant's autopilot, which flies the plan at its own rate); None: not sampled."""
+    fine_j: FloatArray | None = None
+    """(n_drones, n_ticks substeps + 1, d) the jerk every plant step [m/s^3]; None: not sampled."""
 
 
 def build_reference(
-    trajectories: tuple[DroneTrajectory, ...], dimension: int, h: float, horizon: int
+    trajectories: tuple[DroneTrajectory, ...], dimension: int, h: float, horizon: int, substeps: int = 0
 ) -> Reference:
-    """Sample every drone's trajectory on one control grid (see :class:`Reference`)."""
+    """Sample every drone's trajectory on one control grid (see :class:`Reference`), and with
+    ``substeps`` its acceleration and jerk on the plant's grid too."""
     dep = np.array([tr.breaks[0] for tr in trajectories])
     arr = np.array([tr.breaks[-1] for tr in trajectories])
     t0 = float(dep.min())
@@ -81,7 +88,11 @@ def build_reference(
     t = t0 + h * np.arange(n_ticks + horizon + 1)
     d = dimension
     out = [np.stack([tr.evaluate(t, r)[:, :d] for tr in trajectories]) for r in range(4)]
-    return Reference(t, out[0], out[1], out[2], out[3], first, last, n_ticks)
+    fine = [None, None]
+    if substeps:
+        tf = t0 + (h / substeps) * np.arange(n_ticks * substeps + 1)
+        fine = [np.stack([tr.evaluate(tf, r)[:, :d] for tr in trajectories]) for r in (2, 3)]
+    return Reference(t, out[0], out[1], out[2], out[3], first, last, n_ticks, fine[0], fine[1])
 
 
 @dataclass(frozen=True)
@@ -128,7 +139,14 @@ class RunResult:
     """(n_solves,) whether that solve needed the conic solver (else the unconstrained optimum)."""
     history: dict[str, np.ndarray] | None
     """Full histories (only for recorded runs): ``truth_p, truth_v, est_p, est_v, est_std,
-    command, gps`` (n_drones, n_ticks, d), ``slack`` (n_drones, n_ticks)."""
+    command, gps`` (n_drones, n_ticks, d), ``slack`` (n_drones, n_ticks); with the rigid plant
+    also ``thrust`` (n_drones, n_ticks: the thrust over the largest) and ``rates`` (n_drones,
+    n_ticks, 3: the body rates [rad/s])."""
+    rigid: FloatArray | None = None
+    """``rigid`` plant: (n_drones, 4) seconds with a rotor saturated, largest tilt [rad], body
+    rate [rad/s] and thrust over the largest; None for the point mass."""
+    airborne_s: FloatArray | None = None
+    """(n_drones,) seconds each drone flew in the loop."""
 
 
 def _wind_mean(cfg: FidelityConfig, d: int) -> FloatArray:
@@ -149,10 +167,18 @@ def _drag(v: FloatArray, w: FloatArray, k: float) -> FloatArray:
 
 
 class _Plant:
-    """Truth of the airborne drones, stepped together (vectorised over drones)."""
+    """Truth of the airborne drones, stepped together (vectorised over drones): the point mass
+    with its lag, or the rigid bodies (:mod:`.rigid`)."""
 
     def __init__(self, cfg: FidelityConfig, d: int, n: int, rng: np.random.Generator) -> None:
         self.cfg, self.d, self.rng = cfg, d, rng
+        self.rigid: RigidFleet | None = None
+        if cfg.plant == "rigid":
+            body = RigidBody(
+                thrust_to_weight=cfg.thrust_to_weight, motor_time=cfg.motor_time,
+                bandwidth=cfg.attitude_bandwidth,
+            )
+            self.rigid = RigidFleet(body, n, d, cfg.drag)
         self.p = np.zeros((n, d))
         self.v = np.zeros((n, d))
         self.a = np.zeros((n, d))
@@ -164,16 +190,30 @@ class _Plant:
         s = cfg.noise_scale
         self.accel_std = s * cfg.accel_std
         self.walk_std = s * cfg.accel_bias_walk * math.sqrt(cfg.dt)
+        self.correction = np.zeros((n, d))  # the MPC's command less its feed-forward (rigid plant)
 
-    def step(self, idx: NDArray[np.int64], u: FloatArray) -> FloatArray:
+    def start(self, i: int, p: FloatArray, v: FloatArray, a: FloatArray) -> None:
+        """Drone ``i`` takes off at ``p``, ``v`` with the propulsive acceleration ``a``."""
+        self.p[i], self.v[i], self.a[i] = p, v, a
+        if self.rigid is not None:
+            self.rigid.start(i, p, v, a)
+
+    def step(self, idx: NDArray[np.int64], u: FloatArray, feed=None, jerk=None) -> FloatArray:
         """Advance drones ``idx`` by ``dt`` under commands ``u`` (saturated) with
-        :func:`solver.kernels.flight.plant_step`; return their accelerometer readings
-        (len(idx), d); then walk the biases and advance the gusts."""
+        :func:`solver.kernels.flight.plant_step`, or the rigid bodies (the feed-forward
+        ``feed`` and the reference ``jerk``, pairs at the start and the end of the step, plus
+        the MPC's correction: the command ``u`` less the feed-forward at its control instant,
+        ``u - u_ff``, held); return their accelerometer readings (len(idx), d); then walk the
+        biases and advance the gusts."""
         cfg = self.cfg
         w = self.w[idx]
-        p, v, a, mean_acc = plant_step(
-            self.p[idx], self.v[idx], self.a[idx], w, u, cfg.dt, cfg.actuator_lag, cfg.drag
-        )
+        if self.rigid is None:
+            p, v, a, mean_acc = plant_step(
+                self.p[idx], self.v[idx], self.a[idx], w, u, cfg.dt, cfg.actuator_lag, cfg.drag
+            )
+        else:
+            mean_acc = self.rigid.step(idx, self.correction[idx], feed, jerk, w, 0.0, cfg.dt, cfg.dt)
+            p, v, a = self.rigid.position(idx), self.rigid.velocity(idx), mean_acc
         self.p[idx], self.v[idx], self.a[idx] = p, v, a
         n = len(idx)
         meas = mean_acc + self.b[idx] + self.accel_std * self.rng.standard_normal((n, self.d))
@@ -243,11 +283,14 @@ class _Flight:
         self.v_max = np.array([dr.v_max for dr in sc.drones])
         self.a_max = np.array([dr.a_max for dr in sc.drones])
         self.mpc: MPC | None = None
+        # the lag the controller models: the point mass's, or the rigid body's motors
+        self.lag = cfg.motor_time if cfg.plant == "rigid" else cfg.actuator_lag
+        self.drag_ff = np.zeros((nd, d))  # the drag the feed-forward holds against, per drone
         if cfg.controller == "mpc":  # one condensed model for all drones; their limits per solve
             self.mpc = MPC(
                 MPCSettings(
                     dimension=d, horizon=n_h, block=cfg.input_block, step=self.h,
-                    lag=cfg.actuator_lag, v_max=float(self.v_max[0]), a_max=float(self.a_max[0]),
+                    lag=self.lag, v_max=float(self.v_max[0]), a_max=float(self.a_max[0]),
                     w_position=cfg.w_position, w_velocity=cfg.w_velocity, w_input=cfg.w_input,
                     w_terminal=cfg.w_terminal, slack_linear=cfg.slack_penalty,
                     slack_quadratic=0.1 * cfg.slack_penalty, obstacle_slots=cfg.obstacle_slots,
@@ -272,6 +315,9 @@ class _Flight:
             names = ("truth_p", "truth_v", "est_p", "est_v", "est_std", "command", "gps")
             self.hist = {name: np.full((nd, n_ticks, d), np.nan) for name in names}
             self.hist["slack"] = np.full((nd, n_ticks), np.nan)
+            if cfg.plant == "rigid":
+                self.hist["thrust"] = np.full((nd, n_ticks), np.nan)
+                self.hist["rates"] = np.full((nd, n_ticks, 3), np.nan)
         # the flown positions are checked at every control instant and every half period
         sub = cfg.substeps
         per_check = max(1, sub // 2)
@@ -310,7 +356,13 @@ class _Flight:
             u_fly = commands[going]
             check = 1
             for step in range(cfg.substeps):
-                meas = plant.step(flying, u_fly)
+                feed = jerk = None
+                if plant.rigid is not None:  # the plan at the plant's rate, with the MPC's correction
+                    q = n * cfg.substeps + step
+                    fj = (ref.fine_j[flying, q], ref.fine_j[flying, q + 1])
+                    feed = tuple(ref.fine_a[flying, q + k] + self.drag_ff[flying] for k in (0, 1))
+                    jerk = fj
+                meas = plant.step(flying, u_fly, feed, jerk)
                 filters.predict(flying, meas)
                 if check < self.check_p.shape[2] and step == self.check_steps[check - 1]:
                     self.check_p[flying, n, check] = plant.p[flying]
@@ -331,18 +383,20 @@ class _Flight:
             solve_ms=np.concatenate([np.zeros(0), *self.solve_ms]).astype(np.float32),
             solve_qp=np.concatenate([np.zeros(0, bool), *self.solve_qp]),
             history=self.hist,
+            rigid=None if plant.rigid is None else plant.rigid.stats.copy(),
+            airborne_s=(ref.last - ref.first).astype(float) * self.h,
         )
 
     def _start(self, i: int, n: int) -> None:
         """Drone i takes off at tick n: truth = reference + initial errors; its filter."""
         ref, cfg, d, plant, rng = self.ref, self.cfg, self.d, self.plant, self.rng
         sp, sv, sb = self.init_std
-        plant.p[i] = ref.p[i, n] + sp * rng.standard_normal(d)
-        plant.v[i] = ref.v[i, n] + sv * rng.standard_normal(d)
+        p = ref.p[i, n] + sp * rng.standard_normal(d)
+        v = ref.v[i, n] + sv * rng.standard_normal(d)
         plant.b[i] = sb * rng.standard_normal(d)
         plant.w[i] = plant.w_mean + plant.g_std * rng.standard_normal(d)
         # the thrust that holds the reference acceleration against the drag (known to the autopilot)
-        plant.a[i] = ref.a[i, n] - _drag(ref.v[i, n], plant.w[i], cfg.drag)
+        plant.start(i, p, v, ref.a[i, n] - _drag(ref.v[i, n], plant.w[i], cfg.drag))
         self.act_model[i] = plant.a[i]
         self.filters.start(i, np.concatenate([ref.p[i, n], ref.v[i, n], np.zeros(d), plant.w_mean]), self.P0)
         self.has_pred[i] = False
@@ -369,7 +423,8 @@ class _Flight:
         r_p, r_v, r_a, r_j = ref.p[air, ks], ref.v[air, ks], ref.a[air, ks], ref.j[air, ks]
         dist = _drag(r_v, w_hat[:, None, :], cfg.drag)
         a_ref = r_a - dist
-        u_ff = a_ref + cfg.actuator_lag * r_j
+        u_ff = a_ref + self.lag * r_j
+        self.drag_ff[air] = -dist[:, 0]
         pd = pd_command(p_hat, v_hat, r_p[:, 0], r_v[:, 0], u_ff[:, 0], cfg.pd_kp, cfg.pd_kd)
         slack = np.zeros(len(air))
         pred = None
@@ -399,7 +454,8 @@ class _Flight:
         lim = self.a_max[air]
         over = norm > lim
         u[over] *= (lim[over] / norm[over])[:, None]
-        self.act_model[air] = u + (self.act_model[air] - u) * math.exp(-self.h / cfg.actuator_lag)
+        self.act_model[air] = u + (self.act_model[air] - u) * math.exp(-self.h / self.lag)
+        plant.correction[air] = u - a_ref[:, 0]
         if self.hist is not None:
             hst = self.hist
             hst["truth_p"][air, n] = plant.p[air]
@@ -411,6 +467,10 @@ class _Flight:
             hst["command"][air, n] = u
             hst["gps"][air, n] = z
             hst["slack"][air, n] = slack
+            if plant.rigid is not None:
+                x, b = plant.rigid.x[air], plant.rigid.body
+                hst["thrust"][air, n] = (x[:, 13:] ** 2).sum(axis=1) / (4 * b.rotor_speed_max**2)
+                hst["rates"][air, n] = x[:, 10:13]
         return u, pred, solved
 
     def _avoidance(

@@ -85,6 +85,8 @@ CAPTIONS_EN = {
     "strategies": "Strategy comparison: makespan and total flight time (separation violations on the bars).",
     "estimation_error": "Position estimation error of one drone (first run) with the EKF's 3-sigma band.",
     "nees": "NEES averaged over the Monte Carlo runs, with its 95% chi-square bounds.",
+    "rigid_body": "Thrust over its maximum and body rate of one drone (first run, rigid-body plant) against "
+    "the plan's.",
     "tracking_error": "Tracking error over time: mean over runs per drone and the 5-95% band.",
     "margins": "The buffers' trade-off. Left: the share of the closed-loop runs (all rounds) whose "
     "deficit against the planning distance exceeds a buffer, measured and fitted (Gumbel), with the "
@@ -109,6 +111,7 @@ CAPTIONS_ZH = {
     "strategies": "策略比较：完工时间与总飞行时间（柱上为间隔违规次数）。",
     "estimation_error": "一架无人机（第一次运行）的位置估计误差及 EKF 的 3σ 区间。",
     "nees": "蒙特卡洛运行平均的 NEES 及其 95% 卡方置信界。",
+    "rigid_body": "一架无人机（第一次运行，刚体模型）的推力/推力上限与机体角速度，及方案的对应值。",
     "tracking_error": "跟踪误差随时间的变化：各无人机的运行平均与 5-95% 区间。",
     "margins": "缓冲的权衡。左：闭环运行（各轮）中相对规划距离的亏缺超过某一缓冲的比例，实测与 Gumbel "
     "拟合，点线为所选缓冲。右：各轮的违例概率及其 95% 置信区间，以及该轮方案的完工时间。",
@@ -162,6 +165,7 @@ def make_figures(
             ("speed_profile", lambda: plots.speed_along_path(scenario, paths, sched, traj, labels)),
             ("strategies", lambda: plots.strategies(sched, labels)),
             ("estimation_error", lambda: closed_loop.estimation_error(scenario, fid, drone, labels)),
+            ("rigid_body", lambda: closed_loop.rigid_body(scenario, fid, drone, labels)),
             ("nees", lambda: closed_loop.nees(scenario, fid, labels)),
             ("tracking_error", lambda: closed_loop.tracking_error(scenario, fid, labels)),
             ("solve_times", lambda: closed_loop.solve_times(fid, labels)),

@@ -18,6 +18,44 @@ from ..fidelity import FidelityResult
 from ..safety import SafetyResult, gumbel_fit
 
 
+def rigid_body(scenario: Scenario, fid: FidelityResult, drone: int, labels: Labels) -> Figure | None:
+    """Thrust over its maximum and body rate of one drone in the first run of the rigid plant,
+    against the plan's (``|a + g e3| / (thrust_to_weight g)`` and ``|j_perp| / |a + g e3|``, the
+    jerk across the thrust axis: what a multirotor flying the plan exactly would show)."""
+    h = fid.histories
+    if "r0_thrust" not in h or "reference_a" not in h:
+        return None
+    t = h["t"]
+    g = 9.81
+    a, j = h["reference_a"][drone], h["reference_j"][drone]
+    d = a.shape[1]
+    f = np.zeros((len(t), 3))
+    f[:, :d] = a
+    f[:, 2] += g
+    jj = np.zeros((len(t), 3))
+    jj[:, :d] = j
+    fn = np.linalg.norm(f, axis=1)
+    b3 = f / fn[:, None]
+    across = jj - np.sum(jj * b3, axis=1)[:, None] * b3
+    air = np.isfinite(h["r0_thrust"][drone])
+    fig = new_figure(DOUBLE, 0.55 * DOUBLE)
+    top, bottom = fig.subplots(2, 1, sharex=True)
+    top.plot(t[air], fn[air] / (fid.config.thrust_to_weight * g), color="gray", ls="--", lw=1.0,
+             label=labels("plan"))
+    top.plot(t[air], h["r0_thrust"][drone][air], color=color(drone), lw=0.8, label=labels("flown"))
+    top.axhline(1.0, color=LIMIT, ls="--", lw=1.0, label=labels("limit"))
+    top.set_ylabel(labels("thrust / maximum"))
+    top.legend(loc="lower right", ncols=3)
+    bottom.plot(t[air], (np.linalg.norm(across, axis=1) / fn)[air], color="gray", ls="--", lw=1.0,
+                label=labels("plan"))
+    bottom.plot(t[air], np.linalg.norm(h["r0_rates"][drone], axis=1)[air], color=color(drone), lw=0.8,
+                label=labels("flown"))
+    bottom.set_ylabel(labels("body rate [rad/s]"))
+    bottom.set_xlabel(labels("time [s]"))
+    top.set_title(labels("Thrust and body rate of {d}", d=scenario.drones[drone].id))
+    return fig
+
+
 def estimation_error(scenario: Scenario, fid: FidelityResult, drone: int, labels: Labels) -> Figure | None:
     """Position estimation error of one drone in the first run, per axis, with the EKF's ±3σ."""
     h = fid.histories

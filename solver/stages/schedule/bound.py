@@ -3,16 +3,17 @@
 Per drone ``i``, ``B_i = e_i + T_i(L_i)``:
 
 * ``L_i`` is a certified lower bound on the length of any obstacle-free path from the start to
-  the goal: ``sqrt(L_xy^2 + dz^2)``, with ``L_xy`` the exact shortest path in the plane among
-  the disks of the obstacles that no allowed height can pass (vertical cylinders spanning the
-  world's height, grown by the clearance; in 2D every cylinder and sphere the plane cuts), by
-  the tangent graph (:func:`solver.tangent.shortest_path_among_disks`), and ``dz`` the change
-  of height. A path's projection avoids those disks, so its plane length is at least ``L_xy``,
-  and ``int sqrt(|dxy|^2 + dz^2) >= sqrt((int |dxy|)^2 + (int |dz|)^2)``. Any other obstacle is
-  left out, and so are the world's bounds: fewer constraints only shorten the shortest path,
-  so the bound stays a bound (the straight line where nothing tighter is proven). A disk that
-  a station lies in (the paths keep the clearance there only from the station on) is shrunk to
-  the station's distance.
+  the goal: ``sqrt(L_xy^2 + dz^2)``, with ``dz`` the change of height and ``L_xy`` the exact
+  shortest path in the plane (the tangent graph, :func:`solver.tangent.shortest_path_among_disks`)
+  among the disks of the obstacles that no allowed height can pass, grown by the clearance:
+  vertical cylinders spanning the world's height (in 2D every cylinder and sphere the plane
+  cuts), and for a box spanning the height a row of disks inside it along its longer side, of
+  half its shorter side. A path's projection avoids those disks, so its plane length is at least
+  ``L_xy``, and ``int sqrt(|dxy|^2 + dz^2) >= sqrt((int |dxy|)^2 + (int |dz|)^2)``. Any other
+  obstacle is left out, and so are the world's bounds: fewer constraints only shorten the
+  shortest path, so the bound stays a bound (the straight line where nothing tighter is
+  proven). A disk that a station lies in (the paths keep the clearance there only from the
+  station on) is shrunk to the station's distance.
 * ``T_i(L)`` is the least time to fly ``L`` from rest to rest at ``v_max`` and ``a_max``:
   ``L / v + v / a`` when ``L >= v^2 / a``, else ``2 sqrt(L / a)`` (the tangential
   acceleration ``s''`` of any flight is at most ``|a|``, and its speed ``s'`` is ``|v|``);
@@ -36,7 +37,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ...geometry import Cylinder, Sphere, point_segment_distance
+from ...geometry import Box, Cylinder, Sphere, point_segment_distance
 from ...linalg import vec_norm
 from ...scenario import Scenario
 from ...tangent import shortest_path_among_disks
@@ -75,7 +76,29 @@ def blocking_disks(scenario: Scenario) -> tuple[FloatArray, FloatArray]:
         if r is not None:
             centers.append(o.center[:2])
             radii.append(r + scenario.obstacle_clearance)
+        elif isinstance(o, Box) and (scenario.dimension == 2 or (o.lo[2] <= z_lo and o.hi[2] >= z_hi)):
+            for c in _box_disks(np.asarray(o.lo[:2], dtype=float), np.asarray(o.hi[:2], dtype=float)):
+                centers.append(c[:2])
+                radii.append(c[2] + scenario.obstacle_clearance)
     return np.array(centers, dtype=float).reshape(-1, 2), np.array(radii, dtype=float)
+
+
+def _box_disks(lo: FloatArray, hi: FloatArray) -> list[FloatArray]:
+    """Disks ``(x, y, r)`` inside the rectangle ``[lo, hi]``: radius half its shorter side,
+    centres on its long axis from end to end, at most a radius apart."""
+    size = hi - lo
+    long = int(np.argmax(size))
+    r = 0.5 * float(size[1 - long])
+    if r <= 0:
+        return []
+    span = float(size[long]) - 2 * r
+    n = int(math.ceil(span / r)) + 1 if span > 0 else 1
+    out = []
+    for k in range(n):
+        c = 0.5 * (lo + hi)
+        c[long] = lo[long] + r + (span * k / (n - 1) if n > 1 else 0.0)
+        out.append(np.array([c[0], c[1], r]))
+    return out
 
 
 _LENGTHS: dict[bytes, tuple[float, str]] = {}

@@ -86,7 +86,9 @@ def make_tables(
         "couplings": "yes" if scenario.couplings else "no",
         "study": "yes" if study is not None and not study.empty else "no",
         "routes": "yes" if paths.alternatives else "no",
-        "flight": "topp" if any(d.method in ("topp", "corners") for d in trajectory.drones) else "minsnap",
+        "flight": "topp" if any(d.method in ("topp", "corners", "smooth") for d in trajectory.drones)
+        else "minsnap",
+        "smooth": "yes" if any(d.method == "smooth" for d in trajectory.drones) else "no",
         "rerouted": "yes" if np.any(np.asarray(schedule.routes) != 0) else "no",
         "margin": safety.mode if safety is not None else "off",
         "margin_met": "-" if safety is None or safety.met is None else "yes" if safety.met else "no",

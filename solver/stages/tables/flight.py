@@ -21,6 +21,17 @@ def fidelity_table(f: FidelityResult, w: Words, safety: SafetyResult | None = No
         ("violation_interval", "Violation probability 95% interval",
          f"{num(100 * lo, 1)}-{num(100 * hi, 1)}", "%"),
     ]
+    if m.get("plant") == "rigid":
+        extra += [
+            ("plant", "Plant", w("rigid-body quadrotor"), ""),
+            ("rotor_saturation", "Time with a rotor saturated",
+             num(100 * m["rotor_saturation_fraction"], 3), "%"),
+            ("rotor_saturation_worst", "Worst drone's time with a rotor saturated",
+             num(100 * m["rotor_saturation_max_fraction"], 3), "%"),
+            ("max_tilt", "Largest tilt", num(m["max_tilt_deg"], 1), "deg"),
+            ("max_body_rate", "Largest body rate", num(m["max_body_rate_rad_s"], 2), "rad/s"),
+            ("max_thrust", "Largest thrust over the maximum", num(m["max_thrust_ratio"], 2), ""),
+        ]
     if safety is not None:
         extra += [
             ("clearance_buffer", "Clearance buffer", num(safety.clearance_buffer, 2), "m"),

@@ -51,6 +51,20 @@ def solver_table(sched: ScheduleResult, traj: TrajectorySet, f: FidelityResult, 
     )
 
 
+def smooth_rows(traj: TrajectorySet) -> list[tuple[str, str, str, str]]:
+    """The smooth flights' delay and largest jerk over its limit (none where the plan is not
+    smoothed), and why not, where it fell back."""
+    rows = []
+    if traj.windows:
+        rows += [
+            ("smooth_delay", "Delay of the smooth flights", num(traj.delay, 3), "s"),
+            ("max_jerk_ratio", "Largest jerk over j_max", num(traj.verification.max_jerk_ratio, 3), ""),
+        ]
+    if traj.fallback:
+        rows.append(("smooth_fallback", "Not smoothed", traj.fallback, ""))
+    return rows
+
+
 def results_table(
     s: Scenario,
     p: PathSet,
@@ -86,6 +100,7 @@ def results_table(
             ("baseline", "Baseline makespan", num(base), "s"),
             ("over_baseline", "Flown makespan over the baseline", num(makespan_traj / base, 3), ""),
             ("stretch", "Time stretch", num(traj.stretch, 3), ""),
+            *smooth_rows(traj),
             ("min_separation", "Least separation", num(traj.verification.min_separation), "m"),
             ("min_clearance", "Least clearance", num(traj.verification.min_clearance), "m"),
             ("tracking_rmse", "Tracking RMSE", num(m["tracking_rmse_m"], 3), "m"),

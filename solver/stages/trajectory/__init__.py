@@ -156,10 +156,12 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
             reason = missed_windows(scenario, smooth)
             if reason:
                 return _verified(scenario, trajs, 1.0, sched, rounds, check, widened, cfg, fallback=reason)
-            smooth_check = verify_all(scenario, smooth, cfg.sample_dt, near=cfg.margin_step)
+            smooth, windows, smooth_check, reverted = _kept_smooth(
+                scenario, trajs, smooth, windows, delay, cfg
+            )
             if smooth_check.ok:
                 return _verified(scenario, smooth, 1.0, sched, rounds, smooth_check, widened, cfg,
-                                 delay=delay, windows=windows)
+                                 delay=delay, windows=windows, fallback=reverted)
             if {row[0] for row in smooth_check.violations} - {"separation"} or rounds == cfg.repair_rounds:
                 rows = "; ".join(f"{r[0]} {r[1]}{'/' + r[2] if r[2] else ''} at {r[3]:.2f} s"
                                  for r in smooth_check.violations[:3])
@@ -182,6 +184,35 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
         sched, boxes = _resolve(scenario, paths, conflicts, boxes, sched, check, widened, cfg, index)
     assert last is not None
     raise _unverified(last, rounds)
+
+
+OWN_CHECKS = ("clearance", "bounds", "speed", "acceleration", "jerk", "continuity")
+"""Violations of one drone's own flight (not of a pair)."""
+
+
+def _kept_smooth(scenario, flights, smooth, windows, delay: float, cfg):
+    """The smooth flights verified, where one fails a check of its own (the clearance, say,
+    where its time-optimal flight touches it exactly) that drone flying its time-optimal flight
+    instead, delayed by the same ``delay`` (so that every pair keeps its timing), and verified
+    again. Returns the flights, the windows of the drones still smooth, the verification and
+    which drones were not smoothed and why (``""``: none)."""
+    smooth = list(smooth)
+    reverted: dict[str, str] = {}
+    while True:
+        check = verify_all(scenario, smooth, cfg.sample_dt, near=cfg.margin_step)
+        own = {}
+        for row in check.violations:
+            if row[0] in OWN_CHECKS and row[1] not in reverted:
+                own.setdefault(row[1], f"{row[0]} at {row[3]:.2f} s ({row[7]:.6g} against {row[8]:.6g})")
+        if check.ok or not own:
+            break
+        for i, tr in enumerate(smooth):
+            if tr.drone in own and tr.method == "smooth":
+                smooth[i] = replace(flights[i], breaks=flights[i].breaks + delay)
+                reverted[tr.drone] = own[tr.drone]
+    kept = tuple(w for w in windows if w[0] not in reverted)
+    note = "; ".join(f"{d}: {why}" for d, why in sorted(reverted.items()))
+    return smooth, kept, check, (f"flown time-optimal (not smooth): {note}" if note else "")
 
 
 def _next_holding_patterns(check: Verification, holds: dict, option: dict, index: dict) -> set:

@@ -31,7 +31,7 @@ class TrajectoryConfig:
     to ``clearance_margin`` are its own)."""
     jerk_reserve: float = 0.1
     """``smooth``: the jerk is held this share below each drone's ``j_max``."""
-    window_share: float = 0.5
+    window_share: float = 1.0
     """``smooth``: the second window's width over the first's, ``tau2 / tau1`` in (0, 1]; the
     snap is at most ``2 j / tau2``."""
     order: Literal["snap", "jerk"] = "snap"
@@ -170,7 +170,9 @@ class TrajectorySet:
     windows: tuple[tuple[str, float, float], ...] = ()
     """``smooth``: each multirotor's window ``(drone, tau1, tau2)`` [s]."""
     fallback: str = ""
-    """Why the ``smooth`` method flew the time-optimal flights instead (``""``: it did not)."""
+    """Why the ``smooth`` method flew the time-optimal flights instead: all of them (a missed time
+    window, a failed check), or the drones it names, each delayed like the smooth ones (a check
+    of its own flight failed); ``""``: every multirotor flies smooth."""
 
     def samples(self, i: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         """Times (m,), positions, velocities and accelerations (m, 3) of drone i every

@@ -1,6 +1,6 @@
 """Per-drone statistics of the flown trajectories, sampled: the time of flight, the largest speed
-and acceleration over their limits, and the least clearance and separation (``stats.csv``, and
-the tables' trajectory table)."""
+and acceleration over their limits (and a smooth flight's jerk over its limit, exact), and the
+least clearance and separation (``stats.csv``, and the tables' trajectory table)."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from ...geometry import segment_clearance
 from ...scenario import Scenario
 from ...verify import Motion, pair_min_distance
 from . import TrajectorySet
+from .checks import largest_norm
 
 
 def trajectory_stats(
@@ -31,6 +32,8 @@ def trajectory_stats(
                 "pieces": len(tr.breaks) - 1,
                 "max_speed_ratio": float(np.linalg.norm(v, axis=1).max() / d.v_max),
                 "max_accel_ratio": float(np.linalg.norm(a, axis=1).max() / d.a_max),
+                # exact on the polynomials; a flight whose acceleration steps has no finite jerk
+                "max_jerk_ratio": largest_norm(tr, 3)[0] / d.j_max if tr.method == "smooth" else float("nan"),
                 "snap_cost": tr.cost,
                 "method": tr.method,
                 "qp_iteration_limits": tr.iteration_limits,

@@ -1,0 +1,76 @@
+"""The plans flown by the rigid-body quadrotor in closed loop: the smooth flights against the
+time-optimal ones as they are, in still air without noise and in the default wind and noise.
+
+    .venv/bin/python benchmarks/bench_rigid.py [--runs 4] [--only NAME ...] [--set section.key=value ...]
+
+For each scenario, trajectory method (``smooth``, the default, and ``topp``) and air (``still``:
+``fidelity.wind_scale=0 noise_scale=0``; ``wind``: the defaults), the pipeline runs through
+``fidelity`` with ``fidelity.plant=rigid`` and ``safety.margin=0`` (the margins loop would plan
+each row differently), and one row gives the tracking error (RMSE and largest), the share of the
+flight time with a rotor saturated (all drones, and the worst drone), the largest tilt, body
+rate and thrust over the maximum, and the violation probability against the planning distances
+(no margin: a plan that touches a distance breaches it with any error).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from solver.generate import generate  # noqa: E402
+from solver.pipeline.runner import Runner  # noqa: E402
+from solver.scenario import load_scenario, parse_scenario  # noqa: E402
+
+SCENARIOS = [
+    ("city", lambda: load_scenario(ROOT / "data" / "city.yaml")),
+    ("swap", lambda: load_scenario(ROOT / "data" / "swap.yaml")),
+    ("plane", lambda: load_scenario(ROOT / "data" / "plane.yaml")),
+    ("sanity", lambda: load_scenario(ROOT / "data" / "sanity.yaml")),
+    ("window_6", lambda: load_scenario(ROOT / "benchmarks" / "inputs" / "window_6.yaml")),
+    ("forest_10", lambda: load_scenario(ROOT / "benchmarks" / "inputs" / "forest_10.yaml")),
+    ("swap_16_s1", lambda: parse_scenario(generate("swap", 16, None, 1))),
+    ("city_12_s2", lambda: parse_scenario(generate("city", 12, None, 2))),
+]
+AIR = {"still": ["fidelity.wind_scale=0", "fidelity.noise_scale=0"], "wind": []}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=4)
+    ap.add_argument("--only", nargs="*", default=None)
+    ap.add_argument("--set", action="append", default=[], dest="overrides")
+    args = ap.parse_args()
+    cols = ["scenario", "method", "air", "rmse_m", "max_m", "saturated_%", "worst_%", "tilt_deg",
+            "rate_rad_s", "thrust", "violation"]
+    print("| " + " | ".join(cols) + " |")
+    print("|" + "---|" * len(cols))
+    for name, make in SCENARIOS:
+        if args.only and name not in args.only:
+            continue
+        scenario = make()
+        for method in ("smooth", "topp"):
+            for air, extra in AIR.items():
+                overrides = [
+                    "safety.margin=0", f"fidelity.runs={args.runs}", "fidelity.plant=rigid",
+                    f"trajectory.method={method}", *extra, *args.overrides,
+                ]
+                with tempfile.TemporaryDirectory() as folder:
+                    report = Runner(scenario, folder, overrides=overrides, log=None).run(until="fidelity")
+                m = report.results["fidelity"].metrics
+                cells = [
+                    name, method, air, f"{m['tracking_rmse_m']:.3f}", f"{m['tracking_max_m']:.3f}",
+                    f"{100 * m['rotor_saturation_fraction']:.3f}",
+                    f"{100 * m['rotor_saturation_max_fraction']:.3f}", f"{m['max_tilt_deg']:.1f}",
+                    f"{m['max_body_rate_rad_s']:.2f}", f"{m['max_thrust_ratio']:.2f}",
+                    f"{m['violation_probability']:.2f}",
+                ]
+                print("| " + " | ".join(cells) + " |", flush=True)
+
+
+if __name__ == "__main__":
+    main()
