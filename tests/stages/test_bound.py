@@ -100,3 +100,20 @@ def test_on_swap_the_bound_is_below_the_own_path_time_and_every_flight(tmp_path)
         flown = np.linalg.norm(np.diff(tr.evaluate(t, 0), axis=0), axis=1).sum()
         assert flown >= lengths[k] - 1e-6
     assert max(float(tr.breaks[-1]) for tr in traj.drones) >= sched.makespan_bound
+
+
+def test_a_box_spanning_the_height_is_gone_round_and_one_that_can_be_flown_over_is_not():
+    doc = {
+        "name": "wall", "world": {"bounds": {"min": [0, 0, 0], "max": [100, 100, 40]}, "resolution": 5.0},
+        "safety": {"obstacle_clearance": 2.0, "separation": 3.0},
+        "obstacles": [{"type": "box", "min": [45, 20, 0], "max": [55, 80, 40]}],
+        "drones": [{"id": "A", "start": [10, 50, 20], "goal": [90, 50, 20], "v_max": 10, "a_max": 3}],
+    }
+    lengths, _ = certified_bounds(parse_scenario(doc))
+    # round the wall grown by the clearance, corner to corner: a path that exists, never below the bound
+    corner = np.array([[10, 50], [43, 82], [57, 82], [90, 50]], dtype=float)
+    around = float(np.linalg.norm(np.diff(corner, axis=0), axis=1).sum())
+    assert 80.0 + 1.0 < lengths[0] <= around
+    doc["obstacles"][0]["max"][2] = 30  # 10 m under the ceiling: it can be flown over
+    lengths, _ = certified_bounds(parse_scenario(doc))
+    assert lengths[0] == pytest.approx(80.0)
