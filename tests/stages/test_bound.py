@@ -102,7 +102,7 @@ def test_on_swap_the_bound_is_below_the_own_path_time_and_every_flight(tmp_path)
     assert max(float(tr.breaks[-1]) for tr in traj.drones) >= sched.makespan_bound
 
 
-def test_a_box_spanning_the_height_is_gone_round_and_one_that_can_be_flown_over_is_not():
+def test_a_box_spanning_the_height_is_gone_round_and_one_under_the_ceiling_is_climbed_over():
     doc = {
         "name": "wall", "world": {"bounds": {"min": [0, 0, 0], "max": [100, 100, 40]}, "resolution": 5.0},
         "safety": {"obstacle_clearance": 2.0, "separation": 3.0},
@@ -114,6 +114,8 @@ def test_a_box_spanning_the_height_is_gone_round_and_one_that_can_be_flown_over_
     corner = np.array([[10, 50], [43, 82], [57, 82], [90, 50]], dtype=float)
     around = float(np.linalg.norm(np.diff(corner, axis=0), axis=1).sum())
     assert 80.0 + 1.0 < lengths[0] <= around
-    doc["obstacles"][0]["max"][2] = 30  # 10 m under the ceiling: it can be flown over
+    doc["obstacles"][0]["max"][2] = 30  # 10 m under the ceiling: flown over, climbing 10 m and descending 10 m
     lengths, _ = certified_bounds(parse_scenario(doc))
-    assert lengths[0] == pytest.approx(80.0)
+    assert lengths[0] == pytest.approx(math.hypot(80.0, 2 * 30.0 - 20.0 - 20.0))
+    # and the over-flight exists: up to 32 m (the clearance) and down again is longer
+    assert lengths[0] < 2 * math.hypot(40.0, 12.0)

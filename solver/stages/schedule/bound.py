@@ -25,7 +25,7 @@ The makespan of any plan the verifier accepts is at least ``max_i B_i``: the ver
 speed and acceleration pass their limits by ``LIMIT_TOLERANCE`` of themselves at most, so the
 times are divided by ``1 + LIMIT_TOLERANCE``.
 
-Only a subset of the disks is given to the tangent graph: those within ``REACH`` times the
+Only a subset of the disks is given to the tangent graph: those within ``REACH`` (0.2) times the
 straight distance of the segment from start to goal. Any subset gives a bound (a path among
 more disks is no shorter), and the far ones rarely touch the shortest path.
 """
@@ -45,7 +45,9 @@ from ...tangent import shortest_path_among_disks
 FloatArray = NDArray[np.float64]
 LIMIT_TOLERANCE = 1e-6
 """Relative excess over a speed or acceleration limit that the verifier accepts."""
-REACH = 0.5
+BANDS = 4
+"""Bands of heights in :func:`length_bound` (each one tangent-graph solve)."""
+REACH = 0.2
 """Disks whose centre lies within this share of the straight distance (plus their radius) of
 the straight segment go into the tangent graph."""
 
@@ -59,28 +61,30 @@ def rest_to_rest_time(length: float, v_max: float, a_max: float) -> float:
     return 2.0 * math.sqrt(length / a_max)
 
 
-def blocking_disks(scenario: Scenario) -> tuple[FloatArray, FloatArray]:
-    """Centres (m, 2) and radii plus clearance (m,) [m] of the obstacles that block every
-    allowed height (see the module docstring)."""
-    z_lo, z_hi = float(scenario.bounds_min[2]), float(scenario.bounds_max[2])
-    centers, radii = [], []
+def blocking_disks(scenario: Scenario) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """Centres (m, 2), radii plus clearance (m,) [m] and tops (m,) [m] of the disks of the
+    obstacles standing on the world's floor (see the module docstring); in 2D every disk's top
+    is +inf (nothing can be flown over)."""
+    z_lo = float(scenario.bounds_min[2])
+    centers, radii, tops = [], [], []
+    c = scenario.obstacle_clearance
     for o in scenario.obstacles:
-        r = None
         if scenario.dimension == 2:
             if isinstance(o, Cylinder) and o.z_min <= 0.0 <= o.z_max:
-                r = o.radius
+                centers.append(o.center[:2]), radii.append(o.radius + c), tops.append(math.inf)
             elif isinstance(o, Sphere) and abs(o.center[2]) < o.radius:
                 r = math.sqrt(o.radius**2 - o.center[2] ** 2)
-        elif isinstance(o, Cylinder) and o.z_min <= z_lo and o.z_max >= z_hi:
-            r = o.radius
-        if r is not None:
-            centers.append(o.center[:2])
-            radii.append(r + scenario.obstacle_clearance)
-        elif isinstance(o, Box) and (scenario.dimension == 2 or (o.lo[2] <= z_lo and o.hi[2] >= z_hi)):
-            for c in _box_disks(np.asarray(o.lo[:2], dtype=float), np.asarray(o.hi[:2], dtype=float)):
-                centers.append(c[:2])
-                radii.append(c[2] + scenario.obstacle_clearance)
-    return np.array(centers, dtype=float).reshape(-1, 2), np.array(radii, dtype=float)
+                centers.append(o.center[:2]), radii.append(r + c), tops.append(math.inf)
+            elif isinstance(o, Box):
+                for d in _box_disks(np.asarray(o.lo[:2], dtype=float), np.asarray(o.hi[:2], dtype=float)):
+                    centers.append(d[:2]), radii.append(d[2] + c), tops.append(math.inf)
+        elif isinstance(o, Cylinder) and o.z_min <= z_lo:
+            centers.append(o.center[:2]), radii.append(o.radius + c), tops.append(float(o.z_max))
+        elif isinstance(o, Box) and o.lo[2] <= z_lo:
+            for d in _box_disks(np.asarray(o.lo[:2], dtype=float), np.asarray(o.hi[:2], dtype=float)):
+                centers.append(d[:2]), radii.append(d[2] + c), tops.append(float(o.hi[2]))
+    return (np.array(centers, dtype=float).reshape(-1, 2), np.array(radii, dtype=float),
+            np.array(tops, dtype=float))
 
 
 def _box_disks(lo: FloatArray, hi: FloatArray) -> list[FloatArray]:
@@ -102,36 +106,69 @@ def _box_disks(lo: FloatArray, hi: FloatArray) -> list[FloatArray]:
 
 
 _LENGTHS: dict[bytes, tuple[float, str]] = {}
-"""Memo of :func:`length_bound` (the schedule's problem is built again in repair rounds)."""
+"""Memo of :func:`plane_length` (the schedule's problem is built again in repair rounds)."""
 
 
 def length_bound(
-    start: FloatArray, goal: FloatArray, centers: FloatArray, radii: FloatArray
+    start: FloatArray, goal: FloatArray, centers: FloatArray, radii: FloatArray,
+    tops: FloatArray | None = None, ceiling: float = math.inf,
 ) -> tuple[float, str]:
-    """A lower bound [m] on the length of any path from ``start`` to ``goal`` (3,) that enters
-    none of the disks (in the plane), and how it was found: ``tangent`` or ``straight``."""
+    """A lower bound [m] on the length of any path from ``start`` to ``goal`` (3,) that keeps
+    out of the disks up to their ``tops`` (every height when None) and below ``ceiling``, and
+    how it was found: ``tangent`` or ``straight``.
+
+    A path whose highest point is at ``H`` keeps out of every disk whose top is above ``H`` at
+    every one of its points, and climbs and descends at least ``V(H) = 2 H - z_s - z_g``; so its
+    length is at least ``sqrt(L_xy(H)^2 + V(H)^2)``, ``L_xy(H)`` the shortest path in the plane
+    among those disks. The heights from ``max(z_s, z_g)`` to the ceiling are cut into at most
+    ``BANDS`` bands at tops; every height of a band keeps out of the disks at least as tall as
+    the band's end and climbs at least ``V`` at its start, so the least over the bands of
+    ``sqrt(L_xy^2 + V^2)`` so measured is a bound for every path."""
     start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
-    key = b"".join(np.ascontiguousarray(x, dtype=float).tobytes() for x in (start, goal, centers, radii))
+    straight = float(vec_norm(goal - start))
+    flat_line = float(vec_norm(goal[:2] - start[:2]))
+    z_s, z_g = (float(start[2]), float(goal[2])) if len(start) > 2 else (0.0, 0.0)
+    tops = np.full(len(radii), math.inf) if tops is None else np.asarray(tops, dtype=float)
+    low = max(z_s, z_g)
+    levels = sorted({float(t) for t in tops if low < t <= ceiling})
+    if len(levels) > BANDS - 1:  # a few bands of heights, each one solve (see the docstring)
+        levels = [levels[int(k)] for k in np.linspace(0, len(levels) - 1, BANDS - 1).round()]
+    starts = [low, *levels]
+    best, how = math.inf, "straight"
+    for k, h in enumerate(starts):
+        climb = 2.0 * h - z_s - z_g
+        if math.hypot(flat_line, climb) >= best:
+            break  # no band higher up can do better: V only grows
+        # every height of the band [h, next start) keeps out of the disks taller than the band
+        mask = tops >= starts[k + 1] if k + 1 < len(starts) else tops > ceiling
+        flat, kind = plane_length(start[:2], goal[:2], centers[mask], radii[mask])
+        length = max(math.hypot(flat, climb), straight)
+        if length < best:
+            best, how = length, kind if length > straight else "straight"
+    return best, how
+
+
+def plane_length(a: FloatArray, b: FloatArray, centers: FloatArray, radii: FloatArray) -> tuple[float, str]:
+    """The shortest path [m] from ``a`` to ``b`` (2,) in the plane among the disks (a subset
+    near the straight segment, stations outside: see the module docstring), and ``tangent`` or
+    ``straight``; memoised."""
+    key = b"".join(np.ascontiguousarray(x, dtype=float).tobytes() for x in (a, b, centers, radii))
     if key not in _LENGTHS:
         if len(_LENGTHS) > 100_000:
             _LENGTHS.clear()
-        _LENGTHS[key] = _length_bound(start, goal, centers, radii)
+        _LENGTHS[key] = _plane_length(np.asarray(a, dtype=float), np.asarray(b, dtype=float), centers, radii)
     return _LENGTHS[key]
 
 
-def _length_bound(
-    start: FloatArray, goal: FloatArray, centers: FloatArray, radii: FloatArray
-) -> tuple[float, str]:
-    straight = float(vec_norm(goal - start))
-    dz = float(goal[2] - start[2]) if len(start) > 2 else 0.0
-    a, b = start[:2], goal[:2]
-    if len(radii) == 0 or float(vec_norm(b - a)) == 0.0:
+def _plane_length(a: FloatArray, b: FloatArray, centers: FloatArray, radii: FloatArray) -> tuple[float, str]:
+    straight = float(vec_norm(b - a))
+    if len(radii) == 0 or straight == 0.0:
         return straight, "straight"
     reach = point_segment_distance(np.column_stack([centers, np.zeros(len(centers))]),
                                    np.array([a[0], a[1], 0.0]), np.array([b[0], b[1], 0.0]))
     if np.all(reach >= radii):  # the line itself is clear: it is the shortest path
         return straight, "straight"
-    near = reach <= radii + REACH * float(vec_norm(b - a))
+    near = reach <= radii + REACH * straight
     c, r = centers[near], radii[near].copy()
     # a station inside a grown disk: the disk shrinks to it (the paths leave a station there)
     for p in (a, b):
@@ -140,21 +177,21 @@ def _length_bound(
     found = shortest_path_among_disks(a, b, c[keep], r[keep])
     if found is None:  # no way round in the plane: nothing tighter proven than the line
         return straight, "straight"
-    flat = max(found.length, float(vec_norm(b - a)))
-    return max(math.hypot(flat, dz), straight), "tangent"
+    return max(found.length, straight), "tangent"
 
 
 def certified_bounds(scenario: Scenario) -> tuple[FloatArray, FloatArray]:
     """Per drone, the certified least path length [m] and least flight time [s] (without the
     earliest departure); see the module docstring."""
-    centers, radii = blocking_disks(scenario)
+    centers, radii, tops = blocking_disks(scenario)
+    ceiling = float(scenario.bounds_max[2]) if scenario.dimension == 3 else math.inf
     lengths, times = [], []
     for d in scenario.drones:
-        length, _ = length_bound(np.asarray(d.start), np.asarray(d.goal), centers, radii)
+        length, _ = length_bound(np.asarray(d.start), np.asarray(d.goal), centers, radii, tops, ceiling)
         t = length / d.v_max if d.fixed_speed else rest_to_rest_time(length, d.v_max, d.a_max)
         lengths.append(length)
         times.append(t / (1.0 + LIMIT_TOLERANCE))
     return np.array(lengths), np.array(times)
 
 
-__all__ = ["blocking_disks", "certified_bounds", "length_bound", "rest_to_rest_time"]
+__all__ = ["blocking_disks", "certified_bounds", "length_bound", "plane_length", "rest_to_rest_time"]
