@@ -93,10 +93,6 @@ class Window:
         """``2 a / tau1`` [m/s^3]."""
         return 2.0 * a / self.tau1
 
-    def snap_bound(self, a: float) -> float:
-        """``4 a / (tau1 tau2)`` [m/s^4]."""
-        return 4.0 * a / (self.tau1 * self.tau2)
-
 
 def _steps(breaks: FloatArray, coeffs: FloatArray) -> NDArray[np.bool_]:
     """(m + 1,) True at the breaks where the acceleration or the jerk steps (the ends: the

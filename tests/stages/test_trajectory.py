@@ -408,3 +408,28 @@ def test_a_stretch_stopped_at_the_iteration_limit_is_counted(monkeypatch):
     assert "1 stretches counted infeasible at Clarabel's iteration limit" in trajectory_summary(result)
     stats = trajectory_stats(result, scenario)
     assert stats["qp_iteration_limits"].tolist() == [1]
+
+
+def test_a_drone_whose_smooth_flight_fails_its_own_check_flies_its_flight_delayed_like_the_others(monkeypatch):
+    # the smooth flight of the first drone is broken on purpose (lifted out of the world): it
+    # flies its time-optimal flight instead, delayed by the same H; the others stay smooth
+    import solver.stages.trajectory as traj_mod
+
+    real = traj_mod.smooth_flights
+
+    def broken(scenario, trajs, *args):
+        out, delay, windows = real(scenario, trajs, *args)
+        lifted = out[0].coeffs.copy()
+        lifted[:, 0, 2] += 1000.0
+        out[0] = dataclasses.replace(out[0], coeffs=lifted)
+        return out, delay, windows
+
+    monkeypatch.setattr(traj_mod, "smooth_flights", broken)
+    scenario, sched, result = _trajectories("sanity")
+    _, _, flight = _trajectories("sanity", method="topp")
+    assert result.verification.ok and result.delay > 0
+    first = scenario.drones[0].id
+    assert first in result.fallback and "bounds" in result.fallback
+    assert result.drones[0].method == "topp" and all(tr.method == "smooth" for tr in result.drones[1:])
+    np.testing.assert_allclose(result.drones[0].breaks, flight.drones[0].breaks + result.delay)
+    assert [w[0] for w in result.windows] == [d.id for d in scenario.drones[1:]]

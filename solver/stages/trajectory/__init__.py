@@ -200,9 +200,10 @@ def _kept_smooth(scenario, flights, smooth, windows, delay: float, cfg):
     reverted: dict[str, str] = {}
     while True:
         check = verify_all(scenario, smooth, cfg.sample_dt, near=cfg.margin_step)
+        flying_smooth = {tr.drone for tr in smooth if tr.method == "smooth"}
         own = {}
         for row in check.violations:
-            if row[0] in OWN_CHECKS and row[1] not in reverted:
+            if row[0] in OWN_CHECKS and row[1] in flying_smooth:
                 own.setdefault(row[1], f"{row[0]} at {row[3]:.2f} s ({row[7]:.6g} against {row[8]:.6g})")
         if check.ok or not own:
             break

@@ -22,6 +22,7 @@ from ..schedule.artifacts import (
     write_verification,
 )
 from . import DroneTrajectory, TrajectorySet
+from .smoothing import deviation_bound
 from .stats import trajectory_stats
 
 SAMPLE_COLUMNS = ["drone", "t", "x", "y", "z", "vx", "vy", "vz", "ax", "ay", "az"]
@@ -85,6 +86,7 @@ def write_trajectory(result: TrajectorySet, folder: Path, ctx: StageContext) -> 
             "own_times_s": [float(b) for b in result.schedule.own_times],
             # the smooth flights: their common delay against the schedule, each window, or why not
             "delay_s": result.delay,
+            "deviation_m": deviation_bound(scenario, result.windows, result.schedule.config.accel_reserve),
             "windows": [{"drone": d, "tau1_s": t1, "tau2_s": t2} for d, t1, t2 in result.windows],
             "fallback": result.fallback,
             "verification": summary,

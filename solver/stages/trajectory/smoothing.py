@@ -81,7 +81,8 @@ def missed_windows(scenario: Scenario, trajs: list[DroneTrajectory]) -> str:
 
 
 def deviation_bound(scenario: Scenario, windows, accel_reserve: float) -> float:
-    """The largest distance [m] of a smooth flight from its delayed time-optimal flight."""
+    """The largest distance [m] any smooth flight can keep from its time-optimal flight delayed
+    by the common delay, ``a sigma^2 / 2`` over the windows ``(drone, tau1, tau2)`` (0: none)."""
     by_id = {d.id: d for d in scenario.drones}
     return max(
         (Window(t1, t2).deviation(by_id[i].a_max * (1 - accel_reserve)) for i, t1, t2 in windows), default=0.0
