@@ -111,3 +111,27 @@ def test_a_bang_bang_flight_saturates_the_rotors_and_its_smooth_version_does_not
     soft = _tracked(b, c)
     assert soft[0] == 0.0
     assert math.degrees(soft[1]) < 35.0 and soft[3] < 0.7
+
+
+def test_with_fast_motors_the_feed_forward_tracks_a_smooth_flight_to_a_fraction_of_a_degree():
+    # the jerk and snap fed forward as body rates and their rate are the flight's own: with
+    # motors of 1 ms the thrust axis stays within half a degree of the one the flight needs
+    from solver.kernels.rigid import _rot
+
+    path = round_corners(np.array([[0, 0, 10], [40, 0, 10], [40, 30, 10]], dtype=float), (), 0.5, 0.02)
+    breaks, coeffs = fly(path, profile(path.track(10.0, 4.0), [], []), 0.0)
+    b, c = smooth(breaks, coeffs, Window(4.0 / 30.0, 4.0 / 30.0))
+    fleet = RigidFleet(RigidBody(motor_time=0.001), 1, 3, 0.0)
+    dt = 0.01
+    t = np.arange(b[0], b[-1], dt)
+    a, j = evaluate(b, c, t, 2), evaluate(b, c, t, 3)
+    fleet.start(0, evaluate(b, c, t[:1])[0], np.zeros(3), np.zeros(3))
+    R = np.empty((3, 3))
+    worst = 0.0
+    for k in range(len(t) - 1):
+        fleet.step(np.array([0]), np.zeros((1, 3)), (a[k][None], a[k + 1][None]), (j[k][None], j[k + 1][None]),
+                   np.zeros((1, 3)), 0.0, dt, dt)
+        _rot(fleet.x[0, 6:10], R)
+        want = a[k + 1] + np.array([0.0, 0.0, G])
+        worst = max(worst, math.degrees(math.acos(min(1.0, R[:, 2] @ want / np.linalg.norm(want)))))
+    assert worst < 0.5
