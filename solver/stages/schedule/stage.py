@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 from ..base import Stage, shown_clearance
 from ..conflicts import ConflictSet
 from ..paths import PathSet
 from ..safety import SafetyResult
 from . import ScheduleConfig, ScheduleResult, plan_schedule
 from .artifacts import read_schedule, write_schedule
+from .bound import certified_bounds
 
 
 def compute(
@@ -19,7 +22,9 @@ def compute(
     safety: SafetyResult,
     progress=None,
 ) -> ScheduleResult:
-    return plan_schedule(safety.planning(scenario), paths, conflicts, cfg)
+    result = plan_schedule(safety.planning(scenario), paths, conflicts, cfg)
+    # the bound for any path of the problem itself: the planning buffers only lengthen paths
+    return replace(result, bounds=certified_bounds(scenario)[1])
 
 
 def summary(r: ScheduleResult) -> str:

@@ -245,7 +245,7 @@ def _resolve(scenario, paths, conflicts, boxes, sched, check, widened, cfg, inde
         if orders is None:
             raise
         new = plan_schedule(scenario, paths, new_boxes, new_cfg)  # the kept orders block it
-    return new, new_boxes
+    return replace(new, bounds=sched.bounds), new_boxes  # the problem's bound, not the planning one
 
 
 def _widened(scenario, paths, conflicts, boxes, sched, check, widened, cfg, index):
