@@ -433,3 +433,23 @@ def test_a_drone_whose_smooth_flight_fails_its_own_check_flies_its_flight_delaye
     assert result.drones[0].method == "topp" and all(tr.method == "smooth" for tr in result.drones[1:])
     np.testing.assert_allclose(result.drones[0].breaks, flight.drones[0].breaks + result.delay)
     assert [w[0] for w in result.windows] == [d.id for d in scenario.drones[1:]]
+
+
+def test_a_deadline_the_smoothing_would_miss_is_met_by_solving_the_schedule_with_room_for_it():
+    # B gives way in the plan and lands 0.1 s before its new deadline: its smooth flight would
+    # land 0.27 s later; the schedule is solved again with the deadline early by what the
+    # smoothing can add, and another drone gives way instead
+    scenario = load_scenario(DATA / "sanity.yaml")
+    paths = plan_paths(scenario, PathsConfig())
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
+    k = int(np.argmax(sched.timetable.departures))  # the drone that leaves late: it gives way
+    deadline = float(sched.timetable.arrivals[k]) + 0.1
+    drones = list(scenario.drones)
+    drones[k] = dataclasses.replace(drones[k], latest_arrival=deadline)
+    tight = dataclasses.replace(scenario, drones=tuple(drones))
+    result = plan_trajectories(tight, paths, conflicts, sched, TrajectoryConfig())
+    assert result.verification.ok and not result.fallback and result.delay > 0
+    assert all(tr.method == "smooth" for tr in result.drones)
+    assert result.drones[k].breaks[-1] <= deadline
+    assert result.repair_rounds == 1

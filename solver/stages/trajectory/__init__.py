@@ -63,7 +63,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from ...errors import InfeasibleError
+from ...errors import InfeasibleError, RunFailure
 from ...flight import fly
 from ...scenario import Scenario
 from ...verify import Verification
@@ -74,7 +74,7 @@ from .checks import verify_all
 from .drones import Drones, time_term_stretch
 from .fixed_speed import fixed_speed_flight, settle_fixed_speed
 from .model import DroneTrajectory, TrajectoryConfig, TrajectorySet
-from .smoothing import missed_windows, smooth_flights
+from .smoothing import missed_windows, smooth_flights, with_room
 
 FloatArray = NDArray[np.float64]
 
@@ -134,6 +134,8 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
     n = len(scenario.drones)
     last: Verification | None = None
     rounds = 0
+    roomy = False  # the schedule was solved again with room for the smoothing in the deadlines
+    planning = scenario  # the scenario the schedule is solved for (the deadlines with that room)
     for rounds in range(cfg.repair_rounds + 1):
         trajs: list[DroneTrajectory | None] = []
         holds = {}
@@ -154,6 +156,16 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
                 scenario, trajs, sched.config.accel_reserve, cfg.jerk_reserve, cfg.window_share
             )
             reason = missed_windows(scenario, smooth)
+            if reason and not roomy:
+                # the schedule again, its deadlines early by what the smoothing adds
+                roomy = True
+                try:
+                    room = with_room(scenario, sched.config.accel_reserve, cfg.jerk_reserve, cfg.window_share)
+                    sched = replace(plan_schedule(room, paths, boxes, sched.config), bounds=sched.bounds)
+                    planning = room
+                    continue
+                except (InfeasibleError, RunFailure) as exc:
+                    reason += f"; with the smoothing's delay inside the deadlines, no timetable ({exc})"
             if reason:
                 return _verified(scenario, trajs, 1.0, sched, rounds, check, widened, cfg, fallback=reason)
             smooth, windows, smooth_check, reverted = _kept_smooth(
@@ -170,7 +182,7 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
             # two smooth flights too close: their pair's boxes widen, as for the flights
             index = {d.id: k for k, d in enumerate(scenario.drones)}
             sched, boxes = _resolve(
-                scenario, paths, conflicts, boxes, sched, smooth_check, widened, cfg, index
+                planning, paths, conflicts, boxes, sched, smooth_check, widened, cfg, index
             )
             continue
         last = check
@@ -181,7 +193,7 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
         kinds = {row[0] for row in check.violations}
         if not kinds & {"separation", "line_of_sight"}:
             break  # a limit or the clearance: nothing a new timetable changes
-        sched, boxes = _resolve(scenario, paths, conflicts, boxes, sched, check, widened, cfg, index)
+        sched, boxes = _resolve(planning, paths, conflicts, boxes, sched, check, widened, cfg, index)
     assert last is not None
     raise _unverified(last, rounds)
 

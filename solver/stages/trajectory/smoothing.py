@@ -13,9 +13,10 @@ while the largest jerk ``J`` found exactly on the polynomials passes ``j_i``, wi
 it and landing ``h_i`` after (``h_i = (tau1 + tau2) / 2``). Every trajectory (fixed-speed drones'
 too) is delayed by one ``H = max_i h_i``, so that no drone leaves before its departure and
 every pair keeps its relative timing: each smooth flight stays within ``a_i sigma_i^2 / 2`` of
-its time-optimal flight delayed by ``H``. A drone that would then miss its latest arrival (or a
-fixed-speed drone its latest departure) makes the method fall back to the time-optimal flights,
-with the reason in ``summary.json``.
+its time-optimal flight delayed by ``H``. Where a drone would then miss its latest arrival (or a
+fixed-speed drone its latest departure), the schedule is solved again with every deadline moved
+earlier by the most the smoothing can add (:func:`with_room`); where that has no plan, the
+method falls back to the time-optimal flights, with the reason in ``summary.json``.
 """
 
 from __future__ import annotations
@@ -80,6 +81,29 @@ def missed_windows(scenario: Scenario, trajs: list[DroneTrajectory]) -> str:
     return ""
 
 
+def with_room(scenario: Scenario, accel_reserve: float, jerk_reserve: float, share: float) -> Scenario:
+    """``scenario`` with every finite deadline moved earlier by the most the smoothing can add:
+    a multirotor lands ``H + h_i`` after its time-optimal flight and a fixed-speed drone leaves
+    and lands ``H`` after, with ``h_i <= (1 + share) a_i / j_i`` (the widest window of the
+    search, ``tau1 = 2 a_i / j_i``) and ``H`` the largest ``h_i``. A schedule that meets these
+    deadlines gives smooth flights that meet the scenario's."""
+    widest = {
+        i: (1.0 + share) * d.a_max * (1 - accel_reserve) / (d.j_max * (1 - jerk_reserve))
+        for i, d in enumerate(scenario.drones) if not d.fixed_speed
+    }
+    H = max(widest.values(), default=0.0)
+    drones = []
+    for i, d in enumerate(scenario.drones):
+        late = H + widest.get(i, 0.0)
+        changes = {}
+        if math.isfinite(d.latest_arrival):
+            changes["latest_arrival"] = d.latest_arrival - late
+        if d.fixed_speed and math.isfinite(d.latest_departure):
+            changes["latest_departure"] = d.latest_departure - H
+        drones.append(replace(d, **changes) if changes else d)
+    return replace(scenario, drones=tuple(drones))
+
+
 def deviation_bound(scenario: Scenario, windows, accel_reserve: float) -> float:
     """The largest distance [m] any smooth flight can keep from its time-optimal flight delayed
     by the common delay, ``a sigma^2 / 2`` over the windows ``(drone, tau1, tau2)`` (0: none)."""
@@ -89,4 +113,4 @@ def deviation_bound(scenario: Scenario, windows, accel_reserve: float) -> float:
     )
 
 
-__all__ = ["deviation_bound", "missed_windows", "smooth_flights"]
+__all__ = ["deviation_bound", "missed_windows", "smooth_flights", "with_room"]
