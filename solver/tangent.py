@@ -206,9 +206,16 @@ class _TangentGraph:
             others = [j for j in range(m) if j != k]
             for a, b in zip(idx, idx[1:] + idx[:1]):
                 t0 = angle_of[a]
+                if abs(angle_of[b] - t0) <= TOL:
+                    # two tangent points at one place (equal disks in a row share bitangent
+                    # angles): the same point, joined at no length
+                    edges[(a, b)] = 0.0
+                    continue
                 t1 = angle_of[b] if angle_of[b] > t0 else angle_of[b] + 2 * math.pi
                 span = t1 - t0
-                if span <= TOL or span >= 2 * math.pi - TOL:
+                if span <= TOL:
+                    continue
+                if span >= 2 * math.pi - TOL:
                     continue
                 ts = np.linspace(t0, t1, max(3, int(math.ceil(math.degrees(span) / 1.0)) + 1))
                 ring = centers[k] + radii[k] * np.column_stack([np.cos(ts), np.sin(ts)])

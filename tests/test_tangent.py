@@ -90,3 +90,16 @@ def test_it_is_refused_where_it_does_not_apply():
     with pytest.raises(ConfigError, match="paths.planner=tangent needs a 2D scenario whose obstacles are all circles"):
         plan_paths(sc, PathsConfig(planner="tangent"))
     assert plan_paths(sc, PathsConfig(planner="auto")).expansions[0] > 100  # A* took it
+
+
+def test_a_row_of_equal_disks_is_passed_alike_on_either_side():
+    # equal disks in a row share their outer bitangents' angles: two tangent points at one
+    # place, which must be joined (else one side of the row is cut off and the path detours)
+    from solver.tangent import shortest_path_among_disks
+
+    centers = np.column_stack([np.arange(2.0, 40.0, 2.0), np.zeros(19)])
+    radii = np.full(19, 3.0)
+    below = shortest_path_among_disks(np.array([-5.0, -1.0]), np.array([45.0, -1.0]), centers, radii)
+    above = shortest_path_among_disks(np.array([-5.0, 1.0]), np.array([45.0, 1.0]), centers, radii)
+    assert below.length == pytest.approx(above.length, rel=1e-9)
+    assert np.all(below.polyline[:, 1] <= 1e-6) and np.all(above.polyline[:, 1] >= -1e-6)

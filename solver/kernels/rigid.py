@@ -126,7 +126,8 @@ def _desired(acc, jerk, mass, Rd):
 
 
 @njit(cache=True)
-def attitude_command(s, acc, jerk, snap, mass, J, TM_to_f, k_eta, w_min, w_max, k_R, k_W, out):
+def attitude_command(s, acc, jerk, snap, ahead, jerk_ahead, snap_ahead, mass, J, TM_to_f, k_eta, w_min, w_max,
+                     k_R, k_W, out):
     """Rotor speed commands ``out`` (4,) that fly the acceleration ``acc`` (3,) with the jerk and
     the snap fed forward as body rates and their rate of change (Lee, Leok and McClamroch 2010:
     ``M = -k_R e_R - k_W e_W + w x J w - J (w^ R^T Rd w_d - R^T Rd w_d')``; ``w_d'`` by a
@@ -136,11 +137,15 @@ def attitude_command(s, acc, jerk, snap, mass, J, TM_to_f, k_eta, w_min, w_max, 
     _rot(s[6:10], R)
     Rd = np.empty((3, 3))
     f, wd = _desired(acc, jerk, mass, Rd)
+    # the feed-forward (thrust, and the body rates' rate of change) from the plan a motor time
+    # ahead: the rotors deliver it that much later
     eps = 1e-3
+    Ra = np.empty((3, 3))
     R2 = np.empty((3, 3))
-    _, wd2 = _desired(acc + eps * jerk, jerk + eps * snap, mass, R2)
-    wdd = (wd2 - wd) / eps
-    thrust = f[0] * R[0, 2] + f[1] * R[1, 2] + f[2] * R[2, 2]
+    fa, wa = _desired(ahead, jerk_ahead, mass, Ra)
+    _, wa2 = _desired(ahead + eps * jerk_ahead, jerk_ahead + eps * snap_ahead, mass, R2)
+    wdd = (wa2 - wa) / eps
+    thrust = fa[0] * R[0, 2] + fa[1] * R[1, 2] + fa[2] * R[2, 2]
     if thrust < 0.0:
         thrust = 0.0
     # e_R = 0.5 vee(Rd^T R - R^T Rd), e_w = w - R^T Rd w_d
@@ -151,7 +156,8 @@ def attitude_command(s, acc, jerk, snap, mass, J, TM_to_f, k_eta, w_min, w_max, 
     wr = RtRd @ wd
     ew = w - wr
     Jw = np.array([J[0] * w[0], J[1] * w[1], J[2] * w[2]])
-    ff = _cross(w, wr) - RtRd @ wdd  # w^ R^T Rd w_d - R^T Rd w_d'
+    RtRa = R.T @ Ra
+    ff = _cross(w, wr) - RtRa @ wdd  # w^ R^T Rd w_d - R^T Rd w_d'
     M = -k_R * eR - k_W * ew + _cross(w, Jw) - J * ff
     wrench = np.array([thrust, M[0], M[1], M[2]])
     forces = TM_to_f @ wrench
@@ -170,8 +176,8 @@ def attitude_command(s, acc, jerk, snap, mass, J, TM_to_f, k_eta, w_min, w_max, 
 
 
 @njit(cache=True)
-def rigid_steps(x, delta, ff0, ff1, j0, j1, wind, t0, period, dt, inner, hold_z, mass, J, f_to_TM, TM_to_f,
-                k_eta, w_min, w_max, tau_m, drag, k_R, k_W, stats, held, smoothing):
+def rigid_steps(x, delta, ff0, ff1, j0, j1, fa0, fa1, ja0, ja1, wind, t0, period, dt, inner, hold_z, mass, J,
+                f_to_TM, TM_to_f, k_eta, w_min, w_max, tau_m, drag, k_R, k_W, stats, held, smoothing):
     """Advance every drone (rows of ``x`` (n, 17)) by ``dt`` in ``inner`` steps: at each, the
     controller flies the feed-forward interpolated between the control instants,
     ``ff0 + (ff1 - ff0) s / period`` at ``s = t0 + k dt / inner`` seconds after the last one,
@@ -193,17 +199,23 @@ def rigid_steps(x, delta, ff0, ff1, j0, j1, wind, t0, period, dt, inner, hold_z,
             acc = np.empty(3)
             jr = np.empty(3)
             sn = np.empty(3)
+            acc_a = np.empty(3)
+            jr_a = np.empty(3)
+            sn_a = np.empty(3)
             keep = math.exp(-h / smoothing) if smoothing > 0.0 else 0.0
             for c in range(3):
                 held[i, c] = delta[i, c] + (held[i, c] - delta[i, c]) * keep
                 acc[c] = held[i, c] + ff0[i, c] + (ff1[i, c] - ff0[i, c]) * share
                 jr[c] = j0[i, c] + (j1[i, c] - j0[i, c]) * share
                 sn[c] = (j1[i, c] - j0[i, c]) / period
+                acc_a[c] = held[i, c] + fa0[i, c] + (fa1[i, c] - fa0[i, c]) * share
+                jr_a[c] = ja0[i, c] + (ja1[i, c] - ja0[i, c]) * share
+                sn_a[c] = (ja1[i, c] - ja0[i, c]) / period
             if hold_z:
-                acc[2] = -4.0 * s[2] - 4.0 * s[5]
-                jr[2] = 0.0
-                sn[2] = 0.0
-            if attitude_command(s, acc, jr, sn, mass, J, TM_to_f, k_eta, w_min, w_max, k_R, k_W, cmd):
+                acc[2] = acc_a[2] = -4.0 * s[2] - 4.0 * s[5]
+                jr[2] = sn[2] = jr_a[2] = sn_a[2] = 0.0
+            if attitude_command(s, acc, jr, sn, acc_a, jr_a, sn_a, mass, J, TM_to_f, k_eta, w_min, w_max, k_R,
+                                k_W, cmd):
                 stats[i, 0] += h
             s = rk4_body(s, cmd, wind[i], h, mass, J, f_to_TM, k_eta, tau_m, drag)
             _rot(s[6:10], R)

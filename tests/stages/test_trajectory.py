@@ -453,3 +453,19 @@ def test_a_deadline_the_smoothing_would_miss_is_met_by_solving_the_schedule_with
     assert all(tr.method == "smooth" for tr in result.drones)
     assert result.drones[k].breaks[-1] <= deadline
     assert result.repair_rounds == 1
+
+
+def test_without_rounds_left_for_the_room_the_verified_time_optimal_plan_is_handed_on():
+    # the same deadline with no repair round: the schedule cannot be solved again, and the
+    # time-optimal plan verified first is the answer, with the reason (never a failure)
+    scenario = load_scenario(DATA / "sanity.yaml")
+    paths = plan_paths(scenario, PathsConfig())
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
+    k = int(np.argmax(sched.timetable.departures))
+    drones = list(scenario.drones)
+    drones[k] = dataclasses.replace(drones[k], latest_arrival=float(sched.timetable.arrivals[k]) + 0.1)
+    tight = dataclasses.replace(scenario, drones=tuple(drones))
+    result = plan_trajectories(tight, paths, conflicts, sched, TrajectoryConfig(repair_rounds=0))
+    assert result.verification.ok and result.delay == 0.0 and "latest_arrival" in result.fallback
+    assert all(tr.method == "topp" for tr in result.drones)

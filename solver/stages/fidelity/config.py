@@ -46,7 +46,7 @@ class FidelityConfig:
     """``rigid``: the largest thrust over the weight."""
     motor_time: float = 0.05
     """``rigid``: time constant of the rotor speeds [s]."""
-    attitude_bandwidth: float = 12.0
+    attitude_bandwidth: float = 20.0
     """``rigid``: natural frequency of the attitude loop [rad/s] (damping 0.9)."""
     drag: float = 0.005
     """Quadratic drag ``k`` in ``a_drag = -k |v - w| (v - w)`` [1/m] (0.5 m/s^2 at 10 m/s)."""

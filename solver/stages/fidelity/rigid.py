@@ -10,21 +10,24 @@ layout), rotor ``i`` at speed ``Omega_i`` giving thrust ``f_i = k_eta Omega_i^2`
 the drag the point-mass plant's, ``R`` the attitude as a quaternion. Integrated by RK4 at
 ``RIGID_RATE`` steps per plant step (:func:`solver.kernels.rigid.rigid_steps`).
 
-**Controller** (at the same rate, as an autopilot's): the acceleration to fly is the MPC's
-feed-forward (the reference acceleration less the drag, plus ``motor_time`` times the jerk)
-interpolated between the control instants, plus the correction the MPC decided at the last one:
-``a_d(t) = u_k - ff_k + ff(t)``; so a smooth plan is flown smoothly, and a step of the command
-comes only from the feedback. The geometric attitude controller of Lee, Leok and McClamroch
-(2010) turns it into a thrust and a moment: ``f_d = m (a_d + g e3)``, ``b3_d = f_d / |f_d|``, yaw
-0, thrust ``f_d . R e3``, ``M = -k_R e_R - k_W e_W + w x J w`` with ``e_R = vee(R_d^T R - R^T
-R_d) / 2`` and ``e_W = w - R^T R_d w_d``; the reference jerk is fed forward as the body rates
-``w_d = (-h . b2_d, h . b1_d, 0)``, ``h = (m j - (b3_d . m j) b3_d) / |f_d|`` (Mellinger and Kumar
-2011). The wrench is split into rotor thrusts by the mixer, and each rotor's speed command is
+**Controller** (at the same rate, as an autopilot's): the acceleration to fly is the plan's at
+the plant's rate (against the drag) plus the correction the MPC decided at the last control
+instant (its command less its own feed-forward), followed with a lag of ``CORRECTION_TIME``; so
+a smooth plan is flown smoothly, and a step of the command comes only from the feedback. The
+geometric attitude controller of Lee, Leok and McClamroch (2010) turns it into a thrust and a
+moment: ``f_d = m (a_d + g e3)``, ``b3_d = f_d / |f_d|``, yaw
+0, ``M = -k_R e_R - k_W e_W + w x J w - J (w^ R^T R_d w_d - R^T R_d w_d')`` with ``e_R =
+vee(R_d^T R - R^T R_d) / 2`` and ``e_W = w - R^T R_d w_d``; the reference jerk is fed forward as
+the body rates ``w_d = (-h . b2_d, h . b1_d, 0)``, ``h = (m j - (b3_d . m j) b3_d) / |f_d|``
+(Mellinger and Kumar 2011), and the snap as their rate ``w_d'``. The feed-forward parts, the
+thrust ``f_d . R e3`` and ``w_d'``, are taken from the plan ``motor_time`` ahead: the rotors
+deliver them that much later (without it, a smooth flight's tilt overshot the plan's by 5 to 10
+degrees). The wrench is split into rotor thrusts by the mixer, and each rotor's speed command is
 clipped to ``[Omega_min, Omega_max]``: a clip is a **saturation**. Gains ``k_R = J w_n^2``,
 ``k_W = 2 zeta w_n J``.
 
 **Defaults** (the issue's quadrotor): 1 kg, thrust over weight 2, motors of 50 ms, arm 0.17 m,
-inertia of RotorPy's Hummingbird scaled by the mass, ``w_n`` 12 rad/s, ``zeta`` 0.9. In a 2D
+inertia of RotorPy's Hummingbird scaled by the mass, ``w_n`` 20 rad/s, ``zeta`` 0.9. In a 2D
 scenario the body flies in 3D with its height held at 0 by a PD.
 
 **Measured per drone and run:** the seconds with a rotor saturated (over the airborne time:
@@ -70,7 +73,7 @@ class RigidBody:
     """[rad/s]"""
     yaw_ratio: float = 0.0244
     """``k_m / k_eta`` [m] (the Hummingbird's)."""
-    bandwidth: float = 12.0
+    bandwidth: float = 20.0
     """``w_n`` of the attitude loop [rad/s]."""
     damping: float = 0.9
     """``zeta`` of the attitude loop."""
@@ -130,7 +133,7 @@ class RigidFleet:
         self.x[i] = x
 
     def step(
-        self, idx, delta, feed, jerk, wind: FloatArray, since: float, period: float, dt: float
+        self, idx, delta, feed, jerk, wind: FloatArray, since: float, period: float, dt: float, ahead=None
     ) -> FloatArray:
         """Advance drones ``idx`` by ``dt``, ``since`` seconds after a control instant of a
         ``period``: flying the MPC's correction ``delta`` (len(idx), d) on the feed-forward
@@ -142,7 +145,10 @@ class RigidFleet:
         stats = self.stats[idx]
         held = self.held[idx]
         args = []
-        for part in (delta, feed[0], feed[1], jerk[0], jerk[1], wind):
+        if ahead is None:  # the plan a motor time later, for the feed-forward: here the plan now
+            ahead = (feed, jerk)
+        for part in (delta, feed[0], feed[1], jerk[0], jerk[1], ahead[0][0], ahead[0][1], ahead[1][0],
+                     ahead[1][1], wind):
             full = np.zeros((len(idx), 3))
             full[:, :d] = part
             args.append(full)

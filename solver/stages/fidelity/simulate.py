@@ -198,7 +198,7 @@ class _Plant:
         if self.rigid is not None:
             self.rigid.start(i, p, v, a)
 
-    def step(self, idx: NDArray[np.int64], u: FloatArray, feed=None, jerk=None) -> FloatArray:
+    def step(self, idx: NDArray[np.int64], u: FloatArray, feed=None, jerk=None, ahead=None) -> FloatArray:
         """Advance drones ``idx`` by ``dt`` under commands ``u`` (saturated) with
         :func:`solver.kernels.flight.plant_step`, or the rigid bodies (the feed-forward
         ``feed`` and the reference ``jerk``, pairs at the start and the end of the step, plus
@@ -212,7 +212,7 @@ class _Plant:
                 self.p[idx], self.v[idx], self.a[idx], w, u, cfg.dt, cfg.actuator_lag, cfg.drag
             )
         else:
-            mean_acc = self.rigid.step(idx, self.correction[idx], feed, jerk, w, 0.0, cfg.dt, cfg.dt)
+            mean_acc = self.rigid.step(idx, self.correction[idx], feed, jerk, w, 0.0, cfg.dt, cfg.dt, ahead)
             p, v, a = self.rigid.position(idx), self.rigid.velocity(idx), mean_acc
         self.p[idx], self.v[idx], self.a[idx] = p, v, a
         n = len(idx)
@@ -286,6 +286,7 @@ class _Flight:
         # the lag the controller models: the point mass's, or the rigid body's motors
         self.lag = cfg.motor_time if cfg.plant == "rigid" else cfg.actuator_lag
         self.drag_ff = np.zeros((nd, d))  # the drag the feed-forward holds against, per drone
+        self.lead = int(round(cfg.motor_time / cfg.dt))  # plant steps a motor time spans
         if cfg.controller == "mpc":  # one condensed model for all drones; their limits per solve
             self.mpc = MPC(
                 MPCSettings(
@@ -357,12 +358,17 @@ class _Flight:
             check = 1
             for step in range(cfg.substeps):
                 feed = jerk = None
+                ahead = None
                 if plant.rigid is not None:  # the plan at the plant's rate, with the MPC's correction
                     q = n * cfg.substeps + step
-                    fj = (ref.fine_j[flying, q], ref.fine_j[flying, q + 1])
+                    last = ref.fine_a.shape[1] - 1
+                    jerk = (ref.fine_j[flying, q], ref.fine_j[flying, q + 1])
                     feed = tuple(ref.fine_a[flying, q + k] + self.drag_ff[flying] for k in (0, 1))
-                    jerk = fj
-                meas = plant.step(flying, u_fly, feed, jerk)
+                    # and a motor time ahead, for the feed-forward the rotors deliver that late
+                    qa = [min(q + self.lead + k, last) for k in (0, 1)]
+                    ahead = (tuple(ref.fine_a[flying, i] + self.drag_ff[flying] for i in qa),
+                             tuple(ref.fine_j[flying, i] for i in qa))
+                meas = plant.step(flying, u_fly, feed, jerk, ahead)
                 filters.predict(flying, meas)
                 if check < self.check_p.shape[2] and step == self.check_steps[check - 1]:
                     self.check_p[flying, n, check] = plant.p[flying]
@@ -455,7 +461,7 @@ class _Flight:
         over = norm > lim
         u[over] *= (lim[over] / norm[over])[:, None]
         self.act_model[air] = u + (self.act_model[air] - u) * math.exp(-self.h / self.lag)
-        plant.correction[air] = u - a_ref[:, 0]
+        plant.correction[air] = u - u_ff[:, 0]
         if self.hist is not None:
             hst = self.hist
             hst["truth_p"][air, n] = plant.p[air]

@@ -137,12 +137,13 @@ def make_figures(
     """Every figure of the plan and of the closed loop, as matplotlib figures.
 
     The coordination and space-time diagrams show the timetable the trajectories fly: the
-    trajectory stage's (its buffer may have been raised), at its common time stretch.
+    trajectory stage's (its buffer may have been raised), at its common time stretch and with the
+    smooth flights' common delay.
     """
     tt = traj.schedule.timetable
     paths = paths.chosen(traj.schedule.routes)
     conflicts = conflicts.select(conflicts.on_routes(traj.schedule.routes))
-    flown = replace(tt, t=tuple(t * traj.stretch for t in tt.t))
+    flown = replace(tt, t=tuple(t * traj.stretch + traj.delay for t in tt.t))  # as timetable.csv
     sched = replace(traj.schedule, timetable=flown, comparison=sched.comparison)
     labels = Labels(cfg.lang)
     caps = CAPTIONS_ZH if labels.lang == "zh" else CAPTIONS_EN

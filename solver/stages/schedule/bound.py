@@ -21,9 +21,10 @@ Per drone ``i``, ``B_i = e_i + T_i(L_i)``:
   time of every path.
 * ``e_i`` is the earliest departure.
 
-The makespan of any plan the verifier accepts is at least ``max_i B_i``: the verifier lets
-speed and acceleration pass their limits by ``LIMIT_TOLERANCE`` of themselves at most, so the
-times are divided by ``1 + LIMIT_TOLERANCE``.
+The makespan of any plan the verifier accepts is at least ``max_i B_i``: the verifier lets a
+flight pass the speed and acceleration limits and come inside the clearance by its
+``TOLERANCE`` (1e-6, absolute), so the disks are grown by the clearance less it and the times
+are those at the limits plus it.
 
 Only a subset of the disks is given to the tangent graph: those within ``REACH`` (0.2) times the
 straight distance of the segment from start to goal. Any subset gives a bound (a path among
@@ -41,10 +42,11 @@ from ...geometry import Box, Cylinder, Sphere, point_segment_distance
 from ...linalg import vec_norm
 from ...scenario import Scenario
 from ...tangent import shortest_path_among_disks
+from ...verify import TOLERANCE
 
 FloatArray = NDArray[np.float64]
-LIMIT_TOLERANCE = 1e-6
-"""Relative excess over a speed or acceleration limit that the verifier accepts."""
+MAX_BOX_DISKS = 16
+"""Most disks in a box's row (a thin wall would ask for thousands; any of them gives a bound)."""
 BANDS = 4
 """Bands of heights in :func:`length_bound` (each one tangent-graph solve)."""
 REACH = 0.2
@@ -67,7 +69,7 @@ def blocking_disks(scenario: Scenario) -> tuple[FloatArray, FloatArray, FloatArr
     is +inf (nothing can be flown over)."""
     z_lo = float(scenario.bounds_min[2])
     centers, radii, tops = [], [], []
-    c = scenario.obstacle_clearance
+    c = scenario.obstacle_clearance - TOLERANCE
     for o in scenario.obstacles:
         if scenario.dimension == 2:
             if isinstance(o, Cylinder) and o.z_min <= 0.0 <= o.z_max:
@@ -89,14 +91,15 @@ def blocking_disks(scenario: Scenario) -> tuple[FloatArray, FloatArray, FloatArr
 
 def _box_disks(lo: FloatArray, hi: FloatArray) -> list[FloatArray]:
     """Disks ``(x, y, r)`` inside the rectangle ``[lo, hi]``: radius half its shorter side,
-    centres on its long axis from end to end, at most a radius apart."""
+    centres on its long axis from end to end, at most a radius apart (at most
+    ``MAX_BOX_DISKS`` of them, farther apart on a long thin box)."""
     size = hi - lo
     long = int(np.argmax(size))
     r = 0.5 * float(size[1 - long])
     if r <= 0:
         return []
     span = float(size[long]) - 2 * r
-    n = int(math.ceil(span / r)) + 1 if span > 0 else 1
+    n = min(int(math.ceil(span / r)) + 1, MAX_BOX_DISKS) if span > 0 else 1
     out = []
     for k in range(n):
         c = 0.5 * (lo + hi)
@@ -188,9 +191,9 @@ def certified_bounds(scenario: Scenario) -> tuple[FloatArray, FloatArray]:
     lengths, times = [], []
     for d in scenario.drones:
         length, _ = length_bound(np.asarray(d.start), np.asarray(d.goal), centers, radii, tops, ceiling)
-        t = length / d.v_max if d.fixed_speed else rest_to_rest_time(length, d.v_max, d.a_max)
+        v, a = d.v_max + TOLERANCE, d.a_max + TOLERANCE
         lengths.append(length)
-        times.append(t / (1.0 + LIMIT_TOLERANCE))
+        times.append(length / v if d.fixed_speed else rest_to_rest_time(length, v, a))
     return np.array(lengths), np.array(times)
 
 

@@ -24,7 +24,10 @@ def compute(
 ) -> ScheduleResult:
     result = plan_schedule(safety.planning(scenario), paths, conflicts, cfg)
     # the bound for any path of the problem itself: the planning buffers only lengthen paths
-    return replace(result, bounds=certified_bounds(scenario)[1])
+    result = replace(result, bounds=certified_bounds(scenario)[1])
+    bound = result.makespan_bound
+    rows = tuple(replace(r, delay_over_bound=r.makespan - bound) for r in result.comparison)
+    return replace(result, comparison=rows)
 
 
 def summary(r: ScheduleResult) -> str:

@@ -131,27 +131,21 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
     option = dict.fromkeys(fixed, 0)
     widened: dict[tuple[int, int], float] = {}
     boxes = conflicts
-    n = len(scenario.drones)
     last: Verification | None = None
     rounds = 0
     roomy = False  # the schedule was solved again with room for the smoothing in the deadlines
     planning = scenario  # the scenario the schedule is solved for (the deadlines with that room)
+    kept: TrajectorySet | None = None  # the first verified time-optimal plan (smooth: the fallback)
+    why = ""  # why the smooth flights were tried again
     for rounds in range(cfg.repair_rounds + 1):
-        trajs: list[DroneTrajectory | None] = []
-        holds = {}
-        for i in range(n):
-            if i in option:
-                tr, holds[i] = fixed_speed_flight(scenario, sched, i, option)
-            else:
-                tr = flown(scenario, paths, sched, i)
-            trajs.append(tr)
-            if progress is not None:
-                progress(i + 1, n)
+        trajs, holds = _fly_all(scenario, paths, sched, option, progress)
         check = verify_all(scenario, trajs, cfg.sample_dt, near=cfg.margin_step)
         if check.ok:
             trajs, sched, check = settle_fixed_speed(scenario, sched, trajs, option, check, cfg)
             if cfg.method != "smooth":
                 return _verified(scenario, trajs, 1.0, sched, rounds, check, widened, cfg)
+            if kept is None:
+                kept = _verified(scenario, trajs, 1.0, sched, rounds, check, widened, cfg)
             smooth, delay, windows = smooth_flights(
                 scenario, trajs, sched.config.accel_reserve, cfg.jerk_reserve, cfg.window_share
             )
@@ -162,7 +156,7 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
                 try:
                     room = with_room(scenario, sched.config.accel_reserve, cfg.jerk_reserve, cfg.window_share)
                     sched = replace(plan_schedule(room, paths, boxes, sched.config), bounds=sched.bounds)
-                    planning = room
+                    planning, why = room, reason
                     continue
                 except (InfeasibleError, RunFailure) as exc:
                     reason += f"; with the smoothing's delay inside the deadlines, no timetable ({exc})"
@@ -184,6 +178,7 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
             sched, boxes = _resolve(
                 planning, paths, conflicts, boxes, sched, smooth_check, widened, cfg, index
             )
+            why = "two smooth flights came too close"
             continue
         last = check
         index = {d.id: k for k, d in enumerate(scenario.drones)}
@@ -194,11 +189,29 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
         if not kinds & {"separation", "line_of_sight"}:
             break  # a limit or the clearance: nothing a new timetable changes
         sched, boxes = _resolve(planning, paths, conflicts, boxes, sched, check, widened, cfg, index)
+    if kept is not None:  # a time-optimal plan was verified before the smooth flights' rounds
+        return replace(kept, fallback=f"{why}, and the rounds after it found no smooth plan")
     assert last is not None
     raise _unverified(last, rounds)
 
 
-OWN_CHECKS = ("clearance", "bounds", "speed", "acceleration", "jerk", "continuity")
+def _fly_all(scenario, paths, sched, option: dict, progress) -> tuple[list[DroneTrajectory], dict]:
+    """Every drone's flight of ``sched`` (a fixed-speed drone's with its holding pattern
+    ``option``), and the fixed-speed drones' holds ``(start, end)`` [s]."""
+    trajs, holds = [], {}
+    n = len(scenario.drones)
+    for i in range(n):
+        if i in option:
+            tr, holds[i] = fixed_speed_flight(scenario, sched, i, option)
+        else:
+            tr = flown(scenario, paths, sched, i)
+        trajs.append(tr)
+        if progress is not None:
+            progress(i + 1, n)
+    return trajs, holds
+
+
+OWN_CHECKS = ("clearance", "bounds", "speed", "min_speed", "acceleration", "jerk", "continuity")
 """Violations of one drone's own flight (not of a pair)."""
 
 

@@ -7,7 +7,8 @@ schedule's reserve) and must keep ``j_i = j_max (1 - jerk_reserve)``. A window o
 ``2 a_i``); most steps are of ``a_i`` or less, so the search starts at ``tau1 = a_i / j_i`` and,
 while the largest jerk ``J`` found exactly on the polynomials passes ``j_i``, widens ``tau1`` to
 ``tau1 J / j_i`` (at most ``2 a_i / j_i``, where the bound holds whatever the flight);
-``tau2 = window_share tau1``. Each drone's window depends on its own flight alone.
+``tau2 = window_share tau1`` (each box at least ``SHORTEST``, 40 ms, so that the knots of one
+step stay ``MIN_PIECE`` apart). Each drone's window depends on its own flight alone.
 
 **Delay.** A drone's smooth flight is centred on its time-optimal flight, leaving ``h_i`` before
 it and landing ``h_i`` after (``h_i = (tau1 + tau2) / 2``). Every trajectory (fixed-speed drones'
@@ -25,25 +26,39 @@ import math
 from dataclasses import replace
 
 from ...scenario import Scenario
-from ...smooth import Window, smooth
+from ...smooth import MIN_PIECE, Window, smooth
 from .checks import jerk_excursion
 from .model import DroneTrajectory
 
 WIDENINGS = 4
 """Rounds of the window search (see the module docstring)."""
+SHORTEST = 4 * MIN_PIECE
+"""Narrowest box of a window [s] (a very large ``j_max`` would ask for less)."""
+
+
+def _window(tau1: float, share: float) -> Window:
+    """The window ``(tau1, share tau1)``, each box at least ``SHORTEST`` wide and the two a
+    triangle where they would differ by less: the images of a step under the corners then lie
+    ``SHORTEST`` apart at least, and no knot between them is thinned away (which would put a
+    kink of the average inside a piece)."""
+    tau1 = max(tau1, SHORTEST)
+    tau2 = max(share * tau1, SHORTEST)
+    if tau1 - tau2 < SHORTEST:
+        tau2 = tau1
+    return Window(tau1, tau2)
 
 
 def _window_for(tr: DroneTrajectory, a: float, j: float, share: float) -> Window:
     """The narrowest window of the search that keeps ``tr`` within the jerk ``j``."""
     tau1, top = a / j, 2.0 * a / j
     for _ in range(WIDENINGS):
-        window = Window(tau1, share * tau1)
+        window = _window(tau1, share)
         breaks, coeffs = smooth(tr.breaks, tr.coeffs, window)
         _, ratio = jerk_excursion(DroneTrajectory(tr.drone, breaks, coeffs, math.nan, "smooth", 0.0), j)
-        if ratio <= 1.0 + 1e-6 or tau1 >= top:
+        if ratio <= 1.0 + 1e-6 or window.tau1 >= top:
             return window
         tau1 = min(tau1 * ratio * 1.02, top)
-    return Window(top, share * top)
+    return _window(top, share)
 
 
 def smooth_flights(
@@ -83,12 +98,13 @@ def missed_windows(scenario: Scenario, trajs: list[DroneTrajectory]) -> str:
 
 def with_room(scenario: Scenario, accel_reserve: float, jerk_reserve: float, share: float) -> Scenario:
     """``scenario`` with every finite deadline moved earlier by the most the smoothing can add:
-    a multirotor lands ``H + h_i`` after its time-optimal flight and a fixed-speed drone leaves
-    and lands ``H`` after, with ``h_i <= (1 + share) a_i / j_i`` (the widest window of the
-    search, ``tau1 = 2 a_i / j_i``) and ``H`` the largest ``h_i``. A schedule that meets these
-    deadlines gives smooth flights that meet the scenario's."""
+    a multirotor leaves ``H - h_i`` and lands ``H + h_i`` after its time-optimal flight, a
+    fixed-speed drone leaves and lands ``H`` after (each latest departure moves by ``H``), with
+    ``h_i <= (1 + share) a_i / j_i`` (the widest window of the search, ``tau1 = 2 a_i / j_i``)
+    and ``H`` the largest ``h_i``. A schedule that meets these deadlines gives smooth flights
+    that meet the scenario's."""
     widest = {
-        i: (1.0 + share) * d.a_max * (1 - accel_reserve) / (d.j_max * (1 - jerk_reserve))
+        i: max((1.0 + share) * d.a_max * (1 - accel_reserve) / (d.j_max * (1 - jerk_reserve)), SHORTEST)
         for i, d in enumerate(scenario.drones) if not d.fixed_speed
     }
     H = max(widest.values(), default=0.0)
@@ -98,7 +114,7 @@ def with_room(scenario: Scenario, accel_reserve: float, jerk_reserve: float, sha
         changes = {}
         if math.isfinite(d.latest_arrival):
             changes["latest_arrival"] = d.latest_arrival - late
-        if d.fixed_speed and math.isfinite(d.latest_departure):
+        if math.isfinite(d.latest_departure):  # a drone leaves H - h_i later (a fixed-speed one H)
             changes["latest_departure"] = d.latest_departure - H
         drones.append(replace(d, **changes) if changes else d)
     return replace(scenario, drones=tuple(drones))

@@ -85,20 +85,29 @@ def test_it_hovers_at_the_hover_speed_and_climbs_as_the_closed_form_says():
     assert np.abs(x[[0, 1, 3, 4, 10, 11, 12]]).max() < 1e-9
 
 
-def _tracked(breaks, coeffs, body=BODY):
-    """Seconds with a rotor saturated, largest tilt [rad], body rate, thrust share, flying the
-    flight's acceleration and jerk (every 10 ms) with no correction."""
-    fleet = RigidFleet(body, 1, 3, 0.0)
-    dt = 0.01
-    t = np.arange(breaks[0], breaks[-1] + 0.5, dt)
+def _plan(breaks, coeffs, t):
+    """Acceleration and jerk (len(t), 3) of the flight, at rest after it."""
     tt = np.clip(t, breaks[0], breaks[-1])
     a, j = evaluate(breaks, coeffs, tt, 2), evaluate(breaks, coeffs, tt, 3)
     a[t > breaks[-1]] = 0.0
     j[t > breaks[-1]] = 0.0
-    fleet.start(0, evaluate(breaks, coeffs, tt[:1])[0], np.zeros(3), np.zeros(3))
+    return a, j
+
+
+def _tracked(breaks, coeffs, body=BODY):
+    """Seconds with a rotor saturated, largest tilt [rad], body rate, thrust share, flying the
+    flight's acceleration and jerk (every 10 ms, the feed-forward a motor time ahead, as the
+    closed loop's autopilot) with no correction."""
+    fleet = RigidFleet(body, 1, 3, 0.0)
+    dt = 0.01
+    t = np.arange(breaks[0], breaks[-1] + 0.5, dt)
+    a, j = _plan(breaks, coeffs, t)
+    al, jl = _plan(breaks, coeffs, t + body.motor_time)
+    fleet.start(0, evaluate(breaks, coeffs, np.array([breaks[0]]))[0], np.zeros(3), np.zeros(3))
     for k in range(len(t) - 1):
+        ahead = ((al[k][None], al[k + 1][None]), (jl[k][None], jl[k + 1][None]))
         fleet.step(np.array([0]), np.zeros((1, 3)), (a[k][None], a[k + 1][None]), (j[k][None], j[k + 1][None]),
-                   np.zeros((1, 3)), 0.0, dt, dt)
+                   np.zeros((1, 3)), 0.0, dt, dt, ahead)
     return fleet.stats[0]
 
 
@@ -110,7 +119,8 @@ def test_a_bang_bang_flight_saturates_the_rotors_and_its_smooth_version_does_not
     b, c = smooth(breaks, coeffs, Window(4.0 / 30.0, 4.0 / 30.0))  # j_max 30 m/s^3
     soft = _tracked(b, c)
     assert soft[0] == 0.0
-    assert math.degrees(soft[1]) < 35.0 and soft[3] < 0.7
+    # and it follows the plan's tilt (22 degrees at 4 m/s^2) within a few degrees
+    assert math.degrees(soft[1]) < 26.0 and soft[3] < 0.7
 
 
 def test_with_fast_motors_the_feed_forward_tracks_a_smooth_flight_to_a_fraction_of_a_degree():
