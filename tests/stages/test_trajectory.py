@@ -435,19 +435,26 @@ def test_a_drone_whose_smooth_flight_fails_its_own_check_flies_its_flight_delaye
     assert [w[0] for w in result.windows] == [d.id for d in scenario.drones[1:]]
 
 
-def test_a_deadline_the_smoothing_would_miss_is_met_by_solving_the_schedule_with_room_for_it():
-    # B gives way in the plan and lands 0.1 s before its new deadline: its smooth flight would
-    # land 0.27 s later; the schedule is solved again with the deadline early by what the
-    # smoothing can add, and another drone gives way instead
+def _giving_way_with_a_deadline():
+    """sanity planned without deadlines, and the scenario with a deadline 0.1 s after the
+    arrival of the drone that gives way (it leaves late): ``(scenario, paths, conflicts,
+    schedule, index, deadline)``."""
     scenario = load_scenario(DATA / "sanity.yaml")
     paths = plan_paths(scenario, PathsConfig())
     conflicts = find_conflicts(scenario, paths, ConflictsConfig())
     sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
-    k = int(np.argmax(sched.timetable.departures))  # the drone that leaves late: it gives way
+    k = int(np.argmax(sched.timetable.departures))
     deadline = float(sched.timetable.arrivals[k]) + 0.1
     drones = list(scenario.drones)
     drones[k] = dataclasses.replace(drones[k], latest_arrival=deadline)
-    tight = dataclasses.replace(scenario, drones=tuple(drones))
+    return dataclasses.replace(scenario, drones=tuple(drones)), paths, conflicts, sched, k, deadline
+
+
+def test_a_deadline_the_smoothing_would_miss_is_met_by_solving_the_schedule_with_room_for_it():
+    # B gives way in the plan and lands 0.1 s before its new deadline: its smooth flight would
+    # land 0.27 s later; the schedule is solved again with the deadline early by what the
+    # smoothing can add, and another drone gives way instead
+    tight, paths, conflicts, sched, k, deadline = _giving_way_with_a_deadline()
     result = plan_trajectories(tight, paths, conflicts, sched, TrajectoryConfig())
     assert result.verification.ok and not result.fallback and result.delay > 0
     assert all(tr.method == "smooth" for tr in result.drones)
@@ -458,14 +465,7 @@ def test_a_deadline_the_smoothing_would_miss_is_met_by_solving_the_schedule_with
 def test_without_rounds_left_for_the_room_the_verified_time_optimal_plan_is_handed_on():
     # the same deadline with no repair round: the schedule cannot be solved again, and the
     # time-optimal plan verified first is the answer, with the reason (never a failure)
-    scenario = load_scenario(DATA / "sanity.yaml")
-    paths = plan_paths(scenario, PathsConfig())
-    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
-    sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
-    k = int(np.argmax(sched.timetable.departures))
-    drones = list(scenario.drones)
-    drones[k] = dataclasses.replace(drones[k], latest_arrival=float(sched.timetable.arrivals[k]) + 0.1)
-    tight = dataclasses.replace(scenario, drones=tuple(drones))
+    tight, paths, conflicts, sched, _, _ = _giving_way_with_a_deadline()
     result = plan_trajectories(tight, paths, conflicts, sched, TrajectoryConfig(repair_rounds=0))
     assert result.verification.ok and result.delay == 0.0 and "latest_arrival" in result.fallback
     assert all(tr.method == "topp" for tr in result.drones)
