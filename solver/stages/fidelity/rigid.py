@@ -46,9 +46,11 @@ from numpy.typing import NDArray
 from ...kernels.rigid import G, rigid_steps
 
 FloatArray = NDArray[np.float64]
-CORRECTION_TIME = 0.05
+CORRECTION_TIME = 0.1
 """Time constant [s] with which the autopilot follows a new correction of the MPC (each
-control period's), instead of stepping its attitude to it."""
+control period's), instead of stepping its attitude to it: a control period of the default
+10 Hz. Measured in wind (4 runs): 0.05 s saturated swap's rotors 0.026 % of the time and
+plane's 0.171 %, 0.1 s none and 0.061 %, at the same tracking error (0.52 and 0.41 m RMSE)."""
 RIGID_RATE = 5
 """Rigid-body (and attitude controller) steps per plant step (500 Hz at ``dt`` = 0.01 s)."""
 
