@@ -123,9 +123,11 @@ def flown(scenario: Scenario, paths: PathSet, sched: ScheduleResult, i: int) -> 
 def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> TrajectorySet:
     """The ``topp`` and ``smooth`` methods (see the module docstring): fly, verify, and where two
     drones still come too close, widen their boxes and solve the schedule again. ``smooth``
-    averages a verified time-optimal plan (:mod:`.smoothing`) and verifies it again; where its
-    flights miss a time window, or fail a check other than the separation, the time-optimal
-    plan is handed on with the reason (``fallback``)."""
+    averages a verified time-optimal plan (:mod:`.smoothing`) and verifies it again. Where its
+    flights would miss a time window the schedule is solved once more with room for the delay;
+    a drone whose own smooth flight fails a check flies its time-optimal flight; where the
+    smooth flights fail otherwise, or the rounds run out, a verified time-optimal plan is handed
+    on with the reason (``fallback``)."""
     sched = schedule
     fixed = [i for i, d in enumerate(scenario.drones) if d.fixed_speed]
     option = dict.fromkeys(fixed, 0)
@@ -155,7 +157,8 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
                 roomy = True
                 try:
                     room = with_room(scenario, sched.config.accel_reserve, cfg.jerk_reserve, cfg.window_share)
-                    sched = replace(plan_schedule(room, paths, boxes, sched.config), bounds=sched.bounds)
+                    solved = plan_schedule(room, paths, boxes, replace(sched.config, compare=False))
+                    sched = replace(solved, bounds=sched.bounds)
                     planning, why = room, reason
                     continue
                 except (InfeasibleError, RunFailure) as exc:
