@@ -3,17 +3,18 @@
 Per drone ``i``, ``B_i = e_i + T_i(L_i)``:
 
 * ``L_i`` is a certified lower bound on the length of any obstacle-free path from the start to
-  the goal: ``sqrt(L_xy^2 + dz^2)``, with ``dz`` the change of height and ``L_xy`` the exact
-  shortest path in the plane (the tangent graph, :func:`solver.tangent.shortest_path_among_disks`)
-  among the disks of the obstacles that no allowed height can pass, grown by the clearance:
-  vertical cylinders spanning the world's height (in 2D every cylinder and sphere the plane
-  cuts), and for a box spanning the height a row of disks inside it along its longer side, of
-  half its shorter side. A path's projection avoids those disks, so its plane length is at least
-  ``L_xy``, and ``int sqrt(|dxy|^2 + dz^2) >= sqrt((int |dxy|)^2 + (int |dz|)^2)``. Any other
-  obstacle is left out, and so are the world's bounds: fewer constraints only shorten the
-  shortest path, so the bound stays a bound (the straight line where nothing tighter is
-  proven). A disk that a station lies in (the paths keep the clearance there only from the
-  station on) is shrunk to the station's distance.
+  the goal (:func:`length_bound`): the obstacles standing on the floor are disks grown by the
+  clearance, each with its top: cylinders, and boxes as a row of disks inside them along their
+  longer side (of half their shorter side) and their four corners (points, which the clearance
+  grows into the grown box's rounded corners); in 2D every cylinder, sphere and box, with no
+  top. A path whose highest point is at ``H`` keeps out of the disks taller than ``H`` and
+  climbs and descends at least ``2 H - z_s - z_g``; its plane length is at least ``L_xy``, the
+  shortest path in the plane among those disks (the tangent graph,
+  :func:`solver.tangent.shortest_path_among_disks`), and ``int sqrt(|dxy|^2 + dz^2) >=
+  sqrt((int |dxy|)^2 + (int |dz|)^2)``. Any other obstacle is left out, and so are the world's
+  walls: fewer constraints only shorten the shortest path, so the bound stays a bound (the
+  straight line where nothing tighter is proven). A disk that a station lies in (the paths
+  keep the clearance there only from the station on) is shrunk to the station's distance.
 * ``T_i(L)`` is the least time to fly ``L`` from rest to rest at ``v_max`` and ``a_max``:
   ``L / v + v / a`` when ``L >= v^2 / a``, else ``2 sqrt(L / a)`` (the tangential
   acceleration ``s''`` of any flight is at most ``|a|``, and its speed ``s'`` is ``|v|``);
@@ -92,7 +93,8 @@ def blocking_disks(scenario: Scenario) -> tuple[FloatArray, FloatArray, FloatArr
 def _box_disks(lo: FloatArray, hi: FloatArray) -> list[FloatArray]:
     """Disks ``(x, y, r)`` inside the rectangle ``[lo, hi]``: radius half its shorter side,
     centres on its long axis from end to end, at most a radius apart (at most
-    ``MAX_BOX_DISKS`` of them, farther apart on a long thin box)."""
+    ``MAX_BOX_DISKS`` of them, farther apart on a long thin box), and the four corners as disks
+    of radius 0 (the clearance grows them)."""
     size = hi - lo
     long = int(np.argmax(size))
     r = 0.5 * float(size[1 - long])
@@ -105,6 +107,11 @@ def _box_disks(lo: FloatArray, hi: FloatArray) -> list[FloatArray]:
         c = 0.5 * (lo + hi)
         c[long] = lo[long] + r + (span * k / (n - 1) if n > 1 else 0.0)
         out.append(np.array([c[0], c[1], r]))
+    # and each corner, a point: grown by the clearance it is the grown box's rounded corner,
+    # which the row leaves uncovered
+    for x in (lo[0], hi[0]):
+        for y in (lo[1], hi[1]):
+            out.append(np.array([x, y, 0.0]))
     return out
 
 
