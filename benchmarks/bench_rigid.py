@@ -22,20 +22,14 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from solver.generate import generate  # noqa: E402
-from solver.pipeline.runner import Runner  # noqa: E402
-from solver.scenario import load_scenario, parse_scenario  # noqa: E402
+sys.path.insert(0, str(ROOT / "benchmarks"))
 
-SCENARIOS = [
-    ("city", lambda: load_scenario(ROOT / "data" / "city.yaml")),
-    ("swap", lambda: load_scenario(ROOT / "data" / "swap.yaml")),
-    ("plane", lambda: load_scenario(ROOT / "data" / "plane.yaml")),
-    ("sanity", lambda: load_scenario(ROOT / "data" / "sanity.yaml")),
-    ("window_6", lambda: load_scenario(ROOT / "benchmarks" / "inputs" / "window_6.yaml")),
-    ("forest_10", lambda: load_scenario(ROOT / "benchmarks" / "inputs" / "forest_10.yaml")),
-    ("swap_16_s1", lambda: parse_scenario(generate("swap", 16, None, 1))),
-    ("city_12_s2", lambda: parse_scenario(generate("city", 12, None, 2))),
-]
+from bench_plan import SCENARIOS as PLANNED  # noqa: E402
+
+from solver.pipeline.runner import Runner  # noqa: E402
+
+NAMES = ("city", "swap", "plane", "sanity", "window_6", "forest_10", "swap_16_s1", "city_12_s2")
+SCENARIOS = [(name, make) for name, make in PLANNED if name in NAMES]
 AIR = {"still": ["fidelity.wind_scale=0", "fidelity.noise_scale=0"], "wind": []}
 
 

@@ -176,13 +176,14 @@ def attitude_command(s, acc, jerk, snap, ahead, jerk_ahead, snap_ahead, mass, J,
 
 
 @njit(cache=True)
-def rigid_steps(x, delta, ff0, ff1, j0, j1, fa0, fa1, ja0, ja1, wind, t0, period, dt, inner, hold_z, mass, J,
+def rigid_steps(x, delta, ff0, ff1, j0, j1, fa0, fa1, ja0, ja1, wind, dt, inner, hold_z, mass, J,
                 f_to_TM, TM_to_f, k_eta, w_min, w_max, tau_m, drag, k_R, k_W, stats, held, smoothing):
     """Advance every drone (rows of ``x`` (n, 17)) by ``dt`` in ``inner`` steps: at each, the
-    controller flies the feed-forward interpolated between the control instants,
-    ``ff0 + (ff1 - ff0) s / period`` at ``s = t0 + k dt / inner`` seconds after the last one,
-    plus the correction ``delta`` the MPC decided there, with the jerk ``j0 + (j1 - j0) s /
-    period`` fed forward (with ``hold_z`` the height held at 0 by a PD), then one RK4 step.
+    controller flies the feed-forward interpolated over the step, ``ff0 + (ff1 - ff0) k /
+    inner``, plus the MPC's correction ``delta`` (followed with the time constant
+    ``smoothing``), with the jerk ``j0 + (j1 - j0) k / inner`` and the snap ``(j1 - j0) / dt``
+    fed forward, and ``fa``, ``ja`` the same a motor time ahead (with ``hold_z`` the height held
+    at 0 by a PD), then one RK4 step.
     Returns the mean propulsive acceleration over ``dt`` (n, 3). ``stats`` (n, 4) accumulates:
     seconds with a rotor saturated, the largest tilt [rad], body rate [rad/s] and thrust over
     the maximum."""
@@ -195,7 +196,7 @@ def rigid_steps(x, delta, ff0, ff1, j0, j1, fa0, fa1, ja0, ja1, wind, t0, period
     for i in range(n):
         s = x[i].copy()
         for k in range(inner):
-            share = (t0 + k * h) / period
+            share = k / inner
             acc = np.empty(3)
             jr = np.empty(3)
             sn = np.empty(3)
@@ -207,10 +208,10 @@ def rigid_steps(x, delta, ff0, ff1, j0, j1, fa0, fa1, ja0, ja1, wind, t0, period
                 held[i, c] = delta[i, c] + (held[i, c] - delta[i, c]) * keep
                 acc[c] = held[i, c] + ff0[i, c] + (ff1[i, c] - ff0[i, c]) * share
                 jr[c] = j0[i, c] + (j1[i, c] - j0[i, c]) * share
-                sn[c] = (j1[i, c] - j0[i, c]) / period
+                sn[c] = (j1[i, c] - j0[i, c]) / dt
                 acc_a[c] = held[i, c] + fa0[i, c] + (fa1[i, c] - fa0[i, c]) * share
                 jr_a[c] = ja0[i, c] + (ja1[i, c] - ja0[i, c]) * share
-                sn_a[c] = (ja1[i, c] - ja0[i, c]) / period
+                sn_a[c] = (ja1[i, c] - ja0[i, c]) / dt
             if hold_z:
                 acc[2] = acc_a[2] = -4.0 * s[2] - 4.0 * s[5]
                 jr[2] = sn[2] = jr_a[2] = sn_a[2] = 0.0

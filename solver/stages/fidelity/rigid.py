@@ -134,14 +134,12 @@ class RigidFleet:
         x[13:] = math.sqrt(self.body.mass * np.linalg.norm(f) / (4.0 * self.body.k_eta))
         self.x[i] = x
 
-    def step(
-        self, idx, delta, feed, jerk, wind: FloatArray, since: float, period: float, dt: float, ahead=None
-    ) -> FloatArray:
-        """Advance drones ``idx`` by ``dt``, ``since`` seconds after a control instant of a
-        ``period``: flying the MPC's correction ``delta`` (len(idx), d) on the feed-forward
-        acceleration ``feed`` and with the reference jerk ``jerk``, each a pair (at this control
-        instant and the next) interpolated in between; returns their mean propulsive
-        acceleration (len(idx), d)."""
+    def step(self, idx, delta, feed, jerk, wind: FloatArray, dt: float, ahead=None) -> FloatArray:
+        """Advance drones ``idx`` by ``dt``: flying the MPC's correction ``delta`` (len(idx), d)
+        on the feed-forward acceleration ``feed`` and with the reference jerk ``jerk``, each a
+        pair (at the step's start and end) interpolated in between, and ``ahead`` the same pairs
+        a motor time later (None: ``(feed, jerk)``); returns their mean propulsive acceleration
+        (len(idx), d)."""
         b, d = self.body, self.d
         x = self.x[idx]
         stats = self.stats[idx]
@@ -155,7 +153,7 @@ class RigidFleet:
             full[:, :d] = part
             args.append(full)
         mean = rigid_steps(
-            x, *args, since, period, dt, RIGID_RATE, d == 2, b.mass, self.J, self.f_to_tm, self.tm_to_f,
+            x, *args, dt, RIGID_RATE, d == 2, b.mass, self.J, self.f_to_tm, self.tm_to_f,
             b.k_eta, b.rotor_speed_min, b.rotor_speed_max, b.motor_time, self.drag, self.k_R, self.k_W, stats,
             held, CORRECTION_TIME,
         )

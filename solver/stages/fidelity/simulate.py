@@ -212,7 +212,7 @@ class _Plant:
                 self.p[idx], self.v[idx], self.a[idx], w, u, cfg.dt, cfg.actuator_lag, cfg.drag
             )
         else:
-            mean_acc = self.rigid.step(idx, self.correction[idx], feed, jerk, w, 0.0, cfg.dt, cfg.dt, ahead)
+            mean_acc = self.rigid.step(idx, self.correction[idx], feed, jerk, w, cfg.dt, ahead)
             p, v, a = self.rigid.position(idx), self.rigid.velocity(idx), mean_acc
         self.p[idx], self.v[idx], self.a[idx] = p, v, a
         n = len(idx)

@@ -43,7 +43,7 @@ from ...geometry import Box, Cylinder, Sphere, point_segment_distance
 from ...linalg import vec_norm
 from ...scenario import Scenario
 from ...tangent import shortest_path_among_disks
-from ...verify import TOLERANCE
+from ...verify import TOLERANCE, rest_to_rest_time
 
 FloatArray = NDArray[np.float64]
 MAX_BOX_DISKS = 16
@@ -53,15 +53,6 @@ BANDS = 4
 REACH = 0.2
 """Disks whose centre lies within this share of the straight distance (plus their radius) of
 the straight segment go into the tangent graph."""
-
-
-def rest_to_rest_time(length: float, v_max: float, a_max: float) -> float:
-    """Least time [s] to fly ``length`` [m] from rest to rest at ``v_max``, ``a_max``."""
-    if length <= 0:
-        return 0.0
-    if length >= v_max * v_max / a_max:
-        return length / v_max + v_max / a_max
-    return 2.0 * math.sqrt(length / a_max)
 
 
 def blocking_disks(scenario: Scenario) -> tuple[FloatArray, FloatArray, FloatArray]:

@@ -30,11 +30,14 @@ def plan_schedule(
     conflicts: ConflictSet,
     cfg: ScheduleConfig,
     orders: NDArray[np.int8] | None = None,
+    bounds: NDArray[np.float64] | None = None,
 ) -> ScheduleResult:
     """Timetable (and route) of every drone that keeps every pair out of its conflict boxes.
 
     ``orders`` (n_boxes,): 1 or -1 fixes a box's passing order (the ``milp`` strategy; a repair
-    that keeps what it does not need to change), 0 leaves it to the solver.
+    that keeps what it does not need to change), 0 leaves it to the solver. ``bounds``
+    (n_drones,): the problem's lower bounds for any path, where ``scenario`` is a planning
+    version of it (buffered distances, deadlines with room); None: ``scenario``'s own.
 
     Raises
     ------
@@ -44,7 +47,7 @@ def plan_schedule(
         When the solver stops without a timetable and without proving that none exists (its
         time limit), or its tie-breaking pass fails.
     """
-    prob = make_problem(scenario, paths, conflicts, cfg)
+    prob = make_problem(scenario, paths, conflicts, cfg, bounds)
     chosen, first, stats = run_strategy(prob, cfg.strategy, orders)
     table = timetable(prob, chosen)
     check = verify(scenario, flight_motions(prob, chosen))

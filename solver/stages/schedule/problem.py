@@ -76,7 +76,9 @@ def least_time(drone, s: FloatArray) -> FloatArray:
     return np.maximum(np.asarray(s, dtype=float), 0.0) / drone.v_max
 
 
-def make_problem(scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig) -> Problem:
+def make_problem(
+    scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig, bounds=None
+) -> Problem:
     keys = key_points(paths, conflicts, cfg.key_snap)
     lengths = np.array([s[-1] for s in keys.s])
     timings: dict[int, TrackTiming] = {}
@@ -118,7 +120,7 @@ def make_problem(scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg
         lengths,
         lbs,
         durations,
-        certified_bounds(scenario)[1],
+        certified_bounds(scenario)[1] if bounds is None else np.asarray(bounds, dtype=float),
         timings,
         horizon,
         unflyable,

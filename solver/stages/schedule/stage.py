@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 from ..base import Stage, shown_clearance
 from ..conflicts import ConflictSet
 from ..paths import PathSet
@@ -22,12 +20,9 @@ def compute(
     safety: SafetyResult,
     progress=None,
 ) -> ScheduleResult:
-    result = plan_schedule(safety.planning(scenario), paths, conflicts, cfg)
     # the bound for any path of the problem itself: the planning buffers only lengthen paths
-    result = replace(result, bounds=certified_bounds(scenario)[1])
-    bound = result.makespan_bound
-    rows = tuple(replace(r, delay_over_bound=r.makespan - bound) for r in result.comparison)
-    return replace(result, comparison=rows)
+    bounds = certified_bounds(scenario)[1]
+    return plan_schedule(safety.planning(scenario), paths, conflicts, cfg, bounds=bounds)
 
 
 def summary(r: ScheduleResult) -> str:

@@ -189,7 +189,7 @@ def trajectory_table(stats: pd.DataFrame, w: Words) -> Table:
             str(int(r.pieces)),
             num(r.max_speed_ratio, 3),
             num(r.max_accel_ratio, 3),
-            num(getattr(r, "max_jerk_ratio", float("nan")), 3),
+            num(r.max_jerk_ratio, 3),
             f"{float(r.snap_cost):.3g}",
             str(r.method),
         )

@@ -157,8 +157,9 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
                 roomy = True
                 try:
                     room = with_room(scenario, sched.config.accel_reserve, cfg.jerk_reserve, cfg.window_share)
-                    solved = plan_schedule(room, paths, boxes, replace(sched.config, compare=False))
-                    sched = replace(solved, bounds=sched.bounds)
+                    sched = plan_schedule(
+                        room, paths, boxes, replace(sched.config, compare=False), bounds=sched.bounds
+                    )
                     planning, why = room, reason
                     continue
                 except (InfeasibleError, RunFailure) as exc:
@@ -267,13 +268,14 @@ def _resolve(scenario, paths, conflicts, boxes, sched, check, widened, cfg, inde
     new_cfg, new_boxes, orders = _widened(
         scenario, paths, conflicts, boxes, sched, check, widened, cfg, index
     )
-    try:
-        new = plan_schedule(scenario, paths, new_boxes, new_cfg, orders)
+    try:  # the problem's bound, not the planning scenario's
+        new = plan_schedule(scenario, paths, new_boxes, new_cfg, orders, bounds=sched.bounds)
     except InfeasibleError:
         if orders is None:
             raise
-        new = plan_schedule(scenario, paths, new_boxes, new_cfg)  # the kept orders block it
-    return replace(new, bounds=sched.bounds), new_boxes  # the problem's bound, not the planning one
+        # the kept orders block it
+        new = plan_schedule(scenario, paths, new_boxes, new_cfg, bounds=sched.bounds)
+    return new, new_boxes
 
 
 def _widened(scenario, paths, conflicts, boxes, sched, check, widened, cfg, index):

@@ -48,17 +48,19 @@ def _window(tau1: float, share: float) -> Window:
     return Window(tau1, tau2)
 
 
-def _window_for(tr: DroneTrajectory, a: float, j: float, share: float) -> Window:
-    """The narrowest window of the search that keeps ``tr`` within the jerk ``j``."""
+def _window_for(tr: DroneTrajectory, a: float, j: float, share: float) -> tuple[Window, DroneTrajectory]:
+    """The narrowest window of the search that keeps ``tr`` within the jerk ``j``, and the
+    smooth flight it gives (centred on ``tr``, not delayed)."""
     tau1, top = a / j, 2.0 * a / j
-    for _ in range(WIDENINGS):
-        window = _window(tau1, share)
+    for k in range(WIDENINGS + 1):
+        window = _window(tau1 if k < WIDENINGS else top, share)
         breaks, coeffs = smooth(tr.breaks, tr.coeffs, window)
-        _, ratio = jerk_excursion(DroneTrajectory(tr.drone, breaks, coeffs, math.nan, "smooth", 0.0), j)
-        if ratio <= 1.0 + 1e-6 or window.tau1 >= top:
-            return window
+        flight = replace(tr, breaks=breaks, coeffs=coeffs, method="smooth")
+        _, ratio = jerk_excursion(flight, j)
+        if ratio <= 1.0 + 1e-6 or window.tau1 >= top or k == WIDENINGS:
+            return window, flight
         tau1 = min(tau1 * ratio * 1.02, top)
-    return _window(top, share)
+    raise AssertionError("unreachable")
 
 
 def smooth_flights(
@@ -67,18 +69,17 @@ def smooth_flights(
     """The smooth flights of ``trajs`` (the multirotors'; fixed-speed drones delayed only), the
     common delay ``H`` [s] and each multirotor's window ``(drone, tau1, tau2)``."""
     windows: dict[int, Window] = {}
+    flights: dict[int, DroneTrajectory] = {}
     for i, (d, tr) in enumerate(zip(scenario.drones, trajs)):
         if d.fixed_speed:
             continue
-        windows[i] = _window_for(tr, d.a_max * (1 - accel_reserve), d.j_max * (1 - jerk_reserve), share)
+        a, j = d.a_max * (1 - accel_reserve), d.j_max * (1 - jerk_reserve)
+        windows[i], flights[i] = _window_for(tr, a, j, share)
     delay = max((w.half for w in windows.values()), default=0.0)
     out = []
     for i, tr in enumerate(trajs):
-        if i not in windows:
-            out.append(replace(tr, breaks=tr.breaks + delay))
-            continue
-        breaks, coeffs = smooth(tr.breaks, tr.coeffs, windows[i])
-        out.append(replace(tr, breaks=breaks + delay, coeffs=coeffs, method="smooth"))
+        flight = flights.get(i, tr)  # a fixed-speed drone's flight is only delayed
+        out.append(replace(flight, breaks=flight.breaks + delay))
     rows = tuple((scenario.drones[i].id, w.tau1, w.tau2) for i, w in sorted(windows.items()))
     return out, delay, rows
 

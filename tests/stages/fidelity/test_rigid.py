@@ -107,7 +107,7 @@ def _tracked(breaks, coeffs, body=BODY):
     for k in range(len(t) - 1):
         ahead = ((al[k][None], al[k + 1][None]), (jl[k][None], jl[k + 1][None]))
         fleet.step(np.array([0]), np.zeros((1, 3)), (a[k][None], a[k + 1][None]), (j[k][None], j[k + 1][None]),
-                   np.zeros((1, 3)), 0.0, dt, dt, ahead)
+                   np.zeros((1, 3)), dt, ahead)
     return fleet.stats[0]
 
 
@@ -140,7 +140,7 @@ def test_with_fast_motors_the_feed_forward_tracks_a_smooth_flight_to_a_fraction_
     worst = 0.0
     for k in range(len(t) - 1):
         fleet.step(np.array([0]), np.zeros((1, 3)), (a[k][None], a[k + 1][None]), (j[k][None], j[k + 1][None]),
-                   np.zeros((1, 3)), 0.0, dt, dt)
+                   np.zeros((1, 3)), dt)
         _rot(fleet.x[0, 6:10], R)
         want = a[k + 1] + np.array([0.0, 0.0, G])
         worst = max(worst, math.degrees(math.acos(min(1.0, R[:, 2] @ want / np.linalg.norm(want)))))
