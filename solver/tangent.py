@@ -13,10 +13,11 @@ along their boundaries. The graph's nodes are ``S``, ``G`` and the tangent point
 
 A segment is an edge when it enters no disk (exact point-to-segment distances); consecutive
 tangent points on one circle are joined by the arc between them, of length ``R dtheta``, when no
-other disk covers it. Dijkstra (scipy) gives the shortest path. Arcs are handed on as polylines
-whose vertices lie on the circle of radius ``R / cos(dtheta / 2)``, so every chord stays outside
-the disk: the polyline keeps the clearance and is at most ``arc_step^2 / 8`` relatively longer
-than the arc.
+other disk covers it (exactly: the angles of a circle inside another disk form one interval),
+and only tangent points of a clear tangent are nodes. Dijkstra (scipy) gives the shortest
+path. Arcs are handed on as polylines whose vertices lie on the circle of radius
+``R / cos(dtheta / 2)``, so every chord stays outside the disk: the polyline keeps the
+clearance and is at most ``arc_step^2 / 8`` relatively longer than the arc.
 """
 
 from __future__ import annotations
@@ -58,6 +59,17 @@ def _seg_clear(p: FloatArray, q: FloatArray, centers: FloatArray, radii: FloatAr
     closest = p + t[:, None] * d
     dist = np.linalg.norm(centers - closest, axis=1)
     return bool(np.all(dist >= radii * (1 - 1e-9) - 1e-9))
+
+
+def _segs_clear(p: FloatArray, q: FloatArray, centers: FloatArray, radii: FloatArray) -> NDArray[np.bool_]:
+    """:func:`_seg_clear` of each segment ``p[i] q[i]`` (n, 2), elementwise (no BLAS)."""
+    d = q - p
+    dd = d[:, 0] ** 2 + d[:, 1] ** 2
+    wx, wy = centers[None, :, 0] - p[:, None, 0], centers[None, :, 1] - p[:, None, 1]
+    t = np.clip((wx * d[:, 0, None] + wy * d[:, 1, None]) / np.where(dd > 0, dd, 1.0)[:, None], 0.0, 1.0)
+    t[dd <= 0] = 0.0
+    ex, ey = wx - t * d[:, 0, None], wy - t * d[:, 1, None]
+    return np.all(np.sqrt(ex**2 + ey**2) >= radii[None, :] * (1 - 1e-9) - 1e-9, axis=1)
 
 
 def _crosses(p: FloatArray, q: FloatArray, rays) -> bool:
@@ -157,6 +169,22 @@ class _TangentGraph:
             w = vec_norm(pts[b] - pts[a])
             self.edges[(a, b)] = min(w, self.edges.get((a, b), math.inf))
 
+    def tangent(
+        self, a: int, k: int, theta: float, j: int = -1, theta_j: float = 0.0, clear: bool = False
+    ) -> None:
+        """The tangent from node ``a`` (or, with ``j``, from circle ``j`` at ``theta_j``) to
+        circle ``k`` at ``theta``, with its nodes, when it enters no disk (known to be ``clear``,
+        or checked here) and crosses no blocked ray: a tangent point no such tangent touches
+        would only split the arcs through it."""
+        centers, radii = self.centers, self.radii
+        q = centers[k] + radii[k] * np.array([math.cos(theta), math.sin(theta)])
+        p = self.pts[a] if j < 0 else centers[j] + radii[j] * np.array([math.cos(theta_j), math.sin(theta_j)])
+        if not (clear or _seg_clear(p, q, centers, radii)) or (self.rays and _crosses(p, q, self.rays)):
+            return
+        if j >= 0:
+            a = self.node(j, theta_j)
+        self.edges[(a, self.node(k, theta))] = float(vec_norm(q - p))
+
     def point_tangents(self) -> None:
         """The tangents from start and goal to every circle, at ``phi +- acos(R / d)``."""
         centers, radii = self.centers, self.radii
@@ -170,40 +198,60 @@ class _TangentGraph:
                     continue
                 phi, a = math.atan2(v[1], v[0]), math.acos(radii[k] / d)
                 for s in (1, -1):
-                    self.segment(p, self.node(k, phi + s * a))
+                    self.tangent(p, k, phi + s * a)
 
     def bitangents(self) -> None:
         """The outer bitangents of every pair of circles, at ``phi +- acos((R1 - R2) / d)``, and
-        the inner ones, at ``phi +- acos((R1 + R2) / d)`` on circle 1 and opposite on circle 2."""
+        the inner ones, at ``phi +- acos((R1 + R2) / d)`` on circle 1 and opposite on circle 2;
+        those of one circle with all the later ones checked at once (:func:`_segs_clear`)."""
         centers, radii = self.centers, self.radii
         m = len(radii)
-        for k in range(m):
-            for j in range(k + 1, m):
-                v = centers[j] - centers[k]
-                d = float(np.hypot(*v))
-                phi = math.atan2(v[1], v[0])
-                if d > abs(radii[k] - radii[j]):
-                    a = math.acos((radii[k] - radii[j]) / d)
+        for k in range(m - 1):
+            js = np.arange(k + 1, m)
+            v = centers[js] - centers[k]
+            d = np.sqrt(v[:, 0] ** 2 + v[:, 1] ** 2)
+            phi = np.arctan2(v[:, 1], v[:, 0])
+            outer = d > np.abs(radii[k] - radii[js])
+            inner = d > radii[k] + radii[js]
+            a_out = np.arccos(np.clip((radii[k] - radii[js]) / np.where(outer, d, 1.0), -1.0, 1.0))
+            a_in = np.arccos(np.clip((radii[k] + radii[js]) / np.where(inner, d, 1.0), -1.0, 1.0))
+            # the candidates in the order of the pairs: outer +, outer -, inner +, inner -
+            cands = []
+            for q, j in enumerate(js):
+                if outer[q]:
                     for s in (1, -1):
-                        self.segment(self.node(k, phi + s * a), self.node(j, phi + s * a))
-                if d > radii[k] + radii[j]:
-                    a = math.acos((radii[k] + radii[j]) / d)
+                        cands.append((int(j), phi[q] + s * a_out[q], phi[q] + s * a_out[q]))
+                if inner[q]:
                     for s in (1, -1):
-                        self.segment(self.node(k, phi + s * a), self.node(j, phi + s * a + math.pi))
+                        cands.append((int(j), phi[q] + s * a_in[q] + math.pi, phi[q] + s * a_in[q]))
+            if not cands:
+                continue
+            jj = np.array([c[0] for c in cands])
+            tj = np.array([c[1] for c in cands])
+            tk = np.array([c[2] for c in cands])
+            p = centers[k] + radii[k] * np.column_stack([np.cos(tk), np.sin(tk)])
+            q_ = centers[jj] + radii[jj, None] * np.column_stack([np.cos(tj), np.sin(tj)])
+            for c, ok in zip(cands, _segs_clear(p, q_, centers, radii)):
+                if ok:
+                    self.tangent(-1, c[0], float(c[1]), k, float(c[2]), clear=True)
 
     def arcs(self) -> dict[tuple[int, int], tuple[int, float, float]]:
         """The arc edges between neighbouring tangent points of one circle, of length
-        ``R dtheta``, that no other disk covers and no blocked ray crosses (where shorter than a
-        segment between the same nodes); returns each arc's ``(disk, theta_0, theta_1)``."""
+        ``R dtheta``, that no other disk covers (:func:`_covered`) and no blocked ray crosses
+        (where shorter than a segment between the same nodes); returns each arc's ``(disk,
+        theta_0, theta_1)``."""
         centers, radii, rays, angle_of, edges = self.centers, self.radii, self.rays, self.angle_of, self.edges
         m = len(radii)
         arcs: dict[tuple[int, int], tuple[int, float, float]] = {}
+        on_disk: list[list[int]] = [[] for _ in range(m)]
+        for i in range(2, len(self.pts)):
+            on_disk[self.disk_of[i]].append(i)
         for k in range(m):
-            idx = [i for i in range(2, len(self.pts)) if self.disk_of[i] == k]
+            idx = on_disk[k]
             if len(idx) < 2:
                 continue
             idx.sort(key=lambda i: angle_of[i])
-            others = [j for j in range(m) if j != k]
+            pairs, t0s, t1s = [], [], []
             for a, b in zip(idx, idx[1:] + idx[:1]):
                 t0 = angle_of[a]
                 if abs(angle_of[b] - t0) <= TOL:
@@ -212,24 +260,50 @@ class _TangentGraph:
                     edges[(a, b)] = 0.0
                     continue
                 t1 = angle_of[b] if angle_of[b] > t0 else angle_of[b] + 2 * math.pi
-                span = t1 - t0
-                if span <= TOL:
+                if TOL < t1 - t0 < 2 * math.pi - TOL:
+                    pairs.append((a, b)), t0s.append(t0), t1s.append(t1)
+            if not pairs:
+                continue
+            hit = _covered(k, np.array(t0s), np.array(t1s), centers, radii)
+            for (a, b), t0, t1, covered in zip(pairs, t0s, t1s, hit):
+                if covered:
                     continue
-                if span >= 2 * math.pi - TOL:
-                    continue
-                ts = np.linspace(t0, t1, max(3, int(math.ceil(math.degrees(span) / 1.0)) + 1))
-                ring = centers[k] + radii[k] * np.column_stack([np.cos(ts), np.sin(ts)])
-                if rays and any(_crosses(ring[q], ring[q + 1], rays) for q in range(len(ring) - 1)):
-                    continue
-                if others:
-                    dist = np.linalg.norm(ring[:, None, :] - centers[others][None, :, :], axis=2)
-                    if np.any(dist < radii[others][None, :] * (1 - 1e-9)):
+                if rays:
+                    ts = np.linspace(t0, t1, max(3, int(math.ceil(math.degrees(t1 - t0))) + 1))
+                    ring = centers[k] + radii[k] * np.column_stack([np.cos(ts), np.sin(ts)])
+                    if any(_crosses(ring[q], ring[q + 1], rays) for q in range(len(ring) - 1)):
                         continue
-                w = radii[k] * span
+                w = radii[k] * (t1 - t0)
                 if w < edges.get((a, b), math.inf):
                     edges[(a, b)] = w
                     arcs[(a, b)] = (k, t0, t1)
         return arcs
+
+
+def _covered(
+    k: int, t0: FloatArray, t1: FloatArray, centers: FloatArray, radii: FloatArray
+) -> NDArray[np.bool_]:
+    """Whether another disk enters each arc ``[t0, t1]`` (a,) [rad] of circle ``k``, exactly:
+    disk ``j``, its centre ``d`` away in the direction ``phi``, covers the open angles
+    ``|theta - phi| < acos((d^2 + R_k^2 - R_j^2) / (2 d R_k))`` of the circle (all of them when
+    it holds the circle; none when it lies inside it or apart)."""
+    others = np.arange(len(radii)) != k
+    v = centers[others] - centers[k]
+    rj = radii[others]
+    rk = radii[k]
+    d = np.sqrt(v[:, 0] ** 2 + v[:, 1] ** 2)
+    meet = (d < (rj + rk) * (1 - 1e-9) - 1e-9) & (d > rk - rj)
+    if np.any(meet & (d + rk <= rj)):
+        return np.ones(len(t0), dtype=bool)  # inside another disk: every arc is covered
+    d, rj, v = d[meet], rj[meet], v[meet]
+    if not len(d):
+        return np.zeros(len(t0), dtype=bool)
+    half = np.arccos(np.clip((d**2 + rk * rk - rj**2) / (2 * d * rk), -1.0, 1.0))
+    phi = np.arctan2(v[:, 1], v[:, 0])
+    span = (t1 - t0)[:, None]
+    u = np.mod(phi[None, :] - t0[:, None], 2 * math.pi)  # from the arc's start to each centre
+    gap = np.where(u <= span, 0.0, np.minimum(u - span, 2 * math.pi - u))
+    return np.any(gap < half[None, :] - 1e-9, axis=1)
 
 
 def _polyline(
@@ -254,6 +328,26 @@ def _polyline(
             out.extend(ring)
         out.append(pts[b])
     return np.array(out)
+
+
+def box_disks(lo: FloatArray, hi: FloatArray, most: int = 16) -> list[tuple[float, float, float]]:
+    """Disks ``(x, y, r)`` inside the rectangle ``[lo, hi]`` (2,): radius half its shorter side,
+    centres on its long axis from end to end at most a radius apart (at most ``most`` of them,
+    farther apart on a long thin box: a thin wall would ask for thousands),
+    and its four corners as disks of radius 0."""
+    size = hi - lo
+    long = int(np.argmax(size))
+    r = 0.5 * float(size[1 - long])
+    out = [(float(x), float(y), 0.0) for x in (lo[0], hi[0]) for y in (lo[1], hi[1])]
+    if r <= 0:
+        return out
+    span = float(size[long]) - 2 * r
+    n = min(int(math.ceil(span / r)) + 1, most) if span > 0 else 1
+    for k in range(n):
+        c = 0.5 * (lo + hi)
+        c[long] = lo[long] + r + (span * k / (n - 1) if n > 1 else 0.0)
+        out.append((float(c[0]), float(c[1]), r))
+    return out
 
 
 def path_rays(polyline: FloatArray, centers: FloatArray, normal: FloatArray) -> frozenset[tuple[int, int]]:
