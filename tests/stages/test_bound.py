@@ -92,7 +92,8 @@ def test_on_swap_the_bound_is_below_the_own_path_time_and_every_flight(tmp_path)
     scenario = bundled("swap")[0]
     report = Runner(scenario, tmp_path, overrides=["safety.margin=0"], log=None).run(until="trajectory")
     sched, traj = report.results["schedule"], report.results["trajectory"]
-    assert sched.makespan_bound < sched.own_makespan - 0.2  # strictly below, by the path's detour
+    # strictly below: the own paths keep the clearance plus paths.smoothing_margin
+    assert sched.makespan_bound < sched.own_makespan - 0.01
     lengths, times = certified_bounds(scenario)
     for k, tr in enumerate(traj.drones):
         assert tr.breaks[-1] - tr.breaks[0] >= times[k]
@@ -114,8 +115,9 @@ def test_a_box_spanning_the_height_is_gone_round_and_one_under_the_ceiling_is_cl
     corner = np.array([[10, 50], [43, 82], [57, 82], [90, 50]], dtype=float)
     around = float(np.linalg.norm(np.diff(corner, axis=0), axis=1).sum())
     assert 80.0 + 1.0 < lengths[0] <= around
-    doc["obstacles"][0]["max"][2] = 30  # 10 m under the ceiling: flown over, climbing 10 m and descending 10 m
+    doc["obstacles"][0]["max"][2] = 30  # 10 m under the ceiling: flown over 2 m (the clearance) above it
     lengths, _ = certified_bounds(parse_scenario(doc))
-    assert lengths[0] == pytest.approx(math.hypot(80.0, 2 * 30.0 - 20.0 - 20.0))
-    # and the over-flight exists: up to 32 m (the clearance) and down again is longer
-    assert lengths[0] < 2 * math.hypot(40.0, 12.0)
+    assert lengths[0] == pytest.approx(math.hypot(80.0, 2 * 32.0 - 20.0 - 20.0))
+    # and an over-flight that keeps the clearance exists: up to 2 m before the wall at 32 m, over
+    # it and down again (its corner (43, 32) is 2.8 m from the wall's edge)
+    assert lengths[0] <= 2 * math.hypot(33.0, 12.0) + 14.0

@@ -7,9 +7,10 @@ Per drone ``i``, ``B_i = e_i + T_i(L_i)``:
   clearance, each with its top: cylinders, and boxes as a row of disks inside them along their
   longer side (of half their shorter side) and their four corners (points, which the clearance
   grows into the grown box's rounded corners); in 2D every cylinder, sphere and box, with no
-  top. A path whose highest point is at ``H`` keeps out of the disks taller than ``H`` and
-  climbs and descends at least ``2 H - z_s - z_g``; its plane length is at least ``L_xy``, the
-  shortest path in the plane among those disks (the tangent graph,
+  top. A path whose highest point is at ``H`` keeps out of the disks taller than ``H`` grown by
+  the clearance, and of those less than the clearance under it grown by what the clearance over
+  their top's edge asks, and climbs and descends at least ``2 H - z_s - z_g``; its plane length
+  is at least ``L_xy``, the shortest path in the plane among those disks (the tangent graph,
   :func:`solver.tangent.shortest_path_among_disks`), and ``int sqrt(|dxy|^2 + dz^2) >=
   sqrt((int |dxy|)^2 + (int |dz|)^2)``. Any other obstacle is left out, and so are the world's
   walls: fewer constraints only shorten the shortest path, so the bound stays a bound (the
@@ -42,68 +43,41 @@ from numpy.typing import NDArray
 from ...geometry import Box, Cylinder, Sphere, point_segment_distance
 from ...linalg import vec_norm
 from ...scenario import Scenario
-from ...tangent import shortest_path_among_disks
+from ...tangent import box_disks, shortest_path_among_disks
 from ...verify import TOLERANCE, rest_to_rest_time
 
 FloatArray = NDArray[np.float64]
-MAX_BOX_DISKS = 16
-"""Most disks in a box's row (a thin wall would ask for thousands; any of them gives a bound)."""
-BANDS = 4
-"""Bands of heights in :func:`length_bound` (each one tangent-graph solve)."""
+FRACTIONS = (0.0, 0.5, 0.8, 0.95, 1.0)
+"""Heights ``t + c f`` over each top ``t`` where :func:`length_bound` cuts the bands (``c`` the
+clearance)."""
 REACH = 0.2
 """Disks whose centre lies within this share of the straight distance (plus their radius) of
 the straight segment go into the tangent graph."""
 
 
 def blocking_disks(scenario: Scenario) -> tuple[FloatArray, FloatArray, FloatArray]:
-    """Centres (m, 2), radii plus clearance (m,) [m] and tops (m,) [m] of the disks of the
+    """Centres (m, 2), radii (m,) [m] (the clearance not added) and tops (m,) [m] of the disks of the
     obstacles standing on the world's floor (see the module docstring); in 2D every disk's top
     is +inf (nothing can be flown over)."""
     z_lo = float(scenario.bounds_min[2])
     centers, radii, tops = [], [], []
-    c = scenario.obstacle_clearance - TOLERANCE
     for o in scenario.obstacles:
         if scenario.dimension == 2:
             if isinstance(o, Cylinder) and o.z_min <= 0.0 <= o.z_max:
-                centers.append(o.center[:2]), radii.append(o.radius + c), tops.append(math.inf)
+                centers.append(o.center[:2]), radii.append(o.radius), tops.append(math.inf)
             elif isinstance(o, Sphere) and abs(o.center[2]) < o.radius:
                 r = math.sqrt(o.radius**2 - o.center[2] ** 2)
-                centers.append(o.center[:2]), radii.append(r + c), tops.append(math.inf)
+                centers.append(o.center[:2]), radii.append(r), tops.append(math.inf)
             elif isinstance(o, Box):
-                for d in _box_disks(np.asarray(o.lo[:2], dtype=float), np.asarray(o.hi[:2], dtype=float)):
-                    centers.append(d[:2]), radii.append(d[2] + c), tops.append(math.inf)
+                for x, y, r in box_disks(np.asarray(o.lo[:2], float), np.asarray(o.hi[:2], float)):
+                    centers.append((x, y)), radii.append(r), tops.append(math.inf)
         elif isinstance(o, Cylinder) and o.z_min <= z_lo:
-            centers.append(o.center[:2]), radii.append(o.radius + c), tops.append(float(o.z_max))
+            centers.append(o.center[:2]), radii.append(o.radius), tops.append(float(o.z_max))
         elif isinstance(o, Box) and o.lo[2] <= z_lo:
-            for d in _box_disks(np.asarray(o.lo[:2], dtype=float), np.asarray(o.hi[:2], dtype=float)):
-                centers.append(d[:2]), radii.append(d[2] + c), tops.append(float(o.hi[2]))
+            for x, y, r in box_disks(np.asarray(o.lo[:2], dtype=float), np.asarray(o.hi[:2], dtype=float)):
+                centers.append((x, y)), radii.append(r), tops.append(float(o.hi[2]))
     return (np.array(centers, dtype=float).reshape(-1, 2), np.array(radii, dtype=float),
             np.array(tops, dtype=float))
-
-
-def _box_disks(lo: FloatArray, hi: FloatArray) -> list[FloatArray]:
-    """Disks ``(x, y, r)`` inside the rectangle ``[lo, hi]``: radius half its shorter side,
-    centres on its long axis from end to end, at most a radius apart (at most
-    ``MAX_BOX_DISKS`` of them, farther apart on a long thin box), and the four corners as disks
-    of radius 0 (the clearance grows them)."""
-    size = hi - lo
-    long = int(np.argmax(size))
-    r = 0.5 * float(size[1 - long])
-    if r <= 0:
-        return []
-    span = float(size[long]) - 2 * r
-    n = min(int(math.ceil(span / r)) + 1, MAX_BOX_DISKS) if span > 0 else 1
-    out = []
-    for k in range(n):
-        c = 0.5 * (lo + hi)
-        c[long] = lo[long] + r + (span * k / (n - 1) if n > 1 else 0.0)
-        out.append(np.array([c[0], c[1], r]))
-    # and each corner, a point: grown by the clearance it is the grown box's rounded corner,
-    # which the row leaves uncovered
-    for x in (lo[0], hi[0]):
-        for y in (lo[1], hi[1]):
-            out.append(np.array([x, y, 0.0]))
-    return out
 
 
 _LENGTHS: dict[bytes, tuple[float, str]] = {}
@@ -112,47 +86,82 @@ _LENGTHS: dict[bytes, tuple[float, str]] = {}
 
 def length_bound(
     start: FloatArray, goal: FloatArray, centers: FloatArray, radii: FloatArray,
-    tops: FloatArray | None = None, ceiling: float = math.inf,
+    tops: FloatArray | None = None, ceiling: float = math.inf, clearance: float = 0.0,
 ) -> tuple[float, str]:
     """A lower bound [m] on the length of any path from ``start`` to ``goal`` (3,) that keeps
-    out of the disks up to their ``tops`` (every height when None) and below ``ceiling``, and
-    how it was found: ``tangent`` or ``straight``.
+    ``clearance`` from the disks (radii without it) up to their ``tops`` (every height when
+    None) and stays below ``ceiling``, and how it was found: ``tangent`` or ``straight``.
 
-    A path whose highest point is at ``H`` keeps out of every disk whose top is above ``H`` at
-    every one of its points, and climbs and descends at least ``V(H) = 2 H - z_s - z_g``; so its
-    length is at least ``sqrt(L_xy(H)^2 + V(H)^2)``, ``L_xy(H)`` the shortest path in the plane
-    among those disks. The heights from ``max(z_s, z_g)`` to the ceiling are cut into at most
-    ``BANDS`` bands at tops; every height of a band keeps out of the disks at least as tall as
-    the band's end and climbs at least ``V`` at its start, so the least over the bands of
-    ``sqrt(L_xy^2 + V^2)`` so measured is a bound for every path."""
+    A path whose highest point is at ``H`` climbs and descends at least ``V(H) = 2 H - z_s -
+    z_g``, and at every one of its points (all at most ``H`` high) it keeps out of the disk of
+    radius ``r + rho(H)`` of each obstacle: ``rho = c`` where the top ``t >= H``, ``sqrt(c^2 -
+    (H - t)^2)`` where ``t < H < t + c`` (the clearance over the top's edge), none above. So
+    its length is at least ``sqrt(L_xy(H)^2 + V(H)^2)``, ``L_xy(H)`` the shortest path in the
+    plane among those disks. The heights from ``max(z_s, z_g)`` to the ceiling are cut into
+    bands at every ``t + c f`` (``f`` in :data:`FRACTIONS`); every height of a band keeps out
+    of the disks of its upper end and climbs at least ``V`` of its lower end, so the least over
+    the bands of ``sqrt(L_xy^2 + V^2)`` so measured is a bound for every path.
+
+    The bands are searched by branch and bound: ``L_xy`` only shrinks from band to band up
+    (fewer and smaller disks) and ``V`` only grows, so no band of ``i..j`` does better than
+    ``sqrt(L_xy(j)^2 + V(i)^2)``. Where the tangent graph finds no way round (the line is
+    then all that is proven for that band) every band is measured instead."""
     start, goal = np.asarray(start, dtype=float), np.asarray(goal, dtype=float)
     straight = float(vec_norm(goal - start))
-    flat_line = float(vec_norm(goal[:2] - start[:2]))
     z_s, z_g = (float(start[2]), float(goal[2])) if len(start) > 2 else (0.0, 0.0)
+    radii = np.asarray(radii, dtype=float)
     tops = np.full(len(radii), math.inf) if tops is None else np.asarray(tops, dtype=float)
+    c = float(clearance)
     low = max(z_s, z_g)
-    levels = sorted({float(t) for t in tops if low < t <= ceiling})
-    if len(levels) > BANDS - 1:  # a few bands of heights, each one solve (see the docstring)
-        levels = [levels[int(k)] for k in np.linspace(0, len(levels) - 1, BANDS - 1).round()]
-    starts = [low, *levels]
-    best, how = math.inf, "straight"
-    for k, h in enumerate(starts):
-        climb = 2.0 * h - z_s - z_g
-        if math.hypot(flat_line, climb) >= best:
-            break  # no band higher up can do better: V only grows
-        # every height of the band [h, next start) keeps out of the disks taller than the band
-        mask = tops >= starts[k + 1] if k + 1 < len(starts) else tops > ceiling
-        flat, kind = plane_length(start[:2], goal[:2], centers[mask], radii[mask])
-        length = max(math.hypot(flat, climb), straight)
-        if length < best:
-            best, how = length, kind if length > straight else "straight"
-    return best, how
+    edges = sorted({low} | {float(t + c * f) for t in tops for f in FRACTIONS if low < t + c * f <= ceiling})
+    memo: dict[int, tuple[float, str]] = {}
+    unproven = False
+
+    def flat(k: int) -> tuple[float, str]:
+        """The plane length of band ``k`` (heights ``edges[k]`` up to the next edge)."""
+        nonlocal unproven
+        if k not in memo:
+            last = k + 1 == len(edges)
+            r, keep = _radii_below(ceiling if last else edges[k + 1], radii, tops, c, inclusive=last)
+            memo[k] = plane_length(start[:2], goal[:2], centers[keep], r[keep])
+            unproven |= memo[k][1] == "enclosed"
+        return memo[k]
+
+    def value(k: int) -> float:
+        return max(math.hypot(flat(k)[0], 2.0 * edges[k] - z_s - z_g), straight)
+
+    best = min(value(0), value(len(edges) - 1))
+    stack = [(0, len(edges) - 1)]
+    while stack:  # the bands between two measured ones
+        i, j = stack.pop()
+        if j - i < 2 or math.hypot(flat(j)[0], 2.0 * edges[i] - z_s - z_g) >= best:
+            continue
+        m = (i + j) // 2
+        best = min(best, value(m))
+        stack += [(i, m), (m, j)]
+    if unproven:  # some band found no way round: measure each one (see the docstring)
+        best = min(value(k) for k in range(len(edges)))
+    kinds = [flat(k)[1] for k in memo if value(k) == best]
+    return best, ("tangent" if best > straight and "tangent" in kinds else "straight")
+
+
+def _radii_below(h: float, radii: FloatArray, tops: FloatArray, c: float, inclusive: bool):
+    """The disks every point at most ``h`` high keeps out of (``inclusive``; else every point
+    below ``h``): radii [m] and which disks (see :func:`length_bound`)."""
+    lower = tops < h
+    over = np.zeros(len(tops))
+    over[lower] = h - tops[lower]  # how far h is above each top below it
+    full = (tops > h) | ((tops >= h) & (not inclusive))
+    rim = ~full & ((over < c) | ((over <= c) & (not inclusive))) & (c > 0)
+    r = radii + np.where(full, c, np.sqrt(np.maximum(c * c - over**2, 0.0)))
+    return r, (full | rim) & (r > 0)
 
 
 def plane_length(a: FloatArray, b: FloatArray, centers: FloatArray, radii: FloatArray) -> tuple[float, str]:
     """The shortest path [m] from ``a`` to ``b`` (2,) in the plane among the disks (a subset
-    near the straight segment, stations outside: see the module docstring), and ``tangent`` or
-    ``straight``; memoised."""
+    near the straight segment, stations outside: see the module docstring), and ``tangent``,
+    ``straight`` (the line is clear) or ``enclosed`` (no way round: the line's length);
+    memoised."""
     key = b"".join(np.ascontiguousarray(x, dtype=float).tobytes() for x in (a, b, centers, radii))
     if key not in _LENGTHS:
         if len(_LENGTHS) > 100_000:
@@ -177,7 +186,7 @@ def _plane_length(a: FloatArray, b: FloatArray, centers: FloatArray, radii: Floa
     keep = r > 0
     found = shortest_path_among_disks(a, b, c[keep], r[keep])
     if found is None:  # no way round in the plane: nothing tighter proven than the line
-        return straight, "straight"
+        return straight, "enclosed"
     return max(found.length, straight), "tangent"
 
 
@@ -185,10 +194,12 @@ def certified_bounds(scenario: Scenario) -> tuple[FloatArray, FloatArray]:
     """Per drone, the certified least path length [m] and least flight time [s] (without the
     earliest departure); see the module docstring."""
     centers, radii, tops = blocking_disks(scenario)
+    clearance = scenario.obstacle_clearance - TOLERANCE
     ceiling = float(scenario.bounds_max[2]) if scenario.dimension == 3 else math.inf
     lengths, times = [], []
     for d in scenario.drones:
-        length, _ = length_bound(np.asarray(d.start), np.asarray(d.goal), centers, radii, tops, ceiling)
+        start, goal = np.asarray(d.start), np.asarray(d.goal)
+        length, _ = length_bound(start, goal, centers, radii, tops, ceiling, clearance)
         v, a = d.v_max + TOLERANCE, d.a_max + TOLERANCE
         lengths.append(length)
         times.append(length / v if d.fixed_speed else rest_to_rest_time(length, v, a))
