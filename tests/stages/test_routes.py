@@ -54,7 +54,8 @@ def test_the_schedule_sends_them_round_opposite_sides_and_gains_by_it():
     sc = _swap()
     results = {}
     for k in (1, 2):
-        paths = plan_paths(sc, PathsConfig(candidates=k))
+        # the grid's route 0 (the level path happens to send them round opposite sides already)
+        paths = plan_paths(sc, PathsConfig(candidates=k, level_path=False))
         cfg = ScheduleConfig(compare=False, speed_reserve=0.0, accel_reserve=0.0)  # the bound's own limits
         sched = plan_schedule(sc, paths, find_conflicts(sc, paths, ConflictsConfig()), cfg)
         results[k] = (paths, sched)

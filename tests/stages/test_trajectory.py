@@ -62,9 +62,9 @@ def test_qp_without_active_inequalities_equals_the_closed_form(seed):
     assert c_qp.reshape(c_cf.shape) == pytest.approx(c_cf, abs=1e-4 * np.abs(c_cf).max())
 
 
-def _trajectories(name, **cfg):
+def _trajectories(name, paths_cfg=None, **cfg):
     scenario = load_scenario(DATA / f"{name}.yaml")
-    paths = plan_paths(scenario, PathsConfig())
+    paths = plan_paths(scenario, paths_cfg or PathsConfig())
     conflicts = find_conflicts(scenario, paths, ConflictsConfig())
     sched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
     return scenario, sched, plan_trajectories(scenario, paths, conflicts, sched, TrajectoryConfig(**cfg))
@@ -72,7 +72,10 @@ def _trajectories(name, **cfg):
 
 @pytest.fixture(scope="module")
 def sanity_result():
-    return _trajectories("sanity", method="minsnap")
+    # on the grid paths: on the level paths the minimum-snap ablation gets a piece of 0.6 ms at
+    # A's corner, where Clarabel joins the jerk only to 0.24 m/s^3 (its short pieces, the
+    # weakness issue 32 names; docs/stages/trajectory.md)
+    return _trajectories("sanity", paths_cfg=PathsConfig(level_path=False), method="minsnap")
 
 
 @pytest.fixture(scope="module")
@@ -260,7 +263,7 @@ def test_only_the_corridor_keeps_the_curve_off_an_obstacle_beside_a_bend():
 
 def test_same_input_same_trajectories(sanity_result):
     _, _, a = sanity_result
-    _, _, b = _trajectories("sanity", method="minsnap")
+    _, _, b = _trajectories("sanity", paths_cfg=PathsConfig(level_path=False), method="minsnap")
     for x, y in zip(a.drones, b.drones):
         assert np.array_equal(x.breaks, y.breaks) and np.array_equal(x.coeffs, y.coeffs)
 
@@ -299,7 +302,7 @@ def test_small_window_in_a_wall_only_the_corridor_keeps_the_curve_out():
 
 def test_time_term_trades_snap_for_time(sanity_result):
     scenario, sched, fast = sanity_result
-    paths = plan_paths(scenario, PathsConfig())
+    paths = plan_paths(scenario, PathsConfig(level_path=False))  # the paths of sanity_result
     conflicts = find_conflicts(scenario, paths, ConflictsConfig())
     rho = 10.0
     slow = plan_trajectories(scenario, paths, conflicts, sched, TrajectoryConfig(method="minsnap", time_weight=rho))

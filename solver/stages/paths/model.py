@@ -58,6 +58,11 @@ class PathsConfig:
     coupling, where the side decides the answer, and 1 to the other fixed-speed drones. On the
     grid a blocked side ray is a wall of closed cells (:func:`.search._grid_alternatives`). The schedule
     offers a drone its other routes only where it loses time on route 0."""
+    level_path: bool = True
+    """Offer each multirotor on the grid its level path (:mod:`.level`: the exact shortest path
+    in the plane among the obstacles its even climb meets, grown by the clearance plus
+    ``smoothing_margin``), kept where it is shorter than the shortened grid path and keeps the
+    clearance; false keeps the grid path (an ablation)."""
     round_corners: bool = True
     """Round every corner of a multirotor's route by a circular arc (the flight path); false
     keeps the polyline, and the drone stops at each corner (an ablation)."""

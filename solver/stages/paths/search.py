@@ -21,6 +21,7 @@ from ...linalg import mat_mul, vec_norm
 from ...pool import process_pool
 from ...scenario import Drone, Scenario, format_point
 from .grid import build_grid
+from .level import level_path
 from .model import ARC_MARGIN, FloatArray, OccupancyGrid, PathsConfig, PathSet, path_length
 from .shorten import push_off, shorten
 
@@ -130,6 +131,12 @@ class _PathJob:
         grid = self.grid
         raw, cost, n_exp = _search(scenario, grid, drone, cfg)
         short = _finish(scenario, raw, cfg)
+        if cfg.level_path and cfg.shorten and not drone.fixed_speed and len(short) > 2:
+            level = level_path(scenario, drone, cfg.smoothing_margin)
+            if level is not None:  # its arcs as few corners, like the grid path's (see .level)
+                level = _finish(scenario, level, cfg)
+                if path_length(level) < path_length(short) - 1e-6:
+                    short = level
         alts = _grid_alternatives(scenario, grid, drone, cfg, short, count) if count > 1 else ()
         flights = flight_paths(scenario, drone, (short, *alts), cfg)
         return short, raw, n_exp, cost, time.perf_counter() - t0, alts, flights
