@@ -16,8 +16,9 @@ sizes) the pipeline runs through ``trajectory`` and one row gives:
   and landing included), over ``j_max x 1 ms``; ``j/j_max``: the largest jerk on the pieces
   over ``j_max`` (from the verifier, exact on the polynomials);
 * ``baseline``: the plan anyone could make by hand from the same paths (each polyline flown
-  stopping at every corner, giving way only by leaving later), verified the same way, and
-  ``flown / baseline``;
+  stopping at every corner, giving way only by leaving later), verified the same way: its
+  timetable's makespan, and ``timetable / baseline`` (like with like: the baseline is not
+  flown);
 * ``alone``: the worst ratio, over the drones that no box touches, of their arrival to their
   own time-optimal flight;
 * the solve times of ``schedule`` and ``trajectory`` [s], and the MILP's status and gap.
@@ -114,7 +115,7 @@ def run(name: str, make, overrides: dict) -> dict:
         "flown/bound": flown / bound,
         "flown/timetable": flown / sched.makespan,
         "baseline": base,
-        "flown/baseline": flown / base,
+        "timetable/baseline": sched.makespan / base,
         "alone": max(alone) if alone else float("nan"),
         "status": sched.stats.status + (f" {sched.stats.gap:.1e}" if np.isfinite(sched.stats.gap) else ""),
         "schedule_s": t1 - t0,
@@ -152,7 +153,7 @@ def main() -> None:
             raise SystemExit(f"unknown scenario {sorted(unknown)}; one of {names}")
     cols = [
         "scenario", "drones", "boxes", "bound", "own_path", "timetable", "flown", "flown/bound", "topp",
-        "flown/topp", "a_step", "j/j_max", "baseline", "flown/baseline", "alone", "status", "schedule_s",
+        "flown/topp", "a_step", "j/j_max", "baseline", "timetable/baseline", "alone", "status", "schedule_s",
         "trajectory_s", "repairs", "fallback",
     ]
     print("| " + " | ".join(cols) + " |")

@@ -98,7 +98,8 @@ def results_table(
             ("makespan_trajectory", "Makespan (trajectories)", num(makespan_traj), "s"),
             ("ratio_trajectory", "Flown makespan over bound", num(makespan_traj / bound, 3), ""),
             ("baseline", "Baseline makespan", num(base), "s"),
-            ("over_baseline", "Flown makespan over the baseline", num(makespan_traj / base, 3), ""),
+            # like with like: both timetables (the baseline is not flown)
+            ("over_baseline", "Timetable over the baseline", num(sched.makespan / base, 3), ""),
             ("stretch", "Time stretch", num(traj.stretch, 3), ""),
             *smooth_rows(traj),
             ("min_separation", "Least separation", num(traj.verification.min_separation), "m"),

@@ -139,7 +139,7 @@ ZH: dict[str, str] = {
     "Time stretch": "时间伸缩系数",
     "Flown makespan over bound": "实飞完工时间/下界",
     "Baseline makespan": "基线完工时间",
-    "Flown makespan over the baseline": "实飞完工时间/基线",
+    "Timetable over the baseline": "时刻表完工时间/基线",
     "Late start": "推迟起飞",
     "Holds": "途中等待次数",
     "Held": "途中等待时间",
