@@ -67,7 +67,7 @@ def test_a_block_below_the_climb_is_flown_over_and_one_in_its_way_is_gone_round(
 def test_the_paths_stage_keeps_the_shorter_of_the_grid_path_and_the_level_path():
     cyl = [{"type": "cylinder", "center": [100, 60], "radius": 15, "z_min": 0, "z_max": 60}]
     sc = _field(cyl, [10, 62, 20], [190, 58, 20])
-    on = plan_paths(sc, PathsConfig())
+    on = plan_paths(sc, PathsConfig(level_path=True))
     off = plan_paths(sc, PathsConfig(level_path=False))
     assert path_length(on.waypoints[0]) <= path_length(off.waypoints[0]) + 1e-9
     assert min_clearance(sc.obstacles, _dense(on.waypoints[0])) >= 3.0 - 1e-6

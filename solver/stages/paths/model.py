@@ -58,11 +58,13 @@ class PathsConfig:
     coupling, where the side decides the answer, and 1 to the other fixed-speed drones. On the
     grid a blocked side ray is a wall of closed cells (:func:`.search._grid_alternatives`). The schedule
     offers a drone its other routes only where it loses time on route 0."""
-    level_path: bool = True
+    level_path: bool = False
     """Offer each multirotor on the grid its level path (:mod:`.level`: the exact shortest path
     in the plane among the obstacles its even climb meets, grown by the clearance plus
     ``smoothing_margin``), kept where it is shorter than the shortened grid path and keeps the
-    clearance; false keeps the grid path (an ablation)."""
+    clearance. Off by default: it shortens the swap's paths by up to 0.7 % (flown over the
+    bound 1.051 -> 1.040), but on the 50-drone forest it gains 0.07 % and its paths cost the
+    schedule a repair round (16 s -> 62 s, the trajectory stage 1 s -> 59 s)."""
     round_corners: bool = True
     """Round every corner of a multirotor's route by a circular arc (the flight path); false
     keeps the polyline, and the drone stops at each corner (an ablation)."""
