@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from ...geometry import Box, Cylinder, Sphere, segment_clearance
+from ...geometry import Cylinder, Sphere, segment_clearance
 from ...scenario import Drone, Scenario
 from ...tangent import shortest_path_among_disks
 from .model import FloatArray
@@ -36,9 +36,9 @@ cube of the disks)."""
 def footprints(scenario: Scenario, z_lo: float, z_hi: float, grow: float) -> tuple[FloatArray, FloatArray]:
     """Centres (m, 2) and radii (m,) [m] of the disks a level path between the heights
     ``[z_lo, z_hi]`` keeps out of, grown by ``grow`` (at least the clearance): a cylinder's or a
-    sphere's disk grown by it, and for a box (or another shape's bounding box) disks on its
-    outline (see :func:`outline_disks`); obstacles more than the clearance above or below those
-    heights are left out."""
+    sphere's disk grown by it, and disks on the outline of any other obstacle's bounding box (a
+    box's is itself; see :func:`outline_disks`); obstacles more than the clearance above or
+    below those heights are left out."""
     c = scenario.obstacle_clearance
     centers, radii = [], []
     for o in scenario.obstacles:
@@ -47,9 +47,7 @@ def footprints(scenario: Scenario, z_lo: float, z_hi: float, grow: float) -> tup
             continue  # every point at those heights is more than c above or below it
         if isinstance(o, Cylinder | Sphere):
             centers.append(np.asarray(o.center[:2], dtype=float)), radii.append(float(o.radius) + grow)
-        else:
-            if isinstance(o, Box):
-                lo, hi = np.asarray(o.lo, float), np.asarray(o.hi, float)
+        else:  # a box is its bounding box
             for x, y, r in outline_disks(lo[:2], hi[:2], c, grow):
                 centers.append(np.array([x, y])), radii.append(r)
     return np.array(centers, dtype=float).reshape(-1, 2), np.array(radii, dtype=float)
