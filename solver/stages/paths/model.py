@@ -36,6 +36,9 @@ class PathsConfig:
     """Any-angle shortening of the grid path; false keeps the raw grid path (an ablation)."""
     refine_sweeps: int = 4
     """Sweeps that pull interior waypoints toward their neighbours' chord (0 to skip)."""
+    tighten: bool = True
+    """After shortening, tighten the path to the locally shortest one on its side of every
+    obstacle (:mod:`.tighten`: convex steps, each checked exactly), before the push-off."""
     join_radius_cells: int = 3
     """How far (in cells) to look for free cells to join the exact start and goal to."""
     smoothing_margin: float = 2.0

@@ -20,10 +20,12 @@ from ...kernels.astar import DIRECTIONS, astar
 from ...linalg import mat_mul, vec_norm
 from ...pool import process_pool
 from ...scenario import Drone, Scenario, format_point
+from ...topp import profile
 from .grid import build_grid
 from .level import level_path
 from .model import ARC_MARGIN, FloatArray, OccupancyGrid, PathsConfig, PathSet, path_length
 from .shorten import push_off, shorten
+from .tighten import tighten
 
 
 def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
@@ -134,10 +136,13 @@ class _PathJob:
         if cfg.level_path and cfg.shorten and not drone.fixed_speed and len(short) > 2:
             level = level_path(scenario, drone, cfg.smoothing_margin)
             if level is not None:  # its arcs as few corners, like the grid path's (see .level)
-                level = _finish(scenario, level, cfg)
-                if path_length(level) < path_length(short) - 1e-6:
-                    short = level
+                short = _fastest(scenario, drone, [short, _finish(scenario, level, cfg)], cfg)
         alts = _grid_alternatives(scenario, grid, drone, cfg, short, count) if count > 1 else ()
+        if cfg.tighten and cfg.shorten and not drone.fixed_speed:
+            short, *rest = (
+                _fastest(scenario, drone, [p, _tightened(scenario, p, cfg)], cfg) for p in (short, *alts)
+            )
+            alts = tuple(rest)
         flights = flight_paths(scenario, drone, (short, *alts), cfg)
         return short, raw, n_exp, cost, time.perf_counter() - t0, alts, flights
 
@@ -208,6 +213,34 @@ def _finish(scenario: Scenario, raw: FloatArray, cfg: PathsConfig) -> FloatArray
         c = scenario.obstacle_clearance
         short = push_off(short, scenario.obstacles, c, cfg.smoothing_margin, bounds)
     return short
+
+
+def _tightened(scenario: Scenario, pts: FloatArray, cfg: PathsConfig) -> FloatArray:
+    """A finished path tightened (:mod:`.tighten`) and pushed off again."""
+    if len(pts) <= 2:
+        return pts
+    bounds = (scenario.bounds_min, scenario.bounds_max)
+    c = scenario.obstacle_clearance
+    tight = tighten(pts, scenario.obstacles, c, bounds)
+    if cfg.smoothing_margin > 0 and tight is not pts:
+        tight = push_off(tight, scenario.obstacles, c, cfg.smoothing_margin, bounds)
+    return tight
+
+
+def _fastest(scenario: Scenario, drone: Drone, offers: list[FloatArray], cfg: PathsConfig) -> FloatArray:
+    """The offer (the first: the grid path) whose flight path the drone flies alone fastest at
+    its limits: the shortest polyline is not always the fastest, its corners cost speed.
+    Ties keep the earlier offer."""
+    offers = [p for k, p in enumerate(offers) if not any(p is q for q in offers[:k])]
+    if len(offers) == 1:
+        return offers[0]
+    best, best_time = offers[0], math.inf
+    for pts in offers:
+        path = flight_paths(scenario, drone, (pts,), cfg)[0]
+        t = profile(path.track(drone.v_max, drone.a_max), [(s, 0.0) for s in path.stops]).duration
+        if t < best_time - 1e-6:
+            best, best_time = pts, t
+    return best
 
 
 def _obstacle_centres(scenario: Scenario) -> FloatArray:
