@@ -48,7 +48,13 @@ class ScheduleConfig:
     mip_gap: float = 1e-4
     """Relative MIP gap at which the solver stops."""
     priority: Literal["length", "order"] = "length"
-    """Order of the prioritized strategy: decreasing flight time, or scenario order."""
+    """Order of the prioritized strategy's first pass: decreasing flight time, or scenario
+    order."""
+    priority_passes: int = 3
+    """Passes of the prioritized strategy (and of the MILP's start from it): each pass after the
+    first places the drones in decreasing order of the time they lost in the pass before (the
+    one that waited longest first); the best pass is kept. It stops early when no drone loses
+    time. 1: the single pass in ``priority`` order."""
     split: bool = True
     """Solve the MILP of each connected component of the conflict graph (drones joined by a
     box or a coupling) on its own, when the objective allows it (makespan, total time, sum of
@@ -75,6 +81,8 @@ class ScheduleConfig:
             raise ConfigError(f"schedule.warm_start must be >= 0 binaries (0: never), got {self.warm_start}")
         if not (self.time_limit > 0 and math.isfinite(self.time_limit)):
             raise ConfigError(f"schedule.time_limit must be positive, got {self.time_limit}")
+        if not 1 <= self.priority_passes <= 20:
+            raise ConfigError(f"schedule.priority_passes must be in 1..20, got {self.priority_passes}")
         if not (0 <= self.key_snap <= 100):
             raise ConfigError(f"schedule.key_snap must be in [0, 100], got {self.key_snap}")
         if not 0 <= self.mip_gap < 1:

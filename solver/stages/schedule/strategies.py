@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -10,6 +11,7 @@ from numpy.typing import NDArray
 from ...errors import InfeasibleError, RunFailure
 from ...flight import evaluate, fly
 from ...flightpath import polyline_path
+from ..paths.shorten import shorten
 from .holds import FlightPlan, planned_limits
 from .milp import TIE_TOLERANCE, objective_value, realize, solve_milp
 from .model import SolverStats, TrackPlan
@@ -81,13 +83,52 @@ def priority(prob: Problem) -> list[int]:
 def prioritized(prob: Problem, allowed: dict[int, set[int]] | None = None) -> Result:
     """The ``prioritized`` strategy: drones in priority order, each with the earlier ones fixed
     (seen through the model's bounds of their times, so that the plan is a solution of the whole
-    MILP too); on the routes ``allowed`` (default: all)."""
+    MILP too); on the routes ``allowed`` (default: all). Up to ``priority_passes`` passes, each
+    after the first in decreasing order of the time each drone lost in the pass before; the best
+    is kept (a tie keeps the earlier)."""
+    n = len(prob.scenario.drones)
+    cfg = prob.cfg
+    order = priority(prob)
+    best: Result | None = None
+    seen: set[tuple[int, ...]] = set()
+    total_time, solves = 0.0, 0
+    waited = np.zeros(n)
+    for _ in range(cfg.priority_passes):
+        if tuple(order) in seen:
+            break
+        seen.add(tuple(order))
+        try:
+            fixed, first, stats = _prioritized_pass(prob, order, allowed)
+        except InfeasibleError:
+            if best is None:
+                raise
+            break  # this order cannot meet a deadline that an earlier one met
+        total_time += stats.solve_time_s
+        solves += stats.solves
+        if best is None or stats.objective < best[2].objective - TIE_TOLERANCE:
+            best = (fixed, first, stats)
+        lost = np.array([
+            fixed[i].arrival - prob.scenario.drones[i].earliest_departure
+            - prob.durations[prob.keys.track(i, fixed[i].route)]
+            for i in range(n)
+        ])
+        if lost.max(initial=0.0) <= 1e-6:
+            break  # nobody waits: no order does better
+        waited += lost
+        order = sorted(order, key=lambda i: -waited[i])  # stable: ties keep the last order
+    assert best is not None
+    fixed, first, stats = best
+    return fixed, first, dataclasses.replace(stats, solve_time_s=total_time, solves=solves)
+
+
+def _prioritized_pass(prob: Problem, order: list[int], allowed: dict[int, set[int]] | None) -> Result:
+    """One pass of :func:`prioritized`: the drones placed in ``order``."""
     n = len(prob.scenario.drones)
     cfg = prob.cfg
     fixed: dict[int, TrackPlan] = {}
     first = np.zeros(len(prob.conflicts), dtype=np.int8)
     total_time, worst, variables, binaries, constraints = 0.0, "optimal", 0, 0, 0
-    for i in priority(prob):
+    for i in order:
         chosen, picked, stats = solve_milp(prob, [i], fixed, objective_drones=[i], allowed=allowed)
         fixed[i] = chosen[i]
         first = np.where(picked != 0, picked, first)
@@ -114,12 +155,18 @@ def prioritized(prob: Problem, allowed: dict[int, set[int]] | None = None) -> Re
 
 
 def baseline_paths(prob: Problem) -> list:
-    """The path each drone flies in the ``baseline``: its route-0 polyline, stopping at every
-    corner (a multirotor), or as planned (a fixed-speed drone)."""
+    """The path each drone flies in the ``baseline``: a multirotor its grid path shortened (string
+    pulling and pulling tight, :func:`~solver.stages.paths.shorten.shorten`: the any-angle path,
+    whatever the paths stage refines after it), stopping at every corner; a fixed-speed drone its
+    route-0 polyline as planned."""
+    sc = prob.scenario
     out = []
-    for i, d in enumerate(prob.scenario.drones):
-        way = prob.paths.waypoints[i]
-        out.append(polyline_path(way, stop_at_corners=not d.fixed_speed))
+    for i, d in enumerate(sc.drones):
+        if d.fixed_speed:
+            out.append(polyline_path(prob.paths.waypoints[i], stop_at_corners=False))
+        else:
+            pulled = shorten(prob.paths.grid_paths[i], sc.obstacles, sc.obstacle_clearance)
+            out.append(polyline_path(pulled, stop_at_corners=True))
     return out
 
 
