@@ -480,3 +480,22 @@ def test_a_deadline_at_the_least_flight_time_still_gets_its_timetable():
         assert result.timetable.t[0][-1] <= 0.7 + least + slack + 1e-9
     with pytest.raises(InfeasibleError, match="latest_arrival"):
         plan_schedule(scenario(0.7 + least - 1e-4), paths, conflicts, ScheduleConfig(compare=False))
+
+
+def test_later_prioritized_passes_place_first_who_waited_and_never_do_worse_than_the_first():
+    from solver.generate import generate
+
+    sc = parse_scenario(generate("swap", 8, None, 1))
+    paths = plan_paths(sc, PathsConfig(workers=1))
+    conflicts = find_conflicts(sc, paths, ConflictsConfig())
+    one, three = (
+        plan_schedule(sc, paths, conflicts, ScheduleConfig(strategy="prioritized", priority_passes=k, compare=False))
+        for k in (1, 3)
+    )
+    best = plan_schedule(sc, paths, conflicts, ScheduleConfig(compare=False))
+    assert one.verification.ok and three.verification.ok
+    # every pass's plan is a solution of the whole MILP, so never below its optimum; on this
+    # swap the first pass (longest flight first) makes a drone wait 1.7 s that the second avoids
+    assert best.stats.status == "optimal"
+    assert best.makespan - 1e-6 <= three.makespan < one.makespan - 1.0
+    assert three.stats.solves > one.stats.solves
