@@ -234,8 +234,13 @@ def solve_milp(
         # stopped before it took up its start (the start is a solution of this model): keep it
         chosen = {i: start[0][i] for i in free}
         objective = objective_value(prob, {**fixed, **chosen}, who)
+        # HiGHS's dual bound holds for every timetable of the model, the start's included
+        if math.isfinite(bound) and grid is on_grid:
+            bound -= _grid_slack(prob, who)
+        gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
+        gap = max(gap, 0.0) if math.isfinite(gap) else gap
         stats = SolverStats(
-            cfg.strategy, cfg.solver, "time_limit", objective, math.nan, math.nan, elapsed,
+            cfg.strategy, cfg.solver, "time_limit", objective, bound, gap, elapsed,
             len(model.variables()), len(m.binaries), model.numConstraints(), 1,
         )
         return chosen, _start_orders(start, len(prob.conflicts), m.box_group), stats

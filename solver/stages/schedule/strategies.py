@@ -395,10 +395,16 @@ def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None) -> Result
     total = stats.solve_time_s + stats2.solve_time_s
     better = stats2.objective < stats.objective - TIE_TOLERANCE  # a tie keeps round 1
     pick = (again, first2, stats2) if better else (chosen, first, stats)
-    st = pick[2]
+    # the plan kept is a solution of round 2's model (round 1's plan is its start), which is
+    # the problem as posed: its status and bound are what is proven of the plan, also when
+    # round 1 was optimal on its narrower model
+    objective = pick[2].objective
+    bound = stats2.best_bound
+    gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
     merged = SolverStats(
-        st.strategy, st.solver, st.status, st.objective, st.best_bound, st.gap, total, st.variables,
-        st.binaries, st.constraints, stats.solves + stats2.solves,
+        stats2.strategy, stats2.solver, stats2.status, objective, bound,
+        max(gap, 0.0) if math.isfinite(gap) else gap, total, stats2.variables, stats2.binaries,
+        stats2.constraints, stats.solves + stats2.solves,
     )
     return pick[0], pick[1], merged
 
@@ -426,7 +432,7 @@ def milp_rounds(
         try:
             pri, pri_first, _ = _prioritized_start(prob, allowed)
             start = (pri, pri_first)
-        except InfeasibleError:
+        except (InfeasibleError, RunFailure):  # none, or one of its solves stopped at the limit
             start = None
     box_drones = prob.conflicts.pairs[:, 0] if len(prob.conflicts) else np.zeros(0, dtype=np.int64)
     chosen: dict[int, TrackPlan] = {}
