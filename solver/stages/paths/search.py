@@ -8,7 +8,7 @@ import math
 import multiprocessing as mp
 import os
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -133,17 +133,16 @@ class _PathJob:
         grid = self.grid
         raw, cost, n_exp = _search(scenario, grid, drone, cfg)
         short = _finish(scenario, raw, cfg)
+        flown = _Flown(scenario, drone, cfg)
         if cfg.level_path and cfg.shorten and not drone.fixed_speed and len(short) > 2:
             level = level_path(scenario, drone, cfg.smoothing_margin)
             if level is not None:  # its arcs as few corners, like the grid path's (see .level)
-                short = _fastest(scenario, drone, [short, _finish(scenario, level, cfg)], cfg)
+                short = flown.fastest([short, _finish(scenario, level, cfg)])
         alts = _grid_alternatives(scenario, grid, drone, cfg, short, count) if count > 1 else ()
         if cfg.tighten and cfg.shorten and not drone.fixed_speed:
-            short, *rest = (
-                _fastest(scenario, drone, [p, _tightened(scenario, p, cfg)], cfg) for p in (short, *alts)
-            )
+            short, *rest = (flown.fastest([p, _tightened(scenario, p, cfg)]) for p in (short, *alts))
             alts = tuple(rest)
-        flights = flight_paths(scenario, drone, (short, *alts), cfg)
+        flights = tuple(flown.path(p) for p in (short, *alts))
         return short, raw, n_exp, cost, time.perf_counter() - t0, alts, flights
 
 
@@ -227,20 +226,43 @@ def _tightened(scenario: Scenario, pts: FloatArray, cfg: PathsConfig) -> FloatAr
     return tight
 
 
-def _fastest(scenario: Scenario, drone: Drone, offers: list[FloatArray], cfg: PathsConfig) -> FloatArray:
-    """The offer (the first: the grid path) whose flight path the drone flies alone fastest at
-    its limits: the shortest polyline is not always the fastest, its corners cost speed.
-    Ties keep the earlier offer."""
-    offers = [p for k, p in enumerate(offers) if not any(p is q for q in offers[:k])]
-    if len(offers) == 1:
-        return offers[0]
-    best, best_time = offers[0], math.inf
-    for pts in offers:
-        path = flight_paths(scenario, drone, (pts,), cfg)[0]
-        t = profile(path.track(drone.v_max, drone.a_max), [(s, 0.0) for s in path.stops]).duration
-        if t < best_time - 1e-6:
-            best, best_time = pts, t
-    return best
+@dataclass
+class _Flown:
+    """The flight paths of one drone's candidate routes and its time alone along each, each
+    built once (a candidate is known by its array object, kept here)."""
+
+    scenario: Scenario
+    drone: Drone
+    cfg: PathsConfig
+    seen: dict = field(default_factory=dict)
+    """``id(points)`` -> ``[points, flight path, time alone or None]``."""
+
+    def _entry(self, pts: FloatArray) -> list:
+        if id(pts) not in self.seen:
+            self.seen[id(pts)] = [pts, flight_paths(self.scenario, self.drone, (pts,), self.cfg)[0], None]
+        return self.seen[id(pts)]
+
+    def path(self, pts: FloatArray) -> FlightPath:
+        return self._entry(pts)[1]
+
+    def time(self, pts: FloatArray) -> float:
+        """[s] the time-optimal flight alone at the drone's limits."""
+        entry = self._entry(pts)
+        if entry[2] is None:
+            path, d = entry[1], self.drone
+            entry[2] = profile(path.track(d.v_max, d.a_max), [(s, 0.0) for s in path.stops]).duration
+        return entry[2]
+
+    def fastest(self, offers: list[FloatArray]) -> FloatArray:
+        """The offer (the first: the grid path) the drone flies alone fastest: the shortest
+        polyline is not always the fastest, its corners cost speed. Ties keep the earlier."""
+        if all(p is offers[0] for p in offers):
+            return offers[0]
+        best = offers[0]
+        for pts in offers[1:]:
+            if self.time(pts) < self.time(best) - 1e-6:
+                best = pts
+        return best
 
 
 def _obstacle_centres(scenario: Scenario) -> FloatArray:

@@ -32,8 +32,9 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from ...geometry import Obstacle, convex_argmin_on_segments, segment_clearance
-from .model import FloatArray
+from ...geometry import Obstacle, convex_argmin_on_segments
+from .model import FloatArray, path_length
+from .shorten import _clear, _string_pull
 
 STEP = 25.0
 """[m] Longest piece the polyline is cut into before tightening."""
@@ -66,24 +67,20 @@ def tighten(
     if not _keeps(pts, obstacles, clearance, lo, hi):
         return pts
     cur = _cut(pts, step)
-    length = _length(cur)
+    length = path_length(cur)
     for _ in range(steps):
         nxt = _step(cur, obstacles, clearance, lo, hi, free, trust)
         if nxt is None or not _keeps(nxt, obstacles, clearance, lo, hi):
             break
-        new = _length(nxt)
+        new = path_length(nxt)
         if new >= length:
             break
         cur, length, gain = nxt, new, length - new
         if gain < 1e-6 * length:
             break
-    if length >= _length(pts) - 1e-9:
+    if length >= path_length(pts) - 1e-9:
         return pts
-    return _drop_collinear(cur, obstacles, clearance)
-
-
-def _length(p: FloatArray) -> float:
-    return float(np.linalg.norm(np.diff(p, axis=0), axis=1).sum())
+    return _string_pull(cur, obstacles, clearance)  # collinear points dropped
 
 
 def _cut(pts: FloatArray, step: float) -> FloatArray:
@@ -99,16 +96,7 @@ def _cut(pts: FloatArray, step: float) -> FloatArray:
 def _keeps(p: FloatArray, obstacles, clearance: float, lo: FloatArray, hi: FloatArray) -> bool:
     if np.any(p < lo - 1e-9) or np.any(p > hi + 1e-9):
         return False
-    if not obstacles:
-        return True
-    dist, _ = segment_clearance(obstacles, p[:-1], p[1:], reach=clearance)
-    return bool(np.all(dist >= clearance))
-
-
-def _drop_collinear(p: FloatArray, obstacles, clearance: float) -> FloatArray:
-    from .shorten import _string_pull
-
-    return _string_pull(p, obstacles, clearance)
+    return bool(_clear(obstacles, p[:-1], p[1:], clearance).all())
 
 
 def _planes(

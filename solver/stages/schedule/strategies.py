@@ -107,11 +107,7 @@ def prioritized(prob: Problem, allowed: dict[int, set[int]] | None = None) -> Re
         solves += stats.solves
         if best is None or stats.objective < best[2].objective - TIE_TOLERANCE:
             best = (fixed, first, stats)
-        lost = np.array([
-            fixed[i].arrival - prob.scenario.drones[i].earliest_departure
-            - prob.durations[prob.keys.track(i, fixed[i].route)]
-            for i in range(n)
-        ])
+        lost = _lost(prob, fixed)
         if lost.max(initial=0.0) <= 1e-6:
             break  # nobody waits: no order does better
         waited += lost
@@ -119,6 +115,16 @@ def prioritized(prob: Problem, allowed: dict[int, set[int]] | None = None) -> Re
     assert best is not None
     fixed, first, stats = best
     return fixed, first, dataclasses.replace(stats, solve_time_s=total_time, solves=solves)
+
+
+def _lost(prob: Problem, plans: dict[int, TrackPlan]) -> FloatArray:
+    """(n_drones,) [s] each drone's arrival after its earliest departure plus its own flight
+    time alone on the route it takes (as planned)."""
+    drones = prob.scenario.drones
+    return np.array([
+        plans[i].arrival - drones[i].earliest_departure - prob.durations[prob.keys.track(i, plans[i].route)]
+        for i in range(len(drones))
+    ])
 
 
 def _prioritized_pass(prob: Problem, order: list[int], allowed: dict[int, set[int]] | None) -> Result:
@@ -382,11 +388,7 @@ def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None) -> Result
         return milp_rounds(prob, orders)
     if stats.status != "optimal":
         return chosen, first, stats  # the larger problem would not do better within the limit
-    losing = {
-        i for i in range(n)
-        if chosen[i].arrival > prob.scenario.drones[i].earliest_departure
-        + prob.durations[prob.keys.track(i, chosen[i].route)] + 1e-3
-    }
+    losing = set(np.flatnonzero(_lost(prob, chosen) > 1e-3).tolist())
     unlock = {i for part in components(prob) if set(part) & losing for i in part}
     if not unlock & set(base):
         return chosen, first, stats
