@@ -13,16 +13,16 @@ from __future__ import annotations
 import argparse
 import os
 import shlex
-import signal
 import sys
 import tempfile
 from pathlib import Path
 
 import yaml
 
-from . import __version__
+from . import __version__, interrupt
 from .errors import ConfigError, RunFailure, ScenarioError, SolverError
 from .generate import DEFAULT_OBSTACLES, KINDS, generate
+from .interrupt import Terminated
 from .pipeline.registry import STAGE_NAMES
 from .scenario import MAX_GRID_CELLS, grid_shape, load_scenario, parse_scenario
 
@@ -117,15 +117,6 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM, raised in the main thread so that it unwinds like Ctrl-C: every ``finally`` and
-    ``with`` runs, the stage being written is dropped, the workers are stopped."""
-
-
-def _on_sigterm(signum, frame) -> None:
-    raise Terminated()
-
-
 MAX_MESSAGE = 400
 """Longest error line printed (a value quoted from a hostile file can be long)."""
 
@@ -137,17 +128,8 @@ def _one_line(text: str) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     args = _parser().parse_args(argv)
-    previous = None
-    if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:  # not when embedded with its own
-        try:
-            previous = signal.signal(signal.SIGTERM, _on_sigterm)
-        except ValueError:  # not the main thread
-            previous = None
-    try:
+    with interrupt.handling():
         return _main(args)
-    finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
 
 
 def _main(args: argparse.Namespace) -> int:

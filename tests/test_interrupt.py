@@ -133,3 +133,39 @@ def test_interrupted_run_keeps_finished_stages_and_resumes(finished, tmp_path, f
         assert "up to date" in status[name], again.stderr
     assert "up to date" not in status[interrupted]
     assert _intact(out / interrupted)
+
+
+class _Swallows:
+    """Sends SIGTERM to this process from ``__del__``, where Python prints the exception its
+    handler raises as "Exception ignored" and drops it (as in ``os.fork``'s hooks)."""
+
+    def __del__(self) -> None:
+        os.kill(os.getpid(), signal.SIGTERM)
+        for _ in range(1000):  # the handler runs between these bytecodes
+            pass
+
+
+def test_a_swallowed_sigterm_still_drops_the_stage_and_stops_the_run(tmp_path, monkeypatch, capsys):
+    from solver import cli
+    from solver.pipeline.runner import Runner
+
+    swallowed = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: swallowed.append(u.exc_type))
+    compute = Runner._compute
+
+    def compute_then_swallow(self, stage, inputs, progress):
+        result = compute(self, stage, inputs, progress)
+        if stage.name == "paths":
+            _Swallows()  # dropped at once: __del__ runs here
+        return result
+
+    monkeypatch.setattr(Runner, "_compute", compute_then_swallow)
+    out = tmp_path / "out"
+    status = cli.main(["run", str(DATA / "sanity.yaml"), "--out", str(out), "--until", "conflicts", *SETTINGS])
+    assert swallowed and issubclass(swallowed[0], KeyboardInterrupt), "the signal's exception got through"
+    assert status == 143
+    assert capsys.readouterr().err.strip().splitlines()[-1].startswith("terminated")
+    assert (out / "scenario").is_dir() and _intact(out / "scenario")
+    assert not (out / "paths").exists() and not (out / "conflicts").exists()
+    assert not [p.name for p in out.iterdir() if p.name.startswith(".")]
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL

@@ -19,7 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-from .. import __version__
+from .. import __version__, interrupt
 from ..config import config_to_dict
 from ..context import RunContext, package_versions
 from ..errors import ArtifactError, ConfigError, ScenarioError
@@ -375,6 +375,7 @@ class Runner:
                 "python": sys.version.split()[0],
             }
             write_json(manifest, tmp / "manifest.json")
+            interrupt.check()  # a signal whose exception was swallowed: the stage is dropped
         report.ran.append(stage.name)
         self._say(f"{stage.name:<10} {wall:7.2f} s  {stage.summary(result)}")
         if note:

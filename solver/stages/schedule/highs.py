@@ -43,7 +43,7 @@ class HiGHS(pulp.HiGHS):
             finished = False
             while not finished:  # short waits, so that a signal is seen within 0.1 s
                 finished, _ = highs.wait(0.1)
-        except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (solver.cli.Terminated)
+        except KeyboardInterrupt:  # Ctrl-C, or SIGTERM (solver.interrupt.Terminated)
             highs.cancelSolve()
             highs.joinSolve()
             raise
