@@ -499,3 +499,41 @@ def test_later_prioritized_passes_place_first_who_waited_and_never_do_worse_than
     assert best.stats.status == "optimal"
     assert best.makespan - 1e-6 <= three.makespan < one.makespan - 1.0
     assert three.stats.solves > one.stats.solves
+
+
+def _off_polyline(points, polyline) -> float:
+    """Largest distance [m] of ``points`` (k, 3) from the polyline (m, 3), by dense sampling."""
+    t = np.linspace(0.0, 1.0, 2001)[:, None, None]
+    dense = (polyline[:-1][None] + t * np.diff(polyline, axis=0)[None]).reshape(-1, 3)
+    return max(float(np.min(np.linalg.norm(dense - p, axis=1))) for p in points)
+
+
+def test_the_baseline_is_flown_and_verified_on_its_shortened_grid_path_also_when_resumed(tmp_path):
+    from solver.pipeline.runner import Runner
+    from solver.scenario import load_scenario
+    from solver.stages.paths.shorten import shorten
+    from tests.conftest import DATA
+
+    sc = load_scenario(DATA / "swap.yaml")
+    settings = ["schedule.strategy=baseline", "safety.margin=0"]
+    first = Runner(sc, tmp_path, settings, log=None).run(until="trajectory").results
+    paths, sched, traj = first["paths"], first["schedule"], first["trajectory"]
+    assert sched.verification.ok and traj.verification.ok
+    rows = {row.strategy: row for row in sched.comparison}
+    assert rows["baseline"].clearance_violations == 0 and rows["baseline"].separation_violations == 0
+    moved = 0
+    for i in range(len(sc.drones)):
+        pulled = shorten(paths.grid_paths[i], sc.obstacles, sc.obstacle_clearance)
+        moved += _off_polyline(pulled, paths.routes(i)[0]) > 1.0  # the route is not the baseline's path
+        d = sc.drones[i]
+        a, sigma = d.a_max, 2 * d.a_max / d.j_max  # the smoothing's widest window
+        _, p, _, _ = traj.samples(i)
+        assert _off_polyline(p[::10], pulled) <= a * sigma**2 / 2  # the moving average's bound
+    assert moved
+    import shutil
+
+    shutil.rmtree(tmp_path / "trajectory")  # flown again from the schedule's artifacts
+    again = Runner(sc, tmp_path, settings, log=None).run(until="trajectory").results["trajectory"]
+    for a, b in zip(traj.drones, again.drones):
+        np.testing.assert_array_equal(a.breaks, b.breaks)
+        np.testing.assert_array_equal(a.coeffs, b.coeffs)

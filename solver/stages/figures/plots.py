@@ -16,7 +16,7 @@ from ..conflicts import ConflictSet
 from ..drawing.axes import aspect_height, draw_obstacles, frame_axes, gid, new_figure, side_legend
 from ..drawing.style import DOUBLE, LIMIT, OBSTACLE, SIGHT, SINGLE, Labels, color
 from ..paths import PathSet
-from ..schedule import ScheduleResult
+from ..schedule import ScheduleResult, flown_path
 from ..sensitivity import SensitivityResult
 from ..trajectory import TrajectorySet
 
@@ -334,11 +334,7 @@ def speed_along_path(scenario: Scenario, paths, sched: ScheduleResult, traj: Tra
     held = [0.0 if p is None else sum(h.loss for h in p.holds) for p in sched.plans]
     k = int(np.argmax(held)) if max(held) > 0 else int(np.argmax(delay))
     d, plan = scenario.drones[k], sched.plans[k]
-    path = paths.flight(k) if not plan.corners else None
-    if path is None:
-        from ...flightpath import polyline_path
-
-        path = polyline_path(paths.waypoints[k], stop_at_corners=True)
+    path = flown_path(paths, k, int(sched.routes[k]) if sched.routes is not None else 0, plan)
     fig = new_figure(DOUBLE, 0.38 * DOUBLE)
     ax = fig.subplots(1, 1)
     t, p, v, _ = traj.samples(k)

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+from numpy.typing import NDArray
 
 from ...config import build_config
 from ...errors import ArtifactError
@@ -209,8 +210,9 @@ def holds_frame(result: ScheduleResult) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=HOLD_COLUMNS)
 
 
-def read_plans(folder: Path, ids: tuple[str, ...]) -> tuple:
-    """The plans of ``plans.csv`` and ``holds.csv``; () without them."""
+def read_plans(folder: Path, ids: tuple[str, ...], points: tuple[NDArray[np.float64], ...]) -> tuple:
+    """The plans of ``plans.csv`` and ``holds.csv``; () without them. A ``corners`` plan flies
+    the polyline of its timetable's ``points`` (its corners, one key point each)."""
     if not (folder / "plans.csv").exists():
         return ()
     plans = read_csv(folder / "plans.csv", dtype={"drone": str, "flight": str}).set_index("drone")
@@ -231,7 +233,7 @@ def read_plans(folder: Path, ids: tuple[str, ...]) -> tuple:
         out.append(
             FlightPlan(
                 float(row["departure_s"]), float(row["v_plan_m_s"]), float(row["a_plan_m_s2"]), held,
-                corners=row["flight"] == "corners",
+                polyline=points[ids.index(drone)] if row["flight"] == "corners" else None,
             )
         )
     return tuple(out)
@@ -299,7 +301,7 @@ def read_schedule(folder: Path, ctx: StageContext) -> ScheduleResult:
         config=config,
         comparison=comparison,
         routes=drones.loc[list(ids), "route"].to_numpy(dtype=np.int64) if "route" in drones else None,
-        plans=read_plans(folder, ids),
+        plans=read_plans(folder, ids, tuple(p_all)),
     )
 
 

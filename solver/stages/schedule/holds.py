@@ -37,7 +37,7 @@ All of this is linear in ``t_0`` and the ``W_h``: no binary beyond the passing o
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
@@ -136,8 +136,14 @@ class FlightPlan:
     """Acceleration the plan may use [m/s^2] (the drone's, less the reserve kept for
     feedback)."""
     holds: tuple[HeldAt, ...] = ()
-    corners: bool = False
-    """It flies its polyline and stops at every corner (the ``baseline`` strategy)."""
+    polyline: NDArray[np.float64] | None = field(default=None, compare=False)
+    """(k, 3) [m] the polyline it flies instead of its flight path, stopping at every corner
+    (the ``baseline`` strategy); None: its flight path."""
+
+    @property
+    def corners(self) -> bool:
+        """It flies :attr:`polyline` and stops at every corner."""
+        return self.polyline is not None
 
     def profile(self, path: FlightPath) -> Profile:
         """The flown profile along ``path``."""

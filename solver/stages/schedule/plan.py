@@ -14,6 +14,7 @@ from ...scenario import Scenario
 from ...verify import Motion, Verification, verify
 from ..conflicts import ConflictSet
 from ..paths import PathSet
+from .holds import FlightPlan
 from .model import STRATEGIES, ScheduleConfig, ScheduleResult, SolverStats, StrategyRow, Timetable, TrackPlan
 from .problem import Problem, make_problem
 from .strategies import run_strategy
@@ -93,15 +94,15 @@ def plan_schedule(
     )
 
 
-def flown_path(paths: PathSet, i: int, route: int, corners: bool):
-    """The path drone ``i`` flies: its flight path on ``route``, or its polyline stopping at
-    every corner (the baseline)."""
-    if corners:
-        return polyline_path(paths.routes(i)[route], stop_at_corners=True)
+def flown_path(paths: PathSet, i: int, route: int, plan: FlightPlan):
+    """The path multirotor ``i`` flies under ``plan``: its flight path on ``route``, or the
+    plan's own polyline stopping at every corner (the baseline)."""
+    if plan.polyline is not None:
+        return polyline_path(plan.polyline, stop_at_corners=True)
     return paths.flight(i, route)
 
 
-def flight_motions(prob: Problem, chosen: dict[int, TrackPlan], paths_override=None) -> list[Motion]:
+def flight_motions(prob: Problem, chosen: dict[int, TrackPlan]) -> list[Motion]:
     """The motion of every drone for the verifier: a multirotor's flight sampled every
     ``SAMPLE_DT`` with its velocity and acceleration; a fixed-speed drone's timetable."""
     out = []
@@ -110,7 +111,7 @@ def flight_motions(prob: Problem, chosen: dict[int, TrackPlan], paths_override=N
         if plan.flight is None:
             out.append(Motion(d.id, plan.arrive, plan.points))
             continue
-        path = flown_path(prob.paths, i, plan.route, plan.flight.corners)
+        path = flown_path(prob.paths, i, plan.route, plan.flight)
         breaks, coeffs = fly(path, plan.profile, plan.flight.departure)
         t, p, v, a = sample(breaks, coeffs, SAMPLE_DT)
         out.append(Motion(d.id, t, p, v, a))
@@ -133,7 +134,7 @@ def timetable(prob: Problem, chosen: dict[int, TrackPlan]) -> Timetable:
             ss.append(plan.s)
             ps.append(plan.points)
             continue
-        path = flown_path(prob.paths, i, plan.route, plan.flight.corners)
+        path = flown_path(prob.paths, i, plan.route, plan.flight)
         s = np.unique(np.concatenate([plan.s, [h.s for h in plan.flight.holds]]))
         dep = plan.flight.departure
         arrive = dep + plan.profile.time(s)

@@ -160,19 +160,23 @@ def _prioritized_pass(prob: Problem, order: list[int], allowed: dict[int, set[in
     return fixed, first, stats
 
 
-def baseline_paths(prob: Problem) -> list:
-    """The path each drone flies in the ``baseline``: a multirotor its grid path shortened (string
-    pulling and pulling tight, :func:`~solver.stages.paths.shorten.shorten`: the any-angle path,
-    whatever the paths stage refines after it), stopping at every corner; a fixed-speed drone its
-    route-0 polyline as planned."""
+def baseline_polylines(prob: Problem) -> list[FloatArray]:
+    """The polyline (k, 3) [m] each drone flies in the ``baseline``: a multirotor its grid path
+    shortened (string pulling and pulling tight, :func:`~solver.stages.paths.shorten.shorten`:
+    the any-angle path, whatever the paths stage refines after it), stopping at every corner; a
+    fixed-speed drone its route-0 polyline as planned. A multirotor's polyline is its corners
+    (points on a straight leg dropped): the key points of its timetable, from which a run that
+    resumes after the schedule rebuilds the same path."""
     sc = prob.scenario
     out = []
     for i, d in enumerate(sc.drones):
         if d.fixed_speed:
-            out.append(polyline_path(prob.paths.waypoints[i], stop_at_corners=False))
-        else:
-            pulled = shorten(prob.paths.grid_paths[i], sc.obstacles, sc.obstacle_clearance)
-            out.append(polyline_path(pulled, stop_at_corners=True))
+            out.append(prob.paths.waypoints[i])
+            continue
+        path = polyline_path(
+            shorten(prob.paths.grid_paths[i], sc.obstacles, sc.obstacle_clearance), stop_at_corners=True
+        )
+        out.append(np.vstack([[seg.start for seg in path.segments], path.goal]))
     return out
 
 
@@ -198,20 +202,21 @@ def baseline(prob: Problem) -> Result:
             f"baseline: drone {slow[0]} has a least speed, which a flight that stops at every "
             "corner cannot keep"
         )
-    paths = baseline_paths(prob)
+    polylines = baseline_polylines(prob)
+    paths = [polyline_path(p, stop_at_corners=not d.fixed_speed) for p, d in zip(polylines, scenario.drones)]
     flights = []
     for i, d in enumerate(scenario.drones):
         if d.fixed_speed:
             flights.append(None)
             continue
-        plan = FlightPlan(d.earliest_departure, *planned_limits(d.v_max, d.a_max, cfg), corners=True)
+        plan = FlightPlan(d.earliest_departure, *planned_limits(d.v_max, d.a_max, cfg), polyline=polylines[i])
         flights.append(plan.profile(paths[i]))
     placer = _Placer(prob, paths, flights)
     for i in placer.order:
         placer.place(i, 0.0)
     chosen = _baseline_plans(prob, paths, flights, placer.delays)
     for _ in range(n):  # the exact check of the sampled chords; rarely moves anyone
-        check = verify(scenario, flight_motions(prob, chosen, paths))
+        check = verify(scenario, flight_motions(prob, chosen))
         late = {}
         for kind, a, b, *_ in check.violations:
             if kind in ("separation", "line_of_sight") and b:
@@ -329,14 +334,14 @@ def _baseline_plans(prob: Problem, paths, flights, delays: dict[int, float]) -> 
     for i, d in enumerate(prob.scenario.drones):
         dep = d.earliest_departure + delays[i]
         s = paths[i].starts
-        points = paths[i].position(s)
         if d.fixed_speed:
             times = dep + s / d.v_max
-            out[i] = TrackPlan(0, s, points, times, times.copy())
+            out[i] = TrackPlan(0, s, paths[i].position(s), times, times.copy())
             continue
+        corners = np.vstack([[seg.start for seg in paths[i].segments], paths[i].goal])
         times = dep + flights[i].time(s)
-        v, a = planned_limits(d.v_max, d.a_max, prob.cfg)
-        out[i] = TrackPlan(0, s, points, times, times.copy(), FlightPlan(dep, v, a, corners=True), flights[i])
+        plan = FlightPlan(dep, *planned_limits(d.v_max, d.a_max, prob.cfg), polyline=corners)
+        out[i] = TrackPlan(0, s, corners, times, times.copy(), plan, flights[i])
     return out
 
 

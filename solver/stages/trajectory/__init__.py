@@ -113,7 +113,7 @@ def flown(scenario: Scenario, paths: PathSet, sched: ScheduleResult, i: int) -> 
     d = scenario.drones[i]
     plan = sched.plans[i]
     t0 = time.perf_counter()
-    path = flown_path(paths, i, int(sched.routes[i]), plan.corners)
+    path = flown_path(paths, i, int(sched.routes[i]), plan)
     prof = plan.profile(path)
     breaks, coeffs = fly(path, prof, plan.departure)
     method = "corners" if plan.corners else "topp"
@@ -338,7 +338,7 @@ def dense_on_arcs(paths: PathSet, sched: ScheduleResult) -> ScheduleResult:
     for i, plan in enumerate(sched.plans):
         if plan is None or plan.corners:
             continue
-        path = flown_path(paths, i, int(sched.routes[i]), plan.corners)
+        path = flown_path(paths, i, int(sched.routes[i]), plan)
         _, sigma, _ = path.chords(ARC_SAGITTA)
         extra = sigma[~np.isin(np.round(sigma, 9), np.round(tt.s[i], 9))]
         if not len(extra):

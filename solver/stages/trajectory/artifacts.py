@@ -167,7 +167,7 @@ def read_trajectory(folder: Path, ctx: StageContext) -> TrajectorySet:
         timetable=Timetable(scenario.drone_ids, tuple(ss), tuple(times), tuple(points)),
         config=replace(sched.config, buffer=float(summary["buffer_s"])),
         routes=routes,
-        plans=read_plans(folder, scenario.drone_ids) or sched.plans,
+        plans=read_plans(folder, scenario.drone_ids, tuple(points)) or sched.plans,
         own_times=own,
     )
     return TrajectorySet(
