@@ -250,24 +250,28 @@ def test_bundled_datasets_get_a_verified_timetable(name, strategy):
         assert np.array_equal(a, b)
 
 
-def test_time_limit_uses_the_incumbent_and_says_so():
+def test_a_search_stopped_at_its_limit_uses_its_incumbent_and_says_so():
+    # a node limit stops HiGHS at the same point on any machine, where a time limit would not
     from solver.generate import generate
+    from solver.stages.schedule.stage import summary
 
-    scenario = parse_scenario(generate("swap", 12, 1, 3))
+    scenario = parse_scenario(generate("swap", 10, None, 1))
     paths = plan_paths(scenario, PathsConfig())
     conflicts = find_conflicts(scenario, paths, ConflictsConfig())
-    assert len(conflicts) > 40
-    try:
-        r = plan_schedule(scenario, paths, conflicts, ScheduleConfig(time_limit=0.02, compare=False))
-    except RunFailure as exc:  # no incumbent yet at the limit on a slow machine: status 4
-        assert "without a timetable and without proving that none exists (schedule.time_limit 0.02 s)" in str(exc)
-        return
-    assert r.stats.status in ("time_limit", "optimal")
-    if r.stats.status == "time_limit":  # a gap where the solver has a bound yet, none where not
-        assert (r.stats.gap > 0 and math.isfinite(r.stats.best_bound)) or (
-            math.isnan(r.stats.gap) and not math.isfinite(r.stats.best_bound)
-        )
-    assert r.verification.ok  # whatever the solver's state, the plan is verified
+    full = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
+    assert full.stats.status == "optimal" and full.stats.gap <= ScheduleConfig().mip_gap
+    stopped = plan_schedule(scenario, paths, conflicts, ScheduleConfig(node_limit=1, compare=False))
+    st = stopped.stats
+    assert st.status == "node_limit"
+    assert st.best_bound <= full.makespan + 1e-6 <= st.objective + 2e-6  # HiGHS's bound holds
+    assert st.objective > full.makespan + 0.1  # one node does not find the optimum here
+    assert st.gap == pytest.approx((st.objective - st.best_bound) / st.objective) and st.gap > 0.01
+    assert stopped.makespan == pytest.approx(st.objective)
+    assert stopped.verification.ok  # whatever the solver's state, the plan is verified
+    assert "milp (highs) node limit reached: the best timetable found is used" in summary(stopped)
+    again = plan_schedule(scenario, paths, conflicts, ScheduleConfig(node_limit=1, compare=False))
+    for a, b in zip(stopped.timetable.t, again.timetable.t):
+        np.testing.assert_array_equal(a, b)
 
 
 def test_first_arrival_lands_one_drone_as_early_as_it_can_alone():
@@ -537,3 +541,44 @@ def test_the_baseline_is_flown_and_verified_on_its_shortened_grid_path_also_when
     for a, b in zip(traj.drones, again.drones):
         np.testing.assert_array_equal(a.breaks, b.breaks)
         np.testing.assert_array_equal(a.coeffs, b.coeffs)
+
+
+@pytest.mark.parametrize("case", ["prioritized start", "route rounds"])
+def test_the_solves_share_one_time_budget_even_when_each_runs_to_its_limit(monkeypatch, case):
+    # a clock that moves only when a MILP is solved, by that solve's whole limit: the worst case,
+    # whatever this machine's speed. The stage's solves then end within its time_limit (plus
+    # the least limit of the solves begun after it ran out).
+    from solver.generate import generate
+    from solver.stages.schedule import milp, problem, strategies
+
+    class Clock:
+        now = 0.0
+
+        @classmethod
+        def perf_counter(cls) -> float:
+            return cls.now
+
+    solve = milp._build_and_solve
+    limits = []
+
+    def solve_to_the_limit(prob, free, fixed, who, orders, start, limit, allowed, rnd):
+        out = solve(prob, free, fixed, who, orders, start, limit, allowed, rnd)
+        limits.append((Clock.now, limit))
+        Clock.now += limit
+        return out
+
+    monkeypatch.setattr(problem, "time", Clock)
+    monkeypatch.setattr(strategies, "time", Clock)
+    monkeypatch.setattr(milp, "_build_and_solve", solve_to_the_limit)
+    if case == "prioritized start":  # over warm_start passing orders: one model from the prioritized plan
+        scenario = parse_scenario(generate("swap", 12, 1, 3))
+        paths = plan_paths(scenario, PathsConfig())
+        conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    else:  # two routes a drone: round 1 on route 0, round 2 on every route
+        scenario, paths, conflicts = bundled("swap")
+    budget = 20.0
+    r = plan_schedule(scenario, paths, conflicts, ScheduleConfig(time_limit=budget, compare=False))
+    assert r.verification.ok
+    late = [limit for began, limit in limits if began >= budget - 1e-9]
+    assert Clock.now <= budget + problem.LEAST_LIMIT * len(late) + 1e-9
+    assert len(late) <= 2 and len(limits) >= 2  # the budget was shared among several solves

@@ -11,9 +11,8 @@ from matplotlib.figure import Figure
 from ...scenario import Scenario
 from ..drawing.axes import draw_obstacles, new_figure, side_legend
 from ..drawing.style import DOUBLE, LIMIT, Labels, color
+from ..schedule import SOLVED
 from ..study import StudyResult
-
-SOLVED = ("optimal", "feasible", "time_limit")
 
 
 def plans(scenario: Scenario, study: StudyResult, labels: Labels) -> Figure | None:

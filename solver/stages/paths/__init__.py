@@ -24,13 +24,12 @@ from __future__ import annotations
 
 from .grid import build_grid
 from .model import ARC_MARGIN, FloatArray, OccupancyGrid, PathsConfig, PathSet, path_length
-from .search import GRID_SOLVES, flight_paths, plan_paths
+from .search import flight_paths, plan_paths
 from .shorten import shorten
 
 __all__ = [
     "ARC_MARGIN",
     "FloatArray",
-    "GRID_SOLVES",
     "OccupancyGrid",
     "PathSet",
     "PathsConfig",

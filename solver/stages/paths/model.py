@@ -61,6 +61,10 @@ class PathsConfig:
     coupling, where the side decides the answer, and 1 to the other fixed-speed drones. On the
     grid a blocked side ray is a wall of closed cells (:func:`.search._grid_alternatives`). The schedule
     offers a drone its other routes only where it loses time on route 0."""
+    grid_searches: int = 4
+    """A* searches per route that a grid drone's further routes may take, in all (each is an A*
+    on the whole grid, with a wall closed): the best-first search over blocked rays stops there,
+    so a grid drone's second route is the shortest found within them."""
     level_path: bool = False
     """Offer each multirotor on the grid its level path (:mod:`.level`: the exact shortest path
     in the plane among the obstacles its even climb meets, grown by the clearance plus
@@ -94,6 +98,8 @@ class PathsConfig:
             raise ConfigError(f"paths.refine_sweeps must be in 0..100, got {self.refine_sweeps}")
         if not (0 <= self.smoothing_margin <= 1e3):
             raise ConfigError(f"paths.smoothing_margin must be in [0, 1000], got {self.smoothing_margin}")
+        if not 1 <= self.grid_searches <= 16:
+            raise ConfigError(f"paths.grid_searches must be in 1..16, got {self.grid_searches}")
         if not 0 <= self.candidates <= 8:
             raise ConfigError(f"paths.candidates must be in 0..8 (0: auto), got {self.candidates}")
         if not (0 <= self.arc_margin <= 10):

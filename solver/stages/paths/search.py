@@ -277,12 +277,6 @@ def _obstacle_centres(scenario: Scenario) -> FloatArray:
     return np.array(out, dtype=float).reshape(-1, 2)
 
 
-GRID_SOLVES = 4
-"""Searches per route that the grid's alternative routes may take (each is an A* on the whole
-grid): the best-first search is cut short, so a grid drone's alternative is the shortest found
-within them, not always the second-shortest class."""
-
-
 def _grid_alternatives(
     scenario: Scenario, grid: OccupancyGrid, drone: Drone, cfg: PathsConfig, first: FloatArray, count: int
 ) -> tuple[FloatArray, ...]:
@@ -346,7 +340,7 @@ def _grid_alternatives(
         length=path_length,
         signature=lambda p: path_rays(p[:, :2], centres, normal),
         count=count,
-        max_solves=GRID_SOLVES * count,
+        max_solves=cfg.grid_searches * count,
         order=lambda ray: (float(near_middle[ray[0]]), ray),
     )
     return tuple(found[1:])

@@ -42,6 +42,7 @@ from ...scenario import Scenario
 from ...study_block import label_key, sweep_name
 from ..animations import AnimationSet
 from ..figures import FigureSet
+from ..schedule import SOLVED
 from ..sensitivity import SensitivityResult
 from ..study import StudyResult
 from ..tables import (
@@ -390,7 +391,7 @@ def _study_context(
                 "label": str(row["label"]),
                 "key": "study_summary." + key,
                 "objective": w(OBJECTIVE_WORDS.get(str(row["objective"]), str(row["objective"]))),
-                "solved": row.get("status") in ("optimal", "feasible", "time_limit"),
+                "solved": row.get("status") in SOLVED,
                 "waits": str(row.get("giving_way", "none")) not in ("none", "", "nan"),
                 "bent": len(str(row.get("bent") or "").replace("nan", "").split()),
             }

@@ -55,6 +55,8 @@ Whatever the strategy, the plan is flown and verified before it is handed on.
 
 from .highs import HiGHS, solve_status
 from .model import (
+    SOLVED,
+    STOPPED,
     STRATEGIES,
     ScheduleConfig,
     ScheduleResult,
@@ -68,6 +70,8 @@ from .problem import Problem, make_problem
 from .strategies import components
 
 __all__ = [
+    "SOLVED",
+    "STOPPED",
     "STRATEGIES",
     "HiGHS",
     "Problem",

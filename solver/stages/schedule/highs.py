@@ -28,6 +28,21 @@ class HiGHS(pulp.HiGHS):
         super().__init__(**options)
         self.start = start
 
+    def findSolutionValues(self, lp):  # noqa: N802 (PuLP's name)
+        """PuLP's, and the node limit (which PuLP 3.3 does not know) like the time limit: the
+        incumbent's values, if there is one."""
+        import highspy
+
+        h = lp.solverModel
+        if h.getModelStatus() != highspy.HighsModelStatus.kSolutionLimit:
+            return super().findSolutionValues(lp)
+        values = list(h.getSolution().col_value)
+        for var in lp.variables():
+            var.varValue = values[var.index]
+        if h.getInfo().primal_solution_status == 2:
+            return pulp.LpStatusOptimal, pulp.LpSolutionIntegerFeasible
+        return pulp.LpStatusNotSolved, pulp.LpSolutionNoSolutionFound
+
     def callSolver(self, lp) -> None:  # noqa: N802 (PuLP's name)
         highs = lp.solverModel
         index, value = [], []
@@ -57,9 +72,10 @@ def make_solver(cfg: ScheduleConfig, limit: float, start: dict[str, float]):
         # one thread and a fixed seed: HiGHS then takes the same path on the same model, so that
         # the same numbers give the same timetable (a solve stopped by the time limit still
         # depends on the machine's speed: docs/determinism.md)
+        nodes = {"mip_max_nodes": cfg.node_limit} if cfg.node_limit else {}
         return HiGHS(
             start, msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1, random_seed=0,
-            mip_feasibility_tolerance=1e-9,
+            mip_feasibility_tolerance=1e-9, **nodes,
         )
     with warnings.catch_warnings():
         # PuLP 3.3 deprecates its bundled CBC for PuLP 4; it is still the one CBC that
@@ -107,6 +123,8 @@ def solve_status(model: pulp.LpProblem, solver: str) -> tuple[str, float]:
             return "infeasible", math.nan
         if ms == highspy.HighsModelStatus.kTimeLimit:
             return ("time_limit" if has_solution else "no_solution"), bound
+        if ms == highspy.HighsModelStatus.kSolutionLimit:  # mip_max_nodes
+            return ("node_limit" if has_solution else "no_solution"), bound
         return ("feasible" if has_solution else "no_solution"), bound
     status = pulp.LpStatus[model.status]
     if model.sol_status == pulp.LpSolutionOptimal:
@@ -116,6 +134,16 @@ def solve_status(model: pulp.LpProblem, solver: str) -> tuple[str, float]:
     if status == "Infeasible":
         return "infeasible", math.nan
     return "no_solution", math.nan
+
+
+def stopped_at(model: pulp.LpProblem, solver: str) -> str:
+    """The limit a search without a solution stopped at: ``node_limit`` or ``time_limit``."""
+    if solver == "highs":
+        import highspy
+
+        if model.solverModel.getModelStatus() == highspy.HighsModelStatus.kSolutionLimit:
+            return "node_limit"
+    return "time_limit"
 
 
 def solver_said(model: pulp.LpProblem, solver: str) -> str:

@@ -13,13 +13,13 @@ from numpy.typing import NDArray
 
 from ...errors import InfeasibleError, RunFailure
 from ...linalg import mat_mul
-from .highs import make_solver, solve_status, solver_said
+from .highs import make_solver, solve_status, solver_said, stopped_at
 from .model import ScheduleConfig, SolverStats, TrackPlan
 from .problem import QUANTUM, Problem, fixed_speed_bounds, on_grid, track_feasible
 
 FloatArray = NDArray[np.float64]
-TIE_LIMIT = 30.0
-"""Least time limit of the tie-breaking LP [s]."""
+TIE_LIMIT = 5.0
+"""Least time limit of the tie-breaking LP [s], also once the stage's budget is spent."""
 TIE_TOLERANCE = 1e-6
 """[s] Two timetables whose objectives differ by less than this tie, and the one that stands
 (the search's start, the first route round) is kept: which of two equally good plans comes out
@@ -219,7 +219,7 @@ def solve_milp(
     """
     cfg = prob.cfg
     who = free if objective_drones is None else objective_drones
-    limit = cfg.time_limit if time_limit is None else time_limit
+    limit = prob.limit() if time_limit is None else time_limit
     grid = on_grid
     m, status, bound, elapsed = _build_and_solve(prob, free, fixed, who, orders, start, limit, allowed, grid)
     if status == "infeasible":
@@ -240,7 +240,7 @@ def solve_milp(
         gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
         gap = max(gap, 0.0) if math.isfinite(gap) else gap
         stats = SolverStats(
-            cfg.strategy, cfg.solver, "time_limit", objective, bound, gap, elapsed,
+            cfg.strategy, cfg.solver, stopped_at(model, cfg.solver), objective, bound, gap, elapsed,
             len(model.variables()), len(m.binaries), model.numConstraints(), 1,
         )
         return chosen, _start_orders(start, len(prob.conflicts), m.box_group), stats
@@ -248,7 +248,7 @@ def solve_milp(
         _raise_no_timetable(model, prob, free, status, limit)
     n_vars, n_cons = len(model.variables()), model.numConstraints()
     route_bins = [v for v in m.pick.values() if not isinstance(v, int)]
-    elapsed += _break_ties(m, cfg, limit, route_bins)
+    elapsed += _break_ties(m, cfg, max(prob.limit(), TIE_LIMIT), route_bins)
     chosen, first = _read_back(m, prob, free, fixed)
     objective = objective_value(prob, {**fixed, **chosen}, who)
     if _start_fits(start, free, orders, m.box_group):
@@ -519,10 +519,15 @@ def _raise_no_timetable(model, prob: Problem, free: list[int], status: str, limi
         or math.isfinite(scenario.drones[i].latest_departure)
     ]
     if status == "no_solution":
+        where = (
+            f"at schedule.node_limit {cfg.node_limit}"
+            if stopped_at(model, cfg.solver) == "node_limit"
+            else f"in {limit:.3g} s of the stage's schedule.time_limit {cfg.time_limit:g} s"
+        )
         raise RunFailure(
             f"{cfg.solver} stopped ({solver_said(model, cfg.solver)}) without a timetable and "
-            f"without proving that none exists (schedule.time_limit {limit:g} s): raise the "
-            "limit or use schedule.strategy=prioritized"
+            f"without proving that none exists ({where}): raise the limit or use "
+            "schedule.strategy=prioritized"
         )
     what = "conflict boxes" + (" and line-of-sight couplings" if scenario.couplings else "")
     raise InfeasibleError(
@@ -552,9 +557,9 @@ def _break_ties(m: _Milp, cfg: ScheduleConfig, limit: float, route_bins: list) -
     model.setObjective(pulp.lpSum(tie))
     found = {v.name: v.varValue for v in model.variables()}
     t0 = time.perf_counter()
-    # an LP: it gets time of its own, whatever the search's limit; should it stop short, the
+    # an LP: it gets at least TIE_LIMIT, whatever the search left; should it stop short, the
     # first pass's solution stands (it meets every constraint; only the ties stay unbroken)
-    model.solve(make_solver(cfg, max(limit, TIE_LIMIT), {}))
+    model.solve(make_solver(cfg, limit, {}))
     elapsed = time.perf_counter() - t0
     tie_status = solve_status(model, cfg.solver)[0]
     if tie_status == "infeasible":
@@ -562,7 +567,7 @@ def _break_ties(m: _Milp, cfg: ScheduleConfig, limit: float, route_bins: list) -
         # hold its objective: time them afresh, the orders fixed, for the objective alone
         del model.constraints["hold_objective"]
         model.setObjective(primary)
-        model.solve(make_solver(cfg, max(limit, TIE_LIMIT), {}))
+        model.solve(make_solver(cfg, limit, {}))
         tie_status = solve_status(model, cfg.solver)[0]
         if tie_status == "infeasible":
             said = pulp.LpStatus[model.status]

@@ -44,9 +44,15 @@ class ScheduleConfig:
     solver: Literal["highs", "cbc"] = "highs"
     """MILP solver: HiGHS (through highspy) or CBC (bundled with PuLP)."""
     time_limit: float = 60.0
-    """Solver time limit per solve [s]; at the limit the best timetable found is used, and said."""
+    """Time budget of the stage's solves [s], from the stage's start: shared among them (the
+    prioritized start, the route rounds, the components), each solve at least 0.5 s and the
+    tie-breaking LP at least 5 s; at the limit the best timetable found is used, and said."""
     mip_gap: float = 1e-4
     """Relative MIP gap at which the solver stops."""
+    node_limit: int = 0
+    """Branch-and-bound nodes after which each HiGHS search stops (0: no limit), with the best
+    timetable found and the status ``node_limit``: unlike the time limit, the same nodes on any
+    machine, so the same timetable."""
     priority: Literal["length", "order"] = "length"
     """Order of the prioritized strategy's first pass: decreasing flight time, or scenario
     order."""
@@ -85,6 +91,10 @@ class ScheduleConfig:
             raise ConfigError(f"schedule.priority_passes must be in 1..20, got {self.priority_passes}")
         if not (0 <= self.key_snap <= 100):
             raise ConfigError(f"schedule.key_snap must be in [0, 100], got {self.key_snap}")
+        if self.node_limit < 0:
+            raise ConfigError(f"schedule.node_limit must be >= 0 (0: none), got {self.node_limit}")
+        if self.node_limit and self.solver != "highs":
+            raise ConfigError(f"schedule.node_limit needs schedule.solver=highs, not {self.solver}")
         if not 0 <= self.mip_gap < 1:
             raise ConfigError(f"schedule.mip_gap must be in [0, 1), got {self.mip_gap}")
         if not (0 <= self.speed_reserve <= 0.5):
@@ -125,6 +135,12 @@ class Timetable:
         return [Motion(d, t, p) for d, t, p in zip(self.drone_ids, self.t, self.points)]
 
 
+STOPPED = ("time_limit", "node_limit")
+"""Statuses of a search stopped short at a limit, with the best timetable it found."""
+SOLVED = ("optimal", "feasible", *STOPPED)
+"""Statuses with a timetable."""
+
+
 @dataclass(frozen=True)
 class SolverStats:
     """How the timetable was found."""
@@ -133,7 +149,8 @@ class SolverStats:
     solver: str
     """``highs``, ``cbc`` or ``-`` (no solver)."""
     status: str
-    """``optimal``, ``time_limit`` (best found at the limit), ``feasible`` or ``infeasible``."""
+    """``optimal``, ``time_limit`` or ``node_limit`` (the best found when the search stopped
+    there), ``feasible`` or ``infeasible``."""
     objective: float
     """Objective value, tie-break term excluded [s]."""
     best_bound: float

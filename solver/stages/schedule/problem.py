@@ -4,6 +4,7 @@ horizon, and what a track's plan is for a departure and its hold losses."""
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,6 +30,10 @@ equally good timetables; on the grid the numbers are the same unless one lies wi
 last bits of a grid midpoint. The model is conservative by 0.5 to 2.5 quanta at a box; the
 windows the user gave are kept as given and the bounds derived from them rounded inward, and a
 model the grid makes infeasible is solved again on the exact data (docs/determinism.md)."""
+
+
+LEAST_LIMIT = 0.5
+"""[s] Least time limit of any solve of the stage (see :meth:`Problem.limit`)."""
 
 
 def on_grid(x, side: int = 0):
@@ -65,6 +70,17 @@ class Problem:
     runs: dict = field(default_factory=dict)
     """Strategy results already computed on this problem (the prioritized plan serves both as
     the MILP's start and as a row of the comparison)."""
+    deadline: float = math.inf
+    """``time.perf_counter()`` at which the stage's time budget (``schedule.time_limit``, from
+    the start of :func:`make_problem`) runs out."""
+
+    def limit(self, until: float | None = None, share: float = 1.0) -> float:
+        """Time limit [s] of a solve that may take ``share`` of the time left until ``until``
+        (default: the :attr:`deadline`), and at least :data:`LEAST_LIMIT` (less if
+        ``schedule.time_limit`` is less): a solve after the budget is spent still gets a moment
+        to take up its start or prove its problem small."""
+        left = (self.deadline if until is None else until) - time.perf_counter()
+        return max(share * left, min(LEAST_LIMIT, self.cfg.time_limit))
 
     def drone(self, track: int):
         return self.scenario.drones[self.keys.tracks[track][0]]
@@ -79,6 +95,7 @@ def least_time(drone, s: FloatArray) -> FloatArray:
 def make_problem(
     scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig, bounds=None
 ) -> Problem:
+    deadline = time.perf_counter() + cfg.time_limit
     keys = key_points(paths, conflicts, cfg.key_snap)
     lengths = np.array([s[-1] for s in keys.s])
     timings: dict[int, TrackTiming] = {}
@@ -124,6 +141,7 @@ def make_problem(
         timings,
         horizon,
         unflyable,
+        deadline=deadline,
     )
 
 

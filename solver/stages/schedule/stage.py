@@ -6,7 +6,7 @@ from ..base import Stage, shown_clearance
 from ..conflicts import ConflictSet
 from ..paths import PathSet
 from ..safety import SafetyResult
-from . import ScheduleConfig, ScheduleResult, plan_schedule
+from . import STOPPED, ScheduleConfig, ScheduleResult, plan_schedule
 from .artifacts import read_schedule, write_schedule
 from .bound import certified_bounds
 
@@ -31,7 +31,7 @@ def summary(r: ScheduleResult) -> str:
     head = f"{st.strategy}"
     if st.solver != "-":
         head += f" ({st.solver}) {st.status.replace('_', ' ')}"
-        if st.status == "time_limit":
+        if st.status in STOPPED:
             head += " reached: the best timetable found is used"
         if st.binaries:
             gap = f", gap {st.gap:.1e}" if st.gap == st.gap else ""

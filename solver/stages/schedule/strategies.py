@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import time
 
 import numpy as np
 from numpy.typing import NDArray
@@ -14,7 +15,7 @@ from ...flightpath import polyline_path
 from ..paths.shorten import shorten
 from .holds import FlightPlan, planned_limits
 from .milp import TIE_TOLERANCE, objective_value, realize, solve_milp
-from .model import SolverStats, TrackPlan
+from .model import STOPPED, SolverStats, TrackPlan
 from .problem import Problem, track_feasible
 
 FloatArray = NDArray[np.float64]
@@ -44,13 +45,23 @@ def run_strategy(prob: Problem, strategy: str, orders: NDArray[np.int8] | None =
     return prob.runs["prioritized"]
 
 
-def _prioritized_start(prob: Problem, allowed: dict[int, set[int]] | None) -> Result:
-    """The prioritized plan on the routes ``allowed`` (a start for the MILP of those routes)."""
-    if allowed is None:
-        return run_strategy(prob, "prioritized")
-    key = ("prioritized", tuple(sorted((i, tuple(sorted(r))) for i, r in allowed.items())))
+START_SHARE = 0.5
+"""Share of the time budget left that the prioritized start of a large MILP may take."""
+ROUND_SHARE = 0.5
+"""Share of the time budget left that the first route round (every drone on route 0) may
+take; the second round has the rest."""
+
+
+def _prioritized_start(prob: Problem, allowed: dict[int, set[int]] | None, until: float) -> Result:
+    """The prioritized plan on the routes ``allowed`` (a start for the MILP of those routes),
+    within :data:`START_SHARE` of the time left until ``until``."""
+    now = time.perf_counter()
+    until = now + START_SHARE * max(until - now, 0.0)
+    key = "prioritized"  # the comparison's row, when every route is allowed
+    if allowed is not None:
+        key = ("prioritized", tuple(sorted((i, tuple(sorted(r))) for i, r in allowed.items())))
     if key not in prob.runs:
-        prob.runs[key] = prioritized(prob, allowed)
+        prob.runs[key] = prioritized(prob, allowed, until)
     return prob.runs[key]
 
 
@@ -80,31 +91,41 @@ def priority(prob: Problem) -> list[int]:
     return sorted(range(n), key=lambda i: (-prob.durations[first[i]], prob.scenario.drones[i].id))
 
 
-def prioritized(prob: Problem, allowed: dict[int, set[int]] | None = None) -> Result:
+def prioritized(
+    prob: Problem, allowed: dict[int, set[int]] | None = None, until: float | None = None
+) -> Result:
     """The ``prioritized`` strategy: drones in priority order, each with the earlier ones fixed
     (seen through the model's bounds of their times, so that the plan is a solution of the whole
     MILP too); on the routes ``allowed`` (default: all). Up to ``priority_passes`` passes, each
     after the first in decreasing order of the time each drone lost in the pass before; the best
-    is kept (a tie keeps the earlier)."""
+    is kept (a tie keeps the earlier). The passes share the time until ``until`` (default: the
+    stage's deadline): a pass after the first is begun only if the one before would fit in what
+    is left, and each solve of a pass gets an even share of the time left to the pass."""
+    until = prob.deadline if until is None else until
     n = len(prob.scenario.drones)
     cfg = prob.cfg
     order = priority(prob)
     best: Result | None = None
+    last = 0.0  # [s] what the last pass took
     seen: set[tuple[int, ...]] = set()
     total_time, solves = 0.0, 0
     waited = np.zeros(n)
     for _ in range(cfg.priority_passes):
         if tuple(order) in seen:
             break
+        began = time.perf_counter()
+        if best is not None and began + last > until:
+            break  # another pass would not end within the budget
         seen.add(tuple(order))
         try:
-            fixed, first, stats = _prioritized_pass(prob, order, allowed)
+            fixed, first, stats = _prioritized_pass(prob, order, allowed, until)
         except InfeasibleError:
             if best is None:
                 raise
             break  # this order cannot meet a deadline that an earlier one met
         total_time += stats.solve_time_s
         solves += stats.solves
+        last = time.perf_counter() - began
         if best is None or stats.objective < best[2].objective - TIE_TOLERANCE:
             best = (fixed, first, stats)
         lost = _lost(prob, fixed)
@@ -127,15 +148,21 @@ def _lost(prob: Problem, plans: dict[int, TrackPlan]) -> FloatArray:
     ])
 
 
-def _prioritized_pass(prob: Problem, order: list[int], allowed: dict[int, set[int]] | None) -> Result:
-    """One pass of :func:`prioritized`: the drones placed in ``order``."""
+def _prioritized_pass(
+    prob: Problem, order: list[int], allowed: dict[int, set[int]] | None, until: float
+) -> Result:
+    """One pass of :func:`prioritized`: the drones placed in ``order``, each solve within an
+    even share of the time left until ``until``."""
     n = len(prob.scenario.drones)
     cfg = prob.cfg
     fixed: dict[int, TrackPlan] = {}
     first = np.zeros(len(prob.conflicts), dtype=np.int8)
     total_time, worst, variables, binaries, constraints = 0.0, "optimal", 0, 0, 0
-    for i in order:
-        chosen, picked, stats = solve_milp(prob, [i], fixed, objective_drones=[i], allowed=allowed)
+    for k, i in enumerate(order):
+        limit = prob.limit(until, 1.0 / (len(order) - k))
+        chosen, picked, stats = solve_milp(
+            prob, [i], fixed, objective_drones=[i], time_limit=limit, allowed=allowed
+        )
         fixed[i] = chosen[i]
         first = np.where(picked != 0, picked, first)
         total_time += stats.solve_time_s
@@ -374,7 +401,8 @@ def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None) -> Result
     of its routes: there the side is the question); then, if some drones lose time against
     their own time-optimal flight, every drone of their components (:func:`components`) may
     take any route, started from the first round's plan, which stays in reach: the better of
-    the two is kept. A first round stopped by the time limit is kept as it is. A problem with
+    the two is kept. The first round may take :data:`ROUND_SHARE` of the stage's time budget,
+    the second the rest; a first round stopped by its limit is kept as it is. A problem with
     ``warm_start`` passing orders or more is solved in one round with every route open, started
     from the prioritized plan on every route (a first round on route 0 stopped by the limit could
     end worse than that plan). Each round is :func:`milp_rounds`."""
@@ -387,8 +415,10 @@ def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None) -> Result
         return milp_rounds(prob, orders)
     coupled = {i for c in prob.scenario.couplings for i in c.drones}
     base = {i: {0} for i in many if i not in coupled}
+    now = time.perf_counter()
+    first_until = now + ROUND_SHARE * (prob.deadline - now)
     try:
-        chosen, first, stats = milp_rounds(prob, orders, base)
+        chosen, first, stats = milp_rounds(prob, orders, base, until=first_until)
     except InfeasibleError:
         return milp_rounds(prob, orders)
     if stats.status != "optimal":
@@ -421,11 +451,16 @@ def milp_rounds(
     orders: NDArray[np.int8] | None,
     allowed: dict[int, set[int]] | None = None,
     start: tuple[dict[int, TrackPlan], NDArray[np.int8]] | None = None,
+    until: float | None = None,
 ) -> Result:
     """One MILP, or one per component (:func:`components`) when ``split`` is on and the
     objective is separable; each started from ``start``, or from the prioritized timetable when
-    it has ``warm_start`` binaries or more. Each solve has the time limit."""
+    it has ``warm_start`` binaries or more. The solves share the time until ``until`` (default:
+    the stage's deadline): the prioritized start :data:`START_SHARE` of it, each component a
+    share of what is left by its passing orders (plus one) against those of the components after
+    it."""
     cfg = prob.cfg
+    until = prob.deadline if until is None else until
     n = len(prob.scenario.drones)
     # a max and a sum together do not separate: a component off the makespan would trade its
     # own sum for a makespan that does not count
@@ -434,10 +469,13 @@ def milp_rounds(
     orders_total = len(np.unique(prob.conflicts.group)) if len(prob.conflicts) else 0
     big = bool(cfg.warm_start) and orders_total >= cfg.warm_start
     if len(parts) == 1 and not big:
-        return solve_milp(prob, list(range(n)), {}, orders=orders, start=start, allowed=allowed)
+        limit = prob.limit(until)
+        return solve_milp(
+            prob, list(range(n)), {}, orders=orders, start=start, time_limit=limit, allowed=allowed
+        )
     if start is None and big and cfg.solver == "highs":
         try:
-            pri, pri_first, _ = _prioritized_start(prob, allowed)
+            pri, pri_first, _ = _prioritized_start(prob, allowed, until)
             start = (pri, pri_first)
         except (InfeasibleError, RunFailure):  # none, or one of its solves stopped at the limit
             start = None
@@ -445,12 +483,16 @@ def milp_rounds(
     chosen: dict[int, TrackPlan] = {}
     first = np.zeros(len(prob.conflicts), dtype=np.int8)
     stats_all: list[SolverStats] = []
-    for part in parts:
+    weights = [
+        1 + len(np.unique(prob.conflicts.group[np.isin(box_drones, part)])) for part in parts
+    ]  # passing orders plus one
+    for k, part in enumerate(parts):
         mine = np.isin(box_drones, part)
-        binaries = len(np.unique(prob.conflicts.group[mine]))
+        binaries = weights[k] - 1
         use = start if start is not None and (binaries >= cfg.warm_start or allowed is not None) else None
+        limit = prob.limit(until, weights[k] / sum(weights[k:]))
         c, f, st = solve_milp(
-            prob, part, {}, objective_drones=part, orders=orders, start=use, allowed=allowed
+            prob, part, {}, objective_drones=part, orders=orders, start=use, time_limit=limit, allowed=allowed
         )
         chosen.update(c)
         first = np.where(mine, f, first)
@@ -468,7 +510,7 @@ def milp_rounds(
     else:
         bound = max(bounds) if "makespan" in prob.weights else float(sum(bounds))
     gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
-    order = ("optimal", "feasible", "time_limit")
+    order = ("optimal", "feasible", *STOPPED)
     worst = max((st.status for st in stats_all), key=lambda x: order.index(x) if x in order else len(order))
     stats = SolverStats(
         strategy="milp",

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from ..base import Stage
+from ..schedule import SOLVED
 from . import StudyConfig, StudyResult, run_study
 from .artifacts import read_study, write_study
 
@@ -16,7 +17,7 @@ def summary(r: StudyResult) -> str:
         return "no study block (or study.enabled=false)"
     parts = []
     for row in r.answers.to_dict("records"):
-        if row.get("status") in ("optimal", "feasible", "time_limit"):
+        if row.get("status") in SOLVED:
             parts.append(
                 f"{row['label']}: first {row['first_arrival_s']:.2f} s, last {row['last_arrival_s']:.2f} s, "
                 f"{row['giving_way']} gives way"

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from ...scenario import Scenario
 from ...study_block import label_key, sweep_name
+from ..schedule import SOLVED
 from ..study import StudyResult
 from .model import DASH, Table
 from .summary import short_number
@@ -34,7 +35,7 @@ def study_tables(s: Scenario, st: StudyResult, w: Words) -> list[Table]:
     for r in st.answers.to_dict("records"):
         label = str(r["label"])
         objective = w(OBJECTIVE_WORDS.get(str(r["objective"]), str(r["objective"])))
-        solved = r.get("status") in ("optimal", "feasible", "time_limit")
+        solved = r.get("status") in SOLVED
         for d in s.drones:
             rows.append(
                 (
@@ -119,7 +120,7 @@ def study_tables(s: Scenario, st: StudyResult, w: Words) -> list[Table]:
             cells = [short_number(v)]
             for o in objectives:
                 r = part[(part["v1"] == v) & (part["objective"] == o)].to_dict("records")[0]
-                ok = r.get("status") in ("optimal", "feasible", "time_limit")
+                ok = r.get("status") in SOLVED
                 giving = str(r.get("giving_way", DASH)) if ok else w("no solution")
                 cells += [
                     num(r.get("first_arrival_s")) if ok else DASH,

@@ -186,6 +186,7 @@ ZH: dict[str, str] = {
     "optimal": "最优",
     "feasible": "可行",
     "time_limit": "达到时限",
+    "node_limit": "达到节点上限",
     "infeasible": "不可行",
     "not_found": "未找到方案",
     "no_path": "无路径",
