@@ -208,7 +208,7 @@ def _arc_clear(seg: Segment, obstacles, need: float) -> bool:
     sag = rho * (1.0 - math.cos(angle / parts / 2.0))
     sig = seg.length * np.arange(parts + 1) / parts
     pts = np.array([seg.derivatives(x, 1.0)[0] for x in sig])
-    clear, _ = segment_clearance(obstacles, pts[:-1], pts[1:], reach=need + 1.0)
+    clear, _ = segment_clearance(obstacles, pts[:-1], pts[1:], reach=need + 1.0, floor=need + sag)
     return bool(clear.min() >= need + sag)
 
 

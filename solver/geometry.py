@@ -314,13 +314,16 @@ class Cylinder:
         z = np.clip(points[:, 2], self.z_min, self.z_max)
         return np.column_stack([xy, z])
 
-    def segment_distance(self, p0: FloatArray, p1: FloatArray) -> FloatArray:
+    def segment_distance(self, p0: FloatArray, p1: FloatArray, floor: float = -math.inf) -> FloatArray:
         """Least signed distance over each segment ``[p0, p1]`` (n, 3) [m].
 
         Infinite cylinder: the 2D point-to-segment distance of the axis minus the radius
         (closed form). Finite cylinder: the same closed form for a segment that stays within
         ``[z_min, z_max]`` and outside the radius (there ``sd = |p_xy - c| - r`` at every point);
-        otherwise exact convex line search (:func:`convex_min_on_segments`).
+        otherwise exact convex line search (:func:`convex_min_on_segments`). With ``floor > 0``
+        a segment within the slab that enters the radius keeps the closed form, a value below
+        0, without the search: its distance is at most 0 (``sd >= |p_xy - c| - r`` everywhere,
+        and ``sd <= 0`` inside), so below ``floor`` is all that is known of it.
         """
         radial = self._radial_segment_distance(p0, p1)
         if self.infinite:
@@ -328,13 +331,28 @@ class Cylinder:
         in_slab = (np.minimum(p0[:, 2], p1[:, 2]) >= self.z_min) & (
             np.maximum(p0[:, 2], p1[:, 2]) <= self.z_max
         )
-        exact = in_slab & (radial >= 0.0)
+        exact = in_slab & ((radial >= 0.0) | (floor > 0.0))
         if exact.all():
             return radial
         out = radial.copy()
         rest = ~exact
-        out[rest] = convex_min_on_segments(self.signed_distance, p0[rest], p1[rest])
+        out[rest] = self.segment_argmin(p0[rest], p1[rest])[0]
         return out
+
+    def segment_argmin(self, p0: FloatArray, p1: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Least signed distance (n,) [m] over each segment (n, 3) and where, ``t`` (n,) in
+        [0, 1]: :func:`convex_argmin_on_segments`, compiled for a cylinder finite at both ends
+        (:mod:`solver.kernels.segment`, the same numbers)."""
+        if math.isinf(self.z_min) or math.isinf(self.z_max):
+            return convex_argmin_on_segments(self.signed_distance, p0, p1)
+        from .kernels.segment import cylinder_argmin
+
+        zc, hz = 0.5 * (self.z_min + self.z_max), 0.5 * (self.z_max - self.z_min)
+        cx, cy = self.center
+        return cylinder_argmin(
+            np.ascontiguousarray(p0, dtype=float), np.ascontiguousarray(p1, dtype=float),
+            float(cx), float(cy), float(self.radius), zc, hz, _GOLDEN, _LINE_SEARCH_ITERATIONS,
+        )
 
     def _radial_segment_distance(self, p0: FloatArray, p1: FloatArray) -> FloatArray:
         c = np.broadcast_to(np.array(self.center), (len(p0), 2))
@@ -363,13 +381,14 @@ class Box:
         """Nearest point of the solid to each point (n, 3) outside it [m]."""
         return np.clip(points, np.array(self.lo, dtype=float), np.array(self.hi, dtype=float))
 
-    def segment_distance(self, p0: FloatArray, p1: FloatArray) -> FloatArray:
+    def segment_distance(self, p0: FloatArray, p1: FloatArray, floor: float = -math.inf) -> FloatArray:
         """Least signed distance over each segment (n, 3) [m].
 
         Outside: the squared distance ``sum_k (p_k(t) - bound_k)^2`` over the axes on which
         ``p(t)`` is outside the slab is piecewise quadratic in ``t``, with breaks where ``p(t)``
         crosses a face plane; its minimum on each piece is in closed form. A segment that
-        touches the box (distance 0) gets its penetration depth by exact convex line search.
+        touches the box (distance 0) gets its penetration depth by exact convex line search,
+        unless ``floor > 0``: then 0, below ``floor``, is all that is asked.
         """
         lo = np.array(self.lo, dtype=float)
         hi = np.array(self.hi, dtype=float)
@@ -399,7 +418,7 @@ class Box:
             best = np.minimum(best, val)
         dist = np.sqrt(best)
         touching = dist <= 0.0
-        if touching.any():
+        if touching.any() and floor <= 0.0:
             dist = dist.copy()
             dist[touching] = np.minimum(
                 convex_min_on_segments(self.signed_distance, p0[touching], p1[touching]), 0.0
@@ -432,8 +451,9 @@ class Sphere:
         norm = np.linalg.norm(rel, axis=1)
         return c + rel * (self.radius / np.where(norm > 0, norm, 1.0))[:, None]
 
-    def segment_distance(self, p0: FloatArray, p1: FloatArray) -> FloatArray:
-        """Point-to-segment distance of the centre minus the radius (closed form) [m]."""
+    def segment_distance(self, p0: FloatArray, p1: FloatArray, floor: float = -math.inf) -> FloatArray:
+        """Point-to-segment distance of the centre minus the radius (closed form) [m]; ``floor``
+        changes nothing."""
         c = np.broadcast_to(np.array(self.center, dtype=float), p0.shape)
         return point_segment_distance(c, p0, p1) - self.radius
 
@@ -459,14 +479,29 @@ def signed_distance(obstacles: tuple[Obstacle, ...], points: FloatArray) -> Floa
     return out
 
 
+def segment_argmin(obstacle: Obstacle, p0: FloatArray, p1: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Least signed distance (n,) [m] of ``obstacle`` over each segment (n, 3) and where, ``t``
+    (n,) in [0, 1], by exact convex line search (:func:`convex_argmin_on_segments`)."""
+    if isinstance(obstacle, Cylinder):
+        return obstacle.segment_argmin(p0, p1)
+    return convex_argmin_on_segments(obstacle.signed_distance, p0, p1)
+
+
 def segment_clearance(
-    obstacles: tuple[Obstacle, ...], p0: FloatArray, p1: FloatArray, reach: float = math.inf
+    obstacles: tuple[Obstacle, ...],
+    p0: FloatArray,
+    p1: FloatArray,
+    reach: float = math.inf,
+    floor: float = -math.inf,
 ) -> tuple[FloatArray, NDArray[np.int64]]:
     """Least signed distance over each segment ``[p0, p1]`` to any obstacle, and which obstacle.
 
     Obstacles whose bounding box, grown by ``reach``, misses a segment's bounding box are
     skipped for that segment: their true distance is at least ``reach``, so the result is exact
-    wherever it is below ``reach`` and a lower bound of nothing more is needed above it.
+    wherever it is below ``reach`` and a lower bound of nothing more is needed above it. With a
+    positive ``floor`` (a check of ``clearance >= floor``), a segment that passes through an
+    obstacle gets a value below ``floor`` without the search for its depth: the result is then
+    exact wherever it is at least ``floor``, and below ``floor`` where the truth is.
 
     Returns
     -------
@@ -488,7 +523,7 @@ def segment_clearance(
         if not near.any():
             continue
         idx = np.flatnonzero(near)
-        dist = obs.segment_distance(p0[idx], p1[idx])
+        dist = obs.segment_distance(p0[idx], p1[idx], floor)
         better = dist < out[idx]
         out[idx[better]] = dist[better]
         nearest[idx[better]] = k

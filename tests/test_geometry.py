@@ -133,6 +133,27 @@ def test_segment_obstacle_distance_matches_sampling(obs):
         assert sampled - exact[k] <= step + 1e-9
 
 
+@pytest.mark.parametrize("obs", OBSTACLES, ids=lambda o: f"{o.kind}")
+def test_a_floor_leaves_every_answer_to_a_clearance_check_as_dense_sampling_gives_it(obs):
+    # a check of clearance >= floor: exact at or above the floor, below it wherever the truth is
+    rng = np.random.default_rng(12)
+    p0 = rng.uniform(-15, 15, size=(300, 3))
+    p1 = rng.uniform(-15, 15, size=(300, 3))
+    p1[:20, 2] = p0[:20, 2]  # level segments, which cross a cylinder within its height
+    floor = 1.5
+    fast, _ = segment_clearance((obs,), p0, p1, floor=floor)
+    exact, _ = segment_clearance((obs,), p0, p1)
+    for k in range(len(p0)):
+        sampled = _independent_sd(obs, _sample(p0[k], p1[k])).min()
+        step = np.linalg.norm(p1[k] - p0[k]) / 2000
+        if sampled >= floor + step:
+            assert fast[k] == exact[k] >= floor
+        elif sampled < floor - 1e-9:
+            assert fast[k] < floor
+    closed = obs.kind == "sphere" or getattr(obs, "infinite", False)  # no search to skip
+    assert (fast != exact).any() or closed  # the search for the depth was skipped
+
+
 def test_segment_clearance_reports_nearest_obstacle():
     p0 = np.array([[-20.0, 0.0, 20.0]])
     p1 = np.array([[20.0, 0.0, 20.0]])

@@ -367,7 +367,6 @@ def test_a_follower_trails_at_the_separation_where_one_box_makes_it_wait_out_the
 def test_a_least_speed_the_corners_cannot_keep_is_said_not_called_infeasible():
     # an L-shaped polyline stops at its corner: a drone with a least speed cannot fly it as the
     # toolkit models it, and the run says so (status 4), without claiming there is no solution
-    from solver.errors import RunFailure
 
     lines = ([[-50, 0, 0], [0, 0, 0], [0, 50, 0]],)
     scenario = _scenario(lines, extra={0: {"v_min": 3.0}})

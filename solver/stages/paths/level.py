@@ -96,7 +96,7 @@ def level_path(scenario: Scenario, drone: Drone, margin: float) -> FloatArray | 
     pts[0], pts[-1] = start, goal
     if np.any(pts < scenario.bounds_min - 1e-9) or np.any(pts > scenario.bounds_max + 1e-9):
         return None
-    clear, _ = segment_clearance(scenario.obstacles, pts[:-1], pts[1:], reach=c)
+    clear, _ = segment_clearance(scenario.obstacles, pts[:-1], pts[1:], reach=c, floor=c - 1e-9)
     if not np.all(clear >= c - 1e-9):  # the tangent points lie on the grown circles: to rounding
         return None
     return pts

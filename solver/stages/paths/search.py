@@ -355,7 +355,7 @@ def _search(
 ) -> tuple[FloatArray, float, int]:
     c = scenario.obstacle_clearance
     obstacles = scenario.obstacles
-    clear, _ = segment_clearance(obstacles, drone.start[None], drone.goal[None], reach=c)
+    clear, _ = segment_clearance(obstacles, drone.start[None], drone.goal[None], reach=c, floor=c)
     if direct and clear[0] >= c:
         pts = np.stack([drone.start, drone.goal])
         length = vec_norm(drone.goal - drone.start)
@@ -410,7 +410,7 @@ def _join(
             continue
         centres = grid.origin + ijk * grid.cell
         seg_start = np.broadcast_to(point, centres.shape)
-        clear, _ = segment_clearance(scenario.obstacles, seg_start, centres, reach=c)
+        clear, _ = segment_clearance(scenario.obstacles, seg_start, centres, reach=c, floor=c)
         ok = clear >= c
         if not ok.any():
             continue

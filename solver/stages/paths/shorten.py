@@ -54,7 +54,7 @@ def push_off(
 
 
 def _clear(obstacles, p0: FloatArray, p1: FloatArray, clearance: float) -> NDArray[np.bool_]:
-    dist, _ = segment_clearance(obstacles, p0, p1, reach=clearance)
+    dist, _ = segment_clearance(obstacles, p0, p1, reach=clearance, floor=clearance)
     return dist >= clearance
 
 

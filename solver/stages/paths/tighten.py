@@ -32,7 +32,7 @@ import clarabel
 import numpy as np
 import scipy.sparse as sp
 
-from ...geometry import Obstacle, convex_argmin_on_segments
+from ...geometry import Obstacle, segment_argmin
 from .model import FloatArray, path_length
 from .shorten import _clear, _string_pull
 
@@ -112,7 +112,7 @@ def _planes(
         idx = np.flatnonzero(np.all((seg_hi >= olo - reach) & (seg_lo <= ohi + reach), axis=1))
         if not len(idx):
             continue
-        dist, t = convex_argmin_on_segments(obs.signed_distance, p0[idx], p1[idx])
+        dist, t = segment_argmin(obs, p0[idx], p1[idx])
         near = p0[idx] + t[:, None] * (p1[idx] - p0[idx])
         q = obs.closest_point(near)
         normal = near - q
