@@ -150,3 +150,43 @@ def test_bundled_datasets_conflicts_cover(name):
     _assert_boxes_cover(c, paths, scenario.separation, step=1.0)
     if name == "swap":
         assert len({(int(i), int(j)) for i, j in c.pairs}) == 15  # every pair crosses
+
+
+def _merge_by_restarting(boxes: list, waste: float | None = None) -> list:
+    """The oracle: merge the first pair that may merge, then start again from the first pair."""
+    boxes = [list(bx) for bx in boxes]
+    changed = True
+    while changed:
+        changed = False
+        for p in range(len(boxes)):
+            for q in range(p + 1, len(boxes)):
+                x, y = boxes[p], boxes[q]
+                if x[0] <= y[1] and y[0] <= x[1] and x[2] <= y[3] and y[2] <= x[3]:
+                    hull = (max(x[1], y[1]) - min(x[0], y[0])) * (max(x[3], y[3]) - min(x[2], y[2]))
+                    area = (x[1] - x[0]) * (x[3] - x[2]) + (y[1] - y[0]) * (y[3] - y[2])
+                    if waste is not None and hull > (1 + waste) * area:
+                        continue
+                    closer = x if x[4] <= y[4] else y
+                    boxes[p] = [min(x[0], y[0]), max(x[1], y[1]), min(x[2], y[2]), max(x[3], y[3]), *closer[4:]]
+                    del boxes[q]
+                    changed = True
+                    break
+            if changed:
+                break
+    return boxes
+
+
+@pytest.mark.parametrize("seed", range(12))
+@pytest.mark.parametrize("waste", [None, 0.02, 0.5])
+def test_boxes_merge_as_by_restarting_from_the_first_pair_after_each_merge(seed, waste):
+    from solver.stages.conflicts.boxes import _merge
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 60))
+    lo = rng.uniform(0, 100, size=(n, 2)).round(int(rng.integers(0, 3)))  # rounded: shared edges
+    size = rng.uniform(0.5, 25, size=(n, 2)).round(1)
+    dmin = rng.integers(0, 4, size=n).astype(float)  # ties, which keep the earlier box's point
+    boxes = [[lo[k, 0], lo[k, 0] + size[k, 0], lo[k, 1], lo[k, 1] + size[k, 1], dmin[k], k] for k in range(n)]
+    want = _merge_by_restarting(boxes, waste)
+    got = _merge(boxes, waste)
+    assert [[float(v) for v in bx[:5]] + [bx[5]] for bx in got] == [[float(v) for v in bx[:5]] + [bx[5]] for bx in want]

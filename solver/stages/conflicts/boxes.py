@@ -188,35 +188,57 @@ def _staircase(pieces: list) -> list:
 def _merge(boxes: list, waste: float | None = None) -> list:
     """Merge boxes that overlap (closed intervals) into their bounding box until none overlap;
     with ``waste``, only where the bounding box exceeds the two boxes' areas by at most that
-    fraction (strips that tile a box, not the steps of a staircase)."""
+    fraction (strips that tile a box, not the steps of a staircase).
+
+    The pairs are taken in order: the first pair ``p < q`` (by ``p``, then ``q``) that may merge
+    goes into ``p`` (with the smaller ``dmin``'s point, ``p``'s on a tie), ``q`` goes, and the
+    search starts again. Since only ``p`` changed, the rows before it can only meet it: the
+    first of them that may merge with it goes next (into that row); else row ``p`` is searched
+    again from ``p + 1``, and the rows after it as before. The same merges as restarting from
+    the first pair each time, in one pass of vector tests per row and per merge."""
     boxes = [list(bx) for bx in boxes]
+    if len(boxes) < 2:
+        return boxes
+    arr = np.array([bx[:4] for bx in boxes], dtype=float)
+    dmin = [bx[4] for bx in boxes]
+    alive = list(range(len(boxes)))
 
-    def area(b) -> float:
-        return (b[1] - b[0]) * (b[3] - b[2])
+    def first(x: int, rows: list) -> int | None:
+        """The first of ``rows`` that may merge with row ``x``."""
+        if not rows:
+            return None
+        a, y = arr[x], arr[rows]
+        ok = (a[0] <= y[:, 1]) & (y[:, 0] <= a[1]) & (a[2] <= y[:, 3]) & (y[:, 2] <= a[3])
+        if waste is not None:
+            hull = (np.maximum(a[1], y[:, 1]) - np.minimum(a[0], y[:, 0])) * (
+                np.maximum(a[3], y[:, 3]) - np.minimum(a[2], y[:, 2])
+            )
+            areas = (a[1] - a[0]) * (a[3] - a[2]) + (y[:, 1] - y[:, 0]) * (y[:, 3] - y[:, 2])
+            ok &= ~(hull > (1 + waste) * areas)
+        hit = np.flatnonzero(ok)
+        return rows[int(hit[0])] if len(hit) else None
 
-    changed = True
-    while changed:
-        changed = False
-        for p in range(len(boxes)):
-            for q in range(p + 1, len(boxes)):
-                x, y = boxes[p], boxes[q]
-                if x[0] <= y[1] and y[0] <= x[1] and x[2] <= y[3] and y[2] <= x[3]:
-                    if waste is not None:
-                        hull = (max(x[1], y[1]) - min(x[0], y[0])) * (max(x[3], y[3]) - min(x[2], y[2]))
-                        if hull > (1 + waste) * (area(x) + area(y)):
-                            continue
-                    closer = x if x[4] <= y[4] else y
-                    boxes[p] = [
-                        min(x[0], y[0]),
-                        max(x[1], y[1]),
-                        min(x[2], y[2]),
-                        max(x[3], y[3]),
-                        closer[4],
-                        closer[5],
-                    ]
-                    del boxes[q]
-                    changed = True
-                    break
-            if changed:
+    def join(p: int, q: int) -> None:
+        """Row ``q`` (after ``p``) into row ``p``."""
+        x, y = boxes[p], boxes[q]
+        closer = x if dmin[p] <= dmin[q] else y
+        arr[p] = (min(x[0], y[0]), max(x[1], y[1]), min(x[2], y[2]), max(x[3], y[3]))
+        boxes[p] = [*(float(v) for v in arr[p]), closer[4], closer[5]]
+        dmin[p] = closer[4]
+        alive.remove(q)
+
+    at = 0
+    while at < len(alive):
+        p = alive[at]
+        q = first(p, alive[at + 1 :])
+        if q is None:
+            at += 1
+            continue
+        join(p, q)
+        while True:  # the rows before p can meet only the grown p
+            earlier = first(alive[at], alive[:at])
+            if earlier is None:
                 break
-    return boxes
+            join(earlier, alive[at])
+            at = alive.index(earlier)
+    return [boxes[k] for k in alive]
