@@ -367,11 +367,18 @@ def _add_boxes(m: _Milp, prob: Problem, fixed: dict[int, TrackPlan], orders, gua
         p = fixed_track[k]
         return rnd((p.leave if p.lo is None else p.lo)[q], -1)
 
+    ups: dict[tuple[int, int], object] = {}  # a key point's time, built once for all its boxes
+    los: dict[tuple[int, int], object] = {}
+
     def up(k: int, q: int):
-        return tracks[k].up(q) if k in tracks else fixed_up(k, q)
+        if (k, q) not in ups:
+            ups[k, q] = tracks[k].up(q) if k in tracks else fixed_up(k, q)
+        return ups[k, q]
 
     def lo(k: int, q: int):
-        return tracks[k].lo(q) if k in tracks else fixed_lo(k, q)
+        if (k, q) not in los:
+            los[k, q] = tracks[k].lo(q) if k in tracks else fixed_lo(k, q)
+        return los[k, q]
 
     def ub_up(k: int, q: int) -> float:
         return float(tracks[k].ub_up[q]) if k in tracks else fixed_up(k, q)
@@ -379,10 +386,10 @@ def _add_boxes(m: _Milp, prob: Problem, fixed: dict[int, TrackPlan], orders, gua
     def lb_lo(k: int, q: int) -> float:
         return float(tracks[k].lb_lo[q]) if k in tracks else fixed_lo(k, q)
 
-    for b in range(len(prob.conflicts)):
+    free_tracks = np.fromiter(tracks, dtype=np.int64, count=len(tracks))
+    touched = np.flatnonzero(np.isin(keys.box_tracks, free_tracks).any(axis=1))  # boxes of a free track
+    for b in touched.tolist():
         ti, tj = (int(x) for x in keys.box_tracks[b])
-        if ti not in tracks and tj not in tracks:
-            continue
         if ti not in tracks and ti not in fixed_track or tj not in tracks and tj not in fixed_track:
             continue  # a route not chosen, or a drone not scheduled yet (prioritized)
         g = int(prob.conflicts.group[b])
