@@ -293,6 +293,7 @@ def _grid_alternatives(
     centres = _obstacle_centres(scenario)
     if not len(centres):
         return ()
+    weighted = dataclasses.replace(cfg, heuristic_weight=max(cfg.heuristic_weight, cfg.alternative_weight))
     normal = chord_normal(drone.start, drone.goal)
     cells = grid.origin[:2] + np.stack(
         np.meshgrid(np.arange(grid.shape[0]), np.arange(grid.shape[1]), indexing="ij"), axis=-1
@@ -324,7 +325,7 @@ def _grid_alternatives(
                 edges[sx[ok][:, None], sy[ok][:, None], sz[zok][None, :]] &= ~(np.uint32(1) << np.uint32(d))
         walled = dataclasses.replace(grid, free=free, edges=edges)
         try:
-            raw, _, _ = _search(scenario, walled, drone, cfg, direct=False)
+            raw, _, _ = _search(scenario, walled, drone, weighted, direct=False)
         except NoPathError:
             return None
         return _finish(scenario, raw, cfg)
