@@ -75,6 +75,12 @@ class ScheduleConfig:
     """Box boundaries within this distance of a key point snap onto it, growing the box [m]."""
     baseline_step: float = 0.5
     """Departure delays of the ``baseline`` strategy are multiples of this [s]."""
+    workers: int = 0
+    """Processes that build the tracks' timing models (their holds); 0: a forked process per
+    core from 16 multirotor tracks on. The models are the same either way."""
+
+    unhashed = ("workers",)
+    """Settings that change how, not what, the stage computes: left out of the input hash."""
 
     def __post_init__(self) -> None:
         if self.objective:
@@ -101,6 +107,8 @@ class ScheduleConfig:
             raise ConfigError(f"schedule.speed_reserve must be in [0, 0.5], got {self.speed_reserve}")
         if not (0 <= self.accel_reserve <= 0.9):
             raise ConfigError(f"schedule.accel_reserve must be in [0, 0.9], got {self.accel_reserve}")
+        if not 0 <= self.workers <= 256:
+            raise ConfigError(f"schedule.workers must be in 0..256 (0: the cores), got {self.workers}")
         if not (0.01 <= self.baseline_step <= 60):
             raise ConfigError(f"schedule.baseline_step must be in [0.01, 60] s, got {self.baseline_step}")
 

@@ -4,12 +4,15 @@ horizon, and what a track's plan is for a departure and its hold losses."""
 from __future__ import annotations
 
 import math
+import multiprocessing as mp
+import os
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ...pool import process_pool
 from ...scenario import Scenario, objective_weights
 from ...topp import profile
 from ..conflicts import ConflictSet
@@ -102,22 +105,17 @@ def make_problem(
     unflyable: dict[int, str] = {}
     lbs = np.zeros(len(keys.tracks))
     durations = np.zeros(len(keys.tracks))
-    for k, (i, r) in enumerate(keys.tracks):
-        d = scenario.drones[i]
-        if d.fixed_speed:
-            lbs[k] = durations[k] = lengths[k] / d.v_max
-            continue
-        holds = cfg.holds and d.v_min <= 0
-        path = paths.flight(i, r)
-        v, a = planned_limits(d.v_max, d.a_max, cfg)
-        if d.v_min > 0:
-            reason = _least_speed_problem(d, path, v, a, r)
-            if reason:
-                unflyable[k] = reason
-        tm = timing(path, v, a, keys.s[k], keys.entries(k), holds)
+    flown = [k for k, (i, _) in enumerate(keys.tracks) if not scenario.drones[i].fixed_speed]
+    at_speed = set(range(len(keys.tracks))) - set(flown)
+    for k, (i, _) in enumerate(keys.tracks):
+        if k in at_speed:
+            lbs[k] = durations[k] = lengths[k] / scenario.drones[i].v_max
+    for k, (tm, least, reason) in zip(flown, _timings(_TimingJob(scenario, paths, keys, cfg), flown)):
         timings[k] = tm
         durations[k] = tm.duration
-        lbs[k] = profile(path.track(d.v_max, d.a_max), [(s, 0.0) for s in path.stops]).duration
+        lbs[k] = least
+        if reason:
+            unflyable[k] = reason
     start = max(
         [d.earliest_departure for d in scenario.drones]
         + [d.latest_departure for d in scenario.drones if math.isfinite(d.latest_departure)]
@@ -143,6 +141,54 @@ def make_problem(
         unflyable,
         deadline=deadline,
     )
+
+
+@dataclass(frozen=True)
+class _TimingJob:
+    """What a multirotor track's timing model is made of (shared by the forked workers)."""
+
+    scenario: Scenario
+    paths: PathSet
+    keys: Keys
+    cfg: ScheduleConfig
+
+    def track(self, k: int) -> tuple[TrackTiming, float, str]:
+        """Track ``k``'s timing model, its least flight time [s] (at the drone's own limits)
+        and why the drone cannot fly it ('' when it can)."""
+        i, r = self.keys.tracks[k]
+        d = self.scenario.drones[i]
+        path = self.paths.flight(i, r)
+        v, a = planned_limits(d.v_max, d.a_max, self.cfg)
+        reason = _least_speed_problem(d, path, v, a, r) if d.v_min > 0 else ""
+        tm = timing(path, v, a, self.keys.s[k], self.keys.entries(k), self.cfg.holds and d.v_min <= 0)
+        least = profile(path.track(d.v_max, d.a_max), [(s, 0.0) for s in path.stops]).duration
+        return tm, least, reason
+
+
+_JOB: _TimingJob | None = None
+"""The shared job of a forked pool (set just before the fork)."""
+
+POOL_TRACKS = 16
+"""Multirotor tracks from which the timing models are built in a pool (``schedule.workers`` 0)."""
+
+
+def _track_shared(k: int) -> tuple[TrackTiming, float, str]:
+    assert _JOB is not None
+    return _JOB.track(k)
+
+
+def _timings(job: _TimingJob, tracks: list[int]) -> list[tuple[TrackTiming, float, str]]:
+    """:meth:`_TimingJob.track` of each of ``tracks``, in a forked pool where it pays."""
+    workers = job.cfg.workers or ((os.cpu_count() or 1) if len(tracks) >= POOL_TRACKS else 1)
+    if workers <= 1 or len(tracks) < 2 or "fork" not in mp.get_all_start_methods():
+        return [job.track(k) for k in tracks]
+    global _JOB
+    _JOB = job  # forked workers inherit it instead of receiving it
+    try:
+        with process_pool(workers, "schedule.workers", "fork") as pool:
+            return list(pool.map(_track_shared, tracks))
+    finally:
+        _JOB = None
 
 
 def _least_speed_problem(d, path, v: float, a: float, route: int) -> str:

@@ -98,9 +98,11 @@ def prioritized(
     (seen through the model's bounds of their times, so that the plan is a solution of the whole
     MILP too); on the routes ``allowed`` (default: all). Up to ``priority_passes`` passes, each
     after the first in decreasing order of the time each drone lost in the pass before; the best
-    is kept (a tie keeps the earlier). The passes share the time until ``until`` (default: the
-    stage's deadline): a pass after the first is begun only if the one before would fit in what
-    is left, and each solve of a pass gets an even share of the time left to the pass."""
+    is kept (a tie keeps the earlier). The first pass makes the plan: each of its solves may
+    take what is left of the stage's budget. The later passes share the time until ``until``
+    (default: the stage's deadline): one is begun only if the one before would fit in what is
+    left, each of its solves gets an even share of that time, and a pass one of whose solves
+    stops without a placement is dropped."""
     until = prob.deadline if until is None else until
     n = len(prob.scenario.drones)
     cfg = prob.cfg
@@ -118,11 +120,11 @@ def prioritized(
             break  # another pass would not end within the budget
         seen.add(tuple(order))
         try:
-            fixed, first, stats = _prioritized_pass(prob, order, allowed, until)
-        except InfeasibleError:
+            fixed, first, stats = _prioritized_pass(prob, order, allowed, until if best else None)
+        except (InfeasibleError, RunFailure):
             if best is None:
                 raise
-            break  # this order cannot meet a deadline that an earlier one met
+            break  # this order cannot meet a deadline that an earlier one met, or not in time
         total_time += stats.solve_time_s
         solves += stats.solves
         last = time.perf_counter() - began
@@ -149,17 +151,18 @@ def _lost(prob: Problem, plans: dict[int, TrackPlan]) -> FloatArray:
 
 
 def _prioritized_pass(
-    prob: Problem, order: list[int], allowed: dict[int, set[int]] | None, until: float
+    prob: Problem, order: list[int], allowed: dict[int, set[int]] | None, until: float | None
 ) -> Result:
     """One pass of :func:`prioritized`: the drones placed in ``order``, each solve within an
-    even share of the time left until ``until``."""
+    even share of the time left until ``until`` (None: within what is left of the stage's
+    budget)."""
     n = len(prob.scenario.drones)
     cfg = prob.cfg
     fixed: dict[int, TrackPlan] = {}
     first = np.zeros(len(prob.conflicts), dtype=np.int8)
     total_time, worst, variables, binaries, constraints = 0.0, "optimal", 0, 0, 0
     for k, i in enumerate(order):
-        limit = prob.limit(until, 1.0 / (len(order) - k))
+        limit = prob.limit() if until is None else prob.limit(until, 1.0 / (len(order) - k))
         chosen, picked, stats = solve_milp(
             prob, [i], fixed, objective_drones=[i], time_limit=limit, allowed=allowed
         )

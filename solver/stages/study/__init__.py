@@ -211,6 +211,7 @@ def _worker(args):
     configs = {
         **configs,
         "paths": dataclasses.replace(configs["paths"], workers=1),
+        "schedule": dataclasses.replace(configs["schedule"], workers=1),
         "trajectory": dataclasses.replace(configs["trajectory"], workers=1),
     }
     variant, _ = make_variant(scenario, [Assignment(p, v) for p, v in assignments])
