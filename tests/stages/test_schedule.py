@@ -5,6 +5,7 @@ time-optimal flight is the textbook trapezoid: the oracle is written here in clo
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 
@@ -583,3 +584,21 @@ def test_the_solves_share_one_time_budget_even_when_each_runs_to_its_limit(monke
     late = [limit for began, limit in limits if began >= budget - 1e-9]
     assert Clock.now <= budget + problem.LEAST_LIMIT * len(late) + 1e-9
     assert len(late) <= 2 and len(limits) >= 2  # the budget was shared among several solves
+
+
+def test_the_baseline_computed_aside_gives_the_row_computed_here(monkeypatch):
+    from solver.generate import generate
+    from solver.stages.schedule import plan
+
+    scenario = parse_scenario(generate("swap", plan.ASIDE_DRONES, None, 2))
+    paths = plan_paths(scenario, PathsConfig())
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    pools = []
+    pool = plan.process_pool
+    monkeypatch.setattr(plan, "process_pool", lambda *a, **k: pools.append(a) or pool(*a, **k))
+    aside = plan_schedule(scenario, paths, conflicts, ScheduleConfig())
+    assert pools == [(1, "schedule.workers", "fork")]  # it was computed aside
+    here = plan_schedule(scenario, paths, conflicts, ScheduleConfig(workers=1))
+    rows = [{r.strategy: r for r in result.comparison}["baseline"] for result in (aside, here)]
+    assert rows[0].status == "feasible" and rows[0].separation_violations == 0
+    assert dataclasses.replace(rows[0], solve_time_s=0.0) == dataclasses.replace(rows[1], solve_time_s=0.0)

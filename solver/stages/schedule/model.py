@@ -76,8 +76,10 @@ class ScheduleConfig:
     baseline_step: float = 0.5
     """Departure delays of the ``baseline`` strategy are multiples of this [s]."""
     workers: int = 0
-    """Processes that build the tracks' timing models (their holds); 0: a forked process per
-    core from 16 multirotor tracks on. The models are the same either way."""
+    """Processes that build the tracks' timing models (their holds), and the forked process
+    that computes the comparison's baseline while the main strategy solves; 0: a process per
+    core from 16 multirotor tracks (and the baseline aside from 16 multirotors) on; 1: all
+    here. The results are the same either way."""
 
     unhashed = ("workers",)
     """Settings that change how, not what, the stage computes: left out of the input hash."""

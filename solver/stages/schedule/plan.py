@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import multiprocessing as mp
+from contextlib import ExitStack
 
 import numpy as np
 from numpy.typing import NDArray
@@ -10,6 +12,7 @@ from numpy.typing import NDArray
 from ...errors import InfeasibleError, RunFailure
 from ...flight import fly, sample
 from ...flightpath import polyline_path
+from ...pool import process_pool
 from ...scenario import Scenario
 from ...verify import Motion, Verification, verify
 from ..conflicts import ConflictSet
@@ -49,6 +52,13 @@ def plan_schedule(
         time limit), or its tie-breaking pass fails.
     """
     prob = make_problem(scenario, paths, conflicts, cfg, bounds)
+    with ExitStack() as aside:
+        baseline_row = _baseline_aside(prob, aside)
+        return _plan(prob, orders, baseline_row)
+
+
+def _plan(prob: Problem, orders, baseline_row) -> ScheduleResult:
+    scenario, conflicts, cfg = prob.scenario, prob.conflicts, prob.cfg
     chosen, first, stats = run_strategy(prob, cfg.strategy, orders)
     table = timetable(prob, chosen)
     check = verify(scenario, flight_motions(prob, chosen))
@@ -66,6 +76,9 @@ def plan_schedule(
         for strategy in STRATEGIES:
             if strategy == cfg.strategy:
                 c_s, st, ver = chosen, stats, check
+            elif strategy == "baseline" and baseline_row is not None:
+                comparison.append(baseline_row.result())  # computed aside meanwhile
+                continue
             else:
                 try:
                     c_s, _, st = run_strategy(prob, strategy)
@@ -92,6 +105,46 @@ def plan_schedule(
         routes=routes,
         plans=tuple(chosen[i].flight for i in range(len(scenario.drones))),
     )
+
+
+ASIDE_DRONES = 16
+"""Multirotors from which the comparison's baseline is computed in a forked process while the
+main strategy solves (HiGHS uses one core; ``schedule.workers`` 1: never)."""
+_ASIDE: Problem | None = None
+"""The problem of the forked process (set just before the fork)."""
+
+
+def _baseline_aside(prob: Problem, stack: ExitStack):
+    """The comparison's baseline row, computed in a forked process (a future), where it pays;
+    None: computed here after the main strategy."""
+    cfg = prob.cfg
+    multirotors = sum(not d.fixed_speed for d in prob.scenario.drones)
+    if (
+        not cfg.compare
+        or cfg.strategy == "baseline"
+        or cfg.workers == 1
+        or multirotors < ASIDE_DRONES
+        or "fork" not in mp.get_all_start_methods()
+    ):
+        return None
+    global _ASIDE
+    _ASIDE = prob
+    try:
+        pool = stack.enter_context(process_pool(1, "schedule.workers", "fork"))
+        return pool.submit(_baseline_row)
+    finally:
+        _ASIDE = None
+
+
+def _baseline_row() -> StrategyRow:
+    """The baseline's row of the comparison, in the forked process."""
+    prob = _ASIDE
+    assert prob is not None
+    try:
+        c_s, _, st = run_strategy(prob, "baseline")
+    except (InfeasibleError, RunFailure) as exc:  # a weaker strategy without a plan
+        return failed_row("baseline", exc)
+    return strategy_row(prob, "baseline", c_s, st, verify(prob.scenario, flight_motions(prob, c_s)))
 
 
 def flown_path(paths: PathSet, i: int, route: int, plan: FlightPlan):
