@@ -65,12 +65,13 @@ class PathsConfig:
     """A* searches per route that a grid drone's further routes may take, in all (each is an A*
     on the whole grid, with a wall closed): the best-first search over blocked rays stops there,
     so a grid drone's second route is the shortest found within them."""
-    alternative_weight: float = 1.5
-    """Heuristic weight of those searches (>= 1; 1: A* exact on the walled grid). Each route
-    found is shortened and, if chosen, pulled tight within its class, so the search decides
-    little more than the class: weighted, it expands far fewer cells (the 50-drone forest's
-    paths 23 -> 14 s) and on 13 benchmark scenarios it left 9 makespans the same and moved 4 by
-    -0.17 to +0.29 % (docs/stages/paths.md)."""
+    alternative_weight: float = 0.0
+    """Heuristic weight of those searches (>= 1; 1: A* exact on the walled grid; 0: auto, 1
+    below ``AUTO_WORK`` grid drones times grid cells and 1.5 from there on). Each route found is
+    shortened and, if chosen, pulled tight within its class, so the search decides little more
+    than the class: weighted 1.5 it expands far fewer cells (the 50-drone forest's paths 23.0 ->
+    9.9 s) and on 13 benchmark scenarios it left 9 makespans the same and moved 4 by -0.17 to
+    +0.29 % (docs/stages/paths.md)."""
     level_path: bool = False
     """Offer each multirotor on the grid its level path (:mod:`.level`: the exact shortest path
     in the plane among the obstacles its even climb meets, grown by the clearance plus
@@ -104,8 +105,9 @@ class PathsConfig:
             raise ConfigError(f"paths.refine_sweeps must be in 0..100, got {self.refine_sweeps}")
         if not (0 <= self.smoothing_margin <= 1e3):
             raise ConfigError(f"paths.smoothing_margin must be in [0, 1000], got {self.smoothing_margin}")
-        if not (self.alternative_weight >= 1 and math.isfinite(self.alternative_weight)):
-            raise ConfigError(f"paths.alternative_weight must be >= 1, got {self.alternative_weight}")
+        w = self.alternative_weight
+        if not (w == 0 or (w >= 1 and math.isfinite(w))):
+            raise ConfigError(f"paths.alternative_weight must be >= 1 (0: auto), got {w}")
         if not 1 <= self.grid_searches <= 16:
             raise ConfigError(f"paths.grid_searches must be in 1..16, got {self.grid_searches}")
         if not 0 <= self.candidates <= 8:

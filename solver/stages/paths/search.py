@@ -27,6 +27,10 @@ from .model import ARC_MARGIN, FloatArray, OccupancyGrid, PathsConfig, PathSet, 
 from .shorten import push_off, shorten
 from .tighten import tighten
 
+AUTO_WORK = 100e6
+"""Grid drones times grid cells from which ``paths.alternative_weight`` 0 (auto) weighs the
+searches of the further routes (the 50-drone forest: 108 M; the 30-drone one 65 M)."""
+
 
 def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
     """Shortest clearance-keeping path of every drone.
@@ -58,6 +62,9 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
         for k, d in enumerate(scenario.drones)
     ]
     grid = build_grid(scenario) if any(on_grid) else None
+    if cfg.alternative_weight == 0:  # auto: exact where the searches are cheap
+        work = sum(on_grid) * (int(np.prod(grid.shape)) if grid is not None else 0)
+        cfg = dataclasses.replace(cfg, alternative_weight=1.5 if work >= AUTO_WORK else 1.0)
     job = _PathJob(scenario, cfg, grid, disks, frozenset(coupled))
     n = len(scenario.drones)
     workers = cfg.workers or ((os.cpu_count() or 1) if sum(on_grid) >= 8 else 1)
@@ -293,7 +300,8 @@ def _grid_alternatives(
     centres = _obstacle_centres(scenario)
     if not len(centres):
         return ()
-    weighted = dataclasses.replace(cfg, heuristic_weight=max(cfg.heuristic_weight, cfg.alternative_weight))
+    weight = max(cfg.heuristic_weight, cfg.alternative_weight or 1.0)
+    weighted = dataclasses.replace(cfg, heuristic_weight=weight)
     normal = chord_normal(drone.start, drone.goal)
     cells = grid.origin[:2] + np.stack(
         np.meshgrid(np.arange(grid.shape[0]), np.arange(grid.shape[1]), indexing="ij"), axis=-1
