@@ -476,7 +476,9 @@ def milp_rounds(
         return solve_milp(
             prob, list(range(n)), {}, orders=orders, start=start, time_limit=limit, allowed=allowed
         )
-    if start is None and big and cfg.solver == "highs":
+    if start is None and big and cfg.solver == "highs" and orders is None:
+        # (with passing orders kept, a repair's, the prioritized plan would not fit them: the
+        # MILP has the whole budget instead)
         try:
             pri, pri_first, _ = _prioritized_start(prob, allowed, until)
             start = (pri, pri_first)

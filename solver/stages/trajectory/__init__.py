@@ -270,10 +270,11 @@ def _resolve(scenario, paths, conflicts, boxes, sched, check, widened, cfg, inde
     )
     try:  # the problem's bound, not the planning scenario's
         new = plan_schedule(scenario, paths, new_boxes, new_cfg, orders, bounds=sched.bounds)
-    except InfeasibleError:
+    except (InfeasibleError, RunFailure):
         if orders is None:
             raise
-        # the kept orders block it
+        # the kept orders block it, or HiGHS found no timetable with them within its limit: the
+        # problem without them starts from the prioritized plan, which it keeps at worst
         new = plan_schedule(scenario, paths, new_boxes, new_cfg, bounds=sched.bounds)
     return new, new_boxes
 
