@@ -132,19 +132,25 @@ def main(argv: list[str] | None = None) -> int:
         return _main(args)
 
 
+def _command(args: argparse.Namespace) -> int:
+    if args.command == "run":
+        return _run(args)
+    if args.command == "validate":
+        return _validate(args)
+    if args.command == "templates":
+        return _templates(args)
+    if args.command == "sweep":
+        return _sweep(args)
+    if args.command == "compare":
+        return _compare(args)
+    return _generate(args)
+
+
 def _main(args: argparse.Namespace) -> int:
     try:
-        if args.command == "run":
-            return _run(args)
-        if args.command == "validate":
-            return _validate(args)
-        if args.command == "templates":
-            return _templates(args)
-        if args.command == "sweep":
-            return _sweep(args)
-        if args.command == "compare":
-            return _compare(args)
-        return _generate(args)
+        status = _command(args)
+        interrupt.check()  # a signal whose exception was swallowed after the last stage's check
+        return status
     except SolverError as exc:
         if args.debug:
             raise

@@ -76,6 +76,10 @@ class RunFailure(SolverError, RuntimeError):
     exit_status = 4
 
 
+class SearchStopped(RunFailure):
+    """A solver stopped at its time or node limit before it found any solution."""
+
+
 class ReportError(SolverError, RuntimeError):
     """The report could not be built (a LaTeX error, with its first message)."""
 

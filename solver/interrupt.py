@@ -49,7 +49,7 @@ def handling() -> Iterator[None]:
     and either stays pending for :func:`check`. A signal whose handler is not Python's default
     (an embedding program's own) is left alone, as is everything outside the main thread."""
     global _pending
-    _pending = None
+    outer, _pending = _pending, None
     previous: dict[int, Callable | int | None] = {}
     defaults = {
         signal.SIGTERM: (signal.SIG_DFL, _on_sigterm),
@@ -66,4 +66,4 @@ def handling() -> Iterator[None]:
     finally:
         for signum, handler in previous.items():
             signal.signal(signum, handler)
-        _pending = None
+        _pending = outer

@@ -169,3 +169,24 @@ def test_a_swallowed_sigterm_still_drops_the_stage_and_stops_the_run(tmp_path, m
     assert not (out / "paths").exists() and not (out / "conflicts").exists()
     assert not [p.name for p in out.iterdir() if p.name.startswith(".")]
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_a_sigterm_swallowed_after_the_last_stage_still_ends_the_run_as_terminated(tmp_path, monkeypatch, capsys):
+    from solver import cli
+    from solver.pipeline.runner import Runner
+
+    swallowed = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda u: swallowed.append(u.exc_type))
+    say = Runner._say
+
+    def say_then_swallow(self, line):
+        say(self, line)
+        if line.startswith("paths "):  # the last stage asked for has been committed
+            _Swallows()
+
+    monkeypatch.setattr(Runner, "_say", say_then_swallow)
+    out = tmp_path / "out"
+    status = cli.main(["run", str(DATA / "sanity.yaml"), "--out", str(out), "--until", "paths", *SETTINGS])
+    assert swallowed and status == 143
+    assert capsys.readouterr().err.strip().splitlines()[-1].startswith("terminated")
+    assert _intact(out / "paths")  # the stage finished before the signal stays

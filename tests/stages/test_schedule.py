@@ -602,3 +602,22 @@ def test_the_baseline_computed_aside_gives_the_row_computed_here(monkeypatch):
     rows = [{r.strategy: r for r in result.comparison}["baseline"] for result in (aside, here)]
     assert rows[0].status == "feasible" and rows[0].separation_violations == 0
     assert dataclasses.replace(rows[0], solve_time_s=0.0) == dataclasses.replace(rows[1], solve_time_s=0.0)
+
+
+def test_a_placement_of_the_first_prioritized_pass_cut_short_by_the_budget_is_tried_again(monkeypatch):
+    # every solve given less than a whole time_limit stops without a timetable (as a placement
+    # starved by a spent budget would): the first pass tries each again with a whole limit
+    from solver.stages.schedule import milp
+
+    solve = milp._build_and_solve
+    given = []
+
+    def starved(prob, free, fixed, who, orders, start, limit, allowed, rnd):
+        m, status, bound, elapsed = solve(prob, free, fixed, who, orders, start, limit, allowed, rnd)
+        given.append(limit)
+        return (m, "no_solution", bound, elapsed) if limit < prob.cfg.time_limit else (m, status, bound, elapsed)
+
+    monkeypatch.setattr(milp, "_build_and_solve", starved)
+    _, _, r = _solve(CROSS, _cfg(strategy="prioritized", time_limit=30.0, priority_passes=2))
+    assert r.verification.ok and r.makespan == pytest.approx(14.0, abs=ROOM)
+    assert any(limit < 30.0 for limit in given) and given.count(30.0) >= 2  # cut short, then again

@@ -63,7 +63,11 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
     ]
     grid = build_grid(scenario) if any(on_grid) else None
     if cfg.alternative_weight == 0:  # auto: exact where the searches are cheap
-        work = sum(on_grid) * (int(np.prod(grid.shape)) if grid is not None else 0)
+        searching = [  # grid drones with further routes to find
+            on and (cfg.candidates or (2 if k in coupled or not d.fixed_speed else 1)) > 1
+            for k, (on, d) in enumerate(zip(on_grid, scenario.drones))
+        ]
+        work = sum(searching) * (int(np.prod(grid.shape)) if grid is not None else 0)
         cfg = dataclasses.replace(cfg, alternative_weight=1.5 if work >= AUTO_WORK else 1.0)
     job = _PathJob(scenario, cfg, grid, disks, frozenset(coupled))
     n = len(scenario.drones)

@@ -11,15 +11,16 @@ import numpy as np
 import pulp
 from numpy.typing import NDArray
 
-from ...errors import InfeasibleError, RunFailure
+from ...errors import InfeasibleError, RunFailure, SearchStopped
 from ...linalg import mat_mul
 from .highs import make_solver, solve_status, solver_said, stopped_at
 from .model import ScheduleConfig, SolverStats, TrackPlan
 from .problem import QUANTUM, Problem, fixed_speed_bounds, on_grid, track_feasible
 
 FloatArray = NDArray[np.float64]
-TIE_LIMIT = 5.0
-"""Least time limit of the tie-breaking LP [s], also once the stage's budget is spent."""
+TIE_LIMIT = 30.0
+"""Least time limit of the tie-breaking LP [s], also once the stage's budget is spent (an LP:
+it rarely takes a second, and one stopped short would leave the timetable to the machine)."""
 TIE_TOLERANCE = 1e-6
 """[s] Two timetables whose objectives differ by less than this tie, and the one that stands
 (the search's start, the first route round) is kept: which of two equally good plans comes out
@@ -248,7 +249,7 @@ def solve_milp(
         _raise_no_timetable(model, prob, free, status, limit)
     n_vars, n_cons = len(model.variables()), model.numConstraints()
     route_bins = [v for v in m.pick.values() if not isinstance(v, int)]
-    elapsed += _break_ties(m, cfg, max(prob.limit(), TIE_LIMIT), route_bins)
+    elapsed += _break_ties(m, cfg, max(limit, TIE_LIMIT), route_bins)
     chosen, first = _read_back(m, prob, free, fixed)
     objective = objective_value(prob, {**fixed, **chosen}, who)
     if _start_fits(start, free, orders, m.box_group):
@@ -531,7 +532,7 @@ def _raise_no_timetable(model, prob: Problem, free: list[int], status: str, limi
             if stopped_at(model, cfg.solver) == "node_limit"
             else f"in {limit:.3g} s of the stage's schedule.time_limit {cfg.time_limit:g} s"
         )
-        raise RunFailure(
+        raise SearchStopped(
             f"{cfg.solver} stopped ({solver_said(model, cfg.solver)}) without a timetable and "
             f"without proving that none exists ({where}): raise the limit or use "
             "schedule.strategy=prioritized"
@@ -564,7 +565,7 @@ def _break_ties(m: _Milp, cfg: ScheduleConfig, limit: float, route_bins: list) -
     model.setObjective(pulp.lpSum(tie))
     found = {v.name: v.varValue for v in model.variables()}
     t0 = time.perf_counter()
-    # an LP: it gets at least TIE_LIMIT, whatever the search left; should it stop short, the
+    # an LP: it gets its search's limit, at least TIE_LIMIT; should it stop short, the
     # first pass's solution stands (it meets every constraint; only the ties stay unbroken)
     model.solve(make_solver(cfg, limit, {}))
     elapsed = time.perf_counter() - t0

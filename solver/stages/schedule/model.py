@@ -46,7 +46,8 @@ class ScheduleConfig:
     time_limit: float = 60.0
     """Time budget of the stage's solves [s], from the stage's start: shared among them (the
     prioritized start, the route rounds, the components), each solve at least 0.5 s and the
-    tie-breaking LP at least 5 s; at the limit the best timetable found is used, and said."""
+    tie-breaking LP at least 30 s; at the limit the best timetable found is used, and said. Each
+    other strategy of the comparison gets a budget of its own."""
     mip_gap: float = 1e-4
     """Relative MIP gap at which the solver stops."""
     node_limit: int = 0

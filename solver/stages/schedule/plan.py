@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import multiprocessing as mp
+import time
 from contextlib import ExitStack
 
 import numpy as np
@@ -80,6 +81,7 @@ def _plan(prob: Problem, orders, baseline_row) -> ScheduleResult:
                 comparison.append(baseline_row.result())  # computed aside meanwhile
                 continue
             else:
+                prob.deadline = time.perf_counter() + cfg.time_limit  # the budget it would have alone
                 try:
                     c_s, _, st = run_strategy(prob, strategy)
                 except (InfeasibleError, RunFailure) as exc:  # a weaker strategy without a plan

@@ -9,7 +9,7 @@ import time
 import numpy as np
 from numpy.typing import NDArray
 
-from ...errors import InfeasibleError, RunFailure
+from ...errors import InfeasibleError, RunFailure, SearchStopped
 from ...flight import evaluate, fly
 from ...flightpath import polyline_path
 from ..paths.shorten import shorten
@@ -116,12 +116,12 @@ def prioritized(
         if tuple(order) in seen:
             break
         began = time.perf_counter()
-        if best is not None and began + last > until:
-            break  # another pass would not end within the budget
+        if best is not None and began + last > until and not cfg.node_limit:
+            break  # another pass would not end within the budget (by count under a node limit)
         seen.add(tuple(order))
         try:
             fixed, first, stats = _prioritized_pass(prob, order, allowed, until if best else None)
-        except (InfeasibleError, RunFailure):
+        except (InfeasibleError, SearchStopped):
             if best is None:
                 raise
             break  # this order cannot meet a deadline that an earlier one met, or not in time
@@ -154,8 +154,9 @@ def _prioritized_pass(
     prob: Problem, order: list[int], allowed: dict[int, set[int]] | None, until: float | None
 ) -> Result:
     """One pass of :func:`prioritized`: the drones placed in ``order``, each solve within an
-    even share of the time left until ``until`` (None: within what is left of the stage's
-    budget)."""
+    even share of the time left until ``until`` (None, the first pass: within what is left of
+    the stage's budget, and a placement that stops without one tried again with a whole
+    ``time_limit`` of its own, so that the budget spent never leaves the plan unmade)."""
     n = len(prob.scenario.drones)
     cfg = prob.cfg
     fixed: dict[int, TrackPlan] = {}
@@ -163,9 +164,16 @@ def _prioritized_pass(
     total_time, worst, variables, binaries, constraints = 0.0, "optimal", 0, 0, 0
     for k, i in enumerate(order):
         limit = prob.limit() if until is None else prob.limit(until, 1.0 / (len(order) - k))
-        chosen, picked, stats = solve_milp(
-            prob, [i], fixed, objective_drones=[i], time_limit=limit, allowed=allowed
-        )
+        try:
+            chosen, picked, stats = solve_milp(
+                prob, [i], fixed, objective_drones=[i], time_limit=limit, allowed=allowed
+            )
+        except SearchStopped:
+            if until is not None or limit >= cfg.time_limit:
+                raise
+            chosen, picked, stats = solve_milp(
+                prob, [i], fixed, objective_drones=[i], time_limit=cfg.time_limit, allowed=allowed
+            )
         fixed[i] = chosen[i]
         first = np.where(picked != 0, picked, first)
         total_time += stats.solve_time_s

@@ -63,7 +63,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from ...errors import InfeasibleError, RunFailure
+from ...errors import InfeasibleError, RunFailure, SearchStopped
 from ...flight import fly
 from ...scenario import Scenario
 from ...verify import Verification
@@ -270,7 +270,7 @@ def _resolve(scenario, paths, conflicts, boxes, sched, check, widened, cfg, inde
     )
     try:  # the problem's bound, not the planning scenario's
         new = plan_schedule(scenario, paths, new_boxes, new_cfg, orders, bounds=sched.bounds)
-    except (InfeasibleError, RunFailure):
+    except (InfeasibleError, SearchStopped):
         if orders is None:
             raise
         # the kept orders block it, or HiGHS found no timetable with them within its limit: the
