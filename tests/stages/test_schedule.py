@@ -621,3 +621,19 @@ def test_a_placement_of_the_first_prioritized_pass_cut_short_by_the_budget_is_tr
     _, _, r = _solve(CROSS, _cfg(strategy="prioritized", time_limit=30.0, priority_passes=2))
     assert r.verification.ok and r.makespan == pytest.approx(14.0, abs=ROOM)
     assert any(limit < 30.0 for limit in given) and given.count(30.0) >= 2  # cut short, then again
+
+
+def test_the_neighbourhood_search_lowers_a_stopped_milp_s_makespan_and_keeps_its_bound():
+    # a node limit of 1 stops the MILP short (76.30 s against an optimum of 72.60 s); the last
+    # drone and those it waits for, solved again with the others fixed, land it earlier
+    from solver.generate import generate
+
+    scenario = parse_scenario(generate("swap", 10, None, 1))
+    paths = plan_paths(scenario, PathsConfig())
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    stopped = plan_schedule(scenario, paths, conflicts, ScheduleConfig(node_limit=1, compare=False))
+    searched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(node_limit=1, lns_size=4, compare=False))
+    assert searched.verification.ok and searched.stats.status == "node_limit"
+    assert searched.makespan < stopped.makespan - 0.5
+    assert searched.stats.best_bound == stopped.stats.best_bound <= searched.makespan  # the MILP's bound
+    assert searched.stats.gap == pytest.approx((searched.makespan - searched.stats.best_bound) / searched.makespan)

@@ -50,6 +50,10 @@ class ScheduleConfig:
     other strategy of the comparison gets a budget of its own."""
     mip_gap: float = 1e-4
     """Relative MIP gap at which the solver stops."""
+    lns_size: int = 0
+    """Drones per neighbourhood of the large-neighbourhood search that goes on from a large MILP
+    stopped at its limit (:mod:`.lns`: the last drone and those it waits for solved again, the
+    others fixed), in the last half of the MILP's time; 0: none."""
     node_limit: int = 0
     """Branch-and-bound nodes after which each HiGHS search stops (0: no limit), with the best
     timetable found and the status ``node_limit``: unlike the time limit, the same nodes on any
@@ -100,6 +104,8 @@ class ScheduleConfig:
             raise ConfigError(f"schedule.priority_passes must be in 1..20, got {self.priority_passes}")
         if not (0 <= self.key_snap <= 100):
             raise ConfigError(f"schedule.key_snap must be in [0, 100], got {self.key_snap}")
+        if not 0 <= self.lns_size <= 40:
+            raise ConfigError(f"schedule.lns_size must be in 0..40 drones (0: none), got {self.lns_size}")
         if self.node_limit < 0:
             raise ConfigError(f"schedule.node_limit must be >= 0 (0: none), got {self.node_limit}")
         if self.node_limit and self.solver != "highs":

@@ -14,6 +14,7 @@ from ...flight import evaluate, fly
 from ...flightpath import polyline_path
 from ..paths.shorten import shorten
 from .holds import FlightPlan, planned_limits
+from .lns import improve, stats_after
 from .milp import TIE_TOLERANCE, objective_value, realize, solve_milp
 from .model import STOPPED, SolverStats, TrackPlan
 from .problem import Problem, track_feasible
@@ -35,7 +36,7 @@ def run_strategy(prob: Problem, strategy: str, orders: NDArray[np.int8] | None =
     if strategy == "none":
         return _none(prob)
     if strategy == "milp":
-        return milp_by_components(prob, orders)
+        return milp_then_lns(prob, orders)
     if strategy == "baseline":
         if "baseline" not in prob.runs:
             prob.runs["baseline"] = baseline(prob)
@@ -47,6 +48,9 @@ def run_strategy(prob: Problem, strategy: str, orders: NDArray[np.int8] | None =
 
 START_SHARE = 0.5
 """Share of the time budget left that the prioritized start of a large MILP may take."""
+LNS_SHARE = 0.5
+"""Share of the budget that the large-neighbourhood search after the MILP may take
+(``schedule.lns_size`` above 0)."""
 ROUND_SHARE = 0.5
 """Share of the time budget left that the first route round (every drone on route 0) may
 take; the second round has the rest."""
@@ -406,7 +410,32 @@ def components(prob: Problem) -> list[list[int]]:
     return sorted(groups.values(), key=lambda g: g[0])
 
 
-def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None) -> Result:
+def _separable(prob: Problem) -> bool:
+    """Whether the objective's optimum over the fleet is each component's (see SEPARABLE): a max
+    and a sum together do not separate (a component off the makespan would trade its own sum
+    for a makespan that does not count)."""
+    return set(prob.weights) <= SEPARABLE and (len(prob.weights) == 1 or "makespan" not in prob.weights)
+
+
+def milp_then_lns(prob: Problem, orders: NDArray[np.int8] | None) -> Result:
+    """The ``milp`` strategy: :func:`milp_by_components`, and where it stops short of proven
+    optimality with ``schedule.lns_size`` above 0, the large-neighbourhood search of :mod:`.lns`
+    in the last :data:`LNS_SHARE` of the budget (not in a repair that keeps passing orders)."""
+    cfg = prob.cfg
+    if not cfg.lns_size or orders is not None or not _separable(prob):
+        return milp_by_components(prob, orders)
+    now = time.perf_counter()
+    chosen, first, stats = milp_by_components(
+        prob, orders, until=now + (1 - LNS_SHARE) * max(prob.deadline - now, 0.0)
+    )
+    if stats.status == "optimal":
+        return chosen, first, stats
+    began = time.perf_counter()
+    chosen, first, _ = improve(prob, chosen, first, prob.deadline, cfg.lns_size)
+    return chosen, first, stats_after(stats, prob, chosen, time.perf_counter() - began)
+
+
+def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None, until: float | None = None) -> Result:
     """The ``milp`` strategy. With alternative routes, in two rounds that keep the MILP small
     where the routes do not pay: first every drone on its route 0 (a drone of a coupling on any
     of its routes: there the side is the question); then, if some drones lose time against
@@ -423,15 +452,16 @@ def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None) -> Result
     if not many or (prob.cfg.warm_start and orders_total >= prob.cfg.warm_start):
         # a large problem in one round, every route open, started from the prioritized plan on
         # every route: so that a search the time limit stops is never worse than that plan
-        return milp_rounds(prob, orders)
+        return milp_rounds(prob, orders, until=until)
     coupled = {i for c in prob.scenario.couplings for i in c.drones}
     base = {i: {0} for i in many if i not in coupled}
     now = time.perf_counter()
-    first_until = now + ROUND_SHARE * (prob.deadline - now)
+    until = prob.deadline if until is None else until
+    first_until = now + ROUND_SHARE * (until - now)
     try:
         chosen, first, stats = milp_rounds(prob, orders, base, until=first_until)
     except InfeasibleError:
-        return milp_rounds(prob, orders)
+        return milp_rounds(prob, orders, until=until)
     if stats.status != "optimal":
         return chosen, first, stats  # the larger problem would not do better within the limit
     losing = set(np.flatnonzero(_lost(prob, chosen) > 1e-3).tolist())
@@ -439,7 +469,7 @@ def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None) -> Result
     if not unlock & set(base):
         return chosen, first, stats
     wider = {i: r for i, r in base.items() if i not in unlock}
-    again, first2, stats2 = milp_rounds(prob, orders, wider, start=(chosen, first))
+    again, first2, stats2 = milp_rounds(prob, orders, wider, start=(chosen, first), until=until)
     total = stats.solve_time_s + stats2.solve_time_s
     better = stats2.objective < stats.objective - TIE_TOLERANCE  # a tie keeps round 1
     pick = (again, first2, stats2) if better else (chosen, first, stats)
@@ -473,10 +503,7 @@ def milp_rounds(
     cfg = prob.cfg
     until = prob.deadline if until is None else until
     n = len(prob.scenario.drones)
-    # a max and a sum together do not separate: a component off the makespan would trade its
-    # own sum for a makespan that does not count
-    separable = set(prob.weights) <= SEPARABLE and (len(prob.weights) == 1 or "makespan" not in prob.weights)
-    parts = components(prob) if cfg.split and separable else [list(range(n))]
+    parts = components(prob) if cfg.split and _separable(prob) else [list(range(n))]
     orders_total = len(np.unique(prob.conflicts.group)) if len(prob.conflicts) else 0
     big = bool(cfg.warm_start) and orders_total >= cfg.warm_start
     if len(parts) == 1 and not big:
