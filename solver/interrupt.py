@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import signal
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from typing import Any
 
 
@@ -57,10 +57,8 @@ def handling() -> Iterator[None]:
     }
     for signum, (default, handler) in defaults.items():
         if signal.getsignal(signum) is default:
-            try:
+            with suppress(ValueError):  # not the main thread: left alone
                 previous[signum] = signal.signal(signum, handler)
-            except ValueError:  # not the main thread
-                pass
     try:
         yield
     finally:

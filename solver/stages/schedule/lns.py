@@ -13,6 +13,8 @@ objective doubles the neighbourhood (up to ``LARGEST``); one that does starts ag
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import time
 
 import numpy as np
@@ -70,15 +72,13 @@ def improve(
 ) -> tuple[dict[int, TrackPlan], NDArray[np.int8], int]:
     """The plans and passing orders after the rounds (see the module docstring), and how many
     rounds lowered the objective."""
-    from .strategies import _lost
-
     n = len(prob.scenario.drones)
     everyone = list(range(n))
     plans, first = dict(plans), first.copy()
     best = objective_value(prob, plans, everyone)
     width, gains = size, 0
     while time.perf_counter() < until and width <= min(LARGEST, n):
-        lost = _lost(prob, plans)
+        lost = prob.lost(plans)
         centre = max(everyone, key=lambda i: (plans[i].arrival, -i))
         if lost[centre] <= 1e-6:
             break  # the last drone lands without waiting: no neighbourhood of it does better
@@ -108,9 +108,6 @@ def stats_after(
 ) -> SolverStats:
     """``stats`` of the MILP with the objective of the improved plans: its best bound still holds
     (it bounds every timetable of the model), its status stays (nothing more is proven)."""
-    import dataclasses
-    import math
-
     objective = objective_value(prob, plans, list(range(len(prob.scenario.drones))))
     bound = stats.best_bound
     gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan

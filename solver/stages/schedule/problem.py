@@ -88,6 +88,15 @@ class Problem:
     def drone(self, track: int):
         return self.scenario.drones[self.keys.tracks[track][0]]
 
+    def lost(self, plans: dict) -> FloatArray:
+        """(n_drones,) [s] each drone's arrival after its earliest departure plus its own flight
+        time alone on the route it takes (as planned), for ``plans`` (drone -> TrackPlan)."""
+        drones, keys = self.scenario.drones, self.keys
+        return np.array([
+            plans[i].arrival - drones[i].earliest_departure - self.durations[keys.track(i, plans[i].route)]
+            for i in range(len(drones))
+        ])
+
 
 def least_time(drone, s: FloatArray) -> FloatArray:
     """Least time to cover arc length ``s`` from the start of a fixed-speed drone (at speed

@@ -124,7 +124,7 @@ def prioritized(
             break  # another pass would not end within the budget (by count under a node limit)
         seen.add(tuple(order))
         try:
-            fixed, first, stats = _prioritized_pass(prob, order, allowed, until if best else None)
+            fixed, first, stats = _prioritized_pass(prob, order, allowed, None if best is None else until)
         except (InfeasibleError, SearchStopped):
             if best is None:
                 raise
@@ -134,7 +134,7 @@ def prioritized(
         last = time.perf_counter() - began
         if best is None or stats.objective < best[2].objective - TIE_TOLERANCE:
             best = (fixed, first, stats)
-        lost = _lost(prob, fixed)
+        lost = prob.lost(fixed)
         if lost.max(initial=0.0) <= 1e-6:
             break  # nobody waits: no order does better
         waited += lost
@@ -142,16 +142,6 @@ def prioritized(
     assert best is not None
     fixed, first, stats = best
     return fixed, first, dataclasses.replace(stats, solve_time_s=total_time, solves=solves)
-
-
-def _lost(prob: Problem, plans: dict[int, TrackPlan]) -> FloatArray:
-    """(n_drones,) [s] each drone's arrival after its earliest departure plus its own flight
-    time alone on the route it takes (as planned)."""
-    drones = prob.scenario.drones
-    return np.array([
-        plans[i].arrival - drones[i].earliest_departure - prob.durations[prob.keys.track(i, plans[i].route)]
-        for i in range(len(drones))
-    ])
 
 
 def _prioritized_pass(
@@ -464,7 +454,7 @@ def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None, until: fl
         return milp_rounds(prob, orders, until=until)
     if stats.status != "optimal":
         return chosen, first, stats  # the larger problem would not do better within the limit
-    losing = set(np.flatnonzero(_lost(prob, chosen) > 1e-3).tolist())
+    losing = set(np.flatnonzero(prob.lost(chosen) > 1e-3).tolist())
     unlock = {i for part in components(prob) if set(part) & losing for i in part}
     if not unlock & set(base):
         return chosen, first, stats
