@@ -56,6 +56,8 @@ MAX_PIECE = 0.5
 """Longest piece [s] (a Hermite piece on an arc keeps about 1e-9 m within that)."""
 STEP = 1e-9
 """A jump of acceleration or jerk (relative to the largest) below this is none."""
+SHORTEST = 4 * MIN_PIECE
+"""Narrowest box of a window [s] (a very large ``j_max`` would ask for less)."""
 _HERMITE = hermite7()
 
 
@@ -92,6 +94,34 @@ class Window:
     def jerk_bound(self, a: float) -> float:
         """``2 a / tau1`` [m/s^3]."""
         return 2.0 * a / self.tau1
+
+
+def window(tau1: float, share: float) -> Window:
+    """The window ``(tau1, share tau1)``, each box at least ``SHORTEST`` wide and the two a
+    triangle where they would differ by less: the images of a step under the corners then lie
+    ``SHORTEST`` apart at least, and no knot between them is thinned away (which would put a
+    kink of the average inside a piece)."""
+    tau1 = max(tau1, SHORTEST)
+    tau2 = max(share * tau1, SHORTEST)
+    if tau1 - tau2 < SHORTEST:
+        tau2 = tau1
+    return Window(tau1, tau2)
+
+
+def allowance(drones, accel_reserve: float, jerk_reserve: float, share: float) -> float:
+    """The most [m] a smooth flight can keep from its time-optimal flight at the same time,
+    whatever the flight, over the multirotors of ``drones`` (objects with ``a_max``, ``j_max``,
+    ``fixed_speed``; fixed-speed drones are not smoothed): ``a sigma^2 / 2`` at the planned
+    acceleration ``a = a_max (1 - accel_reserve)`` and the widest window that keeps any flight
+    within ``j = j_max (1 - jerk_reserve)``, ``window(2 a / j, share)``; 0 without multirotors.
+    A plan whose time-optimal flights keep the clearance plus this and the separation plus
+    twice this gives smooth flights that keep the clearance and the separation."""
+    out = 0.0
+    for d in drones:
+        if not d.fixed_speed:
+            a, j = d.a_max * (1 - accel_reserve), d.j_max * (1 - jerk_reserve)
+            out = max(out, window(2.0 * a / j, share).deviation(a))
+    return out
 
 
 def _steps(breaks: FloatArray, coeffs: FloatArray) -> NDArray[np.bool_]:

@@ -4,6 +4,7 @@ bounds in closed form, and the verifier's exact checks (which must catch a bang-
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -11,7 +12,8 @@ import pytest
 from solver.flight import evaluate, fly
 from solver.flightpath import round_corners
 from solver.kernels.smooth import averaged
-from solver.smooth import MIN_PIECE, Window, smooth
+from solver.smooth import MIN_PIECE, Window, allowance, smooth
+from solver.smooth import window as search_window
 from solver.stages.trajectory import DroneTrajectory
 from solver.stages.trajectory.checks import continuity_excursion, jerk_excursion, largest_norm
 from solver.topp import profile
@@ -115,3 +117,32 @@ def test_the_checks_catch_the_bang_bang_flight():
     b, c = smooth(breaks, coeffs, Window(0.02, 0.02))
     rows, ratio = jerk_excursion(DroneTrajectory("x", b, c, math.nan, "smooth", 0.0), 20.0)
     assert rows and ratio > 2
+
+
+def test_the_allowance_bounds_the_widest_window_and_is_reached():
+    # two multirotors and a fixed-speed drone (not smoothed, however large its limits): the
+    # allowance is the larger multirotor's a sigma^2 / 2 at its widest window, which a flight
+    # accelerating longer than the window reaches in the middle of its ramp (x = a t^2 / 2
+    # averages to x + a sigma^2 / 2), and no window of the search exceeds (dense sampling)
+    drones = [
+        SimpleNamespace(a_max=3.0, j_max=40.0, fixed_speed=False),
+        SimpleNamespace(a_max=5.0, j_max=30.0, fixed_speed=False),
+        SimpleNamespace(a_max=50.0, j_max=1.0, fixed_speed=True),
+    ]
+    share = 0.5
+    e = allowance(drones, 0.1, 0.1, share)
+    assert allowance(drones[2:], 0.1, 0.1, share) == 0.0
+    seen = 0.0
+    for d in drones[:2]:
+        a, j = d.a_max * 0.9, d.j_max * 0.9
+        breaks, coeffs = _flight(*CASES[3][:2], 15.0, a)
+        for tau1 in np.linspace(a / j, 2 * a / j, 4):
+            w = search_window(tau1, share)
+            b, c = smooth(breaks, coeffs, w)
+            tr = DroneTrajectory("x", b, c, math.nan, "smooth", 0.0)
+            t = np.linspace(b[0], b[-1], 40001)
+            x = evaluate(breaks, coeffs, np.clip(t, breaks[0], breaks[-1]), 0)
+            gap = np.linalg.norm(tr.evaluate(t, 0) - x, axis=1).max()
+            assert gap <= e * (1 + 1e-6) + 1e-12
+            seen = max(seen, gap)
+    assert seen == pytest.approx(e, rel=1e-3)

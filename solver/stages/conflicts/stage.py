@@ -12,7 +12,7 @@ from .artifacts import read_conflicts, write_conflicts
 def compute(
     scenario, cfg: ConflictsConfig, *, paths: PathSet, safety: SafetyResult, progress=None
 ) -> ConflictSet:
-    return find_conflicts(safety.planning(scenario), paths, cfg)
+    return find_conflicts(safety.timing(scenario), paths, cfg)
 
 
 def summary(c: ConflictSet) -> str:

@@ -9,7 +9,7 @@ from .artifacts import read_paths, write_paths
 
 
 def compute(scenario, cfg: PathsConfig, *, safety: SafetyResult, progress=None) -> PathSet:
-    return plan_paths(safety.planning(scenario), cfg, progress)
+    return plan_paths(safety.timing(scenario), cfg, progress)
 
 
 def summary(p: PathSet) -> str:

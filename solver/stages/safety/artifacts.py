@@ -25,6 +25,7 @@ def write_safety(result: SafetyResult, folder: Path, ctx: StageContext | None = 
                 "mode": result.mode,
                 "clearance_buffer_m": result.clearance_buffer,
                 "separation_buffer_m": result.separation_buffer,
+                "smoothing_allowance_m": result.smoothing,
                 "target_violation": result.target,
                 "met": result.met,
                 "runs_for_claim": result.runs_for_claim,
@@ -77,6 +78,7 @@ def read_safety(folder: Path, ctx: StageContext) -> SafetyResult:
         rounds,
         summary.get("note", ""),
         deficits,
+        smoothing=float(summary.get("smoothing_allowance_m", 0.0)),
     )
 
 

@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 from ...errors import InfeasibleError, NoPathError
 from ...scenario import Scenario
+from ...smooth import allowance
 from .config import SafetyConfig
 from .sizing import clopper_pearson, runs_for_claim, size_buffer
 
@@ -76,6 +77,11 @@ class SafetyResult:
     deficits: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 4)), compare=False)
     """(runs of all rounds, 4): round, run, clearance deficit and separation deficit [m] of each
     run against its round's planning distances (-inf where there is nothing to measure)."""
+    smoothing: float = 0.0
+    """The smoothing allowance [m] (:func:`solver.smooth.allowance`; 0 unless
+    ``trajectory.method`` is ``smooth``): the time-optimal plan keeps it on top of the buffered
+    clearance (as far as the stations allow) and twice on the separation, so that the smooth
+    flights averaged from it keep the buffered distances (:meth:`timing`)."""
     handover: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
     """The last round's stage results (name -> result), computed here and handed to the stages
     that would compute them again with the same inputs; never written."""
@@ -83,6 +89,16 @@ class SafetyResult:
     def planning(self, scenario: Scenario) -> Scenario:
         """The scenario the planning stages plan with (the buffers added)."""
         return scenario.buffered(self.clearance_buffer, self.separation_buffer)
+
+    def timing(self, scenario: Scenario) -> Scenario:
+        """The scenario the paths, the conflicts and the schedule plan with: :meth:`planning`
+        with the smoothing allowance on the clearance (at most the room the starts and goals
+        leave beyond the buffered clearance) and twice on the separation. The trajectories are
+        verified against :meth:`planning`."""
+        planning = self.planning(scenario)
+        if self.smoothing == 0.0:
+            return planning
+        return planning.buffered(min(self.smoothing, station_room(planning)), 2.0 * self.smoothing)
 
     @property
     def met(self) -> bool | None:
@@ -107,6 +123,15 @@ class Pipeline(Protocol):
         """A progress line."""
 
 
+def smoothing_allowance(scenario: Scenario, configs: dict[str, Any] | None) -> float:
+    """:attr:`SafetyResult.smoothing` for the run's settings (0 without them, or unless the
+    trajectories are ``smooth``)."""
+    traj, sched = (configs or {}).get("trajectory"), (configs or {}).get("schedule")
+    if traj is None or sched is None or traj.method != "smooth":
+        return 0.0
+    return allowance(scenario.drones, sched.accel_reserve, traj.jerk_reserve, traj.window_share)
+
+
 def station_room(scenario: Scenario) -> float:
     """Largest clearance buffer the starts and goals allow [m]: their least obstacle distance
     beyond the clearance (inf without obstacles)."""
@@ -129,20 +154,21 @@ def plan_margins(
         When ``auto`` does not reach the target within ``safety.rounds`` rounds (the message
         names the probability reached), or the buffers it needs leave no plan.
     """
+    e = smoothing_allowance(scenario, configs)
     fixed = cfg.buffers()
     if fixed is not None:
         mode = "off" if fixed == (0.0, 0.0) else "fixed"
-        return SafetyResult(mode, fixed[0], fixed[1], cfg.target_violation)
+        return SafetyResult(mode, fixed[0], fixed[1], cfg.target_violation, smoothing=e)
     if any(d.fixed_speed for d in scenario.drones):
         return SafetyResult(
             "fixed-speed", 0.0, 0.0, cfg.target_violation,
-            note="fixed-speed drones fly their own model: no buffers",
+            note="fixed-speed drones fly their own model: no buffers", smoothing=e,
         )
     schedule = (configs or {}).get("schedule")
     if schedule is not None and schedule.strategy == "none":
         return SafetyResult(
             "off", 0.0, 0.0, cfg.target_violation,
-            note="schedule.strategy=none coordinates nobody: no buffers are sized for it",
+            note="schedule.strategy=none coordinates nobody: no buffers are sized for it", smoothing=e,
         )
     if pipeline is None:
         raise ValueError("safety.margin=auto needs the pipeline")  # pragma: no cover
@@ -159,7 +185,7 @@ def plan_margins(
     table: list[FloatArray] = []
     note = ""
     for r in range(1, cfg.rounds + 1):
-        trial = SafetyResult("auto", b_c, b_s, cfg.target_violation, tuple(rounds), note)
+        trial = SafetyResult("auto", b_c, b_s, cfg.target_violation, tuple(rounds), note, smoothing=e)
         pipeline.say(
             f"round {r}/{cfg.rounds}: planning with buffers of {b_c:.2f} m on the clearance and "
             f"{b_s:.2f} m on the separation, then flying it"
@@ -198,7 +224,7 @@ def plan_margins(
         if n and k / n <= cfg.target_violation + 1e-12:
             return SafetyResult(
                 "auto", b_c, b_s, cfg.target_violation, tuple(rounds), note, np.concatenate(table),
-                handover=results,
+                smoothing=e, handover=results,
             )
         deficits_c += [float(x) for x in m_c - b_c]
         deficits_s += [float(x) for x in m_s - b_s]

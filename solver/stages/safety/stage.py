@@ -16,6 +16,8 @@ def summary(r: SafetyResult) -> str:
         f"buffers {r.clearance_buffer:.2f} m on the clearance, {r.separation_buffer:.2f} m on the "
         "separation"
     )
+    if r.smoothing:
+        buffers += f" (and the smoothing's {r.smoothing:.3f} m, twice on the separation)"
     if r.mode == "auto":
         last = r.rounds[-1]
         return (

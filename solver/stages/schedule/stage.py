@@ -22,7 +22,7 @@ def compute(
 ) -> ScheduleResult:
     # the bound for any path of the problem itself: the planning buffers only lengthen paths
     bounds = certified_bounds(scenario)[1]
-    return plan_schedule(safety.planning(scenario), paths, conflicts, cfg, bounds=bounds)
+    return plan_schedule(safety.timing(scenario), paths, conflicts, cfg, bounds=bounds)
 
 
 def summary(r: ScheduleResult) -> str:

@@ -91,8 +91,12 @@ def plan_trajectories(
     schedule: ScheduleResult,
     cfg: TrajectoryConfig,
     progress=None,
+    timing: Scenario | None = None,
 ) -> TrajectorySet:
-    """Verified minimum-snap trajectories of all drones (see the module docstring).
+    """Verified trajectories of all drones (see the module docstring), checked against
+    ``scenario``'s distances; ``timing`` (default ``scenario``) is the scenario the schedule was
+    made for, and is solved again for in a repair (``smooth``: with the smoothing allowance,
+    :meth:`~solver.stages.safety.SafetyResult.timing`).
 
     Raises
     ------
@@ -103,7 +107,7 @@ def plan_trajectories(
         When Clarabel fails (neither a solution nor a certificate), or a worker process dies.
     """
     if cfg.method in ("smooth", "topp") and schedule.plans:
-        return _plan_flights(scenario, paths, conflicts, schedule, cfg, progress)
+        return _plan_flights(scenario, timing or scenario, paths, conflicts, schedule, cfg, progress)
     with Drones(scenario, cfg, progress) as drones:
         return _plan(scenario, paths, conflicts, schedule, cfg, drones)
 
@@ -120,7 +124,7 @@ def flown(scenario: Scenario, paths: PathSet, sched: ScheduleResult, i: int) -> 
     return DroneTrajectory(d.id, breaks, coeffs, math.nan, method, time.perf_counter() - t0)
 
 
-def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> TrajectorySet:
+def _plan_flights(scenario, timing, paths, conflicts, schedule, cfg, progress) -> TrajectorySet:
     """The ``topp`` and ``smooth`` methods (see the module docstring): fly, verify, and where two
     drones still come too close, widen their boxes and solve the schedule again. ``smooth``
     averages a verified time-optimal plan (:mod:`.smoothing`) and verifies it again. Where its
@@ -136,7 +140,7 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
     last: Verification | None = None
     rounds = 0
     roomy = False  # the schedule was solved again with room for the smoothing in the deadlines
-    planning = scenario  # the scenario the schedule is solved for (the deadlines with that room)
+    planning = timing  # the scenario the schedule is solved for (the deadlines with that room)
     kept: TrajectorySet | None = None  # the first verified time-optimal plan (smooth: the fallback)
     why = ""  # why the smooth flights were tried again
     for rounds in range(cfg.repair_rounds + 1):
@@ -156,7 +160,7 @@ def _plan_flights(scenario, paths, conflicts, schedule, cfg, progress) -> Trajec
                 # the schedule again, its deadlines early by what the smoothing adds
                 roomy = True
                 try:
-                    room = with_room(scenario, sched.config.accel_reserve, cfg.jerk_reserve, cfg.window_share)
+                    room = with_room(timing, sched.config.accel_reserve, cfg.jerk_reserve, cfg.window_share)
                     sched = plan_schedule(
                         room, paths, boxes, replace(sched.config, compare=False), bounds=sched.bounds
                     )

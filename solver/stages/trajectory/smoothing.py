@@ -18,6 +18,13 @@ its time-optimal flight delayed by ``H``. Where a drone would then miss its late
 fixed-speed drone its latest departure), the schedule is solved again with every deadline moved
 earlier by the most the smoothing can add (:func:`with_room`); where that has no plan, the
 method falls back to the time-optimal flights, with the reason in ``summary.json``.
+
+**Allowance.** So that the smooth flights keep the distances without a repair, the plan they
+average is made for distances larger by the most any smooth flight can deviate,
+``e = max_i a_i sigma_i^2 / 2`` at the widest window (:func:`solver.smooth.allowance`): the
+paths keep the clearance plus ``e``, the schedule the separation plus ``2 e`` (the ``safety``
+stage's :meth:`~solver.stages.safety.SafetyResult.timing`). The smooth flights are verified
+against the distances without it.
 """
 
 from __future__ import annotations
@@ -26,26 +33,12 @@ import math
 from dataclasses import replace
 
 from ...scenario import Scenario
-from ...smooth import MIN_PIECE, Window, smooth
+from ...smooth import Window, smooth, window
 from .checks import jerk_excursion
 from .model import DroneTrajectory
 
 WIDENINGS = 4
 """Rounds of the window search (see the module docstring)."""
-SHORTEST = 4 * MIN_PIECE
-"""Narrowest box of a window [s] (a very large ``j_max`` would ask for less)."""
-
-
-def _window(tau1: float, share: float) -> Window:
-    """The window ``(tau1, share tau1)``, each box at least ``SHORTEST`` wide and the two a
-    triangle where they would differ by less: the images of a step under the corners then lie
-    ``SHORTEST`` apart at least, and no knot between them is thinned away (which would put a
-    kink of the average inside a piece)."""
-    tau1 = max(tau1, SHORTEST)
-    tau2 = max(share * tau1, SHORTEST)
-    if tau1 - tau2 < SHORTEST:
-        tau2 = tau1
-    return Window(tau1, tau2)
 
 
 def _window_for(tr: DroneTrajectory, a: float, j: float, share: float) -> tuple[Window, DroneTrajectory]:
@@ -53,12 +46,12 @@ def _window_for(tr: DroneTrajectory, a: float, j: float, share: float) -> tuple[
     smooth flight it gives (centred on ``tr``, not delayed)."""
     tau1, top = a / j, 2.0 * a / j
     for k in range(WIDENINGS + 1):
-        window = _window(tau1 if k < WIDENINGS else top, share)
-        breaks, coeffs = smooth(tr.breaks, tr.coeffs, window)
+        chosen = window(tau1 if k < WIDENINGS else top, share)
+        breaks, coeffs = smooth(tr.breaks, tr.coeffs, chosen)
         flight = replace(tr, breaks=breaks, coeffs=coeffs, method="smooth")
         _, ratio = jerk_excursion(flight, j)
-        if ratio <= 1.0 + 1e-6 or window.tau1 >= top or k == WIDENINGS:
-            return window, flight
+        if ratio <= 1.0 + 1e-6 or chosen.tau1 >= top or k == WIDENINGS:
+            return chosen, flight
         tau1 = min(tau1 * ratio * 1.02, top)
     raise AssertionError("unreachable")
 
@@ -101,11 +94,11 @@ def with_room(scenario: Scenario, accel_reserve: float, jerk_reserve: float, sha
     """``scenario`` with every finite deadline moved earlier by the most the smoothing can add:
     a multirotor leaves ``H - h_i`` and lands ``H + h_i`` after its time-optimal flight, a
     fixed-speed drone leaves and lands ``H`` after (each latest departure moves by ``H``), with
-    ``h_i <= (1 + share) a_i / j_i`` (the widest window of the search, ``tau1 = 2 a_i / j_i``)
+    ``h_i`` at most the half of the widest window of the search (``tau1 = 2 a_i / j_i``)
     and ``H`` the largest ``h_i``. A schedule that meets these deadlines gives smooth flights
     that meet the scenario's."""
     widest = {
-        i: max((1.0 + share) * d.a_max * (1 - accel_reserve) / (d.j_max * (1 - jerk_reserve)), SHORTEST)
+        i: window(2.0 * d.a_max * (1 - accel_reserve) / (d.j_max * (1 - jerk_reserve)), share).half
         for i, d in enumerate(scenario.drones) if not d.fixed_speed
     }
     H = max(widest.values(), default=0.0)

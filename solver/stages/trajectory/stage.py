@@ -21,7 +21,9 @@ def compute(
     safety: SafetyResult,
     progress=None,
 ) -> TrajectorySet:
-    return plan_trajectories(safety.planning(scenario), paths, conflicts, schedule, cfg, progress)
+    return plan_trajectories(
+        safety.planning(scenario), paths, conflicts, schedule, cfg, progress, timing=safety.timing(scenario)
+    )
 
 
 def summary(r: TrajectorySet) -> str:

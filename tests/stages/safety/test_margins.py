@@ -10,10 +10,11 @@ import pytest
 from solver.errors import InfeasibleError
 from solver.pipeline import Runner
 from solver.scenario import parse_scenario
+from solver.smooth import allowance
 from solver.stages.safety import SafetyConfig, plan_margins, station_room
 
-# two lanes exactly one separation apart, flown the same way: the unbuffered plan flies them
-# side by side at 10.000 m
+# two lanes exactly one separation apart, flown the same way: the unbuffered plan flies one
+# 1.5 s after the other, 10.48 m apart at the closest
 CROSSING = {
     "name": "lanes",
     "world": {"bounds": {"min": [0, 0, 0], "max": [120, 120, 20]}, "resolution": 4.0},
@@ -46,7 +47,7 @@ def test_the_buffered_pair_keeps_the_separation_in_every_run(tmp_path, safe_run)
     bare = _run(tmp_path / "bare", "safety.margin=0")
     assert bare["safety"].mode == "off" and bare["safety"].separation_buffer == 0.0
     breached = (bare["fidelity"].per_run["min_separation_m"] < 10.0).sum()
-    assert breached >= 6  # the plan flies them at exactly 10 m: the flight comes closer
+    assert breached >= 3  # the plan flies them 10.48 m apart: the flight comes closer
     safe = safe_run[1]
     result = safe["safety"]
     assert result.mode == "auto" and result.met
@@ -104,3 +105,28 @@ def test_the_clearance_buffer_is_held_by_the_stations():
     data["obstacles"] = [{"type": "sphere", "center": [5, 45, 10], "radius": 6.5}]
     sc = parse_scenario(data)
     assert station_room(sc) == pytest.approx(10.0 - 6.5 - 3.0)
+
+
+def test_the_smooth_plan_keeps_the_smoothing_allowance_beyond_the_distances(tmp_path):
+    # the conflicts and the schedule of a smooth plan are made for the separation plus twice
+    # the allowance (the time-optimal plan's for the separation); the smooth flights, checked
+    # against the problem's 10 m, keep it without a repair
+    sc = parse_scenario(copy.deepcopy(CROSSING))
+    bare = Runner(sc, tmp_path / "topp", overrides=["safety.margin=0", "trajectory.method=topp"], log=None)
+    topp = bare.run(until="trajectory").results
+    assert topp["safety"].smoothing == 0.0 and topp["safety"].timing(sc) is sc
+    margin = topp["conflicts"].distance - 10.0
+    runner = Runner(sc, tmp_path / "smooth", overrides=["safety.margin=0"], log=None)
+    smooth = runner.run(until="trajectory").results
+    e = smooth["safety"].smoothing
+    assert e == pytest.approx(allowance(sc.drones, 0.1, 0.1, 1.0)) and e > 0.005
+    timing = smooth["safety"].timing(sc)
+    assert (timing.obstacle_clearance, timing.separation) == pytest.approx((3.0 + e, 10.0 + 2 * e))
+    assert smooth["conflicts"].distance == pytest.approx(10.0 + 2 * e + margin)
+    assert smooth["schedule"].verification.min_separation >= 10.0 + 2 * e - 1e-9
+    traj = smooth["trajectory"]
+    assert traj.repair_rounds == 0 and traj.verification.ok and traj.fallback == ""
+    assert traj.verification.min_separation >= 10.0
+    # the allowance is part of the safety stage's artifacts
+    again = Runner(sc, tmp_path / "smooth", overrides=["safety.margin=0"], log=None).run(until="trajectory")
+    assert again.ran == [] and again.results["safety"].smoothing == e
