@@ -548,8 +548,8 @@ def test_the_solves_share_one_time_budget_even_when_each_runs_to_its_limit(monke
     # a clock that moves only when a MILP is solved: by that solve's whole limit for a MILP of
     # several drones (the worst case, whatever this machine's speed), by a second for a placement
     # of one drone (the prioritized passes; the longest on the 100-drone forest took 1.9 s). The
-    # stage's solves then end within its time_limit (plus the least limit of those begun after
-    # it ran out).
+    # stage's solves then end within the first 90 % of its time_limit, counted from the stage's
+    # start (plus the least limit of those begun after it ran out).
     from solver.generate import generate
     from solver.stages.schedule import milp, problem, strategies
 
@@ -563,14 +563,17 @@ def test_the_solves_share_one_time_budget_even_when_each_runs_to_its_limit(monke
     solve = milp._build_and_solve
     limits = []
 
-    def solve_to_the_limit(prob, free, fixed, who, orders, start, limit, allowed, rnd):
-        out = solve(prob, free, fixed, who, orders, start, limit, allowed, rnd)
+    def solve_to_the_limit(prob, free, fixed, who, orders, start, budget, allowed, rnd):
+        out = solve(prob, free, fixed, who, orders, start, budget, allowed, rnd)
+        since, limit = budget
+        limit -= Clock.now - since
         limits.append((Clock.now, limit))
         Clock.now += limit if len(free) > 1 else min(limit, 1.0)
         return out
 
     monkeypatch.setattr(problem, "time", Clock)
     monkeypatch.setattr(strategies, "time", Clock)
+    monkeypatch.setattr(milp, "time", Clock)
     monkeypatch.setattr(milp, "_build_and_solve", solve_to_the_limit)
     if case == "prioritized start":  # over warm_start passing orders: one model from the prioritized plan
         scenario = parse_scenario(generate("swap", 12, 1, 3))
@@ -578,11 +581,13 @@ def test_the_solves_share_one_time_budget_even_when_each_runs_to_its_limit(monke
         conflicts = find_conflicts(scenario, paths, ConflictsConfig())
     else:  # two routes a drone: round 1 on route 0, round 2 on every route
         scenario, paths, conflicts = bundled("swap")
-    budget = 20.0
-    r = plan_schedule(scenario, paths, conflicts, ScheduleConfig(time_limit=budget, compare=False))
+    budget, before = 20.0, 3.0  # the stage began 3 s before (its bound)
+    cfg = ScheduleConfig(time_limit=budget, compare=False)
+    r = plan_schedule(scenario, paths, conflicts, cfg, started=-before)
     assert r.verification.ok
-    late = [limit for began, limit in limits if began >= budget - 1e-9]
-    assert Clock.now <= budget + problem.LEAST_LIMIT * len(late) + 1e-9
+    end = (1 - problem.AFTER_SHARE) * budget - before  # the rest is for what follows the solves
+    late = [limit for began, limit in limits if began >= end - 1e-9]
+    assert Clock.now <= end + problem.LEAST_LIMIT * len(late) + 1e-9
     assert len(late) <= 2 and len(limits) >= 2  # the budget was shared among several solves
 
 
@@ -612,8 +617,9 @@ def test_a_placement_of_the_first_prioritized_pass_cut_short_by_the_budget_is_tr
     solve = milp._build_and_solve
     given = []
 
-    def starved(prob, free, fixed, who, orders, start, limit, allowed, rnd):
-        m, status, bound, elapsed = solve(prob, free, fixed, who, orders, start, limit, allowed, rnd)
+    def starved(prob, free, fixed, who, orders, start, budget, allowed, rnd):
+        m, status, bound, elapsed = solve(prob, free, fixed, who, orders, start, budget, allowed, rnd)
+        limit = budget[1]
         given.append(limit)
         return (m, "no_solution", bound, elapsed) if limit < prob.cfg.time_limit else (m, status, bound, elapsed)
 

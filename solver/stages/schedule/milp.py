@@ -15,7 +15,7 @@ from ...errors import InfeasibleError, RunFailure, SearchStopped
 from ...linalg import mat_mul
 from .highs import make_solver, solve_status, solver_said, stopped_at
 from .model import ScheduleConfig, SolverStats, TrackPlan
-from .problem import QUANTUM, Problem, fixed_speed_bounds, on_grid, track_feasible
+from .problem import LEAST_LIMIT, QUANTUM, Problem, fixed_speed_bounds, on_grid, track_feasible
 
 FloatArray = NDArray[np.float64]
 TIE_LIMIT = 30.0
@@ -221,14 +221,19 @@ def solve_milp(
     cfg = prob.cfg
     who = free if objective_drones is None else objective_drones
     limit = prob.limit() if time_limit is None else time_limit
+    called = time.perf_counter()  # the limit counts from here: the model's building is part of it
     grid = on_grid
-    m, status, bound, elapsed = _build_and_solve(prob, free, fixed, who, orders, start, limit, allowed, grid)
+    m, status, bound, elapsed = _build_and_solve(
+        prob, free, fixed, who, orders, start, (called, limit), allowed, grid
+    )
     if status == "infeasible":
         # the grid makes the model conservative by a few microseconds: a problem feasible only
         # within them (a deadline at the least flight time) is solved on the exact data, which
         # alone can prove that no timetable exists
         grid = _exact
-        m, status, bound, more = _build_and_solve(prob, free, fixed, who, orders, start, limit, allowed, grid)
+        m, status, bound, more = _build_and_solve(
+            prob, free, fixed, who, orders, start, (called, limit), allowed, grid
+        )
         elapsed += more
     model = m.model
     if status == "no_solution" and _start_fits(start, free, orders, m.box_group):
@@ -280,9 +285,13 @@ def solve_milp(
     return chosen, first, stats
 
 
-def _build_and_solve(prob: Problem, free, fixed, who, orders, start, limit: float, allowed, rnd):
-    """The model of :func:`solve_milp` with its data through ``rnd``, solved: (model, status,
-    bound, seconds)."""
+def _build_and_solve(
+    prob: Problem, free, fixed, who, orders, start, budget: tuple[float, float], allowed, rnd
+):
+    """The model of :func:`solve_milp` with its data through ``rnd``, solved within ``budget``
+    ``(since, limit)``: ``limit`` seconds from ``time.perf_counter()`` ``since``, building
+    included (at least :data:`~.problem.LEAST_LIMIT` for HiGHS, less if the limit is less).
+    Returns (model, status, bound, seconds of the solve)."""
     cfg = prob.cfg
     # CBC reports its solution to six decimals; a margin on every time constraint keeps the
     # rounded solution feasible, so that it still verifies. HiGHS reports full precision.
@@ -293,7 +302,8 @@ def _build_and_solve(prob: Problem, free, fixed, who, orders, start, limit: floa
     _add_objective(m, prob, who, rnd)
     first_values = _start_values(m, prob, free, who, start)
     t0 = time.perf_counter()
-    model.solve(make_solver(cfg, limit, first_values))
+    since, limit = budget
+    model.solve(make_solver(cfg, max(limit - (t0 - since), min(LEAST_LIMIT, limit)), first_values))
     elapsed = time.perf_counter() - t0
     status, bound = solve_status(model, cfg.solver)
     return m, status, bound, elapsed

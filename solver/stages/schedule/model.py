@@ -44,10 +44,13 @@ class ScheduleConfig:
     solver: Literal["highs", "cbc"] = "highs"
     """MILP solver: HiGHS (through highspy) or CBC (bundled with PuLP)."""
     time_limit: float = 60.0
-    """Time budget of the stage's solves [s], from the stage's start: shared among them (the
-    prioritized start, the route rounds, the components), each solve at least 0.5 s and the
-    tie-breaking LP at least 30 s; at the limit the best timetable found is used, and said. Each
-    other strategy of the comparison gets a budget of its own."""
+    """Time budget of the stage [s], from its start (the lower bound and the timing models
+    included): its solves (the prioritized start, the route rounds, the components, each model's
+    building included) share the first 90 % of it, each solve at least 0.5 s and the
+    tie-breaking LP at least 30 s, and the rest is left for the tie-breaking, the verification and
+    the comparison; at the limit the best timetable found is used, and said. The first
+    prioritized pass places every drone even past the budget (without it there is no plan), and
+    each other strategy of the comparison gets a budget of its own."""
     mip_gap: float = 1e-4
     """Relative MIP gap at which the solver stops."""
     lns_size: int = 0

@@ -36,6 +36,7 @@ def plan_schedule(
     cfg: ScheduleConfig,
     orders: NDArray[np.int8] | None = None,
     bounds: NDArray[np.float64] | None = None,
+    started: float | None = None,
 ) -> ScheduleResult:
     """Timetable (and route) of every drone that keeps every pair out of its conflict boxes.
 
@@ -43,6 +44,8 @@ def plan_schedule(
     that keeps what it does not need to change), 0 leaves it to the solver. ``bounds``
     (n_drones,): the problem's lower bounds for any path, where ``scenario`` is a planning
     version of it (buffered distances, deadlines with room); None: ``scenario``'s own.
+    ``started``: the ``time.perf_counter()`` from which ``schedule.time_limit`` counts (the
+    stage's start; default: now).
 
     Raises
     ------
@@ -52,7 +55,7 @@ def plan_schedule(
         When the solver stops without a timetable and without proving that none exists (its
         time limit), or its tie-breaking pass fails.
     """
-    prob = make_problem(scenario, paths, conflicts, cfg, bounds)
+    prob = make_problem(scenario, paths, conflicts, cfg, bounds, started)
     with ExitStack() as aside:
         baseline_row = _baseline_aside(prob, aside)
         return _plan(prob, orders, baseline_row)

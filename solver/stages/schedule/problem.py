@@ -35,6 +35,9 @@ windows the user gave are kept as given and the bounds derived from them rounded
 model the grid makes infeasible is solved again on the exact data (docs/determinism.md)."""
 
 
+AFTER_SHARE = 0.1
+"""Share of ``schedule.time_limit`` left after the solves' budget for what follows them (the
+tie-breaking LP, the verification, the comparison): on the 100-drone forest about 10 s of 60."""
 LEAST_LIMIT = 0.5
 """[s] Least time limit of any solve of the stage (see :meth:`Problem.limit`)."""
 
@@ -75,7 +78,7 @@ class Problem:
     the MILP's start and as a row of the comparison)."""
     deadline: float = math.inf
     """``time.perf_counter()`` at which the stage's time budget (``schedule.time_limit``, from
-    the start of :func:`make_problem`) runs out."""
+    the stage's start, or from :func:`make_problem`'s) runs out."""
 
     def limit(self, until: float | None = None, share: float = 1.0) -> float:
         """Time limit [s] of a solve that may take ``share`` of the time left until ``until``
@@ -105,9 +108,12 @@ def least_time(drone, s: FloatArray) -> FloatArray:
 
 
 def make_problem(
-    scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig, bounds=None
+    scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig, bounds=None,
+    started: float | None = None,
 ) -> Problem:
-    deadline = time.perf_counter() + cfg.time_limit
+    """The problem the strategies solve; the budget of its solves runs out ``1 - AFTER_SHARE``
+    of ``schedule.time_limit`` after ``started`` (``time.perf_counter()``; default: now)."""
+    deadline = (time.perf_counter() if started is None else started) + (1.0 - AFTER_SHARE) * cfg.time_limit
     keys = key_points(paths, conflicts, cfg.key_snap)
     lengths = np.array([s[-1] for s in keys.s])
     timings: dict[int, TrackTiming] = {}

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import time
+
 from ..base import Stage, shown_clearance
 from ..conflicts import ConflictSet
 from ..paths import PathSet
@@ -20,9 +22,10 @@ def compute(
     safety: SafetyResult,
     progress=None,
 ) -> ScheduleResult:
+    started = time.perf_counter()  # schedule.time_limit counts from here
     # the bound for any path of the problem itself: the planning buffers only lengthen paths
     bounds = certified_bounds(scenario)[1]
-    return plan_schedule(safety.timing(scenario), paths, conflicts, cfg, bounds=bounds)
+    return plan_schedule(safety.timing(scenario), paths, conflicts, cfg, bounds=bounds, started=started)
 
 
 def summary(r: ScheduleResult) -> str:

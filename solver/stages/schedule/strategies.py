@@ -46,7 +46,7 @@ def run_strategy(prob: Problem, strategy: str, orders: NDArray[np.int8] | None =
     return prob.runs["prioritized"]
 
 
-START_SHARE = 0.5
+START_SHARE = 0.7
 """Share of the time budget left that the prioritized start of a large MILP may take."""
 LNS_SHARE = 0.5
 """Share of the budget that the large-neighbourhood search after the MILP may take
