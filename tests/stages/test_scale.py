@@ -246,7 +246,10 @@ def test_a_warm_start_is_never_worse_than_prioritized_planning(monkeypatch):
     # solves of that plan keep their limit, so the start is the same plan as above, whatever the
     # machine's load): whatever HiGHS has by then, the start is the floor
     real = milp.make_solver
-    monkeypatch.setattr(milp, "make_solver", lambda cfg, limit, start: real(cfg, 1e-3 if start else limit, start))
+    monkeypatch.setattr(
+        milp, "make_solver",
+        lambda cfg, limit, start, deadline=None: real(cfg, 1e-3, start) if start else real(cfg, limit, start, deadline),
+    )
     warm = plan_schedule(sc, paths, boxes, ScheduleConfig(compare=False, warm_start=1))
     assert warm.verification.ok
     assert warm.makespan <= pri.makespan + 1e-6

@@ -551,7 +551,7 @@ def test_the_solves_share_one_time_budget_even_when_each_runs_to_its_limit(monke
     # stage's solves then end within the first 90 % of its time_limit, counted from the stage's
     # start (plus the least limit of those begun after it ran out).
     from solver.generate import generate
-    from solver.stages.schedule import milp, problem, strategies
+    from solver.stages.schedule import highs, milp, problem, strategies
 
     class Clock:
         now = 0.0
@@ -574,6 +574,7 @@ def test_the_solves_share_one_time_budget_even_when_each_runs_to_its_limit(monke
     monkeypatch.setattr(problem, "time", Clock)
     monkeypatch.setattr(strategies, "time", Clock)
     monkeypatch.setattr(milp, "time", Clock)
+    monkeypatch.setattr(highs, "time", Clock)
     monkeypatch.setattr(milp, "_build_and_solve", solve_to_the_limit)
     if case == "prioritized start":  # over warm_start passing orders: one model from the prioritized plan
         scenario = parse_scenario(generate("swap", 12, 1, 3))

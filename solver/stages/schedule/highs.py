@@ -4,6 +4,7 @@ solution and stops on Ctrl-C, the solver a config asks for, and how a solve ende
 from __future__ import annotations
 
 import math
+import time
 import warnings
 
 import numpy as np
@@ -22,11 +23,16 @@ class HiGHS(pulp.HiGHS):
     of 0.1 s, so that SIGINT and SIGTERM reach Python at once (a plain ``run()`` holds them
     until HiGHS returns, up to ``schedule.time_limit``); on either the solve is cancelled,
     joined, and the interruption goes on up.
+    ``deadline`` ``(until, least)``: the solve ends by ``time.perf_counter()`` ``until``, with at
+    least ``least`` seconds (None: ``timeLimit`` as given).
     """
 
-    def __init__(self, start: dict[str, float], **options) -> None:
+    def __init__(
+        self, start: dict[str, float], deadline: tuple[float, float] | None = None, **options
+    ) -> None:
         super().__init__(**options)
         self.start = start
+        self.deadline = deadline
 
     def findSolutionValues(self, lp):  # noqa: N802 (PuLP's name)
         """PuLP's, and the node limit (which PuLP 3.3 does not know) like the time limit: the
@@ -53,6 +59,10 @@ class HiGHS(pulp.HiGHS):
         if index:
             highs.setSolution(len(index), np.array(index, dtype=np.int32), np.array(value))
         highs.HandleUserInterrupt = True  # lets cancelSolve() stop it
+        if self.deadline is not None:  # the limit from the moment HiGHS starts: PuLP's passing
+            # the model over (seconds on a large one) is part of the solve's time
+            until, least = self.deadline
+            highs.setOptionValue("time_limit", max(until - time.perf_counter(), least))
         highs.startSolve()
         try:
             finished = False
@@ -64,7 +74,9 @@ class HiGHS(pulp.HiGHS):
             raise
 
 
-def make_solver(cfg: ScheduleConfig, limit: float, start: dict[str, float]):
+def make_solver(cfg: ScheduleConfig, limit: float, start: dict[str, float], deadline=None):
+    """The solver of ``cfg`` with the time limit ``limit`` [s]; HiGHS also takes ``deadline``
+    (see :class:`HiGHS`)."""
     if cfg.solver == "highs":
         _silence_highs_banner()
         # binaries integral to 1e-9 (HiGHS's default 1e-6, times a big-M of hundreds of seconds,
@@ -74,7 +86,7 @@ def make_solver(cfg: ScheduleConfig, limit: float, start: dict[str, float]):
         # depends on the machine's speed: docs/determinism.md)
         nodes = {"mip_max_nodes": cfg.node_limit} if cfg.node_limit else {}
         return HiGHS(
-            start, msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1, random_seed=0,
+            start, deadline, msg=False, timeLimit=limit, gapRel=cfg.mip_gap, threads=1, random_seed=0,
             mip_feasibility_tolerance=1e-9, **nodes,
         )
     with warnings.catch_warnings():

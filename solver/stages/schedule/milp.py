@@ -289,9 +289,10 @@ def _build_and_solve(
     prob: Problem, free, fixed, who, orders, start, budget: tuple[float, float], allowed, rnd
 ):
     """The model of :func:`solve_milp` with its data through ``rnd``, solved within ``budget``
-    ``(since, limit)``: ``limit`` seconds from ``time.perf_counter()`` ``since``, building
-    included (at least :data:`~.problem.LEAST_LIMIT` for HiGHS, less if the limit is less).
-    Returns (model, status, bound, seconds of the solve)."""
+    ``(since, limit)``: ``limit`` seconds from ``time.perf_counter()`` ``since``, the model's
+    building included and as long again left for the tie-breaking LP (the search at least
+    :data:`~.problem.LEAST_LIMIT`, less if the limit is less). Returns (model, status, bound,
+    seconds of the solve)."""
     cfg = prob.cfg
     # CBC reports its solution to six decimals; a margin on every time constraint keeps the
     # rounded solution feasible, so that it still verifies. HiGHS reports full precision.
@@ -303,7 +304,11 @@ def _build_and_solve(
     first_values = _start_values(m, prob, free, who, start)
     t0 = time.perf_counter()
     since, limit = budget
-    model.solve(make_solver(cfg, max(limit - (t0 - since), min(LEAST_LIMIT, limit)), first_values))
+    least = min(LEAST_LIMIT, limit)
+    # the tie-breaking LP after the search takes about as long as the model took to build (5.2 s
+    # against 6.5 s on the 100-drone forest): the search leaves it that much of the limit
+    until = since + limit - 2.0 * (t0 - since)
+    model.solve(make_solver(cfg, max(until - t0, least), first_values, (until, least)))
     elapsed = time.perf_counter() - t0
     status, bound = solve_status(model, cfg.solver)
     return m, status, bound, elapsed
