@@ -486,9 +486,13 @@ def test_a_deadline_at_the_least_flight_time_still_gets_its_timetable():
         plan_schedule(scenario(0.7 + least - 1e-4), paths, conflicts, ScheduleConfig(compare=False))
 
 
-def test_later_prioritized_passes_place_first_who_waited_and_never_do_worse_than_the_first():
+def test_later_prioritized_passes_place_first_who_waited_and_never_do_worse_than_the_first(monkeypatch):
     from solver.generate import generate
+    from solver.stages.schedule import strategies
 
+    # the passes alone: keeping one sense round the pillar gives this swap's optimum at once
+    # (tests/stages/test_senses.py)
+    monkeypatch.setattr(strategies, "one_sense_routes", lambda prob, allowed: [])
     sc = parse_scenario(generate("swap", 8, None, 1))
     paths = plan_paths(sc, PathsConfig(workers=1))
     conflicts = find_conflicts(sc, paths, ConflictsConfig())

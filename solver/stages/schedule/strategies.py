@@ -18,6 +18,7 @@ from .lns import improve, stats_after
 from .milp import TIE_TOLERANCE, objective_value, realize, solve_milp
 from .model import STOPPED, SolverStats, TrackPlan
 from .problem import Problem, track_feasible
+from .senses import one_sense_routes
 
 FloatArray = NDArray[np.float64]
 Result = tuple[dict[int, TrackPlan], NDArray[np.int8], SolverStats]
@@ -102,11 +103,13 @@ def prioritized(
     (seen through the model's bounds of their times, so that the plan is a solution of the whole
     MILP too); on the routes ``allowed`` (default: all). Up to ``priority_passes`` passes, each
     after the first in decreasing order of the time each drone lost in the pass before; the best
-    is kept (a tie keeps the earlier). The first pass makes the plan: each of its solves may
-    take what is left of the stage's budget. The later passes share the time until ``until``
-    (default: the stage's deadline): one is begun only if the one before would fit in what is
-    left, each of its solves gets an even share of that time, and a pass one of whose solves
-    stops without a placement is dropped."""
+    is kept (a tie keeps the earlier). After the first pass, the same order is tried on each
+    route set of one sense (:func:`~.senses.one_sense_routes`: every drone keeping the obstacles
+    on its left, or on its right), and the later passes keep the route set of the best. The
+    first pass makes the plan: each of its solves may take what is left of the stage's budget.
+    The later passes share the time until ``until`` (default: the stage's deadline): one is
+    begun only if the one before would fit in what is left, each of its solves gets an even
+    share of that time, and a pass one of whose solves stops without a placement is dropped."""
     until = prob.deadline if until is None else until
     n = len(prob.scenario.drones)
     cfg = prob.cfg
@@ -116,6 +119,7 @@ def prioritized(
     seen: set[tuple[int, ...]] = set()
     total_time, solves = 0.0, 0
     waited = np.zeros(n)
+    routes = allowed  # the route sets of the passes: the first pass's, or the best one-sense set's
     for _ in range(cfg.priority_passes):
         if tuple(order) in seen:
             break
@@ -124,7 +128,7 @@ def prioritized(
             break  # another pass would not end within the budget (by count under a node limit)
         seen.add(tuple(order))
         try:
-            fixed, first, stats = _prioritized_pass(prob, order, allowed, None if best is None else until)
+            fixed, first, stats = _prioritized_pass(prob, order, routes, None if best is None else until)
         except (InfeasibleError, SearchStopped):
             if best is None:
                 raise
@@ -134,6 +138,21 @@ def prioritized(
         last = time.perf_counter() - began
         if best is None or stats.objective < best[2].objective - TIE_TOLERANCE:
             best = (fixed, first, stats)
+        if len(seen) == 1:  # after the first pass: the same order with one sense for everyone
+            for sense in one_sense_routes(prob, allowed):
+                began = time.perf_counter()
+                if began + last > until and not cfg.node_limit:
+                    break
+                try:
+                    tried = _prioritized_pass(prob, order, sense, until)
+                except (InfeasibleError, SearchStopped):
+                    continue  # one sense misses a deadline, or the time ran out
+                total_time += tried[2].solve_time_s
+                solves += tried[2].solves
+                last = time.perf_counter() - began
+                if tried[2].objective < best[2].objective - TIE_TOLERANCE:
+                    best, routes = tried, sense
+            fixed = best[0]
         lost = prob.lost(fixed)
         if lost.max(initial=0.0) <= 1e-6:
             break  # nobody waits: no order does better
