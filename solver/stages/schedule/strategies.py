@@ -103,64 +103,73 @@ def prioritized(
     (seen through the model's bounds of their times, so that the plan is a solution of the whole
     MILP too); on the routes ``allowed`` (default: all). Up to ``priority_passes`` passes, each
     after the first in decreasing order of the time each drone lost in the pass before; the best
-    is kept (a tie keeps the earlier). After the first pass, the same order is tried on each
-    route set of one sense (:func:`~.senses.one_sense_routes`: every drone keeping the obstacles
-    on its left, or on its right), and the later passes keep the route set of the best. The
-    first pass makes the plan: each of its solves may take what is left of the stage's budget.
+    is kept (a tie keeps the earlier). Then the best pass's order is tried on each route set of
+    one sense (:func:`~.senses.one_sense_routes`: every drone keeping the obstacles on its left,
+    or on its right), and where that does better, up to ``priority_passes - 1`` passes more on
+    its routes, as above. The first pass makes the plan: each of its solves may take what is
+    left of the stage's budget.
     The later passes share the time until ``until`` (default: the stage's deadline): one is
     begun only if the one before would fit in what is left, each of its solves gets an even
     share of that time, and a pass one of whose solves stops without a placement is dropped."""
     until = prob.deadline if until is None else until
     n = len(prob.scenario.drones)
     cfg = prob.cfg
-    order = priority(prob)
     best: Result | None = None
+    best_order: list[int] = []
     last = 0.0  # [s] what the last pass took
-    seen: set[tuple[int, ...]] = set()
     total_time, solves = 0.0, 0
-    waited = np.zeros(n)
-    routes = allowed  # the route sets of the passes: the first pass's, or the best one-sense set's
-    for _ in range(cfg.priority_passes):
-        if tuple(order) in seen:
-            break
+
+    def one_pass(order: list[int], routes) -> Result | None:
+        """A pass if it fits in the time left (None: it would not, or it found no plan)."""
+        nonlocal best, best_order, last, total_time, solves
         began = time.perf_counter()
         if best is not None and began + last > until and not cfg.node_limit:
-            break  # another pass would not end within the budget (by count under a node limit)
-        seen.add(tuple(order))
+            return None  # it would not end within the budget (by count under a node limit)
         try:
-            fixed, first, stats = _prioritized_pass(prob, order, routes, None if best is None else until)
+            result = _prioritized_pass(prob, order, routes, None if best is None else until)
         except (InfeasibleError, SearchStopped):
             if best is None:
                 raise
-            break  # this order cannot meet a deadline that an earlier one met, or not in time
-        total_time += stats.solve_time_s
-        solves += stats.solves
+            return None  # this order cannot meet a deadline that an earlier one met, or not in time
+        total_time += result[2].solve_time_s
+        solves += result[2].solves
         last = time.perf_counter() - began
-        if best is None or stats.objective < best[2].objective - TIE_TOLERANCE:
-            best = (fixed, first, stats)
-        if len(seen) == 1:  # after the first pass: the same order with one sense for everyone
-            for sense in one_sense_routes(prob, allowed):
-                began = time.perf_counter()
-                if began + last > until and not cfg.node_limit:
-                    break
-                try:
-                    tried = _prioritized_pass(prob, order, sense, until)
-                except (InfeasibleError, SearchStopped):
-                    continue  # one sense misses a deadline, or the time ran out
-                total_time += tried[2].solve_time_s
-                solves += tried[2].solves
-                last = time.perf_counter() - began
-                if tried[2].objective < best[2].objective - TIE_TOLERANCE:
-                    best, routes = tried, sense
-            fixed = best[0]
-        lost = prob.lost(fixed)
-        if lost.max(initial=0.0) <= 1e-6:
-            break  # nobody waits: no order does better
-        waited += lost
-        order = sorted(order, key=lambda i: -waited[i])  # stable: ties keep the last order
+        if best is None or result[2].objective < best[2].objective - TIE_TOLERANCE:
+            best, best_order = result, list(order)
+        return result
+
+    def reorder(order: list[int], routes, result: Result, passes: int) -> None:
+        """Up to ``passes`` more passes on ``routes``, each in decreasing order of the time each
+        drone lost in the passes so far (from ``result``, the pass in ``order``)."""
+        seen = {tuple(order)}
+        waited = np.zeros(n)
+        for _ in range(passes):
+            lost = prob.lost(result[0])
+            if lost.max(initial=0.0) <= 1e-6:
+                return  # nobody waits: no order does better
+            waited += lost
+            order = sorted(order, key=lambda i: -waited[i])  # stable: ties keep the last order
+            if tuple(order) in seen:
+                return
+            seen.add(tuple(order))
+            found = one_pass(order, routes)
+            if found is None:
+                return
+            result = found
+
+    order = priority(prob)
+    first = one_pass(order, allowed)
+    assert first is not None
+    reorder(order, allowed, first, cfg.priority_passes - 1)
+    # then the best order with one sense for everyone, and passes on the better of them
+    for sense in one_sense_routes(prob, allowed):
+        tried = best
+        found = one_pass(best_order, sense)
+        if found is not None and best is not tried:
+            reorder(best_order, sense, found, cfg.priority_passes - 1)
     assert best is not None
-    fixed, first, stats = best
-    return fixed, first, dataclasses.replace(stats, solve_time_s=total_time, solves=solves)
+    fixed, first_orders, stats = best
+    return fixed, first_orders, dataclasses.replace(stats, solve_time_s=total_time, solves=solves)
 
 
 def _prioritized_pass(
