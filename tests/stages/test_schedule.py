@@ -648,3 +648,29 @@ def test_the_neighbourhood_search_lowers_a_stopped_milp_s_makespan_and_keeps_its
     assert searched.makespan < stopped.makespan - 0.5
     assert searched.stats.best_bound == stopped.stats.best_bound <= searched.makespan  # the MILP's bound
     assert searched.stats.gap == pytest.approx((searched.makespan - searched.stats.best_bound) / searched.makespan)
+
+
+def test_highs_gets_what_is_left_of_its_deadline_as_it_starts():
+    # the time limit HiGHS runs with is the deadline less the moment it starts (PuLP's passing
+    # the model over counts), and at least the least limit once the deadline has passed
+    import time
+
+    import pulp
+
+    from solver.stages.schedule.highs import make_solver
+
+    def limit_run(deadline):
+        model = pulp.LpProblem("t", pulp.LpMinimize)
+        x = pulp.LpVariable("x", 0, 10, cat=pulp.LpInteger)
+        model += x
+        model += x >= 2
+        model.solve(make_solver(ScheduleConfig(), 100.0, {}, deadline))
+        got = model.solverModel.getOptionValue("time_limit")  # (status, value) in highspy 1.x
+        return (got[1] if isinstance(got, tuple) else got), pulp.value(x)
+
+    now = time.perf_counter()
+    late, x = limit_run((now - 5.0, 0.25))
+    assert late == 0.25 and x == 2
+    soon, _ = limit_run((time.perf_counter() + 7.0, 0.25))
+    assert 6.0 < soon <= 7.0
+    assert limit_run(None)[0] == 100.0

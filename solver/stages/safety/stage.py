@@ -27,7 +27,8 @@ def summary(r: SafetyResult) -> str:
             f"{r.target:g})"
         )
     if r.mode == "fixed-speed":
-        return f"no buffers ({r.note})"
+        smoothing = f"; the smoothing's {r.smoothing:.3f} m, twice on the separation" if r.smoothing else ""
+        return f"no buffers ({r.note}{smoothing})"
     return f"{buffers} ({'safety.margin=0' if r.mode == 'off' else 'safety.margin'}, not flown here)"
 
 

@@ -231,8 +231,9 @@ def solve_milp(
         # within them (a deadline at the least flight time) is solved on the exact data, which
         # alone can prove that no timetable exists
         grid = _exact
+        # (rare, and what alone can prove that there is no timetable: a limit of its own)
         m, status, bound, more = _build_and_solve(
-            prob, free, fixed, who, orders, start, (called, limit), allowed, grid
+            prob, free, fixed, who, orders, start, (time.perf_counter(), limit), allowed, grid
         )
         elapsed += more
     model = m.model
@@ -307,7 +308,7 @@ def _build_and_solve(
     least = min(LEAST_LIMIT, limit)
     # the tie-breaking LP after the search takes about as long as the model took to build (5.2 s
     # against 6.5 s on the 100-drone forest): the search leaves it that much of the limit
-    until = since + limit - 2.0 * (t0 - since)
+    until = since + limit - (t0 - since)
     model.solve(make_solver(cfg, max(until - t0, least), first_values, (until, least)))
     elapsed = time.perf_counter() - t0
     status, bound = solve_status(model, cfg.solver)

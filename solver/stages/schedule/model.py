@@ -66,9 +66,12 @@ class ScheduleConfig:
     order."""
     priority_passes: int = 3
     """Passes of the prioritized strategy (and of the MILP's start from it): each pass after the
-    first places the drones in decreasing order of the time they lost in the pass before (the
-    one that waited longest first); the best pass is kept. It stops early when no drone loses
-    time. 1: the single pass in ``priority`` order."""
+    first places the drones in decreasing order of the time they lost in the passes before (the
+    one that waited longest first); the best pass is kept, and the passes stop early when no
+    drone loses time. Then, unless nobody waits, the best order on each of the two route sets of
+    one sense round the obstacles (:mod:`.senses`), and where one does better up to this many
+    passes less one more on it. 1: the single pass in ``priority`` order (and the two of one
+    sense)."""
     split: bool = True
     """Solve the MILP of each connected component of the conflict graph (drones joined by a
     box or a coupling) on its own, when the objective allows it (makespan, total time, sum of

@@ -84,7 +84,8 @@ def _plan(prob: Problem, orders, baseline_row) -> ScheduleResult:
                 comparison.append(baseline_row.result())  # computed aside meanwhile
                 continue
             else:
-                prob.deadline = time.perf_counter() + cfg.time_limit  # the budget it would have alone
+                # a budget of its own (not the stage's; alone, its solves would have 90 % of it)
+                prob.deadline = time.perf_counter() + cfg.time_limit
                 try:
                     c_s, _, st = run_strategy(prob, strategy)
                 except (InfeasibleError, RunFailure) as exc:  # a weaker strategy without a plan

@@ -37,7 +37,8 @@ model the grid makes infeasible is solved again on the exact data (docs/determin
 
 AFTER_SHARE = 0.1
 """Share of ``schedule.time_limit`` left after the solves' budget for what follows them (the
-tie-breaking LP, the verification, the comparison): on the 100-drone forest about 10 s of 60."""
+last tie-breaking LP, the verification, the plans of the comparison): on the 100-drone forest
+about 6 s of 60."""
 LEAST_LIMIT = 0.5
 """[s] Least time limit of any solve of the stage (see :meth:`Problem.limit`)."""
 

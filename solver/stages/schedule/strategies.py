@@ -162,7 +162,8 @@ def prioritized(
     assert first is not None
     reorder(order, allowed, first, cfg.priority_passes - 1)
     # then the best order with one sense for everyone, and passes on the better of them
-    for sense in one_sense_routes(prob, allowed):
+    nobody_waits = prob.lost(best[0]).max(initial=0.0) <= 1e-6
+    for sense in [] if nobody_waits else one_sense_routes(prob, allowed):
         tried = best
         found = one_pass(best_order, sense)
         if found is not None and best is not tried:

@@ -171,7 +171,8 @@ def analyse_sensitivity(
     cfg
         This stage's settings.
     buffers
-        The plan's clearance and separation buffers [m] (the ``safety`` stage): every variant
+        The plan's clearance and separation buffers [m] (the ``safety`` stage's, its smoothing
+        allowance included: :meth:`~solver.stages.safety.SafetyResult.timing`): every variant
         plans with them on top of its own distances.
 
     Raises

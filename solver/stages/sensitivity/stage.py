@@ -12,7 +12,10 @@ from .artifacts import read_sensitivity, write_sensitivity
 def compute(
     scenario, cfg: SensitivityConfig, *, paths: PathSet, configs: dict, safety: SafetyResult, progress=None
 ) -> SensitivityResult:
-    buffers = (safety.clearance_buffer, safety.separation_buffer)
+    timing = safety.timing(scenario)  # the buffers and the smoothing allowance the plan keeps
+    buffers = (
+        timing.obstacle_clearance - scenario.obstacle_clearance, timing.separation - scenario.separation
+    )
     return analyse_sensitivity(scenario, paths, configs, cfg, progress, buffers)
 
 

@@ -147,7 +147,7 @@ def _plan_flights(scenario, timing, paths, conflicts, schedule, cfg, progress) -
         trajs, holds = _fly_all(scenario, paths, sched, option, progress)
         check = verify_all(scenario, trajs, cfg.sample_dt, near=cfg.margin_step)
         if check.ok:
-            trajs, sched, check = settle_fixed_speed(scenario, sched, trajs, option, check, cfg)
+            trajs, sched, check = settle_fixed_speed(timing, sched, trajs, option, check, cfg)
             if cfg.method != "smooth":
                 return _verified(scenario, trajs, 1.0, sched, rounds, check, widened, cfg)
             if kept is None:

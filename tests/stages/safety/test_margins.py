@@ -10,7 +10,6 @@ import pytest
 from solver.errors import InfeasibleError
 from solver.pipeline import Runner
 from solver.scenario import parse_scenario
-from solver.smooth import allowance
 from solver.stages.safety import SafetyConfig, plan_margins, station_room
 
 # two lanes exactly one separation apart, flown the same way: the unbuffered plan flies one
@@ -47,7 +46,7 @@ def test_the_buffered_pair_keeps_the_separation_in_every_run(tmp_path, safe_run)
     bare = _run(tmp_path / "bare", "safety.margin=0")
     assert bare["safety"].mode == "off" and bare["safety"].separation_buffer == 0.0
     breached = (bare["fidelity"].per_run["min_separation_m"] < 10.0).sum()
-    assert breached >= 3  # the plan flies them 10.48 m apart: the flight comes closer
+    assert breached >= 3  # the plan flies them 10.48 m apart: the flight comes closer (4 of 12)
     safe = safe_run[1]
     result = safe["safety"]
     assert result.mode == "auto" and result.met
@@ -119,7 +118,9 @@ def test_the_smooth_plan_keeps_the_smoothing_allowance_beyond_the_distances(tmp_
     runner = Runner(sc, tmp_path / "smooth", overrides=["safety.margin=0"], log=None)
     smooth = runner.run(until="trajectory").results
     e = smooth["safety"].smoothing
-    assert e == pytest.approx(allowance(sc.drones, 0.1, 0.1, 1.0)) and e > 0.005
+    # a sigma^2 / 2 at the widest window tau1 = tau2 = 2 a / j, a = 0.9 a_max, j = 0.9 j_max
+    a, j = 0.9 * 3.0, 0.9 * sc.drones[0].j_max
+    assert e == pytest.approx(a * 2 * (2 * a / j) ** 2 / 24, rel=1e-12) and e > 0.005
     timing = smooth["safety"].timing(sc)
     assert (timing.obstacle_clearance, timing.separation) == pytest.approx((3.0 + e, 10.0 + 2 * e))
     assert smooth["conflicts"].distance == pytest.approx(10.0 + 2 * e + margin)
