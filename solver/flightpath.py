@@ -80,6 +80,11 @@ class FlightPath:
         return float(sum(seg.length for seg in self.segments))
 
     @property
+    def corners(self) -> FloatArray:
+        """(n + 1, 3) [m] each segment's start, then the goal (of a polyline: its points)."""
+        return np.vstack([[seg.start for seg in self.segments], self.goal])
+
+    @property
     def curvature(self) -> FloatArray:
         """(n,) [1/m] 0 on lines, 1 / R on arcs."""
         return np.array([0.0 if seg.center is None else 1.0 / seg.radius for seg in self.segments])

@@ -108,6 +108,19 @@ def window(tau1: float, share: float) -> Window:
     return Window(tau1, tau2)
 
 
+def smoothing_limits(drone, accel_reserve: float, jerk_reserve: float) -> tuple[float, float]:
+    """``(a, j)``: the acceleration [m/s^2] a multirotor's plan flies at, ``a_max (1 -
+    accel_reserve)``, and the jerk [m/s^3] its smooth flight keeps, ``j_max (1 -
+    jerk_reserve)``."""
+    return drone.a_max * (1 - accel_reserve), drone.j_max * (1 - jerk_reserve)
+
+
+def widest(a: float, j: float, share: float) -> Window:
+    """The widest window of the search, ``window(2 a / j, share)``: any flight within ``a``
+    keeps ``j`` under it."""
+    return window(2.0 * a / j, share)
+
+
 def allowance(drones, accel_reserve: float, jerk_reserve: float, share: float) -> float:
     """The most [m] a smooth flight can keep from its time-optimal flight at the same time,
     whatever the flight, over the multirotors of ``drones`` (objects with ``a_max``, ``j_max``,
@@ -119,8 +132,8 @@ def allowance(drones, accel_reserve: float, jerk_reserve: float, share: float) -
     out = 0.0
     for d in drones:
         if not d.fixed_speed:
-            a, j = d.a_max * (1 - accel_reserve), d.j_max * (1 - jerk_reserve)
-            out = max(out, window(2.0 * a / j, share).deviation(a))
+            a, j = smoothing_limits(d, accel_reserve, jerk_reserve)
+            out = max(out, widest(a, j, share).deviation(a))
     return out
 
 

@@ -14,7 +14,6 @@ objective doubles the neighbourhood (up to ``LARGEST``); one that does starts ag
 from __future__ import annotations
 
 import dataclasses
-import math
 import time
 
 import numpy as np
@@ -22,7 +21,7 @@ from numpy.typing import NDArray
 
 from ...errors import InfeasibleError, RunFailure
 from .milp import TIE_TOLERANCE, objective_value, solve_milp
-from .model import SolverStats, TrackPlan
+from .model import SolverStats, TrackPlan, relative_gap
 from .problem import Problem
 
 LARGEST = 40
@@ -109,9 +108,7 @@ def stats_after(
     """``stats`` of the MILP with the objective of the improved plans: its best bound still holds
     (it bounds every timetable of the model), its status stays (nothing more is proven)."""
     objective = objective_value(prob, plans, list(range(len(prob.scenario.drones))))
-    bound = stats.best_bound
-    gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
     return dataclasses.replace(
-        stats, objective=objective, gap=max(gap, 0.0) if math.isfinite(gap) else gap,
+        stats, objective=objective, gap=relative_gap(objective, stats.best_bound),
         solve_time_s=stats.solve_time_s + seconds,
     )

@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from ...errors import InfeasibleError, RunFailure, SearchStopped
 from ...linalg import mat_mul
 from .highs import make_solver, solve_status, solver_said, stopped_at
-from .model import ScheduleConfig, SolverStats, TrackPlan
+from .model import ScheduleConfig, SolverStats, TrackPlan, relative_gap
 from .problem import LEAST_LIMIT, QUANTUM, Problem, fixed_speed_bounds, on_grid, track_feasible
 
 FloatArray = NDArray[np.float64]
@@ -244,8 +244,7 @@ def solve_milp(
         # HiGHS's dual bound holds for every timetable of the model, the start's included
         if math.isfinite(bound) and grid is on_grid:
             bound -= _grid_slack(prob, who)
-        gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
-        gap = max(gap, 0.0) if math.isfinite(gap) else gap
+        gap = relative_gap(objective, bound)
         stats = SolverStats(
             cfg.strategy, cfg.solver, stopped_at(model, cfg.solver), objective, bound, gap, elapsed,
             len(model.variables()), len(m.binaries), model.numConstraints(), 1,
@@ -269,14 +268,13 @@ def solve_milp(
             objective = begun
     if grid is on_grid:
         bound -= _grid_slack(prob, who)
-    gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
     stats = SolverStats(
         strategy=cfg.strategy,
         solver=cfg.solver,
         status=status,
         objective=objective,
         best_bound=bound,
-        gap=max(gap, 0.0) if math.isfinite(gap) else gap,
+        gap=relative_gap(objective, bound),
         solve_time_s=elapsed,
         variables=n_vars,
         binaries=len(m.binaries) + len(route_bins) + len(m.chooser),

@@ -159,6 +159,14 @@ class Timetable:
 
 
 STOPPED = ("time_limit", "node_limit")
+
+
+def relative_gap(objective: float, bound: float) -> float:
+    """``(objective - bound) / objective``, at least 0; NaN where the bound is unknown or the
+    objective is not positive."""
+    if not (math.isfinite(bound) and objective > 0):
+        return math.nan
+    return max((objective - bound) / objective, 0.0)
 """Statuses of a search stopped short at a limit, with the best timetable it found."""
 SOLVED = ("optimal", "feasible", *STOPPED)
 """Statuses with a timetable."""

@@ -16,7 +16,7 @@ from ..paths.shorten import shorten
 from .holds import FlightPlan, planned_limits
 from .lns import improve, stats_after
 from .milp import TIE_TOLERANCE, objective_value, realize, solve_milp
-from .model import STOPPED, SolverStats, TrackPlan
+from .model import STOPPED, SolverStats, TrackPlan, relative_gap
 from .problem import Problem, track_feasible
 from .senses import one_sense_routes
 
@@ -237,7 +237,7 @@ def baseline_polylines(prob: Problem) -> list[FloatArray]:
         path = polyline_path(
             shorten(prob.paths.grid_paths[i], sc.obstacles, sc.obstacle_clearance), stop_at_corners=True
         )
-        out.append(np.vstack([[seg.start for seg in path.segments], path.goal]))
+        out.append(path.corners)
     return out
 
 
@@ -328,7 +328,7 @@ class _Placer:
         path = self.paths[i]
         if d.fixed_speed:
             t = departure + path.starts / d.v_max
-            corners = np.vstack([[seg.start for seg in path.segments], path.goal])
+            corners = path.corners
             ts = np.append(np.arange(t[0], t[-1], CHECK_DT), t[-1])
             return ts, np.stack([np.interp(ts, t, corners[:, c]) for c in range(3)], axis=1)
         breaks, coeffs = fly(path, self.flights[i], departure)
@@ -399,7 +399,7 @@ def _baseline_plans(prob: Problem, paths, flights, delays: dict[int, float]) -> 
             times = dep + s / d.v_max
             out[i] = TrackPlan(0, s, paths[i].position(s), times, times.copy())
             continue
-        corners = np.vstack([[seg.start for seg in paths[i].segments], paths[i].goal])
+        corners = paths[i].corners
         times = dep + flights[i].time(s)
         plan = FlightPlan(dep, *planned_limits(d.v_max, d.a_max, prob.cfg), polyline=corners)
         out[i] = TrackPlan(0, s, corners, times, times.copy(), plan, flights[i])
@@ -497,10 +497,9 @@ def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None, until: fl
     # round 1 was optimal on its narrower model
     objective = pick[2].objective
     bound = stats2.best_bound
-    gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
     merged = SolverStats(
         stats2.strategy, stats2.solver, stats2.status, objective, bound,
-        max(gap, 0.0) if math.isfinite(gap) else gap, total, stats2.variables, stats2.binaries,
+        relative_gap(objective, bound), total, stats2.variables, stats2.binaries,
         stats2.constraints, stats.solves + stats2.solves,
     )
     return pick[0], pick[1], merged
@@ -568,7 +567,6 @@ def milp_rounds(
         bound = math.nan
     else:
         bound = max(bounds) if "makespan" in prob.weights else float(sum(bounds))
-    gap = (objective - bound) / objective if math.isfinite(bound) and objective > 0 else math.nan
     order = ("optimal", "feasible", *STOPPED)
     worst = max((st.status for st in stats_all), key=lambda x: order.index(x) if x in order else len(order))
     stats = SolverStats(
@@ -577,7 +575,7 @@ def milp_rounds(
         status=worst,
         objective=objective,
         best_bound=bound,
-        gap=max(gap, 0.0) if math.isfinite(gap) else gap,
+        gap=relative_gap(objective, bound),
         solve_time_s=sum(st.solve_time_s for st in stats_all),
         variables=sum(st.variables for st in stats_all),
         binaries=sum(st.binaries for st in stats_all),

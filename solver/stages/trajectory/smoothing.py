@@ -33,7 +33,7 @@ import math
 from dataclasses import replace
 
 from ...scenario import Scenario
-from ...smooth import Window, smooth, window
+from ...smooth import Window, smooth, smoothing_limits, widest, window
 from .checks import jerk_excursion
 from .model import DroneTrajectory
 
@@ -66,7 +66,7 @@ def smooth_flights(
     for i, (d, tr) in enumerate(zip(scenario.drones, trajs)):
         if d.fixed_speed:
             continue
-        a, j = d.a_max * (1 - accel_reserve), d.j_max * (1 - jerk_reserve)
+        a, j = smoothing_limits(d, accel_reserve, jerk_reserve)
         windows[i], flights[i] = _window_for(tr, a, j, share)
     delay = max((w.half for w in windows.values()), default=0.0)
     out = []
@@ -97,14 +97,14 @@ def with_room(scenario: Scenario, accel_reserve: float, jerk_reserve: float, sha
     ``h_i`` at most the half of the widest window of the search (``tau1 = 2 a_i / j_i``)
     and ``H`` the largest ``h_i``. A schedule that meets these deadlines gives smooth flights
     that meet the scenario's."""
-    widest = {
-        i: window(2.0 * d.a_max * (1 - accel_reserve) / (d.j_max * (1 - jerk_reserve)), share).half
+    half = {
+        i: widest(*smoothing_limits(d, accel_reserve, jerk_reserve), share).half
         for i, d in enumerate(scenario.drones) if not d.fixed_speed
     }
-    H = max(widest.values(), default=0.0)
+    H = max(half.values(), default=0.0)
     drones = []
     for i, d in enumerate(scenario.drones):
-        late = H + widest.get(i, 0.0)
+        late = H + half.get(i, 0.0)
         changes = {}
         if math.isfinite(d.latest_arrival):
             changes["latest_arrival"] = d.latest_arrival - late
