@@ -5,12 +5,15 @@ calls code whose exceptions it cannot pass on (``os.fork``'s hooks, which the lo
 registers; ``__del__``; weakref callbacks), the ``KeyboardInterrupt`` raised there is printed as
 "Exception ignored" and dropped, and the run would go on to the end. So the handlers also leave
 the signal pending here, and the runner calls :func:`check` before it commits a stage: a stage
-that was interrupted is then never written, whether or not its exception got through.
+that was interrupted is then never written, whether or not its exception got through. Python's
+own report of the swallowed exception (a traceback of the fork hook on the user's terminal) is
+left out; a hook of the caller's own still gets it.
 """
 
 from __future__ import annotations
 
 import signal
+import sys
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager, suppress
 from typing import Any
@@ -59,9 +62,19 @@ def handling() -> Iterator[None]:
         if signal.getsignal(signum) is default:
             with suppress(ValueError):  # not the main thread: left alone
                 previous[signum] = signal.signal(signum, handler)
+    report = sys.unraisablehook
+
+    def quiet(unraisable) -> None:
+        # the interruption is pending: Python's printed report of it would be a stray traceback
+        swallowed = _pending is not None and isinstance(unraisable.exc_value, KeyboardInterrupt)
+        if not (swallowed and report is sys.__unraisablehook__):
+            report(unraisable)
+
+    sys.unraisablehook = quiet
     try:
         yield
     finally:
+        sys.unraisablehook = report
         for signum, handler in previous.items():
             signal.signal(signum, handler)
         _pending = outer

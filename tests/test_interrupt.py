@@ -190,3 +190,16 @@ def test_a_sigterm_swallowed_after_the_last_stage_still_ends_the_run_as_terminat
     assert swallowed and status == 143
     assert capsys.readouterr().err.strip().splitlines()[-1].startswith("terminated")
     assert _intact(out / "paths")  # the stage finished before the signal stays
+
+
+def test_a_swallowed_signal_leaves_no_traceback_on_the_terminal_and_stays_pending(capsys, monkeypatch):
+    # Python's default report of an exception it swallows (here in __del__, in CI in os.fork's
+    # logging hook) would print "Exception ignored ... Traceback"; the handlers leave it out
+    from solver import interrupt
+
+    monkeypatch.setattr(sys, "unraisablehook", sys.__unraisablehook__)  # Python's, not pytest's
+    with pytest.raises(interrupt.Terminated), interrupt.handling():
+        _Swallows()
+        assert "Traceback" not in capsys.readouterr().err
+        interrupt.check()
+    assert sys.unraisablehook is sys.__unraisablehook__
