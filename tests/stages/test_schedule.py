@@ -674,3 +674,89 @@ def test_highs_gets_what_is_left_of_its_deadline_as_it_starts():
     soon, _ = limit_run((time.perf_counter() + 7.0, 0.25))
     assert 6.0 < soon <= 7.0
     assert limit_run(None)[0] == 100.0
+
+
+def _random_model(seed: int):
+    """A small MILP with every kind of term the schedule's rows have: continuous times with
+    bounds and without, binaries, a maximised objective, an equality and a zero coefficient."""
+    import pulp
+
+    rng = np.random.default_rng(seed)
+    model = pulp.LpProblem("t", pulp.LpMaximize if seed % 2 else pulp.LpMinimize)
+    x = [model.add_variable(f"x{i}", lowBound=float(rng.uniform(-5, 0)), upBound=float(rng.uniform(1, 9)))
+         for i in range(6)]
+    free = model.add_variable("free")
+    y = [model.add_variable(f"y{i}", cat=pulp.LpBinary) for i in range(3)]
+    model += pulp.lpSum(float(c) * v for c, v in zip(rng.normal(size=6), x)) + 0.5 * y[0] - 0.1 * free
+    for k in range(8):
+        terms = {v: float(rng.normal()) for v in rng.choice([*x, *y], size=4, replace=False)}
+        terms[x[k % 6]] = 0.0 if k == 3 else terms.get(x[k % 6], 1.0)
+        e = pulp.LpAffineExpression(terms, constant=float(rng.normal()))
+        model += (e <= 3.0) if k % 3 else (e >= -3.0) if k % 3 == 1 else (e == free), f"c{k}"
+    return model
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_highs_is_handed_the_model_pulp_hands_it(seed):
+    # oracle: PuLP's own buildSolverModel (one addCol and addRow per column and row), against
+    # the toolkit's bulk one; the same LP, column for column and row for row
+    import pulp
+
+    from solver.stages.schedule.highs import HiGHS
+
+    def handed(build):
+        model = _random_model(seed)
+        solver = HiGHS({}, msg=False)
+        solver.createAndConfigureSolver(model)
+        build(solver, model)
+        lp = model.solverModel.getLp()
+        a = lp.a_matrix_
+        return (lp.col_cost_, lp.col_lower_, lp.col_upper_, lp.row_lower_, lp.row_upper_, a.start_, a.index_,
+                a.value_, lp.integrality_, [v.name for v in model.variables()])
+
+    ours, pulps = handed(HiGHS.buildSolverModel), handed(pulp.HiGHS.buildSolverModel)
+    for got, want in zip(ours, pulps):
+        assert list(got) == list(want)
+    assert sum(int(i) for i in ours[-2]) == 3  # the binaries are handed over as integers
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_box_rows_are_the_rows_pulps_arithmetic_makes(seed):
+    # oracle: the disjunction written with PuLP's expression arithmetic, as the model had it
+    # (M1 (1 - y) + M1 (2 - x_i - x_j) on the right), against milp._add_row: the same terms in
+    # the same order, the same coefficients and constant, bit for bit; zero big-Ms, fixed
+    # times (constants) and single routes (x = 1) included
+    import pulp
+
+    from solver.stages.schedule.milp import _add_row
+
+    rng = np.random.default_rng(seed)
+    model = pulp.LpProblem("t", pulp.LpMinimize)
+    dep_i, dep_j = model.add_variable("dep_i"), model.add_variable("dep_j")
+    holds = [model.add_variable(f"w{k}") for k in range(3)]
+    y = model.add_variable("y", cat=pulp.LpBinary)
+    xi, xj = model.add_variable("xi", cat=pulp.LpBinary), model.add_variable("xj", cat=pulp.LpBinary)
+    for case in range(40):
+        late = ((dep_i, *holds[: case % 3]), float(rng.uniform(0, 90))) if case % 5 else ((), float(rng.uniform(0, 90)))
+        early = ((dep_j, holds[2]), float(rng.uniform(0, 90))) if case % 7 else ((), float(rng.uniform(0, 90)))
+        if not late[0] and not early[0]:
+            continue
+        tau = float(rng.uniform(0, 1))
+        m1 = 0.0 if case % 4 == 0 else float(rng.uniform(1, 300))
+        picks = [(xi, xj), (xi, 1), (1, xj), (1, 1)][case % 4 if case % 8 else 2]
+        off = tuple(x for x in picks if not isinstance(x, int))
+
+        def expr(side):
+            variables, constant = side
+            return constant + pulp.lpSum(variables) if variables else constant
+
+        for first in (True, False):
+            if first:
+                want = expr(late) + tau - expr(early) <= m1 * (1 - y) + m1 * (2 - picks[0] - picks[1])
+                _add_row(model, late, early, tau, (y, m1), (off, m1), m1 + m1 * len(off), f"r{case}_{first}")
+            else:
+                want = expr(late) + tau - expr(early) <= m1 * y + m1 * (2 - picks[0] - picks[1])
+                _add_row(model, late, early, tau, (y, -m1), (off, m1), m1 * len(off), f"r{case}_{first}")
+            got = model.get_constraint_by_name(f"r{case}_{first}")
+            assert [(v.name, c) for v, c in got.items()] == [(v.name, c) for v, c in want.items()]
+            assert got.constant == want.constant and got.sense == want.sense

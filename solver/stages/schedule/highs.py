@@ -34,6 +34,50 @@ class HiGHS(pulp.HiGHS):
         self.start = start
         self.deadline = deadline
 
+    def buildSolverModel(self, lp):  # noqa: N802 (PuLP's name)
+        """PuLP's model handed to HiGHS as PuLP's own method hands it (the same columns, rows,
+        coefficients and order), but in one call for the columns and one for the rows instead
+        of one per column and per row: on the 200-drone forest's MILP (342,098 rows) a third
+        of the Python time of the handing over."""
+        import highspy
+
+        h = lp.solverModel
+        variables = lp.variables()
+        objective = lp.objective
+        sign = -1 if lp.sense == pulp.LpMaximize else 1
+        n = len(variables)
+        cost = np.empty(n)
+        lower, upper = np.empty(n), np.empty(n)
+        integer = []
+        for i, var in enumerate(variables):
+            var.index = i
+            cost[i] = sign * objective.get(var, 0.0)
+            lower[i] = -highspy.kHighsInf if var.lowBound is None else var.lowBound
+            upper[i] = highspy.kHighsInf if var.upBound is None else var.upBound
+            if var.cat == pulp.LpInteger and self.mip:
+                integer.append(i)
+        h.addCols(n, cost, lower, upper, 0, np.zeros(n, dtype=np.int32), np.zeros(0, dtype=np.int32),
+                  np.zeros(0))
+        if integer:
+            h.changeColsIntegrality(len(integer), np.array(integer, dtype=np.int32),
+                                    np.full(len(integer), int(highspy.HighsVarType.kInteger), dtype=np.uint8))
+        rows = lp.constraints()  # in insertion order (PuLP 4.0 API)
+        starts, index, value = np.empty(len(rows), dtype=np.int32), [], []
+        lo, hi = np.empty(len(rows)), np.empty(len(rows))
+        for i, constraint in enumerate(rows):
+            starts[i] = len(index)
+            for var, coefficient in constraint.items():
+                if coefficient != 0:
+                    index.append(var.index)
+                    value.append(coefficient)
+            constraint.index = i
+            b, t = constraint.getLb(), constraint.getUb()
+            lo[i] = -highspy.kHighsInf if b is None else b
+            hi[i] = highspy.kHighsInf if t is None else t
+        if len(rows):
+            h.addRows(len(rows), lo, hi, len(index), starts, np.array(index, dtype=np.int32),
+                      np.array(value, dtype=float))
+
     def findSolutionValues(self, lp):  # noqa: N802 (PuLP's name)
         """PuLP's, and the node limit (which PuLP 3.3 does not know) like the time limit: the
         incumbent's values, if there is one."""

@@ -103,24 +103,23 @@ class _Track:
         self.departure, self.arrival = self.t0, self.t1 + float(up[-1])
         self.holds: list = []
 
-    def up(self, q: int):
+    def up(self, q: int) -> tuple[tuple, float]:
+        """The latest time at key ``q`` as (variables, each with coefficient 1; constant [s])."""
         if self.tm is None:
-            return self.t0 if q == 0 else self.t1 + float(self.off_up[q])
-        tm = self.tm
-        return (
-            self.departure + float(self.tau_up[q])
-            + pulp.lpSum(w for w, c in zip(self.holds, tm.up_coef[q]) if c)
-        )
+            return self._at(q, self.off_up)
+        return self._held(self.tm.up_coef[q]), float(self.tau_up[q])
 
-    def lo(self, q: int):
+    def lo(self, q: int) -> tuple[tuple, float]:
+        """The earliest time at key ``q``, as :meth:`up`."""
         if self.tm is None:
-            return self.t0 if q == 0 else self.t1 + float(self.off_lo[q])
-        tm = self.tm
-        return (
-            self.departure
-            + float(self.tau_lo[q])
-            + pulp.lpSum(w for w, c in zip(self.holds, tm.lo_coef[q]) if c)
-        )
+            return self._at(q, self.off_lo)
+        return self._held(self.tm.lo_coef[q]), float(self.tau_lo[q])
+
+    def _at(self, q: int, offsets: FloatArray) -> tuple[tuple, float]:
+        return ((self.t0,), 0) if q == 0 else ((self.t1,), float(offsets[q]))
+
+    def _held(self, coefficients: FloatArray) -> tuple:
+        return (self.departure, *(w for w, c in zip(self.holds, coefficients) if c))
 
     def tie_terms(self) -> list:
         """This track's share of the tie-breaking objective (:func:`_break_ties`)."""
@@ -370,9 +369,13 @@ def _add_boxes(m: _Milp, prob: Problem, fixed: dict[int, TrackPlan], orders, gua
 
         up_i(a2) + tau - lo_j(b1) <= M1 (1 - y) + M1 o,   up_j(b2) + tau - lo_i(a1) <= M2 y + M2 o
 
-    ``o = 2 - x_i - x_j``, ``M`` the left side's upper bound (at least 0), ``tau`` the buffer."""
+    ``o = 2 - x_i - x_j``, ``M`` the left side's upper bound (at least 0), ``tau`` the buffer.
+    The rows are written as PuLP's expressions would make them (the same terms in the same
+    order, the same constants), from the key times' terms (:meth:`_Track.up`), without building
+    an expression per sum: a hundredfold fewer Python calls on a large model."""
     model, tracks, keys = m.model, m.tracks, prob.keys
     fixed_track = {keys.track(i, p.route): p for i, p in fixed.items()}
+    none: tuple = ()
 
     def fixed_up(k: int, q: int) -> float:
         p = fixed_track[k]
@@ -382,17 +385,17 @@ def _add_boxes(m: _Milp, prob: Problem, fixed: dict[int, TrackPlan], orders, gua
         p = fixed_track[k]
         return rnd((p.leave if p.lo is None else p.lo)[q], -1)
 
-    ups: dict[tuple[int, int], object] = {}  # a key point's time, built once for all its boxes
-    los: dict[tuple[int, int], object] = {}
+    ups: dict[tuple[int, int], tuple] = {}  # a key point's time as (variables, constant), once
+    los: dict[tuple[int, int], tuple] = {}
 
-    def up(k: int, q: int):
+    def up(k: int, q: int) -> tuple:
         if (k, q) not in ups:
-            ups[k, q] = tracks[k].up(q) if k in tracks else fixed_up(k, q)
+            ups[k, q] = tracks[k].up(q) if k in tracks else (none, fixed_up(k, q))
         return ups[k, q]
 
-    def lo(k: int, q: int):
+    def lo(k: int, q: int) -> tuple:
         if (k, q) not in los:
-            los[k, q] = tracks[k].lo(q) if k in tracks else fixed_lo(k, q)
+            los[k, q] = tracks[k].lo(q) if k in tracks else (none, fixed_lo(k, q))
         return los[k, q]
 
     def ub_up(k: int, q: int) -> float:
@@ -403,11 +406,12 @@ def _add_boxes(m: _Milp, prob: Problem, fixed: dict[int, TrackPlan], orders, gua
 
     free_tracks = np.fromiter(tracks, dtype=np.int64, count=len(tracks))
     touched = np.flatnonzero(np.isin(keys.box_tracks, free_tracks).any(axis=1))  # boxes of a free track
+    group = prob.conflicts.group
     for b in touched.tolist():
         ti, tj = (int(x) for x in keys.box_tracks[b])
         if ti not in tracks and ti not in fixed_track or tj not in tracks and tj not in fixed_track:
             continue  # a route not chosen, or a drone not scheduled yet (prioritized)
-        g = int(prob.conflicts.group[b])
+        g = int(group[b])
         if g not in m.binaries:
             m.binaries[g] = model.add_variable(f"y_{g}", cat=pulp.LpBinary)
         y = m.binaries[g]
@@ -420,9 +424,28 @@ def _add_boxes(m: _Milp, prob: Problem, fixed: dict[int, TrackPlan], orders, gua
         tau = prob.cfg.buffer + guard + (0.0 if exact else GUARD)
         m1 = max(ub_up(ti, a2) + tau - lb_lo(tj, b1), 0.0)
         m2 = max(ub_up(tj, b2) + tau - lb_lo(ti, a1), 0.0)
-        off = 2 - m.pick.get(ti, 1) - m.pick.get(tj, 1)  # 0 when both routes are chosen
-        model += up(ti, a2) + tau - lo(tj, b1) <= m1 * (1 - y) + m1 * off, f"box_{b}_i_first"
-        model += up(tj, b2) + tau - lo(ti, a1) <= m2 * y + m2 * off, f"box_{b}_j_first"
+        # o = 2 - x_i - x_j: its route binaries, and its constant (0 when both routes are chosen)
+        off = tuple(x for x in (m.pick.get(ti, 1), m.pick.get(tj, 1)) if not isinstance(x, int))
+        c_off = len(off)
+        _add_row(model, up(ti, a2), lo(tj, b1), tau, (y, m1), (off, m1), m1 + m1 * c_off, f"box_{b}_i_first")
+        _add_row(model, up(tj, b2), lo(ti, a1), tau, (y, -m2), (off, m2), m2 * c_off, f"box_{b}_j_first")
+
+
+def _add_row(model, late: tuple, early: tuple, tau: float, y: tuple, off: tuple, rhs: float, name: str):
+    """``late + tau - early + c y + M (x_i + x_j) <= rhs`` (``y = (y, c)``, ``off = ((x_i, x_j),
+    M)``, the times as (variables, constant)), the terms of a zero ``M`` left out as PuLP's
+    arithmetic leaves them."""
+    e = pulp.LpAffineExpression()
+    for v in late[0]:
+        e[v] = 1
+    for v in early[0]:
+        e[v] = e[v] - 1 if v in e else -1
+    if off[1] != 0:
+        e[y[0]] = y[1]
+        for x in off[0]:
+            e[x] = off[1]
+    e.constant = ((late[1] + tau) - early[1]) - rhs
+    model.addConstraint(pulp.LpConstraint(e, pulp.LpConstraintLE), name)
 
 
 def _add_objective(m: _Milp, prob: Problem, who: list[int], rnd) -> None:
