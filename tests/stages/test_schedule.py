@@ -760,3 +760,26 @@ def test_box_rows_are_the_rows_pulps_arithmetic_makes(seed):
             got = model.get_constraint_by_name(f"r{case}_{first}")
             assert [(v.name, c) for v, c in got.items()] == [(v.name, c) for v, c in want.items()]
             assert got.constant == want.constant and got.sense == want.sense
+
+
+def test_a_tie_lp_infeasible_by_a_hair_keeps_the_searchs_timetable(monkeypatch):
+    # at 200 drones HiGHS's binaries came within 4e-12 of 0 and 1, and with them rounded the
+    # tie LP and the re-timing were infeasible by 9e-8 s (a big-M of 21,000 s times that): the
+    # search's own timetable, within the GUARD of every box, stands, verified, instead of a
+    # RunFailure. Forced here: the tie solves report infeasible
+    from solver.stages.schedule import milp
+
+    _, _, want = _solve(CROSS)
+    real = milp.solve_status
+    calls = []
+
+    def status(model, solver):
+        calls.append(1)
+        got = real(model, solver)
+        return ("infeasible", math.nan) if len(calls) > 1 else got  # the search's solve is real
+
+    monkeypatch.setattr(milp, "solve_status", status)
+    _, _, res = _solve(CROSS)
+    assert len(calls) >= 3  # the search, the tie LP, the re-timing
+    assert res.verification.ok
+    assert res.makespan == pytest.approx(want.makespan, abs=1e-6)

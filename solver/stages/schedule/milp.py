@@ -615,8 +615,12 @@ def _break_ties(m: _Milp, cfg: ScheduleConfig, limit: float, route_bins: list) -
         model.solve(make_solver(cfg, limit, {}))
         tie_status = solve_status(model, cfg.solver)[0]
         if tie_status == "infeasible":
-            said = pulp.LpStatus[model.status]
-            raise RunFailure(f"the tie-breaking pass of the {cfg.solver} solve failed (status {said})")
+            # still not, by a hair: a big-M times the binaries' integrality tolerance (1e-9 of
+            # them) is what the search's solution has over the rounded orders (9e-8 s seen at
+            # 200 drones), well inside the GUARD every box keeps. That solution stands, as
+            # when the tie LP stops short: it meets every row to HiGHS's tolerance, and the
+            # verifier checks the plan made of it
+            tie_status = "no_solution"
     if tie_status == "no_solution":
         for v in model.variables():
             v.varValue = found[v.name]
