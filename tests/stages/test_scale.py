@@ -317,3 +317,70 @@ def test_widening_one_pair_keeps_the_staircase_of_another_under_one_order():
     wide = widen_pairs(sc, paths, base, {(0, 1): 10.0})
     kept = (wide.pairs[:, 0] == 2) & (wide.pairs[:, 1] == 3)
     assert kept.sum() == mine.sum() and len(set(wide.group[kept].tolist())) == 1
+
+
+@pytest.mark.parametrize("name", ["city", "plane"])
+def test_a_fixed_drone_is_seen_at_the_times_its_free_variables_give_its_plan(name):
+    # oracle: the free track's expressions (its terms, _Track.up / lo) evaluated at the plan's
+    # start values, against milp.model_times, through which a fixed drone is data; departures
+    # and losses off the grid (as the tie LP's chains leave them at 200 drones), where rounding
+    # the sums onto the grid as a whole, as before, differs by up to a quantum
+    import pulp
+
+    from solver.stages.schedule.milp import _Track, model_times, realize
+
+    sc, paths, boxes = bundled(name)
+    prob = make_problem(sc, paths, boxes, ScheduleConfig())
+    rng = np.random.default_rng(4)
+    checked = 0
+    for k in range(len(prob.keys.tracks)):
+        model = pulp.LpProblem("t", pulp.LpMinimize)
+        tr = _Track(model, prob, k, 0.0, milp.on_grid)
+        if tr.tm is None:
+            t0 = float(rng.uniform(0, 3))
+            times = np.r_[t0, t0 + tr.first_leg + float(rng.uniform(0, 2)) + tr.after[1:]]
+            from solver.stages.schedule.model import TrackPlan
+
+            plan = TrackPlan(prob.keys.tracks[k][1], prob.keys.s[k], prob.keys.points[k], times, times.copy())
+        else:
+            losses = rng.uniform(0, 2, len(tr.tm.holds)) * (rng.uniform(size=len(tr.tm.holds)) < 0.5)
+            plan = realize(prob, k, prob.keys.tracks[k][1], float(rng.uniform(0, 3)), losses)
+        start = tr.start_values(plan)
+        up, lo = model_times(prob, k, plan)
+        for q in range(len(prob.keys.s[k])):
+            for (terms, constant), want in ((tr.up(q), up[q]), (tr.lo(q), lo[q])):
+                assert sum(start[v.name] for v in terms) + constant == pytest.approx(want, abs=1e-12)
+        checked += 1
+    assert checked == len(prob.keys.tracks) > 0
+
+
+@pytest.mark.parametrize("name", ["city", "plane"])
+def test_a_prioritized_plan_is_a_solution_of_the_whole_milp_to_the_last_bits(name):
+    # the MILP starts from it (and the neighbourhood search keeps it as its floor): HiGHS takes
+    # a start only if every row holds to its tolerance (1e-9), so the plan made with drones fixed
+    # as data must meet every row of the model with them all free. Oracle: each row of the whole
+    # MILP evaluated by hand at the start's values. (With a fixed drone's times rounded onto the
+    # grid as sums, a wedged drone came a quantum, 1e-6 s, short.)
+    import pulp
+
+    from solver.stages.schedule import strategies
+    from solver.stages.schedule.milp import _add_boxes, _add_objective, _add_routes, _Milp, _start_values
+
+    sc, paths, boxes = bundled(name)
+    prob = make_problem(sc, paths, boxes, ScheduleConfig())
+    n = len(sc.drones)
+    plans, first, _ = strategies._prioritized_pass(prob, strategies.priority(prob), None, None)
+    model = pulp.LpProblem("schedule", pulp.LpMinimize)
+    m = _Milp(model, *_add_routes(model, prob, list(range(n)), None, 0.0, milp.on_grid))
+    _add_boxes(m, prob, {}, None, 0.0, milp.on_grid)
+    _add_objective(m, prob, list(range(n)), milp.on_grid)
+    start = _start_values(m, prob, list(range(n)), list(range(n)), (plans, first))
+    assert {v.name for v in model.variables()} <= set(start)  # a whole solution
+    worst = 0.0
+    for row in model.constraints():
+        lhs = sum(c * start[v.name] for v, c in row.items()) + row.constant
+        worst = max(worst, lhs if row.sense == pulp.LpConstraintLE else -lhs if row.sense == pulp.LpConstraintGE
+                    else abs(lhs))
+    for v in model.variables():
+        worst = max(worst, (v.lowBound or -math.inf) - start[v.name], start[v.name] - (math.inf if v.upBound is None else v.upBound))
+    assert worst <= 1e-9

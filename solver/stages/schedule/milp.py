@@ -77,10 +77,7 @@ class _Track:
         lo, hi = fixed_speed_bounds(prob, k)
         hi = np.maximum(hi, lo)
         s = prob.keys.s[k]
-        self.after = (s - s[1]) / d.v_max  # (n,) [s] from key 1; exact, for the plan
-        up, down = rnd(self.after, 1), rnd(self.after, -1)
-        up[1] = 0.0  # key 1 is t_1 itself, but for the speed (see plan)
-        down[1] = 0.0
+        up, down, self.after = _fixed_speed_offsets(prob, k, rnd)
         self.first_leg = float(s[1] - s[0]) / d.v_max
         # the window inward: the take-off at the user's earliest departure exactly, the latest
         # times the flight derives from the window rounded into it (as flown, t_1 is at most half
@@ -93,10 +90,6 @@ class _Track:
         self.t0 = model.add_variable(f"t_{name}_0", lowBound=float(lo[0]), upBound=t0_hi)
         self.t1 = model.add_variable(f"t_{name}_1", lowBound=t1_lo, upBound=t1_hi)
         model += self.t1 - self.t0 >= rnd(self.first_leg) + guard, f"speed_{name}_0"
-        if rnd is on_grid:
-            # t_1 as flown may be up to half a quantum later than t_1 as solved (the first leg
-            # at speed, see plan): the exits one quantum later still cover it
-            up[1:] += QUANTUM
         self.off_up, self.off_lo = up, down
         self.lb_lo = np.r_[self.t0.lowBound, t1_lo + down[1:]]
         self.ub_up = np.r_[self.t0.upBound, t1_hi + up[1:]]
@@ -143,9 +136,7 @@ class _Track:
             return {self.t0.name: float(plan.arrive[0]), self.t1.name: float(plan.arrive[1])}
         out = {self.departure.name: plan.departure}
         if plan.flight is not None:
-            by_s = {round(h.s, 9): h.loss for h in plan.flight.holds}
-            for var, hold in zip(self.holds, self.tm.holds):
-                out[var.name] = by_s.get(round(hold.s, 9), 0.0)
+            out.update((var.name, float(w)) for var, w in zip(self.holds, held_losses(self.tm, plan)))
         return out
 
     def idle_values(self) -> dict[str, float]:
@@ -168,6 +159,50 @@ class _Track:
         return realize(prob, self.k, route, departure, losses)
 
 
+def _fixed_speed_offsets(prob: Problem, k: int, rnd) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """A fixed-speed track's latest and earliest key times after ``t_1`` in the model, and the
+    exact ones (n,) [s]: ``(s_q - s_1) / v`` rounded outward (key 1 is ``t_1`` itself, but for
+    the speed, see :meth:`_Track.plan`). On the grid the latest are a quantum later: ``t_1`` as
+    flown may be up to half a quantum later than ``t_1`` as solved (the first leg at speed), and
+    the exits one quantum later still cover it."""
+    s = prob.keys.s[k]
+    after = (s - s[1]) / prob.drone(k).v_max  # from key 1; exact, for the plan
+    up, down = rnd(after, 1), rnd(after, -1)
+    up[1] = 0.0
+    down[1] = 0.0
+    if rnd is on_grid:
+        up[1:] += QUANTUM
+    return up, down, after
+
+
+def held_losses(tm, plan: TrackPlan) -> FloatArray:
+    """The loss [s] of each of the timing model ``tm``'s holds in the multirotor plan ``plan``
+    (0 where it does not hold): the values its hold variables take for that plan."""
+    by_s = {round(h.s, 9): h.loss for h in plan.flight.holds}
+    return np.array([by_s.get(round(hold.s, 9), 0.0) for hold in tm.holds], dtype=float)
+
+
+def model_times(prob: Problem, k: int, plan: TrackPlan, rnd=on_grid) -> tuple[FloatArray, FloatArray]:
+    """Track ``k``'s latest and earliest times [s] at its keys in the model, for its plan
+    ``plan``: what its expressions (:meth:`_Track.up`, :meth:`_Track.lo`) give with its
+    variables at the plan's values (:meth:`_Track.start_values`). A drone fixed as data is seen
+    through these, as it would be free: so a plan made with some drones fixed (a prioritized
+    pass, a neighbourhood) is a solution of a model with them free, to the last bit but for
+    the sums' rounding, and HiGHS takes it as its start (with the sums rounded onto the grid as
+    a whole, a drone wedged between others came a quantum, 1e-6 s, short, and HiGHS set the
+    start aside)."""
+    tm = prob.timings.get(k)
+    if tm is None:
+        up, down, _ = _fixed_speed_offsets(prob, k, rnd)
+        t0, t1 = float(plan.arrive[0]), float(plan.arrive[1])
+        return np.r_[t0, t1 + up[1:]], np.r_[t0, t1 + down[1:]]
+    if plan.flight is None:  # (a plan not made by the model: its own times, rounded outward)
+        return rnd(plan.arrive, 1), rnd(plan.leave, -1)
+    w = held_losses(tm, plan)
+    return (plan.departure + rnd(tm.tau, 1) + mat_mul(tm.up_coef, w),
+            plan.departure + rnd(tm.tau, -1) + mat_mul(tm.lo_coef, w))
+
+
 def realize(prob: Problem, k: int, route: int, departure: float, losses: FloatArray) -> TrackPlan:
     """The track plan of a multirotor from its departure and hold losses."""
     tm = prob.timings[k]
@@ -175,10 +210,7 @@ def realize(prob: Problem, k: int, route: int, departure: float, losses: FloatAr
     prof = flight.profile(tm.path)
     arrive = departure + prof.time(tm.keys)
     leave = departure + prof.time(tm.keys, leave=True)
-    w = np.asarray(losses, dtype=float)
-    up = departure + tm.tau + mat_mul(tm.up_coef, w)
-    lo = departure + tm.tau + mat_mul(tm.lo_coef, w)
-    return TrackPlan(route, tm.keys, prob.keys.points[k], arrive, leave, flight, prof, up, lo)
+    return TrackPlan(route, tm.keys, prob.keys.points[k], arrive, leave, flight, prof)
 
 
 @dataclass
@@ -377,13 +409,17 @@ def _add_boxes(m: _Milp, prob: Problem, fixed: dict[int, TrackPlan], orders, gua
     fixed_track = {keys.track(i, p.route): p for i, p in fixed.items()}
     none: tuple = ()
 
+    seen: dict[int, tuple[FloatArray, FloatArray]] = {}  # a fixed track's times, once
+
     def fixed_up(k: int, q: int) -> float:
-        p = fixed_track[k]
-        return rnd((p.arrive if p.up is None else p.up)[q], 1)
+        if k not in seen:
+            seen[k] = model_times(prob, k, fixed_track[k], rnd)
+        return float(seen[k][0][q])
 
     def fixed_lo(k: int, q: int) -> float:
-        p = fixed_track[k]
-        return rnd((p.leave if p.lo is None else p.lo)[q], -1)
+        if k not in seen:
+            seen[k] = model_times(prob, k, fixed_track[k], rnd)
+        return float(seen[k][1][q])
 
     ups: dict[tuple[int, int], tuple] = {}  # a key point's time as (variables, constant), once
     los: dict[tuple[int, int], tuple] = {}

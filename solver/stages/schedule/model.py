@@ -233,12 +233,6 @@ class TrackPlan:
     """Departure and holds of a multirotor (None: a fixed-speed drone, timed by ``arrive``)."""
     profile: Profile | None = None
     """Its flown profile (multirotors)."""
-    up: FloatArray | None = None
-    """(n_keys,) [s] the model's latest times at the keys (what the MILP reads of an exit; a
-    drone fixed in the prioritized strategy is seen through these, so that its plan stays a
-    solution of the whole MILP). None: ``arrive``."""
-    lo: FloatArray | None = None
-    """(n_keys,) [s] the model's earliest times at the keys (an entry). None: ``leave``."""
 
     @property
     def departure(self) -> float:
