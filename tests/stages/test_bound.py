@@ -121,3 +121,16 @@ def test_a_box_spanning_the_height_is_gone_round_and_one_under_the_ceiling_is_cl
     # and an over-flight that keeps the clearance exists: up to 2 m before the wall at 32 m, over
     # it and down again (its corner (43, 32) is 2.8 m from the wall's edge)
     assert lengths[0] <= 2 * math.hypot(33.0, 12.0) + 14.0
+
+
+def test_the_bounds_found_in_a_pool_are_those_found_one_by_one():
+    # each drone's bound is its own computation: the forked pool gives the same numbers
+    from solver.stages.schedule import bound
+
+    sc, _, _ = bundled("city")
+    bound._LENGTHS.clear()  # (so the serial run measures, not the memo)
+    serial = certified_bounds(sc, workers=1)
+    bound._LENGTHS.clear()
+    pooled = certified_bounds(sc, workers=2)
+    for a, b in zip(serial, pooled):
+        assert a.tobytes() == b.tobytes()

@@ -193,9 +193,15 @@ def _track_shared(k: int) -> tuple[TrackTiming, float, str]:
     return _JOB.track(k)
 
 
+def pool_workers(cfg: ScheduleConfig, jobs: int) -> int:
+    """The workers of the stage's forked pools for ``jobs`` jobs: ``schedule.workers``, or with
+    0 every processor from :data:`POOL_TRACKS` jobs on (one below)."""
+    return cfg.workers or ((os.cpu_count() or 1) if jobs >= POOL_TRACKS else 1)
+
+
 def _timings(job: _TimingJob, tracks: list[int]) -> list[tuple[TrackTiming, float, str]]:
     """:meth:`_TimingJob.track` of each of ``tracks``, in a forked pool where it pays."""
-    workers = job.cfg.workers or ((os.cpu_count() or 1) if len(tracks) >= POOL_TRACKS else 1)
+    workers = pool_workers(job.cfg, len(tracks))
     if workers <= 1 or len(tracks) < 2 or "fork" not in mp.get_all_start_methods():
         return [job.track(k) for k in tracks]
     global _JOB

@@ -11,6 +11,7 @@ from ..safety import SafetyResult
 from . import STOPPED, ScheduleConfig, ScheduleResult, plan_schedule
 from .artifacts import read_schedule, write_schedule
 from .bound import certified_bounds
+from .problem import pool_workers
 
 
 def compute(
@@ -24,7 +25,7 @@ def compute(
 ) -> ScheduleResult:
     started = time.perf_counter()  # schedule.time_limit counts from here
     # the bound for any path of the problem itself: the planning buffers only lengthen paths
-    bounds = certified_bounds(scenario)[1]
+    bounds = certified_bounds(scenario, pool_workers(cfg, len(scenario.drones)))[1]
     return plan_schedule(safety.timing(scenario), paths, conflicts, cfg, bounds=bounds, started=started)
 
 

@@ -106,8 +106,9 @@ def prioritized(
     is kept (a tie keeps the earlier). Then the best pass's order is tried on each route set of
     one sense (:func:`~.senses.one_sense_routes`: every drone keeping the obstacles on its left,
     or on its right), and where that does better, up to ``priority_passes - 1`` passes more on
-    its routes, as above. The first pass makes the plan: each of its solves may take what is
-    left of the stage's budget.
+    its routes, as above. The first pass makes the plan: each of its solves gets a whole
+    ``time_limit`` of its own, whatever is left of the stage's budget (see
+    :func:`_prioritized_pass`).
     The later passes share the time until ``until`` (default: the stage's deadline): one is
     begun only if the one before would fit in what is left, each of its solves gets an even
     share of that time, and a pass one of whose solves stops without a placement is dropped."""
@@ -177,26 +178,21 @@ def _prioritized_pass(
     prob: Problem, order: list[int], allowed: dict[int, set[int]] | None, until: float | None
 ) -> Result:
     """One pass of :func:`prioritized`: the drones placed in ``order``, each solve within an
-    even share of the time left until ``until`` (None, the first pass: within what is left of
-    the stage's budget, and a placement that stops without one tried again with a whole
-    ``time_limit`` of its own, so that the budget spent never leaves the plan unmade)."""
+    even share of the time left until ``until``; None, the first pass: each within a whole
+    ``time_limit`` of its own, so that the budget spent neither leaves the plan unmade nor
+    makes it with placements cut short. (They end when solved, each in under 2 s on the
+    200-drone forest; cut to the least limit once the budget was spent, its last placements
+    stopped short and the plan came out at 179-209 s as the machine's load went.)"""
     n = len(prob.scenario.drones)
     cfg = prob.cfg
     fixed: dict[int, TrackPlan] = {}
     first = np.zeros(len(prob.conflicts), dtype=np.int8)
     total_time, worst, variables, binaries, constraints = 0.0, "optimal", 0, 0, 0
     for k, i in enumerate(order):
-        limit = prob.limit() if until is None else prob.limit(until, 1.0 / (len(order) - k))
-        try:
-            chosen, picked, stats = solve_milp(
-                prob, [i], fixed, objective_drones=[i], time_limit=limit, allowed=allowed
-            )
-        except SearchStopped:
-            if until is not None or limit >= cfg.time_limit:
-                raise
-            chosen, picked, stats = solve_milp(
-                prob, [i], fixed, objective_drones=[i], time_limit=cfg.time_limit, allowed=allowed
-            )
+        limit = cfg.time_limit if until is None else prob.limit(until, 1.0 / (len(order) - k))
+        chosen, picked, stats = solve_milp(
+            prob, [i], fixed, objective_drones=[i], time_limit=limit, allowed=allowed
+        )
         fixed[i] = chosen[i]
         first = np.where(picked != 0, picked, first)
         total_time += stats.solve_time_s
