@@ -384,3 +384,17 @@ def test_a_prioritized_plan_is_a_solution_of_the_whole_milp_to_the_last_bits(nam
     for v in model.variables():
         worst = max(worst, (v.lowBound or -math.inf) - start[v.name], start[v.name] - (math.inf if v.upBound is None else v.upBound))
     assert worst <= 1e-9
+
+
+def test_with_the_search_the_prioritized_start_takes_its_share_of_the_whole_budget(monkeypatch):
+    # the MILP and the neighbourhood search share what the start leaves, not the start's share
+    # halved (on the 100-drone forest that cut its third, best pass: 157.61 s instead of 139.35)
+    from solver.stages.schedule import strategies
+
+    sc, paths, boxes = bundled("city")
+    prob = make_problem(sc, paths, boxes, ScheduleConfig(lns_size=4, warm_start=1))
+    seen = []
+    real = strategies._prioritized_start
+    monkeypatch.setattr(strategies, "_prioritized_start", lambda p, a, until: seen.append(until) or real(p, a, until))
+    strategies.milp_then_lns(prob, None)
+    assert seen and seen[0] == prob.deadline

@@ -432,6 +432,13 @@ def _separable(prob: Problem) -> bool:
     return set(prob.weights) <= SEPARABLE and (len(prob.weights) == 1 or "makespan" not in prob.weights)
 
 
+def _warm_started(prob: Problem) -> bool:
+    """Whether the problem has ``warm_start`` passing orders or more: its MILP is then solved in
+    one round, every route open, started from the prioritized plan."""
+    orders_total = len(np.unique(prob.conflicts.group)) if len(prob.conflicts) else 0
+    return bool(prob.cfg.warm_start) and orders_total >= prob.cfg.warm_start
+
+
 def milp_then_lns(prob: Problem, orders: NDArray[np.int8] | None) -> Result:
     """The ``milp`` strategy: :func:`milp_by_components`, and where it stops short of proven
     optimality with ``schedule.lns_size`` above 0, the large-neighbourhood search of :mod:`.lns`
@@ -439,6 +446,14 @@ def milp_then_lns(prob: Problem, orders: NDArray[np.int8] | None) -> Result:
     cfg = prob.cfg
     if not cfg.lns_size or orders is not None or not _separable(prob):
         return milp_by_components(prob, orders)
+    if _warm_started(prob) and cfg.solver == "highs":
+        # the prioritized start first, on its share of the whole budget (as without the search):
+        # the MILP and the search then share what it leaves. (Split first, the 100-drone
+        # forest's third pass, 139.35 s against 157.61 s, no longer fitted)
+        try:
+            _prioritized_start(prob, None, prob.deadline)
+        except (InfeasibleError, RunFailure):
+            pass  # (the MILP goes on without a start, as milp_rounds does)
     now = time.perf_counter()
     chosen, first, stats = milp_by_components(
         prob, orders, until=now + (1 - LNS_SHARE) * max(prob.deadline - now, 0.0)
@@ -463,8 +478,7 @@ def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None, until: fl
     end worse than that plan). Each round is :func:`milp_rounds`."""
     n = len(prob.scenario.drones)
     many = [i for i in range(n) if len(prob.keys.of(i)) > 1]
-    orders_total = len(np.unique(prob.conflicts.group)) if len(prob.conflicts) else 0
-    if not many or (prob.cfg.warm_start and orders_total >= prob.cfg.warm_start):
+    if not many or _warm_started(prob):
         # a large problem in one round, every route open, started from the prioritized plan on
         # every route: so that a search the time limit stops is never worse than that plan
         return milp_rounds(prob, orders, until=until)
@@ -518,8 +532,7 @@ def milp_rounds(
     until = prob.deadline if until is None else until
     n = len(prob.scenario.drones)
     parts = components(prob) if cfg.split and _separable(prob) else [list(range(n))]
-    orders_total = len(np.unique(prob.conflicts.group)) if len(prob.conflicts) else 0
-    big = bool(cfg.warm_start) and orders_total >= cfg.warm_start
+    big = _warm_started(prob)
     if len(parts) == 1 and not big:
         limit = prob.limit(until)
         return solve_milp(
