@@ -186,10 +186,18 @@ def _clean(points: FloatArray, straight: bool = True) -> FloatArray:
     pts = pts[keep]
     if straight and len(pts) > 2:
         d = np.diff(pts, axis=0)
-        u = d / np.linalg.norm(d, axis=1)[:, None]
-        turn = np.arccos(np.clip(np.einsum("ij,ij->i", u[:-1], u[1:]), -1.0, 1.0))
+        turn = turn_angles(d / np.linalg.norm(d, axis=1)[:, None])
         pts = pts[np.concatenate([[True], turn > STRAIGHT, [True]])]
     return pts
+
+
+def turn_angles(units: FloatArray) -> FloatArray:
+    """The angle [rad] (n - 1,) between consecutive unit directions (n, 3):
+    ``atan2(|u_k x u_k+1|, u_k . u_k+1)``, exact to a few ulps at any angle (``acos`` of the dot
+    product cannot tell turns under about 1e-8 rad from none, and the polylines have them)."""
+    u = np.asarray(units, dtype=float)
+    cross = np.cross(u[:-1], u[1:])
+    return np.arctan2(np.sqrt(np.einsum("ij,ij->i", cross, cross)), np.einsum("ij,ij->i", u[:-1], u[1:]))
 
 
 def _turn_normal(u1: FloatArray, u2: FloatArray) -> FloatArray:
@@ -227,9 +235,7 @@ def round_corners(points: FloatArray, obstacles, clearance: float, arc_margin: f
     legs = np.diff(pts, axis=0)
     lengths = np.linalg.norm(legs, axis=1)
     units = legs / lengths[:, None]
-    turn = np.zeros(n)
-    for k in range(1, n - 1):
-        turn[k] = math.acos(float(np.clip(vec_dot(units[k - 1], units[k]), -1.0, 1.0)))
+    turn = np.r_[0.0, turn_angles(units), 0.0]
     sharp = turn > math.pi - 1e-3  # a reversal: no arc can round it
     need = clearance + arc_margin
     chosen = np.zeros(n)

@@ -104,3 +104,16 @@ def test_flown_arcs_keep_the_limits_exactly_even_from_rest(points, v, a):
         breaks, coeffs = fly(path, prof, 0.0)
         rows, v_ratio, a_ratio = limit_excursions(DroneTrajectory("x", breaks, coeffs, math.nan, "topp", 0.0), v, a)
         assert not rows and v_ratio <= 1 + 5e-7 and a_ratio <= 1 + 5e-7  # the verifier: 1e-6 absolute
+
+
+@pytest.mark.parametrize("theta", [3e-9, 1.2e-8, 4e-8, 1e-6, 0.3, math.pi / 2, math.pi - 0.01])
+def test_a_corner_of_any_turn_is_rounded_by_an_arc_of_that_turn(theta):
+    # oracle: the angle the polyline was built with; acos of the dot product could not tell a
+    # turn under about 1e-8 rad from none (3e-9 came out as 0, 1.2e-8 as 1.49e-8)
+    a, c = np.array([0.0, 0.0, 0.0]), np.array([700.0, 0.0, 0.0])
+    goal = c + 500.0 * np.array([math.cos(theta), math.sin(theta), 0.0])
+    path = round_corners(np.array([a, c, goal]), (), 1.0, 0.0)
+    arcs = [seg for seg in path.segments if seg.center is not None]
+    assert len(arcs) == 1
+    assert arcs[0].length / arcs[0].radius == pytest.approx(theta, rel=1e-9)
+    np.testing.assert_allclose(path.position(np.array([path.length])), [goal], atol=1e-9)
