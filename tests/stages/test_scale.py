@@ -398,3 +398,29 @@ def test_with_the_search_the_prioritized_start_takes_its_share_of_the_whole_budg
     monkeypatch.setattr(strategies, "_prioritized_start", lambda p, a, until: seen.append(until) or real(p, a, until))
     strategies.milp_then_lns(prob, None)
     assert seen and seen[0] == prob.deadline
+
+
+def test_a_milp_whose_budget_its_start_spent_keeps_the_start_unsearched(monkeypatch):
+    # the budget spent before the search could begin (the stage started long ago): the search
+    # would get the least limit after its model's building, so it is not built; the start's
+    # plan stands as the result, with status time_limit and no bound. Under a node limit (the
+    # same on any machine) the search runs as ever
+    import time
+
+    from solver.stages.schedule import strategies
+
+    sc, paths, boxes = bundled("city")
+    calls = []
+    real = strategies.solve_milp
+    monkeypatch.setattr(strategies, "solve_milp", lambda p, free, *a, **k: calls.append(len(free)) or real(p, free, *a, **k))
+    for node_limit in (0, 5):
+        calls.clear()
+        cfg = ScheduleConfig(warm_start=1, compare=False, node_limit=node_limit)
+        prob = make_problem(sc, paths, boxes, cfg, started=time.perf_counter() - 1000.0)
+        pri = strategies.prioritized(prob)
+        plans, first, st = strategies.milp_by_components(prob, None)
+        searched = any(c > 1 for c in calls)
+        assert searched == bool(node_limit)
+        if not node_limit:
+            assert st.status == "time_limit" and math.isnan(st.best_bound) and st.solves == 0
+            assert {i: p.arrival for i, p in plans.items()} == {i: p.arrival for i, p in pri[0].items()}

@@ -558,9 +558,18 @@ def milp_rounds(
         binaries = weights[k] - 1
         use = start if start is not None and (binaries >= cfg.warm_start or allowed is not None) else None
         limit = prob.limit(until, weights[k] / sum(weights[k:]))
-        c, f, st = solve_milp(
-            prob, part, {}, objective_drones=part, orders=orders, start=use, time_limit=limit, allowed=allowed
-        )
+        if use is not None and time.perf_counter() >= until and not cfg.node_limit:
+            # the start spent the budget: a search begun now would have the least limit after
+            # its model's building (27 s of building, handing over and a search that found
+            # nothing on the 200-drone forest): its start stands, proven nothing
+            c, f = {i: use[0][i] for i in part}, use[1]
+            objective = objective_value(prob, c, part)
+            st = SolverStats("milp", cfg.solver, "time_limit", objective, math.nan, math.nan, 0.0, 0, 0, 0, 0)
+        else:
+            c, f, st = solve_milp(
+                prob, part, {}, objective_drones=part, orders=orders, start=use, time_limit=limit,
+                allowed=allowed,
+            )
         chosen.update(c)
         first = np.where(mine, f, first)
         stats_all.append(st)
