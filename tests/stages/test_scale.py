@@ -325,6 +325,8 @@ def test_a_fixed_drone_is_seen_at_the_times_its_free_variables_give_its_plan(nam
     # start values, against milp.model_times, through which a fixed drone is data; departures
     # and losses off the grid (as the tie LP's chains leave them at 200 drones), where rounding
     # the sums onto the grid as a whole, as before, differs by up to a quantum
+    # (the multirotors are the independent check: a fixed-speed track's offsets are one
+    # function, _fixed_speed_offsets, on both sides)
     import pulp
 
     from solver.stages.schedule.milp import _Track, model_times, realize
@@ -382,7 +384,9 @@ def test_a_prioritized_plan_is_a_solution_of_the_whole_milp_to_the_last_bits(nam
         worst = max(worst, lhs if row.sense == pulp.LpConstraintLE else -lhs if row.sense == pulp.LpConstraintGE
                     else abs(lhs))
     for v in model.variables():
-        worst = max(worst, (v.lowBound or -math.inf) - start[v.name], start[v.name] - (math.inf if v.upBound is None else v.upBound))
+        low = -math.inf if v.lowBound is None else v.lowBound
+        high = math.inf if v.upBound is None else v.upBound
+        worst = max(worst, low - start[v.name], start[v.name] - high)
     assert worst <= 1e-9
 
 

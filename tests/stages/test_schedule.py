@@ -614,24 +614,33 @@ def test_the_baseline_computed_aside_gives_the_row_computed_here(monkeypatch):
     assert dataclasses.replace(rows[0], solve_time_s=0.0) == dataclasses.replace(rows[1], solve_time_s=0.0)
 
 
-def test_a_placement_of_the_first_prioritized_pass_cut_short_by_the_budget_is_tried_again(monkeypatch):
-    # every solve given less than a whole time_limit stops without a timetable (as a placement
-    # starved by a spent budget would): the first pass tries each again with a whole limit
-    from solver.stages.schedule import milp
+def test_every_placement_of_the_first_prioritized_pass_gets_a_whole_time_limit(monkeypatch):
+    # the first pass makes the plan: its placements are never cut to what is left of a spent
+    # budget (the stage began long ago here), the later passes' are (an even share, at least
+    # the least limit), and they are dropped where that stops one short
+    import time
+
+    from solver.stages.schedule import make_problem, milp, strategies
 
     solve = milp._build_and_solve
     given = []
 
-    def starved(prob, free, fixed, who, orders, start, budget, allowed, rnd):
-        m, status, bound, elapsed = solve(prob, free, fixed, who, orders, start, budget, allowed, rnd)
-        limit = budget[1]
-        given.append(limit)
-        return (m, "no_solution", bound, elapsed) if limit < prob.cfg.time_limit else (m, status, bound, elapsed)
+    def record(prob, free, fixed, who, orders, start, budget, allowed, rnd):
+        given.append(budget[1])
+        return solve(prob, free, fixed, who, orders, start, budget, allowed, rnd)
 
-    monkeypatch.setattr(milp, "_build_and_solve", starved)
-    _, _, r = _solve(CROSS, _cfg(strategy="prioritized", time_limit=30.0, priority_passes=2))
-    assert r.verification.ok and r.makespan == pytest.approx(14.0, abs=ROOM)
-    assert any(limit < 30.0 for limit in given) and given.count(30.0) >= 2  # cut short, then again
+    monkeypatch.setattr(milp, "_build_and_solve", record)
+    scenario = _scenario(CROSS)
+    paths = make_pathset(*CROSS)
+    conflicts = find_conflicts(scenario, paths, ConflictsConfig())
+    prob = make_problem(scenario, paths, conflicts, _cfg(strategy="prioritized", time_limit=30.0),
+                        started=time.perf_counter() - 1000.0)
+    plans, _, _ = strategies._prioritized_pass(prob, strategies.priority(prob), None, None)
+    assert given == [30.0, 30.0]  # both placements, a whole limit each
+    assert max(p.arrival for p in plans.values()) == pytest.approx(14.0, abs=ROOM)
+    given.clear()
+    strategies._prioritized_pass(prob, strategies.priority(prob), None, time.perf_counter())
+    assert given and all(limit < 30.0 for limit in given)  # a later pass: what is left
 
 
 def test_the_neighbourhood_search_lowers_a_stopped_milp_s_makespan_and_keeps_its_bound():
@@ -692,7 +701,7 @@ def _random_model(seed: int):
         terms = {v: float(rng.normal()) for v in rng.choice([*x, *y], size=4, replace=False)}
         terms[x[k % 6]] = 0.0 if k == 3 else terms.get(x[k % 6], 1.0)
         e = pulp.LpAffineExpression(terms, constant=float(rng.normal()))
-        model += (e <= 3.0) if k % 3 else (e >= -3.0) if k % 3 == 1 else (e == free), f"c{k}"
+        model += (e <= 3.0) if k % 3 == 0 else (e >= -3.0) if k % 3 == 1 else (e == free), f"c{k}"
     return model
 
 
@@ -779,7 +788,16 @@ def test_a_tie_lp_infeasible_by_a_hair_keeps_the_searchs_timetable(monkeypatch):
         return ("infeasible", math.nan) if len(calls) > 1 else got  # the search's solve is real
 
     monkeypatch.setattr(milp, "solve_status", status)
+    excess = []
+    real_excess = milp._rounded_excess
+    monkeypatch.setattr(milp, "_rounded_excess", lambda *a: excess.append(real_excess(*a)) or excess[-1])
     _, _, res = _solve(CROSS)
     assert len(calls) >= 3  # the search, the tie LP, the re-timing
+    assert excess and max(excess) <= 1e-9  # HiGHS's own solution, its orders rounded
     assert res.verification.ok
     assert res.makespan == pytest.approx(want.makespan, abs=1e-6)
+    # a miss beyond the GUARD is not waved through
+    calls.clear()
+    monkeypatch.setattr(milp, "_rounded_excess", lambda *a: 1e-3)
+    with pytest.raises(RunFailure, match="misses a row by 0.001 s"):
+        _solve(CROSS)

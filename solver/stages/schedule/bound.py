@@ -83,7 +83,8 @@ def blocking_disks(scenario: Scenario) -> tuple[FloatArray, FloatArray, FloatArr
 
 
 _LENGTHS: dict[bytes, tuple[float, str]] = {}
-"""Memo of :func:`plane_length` (the schedule's problem is built again in repair rounds)."""
+"""Memo of :func:`plane_length` (the schedule's problem is built again in repair rounds; the
+lengths found in a forked pool fill the workers' memos, not this process's)."""
 
 
 def length_bound(

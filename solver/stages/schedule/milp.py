@@ -37,8 +37,8 @@ def _exact(x, side: int = 0):
 
 
 class _Track:
-    """The variables of one track in the model and its key times as expressions: ``up(q)`` the
-    latest time at key ``q`` (an exit), ``lo(q)`` the earliest (an entry), with the bounds the
+    """The variables of one track in the model and its key times as (variables, constant):
+    ``up(q)`` the latest time at key ``q`` (an exit), ``lo(q)`` the earliest (an entry), with the bounds the
     big-M constants need. Every time taken from the flights goes through ``rnd``
     (:func:`.problem.on_grid`, or :func:`_exact` for the model without the grid), outward; the
     windows the user gave are taken as they are, and bounds derived from them inward.
@@ -407,31 +407,31 @@ def _add_boxes(m: _Milp, prob: Problem, fixed: dict[int, TrackPlan], orders, gua
     an expression per sum: a hundredfold fewer Python calls on a large model."""
     model, tracks, keys = m.model, m.tracks, prob.keys
     fixed_track = {keys.track(i, p.route): p for i, p in fixed.items()}
-    none: tuple = ()
 
     seen: dict[int, tuple[FloatArray, FloatArray]] = {}  # a fixed track's times, once
 
-    def fixed_up(k: int, q: int) -> float:
+    def fixed_times(k: int) -> tuple[FloatArray, FloatArray]:
         if k not in seen:
             seen[k] = model_times(prob, k, fixed_track[k], rnd)
-        return float(seen[k][0][q])
+        return seen[k]
+
+    def fixed_up(k: int, q: int) -> float:
+        return float(fixed_times(k)[0][q])
 
     def fixed_lo(k: int, q: int) -> float:
-        if k not in seen:
-            seen[k] = model_times(prob, k, fixed_track[k], rnd)
-        return float(seen[k][1][q])
+        return float(fixed_times(k)[1][q])
 
     ups: dict[tuple[int, int], tuple] = {}  # a key point's time as (variables, constant), once
     los: dict[tuple[int, int], tuple] = {}
 
     def up(k: int, q: int) -> tuple:
         if (k, q) not in ups:
-            ups[k, q] = tracks[k].up(q) if k in tracks else (none, fixed_up(k, q))
+            ups[k, q] = tracks[k].up(q) if k in tracks else ((), fixed_up(k, q))
         return ups[k, q]
 
     def lo(k: int, q: int) -> tuple:
         if (k, q) not in los:
-            los[k, q] = tracks[k].lo(q) if k in tracks else (none, fixed_lo(k, q))
+            los[k, q] = tracks[k].lo(q) if k in tracks else ((), fixed_lo(k, q))
         return los[k, q]
 
     def ub_up(k: int, q: int) -> float:
@@ -643,6 +643,7 @@ def _break_ties(m: _Milp, cfg: ScheduleConfig, limit: float, route_bins: list) -
     model.solve(make_solver(cfg, limit, {}))
     elapsed = time.perf_counter() - t0
     tie_status = solve_status(model, cfg.solver)[0]
+    kept = False  # the search's own solution stands
     if tie_status == "infeasible":
         # the orders rounded from the solver's binaries (feasible to its tolerance) cannot quite
         # hold its objective: time them afresh, the orders fixed, for the objective alone
@@ -651,16 +652,37 @@ def _break_ties(m: _Milp, cfg: ScheduleConfig, limit: float, route_bins: list) -
         model.solve(make_solver(cfg, limit, {}))
         tie_status = solve_status(model, cfg.solver)[0]
         if tie_status == "infeasible":
-            # still not, by a hair: a big-M times the binaries' integrality tolerance (1e-9 of
-            # them) is what the search's solution has over the rounded orders (9e-8 s seen at
-            # 200 drones), well inside the GUARD every box keeps. That solution stands, as
-            # when the tie LP stops short: it meets every row to HiGHS's tolerance, and the
-            # verifier checks the plan made of it
-            tie_status = "no_solution"
-    if tie_status == "no_solution":
+            # still not: a big-M times the binaries' integrality tolerance (1e-9 of them) is
+            # what the search's solution can have over the rounded orders (9e-8 s seen at 200
+            # drones). Where that is within the GUARD every multirotor's box keeps to spare, the
+            # search's solution stands, as when the tie LP stops short, and the verifier checks
+            # the plan made of it; a larger miss fails as before
+            excess = _rounded_excess(m, found, route_bins)
+            if excess > GUARD:
+                said = pulp.LpStatus[model.status]
+                raise RunFailure(
+                    f"the tie-breaking pass of the {cfg.solver} solve failed (status {said}; the "
+                    f"search's timetable misses a row by {excess:.3g} s with its orders rounded)"
+                )
+            kept = True
+    if tie_status == "no_solution" or kept:
         for v in model.variables():
             v.varValue = found[v.name]
     return elapsed
+
+
+def _rounded_excess(m: _Milp, found: dict[str, float], route_bins: list) -> float:
+    """The most [s] a row of the model misses by at the values ``found`` with the binaries
+    rounded (0 where every row holds)."""
+    value = {name: x or 0.0 for name, x in found.items()}
+    for y in [*m.binaries.values(), *m.chooser, *route_bins]:
+        value[y.name] = float(round(value.get(y.name, 0.0)))
+    worst = 0.0
+    for row in m.model.constraints():
+        lhs = row.constant + sum(c * value[v.name] for v, c in row.items())
+        le, ge = row.sense == pulp.LpConstraintLE, row.sense == pulp.LpConstraintGE
+        worst = max(worst, lhs if le else -lhs if ge else abs(lhs))
+    return worst
 
 
 def _read_back(m: _Milp, prob: Problem, free: list[int], fixed: dict[int, TrackPlan]):

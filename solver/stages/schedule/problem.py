@@ -184,8 +184,9 @@ class _TimingJob:
 _JOB: _TimingJob | None = None
 """The shared job of a forked pool (set just before the fork)."""
 
-POOL_TRACKS = 16
-"""Multirotor tracks from which the timing models are built in a pool (``schedule.workers`` 0)."""
+POOL_JOBS = 16
+"""Jobs (multirotor tracks to time, drones to bound) from which the stage's forked pools are
+used with ``schedule.workers`` 0."""
 
 
 def _track_shared(k: int) -> tuple[TrackTiming, float, str]:
@@ -195,8 +196,8 @@ def _track_shared(k: int) -> tuple[TrackTiming, float, str]:
 
 def pool_workers(cfg: ScheduleConfig, jobs: int) -> int:
     """The workers of the stage's forked pools for ``jobs`` jobs: ``schedule.workers``, or with
-    0 every processor from :data:`POOL_TRACKS` jobs on (one below)."""
-    return cfg.workers or ((os.cpu_count() or 1) if jobs >= POOL_TRACKS else 1)
+    0 every processor from :data:`POOL_JOBS` jobs on (one below)."""
+    return cfg.workers or ((os.cpu_count() or 1) if jobs >= POOL_JOBS else 1)
 
 
 def _timings(job: _TimingJob, tracks: list[int]) -> list[tuple[TrackTiming, float, str]]:

@@ -44,7 +44,7 @@ def run_strategy(prob: Problem, strategy: str, orders: NDArray[np.int8] | None =
         return prob.runs["baseline"]
     if "prioritized" not in prob.runs:
         prob.runs["prioritized"] = prioritized(prob)
-    return prob.runs["prioritized"]
+    return _outcome(prob.runs["prioritized"])
 
 
 START_SHARE = 0.7
@@ -66,8 +66,18 @@ def _prioritized_start(prob: Problem, allowed: dict[int, set[int]] | None, until
     if allowed is not None:
         key = ("prioritized", tuple(sorted((i, tuple(sorted(r))) for i, r in allowed.items())))
     if key not in prob.runs:
-        prob.runs[key] = prioritized(prob, allowed, until)
-    return prob.runs[key]
+        try:
+            prob.runs[key] = prioritized(prob, allowed, until)
+        except (InfeasibleError, RunFailure) as exc:
+            prob.runs[key] = exc  # (so that a failed start is not made twice)
+    return _outcome(prob.runs[key])
+
+
+def _outcome(run):
+    """A strategy's result kept in ``Problem.runs``, or the failure kept there raised again."""
+    if isinstance(run, Exception):
+        raise run
+    return run
 
 
 def _none(prob: Problem) -> Result:
@@ -442,7 +452,8 @@ def _warm_started(prob: Problem) -> bool:
 def milp_then_lns(prob: Problem, orders: NDArray[np.int8] | None) -> Result:
     """The ``milp`` strategy: :func:`milp_by_components`, and where it stops short of proven
     optimality with ``schedule.lns_size`` above 0, the large-neighbourhood search of :mod:`.lns`
-    in the last :data:`LNS_SHARE` of the budget (not in a repair that keeps passing orders)."""
+    in the last :data:`LNS_SHARE` of what the prioritized start (made first, on its share of the
+    whole budget) leaves (not in a repair that keeps passing orders)."""
     cfg = prob.cfg
     if not cfg.lns_size or orders is not None or not _separable(prob):
         return milp_by_components(prob, orders)
@@ -453,7 +464,7 @@ def milp_then_lns(prob: Problem, orders: NDArray[np.int8] | None) -> Result:
         try:
             _prioritized_start(prob, None, prob.deadline)
         except (InfeasibleError, RunFailure):
-            pass  # (the MILP goes on without a start, as milp_rounds does)
+            pass  # kept: milp_rounds then goes on without a start, as ever
     now = time.perf_counter()
     chosen, first, stats = milp_by_components(
         prob, orders, until=now + (1 - LNS_SHARE) * max(prob.deadline - now, 0.0)
@@ -527,7 +538,8 @@ def milp_rounds(
     it has ``warm_start`` binaries or more. The solves share the time until ``until`` (default:
     the stage's deadline): the prioritized start :data:`START_SHARE` of it, each component a
     share of what is left by its passing orders (plus one) against those of the components after
-    it."""
+    it; but a component started from the prioritized plan once the budget is spent (not under a
+    node limit) is not built: the start stands for it, status ``time_limit``, no bound."""
     cfg = prob.cfg
     until = prob.deadline if until is None else until
     n = len(prob.scenario.drones)
@@ -563,8 +575,11 @@ def milp_rounds(
             # its model's building (27 s of building, handing over and a search that found
             # nothing on the 200-drone forest): its start stands, proven nothing
             c, f = {i: use[0][i] for i in part}, use[1]
-            objective = objective_value(prob, c, part)
-            st = SolverStats("milp", cfg.solver, "time_limit", objective, math.nan, math.nan, 0.0, 0, 0, 0, 0)
+            st = SolverStats(
+                strategy="milp", solver=cfg.solver, status="time_limit",
+                objective=objective_value(prob, c, part), best_bound=math.nan, gap=math.nan,
+                solve_time_s=0.0, variables=0, binaries=binaries, constraints=0, solves=0,
+            )  # (its binaries counted: a part without any would count its objective as its bound)
         else:
             c, f, st = solve_milp(
                 prob, part, {}, objective_drones=part, orders=orders, start=use, time_limit=limit,
