@@ -428,3 +428,8 @@ def test_a_milp_whose_budget_its_start_spent_keeps_the_start_unsearched(monkeypa
         if not node_limit:
             assert st.status == "time_limit" and math.isnan(st.best_bound) and st.solves == 0
             assert {i: p.arrival for i, p in plans.items()} == {i: p.arrival for i, p in pri[0].items()}
+    from solver.stages.schedule.stage import summary
+
+    res = plan_schedule(sc, paths, boxes, ScheduleConfig(warm_start=1, compare=False), started=time.perf_counter() - 1000.0)
+    assert res.verification.ok
+    assert "milp (highs) time limit reached before the search: the prioritized start is used" in summary(res)

@@ -63,8 +63,9 @@ class TableSet:
     lang: str
     codes: dict[str, str] = field(default_factory=dict)
     """Untranslated words the templates branch on: ``schedule_status`` (``optimal``,
-    ``time_limit``, ...), ``strategy``, ``objective``, ``nees_consistent`` (``yes`` when the
-    mean NEES lies inside its 95% band)."""
+    ``time_limit``, ...), ``schedule_searched`` (``no`` when the prioritized start spent the
+    budget and the MILP was not searched), ``strategy``, ``objective``, ``nees_consistent``
+    (``yes`` when the mean NEES lies inside its 95% band)."""
 
     def __getitem__(self, name: str) -> Table:
         for t in self.tables:
