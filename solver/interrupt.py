@@ -6,8 +6,9 @@ registers; ``__del__``; weakref callbacks), the ``KeyboardInterrupt`` raised the
 "Exception ignored" and dropped, and the run would go on to the end. So the handlers also leave
 the signal pending here, and the runner calls :func:`check` before it commits a stage: a stage
 that was interrupted is then never written, whether or not its exception got through. Python's
-own report of the swallowed exception (a traceback of the fork hook on the user's terminal) is
-left out; a hook of the caller's own still gets it.
+own report of the swallowed exception, and of any it swallows after it while the interruption is
+pending (a traceback of the fork hook on the user's terminal), is left out; a hook of the
+caller's own still gets them.
 """
 
 from __future__ import annotations
@@ -65,9 +66,12 @@ def handling() -> Iterator[None]:
     report = sys.unraisablehook
 
     def quiet(unraisable) -> None:
-        # the interruption is pending: Python's printed report of it would be a stray traceback
-        swallowed = _pending is not None and isinstance(unraisable.exc_value, KeyboardInterrupt)
-        if not (swallowed and report is sys.__unraisablehook__):
+        # an interruption is pending: Python's printed report of it, or of what it left behind
+        # in code that cannot pass exceptions on (logging's fork hook, its lock not taken when
+        # the signal landed, then fails to release it: "RuntimeError: cannot release
+        # un-acquired lock", seen in a make test), would be a stray traceback on a run that is
+        # stopping anyway
+        if not (_pending is not None and report is sys.__unraisablehook__):
             report(unraisable)
 
     sys.unraisablehook = quiet

@@ -203,3 +203,27 @@ def test_a_swallowed_signal_leaves_no_traceback_on_the_terminal_and_stays_pendin
         assert "Traceback" not in capsys.readouterr().err
         interrupt.check()
     assert sys.unraisablehook is sys.__unraisablehook__
+
+
+class _FailsAfter:
+    """Raises in ``__del__``, where Python prints what it swallows (as logging's fork hook did
+    once a swallowed SIGTERM had left its lock untaken: "cannot release un-acquired lock")."""
+
+    def __del__(self) -> None:
+        raise RuntimeError("cannot release un-acquired lock")
+
+
+def test_what_python_swallows_while_a_signal_is_pending_leaves_no_traceback(capsys, monkeypatch):
+    # while an interruption is pending, Python's reports of the exceptions it swallows are left
+    # out (the run is stopping); with none pending they are printed as ever
+    from solver import interrupt
+
+    monkeypatch.setattr(sys, "unraisablehook", sys.__unraisablehook__)  # Python's, not pytest's
+    with interrupt.handling():
+        _FailsAfter()
+        assert "RuntimeError" in capsys.readouterr().err  # nothing pending: reported
+    with pytest.raises(interrupt.Terminated), interrupt.handling():
+        _Swallows()
+        _FailsAfter()
+        assert "Traceback" not in capsys.readouterr().err
+        interrupt.check()
