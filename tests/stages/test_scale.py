@@ -433,3 +433,42 @@ def test_a_milp_whose_budget_its_start_spent_keeps_the_start_unsearched(monkeypa
     res = plan_schedule(sc, paths, boxes, ScheduleConfig(warm_start=1, compare=False), started=time.perf_counter() - 1000.0)
     assert res.verification.ok
     assert "milp (highs) time limit reached before the search: the prioritized start is used" in summary(res)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_the_baselines_look_for_near_drones_misses_none_that_come_within_the_separation(seed):
+    # oracle: the straight chords between samples, compared every millisecond; a drone that
+    # comes within the separation of the candidate at some common time must be among those
+    # _Placer.near hands to the sample-by-sample check (which it only spares work)
+    from types import SimpleNamespace
+
+    from solver.stages.schedule.strategies import CHECK_DT, _Placer, _window_boxes
+
+    rng = np.random.default_rng(seed)
+    sep = 5.0
+
+    def track(t0):
+        ts = np.append(np.arange(t0, t0 + 30.0, CHECK_DT), t0 + 30.0)
+        bends = np.cumsum(rng.normal(0, 3.0, (8, 3)), axis=0) + rng.uniform(-12, 12, 3)
+        ps = np.stack([np.interp(ts, np.linspace(t0, t0 + 30, 8), bends[:, c]) for c in range(3)], axis=1)
+        return ts, ps
+
+    placer = object.__new__(_Placer)
+    placer.prob = SimpleNamespace(scenario=SimpleNamespace(separation=sep))
+    placer.placed, placer.boxes = {}, {}
+    for j in range(30):
+        placer.placed[j] = track(float(rng.uniform(0, 20)))
+        placer.boxes[j] = _window_boxes(*placer.placed[j])
+    ts, ps = track(float(rng.uniform(0, 20)))
+    near = placer.near(ts, ps)
+    close = 0
+    for j, (tj, pj) in placer.placed.items():
+        grid = np.arange(max(ts[0], tj[0]), min(ts[-1], tj[-1]), 1e-3)
+        if not len(grid):
+            continue
+        a = np.stack([np.interp(grid, ts, ps[:, c]) for c in range(3)], axis=1)
+        b = np.stack([np.interp(grid, tj, pj[:, c]) for c in range(3)], axis=1)
+        if np.linalg.norm(a - b, axis=1).min() < sep:
+            close += 1
+            assert j in near
+    assert close > 0 and len(near) < len(placer.placed)  # (some to check, some spared)

@@ -321,6 +321,7 @@ class _Placer:
         duration = self.duration
         self.order = sorted(range(len(scenario.drones)), key=lambda i: (-duration[i], scenario.drones[i].id))
         self.placed: dict[int, tuple[FloatArray, FloatArray]] = {}  # drone -> (times, positions)
+        self.boxes: dict[int, tuple[int, FloatArray, FloatArray]] = {}  # drone -> _window_boxes
         self.delays: dict[int, float] = {}
         self.coupled: dict[int, list[tuple[int, int]]] = {}  # drone -> (other drone, obstacle)
         for c in scenario.couplings:
@@ -342,11 +343,37 @@ class _Placer:
         ts = np.append(ts, breaks[-1])
         return ts, evaluate(breaks, coeffs, ts)
 
+    def near(self, ts: FloatArray, ps: FloatArray) -> set[int]:
+        """The drones placed that may come within the separation of the samples ``ts``, ``ps``:
+        all but those whose samples' box lies farther than it (plus 1e-6 m) from theirs in every
+        :data:`WINDOW` both fly in (the chords between samples lie within the boxes of their
+        window and its two neighbours, :func:`_window_boxes`), so :meth:`clear`'s answer is the
+        same with or without them."""
+        if not self.placed:
+            return set()
+        w0, lo_i, hi_i = _window_boxes(ts, ps)
+        nw = len(lo_i)
+        js = list(self.placed)
+        lo_j, hi_j = np.full((len(js), nw, 3), np.inf), np.full((len(js), nw, 3), -np.inf)
+        for n, j in enumerate(js):
+            wj, lj, hj = self.boxes[j]
+            a, b = max(w0, wj), min(w0 + nw, wj + len(lj))
+            if a < b:
+                lo_j[n, a - w0:b - w0], hi_j[n, a - w0:b - w0] = lj[a - wj:b - wj], hj[a - wj:b - wj]
+        gap = np.maximum(np.maximum(lo_i[None] - hi_j, lo_j - hi_i[None]), 0.0)
+        least = np.einsum("nwk,nwk->nw", gap, gap).min(axis=1)
+        reach = self.prob.scenario.separation + 1e-6
+        return {js[n] for n in np.flatnonzero(least < reach * reach)}
+
     def clear(self, i: int, ts: FloatArray, ps: FloatArray) -> bool:
         """Whether drone ``i``'s samples keep the separation from every drone placed, and the
-        segment to a coupled one stays blocked by its obstacle, on their common times."""
+        segment to a coupled one stays blocked by its obstacle, on their common times (checked
+        sample by sample against the drones :meth:`near` them and the coupled ones)."""
         scenario = self.prob.scenario
+        near = self.near(ts, ps) | {j for j, _ in self.coupled.get(i, [])}
         for j, (tj, pj) in self.placed.items():
+            if j not in near:
+                continue
             lo, hi = max(ts[0], tj[0]), min(ts[-1], tj[-1])
             if hi - lo <= 1e-9:
                 continue
@@ -392,8 +419,31 @@ class _Placer:
                 )
             if self.clear(i, ts, ps):
                 self.placed[i], self.delays[i] = (ts, ps), delay
+                self.boxes[i] = _window_boxes(ts, ps)
                 return
             delay += self.prob.cfg.baseline_step
+
+
+WINDOW = 1.0
+"""[s] Time windows of the baseline's look for drones near a candidate (:meth:`_Placer.near`)."""
+
+
+def _window_boxes(ts: FloatArray, ps: FloatArray) -> tuple[int, FloatArray, FloatArray]:
+    """The first :data:`WINDOW` (``floor(t / WINDOW)``) of the samples ``ts`` (k,) [s], ``ps``
+    (k, 3) [m], and per window from it (w, 3) the least and the largest coordinates of the
+    samples in it and in its two neighbours (a chord between two samples crossing a window's
+    edge lies within them)."""
+    wid = np.floor(ts / WINDOW).astype(np.int64)
+    w0 = int(wid[0])
+    starts = np.r_[0, np.flatnonzero(np.diff(wid)) + 1]
+    nw = int(wid[-1]) - w0 + 1
+    lo, hi = np.full((nw, 3), np.inf), np.full((nw, 3), -np.inf)
+    lo[wid[starts] - w0] = np.minimum.reduceat(ps, starts, axis=0)
+    hi[wid[starts] - w0] = np.maximum.reduceat(ps, starts, axis=0)
+    lo2, hi2 = lo.copy(), hi.copy()
+    lo2[1:], hi2[1:] = np.minimum(lo2[1:], lo[:-1]), np.maximum(hi2[1:], hi[:-1])
+    lo2[:-1], hi2[:-1] = np.minimum(lo2[:-1], lo[1:]), np.maximum(hi2[:-1], hi[1:])
+    return w0, lo2, hi2
 
 
 def _baseline_plans(prob: Problem, paths, flights, delays: dict[int, float]) -> dict[int, TrackPlan]:
