@@ -472,3 +472,17 @@ def test_the_baselines_look_for_near_drones_misses_none_that_come_within_the_sep
             close += 1
             assert j in near
     assert close > 0 and len(near) < len(placer.placed)  # (some to check, some spared)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_a_boundarys_key_is_the_nearest_key_the_lower_on_a_tie(seed):
+    # oracle: argmin |keys - value| over the whole track (what the boxes' keys were found by),
+    # against keys._nearest's bisection; values on keys, between, outside, and at midpoints
+    from solver.stages.schedule.keys import _nearest
+
+    rng = np.random.default_rng(seed)
+    keys = np.unique(np.round(rng.uniform(0, 100, 40), 1))
+    values = np.r_[keys, rng.uniform(-5, 105, 200), 0.5 * (keys[1:] + keys[:-1]), -1.0, 101.0]
+    want = [int(np.argmin(np.abs(keys - v))) for v in values]
+    assert _nearest(keys, values).tolist() == want
+    assert _nearest(keys[:1], values[:3]).tolist() == [0, 0, 0]

@@ -3,6 +3,7 @@ drone's flight path)."""
 
 from __future__ import annotations
 
+import bisect
 from dataclasses import dataclass
 
 import numpy as np
@@ -44,6 +45,25 @@ class Keys:
         return np.concatenate(rows) if rows else np.zeros(0)
 
 
+def _nearest(keys: FloatArray, values: FloatArray) -> NDArray[np.int64]:
+    """For each of ``values`` the index of the nearest of the sorted, distinct ``keys``, the
+    lower on a tie (``argmin |keys - value|``, by bisection)."""
+    if len(keys) < 2:
+        return np.zeros(len(values), dtype=np.int64)
+    right = np.clip(np.searchsorted(keys, values), 1, len(keys) - 1)
+    left = right - 1
+    take_right = np.abs(keys[right] - values) < np.abs(keys[left] - values)
+    return np.where(take_right, right, left).astype(np.int64)
+
+
+def _around(have: list[float], lo: float, hi: float) -> list[float]:
+    """The sorted keys ``have`` from ``lo`` to ``hi`` and a little more (twice ``KEY_TOL`` and
+    one part in 1e12 on either side), a superset of those the tests of :func:`key_points` pick,
+    which then apply their own bounds as written."""
+    pad = 2.0 * KEY_TOL + 1e-12 * max(abs(lo), abs(hi), 1.0)
+    return have[bisect.bisect_left(have, lo - pad):bisect.bisect_right(have, hi + pad)]
+
+
 def key_points(paths: PathSet, conflicts: ConflictSet, snap: float = 0.0) -> Keys:
     """Key points of every track (a drone on one of its routes), and the key index of each box
     boundary.
@@ -72,22 +92,20 @@ def key_points(paths: PathSet, conflicts: ConflictSet, snap: float = 0.0) -> Key
     snapped = np.zeros((len(conflicts), 4))
     for k in range(len(tracks)):
         length = flights[k].length
-        have = np.array(keys[k])
-        added: list[float] = []
+        have = sorted(keys[k])  # the keys so far, in order: each test below looks at a few
         for value, lower, b, slot in sorted(bounds[k]):
             value = min(max(value, 0.0), length)
-            if added:
-                have = np.concatenate([have, added])
-                added = []
             if lower:
-                below = have[(have <= value + KEY_TOL) & (have >= value - snap)]
-                value = float(below.max()) if below.size else value
+                near = _around(have, value - snap, value)
+                below = [h for h in near if value - snap <= h <= value + KEY_TOL]
+                value = float(max(below)) if below else value
             else:
-                above = have[(have >= value - KEY_TOL) & (have <= value + snap)]
-                value = float(above.min()) if above.size else value
-            if not np.any(np.abs(have - value) <= KEY_TOL):
+                near = _around(have, value, value + snap)
+                above = [h for h in near if value - KEY_TOL <= h <= value + snap]
+                value = float(min(above)) if above else value
+            if not any(abs(h - value) <= KEY_TOL for h in _around(have, value, value)):
                 keys[k].append(value)
-                added.append(value)
+                bisect.insort(have, value)
             snapped[b, slot] = value
     s_all, p_all = [], []
     for k in range(len(tracks)):
@@ -98,7 +116,8 @@ def key_points(paths: PathSet, conflicts: ConflictSet, snap: float = 0.0) -> Key
         s_all.append(vals)
         p_all.append(flights[k].position(vals))
     box_keys = np.zeros((len(conflicts), 4), dtype=np.int64)
-    for b in range(len(conflicts)):
-        owners = (box_tracks[b, 0],) * 2 + (box_tracks[b, 1],) * 2
-        box_keys[b] = [int(np.argmin(np.abs(s_all[owners[q]] - snapped[b, q]))) for q in range(4)]
+    owner = np.repeat(box_tracks, 2, axis=1)  # (boxes, 4): the track of each boundary
+    for k in np.unique(owner):
+        mine = owner == k
+        box_keys[mine] = _nearest(s_all[k], snapped[mine])
     return Keys(tracks, tuple(s_all), tuple(p_all), box_tracks, box_keys)
