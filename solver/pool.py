@@ -94,3 +94,32 @@ def process_pool(
         stop_pool(pool, failed=True)
         raise
     stop_pool(pool, failed=False)
+
+
+_FORKED: Callable[[Any], Any] | None = None
+"""The function of a :func:`forked_map` pool (set just before its workers fork)."""
+
+
+def _call_forked(item: Any) -> Any:
+    assert _FORKED is not None
+    return _FORKED(item)
+
+
+def forked_map(
+    fn: Callable[[Any], Any], items, workers: int, setting: str, chunksize: int = 1
+) -> Iterator[Any]:
+    """``fn`` of each of ``items``, in order: in a pool of ``workers`` forked processes, which
+    inherit ``fn`` and all it refers to (copy on write) instead of receiving it pickled, where
+    that can pay (``workers`` above 1, two items or more, ``fork`` available); else here, one
+    after another. ``setting`` is the one a dead worker's error names (:func:`process_pool`)."""
+    items = list(items)
+    if workers <= 1 or len(items) < 2 or "fork" not in mp.get_all_start_methods():
+        yield from map(fn, items)
+        return
+    global _FORKED
+    _FORKED = fn
+    try:
+        with process_pool(workers, setting, "fork") as pool:
+            yield from pool.map(_call_forked, items, chunksize=chunksize)
+    finally:
+        _FORKED = None

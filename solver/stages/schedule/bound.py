@@ -36,14 +36,13 @@ more disks is no shorter), and the far ones rarely touch the shortest path.
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ...geometry import Box, Cylinder, Sphere, point_segment_distance
 from ...linalg import vec_norm
-from ...pool import process_pool
+from ...pool import forked_map
 from ...scenario import Scenario
 from ...tangent import box_disks, shortest_path_among_disks
 from ...verify import TOLERANCE, rest_to_rest_time
@@ -201,38 +200,19 @@ def certified_bounds(scenario: Scenario, workers: int = 1) -> tuple[FloatArray, 
     centers, radii, tops = blocking_disks(scenario)
     clearance = scenario.obstacle_clearance - TOLERANCE
     ceiling = float(scenario.bounds_max[2]) if scenario.dimension == 3 else math.inf
-    job = (scenario, centers, radii, tops, ceiling, clearance)
+
+    def drone_length(i: int) -> float:
+        start, goal = np.asarray(scenario.drones[i].start), np.asarray(scenario.drones[i].goal)
+        return length_bound(start, goal, centers, radii, tops, ceiling, clearance)[0]
+
     n = len(scenario.drones)
-    if workers <= 1 or n < 2 or "fork" not in mp.get_all_start_methods():
-        lengths = [_drone_length(job, i) for i in range(n)]
-    else:
-        global _JOB
-        _JOB = job  # forked workers inherit it instead of receiving it
-        try:
-            with process_pool(workers, "schedule.workers", "fork") as pool:
-                lengths = list(pool.map(_shared_length, range(n), chunksize=max(1, n // (4 * workers))))
-        finally:
-            _JOB = None
+    chunk = max(1, n // (4 * max(workers, 1)))
+    lengths = list(forked_map(drone_length, range(n), workers, "schedule.workers", chunk))
     times = []
     for d, length in zip(scenario.drones, lengths):
         v, a = d.v_max + TOLERANCE, d.a_max + TOLERANCE
         times.append(length / v if d.fixed_speed else rest_to_rest_time(length, v, a))
     return np.array(lengths), np.array(times)
-
-
-_JOB: tuple | None = None
-"""The shared job of a forked pool of :func:`certified_bounds` (set just before the fork)."""
-
-
-def _drone_length(job: tuple, i: int) -> float:
-    scenario, centers, radii, tops, ceiling, clearance = job
-    d = scenario.drones[i]
-    return length_bound(np.asarray(d.start), np.asarray(d.goal), centers, radii, tops, ceiling, clearance)[0]
-
-
-def _shared_length(i: int) -> float:
-    assert _JOB is not None
-    return _drone_length(_JOB, i)
 
 
 __all__ = ["blocking_disks", "certified_bounds", "length_bound", "plane_length", "rest_to_rest_time"]

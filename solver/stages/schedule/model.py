@@ -159,6 +159,9 @@ class Timetable:
 
 
 STOPPED = ("time_limit", "node_limit")
+"""Statuses of a search stopped short at a limit, with the best timetable it found."""
+SOLVED = ("optimal", "feasible", *STOPPED)
+"""Statuses with a timetable."""
 
 
 def relative_gap(objective: float, bound: float) -> float:
@@ -167,9 +170,6 @@ def relative_gap(objective: float, bound: float) -> float:
     if not (math.isfinite(bound) and objective > 0):
         return math.nan
     return max((objective - bound) / objective, 0.0)
-"""Statuses of a search stopped short at a limit, with the best timetable it found."""
-SOLVED = ("optimal", "feasible", *STOPPED)
-"""Statuses with a timetable."""
 
 
 @dataclass(frozen=True)
@@ -194,6 +194,12 @@ class SolverStats:
     constraints: int
     solves: int
     """Number of MILP solves (one per drone for ``prioritized``)."""
+
+    @property
+    def unsearched(self) -> bool:
+        """Whether this is a MILP the budget left unsearched: its prioritized start stands
+        (:func:`~.strategies.milp_rounds`)."""
+        return self.strategy == "milp" and self.solves == 0
 
 
 @dataclass(frozen=True)

@@ -4,7 +4,6 @@ horizon, and what a track's plan is for a departure and its hold losses."""
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 import os
 import time
 from dataclasses import dataclass, field
@@ -12,7 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ...pool import process_pool
+from ...pool import forked_map
 from ...scenario import Scenario, objective_weights
 from ...topp import profile
 from ..conflicts import ConflictSet
@@ -181,17 +180,9 @@ class _TimingJob:
         return tm, least, reason
 
 
-_JOB: _TimingJob | None = None
-"""The shared job of a forked pool (set just before the fork)."""
-
 POOL_JOBS = 16
 """Jobs (multirotor tracks to time, drones to bound) from which the stage's forked pools are
 used with ``schedule.workers`` 0."""
-
-
-def _track_shared(k: int) -> tuple[TrackTiming, float, str]:
-    assert _JOB is not None
-    return _JOB.track(k)
 
 
 def pool_workers(cfg: ScheduleConfig, jobs: int) -> int:
@@ -202,16 +193,7 @@ def pool_workers(cfg: ScheduleConfig, jobs: int) -> int:
 
 def _timings(job: _TimingJob, tracks: list[int]) -> list[tuple[TrackTiming, float, str]]:
     """:meth:`_TimingJob.track` of each of ``tracks``, in a forked pool where it pays."""
-    workers = pool_workers(job.cfg, len(tracks))
-    if workers <= 1 or len(tracks) < 2 or "fork" not in mp.get_all_start_methods():
-        return [job.track(k) for k in tracks]
-    global _JOB
-    _JOB = job  # forked workers inherit it instead of receiving it
-    try:
-        with process_pool(workers, "schedule.workers", "fork") as pool:
-            return list(pool.map(_track_shared, tracks))
-    finally:
-        _JOB = None
+    return list(forked_map(job.track, tracks, pool_workers(job.cfg, len(tracks)), "schedule.workers"))
 
 
 def _least_speed_problem(d, path, v: float, a: float, route: int) -> str:

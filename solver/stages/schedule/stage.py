@@ -35,7 +35,7 @@ def summary(r: ScheduleResult) -> str:
     head = f"{st.strategy}"
     if st.solver != "-":
         head += f" ({st.solver}) {st.status.replace('_', ' ')}"
-        if st.status in STOPPED and st.strategy == "milp" and st.solves == 0:
+        if st.status in STOPPED and st.unsearched:
             head += " reached before the search: the prioritized start is used"
         elif st.status in STOPPED:
             head += " reached: the best timetable found is used"

@@ -77,12 +77,10 @@ def make_tables(
     m = fidelity.metrics
     consistent = m["nees_lower_95"] <= m["nees_mean"] <= m["nees_upper_95"]
     motions = {d.motion for d in scenario.drones}
-    st = schedule.stats
     codes = {
         "nees_consistent": "yes" if consistent else "no",
         "schedule_status": schedule.stats.status,
-        # no: the prioritized start spent the budget, and the MILP was not searched
-        "schedule_searched": "no" if (st.strategy, st.solves) == ("milp", 0) else "yes",
+        "schedule_searched": "no" if schedule.stats.unsearched else "yes",
         "strategy": schedule.stats.strategy,
         "objective": scenario.objective,
         "motion": motions.pop() if len(motions) == 1 else "mixed",
