@@ -61,8 +61,9 @@ class AtomicDir:
     """A stage folder written whole or not at all.
 
     ``with AtomicDir(final) as tmp: ...write into tmp...`` then, on success, the old folder (if
-    any) is moved aside, ``tmp`` takes its name, and the old one is deleted. On an exception
-    ``tmp`` is removed and the old folder is untouched.
+    any) is moved aside, ``tmp`` takes its name, and the old one is deleted. On an exception,
+    also one raised while committing (a signal landing in the fsyncs), ``tmp`` is removed and
+    the old folder is untouched.
     """
 
     def __init__(self, final: Path) -> None:
@@ -81,12 +82,18 @@ class AtomicDir:
         if exc_type is not None:
             shutil.rmtree(self.tmp, ignore_errors=True)
             return
-        for f in self.tmp.rglob("*"):
-            if f.is_file():
-                _fsync(f)
-        if self.final.exists():
-            os.replace(self.final, self.old)
-        os.replace(self.tmp, self.final)
+        try:
+            for f in self.tmp.rglob("*"):
+                if f.is_file():
+                    _fsync(f)
+            if self.final.exists():
+                os.replace(self.final, self.old)
+            os.replace(self.tmp, self.final)
+        except BaseException:  # interrupted while committing (a signal in the fsyncs): as before
+            if self.old.exists() and not self.final.exists():
+                os.replace(self.old, self.final)
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            raise
         shutil.rmtree(self.old, ignore_errors=True)
 
 

@@ -227,3 +227,26 @@ def test_what_python_swallows_while_a_signal_is_pending_leaves_no_traceback(caps
         _FailsAfter()
         assert "Traceback" not in capsys.readouterr().err
         interrupt.check()
+
+
+@pytest.mark.parametrize("had", [False, True])
+def test_a_signal_while_a_stage_folder_is_committed_leaves_no_temporary_and_the_old_folder(tmp_path, monkeypatch, had):
+    # a SIGTERM landing in the commit's fsyncs (seen in a make test: '.trajectory.tmp-<pid>'
+    # left in the run folder): the interruption goes on up, the temporary is gone, and a folder
+    # the stage had from before is there as it was
+    from solver import files
+
+    final = tmp_path / "trajectory"
+    if had:
+        final.mkdir()
+        (final / "old.txt").write_text("old")
+
+    def interrupted(path):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(files, "_fsync", interrupted)
+    with pytest.raises(KeyboardInterrupt), files.AtomicDir(final) as tmp:
+        (tmp / "new.txt").write_text("new")
+    assert sorted(p.name for p in tmp_path.iterdir()) == (["trajectory"] if had else [])
+    if had:
+        assert [p.name for p in final.iterdir()] == ["old.txt"]
