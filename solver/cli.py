@@ -1,4 +1,4 @@
-"""Command line: ``solver run | validate | generate | sweep | compare | templates export``.
+"""Command line: ``solver run | validate | generate | sweep | compare | export | templates export``.
 
 Exit status: 0 success; 1 internal error (a bug: rerun with ``--debug`` for the traceback);
 2 bad input (scenario, settings, arguments, stored artifacts), nothing written; 3 a valid problem
@@ -110,6 +110,27 @@ def _parser() -> argparse.ArgumentParser:
     cmp_.add_argument("--out", type=Path, help="folder of compare.html and compare.md (outputs/compare/)")
     cmp_.add_argument("--names", help="labels of the runs, comma-separated (default: the folder names)")
 
+    ex = sub.add_parser("export", help="write a run's verified plan in a flight stack's files")
+    ex.add_argument("run", type=Path, metavar="RUN", help="a run folder with a finished trajectory stage")
+    ex.add_argument("--format", required=True, choices=("crazyswarm", "setpoints", "qgc"))
+    ex.add_argument("--out", type=Path, help="folder to write (default RUN/export/<format>/, replaced whole)")
+    ex.add_argument(
+        "--origin", metavar="LAT,LON,ALT",
+        help="qgc: where the scenario's (0, 0, 0) is, degrees and metres (ALT: the ground's altitude)",
+    )
+    ex.add_argument(
+        "--yaw", choices=("zero", "heading"),
+        help="crazyswarm, setpoints: yaw 0 (default) or along the flight",
+    )
+    ex.add_argument(
+        "--max-pieces", type=int, help="crazyswarm: pieces per upload (default 31, a Crazyflie's memory)"
+    )
+    ex.add_argument("--rate", type=float, help="setpoints: rows per second (default 50)")
+    ex.add_argument("--frame", choices=("ned", "enu"), help="setpoints: ned (PX4, default) or enu")
+    ex.add_argument(
+        "--tolerance", type=float, help="qgc: metres the thinned mission may leave the timed key points (0.1)"
+    )
+
     tpl = sub.add_parser("templates", help="the report templates")
     tpl_sub = tpl.add_subparsers(dest="action", required=True, parser_class=_Parser)
     exp = tpl_sub.add_parser("export", help="copy the bundled report templates into a new folder")
@@ -143,6 +164,8 @@ def _command(args: argparse.Namespace) -> int:
         return _sweep(args)
     if args.command == "compare":
         return _compare(args)
+    if args.command == "export":
+        return _export(args)
     return _generate(args)
 
 
@@ -334,6 +357,41 @@ def _compare(args: argparse.Namespace) -> int:
     _check_out(out, "--out")
     md, page = write_comparison(runs, out)
     print(f"wrote {page} and {md}")
+    return 0
+
+
+_EXPORT_OPTIONS = {  # option -> the formats it belongs to
+    "origin": ("qgc",), "yaw": ("crazyswarm", "setpoints"), "max_pieces": ("crazyswarm",),
+    "rate": ("setpoints",), "frame": ("setpoints",), "tolerance": ("qgc",),
+}
+
+
+def _export(args: argparse.Namespace) -> int:
+    from .export import ExportOptions, export_run
+
+    given = {}
+    for name, formats in _EXPORT_OPTIONS.items():
+        value = getattr(args, name)
+        if value is None:
+            continue
+        if args.format not in formats:
+            flag = "--" + name.replace("_", "-")
+            raise ConfigError(f"{flag} belongs to --format {' or '.join(formats)}, not {args.format}")
+        given[name] = value
+    if "origin" in given:
+        parts = given["origin"].split(",")
+        try:
+            given["origin"] = tuple(float(x) for x in parts)
+        except ValueError:
+            given["origin"] = ()
+        if len(given["origin"]) != 3:
+            raise ConfigError(
+                f"--origin {args.origin!r}: give LAT,LON,ALT (three numbers, degrees and metres)"
+            )
+    if args.out is not None:
+        _check_out(args.out, "--out")
+    done = export_run(args.run, args.format, args.out, ExportOptions(**given))
+    print(f"wrote {done.folder}/ ({len(done.files)} files and index.csv). {done.line}", file=sys.stderr)
     return 0
 
 

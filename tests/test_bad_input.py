@@ -163,6 +163,19 @@ CASES: dict[str, Callable[[Path], list[str]]] = {
                                      "-o", str(t / "outputs" / "existing.yaml")],
     "generate-bad-seed": lambda t: ["generate", "--kind", "forest", "--drones", "3", "--seed", "-1",
                                     "-o", str(t / "outputs" / "existing.yaml")],
+    # solver export (outputs/tiny holds an earlier run's paths stage only)
+    "export-no-trajectory": lambda t: ["export", str(t / "outputs" / "tiny"), "--format", "crazyswarm"],
+    "export-unknown-format": lambda t: ["export", str(t / "outputs" / "tiny"), "--format", "kml"],
+    "export-origin-out-of-range": lambda t: [
+        "export", str(t / "outputs" / "tiny"), "--format", "qgc", "--origin", "95,8.5,400"
+    ],
+    "export-origin-not-three-numbers": lambda t: [
+        "export", str(t / "outputs" / "tiny"), "--format", "qgc", "--origin", "47.4,8.5"
+    ],
+    "export-qgc-without-origin": lambda t: ["export", str(t / "outputs" / "tiny"), "--format", "qgc"],
+    "export-option-of-another-format": lambda t: [
+        "export", str(t / "outputs" / "tiny"), "--format", "crazyswarm", "--rate", "20"
+    ],
     # valid problems without a solution
     "walled-off-goal": lambda t: ["run", _yaml(t, _walled), "--until", "paths"],
     "impossible-deadlines": lambda t: ["run", _yaml(t, _drone(0, latest_arrival=3.0)), "--until", "schedule"],

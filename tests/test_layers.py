@@ -16,7 +16,7 @@ from solver.pipeline.registry import STAGE_NAMES
 
 SOLVER = Path(__file__).resolve().parents[1] / "solver"
 LAYERS = {
-    "command line": ("solver.cli", "solver.__main__", "solver.compare"),
+    "command line": ("solver.cli", "solver.__main__", "solver.compare", "solver.export"),
     "sweep": ("solver.sweep",),
     "pipeline": ("solver.pipeline",),
     "stages": ("solver.stages",),

@@ -56,6 +56,7 @@ from ..tables import (
     to_markdown,
 )
 from ..trajectory import TrajectorySet
+from .exports import ExportLink
 from .review import review_page
 
 BUNDLED_TEMPLATES = Path(__file__).resolve().parent / "templates"
@@ -447,6 +448,7 @@ def make_report(
     sweep: SweepData | None = None,
     study: StudyResult | None = None,
     trajectory: TrajectorySet | None = None,
+    exports: tuple[ExportLink, ...] = (),
 ) -> ReportDoc:
     """Render ``report.md``, ``report.tex`` and, given the trajectories, the review page.
 
@@ -458,6 +460,11 @@ def make_report(
     """
     env = _environment(cfg)
     context = report_context(scenario, tables, figures, animations, sens, run, cfg, sweep, study)
+    context["exports"] = [  # the flight-stack files of this plan (`solver export`), from report/
+        {"format": e.format, "index": f"../{e.folder}/index.csv", "folder": e.folder, "files": e.files,
+         "summary": e.summary}
+        for e in exports
+    ]
     markdown = _render(env, "report.md.j2", context, "md", cfg)
     latex = _render(env, "report.tex.j2", context, "tex", cfg)
     extra = tuple(str(sweep.folder / name) for name in sweep.figures) if sweep is not None else ()
@@ -466,7 +473,7 @@ def make_report(
         shown = [(name, figures.captions.get(name, name)) for name in figures.names]
         page = review_page(
             env, scenario, tables, shown, animations is not None, trajectory, cfg.lang, run.command,
-            context["run"]["config_yaml"],
+            context["run"]["config_yaml"], exports,
         )
     return ReportDoc(
         markdown, latex, cfg.lang, tuple(figures.names), animations is not None, cfg.pdf, extra, page,

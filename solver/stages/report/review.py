@@ -48,13 +48,14 @@ WORDS = {
         "tables": "Tables",
         "paper": "The paper", "run": "The run", "command": "Command", "settings": "Resolved settings",
         "time": "t", "no_pdf": "(not built: TeX was missing)", "view_loading": "Drawing the 3D view ...",
+        "exports": "Flight-stack files",
     },
     "zh": {
         "headline": "主要结果", "view": "实际飞行方案", "view_note":
         "拖动旋转，滚轮缩放；滑块选择时刻。障碍物为实体，其避障距离为半透明外壳。", "animation": "动画",
         "figures": "图", "tables": "表", "paper": "论文", "run": "本次运行", "command": "命令",
         "settings": "各阶段设置", "time": "t", "no_pdf": "（未生成：缺少 TeX）",
-        "view_loading": "正在绘制三维视图……",
+        "view_loading": "正在绘制三维视图……", "exports": "飞控文件",
     },
 }
 
@@ -216,6 +217,7 @@ def review_page(
     lang: str,
     command: str,
     settings_yaml: str,
+    exports: tuple = (),
 ) -> str:
     """The page's HTML, from ``partials/review.html.j2`` of the report templates, with the link
     to ``report.pdf`` (:func:`without_pdf` takes it out when the PDF is not built)."""
@@ -235,6 +237,7 @@ def review_page(
         settings=settings_yaml,
         pdf_link=PDF_LINK,
         plotly=f"report/{PLOTLY_JS}",
+        exports=[(e.format, f"{e.folder}/index.csv", e.summary) for e in exports],
     )
 
 

@@ -12,6 +12,7 @@ from ..tables import TableSet
 from ..trajectory import TrajectorySet
 from . import ReportConfig, ReportDoc, SweepData, make_report, templates_digest
 from .artifacts import read_report, write_report
+from .exports import ExportLink, report_exports
 from .sweep_files import report_sweep
 
 
@@ -27,9 +28,12 @@ def compute(
     sweep: SweepData | None,
     study: StudyResult,
     trajectory: TrajectorySet,
+    exports: tuple[ExportLink, ...] = (),
     progress=None,
 ) -> ReportDoc:
-    return make_report(scenario, tables, figures, animations, sensitivity, run, cfg, sweep, study, trajectory)
+    return make_report(
+        scenario, tables, figures, animations, sensitivity, run, cfg, sweep, study, trajectory, exports
+    )
 
 
 def summary(r: ReportDoc) -> str:
@@ -41,6 +45,7 @@ STAGE = Stage(
     config=ReportConfig,
     requires=(
         "scenario", "tables", "figures", "animations", "sensitivity", "run", "sweep", "study", "trajectory",
+        "exports",
     ),
     compute=compute,
     write=write_report,
@@ -52,6 +57,6 @@ STAGE = Stage(
         "figures/solve_times.png",
     ),
     fingerprint=templates_digest,
-    outside={"sweep": report_sweep},
+    outside={"sweep": report_sweep, "exports": report_exports},
     scenario_blocks=("report", "sensitivity", "study"),
 )
