@@ -40,7 +40,8 @@ def main() -> None:
         if run is None:
             scenario_file = ROOT / "benchmarks" / "inputs" / "forest_50.yaml"
             run = Path(tmp) / "run"
-            Runner(load_scenario(scenario_file), run, overrides=["safety.margin=0"], log=None).run(until="trajectory")
+            runner = Runner(load_scenario(scenario_file), run, overrides=["safety.margin=0"], log=None)
+            runner.run(until="trajectory")
         print("| format | options | best of runs s | files | what it wrote |")
         print("|---|---|---|---|---|")
         for fmt, options in CASES:
