@@ -25,6 +25,7 @@ from solver.scenario import load_scenario  # noqa: E402
 CASES = [
     ("crazyswarm", ExportOptions()),
     ("crazyswarm", ExportOptions(yaw="heading")),
+    ("crazyswarm", ExportOptions(refit=0.01)),
     ("setpoints", ExportOptions()),
     ("qgc", ExportOptions(origin=(47.3977, 8.5456, 488.0))),
 ]
@@ -51,6 +52,7 @@ def main() -> None:
                 done = export_run(run, fmt, Path(tmp) / "out" / fmt, options)
                 best = min(best, time.perf_counter() - t0)
             extra = "yaw heading" if options.yaw == "heading" else ""
+            extra = f"refit {options.refit:g} m" if options.refit else extra
             print(f"| {fmt} | {extra} | {best:.2f} | {len(done.files)} | {done.line} |")
 
 

@@ -125,6 +125,11 @@ def _parser() -> argparse.ArgumentParser:
     ex.add_argument(
         "--max-pieces", type=int, help="crazyswarm: pieces per upload (default 31, a Crazyflie's memory)"
     )
+    ex.add_argument(
+        "--refit", type=float, metavar="M",
+        help="crazyswarm: refit flights longer than --max-pieces into fewer pieces within M metres, "
+        "verified again",
+    )
     ex.add_argument("--rate", type=float, help="setpoints: rows per second (default 50)")
     ex.add_argument("--frame", choices=("ned", "enu"), help="setpoints: ned (PX4, default) or enu")
     ex.add_argument(
@@ -362,7 +367,7 @@ def _compare(args: argparse.Namespace) -> int:
 
 _EXPORT_OPTIONS = {  # option -> the formats it belongs to
     "origin": ("qgc",), "yaw": ("crazyswarm", "setpoints"), "max_pieces": ("crazyswarm",),
-    "rate": ("setpoints",), "frame": ("setpoints",), "tolerance": ("qgc",),
+    "rate": ("setpoints",), "frame": ("setpoints",), "tolerance": ("qgc",), "refit": ("crazyswarm",),
 }
 
 

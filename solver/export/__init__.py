@@ -27,6 +27,7 @@ from ..files import AtomicDir, write_csv, write_json
 from ..stages.report.exports import EXPORT_INDEX, EXPORTS_FOLDER
 from .crazyswarm import MEMORY_PIECES, crazyswarm_rows, format_rows, uploads
 from .qgc import NOTE, mission
+from .refit import refit_plan
 from .setpoints import FRAMES, columns, setpoints
 from .source import RunPlan, read_run
 
@@ -50,6 +51,9 @@ class ExportOptions:
     """Geodetic ``(lat deg, lon deg, alt m)`` of the scenario's (0, 0, 0): qgc, required."""
     tolerance: float = 0.1
     """[m] How far the mission may leave the timed key points it thins: qgc."""
+    refit: float = 0.0
+    """[m] Refit the flights longer than ``max_pieces`` into fewer pieces, at most this far from
+    them, and verify again (:mod:`.refit`); 0: exact pieces, split into uploads: crazyswarm."""
 
     def __post_init__(self) -> None:
         if self.yaw not in YAWS:
@@ -62,6 +66,8 @@ class ExportOptions:
             raise ConfigError(f"--rate must be in (0, 1000] Hz, got {self.rate:g}")
         if not (math.isfinite(self.tolerance) and 0 <= self.tolerance <= 100):
             raise ConfigError(f"--tolerance must be in [0, 100] m, got {self.tolerance:g}")
+        if not (math.isfinite(self.refit) and 0 <= self.refit <= 10):
+            raise ConfigError(f"--refit must be in [0, 10] m, got {self.refit:g}")
         if self.origin is not None:
             lat, lon, alt = self.origin
             if not (math.isfinite(lat) and -90 < lat < 90):
@@ -128,7 +134,12 @@ def export_run(run: Path, fmt: str, out: Path | None, options: ExportOptions) ->
 
 def _crazyswarm(plan: RunPlan, options: ExportOptions):
     rows, files, split, worst = [], {}, 0, 0.0
-    for tr in plan.drones:
+    flights, refitted, reverted, check = plan.drones, 0, (), None
+    if options.refit > 0:
+        long = {tr.drone for tr in plan.drones if len(tr.breaks) - 1 > options.max_pieces}
+        flights, reverted, check = refit_plan(plan.planning, plan.drones, options.refit, long, plan.sample_dt)
+        refitted = sum(a is not b for a, b in zip(flights, plan.drones))
+    for tr in flights:
         table, error = crazyswarm_rows(tr, options.yaw)
         worst = max(worst, error)
         parts = uploads(len(table), options.max_pieces)
@@ -142,15 +153,30 @@ def _crazyswarm(plan: RunPlan, options: ExportOptions):
             )
     pieces = sum(r["pieces"] for r in rows)
     line = f"{len(plan.drones)} drones, {pieces} pieces, exact"
+    if refitted:
+        line = (
+            f"{len(plan.drones)} drones, {pieces} pieces: {refitted} flights refitted to within "
+            f"{options.refit:g} m and verified again (least separation {check.min_separation:.2f} m, "
+            f"clearance {check.min_clearance:.2f} m)"
+            + (", the others exact" if refitted < len(flights) else "")
+        )
+    if reverted:
+        line += f"; {', '.join(reverted)} kept exact (refitted, they failed the verification)"
     if split:
         most = max(r["upload"] for r in rows)
         line += (
             f"; {split} flights hold more than {options.max_pieces} pieces (a Crazyflie's memory holds "
             f"{MEMORY_PIECES}): split into up to {most} uploads each, started at the times index.csv lists"
         )
+        if options.refit == 0:
+            line += " (--refit 0.01 refits them into fewer pieces within 1 cm, verified again)"
     if options.yaw == "heading":
         line += f"; yaw along the flight to {math.degrees(worst):.2g} deg"
-    return rows, files, line, {"split_flights": split, "yaw_error_rad": worst}
+    extra = {
+        "split_flights": split, "yaw_error_rad": worst, "refitted_flights": refitted,
+        "kept_exact": list(reverted),
+    }
+    return rows, files, line, extra
 
 
 def _setpoints(plan: RunPlan, options: ExportOptions):

@@ -47,6 +47,11 @@ class RunPlan:
     """Each drone's key points (``trajectory/timetable.csv``), in scenario order."""
     trajectory_hash: str
     """The ``trajectory`` stage's result hash (its manifest): which plan an export is of."""
+    planning: Scenario
+    """The scenario with the safety stage's buffers on its distances: what the trajectory stage
+    verified the flights against."""
+    sample_dt: float
+    """[s] The trajectory stage's sampling step for the distances."""
 
 
 def read_run(folder: Path) -> RunPlan:
@@ -100,4 +105,13 @@ def read_run(folder: Path) -> RunPlan:
             raise ArtifactError(f"export {stage / 'timetable.csv'}: no key points for drone {d.id}")
         points = rows[["x", "y", "z"]].to_numpy(dtype=float).reshape(-1, 3)
         keys.append(KeyPoints(rows["t"].to_numpy(dtype=float), points))
-    return RunPlan(folder, scenario, drones, tuple(keys), str(manifest.get("result_hash", "")))
+    try:
+        safety = json.loads((folder / "safety" / "summary.json").read_text(encoding="utf-8"))
+        buffers = float(safety["clearance_buffer_m"]), float(safety["separation_buffer_m"])
+        sample_dt = float(json.loads((stage / "summary.json").read_text(encoding="utf-8"))["sample_dt_s"])
+    except (OSError, ValueError, KeyError, TypeError) as exc:
+        raise ArtifactError(f"export {folder}: unreadable safety or trajectory summary ({exc})") from None
+    return RunPlan(
+        folder, scenario, drones, tuple(keys), str(manifest.get("result_hash", "")),
+        scenario.buffered(*buffers), sample_dt,
+    )

@@ -281,3 +281,67 @@ def test_bad_runs_and_folders_get_one_line_and_nothing_written(run, tmp_path, ca
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "differ from the ones its manifest recorded" in err
     assert not (copy / "export").exists()
+
+
+# --- refitting into fewer pieces ------------------------------------------------------------------
+def _own_eval(breaks, coeffs, t, r=0):
+    """The r-th derivative of a piecewise polynomial in scaled time, evaluated here."""
+    k = np.clip(np.searchsorted(breaks, t, side="right") - 1, 0, len(breaks) - 2)
+    T = breaks[k + 1] - breaks[k]
+    tau = (t - breaks[k]) / T
+    out = np.zeros((len(t), 3))
+    for j in range(r, coeffs.shape[1]):
+        out += coeffs[k, j, :] * (math.perm(j, r) * tau ** (j - r) / T**r)[:, None]
+    return out
+
+
+def test_a_refitted_flight_stays_within_its_tolerance_and_as_smooth(run):
+    from solver.export.refit import refit
+    from solver.export.source import read_run
+
+    plan = read_run(run[0])
+    for tr in plan.drones:
+        new = refit(tr, 0.01)
+        assert len(new.breaks) < len(tr.breaks) / 3
+        assert new.breaks[0] == tr.breaks[0] and new.breaks[-1] == tr.breaks[-1]
+        assert set(new.breaks) <= set(tr.breaks)
+        t = np.linspace(tr.breaks[0], tr.breaks[-1], 20001)
+        gap = np.linalg.norm(_own_eval(new.breaks, new.coeffs, t) - _own_eval(tr.breaks, tr.coeffs, t), axis=1)
+        assert gap.max() <= 0.01 and gap.max() > 1e-6  # within the tolerance, and not the same
+        # at every kept break the derivatives 1-3 agree from both sides, as the flight's do
+        inner = new.breaks[1:-1]
+        for r in (1, 2, 3):
+            left = _own_eval(new.breaks, new.coeffs, inner - 1e-9, r)
+            right = _own_eval(new.breaks, new.coeffs, inner + 1e-9, r)
+            assert np.abs(left - right).max() < 1e-3 * 10**r
+
+
+def test_refit_uploads_fit_memory_and_are_verified_again(run, tmp_path, monkeypatch):
+    out, samples = run
+    index, dest = _export(out, tmp_path, "--format", "crazyswarm", "--refit", "0.01")
+    assert (index.groupby("drone").size() == 1).all() and (index["pieces"] <= 31).all()
+    meta = json.loads((dest / "export.json").read_text())
+    assert meta["refitted_flights"] == 3 and meta["kept_exact"] == []
+    for drone, rows in samples.groupby("drone"):
+        up = index[index["drone"] == drone].iloc[0]
+        pieces = read_uav_trajectory(dest / up["file"])
+        p = eval_uav(pieces, rows["t"].to_numpy() - up["start_s"])[:, :3]
+        assert np.linalg.norm(p - rows[["x", "y", "z"]].to_numpy(), axis=1).max() <= 0.01
+    # a refitted flight the verifier refuses goes back to its exact pieces
+    from solver.export import refit as rf
+
+    real = rf.verify_all
+
+    def refuse_b(scenario, trajs, dt, near=0.0, memo=None):
+        check = real(scenario, trajs, dt, near)
+        from dataclasses import replace
+
+        if any(t.drone == "B" and len(t.breaks) < 40 for t in trajs):
+            return replace(check, violations=(("separation", "B", "A", 1.0, 0, 0, 0, 1.0, 10.0),))
+        return check
+
+    monkeypatch.setattr(rf, "verify_all", refuse_b)
+    index, dest = _export(out, tmp_path / "again", "--format", "crazyswarm", "--refit", "0.01")
+    meta = json.loads((dest / "export.json").read_text())
+    assert meta["kept_exact"] == ["A", "B"] and meta["refitted_flights"] == 1
+    assert (index.groupby("drone").size()[["A", "B"]] > 1).all() and (index.groupby("drone").size()["C"] == 1)

@@ -90,7 +90,7 @@ def _critical_taus(c: FloatArray) -> FloatArray:
 
 
 @functools.cache
-def _bernstein(n: int) -> FloatArray:
+def bernstein(n: int) -> FloatArray:
     """(n + 1, n + 1) ``M`` with ``b = M a``: the Bernstein coefficients on ``[0, 1]`` of the
     polynomial with monomial coefficients ``a`` (ascending), ``b_i = sum_{j <= i} C(i, j) /
     C(n, j) a_j``. The polynomial lies between ``min b`` and ``max b`` on ``[0, 1]``."""
@@ -125,7 +125,7 @@ def bounds_excursion(scenario: Scenario, tr: DroneTrajectory, tol: float = 1e-6)
     are looked at closely: their extremes are among :func:`_critical_taus`.
     """
     lo, hi = scenario.bounds_min, scenario.bounds_max
-    hull = np.einsum("ij,kjc->kic", _bernstein(tr.coeffs.shape[1] - 1), tr.coeffs)
+    hull = np.einsum("ij,kjc->kic", bernstein(tr.coeffs.shape[1] - 1), tr.coeffs)
     suspect = (hull.min(axis=1) < lo - tol) | (hull.max(axis=1) > hi + tol)  # (pieces, 3)
     worst, where = tol, None
     for k, axis in zip(*np.nonzero(suspect)):
@@ -212,7 +212,7 @@ def largest_norm(tr: DroneTrajectory, r: int, floor_sq: float = math.inf) -> tup
     for q in range(r):
         parts = parts[:, 1:, :] * np.arange(1, N - q)[None, :, None] / dur
     sq = _squared_norm(parts)
-    upper = mat_mul(sq, _bernstein(sq.shape[1] - 1).T).max(axis=1)
+    upper = mat_mul(sq, bernstein(sq.shape[1] - 1).T).max(axis=1)
     lower = mat_mul(sq, np.vander(_NET, sq.shape[1], increasing=True).T).max(axis=1)
     floor = min(float(lower.max()), floor_sq)
     value, t = math.sqrt(max(float(lower.max()), 0.0)), float(tr.breaks[0])
