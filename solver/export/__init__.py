@@ -109,8 +109,16 @@ def export_run(run: Path, fmt: str, out: Path | None, options: ExportOptions) ->
         )
     plan = read_run(run)
     out = Path(out) if out is not None else Path(run) / EXPORTS_FOLDER / fmt
-    if out.exists() and any(out.iterdir()) and not (out / EXPORT_INDEX).is_file():
-        raise ConfigError(f"--out {out}: a folder that holds other files than an export; nothing written")
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"export {out}: is a file, not a folder; nothing written")
+    if out.exists() and any(out.iterdir()):
+        try:
+            made = json.loads((out / EXPORT_INDEX).read_text(encoding="utf-8")).get("format")
+        except (OSError, ValueError, AttributeError):
+            made = None
+        if made != fmt:
+            what = f"an export of another format ({made})" if made else "other files than an export"
+            raise ConfigError(f"export {out}: a folder that holds {what}; nothing written")
     rows, files, line, extra = _FORMATS[fmt](plan, options)
     with AtomicDir(out) as tmp:
         for name, text in files.items():
@@ -145,7 +153,8 @@ def _crazyswarm(plan: RunPlan, options: ExportOptions):
         parts = uploads(len(table), options.max_pieces)
         split += len(parts) > 1
         for n, (a, b) in enumerate(parts, start=1):
-            name = f"{tr.drone}.csv" if len(parts) == 1 else f"{tr.drone}_{n:0{len(str(len(parts)))}d}.csv"
+            # ids hold no dot: "D1.2.csv" (upload 2 of D1) is no other drone's file
+            name = f"{tr.drone}.csv" if len(parts) == 1 else f"{tr.drone}.{n:0{len(str(len(parts)))}d}.csv"
             files[name] = format_rows(table[a:b])
             rows.append(
                 {"drone": tr.drone, "upload": n, "file": name, "start_s": float(tr.breaks[a]),
@@ -198,13 +207,20 @@ def _setpoints(plan: RunPlan, options: ExportOptions):
 def _qgc(plan: RunPlan, options: ExportOptions):
     rows, files = [], {}
     assert options.origin is not None
+    fixed = [d.id for d in plan.scenario.drones if d.fixed_speed]
+    if fixed:
+        raise ConfigError(
+            f"export --format qgc: drone {fixed[0]} flies at a fixed speed (a fixed-wing); its holds would "
+            "need loiters, which the missions do not write yet; nothing written"
+        )
     for tr, keys in zip(plan.drones, plan.keys):
         doc = mission(keys, options.origin, options.tolerance, tr.drone)
         name = f"{tr.drone}.plan"
         files[name] = json.dumps(doc, indent=2) + "\n"
         rows.append(
-            {"drone": tr.drone, "upload": 1, "file": name, "start_s": float(keys.t[0]),
-             "duration_s": float(keys.t[-1] - keys.t[0]), "waypoints": doc["solver_note"]["waypoints"]}
+            # every mission starts at plan time 0 and holds at its start until its departure
+            {"drone": tr.drone, "upload": 1, "file": name, "start_s": 0.0,
+             "duration_s": float(keys.t[-1]), "waypoints": doc["solver_note"]["waypoints"]}
         )
     count = sum(r["waypoints"] for r in rows)
     line = f"{len(plan.drones)} missions, {count} waypoints. {NOTE}"

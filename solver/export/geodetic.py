@@ -3,11 +3,12 @@
 A point ``(e, n, u)`` [m] of the local frame whose origin is at geodetic ``(lat0, lon0, h0)`` is
 first put in Earth-centred, Earth-fixed coordinates, ``X = X0 + R^T (e, n, u)`` with ``X0`` the
 origin's and ``R`` the ENU rotation at the origin, then turned back into geodetic coordinates by
-the fixed-point iteration on latitude (Bowring's form), ``phi = atan2(Z, p (1 - e^2 N / (N +
+the standard fixed-point iteration on latitude, ``phi = atan2(Z, p (1 - e^2 N / (N +
 h)))``, ``h = p cos phi + Z sin phi - a sqrt(1 - e^2 sin^2 phi)``, until it moves less than 1e-14
 rad (a few iterations near the ground). Exact, with no flat-Earth approximation: the frame's
 ``u`` is along the origin's vertical, so a point 1 km away at ``u = 0`` is 8 cm above the
-ellipsoid there.
+ellipsoid there. Heights are above the ellipsoid; a mission's altitudes are relative to its
+home, so only the difference from the origin's counts.
 """
 
 from __future__ import annotations

@@ -9,13 +9,15 @@ point is left out when flying straight at constant speed from the last waypoint 
 one passes every left-out point at its planned time within ``tolerance`` [m] (space and time
 together, so a hover or a change of speed stays a waypoint). The mission is then
 
-* a take-off (``MAV_CMD_NAV_TAKEOFF``, 22) to the start when it is 1 m or more above the ground
-  (lower, the autopilot takes off to its own mission take-off height first);
-* a waypoint (``MAV_CMD_NAV_WAYPOINT``, 16) at the start held until the drone's departure, and
-  one at each kept key point, held for the hovers there; before each leg a speed change
+* a take-off (``MAV_CMD_NAV_TAKEOFF``, 22) to the start, at least :data:`GROUND` above the ground;
+* a waypoint (``MAV_CMD_NAV_WAYPOINT``, 16) at the start (as high), held until the drone's
+  departure in plan time (every mission is started at once, at plan time 0; the take-off's own
+  time comes on top), and one at each kept key point, held for the hovers there; before each leg a
+  speed change
   (``MAV_CMD_DO_CHANGE_SPEED``, 178, ground speed) to the leg's length over its planned time,
   where it differs from the last;
-* a landing (``MAV_CMD_NAV_LAND``, 21) at the goal when it is below 1 m, else a waypoint.
+* at a goal below :data:`GROUND`, a waypoint that high over it (held for a hover there), then a
+  landing (``MAV_CMD_NAV_LAND``, 21).
 
 Positions are turned into latitude and longitude about the origin given (:mod:`.geodetic`; the
 scenario's x east, y north, z up, the origin at the scenario's (0, 0, 0), its altitude that of
@@ -39,7 +41,8 @@ NOTE = (
     "is flown as timed (each at its departure, at the planned speeds)."
 )
 GROUND = 1.0
-"""[m] Height below which a start is on the ground (no take-off item) and a goal a landing."""
+"""[m] The least height of the take-off and of the waypoints at the start and over a goal on the
+ground (below it, the goal is a landing)."""
 HOVER = 1e-3
 """[m] A leg shorter than this is a hover: its time is held at the waypoint."""
 TAKEOFF, WAYPOINT, LAND, CHANGE_SPEED = 22, 16, 21, 178
@@ -104,18 +107,19 @@ def mission(
     def add(command: int, params: list[Any], altitude: float | None = None) -> None:
         items.append(_item(len(items) + 1, command, params, altitude))
 
-    if p[0, 2] >= GROUND:
-        add(TAKEOFF, [0, 0, 0, None, lat[0], lon[0], rel[0]], rel[0])
+    # the take-off and the start at least GROUND above the ground (a start on it: 1 m up)
+    add(TAKEOFF, [0, 0, 0, None, lat[0], lon[0], max(rel[0], GROUND)], max(rel[0], GROUND))
     current = np.nan
     last = stops[-1]
     for n, j in enumerate(stops):
         if n > 0 and not abs(speeds[n] - current) <= 1e-9 * current:
             current = speeds[n]
             add(CHANGE_SPEED, [1, current, -1, 0, 0, 0, 0])
-        if j == last and n > 0 and p[j, 2] < GROUND:
+        landing = j == last and n > 0 and p[j, 2] < GROUND
+        height = max(rel[j], GROUND) if n == 0 or landing else rel[j]
+        add(WAYPOINT, [float(holds[j]), 0, 0, None, lat[j], lon[j], height], height)
+        if landing:  # over the goal (held for a hover there), then down
             add(LAND, [0, 0, 0, None, lat[j], lon[j], rel[j]], rel[j])
-        else:
-            add(WAYPOINT, [float(holds[j]), 0, 0, None, lat[j], lon[j], rel[j]], rel[j])
     fastest = max((s for s in speeds if np.isfinite(s)), default=1.0)
     return {
         "fileType": "Plan",

@@ -104,7 +104,16 @@ def read_run(folder: Path) -> RunPlan:
         if len(rows) < 2:
             raise ArtifactError(f"export {stage / 'timetable.csv'}: no key points for drone {d.id}")
         points = rows[["x", "y", "z"]].to_numpy(dtype=float).reshape(-1, 3)
-        keys.append(KeyPoints(rows["t"].to_numpy(dtype=float), points))
+        times = rows["t"].to_numpy(dtype=float)
+        dt, step = np.diff(times), np.linalg.norm(np.diff(points, axis=0), axis=1)
+        if not (np.isfinite(times).all() and np.isfinite(points).all()) or (dt < 0).any() or (
+            (dt <= 0) & (step > 1e-3)
+        ).any():
+            raise ArtifactError(
+                f"export {stage / 'timetable.csv'}: the key times of drone {d.id} go back, or jump "
+                "between places"
+            )
+        keys.append(KeyPoints(times, points))
     try:
         safety = json.loads((folder / "safety" / "summary.json").read_text(encoding="utf-8"))
         buffers = float(safety["clearance_buffer_m"]), float(safety["separation_buffer_m"])

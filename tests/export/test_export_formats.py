@@ -55,7 +55,8 @@ def _export(run_folder, tmp_path, *args) -> tuple[pd.DataFrame, object]:
 def test_crazyswarm_files_reproduce_the_verified_trajectory(run, tmp_path):
     out, samples = run
     index, dest = _export(out, tmp_path, "--format", "crazyswarm")
-    assert (index["pieces"] <= 31).all()
+    assert (index["pieces"] <= 31).all() and index["file"].is_unique
+    assert sorted(index["file"]) == sorted(p.name for p in dest.glob("*.csv") if p.name != "index.csv")
     for drone, rows in samples.groupby("drone"):
         uploads = index[index["drone"] == drone].sort_values("upload")
         assert len(uploads) > 1  # the sanity flights are longer than a Crazyflie holds
@@ -345,3 +346,47 @@ def test_refit_uploads_fit_memory_and_are_verified_again(run, tmp_path, monkeypa
     meta = json.loads((dest / "export.json").read_text())
     assert meta["kept_exact"] == ["A", "B"] and meta["refitted_flights"] == 1
     assert (index.groupby("drone").size()[["A", "B"]] > 1).all() and (index.groupby("drone").size()["C"] == 1)
+
+
+def test_a_mission_from_and_to_the_ground_takes_off_holds_and_lands():
+    from solver.export.qgc import mission
+    from solver.export.source import KeyPoints
+
+    origin = (22.5, 113.9, 5.0)
+    # rest at the start until 4 s, a leg, a hover of 3 s at the goal on the ground
+    keys = KeyPoints(np.array([4.0, 9.0, 14.0, 17.0]),
+                     np.array([[0, 0, 0], [50, 0, 10], [100, 0, 0], [100, 0, 0]], dtype=float))
+    items = mission(keys, origin, 0.0, "G")["mission"]["items"]
+    commands = [i["command"] for i in items]
+    assert commands[0] == 22 and commands[-1] == 21 and commands.count(16) == 3
+    assert items[0]["params"][6] == pytest.approx(1.0, abs=1e-6)  # 1 m up, not to the ground
+    start, over_goal = items[1], items[-2]
+    assert start["command"] == 16 and start["params"][0] == 4.0
+    assert over_goal["command"] == 16 and over_goal["params"][0] == pytest.approx(3.0)
+    assert over_goal["params"][6] == pytest.approx(1.0, abs=1e-3)
+    assert all(i["command"] != 16 or i["params"][6] >= 1.0 - 1e-3 for i in items)
+    json.dumps(items, allow_nan=False)  # strict JSON
+
+
+def test_a_timetable_that_goes_back_or_jumps_is_refused(run, tmp_path, capsys):
+    import shutil
+
+    out, _ = run
+    copy = tmp_path / "copy"
+    shutil.copytree(out, copy, ignore=shutil.ignore_patterns("report", "animations", "figures"))
+    table = copy / "trajectory" / "timetable.csv"
+    frame = pd.read_csv(table, dtype={"drone": str})
+    frame.loc[3, "t"] = frame.loc[2, "t"]  # two places at one time
+    frame.to_csv(table, index=False)
+    from solver.files import sha256_file
+    from solver.pipeline.manifest import read_manifest
+
+    manifest = read_manifest(copy / "trajectory")
+    manifest["outputs"]["timetable.csv"] = sha256_file(table)  # as if the stage had written it
+    (copy / "trajectory" / "manifest.json").write_text(json.dumps(manifest))
+    assert main(["export", str(copy), "--format", "qgc", "--origin", "1,2,3"]) == 2
+    assert "go back, or jump between places" in capsys.readouterr().err
+    # an export folder of another format is not replaced
+    assert main(["export", str(out), "--format", "setpoints", "--out", str(tmp_path / "e")]) == 0
+    assert main(["export", str(out), "--format", "crazyswarm", "--out", str(tmp_path / "e")]) == 2
+    assert "an export of another format (setpoints)" in capsys.readouterr().err
