@@ -25,7 +25,7 @@ import pandas as pd
 from ..errors import ConfigError
 from ..files import AtomicDir, write_csv, write_json
 from ..stages.report.exports import EXPORT_INDEX, EXPORTS_FOLDER
-from .crazyswarm import MEMORY_PIECES, crazyswarm_rows, format_rows, uploads
+from .crazyswarm import MEMORY_PIECES, crazyswarm_rows, format_csv, format_rows, uploads
 from .qgc import NOTE, mission
 from .refit import refit_plan
 from .setpoints import FRAMES, columns, setpoints
@@ -194,7 +194,7 @@ def _setpoints(plan: RunPlan, options: ExportOptions):
     for tr in plan.drones:
         table = setpoints(tr, options.rate, options.frame, options.yaw)
         name = f"{tr.drone}.csv"
-        files[name] = pd.DataFrame(table, columns=header).to_csv(index=False, lineterminator="\n")
+        files[name] = format_csv(header, table)
         rows.append(
             {"drone": tr.drone, "upload": 1, "file": name, "start_s": float(tr.breaks[0]),
              "duration_s": float(tr.breaks[-1] - tr.breaks[0]), "setpoints": len(table)}

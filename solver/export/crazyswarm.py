@@ -80,7 +80,12 @@ def crazyswarm_rows(tr: DroneTrajectory, yaw: str) -> tuple[FloatArray, float]:
 
 
 def format_rows(rows: FloatArray) -> str:
-    """The CSV text: the header and the rows, floats written to round-trip (``repr``)."""
-    lines = [HEADER]
-    lines += [",".join(repr(float(x)) for x in row) for row in rows]
+    """The CSV text of the format: its header and the rows."""
+    return format_csv(HEADER.split(","), rows)
+
+
+def format_csv(header: list[str], rows: FloatArray) -> str:
+    """CSV text: the header and the rows, each float written to round-trip (``repr``)."""
+    lines = [",".join(header)]
+    lines += [",".join(map(repr, row)) for row in rows.tolist()]
     return "\n".join(lines) + "\n"

@@ -43,6 +43,11 @@ DEGREE = 7
 
 
 @functools.cache
+def _hermite() -> FloatArray:
+    return hermite7()
+
+
+@functools.cache
 def _falling(r: int) -> FloatArray:
     return np.array([math.perm(j, r) for j in range(DEGREE + 1)], dtype=float)
 
@@ -58,13 +63,21 @@ def _ends(tr: DroneTrajectory) -> tuple[FloatArray, FloatArray]:
     return start, end
 
 
+@functools.cache
+def _binomials() -> tuple[FloatArray, FloatArray]:
+    """``(C, e)`` (8, 8): ``C[i, j] = comb(j, i)`` and ``e[i, j] = j - i`` where ``j >= i``, else 0."""
+    j, i = np.meshgrid(np.arange(DEGREE + 1), np.arange(DEGREE + 1))
+    comb = np.vectorize(math.comb)(j, i) * (j >= i)
+    return comb.astype(float), np.where(j >= i, j - i, 0)
+
+
 def _compose(q: FloatArray, alpha: FloatArray, beta: FloatArray) -> FloatArray:
-    """(m, 8, 3): ``q(alpha_k + beta_k tau)`` (``q`` (8, 3), ascending) as polynomials in tau."""
-    out = np.zeros((len(alpha), DEGREE + 1, 3))
-    for j in range(DEGREE + 1):
-        for i in range(j + 1):
-            out[:, i, :] += math.comb(j, i) * (alpha ** (j - i) * beta**i)[:, None] * q[j][None, :]
-    return out
+    """(m, 8, 3): ``q(alpha_k + beta_k tau)`` (``q`` (8, 3), ascending) as polynomials in tau:
+    the coefficient of ``tau^i`` is ``sum_j comb(j, i) alpha^(j - i) beta^i q_j``."""
+    comb, exponent = _binomials()
+    rows = np.arange(DEGREE + 1)[None, :, None]
+    powers = alpha[:, None, None] ** exponent[None] * beta[:, None, None] ** rows
+    return np.einsum("mij,jc->mic", comb[None] * powers, q)
 
 
 class _Runs:
@@ -82,7 +95,7 @@ class _Runs:
         T = self.tr.breaks[j] - self.tr.breaks[i]
         scale = T ** np.arange(4)[:, None]
         ends = np.concatenate([self.start[i] * scale, self.end[j - 1] * scale])
-        return hermite7() @ ends
+        return _hermite() @ ends
 
     def distance(self, i: int, j: int) -> float:
         """An upper bound [m] of the distance between the run's piece and the flight, at any time."""

@@ -49,4 +49,4 @@ def setpoints(tr: DroneTrajectory, rate: float, frame: str, yaw: str) -> FloatAr
             psi = math.pi / 2 - psi
     if yaw == "heading":
         psi = math.pi - np.mod(math.pi - psi, 2 * math.pi)  # into (-pi, pi]
-    return np.column_stack([t, p, v, a, psi])
+    return np.column_stack([t, p, v, a, psi]) + 0.0  # + 0.0: no -0.0 in the file
