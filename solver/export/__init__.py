@@ -170,11 +170,15 @@ def _crazyswarm(plan: RunPlan, options: ExportOptions):
             + (", the others exact" if refitted < len(flights) else "")
         )
     if reverted:
-        line += f"; {', '.join(reverted)} kept exact (refitted, they failed the verification)"
+        line += f"; kept exact, their refit failing the verification: {', '.join(reverted)}"
+    fixed = [d.id for d in plan.scenario.drones if d.fixed_speed]
+    if options.refit > 0 and fixed:
+        line += f"; fixed-speed flights ({', '.join(fixed)}) are not refitted"
     if split:
         most = max(r["upload"] for r in rows)
         line += (
-            f"; {split} flights hold more than {options.max_pieces} pieces (a Crazyflie's memory holds "
+            f"; {split} flight{'s' * (split != 1)} with more than {options.max_pieces} pieces (a Crazyflie's "
+            "memory holds "
             f"{MEMORY_PIECES}): split into up to {most} uploads each, started at the times index.csv lists"
         )
         if options.refit == 0:
