@@ -8,9 +8,9 @@ folder (default ``RUN/export/<format>/``, replaced whole, through a temporary on
 * ``setpoints`` (:mod:`.setpoints`): offboard setpoints at a fixed rate, NED (PX4) or ENU;
 * ``qgc`` (:mod:`.qgc`): a QGroundControl mission about a geodetic origin (``--origin``);
 
-and beside them ``index.csv`` (per file: the drone, the upload, the file, its start and duration
-in plan time, its size) and ``export.json`` (the format, the options, the plan it is of, the line
-printed). The plan's time is common to every drone: each file starts at its ``start_s``.
+and beside them ``index.csv`` (per file: the drone, the upload, the file, the drone's departure,
+the file's start and duration in plan time, its size) and ``export.json`` (the format, the
+options, the plan it is of, the line printed). The plan's time is common to every drone: each file starts at its ``start_s``.
 """
 
 from __future__ import annotations
@@ -157,7 +157,8 @@ def _crazyswarm(plan: RunPlan, options: ExportOptions):
             name = f"{tr.drone}.csv" if len(parts) == 1 else f"{tr.drone}.{n:0{len(str(len(parts)))}d}.csv"
             files[name] = format_rows(table[a:b])
             rows.append(
-                {"drone": tr.drone, "upload": n, "file": name, "start_s": float(tr.breaks[a]),
+                {"drone": tr.drone, "upload": n, "file": name, "departure_s": float(tr.breaks[0]),
+                 "start_s": float(tr.breaks[a]),
                  "duration_s": float(tr.breaks[b] - tr.breaks[a]), "pieces": b - a}
             )
     pieces = sum(r["pieces"] for r in rows)
@@ -200,7 +201,8 @@ def _setpoints(plan: RunPlan, options: ExportOptions):
         name = f"{tr.drone}.csv"
         files[name] = format_csv(header, table)
         rows.append(
-            {"drone": tr.drone, "upload": 1, "file": name, "start_s": float(tr.breaks[0]),
+            {"drone": tr.drone, "upload": 1, "file": name, "departure_s": float(tr.breaks[0]),
+             "start_s": float(tr.breaks[0]),
              "duration_s": float(tr.breaks[-1] - tr.breaks[0]), "setpoints": len(table)}
         )
     count = sum(r["setpoints"] for r in rows)
@@ -223,7 +225,7 @@ def _qgc(plan: RunPlan, options: ExportOptions):
         files[name] = json.dumps(doc, indent=2) + "\n"
         rows.append(
             # every mission starts at plan time 0 and holds at its start until its departure
-            {"drone": tr.drone, "upload": 1, "file": name, "start_s": 0.0,
+            {"drone": tr.drone, "upload": 1, "file": name, "departure_s": float(keys.t[0]), "start_s": 0.0,
              "duration_s": float(keys.t[-1]), "waypoints": doc["solver_note"]["waypoints"]}
         )
     count = sum(r["waypoints"] for r in rows)
