@@ -10,7 +10,8 @@ folder (default ``RUN/export/<format>/``, replaced whole, through a temporary on
 
 and beside them ``index.csv`` (per file: the drone, the upload, the file, the drone's departure,
 the file's start and duration in plan time, its size) and ``export.json`` (the format, the
-options, the plan it is of, the line printed). The plan's time is common to every drone: each file starts at its ``start_s``.
+options, the plan it is of, the line printed). The plan's time is common to every drone: each
+file starts at its ``start_s``.
 """
 
 from __future__ import annotations
