@@ -228,6 +228,14 @@ class Runner:
                     inputs[req], upstream[req] = results[req], hashes[req]
             key = self._inputs_hash(stage, upstream)
             manifest = None if force else self._fresh_manifest(stage, key)
+            stand_in = None
+            if manifest is None and self._deferred(stage, last):  # the run stops before the stage
+                assert stage.provisional is not None  # that needs the full result: a stand-in
+                given = {r: inputs[r] for r in stage.requires if r not in ("scenario", "pipeline")}
+                stand_in = stage.provisional(self.scenario, self.configs[stage.name], **given)
+                if stand_in is not None:
+                    key = digest({"provisional": key})
+                    manifest = None if force else self._fresh_manifest(stage, key)
             if manifest is None and not force and self.cache_dir is not None:
                 manifest = self._from_cache(stage, key)
                 if manifest is not None:
@@ -238,11 +246,19 @@ class Runner:
                 report.skipped.append(stage.name)
                 self._say(f"{stage.name:<10} up to date  {stage.summary(results[stage.name])}")
             else:
-                results[stage.name], hashes[stage.name] = self._execute(stage, inputs, report, upstream, key)
+                results[stage.name], hashes[stage.name] = self._execute(
+                    stage, inputs, report, upstream, key, computed=stand_in
+                )
                 if self.cache_dir is not None:
                     cache.store(self.cache_dir, stage.name, self.out_dir / stage.name)
             report.results[stage.name] = results[stage.name]
         return report
+
+    def _deferred(self, stage: Stage, last: int) -> bool:
+        """Whether ``stage`` has a provisional result and the run stops (at index ``last``)
+        before the stage its full result is for."""
+        later = self.by_name.get(stage.deferred_until or "")
+        return stage.provisional is not None and later is not None and self.stages.index(later) > last
 
     def _hash_upstream(self, name: str, stage: Stage) -> str:
         if self._made(name, stage):
@@ -332,6 +348,7 @@ class Runner:
         report: RunReport,
         upstream: dict[str, str] | None = None,
         key: str | None = None,
+        computed: Any = None,
     ) -> tuple[Any, str]:
         if upstream is None:
             upstream = {req: self._hash_upstream(req, stage) for req in stage.requires}
@@ -340,7 +357,7 @@ class Runner:
         cfg = self.configs[stage.name]
         t0 = time.perf_counter()
         progress = self._progress(stage.name, stage.unit)
-        result = self._handed_over(stage, inputs)
+        result = computed if computed is not None else self._handed_over(stage, inputs)
         if result is None:
             result = self._compute(stage, inputs, progress)
         if getattr(result, "handover", None):

@@ -81,6 +81,15 @@ class Stage:
     """Blocks of :meth:`~solver.scenario.Scenario.study_dict` (``report``, ``sensitivity``,
     ``study``) the stage reads: only its input hash covers them, so editing them re-plans
     nothing."""
+    deferred_until: str | None = None
+    """A later stage that only a run reaching it needs this stage's full result for (the
+    ``safety`` loop flies the closed loop of ``fidelity``). A run that stops before it uses a
+    full result stored for the same inputs, and otherwise ``provisional``'s, which it stores under
+    an input hash of its own (so a later run that goes on computes the full one) and says so."""
+    provisional: Callable[..., Any] | None = None
+    """``provisional(scenario, cfg, **upstream) -> result | None``: the cheap stand-in of
+    ``deferred_until`` (the ``pipeline`` pseudo-input is not passed); None where the full result
+    is as cheap (then it is computed and stored as usual)."""
 
 
 def shown_clearance(clearance: float) -> float:

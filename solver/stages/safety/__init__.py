@@ -2,7 +2,7 @@
 loop so that the flown plan keeps the problem's distances (see :mod:`.margins`)."""
 
 from .config import SafetyConfig
-from .margins import Pipeline, SafetyResult, SafetyRound, plan_margins, station_room
+from .margins import Pipeline, SafetyResult, SafetyRound, plan_margins, provisional_margins, station_room
 from .sizing import clopper_pearson, gumbel_fit, runs_for_claim, size_buffer, tail_quantile
 
 __all__ = [
@@ -13,6 +13,7 @@ __all__ = [
     "clopper_pearson",
     "gumbel_fit",
     "plan_margins",
+    "provisional_margins",
     "runs_for_claim",
     "size_buffer",
     "station_room",

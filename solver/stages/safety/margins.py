@@ -62,8 +62,9 @@ class SafetyResult:
     """Output of the ``safety`` stage."""
 
     mode: str
-    """``auto`` (sized by the loop), ``fixed`` (given buffers), ``off`` (no buffer) or
-    ``fixed-speed`` (``auto`` on a problem with fixed-speed drones: no buffer)."""
+    """``auto`` (sized by the loop), ``fixed`` (given buffers), ``off`` (no buffer),
+    ``fixed-speed`` (``auto`` on a problem with fixed-speed drones: no buffer) or ``unsized``
+    (``auto`` in a run that stops before the closed loop: no buffer, :func:`provisional_margins`)."""
     clearance_buffer: float
     """Added to the problem's obstacle clearance for planning [m]."""
     separation_buffer: float
@@ -141,6 +142,32 @@ def station_room(scenario: Scenario) -> float:
             for o in scenario.obstacles:
                 room = min(room, float(o.signed_distance(p[None, :])[0]) - scenario.obstacle_clearance)
     return max(room, 0.0)
+
+
+def provisional_margins(
+    scenario: Scenario, cfg: SafetyConfig, configs: dict[str, Any] | None = None
+) -> SafetyResult | None:
+    """The buffers of a run that stops before the closed loop (``fidelity``): ``auto`` is not
+    sized (mode ``unsized``: the problem's own distances, and the smoothing's allowance); None
+    for the other settings, which :func:`plan_margins` decides without flying anything."""
+    if _fixed_or_none(scenario, cfg, configs):
+        return None
+    return SafetyResult(
+        "unsized", 0.0, 0.0, cfg.target_violation,
+        note="the buffers are sized with the closed loop, which a run that stops before fidelity does "
+        "not fly: planned with the problem's own distances",
+        smoothing=smoothing_allowance(scenario, configs),
+    )
+
+
+def _fixed_or_none(scenario: Scenario, cfg: SafetyConfig, configs: dict[str, Any] | None) -> bool:
+    """Whether :func:`plan_margins` decides without the loop (given buffers, fixed-speed drones,
+    nobody coordinated)."""
+    schedule = (configs or {}).get("schedule")
+    return (
+        cfg.buffers() is not None or any(d.fixed_speed for d in scenario.drones)
+        or (schedule is not None and schedule.strategy == "none")
+    )
 
 
 def plan_margins(

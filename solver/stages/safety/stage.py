@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 from ..base import Stage
-from . import SafetyConfig, SafetyResult, plan_margins
+from . import SafetyConfig, SafetyResult, plan_margins, provisional_margins
 from .artifacts import read_safety, write_safety
 
 
 def compute(scenario, cfg: SafetyConfig, *, configs, pipeline, progress=None) -> SafetyResult:
     return plan_margins(scenario, cfg, pipeline, configs)
+
+
+def provisional(scenario, cfg: SafetyConfig, *, configs) -> SafetyResult | None:
+    return provisional_margins(scenario, cfg, configs)
 
 
 def summary(r: SafetyResult) -> str:
@@ -26,6 +30,14 @@ def summary(r: SafetyResult) -> str:
             f"{last.probability:.2f}, 95 % interval {last.ci_low:.2f}-{last.ci_high:.2f}; target "
             f"{r.target:g})"
         )
+    if r.mode == "unsized":
+        smoothing = ""
+        if r.smoothing:
+            smoothing = f" (and the smoothing's {r.smoothing:.3f} m, twice on the separation)"
+        return (
+            "buffers not sized: the closed loop that sizes them (fidelity) is beyond this run, so it "
+            f"plans with the problem's own distances{smoothing}; a run through fidelity sizes them"
+        )
     if r.mode == "fixed-speed":
         smoothing = f"; the smoothing's {r.smoothing:.3f} m, twice on the separation" if r.smoothing else ""
         return f"no buffers ({r.note}{smoothing})"
@@ -42,4 +54,6 @@ STAGE = Stage(
     summary=summary,
     unit="runs",
     settings_of=("paths", "conflicts", "schedule", "trajectory", "fidelity"),
+    deferred_until="fidelity",
+    provisional=provisional,
 )

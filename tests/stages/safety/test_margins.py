@@ -131,3 +131,31 @@ def test_the_smooth_plan_keeps_the_smoothing_allowance_beyond_the_distances(tmp_
     # the allowance is part of the safety stage's artifacts
     again = Runner(sc, tmp_path / "smooth", overrides=["safety.margin=0"], log=None).run(until="trajectory")
     assert again.ran == [] and again.results["safety"].smoothing == e
+
+
+def test_a_run_that_stops_before_the_closed_loop_does_not_fly_it(tmp_path, safe_run, monkeypatch):
+    from solver.pipeline import runner as runner_module
+
+    def no_flight(self, trial, round_):
+        raise AssertionError("the closed loop was flown for a run that stops before fidelity")
+
+    monkeypatch.setattr(runner_module._Pipeline, "fly", no_flight)
+    sc = parse_scenario(copy.deepcopy(CROSSING))
+    # a fresh folder: the problem's own distances, said so
+    fresh = Runner(sc, tmp_path / "fresh", overrides=FLY, log=None).run(until="paths")
+    cheap = fresh.results["safety"]
+    assert cheap.mode == "unsized" and (cheap.clearance_buffer, cheap.separation_buffer) == (0.0, 0.0)
+    assert "fidelity" in cheap.note
+    # after a run through fidelity (stored), the stage runs reuse its sized buffers
+    folder, safe = safe_run
+    import shutil
+
+    shutil.copytree(folder, tmp_path / "sized")
+    again = Runner(sc, tmp_path / "sized", overrides=FLY, log=None).run(until="schedule")
+    assert again.ran == [] and again.results["safety"].mode == "auto"
+    assert again.results["safety"].separation_buffer == safe["safety"].separation_buffer > 0
+    # and a run that goes on from the unsized plan sizes the buffers (the loop flies: allowed here)
+    monkeypatch.undo()
+    full = Runner(sc, tmp_path / "fresh", overrides=FLY, log=None).run(until="fidelity")
+    assert "safety" in full.ran and "paths" in full.ran and full.results["safety"].mode == "auto"
+    assert full.results["safety"].separation_buffer == safe["safety"].separation_buffer
