@@ -29,8 +29,12 @@ class TrajectoryConfig:
     time-optimal profile along each flight path (its acceleration steps); ``minsnap``: a
     minimum-snap curve through the timetable's key points (an ablation; the settings below up
     to ``clearance_margin`` are its own)."""
-    jerk_reserve: float = 0.1
-    """``smooth``: the jerk is held this share below each drone's ``j_max``."""
+    jerk_reserve: float = 0.2
+    """``smooth``: the jerk is held this share below each drone's ``j_max``. 0.2: with 0.1 a
+    rigid-body quadrotor (thrust over weight 2, 50 ms motors) saturated a rotor for a few
+    milliseconds as it took off climbing (2 drones of a generated city, still air); at 0.2 none
+    of the eight benchmark scenarios saturates, for 0.04-0.06 s more makespan
+    (docs/benchmarks.md)."""
     window_share: float = 1.0
     """``smooth``: the second window's width over the first's, ``tau2 / tau1`` in (0, 1]; the
     snap is at most ``2 j / tau2``."""
