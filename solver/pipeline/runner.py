@@ -38,14 +38,17 @@ class _Pipeline:
     def __init__(self, runner: Runner, stage: Stage) -> None:
         self.runner, self.stage = runner, stage
 
-    def fly(self, trial: Any, round_: int) -> dict[str, Any]:
+    def fly(
+        self, trial: Any, round_: int, settings: dict[str, dict[str, Any]] | None = None
+    ) -> dict[str, Any]:
         runner = self.runner
         results: dict[str, Any] = {"scenario": runner.scenario, self.stage.name: trial}
         for s in runner.stages:
             if s.name not in self.stage.settings_of:
                 continue
             inputs = {r: results[r] if r in results else runner._pseudo(r, s)[0] for r in s.requires}
-            results[s.name] = runner._compute(s, inputs, runner._progress(self.stage.name, s.unit))
+            cfg = dataclasses.replace(runner.configs[s.name], **(settings or {}).get(s.name, {}))
+            results[s.name] = runner._compute(s, inputs, runner._progress(self.stage.name, s.unit), cfg)
         return results
 
     def say(self, line: str) -> None:
@@ -272,11 +275,14 @@ class Runner:
         folders = {r: self.out_dir / r for r in stage.requires if not self._made(r, stage)}
         return StageContext(self.scenario, upstream, folders, self.out_dir)
 
-    def _compute(self, stage: Stage, inputs: Mapping[str, Any], progress: Callable | None) -> Any:
+    def _compute(
+        self, stage: Stage, inputs: Mapping[str, Any], progress: Callable | None, cfg: Any = None
+    ) -> Any:
         """``stage.compute`` with the upstream results by keyword (the scenario stage's result is
-        the first argument)."""
+        the first argument), at the run's settings or ``cfg``."""
         upstream = {r: inputs[r] for r in stage.requires if r != "scenario"}
-        return stage.compute(self.scenario, self.configs[stage.name], progress=progress, **upstream)
+        cfg = self.configs[stage.name] if cfg is None else cfg
+        return stage.compute(self.scenario, cfg, progress=progress, **upstream)
 
     def _inputs_hash(self, stage: Stage, upstream: dict[str, str]) -> str:
         blocks = self.scenario.study_dict() if stage.scenario_blocks else {}

@@ -17,6 +17,10 @@ class FidelityConfig:
     """Monte Carlo runs K (each with its own seed)."""
     seed: int = 0
     """Base seed; run ``k`` draws from ``numpy.random.default_rng([seed, k])``."""
+    stream: int = 0
+    """Which draws: 0 those above; ``r > 0`` run ``k``'s from ``default_rng([seed, k, r])``, a
+    stream of its own. The ``safety`` loop flies round ``r`` on stream ``r``, so the stage's own
+    runs (stream 0) are draws that sized no buffer."""
     workers: int = 0
     """Worker processes (0: one per CPU core, at most ``runs``; 1: in this process)."""
     dt: float = 0.01
@@ -132,6 +136,8 @@ class FidelityConfig:
             )
         if self.seed < 0:
             raise ConfigError(f"fidelity.seed must be >= 0, got {self.seed}")
+        if self.stream < 0:
+            raise ConfigError(f"fidelity.stream must be >= 0, got {self.stream}")
         if not (0.001 <= self.dt <= 0.05):
             raise ConfigError(f"fidelity.dt must be in [0.001, 0.05] s, got {self.dt}")
         ratio = self.control_dt / self.dt

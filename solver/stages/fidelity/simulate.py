@@ -261,7 +261,7 @@ class _Flight:
         n_ticks = self.ref.n_ticks
         n_h = self.n_h = cfg.horizon
         self.h = cfg.control_dt
-        self.rng = np.random.default_rng([cfg.seed, job.run])
+        self.rng = np.random.default_rng([cfg.seed, job.run, *([cfg.stream] if cfg.stream else [])])
         plant = self.plant = _Plant(cfg, d, nd, self.rng)
         s = cfg.noise_scale
         self.gps_std = s * np.sqrt(np.array([cfg.gps_var_xy, cfg.gps_var_xy, cfg.gps_var_z])[:d])

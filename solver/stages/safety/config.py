@@ -14,7 +14,7 @@ class SafetyConfig:
     clearance and separation, for the errors of the flight."""
 
     margin: str = "auto"
-    """``auto``: buffers sized from the closed loop (plan, fly ``fidelity.runs`` runs, size, plan
+    """``auto``: buffers sized from the closed loop (plan, fly ``runs`` runs, size, plan
     again) until the violation probability meets ``target_violation``; a number [m]: that
     buffer on both distances, not flown here; two numbers ``c,s`` [m]: the clearance and the
     separation buffers; ``0``: none (the plan keeps the problem's distances exactly). ``auto``
@@ -23,7 +23,11 @@ class SafetyConfig:
     """Largest share of closed-loop runs in which some pair comes closer than the separation or
     some drone closer to an obstacle than its clearance (``auto``)."""
     rounds: int = 3
-    """Most rounds of the ``auto`` loop (each a plan and ``fidelity.runs`` flights)."""
+    """Most rounds of the ``auto`` loop (each a plan and ``runs`` flights)."""
+    runs: int = 20
+    """Closed-loop runs of each round of the ``auto`` loop: its own Monte Carlo size, whatever
+    ``fidelity.runs`` (the report's) is. Round ``r`` flies the draws of ``fidelity.stream`` ``r``:
+    fresh ones each round, and none of them those the ``fidelity`` stage then flies."""
     design_share: float = 0.5
     """Share of ``target_violation`` the buffers are sized for (the rest is room for the
     estimate's own error); split evenly between the clearance and the separation."""
@@ -36,6 +40,8 @@ class SafetyConfig:
             raise ConfigError(f"safety.target_violation must be in (0, 1), got {self.target_violation}")
         if not 1 <= self.rounds <= 10:
             raise ConfigError(f"safety.rounds must be in 1..10, got {self.rounds}")
+        if not 1 <= self.runs <= 10000:
+            raise ConfigError(f"safety.runs must be in 1..10000, got {self.runs}")
         if not 0.0 < self.design_share <= 1.0:
             raise ConfigError(f"safety.design_share must be in (0, 1], got {self.design_share}")
         if not (self.step > 0 and math.isfinite(self.step)):

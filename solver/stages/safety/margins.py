@@ -1,13 +1,16 @@
 """The margin loop: plan, fly the closed loop, size the buffers, plan again (the ``safety``
 stage's entry point, :func:`plan_margins`).
 
-Round ``r`` plans with the buffers ``b_r`` (``b_1 = 0``) and flies the plan ``fidelity.runs``
-times. When the share of runs that breach the problem's own distances is at most
-``safety.target_violation``, the round's plan is the plan. Otherwise every distance gets the
+Round ``r`` plans with the buffers ``b_r`` (``b_1 = 0``) and flies the plan ``safety.runs``
+times, on the draws of ``fidelity.stream`` ``r`` (fresh ones each round). When the share of
+runs that breach the problem's own distances is at most ``safety.target_violation``, the round's
+plan is the plan. Otherwise every distance gets the
 buffer :func:`~.sizing.size_buffer` of the deficits of all rounds so far, at the quantile
 ``1 - design_share * target / 2`` (see :mod:`.sizing`), and the next round plans with it. The
 stages after this one plan with :meth:`SafetyResult.planning`; every check and table still
-measures against the problem's distances.
+measures against the problem's distances. The ``fidelity`` stage then flies the accepted plan on
+draws of its own (stream 0), none of which sized the buffers: its violation probability is
+measured out of sample.
 """
 
 from __future__ import annotations
@@ -85,7 +88,8 @@ class SafetyResult:
     flights averaged from it keep the buffered distances (:meth:`timing`)."""
     handover: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
     """The last round's stage results (name -> result), computed here and handed to the stages
-    that would compute them again with the same inputs; never written."""
+    that would compute them again with the same inputs; never written. Not ``fidelity``'s: that
+    stage flies draws of its own, none of which sized the buffers."""
 
     def planning(self, scenario: Scenario) -> Scenario:
         """The scenario the planning stages plan with (the buffers added)."""
@@ -117,8 +121,9 @@ class SafetyResult:
 class Pipeline(Protocol):
     """What the runner lends this stage: the stages after it, computed in memory."""
 
-    def fly(self, trial: SafetyResult, round_: int) -> dict[str, Any]:
-        """The results of the planning stages and ``fidelity`` with ``trial``'s buffers."""
+    def fly(self, trial: SafetyResult, round_: int, settings: dict[str, dict[str, Any]]) -> dict[str, Any]:
+        """The results of the planning stages and ``fidelity`` with ``trial``'s buffers, the
+        stages' settings changed as ``settings`` says (stage -> field -> value)."""
 
     def say(self, line: str) -> None:
         """A progress line."""
@@ -218,7 +223,7 @@ def plan_margins(
             f"{b_s:.2f} m on the separation, then flying it"
         )
         try:
-            results = pipeline.fly(trial, r)
+            results = pipeline.fly(trial, r, {"fidelity": {"runs": cfg.runs, "stream": r}})
         except (NoPathError, InfeasibleError) as exc:
             if r == 1:
                 raise
@@ -251,7 +256,7 @@ def plan_margins(
         if n and k / n <= cfg.target_violation + 1e-12:
             return SafetyResult(
                 "auto", b_c, b_s, cfg.target_violation, tuple(rounds), note, np.concatenate(table),
-                smoothing=e, handover=results,
+                smoothing=e, handover={k: v for k, v in results.items() if k != "fidelity"},
             )
         deficits_c += [float(x) for x in m_c - b_c]
         deficits_s += [float(x) for x in m_s - b_s]

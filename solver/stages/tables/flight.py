@@ -43,6 +43,7 @@ def fidelity_table(f: FidelityResult, w: Words, safety: SafetyResult | None = No
             extra += [
                 ("target_violation", "Target violation probability", num(100 * safety.target, 0), "%"),
                 ("margin_rounds", "Margin rounds", str(len(safety.rounds)), ""),
+                ("margin_runs", "Runs per margin round", str(safety.rounds[-1].runs), ""),
                 ("makespan_unbuffered", "Makespan without buffers", num(free), "s"),
                 ("buffer_cost", "Makespan cost of the buffers", num(100 * (last / free - 1.0), 1), "%"),
             ]

@@ -25,7 +25,7 @@ CROSSING = {
         {"id": "B", "start": [5, 65, 10], "goal": [115, 65, 10]},
     ],
 }
-FLY = ["fidelity.runs=12", "fidelity.workers=1", "fidelity.seed=7"]
+FLY = ["fidelity.runs=12", "safety.runs=12", "fidelity.workers=1", "fidelity.seed=7"]
 
 
 def _run(tmp_path, *overrides):
@@ -50,7 +50,10 @@ def test_the_buffered_pair_keeps_the_separation_in_every_run(tmp_path, safe_run)
     safe = safe_run[1]
     result = safe["safety"]
     assert result.mode == "auto" and result.met
-    assert result.rounds[0].violating_runs == breached  # round 1 is the unbuffered plan
+    # round 1 is the unbuffered plan, flown on draws of its own (stream 1): it breaches too (1 of
+    # 12 with seed 7, above the 5 % target)
+    assert result.rounds[0].makespan == pytest.approx(max(float(t.breaks[-1]) for t in bare["trajectory"].drones))
+    assert result.rounds[0].violating_runs / 12 > 0.05
     assert len(result.rounds) >= 2 and result.separation_buffer > 0.0
     flown = safe["fidelity"].per_run["min_separation_m"]
     assert (flown >= 10.0).all()  # every run of this seed keeps the problem's separation
@@ -61,10 +64,16 @@ def test_the_buffered_pair_keeps_the_separation_in_every_run(tmp_path, safe_run)
     assert result.rounds[-1].makespan >= result.rounds[0].makespan - 1e-9
 
 
-def test_the_fidelity_stage_flies_the_loops_last_plan(safe_run):
+def test_the_fidelity_stage_flies_the_loops_last_plan_on_draws_of_its_own(safe_run):
     folder, safe = safe_run
-    last = safe["safety"].rounds[-1]
-    assert safe["fidelity"].metrics["violation_probability"] == pytest.approx(last.probability)
+    result = safe["safety"]
+    last = result.rounds[-1]
+    assert max(float(tr.breaks[-1]) for tr in safe["trajectory"].drones) == pytest.approx(last.makespan)
+    # the stage's runs are not the last round's: fresh draws, none of which sized the buffers
+    rounds = result.deficits[:, 0]
+    sized = result.separation_buffer + 10.0 - result.deficits[rounds == last.round, 3]  # least separations
+    flown = safe["fidelity"].per_run["min_separation_m"].to_numpy()
+    assert len(flown) == len(sized) == 12 and not (abs(flown - sized) < 1e-9).any()
     # read back from the artifacts, the rounds are the same
     again = Runner(parse_scenario(copy.deepcopy(CROSSING)), folder, overrides=FLY, log=None).run(
         until="fidelity"
@@ -94,7 +103,7 @@ def test_a_bad_margin_names_the_setting(text):
 def test_a_target_out_of_reach_ends_in_status_3_naming_the_probability(tmp_path):
     # sensors ten times noisier and one round of four runs: the loop cannot reach 5 %
     with pytest.raises(InfeasibleError, match=r"not met after 1 rounds: \d+ of 4 closed-loop runs breach") as exc:
-        _run(tmp_path, "fidelity.noise_scale=10", "safety.rounds=1", "fidelity.runs=4")
+        _run(tmp_path, "fidelity.noise_scale=10", "safety.rounds=1", "safety.runs=4")
     assert exc.value.exit_status == 3 and exc.value.status == "unsafe"
     assert not (tmp_path / "paths").exists()  # nothing planned is handed out
 
@@ -118,8 +127,8 @@ def test_the_smooth_plan_keeps_the_smoothing_allowance_beyond_the_distances(tmp_
     runner = Runner(sc, tmp_path / "smooth", overrides=["safety.margin=0"], log=None)
     smooth = runner.run(until="trajectory").results
     e = smooth["safety"].smoothing
-    # a sigma^2 / 2 at the widest window tau1 = tau2 = 2 a / j, a = 0.9 a_max, j = 0.9 j_max
-    a, j = 0.9 * 3.0, 0.9 * sc.drones[0].j_max
+    # a sigma^2 / 2 at the widest window tau1 = tau2 = 2 a / j, a = 0.9 a_max, j = 0.8 j_max
+    a, j = 0.9 * 3.0, 0.8 * sc.drones[0].j_max
     assert e == pytest.approx(a * 2 * (2 * a / j) ** 2 / 24, rel=1e-12) and e > 0.005
     timing = smooth["safety"].timing(sc)
     assert (timing.obstacle_clearance, timing.separation) == pytest.approx((3.0 + e, 10.0 + 2 * e))
@@ -159,3 +168,10 @@ def test_a_run_that_stops_before_the_closed_loop_does_not_fly_it(tmp_path, safe_
     full = Runner(sc, tmp_path / "fresh", overrides=FLY, log=None).run(until="fidelity")
     assert "safety" in full.ran and "paths" in full.ran and full.results["safety"].mode == "auto"
     assert full.results["safety"].separation_buffer == safe["safety"].separation_buffer
+
+
+def test_the_report_s_run_count_does_not_change_the_margins(tmp_path, safe_run):
+    # fidelity.runs is the fidelity stage's; the loop flies safety.runs whatever it is
+    few = _run(tmp_path, "fidelity.runs=2")
+    assert few["safety"].rounds == safe_run[1]["safety"].rounds
+    assert len(few["fidelity"].per_run) == 2 and all(r.runs == 12 for r in few["safety"].rounds)
