@@ -76,8 +76,8 @@ def read_run(folder: Path) -> RunPlan:
         )
     if not outputs_intact(stage, manifest):
         raise ArtifactError(
-            f"export {stage}: its files differ from the ones its manifest recorded; run the "
-            "trajectory stage again (`solver run ... --only trajectory`)"
+            f"export {stage}: its files differ from the ones its manifest recorded; `solver run "
+            f"SCENARIO.yaml --out {folder} --until trajectory` computes them again"
         )
     scenario = load_scenario(folder / "scenario" / "scenario.yaml")
     try:
