@@ -3,7 +3,7 @@ loop so that the flown plan keeps the problem's distances (see :mod:`.margins`).
 
 from .config import SafetyConfig
 from .margins import Pipeline, SafetyResult, SafetyRound, plan_margins, provisional_margins, station_room
-from .sizing import clopper_pearson, gumbel_fit, runs_for_claim, size_buffer, tail_quantile
+from .sizing import clopper_pearson, gumbel_fit, runs_for_claim, size_buffer, tail_quantile, upper_bound
 
 __all__ = [
     "Pipeline",
@@ -18,4 +18,5 @@ __all__ = [
     "size_buffer",
     "station_room",
     "tail_quantile",
+    "upper_bound",
 ]

@@ -42,6 +42,15 @@ def clopper_pearson(k: int, n: int, level: float = 0.95) -> tuple[float, float]:
     return lo, hi
 
 
+def upper_bound(k: int, n: int, level: float = 0.95) -> float:
+    """Exact one-sided upper bound of a binomial probability from ``k`` successes in ``n``: the
+    probability is at most this at confidence ``level`` (Clopper-Pearson, ``1 - (1 -
+    level)^(1/n)`` for ``k = 0``)."""
+    if n <= 0:
+        return math.nan
+    return 1.0 if k == n else float(stats.beta.ppf(level, k + 1, n - k))
+
+
 def runs_for_claim(p: float, level: float = 0.95) -> int:
     """Least number of runs, all without a violation, that bound the probability by ``p`` at
     confidence ``level`` (one-sided Clopper-Pearson: ``1 - (1 - level)^(1/n) <= p``)."""

@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 
 from ..fidelity import FidelityResult
-from ..safety import SafetyResult, clopper_pearson
+from ..safety import SafetyResult, clopper_pearson, upper_bound
 from ..schedule import ScheduleResult
 from ..sensitivity import SensitivityResult
 from .model import Table
@@ -17,9 +17,12 @@ def fidelity_table(f: FidelityResult, w: Words, safety: SafetyResult | None = No
     m = f.metrics
     runs, p = int(m["runs"]), float(m["violation_probability"])
     lo, hi = clopper_pearson(int(round(p * runs)), runs) if runs else (math.nan, math.nan)
+    k = int(round(p * runs))
     extra: list[tuple[str, str, str, str]] = [
         ("violation_interval", "Violation probability 95% interval",
          f"{num(100 * lo, 1)}-{num(100 * hi, 1)}", "%"),
+        ("violation_upper", "Violation probability at most (95% confidence)",
+         num(100 * upper_bound(k, runs), 1) if runs else "-", "%"),
     ]
     if m.get("plant") == "rigid":
         extra += [

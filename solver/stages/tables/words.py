@@ -160,6 +160,7 @@ ZH: dict[str, str] = {
     "Target violation probability": "目标违例概率",
     "Margin rounds": "裕量迭代轮次",
     "Runs per margin round": "每轮裕量迭代的仿真次数",
+    "Violation probability at most (95% confidence)": "违例概率上界（95% 置信）",
     "Makespan without buffers": "无缓冲时的完工时间",
     "Makespan cost of the buffers": "缓冲带来的完工时间增加",
     "Clean runs for a claim of the target": "证明达到目标所需的无违例次数",

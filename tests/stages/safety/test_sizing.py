@@ -8,13 +8,20 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from solver.stages.safety import clopper_pearson, runs_for_claim, size_buffer, tail_quantile
+from solver.stages.safety import clopper_pearson, runs_for_claim, size_buffer, tail_quantile, upper_bound
 
 
 @pytest.mark.parametrize("k,n", [(0, 20), (1, 20), (3, 20), (20, 20), (5, 100), (0, 59)])
 def test_the_interval_is_scipys_exact_binomial_interval(k, n):
     ci = stats.binomtest(k, n).proportion_ci(confidence_level=0.95, method="exact")
     assert clopper_pearson(k, n) == pytest.approx((ci.low, ci.high), abs=1e-12)
+
+
+@pytest.mark.parametrize("k,n", [(0, 20), (1, 20), (3, 20), (20, 20), (5, 100), (0, 59)])
+def test_the_upper_bound_is_scipys_one_sided_exact_bound(k, n):
+    ci = stats.binomtest(k, n, alternative="less").proportion_ci(confidence_level=0.95, method="exact")
+    assert upper_bound(k, n) == pytest.approx(ci.high, abs=1e-12)
+    assert upper_bound(0, 59) <= 0.05  # the claim runs_for_claim sizes for
 
 
 def test_a_claim_of_five_percent_needs_59_clean_runs():
