@@ -51,11 +51,12 @@ def main() -> int:
         if args.only and name not in args.only:
             continue
         sc = make()
-        overrides = [f"fidelity.runs={args.runs}", *args.overrides]
+        overrides = [f"safety.runs={args.runs}", "fidelity.runs=1", *args.overrides]
         t0 = time.perf_counter()
         with tempfile.TemporaryDirectory() as tmp:
             try:
-                report = Runner(sc, Path(tmp), overrides=overrides, log=None).run(until="safety")
+                # through fidelity: a run that stops before it does not fly the loop
+                report = Runner(sc, Path(tmp), overrides=overrides, log=None).run(until="fidelity")
             except SolverError as exc:
                 print(f"| {name} | - | - | - | - | - | - | - | - | {time.perf_counter() - t0:.0f} | {exc} |")
                 continue

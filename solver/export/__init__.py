@@ -121,6 +121,11 @@ def export_run(run: Path, fmt: str, out: Path | None, options: ExportOptions) ->
             what = f"an export of another format ({made})" if made else "other files than an export"
             raise ConfigError(f"export {out}: a folder that holds {what}; nothing written")
     rows, files, line, extra = _FORMATS[fmt](plan, options)
+    if plan.unsized:
+        line += (
+            "; the plan keeps no safety buffers: its run stopped before fidelity, which sizes them "
+            f"(`solver run SCENARIO.yaml --out {run} --until fidelity`, then export again)"
+        )
     with AtomicDir(out) as tmp:
         for name, text in files.items():
             (tmp / name).write_text(text, encoding="utf-8")

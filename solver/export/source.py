@@ -50,6 +50,8 @@ class RunPlan:
     planning: Scenario
     """The scenario with the safety stage's buffers on its distances: what the trajectory stage
     verified the flights against."""
+    unsized: bool
+    """Whether the safety buffers were not sized (the run stopped before ``fidelity``)."""
     sample_dt: float
     """[s] The trajectory stage's sampling step for the distances."""
 
@@ -117,10 +119,11 @@ def read_run(folder: Path) -> RunPlan:
     try:
         safety = json.loads((folder / "safety" / "summary.json").read_text(encoding="utf-8"))
         buffers = float(safety["clearance_buffer_m"]), float(safety["separation_buffer_m"])
+        unsized = safety.get("mode") == "unsized"
         sample_dt = float(json.loads((stage / "summary.json").read_text(encoding="utf-8"))["sample_dt_s"])
     except (OSError, ValueError, KeyError, TypeError) as exc:
         raise ArtifactError(f"export {folder}: unreadable safety or trajectory summary ({exc})") from None
     return RunPlan(
         folder, scenario, drones, tuple(keys), str(manifest.get("result_hash", "")),
-        scenario.buffered(*buffers), sample_dt,
+        scenario.buffered(*buffers), sample_dt, unsized,
     )

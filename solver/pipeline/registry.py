@@ -15,6 +15,7 @@ from importlib import import_module
 from typing import Any
 
 from ..config import build_config, parse_overrides
+from ..errors import ConfigError
 from ..scenario import Scenario
 from ..stages.base import PSEUDO_INPUTS, Stage
 
@@ -89,6 +90,11 @@ def stage_configs(
     stages = load_stages() if stages is None else stages
     sections = {s.name: s.config for s in stages if dataclasses.fields(s.config)}
     parsed = parse_overrides(overrides, sections)
+    for name, given in parsed.items():
+        for key in given:
+            why = getattr(sections[name], "internal", {}).get(key)
+            if why:
+                raise ConfigError(f"{name}.{key} is set by the pipeline itself, not a setting: {why}")
     configs = {s.name: build_config(s.config, parsed.get(s.name, {}), s.name) for s in stages}
     return configs, parsed
 

@@ -186,7 +186,7 @@ class Runner:
             s.name: {
                 k: v
                 for k, v in config_to_dict(self.configs[s.name]).items()
-                if k not in getattr(s.config, "unhashed", ())
+                if k not in getattr(s.config, "unhashed", ()) and k not in stage.overridden.get(s.name, ())
             }
             for s in before
         }
@@ -213,6 +213,7 @@ class Runner:
         report = RunReport(out_dir=self.out_dir)
         if only is not None:
             stage = self.by_name[only]
+            self._refuse_stand_ins(stage)
             self._loaded = {}
             inputs = {req: self._load_upstream(req, stage) for req in stage.requires}
             self._execute(stage, inputs, report)
@@ -232,13 +233,9 @@ class Runner:
             key = self._inputs_hash(stage, upstream)
             manifest = None if force else self._fresh_manifest(stage, key)
             stand_in = None
-            if manifest is None and self._deferred(stage, last):  # the run stops before the stage
-                assert stage.provisional is not None  # that needs the full result: a stand-in
-                given = {r: inputs[r] for r in stage.requires if r not in ("scenario", "pipeline")}
-                stand_in = stage.provisional(self.scenario, self.configs[stage.name], **given)
-                if stand_in is not None:
-                    key = digest({"provisional": key})
-                    manifest = None if force else self._fresh_manifest(stage, key)
+            if self._deferred(stage, last):
+                found = self._stored_or_stand_in(stage, inputs, key, manifest, force, report)
+                manifest, key, stand_in = found
             if manifest is None and not force and self.cache_dir is not None:
                 manifest = self._from_cache(stage, key)
                 if manifest is not None:
@@ -256,6 +253,42 @@ class Runner:
                     cache.store(self.cache_dir, stage.name, self.out_dir / stage.name)
             report.results[stage.name] = results[stage.name]
         return report
+
+    def _stored_or_stand_in(self, stage: Stage, inputs, key: str, manifest, force: bool, report: RunReport):
+        """``(manifest, key, stand-in)`` of a deferred stage in a run that stops before the stage
+        its full result is for: a full result stored for the same inputs serves, also under
+        ``--force`` (a cheap run neither computes it again nor throws it away), from the folder
+        or the shared cache; else the stage's stand-in, under an input hash of its own (and its
+        stored copy when that is fresh)."""
+        manifest = manifest or self._fresh_manifest(stage, key)
+        if manifest is None and self.cache_dir is not None:
+            manifest = self._from_cache(stage, key)
+            if manifest is not None:
+                report.reused.append(stage.name)
+        if manifest is not None:
+            return manifest, key, None
+        assert stage.provisional is not None
+        given = {r: inputs[r] for r in stage.requires if r not in ("scenario", "pipeline")}
+        stand_in = stage.provisional(self.scenario, self.configs[stage.name], **given)
+        if stand_in is None:
+            return None, key, None
+        key = digest({"provisional": key})
+        return (None if force else self._fresh_manifest(stage, key)), key, stand_in
+
+    def _refuse_stand_ins(self, stage: Stage) -> None:
+        """``--only stage``: refuse a folder whose deferred stage holds a stand-in that ``stage``
+        (at or after the stage the full result is for) would build on."""
+        at = self.stages.index(stage)
+        for s in self.stages:
+            later = self.by_name.get(s.deferred_until or "")
+            if later is None or at < self.stages.index(later):
+                continue
+            manifest = read_manifest(self.out_dir / s.name)
+            if manifest is not None and manifest.get("provisional"):
+                raise ArtifactError(
+                    f"stage {s.name!r} in {self.out_dir / s.name} holds a stand-in (its run stopped before "
+                    f"{later.name}), which {stage.name} cannot build on: run without --only"
+                )
 
     def _deferred(self, stage: Stage, last: int) -> bool:
         """Whether ``stage`` has a provisional result and the run stops (at index ``last``)
@@ -343,6 +376,7 @@ class Runner:
                 f"the artifacts of stage {name!r} in {folder} were made for another version of "
                 f"the scenario: run without --only to bring them up to date"
             )
+
         lazy = _Lazy(stage.requires, lambda req: self._load_upstream(req, stage))
         self._loaded[name] = stage.read(folder, self._context(stage, lazy))
         return self._loaded[name]
@@ -393,6 +427,7 @@ class Runner:
                     else None,
                 },
                 "overrides": [o for o in self.overrides if o.split(".", 1)[0] == stage.name],
+                "provisional": computed is not None,  # a deferred stage's stand-in
                 "outputs": outputs,
                 "wall_time_s": round(wall, 6),
                 "python": sys.version.split()[0],

@@ -72,6 +72,10 @@ class Stage:
     """``fingerprint(cfg)``: a digest of files outside the package that the stage reads (the
     report's templates), part of its input hash."""
     settings_of: tuple[str, ...] = ()
+    overridden: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
+    """Fields of the ``settings_of`` stages that the stage sets itself when it computes them
+    (the ``safety`` loop: ``fidelity``'s runs, stream and recorded runs): left out of its
+    ``configs`` hash, so that changing them does not run the stage again."""
     """Later stages whose settings the stage's ``configs`` input holds too, and that its
     ``pipeline`` input computes (the ``safety`` stage plans and flies with them)."""
     outside: Mapping[str, Outside] = field(default_factory=dict)

@@ -174,6 +174,8 @@ class FidelityConfig:
                 raise ConfigError(f"fidelity.{name} must be positive, got {value}")
 
     unhashed = ("workers",)
+    internal = {"stream": "the safety loop's rounds fly streams 1, 2, ..., a run's fidelity stage stream 0"}
+    """Fields the pipeline sets and a user may not (``--set``, the scenario's ``settings``)."""
     """Settings that change how, not what, the stage computes: left out of the input hash."""
 
     @property

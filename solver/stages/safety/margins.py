@@ -223,7 +223,7 @@ def plan_margins(
             f"{b_s:.2f} m on the separation, then flying it"
         )
         try:
-            results = pipeline.fly(trial, r, {"fidelity": {"runs": cfg.runs, "stream": r}})
+            results = pipeline.fly(trial, r, {"fidelity": {"runs": cfg.runs, "stream": r, "record_runs": 0}})
         except (NoPathError, InfeasibleError) as exc:
             if r == 1:
                 raise

@@ -54,6 +54,7 @@ STAGE = Stage(
     summary=summary,
     unit="runs",
     settings_of=("paths", "conflicts", "schedule", "trajectory", "fidelity"),
+    overridden={"fidelity": ("runs", "stream", "record_runs")},
     deferred_until="fidelity",
     provisional=provisional,
 )

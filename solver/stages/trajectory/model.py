@@ -33,7 +33,7 @@ class TrajectoryConfig:
     """``smooth``: the jerk is held this share below each drone's ``j_max``. 0.2: with 0.1 a
     rigid-body quadrotor (thrust over weight 2, 50 ms motors) saturated a rotor for a few
     milliseconds as it took off climbing (2 drones of a generated city, still air); at 0.2 none
-    of the eight benchmark scenarios saturates, for 0.04-0.06 s more makespan
+    of the eight benchmark scenarios saturates, for 0.03-0.09 s more makespan
     (docs/benchmarks.md)."""
     window_share: float = 1.0
     """``smooth``: the second window's width over the first's, ``tau2 / tau1`` in (0, 1]; the

@@ -145,7 +145,7 @@ def test_the_smooth_plan_keeps_the_smoothing_allowance_beyond_the_distances(tmp_
 def test_a_run_that_stops_before_the_closed_loop_does_not_fly_it(tmp_path, safe_run, monkeypatch):
     from solver.pipeline import runner as runner_module
 
-    def no_flight(self, trial, round_):
+    def no_flight(self, *args, **kwargs):
         raise AssertionError("the closed loop was flown for a run that stops before fidelity")
 
     monkeypatch.setattr(runner_module._Pipeline, "fly", no_flight)
@@ -175,3 +175,28 @@ def test_the_report_s_run_count_does_not_change_the_margins(tmp_path, safe_run):
     few = _run(tmp_path, "fidelity.runs=2")
     assert few["safety"].rounds == safe_run[1]["safety"].rounds
     assert len(few["fidelity"].per_run) == 2 and all(r.runs == 12 for r in few["safety"].rounds)
+
+
+def test_stage_runs_keep_sized_buffers_and_only_refuses_a_stand_in(tmp_path, safe_run, monkeypatch):
+    import shutil
+
+    from solver.errors import ArtifactError
+
+    folder, safe = safe_run
+    sc = parse_scenario(copy.deepcopy(CROSSING))
+    shutil.copytree(folder, tmp_path / "sized")
+    # --force in a run that stops before fidelity keeps the sized buffers (no loop, none thrown away)
+    forced = Runner(sc, tmp_path / "sized", overrides=FLY, log=None).run(until="paths", force=True)
+    assert forced.results["safety"].rounds == safe["safety"].rounds and "safety" in forced.skipped
+    # the report's run count is not the loop's: changing it leaves the loop's result up to date
+    again = Runner(sc, tmp_path / "sized", overrides=[*FLY, "fidelity.runs=3"], log=None).run(until="fidelity")
+    assert "safety" in again.skipped and "fidelity" in again.ran and len(again.results["fidelity"].per_run) == 3
+    # a stand-in cannot feed the closed loop through --only
+    Runner(sc, tmp_path / "cheap", overrides=FLY, log=None).run(until="trajectory")
+    with pytest.raises(ArtifactError, match="holds a stand-in"):
+        Runner(sc, tmp_path / "cheap", overrides=FLY, log=None).run(only="fidelity")
+    # and the stream of draws is the pipeline's, not a setting
+    from solver.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="fidelity.stream is set by the pipeline"):
+        Runner(sc, tmp_path / "x", overrides=[*FLY, "fidelity.stream=2"], log=None)

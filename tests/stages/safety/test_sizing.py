@@ -21,7 +21,11 @@ def test_the_interval_is_scipys_exact_binomial_interval(k, n):
 def test_the_upper_bound_is_scipys_one_sided_exact_bound(k, n):
     ci = stats.binomtest(k, n, alternative="less").proportion_ci(confidence_level=0.95, method="exact")
     assert upper_bound(k, n) == pytest.approx(ci.high, abs=1e-12)
-    assert upper_bound(0, 59) <= 0.05  # the claim runs_for_claim sizes for
+
+
+
+def test_the_upper_bound_of_no_runs_is_unknown_and_59_clean_runs_bound_five_percent():
+    assert math.isnan(upper_bound(0, 0)) and upper_bound(0, 59) <= 0.05 < upper_bound(0, 58)
 
 
 def test_a_claim_of_five_percent_needs_59_clean_runs():
