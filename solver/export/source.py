@@ -125,5 +125,5 @@ def read_run(folder: Path) -> RunPlan:
         raise ArtifactError(f"export {folder}: unreadable safety or trajectory summary ({exc})") from None
     return RunPlan(
         folder, scenario, drones, tuple(keys), str(manifest.get("result_hash", "")),
-        scenario.buffered(*buffers), sample_dt, unsized,
+        planning=scenario.buffered(*buffers), sample_dt=sample_dt, unsized=unsized,
     )

@@ -260,6 +260,11 @@ class Runner:
         ``--force`` (a cheap run neither computes it again nor throws it away), from the folder
         or the shared cache; else the stage's stand-in, under an input hash of its own (and its
         stored copy when that is fresh)."""
+        assert stage.provisional is not None
+        given = {r: inputs[r] for r in stage.requires if r not in ("scenario", "pipeline")}
+        stand_in = stage.provisional(self.scenario, self.configs[stage.name], **given)
+        if stand_in is None:  # the full result is as cheap: as any stage
+            return manifest, key, None
         manifest = manifest or self._fresh_manifest(stage, key)
         if manifest is None and self.cache_dir is not None:
             manifest = self._from_cache(stage, key)
@@ -267,11 +272,6 @@ class Runner:
                 report.reused.append(stage.name)
         if manifest is not None:
             return manifest, key, None
-        assert stage.provisional is not None
-        given = {r: inputs[r] for r in stage.requires if r not in ("scenario", "pipeline")}
-        stand_in = stage.provisional(self.scenario, self.configs[stage.name], **given)
-        if stand_in is None:
-            return None, key, None
         key = digest({"provisional": key})
         return (None if force else self._fresh_manifest(stage, key)), key, stand_in
 
