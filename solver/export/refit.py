@@ -52,12 +52,10 @@ def _falling(r: int) -> FloatArray:
     return np.array([math.perm(j, r) for j in range(DEGREE + 1)], dtype=float)
 
 
-def _ends(tr: DroneTrajectory) -> tuple[FloatArray, FloatArray]:
-    """``(start, end)`` (n, 4, 3): the 0th-3rd time derivatives of each piece at its start and
-    at its end."""
-    c = np.zeros((len(tr.breaks) - 1, DEGREE + 1, 3))
-    c[:, : tr.coeffs.shape[1], :] = tr.coeffs
-    dur = np.diff(tr.breaks)[:, None]
+def _ends(c: FloatArray, breaks: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``(start, end)`` (n, 4, 3): the 0th-3rd time derivatives of each piece ``c`` (n, 8, 3) at
+    its start and at its end."""
+    dur = np.diff(breaks)[:, None]
     start = np.stack([c[:, r, :] * math.factorial(r) / dur**r for r in range(4)], axis=1)
     end = np.stack([np.einsum("j,kjc->kc", _falling(r), c) / dur**r for r in range(4)], axis=1)
     return start, end
@@ -88,7 +86,7 @@ class _Runs:
         c = np.zeros((len(tr.breaks) - 1, DEGREE + 1, 3))
         c[:, : tr.coeffs.shape[1], :] = tr.coeffs
         self.coeffs = c
-        self.start, self.end = _ends(tr)
+        self.start, self.end = _ends(c, tr.breaks)
 
     def piece(self, i: int, j: int) -> FloatArray:
         """(8, 3) the run ``i .. j - 1`` as one polynomial in its scaled time."""

@@ -155,7 +155,7 @@ def provisional_margins(
     """The buffers of a run that stops before the closed loop (``fidelity``): ``auto`` is not
     sized (mode ``unsized``: the problem's own distances, and the smoothing's allowance); None
     for the other settings, which :func:`plan_margins` decides without flying anything."""
-    if _fixed_or_none(scenario, cfg, configs):
+    if _without_loop(scenario, cfg, configs) is not None:
         return None
     return SafetyResult(
         "unsized", 0.0, 0.0, cfg.target_violation,
@@ -165,27 +165,11 @@ def provisional_margins(
     )
 
 
-def _fixed_or_none(scenario: Scenario, cfg: SafetyConfig, configs: dict[str, Any] | None) -> bool:
-    """Whether :func:`plan_margins` decides without the loop (given buffers, fixed-speed drones,
-    nobody coordinated)."""
-    schedule = (configs or {}).get("schedule")
-    return (
-        cfg.buffers() is not None or any(d.fixed_speed for d in scenario.drones)
-        or (schedule is not None and schedule.strategy == "none")
-    )
-
-
-def plan_margins(
-    scenario: Scenario, cfg: SafetyConfig, pipeline: Pipeline | None, configs: dict[str, Any] | None = None
-) -> SafetyResult:
-    """The buffers of the plan (see the module docstring).
-
-    Raises
-    ------
-    InfeasibleError
-        When ``auto`` does not reach the target within ``safety.rounds`` rounds (the message
-        names the probability reached), or the buffers it needs leave no plan.
-    """
+def _without_loop(
+    scenario: Scenario, cfg: SafetyConfig, configs: dict[str, Any] | None
+) -> SafetyResult | None:
+    """The buffers decided without the loop (given ones, fixed-speed drones, nobody
+    coordinated), or None where the loop sizes them."""
     e = smoothing_allowance(scenario, configs)
     fixed = cfg.buffers()
     if fixed is not None:
@@ -202,6 +186,24 @@ def plan_margins(
             "off", 0.0, 0.0, cfg.target_violation,
             note="schedule.strategy=none coordinates nobody: no buffers are sized for it", smoothing=e,
         )
+    return None
+
+
+def plan_margins(
+    scenario: Scenario, cfg: SafetyConfig, pipeline: Pipeline | None, configs: dict[str, Any] | None = None
+) -> SafetyResult:
+    """The buffers of the plan (see the module docstring).
+
+    Raises
+    ------
+    InfeasibleError
+        When ``auto`` does not reach the target within ``safety.rounds`` rounds (the message
+        names the probability reached), or the buffers it needs leave no plan.
+    """
+    decided = _without_loop(scenario, cfg, configs)
+    if decided is not None:
+        return decided
+    e = smoothing_allowance(scenario, configs)
     if pipeline is None:
         raise ValueError("safety.margin=auto needs the pipeline")  # pragma: no cover
     share = cfg.design_share * cfg.target_violation
