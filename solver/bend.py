@@ -5,7 +5,7 @@ start meets it and leaves it where the leg to the goal does. A fixed-speed drone
 hidden may do better on a longer route that rides the circle further: in the 2023 Shenzhen Cup C
 the later drone lands 6 s earlier when both drones stay on the circle longer
 (``docs/contest-2023c.md``). This module writes those routes as polylines in the tangent
-graph's format, which :func:`solver.dubins.fillet` flies as lines and arcs:
+graph's format, which :func:`solver.motion.dubins.fillet` flies as lines and arcs:
 
 * the *entry* of the route's first arc run (when the leg from the start touches it) moves
   ``e_in`` radians back against the direction of travel, the *exit* of its last arc run (when the
@@ -31,8 +31,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from . import dubins
 from .linalg import vec_dot, vec_norm
+from .motion import dubins
 
 FloatArray = NDArray[np.float64]
 ARC_STEP = math.radians(5.0)
@@ -68,7 +68,7 @@ class Ends:
     the first run, ``exit`` when the leg to the goal leaves the last one (None otherwise)."""
 
     corners: FloatArray
-    """(n, 3) [m] the route's corners (:func:`solver.dubins.fillet`'s input without the points
+    """(n, 3) [m] the route's corners (:func:`solver.motion.dubins.fillet`'s input without the points
     on straight legs)."""
     entry: ArcRun | None
     exit: ArcRun | None
@@ -80,7 +80,7 @@ class Ends:
 
 def arc_runs(points: FloatArray, radius: float, circles: tuple) -> list[ArcRun]:
     """The arc runs of a route (n, 3) about ``circles`` ((2,) centres [m]) that
-    :func:`solver.dubins.fillet` flies as arcs at turning radius ``radius``."""
+    :func:`solver.motion.dubins.fillet` flies as arcs at turning radius ``radius``."""
     pts = dubins.corners(points)
     runs: list[ArcRun] = []
     k = 1

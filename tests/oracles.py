@@ -64,7 +64,7 @@ def make_pathset(*polylines):
 
 def toppra_time(segments, v_max: float, a_max: float, inner: bool = True, sides: int = 128, grid: int = 3000) -> float:
     """Time-optimal duration from toppra (Pham and Pham, 2018) along lines and arcs
-    (:class:`solver.dubins.Segment`) with ``|v| <= v_max`` and ``|a| <= a_max``, the circle of
+    (:class:`solver.motion.dubins.Segment`) with ``|v| <= v_max`` and ``|a| <= a_max``, the circle of
     accelerations in the plane of a planar path replaced by a polygon of ``sides`` sides: drawn
     inside it (``inner``: a slower answer than the true one) or around it (faster). Rest to
     rest; the time is that of toppra's grid profile (constant ``sddot`` between grid points)."""

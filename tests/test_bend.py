@@ -9,9 +9,10 @@ import math
 import numpy as np
 import pytest
 
-from solver import bend, dubins, tangent
+from solver import bend, tangent
+from solver.motion import dubins
+from tests.motion.test_dubins import check_motion, fly_segments
 from tests.stages import contest_wider_geometry as g
-from tests.test_dubins import check_motion, fly_segments
 
 RADIUS = g.RMIN / dubins.RADIUS_FACTOR  # so that the fillets are flown at exactly 30 m
 CIRCLES = (np.zeros(2),)

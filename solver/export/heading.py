@@ -21,7 +21,7 @@ import functools
 import numpy as np
 from numpy.typing import NDArray
 
-from ..flight import evaluate
+from ..motion.flight import evaluate
 from ..stages.trajectory.model import DroneTrajectory
 
 FloatArray = NDArray[np.float64]

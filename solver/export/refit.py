@@ -3,7 +3,7 @@ whole plan verified again (``solver export --format crazyswarm --refit TOL``).
 
 **One piece for a run.** A run of consecutive pieces ``i .. j - 1`` is replaced by the degree-7
 polynomial with the flight's position, velocity, acceleration and jerk at the run's two ends
-(Hermite, :func:`solver.flight.hermite7`; at each end the value of the piece inside the run), so
+(Hermite, :func:`solver.motion.flight.hermite7`; at each end the value of the piece inside the run), so
 the refitted flight joins its neighbours as the flight did (C3 where it was C3) and keeps its
 departure, arrival and every kept break at its time.
 
@@ -32,7 +32,7 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from ..flight import hermite7
+from ..motion.flight import hermite7
 from ..scenario import Scenario
 from ..stages.trajectory.checks import bernstein, verify_all
 from ..stages.trajectory.model import DroneTrajectory

@@ -18,7 +18,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from ..flight import sample
+from ..motion.flight import sample
 from ..stages.trajectory.model import DroneTrajectory
 from .heading import heading
 

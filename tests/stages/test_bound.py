@@ -10,7 +10,7 @@ import pytest
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
-from solver.dubins import Segment
+from solver.motion.dubins import Segment
 from solver.pipeline.runner import Runner
 from solver.scenario import parse_scenario
 from solver.stages.schedule.bound import certified_bounds, length_bound, rest_to_rest_time

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from solver.flightpath import round_corners
+from solver.motion.flightpath import round_corners
 from solver.stages.schedule.holds import timing
 
 
@@ -78,7 +78,7 @@ def test_the_bounds_hold_the_flown_times_at_every_key(share):
 
 
 def test_a_hover_is_flown_at_rest_where_the_plan_stops():
-    from solver.flight import evaluate, fly
+    from solver.motion.flight import evaluate, fly
 
     v, a, e = 10.0, 2.0, 100.0
     tm = timing(_line(300.0), v, a, np.array([0.0, e, 300.0]), np.array([e]))

@@ -92,7 +92,7 @@ def test_the_smooth_plan_is_the_flight_averaged_and_delayed_alike(sanity_smooth,
     # the default flies every drone smooth (C3, the jerk within j_max: the verifier's exact
     # checks), each within a sigma^2 / 2 of its time-optimal flight delayed by one common H,
     # leaving at its departure and landing at most 2 H later
-    from solver.smooth import Window
+    from solver.motion.smooth import Window
 
     scenario, sched, smooth = sanity_smooth
     _, _, flight = sanity_flight

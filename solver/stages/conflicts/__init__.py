@@ -45,7 +45,7 @@ routes gets its own boxes; ``routes`` says which (the schedule picks one route p
 
 **Flight paths.** The boxes are measured on what the drones fly: each route's flight path
 (:meth:`PathSet.flight`, lines and arcs), as the polyline of its chords
-(:meth:`solver.flightpath.FlightPath.chords`, sagitta ``e`` at most ``CHORD_SAGITTA``). A point
+(:meth:`solver.motion.flightpath.FlightPath.chords`, sagitta ``e`` at most ``CHORD_SAGITTA``). A point
 of the path at arc length ``sigma`` lies within ``e`` of the chord point at the same fraction of
 its chord, so the boxes of a pair are built at ``d + e_i + e_j`` on the chords (and the
 line-of-sight cells forbidden ``e_i + e_j`` earlier), and their ends are mapped from chord length

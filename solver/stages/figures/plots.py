@@ -323,7 +323,7 @@ def speed_along_path(scenario: Scenario, paths, sched: ScheduleResult, traj: Tra
     loses most against its own time-optimal flight): as flown, its time-optimal profile alone at
     its own limits, the corner speeds ``min(v_max, sqrt(a_max R))`` that bound it, ``v_max`` and
     the plan's limit. None without a multirotor plan."""
-    from ...topp import profile
+    from ...motion.topp import profile
 
     if not sched.plans or all(p is None for p in sched.plans):
         return None

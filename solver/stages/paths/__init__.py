@@ -15,7 +15,7 @@ r"""Stage ``paths``: shortest clearance-keeping path of every drone.
    each interior waypoint toward the segment joining its neighbours as far as the clearance
    allows, and pull the string once more.
 5. **Flight path.** Every route of a multirotor gets its corners rounded by the widest circular
-   arcs that its legs and the clearance allow (:func:`solver.flightpath.round_corners`): the
+   arcs that its legs and the clearance allow (:func:`solver.motion.flightpath.round_corners`): the
    path the later stages time and fly. A fixed-speed drone's flight path is its polyline (its
    own arcs, of its turning radius, come in the trajectory stage).
 """

@@ -92,8 +92,8 @@ def _flight_frame(paths: PathSet) -> pd.DataFrame:
 
 def _read_flights(path: Path, ids: tuple[str, ...], routes: list[int]) -> tuple:
     """Flight paths per drone and route from ``flight.csv``; () without the file."""
-    from ...dubins import Segment
-    from ...flightpath import FlightPath
+    from ...motion.dubins import Segment
+    from ...motion.flightpath import FlightPath
 
     if not path.exists():
         return ()

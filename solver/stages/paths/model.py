@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import ConfigError
-from ...flightpath import FlightPath, polyline_path
+from ...motion.flightpath import FlightPath, polyline_path
 
 FloatArray = NDArray[np.float64]
 

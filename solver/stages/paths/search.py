@@ -14,13 +14,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import ConfigError, NoPathError
-from ...flightpath import FlightPath, polyline_path, round_corners
 from ...geometry import Cylinder, Sphere, segment_clearance
 from ...kernels.astar import DIRECTIONS, astar
 from ...linalg import mat_mul, vec_norm
+from ...motion.flightpath import FlightPath, polyline_path, round_corners
+from ...motion.topp import profile
 from ...pool import process_pool
 from ...scenario import Drone, Scenario, format_point
-from ...topp import profile
 from .grid import build_grid
 from .level import level_path
 from .model import ARC_MARGIN, FloatArray, OccupancyGrid, PathsConfig, PathSet, path_length
@@ -195,7 +195,7 @@ def _tangent_path(
     # to pass through it, never below the clearance
     start, goal = drone.start[:2], drone.goal[:2]
     near = np.minimum(np.linalg.norm(centers - start, axis=1), np.linalg.norm(centers - goal, axis=1))
-    # a fixed-speed drone flies the arcs themselves (solver.dubins.fillet), so its disks are
+    # a fixed-speed drone flies the arcs themselves (solver.motion.dubins.fillet), so its disks are
     # ARC_MARGIN wider than the clearance, which keeps the chords between the verifier's samples
     # outside it; it cannot turn tighter than its radius: its disks are at least that wide
     if drone.fixed_speed:

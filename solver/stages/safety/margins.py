@@ -23,8 +23,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import InfeasibleError, NoPathError
+from ...motion.smooth import allowance
 from ...scenario import Scenario
-from ...smooth import allowance
 from .config import SafetyConfig
 from .sizing import clopper_pearson, runs_for_claim, size_buffer
 
@@ -82,7 +82,7 @@ class SafetyResult:
     """(runs of all rounds, 4): round, run, clearance deficit and separation deficit [m] of each
     run against its round's planning distances (-inf where there is nothing to measure)."""
     smoothing: float = 0.0
-    """The smoothing allowance [m] (:func:`solver.smooth.allowance`; 0 unless
+    """The smoothing allowance [m] (:func:`solver.motion.smooth.allowance`; 0 unless
     ``trajectory.method`` is ``smooth``): the time-optimal plan keeps it on top of the buffered
     clearance (as far as the stations allow) and twice on the separation, so that the smooth
     flights averaged from it keep the buffered distances (:meth:`timing`)."""

@@ -1,8 +1,8 @@
 """Stage ``schedule``: when each drone passes each point of its fixed path.
 
 **Flight.** A multirotor flies its flight path (the polyline with rounded corners,
-:mod:`solver.flightpath`) with the time-optimal profile under ``v_max`` and ``a_max``
-(:mod:`solver.topp`): it reaches arc length ``s`` at ``t_0 + tau*(s)``. It gives way by leaving
+:mod:`solver.motion.flightpath`) with the time-optimal profile under ``v_max`` and ``a_max``
+(:mod:`solver.motion.topp`): it reaches arc length ``s`` at ``t_0 + tau*(s)``. It gives way by leaving
 later or by a *hold* ``W_h >= 0`` at a few points before its conflicts, flown as a dip in speed
 or a stop with a hover (:mod:`solver.stages.schedule.holds`). Its time at a key point is then an affine
 expression in ``t_0`` and the ``W_h``: exact outside the holds' zones, and bounded inside them

@@ -1,8 +1,8 @@
 """The timing model of a multirotor on its flight path, for the schedule: time-optimal flight
 with departure delays and holds.
 
-A drone flies its :class:`~solver.flightpath.FlightPath` with the time-optimal profile
-``x*(s)`` (:mod:`solver.topp`): it reaches arc length ``s`` at ``t_0 + tau*(s)``. To give way it
+A drone flies its :class:`~solver.motion.flightpath.FlightPath` with the time-optimal profile
+``x*(s)`` (:mod:`solver.motion.topp`): it reaches arc length ``s`` at ``t_0 + tau*(s)``. To give way it
 may leave later (``t_0``) or *hold* at a few points ``h`` chosen before its conflicts:
 
 * a **hold** at ``h`` costs ``W_h >= 0`` seconds. ``W_h < W_stop(h)`` is a *dip*: the drone
@@ -42,8 +42,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ...flightpath import FlightPath
-from ...topp import Profile, Track, profile
+from ...motion.flightpath import FlightPath
+from ...motion.topp import Profile, Track, profile
 
 FloatArray = NDArray[np.float64]
 _TOL = 1e-7

@@ -10,8 +10,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import ConfigError
+from ...motion.topp import Profile
 from ...scenario import parse_objective
-from ...topp import Profile
 from ...verify import Motion, Verification
 from .holds import FlightPlan
 

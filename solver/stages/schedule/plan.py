@@ -11,8 +11,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import InfeasibleError, RunFailure
-from ...flight import fly, sample
-from ...flightpath import polyline_path
+from ...motion.flight import fly, sample
+from ...motion.flightpath import polyline_path
 from ...pool import process_pool
 from ...scenario import Scenario
 from ...verify import Motion, Verification, verify

@@ -11,9 +11,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from ...motion.topp import profile
 from ...pool import forked_map
 from ...scenario import Scenario, objective_weights
-from ...topp import profile
 from ..conflicts import ConflictSet
 from ..paths import PathSet
 from .bound import certified_bounds

@@ -10,8 +10,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import InfeasibleError, RunFailure, SearchStopped
-from ...flight import evaluate, fly
-from ...flightpath import polyline_path
+from ...motion.flight import evaluate, fly
+from ...motion.flightpath import polyline_path
 from ..paths.shorten import shorten
 from .holds import FlightPlan, planned_limits
 from .lns import improve, stats_after

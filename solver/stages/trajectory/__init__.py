@@ -2,7 +2,7 @@
 
 **Method** ``topp`` (the default). The schedule has decided how each multirotor flies its flight
 path: its departure and holds, on the time-optimal profile (:mod:`solver.stages.schedule.holds`). This
-stage writes that flight as polynomial pieces (:func:`solver.flight.fly`: exact on lines,
+stage writes that flight as polynomial pieces (:func:`solver.motion.flight.fly`: exact on lines,
 Hermite to about 1e-9 m on arcs) and verifies all drones together, the speed, acceleration and
 world bounds exactly on the polynomials. The flight meets the timetable by construction, so
 no time is stretched. Should two drones still come too close (the samples between the
@@ -64,7 +64,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import InfeasibleError, RunFailure, SearchStopped
-from ...flight import fly
+from ...motion.flight import fly
 from ...scenario import Scenario
 from ...verify import Verification
 from ..conflicts import ConflictSet, widen_pairs
@@ -113,7 +113,7 @@ def plan_trajectories(
 
 
 def flown(scenario: Scenario, paths: PathSet, sched: ScheduleResult, i: int) -> DroneTrajectory:
-    """Multirotor ``i``'s trajectory: its plan flown along its path (:func:`solver.flight.fly`)."""
+    """Multirotor ``i``'s trajectory: its plan flown along its path (:func:`solver.motion.flight.fly`)."""
     d = scenario.drones[i]
     plan = sched.plans[i]
     t0 = time.perf_counter()

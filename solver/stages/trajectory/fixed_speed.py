@@ -11,8 +11,9 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from ... import bend, dubins
+from ... import bend
 from ...errors import InfeasibleError
+from ...motion import dubins
 from ...scenario import Scenario, objective_weights
 from ..schedule import ScheduleResult
 from .checks import verify_all
@@ -27,7 +28,7 @@ def fixed_speed_flight(
 ) -> tuple[DroneTrajectory, tuple[float, float]]:
     """Line-and-arc trajectory of fixed-speed drone ``i`` through its timetable, with the hold
     the schedule gave it at the start flown as holding pattern ``option[i]``
-    (:mod:`solver.dubins`); also the time window of the hold.
+    (:mod:`solver.motion.dubins`); also the time window of the hold.
 
     The timetable flies every leg at speed after the first key point, and holds for
     ``w = t_1 - t_0 - s_1 / v`` before it: that is ``v w`` metres of extra path at the start.

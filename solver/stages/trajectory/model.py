@@ -11,8 +11,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import ConfigError
-from ...flight import evaluate as _evaluate_pieces
-from ...flight import sample as _sample_pieces
+from ...motion.flight import evaluate as _evaluate_pieces
+from ...motion.flight import sample as _sample_pieces
 from ...verify import Verification
 from ..schedule import ScheduleResult
 

@@ -1,5 +1,5 @@
 """The ``smooth`` method: every multirotor's time-optimal flight averaged over a short window
-(:mod:`solver.smooth`), all drones delayed alike.
+(:mod:`solver.motion.smooth`), all drones delayed alike.
 
 **Windows.** Drone ``i`` flies its plan at the planned acceleration ``a_i`` (``a_max`` less the
 schedule's reserve) and must keep ``j_i = j_max (1 - jerk_reserve)``. A window of
@@ -21,7 +21,7 @@ method falls back to the time-optimal flights, with the reason in ``summary.json
 
 **Allowance.** So that the smooth flights keep the distances without a repair, the plan they
 average is made for distances larger by the most any smooth flight can deviate,
-``e = max_i a_i sigma_i^2 / 2`` at the widest window (:func:`solver.smooth.allowance`): the
+``e = max_i a_i sigma_i^2 / 2`` at the widest window (:func:`solver.motion.smooth.allowance`): the
 paths keep the clearance plus ``e``, the schedule the separation plus ``2 e`` (the ``safety``
 stage's :meth:`~solver.stages.safety.SafetyResult.timing`). The smooth flights are verified
 against the distances without it.
@@ -32,8 +32,8 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+from ...motion.smooth import Window, smooth, smoothing_limits, widest, window
 from ...scenario import Scenario
-from ...smooth import Window, smooth, smoothing_limits, widest, window
 from .checks import jerk_excursion
 from .model import DroneTrajectory
 

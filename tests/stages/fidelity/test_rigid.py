@@ -9,12 +9,12 @@ import math
 import numpy as np
 import pytest
 
-from solver.flight import evaluate, fly
-from solver.flightpath import round_corners
 from solver.kernels.rigid import G, rk4_body
-from solver.smooth import Window, smooth
+from solver.motion.flight import evaluate, fly
+from solver.motion.flightpath import round_corners
+from solver.motion.smooth import Window, smooth
+from solver.motion.topp import profile
 from solver.stages.fidelity.rigid import RigidBody, RigidFleet
-from solver.topp import profile
 
 BODY = RigidBody()
 

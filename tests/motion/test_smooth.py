@@ -1,4 +1,4 @@
-"""The smooth flight (solver/smooth.py) against dense quadrature of its defining average, its
+"""The smooth flight (solver/motion/smooth.py) against dense quadrature of its defining average, its
 bounds in closed form, and the verifier's exact checks (which must catch a bang-bang flight)."""
 
 from __future__ import annotations
@@ -9,14 +9,14 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from solver.flight import evaluate, fly
-from solver.flightpath import round_corners
-from solver.kernels.smooth import averaged
-from solver.smooth import MIN_PIECE, Window, allowance, smooth
-from solver.smooth import window as search_window
+from solver.motion.flight import evaluate, fly
+from solver.motion.flightpath import round_corners
+from solver.motion.smooth import MIN_PIECE, Window, allowance, smooth
+from solver.motion.smooth import window as search_window
+from solver.motion.smooth_kernel import averaged
+from solver.motion.topp import profile
 from solver.stages.trajectory import DroneTrajectory
 from solver.stages.trajectory.checks import continuity_excursion, jerk_excursion, largest_norm
-from solver.topp import profile
 
 CASES = [
     # a right-angle corner, a hairpin stop with a hover, a short leg (no cruise) and a long line

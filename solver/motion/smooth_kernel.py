@@ -1,6 +1,6 @@
-"""Compiled inner step of the smooth flight (:mod:`solver.smooth`): a piecewise polynomial's
+"""Compiled inner step of the smooth flight (:mod:`solver.motion.smooth`): a piecewise polynomial's
 position, velocity and acceleration averaged with a trapezoid weight around each of many
-times. The formula is documented in :mod:`solver.smooth`; the tests check this kernel against
+times. The formula is documented in :mod:`solver.motion.smooth`; the tests check this kernel against
 dense quadrature of the same integrals.
 """
 

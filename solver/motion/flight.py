@@ -1,5 +1,5 @@
-"""A flight: a :class:`~solver.flightpath.FlightPath` flown with a speed profile
-(:class:`~solver.topp.Profile`) from a departure time, as degree-7 polynomial pieces.
+"""A flight: a :class:`~solver.motion.flightpath.FlightPath` flown with a speed profile
+(:class:`~solver.motion.topp.Profile`) from a departure time, as degree-7 polynomial pieces.
 
 The pieces follow the profile's own pieces, so that no piece straddles a switch of the
 acceleration or a joint of a line and an arc:
@@ -26,8 +26,8 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
+from ..linalg import exact_inverse, mat_mul
 from .flightpath import FlightPath
-from .linalg import exact_inverse, mat_mul
 from .topp import LIN, Profile, piece_time
 
 FloatArray = NDArray[np.float64]

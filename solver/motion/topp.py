@@ -44,7 +44,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import special
 
-from .linalg import vec_dot
+from ..linalg import vec_dot
 
 FloatArray = NDArray[np.float64]
 LIN, SIN = 0, 1

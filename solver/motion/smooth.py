@@ -1,7 +1,7 @@
 """A smooth flight: the time-optimal flight averaged over a short moving window, flown as
 degree-7 polynomials continuous in position, velocity, acceleration and jerk (C3).
 
-The flight ``x(t)`` (:func:`solver.flight.fly`: C1, its acceleration bounded by ``a`` and
+The flight ``x(t)`` (:func:`solver.motion.flight.fly`: C1, its acceleration bounded by ``a`` and
 stepping where the profile switches) is at rest before its departure and after its arrival.
 Its average over two moving windows of widths ``tau1 >= tau2``,
 
@@ -30,11 +30,11 @@ where ``x`` steps its acceleration or its jerk (a profile switch, a line meeting
 hover) those four images are knots of ``y``'s pieces, so a degree-7 Hermite piece between them
 matches ``y`` (to about 1e-9 where ``x`` is an arc, exactly on lines: there ``y`` has degree
 4). The pieces are the Hermite interpolants of ``y, y', y'', y'''`` at the knots
-(:func:`solver.flight.hermite7`): C3 by construction. Knots closer than ``MIN_PIECE`` merge
+(:func:`solver.motion.flight.hermite7`): C3 by construction. Knots closer than ``MIN_PIECE`` merge
 (the later one goes), and a piece longer than ``MAX_PIECE`` is cut.
 
 ``y``, ``y'`` and ``y''`` at a knot are integrals of ``x``'s pieces against the trapezoid
-(:func:`solver.kernels.smooth.averaged`, Gauss-Legendre, exact); ``y'''`` is the difference
+(:func:`solver.motion.smooth_kernel.averaged`, Gauss-Legendre, exact); ``y'''`` is the difference
 of velocities above.
 """
 
@@ -47,7 +47,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .flight import evaluate, hermite7
-from .kernels.smooth import averaged, velocities
+from .smooth_kernel import averaged, velocities
 
 FloatArray = NDArray[np.float64]
 MIN_PIECE = 0.01

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from solver import dubins
-from solver.topp import Track, profile
+from solver.motion import dubins
+from solver.motion.topp import Track, profile
 from tests.oracles import toppra_time
 
 

@@ -4,7 +4,7 @@ A polyline has a corner wherever its heading turns; a drone flying through a cor
 to stop there. Each interior corner ``C`` with incoming heading ``u1``, outgoing ``u2`` and turn
 ``theta`` becomes the arc of radius ``R = l / tan(theta / 2)`` tangent to both legs, from
 ``A = C - l u1`` to ``B = C + l u2``: the curve is G1 (continuous heading), and on the arc the
-drone may fly at ``sqrt(a_max R)`` (:mod:`solver.topp`). The tangent length ``l`` is the largest
+drone may fly at ``sqrt(a_max R)`` (:mod:`solver.motion.topp`). The tangent length ``l`` is the largest
 the room allows:
 
 * the legs: the first and last legs give up to 95 % of their length to their corner; an
@@ -34,9 +34,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ..geometry import segment_clearance
+from ..linalg import vec_dot, vec_norm
 from .dubins import Segment, arc, line
-from .geometry import segment_clearance
-from .linalg import vec_dot, vec_norm
 from .topp import Track
 
 FloatArray = NDArray[np.float64]
@@ -90,7 +90,7 @@ class FlightPath:
         return np.array([0.0 if seg.center is None else 1.0 / seg.radius for seg in self.segments])
 
     def track(self, v_max: float, a_max: float) -> Track:
-        """The timing view (:class:`solver.topp.Track`). An arc so wide that its centripetal
+        """The timing view (:class:`solver.motion.topp.Track`). An arc so wide that its centripetal
         acceleration at ``v_max`` is below 1e-6 of ``a_max`` is timed as a line: the total
         acceleration then exceeds the tangential one by less than 1e-12 of itself, and the arc's
         formulas would lose digits to its huge radius."""

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .linalg import mat_mul, vec_dot, vec_norm
+from ..linalg import mat_mul, vec_dot, vec_norm
 
 FloatArray = NDArray[np.float64]
 MAX_PIECE_ANGLE = 0.25

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from solver.flightpath import round_corners
 from solver.geometry import Box, Cylinder
+from solver.motion.flightpath import round_corners
 from tests.oracles import min_clearance
 
 
@@ -94,9 +94,9 @@ def test_chords_lie_within_their_sagitta_of_the_path():
 def test_flown_arcs_keep_the_limits_exactly_even_from_rest(points, v, a):
     # tight arcs entered slowly (short legs, a stop and a hover mid-way): the polynomial pieces
     # stay within the verifier's tolerance of the limits (an earlier cut overshot by 6e-5)
-    from solver.flight import fly
+    from solver.motion.flight import fly
+    from solver.motion.topp import profile
     from solver.stages.trajectory import DroneTrajectory, limit_excursions
-    from solver.topp import profile
 
     path = round_corners(np.array(points, dtype=float), (), 0.5, 0.02)
     for stop in ([], [(0.5 * path.length, 0.0)]):

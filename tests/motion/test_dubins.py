@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from solver import dubins
+from solver.motion import dubins
 from solver.stages.trajectory import DroneTrajectory
 from solver.stages.trajectory.polynomials import endpoint_maps
 
