@@ -43,7 +43,7 @@ report-deps:
 # the same on every core. (The byte code must be there before the tests: where
 # PYTHONDONTWRITEBYTECODE is set, Python would compile every module again at every import.)
 # Beside it, a small run compiles the numba kernels a run uses (A*, the closed loop's filter
-# and plant), which numba caches in solver/kernels/__pycache__: about 15 s that the first run,
+# and plant), which numba caches in the __pycache__ beside each: about 15 s that the first run,
 # or every test worker, would spend otherwise. (The minimum-snap ablation's kernels compile at
 # its first use: 10 s more here for every user.)
 WARM = $(BIN)/python -m solver run data/sanity.yaml --out $(VENV)/warm --quiet --set safety.margin=0 \

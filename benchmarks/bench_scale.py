@@ -43,10 +43,10 @@ from bench_paths import free_edges, pillar_grid  # noqa: E402
 from bench_trajectory import equality_qp  # noqa: E402
 
 from solver.generate import generate  # noqa: E402
-from solver.kernels.astar import DIRECTIONS, astar  # noqa: E402
 from solver.scenario import parse_scenario  # noqa: E402
 from solver.stages.conflicts import ConflictsConfig, find_conflicts  # noqa: E402
 from solver.stages.paths import PathsConfig, plan_paths  # noqa: E402
+from solver.stages.paths.astar_kernel import DIRECTIONS, astar  # noqa: E402
 from solver.stages.schedule import ScheduleConfig, plan_schedule  # noqa: E402
 
 INPUTS = ROOT / "benchmarks" / "inputs"

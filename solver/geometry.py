@@ -342,10 +342,10 @@ class Cylinder:
     def segment_argmin(self, p0: FloatArray, p1: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Least signed distance (n,) [m] over each segment (n, 3) and where, ``t`` (n,) in
         [0, 1]: :func:`convex_argmin_on_segments`, compiled for a cylinder finite at both ends
-        (:mod:`solver.kernels.segment`, the same numbers)."""
+        (:mod:`solver.geometry_kernel`, the same numbers)."""
         if math.isinf(self.z_min) or math.isinf(self.z_max):
             return convex_argmin_on_segments(self.signed_distance, p0, p1)
-        from .kernels.segment import cylinder_argmin
+        from .geometry_kernel import cylinder_argmin
 
         zc, hz = 0.5 * (self.z_min + self.z_max), 0.5 * (self.z_max - self.z_min)
         cx, cy = self.center

@@ -126,7 +126,7 @@ def test_the_flown_answers_of_q1_and_q2_on_the_shortest_routes_are_the_exact_one
 
 
 def test_q2_with_bent_routes_lands_before_the_published_answer_checked_on_the_exact_geometry(oracle):
-    """The trajectory stage's search for bent routes (solver.bend) lands the later drone about
+    """The trajectory stage's search for bent routes (solver.stages.trajectory.bend) lands the later drone about
     5.7 s before 350 sqrt(3); the flown plan is checked here apart from the toolkit's verifier:
     the line of sight in closed form every 0.01 s, the distance to the centre, the speed and the
     curvature on the trajectories sampled every 0.01 s. (No plan lands before 600 s; the

@@ -47,7 +47,7 @@ def test_grid_edges_keep_clearance_exactly():
     """Every allowed move between cell centres keeps the clearance (dense sampling)."""
     scenario = load_scenario(DATA / "sanity.yaml")
     grid = build_grid(scenario)
-    from solver.kernels.astar import DIRECTIONS
+    from solver.stages.paths.astar_kernel import DIRECTIONS
 
     flat = grid.edges.reshape(-1)
     cells = np.flatnonzero(flat)

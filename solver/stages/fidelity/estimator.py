@@ -33,7 +33,7 @@ import numpy as np
 from filterpy.kalman import ExtendedKalmanFilter
 from numpy.typing import NDArray
 
-from ...kernels.flight import ekf_jacobian, ekf_predict_rows, ekf_transition, ekf_update_rows
+from .point_mass_kernel import ekf_jacobian, ekf_predict_rows, ekf_transition, ekf_update_rows
 
 FloatArray = NDArray[np.float64]
 
@@ -112,11 +112,11 @@ class DroneEKF(ExtendedKalmanFilter):
         self._H = np.hstack([np.eye(d), np.zeros((d, 3 * d))])
 
     def transition(self, x: FloatArray, m: FloatArray) -> FloatArray:
-        """``f(x, m)`` of the module docstring (compiled: :func:`solver.kernels.flight.ekf_transition`)."""
+        """``f(x, m)`` of the module docstring (compiled: :func:`.point_mass_kernel.ekf_transition`)."""
         return ekf_transition(x, m, self.d, self.dt, self.k, self.wind_mean, self.phi)
 
     def jacobian(self, x: FloatArray) -> FloatArray:
-        """``F = df/dx`` at ``x`` (compiled: :func:`solver.kernels.flight.ekf_jacobian`)."""
+        """``F = df/dx`` at ``x`` (compiled: :func:`.point_mass_kernel.ekf_jacobian`)."""
         return ekf_jacobian(x, self._F0, self.d, self.dt, self.k)
 
     def predict_x(self, u: FloatArray = 0) -> None:  # filterpy hook: the nonlinear prior mean
@@ -149,7 +149,7 @@ class DroneEKF(ExtendedKalmanFilter):
 
 class EKFBank:
     """The filters of all drones of a run in arrays, stepped together by compiled kernels
-    (:func:`solver.kernels.flight.ekf_predict_rows`, :func:`~solver.kernels.flight.ekf_update_rows`):
+    (:func:`.point_mass_kernel.ekf_predict_rows`, :func:`.point_mass_kernel.ekf_update_rows`):
     the same model and arithmetic as :class:`DroneEKF`, without its per-call overhead (tested
     equal to it). ``x`` (n, 4d) and ``P`` (n, 4d, 4d); a drone's rows are set by :meth:`start`.
     The parameters are those of :class:`DroneEKF`, shared by all drones."""

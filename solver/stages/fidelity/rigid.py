@@ -8,7 +8,7 @@ layout), rotor ``i`` at speed ``Omega_i`` giving thrust ``f_i = k_eta Omega_i^2`
     R' = R [w]x,   J w' = M(f) - w x J w,   Omega_i' = (Omega_cmd,i - Omega_i) / tau_m,
 
 the drag the point-mass plant's, ``R`` the attitude as a quaternion. Integrated by RK4 at
-``RIGID_RATE`` steps per plant step (:func:`solver.kernels.rigid.rigid_steps`).
+``RIGID_RATE`` steps per plant step (:func:`solver.stages.fidelity.rigid_kernel.rigid_steps`).
 
 **Controller** (at the same rate, as an autopilot's): the acceleration to fly is the plan's at
 the plant's rate (against the drag) plus the correction the MPC decided at the last control
@@ -43,7 +43,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ...kernels.rigid import G, rigid_steps
+from .rigid_kernel import G, rigid_steps
 
 FloatArray = NDArray[np.float64]
 CORRECTION_TIME = 0.1

@@ -32,13 +32,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...geometry import segment_clearance
-from ...kernels.flight import plant_step
 from ...scenario import Scenario
 from ...verify import Motion, pair_min_distance
 from ..trajectory import DroneTrajectory
 from .config import FidelityConfig
 from .controller import MPC, MPCSettings, pd_command
 from .estimator import EKFBank, RawGpsBank
+from .point_mass_kernel import plant_step
 from .rigid import RigidBody, RigidFleet
 
 FloatArray = NDArray[np.float64]
@@ -200,7 +200,7 @@ class _Plant:
 
     def step(self, idx: NDArray[np.int64], u: FloatArray, feed=None, jerk=None, ahead=None) -> FloatArray:
         """Advance drones ``idx`` by ``dt`` under commands ``u`` (saturated) with
-        :func:`solver.kernels.flight.plant_step`, or the rigid bodies (the feed-forward
+        :func:`solver.stages.fidelity.point_mass_kernel.plant_step`, or the rigid bodies (the feed-forward
         ``feed`` and the reference ``jerk``, pairs at the start and the end of the step, plus
         the MPC's correction: the command ``u`` less the feed-forward at its control instant,
         ``u - u_ff``, held); return their accelerometer readings (len(idx), d); then walk the

@@ -7,7 +7,7 @@ r"""Stage ``paths``: shortest clearance-keeping path of every drone.
    between their centres keeps the clearance too. Because ``sd`` is 1-Lipschitz, a move whose
    ends both have ``sd >= c + |d| h / 2`` is safe; only moves in that thin band around obstacles
    are checked exactly (segment-to-obstacle distance), so the grid path is continuous-safe.
-3. **A\*** (:mod:`solver.kernels.astar`) from the cells that the exact start can be joined to
+3. **A\*** (:mod:`solver.stages.paths.astar_kernel`) from the cells that the exact start can be joined to
    by a clear straight segment, to the cells joined likewise to the exact goal. Edge cost:
    length plus ``climb_weight`` per metre climbed and ``descent_weight`` per metre descended.
 4. **Any-angle shortening** (string pulling): from each kept point, jump to the farthest later

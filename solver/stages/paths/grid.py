@@ -8,8 +8,8 @@ import math
 import numpy as np
 
 from ...geometry import Obstacle
-from ...kernels.astar import DIRECTIONS, OPPOSITE
 from ...scenario import Scenario, grid_shape
+from .astar_kernel import DIRECTIONS, OPPOSITE
 from .model import FloatArray, OccupancyGrid
 
 

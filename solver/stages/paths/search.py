@@ -15,12 +15,12 @@ from numpy.typing import NDArray
 
 from ...errors import ConfigError, NoPathError
 from ...geometry import Cylinder, Sphere, segment_clearance
-from ...kernels.astar import DIRECTIONS, astar
 from ...linalg import mat_mul, vec_norm
 from ...motion.flightpath import FlightPath, polyline_path, round_corners
 from ...motion.topp import profile
 from ...pool import process_pool
 from ...scenario import Drone, Scenario, format_point
+from .astar_kernel import DIRECTIONS, astar
 from .grid import build_grid
 from .level import level_path
 from .model import ARC_MARGIN, FloatArray, OccupancyGrid, PathsConfig, PathSet, path_length

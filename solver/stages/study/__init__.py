@@ -135,7 +135,7 @@ def answer_row(scenario: Scenario, paths: PathSet, sched: ScheduleResult) -> dic
         row[f"delay_{d.id}"] = delay if delay > 1e-6 else 0.0
         row[f"side_{d.id}"] = side
         # how much longer than its shortest route the drone flies (a bent route, see
-        # solver.bend): its flight less its least flight time
+        # solver.stages.trajectory.bend): its flight less its least flight time
         extra = float(flight - sched.own_times[k]) * d.v_max if d.fixed_speed else 0.0
         row[f"bend_{d.id}"] = extra if extra > 1e-3 else 0.0
         holds.append(hold)

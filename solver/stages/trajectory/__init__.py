@@ -27,7 +27,7 @@ continuity of the first three derivatives at interior key points; a hover piece 
 at one place) stays put.
 
 **Closed form.** Without inequalities the problem has a closed form: for degree 7 in endpoint
-derivatives (Richter, Bry and Roy), compiled in :mod:`solver.kernels.minsnap`; for any degree
+derivatives (Richter, Bry and Roy), compiled in :mod:`solver.stages.trajectory.minsnap_kernel`; for any degree
 from the KKT system ``[[2H, A^T], [A, 0]] [c; lambda] = [0; b]`` in NumPy, which is also the
 kernel's test oracle. It is the fast path whenever its solution already satisfies every
 inequality below, and the test oracle of the QP.

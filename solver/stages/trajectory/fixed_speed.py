@@ -1,5 +1,5 @@
 """Fixed-speed drones: their line-and-arc flights with a holding pattern at the start, the holds
-shortened on the exact geometry, routes bent along their circles (:mod:`solver.bend`), and the
+shortened on the exact geometry, routes bent along their circles (:mod:`.bend`), and the
 timetable of what they fly."""
 
 from __future__ import annotations
@@ -11,11 +11,11 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from ... import bend
 from ...errors import InfeasibleError
 from ...motion import dubins
 from ...scenario import Scenario, objective_weights
 from ..schedule import ScheduleResult
+from . import bend
 from .checks import verify_all
 from .model import DroneTrajectory
 from .polynomials import endpoint_maps
@@ -161,9 +161,9 @@ keeps, to :data:`HOLD_TOLERANCE`)."""
 
 def _bent(scenario, sched, trajs, option, check, cfg):
     """Fixed-speed drones' routes ridden further along their circles where that lowers the
-    objective (:mod:`solver.bend`): when a fixed-speed drone's hold is part of the objective
+    objective (:mod:`.bend`): when a fixed-speed drone's hold is part of the objective
     (its value with the holds taken out is lower), a search over how far each route's entry
-    and exit move (:func:`solver.bend.search`, ``trajectory.bend_evaluations`` tries), each try
+    and exit move (:func:`.bend.search`, ``trajectory.bend_evaluations`` tries), each try
     flown, verified and its holds shortened; a try that does not verify at the holds it starts
     from gets up to 32 s more hold on the drone that holds most. The best try is kept when it
     verifies and lowers the objective by more than :data:`BEND_TOLERANCE`; otherwise the plan
@@ -228,7 +228,7 @@ def _bent(scenario, sched, trajs, option, check, cfg):
 
 def _bent_try(scenario, sched, trajs, option, ends, radius, holds, incumbent, moved):
     """The plan of one try of :func:`_bent`, not yet verified: each fixed-speed drone's route
-    with its entry and exit moved by ``moved[i]`` [m] along its circles (:func:`solver.bend.bent`
+    with its entry and exit moved by ``moved[i]`` [m] along its circles (:func:`.bend.bent`
     on its ``ends`` and turning ``radius``), at the holds ``incumbent`` of the best try so far (a
     drone neither moved nor held otherwise than in ``holds`` is left as flown). Returns
     ``(schedule, trajectories, holding patterns)``, or None where a route cannot be bent or

@@ -10,8 +10,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import sparse
 
-from ...kernels.minsnap import endpoint_closed_form
 from ...linalg import exact_inverse, mat_mul
+from .minsnap_kernel import endpoint_closed_form
 
 FloatArray = NDArray[np.float64]
 
@@ -161,7 +161,7 @@ def closed_form_endpoints(
     points: FloatArray, times: FloatArray, fixed: NDArray[np.bool_], r: int = 4
 ) -> tuple[FloatArray, float]:
     """The degree-7 closed form in endpoint derivatives, compiled
-    (:func:`solver.kernels.minsnap.endpoint_closed_form`), and its cost
+    (:func:`solver.stages.trajectory.minsnap_kernel.endpoint_closed_form`), and its cost
     ``J = sum_k T_k^(1 - 2r) c_k^T G_r c_k`` from the scaled-time coefficients ``c_k`` of each
     piece: a sum of terms that are each at least 0, so that rounding cannot make it negative."""
     m_map, r_tau = endpoint_maps(r)

@@ -1,4 +1,4 @@
-"""The rigid-body quadrotor (solver/stages/fidelity/rigid.py, solver/kernels/rigid.py) against
+"""The rigid-body quadrotor (solver/stages/fidelity/rigid.py, solver/stages/fidelity/rigid_kernel.py) against
 RotorPy's Multirotor, a closed-form hover and climb, and the saturation a bang-bang flight must
 cause where its smooth version causes none."""
 
@@ -9,12 +9,12 @@ import math
 import numpy as np
 import pytest
 
-from solver.kernels.rigid import G, rk4_body
 from solver.motion.flight import evaluate, fly
 from solver.motion.flightpath import round_corners
 from solver.motion.smooth import Window, smooth
 from solver.motion.topp import profile
 from solver.stages.fidelity.rigid import RigidBody, RigidFleet
+from solver.stages.fidelity.rigid_kernel import G, rk4_body
 
 BODY = RigidBody()
 
@@ -126,7 +126,7 @@ def test_a_bang_bang_flight_saturates_the_rotors_and_its_smooth_version_does_not
 def test_with_fast_motors_the_feed_forward_tracks_a_smooth_flight_to_a_fraction_of_a_degree():
     # the jerk and snap fed forward as body rates and their rate are the flight's own: with
     # motors of 1 ms the thrust axis stays within half a degree of the one the flight needs
-    from solver.kernels.rigid import _rot
+    from solver.stages.fidelity.rigid_kernel import _rot
 
     path = round_corners(np.array([[0, 0, 10], [40, 0, 10], [40, 30, 10]], dtype=float), (), 0.5, 0.02)
     breaks, coeffs = fly(path, profile(path.track(10.0, 4.0), [], []), 0.0)

@@ -8,10 +8,10 @@ import math
 import numpy as np
 import pytest
 
-from solver.kernels.flight import plant_step
 from solver.scenario import parse_scenario
 from solver.stages.fidelity import FidelityConfig
 from solver.stages.fidelity.montecarlo import fly_plan
+from solver.stages.fidelity.point_mass_kernel import plant_step
 from solver.stages.fidelity.simulate import RunJob, build_reference, simulate_run
 from solver.stages.trajectory import DroneTrajectory
 

@@ -9,7 +9,7 @@ import pytest
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
-from solver.kernels.astar import DIRECTIONS, astar
+from solver.stages.paths.astar_kernel import DIRECTIONS, astar
 
 
 def _edges_from_free(free: np.ndarray) -> np.ndarray:

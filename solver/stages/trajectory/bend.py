@@ -31,8 +31,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import minimize
 
-from .linalg import vec_dot, vec_norm
-from .motion import dubins
+from ...linalg import vec_dot, vec_norm
+from ...motion import dubins
 
 FloatArray = NDArray[np.float64]
 ARC_STEP = math.radians(5.0)

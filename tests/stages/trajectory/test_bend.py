@@ -1,4 +1,4 @@
-"""Bent routes (solver.bend) against the independent closed-form geometry of the 2023 Shenzhen
+"""Bent routes (solver.stages.trajectory.bend) against the independent closed-form geometry of the 2023 Shenzhen
 Cup C (tests/stages/contest_wider_geometry.py: the big circle, the 30 m fillets, lines), dense
 sampling of the flown curve, and the search on functions with a known minimum."""
 
@@ -9,8 +9,9 @@ import math
 import numpy as np
 import pytest
 
-from solver import bend, tangent
+from solver import tangent
 from solver.motion import dubins
+from solver.stages.trajectory import bend
 from tests.motion.test_dubins import check_motion, fly_segments
 from tests.stages import contest_wider_geometry as g
 
