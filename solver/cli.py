@@ -21,10 +21,10 @@ import yaml
 
 from . import __version__, interrupt
 from .errors import ConfigError, RunFailure, ScenarioError, SolverError
-from .generate import DEFAULT_OBSTACLES, KINDS, generate
 from .interrupt import Terminated
 from .pipeline.registry import STAGE_NAMES
 from .scenario import MAX_GRID_CELLS, grid_shape, load_scenario, parse_scenario
+from .scenario.generate import DEFAULT_OBSTACLES, KINDS, generate
 
 
 class _Parser(argparse.ArgumentParser):

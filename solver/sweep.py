@@ -1,6 +1,6 @@
 """Parameter sweeps: the pipeline over a grid of variants, locally in parallel or on Dask.
 
-A sweep is ``--param PATH=VALUES`` items: ``PATH`` is any parameter of :mod:`solver.variants`
+A sweep is ``--param PATH=VALUES`` items: ``PATH`` is any parameter of :mod:`solver.scenario.variants`
 (a scenario path, a ``parameters:`` name) or any stage setting ``section.key``; ``VALUES`` a
 comma list (``5,10,20``, ``x0.8,x1``, ``milp,prioritized``) or a range ``start:stop:step`` (stop
 included when the steps land on it). Several parameters make the full grid, or with ``zip``
@@ -32,8 +32,8 @@ from typing import Any, TextIO
 import pandas as pd
 
 from .errors import ConfigError, InfeasibleError, NoPathError, SolverError
-from .sweep_columns import METRICS, TIMING
-from .values import parse_values
+from .scenario.values import parse_values
+from .stages.report.sweep_files import METRICS, TIMING
 
 EXECUTORS = ("local", "dask")
 
@@ -103,7 +103,7 @@ class VariantSpec:
 
 
 def _is_stage_setting(path: str) -> bool:
-    from .variants import Assignment
+    from .scenario.variants import Assignment
 
     return Assignment(path, 0).is_stage_setting
 
@@ -128,7 +128,7 @@ def plan_sweep(
     """
     from .pipeline.manifest import CODE_DIGEST
     from .pipeline.registry import STAGE_NAMES, stage_configs
-    from .variants import Assignment, make_variant
+    from .scenario.variants import Assignment, make_variant
 
     if until not in STAGE_NAMES:
         raise ConfigError(f"--until {until!r}: stages are {', '.join(STAGE_NAMES)}")
@@ -200,7 +200,7 @@ def run_variant(spec: VariantSpec) -> dict[str, Any]:
     """
     from .pipeline import Runner
     from .scenario import parse_scenario
-    from .variants import Assignment, make_variant
+    from .scenario.variants import Assignment, make_variant
 
     folder = Path(spec.folder)
     stored = _stored(spec)

@@ -3,7 +3,9 @@
 
     command line > sweep > pipeline > stages > verifier > scenario > foundations
 
-or stays in its layer, and a stage imports only the stages before it (or itself)."""
+or stays in its layer, a stage imports only the stages before it (or itself), no module imports
+itself through others (no cycle, function-local imports included), and the top of ``solver/``
+holds the command line, the layers' packages and foundations that more than one part uses."""
 
 from __future__ import annotations
 
@@ -21,7 +23,7 @@ LAYERS = {
     "pipeline": ("solver.pipeline",),
     "stages": ("solver.stages",),
     "verifier": ("solver.verify",),
-    "scenario": ("solver.scenario", "solver.variants", "solver.generate", "solver.study_block"),
+    "scenario": ("solver.scenario", "solver.scenario.variants", "solver.scenario.generate", "solver.scenario.study_design"),
 }
 ORDER = ["foundations", "scenario", "verifier", "stages", "pipeline", "sweep", "command line"]
 STAGE_OF = {  # the stage a module of solver/stages belongs to (its package, or as named here)
@@ -93,7 +95,7 @@ def test_every_import_goes_down_the_layers():
 
 def test_the_check_sees_an_upward_import(tmp_path, monkeypatch):
     assert layer("solver.scenario") == "scenario" and layer("solver.stages.study") == "stages"
-    assert layer("solver.tangent") == "foundations" and layer("solver.cli") == "command line"
+    assert layer("solver.geometry.tangent") == "foundations" and layer("solver.cli") == "command line"
     probe = tmp_path / "solver"
     probe.mkdir()
     (probe / "scenario.py").write_text("def _f():\n    from .stages.study import run_study\n")
@@ -123,3 +125,115 @@ def test_the_pipeline_knows_the_stages_only_through_their_record_and_the_registr
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=SOLVER.parent)
     assert proc.returncode == 0, proc.stderr
     assert ast.literal_eval(proc.stdout.strip()) == ["solver.stages", "solver.stages.base"]
+
+
+def import_graph() -> dict[str, set[str]]:
+    """Every module of the package and the modules it imports (a package's ``__init__`` under
+    the package's name), function-local imports included."""
+    graph = {}
+    for path in sorted(SOLVER.rglob("*.py")):
+        me, found = module_name(path), set()
+        for _, target in imports(path):
+            parts = target.split(".")
+            while parts and not _is_module(parts):
+                parts.pop()
+            if parts and ".".join(parts) != me:
+                found.add(".".join(parts))
+        graph[me] = found
+    return graph
+
+
+def _is_module(parts: list[str]) -> bool:
+    file = SOLVER.parent.joinpath(*parts)
+    return file.with_suffix(".py").is_file() or (file / "__init__.py").is_file()
+
+
+def cycles(graph: dict[str, set[str]]) -> list[list[str]]:
+    """The strongly connected components of more than one module (Tarjan's algorithm, without
+    recursion)."""
+    index: dict[str, int] = {}
+    low: dict[str, int] = {}
+    stack: list[str] = []
+    on_stack: set[str] = set()
+    found = []
+    for root in graph:
+        if root in index:
+            continue
+        work = [(root, iter(sorted(graph.get(root, ()))))]
+        index[root] = low[root] = len(index)
+        stack.append(root), on_stack.add(root)
+        while work:
+            v, it = work[-1]
+            w = next(it, None)
+            if w is not None:
+                if w not in index:
+                    index[w] = low[w] = len(index)
+                    stack.append(w), on_stack.add(w)
+                    work.append((w, iter(sorted(graph.get(w, ())))))
+                elif w in on_stack:
+                    low[v] = min(low[v], index[w])
+                continue
+            work.pop()
+            if work:
+                low[work[-1][0]] = min(low[work[-1][0]], low[v])
+            if low[v] == index[v]:
+                component = []
+                while True:
+                    w = stack.pop()
+                    on_stack.discard(w)
+                    component.append(w)
+                    if w == v:
+                        break
+                if len(component) > 1:
+                    found.append(sorted(component))
+    return found
+
+
+def test_no_module_imports_itself_through_others():
+    assert cycles(import_graph()) == []
+
+
+def test_the_cycle_check_sees_a_cycle_through_a_function_local_import():
+    graph = {"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}, "e": set()}
+    assert cycles(graph) == [["a", "b", "c"]]
+    assert cycles({"a": {"b"}, "b": set()}) == []
+
+
+def owner(module: str) -> str:
+    """What a module belongs to: its stage, its layer, or (a foundation) its top-level name."""
+    name = stage(module)
+    if name is not None:
+        return f"stage {name}"
+    if layer(module) != "foundations":
+        return layer(module)
+    return ".".join(module.split(".")[:2])
+
+
+def lone_foundations(graph: dict[str, set[str]]) -> list[str]:
+    """The foundations at the top of ``solver/`` that one stage, one layer or one other
+    foundation alone imports: they belong inside it."""
+    users: dict[str, set[str]] = {}
+    for me, targets in graph.items():
+        for target in targets:
+            top = ".".join(target.split(".")[:2])
+            if owner(me) != top:
+                users.setdefault(top, set()).add(owner(me))
+    tops = {".".join(m.split(".")[:2]) for m in graph} - {"solver", "solver.__main__"}
+    return sorted(
+        f"{t} is used by {', '.join(sorted(users.get(t, ()))) or 'nothing'} alone"
+        for t in tops if layer(t) == "foundations" and len(users.get(t, ())) < 2
+    )
+
+
+def test_the_top_of_solver_holds_what_more_than_one_part_uses():
+    assert lone_foundations(import_graph()) == []
+
+
+def test_the_check_sees_a_foundation_one_stage_alone_uses():
+    graph = {
+        "solver.bend": set(),
+        "solver.files": set(),
+        "solver.stages.trajectory.drones": {"solver.bend", "solver.files"},
+        "solver.stages.paths.search": {"solver.files"},
+    }
+    assert lone_foundations(graph) == ["solver.bend is used by stage trajectory alone"]

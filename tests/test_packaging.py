@@ -33,7 +33,7 @@ def test_a_non_editable_install_runs_the_pipeline_to_a_report(tmp_path):
     assert pip.returncode == 0, pip.stderr
     shutil.rmtree(src)  # nothing of the sources is left to import from
     # numba would compile the kernels afresh for the new location (half the test's time): they
-    # run as Python here, the same code (tests/kernels tests them compiled)
+    # run as Python here, the same code (each kernel's own tests test it compiled)
     env = {**os.environ, "PYTHONPATH": str(site), "LC_ALL": "C.UTF-8", "LANG": "C.UTF-8", "NUMBA_DISABLE_JIT": "1"}
     where = subprocess.run(
         [sys.executable, "-c", "import solver; print(solver.__file__)"],

@@ -24,9 +24,9 @@ from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
 from solver.errors import InfeasibleError, NoPathError, ScenarioError
-from solver.generate import generate
 from solver.pipeline import Runner
 from solver.scenario import parse_scenario, parse_scenario_text
+from solver.scenario.generate import generate
 from solver.stages.schedule.bound import certified_bounds
 from solver.stages.trajectory.model import sample_trajectory
 from tests.conftest import BASE

@@ -13,7 +13,7 @@ from solver.cli import main
 from solver.errors import ConfigError, ScenarioError
 from solver.pipeline import Runner
 from solver.scenario import load_scenario
-from solver.variants import Assignment, make_variant
+from solver.scenario.variants import Assignment, make_variant
 from tests.conftest import DATA
 
 NO_LOOP = ["safety.margin=0"]

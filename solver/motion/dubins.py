@@ -126,7 +126,7 @@ def fillet(points: FloatArray, radius: float, circles: tuple = ()) -> list[Segme
     """Lines and arcs of ``radius`` through a polyline (n, 3), start and goal kept exactly.
 
     A run of vertices that traces a circle about one of ``circles`` ((2,) centres [m]) the way
-    :mod:`solver.tangent` writes an arc -- ``m`` vertices at ``rho / cos(delta / 2)`` from the
+    :mod:`solver.geometry.tangent` writes an arc -- ``m`` vertices at ``rho / cos(delta / 2)`` from the
     centre on equal angles ``delta``, whose chords and the two legs into and out of the run
     touch the circle of radius ``rho`` -- is flown as that circle's arc from where the leg in
     touches it to where the leg out leaves it (when ``rho`` is at least ``radius``), not as the

@@ -1,6 +1,6 @@
 """The pipeline: the stage registry (:mod:`.registry`), the runner that decides what is stale
-and calls each stage (:mod:`.runner`), manifests (:mod:`.manifest`), the stage cache sweeps
-share (:mod:`.cache`) and a sweep's files (:mod:`.sweep_files`).
+and calls each stage (:mod:`.runner`), manifests (:mod:`.manifest`) and the stage cache sweeps
+share (:mod:`.cache`).
 
 The names below load the stages when first asked for (``from solver.pipeline import Runner``),
 so that the command line reads the stage names of :mod:`.registry` without them.

@@ -12,15 +12,7 @@ branch.
 from __future__ import annotations
 
 from .fields import format_point
-from .loading import (
-    grid_shape,
-    load_scenario,
-    objective_weights,
-    parse_objective,
-    parse_scenario,
-    parse_scenario_text,
-    substitute_parameters,
-)
+from .loading import load_scenario, parse_scenario, parse_scenario_text
 from .model import (
     BOUNDS_KEYS,
     COUPLING_KEYS,
@@ -56,6 +48,7 @@ from .model import (
     Drone,
     Scenario,
 )
+from .problem import grid_shape, objective_weights, parse_objective, parse_problem, substitute_parameters
 
 __all__ = [
     "BOUNDS_KEYS",
@@ -96,6 +89,7 @@ __all__ = [
     "load_scenario",
     "objective_weights",
     "parse_objective",
+    "parse_problem",
     "parse_scenario",
     "parse_scenario_text",
     "substitute_parameters",

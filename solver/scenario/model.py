@@ -187,7 +187,7 @@ class Scenario:
     couplings: tuple[Coupling, ...] = ()
     """Couplings between drones (``couplings``), in file order."""
     sensitivity: tuple[tuple[str, tuple[Any, ...]], ...] = ()
-    """``sensitivity``: (parameter path, values) pairs, in file order (see :mod:`solver.variants`);
+    """``sensitivity``: (parameter path, values) pairs, in file order (see :mod:`solver.scenario.variants`);
     empty for the default sweep."""
     settings: tuple[str, ...] = ()
     """``settings``: stage settings the file recommends, as ``section.key=value`` items; ``--set``

@@ -292,7 +292,7 @@ def test_the_tangent_graphs_arcs_are_flown_as_arcs():
     tangent graph writes it (arcs as polylines of 5 degree steps): flown with its disks named,
     its length is the exact one of the graph (1e-9), every arc has its disk's radius and centre
     and the curve is tangent-continuous; without them, the polyline's corners are rounded."""
-    from solver.tangent import shortest_path_among_disks
+    from solver.geometry.tangent import shortest_path_among_disks
 
     centers = np.array([[0.0, 0.0], [400.0, 150.0], [900.0, -60.0]])
     radii = np.array([120.0, 90.0, 150.0])

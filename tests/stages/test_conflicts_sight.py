@@ -12,9 +12,9 @@ import pytest
 
 from solver.errors import InfeasibleError
 from solver.geometry import Cylinder
+from solver.geometry.tangent import route_candidates
 from solver.scenario import load_scenario, parse_scenario
 from solver.stages.conflicts import ConflictsConfig, find_conflicts, sight_boxes
-from solver.tangent import route_candidates
 from tests.conftest import DATA
 from tests.oracles import make_pathset
 

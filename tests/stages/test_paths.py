@@ -9,8 +9,8 @@ import numpy as np
 import pytest
 
 from solver.errors import NoPathError
-from solver.generate import generate
 from solver.scenario import load_scenario, parse_scenario
+from solver.scenario.generate import generate
 from solver.stages.paths import PathsConfig, build_grid, path_length, plan_paths
 from tests.conftest import DATA, bundled
 from tests.oracles import densify, min_clearance

@@ -9,8 +9,8 @@ import warnings
 import numpy as np
 import pytest
 
-from solver.generate import generate
 from solver.scenario import load_scenario, parse_scenario
+from solver.scenario.generate import generate
 from solver.stages import trajectory as T
 from solver.stages.conflicts import ConflictsConfig, find_conflicts, widen_pairs
 from solver.stages.paths import PathsConfig, plan_paths

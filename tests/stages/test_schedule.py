@@ -253,7 +253,7 @@ def test_bundled_datasets_get_a_verified_timetable(name, strategy):
 
 def test_a_search_stopped_at_its_limit_uses_its_incumbent_and_says_so():
     # a node limit stops HiGHS at the same point on any machine, where a time limit would not
-    from solver.generate import generate
+    from solver.scenario.generate import generate
     from solver.stages.schedule.stage import summary
 
     scenario = parse_scenario(generate("swap", 10, None, 1))
@@ -426,7 +426,7 @@ def test_the_timetable_does_not_move_with_the_last_bits_of_its_data(name):
     if name == "city":
         scenario, paths, conflicts = bundled("city")
     else:
-        from solver.variants import Assignment, make_variant
+        from solver.scenario.variants import Assignment, make_variant
 
         base, _, _ = bundled("plane")
         scenario, _ = make_variant(base, [Assignment("safety.separation", "x0.75")])
@@ -487,7 +487,7 @@ def test_a_deadline_at_the_least_flight_time_still_gets_its_timetable():
 
 
 def test_later_prioritized_passes_place_first_who_waited_and_never_do_worse_than_the_first(monkeypatch):
-    from solver.generate import generate
+    from solver.scenario.generate import generate
     from solver.stages.schedule import strategies
 
     # the passes alone: keeping one sense round the pillar gives this swap's optimum at once
@@ -554,7 +554,7 @@ def test_the_solves_share_one_time_budget_even_when_each_runs_to_its_limit(monke
     # of one drone (the prioritized passes; the longest on the 100-drone forest took 1.9 s). The
     # stage's solves then end within the first 90 % of its time_limit, counted from the stage's
     # start (plus the least limit of those begun after it ran out).
-    from solver.generate import generate
+    from solver.scenario.generate import generate
     from solver.stages.schedule import highs, milp, problem, strategies
 
     class Clock:
@@ -597,7 +597,7 @@ def test_the_solves_share_one_time_budget_even_when_each_runs_to_its_limit(monke
 
 
 def test_the_baseline_computed_aside_gives_the_row_computed_here(monkeypatch):
-    from solver.generate import generate
+    from solver.scenario.generate import generate
     from solver.stages.schedule import plan
 
     scenario = parse_scenario(generate("swap", plan.ASIDE_DRONES, None, 2))
@@ -646,7 +646,7 @@ def test_every_placement_of_the_first_prioritized_pass_gets_a_whole_time_limit(m
 def test_the_neighbourhood_search_lowers_a_stopped_milp_s_makespan_and_keeps_its_bound():
     # a node limit of 1 stops the MILP short (76.30 s against an optimum of 72.60 s); the last
     # drone and those it waits for, solved again with the others fixed, land it earlier
-    from solver.generate import generate
+    from solver.scenario.generate import generate
 
     scenario = parse_scenario(generate("swap", 10, None, 1))
     paths = plan_paths(scenario, PathsConfig())

@@ -10,12 +10,12 @@ import pytest
 from solver.errors import ScenarioError
 from solver.pipeline import Runner, stage_configs
 from solver.scenario import parse_scenario
+from solver.scenario.variants import Assignment, make_variant
 from solver.stages.conflicts import ConflictsConfig, find_conflicts
 from solver.stages.paths import PathsConfig, plan_paths
 from solver.stages.schedule import ScheduleConfig, plan_schedule
 from solver.stages.study import StudyConfig, answer_row, parse_study, run_study, side_of
 from solver.stages.trajectory import TrajectoryConfig, plan_trajectories
-from solver.variants import Assignment, make_variant
 from tests.stages.test_fixed_speed import contest
 
 

@@ -327,8 +327,8 @@ def test_a_stiff_timetable_still_solves():
     import math
     from pathlib import Path
 
-    from solver.generate import generate
     from solver.scenario import parse_scenario
+    from solver.scenario.generate import generate
     from solver.stages import trajectory as tj
 
     data = json.loads((Path(__file__).parent.parent / "data" / "stiff_timetable.json").read_text())

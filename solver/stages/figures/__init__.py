@@ -16,7 +16,7 @@ from matplotlib.figure import Figure
 
 from ...errors import ConfigError
 from ...scenario import Scenario
-from ...study_block import sweep_name
+from ...scenario.study_design import sweep_name
 from ..conflicts import ConflictSet
 from ..drawing.style import Labels, paper_style
 from ..fidelity import FidelityResult

@@ -4,7 +4,7 @@ A path that climbs (or descends) evenly from the start's height ``z_s`` to the g
 along its length meets only the obstacles that reach into the heights
 ``[min(z_s, z_g) - c, max(z_s, z_g) + c]`` (``c`` the clearance). Among their footprints grown
 by the clearance plus ``smoothing_margin`` it is the exact shortest path in the plane
-(:func:`solver.tangent.shortest_path_among_disks`), lifted to 3D by ``z(s) = z_s + (z_g - z_s)
+(:func:`solver.geometry.tangent.shortest_path_among_disks`), lifted to 3D by ``z(s) = z_s + (z_g - z_s)
 s / L`` at arc length ``s`` of ``L``. A* on a grid of cell ``h`` finds a path up to a few per
 cent longer than that (its moves are in 26 directions and shortening keeps its homotopy and
 most of its corners); where the level path exists, keeps every obstacle's clearance (checked
@@ -24,8 +24,8 @@ import math
 import numpy as np
 
 from ...geometry import Cylinder, Sphere, segment_clearance
+from ...geometry.tangent import shortest_path_among_disks
 from ...scenario import Drone, Scenario
-from ...tangent import shortest_path_among_disks
 from .model import FloatArray
 
 SIDE_DISKS = 6

@@ -48,7 +48,7 @@ class PathsConfig:
     speed instead of grazing the clearance zone. 0 keeps the tightest paths."""
     planner: Literal["astar", "tangent", "auto"] = "auto"
     """``astar``: the grid search and shortening above. ``tangent``: the exact shortest path
-    among disks (:mod:`solver.tangent`), for 2D scenarios whose obstacles are all circles, with
+    among disks (:mod:`solver.geometry.tangent`), for 2D scenarios whose obstacles are all circles, with
     the disks grown by the clearance plus ``smoothing_margin``; a drone whose exact path would
     leave the world's bounds falls back to A*. ``auto``: ``tangent`` where it applies for the
     fixed-speed drones (their lines and arcs follow its arcs) and the drones of a coupling (it
@@ -56,7 +56,7 @@ class PathsConfig:
     suit the minimum-snap stage better than the arcs' many short chords)."""
     candidates: int = 0
     """Routes per drone that pass the obstacles on different sides (distinct homotopy classes,
-    :func:`solver.tangent.route_candidates`); the schedule picks one per drone with one binary
+    :func:`solver.geometry.tangent.route_candidates`); the schedule picks one per drone with one binary
     per route. 1 keeps one route; 0 (auto) gives 2 to every multirotor and to the drones of a
     coupling, where the side decides the answer, and 1 to the other fixed-speed drones. On the
     grid a blocked side ray is a wall of closed cells (:func:`.search._grid_alternatives`). The schedule

@@ -188,7 +188,7 @@ def _tangent_path(
     """The exact path as (n, 3) waypoints, its length, the graph's size and up to ``count - 1``
     alternative routes; None when there is none or it leaves the bounds (A* then takes the
     drone). Alternatives that leave the bounds are dropped."""
-    from ...tangent import route_candidates
+    from ...geometry.tangent import route_candidates
 
     centers, base, grown = disks
     # a station inside a grown disk (it keeps the clearance, not the margin) shrinks that disk
@@ -293,13 +293,13 @@ def _grid_alternatives(
 ) -> tuple[FloatArray, ...]:
     """Up to ``count - 1`` further routes of a grid-planned drone in other homotopy classes.
 
-    The same best-first search over side rays as :func:`solver.tangent.route_candidates`, with
+    The same best-first search over side rays as :func:`solver.geometry.tangent.route_candidates`, with
     a blocked ray made a wall on the grid: every cell whose centre lies within one cell of the
     ray (horizontally, at every height) is closed, so no move crosses it. The shortened path of
     each search gives the signature; a search that finds nothing (a wall across a station) is
     skipped.
     """
-    from ...tangent import best_first_routes, chord_normal, path_rays
+    from ...geometry.tangent import best_first_routes, chord_normal, path_rays
 
     centres = _obstacle_centres(scenario)
     if not len(centres):

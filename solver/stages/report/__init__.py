@@ -39,7 +39,7 @@ import yaml
 from ...context import RunContext
 from ...errors import ConfigError, ReportError
 from ...scenario import Scenario
-from ...study_block import label_key, sweep_name
+from ...scenario.study_design import label_key, sweep_name
 from ..animations import AnimationSet
 from ..figures import FigureSet
 from ..schedule import SOLVED

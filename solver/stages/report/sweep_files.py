@@ -16,6 +16,27 @@ from ...errors import ArtifactError
 from ...files import read_csv, write_csv, write_json
 from . import SweepData
 
+METRICS = (
+    "status",
+    "makespan_s",
+    "first_arrival_s",
+    "total_time_s",
+    "bound_s",
+    "own_path_s",
+    "delay_s",
+    "boxes",
+    "milp_gap",
+    "min_separation_m",
+    "min_clearance_m",
+    "trajectory_makespan_s",
+    "tracking_rmse_m",
+    "violation_probability",
+    "message",
+)
+"""The columns of ``results.csv`` after the sweep's parameters (deterministic)."""
+TIMING = ("milp_time_s", "wall_time_s")
+"""Result columns that are wall times (they differ from run to run)."""
+
 
 def write_sweep(
     frame: pd.DataFrame, params: list[str], out: Path, until: str, lang: str = "en", scenario_digest: str = ""
@@ -57,8 +78,6 @@ def read_sweep(folder: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
         frame = read_csv(folder / "results.csv", dtype={"status": str, "message": str})
     except (OSError, ValueError, ArtifactError) as exc:
         raise ArtifactError(f"{folder}: not a readable sweep ({exc})") from None
-    from ...sweep_columns import METRICS, TIMING
-
     for c in METRICS + TIMING:
         if c in frame and c not in ("status", "message"):
             frame[c] = pd.to_numeric(frame[c].replace("", np.nan), errors="coerce")

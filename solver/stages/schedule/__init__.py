@@ -65,7 +65,8 @@ from .model import (
     Timetable,
     TrackPlan,
 )
-from .plan import flight_motions, flown_path, plan_schedule
+from .motions import flight_motions, flown_path
+from .plan import plan_schedule
 from .problem import Problem, make_problem
 from .strategies import components
 

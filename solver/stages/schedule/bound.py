@@ -11,7 +11,7 @@ Per drone ``i``, ``B_i = e_i + T_i(L_i)``:
   the clearance, and of those less than the clearance under it grown by what the clearance over
   their top's edge asks, and climbs and descends at least ``2 H - z_s - z_g``; its plane length
   is at least ``L_xy``, the shortest path in the plane among those disks (the tangent graph,
-  :func:`solver.tangent.shortest_path_among_disks`), and ``int sqrt(|dxy|^2 + dz^2) >=
+  :func:`solver.geometry.tangent.shortest_path_among_disks`), and ``int sqrt(|dxy|^2 + dz^2) >=
   sqrt((int |dxy|)^2 + (int |dz|)^2)``. Any other obstacle is left out, and so are the world's
   walls: fewer constraints only shorten the shortest path, so the bound stays a bound (the
   straight line where nothing tighter is proven). A disk that a station lies in (the paths
@@ -41,10 +41,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...geometry import Box, Cylinder, Sphere, point_segment_distance
+from ...geometry.tangent import box_disks, shortest_path_among_disks
 from ...linalg import vec_norm
 from ...pool import forked_map
 from ...scenario import Scenario
-from ...tangent import box_disks, shortest_path_among_disks
 from ...verify import TOLERANCE, rest_to_rest_time
 
 FloatArray = NDArray[np.float64]

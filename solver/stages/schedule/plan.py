@@ -11,22 +11,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import InfeasibleError, RunFailure
-from ...motion.flight import fly, sample
-from ...motion.flightpath import polyline_path
 from ...pool import process_pool
 from ...scenario import Scenario
-from ...verify import Motion, Verification, verify
+from ...verify import Verification, verify
 from ..conflicts import ConflictSet
 from ..paths import PathSet
-from .holds import FlightPlan
 from .model import STRATEGIES, ScheduleConfig, ScheduleResult, SolverStats, StrategyRow, Timetable, TrackPlan
+from .motions import flight_motions, flown_path
 from .problem import Problem, make_problem
 from .strategies import run_strategy
 
 FloatArray = NDArray[np.float64]
-SAMPLE_DT = 0.05
-"""Spacing of the samples on which a multirotor's flight is verified here [s] (the trajectory
-stage checks its polynomials exactly)."""
 
 
 def plan_schedule(
@@ -151,30 +146,6 @@ def _baseline_row() -> StrategyRow:
     except (InfeasibleError, RunFailure) as exc:  # a weaker strategy without a plan
         return failed_row("baseline", exc)
     return strategy_row(prob, "baseline", c_s, st, verify(prob.scenario, flight_motions(prob, c_s)))
-
-
-def flown_path(paths: PathSet, i: int, route: int, plan: FlightPlan):
-    """The path multirotor ``i`` flies under ``plan``: its flight path on ``route``, or the
-    plan's own polyline stopping at every corner (the baseline)."""
-    if plan.polyline is not None:
-        return polyline_path(plan.polyline, stop_at_corners=True)
-    return paths.flight(i, route)
-
-
-def flight_motions(prob: Problem, chosen: dict[int, TrackPlan]) -> list[Motion]:
-    """The motion of every drone for the verifier: a multirotor's flight sampled every
-    ``SAMPLE_DT`` with its velocity and acceleration; a fixed-speed drone's timetable."""
-    out = []
-    for i, d in enumerate(prob.scenario.drones):
-        plan = chosen[i]
-        if plan.flight is None:
-            out.append(Motion(d.id, plan.arrive, plan.points))
-            continue
-        path = flown_path(prob.paths, i, plan.route, plan.flight)
-        breaks, coeffs = fly(path, plan.profile, plan.flight.departure)
-        t, p, v, a = sample(breaks, coeffs, SAMPLE_DT)
-        out.append(Motion(d.id, t, p, v, a))
-    return out
 
 
 def timetable(prob: Problem, chosen: dict[int, TrackPlan]) -> Timetable:

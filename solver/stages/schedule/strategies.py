@@ -17,6 +17,7 @@ from .holds import FlightPlan, planned_limits
 from .lns import improve, stats_after
 from .milp import TIE_TOLERANCE, objective_value, realize, solve_milp
 from .model import STOPPED, SolverStats, TrackPlan, relative_gap
+from .motions import flight_motions
 from .problem import Problem, track_feasible
 from .senses import one_sense_routes
 
@@ -258,7 +259,6 @@ def baseline(prob: Problem) -> Result:
     import time
 
     from ...verify import verify
-    from .plan import flight_motions  # here: plan imports this module
 
     t_start = time.perf_counter()
     scenario, cfg = prob.scenario, prob.cfg

@@ -34,8 +34,8 @@ import pandas as pd
 from ...config import build_config
 from ...errors import ConfigError, NoPathError, ScenarioError, SolverError
 from ...scenario import Scenario
-from ...variants import SENSITIVITY_STAGES as SWEEPABLE_STAGES
-from ...variants import Assignment, make_variant
+from ...scenario.variants import SENSITIVITY_STAGES as SWEEPABLE_STAGES
+from ...scenario.variants import Assignment, make_variant
 from ..conflicts import ConflictsConfig, find_conflicts
 from ..paths import PathsConfig, PathSet, plan_paths
 from ..schedule import ScheduleConfig, plan_schedule

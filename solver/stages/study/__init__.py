@@ -19,7 +19,7 @@ the one that holds longest (none when nobody holds). A drone's side is where its
 relative to its chord from start to goal: ``left`` when ``sum_k (g - s) x (p_k - s) > 0``.
 
 **Sweeps.** Each sweep value (or pair of values, on a grid) is a variant of the problem
-(:func:`solver.variants.make_variant`), run through ``paths -> conflicts -> schedule`` once per
+(:func:`solver.scenario.variants.make_variant`), run through ``paths -> conflicts -> schedule`` once per
 objective (and, with fixed-speed drones, ``trajectory``: their holds shortened to what the flight
 needs on the exact geometry, the times those flown). Its *answer* is the giving-way drone
 and, for every coupled pair, whether the two pass their obstacle on opposite sides or the same
@@ -47,12 +47,12 @@ from ...errors import ConfigError, SolverError
 from ...geometry import point_segment_distance
 from ...linalg import vec_dot, vec_norm
 from ...scenario import Scenario
-from ...study_block import (
+from ...scenario.study_design import (
     Study,
     StudySweep,
     parse_study,
 )
-from ...variants import Assignment, make_variant
+from ...scenario.variants import Assignment, make_variant
 from ..conflicts import default_sight_step, find_conflicts
 from ..paths import PathSet, plan_paths
 from ..schedule import ScheduleResult, plan_schedule

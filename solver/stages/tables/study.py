@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from ...scenario import Scenario
-from ...study_block import label_key, sweep_name
+from ...scenario.study_design import label_key, sweep_name
 from ..schedule import SOLVED
 from ..study import StudyResult
 from .model import DASH, Table

@@ -1,6 +1,6 @@
 """Bent routes of a fixed-speed drone: its tangent-graph route ridden further along a circle.
 
-A shortest route among disks (:mod:`solver.tangent`) touches a circle where the leg from the
+A shortest route among disks (:mod:`solver.geometry.tangent`) touches a circle where the leg from the
 start meets it and leaves it where the leg to the goal does. A fixed-speed drone that must stay
 hidden may do better on a longer route that rides the circle further: in the 2023 Shenzhen Cup C
 the later drone lands 6 s earlier when both drones stay on the circle longer

@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from solver import tangent
+from solver.geometry import tangent
 from solver.motion import dubins
 from solver.stages.trajectory import bend
 from tests.motion.test_dubins import check_motion, fly_segments

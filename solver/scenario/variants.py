@@ -22,7 +22,9 @@ import math
 import re
 from typing import Any
 
-from .errors import ScenarioError
+from ..errors import ScenarioError
+from .model import DRONE_FIELD_DEFAULTS, MAX_SENSITIVITY_PARAMETERS, MAX_SENSITIVITY_VALUES, TOP_KEYS
+from .problem import parse_problem, substitute_parameters
 
 SENSITIVITY_STAGES = ("paths", "conflicts", "schedule")
 """The stages the sensitivity analysis runs: the only stage settings its parameters may name."""
@@ -40,15 +42,11 @@ class Assignment:
     """As written: a number, word, boolean or factor text ``x0.8``."""
 
     def __post_init__(self) -> None:
-        from .scenario import TOP_KEYS
-
         if "." not in self.path and self.path not in TOP_KEYS:
             object.__setattr__(self, "path", f"parameters.{self.path}")
 
     @property
     def is_stage_setting(self) -> bool:
-        from .scenario import TOP_KEYS
-
         return self.path.split(".", 1)[0] not in TOP_KEYS
 
     @property
@@ -83,8 +81,6 @@ def parse_sensitivity(value: Any, scenario) -> tuple[tuple[str, tuple[Any, ...]]
         For a block that is not a mapping of non-empty lists, too many parameters or values, a
         path that does not lead to a setting, or a value that makes the scenario invalid.
     """
-    from .scenario import MAX_SENSITIVITY_PARAMETERS, MAX_SENSITIVITY_VALUES, TOP_KEYS
-
     if not isinstance(value, dict) or not value:
         raise ScenarioError("sensitivity must be a mapping of parameter paths to lists of values")
     if len(value) > MAX_SENSITIVITY_PARAMETERS:
@@ -138,8 +134,6 @@ def make_variant(scenario, assignments: list[Assignment]):
         Naming the parameter and value, when a path leads nowhere, a factor meets a value that
         is not a number, or the variant is not a valid scenario.
     """
-    from .scenario import parse_scenario
-
     doc = scenario.problem_document()
     settings: dict[str, dict[str, Any]] = {}
     for a in assignments:
@@ -163,7 +157,7 @@ def make_variant(scenario, assignments: list[Assignment]):
             else:
                 container[key] = float(current) * factor
     try:
-        variant = parse_scenario(doc)
+        variant = parse_problem(doc)
     except ScenarioError as exc:
         given = ", ".join(f"{a.path} = {a.value}" for a in assignments if not a.is_stage_setting)
         raise ScenarioError(f"{given}: {exc}") from None
@@ -177,8 +171,6 @@ def make_variant(scenario, assignments: list[Assignment]):
 def _targets(doc: dict, parts: list[str], where: str) -> list[tuple[Any, Any, Any]]:
     """``(container, key, current value)`` of every place a path names; ``container`` is in the
     document as written (``${name}`` kept), the current value is the one the scenario means."""
-    from .scenario import substitute_parameters
-
     resolved = substitute_parameters(doc)
     if parts[0] == "parameters":
         declared = doc.get("parameters") or {}
@@ -195,8 +187,6 @@ def _targets(doc: dict, parts: list[str], where: str) -> list[tuple[Any, Any, An
 def _drone_targets(doc: dict, resolved: dict, parts: list[str], where: str) -> list[tuple[Any, Any, Any]]:
     """The targets of ``drones.<id or *>.<field>``: the field of the drone with that id, or of
     every drone (a fixed-speed drone's ``v_max`` is its ``speed``)."""
-    from .scenario import DRONE_FIELD_DEFAULTS
-
     if len(parts) != 3:
         raise ScenarioError(f"{where}: a drone setting is written drones.<id or *>.<field>")
     ident, key = parts[1], parts[2]

@@ -8,8 +8,9 @@ import re
 from dataclasses import dataclass
 from typing import Any
 
-from .errors import ConfigError, ScenarioError
-from .scenario import Scenario, parse_objective
+from ..errors import ConfigError, ScenarioError
+from .model import Scenario
+from .problem import parse_objective
 from .values import parse_values
 from .variants import Assignment, make_variant
 

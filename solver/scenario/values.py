@@ -7,7 +7,7 @@ import math
 import re
 from typing import Any
 
-from .errors import ConfigError
+from ..errors import ConfigError
 
 
 def parse_values(text: str, where: str) -> tuple[Any, ...]:

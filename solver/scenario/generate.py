@@ -12,9 +12,9 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ScenarioError
-from .linalg import vec_norm
-from .scenario import parse_scenario
+from ..errors import ScenarioError
+from ..linalg import vec_norm
+from .loading import parse_scenario
 
 KINDS = ("forest", "city", "swap")
 DEFAULT_OBSTACLES = {"forest": 45, "city": 36, "swap": 1}

@@ -6,7 +6,7 @@ import pytest
 
 from solver.errors import ScenarioError
 from solver.scenario import parse_scenario
-from solver.variants import Assignment, factor_of, make_variant
+from solver.scenario.variants import Assignment, factor_of, make_variant
 
 
 def test_factor_text():

@@ -30,7 +30,7 @@ import scipy.sparse as sp
 from numpy.typing import NDArray
 from scipy.sparse.csgraph import dijkstra
 
-from .linalg import mat_mul, vec_dot, vec_norm
+from ..linalg import mat_mul, vec_dot, vec_norm
 
 FloatArray = NDArray[np.float64]
 TOL = 1e-9

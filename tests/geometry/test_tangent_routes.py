@@ -9,7 +9,7 @@ import math
 import numpy as np
 import pytest
 
-from solver.tangent import route_candidates, shortest_path_among_disks
+from solver.geometry.tangent import route_candidates, shortest_path_among_disks
 
 
 def _around_one_circle(a: float, b: float, r: float) -> float:

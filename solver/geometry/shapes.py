@@ -1,4 +1,4 @@
-"""Geometry: obstacles, signed distances and exact segment distances.
+"""Obstacles, signed distances and exact segment distances.
 
 All functions are vectorised over rows: points are ``(n, 3)`` arrays in metres. In a 2D scenario
 every point has ``z = 0`` and obstacles extend infinitely in ``z``, so the same 3D formulas hold.
@@ -342,10 +342,10 @@ class Cylinder:
     def segment_argmin(self, p0: FloatArray, p1: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Least signed distance (n,) [m] over each segment (n, 3) and where, ``t`` (n,) in
         [0, 1]: :func:`convex_argmin_on_segments`, compiled for a cylinder finite at both ends
-        (:mod:`solver.geometry_kernel`, the same numbers)."""
+        (:mod:`solver.geometry.segment_kernel`, the same numbers)."""
         if math.isinf(self.z_min) or math.isinf(self.z_max):
             return convex_argmin_on_segments(self.signed_distance, p0, p1)
-        from .geometry_kernel import cylinder_argmin
+        from .segment_kernel import cylinder_argmin
 
         zc, hz = 0.5 * (self.z_min + self.z_max), 0.5 * (self.z_max - self.z_min)
         cx, cy = self.center

@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 
 from solver.errors import ConfigError
+from solver.geometry.tangent import shortest_path_among_disks
 from solver.scenario import parse_scenario
 from solver.stages.paths import PathsConfig, plan_paths
-from solver.tangent import shortest_path_among_disks
 
 
 def _around_one_circle(a: float, b: float, r: float) -> float:
@@ -95,7 +95,7 @@ def test_it_is_refused_where_it_does_not_apply():
 def test_a_row_of_equal_disks_is_passed_alike_on_either_side():
     # equal disks in a row share their outer bitangents' angles: two tangent points at one
     # place, which must be joined (else one side of the row is cut off and the path detours)
-    from solver.tangent import shortest_path_among_disks
+    from solver.geometry.tangent import shortest_path_among_disks
 
     centers = np.column_stack([np.arange(2.0, 40.0, 2.0), np.zeros(19)])
     radii = np.full(19, 3.0)
