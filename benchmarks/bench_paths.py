@@ -24,8 +24,8 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from solver.generate import generate  # noqa: E402
 from solver.scenario import parse_scenario  # noqa: E402
+from solver.scenario.generate import generate  # noqa: E402
 from solver.stages.conflicts import ConflictsConfig, find_conflicts  # noqa: E402
 from solver.stages.paths import PathsConfig, build_grid, plan_paths  # noqa: E402
 from solver.stages.paths.astar_kernel import DIRECTIONS, astar  # noqa: E402

@@ -24,9 +24,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from solver.errors import SolverError  # noqa: E402
-from solver.generate import generate  # noqa: E402
 from solver.pipeline import Runner  # noqa: E402
 from solver.scenario import load_scenario, parse_scenario  # noqa: E402
+from solver.scenario.generate import generate  # noqa: E402
 
 SCENARIOS = [
     ("city", lambda: load_scenario(ROOT / "data" / "city.yaml")),

@@ -42,8 +42,8 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 from bench_paths import free_edges, pillar_grid  # noqa: E402
 from bench_trajectory import equality_qp  # noqa: E402
 
-from solver.generate import generate  # noqa: E402
 from solver.scenario import parse_scenario  # noqa: E402
+from solver.scenario.generate import generate  # noqa: E402
 from solver.stages.conflicts import ConflictsConfig, find_conflicts  # noqa: E402
 from solver.stages.paths import PathsConfig, plan_paths  # noqa: E402
 from solver.stages.paths.astar_kernel import DIRECTIONS, astar  # noqa: E402

@@ -16,8 +16,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from solver.generate import generate  # noqa: E402
 from solver.scenario import load_scenario, parse_scenario  # noqa: E402
+from solver.scenario.generate import generate  # noqa: E402
 from solver.stages.conflicts import ConflictsConfig, find_conflicts  # noqa: E402
 from solver.stages.paths import PathsConfig, plan_paths  # noqa: E402
 from solver.stages.schedule import ScheduleConfig, plan_schedule  # noqa: E402
