@@ -321,15 +321,15 @@ def test_widening_one_pair_keeps_the_staircase_of_another_under_one_order():
 
 @pytest.mark.parametrize("name", ["city", "plane"])
 def test_a_fixed_drone_is_seen_at_the_times_its_free_variables_give_its_plan(name):
-    # oracle: the free track's expressions (its terms, _Track.up / lo) evaluated at the plan's
-    # start values, against milp.model_times, through which a fixed drone is data; departures
+    # oracle: the free track's expressions (its terms, Track.up / lo) evaluated at the plan's
+    # start values, against tracks.model_times, through which a fixed drone is data; departures
     # and losses off the grid (as the tie LP's chains leave them at 200 drones), where rounding
     # the sums onto the grid as a whole, as before, differs by up to a quantum
     # (the multirotors are the independent check: a fixed-speed track's offsets are one
     # function, _fixed_speed_offsets, on both sides)
     import pulp
 
-    from solver.stages.schedule.milp import _Track, model_times, realize
+    from solver.stages.schedule.tracks import Track, model_times, realize
 
     sc, paths, boxes = bundled(name)
     prob = make_problem(sc, paths, boxes, ScheduleConfig())
@@ -337,7 +337,7 @@ def test_a_fixed_drone_is_seen_at_the_times_its_free_variables_give_its_plan(nam
     checked = 0
     for k in range(len(prob.keys.tracks)):
         model = pulp.LpProblem("t", pulp.LpMinimize)
-        tr = _Track(model, prob, k, 0.0, milp.on_grid)
+        tr = Track(model, prob, k, 0.0, milp.on_grid)
         if tr.tm is None:
             t0 = float(rng.uniform(0, 3))
             times = np.r_[t0, t0 + tr.first_leg + float(rng.uniform(0, 2)) + tr.after[1:]]
@@ -442,7 +442,7 @@ def test_the_baselines_look_for_near_drones_misses_none_that_come_within_the_sep
     # _Placer.near hands to the sample-by-sample check (which it only spares work)
     from types import SimpleNamespace
 
-    from solver.stages.schedule.strategies import CHECK_DT, _Placer, _window_boxes
+    from solver.stages.schedule.baseline import CHECK_DT, _Placer, _window_boxes
 
     rng = np.random.default_rng(seed)
     sep = 5.0

@@ -202,6 +202,13 @@ class SolverStats:
         return self.strategy == "milp" and self.solves == 0
 
 
+def unbounded_stats(
+    strategy: str, solver: str, status: str, objective: float, seconds: float = 0.0, solves: int = 0
+) -> SolverStats:
+    """The statistics of a plan found without a bound on its objective (no gap, no model)."""
+    return SolverStats(strategy, solver, status, objective, math.nan, math.nan, seconds, 0, 0, 0, solves)
+
+
 @dataclass(frozen=True)
 class StrategyRow:
     """One row of the strategy comparison."""
@@ -247,6 +254,10 @@ class TrackPlan:
     @property
     def arrival(self) -> float:
         return float(self.arrive[-1])
+
+
+Result = tuple[dict[int, TrackPlan], NDArray[np.int8], SolverStats]
+"""A strategy's plan: each drone's track plan, each box's passing order, and how it was found."""
 
 
 @dataclass(frozen=True)
