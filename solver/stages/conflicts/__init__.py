@@ -57,8 +57,9 @@ straight lines, which stray that far from accelerating drones.
 
 from __future__ import annotations
 
+from .config import ConflictsConfig
 from .find import find_conflicts, widen_pairs
-from .model import CHORD_SAGITTA, FOLLOW, SAMPLE_DT, STRIP_MERGE, ConflictsConfig, ConflictSet, FloatArray
+from .model import CHORD_SAGITTA, FOLLOW, SAMPLE_DT, STRIP_MERGE, ConflictSet, FloatArray
 from .sight import default_sight_step, sight_boxes
 
 __all__ = [

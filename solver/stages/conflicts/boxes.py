@@ -10,7 +10,8 @@ import numpy as np
 
 from ...geometry import segment_interval_within, segment_segment_closest
 from ..paths import PathSet
-from .model import CHORD_SAGITTA, FOLLOW, STRIP_MERGE, ConflictsConfig, FloatArray
+from .config import ConflictsConfig
+from .model import CHORD_SAGITTA, FOLLOW, STRIP_MERGE, FloatArray
 from .sight import arc_lengths
 
 

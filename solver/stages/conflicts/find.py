@@ -8,7 +8,8 @@ from ...errors import InfeasibleError
 from ...scenario import Scenario
 from ..paths import PathSet
 from .boxes import Chords, pair_cover, segments_of
-from .model import ConflictsConfig, ConflictSet, sampling_room
+from .config import ConflictsConfig
+from .model import ConflictSet, sampling_room
 from .sight import sees, sight_boxes
 
 

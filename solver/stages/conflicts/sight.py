@@ -8,7 +8,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...geometry import Obstacle
-from .model import ConflictsConfig, FloatArray
+from .config import ConflictsConfig
+from .model import FloatArray
 
 
 def sees(p: FloatArray, q: FloatArray, obstacle: Obstacle, cfg: ConflictsConfig) -> bool:

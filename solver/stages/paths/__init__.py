@@ -22,8 +22,9 @@ r"""Stage ``paths``: shortest clearance-keeping path of every drone.
 
 from __future__ import annotations
 
+from .config import PathsConfig
 from .grid import build_grid
-from .model import ARC_MARGIN, FloatArray, OccupancyGrid, PathsConfig, PathSet, path_length
+from .model import ARC_MARGIN, FloatArray, OccupancyGrid, PathSet, path_length
 from .search import flight_paths, plan_paths
 from .shorten import shorten
 

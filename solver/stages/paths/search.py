@@ -21,9 +21,10 @@ from ...motion.topp import profile
 from ...pool import process_pool
 from ...scenario import Drone, Scenario, format_point
 from .astar_kernel import DIRECTIONS, astar
+from .config import PathsConfig
 from .grid import build_grid
 from .level import level_path
-from .model import ARC_MARGIN, FloatArray, OccupancyGrid, PathsConfig, PathSet, path_length
+from .model import ARC_MARGIN, FloatArray, OccupancyGrid, PathSet, path_length
 from .shorten import push_off, shorten
 from .tighten import tighten
 

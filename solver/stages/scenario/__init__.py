@@ -3,12 +3,6 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-
-@dataclass(frozen=True)
-class ScenarioConfig:
-    """The ``scenario`` stage has no settings: it stores the validated, resolved scenario."""
-
+from .config import ScenarioConfig
 
 __all__ = ["ScenarioConfig"]

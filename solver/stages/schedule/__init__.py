@@ -53,18 +53,9 @@ polyline stopping at every corner, give way only by leaving later, longest fligh
 Whatever the strategy, the plan is flown and verified before it is handed on.
 """
 
+from .config import ScheduleConfig
 from .highs import HiGHS, solve_status
-from .model import (
-    SOLVED,
-    STOPPED,
-    STRATEGIES,
-    ScheduleConfig,
-    ScheduleResult,
-    SolverStats,
-    StrategyRow,
-    Timetable,
-    TrackPlan,
-)
+from .model import SOLVED, STOPPED, STRATEGIES, ScheduleResult, SolverStats, StrategyRow, Timetable, TrackPlan
 from .motions import flight_motions, flown_path
 from .plan import plan_schedule
 from .problem import Problem, make_problem

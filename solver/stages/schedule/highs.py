@@ -10,7 +10,7 @@ import warnings
 import numpy as np
 import pulp
 
-from .model import ScheduleConfig
+from .config import ScheduleConfig
 
 _BANNER_DONE = False
 

@@ -13,8 +13,9 @@ import pulp
 from numpy.typing import NDArray
 
 from ...errors import InfeasibleError, RunFailure, SearchStopped
+from .config import ScheduleConfig
 from .highs import make_solver, solve_status, solver_said, stopped_at
-from .model import ScheduleConfig, SolverStats, TrackPlan, relative_gap
+from .model import SolverStats, TrackPlan, relative_gap
 from .problem import LEAST_LIMIT, QUANTUM, Problem, on_grid, track_feasible
 from .tracks import Track, exact, model_times
 

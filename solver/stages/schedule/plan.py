@@ -16,7 +16,8 @@ from ...scenario import Scenario
 from ...verify import Verification, verify
 from ..conflicts import ConflictSet
 from ..paths import PathSet
-from .model import STRATEGIES, ScheduleConfig, ScheduleResult, SolverStats, StrategyRow, Timetable, TrackPlan
+from .config import ScheduleConfig
+from .model import STRATEGIES, ScheduleResult, SolverStats, StrategyRow, Timetable, TrackPlan
 from .motions import flight_motions, flown_path
 from .problem import Problem, make_problem
 from .strategies import run_strategy

@@ -17,9 +17,9 @@ from ...scenario import Scenario, objective_weights
 from ..conflicts import ConflictSet
 from ..paths import PathSet
 from .bound import certified_bounds
+from .config import ScheduleConfig
 from .holds import TrackTiming, planned_limits, timing
 from .keys import Keys, key_points
-from .model import ScheduleConfig
 
 FloatArray = NDArray[np.float64]
 QUANTUM = 2.0**-20

@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from ...errors import ConfigError, SolverError
+from ...errors import SolverError
 from ...geometry import point_segment_distance
 from ...linalg import vec_dot, vec_norm
 from ...scenario import Scenario
@@ -57,27 +57,9 @@ from ..conflicts import default_sight_step, find_conflicts
 from ..paths import PathSet, plan_paths
 from ..schedule import ScheduleResult, plan_schedule
 from ..trajectory import plan_trajectories
+from .config import StudyConfig
 
 FloatArray = np.ndarray
-
-
-@dataclass(frozen=True)
-class StudyConfig:
-    """Settings of the ``study`` stage."""
-
-    enabled: bool = True
-    """False skips the study (the report then leaves its section out)."""
-    workers: int = 0
-    """Processes for the sweep variants (0: the machine's cores; 1: in this process)."""
-    sight_step_factor: float = 2.0
-    """Sweep variants use line-of-sight cells this many times coarser than the run's
-    (``conflicts.sight_step``; 1 keeps them); the answers use the run's own."""
-
-    def __post_init__(self) -> None:
-        if not 0 <= self.workers <= 64:
-            raise ConfigError(f"study.workers must be in 0..64 (0: the cores), got {self.workers}")
-        if not 1 <= self.sight_step_factor <= 10:
-            raise ConfigError(f"study.sight_step_factor must be in [1, 10], got {self.sight_step_factor}")
 
 
 # ----------------------------------------------------------------------------------------------

@@ -20,9 +20,10 @@ from ..schedule import ScheduleResult
 from ..sensitivity import SensitivityResult
 from ..study import StudyResult
 from ..trajectory import TrajectorySet
+from .config import TablesConfig
 from .flight import fidelity_table, safety_table, sensitivity_table, strategies_table
 from .formats import sweep_table, to_csv, to_latex, to_markdown
-from .model import DASH, Table, TablesConfig, TableSet
+from .model import DASH, Table, TableSet
 from .plan import (
     conflicts_table,
     paths_table,

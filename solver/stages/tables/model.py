@@ -1,23 +1,14 @@
-"""The tables stage's settings and its results: one :class:`Table` of formatted cells, the
-:class:`TableSet`."""
+"""The tables stage's results: one :class:`Table` of formatted cells, the :class:`TableSet` (its
+settings are in :mod:`.config`)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
 
 import pandas as pd
 
 DASH = "-"
 """The cell of a missing or undefined value."""
-
-
-@dataclass(frozen=True)
-class TablesConfig:
-    """Settings of the ``tables`` stage."""
-
-    lang: Literal["en", "zh"] = "en"
-    """Language of titles and headers (``--lang`` sets it with the report's)."""
 
 
 @dataclass(frozen=True)

@@ -71,9 +71,10 @@ from ..conflicts import ConflictSet, widen_pairs
 from ..paths import PathSet
 from ..schedule import ScheduleResult, flown_path, plan_schedule
 from .checks import verify_all
+from .config import TrajectoryConfig
 from .drones import Drones, time_term_stretch
 from .fixed_speed import fixed_speed_flight, settle_fixed_speed
-from .model import DroneTrajectory, TrajectoryConfig, TrajectorySet
+from .model import DroneTrajectory, TrajectorySet
 from .smoothing import missed_windows, smooth_flights, with_room
 
 FloatArray = NDArray[np.float64]

@@ -15,7 +15,8 @@ from scipy import sparse
 from ...errors import RunFailure
 from ...geometry import convex_argmin_on_segments
 from ...scenario import Scenario
-from .model import DroneTrajectory, TrajectoryConfig
+from .config import TrajectoryConfig
+from .model import DroneTrajectory
 from .polynomials import Layout, basis, closed_form_endpoints, free_map, layout, solve_layout
 
 FloatArray = NDArray[np.float64]

@@ -14,8 +14,9 @@ from ...errors import InfeasibleError, RunFailure
 from ...pool import start_pool, stop_pool, worker_died
 from ...scenario import Scenario
 from ..schedule import ScheduleResult
+from .config import TrajectoryConfig
 from .corridor import DroneProblem, corridor_halfspaces
-from .model import DroneTrajectory, TrajectoryConfig
+from .model import DroneTrajectory
 from .polynomials import closed_form
 
 FloatArray = NDArray[np.float64]
