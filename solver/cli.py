@@ -38,6 +38,42 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--debug", action="store_true", help="show tracebacks")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
+    _run_parser(sub)
+
+    val = sub.add_parser("validate", help="check a scenario file and print a summary")
+    val.add_argument("scenario", type=Path)
+
+    gen = sub.add_parser("generate", help="write a random scenario")
+    gen.add_argument("--kind", required=True, choices=KINDS)
+    gen.add_argument("--drones", required=True, type=int)
+    gen.add_argument(
+        "--obstacles",
+        type=int,
+        help="number of obstacles (default: "
+        + ", ".join(f"{k} {v}" for k, v in DEFAULT_OBSTACLES.items())
+        + ")",
+    )
+    gen.add_argument("--seed", required=True, type=int)
+    gen.add_argument("-o", "--output", required=True, type=Path)
+
+    _sweep_parser(sub)
+
+    cmp_ = sub.add_parser("compare", help="set several runs side by side (one page and a Markdown table)")
+    cmp_.add_argument("runs", nargs="+", type=Path, metavar="RUN", help="run folders written by `solver run`")
+    cmp_.add_argument("--out", type=Path, help="folder of compare.html and compare.md (outputs/compare/)")
+    cmp_.add_argument("--names", help="labels of the runs, comma-separated (default: the folder names)")
+
+    _export_parser(sub)
+
+    tpl = sub.add_parser("templates", help="the report templates")
+    tpl_sub = tpl.add_subparsers(dest="action", required=True, parser_class=_Parser)
+    exp = tpl_sub.add_parser("export", help="copy the bundled report templates into a new folder")
+    exp.add_argument("folder", type=Path)
+    return p
+
+
+def _run_parser(sub) -> None:
+    """``solver run``."""
     run = sub.add_parser("run", help="run the pipeline on a scenario")
     run.add_argument("scenario", type=Path)
     run.add_argument("--out", type=Path, help="output folder (default outputs/<scenario name>/)")
@@ -67,22 +103,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--quiet", action="store_true", help="no progress lines")
 
-    val = sub.add_parser("validate", help="check a scenario file and print a summary")
-    val.add_argument("scenario", type=Path)
 
-    gen = sub.add_parser("generate", help="write a random scenario")
-    gen.add_argument("--kind", required=True, choices=KINDS)
-    gen.add_argument("--drones", required=True, type=int)
-    gen.add_argument(
-        "--obstacles",
-        type=int,
-        help="number of obstacles (default: "
-        + ", ".join(f"{k} {v}" for k, v in DEFAULT_OBSTACLES.items())
-        + ")",
-    )
-    gen.add_argument("--seed", required=True, type=int)
-    gen.add_argument("-o", "--output", required=True, type=Path)
-
+def _sweep_parser(sub) -> None:
+    """``solver sweep``."""
     sw = sub.add_parser("sweep", help="run the pipeline over a grid of parameter values")
     sw.add_argument("scenario", type=Path)
     sw.add_argument(
@@ -105,11 +128,9 @@ def _parser() -> argparse.ArgumentParser:
     sw.add_argument("--lang", choices=("en", "zh"), help="language of the plots")
     sw.add_argument("--quiet", action="store_true", help="no progress lines")
 
-    cmp_ = sub.add_parser("compare", help="set several runs side by side (one page and a Markdown table)")
-    cmp_.add_argument("runs", nargs="+", type=Path, metavar="RUN", help="run folders written by `solver run`")
-    cmp_.add_argument("--out", type=Path, help="folder of compare.html and compare.md (outputs/compare/)")
-    cmp_.add_argument("--names", help="labels of the runs, comma-separated (default: the folder names)")
 
+def _export_parser(sub) -> None:
+    """``solver export``."""
     ex = sub.add_parser("export", help="write a run's verified plan in a flight stack's files")
     ex.add_argument("run", type=Path, metavar="RUN", help="a run folder with a finished trajectory stage")
     ex.add_argument("--format", required=True, choices=("crazyswarm", "setpoints", "qgc"))
@@ -135,12 +156,6 @@ def _parser() -> argparse.ArgumentParser:
     ex.add_argument(
         "--tolerance", type=float, help="qgc: metres the thinned mission may leave the timed key points (0.1)"
     )
-
-    tpl = sub.add_parser("templates", help="the report templates")
-    tpl_sub = tpl.add_subparsers(dest="action", required=True, parser_class=_Parser)
-    exp = tpl_sub.add_parser("export", help="copy the bundled report templates into a new folder")
-    exp.add_argument("folder", type=Path)
-    return p
 
 
 MAX_MESSAGE = 400

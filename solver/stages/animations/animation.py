@@ -73,27 +73,7 @@ def render(scenario: Scenario, anim: Animation, labels: Labels, mp4: Path, gif: 
     draw_obstacles(ax, scenario, labels)
     frame_axes(ax, scenario, labels)
     n, m = anim.airborne.shape
-    trails = [ax.plot([], [], color=color(k), lw=1.0, alpha=0.8, animated=True)[0] for k in range(n)]
-    dots = [
-        ax.plot([], [], "o", color=color(k), ms=4, mec="black", mew=0.4, animated=True)[0] for k in range(n)
-    ]
-    rings = []
-    for k in range(n):
-        ring = Circle((0, 0), scenario.separation / 2, fill=False, edgecolor=color(k), lw=0.8, animated=True)
-        ring.set_visible(False)
-        ax.add_patch(ring)
-        rings.append(ring)
-    stamp = ax.text(
-        0.02,
-        0.97,
-        "",
-        transform=ax.transAxes,
-        ha="left",
-        va="top",
-        fontsize=9,
-        bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"},
-        animated=True,
-    )
+    trails, dots, rings, stamp = _moving_artists(ax, scenario, n)
     for k, drone in enumerate(scenario.drones):
         ax.plot(*drone.goal[:2], marker="*", ms=6, color=color(k), mec="black", mew=0.4)
     canvas = FigureCanvasAgg(fig)
@@ -101,28 +81,7 @@ def render(scenario: Scenario, anim: Animation, labels: Labels, mp4: Path, gif: 
     background = canvas.copy_from_bbox(fig.bbox)
     moving = [*trails, *rings, *dots, stamp]
     width, height = canvas.get_width_height()
-    writer = imageio_ffmpeg.write_frames(
-        str(mp4),
-        (width, height),
-        fps=anim.fps,
-        codec="libx264",
-        pix_fmt_in="rgba",
-        pix_fmt_out="yuv420p",
-        quality=None,
-        bitrate=None,
-        macro_block_size=2,
-        output_params=[
-            "-threads",
-            "1",
-            "-crf",
-            "23",
-            "-preset",
-            "medium",
-            "-bitexact",
-            "-map_metadata",
-            "-1",
-        ],
-    )
+    writer = _mp4_writer(mp4, (width, height), anim.fps)
     writer.send(None)
     gif_frames: list[Image.Image] = []
     gif_height = int(round(height * gif_width / width / 2) * 2)
@@ -168,13 +127,72 @@ def render(scenario: Scenario, anim: Animation, labels: Labels, mp4: Path, gif: 
             gif_frames.append(small(rgba).quantize(palette=palette, dither=Image.Dither.NONE))
     finally:
         writer.close()
-    gif_frames[0].save(
+    _save_gif(gif, gif_frames, anim.fps)
+    return m
+
+
+def _moving_artists(ax, scenario: Scenario, n: int):
+    """Per drone its trail, its dot and its ring of half the separation (hidden until it flies),
+    and the time stamp: the artists each frame redraws."""
+    trails = [ax.plot([], [], color=color(k), lw=1.0, alpha=0.8, animated=True)[0] for k in range(n)]
+    dots = [
+        ax.plot([], [], "o", color=color(k), ms=4, mec="black", mew=0.4, animated=True)[0] for k in range(n)
+    ]
+    rings = []
+    for k in range(n):
+        ring = Circle((0, 0), scenario.separation / 2, fill=False, edgecolor=color(k), lw=0.8, animated=True)
+        ring.set_visible(False)
+        ax.add_patch(ring)
+        rings.append(ring)
+    stamp = ax.text(
+        0.02,
+        0.97,
+        "",
+        transform=ax.transAxes,
+        ha="left",
+        va="top",
+        fontsize=9,
+        bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "none"},
+        animated=True,
+    )
+    return trails, dots, rings, stamp
+
+
+def _mp4_writer(mp4: Path, size: tuple[int, int], fps: float):
+    """The MP4 encoder (H.264, one thread, bit-exact, no metadata: the same bytes for the same
+    frames), primed with ``send(None)`` by the caller."""
+    return imageio_ffmpeg.write_frames(
+        str(mp4),
+        size,
+        fps=fps,
+        codec="libx264",
+        pix_fmt_in="rgba",
+        pix_fmt_out="yuv420p",
+        quality=None,
+        bitrate=None,
+        macro_block_size=2,
+        output_params=[
+            "-threads",
+            "1",
+            "-crf",
+            "23",
+            "-preset",
+            "medium",
+            "-bitexact",
+            "-map_metadata",
+            "-1",
+        ],
+    )
+
+
+def _save_gif(gif: Path, frames: list[Image.Image], fps: float) -> None:
+    """The GIF of the frames, already mapped onto one palette."""
+    frames[0].save(
         gif,
         save_all=True,
-        append_images=gif_frames[1:],
-        duration=round(1000 / anim.fps),
+        append_images=frames[1:],
+        duration=round(1000 / fps),
         loop=0,
         optimize=False,
         disposal=1,
     )
-    return m

@@ -148,49 +148,80 @@ def _margin(breach: np.ndarray) -> float:
     return float(np.percentile(breach, 95)) if len(breach) else 0.0
 
 
-def aggregate(
-    scenario: Scenario, ref: Reference, cfg: FidelityConfig, results: list[RunResult]
-) -> FidelityResult:
-    """Metrics, tables and histories of the runs (see the module docstring)."""
-    ids = scenario.drone_ids
-    nd = len(ids)
-    k_runs = len(results)
-    trk = np.stack([r.tracking_err for r in results])  # (K, nd, T)
-    est = np.stack([r.estimation_err for r in results])
-    nees = np.stack([r.nees for r in results])
-    clr = np.stack([r.min_clearance for r in results])  # (K, nd)
-    sep = np.stack([r.min_separation for r in results])  # (K, nd, nd)
-    solve = np.concatenate([r.solve_ms for r in results]) if results else np.zeros(0)
-    conic = solve[np.concatenate([r.solve_qp for r in results])] if results else np.zeros(0)
-    slack = np.stack([r.slack_steps for r in results])
-    qp = np.stack([r.qp_steps for r in results])
-    fails = np.stack([r.failures for r in results])
-    speed = np.stack([r.max_speed_ratio for r in results])
-    rigid = [r.rigid for r in results if r.rigid is not None]
-    if rigid and len(rigid) == k_runs:
-        body = np.stack(rigid)  # (K, nd, 4)
-        flown = np.stack([r.airborne_s for r in results])  # (K, nd)
-        share = np.where(flown > 0, body[..., 0] / np.where(flown > 0, flown, 1.0), 0.0)
-        rotor = {
-            "rotor_saturation_fraction": float(body[..., 0].sum() / max(flown.sum(), 1e-12)),
-            "rotor_saturation_max_fraction": float(share.max()),
-            "max_tilt_deg": float(np.degrees(body[..., 1].max())),
-            "max_body_rate_rad_s": float(body[..., 2].max()),
-            "max_thrust_ratio": float(body[..., 3].max()),
-        }
-        per_rotor = {
-            "rotor_saturation_fraction": share.max(axis=0),
-            "max_tilt_deg": np.degrees(body[..., 1].max(axis=0)),
-            "max_body_rate_rad_s": body[..., 2].max(axis=0),
-            "max_thrust_ratio": body[..., 3].max(axis=0),
-        }
-    else:
-        rotor = dict.fromkeys(
-            ("rotor_saturation_fraction", "rotor_saturation_max_fraction", "max_tilt_deg",
-             "max_body_rate_rad_s", "max_thrust_ratio"), math.nan)
-        per_rotor = {}
+@dataclass(frozen=True)
+class _Runs:
+    """The runs' records stacked: ``K`` runs, ``nd`` drones, ``T`` ticks."""
 
-    dof = len(nees_states(cfg, scenario.dimension))
+    tracking: FloatArray
+    """(K, nd, T) [m]"""
+    estimation: FloatArray
+    """(K, nd, T) [m]"""
+    nees: FloatArray
+    """(K, nd, T)"""
+    clearance: FloatArray
+    """(K, nd) least clearance [m]"""
+    separation: FloatArray
+    """(K, nd, nd) least distance of each pair [m]"""
+    solve_ms: FloatArray
+    """(steps,) every MPC solve [ms]"""
+    qp_ms: FloatArray
+    """(qp steps,) the solves that ran the QP [ms]"""
+    slack: NDArray
+    """(K, nd) steps with the MPC's slack active"""
+    qp: NDArray
+    """(K, nd) steps that ran the QP"""
+    failures: NDArray
+    """(K, nd)"""
+    speed: FloatArray
+    """(K, nd) largest ``|v| / v_max``"""
+
+    @classmethod
+    def stack(cls, results: list[RunResult]) -> _Runs:
+        solve = np.concatenate([r.solve_ms for r in results]) if results else np.zeros(0)
+        return cls(
+            np.stack([r.tracking_err for r in results]),
+            np.stack([r.estimation_err for r in results]),
+            np.stack([r.nees for r in results]),
+            np.stack([r.min_clearance for r in results]),
+            np.stack([r.min_separation for r in results]),
+            solve,
+            solve[np.concatenate([r.solve_qp for r in results])] if results else np.zeros(0),
+            np.stack([r.slack_steps for r in results]),
+            np.stack([r.qp_steps for r in results]),
+            np.stack([r.failures for r in results]),
+            np.stack([r.max_speed_ratio for r in results]),
+        )
+
+
+def _rotor_metrics(results: list[RunResult]) -> tuple[dict[str, float], dict[str, FloatArray]]:
+    """The rigid body's figures over all runs, and per drone (none for the point mass)."""
+    rigid = [r.rigid for r in results if r.rigid is not None]
+    if not (rigid and len(rigid) == len(results)):
+        return dict.fromkeys(
+            ("rotor_saturation_fraction", "rotor_saturation_max_fraction", "max_tilt_deg",
+             "max_body_rate_rad_s", "max_thrust_ratio"), math.nan), {}
+    body = np.stack(rigid)  # (K, nd, 4)
+    flown = np.stack([r.airborne_s for r in results])  # (K, nd)
+    share = np.where(flown > 0, body[..., 0] / np.where(flown > 0, flown, 1.0), 0.0)
+    rotor = {
+        "rotor_saturation_fraction": float(body[..., 0].sum() / max(flown.sum(), 1e-12)),
+        "rotor_saturation_max_fraction": float(share.max()),
+        "max_tilt_deg": float(np.degrees(body[..., 1].max())),
+        "max_body_rate_rad_s": float(body[..., 2].max()),
+        "max_thrust_ratio": float(body[..., 3].max()),
+    }
+    per_rotor = {
+        "rotor_saturation_fraction": share.max(axis=0),
+        "max_tilt_deg": np.degrees(body[..., 1].max(axis=0)),
+        "max_body_rate_rad_s": body[..., 2].max(axis=0),
+        "max_thrust_ratio": body[..., 3].max(axis=0),
+    }
+    return rotor, per_rotor
+
+
+def _nees_metrics(nees: FloatArray, dof: int, k_runs: int) -> tuple[dict[str, float | int], FloatArray]:
+    """The filter's consistency: the mean NEES over runs at each tick against its 95 % chi-square
+    band, and that mean (nd, T)."""
     has_nees = bool(np.isfinite(nees).any()) and dof > 0
     lo, hi = (math.nan, math.nan)
     if dof:
@@ -201,16 +232,36 @@ def aggregate(
         nees_avg = np.where(counts > 0, total / np.maximum(counts, 1), np.nan)
     full = np.isfinite(nees_avg) & (counts == k_runs)
     inside = float(np.mean((nees_avg[full] >= lo) & (nees_avg[full] <= hi))) if full.any() else math.nan
+    return {
+        "nees_mean": _mean(nees) if has_nees else math.nan,
+        "nees_dof": dof if has_nees else 0,
+        "nees_lower_95": lo if has_nees else math.nan,
+        "nees_upper_95": hi if has_nees else math.nan,
+        "nees_inside_fraction": inside if has_nees else math.nan,
+    }, nees_avg
+
+
+def aggregate(
+    scenario: Scenario, ref: Reference, cfg: FidelityConfig, results: list[RunResult]
+) -> FidelityResult:
+    """Metrics, tables and histories of the runs (see the module docstring)."""
+    ids = scenario.drone_ids
+    nd = len(ids)
+    k_runs = len(results)
+    st = _Runs.stack(results)
+    trk, est, nees, clr, sep = st.tracking, st.estimation, st.nees, st.clearance, st.separation
+    rotor, per_rotor = _rotor_metrics(results)
+    consistency, nees_avg = _nees_metrics(nees, len(nees_states(cfg, scenario.dimension)), k_runs)
 
     sep_limit = scenario.separation - TOLERANCE
-    clr_limit = scenario.obstacle_clearance - TOLERANCE
     iu = np.triu_indices(nd, 1)
     pair_sep = sep[:, iu[0], iu[1]]  # (K, pairs)
     sep_viol = pair_sep < sep_limit
-    clr_viol = clr < clr_limit
+    clr_viol = clr < scenario.obstacle_clearance - TOLERANCE
     run_viol = sep_viol.any(axis=1) | clr_viol.any(axis=1)
     min_sep = float(pair_sep.min()) if pair_sep.size else math.inf
     min_clr = float(clr.min()) if clr.size else math.inf
+    solve, conic = st.solve_ms, st.qp_ms
 
     metrics: dict[str, float | int | str | list] = {
         "runs": k_runs,
@@ -225,11 +276,7 @@ def aggregate(
         "tracking_p95_m": _p95(trk),
         "tracking_max_m": _max(trk),
         "estimation_rmse_m": _rms(est),
-        "nees_mean": _mean(nees) if has_nees else math.nan,
-        "nees_dof": dof if has_nees else 0,
-        "nees_lower_95": lo if has_nees else math.nan,
-        "nees_upper_95": hi if has_nees else math.nan,
-        "nees_inside_fraction": inside if has_nees else math.nan,
+        **consistency,
         "min_separation_m": min_sep,
         "min_clearance_m": min_clr,
         "separation_required_m": scenario.separation,
@@ -243,7 +290,7 @@ def aggregate(
             _margin(scenario.separation - pair_sep.min(axis=1)) if pair_sep.size else 0.0
         ),
         "clearance_margin_p95_m": _margin(scenario.obstacle_clearance - clr.min(axis=1)) if clr.size else 0.0,
-        "max_speed_ratio": float(speed.max()) if speed.size else math.nan,
+        "max_speed_ratio": float(st.speed.max()) if st.speed.size else math.nan,
         "plant": cfg.plant,
         **rotor,
         "mpc_solve_ms_median": float(np.median(solve)) if len(solve) else math.nan,
@@ -252,11 +299,23 @@ def aggregate(
         "mpc_qp_solve_ms_median": float(np.median(conic)) if len(conic) else math.nan,
         "mpc_qp_solve_ms_max": float(conic.max()) if len(conic) else math.nan,
         "mpc_steps": int(len(solve)),
-        "mpc_qp_steps": int(qp.sum()),
-        "mpc_slack_active_steps": int(slack.sum()),
-        "mpc_failures": int(fails.sum()),
+        "mpc_qp_steps": int(st.qp.sum()),
+        "mpc_slack_active_steps": int(st.slack.sum()),
+        "mpc_failures": int(st.failures.sum()),
     }
-    per_drone = pd.DataFrame(
+    per_drone = _per_drone(ids, st, sep_limit, clr_viol, per_rotor)
+    per_run = _per_run(results, cfg, ids, st, pair_sep, sep_viol, clr_viol)
+    histories = _histories(ref, cfg, results, st, nees_avg)
+    return FidelityResult(metrics, per_drone, per_run, histories, cfg, solve.astype(np.float32))
+
+
+def _per_drone(
+    ids: tuple[str, ...], st: _Runs, sep_limit: float, clr_viol: NDArray, per_rotor: dict[str, FloatArray]
+) -> pd.DataFrame:
+    """One row per drone over all runs."""
+    nd = len(ids)
+    trk, est, nees, clr, sep = st.tracking, st.estimation, st.nees, st.clearance, st.separation
+    return pd.DataFrame(
         {
             "drone": list(ids),
             "tracking_rmse_m": [_rms(trk[:, i]) for i in range(nd)],
@@ -272,14 +331,23 @@ def aggregate(
                 int((np.delete(sep[:, i], i, axis=1) < sep_limit).any(axis=1).sum()) if nd > 1 else 0
                 for i in range(nd)
             ],
-            "max_speed_ratio": speed.max(axis=0),
-            "mpc_qp_steps": qp.sum(axis=0),
-            "mpc_slack_active_steps": slack.sum(axis=0),
-            "mpc_failures": fails.sum(axis=0),
+            "max_speed_ratio": st.speed.max(axis=0),
+            "mpc_qp_steps": st.qp.sum(axis=0),
+            "mpc_slack_active_steps": st.slack.sum(axis=0),
+            "mpc_failures": st.failures.sum(axis=0),
             **per_rotor,
         }
     )
-    run_rows = []
+
+
+def _per_run(
+    results: list[RunResult], cfg: FidelityConfig, ids: tuple[str, ...], st: _Runs, pair_sep: FloatArray,
+    sep_viol: NDArray, clr_viol: NDArray,
+) -> pd.DataFrame:
+    """One row per run: its errors, its closest pair and drone, its breaches."""
+    nd = len(ids)
+    iu = np.triu_indices(nd, 1)
+    rows = []
     for k, r in enumerate(results):
         if pair_sep.size:
             q = int(np.argmin(pair_sep[k]))
@@ -287,31 +355,38 @@ def aggregate(
             s_min = float(pair_sep[k, q])
         else:
             pair, s_min = "", math.inf
-        run_rows.append(
+        rows.append(
             {
                 "run": r.run,
                 "seed": f"{cfg.seed}:{r.run}",
-                "tracking_rmse_m": _rms(trk[k]),
-                "tracking_max_m": _max(trk[k]),
-                "estimation_rmse_m": _rms(est[k]),
-                "nees_mean": _mean(nees[k]),
+                "tracking_rmse_m": _rms(st.tracking[k]),
+                "tracking_max_m": _max(st.tracking[k]),
+                "estimation_rmse_m": _rms(st.estimation[k]),
+                "nees_mean": _mean(st.nees[k]),
                 "min_separation_m": s_min,
                 "min_separation_pair": pair,
-                "min_clearance_m": float(clr[k].min()) if nd else math.inf,
-                "min_clearance_drone": ids[int(np.argmin(clr[k]))] if nd else "",
+                "min_clearance_m": float(st.clearance[k].min()) if nd else math.inf,
+                "min_clearance_drone": ids[int(np.argmin(st.clearance[k]))] if nd else "",
                 "separation_violations": int(sep_viol[k].sum()),
                 "clearance_violations": int(clr_viol[k].sum()),
-                "mpc_slack_active_steps": int(slack[k].sum()),
+                "mpc_slack_active_steps": int(st.slack[k].sum()),
             }
         )
-    per_run = pd.DataFrame(run_rows)
+    return pd.DataFrame(rows)
+
+
+def _histories(
+    ref: Reference, cfg: FidelityConfig, results: list[RunResult], st: _Runs, nees_avg: FloatArray
+) -> dict[str, np.ndarray]:
+    """The time series the figures draw: the reference, the errors, the NEES, the flown
+    positions, and each run's own records where it kept them."""
     n_ticks = ref.n_ticks
     histories: dict[str, np.ndarray] = {
         "t": ref.t[:n_ticks].copy(),
         "reference_p": ref.p[:, :n_ticks].copy(),
-        "tracking_err": trk,
-        "estimation_err": est,
-        "nees": nees,
+        "tracking_err": st.tracking,
+        "estimation_err": st.estimation,
+        "nees": st.nees,
         "nees_avg": nees_avg.astype(np.float32),
         "truth_p": np.stack([r.truth_p for r in results]),
     }
@@ -322,4 +397,4 @@ def aggregate(
         if r.history is not None:
             for name, arr in r.history.items():
                 histories[f"r{r.run}_{name}"] = arr
-    return FidelityResult(metrics, per_drone, per_run, histories, cfg, solve.astype(np.float32))
+    return histories

@@ -82,7 +82,20 @@ def write_schedule(result: ScheduleResult, folder: Path, ctx: StageContext) -> N
     """Writes the timetable, per-drone times, the boxes with their order, the solver record,
     the verification and the strategy comparison; ``ctx.upstream["conflicts"]`` gives the boxes."""
     conflicts: ConflictSet = ctx.upstream["conflicts"]
-    tt = result.timetable
+    write_csv(_timetable_frame(result.timetable), folder / "schedule.csv")
+    write_csv(_drones_frame(result), folder / "drones.csv")
+    write_csv(_boxes_frame(conflicts, result), folder / "boxes.csv")
+    summary = write_verification(result.verification, folder)
+    write_json(_solver_record(result, summary), folder / "solver.json")
+    rows = [r.__dict__ for r in result.comparison]
+    write_csv(pd.DataFrame(rows, columns=list(StrategyRow.__dataclass_fields__)), folder / "strategies.csv")
+    if result.plans:
+        write_csv(plans_frame(result), folder / "plans.csv")
+        write_csv(holds_frame(result), folder / "holds.csv")
+
+
+def _timetable_frame(tt) -> pd.DataFrame:
+    """``schedule.csv``: every drone's key points with their arc length and time."""
     frames = []
     for drone, s, t, p in zip(tt.drone_ids, tt.s, tt.t, tt.points):
         frames.append(
@@ -98,85 +111,83 @@ def write_schedule(result: ScheduleResult, folder: Path, ctx: StageContext) -> N
                 }
             )
         )
-    write_csv(pd.concat(frames, ignore_index=True), folder / "schedule.csv")
+    return pd.concat(frames, ignore_index=True)
+
+
+def _drones_frame(result: ScheduleResult) -> pd.DataFrame:
+    """``drones.csv``: per drone its route, times, own time, bound and delay."""
+    tt = result.timetable
     dep, arr = tt.departures, tt.arrivals
-    write_csv(
-        pd.DataFrame(
-            {
-                "drone": list(tt.drone_ids),
-                "route": result.routes,
-                "length_m": [s[-1] for s in tt.s],
-                "earliest_departure_s": result.earliest,
-                "departure_s": dep,
-                "arrival_s": arr,
-                "flight_time_s": arr - dep,
-                "own_time_s": result.own_times,
-                "lower_bound_s": result.bounds if result.bounds is not None else np.nan,
-                "delay_s": arr - (result.earliest + result.own_times),
-                "waiting_s": (arr - dep) - result.own_times,
-            }
-        ),
-        folder / "drones.csv",
-    )
-    ids = conflicts.drone_ids
-    write_csv(
-        pd.DataFrame(
-            {
-                "box": np.arange(len(conflicts)),
-                "drone_i": [ids[i] for i in conflicts.pairs[:, 0]],
-                "drone_j": [ids[j] for j in conflicts.pairs[:, 1]],
-                "a1": conflicts.a[:, 0],
-                "a2": conflicts.a[:, 1],
-                "b1": conflicts.b[:, 0],
-                "b2": conflicts.b[:, 1],
-                "first": [
-                    ids[i] if f == 1 else ids[j] if f == -1 else ""
-                    for (i, j), f in zip(conflicts.pairs, result.box_first)
-                ],
-                "slack_s": result.box_slack,
-                "reason": list(conflicts.reason),
-                "route_i": conflicts.routes[:, 0],
-                "route_j": conflicts.routes[:, 1],
-                "group": conflicts.group,
-            },
-            columns=[
-                "box", "drone_i", "drone_j", "a1", "a2", "b1", "b2", "first", "slack_s", "reason", "route_i",
-                "route_j", "group",
-            ],
-        ),
-        folder / "boxes.csv",
-    )
-    summary = write_verification(result.verification, folder)
-    st = result.stats
-    write_json(
+    return pd.DataFrame(
         {
-            "strategy": st.strategy,
-            "solver": st.solver,
-            "status": st.status,
-            "objective_name": result.objective,
-            "objective": _json_float(st.objective),
-            "best_bound": _json_float(st.best_bound),
-            "gap": _json_float(st.gap),
-            "solve_time_s": st.solve_time_s,
-            "variables": st.variables,
-            "binaries": st.binaries,
-            "constraints": st.constraints,
-            "solves": st.solves,
-            "makespan_s": result.makespan,
-            "makespan_bound_s": _json_float(result.makespan_bound),
-            "own_makespan_s": result.own_makespan,
-            "makespan_over_bound": result.makespan / result.makespan_bound
-            if result.makespan_bound > 0
-            else None,
-            "verification": summary,
-        },
-        folder / "solver.json",
+            "drone": list(tt.drone_ids),
+            "route": result.routes,
+            "length_m": [s[-1] for s in tt.s],
+            "earliest_departure_s": result.earliest,
+            "departure_s": dep,
+            "arrival_s": arr,
+            "flight_time_s": arr - dep,
+            "own_time_s": result.own_times,
+            "lower_bound_s": result.bounds if result.bounds is not None else np.nan,
+            "delay_s": arr - (result.earliest + result.own_times),
+            "waiting_s": (arr - dep) - result.own_times,
+        }
     )
-    rows = [r.__dict__ for r in result.comparison]
-    write_csv(pd.DataFrame(rows, columns=list(StrategyRow.__dataclass_fields__)), folder / "strategies.csv")
-    if result.plans:
-        write_csv(plans_frame(result), folder / "plans.csv")
-        write_csv(holds_frame(result), folder / "holds.csv")
+
+
+def _boxes_frame(conflicts: ConflictSet, result: ScheduleResult) -> pd.DataFrame:
+    """``boxes.csv``: every box with the drone that passes first and the slack."""
+    ids = conflicts.drone_ids
+    return pd.DataFrame(
+        {
+            "box": np.arange(len(conflicts)),
+            "drone_i": [ids[i] for i in conflicts.pairs[:, 0]],
+            "drone_j": [ids[j] for j in conflicts.pairs[:, 1]],
+            "a1": conflicts.a[:, 0],
+            "a2": conflicts.a[:, 1],
+            "b1": conflicts.b[:, 0],
+            "b2": conflicts.b[:, 1],
+            "first": [
+                ids[i] if f == 1 else ids[j] if f == -1 else ""
+                for (i, j), f in zip(conflicts.pairs, result.box_first)
+            ],
+            "slack_s": result.box_slack,
+            "reason": list(conflicts.reason),
+            "route_i": conflicts.routes[:, 0],
+            "route_j": conflicts.routes[:, 1],
+            "group": conflicts.group,
+        },
+        columns=[
+            "box", "drone_i", "drone_j", "a1", "a2", "b1", "b2", "first", "slack_s", "reason", "route_i",
+            "route_j", "group",
+        ],
+    )
+
+
+def _solver_record(result: ScheduleResult, summary: dict) -> dict:
+    """``solver.json``: how the timetable was found, its makespan and bound, the verification."""
+    st = result.stats
+    return {
+        "strategy": st.strategy,
+        "solver": st.solver,
+        "status": st.status,
+        "objective_name": result.objective,
+        "objective": _json_float(st.objective),
+        "best_bound": _json_float(st.best_bound),
+        "gap": _json_float(st.gap),
+        "solve_time_s": st.solve_time_s,
+        "variables": st.variables,
+        "binaries": st.binaries,
+        "constraints": st.constraints,
+        "solves": st.solves,
+        "makespan_s": result.makespan,
+        "makespan_bound_s": _json_float(result.makespan_bound),
+        "own_makespan_s": result.own_makespan,
+        "makespan_over_bound": result.makespan / result.makespan_bound
+        if result.makespan_bound > 0
+        else None,
+        "verification": summary,
+    }
 
 
 def plans_frame(result: ScheduleResult) -> pd.DataFrame:

@@ -78,29 +78,38 @@ def study_tables(s: Scenario, st: StudyResult, w: Words) -> list[Table]:
         ),
         kv_table("study_summary", "Key figures of the answers", w, items),
     ]
+    out.append(_thresholds_table(st, w))
+    return out + _sweep_tables(st, w)
+
+
+def _thresholds_table(st: StudyResult, w: Words) -> Table:
+    """Where the answer changes along each sweep."""
     th = st.thresholds
-    out.append(
-        Table(
-            "study_thresholds",
-            w("Where the answer changes"),
+    return Table(
+        "study_thresholds",
+        w("Where the answer changes"),
+        (
+            w("Question"), w("Objective"), w("Parameter"), w("Between"), w("Answer below"),
+            w("Answer above"),
+        ),
+        tuple(
             (
-                w("Question"), w("Objective"), w("Parameter"), w("Between"), w("Answer below"),
-                w("Answer above"),
-            ),
-            tuple(
-                (
-                    str(t["sweep"]),
-                    w(OBJECTIVE_WORDS.get(str(t["objective"]), str(t["objective"]))),
-                    str(t["parameter"]),
-                    f"{short_number(t['lo'])}-{short_number(t['hi'])}",
-                    answer_text(str(t["before"]), w),
-                    answer_text(str(t["after"]), w),
-                )
-                for t in th.to_dict("records")
-            ),
-            "llllll",
-        )
+                str(t["sweep"]),
+                w(OBJECTIVE_WORDS.get(str(t["objective"]), str(t["objective"]))),
+                str(t["parameter"]),
+                f"{short_number(t['lo'])}-{short_number(t['hi'])}",
+                answer_text(str(t["before"]), w),
+                answer_text(str(t["after"]), w),
+            )
+            for t in th.to_dict("records")
+        ),
+        "llllll",
     )
+
+
+def _sweep_tables(st: StudyResult, w: Words) -> list[Table]:
+    """One table per one-parameter sweep: the grid values (a map's figure carries it)."""
+    out: list[Table] = []
     if not len(st.sweeps):
         return out
     for label in dict.fromkeys(st.sweeps["sweep"]):
@@ -133,5 +142,3 @@ def study_tables(s: Scenario, st: StudyResult, w: Words) -> list[Table]:
         out.append(Table(name, f"{label}: " + w("the answer over the sweep"), tuple(header), tuple(body),
                          "r" * len(header)))
     return out
-
-

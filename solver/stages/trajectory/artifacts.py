@@ -40,26 +40,7 @@ def write_trajectory(result: TrajectorySet, folder: Path, ctx: StageContext) -> 
         frame.insert(0, "drone", tr.drone)
         frames.append(frame)
     write_csv(pd.concat(frames, ignore_index=True), folder / "samples.csv")
-    write_json(
-        {
-            "convention": "p(t) = sum_j c[k][j] * tau**j with tau = (t - breaks[k]) / durations[k]; "
-            "c[k][j] = [x, y, z] in metres",
-            "drones": [
-                {
-                    "drone": tr.drone,
-                    "degree": int(tr.coeffs.shape[1] - 1),
-                    "breaks": tr.breaks.tolist(),
-                    "durations": np.diff(tr.breaks).tolist(),
-                    "coefficients": tr.coeffs.tolist(),
-                    "cost": tr.cost,
-                    "method": tr.method,
-                    "iteration_limits": tr.iteration_limits,
-                }
-                for tr in result.drones
-            ],
-        },
-        folder / "polynomials.json",
-    )
+    write_json(_polynomials_record(result), folder / "polynomials.json")
     ver = result.verification
     stats = trajectory_stats(result, scenario, samples)
     write_csv(stats, folder / "stats.csv")
@@ -73,44 +54,69 @@ def write_trajectory(result: TrajectorySet, folder: Path, ctx: StageContext) -> 
         folder / "timing.csv",
     )
     summary = write_verification(ver, folder)
-    write_json(
-        {
-            "stretch": result.stretch,
-            "buffer_s": result.buffer,
-            "repair_rounds": result.repair_rounds,
-            "qp_iteration_limits": sum(tr.iteration_limits for tr in result.drones),
-            "sample_dt_s": result.sample_dt,
-            "widened_pairs": [{"drone_i": a, "drone_j": b, "extra_m": e} for a, b, e in result.widened],
-            "routes": [int(r) for r in result.schedule.routes],
-            # the least flight times of the timetable handed on (a fixed-speed drone's: its flown curve)
-            "own_times_s": [float(b) for b in result.schedule.own_times],
-            # the smooth flights: their common delay against the schedule, each window, or why not
-            "delay_s": result.delay,
-            "deviation_m": deviation_bound(scenario, result.windows, result.schedule.config.accel_reserve),
-            "windows": [{"drone": d, "tau1_s": t1, "tau2_s": t2} for d, t1, t2 in result.windows],
-            "fallback": result.fallback,
-            "verification": summary,
-        },
-        folder / "summary.json",
-    )
+    write_json(_summary_record(result, scenario, summary), folder / "summary.json")
     if result.schedule.plans:  # a repair may have re-solved the schedule: the plans flown
         write_csv(plans_frame(result.schedule), folder / "plans.csv")
         write_csv(holds_frame(result.schedule), folder / "holds.csv")
+    write_csv(_timetable_frame(result), folder / "timetable.csv")
+
+
+def _polynomials_record(result: TrajectorySet) -> dict:
+    """``polynomials.json``: every drone's pieces, their convention stated."""
+    return {
+        "convention": "p(t) = sum_j c[k][j] * tau**j with tau = (t - breaks[k]) / durations[k]; "
+        "c[k][j] = [x, y, z] in metres",
+        "drones": [
+            {
+                "drone": tr.drone,
+                "degree": int(tr.coeffs.shape[1] - 1),
+                "breaks": tr.breaks.tolist(),
+                "durations": np.diff(tr.breaks).tolist(),
+                "coefficients": tr.coeffs.tolist(),
+                "cost": tr.cost,
+                "method": tr.method,
+                "iteration_limits": tr.iteration_limits,
+            }
+            for tr in result.drones
+        ],
+    }
+
+
+def _summary_record(result: TrajectorySet, scenario: Scenario, summary: dict) -> dict:
+    """``summary.json``: the stretch, the repairs, the smooth flights' delay and windows, the verification."""
+    return {
+        "stretch": result.stretch,
+        "buffer_s": result.buffer,
+        "repair_rounds": result.repair_rounds,
+        "qp_iteration_limits": sum(tr.iteration_limits for tr in result.drones),
+        "sample_dt_s": result.sample_dt,
+        "widened_pairs": [{"drone_i": a, "drone_j": b, "extra_m": e} for a, b, e in result.widened],
+        "routes": [int(r) for r in result.schedule.routes],
+        # the least flight times of the timetable handed on (a fixed-speed drone's: its flown curve)
+        "own_times_s": [float(b) for b in result.schedule.own_times],
+        # the smooth flights: their common delay against the schedule, each window, or why not
+        "delay_s": result.delay,
+        "deviation_m": deviation_bound(scenario, result.windows, result.schedule.config.accel_reserve),
+        "windows": [{"drone": d, "tau1_s": t1, "tau2_s": t2} for d, t1, t2 in result.windows],
+        "fallback": result.fallback,
+        "verification": summary,
+    }
+
+
+def _timetable_frame(result: TrajectorySet) -> pd.DataFrame:
+    """``timetable.csv``: the key points the curves pass through, at their flown times."""
     tt = result.schedule.timetable
-    write_csv(
-        pd.concat(
-            [
-                pd.DataFrame(
-                    {
-                        "drone": d, "k": np.arange(len(s)), "s": s, "t": t * result.stretch + result.delay,
-                        "x": p[:, 0], "y": p[:, 1], "z": p[:, 2],
-                    }
-                )
-                for d, s, t, p in zip(tt.drone_ids, tt.s, tt.t, tt.points)
-            ],
-            ignore_index=True,
-        ),
-        folder / "timetable.csv",
+    return pd.concat(
+        [
+            pd.DataFrame(
+                {
+                    "drone": d, "k": np.arange(len(s)), "s": s, "t": t * result.stretch + result.delay,
+                    "x": p[:, 0], "y": p[:, 1], "z": p[:, 2],
+                }
+            )
+            for d, s, t, p in zip(tt.drone_ids, tt.s, tt.t, tt.points)
+        ],
+        ignore_index=True,
     )
 
 
