@@ -45,7 +45,9 @@ from solver.scenario import load_scenario, parse_scenario  # noqa: E402
 from solver.scenario.generate import generate  # noqa: E402
 from solver.stages.conflicts import ConflictsConfig, find_conflicts  # noqa: E402
 from solver.stages.paths import PathsConfig, plan_paths  # noqa: E402
+from solver.stages.safety import SafetyConfig, plan_margins  # noqa: E402
 from solver.stages.schedule import ScheduleConfig, plan_schedule  # noqa: E402
+from solver.stages.schedule.bound import certified_bounds  # noqa: E402
 from solver.stages.trajectory import TrajectoryConfig, plan_trajectories  # noqa: E402
 
 SCENARIOS = [
@@ -76,15 +78,20 @@ def run(name: str, make, overrides: dict) -> dict:
     }
     for stage, values in overrides.items():
         cfgs[stage] = dataclasses.replace(cfgs[stage], **values)
-    paths = plan_paths(scenario, cfgs["paths"])
-    conflicts = find_conflicts(scenario, paths, cfgs["conflicts"])
+    # as the stages plan with safety.margin=0: the paths, conflicts and schedule keep the
+    # smoothing allowance (the timing scenario), the trajectories are verified at the problem's
+    # distances, and the bound is the problem's own
+    safety = plan_margins(scenario, SafetyConfig(margin="0"), None, cfgs)
+    timing, planning = safety.timing(scenario), safety.planning(scenario)
+    paths = plan_paths(timing, cfgs["paths"])
+    conflicts = find_conflicts(timing, paths, cfgs["conflicts"])
     t0 = time.perf_counter()
-    sched = plan_schedule(scenario, paths, conflicts, cfgs["schedule"])
+    sched = plan_schedule(timing, paths, conflicts, cfgs["schedule"], bounds=certified_bounds(scenario)[1])
     t1 = time.perf_counter()
-    traj = plan_trajectories(scenario, paths, conflicts, sched, cfgs["trajectory"])
+    traj = plan_trajectories(planning, paths, conflicts, sched, cfgs["trajectory"], timing=timing)
     t2 = time.perf_counter()
     as_is = dataclasses.replace(cfgs["trajectory"], method="topp")
-    topp = plan_trajectories(scenario, paths, conflicts, sched, as_is)
+    topp = plan_trajectories(planning, paths, conflicts, sched, as_is, timing=timing)
     topp_flown = max(tr.breaks[-1] for tr in topp.drones)
     rows = {r.strategy: r for r in sched.comparison}
     flown = max(tr.breaks[-1] for tr in traj.drones)
