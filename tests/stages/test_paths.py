@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from solver.errors import NoPathError
+from solver.errors import ConfigError, NoPathError
 from solver.scenario import load_scenario, parse_scenario
 from solver.scenario.generate import generate
 from solver.stages.paths import PathsConfig, build_grid, path_length, plan_paths
@@ -172,3 +172,38 @@ def test_pushed_waypoints_stay_inside_the_world():
     scenario = parse_scenario(data)
     paths = plan_paths(scenario, PathsConfig(smoothing_margin=10.0))
     _check_paths(scenario, paths)
+
+
+def _tall_block(top: float) -> dict:
+    """A 40 m square block on the diagonal a drone crosses, 5 m clearance: round its corner is
+    shorter than over its top when it is tall."""
+    return {
+        "name": "block", "world": {"bounds": {"min": [0, 0, 0], "max": [200, 200, 80]}, "resolution": 5.0},
+        "safety": {"obstacle_clearance": 5.0, "separation": 10.0},
+        "drone_defaults": {"v_max": 10.0, "a_max": 3.0},
+        "obstacles": [{"type": "box", "min": [80, 80, 0], "max": [120, 120, top]}],
+        "drones": [{"id": "A", "start": [10, 10, 10], "goal": [190, 190, 10]}],
+    }
+
+
+def test_a_drone_the_grid_sends_over_a_tall_block_goes_round_its_corner():
+    """The grid's straight diagonal over the block is shorter on the grid than the turn round
+    its corner, not in space. Oracle: a route by hand round the corner, level at 10 m through a
+    point 5.5 m out from the corner's edge (its clearance checked by dense sampling)."""
+    sc = parse_scenario(_tall_block(50.0))
+    start, goal = np.array([10.0, 10.0, 10.0]), np.array([190.0, 190.0, 10.0])
+    corner = np.array([120.0, 80.0, 10.0]) + 5.5 * np.array([1.0, -1.0, 0.0]) / math.sqrt(2.0)
+    by_hand = np.stack([start, corner, goal])
+    assert min_clearance(sc.obstacles, densify(by_hand, 0.05)) >= 5.0
+    grid_only = plan_paths(sc, PathsConfig(overflight_searches=0, candidates=1)).waypoints[0]
+    planned = plan_paths(sc, PathsConfig(candidates=1)).waypoints[0]
+    assert grid_only[:, 2].max() > 55.0  # the grid's route: over the top (50 m and the clearance)
+    assert path_length(grid_only) > 1.03 * path_length(by_hand)
+    assert planned[:, 2].max() < 50.0  # round the corner
+    assert path_length(planned) <= 1.01 * path_length(by_hand)
+    assert min_clearance(sc.obstacles, densify(planned, 0.05)) >= 5.0 - 1e-6
+
+
+def test_overflight_searches_is_checked():
+    with pytest.raises(ConfigError, match=r"paths.overflight_searches must be in 0..8, got 9"):
+        PathsConfig(overflight_searches=9)

@@ -52,6 +52,12 @@ class PathsConfig:
     """A* searches per route that a grid drone's further routes may take, in all (each is an A*
     on the whole grid, with a wall closed): the best-first search over blocked rays stops there,
     so a grid drone's second route is the shortest found within them."""
+    overflight_searches: int = 2
+    """Searches, per multirotor, for a route round the obstacles its route flies over: each closes
+    the tallest one it still flies over to every height and searches again; the route flown
+    alone fastest is kept. A grid search prefers straight diagonal moves over a building to the
+    turns round its corner, whose lengths the grid overstates; 0 keeps the grid's
+    choice."""
     alternative_weight: float = 0.0
     """Heuristic weight of those searches (>= 1; 1: A* exact on the walled grid; 0: auto, 1
     below ``AUTO_WORK`` grid drones times grid cells and 1.5 from there on). Each route found is
@@ -95,6 +101,8 @@ class PathsConfig:
         w = self.alternative_weight
         if not (w == 0 or (w >= 1 and math.isfinite(w))):
             raise ConfigError(f"paths.alternative_weight must be >= 1 (0: auto), got {w}")
+        if not 0 <= self.overflight_searches <= 8:
+            raise ConfigError(f"paths.overflight_searches must be in 0..8, got {self.overflight_searches}")
         if not 1 <= self.grid_searches <= 16:
             raise ConfigError(f"paths.grid_searches must be in 1..16, got {self.grid_searches}")
         if not 0 <= self.candidates <= 8:

@@ -150,6 +150,8 @@ class _PathJob:
             level = level_path(scenario, drone, cfg.smoothing_margin)
             if level is not None:  # its arcs as few corners, like the grid path's (see .level)
                 short = flown.fastest([short, _finish(scenario, level, cfg)])
+        if cfg.overflight_searches and cfg.shorten and not drone.fixed_speed and scenario.dimension == 3:
+            short = flown.fastest([short, *_round_instead(scenario, grid, drone, cfg, short)])
         alts = _grid_alternatives(scenario, grid, drone, cfg, short, count) if count > 1 else ()
         if cfg.tighten and cfg.shorten and not drone.fixed_speed:
             short, *rest = (flown.fastest([p, _tightened(scenario, p, cfg)]) for p in (short, *alts))
@@ -322,21 +324,7 @@ def _grid_alternatives(
         shut = np.zeros(grid.shape[:2], dtype=bool)
         for k, sign in blocks:
             shut |= wall(k, sign)
-        ix, iy = np.nonzero(shut)
-        free = grid.free.copy()
-        free[ix, iy, :] = False
-        edges = grid.edges.copy()
-        edges[ix, iy, :] = 0
-        nx, ny, nz = grid.shape
-        zs = np.arange(nz)
-        for d, (dx, dy, dz) in enumerate(DIRECTIONS):
-            # the move d from cell c - (dx, dy, dz) enters the closed cell c: drop it
-            sx, sy, sz = ix - dx, iy - dy, zs - dz
-            ok = (sx >= 0) & (sx < nx) & (sy >= 0) & (sy < ny)
-            zok = (sz >= 0) & (sz < nz)
-            if ok.any() and zok.any():
-                edges[sx[ok][:, None], sy[ok][:, None], sz[zok][None, :]] &= ~(np.uint32(1) << np.uint32(d))
-        walled = dataclasses.replace(grid, free=free, edges=edges)
+        walled = _closed(grid, shut)
         try:
             raw, _, _ = _search(scenario, walled, drone, weighted, direct=False)
         except NoPathError:
@@ -358,6 +346,77 @@ def _grid_alternatives(
         order=lambda ray: (float(near_middle[ray[0]]), ray),
     )
     return tuple(found[1:])
+
+
+def _closed(grid: OccupancyGrid, shut: NDArray[np.bool_]) -> OccupancyGrid:
+    """The grid with the columns ``shut`` (nx, ny) closed at every height: their cells not free,
+    and no move into or out of them."""
+    ix, iy = np.nonzero(shut)
+    free = grid.free.copy()
+    free[ix, iy, :] = False
+    edges = grid.edges.copy()
+    edges[ix, iy, :] = 0
+    nx, ny, nz = grid.shape
+    zs = np.arange(nz)
+    for d, (dx, dy, dz) in enumerate(DIRECTIONS):
+        # the move d from cell c - (dx, dy, dz) enters the closed cell c: drop it
+        sx, sy, sz = ix - dx, iy - dy, zs - dz
+        ok = (sx >= 0) & (sx < nx) & (sy >= 0) & (sy < ny)
+        zok = (sz >= 0) & (sz < nz)
+        if ok.any() and zok.any():
+            edges[sx[ok][:, None], sy[ok][:, None], sz[zok][None, :]] &= ~(np.uint32(1) << np.uint32(d))
+    return dataclasses.replace(grid, free=free, edges=edges)
+
+
+def overflown(scenario: Scenario, pts: FloatArray, skip: tuple[int, ...] = ()) -> int | None:
+    """The obstacle the polyline ``pts`` (n, 3) [m] flies over highest: the tallest (not in
+    ``skip``, and low enough to be flown over: its top and the clearance below the world's)
+    above whose footprint, its bounding box's grown by the clearance, a point of the polyline
+    lies (sampled every half cell); None where it flies over none."""
+    c = scenario.obstacle_clearance
+    seg = np.diff(pts, axis=0)
+    steps = np.maximum(np.ceil(np.sqrt((seg * seg).sum(axis=1)) / (0.5 * scenario.resolution)).astype(int), 1)
+    samples = np.concatenate(
+        [pts[i] + np.linspace(0.0, 1.0, n + 1)[:, None] * seg[i] for i, n in enumerate(steps)]
+    )
+    best, best_top = None, -math.inf
+    for k, o in enumerate(scenario.obstacles):
+        lo, hi = o.aabb()
+        if k in skip or hi[2] + c >= scenario.bounds_max[2] or hi[2] <= best_top:
+            continue
+        inside = np.all((samples[:, :2] >= lo[:2] - c) & (samples[:, :2] <= hi[:2] + c), axis=1)
+        if np.any(inside & (samples[:, 2] >= hi[2])):
+            best, best_top = k, float(hi[2])
+    return best
+
+
+def _round_instead(
+    scenario: Scenario, grid: OccupancyGrid, drone: Drone, cfg: PathsConfig, first: FloatArray
+) -> list[FloatArray]:
+    """Routes round the obstacles the finished path ``first`` flies over, tallest first (see
+    ``paths.overflight_searches``): each search closes one more of them to every height (the
+    grid columns within half a cell of its footprint grown by the clearance) and finishes its
+    grid path as the first one was. A search that finds nothing ends the list."""
+    cells = grid.origin[:2] + np.stack(
+        np.meshgrid(np.arange(grid.shape[0]), np.arange(grid.shape[1]), indexing="ij"), axis=-1
+    ) * grid.cell
+    grow = scenario.obstacle_clearance + 0.5 * grid.cell
+    shut = np.zeros(grid.shape[:2], dtype=bool)
+    offers, closed, pts = [], (), first
+    for _ in range(cfg.overflight_searches):
+        k = overflown(scenario, pts, closed)
+        if k is None:
+            break
+        closed = (*closed, k)
+        lo, hi = scenario.obstacles[k].aabb()
+        shut |= np.all((cells >= lo[:2] - grow) & (cells <= hi[:2] + grow), axis=-1)
+        try:
+            raw, _, _ = _search(scenario, _closed(grid, shut), drone, cfg, direct=False)
+        except NoPathError:
+            break
+        pts = _finish(scenario, raw, cfg)
+        offers.append(pts)
+    return offers
 
 
 def _climb_cost(dz: FloatArray, cfg: PathsConfig) -> FloatArray:
