@@ -237,3 +237,37 @@ def test_the_check_sees_a_foundation_one_stage_alone_uses():
         "solver.stages.paths.search": {"solver.files"},
     }
     assert lone_foundations(graph) == ["solver.bend is used by stage trajectory alone"]
+
+
+MODULE_LINES = 600
+FUNCTION_LINES = 80
+
+
+def oversized(root: Path) -> list[str]:
+    """The modules of ``MODULE_LINES`` lines or more and the functions (methods included, their
+    docstrings counted) of ``FUNCTION_LINES`` or more under ``root``."""
+    out = []
+    for path in sorted(root.rglob("*.py")):
+        text = path.read_text(encoding="utf-8")
+        where = path.relative_to(root.parent)
+        if text.count("\n") >= MODULE_LINES:
+            out.append(f"{where}: {text.count(chr(10))} lines")
+        for node in ast.walk(ast.parse(text)):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)):
+                lines = node.end_lineno - node.lineno + 1
+                if lines >= FUNCTION_LINES:
+                    out.append(f"{where}:{node.lineno} {node.name}: {lines} lines")
+    return out
+
+
+def test_every_module_is_under_600_lines_and_every_function_under_80():
+    assert oversized(SOLVER) == []
+
+
+def test_the_size_check_sees_a_long_function_and_a_long_module(tmp_path):
+    (tmp_path / "solver").mkdir()
+    body = "\n".join(f"    x{i} = {i}" for i in range(FUNCTION_LINES))
+    (tmp_path / "solver" / "long.py").write_text(f"def f():\n{body}\n" + "\n" * MODULE_LINES)
+    found = oversized(tmp_path / "solver")
+    assert any("long.py:1 f" in v for v in found)
+    assert any(v.endswith(f": {MODULE_LINES + FUNCTION_LINES + 1} lines") for v in found)

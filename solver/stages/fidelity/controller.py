@@ -126,6 +126,25 @@ class MPCBatch:
     """(n, N, d) planned commands before the final clip [m/s^2]."""
 
 
+def _prediction(a: FloatArray, b: FloatArray, n_h: int) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """The horizon's prediction ``dX = Sx dx0 + Su dU + Sc c`` of the model ``x+ = A x + B u + c``
+    over ``n_h`` steps: ``Sx`` (N nx, nx), ``Su`` (N nx, N d) and ``Sc`` (N nx, N nx), block lower
+    triangular."""
+    nx, d = b.shape
+    powers = [np.eye(nx)]
+    for _ in range(n_h):
+        powers.append(a @ powers[-1])
+    sx = np.vstack(powers[1:])
+    su = np.zeros((n_h * nx, n_h * d))
+    sc = np.zeros((n_h * nx, n_h * nx))
+    for k in range(1, n_h + 1):
+        for j in range(k):
+            blk = powers[k - 1 - j]
+            su[(k - 1) * nx : k * nx, j * d : (j + 1) * d] = blk @ b
+            sc[(k - 1) * nx : k * nx, j * nx : (j + 1) * nx] = blk
+    return sx, su, sc
+
+
 class MPC:
     """Linear MPC in condensed form for the drones that share its settings (their speed and
     acceleration limits may differ: :meth:`solve_many`), built once: the condensed matrices and
@@ -142,18 +161,7 @@ class MPC:
         self.E = np.kron(e1[:, None], eye)
         nx = self.nx = 3 * d
         self.slots = s.obstacle_slots + s.neighbour_slots
-        # dX = Sx dx0 + Su dU + Sc c  (block lower triangular)
-        powers = [np.eye(nx)]
-        for _ in range(n_h):
-            powers.append(self.A @ powers[-1])
-        sx = np.vstack(powers[1:])
-        su = np.zeros((n_h * nx, n_h * d))
-        sc = np.zeros((n_h * nx, n_h * nx))
-        for k in range(1, n_h + 1):
-            for j in range(k):
-                blk = powers[k - 1 - j]
-                su[(k - 1) * nx : k * nx, j * d : (j + 1) * d] = blk @ self.B
-                sc[(k - 1) * nx : k * nx, j * nx : (j + 1) * nx] = blk
+        sx, su, sc = _prediction(self.A, self.B, n_h)
         # move blocking: the input is held over blocks of `block` steps
         nb = -(-n_h // s.block)
         blocks = np.arange(n_h) // s.block

@@ -178,7 +178,6 @@ def _astar(edges, nx, ny, nz, h, w_up, w_down, weight, src_idx, src_cost, dst_id
     qi, qj, qk = q[0], q[1], q[2]
     shift = _shift(dst_idx, dst_cost, ny, nz, h, w_up, w_down, qi, qj, qk)
 
-    size = 0
     # Sources are unique (the wrapper keeps each cell's cheapest cost).
     size = 0
     for k in range(src_idx.shape[0]):

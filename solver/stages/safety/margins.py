@@ -224,37 +224,12 @@ def plan_margins(
             f"round {r}/{cfg.rounds}: planning with buffers of {b_c:.2f} m on the clearance and "
             f"{b_s:.2f} m on the separation, then flying it"
         )
-        try:
-            results = pipeline.fly(trial, r, {"fidelity": {"runs": cfg.runs, "stream": r, "record_runs": 0}})
-        except (NoPathError, InfeasibleError) as exc:
-            if r == 1:
-                raise
-            raise InfeasibleError(
-                f"safety.target_violation {cfg.target_violation:g}: {_said(rounds[-1])}; the buffers "
-                f"it needs ({b_c:.2f} m on the clearance, {b_s:.2f} m on the separation) leave no "
-                f"plan: {exc}",
-                status="unsafe",
-            ) from None
-        fid = results["fidelity"]
-        runs = fid.per_run
-        c_plan = scenario.obstacle_clearance + b_c
-        s_plan = scenario.separation + b_s
-        m_c = c_plan - runs["min_clearance_m"].to_numpy(dtype=float)
-        m_s = s_plan - runs["min_separation_m"].to_numpy(dtype=float)
-        breach_c = m_c > b_c + 1e-9
-        breach_s = m_s > b_s + 1e-9
-        n = len(runs)
-        k = int(np.sum(breach_c | breach_s))
-        lo, hi = clopper_pearson(k, n)
-        makespan = max(float(tr.breaks[-1]) for tr in results["trajectory"].drones)
-        rounds.append(
-            SafetyRound(
-                r, b_c, b_s, n, k, int(breach_c.sum()), int(breach_s.sum()), k / n if n else math.nan,
-                lo, hi, makespan, _top(m_c), _top(m_s),
-            )
-        )
-        table.append(np.column_stack([np.full(n, r), runs["run"].to_numpy(dtype=float), m_c, m_s]))
+        results = _fly(pipeline, trial, r, cfg, rounds)
+        measured, runs_table, m_c, m_s, breach_c, breach_s = _measure(scenario, results, r, b_c, b_s)
+        rounds.append(measured)
+        table.append(runs_table)
         pipeline.say(f"round {r}/{cfg.rounds}: {_said(rounds[-1])}")
+        n, k = measured.runs, measured.violating_runs
         if n and k / n <= cfg.target_violation + 1e-12:
             return SafetyResult(
                 "auto", b_c, b_s, cfg.target_violation, tuple(rounds), note, np.concatenate(table),
@@ -277,6 +252,52 @@ def plan_margins(
         f"(fidelity settings); safety.margin=0 plans without buffers",
         status="unsafe",
     )
+
+
+def _fly(
+    pipeline: Pipeline, trial: SafetyResult, r: int, cfg: SafetyConfig, rounds: list[SafetyRound]
+) -> dict[str, Any]:
+    """Round ``r``'s plan with ``trial``'s buffers, flown ``safety.runs`` times on the round's own
+    draws (``fidelity.stream`` ``r``).
+
+    Raises
+    ------
+    NoPathError, InfeasibleError
+        In round 1 as the planner raised it; later, as an ``InfeasibleError`` (status
+        ``unsafe``) that says the buffers the last round asked for leave no plan.
+    """
+    try:
+        return pipeline.fly(trial, r, {"fidelity": {"runs": cfg.runs, "stream": r, "record_runs": 0}})
+    except (NoPathError, InfeasibleError) as exc:
+        if r == 1:
+            raise
+        raise InfeasibleError(
+            f"safety.target_violation {cfg.target_violation:g}: {_said(rounds[-1])}; the buffers "
+            f"it needs ({trial.clearance_buffer:.2f} m on the clearance, {trial.separation_buffer:.2f} m "
+            f"on the separation) leave no plan: {exc}",
+            status="unsafe",
+        ) from None
+
+
+def _measure(scenario: Scenario, results: dict[str, Any], r: int, b_c: float, b_s: float):
+    """Round ``r``'s figures (planned with buffers ``b_c``, ``b_s`` [m]): the round, its runs'
+    rows of the deficit table, each run's deficits against the planning clearance and separation
+    [m] and whether it breached the problem's."""
+    runs = results["fidelity"].per_run
+    m_c = scenario.obstacle_clearance + b_c - runs["min_clearance_m"].to_numpy(dtype=float)
+    m_s = scenario.separation + b_s - runs["min_separation_m"].to_numpy(dtype=float)
+    breach_c = m_c > b_c + 1e-9
+    breach_s = m_s > b_s + 1e-9
+    n = len(runs)
+    k = int(np.sum(breach_c | breach_s))
+    lo, hi = clopper_pearson(k, n)
+    makespan = max(float(tr.breaks[-1]) for tr in results["trajectory"].drones)
+    measured = SafetyRound(
+        r, b_c, b_s, n, k, int(breach_c.sum()), int(breach_s.sum()), k / n if n else math.nan,
+        lo, hi, makespan, _top(m_c), _top(m_s),
+    )
+    table = np.column_stack([np.full(n, r), runs["run"].to_numpy(dtype=float), m_c, m_s])
+    return measured, table, m_c, m_s, breach_c, breach_s
 
 
 def _top(x: np.ndarray) -> float:

@@ -90,17 +90,9 @@ def solve_milp(
     model = m.model
     if status == "no_solution" and _start_fits(start, free, orders, m.box_group):
         # stopped before it took up its start (the start is a solution of this model): keep it
-        chosen = {i: start[0][i] for i in free}
-        objective = objective_value(prob, {**fixed, **chosen}, who)
-        # HiGHS's dual bound holds for every timetable of the model, the start's included
         if math.isfinite(bound) and grid is on_grid:
             bound -= _grid_slack(prob, who)
-        gap = relative_gap(objective, bound)
-        stats = SolverStats(
-            cfg.strategy, cfg.solver, stopped_at(model, cfg.solver), objective, bound, gap, elapsed,
-            len(model.variables()), len(m.binaries), model.numConstraints(), 1,
-        )
-        return chosen, _start_orders(start, len(prob.conflicts), m.box_group), stats
+        return _start_kept(m, prob, free, fixed, who, start, bound, elapsed)
     if status == "infeasible" or status == "no_solution":
         _raise_no_timetable(model, prob, free, status, limit)
     n_vars, n_cons = len(model.variables()), model.numConstraints()
@@ -133,6 +125,23 @@ def solve_milp(
         solves=1,
     )
     return chosen, first, stats
+
+
+def _start_kept(
+    m: _Milp, prob: Problem, free: list[int], fixed: dict[int, TrackPlan], who: list[int], start,
+    bound: float, elapsed: float,
+) -> tuple[dict[int, TrackPlan], NDArray[np.int8], SolverStats]:
+    """The plan of a solve that stopped before it took up its start: the start, with HiGHS's
+    dual ``bound`` [s] (it holds for every timetable of the model, the start's included)."""
+    cfg, model = prob.cfg, m.model
+    chosen = {i: start[0][i] for i in free}
+    objective = objective_value(prob, {**fixed, **chosen}, who)
+    stats = SolverStats(
+        cfg.strategy, cfg.solver, stopped_at(model, cfg.solver), objective, bound,
+        relative_gap(objective, bound), elapsed, len(model.variables()), len(m.binaries),
+        model.numConstraints(), 1,
+    )
+    return chosen, _start_orders(start, len(prob.conflicts), m.box_group), stats
 
 
 def _build_and_solve(

@@ -396,7 +396,13 @@ def milp_rounds(
         stats_all.append(st)
     if len(stats_all) == 1:
         return chosen, first, stats_all[0]
-    objective = objective_value(prob, chosen, list(range(n)))
+    return chosen, first, _combined_stats(prob, chosen, stats_all)
+
+
+def _combined_stats(prob: Problem, chosen: dict[int, TrackPlan], stats_all: list[SolverStats]) -> SolverStats:
+    """The statistics of the components' solves as one: the whole plan's objective, the
+    largest (makespan) or summed bound, the worst status, the sums of the rest."""
+    objective = objective_value(prob, chosen, list(range(len(prob.scenario.drones))))
     # a component without binaries is an LP: its optimum is its bound
     bounds = [
         st.objective if not math.isfinite(st.best_bound) and st.binaries == 0 else st.best_bound
@@ -408,9 +414,9 @@ def milp_rounds(
         bound = max(bounds) if "makespan" in prob.weights else float(sum(bounds))
     order = ("optimal", "feasible", *STOPPED)
     worst = max((st.status for st in stats_all), key=lambda x: order.index(x) if x in order else len(order))
-    stats = SolverStats(
+    return SolverStats(
         strategy="milp",
-        solver=cfg.solver,
+        solver=prob.cfg.solver,
         status=worst,
         objective=objective,
         best_bound=bound,
@@ -421,7 +427,6 @@ def milp_rounds(
         constraints=sum(st.constraints for st in stats_all),
         solves=len(stats_all),
     )
-    return chosen, first, stats
 
 
 __all__ = [
