@@ -29,6 +29,9 @@ def config_fields(cls: type) -> dict[str, Any]:
 def build_config(cls: type, values: dict[str, Any], section: str):
     """An instance of the config dataclass ``cls`` with ``values`` over its defaults.
 
+    A key the class lists in its ``renamed`` (old name -> new name) gets a line that gives the
+    new name.
+
     Raises
     ------
     ConfigError
@@ -38,6 +41,9 @@ def build_config(cls: type, values: dict[str, Any], section: str):
     checked: dict[str, Any] = {}
     for key, value in values.items():
         if key not in fields:
+            now = getattr(cls, "renamed", {}).get(key)
+            if now is not None:
+                raise ConfigError(f"{section}.{key} is now {section}.{now} (one name per quantity)")
             close = difflib.get_close_matches(key, list(fields), n=1, cutoff=0.6)
             hint = f" (did you mean {section}.{close[0]}?)" if close else ""
             known = ", ".join(fields) if fields else "none"

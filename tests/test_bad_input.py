@@ -148,6 +148,7 @@ CASES: dict[str, Callable[[Path], list[str]]] = {
     # the command line
     "set-unknown-stage": lambda t: _run(t, None, "--set", "pahts.climb_weight=2"),
     "set-unknown-key": lambda t: _run(t, None, "--set", "paths.climb_wieght=2"),
+    "set-renamed-key": lambda t: _run(t, None, "--set", "schedule.buffer=1"),
     "set-wrong-type": lambda t: _run(t, None, "--set", "paths.climb_weight=steep"),
     "set-out-of-range": lambda t: _run(t, None, "--set", "fidelity.runs=0"),
     "set-no-value": lambda t: _run(t, None, "--set", "paths.climb_weight"),

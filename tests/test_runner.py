@@ -67,14 +67,14 @@ def test_until_stops_early(sanity, tmp_path):
 
 def test_set_reruns_that_stage_and_is_recorded(sanity, tmp_path):
     Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory")
-    report = Runner(sanity, tmp_path, overrides=[*OFF, "conflicts.margin=3"], log=None).run(until="trajectory")
+    report = Runner(sanity, tmp_path, overrides=[*OFF, "conflicts.extra_separation=3"], log=None).run(until="trajectory")
     # bigger boxes, new timetable (the safety stage reads every planning setting: it runs again,
     # and with the margin off its result, hence the paths, stays the same)
     assert report.ran == ["safety", "conflicts", "schedule", "trajectory"]
     manifest = json.loads((tmp_path / "conflicts" / "manifest.json").read_text())
-    assert manifest["overrides"] == ["conflicts.margin=3"]
+    assert manifest["overrides"] == ["conflicts.extra_separation=3"]
     config = json.loads((tmp_path / "conflicts" / "config.json").read_text())
-    assert config["margin"] == 3.0
+    assert config["extra_separation"] == 3.0
 
 
 def test_unchanged_upstream_results_do_not_rerun_downstream(sanity, tmp_path):
@@ -133,7 +133,7 @@ def test_failed_stage_keeps_the_last_good_artifacts(sanity, tmp_path, monkeypatc
 
     stages = tuple(dataclasses.replace(s, write=broken) if s.name == "conflicts" else s for s in STAGES)
     with pytest.raises(KeyboardInterrupt):
-        Runner(sanity, tmp_path, overrides=[*OFF, "conflicts.margin=1"], log=None, stages=stages).run(
+        Runner(sanity, tmp_path, overrides=[*OFF, "conflicts.extra_separation=1"], log=None, stages=stages).run(
             until="trajectory"
         )
     after = {p: p.read_bytes() for p in (tmp_path / "conflicts").iterdir()}
@@ -153,7 +153,7 @@ def test_interrupted_commit_is_recovered(sanity, tmp_path):
 def test_trajectory_round_trips_through_its_artifacts(sanity, tmp_path):
     first = Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory").results["trajectory"]
     again = Runner(sanity, tmp_path, overrides=OFF, log=None).run(until="trajectory").results["trajectory"]
-    assert again.stretch == first.stretch and again.buffer == first.buffer
+    assert again.stretch == first.stretch and again.time_gap == first.time_gap
     for a, b in zip(first.drones, again.drones):
         assert (a.breaks == b.breaks).all() and (a.coeffs == b.coeffs).all()
     for a, b in zip(first.schedule.timetable.t, again.schedule.timetable.t):

@@ -93,7 +93,7 @@ def test_far_apart_paths_and_zero_separation_give_no_boxes():
 
 def test_margin_grows_the_boxes():
     paths = _pathset([[-50, 0, 0], [50, 0, 0]], [[0, -50, 0], [0, 50, 0]])
-    c = find_conflicts(_scenario(10.0, 2), paths, ConflictsConfig(margin=5.0))
+    c = find_conflicts(_scenario(10.0, 2), paths, ConflictsConfig(extra_separation=5.0))
     assert c.a[0] == pytest.approx([35.0 - ROOM, 65.0 + ROOM], abs=1e-9)
 
 

@@ -88,8 +88,8 @@ def test_crossing_drones_the_later_waits_exactly_the_computed_time():
     assert r.verification.min_separation >= 10.0 - 1e-6
 
 
-def test_buffer_adds_to_the_wait():
-    _, _, r = _solve(CROSS, _cfg(buffer=1.5))
+def test_the_time_gap_adds_to_the_wait():
+    _, _, r = _solve(CROSS, _cfg(time_gap=1.5))
     assert r.makespan == pytest.approx(15.5, abs=ROOM)
 
 

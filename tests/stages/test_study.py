@@ -47,7 +47,7 @@ def _with_parameters():
         ({"sweeps": [{"parameter": "nope", "values": "1:2:1"}]}, "study.sweeps\\[0\\].*nope"),
         ({"sweeps": [{"parameter": "vB", "values": "1:2:0"}]}, "never reaches its stop"),
         ({"sweeps": [{"parameter": "vB", "values": [10], "objectives": ["Q9"]}]}, "must name objectives"),
-        ({"sweeps": [{"parameter": "schedule.buffer", "values": [1]}]}, "stage setting"),
+        ({"sweeps": [{"parameter": "schedule.time_gap", "values": [1]}]}, "stage setting"),
         ({"sweeps": [{"parameter": "vB", "values": [-3]}]}, "speed"),
     ],
 )
@@ -106,10 +106,10 @@ def test_a_threshold_is_bracketed_within_the_tolerance_and_both_sides_check_out(
 
 
 def test_the_settings_block_gives_defaults_that_the_command_line_overrides(tmp_path):
-    sc = parse_scenario({**_with_parameters(), "settings": {"fidelity": {"runs": 3}, "schedule": {"buffer": 0.5}}})
-    assert sc.settings == ("fidelity.runs=3", "schedule.buffer=0.5")
+    sc = parse_scenario({**_with_parameters(), "settings": {"fidelity": {"runs": 3}, "schedule": {"time_gap": 0.5}}})
+    assert sc.settings == ("fidelity.runs=3", "schedule.time_gap=0.5")
     runner = Runner(sc, tmp_path, overrides=["fidelity.runs=5"], log=None)
-    assert runner.configs["fidelity"].runs == 5 and runner.configs["schedule"].buffer == 0.5
+    assert runner.configs["fidelity"].runs == 5 and runner.configs["schedule"].time_gap == 0.5
     assert parse_scenario(_with_parameters()).digest() == sc.digest()
     bad = parse_scenario({**_with_parameters(), "settings": {"fidelity": {"runz": 3}}})
     with pytest.raises(ScenarioError, match="settings: .*fidelity.runz"):

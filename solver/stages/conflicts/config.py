@@ -13,9 +13,9 @@ from ...errors import ConfigError
 class ConflictsConfig:
     """Settings of the ``conflicts`` stage."""
 
-    margin: float = 0.0
-    """Extra distance added to ``safety.separation`` when building boxes [m], >= 0 (a buffer for
-    the later smoothing of the paths)."""
+    extra_separation: float = 0.0
+    """Extra distance added to ``safety.separation`` when building boxes [m], >= 0 (room for the
+    later smoothing of the paths)."""
     cover: Literal["staircase", "box"] = "staircase"
     """How the forbidden set of a pair is covered (see the module docstring): strips that share
     one passing order, or one bounding box per connected set (an ablation, the earlier
@@ -35,9 +35,11 @@ class ConflictsConfig:
     """Cells per staircase step along the second drone's path (>= 1): the cover exceeds the
     exact region by at most this many cells plus one."""
 
+    renamed = {"margin": "extra_separation"}  # "margin" is the safety stage's mode
+
     def __post_init__(self) -> None:
-        if not (self.margin >= 0 and math.isfinite(self.margin)):
-            raise ConfigError(f"conflicts.margin must be >= 0, got {self.margin}")
+        if not (self.extra_separation >= 0 and math.isfinite(self.extra_separation)):
+            raise ConfigError(f"conflicts.extra_separation must be >= 0, got {self.extra_separation}")
         if not (self.sight_margin >= 0 and math.isfinite(self.sight_margin)):
             raise ConfigError(f"conflicts.sight_margin must be >= 0, got {self.sight_margin}")
         if not (self.sight_step >= 0 and math.isfinite(self.sight_step)):

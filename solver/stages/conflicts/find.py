@@ -24,7 +24,7 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
     InfeasibleError
         When two coupled drones see each other at their start (every order is forbidden).
     """
-    d = scenario.separation + cfg.margin
+    d = scenario.separation + cfg.extra_separation
     n = len(paths.drone_ids)
     chords = [[Chords.of(paths, i, r) for r in range(len(paths.routes(i)))] for i in range(n)]
     routes = [[c.points for c in cs] for cs in chords]

@@ -59,7 +59,7 @@ class ConflictSet:
     group: NDArray[np.int64] | None = None
     """(n_boxes,) boxes with one group share one passing order (None: each box its own)."""
     distance: float | None = None
-    """``d``: the separation plus ``conflicts.margin`` the separation boxes were built at [m]
+    """``d``: the separation plus ``conflicts.extra_separation`` the separation boxes were built at [m]
     (None: the scenario's separation)."""
     merged: bool = True
     """Whether overlapping boxes of a pair were merged (``conflicts.merge``)."""

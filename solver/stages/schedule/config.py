@@ -20,8 +20,8 @@ class ScheduleConfig:
     """Empty: the scenario's ``objective`` (makespan by default); otherwise ``makespan``,
     ``total_time``, ``sum_of_arrivals``, ``first_arrival`` or a weighted mix such as
     ``makespan:1,total_time:0.1``."""
-    buffer: float = 0.0
-    """Time buffer ``tau_b`` between one drone leaving a box and the other entering it [s]."""
+    time_gap: float = 0.0
+    """Time gap ``tau_b`` between one drone leaving a box and the other entering it [s]."""
     holds: bool = True
     """Let a multirotor dip or stop before its conflicts (false: it gives way only by leaving
     later, an ablation)."""
@@ -84,6 +84,7 @@ class ScheduleConfig:
     here. The results are the same either way."""
 
     unhashed = ("workers",)
+    renamed = {"buffer": "time_gap"}  # a buffer is metres (safety); this is seconds
     """Settings that change how, not what, the stage computes: left out of the input hash."""
 
     def __post_init__(self) -> None:
@@ -91,8 +92,8 @@ class ScheduleConfig:
             object.__setattr__(
                 self, "objective", parse_objective(self.objective, "schedule.objective", ConfigError)
             )
-        if not (self.buffer >= 0 and math.isfinite(self.buffer)):
-            raise ConfigError(f"schedule.buffer must be >= 0, got {self.buffer}")
+        if not (self.time_gap >= 0 and math.isfinite(self.time_gap)):
+            raise ConfigError(f"schedule.time_gap must be >= 0, got {self.time_gap}")
         if self.warm_start < 0:
             raise ConfigError(f"schedule.warm_start must be >= 0 binaries (0: never), got {self.warm_start}")
         if not (self.time_limit > 0 and math.isfinite(self.time_limit)):

@@ -286,7 +286,7 @@ def _add_boxes(m: _Milp, prob: Problem, fixed: dict[int, TrackPlan], orders, gua
         a1, a2, b1, b2 = (int(x) for x in keys.box_keys[b])
         # fixed-speed times are exact; a multirotor's holds are realized to about 1e-12 s
         exact = ti not in prob.timings and tj not in prob.timings
-        tau = prob.cfg.buffer + guard + (0.0 if exact else GUARD)
+        tau = prob.cfg.time_gap + guard + (0.0 if exact else GUARD)
         m1 = max(ub_up(ti, a2) + tau - lb_lo(tj, b1), 0.0)
         m2 = max(ub_up(tj, b2) + tau - lb_lo(ti, a1), 0.0)
         # o = 2 - x_i - x_j: its route binaries, and its constant (0 when both routes are chosen)

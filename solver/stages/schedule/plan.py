@@ -190,7 +190,7 @@ def box_slack(prob: Problem, chosen: dict[int, TrackPlan], first: NDArray[np.int
     """Slack of each box's chosen side [s]: the other drone's entry less this one's exit (less
     the buffer); NaN for a box of a route that was not chosen."""
     out = np.full(len(prob.conflicts), np.nan)
-    tau = prob.cfg.buffer
+    tau = prob.cfg.time_gap
     keys = prob.keys
     plans = {keys.track(i, p.route): p for i, p in chosen.items()}
     for b in range(len(prob.conflicts)):

@@ -138,7 +138,7 @@ def make_problem(
     )
     longest = [max(durations[k] for k in keys.of(i)) for i in range(len(scenario.drones))]
     horizon = start + float(np.sum(longest)) * (2.0 if scenario.couplings else 1.0)
-    horizon = on_grid(horizon + cfg.buffer * len(scenario.drones) + 1.0, 1)
+    horizon = on_grid(horizon + cfg.time_gap * len(scenario.drones) + 1.0, 1)
     objective = cfg.objective or scenario.objective
     return Problem(
         scenario,

@@ -49,7 +49,7 @@ drone by drone in parallel processes (:class:`Drones`). The sampled trajectories
 are then verified together; where a piece violates clearance or a limit between its samples, it
 gets twice the samples and half the tube; where two drones come too close, their conflict boxes
 are rebuilt wider (and those of the pairs that came near) and the schedule is re-solved with
-every other passing order kept; a line-of-sight violation raises the time buffer. After
+every other passing order kept; a line-of-sight violation raises the time gap. After
 ``repair_rounds`` rounds without success the stage fails with the violation table (exit status
 3): an unverified trajectory is never handed out.
 """
@@ -146,7 +146,7 @@ def _plan_flights(scenario, timing, paths, conflicts, schedule, cfg, progress) -
     why = ""  # why the smooth flights were tried again
     for rounds in range(cfg.repair_rounds + 1):
         trajs, holds = _fly_all(scenario, paths, sched, option, progress)
-        check = verify_all(scenario, trajs, cfg.sample_dt, near=cfg.margin_step)
+        check = verify_all(scenario, trajs, cfg.sample_dt, near=cfg.widen_step)
         if check.ok:
             trajs, sched, check = settle_fixed_speed(timing, sched, trajs, option, check, cfg)
             if cfg.method != "smooth":
@@ -233,7 +233,7 @@ def _kept_smooth(scenario, flights, smooth, windows, delay: float, cfg):
     smooth = list(smooth)
     reverted: dict[str, str] = {}
     while True:
-        check = verify_all(scenario, smooth, cfg.sample_dt, near=cfg.margin_step)
+        check = verify_all(scenario, smooth, cfg.sample_dt, near=cfg.widen_step)
         flying_smooth = {tr.drone for tr in smooth if tr.method == "smooth"}
         own = {}
         for row in check.violations:
@@ -265,9 +265,9 @@ def _next_holding_patterns(check: Verification, holds: dict, option: dict, index
 
 def _resolve(scenario, paths, conflicts, boxes, sched, check, widened, cfg, index):
     """The schedule solved again after a pairwise violation: the pairs that came too close get
-    boxes wider by their shortfall plus ``margin_step`` (and those that came within
-    ``margin_step`` of the separation, by what they lack of it); a line-of-sight violation raises
-    the time buffer by ``buffer_step``. Only the widened pairs' passing orders are decided again,
+    boxes wider by their shortfall plus ``widen_step`` (and those that came within
+    ``widen_step`` of the separation, by what they lack of it); a line-of-sight violation raises
+    the time gap by ``time_gap_step``. Only the widened pairs' passing orders are decided again,
     so the drones away from the trouble keep their timetables. Returns the new schedule and its
     boxes; ``widened`` is updated."""
     new_cfg, new_boxes, orders = _widened(
@@ -294,9 +294,9 @@ def _widened(scenario, paths, conflicts, boxes, sched, check, widened, cfg, inde
             key = tuple(sorted((index[drone], index[other])))
             short[key] = scenario.separation - dist
     for key, gap in short.items():
-        widened[key] = widened.get(key, 0.0) + max(gap + cfg.margin_step, 0.0)
-    buffer = sched.config.buffer + (cfg.buffer_step if "line_of_sight" in kinds else 0.0)
-    new_cfg = replace(sched.config, buffer=buffer, compare=False)
+        widened[key] = widened.get(key, 0.0) + max(gap + cfg.widen_step, 0.0)
+    time_gap = sched.config.time_gap + (cfg.time_gap_step if "line_of_sight" in kinds else 0.0)
+    new_cfg = replace(sched.config, time_gap=time_gap, compare=False)
     new_boxes = widen_pairs(scenario, paths, conflicts, widened) if widened else conflicts
     # only the widened pairs' passing orders are decided again: every other box keeps its order,
     # so the drones away from the trouble keep their timetables (and trajectories)
@@ -311,7 +311,7 @@ def _verified(
     """The stage's result once ``check`` passed; ``widened`` maps index pairs to their extra [m]."""
     ids = scenario.drone_ids
     return TrajectorySet(
-        tuple(trajs), stretch, sched.config.buffer, rounds, check, sched, cfg.sample_dt,
+        tuple(trajs), stretch, sched.config.time_gap, rounds, check, sched, cfg.sample_dt,
         widened=tuple((ids[i], ids[j], e) for (i, j), e in sorted(widened.items())),
         delay=delay, windows=windows, fallback=fallback,
     )
@@ -377,7 +377,7 @@ def _plan(scenario, paths, conflicts, schedule, cfg, drones: Drones) -> Trajecto
         holds = {}
         for i in fixed:
             trajs[i], holds[i] = fixed_speed_flight(scenario, sched, i, option)
-        check = verify_all(scenario, trajs, cfg.sample_dt, near=cfg.margin_step)
+        check = verify_all(scenario, trajs, cfg.sample_dt, near=cfg.widen_step)
         if check.ok:
             trajs, sched, check = settle_fixed_speed(scenario, sched, trajs, option, check, cfg)
             return _verified(scenario, trajs, stretch, sched, rounds, check, widened, cfg)

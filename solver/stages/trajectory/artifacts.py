@@ -86,7 +86,7 @@ def _summary_record(result: TrajectorySet, scenario: Scenario, summary: dict) ->
     """``summary.json``: the stretch, the repairs, the smooth flights' delay and windows, the verification."""
     return {
         "stretch": result.stretch,
-        "buffer_s": result.buffer,
+        "time_gap_s": result.time_gap,
         "repair_rounds": result.repair_rounds,
         "qp_iteration_limits": sum(tr.iteration_limits for tr in result.drones),
         "sample_dt_s": result.sample_dt,
@@ -122,7 +122,7 @@ def _timetable_frame(result: TrajectorySet) -> pd.DataFrame:
 
 def read_trajectory(folder: Path, ctx: StageContext) -> TrajectorySet:
     """The trajectories ``write_trajectory`` stored, with the schedule they fly (the upstream
-    schedule with this stage's own timetable, routes, plans and buffer)."""
+    schedule with this stage's own timetable, routes, plans and time gap)."""
     scenario = ctx.scenario
     try:
         poly = json.loads((folder / "polynomials.json").read_text())
@@ -148,7 +148,7 @@ def read_trajectory(folder: Path, ctx: StageContext) -> TrajectorySet:
             )
         )
     sched: ScheduleResult = ctx.upstream["schedule"]
-    # The trajectory stage may have re-solved the schedule (a larger buffer, wider boxes for some
+    # The trajectory stage may have re-solved the schedule (a larger time gap, wider boxes for some
     # pairs): its own timetable.csv holds the key points the curves pass and their times
     # (stretched).
     stretch = float(summary["stretch"])
@@ -171,7 +171,7 @@ def read_trajectory(folder: Path, ctx: StageContext) -> TrajectorySet:
     sched = replace(
         sched,
         timetable=Timetable(scenario.drone_ids, tuple(ss), tuple(times), tuple(points)),
-        config=replace(sched.config, buffer=float(summary["buffer_s"])),
+        config=replace(sched.config, time_gap=float(summary["time_gap_s"])),
         routes=routes,
         plans=read_plans(folder, scenario.drone_ids, tuple(points)) or sched.plans,
         own_times=own,
@@ -179,7 +179,7 @@ def read_trajectory(folder: Path, ctx: StageContext) -> TrajectorySet:
     return TrajectorySet(
         drones=tuple(drones),
         stretch=float(summary["stretch"]),
-        buffer=float(summary["buffer_s"]),
+        time_gap=float(summary["time_gap_s"]),
         repair_rounds=int(summary["repair_rounds"]),
         verification=read_verification(folder, summary["verification"]),
         schedule=sched,

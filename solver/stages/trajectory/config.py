@@ -44,9 +44,10 @@ class TrajectoryConfig:
     """Factor by which all times are stretched when the limits cannot be met."""
     max_stretch: float = 4.0
     """Largest total stretch factor."""
-    buffer_step: float = 1.0
-    """Time buffer added to the schedule when a line-of-sight repair is needed [s]."""
-    margin_step: float = 2.0
+    time_gap_step: float = 1.0
+    """Time gap added to the schedule's (``schedule.time_gap``) when a line-of-sight repair is
+    needed [s]."""
+    widen_step: float = 2.0
     """Extra distance, beyond its shortfall, that a pair of drones that came too close gets in
     the separation of its conflict boxes before the schedule is solved again [m]."""
     workers: int = 0
@@ -71,6 +72,7 @@ class TrajectoryConfig:
     further along its circle so that a holding drone holds less; 0: off)."""
 
     unhashed = ("workers",)
+    renamed = {"buffer_step": "time_gap_step", "margin_step": "widen_step"}
     """Settings that change how, not what, the stage computes: left out of the input hash."""
 
     def __post_init__(self) -> None:
@@ -96,7 +98,7 @@ class TrajectoryConfig:
             raise ConfigError(f"trajectory.workers must be in 0..256 (0: the cores), got {self.workers}")
         if not (0 <= self.clearance_margin <= 1):
             raise ConfigError(f"trajectory.clearance_margin must be in [0, 1] m, got {self.clearance_margin}")
-        for name in ("max_deviation", "sample_dt", "buffer_step", "margin_step", "max_piece_time"):
+        for name in ("max_deviation", "sample_dt", "time_gap_step", "widen_step", "max_piece_time"):
             value = getattr(self, name)
             if not (value > 0 and math.isfinite(value)):
                 raise ConfigError(f"trajectory.{name} must be positive, got {value}")

@@ -146,7 +146,7 @@ def _try_hold(scenario, sched, trajs, option, i: int, hold: float, cfg, memo: di
             continue
         trial = list(trajs)
         trial[i] = tr
-        got = verify_all(scenario, trial, cfg.sample_dt, near=cfg.margin_step, memo=memo)
+        got = verify_all(scenario, trial, cfg.sample_dt, near=cfg.widen_step, memo=memo)
         if got.ok:
             return trial_sched, trial, got, k
         if not any(start <= row[3] <= end for row in got.violations):
@@ -195,7 +195,7 @@ def _bent(scenario, sched, trajs, option, check, cfg):
         if tried is None:
             return None
         trial, trial_trajs, patterns = tried
-        got = verify_all(scenario, trial_trajs, cfg.sample_dt, near=cfg.margin_step)
+        got = verify_all(scenario, trial_trajs, cfg.sample_dt, near=cfg.widen_step)
         trial, trial_trajs, got = _more_hold(
             scenario, trial, trial_trajs, patterns, got, option, incumbent, cfg
         )

@@ -55,13 +55,14 @@ class TrajectorySet:
     drones: tuple[DroneTrajectory, ...]
     stretch: float
     """Common time stretch applied to the schedule (1: none)."""
-    buffer: float
-    """Schedule time buffer in the end [s]."""
+    time_gap: float
+    """The schedule's time gap in the end (``schedule.time_gap``, raised by line-of-sight
+    repairs) [s]."""
     repair_rounds: int
     """Rounds of repair that were needed (0: verified at once)."""
     verification: Verification
     schedule: ScheduleResult
-    """The timetable the trajectories pass through (re-solved if the buffer was raised)."""
+    """The timetable the trajectories pass through (re-solved if the time gap was raised)."""
     sample_dt: float
     """[s]"""
     widened: tuple[tuple[str, str, float], ...] = ()

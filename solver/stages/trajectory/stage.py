@@ -35,8 +35,8 @@ def summary(r: TrajectorySet) -> str:
         extra.append(f"times stretched x{r.stretch:.3f}")
     if r.repair_rounds:
         extra.append(f"{r.repair_rounds} repair rounds")
-    if r.buffer > r.schedule.config.buffer - 1e-12 and r.buffer > 0:
-        extra.append(f"schedule buffer {r.buffer:g} s")
+    if r.time_gap > r.schedule.config.time_gap - 1e-12 and r.time_gap > 0:
+        extra.append(f"schedule time gap {r.time_gap:g} s")
     limits = sum(d.iteration_limits for d in r.drones)
     if limits:
         extra.append(f"{limits} stretches counted infeasible at Clarabel's iteration limit")
