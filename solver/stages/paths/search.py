@@ -151,7 +151,12 @@ class _PathJob:
             if level is not None:  # its arcs as few corners, like the grid path's (see .level)
                 short = flown.fastest([short, _finish(scenario, level, cfg)])
         if cfg.overflight_searches and cfg.shorten and not drone.fixed_speed and scenario.dimension == 3:
-            short = flown.fastest([short, *_round_instead(scenario, grid, drone, cfg, short)])
+            offers = _round_instead(scenario, grid, drone, cfg, short)
+            short = flown.fastest([short, *(o[0] for o in offers)])
+            n_exp += sum(o[3] for o in offers)  # the work of every search
+            for pts, grid_path, grid_cost, _ in offers:  # the grid path the route came from
+                if pts is short:
+                    raw, cost = grid_path, grid_cost
         alts = _grid_alternatives(scenario, grid, drone, cfg, short, count) if count > 1 else ()
         if cfg.tighten and cfg.shorten and not drone.fixed_speed:
             short, *rest = (flown.fastest([p, _tightened(scenario, p, cfg)]) for p in (short, *alts))
@@ -392,11 +397,12 @@ def overflown(scenario: Scenario, pts: FloatArray, skip: tuple[int, ...] = ()) -
 
 def _round_instead(
     scenario: Scenario, grid: OccupancyGrid, drone: Drone, cfg: PathsConfig, first: FloatArray
-) -> list[FloatArray]:
+) -> list[tuple[FloatArray, FloatArray, float, int]]:
     """Routes round the obstacles the finished path ``first`` flies over, tallest first (see
     ``paths.overflight_searches``): each search closes one more of them to every height (the
     grid columns within half a cell of its footprint grown by the clearance) and finishes its
-    grid path as the first one was. A search that finds nothing ends the list."""
+    grid path as the first one was. A search that finds nothing ends the list. Per route: the
+    finished path, its grid path, the grid path's A* cost and the search's expansions."""
     cells = grid.origin[:2] + np.stack(
         np.meshgrid(np.arange(grid.shape[0]), np.arange(grid.shape[1]), indexing="ij"), axis=-1
     ) * grid.cell
@@ -411,11 +417,11 @@ def _round_instead(
         lo, hi = scenario.obstacles[k].aabb()
         shut |= np.all((cells >= lo[:2] - grow) & (cells <= hi[:2] + grow), axis=-1)
         try:
-            raw, _, _ = _search(scenario, _closed(grid, shut), drone, cfg, direct=False)
+            raw, cost, n_exp = _search(scenario, _closed(grid, shut), drone, cfg, direct=False)
         except NoPathError:
             break
         pts = _finish(scenario, raw, cfg)
-        offers.append(pts)
+        offers.append((pts, raw, cost, n_exp))
     return offers
 
 
