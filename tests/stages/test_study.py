@@ -134,3 +134,26 @@ def test_a_text_setting_reaches_its_stage_as_written(tmp_path):
     sc = parse_scenario({**_with_parameters(), "settings": {"schedule": {"objective": "makespan: 1, total_time: 0.1"}}})
     runner = Runner(sc, tmp_path, log=None)
     assert runner.configs["schedule"].objective == "makespan:1,total_time:0.1"
+
+
+def test_the_study_plans_with_the_plan_s_buffers():
+    """Two multirotors cross: with the safety stage's separation buffer the one that gives way
+    waits longer, so the study's answer moves (it planned the problem's own distances before)."""
+    from solver.stages.safety import SafetyResult
+
+    sc = parse_scenario({
+        "name": "cross",
+        "world": {"dimension": 2, "bounds": {"min": [0, 0], "max": [200, 200]}, "resolution": 5},
+        "safety": {"obstacle_clearance": 5.0, "separation": 10.0},
+        "drone_defaults": {"v_max": 10.0, "a_max": 4.0},
+        "obstacles": [],
+        "drones": [{"id": "A", "start": [10, 100], "goal": [190, 100]},
+                   {"id": "B", "start": [100, 10], "goal": [100, 190]}],
+        "study": {"objectives": ["makespan"]},
+    })
+    configs, _ = stage_configs(["trajectory.workers=1", "paths.workers=1", "schedule.workers=1"])
+    own = run_study(sc, configs, StudyConfig()).answers.iloc[0]
+    wide = SafetyResult("fixed", 0.0, 20.0, 0.05)
+    buffered = run_study(sc, configs, StudyConfig(), distances=wide).answers.iloc[0]
+    assert own["status"] == buffered["status"] == "optimal"
+    assert buffered["last_arrival_s"] > own["last_arrival_s"] + 1.0

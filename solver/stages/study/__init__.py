@@ -55,6 +55,7 @@ from ...scenario.study_design import (
 from ...scenario.variants import Assignment, make_variant
 from ..conflicts import default_sight_step, find_conflicts
 from ..paths import PathSet, plan_paths
+from ..safety import SafetyResult
 from ..schedule import ScheduleResult, plan_schedule
 from ..trajectory import plan_trajectories
 from .config import StudyConfig
@@ -147,9 +148,11 @@ def answer_row(scenario: Scenario, paths: PathSet, sched: ScheduleResult) -> dic
 
 
 def _solve(
-    variant: Scenario, configs: dict[str, Any], objectives: tuple[str, ...], coarse: float
+    variant: Scenario, configs: dict[str, Any], objectives: tuple[str, ...], coarse: float,
+    distances: SafetyResult | None = None,
 ) -> list[dict]:
     """One variant: paths and conflicts once, a schedule per objective; a row per objective."""
+    timing, planning = _distances(variant, distances)
     cfg_c = configs["conflicts"]
     if coarse > 1:
         chords = [vec_norm(d.goal - d.start) for d in variant.drones]
@@ -157,19 +160,19 @@ def _solve(
         cfg_c = dataclasses.replace(cfg_c, sight_step=base * coarse)
     rows = []
     try:
-        paths = plan_paths(variant, configs["paths"])
-        conflicts = find_conflicts(variant, paths, cfg_c)
+        paths = plan_paths(timing, configs["paths"])
+        conflicts = find_conflicts(timing, paths, cfg_c)
     except SolverError as exc:
         return [_failed(o, exc) for o in objectives]
     fixed = any(d.fixed_speed for d in variant.drones)
     for o in objectives:
         cfg_s = dataclasses.replace(configs["schedule"], objective=o, compare=False)
         try:
-            sched = plan_schedule(variant, paths, conflicts, cfg_s)
+            sched = plan_schedule(timing, paths, conflicts, cfg_s)
             if fixed:  # the holds the flight needs on the exact geometry, not the cover's, on
                 # the shortest routes (no bent-route search: a sweep maps the routes' model)
                 cfg_t = dataclasses.replace(configs["trajectory"], bend_evaluations=0)
-                sched = plan_trajectories(variant, paths, conflicts, sched, cfg_t).schedule
+                sched = plan_trajectories(planning, paths, conflicts, sched, cfg_t, timing=timing).schedule
         except SolverError as exc:
             rows.append(_failed(o, exc))
             continue
@@ -188,7 +191,7 @@ def _failed(objective: str, exc: Exception) -> dict[str, Any]:
 
 
 def _worker(args):
-    scenario, assignments, configs, objectives, coarse = args
+    scenario, assignments, configs, objectives, coarse, distances = args
     # the variants are the parallel level: each solves its drones' trajectories in its process
     configs = {
         **configs,
@@ -197,7 +200,16 @@ def _worker(args):
         "trajectory": dataclasses.replace(configs["trajectory"], workers=1),
     }
     variant, _ = make_variant(scenario, [Assignment(p, v) for p, v in assignments])
-    return _solve(variant, configs, objectives, coarse)
+    return _solve(variant, configs, objectives, coarse, distances)
+
+
+def _distances(problem: Scenario, distances: SafetyResult | None) -> tuple[Scenario, Scenario]:
+    """The scenarios ``problem`` is planned with, as the stages plan: its paths, conflicts and
+    schedule with the plan's buffers and the smoothing allowance (``timing``), its trajectories
+    verified with the buffers (``planning``); the problem itself without ``distances``."""
+    if distances is None:
+        return problem, problem
+    return distances.timing(problem), distances.planning(problem)
 
 
 @dataclass(frozen=True)
@@ -229,8 +241,11 @@ def run_study(
     configs: dict[str, Any],
     cfg: StudyConfig,
     progress: Callable[[int, int], None] | None = None,
+    distances: SafetyResult | None = None,
 ) -> StudyResult:
-    """Answer the ``study:`` block (see the module docstring); an empty result without one."""
+    """Answer the ``study:`` block (see the module docstring); an empty result without one.
+    ``distances``: the ``safety`` stage's result, whose buffers and smoothing allowance every
+    problem of the study is planned with, as the stages plan (None: the problems' own)."""
     study = scenario.study
     if study is None or not cfg.enabled:
         return StudyResult(pd.DataFrame(), {}, pd.DataFrame(), pd.DataFrame(), {})
@@ -243,12 +258,12 @@ def run_study(
         if progress is not None:
             progress(done, total)
 
-    answers, plans = _answers(scenario, configs, study.objectives, tick)
+    answers, plans = _answers(scenario, configs, study.objectives, tick, distances)
     rows: list[dict[str, Any]] = []
     thresholds: list[dict[str, Any]] = []
     done = len(study.objectives)
     for sw in study.sweeps:
-        done = _sweep(scenario, configs, cfg, sw, rows, thresholds, done, tick)
+        done = _sweep(scenario, configs, cfg, sw, rows, thresholds, done, tick, distances)
     sweeps = pd.DataFrame(rows)
     if len(sweeps):
         sweeps = sweeps.sort_values(
@@ -267,18 +282,20 @@ def run_study(
 
 
 def _answers(
-    scenario: Scenario, configs: dict[str, Any], objectives: tuple, tick: Callable[[int], None]
+    scenario: Scenario, configs: dict[str, Any], objectives: tuple, tick: Callable[[int], None],
+    distances: SafetyResult | None = None,
 ) -> tuple[list[dict[str, Any]], dict[str, tuple]]:
     """The base problem under every objective, flown and verified: one answer row each, and the
     flown paths (one sample a second) of those that have a plan."""
     answers, plans = [], {}
-    paths = plan_paths(scenario, configs["paths"])
-    conflicts = find_conflicts(scenario, paths, configs["conflicts"])
+    timing, planning = _distances(scenario, distances)
+    paths = plan_paths(timing, configs["paths"])
+    conflicts = find_conflicts(timing, paths, configs["conflicts"])
     for done, o in enumerate(objectives, start=1):
         cfg_s = dataclasses.replace(configs["schedule"], objective=o.objective, compare=False)
         try:
-            sched = plan_schedule(scenario, paths, conflicts, cfg_s)
-            traj = plan_trajectories(scenario, paths, conflicts, sched, configs["trajectory"])
+            sched = plan_schedule(timing, paths, conflicts, cfg_s)
+            traj = plan_trajectories(planning, paths, conflicts, sched, configs["trajectory"], timing=timing)
         except SolverError as exc:
             answers.append({"label": o.label, **_failed(o.objective, exc)})
         else:
@@ -307,6 +324,7 @@ def _sweep(
     thresholds: list[dict[str, Any]],
     done: int,
     tick: Callable[[int], None],
+    distances: SafetyResult | None = None,
 ) -> int:
     """One sweep: its grid of variants, then bisection where a one-parameter answer changes; adds
     to ``rows`` and ``thresholds`` and returns the progress count after its grid."""
@@ -316,14 +334,15 @@ def _sweep(
         if len(sw.values) == 1
         else [(a, b) for a in sw.values[0] for b in sw.values[1]]
     )
-    jobs = [(scenario, tuple(zip(sw.parameters, g)), configs, sw.objectives, coarse) for g in grid]
+    jobs = [(scenario, tuple(zip(sw.parameters, g)), configs, sw.objectives, coarse, distances) for g in grid]
     results = _map(jobs, cfg.workers, lambda k, _n: tick(done + k))
     for g, res in zip(grid, results):
         for r in res:
             rows.append({"sweep": sw.label, **_values(sw, g), "refined": False, **r})
     if len(sw.parameters) == 1 and sw.tolerance > 0:
         for o in sw.objectives:
-            for lo, hi, before, after, extra in _bisect(scenario, configs, sw, o, grid, results, coarse):
+            found = _bisect(scenario, configs, sw, o, grid, results, coarse, distances)
+            for lo, hi, before, after, extra in found:
                 thresholds.append(
                     {
                         "sweep": sw.label,
@@ -373,7 +392,7 @@ def _map(jobs: list, workers: int, tick) -> list:
     return out
 
 
-def _bisect(scenario, configs, sw: StudySweep, objective: str, grid, results, coarse):
+def _bisect(scenario, configs, sw: StudySweep, objective: str, grid, results, coarse, distances=None):
     """Brackets narrower than the tolerance around every change of answer of ``objective``."""
 
     def answer_at(res):
@@ -388,7 +407,7 @@ def _bisect(scenario, configs, sw: StudySweep, objective: str, grid, results, co
         extra = []
         while hi - lo > sw.tolerance:
             mid = 0.5 * (lo + hi)
-            res = _worker((scenario, ((sw.parameters[0], mid),), configs, (objective,), coarse))
+            res = _worker((scenario, ((sw.parameters[0], mid),), configs, (objective,), coarse, distances))
             extra.append((mid, res[0]))
             if res[0]["answer"] == before:
                 lo = mid

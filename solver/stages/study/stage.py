@@ -2,14 +2,22 @@
 
 from __future__ import annotations
 
+import dataclasses
+
+import numpy as np
+
 from ..base import Stage
+from ..safety import SafetyResult
 from ..schedule import SOLVED
 from . import StudyConfig, StudyResult, run_study
 from .artifacts import read_study, write_study
 
 
-def compute(scenario, cfg: StudyConfig, *, configs: dict, progress=None) -> StudyResult:
-    return run_study(scenario, configs, cfg, progress)
+def compute(scenario, cfg: StudyConfig, *, configs: dict, safety: SafetyResult, progress=None) -> StudyResult:
+    # the buffers and the smoothing allowance the plan keeps, for every problem of the study; the
+    # loop's records stay behind (the variants go to worker processes)
+    distances = dataclasses.replace(safety, rounds=(), deficits=np.zeros((0, 4)), handover={})
+    return run_study(scenario, configs, cfg, progress, distances)
 
 
 def summary(r: StudyResult) -> str:
@@ -31,7 +39,7 @@ def summary(r: StudyResult) -> str:
 STAGE = Stage(
     name="study",
     config=StudyConfig,
-    requires=("scenario", "configs"),
+    requires=("scenario", "configs", "safety"),
     compute=compute,
     write=write_study,
     read=read_study,
