@@ -33,7 +33,6 @@ import pandas as pd
 
 from .errors import ConfigError, InfeasibleError, NoPathError, SolverError
 from .scenario.values import parse_values
-from .stages.report.sweep_files import METRICS, TIMING
 
 EXECUTORS = ("local", "dask")
 
@@ -209,8 +208,9 @@ def run_variant(spec: VariantSpec) -> dict[str, Any]:
     t0 = time.perf_counter()
     row: dict[str, Any] = {"key": spec.key}
     row.update({p: v for p, v in spec.assignments})
-    row.update({c: float("nan") for c in METRICS if c not in ("status", "message")})
-    row.update({c: float("nan") for c in TIMING})
+    metrics, timing = _columns()
+    row.update({c: float("nan") for c in metrics if c not in ("status", "message")})
+    row.update({c: float("nan") for c in timing})
     try:
         base = parse_scenario(json.loads(spec.document) | _study_blocks(spec.study))
         scen = [Assignment(p, v) for p, v in spec.assignments if not _is_stage_setting(p)]
@@ -393,7 +393,8 @@ def _result(fut, spec: VariantSpec) -> dict[str, Any]:
         return fut.result()
     except Exception as exc:
         row: dict[str, Any] = {"key": spec.key, **dict(spec.assignments), "cached": False}
-        row.update({c: float("nan") for c in METRICS + TIMING if c not in ("status", "message")})
+        metrics, timing = _columns()
+        row.update({c: float("nan") for c in metrics + timing if c not in ("status", "message")})
         row["status"], row["message"] = "error", f"the worker failed: {type(exc).__name__}: {exc}"
         return row
 
@@ -443,11 +444,22 @@ def _run_dask(specs, todo, workers, scheduler, done) -> None:
 # ----------------------------------------------------------------------------------------------
 
 
+def _columns() -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The result columns after the parameters, and the wall-time ones, of ``results.csv``
+    (:mod:`solver.stages.report.sweep_files`, which writes and reads a sweep's files; imported
+    here, not at the top: the report's package loads the plotting and the solvers)."""
+    from .stages.report.sweep_files import METRICS, TIMING
+
+    return METRICS, TIMING
+
+
 def results_frame(params: list[Parameter], rows: list[dict[str, Any]]) -> pd.DataFrame:
-    """One row per variant: the parameters, :data:`METRICS`, then :data:`TIMING`."""
-    columns = [p.path for p in params] + list(METRICS) + list(TIMING)
+    """One row per variant: the parameters, the result columns, then the wall times
+    (:func:`_columns`)."""
+    metrics, timing = _columns()
+    columns = [p.path for p in params] + list(metrics) + list(timing)
     frame = pd.DataFrame([{c: r.get(c) for c in columns} for r in rows], columns=columns)
-    for c in METRICS + TIMING:
+    for c in metrics + timing:
         if c not in ("status", "message"):
             frame[c] = pd.to_numeric(frame[c], errors="coerce")
     frame["message"] = frame["message"].fillna("")
@@ -455,8 +467,6 @@ def results_frame(params: list[Parameter], rows: list[dict[str, Any]]) -> pd.Dat
 
 
 __all__ = [
-    "METRICS",
-    "TIMING",
     "Parameter",
     "Progress",
     "VariantSpec",

@@ -14,6 +14,7 @@ from solver.errors import ConfigError, ScenarioError
 from solver.pipeline import Runner
 from solver.scenario import load_scenario
 from solver.scenario.variants import Assignment, make_variant
+from solver.stages.report.sweep_files import TIMING
 from tests.conftest import DATA
 
 NO_LOOP = ["safety.margin=0"]
@@ -67,7 +68,7 @@ def test_bad_values_are_refused_before_anything_runs(tmp_path):
 
 
 def _deterministic(rows):
-    frame = pd.DataFrame(rows).drop(columns=list(sw.TIMING) + ["cached"])
+    frame = pd.DataFrame(rows).drop(columns=list(TIMING) + ["cached"])
     return frame[sorted(frame.columns)].to_json(orient="records", double_precision=15)
 
 

@@ -207,3 +207,23 @@ def test_a_drone_the_grid_sends_over_a_tall_block_goes_round_its_corner():
 def test_overflight_searches_is_checked():
     with pytest.raises(ConfigError, match=r"paths.overflight_searches must be in 0..8, got 9"):
         PathsConfig(overflight_searches=9)
+
+
+def test_an_obstacle_a_station_stands_over_is_not_closed_and_the_next_one_is():
+    """A drone taking off from a 60 m roof over the tall block's diagonal: the roof is the
+    tallest thing its route flies over, but closing it would wall the station off; the search
+    closes the 50 m block instead and offers a route round it."""
+    from solver.stages.paths.search import _round_instead, overflown
+
+    doc = _tall_block(50.0)
+    doc["obstacles"].append({"type": "box", "min": [0, 0, 0], "max": [20, 20, 60]})
+    doc["drones"][0]["start"] = [10, 10, 66]
+    sc = parse_scenario(doc)
+    cfg = PathsConfig(candidates=1)
+    first = plan_paths(sc, PathsConfig(overflight_searches=0, candidates=1)).waypoints[0]
+    assert overflown(sc, first) == 1  # the roof
+    offers = _round_instead(sc, build_grid(sc), sc.drones[0], cfg, first)
+    assert offers, "no route was offered"
+    pts = densify(offers[0][0], 0.5)
+    over_block = np.all((pts[:, :2] >= 75.0) & (pts[:, :2] <= 125.0), axis=1)
+    assert not np.any(over_block & (pts[:, 2] >= 50.0))  # round the block, not over it

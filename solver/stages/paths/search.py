@@ -401,20 +401,27 @@ def _round_instead(
     """Routes round the obstacles the finished path ``first`` flies over, tallest first (see
     ``paths.overflight_searches``): each search closes one more of them to every height (the
     grid columns within half a cell of its footprint grown by the clearance) and finishes its
-    grid path as the first one was. A search that finds nothing ends the list. Per route: the
-    finished path, its grid path, the grid path's A* cost and the search's expansions."""
+    grid path as the first one was. An obstacle over whose footprint a station lies is never
+    closed (the station could not be joined to the grid); a search that finds nothing ends the
+    list. Per route: the finished path, its grid path, the grid path's A* cost and the search's
+    expansions."""
     cells = grid.origin[:2] + np.stack(
         np.meshgrid(np.arange(grid.shape[0]), np.arange(grid.shape[1]), indexing="ij"), axis=-1
     ) * grid.cell
     grow = scenario.obstacle_clearance + 0.5 * grid.cell
+    boxes = [o.aabb() for o in scenario.obstacles]
+    stations = tuple(
+        k for k, (lo, hi) in enumerate(boxes)
+        if any(np.all((p[:2] >= lo[:2] - grow) & (p[:2] <= hi[:2] + grow)) for p in (drone.start, drone.goal))
+    )
     shut = np.zeros(grid.shape[:2], dtype=bool)
     offers, closed, pts = [], (), first
     for _ in range(cfg.overflight_searches):
-        k = overflown(scenario, pts, closed)
+        k = overflown(scenario, pts, closed + stations)
         if k is None:
             break
         closed = (*closed, k)
-        lo, hi = scenario.obstacles[k].aabb()
+        lo, hi = boxes[k]
         shut |= np.all((cells >= lo[:2] - grow) & (cells <= hi[:2] + grow), axis=-1)
         try:
             raw, cost, n_exp = _search(scenario, _closed(grid, shut), drone, cfg, direct=False)

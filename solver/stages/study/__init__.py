@@ -55,7 +55,7 @@ from ...scenario.study_design import (
 from ...scenario.variants import Assignment, make_variant
 from ..conflicts import default_sight_step, find_conflicts
 from ..paths import PathSet, plan_paths
-from ..safety import SafetyResult
+from ..safety import SafetyResult, station_room
 from ..schedule import ScheduleResult, plan_schedule
 from ..trajectory import plan_trajectories
 from .config import StudyConfig
@@ -206,9 +206,15 @@ def _worker(args):
 def _distances(problem: Scenario, distances: SafetyResult | None) -> tuple[Scenario, Scenario]:
     """The scenarios ``problem`` is planned with, as the stages plan: its paths, conflicts and
     schedule with the plan's buffers and the smoothing allowance (``timing``), its trajectories
-    verified with the buffers (``planning``); the problem itself without ``distances``."""
+    verified with the buffers (``planning``); the problem itself without ``distances``. The
+    clearance buffer is held at the room the problem's stations leave (as the safety stage
+    holds it for the base problem: a variant may leave less); the allowance is the base
+    problem's drones'."""
     if distances is None:
         return problem, problem
+    room = station_room(problem)
+    if distances.clearance_buffer > room:
+        distances = dataclasses.replace(distances, clearance_buffer=room)
     return distances.timing(problem), distances.planning(problem)
 
 
