@@ -75,8 +75,7 @@ def violations() -> list[str]:
         for line, target in imports(path):
             if target == "solver" or target == me:
                 continue
-            file = SOLVER.parent / target.replace(".", "/")
-            if not (file.with_suffix(".py").is_file() or (file / "__init__.py").is_file()):
+            if not _is_module(target.split(".")):
                 out.append(f"{path.relative_to(SOLVER.parent)}:{line} imports {target}, which does not exist")
                 continue
             a, b = ORDER.index(layer(me)), ORDER.index(layer(target))

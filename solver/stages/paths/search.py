@@ -315,9 +315,7 @@ def _grid_alternatives(
     weight = max(cfg.heuristic_weight, cfg.alternative_weight or 1.0)
     weighted = dataclasses.replace(cfg, heuristic_weight=weight)
     normal = chord_normal(drone.start, drone.goal)
-    cells = grid.origin[:2] + np.stack(
-        np.meshgrid(np.arange(grid.shape[0]), np.arange(grid.shape[1]), indexing="ij"), axis=-1
-    ) * grid.cell
+    cells = _column_centres(grid)
 
     def wall(k: int, sign: int) -> NDArray[np.bool_]:
         rel = cells - centres[k]
@@ -373,6 +371,19 @@ def _closed(grid: OccupancyGrid, shut: NDArray[np.bool_]) -> OccupancyGrid:
     return dataclasses.replace(grid, free=free, edges=edges)
 
 
+def _column_centres(grid: OccupancyGrid) -> FloatArray:
+    """(nx, ny, 2) [m] the horizontal centre of every grid column."""
+    return grid.origin[:2] + np.stack(
+        np.meshgrid(np.arange(grid.shape[0]), np.arange(grid.shape[1]), indexing="ij"), axis=-1
+    ) * grid.cell
+
+
+def _over(xy: FloatArray, lo: FloatArray, hi: FloatArray, grow: float) -> NDArray[np.bool_]:
+    """Which horizontal points ``xy`` (..., 2) [m] lie over the box ``lo``-``hi``'s footprint
+    grown by ``grow`` [m]."""
+    return np.all((xy >= lo[:2] - grow) & (xy <= hi[:2] + grow), axis=-1)
+
+
 def overflown(scenario: Scenario, pts: FloatArray, skip: tuple[int, ...] = ()) -> int | None:
     """The obstacle the polyline ``pts`` (n, 3) [m] flies over highest: the tallest (not in
     ``skip``, and low enough to be flown over: its top and the clearance below the world's)
@@ -389,8 +400,7 @@ def overflown(scenario: Scenario, pts: FloatArray, skip: tuple[int, ...] = ()) -
         lo, hi = o.aabb()
         if k in skip or hi[2] + c >= scenario.bounds_max[2] or hi[2] <= best_top:
             continue
-        inside = np.all((samples[:, :2] >= lo[:2] - c) & (samples[:, :2] <= hi[:2] + c), axis=1)
-        if np.any(inside & (samples[:, 2] >= hi[2])):
+        if np.any(_over(samples[:, :2], lo, hi, c) & (samples[:, 2] >= hi[2])):
             best, best_top = k, float(hi[2])
     return best
 
@@ -405,14 +415,12 @@ def _round_instead(
     closed (the station could not be joined to the grid); a search that finds nothing ends the
     list. Per route: the finished path, its grid path, the grid path's A* cost and the search's
     expansions."""
-    cells = grid.origin[:2] + np.stack(
-        np.meshgrid(np.arange(grid.shape[0]), np.arange(grid.shape[1]), indexing="ij"), axis=-1
-    ) * grid.cell
+    cells = _column_centres(grid)
     grow = scenario.obstacle_clearance + 0.5 * grid.cell
     boxes = [o.aabb() for o in scenario.obstacles]
     stations = tuple(
         k for k, (lo, hi) in enumerate(boxes)
-        if any(np.all((p[:2] >= lo[:2] - grow) & (p[:2] <= hi[:2] + grow)) for p in (drone.start, drone.goal))
+        if _over(np.stack([drone.start[:2], drone.goal[:2]]), lo, hi, grow).any()
     )
     shut = np.zeros(grid.shape[:2], dtype=bool)
     offers, closed, pts = [], (), first
@@ -422,7 +430,7 @@ def _round_instead(
             break
         closed = (*closed, k)
         lo, hi = boxes[k]
-        shut |= np.all((cells >= lo[:2] - grow) & (cells <= hi[:2] + grow), axis=-1)
+        shut |= _over(cells, lo, hi, grow)
         try:
             raw, cost, n_exp = _search(scenario, _closed(grid, shut), drone, cfg, direct=False)
         except NoPathError:

@@ -155,22 +155,22 @@ def provisional_margins(
     """The buffers of a run that stops before the closed loop (``fidelity``): ``auto`` is not
     sized (mode ``unsized``: the problem's own distances, and the smoothing's allowance); None
     for the other settings, which :func:`plan_margins` decides without flying anything."""
-    if _without_loop(scenario, cfg, configs) is not None:
+    e = smoothing_allowance(scenario, configs)
+    if _without_loop(scenario, cfg, configs, e) is not None:
         return None
     return SafetyResult(
         "unsized", 0.0, 0.0, cfg.target_violation,
         note="the buffers are sized with the closed loop, which a run that stops before fidelity does "
         "not fly: planned with the problem's own distances",
-        smoothing=smoothing_allowance(scenario, configs),
+        smoothing=e,
     )
 
 
 def _without_loop(
-    scenario: Scenario, cfg: SafetyConfig, configs: dict[str, Any] | None
+    scenario: Scenario, cfg: SafetyConfig, configs: dict[str, Any] | None, e: float
 ) -> SafetyResult | None:
     """The buffers decided without the loop (given ones, fixed-speed drones, nobody
-    coordinated), or None where the loop sizes them."""
-    e = smoothing_allowance(scenario, configs)
+    coordinated), with the smoothing allowance ``e`` [m], or None where the loop sizes them."""
     fixed = cfg.buffers()
     if fixed is not None:
         mode = "off" if fixed == (0.0, 0.0) else "fixed"
@@ -200,10 +200,10 @@ def plan_margins(
         When ``auto`` does not reach the target within ``safety.rounds`` rounds (the message
         names the probability reached), or the buffers it needs leave no plan.
     """
-    decided = _without_loop(scenario, cfg, configs)
+    e = smoothing_allowance(scenario, configs)
+    decided = _without_loop(scenario, cfg, configs, e)
     if decided is not None:
         return decided
-    e = smoothing_allowance(scenario, configs)
     if pipeline is None:
         raise ValueError("safety.margin=auto needs the pipeline")  # pragma: no cover
     share = cfg.design_share * cfg.target_violation
