@@ -555,7 +555,7 @@ def test_the_solves_share_one_time_budget_even_when_each_runs_to_its_limit(monke
     # stage's solves then end within the first 90 % of its time_limit, counted from the stage's
     # start (plus the least limit of those begun after it ran out).
     from solver.scenario.generate import generate
-    from solver.stages.schedule import highs, milp, problem, strategies
+    from solver.stages.schedule import highs, milp, problem, reinsert, strategies
 
     class Clock:
         now = 0.0
@@ -580,6 +580,10 @@ def test_the_solves_share_one_time_budget_even_when_each_runs_to_its_limit(monke
     monkeypatch.setattr(milp, "time", Clock)
     monkeypatch.setattr(highs, "time", Clock)
     monkeypatch.setattr(milp, "_build_and_solve", solve_to_the_limit)
+    # every placement by the MILP (the sweep places a multirotor in milliseconds, off this clock)
+    monkeypatch.setattr(strategies, "applies", lambda prob, i: False)
+    monkeypatch.setattr(reinsert, "applies", lambda prob, i: False)
+    monkeypatch.setattr(reinsert, "time", Clock)
     if case == "prioritized start":  # over warm_start passing orders: one model from the prioritized plan
         scenario = parse_scenario(generate("swap", 12, 1, 3))
         paths = plan_paths(scenario, PathsConfig())
@@ -630,6 +634,7 @@ def test_every_placement_of_the_first_prioritized_pass_gets_a_whole_time_limit(m
         return solve(prob, free, fixed, who, orders, start, budget, allowed, rnd)
 
     monkeypatch.setattr(milp, "_build_and_solve", record)
+    monkeypatch.setattr(strategies, "applies", lambda prob, i: False)  # the MILP places them
     scenario = _scenario(CROSS)
     paths = make_pathset(*CROSS)
     conflicts = find_conflicts(scenario, paths, ConflictsConfig())

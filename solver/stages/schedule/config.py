@@ -63,6 +63,10 @@ class ScheduleConfig:
     one sense round the obstacles (:mod:`.senses`), and where one does better up to this many
     passes less one more on it. 1: the single pass in ``priority`` order (and the two of one
     sense)."""
+    reinsert_rounds: int = 300
+    """Rounds of reinsertion after the prioritized passes (:mod:`.reinsert`: the drone the
+    objective turns on and those it waits for placed again, the others fixed; a round is kept
+    only when it does better), within the passes' budget; 0: none."""
     split: bool = True
     """Solve the MILP of each connected component of the conflict graph (drones joined by a
     box or a coupling) on its own, when the objective allows it (makespan, total time, sum of
@@ -92,6 +96,9 @@ class ScheduleConfig:
             object.__setattr__(
                 self, "objective", parse_objective(self.objective, "schedule.objective", ConfigError)
             )
+        self._check()
+
+    def _check(self) -> None:
         if not (self.time_gap >= 0 and math.isfinite(self.time_gap)):
             raise ConfigError(f"schedule.time_gap must be >= 0, got {self.time_gap}")
         if self.warm_start < 0:
@@ -102,8 +109,10 @@ class ScheduleConfig:
             raise ConfigError(f"schedule.priority_passes must be in 1..20, got {self.priority_passes}")
         if not (0 <= self.key_snap <= 100):
             raise ConfigError(f"schedule.key_snap must be in [0, 100], got {self.key_snap}")
-        if not 0 <= self.lns_size <= 40:
-            raise ConfigError(f"schedule.lns_size must be in 0..40 drones (0: none), got {self.lns_size}")
+        for name, most, unit in (("lns_size", 40, " drones"), ("reinsert_rounds", 100000, "")):
+            value = getattr(self, name)
+            if not 0 <= value <= most:
+                raise ConfigError(f"schedule.{name} must be in 0..{most}{unit} (0: none), got {value}")
         if self.node_limit < 0:
             raise ConfigError(f"schedule.node_limit must be >= 0 (0: none), got {self.node_limit}")
         if self.node_limit and self.solver != "highs":

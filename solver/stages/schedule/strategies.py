@@ -14,7 +14,9 @@ from .baseline import baseline
 from .lns import improve, stats_after
 from .milp import TIE_TOLERANCE, objective_value, solve_milp
 from .model import STOPPED, Result, SolverStats, TrackPlan, relative_gap, unbounded_stats
+from .place import FixedTimes, applies, place
 from .problem import Problem, track_feasible
+from .reinsert import reinsert
 from .senses import one_sense_routes
 from .tracks import realize
 
@@ -118,12 +120,13 @@ def prioritized(
     cfg = prob.cfg
     best: Result | None = None
     best_order: list[int] = []
+    best_routes = allowed
     last = 0.0  # [s] what the last pass took
     total_time, solves = 0.0, 0
 
     def one_pass(order: list[int], routes) -> Result | None:
         """A pass if it fits in the time left (None: it would not, or it found no plan)."""
-        nonlocal best, best_order, last, total_time, solves
+        nonlocal best, best_order, best_routes, last, total_time, solves
         began = time.perf_counter()
         if best is not None and began + last > until and not cfg.node_limit:
             return None  # it would not end within the budget (by count under a node limit)
@@ -137,7 +140,7 @@ def prioritized(
         solves += result[2].solves
         last = time.perf_counter() - began
         if best is None or result[2].objective < best[2].objective - TIE_TOLERANCE:
-            best, best_order = result, list(order)
+            best, best_order, best_routes = result, list(order), routes
         return result
 
     def reorder(order: list[int], routes, result: Result, passes: int) -> None:
@@ -171,8 +174,26 @@ def prioritized(
         if found is not None and best is not tried:
             reorder(best_order, sense, found, cfg.priority_passes - 1)
     assert best is not None
-    fixed, first_orders, stats = best
+    fixed, first_orders, stats = _reinserted(prob, best, best_order, best_routes, until, nobody_waits)
+    total_time += stats.solve_time_s - best[2].solve_time_s
     return fixed, first_orders, dataclasses.replace(stats, solve_time_s=total_time, solves=solves)
+
+
+def _reinserted(
+    prob: Problem, best: Result, order: list[int], routes, until: float, nobody_waits: bool
+) -> Result:
+    """The best pass ``best`` (in ``order``, on ``routes``) after ``schedule.reinsert_rounds``
+    rounds of :func:`.reinsert.reinsert` until ``until``, its solve time counting them."""
+    fixed, first_orders, stats = best
+    if not prob.cfg.reinsert_rounds or nobody_waits:
+        return best
+    began = time.perf_counter()
+    rounds = prob.cfg.reinsert_rounds
+    fixed, first_orders, _ = reinsert(prob, fixed, first_orders, order, routes, rounds, until)
+    return fixed, first_orders, dataclasses.replace(
+        stats, objective=objective_value(prob, fixed, list(range(len(fixed)))),
+        solve_time_s=stats.solve_time_s + time.perf_counter() - began,
+    )
 
 
 def _prioritized_pass(
@@ -189,11 +210,17 @@ def _prioritized_pass(
     fixed: dict[int, TrackPlan] = {}
     first = np.zeros(len(prob.conflicts), dtype=np.int8)
     total_time, worst, variables, binaries, constraints = 0.0, "optimal", 0, 0, 0
+    times = FixedTimes(prob)
     for k, i in enumerate(order):
-        limit = cfg.time_limit if until is None else prob.limit(until, 1.0 / (len(order) - k))
-        chosen, picked, stats = solve_milp(
-            prob, [i], fixed, objective_drones=[i], time_limit=limit, allowed=allowed
-        )
+        placed = place(prob, i, fixed, allowed, times) if applies(prob, i) else None
+        if placed is not None:
+            plan, picked, stats = placed
+            chosen = {i: plan}
+        else:
+            limit = cfg.time_limit if until is None else prob.limit(until, 1.0 / (len(order) - k))
+            chosen, picked, stats = solve_milp(
+                prob, [i], fixed, objective_drones=[i], time_limit=limit, allowed=allowed
+            )
         fixed[i] = chosen[i]
         first = np.where(picked != 0, picked, first)
         total_time += stats.solve_time_s

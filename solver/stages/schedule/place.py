@@ -1,0 +1,275 @@
+"""One multirotor placed among drones fixed as data: the single-drone MILP of a prioritized pass
+solved exactly by a sweep over its holds, without a solver.
+
+With the other drones fixed, drone ``i``'s model on a track (one route) has the variables
+``t_0`` and ``W_1 .. W_m`` (its holds, in order along the path, their zones disjoint). Write
+``D_h = t_0 + W_1 + ... + W_h``, the delay after hold ``h``: nondecreasing, ``D_0 = t_0``, and
+``t_0 <= D_0 <= latest departure``, ``D_m + T <= min(H, latest arrival)``. A key ``q``'s
+latest time is ``tau_up(q) + D_{U(q)}`` and its earliest ``tau_lo(q) + D_{L(q)}``, with
+``U(q)`` and ``L(q)`` the holds whose zone starts before ``q`` and ends at or before it
+(:mod:`.holds`). Each box ``b`` with a fixed drone ``j`` is one of two rows, whichever its
+group's passing order picks (:mod:`.milp`, ``tau`` the box's time gap and guard)::
+
+    i first:  tau_up(a2) + D_{U(a2)} + tau <= lo_j(b1)   (an upper bound on D_{U(a2)})
+    j first:  up_j(b2) + tau <= tau_lo(a1) + D_{L(a1)}   (a lower bound on D_{L(a1)})
+
+So a group's order puts upper bounds on some of the delays or lower bounds on some. Since any
+delay can grow at the next hold, the least feasible ``D_h`` dominates every larger one for the
+rest of the path: the sweep keeps, at each hold, the least delay of every combination of the
+orders of the groups whose rows reach past it (*open* groups, decided at their first hold; a
+handful), and a group all of whose rows bind one delay is decided on the spot: it forbids the
+open interval between its two bounds, and the least delay outside every such interval is taken.
+The least ``D_m`` over the combinations and the routes is the least arrival: the MILP's optimum
+(tested against HiGHS). Then, as the MILP's tie-breaking LP does, the drone holds as little as
+it can for that arrival (waits on the ground): ``t_0`` as late as the orders allow, each later
+delay the larger of ``t_0`` and its least value.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .milp import GUARD
+from .model import SolverStats, TrackPlan
+from .problem import Problem, on_grid, track_feasible
+from .tracks import model_times, realize
+
+FloatArray = NDArray[np.float64]
+MOST_LABELS = 4096
+"""Most combinations of open groups' orders the sweep keeps at one hold; above it the MILP
+places the drone."""
+
+
+@dataclass(frozen=True)
+class _Rows:
+    """A group's rows on the free track: (delay index, bound [s]) under each order."""
+
+    first: tuple[tuple[int, float], ...]  # the free drone first: D_index <= bound
+    second: tuple[tuple[int, float], ...]  # the fixed drone first: D_index >= bound
+    boxes: tuple[tuple[int, int], ...]  # (box, +1 if the free drone is the box's i, else -1)
+
+    def span(self) -> tuple[int, int]:
+        idx = [q for q, _ in self.first + self.second]
+        return min(idx), max(idx)
+
+
+class FixedTimes:
+    """The model times of the fixed drones' chosen tracks, each computed once (as
+    :func:`.milp._add_boxes` sees a fixed drone: :func:`.tracks.model_times` on the grid)."""
+
+    def __init__(self, prob: Problem) -> None:
+        self.prob = prob
+        self._seen: dict[tuple[int, int], tuple[FloatArray, FloatArray]] = {}
+
+    def of(self, k: int, plan: TrackPlan) -> tuple[FloatArray, FloatArray]:
+        key = (k, id(plan))
+        if key not in self._seen:
+            self._seen[key] = (model_times(self.prob, k, plan, on_grid), plan)  # (kept alive)
+        return self._seen[key][0]
+
+
+def applies(prob: Problem, i: int) -> bool:
+    """Whether :func:`place` can stand for the single-drone MILP of drone ``i``: a multirotor
+    on every route, and an objective of its arrival alone (no ``total_time``, which trades a
+    later departure against the arrival)."""
+    if "total_time" in prob.weights or prob.cfg.solver != "highs":
+        return False
+    return all(k in prob.timings for k in prob.keys.of(i))
+
+
+def place(
+    prob: Problem, i: int, fixed: dict[int, TrackPlan], allowed: dict[int, set[int]] | None,
+    times: FixedTimes,
+) -> tuple[TrackPlan, NDArray[np.int8], SolverStats] | None:
+    """Drone ``i``'s earliest arrival with the drones ``fixed`` as data, on its routes
+    ``allowed`` (missing: all), with the passing order of each box with them (1: the box's
+    drone i first, -1: its j first, 0 elsewhere). None when the sweep does not decide it: no
+    route feasible on the grid (the MILP then proves it, or solves the exact data), or too many
+    open orders at once."""
+    began = time.perf_counter()
+    keys = prob.keys
+    mine = [k for k in keys.of(i) if i not in (allowed or {}) or keys.tracks[k][1] in allowed[i]]
+    usable = [k for k in mine if track_feasible(prob, k)]
+    fixed_track = {keys.track(j, p.route): p for j, p in fixed.items()}
+    best = None
+    for k in usable:
+        found = _sweep_track(prob, k, fixed_track, times)
+        if found is None:
+            continue
+        if found == "unsure":
+            return None
+        if best is None or found[0] < best[0]:
+            best = found  # a tie keeps the lower route
+    if best is None:
+        return None
+    arrival, k, departure, losses, orders = best
+    plan = realize(prob, k, keys.tracks[k][1], departure, losses)
+    first = np.zeros(len(prob.conflicts), dtype=np.int8)
+    for b, sign in orders:
+        first[b] = sign
+    stats = SolverStats(
+        prob.cfg.strategy, "sweep", "optimal", arrival, arrival, 0.0, time.perf_counter() - began,
+        0, 0, 0, 1,
+    )
+    return plan, first, stats
+
+
+def _sweep_track(prob: Problem, k: int, fixed_track: dict[int, TrackPlan], times: FixedTimes):
+    """(model arrival, k, departure, losses, box orders) of the earliest placement on track
+    ``k``; None when there is none on the grid; "unsure" when the sweep cannot decide."""
+    tm = prob.timings[k]
+    d = prob.drone(k)
+    H = prob.horizon
+    T = on_grid(tm.duration, 1)
+    tau_up, tau_lo = on_grid(tm.tau, 1), on_grid(tm.tau, -1)
+    m = len(tm.holds)
+    U = tm.up_coef.sum(axis=1).astype(np.int64)
+    L = tm.lo_coef.sum(axis=1).astype(np.int64)
+    prefix = np.arange(m)[None, :]
+    if not (np.array_equal(tm.up_coef, (prefix < U[:, None]).astype(float))
+            and np.array_equal(tm.lo_coef, (prefix < L[:, None]).astype(float))):
+        return "unsure"  # (zones out of order: not the model this sweep solves)
+    latest_dep = max(min(H - T, d.latest_departure, d.latest_arrival - T), d.earliest_departure)
+    last = min(H, d.latest_arrival) - T  # D_m at most
+    groups = _groups(prob, k, fixed_track, times, tau_up, tau_lo, U, L)
+    simple: dict[int, list[tuple[float, float, int]]] = {}  # index -> (A, B, group)
+    opening: dict[int, list[int]] = {}  # index -> open groups decided there
+    closing: dict[int, list[int]] = {}
+    for g, rows in groups.items():
+        lo_i, hi_i = rows.span()
+        if lo_i == hi_i:
+            a = min((v for _, v in rows.first), default=math.inf)
+            b = max((v for _, v in rows.second), default=-math.inf)
+            simple.setdefault(lo_i, []).append((a, b, g))
+        else:
+            opening.setdefault(lo_i, []).append(g)
+            closing.setdefault(hi_i, []).append(g)
+    for v in simple.values():
+        v.sort()
+    # labels: open decisions (tuple of (g, first?)) -> (D, all open decisions so far)
+    labels: dict[tuple, tuple[float, tuple]] = {(): (float(d.earliest_departure), ())}
+    for h in range(m + 1):
+        upper = min(latest_dep if h == 0 else math.inf, last if h == m else math.inf)
+        labels = _step(
+            labels, h, groups, opening.get(h, []), set(closing.get(h, ())), simple.get(h, ()), upper
+        )
+        if not labels:
+            return None
+        if len(labels) > MOST_LABELS:
+            return "unsure"
+    D_m, history = min(labels.values(), key=lambda x: x[0])
+    return _timed(groups, simple, dict(history), m, D_m, latest_dep, float(d.earliest_departure), k, T)
+
+
+def _step(
+    labels: dict, h: int, groups: dict[int, _Rows], opening, ends: set[int], simple, upper: float
+) -> dict:
+    """The labels at hold ``h`` from those at ``h - 1``: each with every combination of orders of
+    the groups ``opening`` there, its least delay ``D_h`` under the bounds of its orders and
+    outside the ``simple`` groups' intervals, at most ``upper``; the groups that ``ends`` closes
+    dropped from its key, the least delay kept per key."""
+    new: dict[tuple, tuple[float, tuple]] = {}
+    for open_, (D, history) in labels.items():
+        for choice in _choices(opening):
+            now = open_ + choice
+            lower, top = D, upper
+            for g, is_first in now:
+                for q, v in (groups[g].first if is_first else groups[g].second):
+                    if q == h:
+                        if is_first:
+                            top = min(top, v)
+                        else:
+                            lower = max(lower, v)
+            D_h = _least_outside(lower, simple)
+            if D_h > top:
+                continue
+            kept = tuple(x for x in now if x[0] not in ends)
+            if kept not in new or D_h < new[kept][0]:
+                new[kept] = (D_h, history + choice)
+    return new
+
+
+def _timed(groups, simple, decided: dict[int, bool], m, D_m, latest_dep, earliest, k, T):
+    """The placement of the sweep's best orders ``decided`` (open groups) with the least
+    arrival ``D_m + T``: the least delays forward, each simple group's order from them, then
+    ``t_0`` as late as every upper bound allows and the holds the rest."""
+    least = np.zeros(m + 1)
+    uppers = np.full(m + 1, math.inf)
+    uppers[0] = latest_dep
+    orders: dict[int, bool] = dict(decided)
+    D = earliest
+    for h in range(m + 1):
+        lower = D
+        for g, is_first in decided.items():
+            for q, v in (groups[g].first if is_first else groups[g].second):
+                if q == h:
+                    if is_first:
+                        uppers[h] = min(uppers[h], v)
+                    else:
+                        lower = max(lower, v)
+        D = _least_outside(lower, simple.get(h, ()))
+        for a, _, g in simple.get(h, ()):
+            orders[g] = D <= a
+            if D <= a:
+                uppers[h] = min(uppers[h], a)
+        least[h] = D
+    assert abs(least[-1] - D_m) <= 1e-9 * max(1.0, abs(D_m))
+    t0 = max(min(float(uppers.min()), least[-1]), least[0])
+    delays = np.maximum(least, t0)
+    losses = np.maximum(np.diff(delays), 0.0)
+    box_orders = [
+        (b, sign if orders[g] else -sign) for g, rows in groups.items() for b, sign in rows.boxes
+    ]
+    return float(delays[-1] + T), k, float(t0), losses, box_orders
+
+
+def _least_outside(x: float, forbidden) -> float:
+    """The least value ``>= x`` outside every open interval ``(a, b)`` of ``forbidden`` (sorted
+    by ``a``; ``(a, b, group)``)."""
+    moved = True
+    while moved:
+        moved = False
+        for a, b, _ in forbidden:
+            if a < x < b:
+                x = b
+                moved = True
+    return x
+
+
+def _choices(groups: list[int]):
+    """Every combination of orders of ``groups`` (True: the free drone first)."""
+    out = [()]
+    for g in groups:
+        out = [c + ((g, True),) for c in out] + [c + ((g, False),) for c in out]
+    return out
+
+
+def _groups(prob: Problem, k, fixed_track, times: FixedTimes, tau_up, tau_lo, U, L) -> dict[int, _Rows]:
+    """The rows of every box of track ``k`` with a fixed drone's chosen track, by group."""
+    keys = prob.keys
+    tau = prob.cfg.time_gap + GUARD
+    bt = keys.box_tracks
+    rows: dict[int, tuple[list, list, list]] = {}
+    for b in np.flatnonzero((bt[:, 0] == k) | (bt[:, 1] == k)).tolist():
+        ti, tj = int(bt[b, 0]), int(bt[b, 1])
+        other = tj if ti == k else ti
+        if other not in fixed_track:
+            continue  # a route not chosen, or a drone not placed yet
+        up_o, lo_o = times.of(other, fixed_track[other])
+        a1, a2, b1, b2 = (int(x) for x in keys.box_keys[b])
+        g = int(prob.conflicts.group[b])
+        first, second, boxes = rows.setdefault(g, ([], [], []))
+        if ti == k:  # the free drone is the box's i: y = 1 puts it first
+            first.append((int(U[a2]), float(lo_o[b1] - tau - tau_up[a2])))
+            second.append((int(L[a1]), float(up_o[b2] + tau - tau_lo[a1])))
+            boxes.append((b, 1))
+        else:  # it is the box's j: y = 0 puts it first
+            first.append((int(U[b2]), float(lo_o[a1] - tau - tau_up[b2])))
+            second.append((int(L[b1]), float(up_o[a2] + tau - tau_lo[b1])))
+            boxes.append((b, -1))
+    return {g: _Rows(tuple(f), tuple(s), tuple(bx)) for g, (f, s, bx) in rows.items()}

@@ -1,0 +1,95 @@
+"""One multirotor placed among fixed drones by the sweep (solver/stages/schedule/place.py), against
+the single-drone MILP solved by HiGHS (the oracle), and the reinsertion that builds on it
+(solver/stages/schedule/reinsert.py)."""
+
+from __future__ import annotations
+
+import functools
+
+import numpy as np
+import pytest
+
+from solver.scenario import parse_scenario
+from solver.scenario.generate import generate
+from solver.stages.conflicts import ConflictsConfig, find_conflicts
+from solver.stages.paths import PathsConfig, plan_paths
+from solver.stages.schedule import ScheduleConfig, make_problem, plan_schedule, strategies
+from solver.stages.schedule.milp import solve_milp
+from solver.stages.schedule.motions import flight_motions
+from solver.stages.schedule.place import FixedTimes, applies, place
+from solver.stages.schedule.reinsert import reinsert
+from solver.verify import verify
+from tests.conftest import bundled
+
+
+@functools.cache
+def _planned(kind: str, n: int, seed: int):
+    """``(scenario, paths, conflicts)`` of a bundled dataset (``n`` 0) or a generated one."""
+    if not n:
+        return bundled(kind)
+    scenario = parse_scenario(generate(kind, n, None, seed))
+    paths = plan_paths(scenario, PathsConfig(workers=1))
+    return scenario, paths, find_conflicts(scenario, paths, ConflictsConfig())
+
+
+def _problem(kind: str, n: int = 0, seed: int = 0, **cfg):
+    return make_problem(*_planned(kind, n, seed), ScheduleConfig(workers=1, **cfg))
+
+
+@pytest.mark.parametrize("kind, n, seed", [("city", 0, 0), ("swap", 10, 4), ("swap", 8, 1)])
+def test_each_placement_lands_when_the_single_drone_milp_does(kind, n, seed):
+    # the drones placed one by one in priority order, each by the sweep and by HiGHS on the same
+    # drones fixed (HiGHS's plan kept, so both see the same fixed drones): the same least arrival
+    prob = _problem(kind, n, seed)
+    fixed, times = {}, FixedTimes(prob)
+    waited = 0
+    for i in strategies.priority(prob):
+        assert applies(prob, i)
+        plan, first, stats = place(prob, i, fixed, None, times)
+        chosen, picked, milp_stats = solve_milp(prob, [i], fixed, objective_drones=[i], time_limit=60.0)
+        assert milp_stats.status == "optimal"
+        assert plan.arrival == pytest.approx(chosen[i].arrival, abs=1e-6)
+        # the same boxes ordered (those of its route with the drones placed before it)
+        assert np.array_equal(first != 0, picked != 0) or plan.route != chosen[i].route
+        waited += plan.arrival - prob.durations[prob.keys.track(i, plan.route)] > 1e-3
+        fixed[i] = chosen[i]
+    assert waited >= 1  # (a drone gave way: the case is not trivial)
+
+
+def test_a_pass_of_placements_is_a_verified_plan_and_a_solution_of_the_whole_milp():
+    prob = _problem("swap", 10, 4)
+    plans, first, _ = strategies._prioritized_pass(prob, strategies.priority(prob), None, None)
+    assert verify(prob.scenario, flight_motions(prob, plans)).ok
+    # HiGHS takes it as its start on the whole MILP, stopped at once: it keeps the start
+    everyone = list(range(len(plans)))
+    _, _, stats = solve_milp(prob, everyone, {}, start=(plans, first), time_limit=60.0)
+    assert stats.objective <= strategies.objective_value(prob, plans, everyone) + 1e-6
+
+
+def test_reinsertion_lowers_the_makespan_of_a_poor_pass_and_never_raises_it():
+    # the first pass in priority order makes three drones of this swap wait, the last 3.7 s
+    prob = _problem("swap", 10, 4)
+    order = strategies.priority(prob)
+    plans, first, _ = strategies._prioritized_pass(prob, order, None, None)
+    everyone = list(range(len(plans)))
+    before = strategies.objective_value(prob, plans, everyone)
+    better, orders, gains = reinsert(prob, plans, first, order, None, 200, float("inf"))
+    after = strategies.objective_value(prob, better, everyone)
+    assert gains >= 1 and after < before - 3.0
+    assert verify(prob.scenario, flight_motions(prob, better)).ok
+    # every box of the routes flown has its order, as a pass gives it
+    keys = prob.keys
+    flown = {keys.track(i, p.route) for i, p in better.items()}
+    on = np.array([set(map(int, t)) <= flown for t in keys.box_tracks])
+    assert np.all((orders != 0) == on)
+
+
+def test_the_prioritized_strategy_with_reinsertion_is_never_worse_than_without():
+    scenario, paths, conflicts = _planned("swap", 10, 4)
+    runs = [
+        plan_schedule(scenario, paths, conflicts,
+                      ScheduleConfig(strategy="prioritized", reinsert_rounds=r, compare=False, workers=1))
+        for r in (0, 300)
+    ]
+    assert all(r.verification.ok for r in runs)
+    assert runs[1].makespan <= runs[0].makespan + 1e-6
