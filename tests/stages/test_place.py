@@ -93,3 +93,17 @@ def test_the_prioritized_strategy_with_reinsertion_is_never_worse_than_without()
     ]
     assert all(r.verification.ok for r in runs)
     assert runs[1].makespan <= runs[0].makespan + 1e-6
+
+
+def test_a_start_that_lands_by_the_latest_earliest_arrival_is_optimal_without_a_search():
+    # city: its prioritized plan lands when its longest drone alone would; with warm_start 1
+    # (every problem started from that plan) the MILP is not built and the plan is said optimal,
+    # the makespan HiGHS proves optimal without the start
+    scenario, paths, conflicts = _planned("city", 0, 0)
+    started = plan_schedule(scenario, paths, conflicts, ScheduleConfig(warm_start=1, compare=False))
+    searched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(warm_start=0, compare=False))
+    assert searched.stats.status == "optimal" and searched.stats.solves >= 1
+    assert started.stats.status == "optimal" and started.stats.solves == 0
+    assert started.makespan == pytest.approx(searched.makespan, abs=1e-6)
+    assert started.stats.best_bound <= started.makespan + 1e-6
+    assert started.verification.ok

@@ -391,6 +391,8 @@ def milp_rounds(
             start = (pri, pri_first)
         except (InfeasibleError, RunFailure):  # none, or one of its solves stopped at the limit
             start = None
+        if start is not None and (proven := _at_least_makespan(prob, start[0])) is not None:
+            return start[0], start[1], proven
     box_drones = prob.conflicts.pairs[:, 0] if len(prob.conflicts) else np.zeros(0, dtype=np.int64)
     chosen: dict[int, TrackPlan] = {}
     first = np.zeros(len(prob.conflicts), dtype=np.int8)
@@ -424,6 +426,29 @@ def milp_rounds(
     if len(stats_all) == 1:
         return chosen, first, stats_all[0]
     return chosen, first, _combined_stats(prob, chosen, stats_all)
+
+
+def _at_least_makespan(prob: Problem, plans: dict[int, TrackPlan]) -> SolverStats | None:
+    """The statistics of ``plans`` proven optimal without a search, or None: with a makespan
+    objective, when they land by the latest of the drones' earliest arrivals alone (each at its
+    earliest departure on its fastest usable route), which bounds every timetable of the model."""
+    if set(prob.weights) != {"makespan"}:
+        return None
+    n = len(prob.scenario.drones)
+    bound = max(
+        prob.scenario.drones[i].earliest_departure
+        + min(float(prob.durations[k]) for k in prob.keys.of(i) if track_feasible(prob, k))
+        for i in range(n)
+    )
+    objective = objective_value(prob, plans, list(range(n)))
+    if objective > bound + TIE_TOLERANCE:
+        return None
+    binaries = len(np.unique(prob.conflicts.group)) if len(prob.conflicts) else 0
+    return SolverStats(
+        strategy="milp", solver=prob.cfg.solver, status="optimal", objective=objective,
+        best_bound=bound, gap=relative_gap(objective, bound), solve_time_s=0.0, variables=0,
+        binaries=binaries, constraints=0, solves=0,
+    )
 
 
 def _combined_stats(prob: Problem, chosen: dict[int, TrackPlan], stats_all: list[SolverStats]) -> SolverStats:
