@@ -584,6 +584,7 @@ def test_the_solves_share_one_time_budget_even_when_each_runs_to_its_limit(monke
     monkeypatch.setattr(strategies, "applies", lambda prob, i: False)
     monkeypatch.setattr(reinsert, "applies", lambda prob, i: False)
     monkeypatch.setattr(reinsert, "time", Clock)
+    monkeypatch.setattr(reinsert, "SURE_ROUNDS", 0)  # (those are made past the budget)
     if case == "prioritized start":  # over warm_start passing orders: one model from the prioritized plan
         scenario = parse_scenario(generate("swap", 12, 1, 3))
         paths = plan_paths(scenario, PathsConfig())

@@ -12,7 +12,8 @@ objective lower by more than ``TIE_TOLERANCE``, or the same and the sum of arriv
 round never ends worse. A centre whose every neighbourhood fails is set aside until a round
 succeeds, and the next drone the objective turns on is tried (for a makespan the next to land:
 a better sum of arrivals lets the rounds go on). The rounds stop after
-``schedule.reinsert_rounds``, at the budget's end, or when no drone left to try lost time.
+``schedule.reinsert_rounds``, at the budget's end (but not before :data:`SURE_ROUNDS`), or
+when no drone left to try lost time.
 
 It is the large-neighbourhood search of :mod:`.lns` with each neighbourhood solved greedily
 instead of by the MILP: a round costs a few single-drone placements (milliseconds each), so
@@ -32,6 +33,10 @@ from .model import TrackPlan
 from .place import FixedTimes, applies, place
 from .problem import Problem
 
+SURE_ROUNDS = 25
+"""Rounds made whatever is left of the budget, as the first prioritized pass is: on the 200-drone
+forest the problem's setup (its bound, key points and timing models) spends most of the default
+budget before the passes, and these rounds are then the same on every machine."""
 LEVELS = 3
 """Neighbourhoods tried around one centre: the drones whose rows bind it, theirs too, every
 drone ahead of it."""
@@ -53,8 +58,8 @@ def reinsert(
     set_aside: set[int] = set()
     gains = 0
     times = FixedTimes(prob)
-    for _ in range(rounds):
-        if time.perf_counter() >= until:
+    for done in range(rounds):
+        if done >= SURE_ROUNDS and time.perf_counter() >= until:
             break
         lost = prob.lost(plans)
         centre = _centre(plans, lost, set_aside, makespan)
