@@ -417,6 +417,9 @@ def test_a_milp_whose_budget_its_start_spent_keeps_the_start_unsearched(monkeypa
     calls = []
     real = strategies.solve_milp
     monkeypatch.setattr(strategies, "solve_milp", lambda p, free, *a, **k: calls.append(len(free)) or real(p, free, *a, **k))
+    # (city's start lands by its latest earliest arrival, which alone proves it optimal: that
+    # shortcut is off here, for the budget's path)
+    monkeypatch.setattr(strategies, "_at_least_makespan", lambda prob, plans: None)
     for node_limit in (0, 5):
         calls.clear()
         cfg = ScheduleConfig(warm_start=1, compare=False, node_limit=node_limit)
