@@ -555,7 +555,7 @@ def test_the_solves_share_one_time_budget_even_when_each_runs_to_its_limit(monke
     # stage's solves then end within the first 90 % of its time_limit, counted from the stage's
     # start (plus the least limit of those begun after it ran out).
     from solver.scenario.generate import generate
-    from solver.stages.schedule import highs, milp, problem, reinsert, strategies
+    from solver.stages.schedule import highs, milp, place, problem, reinsert, strategies
 
     class Clock:
         now = 0.0
@@ -581,8 +581,7 @@ def test_the_solves_share_one_time_budget_even_when_each_runs_to_its_limit(monke
     monkeypatch.setattr(highs, "time", Clock)
     monkeypatch.setattr(milp, "_build_and_solve", solve_to_the_limit)
     # every placement by the MILP (the sweep places a multirotor in milliseconds, off this clock)
-    monkeypatch.setattr(strategies, "applies", lambda prob, i: False)
-    monkeypatch.setattr(reinsert, "applies", lambda prob, i: False)
+    monkeypatch.setattr(place, "applies", lambda prob, i: False)
     monkeypatch.setattr(reinsert, "time", Clock)
     monkeypatch.setattr(reinsert, "SURE_ROUNDS", 0)  # (those are made past the budget)
     if case == "prioritized start":  # over warm_start passing orders: one model from the prioritized plan
@@ -625,7 +624,7 @@ def test_every_placement_of_the_first_prioritized_pass_gets_a_whole_time_limit(m
     # the least limit), and they are dropped where that stops one short
     import time
 
-    from solver.stages.schedule import make_problem, milp, strategies
+    from solver.stages.schedule import make_problem, milp, place, strategies
 
     solve = milp._build_and_solve
     given = []
@@ -635,7 +634,7 @@ def test_every_placement_of_the_first_prioritized_pass_gets_a_whole_time_limit(m
         return solve(prob, free, fixed, who, orders, start, budget, allowed, rnd)
 
     monkeypatch.setattr(milp, "_build_and_solve", record)
-    monkeypatch.setattr(strategies, "applies", lambda prob, i: False)  # the MILP places them
+    monkeypatch.setattr(place, "applies", lambda prob, i: False)  # the MILP places them
     scenario = _scenario(CROSS)
     paths = make_pathset(*CROSS)
     conflicts = find_conflicts(scenario, paths, ConflictsConfig())

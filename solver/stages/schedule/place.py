@@ -34,7 +34,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .milp import GUARD
+from .milp import GUARD, solve_milp
 from .model import SolverStats, TrackPlan
 from .problem import Problem, on_grid, track_feasible
 from .tracks import model_times, realize
@@ -80,6 +80,22 @@ def applies(prob: Problem, i: int) -> bool:
     if "total_time" in prob.weights or prob.cfg.solver != "highs":
         return False
     return all(k in prob.timings for k in prob.keys.of(i))
+
+
+def place_one(
+    prob: Problem, i: int, fixed: dict[int, TrackPlan], allowed: dict[int, set[int]] | None,
+    times: FixedTimes, limit: float,
+) -> tuple[TrackPlan, NDArray[np.int8], SolverStats]:
+    """Drone ``i`` placed among ``fixed``: by :func:`place` where it :func:`applies` and decides,
+    else by the single-drone MILP within ``limit`` seconds (which raises as
+    :func:`.milp.solve_milp` does)."""
+    placed = place(prob, i, fixed, allowed, times) if applies(prob, i) else None
+    if placed is not None:
+        return placed
+    chosen, picked, stats = solve_milp(
+        prob, [i], fixed, objective_drones=[i], time_limit=limit, allowed=allowed
+    )
+    return chosen[i], picked, stats
 
 
 def place(

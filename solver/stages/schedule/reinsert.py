@@ -28,9 +28,9 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import InfeasibleError, RunFailure, SearchStopped
-from .milp import TIE_TOLERANCE, objective_value, solve_milp
+from .milp import TIE_TOLERANCE, objective_value
 from .model import TrackPlan
-from .place import FixedTimes, applies, place
+from .place import FixedTimes, place_one
 from .problem import Problem
 
 SURE_ROUNDS = 25
@@ -166,17 +166,9 @@ def _placed_again(prob, plans, first, centre, out, rank, allowed, times):
     if len(pairs):
         orders[np.isin(pairs, again).any(axis=1)] = 0
     for i in again:
-        placed = place(prob, i, fixed, allowed, times) if applies(prob, i) else None
-        if placed is None:
-            try:
-                chosen, picked, _ = solve_milp(
-                    prob, [i], fixed, objective_drones=[i], time_limit=prob.limit(), allowed=allowed
-                )
-            except (InfeasibleError, RunFailure, SearchStopped):
-                return None
-            plan = chosen[i]
-        else:
-            plan, picked, _ = placed
-        fixed[i] = plan
+        try:
+            fixed[i], picked, _ = place_one(prob, i, fixed, allowed, times, prob.limit())
+        except (InfeasibleError, RunFailure, SearchStopped):
+            return None
         orders = np.where(picked != 0, picked, orders)
     return fixed, orders

@@ -14,7 +14,7 @@ from .baseline import baseline
 from .lns import improve, stats_after
 from .milp import TIE_TOLERANCE, objective_value, solve_milp
 from .model import STOPPED, Result, SolverStats, TrackPlan, relative_gap, unbounded_stats
-from .place import FixedTimes, applies, place
+from .place import FixedTimes, place_one
 from .problem import Problem, track_feasible
 from .reinsert import reinsert
 from .senses import one_sense_routes
@@ -212,16 +212,8 @@ def _prioritized_pass(
     total_time, worst, variables, binaries, constraints = 0.0, "optimal", 0, 0, 0
     times = FixedTimes(prob)
     for k, i in enumerate(order):
-        placed = place(prob, i, fixed, allowed, times) if applies(prob, i) else None
-        if placed is not None:
-            plan, picked, stats = placed
-            chosen = {i: plan}
-        else:
-            limit = cfg.time_limit if until is None else prob.limit(until, 1.0 / (len(order) - k))
-            chosen, picked, stats = solve_milp(
-                prob, [i], fixed, objective_drones=[i], time_limit=limit, allowed=allowed
-            )
-        fixed[i] = chosen[i]
+        limit = cfg.time_limit if until is None else prob.limit(until, 1.0 / (len(order) - k))
+        fixed[i], picked, stats = place_one(prob, i, fixed, allowed, times, limit)
         first = np.where(picked != 0, picked, first)
         total_time += stats.solve_time_s
         variables += stats.variables
