@@ -40,9 +40,9 @@ from .problem import Problem, on_grid, track_feasible
 from .tracks import model_times, realize
 
 FloatArray = NDArray[np.float64]
-MOST_LABELS = 4096
-"""Most combinations of open groups' orders the sweep keeps at one hold; above it the MILP
-places the drone."""
+MOST_LABELS = 1024
+"""Most combinations of open groups' orders the sweep makes at one hold; where it would make
+more, the MILP places the drone (on a generated 50-drone swap, 9 of a pass's 50 placements)."""
 
 
 @dataclass(frozen=True)
@@ -155,7 +155,6 @@ def _sweep_track(prob: Problem, k: int, fixed_track: dict[int, TrackPlan], times
     groups = _groups(prob, k, fixed_track, times, tau_up, tau_lo, U, L)
     simple: dict[int, list[tuple[float, float, int]]] = {}  # index -> (A, B, group)
     opening: dict[int, list[int]] = {}  # index -> open groups decided there
-    closing: dict[int, list[int]] = {}
     for g, rows in groups.items():
         lo_i, hi_i = rows.span()
         if lo_i == hi_i:
@@ -164,50 +163,67 @@ def _sweep_track(prob: Problem, k: int, fixed_track: dict[int, TrackPlan], times
             simple.setdefault(lo_i, []).append((a, b, g))
         else:
             opening.setdefault(lo_i, []).append(g)
-            closing.setdefault(hi_i, []).append(g)
     for v in simple.values():
         v.sort()
-    # labels: open decisions (tuple of (g, first?)) -> (D, all open decisions so far)
+    # labels: the bounds the open orders put on the delays ahead, ((index, lower, upper), ...)
+    # by index -> (least delay so far, the open orders decided so far)
     labels: dict[tuple, tuple[float, tuple]] = {(): (float(d.earliest_departure), ())}
     for h in range(m + 1):
+        for g in opening.get(h, ()):
+            labels = _opened(labels, g, groups[g], last)
+            if len(labels) > MOST_LABELS:
+                return "unsure"
         upper = min(latest_dep if h == 0 else math.inf, last if h == m else math.inf)
-        labels = _step(
-            labels, h, groups, opening.get(h, []), set(closing.get(h, ())), simple.get(h, ()), upper
-        )
+        labels = _settled(labels, h, simple.get(h, ()), upper)
         if not labels:
             return None
-        if len(labels) > MOST_LABELS:
-            return "unsure"
     D_m, history = min(labels.values(), key=lambda x: x[0])
     return _timed(groups, simple, dict(history), m, D_m, latest_dep, float(d.earliest_departure), k, T)
 
 
-def _step(
-    labels: dict, h: int, groups: dict[int, _Rows], opening, ends: set[int], simple, upper: float
-) -> dict:
-    """The labels at hold ``h`` from those at ``h - 1``: each with every combination of orders of
-    the groups ``opening`` there, its least delay ``D_h`` under the bounds of its orders and
-    outside the ``simple`` groups' intervals, at most ``upper``; the groups that ``ends`` closes
-    dropped from its key, the least delay kept per key."""
-    new: dict[tuple, tuple[float, tuple]] = {}
-    for open_, (D, history) in labels.items():
-        for choice in _choices(opening):
-            now = open_ + choice
-            lower, top = D, upper
-            for g, is_first in now:
-                for q, v in (groups[g].first if is_first else groups[g].second):
-                    if q == h:
-                        if is_first:
-                            top = min(top, v)
-                        else:
-                            lower = max(lower, v)
-            D_h = _least_outside(lower, simple)
-            if D_h > top:
-                continue
-            kept = tuple(x for x in now if x[0] not in ends)
-            if kept not in new or D_h < new[kept][0]:
-                new[kept] = (D_h, history + choice)
-    return new
+def _opened(labels: dict, g: int, rows: _Rows, last: float) -> dict:
+    """The labels with group ``g``'s order decided both ways: its rows' bounds merged into each
+    label's (the largest lower, the smallest upper bound per delay). A bound that cannot bind is
+    left out (a lower one at most the label's delay, which only grows; an upper one at least
+    ``last``, the latest any delay may be), so that the orders that make no difference to the
+    rest of the path give one label, the one of least delay."""
+    out: dict[tuple, tuple[float, tuple]] = {}
+    for key, (D, history) in labels.items():
+        for is_first in (True, False):
+            bounds = {q: [lo, up] for q, lo, up in key}
+            for q, v in rows.first if is_first else rows.second:
+                lo, up = bounds.setdefault(q, [-math.inf, math.inf])
+                if is_first and v < min(up, last):
+                    bounds[q][1] = v
+                elif not is_first and v > max(lo, D):
+                    bounds[q][0] = v
+            binding = ((q, lo, up) for q, (lo, up) in bounds.items() if lo > -math.inf or up < math.inf)
+            new_key = tuple(sorted(binding))
+            if new_key not in out or D < out[new_key][0]:
+                out[new_key] = (D, history + ((g, is_first),))
+    return out
+
+
+def _settled(labels: dict, h: int, simple, upper: float) -> dict:
+    """The labels at hold ``h``: each label's least delay ``D_h`` under its bounds there and
+    outside the ``simple`` groups' intervals, at most ``upper`` (dropped where none is), the
+    bounds at ``h`` taken out of its key, the least delay kept per key."""
+    out: dict[tuple, tuple[float, tuple]] = {}
+    for key, (D, history) in labels.items():
+        lower, top = D, upper
+        rest = []
+        for q, lo, up in key:
+            if q == h:
+                lower, top = max(lower, lo), min(top, up)
+            else:
+                rest.append((q, lo, up))
+        D_h = _least_outside(lower, simple)
+        if D_h > top:
+            continue
+        new_key = tuple(rest)
+        if new_key not in out or D_h < out[new_key][0]:
+            out[new_key] = (D_h, history)
+    return out
 
 
 def _timed(groups, simple, decided: dict[int, bool], m, D_m, latest_dep, earliest, k, T):
@@ -255,14 +271,6 @@ def _least_outside(x: float, forbidden) -> float:
                 x = b
                 moved = True
     return x
-
-
-def _choices(groups: list[int]):
-    """Every combination of orders of ``groups`` (True: the free drone first)."""
-    out = [()]
-    for g in groups:
-        out = [c + ((g, True),) for c in out] + [c + ((g, False),) for c in out]
-    return out
 
 
 def _groups(prob: Problem, k, fixed_track, times: FixedTimes, tau_up, tau_lo, U, L) -> dict[int, _Rows]:

@@ -12,8 +12,8 @@ objective lower by more than ``TIE_TOLERANCE``, or the same and the sum of arriv
 round never ends worse. A centre whose every neighbourhood fails is set aside until a round
 succeeds, and the next drone the objective turns on is tried (for a makespan the next to land:
 a better sum of arrivals lets the rounds go on). The rounds stop after
-``schedule.reinsert_rounds``, at the budget's end (but not before :data:`SURE_ROUNDS`), or
-when no drone left to try lost time.
+``schedule.reinsert_rounds``, at the budget's end (but not before :data:`SURE_ROUNDS`, made
+with the sweep alone), or when no drone left to try lost time.
 
 It is the large-neighbourhood search of :mod:`.lns` with each neighbourhood solved greedily
 instead of by the MILP: a round costs a few single-drone placements (milliseconds each), so
@@ -30,13 +30,16 @@ from numpy.typing import NDArray
 from ...errors import InfeasibleError, RunFailure, SearchStopped
 from .milp import TIE_TOLERANCE, objective_value
 from .model import TrackPlan
-from .place import FixedTimes, place_one
+from .place import FixedTimes, applies, place, place_one
 from .problem import Problem
 
 SURE_ROUNDS = 25
-"""Rounds made whatever is left of the budget, as the first prioritized pass is: on the 200-drone
-forest the problem's setup (its bound, key points and timing models) spends most of the default
-budget before the passes, and these rounds are then the same on every machine."""
+"""Rounds made whatever is left of the budget, as the first prioritized pass is, but past it with
+the sweep alone (a round one of whose placements would need the MILP is dropped): on the
+200-drone forest the problem's setup (its bound, key points and timing models) spends most of
+the default budget before the passes, and these rounds, each a few sweeps of milliseconds, are
+then the same on every machine. (With MILP placements, 25 rounds of a generated 50-drone swap
+took 63 s.)"""
 LEVELS = 3
 """Neighbourhoods tried around one centre: the drones whose rows bind it, theirs too, every
 drone ahead of it."""
@@ -59,7 +62,8 @@ def reinsert(
     gains = 0
     times = FixedTimes(prob)
     for done in range(rounds):
-        if done >= SURE_ROUNDS and time.perf_counter() >= until:
+        past = time.perf_counter() >= until  # the budget spent: sweeps only
+        if past and done >= SURE_ROUNDS:
             break
         lost = prob.lost(plans)
         centre = _centre(plans, lost, set_aside, makespan)
@@ -67,7 +71,7 @@ def reinsert(
             break
         for level in range(1, LEVELS + 1):
             out = _neighbourhood(prob, plans, first, times, centre, level)
-            trial = _placed_again(prob, plans, first, centre, out, rank, allowed, times)
+            trial = _placed_again(prob, plans, first, centre, out, rank, allowed, times, past)
             if trial is None:
                 continue
             new_score = _score(prob, trial[0], everyone)
@@ -156,9 +160,9 @@ def _neighbourhood(prob: Problem, plans, first, times, centre: int, level: int) 
     return sorted(out)
 
 
-def _placed_again(prob, plans, first, centre, out, rank, allowed, times):
+def _placed_again(prob, plans, first, centre, out, rank, allowed, times, sweeps_only: bool):
     """The plan with ``centre`` and ``out`` placed again (see the module docstring); None when
-    one of them finds no placement."""
+    one of them finds no placement, or, with ``sweeps_only``, needs the MILP for it."""
     again = [centre] + sorted(out, key=lambda i: rank[i])
     fixed = {i: p for i, p in plans.items() if i not in again}
     orders = first.copy()
@@ -166,6 +170,13 @@ def _placed_again(prob, plans, first, centre, out, rank, allowed, times):
     if len(pairs):
         orders[np.isin(pairs, again).any(axis=1)] = 0
     for i in again:
+        if sweeps_only:
+            placed = place(prob, i, fixed, allowed, times) if applies(prob, i) else None
+            if placed is None:
+                return None
+            fixed[i], picked, _ = placed
+            orders = np.where(picked != 0, picked, orders)
+            continue
         try:
             fixed[i], picked, _ = place_one(prob, i, fixed, allowed, times, prob.limit())
         except (InfeasibleError, RunFailure, SearchStopped):
