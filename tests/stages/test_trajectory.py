@@ -11,12 +11,14 @@ import math
 import numpy as np
 import pytest
 
+from solver.motion.smooth import MIN_PIECE
 from solver.scenario import load_scenario, parse_scenario
 from solver.stages import trajectory as T
 from solver.stages.conflicts import ConflictsConfig, find_conflicts
 from solver.stages.paths import PathsConfig, plan_paths
 from solver.stages.schedule import ScheduleConfig, plan_schedule
 from solver.stages.trajectory import TrajectoryConfig, closed_form, gram, plan_trajectories
+from solver.stages.trajectory.corridor import kept_key_points
 from tests.conftest import DATA
 from tests.oracles import make_pathset, min_clearance
 
@@ -198,9 +200,23 @@ def test_continuity_rest_and_key_points(sanity_result):
         assert tr.evaluate(tr.breaks[-1:])[0] == pytest.approx(d.goal, abs=1e-6)
         for r in (1, 2, 3):
             assert np.abs(tr.evaluate(tr.breaks[[0, -1]], r)).max() <= 1e-6
-        # the scheduled key points are met at their (stretched) times
+        # the kept key points are met at their (stretched) times, the others within the
+        # drone's speed times the shortest piece; no piece is shorter than that
         key_t = result.stretch * sched.timetable.t[i]
-        assert tr.evaluate(key_t) == pytest.approx(sched.timetable.points[i], abs=1e-5)
+        kept = kept_key_points(sched.timetable.t[i])
+        assert tr.evaluate(key_t[kept]) == pytest.approx(sched.timetable.points[i][kept], abs=1e-5)
+        off = np.linalg.norm(tr.evaluate(key_t) - sched.timetable.points[i], axis=1)
+        assert off.max() <= d.v_max * MIN_PIECE + 1e-5
+        assert np.diff(tr.breaks).min() >= MIN_PIECE * (1 - 1e-9)
+
+
+def test_key_points_closer_than_the_shortest_piece_are_left_out():
+    times = np.array([0.0, 0.004, 0.5, 0.505, 0.52, 1.0, 1.006])
+    assert kept_key_points(times).tolist() == [0, 2, 4, 6]
+    assert kept_key_points(np.array([0.0, 2.0])).tolist() == [0, 1]
+    knots, ktimes, fixed, _, parent = T.corridor.knots_of(np.zeros((7, 3)) + times[:, None], times, 1.5)
+    assert np.diff(ktimes).min() >= MIN_PIECE and fixed.all()
+    assert parent.tolist() == [1, 3, 4]  # the longest timetable segment each piece spans
 
 
 def test_limits_and_clearance_hold_at_dense_samples(sanity_result):

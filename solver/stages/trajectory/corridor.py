@@ -14,6 +14,7 @@ from scipy import sparse
 
 from ...errors import RunFailure
 from ...geometry import convex_argmin_on_segments
+from ...motion.smooth import MIN_PIECE
 from ...scenario import Scenario
 from .config import TrajectoryConfig
 from .model import DroneTrajectory
@@ -465,27 +466,49 @@ def solve_qp(scenario: Scenario, drone, lay: Layout, smp: Samples, keep: float) 
     return c
 
 
+def kept_key_points(times: FloatArray, least: float = MIN_PIECE) -> NDArray[np.int64]:
+    """Indices of the key points a minimum-snap curve passes: the first and the last, and each
+    other one at least ``least`` [s] after the previous kept one and before the last. The
+    timetable's key points can lie microseconds apart (a box's corner beside a corner of the
+    path or of an arc's chords), and a polynomial piece that short needs a jerk of thousands of
+    m/s^3 to join its neighbours; a point left out is within the drone's speed times ``least``
+    of a kept one, and the verifier checks the curve as flown."""
+    kept = [0]
+    end = float(times[-1])
+    for k in range(1, len(times) - 1):
+        if times[k] - times[kept[-1]] >= least and end - times[k] >= least:
+            kept.append(k)
+    if len(times) > 1:
+        kept.append(len(times) - 1)
+    return np.array(kept, dtype=np.int64)
+
+
 def knots_of(points: FloatArray, times: FloatArray, max_time: float):
-    """Knots of the polynomial: the key points, plus free joints that cut every piece longer than
-    ``max_time`` into equal parts (better conditioning; the unconstrained optimum is unchanged,
-    since a C^3 joint without a prescribed position only enlarges the spline space).
+    """Knots of the polynomial: the key points kept by :func:`kept_key_points`, plus free joints
+    that cut every piece longer than ``max_time`` into equal parts (better conditioning; the
+    unconstrained optimum is unchanged, since a C^3 joint without a prescribed position only
+    enlarges the spline space).
 
     Returns knots (m, 3) (free ones on the segment, for reference), their times (m,), the
-    fixed mask (m,), the timetable segment of each piece (m - 1, 2, 3) and its index (m - 1,).
+    fixed mask (m,), the segment each piece runs along (m - 1, 2, 3: the chord between its kept
+    key points) and the timetable segment whose samples, radius and half-spaces it takes (m - 1,:
+    the longest of those it spans).
     """
+    kept = kept_key_points(times)
     knots, ktimes, fixed, segments, parent = [points[0]], [times[0]], [True], [], []
-    for k in range(len(points) - 1):
-        T = times[k + 1] - times[k]
+    for a, b in zip(kept[:-1], kept[1:], strict=True):
+        T = times[b] - times[a]
+        own = int(a + np.argmax(np.diff(times[a : b + 1])))
         parts = max(1, int(math.ceil(T / max_time - 1e-9)))
         for q in range(1, parts + 1):
             f = q / parts
-            knots.append(points[k] + f * (points[k + 1] - points[k]))
-            ktimes.append(times[k] + f * T)
+            knots.append(points[a] + f * (points[b] - points[a]))
+            ktimes.append(times[a] + f * T)
             fixed.append(q == parts)
-            segments.append((points[k], points[k + 1]))
-            parent.append(k)
-        ktimes[-1] = times[k + 1]
-        knots[-1] = points[k + 1]
+            segments.append((points[a], points[b]))
+            parent.append(own)
+        ktimes[-1] = times[b]
+        knots[-1] = points[b]
     return (
         np.array(knots),
         np.array(ktimes),
