@@ -1,7 +1,10 @@
 """The plans flown by the rigid-body quadrotor in closed loop: the smooth flights against the
 time-optimal ones as they are, in still air without noise and in the default wind and noise.
 
-    .venv/bin/python benchmarks/bench_rigid.py [--runs 4] [--only NAME ...] [--set section.key=value ...]
+    .venv/bin/python benchmarks/bench_rigid.py [--runs 4] [--only NAME ...] [--methods smooth topp]
+        [--air still wind] [--set section.key=value ...]
+
+``--only`` names any scenario of ``bench_plan.py`` (by default the eight below).
 
 For each scenario, trajectory method (``smooth``, the default, and ``topp``) and air (``still``:
 ``fidelity.wind_scale=0 noise_scale=0``; ``wind``: the defaults), the pipeline runs through
@@ -29,7 +32,6 @@ from bench_plan import SCENARIOS as PLANNED  # noqa: E402
 from solver.pipeline.runner import Runner  # noqa: E402
 
 NAMES = ("city", "swap", "plane", "sanity", "window_6", "forest_10", "swap_16_s1", "city_12_s2")
-SCENARIOS = [(name, make) for name, make in PLANNED if name in NAMES]
 AIR = {"still": ["fidelity.wind_scale=0", "fidelity.noise_scale=0"], "wind": []}
 
 
@@ -37,18 +39,21 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=4)
     ap.add_argument("--only", nargs="*", default=None)
+    ap.add_argument("--methods", nargs="*", default=["smooth", "topp"], choices=["smooth", "topp"])
+    ap.add_argument("--air", nargs="*", default=list(AIR), choices=list(AIR))
     ap.add_argument("--set", action="append", default=[], dest="overrides")
     args = ap.parse_args()
     cols = ["scenario", "method", "air", "rmse_m", "max_m", "saturated_%", "worst_%", "tilt_deg",
             "rate_rad_s", "thrust", "violation"]
     print("| " + " | ".join(cols) + " |")
     print("|" + "---|" * len(cols))
-    for name, make in SCENARIOS:
-        if args.only and name not in args.only:
+    for name, make in PLANNED:
+        if name not in (args.only or NAMES):
             continue
         scenario = make()
-        for method in ("smooth", "topp"):
-            for air, extra in AIR.items():
+        for method in args.methods:
+            for air in args.air:
+                extra = AIR[air]
                 overrides = [
                     "safety.margin=0", f"fidelity.runs={args.runs}", "fidelity.plant=rigid",
                     f"trajectory.method={method}", *extra, *args.overrides,

@@ -118,8 +118,12 @@ class _Curve:
         return len(self.s0)
 
     def piece(self, s: float) -> int:
-        k = int(np.searchsorted(np.asarray(self.s1), s, side="left"))
+        k = bisect.bisect_left(self.s1, s)
         return min(k, len(self.s0) - 1)
+
+    def at(self, s: float) -> float:
+        """``x(s)`` by the piece that holds ``s``."""
+        return self.value(self.piece(s), s)
 
     def value(self, k: int, s: float) -> float:
         d = s - self.s0[k]
@@ -201,7 +205,21 @@ def _lower_envelope(f: _Curve, g: _Curve, total: float) -> _Curve:
     """``min(f, g)`` as pieces, for ``f`` nondecreasing and ``g`` nonincreasing between their
     breakpoints (a forward and a backward curve): on each common interval ``f - g`` is
     nondecreasing, so it crosses zero at most once (found by bisection)."""
-    cuts = sorted(set(f.s0) | set(f.s1) | set(g.s0) | set(g.s1) | {0.0, total})
+    return _envelope_over(f, g, sorted(set(f.s0) | set(f.s1) | set(g.s0) | set(g.s1) | {0.0, total}))
+
+
+def _window_cuts(f: _Curve, g: _Curve, lo: float, hi: float) -> list[float]:
+    """The breakpoints of ``f`` and ``g`` inside ``[lo, hi]``, with both ends, sorted."""
+    cuts = {lo, hi}
+    for c in (f, g):
+        for ends in (c.s0, c.s1):
+            cuts.update(ends[bisect.bisect_right(ends, lo) : bisect.bisect_left(ends, hi)])
+    return sorted(cuts)
+
+
+def _envelope_over(f: _Curve, g: _Curve, cuts: list[float], lines: bool = False) -> _Curve:
+    """``min(f, g)`` on the intervals between ``cuts``; with ``lines`` a crossing of two
+    lines is found in closed form instead of by bisection."""
     out = _Curve()
     for lo, hi in zip(cuts[:-1], cuts[1:]):
         if hi - lo <= _EPS:
@@ -213,6 +231,10 @@ def _lower_envelope(f: _Curve, g: _Curve, total: float) -> _Curve:
             _copy(out, f, kf, lo, hi)
         elif d_lo >= 0.0:
             _copy(out, g, kg, lo, hi)
+        elif lines and f.kind[kf] == LIN and g.kind[kg] == LIN and f.p2[kf] != g.p2[kg]:
+            a = min(max(lo - d_lo / (2.0 * (f.p2[kf] - g.p2[kg])), lo), hi)
+            _copy(out, f, kf, lo, a)
+            _copy(out, g, kg, a, hi)
         else:
             a, b = lo, hi
             for _ in range(200):
@@ -355,25 +377,152 @@ class Profile:
     def time(self, s: FloatArray, leave: bool = False) -> FloatArray:
         """Time at arc lengths ``s`` [s]: when the drone reaches ``s``, or with ``leave`` when it
         leaves (after a hover there)."""
-        s = np.atleast_1d(np.asarray(s, dtype=float))
-        out = np.empty(len(s))
-        hover_s = np.array([h for h, _ in self.hovers])
-        hover_t = np.array([w for _, w in self.hovers])
-        for q, value in enumerate(s):
-            value = min(max(value, 0.0), float(self.s[-1]))
-            k = int(np.searchsorted(self.s, value, side="right") - 1)
-            k = min(max(k, 0), len(self.kind) - 1)
-            base = float(self.t[k])
-            # self.t[k] counts hovers at s[k] and before; those strictly after value never do
-            if abs(value - self.s[k]) <= _EPS:
-                at = hover_t[np.abs(hover_s - value) <= _EPS].sum() if len(hover_s) else 0.0
-                out[q] = base if leave else base - at
-                continue
-            part = piece_time(int(self.kind[k]), self.p1[k], self.p2[k], self.p3[k], value - self.s[k])
-            out[q] = base + part
-            if leave and len(hover_s):
-                out[q] += hover_t[np.abs(hover_s - value) <= _EPS].sum()
+        s = np.clip(np.atleast_1d(np.asarray(s, dtype=float)), 0.0, float(self.s[-1]))
+        k = np.clip(np.searchsorted(self.s, s, side="right") - 1, 0, len(self.kind) - 1)
+        length = s - self.s[k]
+        # self.t[k] counts hovers at s[k] and before; those strictly after s never do
+        at_bound = np.abs(length) <= _EPS
+        here = np.zeros(len(s))
+        for h, w in self.hovers:
+            here[np.abs(h - s) <= _EPS] += w
+        out = self.t[k] + np.where(at_bound, 0.0, self._part_times(k, length))
+        if leave:
+            return np.where(at_bound, out, out + here)
+        return np.where(at_bound, out - here, out)
+
+    def _part_times(self, k: NDArray[np.int64], length: FloatArray) -> FloatArray:
+        """:func:`piece_time` of piece ``k`` over its first ``length`` [m], elementwise (the
+        lines in closed form as :func:`piece_time` writes it, the same to the bit)."""
+        p1, p2 = self.p1[k], self.p2[k]
+        lin = (self.kind[k] == LIN) & (length > 0)
+        x1 = np.maximum(p1 + 2.0 * p2 * length, 0.0)
+        r = np.sqrt(np.maximum(p1, 0.0)) + np.sqrt(x1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            out = np.where(lin, np.where(r > 0, 2.0 * length / np.where(r > 0, r, 1.0), math.inf), 0.0)
+        for q in np.flatnonzero((self.kind[k] != LIN) & (length > 0)):
+            out[q] = piece_time(int(self.kind[k[q]]), self.p1[k[q]], self.p2[k[q]], self.p3[k[q]], length[q])
         return out
+
+
+@dataclass(frozen=True)
+class Envelope:
+    """A time-optimal profile from rest to rest with rests at ``rests``, kept with its forward
+    and backward curves ``F``, ``B`` (``x* = min(F, B)``) to find what one more cap changes
+    (:meth:`cap_change`) without building the whole profile again."""
+
+    track: Track
+    rests: tuple[float, ...]
+    """Sorted arc lengths [m] of the rests."""
+    forward: _Curve
+    backward: _Curve
+    profile: Profile
+    mirrored: Track
+
+    def cap_change(self, s_cap: float, x_cap: float) -> tuple[float, float, float]:
+        """``(loss, z_s, z_e)`` of one more cap ``x <= x_cap`` at ``s_cap``: the time it adds
+        [s] and the stretch ``(z_s, z_e)`` [m] where it lowers the profile.
+
+        The profile with the cap is ``min(F, B, F_c, B_c)``, ``F_c`` the forward curve from
+        ``(s_cap, x_cap)`` and ``B_c`` the backward curve into it (the module docstring's
+        construction with the cap added: the forward curve restarted at the cap is
+        ``min(F, F_c)``, and the backward one likewise). ``F_c <= F`` and ``B_c <= B`` where they
+        are defined, and a forward curve meets a backward one once, from below, so the cap lowers
+        the profile from where ``B_c`` crosses ``F`` to where ``F_c`` crosses ``B``, within the
+        rests on either side. Each side is integrated over a stretch that doubles until it
+        holds the crossing, and the loss is the time of ``min(F, B_c)`` and ``min(F_c, B)`` on
+        the stretches less the profile's."""
+        track = self.track
+        if x_cap >= min(self.forward.at(s_cap), self.backward.at(s_cap)):
+            return 0.0, s_cap, s_cap
+        j = bisect.bisect_right(self.rests, s_cap)
+        first = self.rests[j - 1] if j > 0 else 0.0
+        last = self.rests[j] if j < len(self.rests) else track.total
+        step = max(track.v_max**2 / track.a_max, 1.0)
+        while True:  # after the cap: F_c against B
+            s_to = min(s_cap + step, last)
+            after = _integrate(track, s_cap, x_cap, s_to, [])
+            if s_to >= last or not len(after) or after.at(s_to) >= self.backward.at(s_to):
+                break
+            step *= 2.0
+        step = max(track.v_max**2 / track.a_max, 1.0)
+        total = track.total
+        while True:  # before it: B_c against F, integrated forward on the mirrored track
+            s_from = max(s_cap - step, first)
+            before = _mirror(_integrate(self.mirrored, total - s_cap, x_cap, total - s_from, []), total)
+            if s_from <= first or not len(before) or before.at(s_from) >= self.forward.at(s_from):
+                break
+            step *= 2.0
+        t = self.profile.time(np.array([s_from, s_to]))
+        loss, z_s, z_e = -float(t[1] - t[0]), s_from, s_to
+        if len(before):
+            cuts = _window_cuts(self.forward, before, s_from, s_cap)
+            loss += _curve_time(_envelope_over(self.forward, before, cuts, lines=True))
+            z_s = _switch(self.forward, before, cuts, first=False)
+        if len(after):
+            cuts = _window_cuts(after, self.backward, s_cap, s_to)
+            loss += _curve_time(_envelope_over(after, self.backward, cuts, lines=True))
+            z_e = _switch(after, self.backward, cuts, first=True)
+        return loss, z_s, z_e
+
+
+def _curve_time(c: _Curve) -> float:
+    """``int ds / sqrt(x)`` over the pieces of ``c`` [s]."""
+    return sum(piece_time(c.kind[k], c.p1[k], c.p2[k], c.p3[k], c.s1[k] - c.s0[k]) for k in range(len(c)))
+
+
+SWITCH_TOL = 1e-9
+"""Relative tolerance on ``x`` [-] under which one curve is not below another (:func:`_switch`):
+a forward curve that reaches the speed limit at an element's end can stay a few ulps under it."""
+
+
+def _switch(f: _Curve, g: _Curve, cuts: list[float], first: bool) -> float:
+    """For ``f`` a forward and ``g`` a backward curve (``d = f - g`` nondecreasing) on the
+    intervals between ``cuts``: with ``first`` the first point where ``f`` is not below ``g``
+    (``d >= -tau``), else the last where ``g`` is not below ``f`` (``d <= tau``), ``tau =``
+    :data:`SWITCH_TOL` ``max(1, min(f, g))``; where they are equal, both at the speed limit,
+    neither is below. The root inside an interval is in closed form where both pieces are
+    lines (``tau`` taken at its start), else by bisection to rounding."""
+    sign = 1.0 if first else -1.0
+
+    def gap(kf: int, kg: int, at: float) -> float:
+        x_f, x_g = f.value(kf, at), g.value(kg, at)
+        return x_f - x_g + sign * SWITCH_TOL * max(1.0, min(x_f, x_g))
+
+    spans = list(zip(cuts[:-1], cuts[1:]))
+    for lo, hi in spans if first else reversed(spans):
+        if hi - lo <= _EPS:
+            continue
+        kf, kg = f.piece(0.5 * (lo + hi)), g.piece(0.5 * (lo + hi))
+        e_lo, e_hi = gap(kf, kg, lo), gap(kf, kg, hi)
+        if first and e_hi < 0.0 or not first and e_lo > 0.0:
+            continue
+        if first and e_lo >= 0.0:
+            return lo
+        if not first and e_hi <= 0.0:
+            return hi
+        if f.kind[kf] == LIN and g.kind[kg] == LIN and f.p2[kf] != g.p2[kg]:
+            return min(max(lo - e_lo / (2.0 * (f.p2[kf] - g.p2[kg])), lo), hi)
+        a, b = lo, hi
+        for _ in range(200):
+            mid = 0.5 * (a + b)
+            if mid <= a or mid >= b:
+                break
+            e = gap(kf, kg, mid)
+            if e < 0.0 or not first and e <= 0.0:
+                a = mid
+            else:
+                b = mid
+        return b if first else a
+    return cuts[-1] if first else cuts[0]
+
+
+def envelope(track: Track, rests: list[float] = ()) -> Envelope:
+    """The time-optimal profile with rests at ``rests`` [m], as an :class:`Envelope`."""
+    rests = tuple(sorted(float(s) for s in rests))
+    caps = [(s, 0.0) for s in rests]
+    f, b = _forward(track, caps), _backward(track, caps)
+    base = _assemble(_lower_envelope(f, b, track.total), track.total, ())
+    return Envelope(track, rests, f, b, base, track.mirrored())
 
 
 def profile(
@@ -421,4 +570,4 @@ def rest_to_rest(track: Track) -> Profile:
     return profile(track)
 
 
-__all__ = ["LIN", "SIN", "Profile", "Track", "profile", "rest_to_rest"]
+__all__ = ["LIN", "SIN", "Envelope", "Profile", "Track", "envelope", "profile", "rest_to_rest"]

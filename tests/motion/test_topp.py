@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from solver.motion import dubins
-from solver.motion.topp import Track, profile
+from solver.motion.topp import Track, envelope, profile
 from tests.oracles import toppra_time
 
 
@@ -87,3 +87,31 @@ def test_times_equal_a_quadrature_of_the_speed_and_the_limits_hold():
     for b in tr.starts:  # the acceleration jumps at joints and switches: skip a few samples there
         smooth &= np.abs(s - b) > 1e-3
     assert total[smooth & inner].max() <= a * (1 + 1e-3)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_what_one_more_cap_changes_is_what_the_whole_profile_with_it_says(seed):
+    # oracle: the profile built again with the cap, its duration, and where it lies below the
+    # profile without it, on a dense grid
+    rng = np.random.default_rng(seed)
+    points = np.cumsum(np.c_[rng.uniform(20, 80, 6), rng.uniform(-40, 40, 6), np.zeros(6)], axis=0)
+    tr = _track(dubins.fillet(points, 15.0), 12.0, 4.0)
+    rests = [float(tr.starts[2])] if seed % 2 else []
+    env = envelope(tr, rests)
+    base = profile(tr, [(s, 0.0) for s in rests])
+    assert np.array_equal(env.profile.s, base.s) and np.array_equal(env.profile.t, base.t)
+    grid = np.linspace(0.0, tr.total, 20001)
+    for s_cap in rng.uniform(5.0, tr.total - 5.0, 6):
+        top = float(base.x(np.array([s_cap]))[0])
+        for x_cap in (0.0, 0.3 * top, 0.9 * top, 1.1 * top):
+            loss, z_s, z_e = env.cap_change(float(s_cap), x_cap)
+            capped = profile(tr, [(s, 0.0) for s in rests] + [(float(s_cap), x_cap)])
+            assert loss == pytest.approx(capped.duration - base.duration, abs=1e-6)
+            below = grid[capped.x(grid) < base.x(grid) - 1e-6 * np.maximum(1.0, base.x(grid))]
+            if x_cap >= top:
+                assert loss == 0.0 and not len(below)
+                continue
+            assert z_s <= s_cap <= z_e
+            assert z_s <= below.min() + 1e-9 and below.max() <= z_e + 1e-9
+            step = grid[1]
+            assert below.min() - z_s <= 2 * step + 0.05 and z_e - below.max() <= 2 * step + 0.05

@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...motion.flightpath import FlightPath
-from ...motion.topp import Profile, Track, profile
+from ...motion.topp import Envelope, Profile, Track, envelope, profile
 
 FloatArray = NDArray[np.float64]
 _TOL = 1e-7
@@ -78,6 +78,8 @@ class TrackTiming:
     """(n, n_holds) 1 where ``W_h`` counts in a key's earliest time."""
     up_coef: FloatArray
     """(n, n_holds) 1 where ``W_h`` counts in a key's latest time."""
+    envelope: Envelope = field(compare=False, repr=False)
+    """``base`` with its forward and backward curves, for what a cap at a hold changes."""
 
     @property
     def duration(self) -> float:
@@ -98,11 +100,10 @@ class TrackTiming:
     def _dip_cap(self, hold: Hold, loss: float) -> float:
         """The speed cap ``x`` at the hold whose profile is ``loss`` longer than the free one."""
         top = float(self.base.x(np.array([hold.s]))[0])
-        rests = [(s, 0.0) for s in self.path.stops]
         lo, hi = 0.0, math.sqrt(top)  # speeds: the loss falls as the cap rises
         for _ in range(60):
             mid = 0.5 * (lo + hi)
-            extra = profile(self.track, rests + [(hold.s, mid * mid)]).duration - self.base.duration
+            extra = self.envelope.cap_change(hold.s, mid * mid)[0]
             if extra > loss:
                 lo = mid
             else:
@@ -167,8 +168,8 @@ def timing(
     :func:`planned_limits`) with keys ``keys`` (increasing) and box entries ``entries`` (arc
     lengths where it may have to give way)."""
     track = path.track(v_max, a_max)
-    rests = [(s, 0.0) for s in path.stops]
-    base = profile(track, rests)
+    env = envelope(track, path.stops)
+    base = env.profile
     keys = np.asarray(keys, dtype=float)
     tau = base.time(keys)
     chosen: list[Hold] = []
@@ -180,13 +181,9 @@ def timing(
                 continue  # no room, or inside the last hold's zone (that hold serves e)
             if any(abs(h - s) <= 1e-6 for s in path.stops):
                 continue
-            prof = profile(track, rests + [(h, 0.0)])
-            loss = prof.duration - base.duration
-            if loss <= 1e-9 or (last_end > 0 and _below(base, prof, last_end)):
-                continue  # nothing to lose, or its zone would reach into the last hold's
-            zs, ze = _zone(base, prof, h)
-            if zs < last_end - 1e-9 or ze > e + 1e-6:
-                continue
+            loss, zs, ze = env.cap_change(h, 0.0)
+            if loss <= 1e-9 or zs < last_end - 1e-9 or ze > e + 1e-6:
+                continue  # nothing to lose, its zone would reach into the last hold's, or past e
             chosen.append(Hold(h, float(loss), (zs, ze)))
             last_end = ze
     n, m = len(keys), len(chosen)
@@ -195,7 +192,7 @@ def timing(
         zs, ze = hold.zone
         up_coef[keys > zs + _TOL, j] = 1.0
         lo_coef[keys >= ze - _TOL, j] = 1.0
-    return TrackTiming(path, track, base, keys, tau, tuple(chosen), lo_coef, up_coef)
+    return TrackTiming(path, track, base, keys, tau, tuple(chosen), lo_coef, up_coef, env)
 
 
 def _hold_for(track: Track, base: Profile, e: float) -> float | None:
@@ -230,33 +227,6 @@ def _hold_for(track: Track, base: Profile, e: float) -> float | None:
         s = start
         k -= 1
     return s
-
-
-def _below(base: Profile, stopped: Profile, s: float) -> bool:
-    xb = base.x_at(s)
-    return stopped.x_at(s) < xb - 1e-9 * max(1.0, xb)
-
-
-def _zone(base: Profile, stopped: Profile, h: float) -> tuple[float, float]:
-    """``(z_s, z_e)``: where ``stopped`` is below ``base`` around ``h`` (bisection to 1e-12 of
-    the path)."""
-
-    def below(s: float) -> bool:
-        return _below(base, stopped, s)
-
-    return _edge(below, h, 0.0), _edge(below, h, float(base.s[-1]))
-
-
-def _edge(below, inner: float, outer: float) -> float:
-    """Bisection between ``inner`` (``below`` holds) and ``outer`` (it does not): the last point
-    found where it does not, next to the edge."""
-    for _ in range(55):
-        mid = 0.5 * (outer + inner)
-        if below(mid):
-            inner = mid
-        else:
-            outer = mid
-    return outer
 
 
 __all__ = ["FlightPlan", "HeldAt", "Hold", "TrackTiming", "planned_limits", "timing"]
