@@ -33,7 +33,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .geometry import segment_clearance
-from .linalg import vec_norm
 from .scenario import Scenario
 
 FloatArray = NDArray[np.float64]
@@ -234,14 +233,15 @@ def _separation(scenario: Scenario, motions: list[Motion], near: float, rows: li
     bounding boxes are farther apart than both the least distance so far and
     ``separation + near`` is skipped (the boxes' gap bounds its distance from below)."""
     sep = scenario.separation
-    lo = np.array([m.p.min(axis=0) for m in motions])
-    hi = np.array([m.p.max(axis=0) for m in motions])
+    lo, hi = _bucket_boxes(motions)
     best, best_pair, best_t = math.inf, None, math.nan
     close = []
     for i in range(len(motions)):
+        # the least gap of the two drones' boxes over the time buckets: below their distance
+        gaps = np.maximum(0.0, np.maximum(lo[i] - hi[i + 1 :], lo[i + 1 :] - hi[i]))
+        bound = np.sqrt(np.einsum("jbk,jbk->jb", gaps, gaps)).min(axis=1, initial=math.inf)
         for j in range(i + 1, len(motions)):
-            gap = vec_norm(np.maximum(0.0, np.maximum(lo[i] - hi[j], lo[j] - hi[i])))
-            if gap >= max(best, sep + near):
+            if bound[j - i - 1] >= max(best, sep + near):
                 continue
             d, t, where = pair_min_distance(motions[i], motions[j])
             if d < best:
@@ -251,6 +251,38 @@ def _separation(scenario: Scenario, motions: list[Motion], near: float, rows: li
             if near > 0 and d < sep + near:
                 close.append((motions[i].drone, motions[j].drone, float(d)))
     return best, best_pair, best_t, close
+
+
+BUCKETS = 128
+"""Time buckets of :func:`_bucket_boxes`."""
+
+
+def _bucket_boxes(motions: list[Motion]) -> tuple[FloatArray, FloatArray]:
+    """Each motion's bounding box in each of :data:`BUCKETS` equal time buckets over all of
+    them, ``lo`` and ``hi`` (n, BUCKETS, 3) [m]: the box of its samples in the bucket and of its
+    positions at the bucket's two ends (interpolated, held at its own first and last), so it
+    holds every position the piecewise-linear motion takes there; an empty box (``+inf``,
+    ``-inf``) where it is not in the air. Two drones' least distance is at least the least
+    gap of their boxes over the buckets."""
+    n = len(motions)
+    lo = np.full((n, BUCKETS, 3), math.inf)
+    hi = np.full((n, BUCKETS, 3), -math.inf)
+    if not n:
+        return lo, hi
+    t0 = min(float(m.t[0]) for m in motions)
+    t1 = max(float(m.t[-1]) for m in motions)
+    edges = np.linspace(t0, t1 if t1 > t0 else t0 + 1.0, BUCKETS + 1)
+    for q, m in enumerate(motions):
+        first = max(int(np.searchsorted(edges, m.t[0], side="right")) - 1, 0)
+        last = min(int(np.searchsorted(edges, m.t[-1], side="left")), BUCKETS)  # one past
+        at = np.clip(edges[first : last + 1], m.t[0], m.t[-1])
+        ends = np.stack([np.interp(at, m.t, m.p[:, k]) for k in range(3)], axis=1)
+        lo[q, first:last] = np.minimum(ends[:-1], ends[1:])
+        hi[q, first:last] = np.maximum(ends[:-1], ends[1:])
+        inside = np.clip(np.searchsorted(edges, m.t, side="right") - 1, 0, BUCKETS - 1)
+        np.minimum.at(lo[q], inside, m.p)
+        np.maximum.at(hi[q], inside, m.p)
+    return lo, hi
 
 
 def _bounds_and_clearance(scenario: Scenario, m: Motion, rows: list[tuple]) -> float:

@@ -191,3 +191,38 @@ def test_polynomial_speed_and_acceleration_maxima_against_dense_sampling(raw, du
     assert a - 1e-9 <= a_ratio <= a * (1 + 1e-6) + 1e-9
     kinds = {r[0] for r in rows}
     assert ("speed" in kinds) == (v_ratio > 1 + 1e-6) and ("acceleration" in kinds) == (a_ratio > 1 + 1e-6)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_the_time_buckets_skip_no_pair_that_is_closest_or_too_close(seed):
+    # oracle: every pair measured; the buckets' boxes only skip pairs they prove farther
+    from solver import verify as V
+
+    rng = np.random.default_rng(seed)
+    n = 30
+    motions = []
+    for k in range(n):
+        start = rng.uniform(0, 40)
+        t = start + np.cumsum(np.r_[0.0, rng.uniform(0.5, 6.0, 8)])
+        p = np.cumsum(rng.uniform(-30, 30, (9, 3)), axis=0) + rng.uniform(-150, 150, 3)
+        motions.append(Motion(f"D{k}", t, p))
+    scenario = _scenario(separation=12.0, n=n, v_max=1e3, a_max=1e3)
+    lo, hi = V._bucket_boxes(motions)
+    dense = np.linspace(0, 100, 40001)
+    for m, a, b in zip(motions, lo, hi, strict=True):  # every position lies in its bucket's box
+        t = dense[(dense >= m.t[0]) & (dense <= m.t[-1])]
+        edges = np.linspace(min(x.t[0] for x in motions), max(x.t[-1] for x in motions), V.BUCKETS + 1)
+        q = np.clip(np.searchsorted(edges, t, side="right") - 1, 0, V.BUCKETS - 1)
+        p = m.position(t)
+        assert np.all(p >= a[q] - 1e-9) and np.all(p <= b[q] + 1e-9)
+    rows: list = []
+    best, pair, when, close = V._separation(scenario, motions, 5.0, rows)
+    every = [
+        (V.pair_min_distance(motions[i], motions[j])[0], motions[i].drone, motions[j].drone)
+        for i in range(n)
+        for j in range(i + 1, n)
+    ]
+    assert best == min(d for d, *_ in every)
+    assert pair == min(every)[1:]
+    assert sorted((a, b) for a, b, _ in close) == sorted((a, b) for d, a, b in every if d < 17.0)
+    assert sorted(r[1:3] for r in rows) == sorted((a, b) for d, a, b in every if d < 12.0 - 1e-6)

@@ -72,8 +72,13 @@ class FlightPath:
 
     @property
     def starts(self) -> FloatArray:
-        """(n + 1,) [m] arc length at each segment boundary."""
-        return np.concatenate([[0.0], np.cumsum([seg.length for seg in self.segments])])
+        """(n + 1,) [m] arc length at each segment boundary (computed once, read-only)."""
+        cached = self.__dict__.get("_starts")
+        if cached is None:
+            cached = np.concatenate([[0.0], np.cumsum([seg.length for seg in self.segments])])
+            cached.setflags(write=False)
+            object.__setattr__(self, "_starts", cached)
+        return cached
 
     @property
     def length(self) -> float:
@@ -108,12 +113,16 @@ class FlightPath:
         s = np.atleast_1d(np.asarray(s, dtype=float))
         out = np.empty((len(s), 3))
         total = self.length
-        for q, value in enumerate(s):
-            if value >= total - 1e-12:
+        starts = self.starts
+        ks = np.clip(np.searchsorted(starts, s, side="right") - 1, 0, len(self.segments) - 1)
+        lengths = np.array([seg.length for seg in self.segments])
+        sigmas = np.minimum(np.maximum(s - starts[ks], 0.0), lengths[ks])
+        for q in range(len(s)):  # as _locate, each value
+            if s[q] >= total - 1e-12:
                 out[q] = self.goal
                 continue
-            k, sigma = self._locate(float(value))
-            out[q] = self.segments[k].start if sigma == 0.0 else self.segments[k].derivatives(sigma, 1.0)[0]
+            seg, sigma = self.segments[int(ks[q])], float(sigmas[q])
+            out[q] = seg.start if sigma == 0.0 else seg.derivatives(sigma, 1.0)[0]
         return out
 
     def kinematics(

@@ -399,7 +399,9 @@ def test_with_the_search_the_prioritized_start_takes_its_share_of_the_whole_budg
     prob = make_problem(sc, paths, boxes, ScheduleConfig(lns_size=4, warm_start=1))
     seen = []
     real = strategies._prioritized_start
-    monkeypatch.setattr(strategies, "_prioritized_start", lambda p, a, until: seen.append(until) or real(p, a, until))
+    monkeypatch.setattr(
+        strategies, "_prioritized_start", lambda p, a, until, *share: seen.append(until) or real(p, a, until, *share)
+    )
     strategies.milp_then_lns(prob, None)
     assert seen and seen[0] == prob.deadline
 
@@ -436,6 +438,46 @@ def test_a_milp_whose_budget_its_start_spent_keeps_the_start_unsearched(monkeypa
     res = plan_schedule(sc, paths, boxes, ScheduleConfig(warm_start=1, compare=False), started=time.perf_counter() - 1000.0)
     assert res.verification.ok
     assert "milp (highs) time limit reached before the search: the prioritized start is used" in summary(res)
+
+
+def test_a_milp_the_time_left_would_not_build_is_not_built_and_its_start_has_all_the_time(monkeypatch):
+    # every model looks too large for what is left (one box a thousand seconds): the start is
+    # given the whole budget instead of START_SHARE of it, and the MILP is not built; with the
+    # usual rate city's MILP is built and searched
+    from solver.stages.schedule import strategies
+
+    sc, paths, boxes = bundled("city")
+    monkeypatch.setattr(strategies, "_at_least_makespan", lambda prob, plans: None)
+    calls, shares = [], []
+    real_solve, real_start = strategies.solve_milp, strategies._prioritized_start
+    monkeypatch.setattr(strategies, "solve_milp", lambda p, free, *a, **k: calls.append(len(free)) or real_solve(p, free, *a, **k))
+    monkeypatch.setattr(
+        strategies, "_prioritized_start",
+        lambda p, a, until, share=strategies.START_SHARE: shares.append(share) or real_start(p, a, until, share),
+    )
+    for rate, searched, share in ((1e-3, False, 1.0), (strategies.BOXES_PER_SECOND, True, strategies.START_SHARE)):
+        monkeypatch.setattr(strategies, "BOXES_PER_SECOND", rate)
+        calls.clear()
+        shares.clear()
+        prob = make_problem(sc, paths, boxes, ScheduleConfig(warm_start=1, compare=False))
+        plans, _, st = strategies.milp_by_components(prob, None)
+        assert any(c > 1 for c in calls) == searched and shares == [share]
+        if not searched:
+            assert st.status == "time_limit" and st.solves == 0 and math.isnan(st.best_bound)
+
+
+def test_the_tie_breaking_lp_has_no_more_than_the_stage_has_left():
+    import time
+
+    sc, paths, boxes = bundled("city")
+    prob = make_problem(sc, paths, boxes, ScheduleConfig(time_limit=60))
+    assert 0 < milp._tie_limit(prob, 5.0) <= 60.0  # the whole limit from the start, at most
+    prob.finish = math.inf
+    assert milp._tie_limit(prob, 5.0) == milp.TIE_LIMIT and milp._tie_limit(prob, 80.0) == 80.0
+    prob.finish = time.perf_counter() + 2.0
+    assert 1.9 < milp._tie_limit(prob, 5.0) <= 2.0
+    prob.finish = time.perf_counter() - 10.0
+    assert milp._tie_limit(prob, 5.0) == 0.5  # past it: the least limit
 
 
 @pytest.mark.parametrize("seed", range(4))

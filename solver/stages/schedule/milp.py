@@ -97,7 +97,7 @@ def solve_milp(
         _raise_no_timetable(model, prob, free, status, limit)
     n_vars, n_cons = len(model.variables()), model.numConstraints()
     route_bins = [v for v in m.pick.values() if not isinstance(v, int)]
-    elapsed += _break_ties(m, cfg, max(limit, TIE_LIMIT), route_bins)
+    elapsed += _break_ties(m, cfg, _tie_limit(prob, limit), route_bins)
     chosen, first = _read_back(m, prob, free, fixed)
     objective = objective_value(prob, {**fixed, **chosen}, who)
     if _start_fits(start, free, orders, m.box_group):
@@ -125,6 +125,13 @@ def solve_milp(
         solves=1,
     )
     return chosen, first, stats
+
+
+def _tie_limit(prob: Problem, limit: float) -> float:
+    """The tie-breaking LP's time limit [s]: its search's ``limit``, at least :data:`TIE_LIMIT`,
+    but not past the whole ``schedule.time_limit`` (:attr:`Problem.finish`), and at least
+    :data:`~.problem.LEAST_LIMIT`. Should it stop short, the search's solution stands."""
+    return max(min(max(limit, TIE_LIMIT), prob.finish - time.perf_counter()), min(LEAST_LIMIT, limit))
 
 
 def _start_kept(

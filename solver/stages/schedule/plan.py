@@ -19,7 +19,7 @@ from ..paths import PathSet
 from .config import ScheduleConfig
 from .model import STRATEGIES, ScheduleResult, SolverStats, StrategyRow, Timetable, TrackPlan
 from .motions import flight_motions, flown_path
-from .problem import Problem, make_problem
+from .problem import AFTER_SHARE, Problem, make_problem
 from .strategies import run_strategy
 
 FloatArray = NDArray[np.float64]
@@ -82,6 +82,7 @@ def _plan(prob: Problem, orders, baseline_row) -> ScheduleResult:
             else:
                 # a budget of its own (not the stage's; alone, its solves would have 90 % of it)
                 prob.deadline = time.perf_counter() + cfg.time_limit
+                prob.finish = prob.deadline + AFTER_SHARE * cfg.time_limit
                 try:
                     c_s, _, st = run_strategy(prob, strategy)
                 except (InfeasibleError, RunFailure) as exc:  # a weaker strategy without a plan

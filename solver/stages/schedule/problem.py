@@ -77,8 +77,11 @@ class Problem:
     """Strategy results already computed on this problem (the prioritized plan serves both as
     the MILP's start and as a row of the comparison)."""
     deadline: float = math.inf
-    """``time.perf_counter()`` at which the stage's time budget (``schedule.time_limit``, from
-    the stage's start, or from :func:`make_problem`'s) runs out."""
+    """``time.perf_counter()`` at which the budget of the stage's solves (``1 - AFTER_SHARE`` of
+    ``schedule.time_limit``, from the stage's start, or from :func:`make_problem`'s) runs out."""
+    finish: float = math.inf
+    """``time.perf_counter()`` at which the whole ``schedule.time_limit`` runs out: what a
+    tie-breaking LP after the budget may still take."""
 
     def limit(self, until: float | None = None, share: float = 1.0) -> float:
         """Time limit [s] of a solve that may take ``share`` of the time left until ``until``
@@ -113,7 +116,8 @@ def make_problem(
 ) -> Problem:
     """The problem the strategies solve; the budget of its solves runs out ``1 - AFTER_SHARE``
     of ``schedule.time_limit`` after ``started`` (``time.perf_counter()``; default: now)."""
-    deadline = (time.perf_counter() if started is None else started) + (1.0 - AFTER_SHARE) * cfg.time_limit
+    began = time.perf_counter() if started is None else started
+    deadline = began + (1.0 - AFTER_SHARE) * cfg.time_limit
     keys = key_points(paths, conflicts, cfg.key_snap)
     lengths = np.array([s[-1] for s in keys.s])
     timings: dict[int, TrackTiming] = {}
@@ -155,6 +159,7 @@ def make_problem(
         horizon,
         unflyable,
         deadline=deadline,
+        finish=began + cfg.time_limit,
     )
 
 

@@ -50,11 +50,13 @@ ROUND_SHARE = 0.5
 take; the second round has the rest."""
 
 
-def _prioritized_start(prob: Problem, allowed: dict[int, set[int]] | None, until: float) -> Result:
+def _prioritized_start(
+    prob: Problem, allowed: dict[int, set[int]] | None, until: float, share: float = START_SHARE
+) -> Result:
     """The prioritized plan on the routes ``allowed`` (a start for the MILP of those routes),
-    within :data:`START_SHARE` of the time left until ``until``."""
+    within ``share`` of the time left until ``until``."""
     now = time.perf_counter()
-    until = now + START_SHARE * max(until - now, 0.0)
+    until = now + share * max(until - now, 0.0)
     key = "prioritized"  # the comparison's row, when every route is allowed
     if allowed is not None:
         key = ("prioritized", tuple(sorted((i, tuple(sorted(r))) for i, r in allowed.items())))
@@ -351,6 +353,13 @@ def milp_by_components(prob: Problem, orders: NDArray[np.int8] | None, until: fl
     return pick[0], pick[1], merged
 
 
+BOXES_PER_SECOND = 3000.0
+"""Conflict boxes of a MILP per second of what it costs at least once begun, for the rule that
+a MILP started from the prioritized plan is not built when less time is left: on the 200-drone
+forest (171,686 boxes) 14.5 s of building, 22 s in HiGHS at a limit of 0.5 s (its presolve)
+and 27 s of tie-breaking LP, 64 s in all, where 11 s were left and the plan was the start's."""
+
+
 def milp_rounds(
     prob: Problem,
     orders: NDArray[np.int8] | None,
@@ -363,8 +372,10 @@ def milp_rounds(
     it has ``warm_start`` binaries or more. The solves share the time until ``until`` (default:
     the stage's deadline): the prioritized start :data:`START_SHARE` of it, each component a
     share of what is left by its passing orders (plus one) against those of the components after
-    it; but a component started from the prioritized plan once the budget is spent (not under a
-    node limit) is not built: the start stands for it, status ``time_limit``, no bound."""
+    it; but a component started from the prioritized plan when what is left of the budget would
+    not build it (:data:`BOXES_PER_SECOND`; not under a node limit) is not built: the start
+    stands for it, status ``time_limit``, no bound. Where what the start's share would leave
+    could not build the whole MILP, the start has all of the time."""
     cfg = prob.cfg
     until = prob.deadline if until is None else until
     n = len(prob.scenario.drones)
@@ -378,8 +389,11 @@ def milp_rounds(
     if start is None and big and cfg.solver == "highs" and orders is None:
         # (with passing orders kept, a repair's, the prioritized plan would not fit them: the
         # MILP has the whole budget instead)
+        # all of the time where what START_SHARE would leave could not build the MILP
+        left = (1.0 - START_SHARE) * max(until - time.perf_counter(), 0.0)
+        share = 1.0 if len(prob.conflicts) / BOXES_PER_SECOND > left and not cfg.node_limit else START_SHARE
         try:
-            pri, pri_first, _ = _prioritized_start(prob, allowed, until)
+            pri, pri_first, _ = _prioritized_start(prob, allowed, until, share)
             start = (pri, pri_first)
         except (InfeasibleError, RunFailure):  # none, or one of its solves stopped at the limit
             start = None
@@ -397,10 +411,11 @@ def milp_rounds(
         binaries = weights[k] - 1
         use = start if start is not None and (binaries >= cfg.warm_start or allowed is not None) else None
         limit = prob.limit(until, weights[k] / sum(weights[k:]))
-        if use is not None and time.perf_counter() >= until and not cfg.node_limit:
-            # the start spent the budget: a search begun now would have the least limit after
-            # its model's building (27 s of building, handing over and a search that found
-            # nothing on the 200-drone forest): its start stands, proven nothing
+        boxes = int(np.count_nonzero(mine))
+        if use is not None and time.perf_counter() + boxes / BOXES_PER_SECOND >= until and not cfg.node_limit:
+            # what the start left would not build the model: a search begun now would have the
+            # least limit after its building (see BOXES_PER_SECOND): its start stands, proven
+            # nothing
             c, f = {i: use[0][i] for i in part}, use[1]
             st = SolverStats(
                 strategy="milp", solver=cfg.solver, status="time_limit",
