@@ -211,7 +211,8 @@ def _prioritized_pass(
     cfg = prob.cfg
     fixed: dict[int, TrackPlan] = {}
     first = np.zeros(len(prob.conflicts), dtype=np.int8)
-    total_time, worst, variables, binaries, constraints = 0.0, "optimal", 0, 0, 0
+    # each placement solved is one drone's optimum, not the plan's: the plan is feasible
+    total_time, worst, variables, binaries, constraints = 0.0, "feasible", 0, 0, 0
     times = FixedTimes(prob)
     for k, i in enumerate(order):
         limit = cfg.time_limit if until is None else prob.limit(until, 1.0 / (len(order) - k))
