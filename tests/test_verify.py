@@ -206,7 +206,7 @@ def test_the_time_buckets_skip_no_pair_that_is_closest_or_too_close(seed):
         t = start + np.cumsum(np.r_[0.0, rng.uniform(0.5, 6.0, 8)])
         p = np.cumsum(rng.uniform(-30, 30, (9, 3)), axis=0) + rng.uniform(-150, 150, 3)
         motions.append(Motion(f"D{k}", t, p))
-    scenario = _scenario(separation=12.0, n=n, v_max=1e3, a_max=1e3)
+    scenario = _scenario(separation=40.0, n=n, v_max=1e3, a_max=1e3)
     lo, hi = V._bucket_boxes(motions)
     dense = np.linspace(0, 100, 40001)
     for m, a, b in zip(motions, lo, hi, strict=True):  # every position lies in its bucket's box
@@ -216,7 +216,7 @@ def test_the_time_buckets_skip_no_pair_that_is_closest_or_too_close(seed):
         p = m.position(t)
         assert np.all(p >= a[q] - 1e-9) and np.all(p <= b[q] + 1e-9)
     rows: list = []
-    best, pair, when, close = V._separation(scenario, motions, 5.0, rows)
+    best, pair, when, close = V._separation(scenario, motions, 10.0, rows)
     every = [
         (V.pair_min_distance(motions[i], motions[j])[0], motions[i].drone, motions[j].drone)
         for i in range(n)
@@ -224,5 +224,6 @@ def test_the_time_buckets_skip_no_pair_that_is_closest_or_too_close(seed):
     ]
     assert best == min(d for d, *_ in every)
     assert pair == min(every)[1:]
-    assert sorted((a, b) for a, b, _ in close) == sorted((a, b) for d, a, b in every if d < 17.0)
-    assert sorted(r[1:3] for r in rows) == sorted((a, b) for d, a, b in every if d < 12.0 - 1e-6)
+    assert sorted((a, b) for a, b, _ in close) == sorted((a, b) for d, a, b in every if d < 50.0)
+    too_close = sorted((a, b) for d, a, b in every if d < 40.0 - 1e-6)
+    assert too_close and sorted(r[1:3] for r in rows) == too_close

@@ -36,8 +36,13 @@ model the grid makes infeasible is solved again on the exact data (docs/determin
 
 AFTER_SHARE = 0.1
 """Share of ``schedule.time_limit`` left after the solves' budget for what follows them (the
-last tie-breaking LP, the verification, the plans of the comparison): on the 100-drone forest
-about 6 s of 60."""
+last tie-breaking LP, the verification, the plans of the comparison, the artifacts): on the
+100-drone forest about 6 s of 60; more for many boxes (:data:`AFTER_BOXES_PER_SECOND`)."""
+AFTER_BOXES_PER_SECOND = 15000.0
+"""Conflict boxes per second of what follows the solves at least (the timetable, the
+verification, the comparison's rows and the artifacts, whose boxes table has a row per box): on
+the 200-drone forest (171,686 boxes) 12.9 s of the stage's 66.9 s came after its 54 s of solves
+at the 10 % of :data:`AFTER_SHARE`."""
 LEAST_LIMIT = 0.5
 """[s] Least time limit of any solve of the stage (see :meth:`Problem.limit`)."""
 
@@ -77,8 +82,8 @@ class Problem:
     """Strategy results already computed on this problem (the prioritized plan serves both as
     the MILP's start and as a row of the comparison)."""
     deadline: float = math.inf
-    """``time.perf_counter()`` at which the budget of the stage's solves (``1 - AFTER_SHARE`` of
-    ``schedule.time_limit``, from the stage's start, or from :func:`make_problem`'s) runs out."""
+    """``time.perf_counter()`` at which the budget of the stage's solves (``schedule.time_limit``
+    from the stage's start, or from :func:`make_problem`'s, less what follows them) runs out."""
     finish: float = math.inf
     """``time.perf_counter()`` at which the whole ``schedule.time_limit`` runs out: what a
     tie-breaking LP after the budget may still take."""
@@ -114,10 +119,13 @@ def make_problem(
     scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig, bounds=None,
     started: float | None = None,
 ) -> Problem:
-    """The problem the strategies solve; the budget of its solves runs out ``1 - AFTER_SHARE``
-    of ``schedule.time_limit`` after ``started`` (``time.perf_counter()``; default: now)."""
+    """The problem the strategies solve; the budget of its solves runs out ``schedule.time_limit``
+    after ``started`` (``time.perf_counter()``; default: now) less what follows them:
+    :data:`AFTER_SHARE` of it, or for many boxes :data:`AFTER_BOXES_PER_SECOND`, at most half."""
     began = time.perf_counter() if started is None else started
-    deadline = began + (1.0 - AFTER_SHARE) * cfg.time_limit
+    after = max(AFTER_SHARE * cfg.time_limit, len(conflicts) / AFTER_BOXES_PER_SECOND)
+    after = min(after, 0.5 * cfg.time_limit)
+    deadline = began + cfg.time_limit - after
     keys = key_points(paths, conflicts, cfg.key_snap)
     lengths = np.array([s[-1] for s in keys.s])
     timings: dict[int, TrackTiming] = {}
