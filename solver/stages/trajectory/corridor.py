@@ -467,12 +467,10 @@ def solve_qp(scenario: Scenario, drone, lay: Layout, smp: Samples, keep: float) 
 
 
 def kept_key_points(times: FloatArray, least: float = MIN_PIECE) -> NDArray[np.int64]:
-    """Indices of the key points a minimum-snap curve passes: the first and the last, and each
-    other one at least ``least`` [s] after the previous kept one and before the last. The
-    timetable's key points can lie microseconds apart (a box's corner beside a corner of the
-    path or of an arc's chords), and a polynomial piece that short needs a jerk of thousands of
-    m/s^3 to join its neighbours; a point left out is within the drone's speed times ``least``
-    of a kept one, and the verifier checks the curve as flown."""
+    """Indices of the key points a minimum-snap curve passes: the first, the last, and each
+    other one at least ``least`` [s] after the last kept and before the arrival. Key points can
+    lie microseconds apart (a box's corner beside a path's), and a piece that short needs a
+    jerk of 1e5 m/s^3; one left out is within ``v_max least`` of a kept one (verified)."""
     kept = [0]
     end = float(times[-1])
     for k in range(1, len(times) - 1):
