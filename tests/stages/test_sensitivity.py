@@ -81,7 +81,7 @@ def test_stage_settings_can_move_and_others_are_refused(base):
     data = load_scenario(DATA / "sanity.yaml").problem_document()
     data["sensitivity"] = {"schedule.strategy": ["milp", "prioritized"]}
     res = analyse_sensitivity(parse_scenario(data), paths, configs, SensitivityConfig())
-    assert list(res.table["status"]) == ["optimal", "optimal"]
+    assert list(res.table["status"]) == ["optimal", "feasible"]  # a prioritized plan is proven nothing
     assert res.table.iloc[0]["makespan_s"] <= res.table.iloc[1]["makespan_s"] + 1e-9
     data["sensitivity"] = {"trajectory.degree": [5, 7]}
     with pytest.raises(ScenarioError, match=r"sensitivity.trajectory.degree: 'trajectory' is neither a part of the scenario nor a stage the analysis runs"):
