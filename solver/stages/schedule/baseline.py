@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import RunFailure
+from ...motion.at_speed import least_time
 from ...motion.flight import evaluate, fly
 from ...motion.flightpath import polyline_path
 from ..paths.shorten import shorten
@@ -109,7 +110,7 @@ class _Placer:
         scenario = prob.scenario
         self.prob, self.paths, self.flights = prob, paths, flights
         self.duration = [
-            paths[i].length / d.v_max if d.fixed_speed else flights[i].duration
+            least_time(d, paths[i].length) if d.fixed_speed else flights[i].duration
             for i, d in enumerate(scenario.drones)
         ]
         duration = self.duration
@@ -128,7 +129,7 @@ class _Placer:
         d = self.prob.scenario.drones[i]
         path = self.paths[i]
         if d.fixed_speed:
-            t = departure + path.starts / d.v_max
+            t = departure + least_time(d, path.starts)
             corners = path.corners
             ts = np.append(np.arange(t[0], t[-1], CHECK_DT), t[-1])
             return ts, np.stack([np.interp(ts, t, corners[:, c]) for c in range(3)], axis=1)
@@ -246,7 +247,7 @@ def _baseline_plans(prob: Problem, paths, flights, delays: dict[int, float]) -> 
         dep = d.earliest_departure + delays[i]
         s = paths[i].starts
         if d.fixed_speed:
-            times = dep + s / d.v_max
+            times = dep + least_time(d, s)
             out[i] = TrackPlan(0, s, paths[i].position(s), times, times.copy())
             continue
         corners = paths[i].corners

@@ -11,6 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import InfeasibleError, RunFailure
+from ...motion.at_speed import least_time
 from ...pool import process_pool
 from ...scenario import Scenario
 from ...verify import Verification, verify
@@ -161,7 +162,7 @@ def timetable(prob: Problem, chosen: dict[int, TrackPlan]) -> Timetable:
             d = prob.scenario.drones[i]
             # the speed exactly, against solver round-off (a forward pass only ever delays)
             for q in range(len(t) - 1):
-                t[q + 1] = max(t[q + 1], t[q] + (plan.s[q + 1] - plan.s[q]) / d.v_max)
+                t[q + 1] = max(t[q + 1], t[q] + least_time(d, plan.s[q + 1] - plan.s[q]))
             ts.append(t)
             ss.append(plan.s)
             ps.append(plan.points)

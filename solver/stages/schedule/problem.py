@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from ...motion.at_speed import least_time
 from ...motion.topp import profile
 from ...pool import forked_map
 from ...scenario import Scenario, objective_weights
@@ -109,12 +110,6 @@ class Problem:
         ])
 
 
-def least_time(drone, s: FloatArray) -> FloatArray:
-    """Least time to cover arc length ``s`` from the start of a fixed-speed drone (at speed
-    from the start) [s]."""
-    return np.maximum(np.asarray(s, dtype=float), 0.0) / drone.v_max
-
-
 def make_problem(
     scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig, bounds=None,
     started: float | None = None,
@@ -136,7 +131,7 @@ def make_problem(
     at_speed = set(range(len(keys.tracks))) - set(flown)
     for k, (i, _) in enumerate(keys.tracks):
         if k in at_speed:
-            lbs[k] = durations[k] = lengths[k] / scenario.drones[i].v_max
+            lbs[k] = durations[k] = least_time(scenario.drones[i], lengths[k])
     for k, (tm, least, reason) in zip(flown, _timings(_TimingJob(scenario, paths, keys, cfg), flown)):
         timings[k] = tm
         durations[k] = tm.duration

@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import InfeasibleError, RunFailure, SearchStopped
+from ...motion.at_speed import least_time
 from .baseline import baseline
 from .lns import improve, stats_after
 from .milp import TIE_TOLERANCE, objective_value, solve_milp
@@ -85,7 +86,7 @@ def _none(prob: Problem) -> Result:
         if k in prob.timings:
             chosen[i] = realize(prob, k, 0, d.earliest_departure, np.zeros(len(prob.timings[k].holds)))
         else:
-            times = d.earliest_departure + prob.keys.s[k] / d.v_max
+            times = d.earliest_departure + least_time(d, prob.keys.s[k])
             chosen[i] = TrackPlan(0, prob.keys.s[k], prob.keys.points[k], times, times.copy())
     stats = unbounded_stats("none", "-", "feasible", objective_value(prob, chosen, list(range(n))))
     return chosen, np.zeros(len(prob.conflicts), dtype=np.int8), stats

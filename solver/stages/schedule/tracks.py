@@ -10,6 +10,7 @@ import pulp
 from numpy.typing import NDArray
 
 from ...linalg import mat_mul
+from ...motion.at_speed import least_time
 from .model import TrackPlan
 from .problem import QUANTUM, Problem, fixed_speed_bounds, on_grid
 
@@ -63,7 +64,7 @@ class Track:
         hi = np.maximum(hi, lo)
         s = prob.keys.s[k]
         up, down, self.after = _fixed_speed_offsets(prob, k, rnd)
-        self.first_leg = float(s[1] - s[0]) / d.v_max
+        self.first_leg = float(least_time(d, s[1] - s[0]))
         # the window inward: the take-off at the user's earliest departure exactly, the latest
         # times the flight derives from the window rounded into it (as flown, t_1 is at most half
         # a quantum later than solved, and never earlier; a window too tight for that leaves the

@@ -46,6 +46,7 @@ import pandas as pd
 from ...errors import SolverError
 from ...geometry import point_segment_distance
 from ...linalg import vec_dot, vec_norm
+from ...motion.at_speed import least_time
 from ...scenario import Scenario
 from ...scenario.study_design import (
     Study,
@@ -106,7 +107,7 @@ def answer_row(scenario: Scenario, paths: PathSet, sched: ScheduleResult) -> dic
         route = paths.routes(k)[int(sched.routes[k])]
         # a fixed-speed drone flies its route at speed after its hold (its route may be bent,
         # longer than its least flight time); a multirotor's waiting is all it loses
-        flight = (tt.s[k][-1] - tt.s[k][0]) / d.v_max if d.fixed_speed else sched.own_times[k]
+        flight = least_time(d, tt.s[k][-1] - tt.s[k][0]) if d.fixed_speed else sched.own_times[k]
         hold = float(tt.t[k][-1] - tt.t[k][0] - flight)
         hold = hold if hold > 1e-6 else 0.0
         # the delay counts a later take-off too: the drone that gives way is the one delayed most

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from ...errors import InfeasibleError
 from ...motion import dubins
+from ...motion.at_speed import least_time
 from ...scenario import Scenario, objective_weights
 from ..schedule import ScheduleResult
 from . import bend
@@ -37,7 +38,7 @@ def fixed_speed_flight(
     tt = sched.timetable
     t, s, pts = tt.t[i], tt.s[i], tt.points[i]
     t0 = time.perf_counter()
-    hold = max(0.0, float(t[1] - t[0] - (s[1] - s[0]) / d.v_max))
+    hold = max(0.0, float(t[1] - t[0] - least_time(d, s[1] - s[0])))
     extra = d.v_max * hold
     try:
         circles = tuple(o.center for o in scenario.obstacles if o.kind == "cylinder")
@@ -54,7 +55,7 @@ def fixed_speed_flight(
     kind = options[option[i]][0]
     method = "dubins" if kind == "none" else f"dubins+{kind}"
     # the holding pattern's own arcs (a loiter: its circles; a bump: its three arcs)
-    span = sum(seg.length for seg in held[: {"none": 0, "loiter": 1, "bump": 3}[kind]]) / d.v_max
+    span = least_time(d, sum(seg.length for seg in held[: {"none": 0, "loiter": 1, "bump": 3}[kind]]))
     tr = DroneTrajectory(d.id, breaks, coeffs, 0.0, method, time.perf_counter() - t0)
     return tr, (float(t[0]), float(t[0]) + span)
 
@@ -67,7 +68,7 @@ one its verified flight allows."""
 def _hold_of(scenario: Scenario, sched: ScheduleResult, i: int) -> float:
     """The hold at the start of fixed-speed drone ``i`` in the timetable (see :func:`fixed_speed_flight`)."""
     t, s = sched.timetable.t[i], sched.timetable.s[i]
-    return max(0.0, float(t[1] - t[0] - (s[1] - s[0]) / scenario.drones[i].v_max))
+    return max(0.0, float(t[1] - t[0] - least_time(scenario.drones[i], s[1] - s[0])))
 
 
 def _with_hold(scenario: Scenario, sched: ScheduleResult, i: int, hold: float) -> ScheduleResult:
@@ -284,7 +285,7 @@ def _with_route(scenario: Scenario, sched: ScheduleResult, i: int, points: Float
     tt = sched.timetable
     d = scenario.drones[i]
     s = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(points, axis=0), axis=1))])
-    t = float(tt.t[i][0]) + np.concatenate([[0.0], _hold_of(scenario, sched, i) + s[1:] / d.v_max])
+    t = float(tt.t[i][0]) + np.concatenate([[0.0], _hold_of(scenario, sched, i) + least_time(d, s[1:])])
     rows = {name: list(getattr(tt, name)) for name in ("s", "t", "points")}
     rows["s"][i], rows["t"][i], rows["points"][i] = s, t, np.asarray(points, dtype=float)
     return replace(sched, timetable=replace(tt, **{k: tuple(v) for k, v in rows.items()}))
@@ -312,7 +313,7 @@ def _flown_times(scenario, sched, trajs, option, shortest: dict[int, float]) -> 
         curve = d.v_max * _curve_time(scenario, sched, trajs, i)
         flown = (s - s[0]) / (s[-1] - s[0]) * curve
         out = t.copy()
-        out[1:] = t[0] + hold + flown[1:] / d.v_max
+        out[1:] = t[0] + hold + least_time(d, flown[1:])
         out[-1] = trajs[i].breaks[-1]  # the flown arrival
         times[i], lengths[i] = out, s[0] + flown
         own[i] = shortest[i]
