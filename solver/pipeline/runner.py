@@ -48,7 +48,8 @@ class _Pipeline:
                 continue
             inputs = {r: results[r] if r in results else runner._pseudo(r, s)[0] for r in s.requires}
             cfg = dataclasses.replace(runner.configs[s.name], **(settings or {}).get(s.name, {}))
-            results[s.name] = runner._compute(s, inputs, runner._progress(self.stage.name, s.unit), cfg)
+            progress = runner._progress(self.stage.name, s.unit, s.estimate)
+            results[s.name] = runner._compute(s, inputs, progress, cfg)
         return results
 
     def say(self, line: str) -> None:
@@ -396,7 +397,7 @@ class Runner:
             key = self._inputs_hash(stage, upstream)
         cfg = self.configs[stage.name]
         t0 = time.perf_counter()
-        progress = self._progress(stage.name, stage.unit)
+        progress = self._progress(stage.name, stage.unit, stage.estimate)
         result = computed if computed is not None else self._handed_over(stage, inputs)
         if result is None:
             result = self._compute(stage, inputs, progress)
@@ -454,7 +455,9 @@ class Runner:
                 return None
         return handed[stage.name]
 
-    def _progress(self, name: str, unit: str = "drones") -> Callable[[int, int], None] | None:
+    def _progress(
+        self, name: str, unit: str = "drones", estimate: bool = True
+    ) -> Callable[[int, int], None] | None:
         if self.log is None:
             return None
         log = self.log
@@ -468,7 +471,8 @@ class Runner:
             if now - state["last"] >= 2.0 and 0 < done < total:
                 state["last"] = now
                 eta = (now - state["start"]) / done * (total - done)
-                print(f"{name:<10} {done}/{total} {unit}, about {eta:.0f} s left", file=log, flush=True)
+                left = f", about {eta:.0f} s left" if estimate else ""
+                print(f"{name:<10} {done}/{total} {unit}{left}", file=log, flush=True)
 
         return progress
 

@@ -68,6 +68,9 @@ class Stage:
     """Outputs that are not deterministic (timings); excluded from the result hash."""
     unit: str = "drones"
     """What the progress lines count."""
+    estimate: bool = True
+    """Whether the progress lines estimate the time left from the rate so far (not where they
+    count the seconds of a budget the stage may not use up)."""
     fingerprint: Callable[[Any], str] | None = None
     """``fingerprint(cfg)``: a digest of files outside the package that the stage reads (the
     report's templates), part of its input hash."""

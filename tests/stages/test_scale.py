@@ -531,3 +531,30 @@ def test_a_boundarys_key_is_the_nearest_key_the_lower_on_a_tie(seed):
     want = [int(np.argmin(np.abs(keys - v))) for v in values]
     assert _nearest(keys, values).tolist() == want
     assert _nearest(keys[:1], values[:3]).tolist() == [0, 0, 0]
+
+
+def test_the_stage_tells_its_progress_line_the_seconds_used_of_its_budget(monkeypatch, tmp_path):
+    # a clock 25 s on from the stage's start: the line is told 25 of 60 (never 0, never all)
+    import io
+    import time
+
+    from solver.pipeline.runner import Runner
+
+    sc, paths, boxes = bundled("city")
+    seen = []
+    prob = make_problem(sc, paths, boxes, ScheduleConfig(time_limit=60), progress=lambda d, t: seen.append((d, t)))
+    began = prob.finish - 60
+    monkeypatch.setattr(time, "perf_counter", lambda: began + 25.4)
+    prob.tick()
+    monkeypatch.setattr(time, "perf_counter", lambda: began + 600.0)
+    prob.tick()
+    assert seen == [(25, 60), (59, 60)]
+    # the runner prints such a line without an estimate of the time left (the stage may end first)
+    monkeypatch.undo()
+    log = io.StringIO()
+    line = Runner(sc, tmp_path, log=log)._progress("schedule", "s of its time budget used", estimate=False)
+    line(0, 60)
+    state_clock = time.perf_counter()
+    monkeypatch.setattr(time, "perf_counter", lambda: state_clock + 3.0)
+    line(25, 60)
+    assert log.getvalue().strip() == "schedule   25/60 s of its time budget used"

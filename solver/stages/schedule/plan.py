@@ -34,6 +34,7 @@ def plan_schedule(
     orders: NDArray[np.int8] | None = None,
     bounds: NDArray[np.float64] | None = None,
     started: float | None = None,
+    progress=None,
 ) -> ScheduleResult:
     """Timetable (and route) of every drone that keeps every pair out of its conflict boxes.
 
@@ -42,7 +43,8 @@ def plan_schedule(
     (n_drones,): the problem's lower bounds for any path, where ``scenario`` is a planning
     version of it (buffered distances, deadlines with room); None: ``scenario``'s own.
     ``started``: the ``time.perf_counter()`` from which ``schedule.time_limit`` counts (the
-    stage's start; default: now).
+    stage's start; default: now). ``progress(done, total)``: told the seconds used of the
+    budget as the solves go (:meth:`.problem.Problem.tick`).
 
     Raises
     ------
@@ -52,7 +54,8 @@ def plan_schedule(
         When the solver stops without a timetable and without proving that none exists (its
         time limit), or its tie-breaking pass fails.
     """
-    prob = make_problem(scenario, paths, conflicts, cfg, bounds, started)
+    prob = make_problem(scenario, paths, conflicts, cfg, bounds, started, progress)
+    prob.tick()
     with ExitStack() as aside:
         baseline_row = _baseline_aside(prob, aside)
         return _plan(prob, orders, baseline_row)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -88,6 +89,8 @@ class Problem:
     finish: float = math.inf
     """``time.perf_counter()`` at which the whole ``schedule.time_limit`` runs out: what a
     tie-breaking LP after the budget may still take."""
+    progress: Callable[[int, int], None] | None = field(default=None, repr=False, compare=False)
+    """The stage's progress line, told the seconds used of ``schedule.time_limit`` (:meth:`tick`)."""
 
     def limit(self, until: float | None = None, share: float = 1.0) -> float:
         """Time limit [s] of a solve that may take ``share`` of the time left until ``until``
@@ -96,6 +99,14 @@ class Problem:
         to take up its start or prove its problem small."""
         left = (self.deadline if until is None else until) - time.perf_counter()
         return max(share * left, min(LEAST_LIMIT, self.cfg.time_limit))
+
+    def tick(self) -> None:
+        """Tells the progress line how many seconds of ``schedule.time_limit`` are used (the
+        runner prints it at most every 2 s; the stage may end before its budget)."""
+        if self.progress is not None and math.isfinite(self.finish):
+            total = max(int(math.ceil(self.cfg.time_limit)), 2)
+            used = int(time.perf_counter() - (self.finish - self.cfg.time_limit))
+            self.progress(min(max(used, 1), total - 1), total)
 
     def drone(self, track: int):
         return self.scenario.drones[self.keys.tracks[track][0]]
@@ -112,7 +123,7 @@ class Problem:
 
 def make_problem(
     scenario: Scenario, paths: PathSet, conflicts: ConflictSet, cfg: ScheduleConfig, bounds=None,
-    started: float | None = None,
+    started: float | None = None, progress: Callable[[int, int], None] | None = None,
 ) -> Problem:
     """The problem the strategies solve; the budget of its solves runs out ``schedule.time_limit``
     after ``started`` (``time.perf_counter()``; default: now) less what follows them:
@@ -163,6 +174,7 @@ def make_problem(
         unflyable,
         deadline=deadline,
         finish=began + cfg.time_limit,
+        progress=progress,
     )
 
 

@@ -65,6 +65,7 @@ def reinsert(
         past = time.perf_counter() >= until  # the budget spent: sweeps only
         if past and done >= SURE_ROUNDS:
             break
+        prob.tick()
         lost = prob.lost(plans)
         centre = _centre(plans, lost, set_aside, makespan)
         if centre is None:

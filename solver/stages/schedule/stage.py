@@ -26,7 +26,9 @@ def compute(
     started = time.perf_counter()  # schedule.time_limit counts from here
     # the bound for any path of the problem itself: the planning buffers only lengthen paths
     bounds = certified_bounds(scenario, pool_workers(cfg, len(scenario.drones)))[1]
-    return plan_schedule(safety.timing(scenario), paths, conflicts, cfg, bounds=bounds, started=started)
+    return plan_schedule(
+        safety.timing(scenario), paths, conflicts, cfg, bounds=bounds, started=started, progress=progress
+    )
 
 
 def summary(r: ScheduleResult) -> str:
@@ -66,4 +68,6 @@ STAGE = Stage(
     read=read_schedule,
     summary=summary,
     volatile=("solver.json", "strategies.csv"),
+    unit="s of its time budget used",
+    estimate=False,
 )

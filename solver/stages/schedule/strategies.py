@@ -218,6 +218,7 @@ def _prioritized_pass(
     for k, i in enumerate(order):
         limit = cfg.time_limit if until is None else prob.limit(until, 1.0 / (len(order) - k))
         fixed[i], picked, stats = place_one(prob, i, fixed, allowed, times, limit)
+        prob.tick()
         first = np.where(picked != 0, picked, first)
         total_time += stats.solve_time_s
         variables += stats.variables
