@@ -84,6 +84,27 @@ def test_reinsertion_lowers_the_makespan_of_a_poor_pass_and_never_raises_it():
     assert np.all((orders != 0) == on)
 
 
+def test_reinsertion_stops_once_the_plan_lands_when_its_latest_drone_would_alone(monkeypatch):
+    # city's pass lands at its least makespan (the longest flight alone, from its earliest
+    # departure): no round is made for the sum of arrivals alone; with a sum objective they are
+    from solver.stages.schedule import reinsert as R
+    from solver.stages.schedule.problem import least_makespan
+
+    prob = _problem("city")
+    order = strategies.priority(prob)
+    better, first, _ = strategies._prioritized_pass(prob, order, None, None)
+    everyone = list(range(len(better)))
+    assert strategies.objective_value(prob, better, everyone) <= least_makespan(prob) + 1e-6
+    rounds = []
+    real = R._centre
+    monkeypatch.setattr(R, "_centre", lambda *a: rounds.append(1) or real(*a))
+    reinsert(prob, better, first, order, None, 200, float("inf"))
+    assert rounds == []
+    monkeypatch.setattr(prob, "weights", {"sum_of_arrivals": 1.0})  # no such floor: rounds run
+    reinsert(prob, better, first, order, None, 3, float("inf"))
+    assert rounds
+
+
 def test_the_prioritized_strategy_with_reinsertion_is_never_worse_than_without():
     scenario, paths, conflicts = _planned("swap", 10, 4)
     runs = [

@@ -240,6 +240,15 @@ def _least_speed_problem(d, path, v: float, a: float, route: int) -> str:
     return ""
 
 
+def least_makespan(prob: Problem) -> float:
+    """[s] The latest over the drones of its earliest departure plus its least usable duration
+    as planned: no timetable of the model lands earlier."""
+    def least(i: int) -> float:
+        return min(float(prob.durations[k]) for k in prob.keys.of(i) if track_feasible(prob, k))
+
+    return max(d.earliest_departure + least(i) for i, d in enumerate(prob.scenario.drones))
+
+
 def fixed_speed_bounds(prob: Problem, k: int) -> tuple[FloatArray, FloatArray]:
     """Earliest and latest times at the keys of a fixed-speed track."""
     d = prob.drone(k)

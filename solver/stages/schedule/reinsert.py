@@ -13,7 +13,9 @@ round never ends worse. A centre whose every neighbourhood fails is set aside un
 succeeds, and the next drone the objective turns on is tried (for a makespan the next to land:
 a better sum of arrivals lets the rounds go on). The rounds stop after
 ``schedule.reinsert_rounds``, at the budget's end (but not before :data:`SURE_ROUNDS`, made
-with the sweep alone), or when no drone left to try lost time.
+with the sweep alone), when no drone left to try lost time, or with a makespan objective once
+the plan lands when its latest drone would alone (:func:`.problem.least_makespan`: optimal,
+and what is left to gain is the tie-break's).
 
 It is the large-neighbourhood search of :mod:`.lns` with each neighbourhood solved greedily
 instead of by the MILP: a round costs a few single-drone placements (milliseconds each), so
@@ -31,7 +33,7 @@ from ...errors import InfeasibleError, RunFailure, SearchStopped
 from .milp import TIE_TOLERANCE, objective_value
 from .model import TrackPlan
 from .place import FixedTimes, applies, place, place_one
-from .problem import Problem
+from .problem import Problem, least_makespan
 
 SURE_ROUNDS = 25
 """Rounds made whatever is left of the budget, as the first prioritized pass is, but past it with
@@ -61,9 +63,10 @@ def reinsert(
     set_aside: set[int] = set()
     gains = 0
     times = FixedTimes(prob)
+    floor = least_makespan(prob) if set(prob.weights) == {"makespan"} else -np.inf
     for done in range(rounds):
         past = time.perf_counter() >= until  # the budget spent: sweeps only
-        if past and done >= SURE_ROUNDS:
+        if past and done >= SURE_ROUNDS or score[0] <= floor + TIE_TOLERANCE:
             break
         prob.tick()
         lost = prob.lost(plans)

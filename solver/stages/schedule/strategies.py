@@ -16,7 +16,7 @@ from .lns import improve, stats_after
 from .milp import TIE_TOLERANCE, objective_value, solve_milp
 from .model import STOPPED, Result, SolverStats, TrackPlan, relative_gap, unbounded_stats
 from .place import FixedTimes, place_one
-from .problem import Problem, track_feasible
+from .problem import Problem, least_makespan, track_feasible
 from .reinsert import reinsert
 from .senses import one_sense_routes
 from .tracks import realize
@@ -445,11 +445,7 @@ def _at_least_makespan(prob: Problem, plans: dict[int, TrackPlan]) -> SolverStat
     if set(prob.weights) != {"makespan"}:
         return None
     n = len(prob.scenario.drones)
-    bound = max(
-        prob.scenario.drones[i].earliest_departure
-        + min(float(prob.durations[k]) for k in prob.keys.of(i) if track_feasible(prob, k))
-        for i in range(n)
-    )
+    bound = least_makespan(prob)
     objective = objective_value(prob, plans, list(range(n)))
     if objective > bound + TIE_TOLERANCE:
         return None
