@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from ...errors import InfeasibleError, NoPathError
 from ...motion.smooth import allowance
 from ...scenario import Scenario
+from ..distances import Distances, station_room
 from .config import SafetyConfig
 from .sizing import clopper_pearson, runs_for_claim, size_buffer
 
@@ -91,19 +92,19 @@ class SafetyResult:
     that would compute them again with the same inputs; never written. Not ``fidelity``'s: that
     stage flies draws of its own, none of which sized the buffers."""
 
+    @property
+    def distances(self) -> Distances:
+        """The planning distances: the buffers and the smoothing allowance."""
+        return Distances(self.clearance_buffer, self.separation_buffer, self.smoothing)
+
     def planning(self, scenario: Scenario) -> Scenario:
-        """The scenario the planning stages plan with (the buffers added)."""
-        return scenario.buffered(self.clearance_buffer, self.separation_buffer)
+        """The scenario the trajectories are verified against (:meth:`Distances.planning`)."""
+        return self.distances.planning(scenario)
 
     def timing(self, scenario: Scenario) -> Scenario:
-        """The scenario the paths, the conflicts and the schedule plan with: :meth:`planning`
-        with the smoothing allowance on the clearance (at most the room the starts and goals
-        leave beyond the buffered clearance) and twice on the separation. The trajectories are
-        verified against :meth:`planning`."""
-        planning = self.planning(scenario)
-        if self.smoothing == 0.0:
-            return planning
-        return planning.buffered(min(self.smoothing, station_room(planning)), 2.0 * self.smoothing)
+        """The scenario the paths, the conflicts and the schedule plan with
+        (:meth:`Distances.timing`)."""
+        return self.distances.timing(scenario)
 
     @property
     def met(self) -> bool | None:
@@ -136,17 +137,6 @@ def smoothing_allowance(scenario: Scenario, configs: dict[str, Any] | None) -> f
     if traj is None or sched is None or traj.method != "smooth":
         return 0.0
     return allowance(scenario.drones, sched.accel_reserve, traj.jerk_reserve, traj.window_share)
-
-
-def station_room(scenario: Scenario) -> float:
-    """Largest clearance buffer the starts and goals allow [m]: their least obstacle distance
-    beyond the clearance (inf without obstacles)."""
-    room = math.inf
-    for d in scenario.drones:
-        for p in (d.start, d.goal):
-            for o in scenario.obstacles:
-                room = min(room, float(o.signed_distance(p[None, :])[0]) - scenario.obstacle_clearance)
-    return max(room, 0.0)
 
 
 def provisional_margins(

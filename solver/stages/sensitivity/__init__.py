@@ -36,9 +36,11 @@ from ...errors import ConfigError, NoPathError, ScenarioError, SolverError
 from ...scenario import Scenario
 from ...scenario.variants import SENSITIVITY_STAGES as SWEEPABLE_STAGES
 from ...scenario.variants import Assignment, make_variant
-from ..conflicts import ConflictsConfig, find_conflicts
-from ..paths import PathsConfig, PathSet, plan_paths
-from ..schedule import ScheduleConfig, plan_schedule
+from ..conflicts import ConflictsConfig
+from ..distances import Distances
+from ..paths import PathsConfig, PathSet
+from ..planning import plan
+from ..schedule import ScheduleConfig
 from .config import SensitivityConfig
 
 COLUMNS = (
@@ -119,7 +121,7 @@ def analyse_sensitivity(
     configs: dict[str, Any],
     cfg: SensitivityConfig,
     progress: Callable[[int, int], None] | None = None,
-    buffers: tuple[float, float] = (0.0, 0.0),
+    distances: Distances | None = None,
 ) -> SensitivityResult:
     """Run every one-at-a-time variant through paths, conflicts and schedule.
 
@@ -134,10 +136,11 @@ def analyse_sensitivity(
         the schedule's strategy comparison is switched off for variants).
     cfg
         This stage's settings.
-    buffers
-        The plan's clearance and separation buffers [m] (the ``safety`` stage's, its smoothing
-        allowance included: :meth:`~solver.stages.safety.SafetyResult.timing`): every variant
-        plans with them on top of its own distances.
+    distances
+        The plan's distances beyond the problem's own (the ``safety`` stage's buffers and
+        smoothing allowance): every variant is planned for them on top of its own distances, by
+        :func:`~solver.stages.planning.plan` (the clearance buffer held at the room the
+        variant's stations leave).
 
     Raises
     ------
@@ -146,9 +149,10 @@ def analyse_sensitivity(
     """
     if not cfg.enabled:
         return SensitivityResult(pd.DataFrame(columns=list(COLUMNS)), (), "off")
+    distances = Distances() if distances is None else distances
     parameters = cfg.parameters(scenario)
     check_stage_settings(scenario, parameters)
-    base_key = _path_inputs(scenario.buffered(*buffers))
+    base_key = _path_inputs(distances.held(scenario).timing(scenario))
     rows: list[dict[str, Any]] = []
     times: list[float] = []
     total = sum(len(v) for _, v in parameters)
@@ -159,10 +163,9 @@ def analyse_sensitivity(
             a = Assignment(path, value)
             t0 = time.perf_counter()
             variant, settings = make_variant(scenario, [a])
-            variant = variant.buffered(*buffers)
             key = repr((variant.digest(), sorted((k, sorted(v.items())) for k, v in settings.items())))
             if key not in cache:
-                cache[key] = _evaluate(variant, settings, paths, base_key, configs)
+                cache[key] = _evaluate(variant, settings, paths, base_key, configs, distances)
             rows.append({"parameter": path, "value": a.label, **cache[key]})
             times.append(time.perf_counter() - t0)
             done += 1
@@ -179,22 +182,20 @@ def _evaluate(
     base_paths: PathSet,
     base_key: str,
     configs: dict[str, Any],
+    distances: Distances,
 ) -> dict[str, Any]:
     cfgs = {name: dataclasses.replace(configs[name], **settings.get(name, {})) for name in SWEEPABLE_STAGES}
     cfgs["schedule"] = dataclasses.replace(cfgs["schedule"], compare=False)
     empty = {c: float("nan") for c in COLUMNS[3:-1]}
+    same_paths = "paths" not in settings and _path_inputs(distances.held(variant).timing(variant)) == base_key
     try:
-        if "paths" in settings or _path_inputs(variant) != base_key:
-            paths = plan_paths(variant, cfgs["paths"])
-        else:
-            paths = base_paths
-        conflicts = find_conflicts(variant, paths, cfgs["conflicts"])
-        result = plan_schedule(variant, paths, conflicts, cfgs["schedule"])
+        made = plan(variant, distances, cfgs, "schedule", base_paths if same_paths else None)
     except NoPathError as exc:
         return {**empty, "status": "no_path", "message": str(exc)}
     except SolverError as exc:
         status = getattr(exc, "status", None) or "infeasible"
         return {**empty, "status": status, "message": str(exc)}
+    paths, conflicts, result = made.paths, made.conflicts, made.schedule
     table = result.timetable
     flight = table.arrivals - table.departures
     ver = result.verification

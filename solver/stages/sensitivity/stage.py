@@ -12,11 +12,8 @@ from .artifacts import read_sensitivity, write_sensitivity
 def compute(
     scenario, cfg: SensitivityConfig, *, paths: PathSet, configs: dict, safety: SafetyResult, progress=None
 ) -> SensitivityResult:
-    timing = safety.timing(scenario)  # the buffers and the smoothing allowance the plan keeps
-    buffers = (
-        timing.obstacle_clearance - scenario.obstacle_clearance, timing.separation - scenario.separation
-    )
-    return analyse_sensitivity(scenario, paths, configs, cfg, progress, buffers)
+    # the buffers and the smoothing allowance the plan keeps, on every variant
+    return analyse_sensitivity(scenario, paths, configs, cfg, progress, safety.distances)
 
 
 def summary(r: SensitivityResult) -> str:

@@ -54,11 +54,12 @@ from ...scenario.study_design import (
     parse_study,
 )
 from ...scenario.variants import Assignment, make_variant
-from ..conflicts import default_sight_step, find_conflicts
-from ..paths import PathSet, plan_paths
-from ..safety import SafetyResult, station_room
-from ..schedule import ScheduleResult, plan_schedule
-from ..trajectory import plan_trajectories
+from ..conflicts import default_sight_step
+from ..distances import Distances
+from ..paths import PathSet
+from ..planning import plan
+from ..safety import SafetyResult
+from ..schedule import ScheduleResult
 from .config import StudyConfig
 
 FloatArray = np.ndarray
@@ -153,31 +154,36 @@ def _solve(
     distances: SafetyResult | None = None,
 ) -> list[dict]:
     """One variant: paths and conflicts once, a schedule per objective; a row per objective."""
-    timing, planning = _distances(variant, distances)
+    held = _distances(distances)
     cfg_c = configs["conflicts"]
     if coarse > 1:
         chords = [vec_norm(d.goal - d.start) for d in variant.drones]
         base = cfg_c.sight_step or default_sight_step(min(chords), min(chords))
         cfg_c = dataclasses.replace(cfg_c, sight_step=base * coarse)
+    configs = {**configs, "conflicts": cfg_c}
     rows = []
     try:
-        paths = plan_paths(timing, configs["paths"])
-        conflicts = find_conflicts(timing, paths, cfg_c)
+        made = plan(variant, held, configs, until="conflicts")
     except SolverError as exc:
         return [_failed(o, exc) for o in objectives]
     fixed = any(d.fixed_speed for d in variant.drones)
     for o in objectives:
-        cfg_s = dataclasses.replace(configs["schedule"], objective=o, compare=False)
+        # a fixed-speed drone's flight: the holds it needs on the exact geometry, not the
+        # cover's, on the shortest routes (no bent-route search: a sweep maps the routes' model)
+        cfgs = {
+            **configs,
+            "schedule": dataclasses.replace(configs["schedule"], objective=o, compare=False),
+            "trajectory": dataclasses.replace(configs["trajectory"], bend_evaluations=0),
+        }
         try:
-            sched = plan_schedule(timing, paths, conflicts, cfg_s)
-            if fixed:  # the holds the flight needs on the exact geometry, not the cover's, on
-                # the shortest routes (no bent-route search: a sweep maps the routes' model)
-                cfg_t = dataclasses.replace(configs["trajectory"], bend_evaluations=0)
-                sched = plan_trajectories(planning, paths, conflicts, sched, cfg_t, timing=timing).schedule
+            got = plan(
+                variant, held, cfgs, "trajectory" if fixed else "schedule", made.paths, made.conflicts
+            )
         except SolverError as exc:
             rows.append(_failed(o, exc))
             continue
-        rows.append({"objective": o, **answer_row(variant, paths, sched), "message": ""})
+        sched = got.trajectories.schedule if fixed else got.schedule
+        rows.append({"objective": o, **answer_row(variant, made.paths, sched), "message": ""})
     return rows
 
 
@@ -204,19 +210,11 @@ def _worker(args):
     return _solve(variant, configs, objectives, coarse, distances)
 
 
-def _distances(problem: Scenario, distances: SafetyResult | None) -> tuple[Scenario, Scenario]:
-    """The scenarios ``problem`` is planned with, as the stages plan: its paths, conflicts and
-    schedule with the plan's buffers and the smoothing allowance (``timing``), its trajectories
-    verified with the buffers (``planning``); the problem itself without ``distances``. The
-    clearance buffer is held at the room the problem's stations leave (as the safety stage
-    holds it for the base problem: a variant may leave less); the allowance is the base
-    problem's drones'."""
-    if distances is None:
-        return problem, problem
-    room = station_room(problem)
-    if distances.clearance_buffer > room:
-        distances = dataclasses.replace(distances, clearance_buffer=room)
-    return distances.timing(problem), distances.planning(problem)
+def _distances(distances: SafetyResult | None) -> Distances:
+    """The planning distances every problem of the study is planned with (:func:`plan` holds
+    the clearance buffer at the room each one's stations leave): the safety stage's buffers
+    and smoothing allowance, the base problem's; none without ``distances``."""
+    return Distances() if distances is None else distances.distances
 
 
 @dataclass(frozen=True)
@@ -295,14 +293,14 @@ def _answers(
     """The base problem under every objective, flown and verified: one answer row each, and the
     flown paths (one sample a second) of those that have a plan."""
     answers, plans = [], {}
-    timing, planning = _distances(scenario, distances)
-    paths = plan_paths(timing, configs["paths"])
-    conflicts = find_conflicts(timing, paths, configs["conflicts"])
+    held = _distances(distances)
+    made = plan(scenario, held, configs, until="conflicts")
+    paths = made.paths
     for done, o in enumerate(objectives, start=1):
         cfg_s = dataclasses.replace(configs["schedule"], objective=o.objective, compare=False)
+        cfgs = {**configs, "schedule": cfg_s}
         try:
-            sched = plan_schedule(timing, paths, conflicts, cfg_s)
-            traj = plan_trajectories(planning, paths, conflicts, sched, configs["trajectory"], timing=timing)
+            traj = plan(scenario, held, cfgs, paths=paths, conflicts=made.conflicts).trajectories
         except SolverError as exc:
             answers.append({"label": o.label, **_failed(o.objective, exc)})
         else:

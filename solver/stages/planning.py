@@ -1,0 +1,81 @@
+"""One planning chain: a problem's paths, conflicts, schedule and trajectories for its planning
+distances.
+
+:func:`plan` is what every part that plans a problem outside the stages' own runs calls: the
+``sensitivity`` variants and the ``study``'s problems. Its distances are named values
+(:class:`~.distances.Distances`), held at the room each problem's stations leave, and it plans
+as the stages do: the paths, the conflicts and the schedule for :meth:`Distances.timing`, the
+trajectories verified against :meth:`Distances.planning`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any
+
+from ..scenario import Scenario
+from .conflicts import ConflictSet, find_conflicts
+from .distances import Distances
+from .paths import PathSet, plan_paths
+from .schedule import ScheduleResult, plan_schedule
+from .schedule.bound import certified_bounds
+from .schedule.problem import pool_workers
+from .trajectory import TrajectorySet, plan_trajectories
+
+UNTIL = ("paths", "conflicts", "schedule", "trajectory")
+"""Where :func:`plan` may stop."""
+
+
+@dataclass(frozen=True)
+class Plan:
+    """A problem planned as far as :func:`plan` was asked (the rest None)."""
+
+    paths: PathSet
+    conflicts: ConflictSet | None = None
+    schedule: ScheduleResult | None = None
+    trajectories: TrajectorySet | None = None
+
+
+def plan(
+    problem: Scenario,
+    distances: Distances,
+    configs: Mapping[str, Any],
+    until: str = "trajectory",
+    paths: PathSet | None = None,
+    conflicts: ConflictSet | None = None,
+) -> Plan:
+    """The plan of ``problem`` for ``distances`` (held at the room its stations leave), with the
+    stages' settings ``configs`` (by stage name), through the stage ``until``.
+
+    ``paths`` and ``conflicts``: made already for the same problem and distances (a variant
+    whose paths the change does not move; one problem scheduled for several objectives), used
+    instead of planning them again. The schedule's lower bound is ``problem``'s own, for any
+    path (:func:`~.schedule.bound.certified_bounds`), as the schedule stage gives it: the
+    planning distances only lengthen the paths.
+
+    Raises whatever the stages raise: :class:`~solver.errors.NoPathError`,
+    :class:`~solver.errors.InfeasibleError`, :class:`~solver.errors.RunFailure`.
+    """
+    if until not in UNTIL:
+        raise ValueError(f"plan: until must be one of {UNTIL}, got {until!r}")
+    held = distances.held(problem)
+    timing = held.timing(problem)
+    paths = plan_paths(timing, configs["paths"]) if paths is None else paths
+    if until == "paths":
+        return Plan(paths)
+    conflicts = find_conflicts(timing, paths, configs["conflicts"]) if conflicts is None else conflicts
+    if until == "conflicts":
+        return Plan(paths, conflicts)
+    cfg = configs["schedule"]
+    bounds = certified_bounds(problem, pool_workers(cfg, len(problem.drones)))[1]
+    schedule = plan_schedule(timing, paths, conflicts, cfg, bounds=bounds)
+    if until == "schedule":
+        return Plan(paths, conflicts, schedule)
+    trajectories = plan_trajectories(
+        held.planning(problem), paths, conflicts, schedule, configs["trajectory"], timing=timing
+    )
+    return Plan(paths, conflicts, schedule, trajectories)
+
+
+__all__ = ["UNTIL", "Plan", "plan"]
