@@ -386,9 +386,8 @@ class Profile:
         for h, w in self.hovers:
             here[np.abs(h - s) <= _EPS] += w
         out = self.t[k] + np.where(at_bound, 0.0, self._part_times(k, length))
-        if leave:
-            return np.where(at_bound, out, out + here)
-        return np.where(at_bound, out - here, out)
+        out = np.where(at_bound, out, out + here) if leave else np.where(at_bound, out - here, out)
+        return np.where(np.isnan(s), np.nan, out)
 
     def _part_times(self, k: NDArray[np.int64], length: FloatArray) -> FloatArray:
         """:func:`piece_time` of piece ``k`` over its first ``length`` [m], elementwise (the

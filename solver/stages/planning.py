@@ -14,6 +14,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from ..scenario import Scenario
 from .conflicts import ConflictSet, find_conflicts
 from .distances import Distances
@@ -44,6 +47,7 @@ def plan(
     until: str = "trajectory",
     paths: PathSet | None = None,
     conflicts: ConflictSet | None = None,
+    bounds: NDArray[np.float64] | None = None,
 ) -> Plan:
     """The plan of ``problem`` for ``distances`` (held at the room its stations leave), with the
     stages' settings ``configs`` (by stage name), through the stage ``until``.
@@ -51,8 +55,8 @@ def plan(
     ``paths`` and ``conflicts``: made already for the same problem and distances (a variant
     whose paths the change does not move; one problem scheduled for several objectives), used
     instead of planning them again. The schedule's lower bound is ``problem``'s own, for any
-    path (:func:`~.schedule.bound.certified_bounds`), as the schedule stage gives it: the
-    planning distances only lengthen the paths.
+    path (:func:`~.schedule.bound.certified_bounds`, or ``bounds`` where they are made
+    already), as the schedule stage gives it: the planning distances only lengthen the paths.
 
     Raises whatever the stages raise: :class:`~solver.errors.NoPathError`,
     :class:`~solver.errors.InfeasibleError`, :class:`~solver.errors.RunFailure`.
@@ -68,7 +72,8 @@ def plan(
     if until == "conflicts":
         return Plan(paths, conflicts)
     cfg = configs["schedule"]
-    bounds = certified_bounds(problem, pool_workers(cfg, len(problem.drones)))[1]
+    if bounds is None:
+        bounds = certified_bounds(problem, pool_workers(cfg, len(problem.drones)))[1]
     schedule = plan_schedule(timing, paths, conflicts, cfg, bounds=bounds)
     if until == "schedule":
         return Plan(paths, conflicts, schedule)

@@ -18,7 +18,7 @@ from solver.stages.conflicts import ConflictsConfig, find_conflicts
 from solver.stages.paths import PathsConfig, plan_paths
 from solver.stages.schedule import ScheduleConfig, plan_schedule
 from solver.stages.trajectory import TrajectoryConfig, closed_form, gram, plan_trajectories
-from solver.stages.trajectory.corridor import kept_key_points
+from solver.stages.trajectory.knots import kept_key_points, knots_of, thinned
 from tests.conftest import DATA
 from tests.oracles import make_pathset, min_clearance
 
@@ -214,9 +214,14 @@ def test_key_points_closer_than_the_shortest_piece_are_left_out():
     times = np.array([0.0, 0.004, 0.5, 0.505, 0.52, 1.0, 1.006])
     assert kept_key_points(times).tolist() == [0, 2, 4, 6]
     assert kept_key_points(np.array([0.0, 2.0])).tolist() == [0, 1]
-    knots, ktimes, fixed, _, parent = T.corridor.knots_of(np.zeros((7, 3)) + times[:, None], times, 1.5)
+    points = np.zeros((7, 3)) + times[:, None]
+    per_piece, radius = np.array([10, 40, 12, 14, 20, 80]), np.array([3.0, 1.0, 3.0, 0.5, 2.0, 3.0])
+    p, t, n, r = thinned(points, times, per_piece, radius)
+    assert t.tolist() == times[[0, 2, 4, 6]].tolist() and np.array_equal(p, points[[0, 2, 4, 6]])
+    # each span the most samples and the least radius of the segments it covers
+    assert n.tolist() == [40, 14, 80] and r.tolist() == [1.0, 0.5, 2.0]
+    _, ktimes, fixed, _, _ = knots_of(p, t, 1.5)
     assert np.diff(ktimes).min() >= MIN_PIECE and fixed.all()
-    assert parent.tolist() == [1, 3, 4]  # the longest timetable segment each piece spans
 
 
 def test_limits_and_clearance_hold_at_dense_samples(sanity_result):

@@ -21,8 +21,11 @@ from .tracks import Track, exact, model_times
 
 FloatArray = NDArray[np.float64]
 TIE_LIMIT = 30.0
-"""Least time limit of the tie-breaking LP [s], also once the stage's budget is spent (an LP:
-it rarely takes a second, and one stopped short would leave the timetable to the machine)."""
+"""Least time limit of the tie-breaking LP [s], also once the stage's budget is spent, but not
+past the whole ``schedule.time_limit`` (:func:`_tie_limit`): an LP, it rarely takes a second,
+and one stopped short leaves the ties to the machine; where the stage's limit cuts it (on
+large problems, whose search the limit stopped anyway) the plan is as far as that machine
+got."""
 TIE_TOLERANCE = 1e-6
 """[s] Two timetables whose objectives differ by less than this tie, and the one that stands
 (the search's start, the first route round) is kept: which of two equally good plans comes out
@@ -130,7 +133,8 @@ def solve_milp(
 def _tie_limit(prob: Problem, limit: float) -> float:
     """The tie-breaking LP's time limit [s]: its search's ``limit``, at least :data:`TIE_LIMIT`,
     but not past the whole ``schedule.time_limit`` (:attr:`Problem.finish`), and at least
-    :data:`~.problem.LEAST_LIMIT`. Should it stop short, the search's solution stands."""
+    :data:`~.problem.LEAST_LIMIT` (``limit`` where that is less). Should it stop short, the
+    search's solution stands."""
     return max(min(max(limit, TIE_LIMIT), prob.finish - time.perf_counter()), min(LEAST_LIMIT, limit))
 
 
@@ -474,8 +478,8 @@ def _break_ties(m: _Milp, cfg: ScheduleConfig, limit: float, route_bins: list) -
     model.setObjective(pulp.lpSum(tie))
     found = {v.name: v.varValue for v in model.variables()}
     t0 = time.perf_counter()
-    # an LP: it gets its search's limit, at least TIE_LIMIT; should it stop short, the
-    # first pass's solution stands (it meets every constraint; only the ties stay unbroken)
+    # an LP: it gets _tie_limit; should it stop short, the first pass's solution stands (it
+    # meets every constraint; only the ties stay unbroken)
     model.solve(make_solver(cfg, limit, {}))
     elapsed = time.perf_counter() - t0
     tie_status = solve_status(model, cfg.solver)[0]

@@ -89,6 +89,8 @@ class Problem:
     finish: float = math.inf
     """``time.perf_counter()`` at which the whole ``schedule.time_limit`` runs out: what a
     tie-breaking LP after the budget may still take."""
+    began: float = math.nan
+    """``time.perf_counter()`` from which ``schedule.time_limit`` counts (the stage's start)."""
     progress: Callable[[int, int], None] | None = field(default=None, repr=False, compare=False)
     """The stage's progress line, told the seconds used of ``schedule.time_limit`` (:meth:`tick`)."""
 
@@ -103,9 +105,9 @@ class Problem:
     def tick(self) -> None:
         """Tells the progress line how many seconds of ``schedule.time_limit`` are used (the
         runner prints it at most every 2 s; the stage may end before its budget)."""
-        if self.progress is not None and math.isfinite(self.finish):
+        if self.progress is not None and math.isfinite(self.began):
             total = max(int(math.ceil(self.cfg.time_limit)), 2)
-            used = int(time.perf_counter() - (self.finish - self.cfg.time_limit))
+            used = int(time.perf_counter() - self.began)
             self.progress(min(max(used, 1), total - 1), total)
 
     def drone(self, track: int):
@@ -174,6 +176,7 @@ def make_problem(
         unflyable,
         deadline=deadline,
         finish=began + cfg.time_limit,
+        began=began,
         progress=progress,
     )
 

@@ -60,6 +60,7 @@ from ..paths import PathSet
 from ..planning import plan
 from ..safety import SafetyResult
 from ..schedule import ScheduleResult
+from ..schedule.bound import certified_bounds
 from .config import StudyConfig
 
 FloatArray = np.ndarray
@@ -167,6 +168,7 @@ def _solve(
     except SolverError as exc:
         return [_failed(o, exc) for o in objectives]
     fixed = any(d.fixed_speed for d in variant.drones)
+    bounds = certified_bounds(variant)[1]  # one problem, every objective
     for o in objectives:
         # a fixed-speed drone's flight: the holds it needs on the exact geometry, not the
         # cover's, on the shortest routes (no bent-route search: a sweep maps the routes' model)
@@ -177,7 +179,7 @@ def _solve(
         }
         try:
             got = plan(
-                variant, held, cfgs, "trajectory" if fixed else "schedule", made.paths, made.conflicts
+                variant, held, cfgs, "trajectory" if fixed else "schedule", made.paths, made.conflicts, bounds
             )
         except SolverError as exc:
             rows.append(_failed(o, exc))
@@ -295,12 +297,12 @@ def _answers(
     answers, plans = [], {}
     held = _distances(distances)
     made = plan(scenario, held, configs, until="conflicts")
-    paths = made.paths
+    paths, bounds = made.paths, certified_bounds(scenario)[1]
     for done, o in enumerate(objectives, start=1):
         cfg_s = dataclasses.replace(configs["schedule"], objective=o.objective, compare=False)
         cfgs = {**configs, "schedule": cfg_s}
         try:
-            traj = plan(scenario, held, cfgs, paths=paths, conflicts=made.conflicts).trajectories
+            traj = plan(scenario, held, cfgs, "trajectory", paths, made.conflicts, bounds).trajectories
         except SolverError as exc:
             answers.append({"label": o.label, **_failed(o.objective, exc)})
         else:

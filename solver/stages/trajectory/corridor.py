@@ -14,9 +14,9 @@ from scipy import sparse
 
 from ...errors import RunFailure
 from ...geometry import convex_argmin_on_segments
-from ...motion.smooth import MIN_PIECE
 from ...scenario import Scenario
 from .config import TrajectoryConfig
+from .knots import knots_of
 from .model import DroneTrajectory
 from .polynomials import Layout, basis, closed_form_endpoints, free_map, layout, solve_layout
 
@@ -464,56 +464,6 @@ def solve_qp(scenario: Scenario, drone, lay: Layout, smp: Samples, keep: float) 
     if c is None:
         raise _NeedsStretch
     return c
-
-
-def kept_key_points(times: FloatArray, least: float = MIN_PIECE) -> NDArray[np.int64]:
-    """Indices of the key points a minimum-snap curve passes: the first, the last, and each
-    other one at least ``least`` [s] after the last kept and before the arrival. Key points can
-    lie microseconds apart (a box's corner beside a path's), and a piece that short needs a
-    jerk of 1e5 m/s^3; one left out is within ``v_max least`` of a kept one (verified)."""
-    kept = [0]
-    end = float(times[-1])
-    for k in range(1, len(times) - 1):
-        if times[k] - times[kept[-1]] >= least and end - times[k] >= least:
-            kept.append(k)
-    if len(times) > 1:
-        kept.append(len(times) - 1)
-    return np.array(kept, dtype=np.int64)
-
-
-def knots_of(points: FloatArray, times: FloatArray, max_time: float):
-    """Knots of the polynomial: the key points kept by :func:`kept_key_points`, plus free joints
-    that cut every piece longer than ``max_time`` into equal parts (better conditioning; the
-    unconstrained optimum is unchanged, since a C^3 joint without a prescribed position only
-    enlarges the spline space).
-
-    Returns knots (m, 3) (free ones on the segment, for reference), their times (m,), the
-    fixed mask (m,), the segment each piece runs along (m - 1, 2, 3: the chord between its kept
-    key points) and the timetable segment whose samples, radius and half-spaces it takes (m - 1,:
-    the longest of those it spans).
-    """
-    kept = kept_key_points(times)
-    knots, ktimes, fixed, segments, parent = [points[0]], [times[0]], [True], [], []
-    for a, b in zip(kept[:-1], kept[1:], strict=True):
-        T = times[b] - times[a]
-        own = int(a + np.argmax(np.diff(times[a : b + 1])))
-        parts = max(1, int(math.ceil(T / max_time - 1e-9)))
-        for q in range(1, parts + 1):
-            f = q / parts
-            knots.append(points[a] + f * (points[b] - points[a]))
-            ktimes.append(times[a] + f * T)
-            fixed.append(q == parts)
-            segments.append((points[a], points[b]))
-            parent.append(own)
-        ktimes[-1] = times[b]
-        knots[-1] = points[b]
-    return (
-        np.array(knots),
-        np.array(ktimes),
-        np.array(fixed),
-        np.array(segments, dtype=float).reshape(-1, 2, 3),
-        np.array(parent, dtype=np.int64),
-    )
 
 
 class DroneProblem:

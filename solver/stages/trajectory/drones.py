@@ -16,6 +16,7 @@ from ...scenario import Scenario
 from ..schedule import ScheduleResult
 from .config import TrajectoryConfig
 from .corridor import DroneProblem, corridor_halfspaces
+from .knots import thinned
 from .model import DroneTrajectory
 from .polynomials import closed_form
 
@@ -91,12 +92,13 @@ def run_drone_job(job: DroneJob) -> tuple[int, DroneTrajectory | None]:
     """
     cfg, scenario = job.cfg, job.scenario
     estimate = job.at is None and job.start is None
+    points, times, per_piece, radius = thinned(job.points, job.times, job.per_piece, job.radius)
     if estimate:  # the closed form's speeds and accelerations do not need the corridor
-        planes = [(np.zeros((0, 3)), np.zeros(0))] * (len(job.points) - 1)
+        planes = [(np.zeros((0, 3)), np.zeros(0))] * (len(points) - 1)
     else:
         reach = scenario.obstacle_clearance + math.sqrt(2.0) * cfg.max_deviation + 1e-6
-        planes = corridor_halfspaces(scenario, job.points, reach, cfg.clearance_margin)
-    problem = DroneProblem(scenario, job.i, job.points, job.times, cfg, job.per_piece, job.radius, planes)
+        planes = corridor_halfspaces(scenario, points, reach, cfg.clearance_margin)
+    problem = DroneProblem(scenario, job.i, points, times, cfg, per_piece, radius, planes)
     h = _grid_halvings(cfg.stretch_step)
 
     def stretch(j: int) -> float:
