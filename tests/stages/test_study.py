@@ -153,7 +153,7 @@ def test_the_study_plans_with_the_plan_s_buffers():
     })
     configs, _ = stage_configs(["trajectory.workers=1", "paths.workers=1", "schedule.workers=1"])
     own = run_study(sc, configs, StudyConfig()).answers.iloc[0]
-    wide = SafetyResult("fixed", 0.0, 20.0, 0.05)
+    wide = SafetyResult("fixed", 0.0, 20.0, 0.05).distances
     buffered = run_study(sc, configs, StudyConfig(), distances=wide).answers.iloc[0]
     assert own["status"] == buffered["status"] == "optimal"
     assert buffered["last_arrival_s"] > own["last_arrival_s"] + 1.0

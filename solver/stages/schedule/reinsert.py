@@ -112,14 +112,18 @@ def _centre(plans, lost, set_aside: set[int], makespan: bool) -> int | None:
     return max(free, key=lambda i: (lost[i], -i))
 
 
+def _behind(pairs: NDArray[np.int64], first: NDArray[np.int8], drone: int) -> NDArray[np.bool_]:
+    """(n_boxes,) the boxes where ``drone`` passes second."""
+    return ((pairs[:, 0] == drone) & (first == -1)) | ((pairs[:, 1] == drone) & (first == 1))
+
+
 def _ahead(prob: Problem, first: NDArray[np.int8], drone: int) -> set[int]:
     """The drones that pass before ``drone`` at a box of the routes flown."""
     pairs = prob.conflicts.pairs
     if not len(pairs):
         return set()
-    as_i = (pairs[:, 0] == drone) & (first == -1)
-    as_j = (pairs[:, 1] == drone) & (first == 1)
-    return set(pairs[as_i, 1].tolist()) | set(pairs[as_j, 0].tolist())
+    other = pairs[_behind(pairs, first, drone)]
+    return set(np.where(other[:, 0] == drone, other[:, 1], other[:, 0]).tolist())
 
 
 def _blockers(prob: Problem, plans, first: NDArray[np.int8], times: FixedTimes, drone: int) -> set[int]:
@@ -132,8 +136,7 @@ def _blockers(prob: Problem, plans, first: NDArray[np.int8], times: FixedTimes, 
     _, lo_c = times.of(k, plans[drone])
     tau = prob.cfg.time_gap
     out = set()
-    behind = ((pairs[:, 0] == drone) & (first == -1)) | ((pairs[:, 1] == drone) & (first == 1))
-    for b in np.flatnonzero(behind):
+    for b in np.flatnonzero(_behind(pairs, first, drone)):
         i, j = (int(x) for x in pairs[b])
         other = j if i == drone else i
         ko = keys.track(other, plans[other].route)
@@ -154,12 +157,13 @@ TIGHT = 1e-3
 def _neighbourhood(prob: Problem, plans, first, times, centre: int, level: int) -> list[int]:
     """The drones taken out with ``centre`` at ``level`` (1: those whose rows bind it; 2: and
     those whose rows bind them; 3: every drone ahead of it)."""
-    out = _blockers(prob, plans, first, times, centre)
-    if level == 2:
-        for j in list(out):
-            out |= _blockers(prob, plans, first, times, j)
     if level == 3:
         out = _ahead(prob, first, centre)
+    else:
+        out = _blockers(prob, plans, first, times, centre)
+        if level == 2:
+            for j in list(out):
+                out |= _blockers(prob, plans, first, times, j)
     out.discard(centre)
     return sorted(out)
 
@@ -176,14 +180,13 @@ def _placed_again(prob, plans, first, centre, out, rank, allowed, times, sweeps_
     for i in again:
         if sweeps_only:
             placed = place(prob, i, fixed, allowed, times) if applies(prob, i) else None
-            if placed is None:
-                return None
-            fixed[i], picked, _ = placed
-            orders = np.where(picked != 0, picked, orders)
-            continue
-        try:
-            fixed[i], picked, _ = place_one(prob, i, fixed, allowed, times, prob.limit())
-        except (InfeasibleError, RunFailure, SearchStopped):
+        else:
+            try:
+                placed = place_one(prob, i, fixed, allowed, times, prob.limit())
+            except (InfeasibleError, RunFailure, SearchStopped):
+                placed = None
+        if placed is None:
             return None
+        fixed[i], picked, _ = placed
         orders = np.where(picked != 0, picked, orders)
     return fixed, orders

@@ -58,7 +58,6 @@ from ..conflicts import default_sight_step
 from ..distances import Distances
 from ..paths import PathSet
 from ..planning import plan
-from ..safety import SafetyResult
 from ..schedule import ScheduleResult
 from ..schedule.bound import certified_bounds
 from .config import StudyConfig
@@ -152,10 +151,10 @@ def answer_row(scenario: Scenario, paths: PathSet, sched: ScheduleResult) -> dic
 
 def _solve(
     variant: Scenario, configs: dict[str, Any], objectives: tuple[str, ...], coarse: float,
-    distances: SafetyResult | None = None,
+    distances: Distances | None = None,
 ) -> list[dict]:
     """One variant: paths and conflicts once, a schedule per objective; a row per objective."""
-    held = _distances(distances)
+    held = Distances() if distances is None else distances
     cfg_c = configs["conflicts"]
     if coarse > 1:
         chords = [vec_norm(d.goal - d.start) for d in variant.drones]
@@ -212,13 +211,6 @@ def _worker(args):
     return _solve(variant, configs, objectives, coarse, distances)
 
 
-def _distances(distances: SafetyResult | None) -> Distances:
-    """The planning distances every problem of the study is planned with (:func:`plan` holds
-    the clearance buffer at the room each one's stations leave): the safety stage's buffers
-    and smoothing allowance, the base problem's; none without ``distances``."""
-    return Distances() if distances is None else distances.distances
-
-
 @dataclass(frozen=True)
 class StudyResult:
     """Output of the ``study`` stage."""
@@ -248,11 +240,12 @@ def run_study(
     configs: dict[str, Any],
     cfg: StudyConfig,
     progress: Callable[[int, int], None] | None = None,
-    distances: SafetyResult | None = None,
+    distances: Distances | None = None,
 ) -> StudyResult:
     """Answer the ``study:`` block (see the module docstring); an empty result without one.
-    ``distances``: the ``safety`` stage's result, whose buffers and smoothing allowance every
-    problem of the study is planned with, as the stages plan (None: the problems' own)."""
+    ``distances``: the ``safety`` stage's buffers and smoothing allowance
+    (:attr:`~solver.stages.safety.SafetyResult.distances`), which every problem of the study is
+    planned with, as the stages plan (None: the problems' own)."""
     study = scenario.study
     if study is None or not cfg.enabled:
         return StudyResult(pd.DataFrame(), {}, pd.DataFrame(), pd.DataFrame(), {})
@@ -290,12 +283,12 @@ def run_study(
 
 def _answers(
     scenario: Scenario, configs: dict[str, Any], objectives: tuple, tick: Callable[[int], None],
-    distances: SafetyResult | None = None,
+    distances: Distances | None = None,
 ) -> tuple[list[dict[str, Any]], dict[str, tuple]]:
     """The base problem under every objective, flown and verified: one answer row each, and the
     flown paths (one sample a second) of those that have a plan."""
     answers, plans = [], {}
-    held = _distances(distances)
+    held = Distances() if distances is None else distances
     made = plan(scenario, held, configs, until="conflicts")
     paths, bounds = made.paths, certified_bounds(scenario)[1]
     for done, o in enumerate(objectives, start=1):
@@ -331,7 +324,7 @@ def _sweep(
     thresholds: list[dict[str, Any]],
     done: int,
     tick: Callable[[int], None],
-    distances: SafetyResult | None = None,
+    distances: Distances | None = None,
 ) -> int:
     """One sweep: its grid of variants, then bisection where a one-parameter answer changes; adds
     to ``rows`` and ``thresholds`` and returns the progress count after its grid."""

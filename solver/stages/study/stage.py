@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import dataclasses
-
-import numpy as np
-
 from ..base import Stage
 from ..safety import SafetyResult
 from ..schedule import SOLVED
@@ -14,10 +10,8 @@ from .artifacts import read_study, write_study
 
 
 def compute(scenario, cfg: StudyConfig, *, configs: dict, safety: SafetyResult, progress=None) -> StudyResult:
-    # the buffers and the smoothing allowance the plan keeps, for every problem of the study; the
-    # loop's records stay behind (the variants go to worker processes)
-    distances = dataclasses.replace(safety, rounds=(), deficits=np.zeros((0, 4)), handover={})
-    return run_study(scenario, configs, cfg, progress, distances)
+    # the buffers and the smoothing allowance the plan keeps, for every problem of the study
+    return run_study(scenario, configs, cfg, progress, safety.distances)
 
 
 def summary(r: StudyResult) -> str:
