@@ -26,6 +26,7 @@ shift ``K`` makes ``H(c) <= T_c``). Weighted A* multiplies ``H`` by ``w >= 1``.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import numba
@@ -152,19 +153,23 @@ def _pop(heap, pos, size):
 
 
 @numba.njit(cache=True)
-def _astar(edges, nx, ny, nz, h, w_up, w_down, weight, src_idx, src_cost, dst_idx, dst_cost, q, dirs):
+def _astar(
+    edges, nx, ny, nz, h, w_up, w_down, weight, src_idx, src_cost, dst_idx, dst_cost, q, dirs,
+    g, parent, heap, pos, touched,
+):
+    """The search, in the workspace ``g`` (n_cells + 1,), all +inf on entry and again on exit,
+    ``parent``, ``pos``, ``touched`` (n_cells + 1,) int and ``heap`` (n_cells + 1, 3), whose
+    contents on entry do not matter."""
     n_cells = nx * ny * nz
     goal = n_cells
     # g is the best known cost; a closed (expanded) node gets g = -inf, so that no cheaper
     # route can "improve" it: equal-length routes that sum their steps in another order differ
     # in the last bits and would otherwise reopen nodes. parent is read only along the final
-    # path, where it has been written, so it needs no initialisation.
-    g = np.full(n_cells + 1, np.inf)
-    parent = np.empty(n_cells + 1, dtype=np.int64)
+    # path, where it has been written, so it needs no initialisation. Every node whose g leaves
+    # +inf is listed in touched, and set back at the end.
     # Indexed heap with decrease-key: a node is queued at most once, at heap row pos[node]
-    # (valid while 0 < g[node] < inf is "queued"; np.empty pages are touched only when used).
-    heap = np.empty((n_cells + 1, 3))
-    pos = np.empty(n_cells + 1, dtype=np.int64)
+    # (valid while 0 < g[node] < inf is "queued").
+    n_touched = 0
     # Goal cells: a bounding box of cell coordinates for a cheap test, then a scan.
     ndst = dst_idx.shape[0]
     dst_i = dst_idx // (ny * nz)
@@ -184,6 +189,8 @@ def _astar(edges, nx, ny, nz, h, w_up, w_down, weight, src_idx, src_cost, dst_id
         s = src_idx[k]
         parent[s] = -1
         g[s] = src_cost[k]
+        touched[n_touched] = s
+        n_touched += 1
         dz = (qk - s % nz) * h
         phi = w_up * dz if dz > 0 else -w_down * dz
         hh = h * _octile(s // (ny * nz) - qi, (s // nz) % ny - qj, s % nz - qk) + phi - shift
@@ -208,6 +215,9 @@ def _astar(edges, nx, ny, nz, h, w_up, w_down, weight, src_idx, src_cost, dst_id
                     ng = gn + dst_cost[k]
                     if ng < g[goal]:
                         queued = g[goal] < np.inf
+                        if not queued:
+                            touched[n_touched] = goal
+                            n_touched += 1
                         g[goal] = ng
                         parent[goal] = node
                         size = _push_or_decrease(heap, pos, size, queued, ng, ng, goal)
@@ -220,6 +230,9 @@ def _astar(edges, nx, ny, nz, h, w_up, w_down, weight, src_idx, src_cost, dst_id
             if ng >= g[m]:
                 continue
             queued = g[m] < np.inf
+            if not queued:
+                touched[n_touched] = m
+                n_touched += 1
             g[m] = ng
             parent[m] = node
             mk = nk + dirs[d, 2]
@@ -228,9 +241,10 @@ def _astar(edges, nx, ny, nz, h, w_up, w_down, weight, src_idx, src_cost, dst_id
             hh = h * _octile(ni + dirs[d, 0] - qi, nj + dirs[d, 1] - qj, mk - qk) + phi - shift
             size = _push_or_decrease(heap, pos, size, queued, ng + weight * max(hh, 0.0), ng, m)
 
-    if best_cost == np.inf:
-        return np.inf, np.empty(0, dtype=np.int64), expansions
-    return best_cost, _trace(parent, goal), expansions
+    cells = np.empty(0, dtype=np.int64) if best_cost == np.inf else _trace(parent, goal)
+    for k in range(n_touched):
+        g[touched[k]] = np.inf
+    return best_cost, cells, expansions
 
 
 @numba.njit(cache=True)
@@ -284,6 +298,31 @@ def _trace(parent, goal):
     return path
 
 
+_WORKSPACE = threading.local()
+
+
+def _workspace(size: int) -> tuple[NDArray, ...]:
+    """This thread's search arrays for ``size`` nodes (``g`` all +inf between searches), kept
+    from one search to the next: allocating and filling them took 11 ms a search on a grid of
+    2.2 M cells, a quarter of an average search of the 50-drone forest."""
+    ws = getattr(_WORKSPACE, "arrays", None)
+    if ws is None or len(ws[0]) != size:
+        ws = (
+            np.full(size, np.inf),
+            np.empty(size, dtype=np.int64),
+            np.empty((size, 3)),
+            np.empty(size, dtype=np.int64),
+            np.empty(size, dtype=np.int64),
+        )
+        _WORKSPACE.arrays = ws
+    return ws
+
+
+def release_workspace() -> None:
+    """Free this thread's search arrays (the next search allocates them again)."""
+    _WORKSPACE.arrays = None
+
+
 def _cheapest(cells, costs) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
     """Each distinct cell once, with its least cost."""
     cells = np.asarray(cells, dtype=np.int64)
@@ -331,20 +370,25 @@ def astar(
     dst_idx, dst_cost = _cheapest(*targets)
     if len(src_idx) == 0 or len(dst_idx) == 0:
         return SearchResult(cost=math.inf, cells=np.empty(0, dtype=np.int64), expansions=0)
-    cost, cells, expansions = _astar(
-        np.ascontiguousarray(edges.reshape(-1), dtype=np.uint32),
-        nx,
-        ny,
-        nz,
-        float(cell),
-        float(climb_weight),
-        float(descent_weight),
-        float(heuristic_weight),
-        np.ascontiguousarray(src_idx, dtype=np.int64),
-        np.ascontiguousarray(src_cost, dtype=np.float64),
-        np.ascontiguousarray(dst_idx, dtype=np.int64),
-        np.ascontiguousarray(dst_cost, dtype=np.float64),
-        np.array(reference, dtype=np.int64),
-        DIRECTIONS,
-    )
+    try:
+        cost, cells, expansions = _astar(
+            np.ascontiguousarray(edges.reshape(-1), dtype=np.uint32),
+            nx,
+            ny,
+            nz,
+            float(cell),
+            float(climb_weight),
+            float(descent_weight),
+            float(heuristic_weight),
+            np.ascontiguousarray(src_idx, dtype=np.int64),
+            np.ascontiguousarray(src_cost, dtype=np.float64),
+            np.ascontiguousarray(dst_idx, dtype=np.int64),
+            np.ascontiguousarray(dst_cost, dtype=np.float64),
+            np.array(reference, dtype=np.int64),
+            DIRECTIONS,
+            *_workspace(nx * ny * nz + 1),
+        )
+    except BaseException:
+        release_workspace()  # g may not be all +inf any more
+        raise
     return SearchResult(cost=float(cost), cells=cells, expansions=int(expansions))

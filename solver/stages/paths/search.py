@@ -20,7 +20,7 @@ from ...motion.flightpath import FlightPath, polyline_path, round_corners
 from ...motion.topp import profile
 from ...pool import process_pool
 from ...scenario import Drone, Scenario, format_point
-from .astar_kernel import DIRECTIONS, astar
+from .astar_kernel import DIRECTIONS, astar, release_workspace
 from .config import PathsConfig
 from .grid import build_grid
 from .level import level_path
@@ -88,10 +88,13 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
             _JOB = None
     else:
         results = []
-        for k in range(n):
-            results.append(job.plan(k))
-            if progress is not None:
-                progress(k + 1, n)
+        try:
+            for k in range(n):
+                results.append(job.plan(k))
+                if progress is not None:
+                    progress(k + 1, n)
+        finally:
+            release_workspace()
     waypoints, grid_paths, expansions, costs, times, alternatives, flights = (list(x) for x in zip(*results))
     return PathSet(
         drone_ids=scenario.drone_ids,

@@ -9,7 +9,7 @@ import pytest
 import scipy.sparse as sp
 from scipy.sparse.csgraph import dijkstra
 
-from solver.stages.paths.astar_kernel import DIRECTIONS, astar
+from solver.stages.paths.astar_kernel import _WORKSPACE, DIRECTIONS, astar, release_workspace
 
 
 def _edges_from_free(free: np.ndarray) -> np.ndarray:
@@ -122,3 +122,31 @@ def test_unreachable_goal_gives_infinite_cost():
         edges, free.shape, 1.0, (np.array([0]), np.zeros(1)), (np.array([35]), np.zeros(1)), (5, 5, 0)
     )
     assert math.isinf(res.cost) and res.cells.size == 0 and res.expansions > 0
+
+
+def test_a_search_leaves_the_kept_workspace_as_it_found_it():
+    # the arrays are kept from one search to the next: a search after others (one of them
+    # unreachable, which leaves the most nodes touched) gives what it gives on fresh arrays
+    rng = np.random.default_rng(3)
+    shape = (14, 12, 3)
+    free = rng.random(shape) > 0.25
+    edges = _edges_from_free(free)
+    cells = np.flatnonzero(free.reshape(-1))
+    walled = free.copy()
+    walled[7] = False
+    searches = [(edges, cells[:1], cells[-1:]), (_edges_from_free(walled), cells[:1], cells[-1:])]
+    searches += [(edges, cells[k : k + 1], cells[-k - 1 : -k]) for k in (5, 9, 2)]
+
+    def run(e, s, t):
+        ref = np.unravel_index(int(t[0]), shape)
+        return astar(e, shape, 1.0, (s, np.zeros(1)), (t, np.full(1, 0.5)), ref)
+
+    release_workspace()
+    in_turn = [run(*args) for args in searches]
+    for args, got in zip(searches, in_turn):
+        release_workspace()
+        fresh = run(*args)
+        assert got.cost == fresh.cost and got.expansions == fresh.expansions
+        np.testing.assert_array_equal(got.cells, fresh.cells)
+    assert math.isinf(in_turn[1].cost) and np.isfinite(in_turn[0].cost)
+    assert np.all(_WORKSPACE.arrays[0] == np.inf)
