@@ -138,7 +138,7 @@ def plan_sweep(
         base_overrides.append(f"fidelity.runs={runs}")
     if not any(o.startswith("fidelity.workers=") for o in base_overrides):
         base_overrides.append("fidelity.workers=1")  # the sweep is the parallel level
-    for stage in ("paths", "schedule", "trajectory"):
+    for stage in ("paths", "conflicts", "schedule", "trajectory"):
         if not any(o.startswith(f"{stage}.workers=") for o in base_overrides):
             base_overrides.append(f"{stage}.workers=1")
     if not any(o.startswith("sensitivity.enabled=") for o in base_overrides):

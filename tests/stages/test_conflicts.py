@@ -190,3 +190,14 @@ def test_boxes_merge_as_by_restarting_from_the_first_pair_after_each_merge(seed,
     want = _merge_by_restarting(boxes, waste)
     got = _merge(boxes, waste)
     assert [[float(v) for v in bx[:5]] + [bx[5]] for bx in got] == [[float(v) for v in bx[:5]] + [bx[5]] for bx in want]
+
+
+def test_the_boxes_do_not_depend_on_the_workers():
+    # a pool measures the route pairs; the boxes, their order and their groups are the same
+    scenario, paths, _ = bundled("swap")
+    here = find_conflicts(scenario, paths, ConflictsConfig(workers=1))
+    pooled = find_conflicts(scenario, paths, ConflictsConfig(workers=2))
+    assert len(here) > 20 and here.pairs_checked == pooled.pairs_checked
+    for field in ("pairs", "routes", "a", "b", "min_distance", "location", "group"):
+        np.testing.assert_array_equal(getattr(here, field), getattr(pooled, field))
+    assert here.reason == pooled.reason

@@ -35,6 +35,13 @@ class ConflictsConfig:
     """Cells per staircase step along the second drone's path (>= 1): the cover exceeds the
     exact region by at most this many cells plus one."""
 
+    workers: int = 0
+    """Processes that measure the route pairs (0: one per core from
+    :data:`~solver.stages.conflicts.find.POOL_PAIRS` pairs on; 1: here). The boxes do not
+    depend on it."""
+
+    unhashed = ("workers",)
+    """Settings that change how, not what, the stage computes: left out of the input hash."""
     renamed = {"margin": "extra_separation"}  # "margin" is the safety stage's mode
 
     def __post_init__(self) -> None:
@@ -46,5 +53,7 @@ class ConflictsConfig:
             raise ConfigError(f"conflicts.sight_step must be >= 0 (0: auto), got {self.sight_step}")
         if not (self.strip >= 0 and math.isfinite(self.strip)):
             raise ConfigError(f"conflicts.strip must be >= 0 m (0: auto), got {self.strip}")
+        if not 0 <= self.workers <= 256:
+            raise ConfigError(f"conflicts.workers must be in 0..256 (0: the cores), got {self.workers}")
         if not 1 <= self.sight_strip <= 100:
             raise ConfigError(f"conflicts.sight_strip must be in 1..100, got {self.sight_strip}")

@@ -2,15 +2,23 @@
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from ...errors import InfeasibleError
+from ...pool import forked_map
 from ...scenario import Scenario
 from ..paths import PathSet
 from .boxes import Chords, pair_cover, segments_of
 from .config import ConflictsConfig
 from .model import ConflictSet, sampling_room
 from .sight import sees, sight_boxes
+
+POOL_PAIRS = 400
+"""Route pairs to measure from which ``conflicts.workers`` 0 (auto) measures them on a pool of
+one process per core (the 50-drone forest: 2,860, measured in 3.6 s here and 2.7 s on 2 cores;
+the 20-drone one: 445, 0.8 s and 0.4-0.5 s)."""
 
 
 def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> ConflictSet:
@@ -36,6 +44,7 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
     seg_checked = 0
     groups = 0
     if d > 0:
+        measured = []  # (i, j, ri, rj, grown) of the route pairs whose grown boxes meet
         for i in range(n):
             for j in range(i + 1, n):
                 for ri in range(len(routes[i])):
@@ -44,18 +53,27 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
                         grown = d + ci.sagitta + cj.sagitta + sampling_room(scenario, i, j)
                         lo_i, hi_i = path_lo[i][ri], path_hi[i][ri]
                         lo_j, hi_j = path_lo[j][rj], path_hi[j][rj]
-                        if not (np.all(hi_j >= lo_i - grown) and np.all(lo_j <= hi_i + grown)):
-                            continue
-                        pairs_checked += 1
-                        boxes, checked = pair_cover(segs[i][ri], segs[j][rj], grown, cfg, d)
-                        seg_checked += checked
-                        used = set()
-                        for a1, a2, b1, b2, dmin, loc, comp in boxes:
-                            a1, a2, b1, b2 = ci.sigma(a1), ci.sigma(a2), cj.sigma(b1), cj.sigma(b2)
-                            group = -1 if comp < 0 else groups + comp
-                            used.add(comp)
-                            rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "separation", group))
-                        groups += len(used - {-1})
+                        if np.all(hi_j >= lo_i - grown) and np.all(lo_j <= hi_i + grown):
+                            measured.append((i, j, ri, rj, grown))
+
+        def cover(pair: tuple) -> tuple:
+            i, j, ri, rj, grown = pair
+            return pair_cover(segs[i][ri], segs[j][rj], grown, cfg, d)
+
+        workers = cfg.workers or ((os.cpu_count() or 1) if len(measured) >= POOL_PAIRS else 1)
+        chunk = max(1, len(measured) // (8 * max(workers, 1)))
+        covers = forked_map(cover, measured, workers, "conflicts.workers", chunk)
+        for (i, j, ri, rj, _), (boxes, checked) in zip(measured, covers):
+            ci, cj = chords[i][ri], chords[j][rj]
+            pairs_checked += 1
+            seg_checked += checked
+            used = set()
+            for a1, a2, b1, b2, dmin, loc, comp in boxes:
+                a1, a2, b1, b2 = ci.sigma(a1), ci.sigma(a2), cj.sigma(b1), cj.sigma(b2)
+                group = -1 if comp < 0 else groups + comp
+                used.add(comp)
+                rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "separation", group))
+            groups += len(used - {-1})
     for c in scenario.couplings:
         i, j = c.drones
         obstacle = scenario.obstacles[c.obstacle]

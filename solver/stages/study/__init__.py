@@ -204,6 +204,7 @@ def _worker(args):
     configs = {
         **configs,
         "paths": dataclasses.replace(configs["paths"], workers=1),
+        "conflicts": dataclasses.replace(configs["conflicts"], workers=1),
         "schedule": dataclasses.replace(configs["schedule"], workers=1),
         "trajectory": dataclasses.replace(configs["trajectory"], workers=1),
     }
