@@ -154,12 +154,14 @@ def _pop(heap, pos, size):
 
 @numba.njit(cache=True)
 def _astar(
-    edges, nx, ny, nz, h, w_up, w_down, weight, src_idx, src_cost, dst_idx, dst_cost, q, dirs,
+    edges, nx, ny, nz, h, w_up, w_down, weight, src_idx, src_cost, dst_idx, dst_cost, q, dirs, shut,
     g, parent, heap, pos, touched,
 ):
-    """The search, in the workspace ``g`` (n_cells + 1,), all +inf on entry and again on exit,
+    """The search, with no move into a column ``(i, j)`` where ``shut[i * ny + j]`` (an empty
+    ``shut``: none), in the workspace ``g`` (n_cells + 1,), all +inf on entry and again on exit,
     ``parent``, ``pos``, ``touched`` (n_cells + 1,) int and ``heap`` (n_cells + 1, 3), whose
     contents on entry do not matter."""
+    walls = shut.shape[0] > 0
     n_cells = nx * ny * nz
     goal = n_cells
     # g is the best known cost; a closed (expanded) node gets g = -inf, so that no cheaper
@@ -228,6 +230,8 @@ def _astar(
             m = node + off[d]
             ng = gn + step[d]
             if ng >= g[m]:
+                continue
+            if walls and shut[(ni + dirs[d, 0]) * ny + nj + dirs[d, 1]]:
                 continue
             queued = g[m] < np.inf
             if not queued:
@@ -298,6 +302,8 @@ def _trace(parent, goal):
     return path
 
 
+_NO_WALLS = np.zeros(0, dtype=np.bool_)
+
 _WORKSPACE = threading.local()
 
 
@@ -343,6 +349,7 @@ def astar(
     climb_weight: float = 0.0,
     descent_weight: float = 0.0,
     heuristic_weight: float = 1.0,
+    shut: NDArray[np.bool_] | None = None,
 ) -> SearchResult:
     """Least-cost path on the grid from any source cell to the virtual goal.
 
@@ -364,6 +371,9 @@ def astar(
         ``w_up``, ``w_down`` [-] (>= 0).
     heuristic_weight
         ``w`` [-] (>= 1); 1 keeps A* optimal.
+    shut
+        (nx, ny) columns closed at every height: no move enters them (sources and goal cells
+        are the caller's to keep out of them); None: none.
     """
     nx, ny, nz = shape
     src_idx, src_cost = _cheapest(*sources)
@@ -386,6 +396,7 @@ def astar(
             np.ascontiguousarray(dst_cost, dtype=np.float64),
             np.array(reference, dtype=np.int64),
             DIRECTIONS,
+            _NO_WALLS if shut is None else np.ascontiguousarray(shut, dtype=np.bool_).reshape(-1),
             *_workspace(nx * ny * nz + 1),
         )
     except BaseException:

@@ -20,7 +20,7 @@ from ...motion.flightpath import FlightPath, polyline_path, round_corners
 from ...motion.topp import profile
 from ...pool import process_pool
 from ...scenario import Drone, Scenario, format_point
-from .astar_kernel import DIRECTIONS, astar, release_workspace
+from .astar_kernel import astar, release_workspace
 from .config import PathsConfig
 from .grid import build_grid
 from .level import level_path
@@ -330,9 +330,8 @@ def _grid_alternatives(
         shut = np.zeros(grid.shape[:2], dtype=bool)
         for k, sign in blocks:
             shut |= wall(k, sign)
-        walled = _closed(grid, shut)
         try:
-            raw, _, _ = _search(scenario, walled, drone, weighted, direct=False)
+            raw, _, _ = _search(scenario, grid, drone, weighted, direct=False, shut=shut)
         except NoPathError:
             return None
         return _finish(scenario, raw, cfg)
@@ -352,26 +351,6 @@ def _grid_alternatives(
         order=lambda ray: (float(near_middle[ray[0]]), ray),
     )
     return tuple(found[1:])
-
-
-def _closed(grid: OccupancyGrid, shut: NDArray[np.bool_]) -> OccupancyGrid:
-    """The grid with the columns ``shut`` (nx, ny) closed at every height: their cells not free,
-    and no move into or out of them."""
-    ix, iy = np.nonzero(shut)
-    free = grid.free.copy()
-    free[ix, iy, :] = False
-    edges = grid.edges.copy()
-    edges[ix, iy, :] = 0
-    nx, ny, nz = grid.shape
-    zs = np.arange(nz)
-    for d, (dx, dy, dz) in enumerate(DIRECTIONS):
-        # the move d from cell c - (dx, dy, dz) enters the closed cell c: drop it
-        sx, sy, sz = ix - dx, iy - dy, zs - dz
-        ok = (sx >= 0) & (sx < nx) & (sy >= 0) & (sy < ny)
-        zok = (sz >= 0) & (sz < nz)
-        if ok.any() and zok.any():
-            edges[sx[ok][:, None], sy[ok][:, None], sz[zok][None, :]] &= ~(np.uint32(1) << np.uint32(d))
-    return dataclasses.replace(grid, free=free, edges=edges)
 
 
 def _column_centres(grid: OccupancyGrid) -> FloatArray:
@@ -435,7 +414,7 @@ def _round_instead(
         lo, hi = boxes[k]
         shut |= _over(cells, lo, hi, grow)
         try:
-            raw, cost, n_exp = _search(scenario, _closed(grid, shut), drone, cfg, direct=False)
+            raw, cost, n_exp = _search(scenario, grid, drone, cfg, direct=False, shut=shut)
         except NoPathError:
             break
         pts = _finish(scenario, raw, cfg)
@@ -448,8 +427,15 @@ def _climb_cost(dz: FloatArray, cfg: PathsConfig) -> FloatArray:
 
 
 def _search(
-    scenario: Scenario, grid: OccupancyGrid, drone: Drone, cfg: PathsConfig, direct: bool = True
+    scenario: Scenario,
+    grid: OccupancyGrid,
+    drone: Drone,
+    cfg: PathsConfig,
+    direct: bool = True,
+    shut: NDArray[np.bool_] | None = None,
 ) -> tuple[FloatArray, float, int]:
+    """The grid path of ``drone`` (or the straight segment where it is clear and ``direct``),
+    its cost and the expansions, with the columns ``shut`` (nx, ny) closed at every height."""
     c = scenario.obstacle_clearance
     obstacles = scenario.obstacles
     clear, _ = segment_clearance(obstacles, drone.start[None], drone.goal[None], reach=c, floor=c)
@@ -458,8 +444,8 @@ def _search(
         length = vec_norm(drone.goal - drone.start)
         cost = length + float(_climb_cost(np.array([drone.goal[2] - drone.start[2]]), cfg)[0])
         return pts, cost, 0
-    src = _join(scenario, grid, drone, cfg, leaving=True)
-    dst = _join(scenario, grid, drone, cfg, leaving=False)
+    src = _join(scenario, grid, drone, cfg, leaving=True, shut=shut)
+    dst = _join(scenario, grid, drone, cfg, leaving=False, shut=shut)
     result = astar(
         grid.edges,
         grid.shape,
@@ -470,6 +456,7 @@ def _search(
         cfg.climb_weight,
         cfg.descent_weight,
         cfg.heuristic_weight,
+        shut,
     )
     if not math.isfinite(result.cost):
         raise NoPathError(
@@ -483,10 +470,15 @@ def _search(
 
 
 def _join(
-    scenario: Scenario, grid: OccupancyGrid, drone: Drone, cfg: PathsConfig, leaving: bool
+    scenario: Scenario,
+    grid: OccupancyGrid,
+    drone: Drone,
+    cfg: PathsConfig,
+    leaving: bool,
+    shut: NDArray[np.bool_] | None = None,
 ) -> tuple[NDArray[np.int64], FloatArray]:
-    """Free cells near the start (``leaving``) or goal joined to it by a clear segment, and the
-    cost of that segment.
+    """Free cells near the start (``leaving``) or goal, outside the columns ``shut``, joined to
+    it by a clear segment, and the cost of that segment.
 
     Raises
     ------
@@ -502,7 +494,10 @@ def _join(
         hi = np.minimum(centre + r, n - 1)
         axes = [np.arange(lo[k], hi[k] + 1) for k in range(3)]
         ijk = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-        ijk = ijk[grid.free[ijk[:, 0], ijk[:, 1], ijk[:, 2]]]
+        open_ = grid.free[ijk[:, 0], ijk[:, 1], ijk[:, 2]]
+        if shut is not None:
+            open_ &= ~shut[ijk[:, 0], ijk[:, 1]]
+        ijk = ijk[open_]
         if len(ijk) == 0:
             continue
         centres = grid.origin + ijk * grid.cell

@@ -150,3 +150,33 @@ def test_a_search_leaves_the_kept_workspace_as_it_found_it():
         np.testing.assert_array_equal(got.cells, fresh.cells)
     assert math.isinf(in_turn[1].cost) and np.isfinite(in_turn[0].cost)
     assert np.all(_WORKSPACE.arrays[0] == np.inf)
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_shut_columns_are_as_if_closed_at_every_height(seed):
+    # Dijkstra on the grid with those columns not free, A* on the open grid told to shut them:
+    # a wall of shut columns across the middle with one gap, sources left of it, goals right
+    rng = np.random.default_rng(100 + seed)
+    shape = (int(rng.integers(6, 12)), int(rng.integers(6, 12)), int(rng.integers(1, 5)))
+    free = rng.random(shape) > 0.15
+    free[:, int(rng.integers(0, shape[1]))] = True  # a free row across, at every height
+    shut = rng.random(shape[:2]) > 0.85
+    mid = shape[0] // 2
+    shut[mid] = True
+    shut[mid, int(rng.integers(0, shape[1]))] = False
+    closed = free & ~shut[:, :, None]
+    left = np.flatnonzero(closed[: mid - 1].reshape(-1))
+    right = np.flatnonzero(closed[mid + 1 :].reshape(-1)) + (mid + 1) * shape[1] * shape[2]
+    src, dst = rng.choice(left, size=2, replace=False), rng.choice(right, size=3, replace=False)
+    src_cost, dst_cost = rng.uniform(0, 1, size=2), rng.uniform(0, 1, size=3)
+    ref = np.unravel_index(int(dst[0]), shape)
+    edges = _edges_from_free(free)
+    res = astar(edges, shape, 1.0, (src, src_cost), (dst, dst_cost), ref, shut=shut)
+    expected = _dijkstra_cost(closed, 1.0, 0.0, 0.0, src, src_cost, dst, dst_cost)
+    open_grid = astar(edges, shape, 1.0, (src, src_cost), (dst, dst_cost), ref)
+    if math.isinf(expected):
+        assert math.isinf(res.cost) and math.isfinite(open_grid.cost)
+        return
+    assert res.cost == pytest.approx(expected, rel=1e-12)
+    assert closed.reshape(-1)[res.cells].all()
+    assert open_grid.cost <= res.cost
