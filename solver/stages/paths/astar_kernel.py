@@ -78,77 +78,70 @@ def _octile(a: int, b: int, c: int) -> float:
 
 
 @numba.njit(cache=True, inline="always")
-def _less(heap, i, j) -> bool:
-    # rows are (f, -g, node): smaller f first, then larger g (deeper), then smaller node id
-    if heap[i, 0] != heap[j, 0]:
-        return heap[i, 0] < heap[j, 0]
-    if heap[i, 1] != heap[j, 1]:
-        return heap[i, 1] < heap[j, 1]
-    return heap[i, 2] < heap[j, 2]
+def _before(f, mg, node, heap, j) -> bool:
+    """(f, mg, node) comes before heap row j: smaller f, then larger g (deeper), then smaller node."""
+    if f != heap[j, 0]:
+        return f < heap[j, 0]
+    if mg != heap[j, 1]:
+        return mg < heap[j, 1]
+    return node < heap[j, 2]
 
 
 @numba.njit(cache=True, inline="always")
-def _swap(heap, pos, i, j) -> None:
-    for c in range(3):
-        t = heap[i, c]
-        heap[i, c] = heap[j, c]
-        heap[j, c] = t
-    pos[int(heap[i, 2])] = i
-    pos[int(heap[j, 2])] = j
-
-
-@numba.njit(cache=True)
-def _sift_up(heap, pos, i) -> None:
-    while i > 0:
-        par = (i - 1) >> 2
-        if _less(heap, i, par):
-            _swap(heap, pos, i, par)
-            i = par
-        else:
-            break
+def _place(heap, pos, i, f, mg, node) -> None:
+    heap[i, 0] = f
+    heap[i, 1] = mg
+    heap[i, 2] = node
+    pos[node] = i
 
 
 @numba.njit(cache=True)
 def _push_or_decrease(heap, pos, size, in_heap, f, g, node) -> int:
-    """Insert ``node`` with key (f, -g), or lower its key if it is queued; returns the size."""
+    """Insert ``node`` with key (f, -g), or lower its key if it is queued; returns the size. The
+    rows it passes move down one level each into the hole, and it is written once where it
+    stops (half the writes of swapping, and one ``pos`` entry per row moved)."""
     if in_heap:
         i = pos[node]
     else:
         i = size
         size += 1
-    heap[i, 0] = f
-    heap[i, 1] = -g
-    heap[i, 2] = node
-    pos[node] = i
-    _sift_up(heap, pos, i)
+    mg = -g
+    fn = float(node)
+    while i > 0:
+        par = (i - 1) >> 2
+        if _before(f, mg, fn, heap, par):
+            _place(heap, pos, i, heap[par, 0], heap[par, 1], int(heap[par, 2]))
+            i = par
+        else:
+            break
+    _place(heap, pos, i, f, mg, node)
     return size
 
 
 @numba.njit(cache=True)
 def _pop(heap, pos, size):
-    """Remove the root of the indexed 4-ary heap; returns (node, new size)."""
+    """Remove the root of the indexed 4-ary heap; returns (node, new size). The last row goes
+    down from the root as a hole that the smaller child fills, and is written where it stops."""
     node = int(heap[0, 2])
     size -= 1
     if size > 0:
-        heap[0, 0] = heap[size, 0]
-        heap[0, 1] = heap[size, 1]
-        heap[0, 2] = heap[size, 2]
-        pos[int(heap[0, 2])] = 0
+        f, mg, last = heap[size, 0], heap[size, 1], heap[size, 2]
         i = 0
         while True:
             first = 4 * i + 1
             if first >= size:
                 break
             best = first
-            last = min(first + 4, size)
-            for c in range(first + 1, last):
-                if _less(heap, c, best):
+            end = min(first + 4, size)
+            for c in range(first + 1, end):
+                if _before(heap[c, 0], heap[c, 1], heap[c, 2], heap, best):
                     best = c
-            if _less(heap, best, i):
-                _swap(heap, pos, i, best)
+            if not _before(f, mg, last, heap, best):
+                _place(heap, pos, i, heap[best, 0], heap[best, 1], int(heap[best, 2]))
                 i = best
             else:
                 break
+        _place(heap, pos, i, f, mg, int(last))
     return node, size
 
 
