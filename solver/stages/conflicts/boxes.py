@@ -29,10 +29,6 @@ class Chords:
         pts, arc, sag = paths.flight(i, r).chords(CHORD_SAGITTA)
         return cls(pts, arc_lengths(pts), arc, sag)
 
-    def sigma(self, c: float) -> float:
-        """Arc length along the path at chord length ``c``."""
-        return float(np.interp(c, self.chord, self.arc))
-
 
 @dataclass(frozen=True)
 class _Segments:

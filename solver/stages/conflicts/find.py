@@ -58,18 +58,17 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
 
         def cover(pair: tuple) -> tuple:
             i, j, ri, rj, grown = pair
-            return pair_cover(segs[i][ri], segs[j][rj], grown, cfg, d)
+            boxes, checked = pair_cover(segs[i][ri], segs[j][rj], grown, cfg, d)
+            return in_arc_length(boxes, chords[i][ri], chords[j][rj]), checked
 
         workers = cfg.workers or ((os.cpu_count() or 1) if len(measured) >= POOL_PAIRS else 1)
         chunk = max(1, len(measured) // (8 * max(workers, 1)))
         covers = forked_map(cover, measured, workers, "conflicts.workers", chunk)
         for (i, j, ri, rj, _), (boxes, checked) in zip(measured, covers):
-            ci, cj = chords[i][ri], chords[j][rj]
             pairs_checked += 1
             seg_checked += checked
             used = set()
             for a1, a2, b1, b2, dmin, loc, comp in boxes:
-                a1, a2, b1, b2 = ci.sigma(a1), ci.sigma(a2), cj.sigma(b1), cj.sigma(b2)
                 group = -1 if comp < 0 else groups + comp
                 used.add(comp)
                 rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "separation", group))
@@ -95,14 +94,25 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
                         status="infeasible",
                     )
                 used = set()
-                for a1, a2, b1, b2, dmin, loc, comp in found:
-                    a1, a2, b1, b2 = ci.sigma(a1), ci.sigma(a2), cj.sigma(b1), cj.sigma(b2)
+                for a1, a2, b1, b2, dmin, loc, comp in in_arc_length(found, ci, cj):
                     rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "line_of_sight", groups + comp))
                     used.add(comp)
                 groups += len(used)
     return _assemble(
         paths.drone_ids, rows, groups, pairs_checked, seg_checked, d, cfg.merge, cfg.cover, cfg.strip
     )
+
+
+def in_arc_length(boxes: list, ci: Chords, cj: Chords) -> list:
+    """Boxes ``(a1, a2, b1, b2, ...)`` in chord length along the two routes' chords, in arc
+    length along their flight paths: linear between the chord points, where the two are known
+    (``Chords.chord``, ``Chords.arc``)."""
+    if not boxes:
+        return boxes
+    ends = np.array([bx[:4] for bx in boxes], dtype=float)
+    a = np.interp(ends[:, :2], ci.chord, ci.arc).tolist()
+    b = np.interp(ends[:, 2:], cj.chord, cj.arc).tolist()
+    return [(*a[k], *b[k], *bx[4:]) for k, bx in enumerate(boxes)]
 
 
 def _assemble(
@@ -186,8 +196,7 @@ def widen_pairs(
                 boxes, count = pair_cover(si, sj, grown, cfg, d + more)
                 checked += count
                 used = set()
-                for a1, a2, b1, b2, dmin, loc, comp in boxes:
-                    a1, a2, b1, b2 = ci.sigma(a1), ci.sigma(a2), cj.sigma(b1), cj.sigma(b2)
+                for a1, a2, b1, b2, dmin, loc, comp in in_arc_length(boxes, ci, cj):
                     used.add(comp)
                     group = -1 if comp < 0 else groups + comp
                     rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "separation", group))
