@@ -79,6 +79,20 @@ class Segment:
         j = -w * w * v
         return np.array([p, v, a, j])
 
+    def points(self, sigma: FloatArray) -> FloatArray:
+        """Positions (k, 3) [m] at arc lengths ``sigma`` (k,): :meth:`derivatives`' first row,
+        by the same operations (``start`` itself at 0)."""
+        if self.center is None:
+            p = self.start + sigma[:, None] * self.direction
+        else:
+            rho = self.radius
+            phi = sigma / rho
+            c = np.array([math.cos(x) for x in phi.tolist()]).reshape(-1, 1)
+            s = np.array([math.sin(x) for x in phi.tolist()]).reshape(-1, 1)
+            p = self.center + rho * (c * -self.normal + s * self.direction)
+        p[sigma == 0.0] = self.start
+        return p
+
     def end(self, speed: float = 1.0) -> tuple[FloatArray, FloatArray]:
         d = self.derivatives(self.length, speed)
         return d[0], d[1] / speed

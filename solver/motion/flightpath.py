@@ -117,12 +117,11 @@ class FlightPath:
         ks = np.clip(np.searchsorted(starts, s, side="right") - 1, 0, len(self.segments) - 1)
         lengths = np.array([seg.length for seg in self.segments])
         sigmas = np.minimum(np.maximum(s - starts[ks], 0.0), lengths[ks])
-        for q in range(len(s)):  # as _locate, each value
-            if s[q] >= total - 1e-12:
-                out[q] = self.goal
-                continue
-            seg, sigma = self.segments[int(ks[q])], float(sigmas[q])
-            out[q] = seg.start if sigma == 0.0 else seg.derivatives(sigma, 1.0)[0]
+        end = s >= total - 1e-12  # as _locate, each value
+        out[end] = self.goal
+        for k in np.unique(ks[~end]).tolist():
+            q = np.flatnonzero((ks == k) & ~end)
+            out[q] = self.segments[k].points(sigmas[q])
         return out
 
     def kinematics(

@@ -3,9 +3,9 @@ drone's flight path)."""
 
 from __future__ import annotations
 
-import bisect
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
@@ -56,12 +56,38 @@ def _nearest(keys: FloatArray, values: FloatArray) -> NDArray[np.int64]:
     return np.where(take_right, right, left).astype(np.int64)
 
 
-def _around(have: list[float], lo: float, hi: float) -> list[float]:
-    """The sorted keys ``have`` from ``lo`` to ``hi`` and a little more (twice ``KEY_TOL`` and
-    one part in 1e12 on either side), a superset of those the tests of :func:`key_points` pick,
-    which then apply their own bounds as written."""
-    pad = 2.0 * KEY_TOL + 1e-12 * max(abs(lo), abs(hi), 1.0)
-    return have[bisect.bisect_left(have, lo - pad):bisect.bisect_right(have, hi + pad)]
+@numba.njit(cache=True)
+def _snap_track(initial, values, lower, length, snap, tol):
+    """One track's boundaries snapped, in the order given (``values`` (m,), ``lower`` (m,)
+    bool), against the sorted keys ``initial`` (k,) and those added before them: a lower
+    boundary moves to the largest key from ``value - snap`` to ``value + tol``, an upper one to
+    the least from ``value - tol`` to ``value + snap``; a boundary then within ``tol`` of no key
+    is a key of its own. Returns the snapped values (m,) and every key, sorted. (The keys are
+    sorted, so the largest or least in a range is found by bisection, and the key nearest a
+    value is one of the two either side of it.)"""
+    have = np.empty(initial.shape[0] + values.shape[0])
+    n = initial.shape[0]
+    have[:n] = initial
+    out = np.empty(values.shape[0])
+    for q in range(values.shape[0]):
+        value = min(max(values[q], 0.0), length)
+        if lower[q]:
+            j = np.searchsorted(have[:n], value + tol, side="right") - 1
+            if j >= 0 and have[j] >= value - snap:
+                value = have[j]
+        else:
+            j = np.searchsorted(have[:n], value - tol, side="left")
+            if j < n and have[j] <= value + snap:
+                value = have[j]
+        at = np.searchsorted(have[:n], value, side="left")
+        known = (at < n and abs(have[at] - value) <= tol) or (at > 0 and abs(have[at - 1] - value) <= tol)
+        if not known:
+            at = np.searchsorted(have[:n], value, side="right")
+            have[at + 1 : n + 1] = have[at:n].copy()
+            have[at] = value
+            n += 1
+        out[q] = value
+    return out, have[:n].copy()
 
 
 def key_points(paths: PathSet, conflicts: ConflictSet, snap: float = 0.0) -> Keys:
@@ -77,40 +103,34 @@ def key_points(paths: PathSet, conflicts: ConflictSet, snap: float = 0.0) -> Key
     """
     n = len(paths.drone_ids)
     tracks = tuple((i, r) for i in range(n) for r in range(len(paths.routes(i))))
-    index = {t: k for k, t in enumerate(tracks)}
     flights = [paths.flight(i, r) for i, r in tracks]
-    keys: list[list[float]] = [list(f.starts) + list(f.stops) for f in flights]
-    # boundaries per track: (value, is_lower, box, slot)
-    bounds: list[list[tuple[float, bool, int, int]]] = [[] for _ in tracks]
-    box_tracks = np.zeros((len(conflicts), 2), dtype=np.int64)
-    boxes = zip(conflicts.pairs, conflicts.routes, conflicts.a, conflicts.b)
-    for b, ((i, j), (ri, rj), a, bb) in enumerate(boxes):
-        ti, tj = index[(int(i), int(ri))], index[(int(j), int(rj))]
-        box_tracks[b] = ti, tj
-        bounds[ti] += [(float(a[0]), True, b, 0), (float(a[1]), False, b, 1)]
-        bounds[tj] += [(float(bb[0]), True, b, 2), (float(bb[1]), False, b, 3)]
-    snapped = np.zeros((len(conflicts), 4))
-    for k in range(len(tracks)):
-        length = flights[k].length
-        have = sorted(keys[k])  # the keys so far, in order: each test below looks at a few
-        for value, lower, b, slot in sorted(bounds[k]):
-            value = min(max(value, 0.0), length)
-            if lower:
-                near = _around(have, value - snap, value)
-                below = [h for h in near if value - snap <= h <= value + KEY_TOL]
-                value = float(max(below)) if below else value
-            else:
-                near = _around(have, value, value + snap)
-                above = [h for h in near if value - KEY_TOL <= h <= value + snap]
-                value = float(min(above)) if above else value
-            if not any(abs(h - value) <= KEY_TOL for h in _around(have, value, value)):
-                keys[k].append(value)
-                bisect.insort(have, value)
-            snapped[b, slot] = value
+    first = np.cumsum([0] + [len(paths.routes(i)) for i in range(n)])[:-1]  # each drone's first track
+    m = len(conflicts)
+    pairs = np.asarray(conflicts.pairs, dtype=np.int64).reshape(m, 2)
+    routes = np.asarray(conflicts.routes, dtype=np.int64).reshape(m, 2)
+    box_tracks = (first[pairs] + routes).astype(np.int64).reshape(m, 2)
+    # every boundary (value, lower, box, slot) and its track, slot by slot: a1, a2, b1, b2
+    ends = np.column_stack([np.asarray(conflicts.a, dtype=float), np.asarray(conflicts.b, dtype=float)])
+    value = ends.T.reshape(-1)
+    track = np.repeat(box_tracks, 2, axis=1).T.reshape(-1)
+    slot = np.repeat(np.arange(4), m)
+    box = np.tile(np.arange(m), 4)
+    lower = slot % 2 == 0
+    # by track, then in order of value, ties upper boundaries first, then by box and slot
+    order = np.lexsort((slot, box, lower, value, track))
+    cuts = np.searchsorted(track[order], np.arange(len(tracks) + 1))
+    snapped = np.zeros((m, 4))
+    every: list[FloatArray] = []
+    for k, f in enumerate(flights):
+        mine = order[cuts[k]:cuts[k + 1]]
+        initial = np.sort(np.array(list(f.starts) + list(f.stops), dtype=float))
+        out, have = _snap_track(initial, value[mine], lower[mine], f.length, float(snap), KEY_TOL)
+        snapped[box[mine], slot[mine]] = out
+        every.append(have)
     s_all, p_all = [], []
     for k in range(len(tracks)):
         length = flights[k].length
-        vals = np.unique(np.clip(np.array(keys[k]), 0.0, length))
+        vals = np.unique(np.clip(every[k], 0.0, length))
         vals = vals[np.r_[True, np.diff(vals) > KEY_TOL]]
         vals[-1] = length
         s_all.append(vals)
