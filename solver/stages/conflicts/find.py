@@ -37,42 +37,10 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
     chords = [[Chords.of(paths, i, r) for r in range(len(paths.routes(i)))] for i in range(n)]
     routes = [[c.points for c in cs] for cs in chords]
     segs = [[segments_of(w) for w in rs] for rs in routes]
-    path_lo = [[w.min(axis=0) for w in rs] for rs in routes]
-    path_hi = [[w.max(axis=0) for w in rs] for rs in routes]
     rows: list[tuple] = []  # (i, j, ri, rj, a1, a2, b1, b2, dmin, loc, reason, group)
-    pairs_checked = 0
-    seg_checked = 0
-    groups = 0
+    pairs_checked = seg_checked = groups = 0
     if d > 0:
-        measured = []  # (i, j, ri, rj, grown) of the route pairs whose grown boxes meet
-        for i in range(n):
-            for j in range(i + 1, n):
-                for ri in range(len(routes[i])):
-                    for rj in range(len(routes[j])):
-                        ci, cj = chords[i][ri], chords[j][rj]
-                        grown = d + ci.sagitta + cj.sagitta + sampling_room(scenario, i, j)
-                        lo_i, hi_i = path_lo[i][ri], path_hi[i][ri]
-                        lo_j, hi_j = path_lo[j][rj], path_hi[j][rj]
-                        if np.all(hi_j >= lo_i - grown) and np.all(lo_j <= hi_i + grown):
-                            measured.append((i, j, ri, rj, grown))
-
-        def cover(pair: tuple) -> tuple:
-            i, j, ri, rj, grown = pair
-            boxes, checked = pair_cover(segs[i][ri], segs[j][rj], grown, cfg, d)
-            return in_arc_length(boxes, chords[i][ri], chords[j][rj]), checked
-
-        workers = cfg.workers or ((os.cpu_count() or 1) if len(measured) >= POOL_PAIRS else 1)
-        chunk = max(1, len(measured) // (8 * max(workers, 1)))
-        covers = forked_map(cover, measured, workers, "conflicts.workers", chunk)
-        for (i, j, ri, rj, _), (boxes, checked) in zip(measured, covers):
-            pairs_checked += 1
-            seg_checked += checked
-            used = set()
-            for a1, a2, b1, b2, dmin, loc, comp in boxes:
-                group = -1 if comp < 0 else groups + comp
-                used.add(comp)
-                rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "separation", group))
-            groups += len(used - {-1})
+        rows, pairs_checked, seg_checked, groups = _separation(scenario, chords, segs, d, cfg)
     for c in scenario.couplings:
         i, j = c.drones
         obstacle = scenario.obstacles[c.obstacle]
@@ -101,6 +69,46 @@ def find_conflicts(scenario: Scenario, paths: PathSet, cfg: ConflictsConfig) -> 
     return _assemble(
         paths.drone_ids, rows, groups, pairs_checked, seg_checked, d, cfg.merge, cfg.cover, cfg.strip
     )
+
+
+def _separation(scenario: Scenario, chords, segs, d: float, cfg: ConflictsConfig) -> tuple:
+    """The separation boxes of every pair of routes whose bounding boxes, grown by ``d``, the
+    chords' sagittas and the sampling room, meet: the rows, the pairs and segment pairs
+    measured, and the groups numbered."""
+    n = len(chords)
+    path_lo = [[c.points.min(axis=0) for c in cs] for cs in chords]
+    path_hi = [[c.points.max(axis=0) for c in cs] for cs in chords]
+    measured = []  # (i, j, ri, rj, grown) of the route pairs whose grown boxes meet
+    for i in range(n):
+        for j in range(i + 1, n):
+            for ri in range(len(chords[i])):
+                for rj in range(len(chords[j])):
+                    ci, cj = chords[i][ri], chords[j][rj]
+                    grown = d + ci.sagitta + cj.sagitta + sampling_room(scenario, i, j)
+                    lo_i, hi_i = path_lo[i][ri], path_hi[i][ri]
+                    lo_j, hi_j = path_lo[j][rj], path_hi[j][rj]
+                    if np.all(hi_j >= lo_i - grown) and np.all(lo_j <= hi_i + grown):
+                        measured.append((i, j, ri, rj, grown))
+
+    def cover(pair: tuple) -> tuple:
+        i, j, ri, rj, grown = pair
+        boxes, checked = pair_cover(segs[i][ri], segs[j][rj], grown, cfg, d)
+        return in_arc_length(boxes, chords[i][ri], chords[j][rj]), checked
+
+    workers = cfg.workers or ((os.cpu_count() or 1) if len(measured) >= POOL_PAIRS else 1)
+    chunk = max(1, len(measured) // (8 * max(workers, 1)))
+    covers = forked_map(cover, measured, workers, "conflicts.workers", chunk)
+    rows: list[tuple] = []
+    seg_checked = groups = 0
+    for (i, j, ri, rj, _), (boxes, checked) in zip(measured, covers):
+        seg_checked += checked
+        used = set()
+        for a1, a2, b1, b2, dmin, loc, comp in boxes:
+            group = -1 if comp < 0 else groups + comp
+            used.add(comp)
+            rows.append((i, j, ri, rj, a1, a2, b1, b2, dmin, loc, "separation", group))
+        groups += len(used - {-1})
+    return rows, len(measured), seg_checked, groups
 
 
 def in_arc_length(boxes: list, ci: Chords, cj: Chords) -> list:

@@ -153,30 +153,24 @@ def _astar(
     """The search, with no move into a column ``(i, j)`` where ``shut[i * ny + j]`` (an empty
     ``shut``: none), in the workspace ``g`` (n_cells + 1,), all +inf on entry and again on exit,
     ``parent``, ``pos``, ``touched`` (n_cells + 1,) int and ``heap`` (n_cells + 1, 3), whose
-    contents on entry do not matter."""
+    contents on entry do not matter.
+
+    ``g`` is the best known cost; a closed (expanded) node gets -inf, so that no cheaper route
+    can "improve" it (equal-length routes that sum their steps in another order differ in the
+    last bits and would otherwise reopen nodes). ``parent`` is read only along the final path,
+    where it has been written. Every node whose ``g`` leaves +inf is listed in ``touched`` and
+    set back at the end. The heap is indexed, with decrease-key: a node is queued at most once,
+    at row ``pos[node]`` (valid while ``g[node]`` is finite)."""
     walls = shut.shape[0] > 0
-    n_cells = nx * ny * nz
-    goal = n_cells
-    # g is the best known cost; a closed (expanded) node gets g = -inf, so that no cheaper
-    # route can "improve" it: equal-length routes that sum their steps in another order differ
-    # in the last bits and would otherwise reopen nodes. parent is read only along the final
-    # path, where it has been written, so it needs no initialisation. Every node whose g leaves
-    # +inf is listed in touched, and set back at the end.
-    # Indexed heap with decrease-key: a node is queued at most once, at heap row pos[node]
-    # (valid while 0 < g[node] < inf is "queued").
+    goal = nx * ny * nz
     n_touched = 0
-    # Goal cells: a bounding box of cell coordinates for a cheap test, then a scan.
-    ndst = dst_idx.shape[0]
-    dst_i = dst_idx // (ny * nz)
-    dst_j = (dst_idx // nz) % ny
-    dst_k = dst_idx % nz
-    box_lo = (dst_i.min(), dst_j.min(), dst_k.min())
-    box_hi = (dst_i.max(), dst_j.max(), dst_k.max())
+    box_lo, box_hi = _goal_box(dst_idx, ny, nz)  # a cheap test, then a scan of the goal cells
 
     nd = dirs.shape[0]
     off, step = _moves(dirs, ny, nz, h, w_up, w_down)
     qi, qj, qk = q[0], q[1], q[2]
     shift = _shift(dst_idx, dst_cost, ny, nz, h, w_up, w_down, qi, qj, qk)
+    hq = (qi, qj, qk, h, w_up, w_down, shift)
 
     # Sources are unique (the wrapper keeps each cell's cheapest cost).
     size = 0
@@ -186,10 +180,8 @@ def _astar(
         g[s] = src_cost[k]
         touched[n_touched] = s
         n_touched += 1
-        dz = (qk - s % nz) * h
-        phi = w_up * dz if dz > 0 else -w_down * dz
-        hh = h * _octile(s // (ny * nz) - qi, (s // nz) % ny - qj, s % nz - qk) + phi - shift
-        size = _push_or_decrease(heap, pos, size, False, g[s] + weight * max(hh, 0.0), g[s], s)
+        hh = _heuristic(s // (ny * nz), (s // nz) % ny, s % nz, hq)
+        size = _push_or_decrease(heap, pos, size, False, g[s] + weight * hh, g[s], s)
 
     expansions = 0
     best_cost = np.inf
@@ -205,17 +197,8 @@ def _astar(
         nj = (node // nz) % ny
         nk = node % nz
         if box_lo[0] <= ni <= box_hi[0] and box_lo[1] <= nj <= box_hi[1] and box_lo[2] <= nk <= box_hi[2]:
-            for k in range(ndst):
-                if dst_idx[k] == node:
-                    ng = gn + dst_cost[k]
-                    if ng < g[goal]:
-                        queued = g[goal] < np.inf
-                        if not queued:
-                            touched[n_touched] = goal
-                            n_touched += 1
-                        g[goal] = ng
-                        parent[goal] = node
-                        size = _push_or_decrease(heap, pos, size, queued, ng, ng, goal)
+            size, n_touched = _to_goal(node, gn, dst_idx, dst_cost, g, parent, heap, pos, touched, size,
+                                       n_touched)
         mask = edges[node]
         for d in range(nd):
             if (mask >> np.uint32(d)) & np.uint32(1) == 0:
@@ -232,16 +215,51 @@ def _astar(
                 n_touched += 1
             g[m] = ng
             parent[m] = node
-            mk = nk + dirs[d, 2]
-            dz = (qk - mk) * h
-            phi = w_up * dz if dz > 0 else -w_down * dz
-            hh = h * _octile(ni + dirs[d, 0] - qi, nj + dirs[d, 1] - qj, mk - qk) + phi - shift
-            size = _push_or_decrease(heap, pos, size, queued, ng + weight * max(hh, 0.0), ng, m)
+            hh = _heuristic(ni + dirs[d, 0], nj + dirs[d, 1], nk + dirs[d, 2], hq)
+            size = _push_or_decrease(heap, pos, size, queued, ng + weight * hh, ng, m)
 
     cells = np.empty(0, dtype=np.int64) if best_cost == np.inf else _trace(parent, goal)
     for k in range(n_touched):
         g[touched[k]] = np.inf
     return best_cost, cells, expansions
+
+
+@numba.njit(cache=True, inline="always")
+def _heuristic(i, j, k, hq) -> float:
+    """``H`` of cell ``(i, j, k)`` (the module docstring), before the weight; ``hq`` is ``(qi,
+    qj, qk, h, w_up, w_down, K)``."""
+    qi, qj, qk, h, w_up, w_down, shift = hq
+    dz = (qk - k) * h
+    phi = w_up * dz if dz > 0 else -w_down * dz
+    return max(h * _octile(i - qi, j - qj, k - qk) + phi - shift, 0.0)
+
+
+@numba.njit(cache=True)
+def _goal_box(dst_idx, ny, nz):
+    """The bounding box of the goal cells' coordinates, (lo, hi) each (i, j, k)."""
+    dst_i = dst_idx // (ny * nz)
+    dst_j = (dst_idx // nz) % ny
+    dst_k = dst_idx % nz
+    return (dst_i.min(), dst_j.min(), dst_k.min()), (dst_i.max(), dst_j.max(), dst_k.max())
+
+
+@numba.njit(cache=True)
+def _to_goal(node, gn, dst_idx, dst_cost, g, parent, heap, pos, touched, size, n_touched):
+    """The virtual goal reached from the expanded ``node`` (cost ``gn``) where it is a goal
+    cell, with its terminal cost; returns the heap's size and the touched count."""
+    goal = g.shape[0] - 1
+    for k in range(dst_idx.shape[0]):
+        if dst_idx[k] == node:
+            ng = gn + dst_cost[k]
+            if ng < g[goal]:
+                queued = g[goal] < np.inf
+                if not queued:
+                    touched[n_touched] = goal
+                    n_touched += 1
+                g[goal] = ng
+                parent[goal] = node
+                size = _push_or_decrease(heap, pos, size, queued, ng, ng, goal)
+    return size, n_touched
 
 
 @numba.njit(cache=True)
