@@ -10,7 +10,6 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from .segment_kernel import cylinders_clearance
 from .shapes import _GOLDEN, _LINE_SEARCH_ITERATIONS, Cylinder, FloatArray, Obstacle
 
 
@@ -56,6 +55,8 @@ def segment_clearance(
     packed = _packed(obstacles)
     grown_lo, grown_hi = packed.lo - reach, packed.hi + reach
     if len(packed.cylinders):
+        from .segment_kernel import cylinders_clearance  # numba: not for checking a file
+
         at = packed.cylinder_index
         cylinders_clearance(
             np.ascontiguousarray(p0), np.ascontiguousarray(p1), packed.cylinders, grown_lo[at], grown_hi[at],
