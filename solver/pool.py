@@ -110,10 +110,12 @@ def forked_map(
 ) -> Iterator[Any]:
     """``fn`` of each of ``items``, in order: in a pool of ``workers`` forked processes, which
     inherit ``fn`` and all it refers to (copy on write) instead of receiving it pickled, where
-    that can pay (``workers`` above 1, two items or more, ``fork`` available); else here, one
-    after another. ``setting`` is the one a dead worker's error names (:func:`process_pool`)."""
+    that can pay and may be done (``workers`` above 1, two items or more, ``fork`` available,
+    this process not a daemon: a Dask nanny's worker, for one, may have no children); else
+    here, one after another. ``setting`` is the one a dead worker's error names (:func:`process_pool`)."""
     items = list(items)
-    if workers <= 1 or len(items) < 2 or "fork" not in mp.get_all_start_methods():
+    forking = "fork" in mp.get_all_start_methods() and not mp.current_process().daemon
+    if workers <= 1 or len(items) < 2 or not forking:
         yield from map(fn, items)
         return
     global _FORKED

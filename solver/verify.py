@@ -98,7 +98,8 @@ class Verification:
     """Largest ``|a| / a_max``; NaN for piecewise-linear motion (checked by reachability)."""
     violations: tuple[tuple, ...]
     """Rows ``(kind, drone, other, t, x, y, z, value, limit)``; kind is ``separation``,
-    ``clearance``, ``bounds``, ``speed``, ``min_speed``, ``acceleration``, ``line_of_sight`` (value: how far
+    ``clearance``, ``bounds`` (value: how far outside the world [m], inf at a sample that is not
+    finite), ``speed``, ``min_speed``, ``acceleration``, ``line_of_sight`` (value: how far
     outside the obstacle the joining segment passes [m]), ``constant_speed`` (value: ``|v|``) or
     ``curvature`` (value: ``|v x a| / |v|^3`` [1/m]); on polynomial trajectories also ``jerk`` and
     ``continuity`` (value: the largest step of acceleration or jerk at a break over its limit)."""
@@ -289,6 +290,10 @@ def _bounds_and_clearance(scenario: Scenario, m: Motion, rows: list[tuple]) -> f
     """World bounds and obstacle clearance of one motion, a row for the worst point outside and
     the worst piece too close; returns its least clearance [m] (+inf: nothing to measure)."""
     clr = scenario.obstacle_clearance
+    finite = np.isfinite(m.p).all(axis=1) & np.isfinite(m.t)
+    if not finite.all():  # a sample that is nowhere: outside the world, by an infinite amount
+        k = int(np.argmin(finite))
+        rows.append(("bounds", m.drone, "", float(m.t[k]), *m.p[k], math.inf, 0.0))
     # World bounds: a box is convex, so straight pieces between points inside stay inside.
     out = np.maximum(scenario.bounds_min - m.p, m.p - scenario.bounds_max).max(axis=1)
     k = int(np.argmax(out))

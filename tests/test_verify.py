@@ -227,3 +227,14 @@ def test_the_time_buckets_skip_no_pair_that_is_closest_or_too_close(seed):
     assert sorted((a, b) for a, b, _ in close) == sorted((a, b) for d, a, b in every if d < 50.0)
     too_close = sorted((a, b) for d, a, b in every if d < 40.0 - 1e-6)
     assert too_close and sorted(r[1:3] for r in rows) == too_close
+
+
+def test_a_sample_that_is_not_finite_is_outside_the_world():
+    # a NaN position (a broken trajectory) is no clearance and no place: a bounds row, not a pass
+    cyl = {"type": "cylinder", "center": [0.0, 30.0], "radius": 5.0, "z_min": -100.0, "z_max": 100.0}
+    p = np.array([[-50.0, 0, 0], [0.0, 0, np.nan], [50.0, 0, 0]])
+    a = Motion("D0", np.array([0.0, 5.0, 10.0]), p)
+    b = Motion("D1", np.array([0.0, 10.0]), np.array([[-50.0, 200, 0], [50.0, 200, 0]]))
+    ver = verify(_scenario(v_max=20.0, a_max=100.0, obstacles=[cyl]), [a, b])
+    rows = [r for r in ver.violations if r[0] == "bounds"]
+    assert len(rows) == 1 and rows[0][1] == "D0" and rows[0][3] == 5.0 and math.isinf(rows[0][7])

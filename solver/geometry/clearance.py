@@ -40,12 +40,23 @@ def segment_clearance(
     Returns
     -------
     clearance : (n,) [m]
-        ``+inf`` where no obstacle is within ``reach``.
+        ``+inf`` where no obstacle is within ``reach``; NaN where an end of the segment is not
+        finite (no clearance is known there: every check of ``clearance >= c`` fails).
     nearest : (n,) int
         Index of the obstacle attaining it, -1 where none.
     """
     p0 = np.atleast_2d(np.asarray(p0, dtype=float))
     p1 = np.atleast_2d(np.asarray(p1, dtype=float))
+    if p0.shape != p1.shape or p0.ndim != 2 or p0.shape[1] != 3:
+        raise ValueError(f"segment_clearance: p0 {p0.shape} and p1 {p1.shape} must both be (n, 3)")
+    out, nearest = _clearance(obstacles, p0, p1, reach, floor)
+    unknown = ~(np.isfinite(p0).all(axis=1) & np.isfinite(p1).all(axis=1))
+    out[unknown], nearest[unknown] = np.nan, -1
+    return out, nearest
+
+
+def _clearance(obstacles, p0: FloatArray, p1: FloatArray, reach: float, floor: float):
+    """:func:`segment_clearance` of finite segments."""
     n = len(p0)
     out = np.full(n, np.inf)
     nearest = np.full(n, -1, dtype=np.int64)

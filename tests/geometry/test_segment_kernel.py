@@ -57,3 +57,14 @@ def test_segment_clearance_gives_each_obstacle_s_numbers_and_the_lowest_index_of
     np.testing.assert_array_equal(got, want)
     np.testing.assert_array_equal(who, whom)
     assert (who == 1).any() and not (who == 3).any() and not (who == 6).any()
+
+
+def test_a_segment_with_an_end_not_finite_has_no_clearance_and_shapes_must_agree():
+    obstacles = (Cylinder((0.0, 0.0), 1.0, 0.0, 2.0), Box((5.0, 5.0, 0.0), (6.0, 6.0, 2.0)))
+    p0 = np.array([[3.0, 0.0, 1.0], [3.0, 0.0, np.nan], [3.0, 0.0, 1.0], [8.0, 8.0, 1.0]])
+    p1 = np.array([[3.0, 1.0, np.nan], [3.0, 1.0, 1.0], [3.0, 1.0, 1.0], [8.0, 9.0, np.inf]])
+    got, who = segment_clearance(obstacles, p0, p1)
+    assert np.isnan(got[[0, 1, 3]]).all() and (who[[0, 1, 3]] == -1).all()
+    assert got[2] == pytest.approx(2.0) and who[2] == 0
+    with pytest.raises(ValueError, match="must both be"):
+        segment_clearance(obstacles, p0, p1[:2])

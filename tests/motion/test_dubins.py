@@ -311,3 +311,17 @@ def test_the_tangent_graphs_arcs_are_flown_as_arcs():
         np.testing.assert_allclose(heading, b.direction, atol=1e-6)
     rounded = dubins.fillet(pts, RADIUS)
     assert dubins.curve_length(rounded) > path.length + 1e-2
+
+
+def test_points_are_derivatives_first_row_to_the_bit():
+    rng = np.random.default_rng(4)
+    pts = rng.uniform(-50, 50, size=(6, 3))
+    segments = list(dubins.fillet(pts, 4.0))
+    segments.append(dubins.line(np.array([-0.0, 1.0, 2.0]), np.array([3.0, -4.0, 5.0])))
+    assert any(s.center is not None for s in segments)
+    for seg in segments:
+        sigma = np.concatenate([[0.0, seg.length], rng.uniform(0, seg.length, 50)])
+        want = np.array([seg.start if x == 0.0 else seg.derivatives(float(x), 1.0)[0] for x in sigma])
+        got = seg.points(sigma)
+        np.testing.assert_array_equal(got, want)
+        assert np.array_equal(np.signbit(got), np.signbit(want))

@@ -387,6 +387,8 @@ def astar(
         are the caller's to keep out of them); None: none.
     """
     nx, ny, nz = shape
+    if shut is not None and np.shape(shut) != (nx, ny):
+        raise ValueError(f"astar: shut must be (nx, ny) = {(nx, ny)}, got {np.shape(shut)}")
     src_idx, src_cost = _cheapest(*sources)
     dst_idx, dst_cost = _cheapest(*targets)
     if len(src_idx) == 0 or len(dst_idx) == 0:

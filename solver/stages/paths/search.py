@@ -73,7 +73,7 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
     job = _PathJob(scenario, cfg, grid, disks, frozenset(coupled))
     n = len(scenario.drones)
     workers = cfg.workers or ((os.cpu_count() or 1) if sum(on_grid) >= 8 else 1)
-    if workers > 1 and n > 1 and "fork" in mp.get_all_start_methods():
+    if workers > 1 and n > 1 and "fork" in mp.get_all_start_methods() and not mp.current_process().daemon:
         # forked workers inherit the grid (copy on write) instead of receiving it
         global _JOB
         _JOB = job

@@ -1,0 +1,33 @@
+"""The forked pools: their results in order, and here, one after another, in a daemonic process
+(which may have no children)."""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+
+import pytest
+
+from solver.pool import forked_map
+
+
+def _square(x: int) -> int:
+    return x * x
+
+
+def _in_a_daemon(queue) -> None:
+    try:
+        queue.put(list(forked_map(_square, range(6), 2, "test.workers")))
+    except BaseException as exc:  # the parent shows it
+        queue.put(repr(exc))
+
+
+@pytest.mark.skipif("fork" not in mp.get_all_start_methods(), reason="forked pools need fork")
+def test_a_forked_map_gives_its_results_in_order_even_in_a_daemonic_process():
+    assert list(forked_map(_square, range(6), 2, "test.workers")) == [0, 1, 4, 9, 16, 25]
+    ctx = mp.get_context("fork")
+    queue = ctx.Queue()
+    child = ctx.Process(target=_in_a_daemon, args=(queue,), daemon=True)
+    child.start()
+    got = queue.get(timeout=60)
+    child.join(timeout=60)
+    assert got == [0, 1, 4, 9, 16, 25]
