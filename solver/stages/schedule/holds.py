@@ -80,6 +80,9 @@ class TrackTiming:
     """(n, n_holds) 1 where ``W_h`` counts in a key's latest time."""
     envelope: Envelope = field(compare=False, repr=False)
     """``base`` with its forward and backward curves, for what a cap at a hold changes."""
+    dips: dict = field(default_factory=dict, compare=False, repr=False)
+    """``(hold's arc length, loss)`` -> the cap found for it: a placement made again (reinsertion
+    places a drone again and again, a third of the times as before) bisects no more."""
 
     @property
     def duration(self) -> float:
@@ -98,7 +101,13 @@ class TrackTiming:
         return FlightPlan(float(departure), self.track.v_max, self.track.a_max, tuple(used))
 
     def _dip_cap(self, hold: Hold, loss: float) -> float:
-        """The speed cap ``x`` at the hold whose profile is ``loss`` longer than the free one."""
+        """The speed cap ``x`` at the hold whose profile is ``loss`` longer than the free one
+        (found once for each hold and loss)."""
+        if (hold.s, loss) not in self.dips:
+            self.dips[(hold.s, loss)] = self._bisected_cap(hold, loss)
+        return self.dips[(hold.s, loss)]
+
+    def _bisected_cap(self, hold: Hold, loss: float) -> float:
         top = float(self.base.x(np.array([hold.s]))[0])
         lo, hi = 0.0, math.sqrt(top)  # speeds: the loss falls as the cap rises
         for _ in range(60):

@@ -65,6 +65,24 @@ class FixedTimes:
     def __init__(self, prob: Problem) -> None:
         self.prob = prob
         self._seen: dict[tuple[int, int], tuple[FloatArray, FloatArray]] = {}
+        self._boxes: dict[int, tuple] = {}
+
+    def boxes_of(self, k: int) -> tuple[NDArray[np.int64], ...]:
+        """Track ``k``'s boxes in order: their index, the other track, +1 where ``k`` is the
+        box's drone i (else -1), ``k``'s lower and upper key (n, 2), the other's (n, 2), and
+        the group."""
+        if k not in self._boxes:
+            keys = self.prob.keys
+            bt = keys.box_tracks
+            box = np.flatnonzero((bt[:, 0] == k) | (bt[:, 1] == k))
+            is_i = bt[box, 0] == k
+            bk = keys.box_keys[box]
+            own = np.where(is_i[:, None], bk[:, :2], bk[:, 2:])
+            oth = np.where(is_i[:, None], bk[:, 2:], bk[:, :2])
+            other = np.where(is_i, bt[box, 1], bt[box, 0])
+            group = np.asarray(self.prob.conflicts.group, dtype=np.int64)[box]
+            self._boxes[k] = (box, other, np.where(is_i, 1, -1), own, oth, group)
+        return self._boxes[k]
 
     def of(self, k: int, plan: TrackPlan) -> tuple[FloatArray, FloatArray]:
         key = (k, id(plan))
@@ -187,13 +205,23 @@ def _opened(labels: dict, g: int, rows: _Rows, last: float) -> dict:
     left out (a lower one at most the label's delay, which only grows; an upper one at least
     ``last``, the latest any delay may be), so that the orders that make no difference to the
     rest of the path give one label, the one of least delay."""
+    # per delay, the least upper bound below last and the largest lower bound of the group's
+    # rows: what the rows do to a label, one after another, done at once
+    least: dict[int, float] = {}
+    for q, v in rows.first:
+        if v < last and v < least.get(q, math.inf):
+            least[q] = v
+    largest: dict[int, float] = {}
+    for q, v in rows.second:
+        if v > largest.get(q, -math.inf):
+            largest[q] = v
     out: dict[tuple, tuple[float, tuple]] = {}
     for key, (D, history) in labels.items():
         for is_first in (True, False):
             bounds = {q: [lo, up] for q, lo, up in key}
-            for q, v in rows.first if is_first else rows.second:
+            for q, v in (least if is_first else largest).items():
                 lo, up = bounds.setdefault(q, [-math.inf, math.inf])
-                if is_first and v < min(up, last):
+                if is_first and v < up:
                     bounds[q][1] = v
                 elif not is_first and v > max(lo, D):
                     bounds[q][0] = v
@@ -274,26 +302,29 @@ def _least_outside(x: float, forbidden) -> float:
 
 
 def _groups(prob: Problem, k, fixed_track, times: FixedTimes, tau_up, tau_lo, U, L) -> dict[int, _Rows]:
-    """The rows of every box of track ``k`` with a fixed drone's chosen track, by group."""
-    keys = prob.keys
+    """The rows of every box of track ``k`` with a fixed drone's chosen track, by group (groups
+    in order of their first box, each group's rows in box order)."""
+    box, other, sign, own, oth, group = times.boxes_of(k)
+    placed = np.array([o in fixed_track for o in other.tolist()], dtype=bool)
+    if not placed.any():
+        return {}
+    box, other, sign, own, oth, group = (x[placed] for x in (box, other, sign, own, oth, group))
+    lo_other = np.empty(len(box))  # the fixed drone's earliest time at its lower key of the box
+    up_other = np.empty(len(box))  # and its latest at its upper key
+    for o in np.unique(other).tolist():
+        mine = other == o
+        up_o, lo_o = times.of(o, fixed_track[o])
+        lo_other[mine] = lo_o[oth[mine, 0]]
+        up_other[mine] = up_o[oth[mine, 1]]
     tau = prob.cfg.time_gap + GUARD
-    bt = keys.box_tracks
+    # the free drone first: D_U(own upper) <= the other's earliest at its lower key - tau - tau_up;
+    # the fixed drone first: D_L(own lower) >= the other's latest at its upper key + tau - tau_lo
+    first = zip(U[own[:, 1]].tolist(), (lo_other - tau - tau_up[own[:, 1]]).tolist())
+    second = zip(L[own[:, 0]].tolist(), (up_other + tau - tau_lo[own[:, 0]]).tolist())
     rows: dict[int, tuple[list, list, list]] = {}
-    for b in np.flatnonzero((bt[:, 0] == k) | (bt[:, 1] == k)).tolist():
-        ti, tj = int(bt[b, 0]), int(bt[b, 1])
-        other = tj if ti == k else ti
-        if other not in fixed_track:
-            continue  # a route not chosen, or a drone not placed yet
-        up_o, lo_o = times.of(other, fixed_track[other])
-        a1, a2, b1, b2 = (int(x) for x in keys.box_keys[b])
-        g = int(prob.conflicts.group[b])
-        first, second, boxes = rows.setdefault(g, ([], [], []))
-        if ti == k:  # the free drone is the box's i: y = 1 puts it first
-            first.append((int(U[a2]), float(lo_o[b1] - tau - tau_up[a2])))
-            second.append((int(L[a1]), float(up_o[b2] + tau - tau_lo[a1])))
-            boxes.append((b, 1))
-        else:  # it is the box's j: y = 0 puts it first
-            first.append((int(U[b2]), float(lo_o[a1] - tau - tau_up[b2])))
-            second.append((int(L[b1]), float(up_o[a2] + tau - tau_lo[b1])))
-            boxes.append((b, -1))
-    return {g: _Rows(tuple(f), tuple(s), tuple(bx)) for g, (f, s, bx) in rows.items()}
+    for g, f, sc, b, sg in zip(group.tolist(), first, second, box.tolist(), sign.tolist()):
+        fs, ss, bs = rows.setdefault(g, ([], [], []))
+        fs.append(f)
+        ss.append(sc)
+        bs.append((b, sg))
+    return {g: _Rows(tuple(f), tuple(sc), tuple(bx)) for g, (f, sc, bx) in rows.items()}
