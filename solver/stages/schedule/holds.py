@@ -81,8 +81,9 @@ class TrackTiming:
     envelope: Envelope = field(compare=False, repr=False)
     """``base`` with its forward and backward curves, for what a cap at a hold changes."""
     dips: dict = field(default_factory=dict, compare=False, repr=False)
-    """``(hold's arc length, loss)`` -> the cap found for it: a placement made again (reinsertion
-    places a drone again and again, a third of the times as before) bisects no more."""
+    """``(hold's arc length, loss)`` -> the cap found for it, so that a placement made again
+    bisects no more (reinsertion places drones again and again: on the 200-drone forest a third
+    of the plans it realizes repeat an earlier one)."""
 
     @property
     def duration(self) -> float:
