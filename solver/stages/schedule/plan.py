@@ -132,6 +132,7 @@ def _baseline_aside(prob: Problem, stack: ExitStack):
         or cfg.workers == 1
         or multirotors < ASIDE_DRONES
         or "fork" not in mp.get_all_start_methods()
+        or mp.current_process().daemon  # (a Dask nanny's worker may have no children)
     ):
         return None
     global _ASIDE

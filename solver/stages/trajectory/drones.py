@@ -180,6 +180,8 @@ class Drones:
     def _workers(self) -> int:
         import os
 
+        if mp.current_process().daemon:
+            return 1  # a daemonic process (a Dask nanny's worker) may have no children
         if self.cfg.workers:
             return self.cfg.workers
         many = sum(not d.fixed_speed for d in self.scenario.drones) >= self.PARALLEL_FROM
