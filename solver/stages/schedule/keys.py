@@ -119,25 +119,16 @@ def key_points(paths: PathSet, conflicts: ConflictSet, snap: float = 0.0) -> Key
     # by track, then in order of value, ties upper boundaries first, then by box and slot
     order = np.lexsort((slot, box, lower, value, track))
     cuts = np.searchsorted(track[order], np.arange(len(tracks) + 1))
-    snapped = np.zeros((m, 4))
-    every: list[FloatArray] = []
+    box_keys = np.zeros((m, 4), dtype=np.int64)
+    s_all, p_all = [], []
     for k, f in enumerate(flights):
         mine = order[cuts[k]:cuts[k + 1]]
         initial = np.sort(np.array(list(f.starts) + list(f.stops), dtype=float))
-        out, have = _snap_track(initial, value[mine], lower[mine], f.length, float(snap), KEY_TOL)
-        snapped[box[mine], slot[mine]] = out
-        every.append(have)
-    s_all, p_all = [], []
-    for k in range(len(tracks)):
-        length = flights[k].length
-        vals = np.unique(np.clip(every[k], 0.0, length))
+        snapped, have = _snap_track(initial, value[mine], lower[mine], f.length, float(snap), KEY_TOL)
+        vals = np.unique(np.clip(have, 0.0, f.length))
         vals = vals[np.r_[True, np.diff(vals) > KEY_TOL]]
-        vals[-1] = length
+        vals[-1] = f.length
         s_all.append(vals)
-        p_all.append(flights[k].position(vals))
-    box_keys = np.zeros((len(conflicts), 4), dtype=np.int64)
-    owner = np.repeat(box_tracks, 2, axis=1)  # (boxes, 4): the track of each boundary
-    for k in np.unique(owner):
-        mine = owner == k
-        box_keys[mine] = _nearest(s_all[k], snapped[mine])
+        p_all.append(f.position(vals))
+        box_keys[box[mine], slot[mine]] = _nearest(vals, snapped)
     return Keys(tracks, tuple(s_all), tuple(p_all), box_tracks, box_keys)
