@@ -96,6 +96,18 @@ def process_pool(
     stop_pool(pool, failed=False)
 
 
+def may_have_children() -> bool:
+    """Whether this process may start workers: not a daemonic process (a Dask nanny's worker,
+    a worker of a ``multiprocessing`` pool), which may have no children."""
+    return not mp.current_process().daemon
+
+
+def forking() -> bool:
+    """Whether a pool of forked workers can be started here: ``fork`` available, and
+    :func:`may_have_children`."""
+    return "fork" in mp.get_all_start_methods() and may_have_children()
+
+
 _FORKED: Callable[[Any], Any] | None = None
 """The function of a :func:`forked_map` pool (set just before its workers fork)."""
 
@@ -110,12 +122,11 @@ def forked_map(
 ) -> Iterator[Any]:
     """``fn`` of each of ``items``, in order: in a pool of ``workers`` forked processes, which
     inherit ``fn`` and all it refers to (copy on write) instead of receiving it pickled, where
-    that can pay and may be done (``workers`` above 1, two items or more, ``fork`` available,
-    this process not a daemon: a Dask nanny's worker, for one, may have no children); else
-    here, one after another. ``setting`` is the one a dead worker's error names (:func:`process_pool`)."""
+    that can pay and may be done (``workers`` above 1, two items or more, :func:`forking`);
+    else here, one after another. ``setting`` is the one a dead worker's error names
+    (:func:`process_pool`)."""
     items = list(items)
-    forking = "fork" in mp.get_all_start_methods() and not mp.current_process().daemon
-    if workers <= 1 or len(items) < 2 or not forking:
+    if workers <= 1 or len(items) < 2 or not forking():
         yield from map(fn, items)
         return
     global _FORKED

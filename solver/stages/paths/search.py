@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import multiprocessing as mp
 import os
 import time
 from dataclasses import dataclass, field
@@ -18,7 +17,7 @@ from ...geometry import Cylinder, Sphere, segment_clearance
 from ...linalg import mat_mul, vec_norm
 from ...motion.flightpath import FlightPath, polyline_path, round_corners
 from ...motion.topp import profile
-from ...pool import process_pool
+from ...pool import forking, process_pool
 from ...scenario import Drone, Scenario, format_point
 from .astar_kernel import astar, release_workspace
 from .config import PathsConfig
@@ -73,7 +72,7 @@ def plan_paths(scenario: Scenario, cfg: PathsConfig, progress=None) -> PathSet:
     job = _PathJob(scenario, cfg, grid, disks, frozenset(coupled))
     n = len(scenario.drones)
     workers = cfg.workers or ((os.cpu_count() or 1) if sum(on_grid) >= 8 else 1)
-    if workers > 1 and n > 1 and "fork" in mp.get_all_start_methods() and not mp.current_process().daemon:
+    if workers > 1 and n > 1 and forking():
         # forked workers inherit the grid (copy on write) instead of receiving it
         global _JOB
         _JOB = job

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import multiprocessing as mp
 import time
 from contextlib import ExitStack
 
@@ -12,7 +11,7 @@ from numpy.typing import NDArray
 
 from ...errors import InfeasibleError, RunFailure
 from ...motion.at_speed import least_time
-from ...pool import process_pool
+from ...pool import forking, process_pool
 from ...scenario import Scenario
 from ...verify import Verification, verify
 from ..conflicts import ConflictSet
@@ -131,8 +130,7 @@ def _baseline_aside(prob: Problem, stack: ExitStack):
         or cfg.strategy == "baseline"
         or cfg.workers == 1
         or multirotors < ASIDE_DRONES
-        or "fork" not in mp.get_all_start_methods()
-        or mp.current_process().daemon  # (a Dask nanny's worker may have no children)
+        or not forking()
     ):
         return None
     global _ASIDE

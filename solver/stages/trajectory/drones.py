@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ...errors import InfeasibleError, RunFailure
-from ...pool import start_pool, stop_pool, worker_died
+from ...pool import may_have_children, start_pool, stop_pool, worker_died
 from ...scenario import Scenario
 from ..schedule import ScheduleResult
 from .config import TrajectoryConfig
@@ -180,8 +180,8 @@ class Drones:
     def _workers(self) -> int:
         import os
 
-        if mp.current_process().daemon:
-            return 1  # a daemonic process (a Dask nanny's worker) may have no children
+        if not may_have_children():
+            return 1
         if self.cfg.workers:
             return self.cfg.workers
         many = sum(not d.fixed_speed for d in self.scenario.drones) >= self.PARALLEL_FROM
