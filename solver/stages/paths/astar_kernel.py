@@ -209,6 +209,8 @@ def _astar(
                 continue
             if walls and shut[(ni + dirs[d, 0]) * ny + nj + dirs[d, 1]]:
                 continue
+            # the bookkeeping of _to_goal's, written out again here: as a shared helper it made
+            # this loop 1.4-2x slower (the 74 sampled searches of forest_50, side by side)
             queued = g[m] < np.inf
             if not queued:
                 touched[n_touched] = m
