@@ -67,6 +67,11 @@ class ScheduleConfig:
     """Rounds of reinsertion after the prioritized passes (:mod:`.reinsert`: the drone the
     objective turns on and those it waits for placed again, the others fixed; a round is kept
     only when it does better), within the passes' budget; 0: none."""
+    flip_steps: int = 3000
+    """Most steps of each flip search (:mod:`.flips`: a tabu search over the passing orders of
+    the prioritized plan's critical paths, each set of orders timed exactly), made before and
+    after the reinsertion rounds; 0: none. The search also stops after 300 steps without a
+    better plan."""
     split: bool = True
     """Solve the MILP of each connected component of the conflict graph (drones joined by a
     box or a coupling) on its own, when the objective allows it (makespan, total time, sum of
@@ -109,7 +114,9 @@ class ScheduleConfig:
             raise ConfigError(f"schedule.priority_passes must be in 1..20, got {self.priority_passes}")
         if not (0 <= self.key_snap <= 100):
             raise ConfigError(f"schedule.key_snap must be in [0, 100], got {self.key_snap}")
-        for name, most, unit in (("lns_size", 40, " drones"), ("reinsert_rounds", 100000, "")):
+        for name, most, unit in (
+            ("lns_size", 40, " drones"), ("reinsert_rounds", 100000, ""), ("flip_steps", 100000, "")
+        ):
             value = getattr(self, name)
             if not 0 <= value <= most:
                 raise ConfigError(f"schedule.{name} must be in 0..{most}{unit} (0: none), got {value}")

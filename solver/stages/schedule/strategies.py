@@ -12,6 +12,8 @@ from numpy.typing import NDArray
 from ...errors import InfeasibleError, RunFailure, SearchStopped
 from ...motion.at_speed import least_time
 from .baseline import baseline
+from .flips import applies as flips_apply
+from .flips import flip_search
 from .lns import improve, stats_after
 from .milp import TIE_TOLERANCE, objective_value, solve_milp
 from .model import STOPPED, Result, SolverStats, TrackPlan, relative_gap, unbounded_stats
@@ -182,17 +184,39 @@ def prioritized(
     return fixed, first_orders, dataclasses.replace(stats, solve_time_s=total_time, solves=solves)
 
 
+FLIP_SHARE = 0.25
+"""Share of the time left that the first flip search may take (it ends sooner where it stalls);
+the reinsertion rounds then have all but this share of what is left, the second flip search the
+rest."""
+
+
 def _reinserted(
     prob: Problem, best: Result, order: list[int], routes, until: float, nobody_waits: bool
 ) -> Result:
-    """The best pass ``best`` (in ``order``, on ``routes``) after ``schedule.reinsert_rounds``
-    rounds of :func:`.reinsert.reinsert` until ``until``, its solve time counting them."""
+    """The best pass ``best`` (in ``order``, on ``routes``) after a flip search
+    (:func:`.flips.flip_search`, ``schedule.flip_steps``), ``schedule.reinsert_rounds`` rounds of
+    :func:`.reinsert.reinsert` and a second flip search, until ``until``, its solve time counting
+    them."""
     fixed, first_orders, stats = best
-    if not prob.cfg.reinsert_rounds or nobody_waits:
+    cfg = prob.cfg
+    flips = cfg.flip_steps > 0 and not nobody_waits and flips_apply(prob, fixed)
+    if nobody_waits or not (flips or cfg.reinsert_rounds):
         return best
     began = time.perf_counter()
-    rounds = prob.cfg.reinsert_rounds
-    fixed, first_orders, _ = reinsert(prob, fixed, first_orders, order, routes, rounds, until)
+
+    def share(part: float) -> float:
+        now = time.perf_counter()
+        return now + part * max(until - now, 0.0)
+
+    if flips:
+        fixed, first_orders, _ = flip_search(prob, fixed, first_orders, share(FLIP_SHARE), cfg.flip_steps)
+    if cfg.reinsert_rounds:
+        fixed, first_orders, _ = reinsert(
+            prob, fixed, first_orders, order, routes, cfg.reinsert_rounds,
+            share(1.0 - FLIP_SHARE) if flips else until,
+        )
+    if flips:
+        fixed, first_orders, _ = flip_search(prob, fixed, first_orders, until, cfg.flip_steps)
     return fixed, first_orders, dataclasses.replace(
         stats, objective=objective_value(prob, fixed, list(range(len(fixed)))),
         solve_time_s=stats.solve_time_s + time.perf_counter() - began,
