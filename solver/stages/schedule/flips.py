@@ -44,9 +44,10 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from ...pool import forked_map
 from .milp import GUARD
 from .model import TrackPlan
-from .problem import Problem, on_grid
+from .problem import Problem, on_grid, pool_workers
 from .tracks import held_losses, model_times, realize
 
 FloatArray = NDArray[np.float64]
@@ -289,9 +290,10 @@ WIDEN = 0.5
 the drones landing within this much of the last, then twice this, and so on (up to
 :data:`WIDENINGS` times)."""
 WIDENINGS = 20
-REALIZE_S = 0.025
-"""[s] Time set aside per drone for realizing the plan the search found (its dips' speed caps
-bisected: on the 200-drone forest 161 plans in 4.5 s)."""
+REALIZE_S = 0.01
+"""[s] Time per drone that realizing the search's plan may take after its steps (its dips'
+speed caps bisected: 161 of the 200-drone forest's plans in 2.5-4.5 s on one core), for a
+caller that must end by a time."""
 CUTOFF = 0.05
 """A step whose makespan would pass the best plan's by more than this share is not taken (its
 timing stops there, which ends the long timings of orders with a cycle early)."""
@@ -301,8 +303,9 @@ def flip_search(
     prob: Problem, plans: dict[int, TrackPlan], first: NDArray[np.int8], until: float, steps: int
 ) -> tuple[dict[int, TrackPlan], NDArray[np.int8], int]:
     """The plans and passing orders after at most ``steps`` steps of the flip search (see the
-    module docstring) until ``until`` (a ``time.perf_counter()``), and how many of them found a
-    better plan; the plans as given where nothing better was found (see :func:`applies`)."""
+    module docstring) until ``until`` (a ``time.perf_counter()``; the better plan is then
+    realized, see :data:`REALIZE_S`), and how many of them found a better plan; the plans as
+    given where nothing better was found (see :func:`applies`)."""
     graph = order_graph(prob, plans, first)
     arrivals = graph.arrivals()
     if arrivals is None:  # (the plan's own orders: feasible but for rounding)
@@ -311,8 +314,7 @@ def flip_search(
     start = best
     tabu: dict[int, int] = {}
     step = since = gains = 0
-    stop = until - REALIZE_S * len(plans)  # (the better plan realized in time)
-    while step < steps and since < STALL and time.perf_counter() < stop:
+    while step < steps and since < STALL and time.perf_counter() < until:
         step += 1
         since += 1
         move = _best_move(graph, arrivals, tabu, step, best)
@@ -376,16 +378,27 @@ def _best_move(graph: OrderGraph, arrivals: FloatArray, tabu: dict[int, int], st
 
 def _realized(graph: OrderGraph, plans: dict[int, TrackPlan]) -> dict[int, TrackPlan]:
     """The plans of the graph's orders, timed as late as their least arrivals allow; a drone whose
-    departure and holds are those of its plan in ``plans`` keeps that plan."""
+    departure and holds are those of its plan in ``plans`` keeps that plan. The others are
+    realized in a forked pool where there are many (``schedule.workers``): most of the time is
+    their dips' bisections."""
     prob = graph.prob
     delays = graph.latest()
-    out = {}
+    out, jobs = dict(plans), []
     for i, plan in plans.items():
         k = int(graph.tracks[i])
         d = delays[graph.offsets[i]:graph.offsets[i + 1]]
         departure, losses = float(d[0]), np.maximum(np.diff(d), 0.0)
-        same = departure == plan.departure and np.array_equal(losses, held_losses(prob.timings[k], plan))
-        out[i] = plan if same else realize(prob, k, plan.route, departure, losses)
+        if departure != plan.departure or not np.array_equal(losses, held_losses(prob.timings[k], plan)):
+            jobs.append((i, k, plan.route, departure, losses))
+
+    def made(job) -> TrackPlan:
+        _, k, route, departure, losses = job
+        return realize(prob, k, route, departure, losses)
+
+    workers = pool_workers(prob.cfg, len(jobs))
+    chunk = max(1, len(jobs) // (4 * workers))
+    for job, plan in zip(jobs, forked_map(made, jobs, workers, "schedule.workers", chunk)):
+        out[job[0]] = plan
     return out
 
 

@@ -12,8 +12,8 @@ from numpy.typing import NDArray
 from ...errors import InfeasibleError, RunFailure, SearchStopped
 from ...motion.at_speed import least_time
 from .baseline import baseline
+from .flips import REALIZE_S, flip_search
 from .flips import applies as flips_apply
-from .flips import flip_search
 from .lns import improve, stats_after
 from .milp import TIE_TOLERANCE, objective_value, solve_milp
 from .model import STOPPED, Result, SolverStats, TrackPlan, relative_gap, unbounded_stats
@@ -184,18 +184,22 @@ def prioritized(
     return fixed, first_orders, dataclasses.replace(stats, solve_time_s=total_time, solves=solves)
 
 
-FLIP_SHARE = 0.25
-"""Share of the time left that the first flip search may take (it ends sooner where it stalls);
-the reinsertion rounds then have all but this share of what is left, the second flip search the
-rest."""
+FLIP_SHARE = 0.35
+"""Share of the time left that the flip search after the reinsertion rounds has at least (they
+have the rest; the search also has what they leave)."""
+CYCLE_SHARE = 0.25
+"""Share of the time the rounds and the search began with that must be left after the search
+for another round of both (when the search found a better plan)."""
 
 
 def _reinserted(
     prob: Problem, best: Result, order: list[int], routes, until: float, nobody_waits: bool
 ) -> Result:
-    """The best pass ``best`` (in ``order``, on ``routes``) after a flip search
-    (:func:`.flips.flip_search`, ``schedule.flip_steps``), ``schedule.reinsert_rounds`` rounds of
-    :func:`.reinsert.reinsert` and a second flip search, until ``until``, its solve time counting
+    """The best pass ``best`` (in ``order``, on ``routes``) after ``schedule.reinsert_rounds``
+    rounds of :func:`.reinsert.reinsert` (the drones the last waits for placed again: large
+    changes) and a flip search (:func:`.flips.flip_search`, ``schedule.flip_steps``: the passing
+    orders of the critical paths, timed exactly), and both again while the search finds a better
+    plan and :data:`CYCLE_SHARE` of the time is left; until ``until``, its solve time counting
     them."""
     fixed, first_orders, stats = best
     cfg = prob.cfg
@@ -203,20 +207,21 @@ def _reinserted(
     if nobody_waits or not (flips or cfg.reinsert_rounds):
         return best
     began = time.perf_counter()
-
-    def share(part: float) -> float:
-        now = time.perf_counter()
-        return now + part * max(until - now, 0.0)
-
-    if flips:
-        fixed, first_orders, _ = flip_search(prob, fixed, first_orders, share(FLIP_SHARE), cfg.flip_steps)
-    if cfg.reinsert_rounds:
-        fixed, first_orders, _ = reinsert(
-            prob, fixed, first_orders, order, routes, cfg.reinsert_rounds,
-            share(1.0 - FLIP_SHARE) if flips else until,
-        )
-    if flips:
-        fixed, first_orders, _ = flip_search(prob, fixed, first_orders, until, cfg.flip_steps)
+    total = until - began
+    while True:
+        if cfg.reinsert_rounds:
+            now = time.perf_counter()
+            rounds_until = now + (1.0 - FLIP_SHARE) * max(until - now, 0.0) if flips else until
+            fixed, first_orders, _ = reinsert(
+                prob, fixed, first_orders, order, routes, cfg.reinsert_rounds, rounds_until
+            )
+        if not flips:
+            break
+        # (ending in time: its plan is realized after its steps)
+        last = until - REALIZE_S * len(fixed)
+        fixed, first_orders, gains = flip_search(prob, fixed, first_orders, last, cfg.flip_steps)
+        if not gains or not cfg.reinsert_rounds or until - time.perf_counter() < CYCLE_SHARE * total:
+            break
     return fixed, first_orders, dataclasses.replace(
         stats, objective=objective_value(prob, fixed, list(range(len(fixed)))),
         solve_time_s=stats.solve_time_s + time.perf_counter() - began,
