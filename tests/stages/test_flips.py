@@ -120,3 +120,15 @@ def test_the_search_applies_to_a_makespan_objective_only():
     assert applies(_problem(), plans)
     assert not applies(_problem(objective="sum_of_arrivals"), plans)
     assert not applies(_problem(objective="total_time"), plans)
+
+
+def test_orders_missing_on_a_box_flown_leave_the_plan_as_given():
+    prob = _problem()
+    plans, first = _first_pass()
+    graph = order_graph(prob, plans, first)
+    holed = first.copy()
+    holed[graph.boxes[0]] = 0
+    with pytest.raises(ValueError, match="one order per group"):
+        order_graph(prob, plans, holed)
+    same, orders, gains = flip_search(prob, plans, holed, float("inf"), 3000)
+    assert gains == 0 and same is plans and orders is holed

@@ -305,8 +305,12 @@ def flip_search(
     """The plans and passing orders after at most ``steps`` steps of the flip search (see the
     module docstring) until ``until`` (a ``time.perf_counter()``; the better plan is then
     realized, see :data:`REALIZE_S`), and how many of them found a better plan; the plans as
-    given where nothing better was found (see :func:`applies`)."""
-    graph = order_graph(prob, plans, first)
+    given where nothing better was found, or where a box of the tracks flown has no order or its
+    group two (see :func:`applies`)."""
+    try:
+        graph = order_graph(prob, plans, first)
+    except ValueError:
+        return plans, first, 0
     arrivals = graph.arrivals()
     if arrivals is None:  # (the plan's own orders: feasible but for rounding)
         return plans, first, 0
