@@ -115,11 +115,12 @@ def test_a_search_without_a_step_or_time_returns_the_plan_as_given():
         assert gains == 0 and same is plans and orders is first
 
 
-def test_the_search_applies_to_a_makespan_objective_only():
+def test_the_search_applies_to_a_makespan_objective_and_highs_only():
     plans, _ = _first_pass()
     assert applies(_problem(), plans)
     assert not applies(_problem(objective="sum_of_arrivals"), plans)
     assert not applies(_problem(objective="total_time"), plans)
+    assert not applies(_problem(solver="cbc"), plans)  # (its rows keep more slack than GUARD)
 
 
 def test_orders_missing_on_a_box_flown_leave_the_plan_as_given():

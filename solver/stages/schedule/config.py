@@ -66,12 +66,13 @@ class ScheduleConfig:
     reinsert_rounds: int = 300
     """Rounds of reinsertion after the prioritized passes (:mod:`.reinsert`: the drone the
     objective turns on and those it waits for placed again, the others fixed; a round is kept
-    only when it does better), within the passes' budget; 0: none."""
+    only when it does better), within the passes' budget, at each turn of the rounds and the
+    flip search; 0: none."""
     flip_steps: int = 3000
     """Most steps of each flip search (:mod:`.flips`: a tabu search over the passing orders of
-    the prioritized plan's critical paths, each set of orders timed exactly), made before and
-    after the reinsertion rounds; 0: none. The search also stops after 300 steps without a
-    better plan."""
+    the prioritized plan's critical paths, each set of orders timed exactly), made after the
+    reinsertion rounds, and the two in turn again while the search gains and time is left; 0:
+    none. The search also stops after 300 steps without a better plan."""
     split: bool = True
     """Solve the MILP of each connected component of the conflict graph (drones joined by a
     box or a coupling) on its own, when the objective allows it (makespan, total time, sum of
