@@ -8,7 +8,8 @@ delay after its hold ``h``, ``D^i_0`` its departure)::
     D^i_0 >= earliest departure,   D^i_h <= D^i_{h+1},
     i first at box b:  D^j_{L(b1)} >= D^i_{U(a2)} + tau_up_i(a2) + tau - tau_lo_j(b1)
 
-(and the same with ``i`` and ``j`` exchanged where ``j`` passes first), with the upper bounds
+(and the same with ``i`` and ``j`` exchanged where ``j`` passes first; ``tau`` the time gap
+and :data:`~.milp.GUARD`, the key times on the grid, outward), with the upper bounds
 ``D^i_0 <= latest departure`` and ``D^i_m + T_i <= min(H, latest arrival)``. Its least
 solution, every delay as small as it can be at once, is the earliest timetable of those
 orders: it gives every drone its earliest arrival together, so the least makespan and the
