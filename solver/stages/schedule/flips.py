@@ -200,12 +200,8 @@ def applies(prob: Problem, plans: dict[int, TrackPlan]) -> bool:
         return False  # (CBC's model asks each row for more slack than GUARD)
     for i, plan in plans.items():
         tm = prob.timings.get(prob.keys.track(i, plan.route))
-        if tm is None or plan.flight is None:
+        if tm is None or plan.flight is None or tm.hold_counts() is None:
             return False
-        prefix = np.arange(len(tm.holds))[None, :]
-        for coef in (tm.up_coef, tm.lo_coef):
-            if not np.array_equal(coef, (prefix < coef.sum(axis=1)[:, None]).astype(float)):
-                return False
     return True
 
 
@@ -261,23 +257,35 @@ def _edges(prob: Problem, tracks: NDArray[np.int64], offsets: NDArray[np.int64],
     """(source, target, weight, side) of the two edges of each of ``boxes``, one after the other:
     side 1 the box's drone i first, -1 its drone j first (see the module docstring)."""
     keys = prob.keys
-    drone_of = np.array([i for i, _ in keys.tracks], dtype=np.int64)
-    up_n, lo_n, tau_up, tau_lo = {}, {}, {}, {}  # per track flown: U(q), L(q), the key times outward
-    for k in tracks.tolist():
-        tm = prob.timings[k]
-        up_n[k], lo_n[k] = tm.up_coef.sum(axis=1).astype(np.int64), tm.lo_coef.sum(axis=1).astype(np.int64)
-        tau_up[k], tau_lo[k] = on_grid(tm.tau, 1), on_grid(tm.tau, -1)
+    up_n, lo_n, tau_up, tau_lo, at = _flat_keys(prob, tracks, offsets)
     tau = prob.cfg.time_gap + GUARD
-    rows = []
-    for b in boxes.tolist():
-        ti, tj = (int(x) for x in keys.box_tracks[b])
-        oi, oj = int(offsets[drone_of[ti]]), int(offsets[drone_of[tj]])
-        a1, a2, b1, b2 = (int(x) for x in keys.box_keys[b])
-        rows.append((oi + up_n[ti][a2], oj + lo_n[tj][b1], tau_up[ti][a2] + tau - tau_lo[tj][b1], 1))
-        rows.append((oj + up_n[tj][b2], oi + lo_n[ti][a1], tau_up[tj][b2] + tau - tau_lo[ti][a1], -1))
-    table = np.array(rows, dtype=float).reshape(-1, 4)
-    source, target = table[:, 0].astype(np.int64), table[:, 1].astype(np.int64)
-    return source, target, table[:, 2], table[:, 3].astype(np.int8)
+    ti, tj = keys.box_tracks[boxes, 0], keys.box_tracks[boxes, 1]
+    a1, a2, b1, b2 = (at[t] + keys.box_keys[boxes, c] for t, c in ((ti, 0), (ti, 1), (tj, 2), (tj, 3)))
+    source = np.stack([up_n[a2], up_n[b2]], axis=1).ravel()
+    target = np.stack([lo_n[b1], lo_n[a1]], axis=1).ravel()
+    weight = np.stack([tau_up[a2] + tau - tau_lo[b1], tau_up[b2] + tau - tau_lo[a1]], axis=1).ravel()
+    side = np.tile(np.array([1, -1], dtype=np.int8), len(boxes))
+    return source, target, weight, side
+
+
+def _flat_keys(prob: Problem, tracks: NDArray[np.int64], offsets: NDArray[np.int64]):
+    """The keys of the tracks flown in one row: each key's node of its latest and its earliest
+    time (its drone's first node plus ``U(q)``, ``L(q)``), its ``tau`` on the grid up and down,
+    and ``at`` (n_tracks,), the row of each flown track's key 0 (-1 for a track not flown)."""
+    at = np.full(len(prob.keys.tracks), -1, dtype=np.int64)
+    parts: list[list[NDArray]] = [[], [], [], []]
+    row = 0
+    for i, k in enumerate(tracks.tolist()):
+        tm = prob.timings[k]
+        counts = tm.hold_counts()
+        assert counts is not None  # (applies)
+        at[k] = row
+        row += len(tm.tau)
+        for part, x in zip(parts, (offsets[i] + counts[0], offsets[i] + counts[1],
+                                   on_grid(tm.tau, 1), on_grid(tm.tau, -1))):
+            part.append(np.asarray(x))
+    up_n, lo_n, tau_up, tau_lo = (np.concatenate(p) if p else np.zeros(0) for p in parts)
+    return up_n.astype(np.int64), lo_n.astype(np.int64), tau_up, tau_lo, at
 
 
 def _csr(by, other, weight, group, side, n: int) -> tuple:
@@ -426,15 +434,18 @@ def _rows_kept(prob: Problem, plans: dict[int, TrackPlan], boxes, orders: NDArra
     """Whether every box of ``boxes`` keeps its order ``orders`` in the model times of ``plans``
     (the one who passes first leaves it ``time_gap`` before the other enters)."""
     keys = prob.keys
-    times = {}
+    at = np.full(len(keys.tracks), -1, dtype=np.int64)  # each flown track's key 0 in the rows
+    ups, los, row = [], [], 0
     for i, plan in plans.items():
-        times[keys.track(i, plan.route)] = model_times(prob, keys.track(i, plan.route), plan, on_grid)
-    for b in boxes.tolist():
-        ti, tj = (int(x) for x in keys.box_tracks[b])
-        a1, a2, b1, b2 = (int(x) for x in keys.box_keys[b])
-        (up_i, lo_i), (up_j, lo_j) = times[ti], times[tj]
-        if orders[b] == 1 and not up_i[a2] + prob.cfg.time_gap <= lo_j[b1]:
-            return False
-        if orders[b] == -1 and not up_j[b2] + prob.cfg.time_gap <= lo_i[a1]:
-            return False
-    return True
+        k = keys.track(i, plan.route)
+        up, lo = model_times(prob, k, plan, on_grid)
+        at[k], row = row, row + len(up)
+        ups.append(up)
+        los.append(lo)
+    up, lo = np.concatenate(ups), np.concatenate(los)
+    ti, tj = keys.box_tracks[boxes, 0], keys.box_tracks[boxes, 1]
+    a1, a2, b1, b2 = (at[t] + keys.box_keys[boxes, c] for t, c in ((ti, 0), (ti, 1), (tj, 2), (tj, 3)))
+    gap = prob.cfg.time_gap
+    i_first, j_first = orders[boxes] == 1, orders[boxes] == -1
+    return bool(np.all(up[a2][i_first] + gap <= lo[b1][i_first])
+                and np.all(up[b2][j_first] + gap <= lo[a1][j_first]))

@@ -89,6 +89,19 @@ class TrackTiming:
     def duration(self) -> float:
         return self.base.duration
 
+    def hold_counts(self) -> tuple[NDArray[np.int64], NDArray[np.int64]] | None:
+        """``(U, L)`` (n_keys,): how many holds count in each key's latest and earliest time,
+        where they are the first ones in order (a key's time then depends on the delay after
+        its ``U``-th or ``L``-th hold alone: the model of :mod:`.place` and :mod:`.flips`);
+        None where the zones are out of order."""
+        U = self.up_coef.sum(axis=1).astype(np.int64)
+        L = self.lo_coef.sum(axis=1).astype(np.int64)
+        prefix = np.arange(len(self.holds))[None, :]
+        if not (np.array_equal(self.up_coef, (prefix < U[:, None]).astype(float))
+                and np.array_equal(self.lo_coef, (prefix < L[:, None]).astype(float))):
+            return None
+        return U, L
+
     def plan(self, departure: float, losses: FloatArray) -> FlightPlan:
         """The flight with each hold's loss ``W_h`` (dips and stops, see the module docstring)."""
         used = []

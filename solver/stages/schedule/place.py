@@ -162,12 +162,10 @@ def _sweep_track(prob: Problem, k: int, fixed_track: dict[int, TrackPlan], times
     T = on_grid(tm.duration, 1)
     tau_up, tau_lo = on_grid(tm.tau, 1), on_grid(tm.tau, -1)
     m = len(tm.holds)
-    U = tm.up_coef.sum(axis=1).astype(np.int64)
-    L = tm.lo_coef.sum(axis=1).astype(np.int64)
-    prefix = np.arange(m)[None, :]
-    if not (np.array_equal(tm.up_coef, (prefix < U[:, None]).astype(float))
-            and np.array_equal(tm.lo_coef, (prefix < L[:, None]).astype(float))):
+    counts = tm.hold_counts()
+    if counts is None:
         return "unsure"  # (zones out of order: not the model this sweep solves)
+    U, L = counts
     latest_dep = max(min(H - T, d.latest_departure, d.latest_arrival - T), d.earliest_departure)
     last = min(H, d.latest_arrival) - T  # D_m at most
     groups = _groups(prob, k, fixed_track, times, tau_up, tau_lo, U, L)
