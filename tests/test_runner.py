@@ -175,11 +175,11 @@ def test_one_language_choice_reaches_every_stage_with_a_language(tiny):
 
 
 def test_editing_the_study_blocks_replans_nothing(sanity, tmp_path):
-    Runner(sanity, tmp_path, overrides=["fidelity.runs=1", "safety.runs=1"], log=None).run(until="tables")
+    Runner(sanity, tmp_path, overrides=["fidelity.runs=1", "safety.runs=1", "safety.validation_runs=1"], log=None).run(until="tables")
     data = sanity.problem_document()
     data["sensitivity"] = {"safety.separation": [8, 10]}
     changed = parse_scenario(data)
-    report = Runner(changed, tmp_path, overrides=["fidelity.runs=1", "safety.runs=1"], log=None).run(until="tables")
+    report = Runner(changed, tmp_path, overrides=["fidelity.runs=1", "safety.runs=1", "safety.validation_runs=1"], log=None).run(until="tables")
     assert report.ran == ["sensitivity", "tables"]
     assert list(report.results["sensitivity"].table["value"]) == ["8", "10"]
 
@@ -188,7 +188,7 @@ TAMPERED = [  # every stage up to the tables, and every kind of damage
     ("scenario", "edited"), ("paths", "truncated"), ("conflicts", "deleted"), ("schedule", "manifest"),
     ("trajectory", "edited"), ("fidelity", "deleted"), ("sensitivity", "truncated"), ("tables", "manifest"),
 ]
-FAST = ["fidelity.runs=2", "safety.runs=2", "fidelity.workers=1"]
+FAST = ["fidelity.runs=2", "safety.runs=2", "safety.validation_runs=2", "fidelity.workers=1"]
 
 
 @pytest.fixture(scope="module")

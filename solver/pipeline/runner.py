@@ -39,12 +39,13 @@ class _Pipeline:
         self.runner, self.stage = runner, stage
 
     def fly(
-        self, trial: Any, round_: int, settings: dict[str, dict[str, Any]] | None = None
+        self, trial: Any, round_: int, settings: dict[str, dict[str, Any]] | None = None,
+        given: dict[str, Any] | None = None,
     ) -> dict[str, Any]:
         runner = self.runner
-        results: dict[str, Any] = {"scenario": runner.scenario, self.stage.name: trial}
+        results: dict[str, Any] = {"scenario": runner.scenario, **(given or {}), self.stage.name: trial}
         for s in runner.stages:
-            if s.name not in self.stage.settings_of:
+            if s.name not in self.stage.settings_of or s.name in results:
                 continue
             inputs = {r: results[r] if r in results else runner._pseudo(r, s)[0] for r in s.requires}
             cfg = dataclasses.replace(runner.configs[s.name], **(settings or {}).get(s.name, {}))

@@ -2,7 +2,15 @@
 loop so that the flown plan keeps the problem's distances (see :mod:`.margins`)."""
 
 from .config import SafetyConfig
-from .margins import Pipeline, SafetyResult, SafetyRound, plan_margins, provisional_margins, station_room
+from .margins import (
+    Pipeline,
+    SafetyResult,
+    SafetyRound,
+    SafetyValidation,
+    plan_margins,
+    provisional_margins,
+    station_room,
+)
 from .sizing import clopper_pearson, gumbel_fit, runs_for_claim, size_buffer, tail_quantile, upper_bound
 
 __all__ = [
@@ -10,6 +18,7 @@ __all__ = [
     "SafetyConfig",
     "SafetyResult",
     "SafetyRound",
+    "SafetyValidation",
     "clopper_pearson",
     "gumbel_fit",
     "plan_margins",

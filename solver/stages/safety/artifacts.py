@@ -12,13 +12,13 @@ import pandas as pd
 from ...errors import ArtifactError
 from ...files import finite_or_none, read_csv, write_csv, write_json
 from ..base import StageContext
-from . import SafetyResult, SafetyRound
+from . import SafetyResult, SafetyRound, SafetyValidation
 
 
 def write_safety(result: SafetyResult, folder: Path, ctx: StageContext | None = None) -> None:
-    """``summary.json`` (the buffers, the mode, the target) and ``rounds.csv`` (one row per
-    round of the loop: its buffers, runs, breaches, probability with its 95 % interval and the
-    makespan of its plan)."""
+    """``summary.json`` (the buffers, the mode, the target, the validation runs) and
+    ``rounds.csv`` (one row per round of the loop: its buffers, runs, breaches, probability with
+    its 95 % interval and the makespan of its plan)."""
     write_json(
         finite_or_none(
             {
@@ -30,6 +30,7 @@ def write_safety(result: SafetyResult, folder: Path, ctx: StageContext | None = 
                 "met": result.met,
                 "runs_for_claim": result.runs_for_claim,
                 "note": result.note,
+                "validation": None if result.validation is None else dataclasses.asdict(result.validation),
             }
         ),
         folder / "summary.json",
@@ -70,6 +71,11 @@ def read_safety(folder: Path, ctx: StageContext) -> SafetyResult:
     deficits = np.column_stack(
         [d[c].to_numpy(dtype=float) for c in ("round", "run", "clearance_deficit_m", "separation_deficit_m")]
     ) if len(d) else np.zeros((0, 4))
+    v = summary.get("validation")
+    validation = None if v is None else SafetyValidation(**{
+        f.name: (int(v[f.name]) if f.type in ("int", int) else _number(v[f.name]))
+        for f in dataclasses.fields(SafetyValidation)
+    })
     return SafetyResult(
         summary["mode"],
         float(summary["clearance_buffer_m"]),
@@ -79,6 +85,12 @@ def read_safety(folder: Path, ctx: StageContext) -> SafetyResult:
         summary.get("note", ""),
         deficits,
         smoothing=float(summary.get("smoothing_allowance_m", 0.0)),
+        validation=validation,
     )
+
+
+def _number(x) -> float:
+    """A float of ``summary.json`` (where :func:`finite_or_none` wrote -inf as null)."""
+    return -np.inf if x is None else float(x)
 
 

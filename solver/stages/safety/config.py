@@ -7,6 +7,12 @@ from dataclasses import dataclass
 
 from ...errors import ConfigError
 
+MAX_ROUNDS = 10
+"""Most rounds of the ``auto`` loop (``safety.rounds``)."""
+VALIDATION_STREAM = MAX_ROUNDS + 1
+"""The ``fidelity.stream`` of the validation runs: the rounds fly streams 1 to
+:data:`MAX_ROUNDS`, the ``fidelity`` stage stream 0, so these draws sized nothing."""
+
 
 @dataclass(frozen=True)
 class SafetyConfig:
@@ -33,15 +39,22 @@ class SafetyConfig:
     estimate's own error); split evenly between the clearance and the separation."""
     step: float = 0.1
     """Least increase of a buffer after a round that breached that distance too often [m]."""
+    validation_runs: int = 59
+    """Closed-loop runs of the accepted plan on draws no round flew (``auto``; 0: none), whose
+    exact one-sided 95 % bound on the violation probability is the claim the tables and the
+    report make. 59 runs without a breach are the fewest that show the default target of 5 %
+    (``ln 0.05 / ln(1 - p)`` for a target ``p``: 299 for 1 %)."""
 
     def __post_init__(self) -> None:
         self.buffers()  # checks the text
         if not 0.0 < self.target_violation < 1.0:
             raise ConfigError(f"safety.target_violation must be in (0, 1), got {self.target_violation}")
-        if not 1 <= self.rounds <= 10:
-            raise ConfigError(f"safety.rounds must be in 1..10, got {self.rounds}")
+        if not 1 <= self.rounds <= MAX_ROUNDS:
+            raise ConfigError(f"safety.rounds must be in 1..{MAX_ROUNDS}, got {self.rounds}")
         if not 1 <= self.runs <= 10000:
             raise ConfigError(f"safety.runs must be in 1..10000, got {self.runs}")
+        if not 0 <= self.validation_runs <= 10000:
+            raise ConfigError(f"safety.validation_runs must be in 0..10000, got {self.validation_runs}")
         if not 0.0 < self.design_share <= 1.0:
             raise ConfigError(f"safety.design_share must be in (0, 1], got {self.design_share}")
         if not (self.step > 0 and math.isfinite(self.step)):

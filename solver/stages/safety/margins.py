@@ -11,6 +11,14 @@ stages after this one plan with :meth:`SafetyResult.planning`; every check and t
 measures against the problem's distances. The ``fidelity`` stage then flies the accepted plan on
 draws of its own (stream 0), none of which sized the buffers: its violation probability is
 measured out of sample.
+
+**Validation.** The accepted plan is then flown ``safety.validation_runs`` times on draws of
+their own (stream :data:`~.config.VALIDATION_STREAM`), none of which any round flew. ``k``
+breaching runs of ``n`` bound the violation probability by the exact one-sided
+Clopper-Pearson bound (:func:`~.sizing.upper_bound`) at 95 % confidence: the claim the tables
+and the report make (``safety.target_violation`` is shown when that bound is at most the
+target). The validation measures the plan and changes nothing in it: sizing on its draws as
+well would make its figure an in-sample one.
 """
 
 from __future__ import annotations
@@ -26,8 +34,8 @@ from ...errors import InfeasibleError, NoPathError
 from ...motion.smooth import allowance
 from ...scenario import Scenario
 from ..distances import Distances, station_room
-from .config import SafetyConfig
-from .sizing import clopper_pearson, runs_for_claim, size_buffer
+from .config import VALIDATION_STREAM, SafetyConfig
+from .sizing import clopper_pearson, runs_for_claim, size_buffer, upper_bound
 
 FloatArray = NDArray[np.float64]
 
@@ -62,6 +70,29 @@ class SafetyRound:
 
 
 @dataclass(frozen=True)
+class SafetyValidation:
+    """The accepted plan flown on draws that sized nothing (see the module docstring)."""
+
+    runs: int
+    violating_runs: int
+    """Runs with a breach of the problem's clearance or separation."""
+    clearance_runs: int
+    separation_runs: int
+    probability: float
+    """``violating_runs / runs``."""
+    upper: float
+    """The exact one-sided 95 % upper bound of the violation probability (Clopper-Pearson)."""
+    clearance_deficit_max: float
+    """Largest run deficit against the planning clearance [m] (-inf without obstacles)."""
+    separation_deficit_max: float
+    """Largest run deficit against the planning separation [m] (-inf with one drone)."""
+
+    def claims(self, target: float) -> bool:
+        """Whether the runs show the violation probability at most ``target`` at 95 %."""
+        return self.upper <= target + 1e-12
+
+
+@dataclass(frozen=True)
 class SafetyResult:
     """Output of the ``safety`` stage."""
 
@@ -87,6 +118,8 @@ class SafetyResult:
     ``trajectory.method`` is ``smooth``): the time-optimal plan keeps it on top of the buffered
     clearance (as far as the stations allow) and twice on the separation, so that the smooth
     flights averaged from it keep the buffered distances (:meth:`timing`)."""
+    validation: SafetyValidation | None = None
+    """The accepted plan's validation runs (``auto`` with ``safety.validation_runs`` > 0)."""
     handover: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
     """The last round's stage results (name -> result), computed here and handed to the stages
     that would compute them again with the same inputs; never written. Not ``fidelity``'s: that
@@ -122,9 +155,13 @@ class SafetyResult:
 class Pipeline(Protocol):
     """What the runner lends this stage: the stages after it, computed in memory."""
 
-    def fly(self, trial: SafetyResult, round_: int, settings: dict[str, dict[str, Any]]) -> dict[str, Any]:
+    def fly(
+        self, trial: SafetyResult, round_: int, settings: dict[str, dict[str, Any]],
+        given: dict[str, Any] | None = None,
+    ) -> dict[str, Any]:
         """The results of the planning stages and ``fidelity`` with ``trial``'s buffers, the
-        stages' settings changed as ``settings`` says (stage -> field -> value)."""
+        stages' settings changed as ``settings`` says (stage -> field -> value); the stages of
+        ``given`` (name -> result) are taken from it, not computed."""
 
     def say(self, line: str) -> None:
         """A progress line."""
@@ -221,9 +258,10 @@ def plan_margins(
         pipeline.say(f"round {r}/{cfg.rounds}: {_said(rounds[-1])}")
         n, k = measured.runs, measured.violating_runs
         if n and k / n <= cfg.target_violation + 1e-12:
+            plan = {k: v for k, v in results.items() if k != "fidelity"}
             return SafetyResult(
                 "auto", b_c, b_s, cfg.target_violation, tuple(rounds), note, np.concatenate(table),
-                smoothing=e, handover={k: v for k, v in results.items() if k != "fidelity"},
+                smoothing=e, validation=_validated(scenario, pipeline, trial, plan, cfg), handover=plan,
             )
         deficits_c += [float(x) for x in m_c - b_c]
         deficits_s += [float(x) for x in m_s - b_s]
@@ -267,6 +305,36 @@ def _fly(
             f"on the separation) leave no plan: {exc}",
             status="unsafe",
         ) from None
+
+
+def _validated(
+    scenario: Scenario, pipeline: Pipeline, trial: SafetyResult, plan: dict[str, Any], cfg: SafetyConfig
+) -> SafetyValidation | None:
+    """The accepted plan ``plan`` (stage -> result, with ``trial``'s buffers) flown
+    ``safety.validation_runs`` times on the validation draws (None for none)."""
+    n = cfg.validation_runs
+    if n == 0:
+        return None
+    pipeline.say(f"validation: flying the accepted plan {n} times on draws that sized nothing")
+    flown = pipeline.fly(
+        trial, VALIDATION_STREAM,
+        {"fidelity": {"runs": n, "stream": VALIDATION_STREAM, "record_runs": 0}}, given=plan,
+    )
+    r = _measure(scenario, flown, 0, trial.clearance_buffer, trial.separation_buffer)[0]
+    out = SafetyValidation(
+        r.runs, r.violating_runs, r.clearance_runs, r.separation_runs, r.probability,
+        upper_bound(r.violating_runs, r.runs), r.clearance_deficit_max, r.separation_deficit_max,
+    )
+    pipeline.say(f"validation: {_validation_said(out, cfg.target_violation)}")
+    return out
+
+
+def _validation_said(v: SafetyValidation, target: float) -> str:
+    shown = "shows" if v.claims(target) else "does not show"
+    return (
+        f"{v.violating_runs} of {v.runs} runs breach the distances: the violation probability is at "
+        f"most {100 * v.upper:.1f} % at 95 % confidence, which {shown} the target {100 * target:g} %"
+    )
 
 
 def _measure(scenario: Scenario, results: dict[str, Any], r: int, b_c: float, b_s: float):

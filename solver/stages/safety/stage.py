@@ -23,12 +23,17 @@ def summary(r: SafetyResult) -> str:
     if r.smoothing:
         buffers += f" (and the smoothing's {r.smoothing:.3f} m, twice on the separation)"
     if r.mode == "auto":
-        last = r.rounds[-1]
+        last, v = r.rounds[-1], r.validation
+        validated = "" if v is None else (
+            f"; validated on {v.runs} fresh runs: {v.violating_runs} breach, so at most "
+            f"{100 * v.upper:.1f} % at 95 % confidence ({'' if v.claims(r.target) else 'not '}within "
+            "the target)"
+        )
         return (
             f"{len(r.rounds)} round{'s' if len(r.rounds) > 1 else ''}, {buffers}: "
             f"{last.violating_runs} of {last.runs} closed-loop runs breach (probability "
             f"{last.probability:.2f}, 95 % interval {last.ci_low:.2f}-{last.ci_high:.2f}; target "
-            f"{r.target:g})"
+            f"{r.target:g}){validated}"
         )
     if r.mode == "unsized":
         smoothing = ""

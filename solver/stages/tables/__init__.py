@@ -94,6 +94,8 @@ def make_tables(
         "rerouted": "yes" if np.any(np.asarray(schedule.routes) != 0) else "no",
         "margin": safety.mode if safety is not None else "off",
         "margin_met": "-" if safety is None or safety.met is None else "yes" if safety.met else "no",
+        "margin_validated": "-" if safety is None or safety.validation is None
+        else "yes" if safety.validation.claims(safety.target) else "no",
         "buffered": "yes" if safety is not None and (safety.clearance_buffer or safety.separation_buffer)
         else "no",
     }

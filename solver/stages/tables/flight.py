@@ -52,6 +52,14 @@ def fidelity_table(f: FidelityResult, w: Words, safety: SafetyResult | None = No
             ]
         claim = str(safety.runs_for_claim)
         extra.append(("runs_for_claim", "Clean runs for a claim of the target", claim, ""))
+        v = safety.validation
+        if v is not None:
+            extra += [
+                ("validation_runs", "Validation runs of the margins", str(v.runs), ""),
+                ("validation_breaches", "Validation runs that breach", str(v.violating_runs), ""),
+                ("validation_upper", "Validated violation probability at most (95% confidence)",
+                 num(100 * v.upper, 1), "%"),
+            ]
     return kv_table(
         "fidelity",
         "Closed-loop fidelity",
@@ -90,6 +98,15 @@ def safety_table(r: SafetyResult, w: Words) -> Table:
         )
         for x in r.rounds
     )
+    v = r.validation
+    if v is not None:  # the accepted buffers, on draws that sized nothing
+        lo, hi = clopper_pearson(v.violating_runs, v.runs)
+        last = r.rounds[-1]
+        rows += ((
+            w("validation"), num(last.clearance_buffer), num(last.separation_buffer),
+            f"{v.violating_runs}/{v.runs}", f"{v.clearance_runs} / {v.separation_runs}",
+            num(100 * v.probability, 0), f"{num(100 * lo, 1)}-{num(100 * hi, 1)}", num(last.makespan),
+        ),)
     return Table(
         "safety",
         w("Margin rounds"),

@@ -22,7 +22,7 @@ from solver.stages.figures import FiguresConfig, make_figures
 from solver.stages.figures.artifacts import write_figures
 from tests.conftest import DATA, SHARED
 
-FAST = ["fidelity.runs=2", "safety.runs=2", "fidelity.workers=1", "animations.max_frames=30"]
+FAST = ["fidelity.runs=2", "safety.runs=2", "safety.validation_runs=2", "fidelity.workers=1", "animations.max_frames=30"]
 ALL_DRONES = ("top_view", "view_3d", "space_time", "distances", "profiles", "nees", "tracking_error", "spread")
 
 
@@ -151,7 +151,7 @@ def test_cli_lang_sets_the_language_of_figures_and_animations(tmp_path):
 
     out = tmp_path / "o"
     args = ["run", str(DATA / "sanity.yaml"), "--out", str(out), "--quiet", "--until", "animations", "--lang", "zh",
-            "--set", "fidelity.runs=1", "--set", "safety.runs=1", "--set", "animations.max_frames=5"]
+            "--set", "fidelity.runs=1", "--set", "safety.runs=1", "--set", "safety.validation_runs=1", "--set", "animations.max_frames=5"]
     assert main(args) == 0
     assert json.loads((out / "animations" / "config.json").read_text())["lang"] == "zh"
     assert not (out / "figures").exists()

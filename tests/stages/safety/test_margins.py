@@ -25,7 +25,7 @@ CROSSING = {
         {"id": "B", "start": [5, 65, 10], "goal": [115, 65, 10]},
     ],
 }
-FLY = ["fidelity.runs=12", "safety.runs=12", "fidelity.workers=1", "fidelity.seed=7"]
+FLY = ["fidelity.runs=12", "safety.runs=12", "safety.validation_runs=12", "fidelity.workers=1", "fidelity.seed=7"]
 
 
 def _run(tmp_path, *overrides):
@@ -79,6 +79,51 @@ def test_the_fidelity_stage_flies_the_loops_last_plan_on_draws_of_its_own(safe_r
         until="fidelity"
     )
     assert again.ran == [] and again.results["safety"].rounds == safe["safety"].rounds
+
+
+def test_the_accepted_plan_is_validated_on_draws_that_sized_nothing(tmp_path, safe_run):
+    import dataclasses
+    import math
+
+    from scipy import stats
+
+    from solver.stages.fidelity import FidelityConfig
+    from solver.stages.fidelity.montecarlo import fly_plan
+    from solver.stages.safety.config import VALIDATION_STREAM
+
+    folder, safe = safe_run
+    result = safe["safety"]
+    v = result.validation
+    assert v is not None and v.runs == 12
+    # oracle: the accepted plan flown on the validation stream, each run's least distances
+    # against the problem's (3 m, 10 m)
+    cfg = dataclasses.replace(FidelityConfig(), runs=12, workers=1, seed=7, stream=VALIDATION_STREAM, record_runs=0)
+    runs = fly_plan(safe["scenario"], safe["trajectory"].drones, cfg).per_run
+    breach_s = runs["min_separation_m"].to_numpy() < 10.0
+    breach_c = runs["min_clearance_m"].to_numpy() < 3.0
+    k = int((breach_s | breach_c).sum())
+    assert (v.violating_runs, v.separation_runs, v.clearance_runs) == (k, int(breach_s.sum()), int(breach_c.sum()))
+    # the exact one-sided 95 % bound (scipy's beta law; 1 - 0.05^(1/n) with no breach)
+    assert v.upper == pytest.approx(1 - 0.05 ** (1 / 12) if k == 0 else stats.beta.ppf(0.95, k + 1, 12 - k))
+    assert v.claims(result.target) == (v.upper <= result.target)  # 12 runs cannot show 5 %
+    assert not v.claims(0.05) and math.isfinite(v.separation_deficit_max)
+    # fresh draws: not the rounds' (their least separations) nor the fidelity stage's
+    sized = result.separation_buffer + 10.0 - result.deficits[:, 3]
+    own = safe["fidelity"].per_run["min_separation_m"].to_numpy()
+    validated = runs["min_separation_m"].to_numpy()
+    assert not any((abs(validated - x) < 1e-9).any() for x in (*sized, *own))
+    # stated by the stage's artifacts, the tables and read back the same
+    again = Runner(parse_scenario(copy.deepcopy(CROSSING)), folder, overrides=FLY, log=None).run(until="fidelity")
+    assert again.ran == [] and again.results["safety"].validation == v
+    from solver.stages.tables.flight import fidelity_table, safety_table
+    from solver.stages.tables.words import Words
+
+    facts = fidelity_table(safe["fidelity"], Words("en"), result)
+    said = dict(zip(facts.keys, (row[1] for row in facts.rows)))
+    assert said["validation_runs"] == "12" and said["validation_breaches"] == str(k)
+    assert float(said["validation_upper"]) == pytest.approx(100 * v.upper, abs=0.05)
+    rows = safety_table(result, Words("en")).rows
+    assert len(rows) == len(result.rounds) + 1 and rows[-1][0] == "validation" and rows[-1][3] == f"{k}/12"
 
 
 def test_fixed_margins_are_planned_without_flying():
@@ -171,9 +216,10 @@ def test_a_run_that_stops_before_the_closed_loop_does_not_fly_it(tmp_path, safe_
 
 
 def test_the_report_s_run_count_does_not_change_the_margins(tmp_path, safe_run):
-    # fidelity.runs is the fidelity stage's; the loop flies safety.runs whatever it is
-    few = _run(tmp_path, "fidelity.runs=2")
-    assert few["safety"].rounds == safe_run[1]["safety"].rounds
+    # fidelity.runs is the fidelity stage's; the loop flies safety.runs whatever it is; and the
+    # validation measures the plan, it does not change it
+    few = _run(tmp_path, "fidelity.runs=2", "safety.validation_runs=0")
+    assert few["safety"].rounds == safe_run[1]["safety"].rounds and few["safety"].validation is None
     assert len(few["fidelity"].per_run) == 2 and all(r.runs == 12 for r in few["safety"].rounds)
 
 

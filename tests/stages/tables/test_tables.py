@@ -91,7 +91,7 @@ def bundled_tables(request, tmp_path_factory, sanity_shared):
         return "sanity", sanity_shared[2].results["tables"]
     sc = load_scenario(DATA / f"{request.param}.yaml")
     out = tmp_path_factory.mktemp(request.param)
-    report = Runner(sc, out, overrides=["fidelity.runs=2", "safety.runs=2", "fidelity.workers=1"], log=None).run(until="tables")
+    report = Runner(sc, out, overrides=["fidelity.runs=2", "safety.runs=2", "safety.validation_runs=2", "fidelity.workers=1"], log=None).run(until="tables")
     return request.param, report.results["tables"]
 
 
