@@ -137,6 +137,7 @@ ZH = {
     "share of runs beyond it": "超过该缓冲的运行比例",
     "violation probability": "违例概率",
     "round": "轮次",
+    "validation": "验证",
     "total flight time [s]": "总飞行时间 [秒]",
     "separation violations": "间隔违规次数",
     "strategy": "策略",
