@@ -25,36 +25,10 @@ from ..context import RunContext, package_versions
 from ..errors import ArtifactError, ConfigError, ScenarioError
 from ..files import AtomicDir, recover, sha256_file, write_json
 from ..scenario import Scenario
-from ..stages.base import PSEUDO_INPUTS, Stage, StageContext
+from ..stages.base import PSEUDO_INPUTS, Console, Stage, StageContext
 from . import cache
 from .manifest import CODE_DIGEST, digest, outputs_intact, read_manifest
 from .registry import check_order, lang_overrides, load_stages, stage_configs
-
-
-class _Pipeline:
-    """The stages of ``stage.settings_of``, computed in memory (nothing written) for a trial
-    result of ``stage`` (see :class:`~solver.stages.safety.Pipeline`)."""
-
-    def __init__(self, runner: Runner, stage: Stage) -> None:
-        self.runner, self.stage = runner, stage
-
-    def fly(
-        self, trial: Any, round_: int, settings: dict[str, dict[str, Any]] | None = None,
-        given: dict[str, Any] | None = None,
-    ) -> dict[str, Any]:
-        runner = self.runner
-        results: dict[str, Any] = {"scenario": runner.scenario, **(given or {}), self.stage.name: trial}
-        for s in runner.stages:
-            if s.name not in self.stage.settings_of or s.name in results:
-                continue
-            inputs = {r: results[r] if r in results else runner._pseudo(r, s)[0] for r in s.requires}
-            cfg = dataclasses.replace(runner.configs[s.name], **(settings or {}).get(s.name, {}))
-            progress = runner._progress(self.stage.name, s.unit, s.estimate)
-            results[s.name] = runner._compute(s, inputs, progress, cfg)
-        return results
-
-    def say(self, line: str) -> None:
-        self.runner._say(f"{self.stage.name:<10} {line}")
 
 
 class _Lazy(Mapping):
@@ -179,8 +153,11 @@ class Runner:
             return value, digest_
         if name == "run":
             return self.context, digest(self.context.hashable())
-        if name == "pipeline":
-            return _Pipeline(self, stage), ""  # what it computes is hashed by ``configs`` and the code
+        if name == "console":  # (what the stage computes with it is hashed by ``configs`` and the code)
+            return Console(
+                lambda line: self._say(f"{stage.name:<10} {line}"),
+                lambda of: self._progress(stage.name, self.by_name[of].unit, self.by_name[of].estimate),
+            ), ""
         before = list(self.stages[: self.stages.index(stage)])
         before += [self.by_name[n] for n in stage.settings_of]
         configs = {s.name: self.configs[s.name] for s in before}
@@ -263,7 +240,7 @@ class Runner:
         or the shared cache; else the stage's stand-in, under an input hash of its own (and its
         stored copy when that is fresh)."""
         assert stage.provisional is not None
-        given = {r: inputs[r] for r in stage.requires if r not in ("scenario", "pipeline")}
+        given = {r: inputs[r] for r in stage.requires if r not in ("scenario", "console")}
         stand_in = stage.provisional(self.scenario, self.configs[stage.name], **given)
         if stand_in is None:  # the full result is as cheap: as any stage
             return manifest, key, None

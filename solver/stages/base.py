@@ -15,12 +15,26 @@ from typing import Any
 
 from ..scenario import Scenario
 
-PSEUDO_INPUTS = ("configs", "run", "pipeline")
+PSEUDO_INPUTS = ("configs", "run", "console")
 """Inputs a stage may require besides other stages, which the runner makes: ``configs`` (stage ->
 resolved settings of the stages before it and of its ``settings_of``), ``run``
-(:class:`~solver.context.RunContext`) and ``pipeline`` (the stages of ``settings_of``, computed
-in memory for a trial result of this stage; see :class:`~solver.stages.safety.Pipeline`). A
-stage's own inputs from outside the pipeline are its ``outside``."""
+(:class:`~solver.context.RunContext`) and ``console`` (:class:`Console`: the progress lines of
+a stage that plans and flies on the way, the ``safety`` loop). A stage's own inputs from
+outside the pipeline are its ``outside``."""
+
+
+@dataclass(frozen=True)
+class Console:
+    """The ``console`` pseudo-input: ``say(line)`` prints a line under the stage's name;
+    ``progress(of)`` is a progress callback ``(done, total)`` for the work of stage ``of`` (its
+    unit), printed under the stage's name, or None where the run is silent."""
+
+    say: Callable[[str], None]
+    progress: Callable[[str], Callable[[int, int], None] | None]
+
+
+SILENT = Console(lambda line: None, lambda of: None)
+"""A console that prints nothing."""
 
 Outside = Callable[[Any, Path, Scenario], tuple[Any, str, str]]
 """``load(cfg, out_dir, scenario) -> (value, digest, note)``: an input from outside the pipeline,
@@ -75,12 +89,12 @@ class Stage:
     """``fingerprint(cfg)``: a digest of files outside the package that the stage reads (the
     report's templates), part of its input hash."""
     settings_of: tuple[str, ...] = ()
+    """Later stages whose settings the stage's ``configs`` input holds too (the ``safety`` loop
+    plans and flies with them, :func:`~solver.stages.planning.plan`)."""
     overridden: Mapping[str, tuple[str, ...]] = field(default_factory=dict)
     """Fields of the ``settings_of`` stages that the stage sets itself when it computes them
     (the ``safety`` loop: ``fidelity``'s runs, stream and recorded runs): left out of its
     ``configs`` hash, so that changing them does not run the stage again."""
-    """Later stages whose settings the stage's ``configs`` input holds too, and that its
-    ``pipeline`` input computes (the ``safety`` stage plans and flies with them)."""
     outside: Mapping[str, Outside] = field(default_factory=dict)
     """Inputs from outside the pipeline, by keyword name (the report's ``sweep``: the results of a
     ``solver sweep``, see ``report.sweep``)."""
@@ -95,7 +109,7 @@ class Stage:
     an input hash of its own (so a later run that goes on computes the full one) and says so."""
     provisional: Callable[..., Any] | None = None
     """``provisional(scenario, cfg, **upstream) -> result | None``: the cheap stand-in of
-    ``deferred_until`` (the ``pipeline`` pseudo-input is not passed); None where the full result
+    ``deferred_until`` (the ``console`` pseudo-input is not passed); None where the full result
     is as cheap (then it is computed and stored as usual)."""
 
 

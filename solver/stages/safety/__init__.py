@@ -1,30 +1,25 @@
 """The ``safety`` stage: buffers on the clearance and the separation, sized from the closed
-loop so that the flown plan keeps the problem's distances (see :mod:`.margins`)."""
+loop so that the flown plan keeps the problem's distances. The stage's settings, result,
+sizing formulas and artifacts live here; the loop that plans and flies is
+:mod:`solver.stages.planning.margins`, above the stages it runs."""
 
+from ..distances import station_room
 from .config import SafetyConfig
-from .margins import (
-    Pipeline,
-    SafetyResult,
-    SafetyRound,
-    SafetyValidation,
-    plan_margins,
-    provisional_margins,
-    station_room,
-)
+from .result import SafetyResult, SafetyRound, SafetyValidation
 from .sizing import clopper_pearson, gumbel_fit, runs_for_claim, size_buffer, tail_quantile, upper_bound
+from .without_loop import provisional_margins, smoothing_allowance
 
 __all__ = [
-    "Pipeline",
     "SafetyConfig",
     "SafetyResult",
     "SafetyRound",
     "SafetyValidation",
     "clopper_pearson",
     "gumbel_fit",
-    "plan_margins",
     "provisional_margins",
     "runs_for_claim",
     "size_buffer",
+    "smoothing_allowance",
     "station_room",
     "tail_quantile",
     "upper_bound",

@@ -3,12 +3,13 @@
 from __future__ import annotations
 
 from ..base import Stage
-from . import SafetyConfig, SafetyResult, plan_margins, provisional_margins
+from ..planning.margins import plan_margins
+from . import SafetyConfig, SafetyResult, provisional_margins
 from .artifacts import read_safety, write_safety
 
 
-def compute(scenario, cfg: SafetyConfig, *, configs, pipeline, progress=None) -> SafetyResult:
-    return plan_margins(scenario, cfg, pipeline, configs)
+def compute(scenario, cfg: SafetyConfig, *, configs, console, progress=None) -> SafetyResult:
+    return plan_margins(scenario, cfg, configs, console)
 
 
 def provisional(scenario, cfg: SafetyConfig, *, configs) -> SafetyResult | None:
@@ -52,7 +53,7 @@ def summary(r: SafetyResult) -> str:
 STAGE = Stage(
     name="safety",
     config=SafetyConfig,
-    requires=("scenario", "configs", "pipeline"),
+    requires=("scenario", "configs", "console"),
     compute=compute,
     write=write_safety,
     read=read_safety,

@@ -10,7 +10,8 @@ import pytest
 from solver.errors import InfeasibleError
 from solver.pipeline import Runner
 from solver.scenario import parse_scenario
-from solver.stages.safety import SafetyConfig, plan_margins, station_room
+from solver.stages.planning.margins import plan_margins
+from solver.stages.safety import SafetyConfig, station_room
 
 # two lanes exactly one separation apart, flown the same way: the unbuffered plan flies one
 # 1.5 s after the other, 10.48 m apart at the closest
@@ -188,12 +189,13 @@ def test_the_smooth_plan_keeps_the_smoothing_allowance_beyond_the_distances(tmp_
 
 
 def test_a_run_that_stops_before_the_closed_loop_does_not_fly_it(tmp_path, safe_run, monkeypatch):
-    from solver.pipeline import runner as runner_module
+    from solver.stages.planning import margins as margins_module
 
-    def no_flight(self, *args, **kwargs):
+    def no_flight(*args, **kwargs):
         raise AssertionError("the closed loop was flown for a run that stops before fidelity")
 
-    monkeypatch.setattr(runner_module._Pipeline, "fly", no_flight)
+    monkeypatch.setattr(margins_module, "fly_plan", no_flight)
+    monkeypatch.setattr(margins_module, "plan", no_flight)
     sc = parse_scenario(copy.deepcopy(CROSSING))
     # a fresh folder: the problem's own distances, said so
     fresh = Runner(sc, tmp_path / "fresh", overrides=FLY, log=None).run(until="paths")

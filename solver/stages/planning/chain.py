@@ -2,29 +2,30 @@
 distances.
 
 :func:`plan` is what every part that plans a problem outside the stages' own runs calls: the
-``sensitivity`` variants and the ``study``'s problems. Its distances are named values
-(:class:`~.distances.Distances`), held at the room each problem's stations leave, and it plans
+``safety`` loop's rounds, the ``sensitivity`` variants and the ``study``'s problems. Its
+distances are named values (:class:`~solver.stages.distances.Distances`), held at the room each problem's
+stations leave, and it plans
 as the stages do: the paths, the conflicts and the schedule for :meth:`Distances.timing`, the
 trajectories verified against :meth:`Distances.planning`.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ..scenario import Scenario
-from .conflicts import ConflictSet, find_conflicts
-from .distances import Distances
-from .paths import PathSet, plan_paths
-from .schedule import ScheduleResult, plan_schedule
-from .schedule.bound import certified_bounds
-from .schedule.problem import pool_workers
-from .trajectory import TrajectorySet, plan_trajectories
+from ...scenario import Scenario
+from ..conflicts import ConflictSet, find_conflicts
+from ..distances import Distances
+from ..paths import PathSet, plan_paths
+from ..schedule import ScheduleResult, plan_schedule
+from ..schedule.bound import certified_bounds
+from ..schedule.problem import pool_workers
+from ..trajectory import TrajectorySet, plan_trajectories
 
 UNTIL = ("paths", "conflicts", "schedule", "trajectory")
 """Where :func:`plan` may stop."""
@@ -48,6 +49,7 @@ def plan(
     paths: PathSet | None = None,
     conflicts: ConflictSet | None = None,
     bounds: NDArray[np.float64] | None = None,
+    progress: Callable[[str], Callable[[int, int], None] | None] | None = None,
 ) -> Plan:
     """The plan of ``problem`` for ``distances`` (held at the room its stations leave), with the
     stages' settings ``configs`` (by stage name), through the stage ``until``.
@@ -58,6 +60,8 @@ def plan(
     path (:func:`~.schedule.bound.certified_bounds`, or ``bounds`` where they are made
     already), as the schedule stage gives it: the planning distances only lengthen the paths.
 
+    ``progress(stage)``: the progress callback ``(done, total)`` of that stage's work, or None.
+
     Raises whatever the stages raise: :class:`~solver.errors.NoPathError`,
     :class:`~solver.errors.InfeasibleError`, :class:`~solver.errors.RunFailure`.
     """
@@ -65,7 +69,8 @@ def plan(
         raise ValueError(f"plan: until must be one of {UNTIL}, got {until!r}")
     held = distances.held(problem)
     timing = held.timing(problem)
-    paths = plan_paths(timing, configs["paths"]) if paths is None else paths
+    told = progress or (lambda stage: None)
+    paths = plan_paths(timing, configs["paths"], told("paths")) if paths is None else paths
     if until == "paths":
         return Plan(paths)
     conflicts = find_conflicts(timing, paths, configs["conflicts"]) if conflicts is None else conflicts
@@ -74,11 +79,12 @@ def plan(
     cfg = configs["schedule"]
     if bounds is None:
         bounds = certified_bounds(problem, pool_workers(cfg, len(problem.drones)))[1]
-    schedule = plan_schedule(timing, paths, conflicts, cfg, bounds=bounds)
+    schedule = plan_schedule(timing, paths, conflicts, cfg, bounds=bounds, progress=told("schedule"))
     if until == "schedule":
         return Plan(paths, conflicts, schedule)
     trajectories = plan_trajectories(
-        held.planning(problem), paths, conflicts, schedule, configs["trajectory"], timing=timing
+        held.planning(problem), paths, conflicts, schedule, configs["trajectory"], told("trajectory"),
+        timing=timing,
     )
     return Plan(paths, conflicts, schedule, trajectories)
 
