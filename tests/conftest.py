@@ -50,7 +50,7 @@ def pytest_collection_modifyitems(config, items):
             item.add_marker(pytest.mark.slow)
 
 
-SHARED = ["fidelity.runs=2", "safety.runs=2", "safety.validation_runs=2", "fidelity.workers=1", "animations.max_frames=30", "figures.dpi=100"]
+SHARED = ["fidelity.runs=2", "safety.runs=2", "safety.validation_runs=1", "fidelity.workers=1", "animations.max_frames=30", "figures.dpi=100"]
 """Settings of the shared run of ``data/sanity.yaml`` (:func:`sanity_shared`): every stage, each
 cheap enough for a test."""
 

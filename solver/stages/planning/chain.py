@@ -11,6 +11,7 @@ trajectories verified against :meth:`Distances.planning`.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
@@ -52,13 +53,20 @@ def plan(
     progress: Callable[[str], Callable[[int, int], None] | None] | None = None,
 ) -> Plan:
     """The plan of ``problem`` for ``distances`` (held at the room its stations leave), with the
-    stages' settings ``configs`` (by stage name), through the stage ``until``.
+    stages' settings ``configs`` (by stage name: those of the stages it computes), through the
+    stage ``until``.
 
     ``paths`` and ``conflicts``: made already for the same problem and distances (a variant
     whose paths the change does not move; one problem scheduled for several objectives), used
-    instead of planning them again. The schedule's lower bound is ``problem``'s own, for any
-    path (:func:`~.schedule.bound.certified_bounds`, or ``bounds`` where they are made
-    already), as the schedule stage gives it: the planning distances only lengthen the paths.
+    instead of planning them again. The schedule's lower bound is
+    ``problem``'s own, for any path (:func:`~solver.stages.schedule.bound.certified_bounds`, or
+    ``bounds`` where they are made already): the planning distances only lengthen the paths;
+    ``schedule.time_limit`` counts from before it, as in the schedule stage's run. Each piece is
+    what the stage of that name computes from the same upstream results (the stages' own runs
+    call the same functions: :func:`~solver.stages.paths.plan_paths`,
+    :func:`~solver.stages.conflicts.find_conflicts`,
+    :func:`~solver.stages.schedule.plan_schedule`,
+    :func:`~solver.stages.trajectory.plan_trajectories`).
 
     ``progress(stage)``: the progress callback ``(done, total)`` of that stage's work, or None.
 
@@ -77,9 +85,12 @@ def plan(
     if until == "conflicts":
         return Plan(paths, conflicts)
     cfg = configs["schedule"]
+    started = time.perf_counter()  # schedule.time_limit counts from here, as in the stage's run
     if bounds is None:
         bounds = certified_bounds(problem, pool_workers(cfg, len(problem.drones)))[1]
-    schedule = plan_schedule(timing, paths, conflicts, cfg, bounds=bounds, progress=told("schedule"))
+    schedule = plan_schedule(
+        timing, paths, conflicts, cfg, bounds=bounds, started=started, progress=told("schedule")
+    )
     if until == "schedule":
         return Plan(paths, conflicts, schedule)
     trajectories = plan_trajectories(

@@ -52,3 +52,21 @@ def test_the_clearance_buffer_is_held_at_the_room_the_stations_leave():
     timing = held.timing(problem)
     assert timing.obstacle_clearance == pytest.approx(problem.obstacle_clearance + room)
     assert Distances().planning(problem) is problem
+
+
+def test_the_chain_is_what_the_stages_compute(tmp_path):
+    # the same problem, distances and settings through the runner's stages (given buffers, so
+    # that no loop flies) and through plan(): the same paths, timetable and flights
+    from solver.pipeline import Runner
+
+    problem = load_scenario(DATA / "sanity.yaml")
+    run = Runner(problem, tmp_path, overrides=["safety.margin=0.5,1.0", "schedule.compare=false"], log=None)
+    staged = run.run(until="trajectory").results
+    distances = staged["safety"].distances
+    assert (distances.clearance_buffer, distances.separation_buffer) == (0.5, 1.0) and distances.smoothing > 0
+    made = plan(problem, distances, run.configs)
+    for i in range(len(problem.drones)):
+        assert all(np.array_equal(a, b) for a, b in zip(made.paths.routes(i), staged["paths"].routes(i), strict=True))
+        assert np.array_equal(made.schedule.timetable.t[i], staged["schedule"].timetable.t[i])
+        mine, theirs = made.trajectories.drones[i], staged["trajectory"].drones[i]
+        assert np.array_equal(mine.breaks, theirs.breaks) and np.array_equal(mine.coeffs, theirs.coeffs)

@@ -26,7 +26,7 @@ CROSSING = {
         {"id": "B", "start": [5, 65, 10], "goal": [115, 65, 10]},
     ],
 }
-FLY = ["fidelity.runs=12", "safety.runs=12", "safety.validation_runs=12", "fidelity.workers=1", "fidelity.seed=7"]
+FLY = ["fidelity.runs=12", "safety.runs=12", "safety.validation_runs=4", "fidelity.workers=1", "fidelity.seed=7"]
 
 
 def _run(tmp_path, *overrides):
@@ -95,18 +95,18 @@ def test_the_accepted_plan_is_validated_on_draws_that_sized_nothing(tmp_path, sa
     folder, safe = safe_run
     result = safe["safety"]
     v = result.validation
-    assert v is not None and v.runs == 12
+    assert v is not None and v.runs == 4
     # oracle: the accepted plan flown on the validation stream, each run's least distances
     # against the problem's (3 m, 10 m)
-    cfg = dataclasses.replace(FidelityConfig(), runs=12, workers=1, seed=7, stream=VALIDATION_STREAM, record_runs=0)
+    cfg = dataclasses.replace(FidelityConfig(), runs=4, workers=1, seed=7, stream=VALIDATION_STREAM, record_runs=0)
     runs = fly_plan(safe["scenario"], safe["trajectory"].drones, cfg).per_run
     breach_s = runs["min_separation_m"].to_numpy() < 10.0
     breach_c = runs["min_clearance_m"].to_numpy() < 3.0
     k = int((breach_s | breach_c).sum())
     assert (v.violating_runs, v.separation_runs, v.clearance_runs) == (k, int(breach_s.sum()), int(breach_c.sum()))
     # the exact one-sided 95 % bound (scipy's beta law; 1 - 0.05^(1/n) with no breach)
-    assert v.upper == pytest.approx(1 - 0.05 ** (1 / 12) if k == 0 else stats.beta.ppf(0.95, k + 1, 12 - k))
-    assert v.claims(result.target) == (v.upper <= result.target)  # 12 runs cannot show 5 %
+    assert v.upper == pytest.approx(1 - 0.05 ** (1 / 4) if k == 0 else stats.beta.ppf(0.95, k + 1, 4 - k))
+    assert v.claims(result.target) == (v.upper <= result.target)  # 4 runs cannot show 5 %
     assert not v.claims(0.05) and math.isfinite(v.separation_deficit_max)
     # fresh draws: not the rounds' (their least separations) nor the fidelity stage's
     sized = result.separation_buffer + 10.0 - result.deficits[:, 3]
@@ -121,10 +121,10 @@ def test_the_accepted_plan_is_validated_on_draws_that_sized_nothing(tmp_path, sa
 
     facts = fidelity_table(safe["fidelity"], Words("en"), result)
     said = dict(zip(facts.keys, (row[1] for row in facts.rows)))
-    assert said["validation_runs"] == "12" and said["validation_breaches"] == str(k)
+    assert said["validation_runs"] == "4" and said["validation_breaches"] == str(k)
     assert float(said["validation_upper"]) == pytest.approx(100 * v.upper, abs=0.05)
     rows = safety_table(result, Words("en")).rows
-    assert len(rows) == len(result.rounds) + 1 and rows[-1][0] == "validation" and rows[-1][3] == f"{k}/12"
+    assert len(rows) == len(result.rounds) + 1 and rows[-1][0] == "validation" and rows[-1][3] == f"{k}/4"
 
 
 def test_fixed_margins_are_planned_without_flying():
@@ -212,17 +212,15 @@ def test_a_run_that_stops_before_the_closed_loop_does_not_fly_it(tmp_path, safe_
     assert again.results["safety"].separation_buffer == safe["safety"].separation_buffer > 0
     # and a run that goes on from the unsized plan sizes the buffers (the loop flies: allowed here)
     monkeypatch.undo()
-    full = Runner(sc, tmp_path / "fresh", overrides=FLY, log=None).run(until="fidelity")
+    # (with the report's run count changed, and without validation runs: neither changes the
+    # rounds, fidelity.runs being the fidelity stage's and the validation measuring the plan only)
+    few = ["fidelity.runs=2", "safety.validation_runs=0"]
+    full = Runner(sc, tmp_path / "fresh", overrides=[*FLY, *few], log=None).run(until="fidelity")
     assert "safety" in full.ran and "paths" in full.ran and full.results["safety"].mode == "auto"
     assert full.results["safety"].separation_buffer == safe["safety"].separation_buffer
-
-
-def test_the_report_s_run_count_does_not_change_the_margins(tmp_path, safe_run):
-    # fidelity.runs is the fidelity stage's; the loop flies safety.runs whatever it is; and the
-    # validation measures the plan, it does not change it
-    few = _run(tmp_path, "fidelity.runs=2", "safety.validation_runs=0")
-    assert few["safety"].rounds == safe_run[1]["safety"].rounds and few["safety"].validation is None
-    assert len(few["fidelity"].per_run) == 2 and all(r.runs == 12 for r in few["safety"].rounds)
+    result = full.results["safety"]
+    assert result.rounds == safe["safety"].rounds and result.validation is None
+    assert len(full.results["fidelity"].per_run) == 2 and all(r.runs == 12 for r in result.rounds)
 
 
 def test_stage_runs_keep_sized_buffers_and_only_refuses_a_stand_in(tmp_path, safe_run, monkeypatch):

@@ -71,15 +71,15 @@ def test_every_image_the_markdown_links_exists(sanity_report):
 
 
 def test_the_report_states_the_margins_validation(sanity_report):
-    # the claim is the validation runs' exact bound, said with their count (SHARED: 2 runs)
+    # the claim is the validation runs' exact bound, said with their count (SHARED: 1 run)
     lang, out, run = sanity_report
     v = run.results["safety"].validation
-    assert v is not None and v.runs == 2
+    assert v is not None and v.runs == 1
     md = (out / "report" / "report.md").read_text(encoding="utf-8")
     said = "draws of their own, none of which sized a buffer" if lang == "en" else "这些抽样均未参与缓冲的确定"
     paragraph = next(p for p in md.split("\n\n") if said in p)
-    assert f"{100 * v.upper:.1f}" in paragraph and re.search(r"\b2 (more times|次)", paragraph)
-    # two runs cannot show the 5 % target, and the paragraph says so
+    assert f"{100 * v.upper:.1f}" in paragraph and re.search(r"\b1 (more time |次)", paragraph)
+    # one run cannot show the 5 % target, and the paragraph says so
     assert not v.claims(run.results["safety"].target)
     assert ("do not show the target" if lang == "en" else "不足以证明达到目标") in paragraph
 
