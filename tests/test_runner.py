@@ -188,7 +188,7 @@ TAMPERED = [  # every stage up to the tables, and every kind of damage
     ("scenario", "edited"), ("paths", "truncated"), ("conflicts", "deleted"), ("schedule", "manifest"),
     ("trajectory", "edited"), ("fidelity", "deleted"), ("sensitivity", "truncated"), ("tables", "manifest"),
 ]
-FAST = ["fidelity.runs=2", "safety.runs=2", "safety.validation_runs=2", "fidelity.workers=1"]
+FAST = ["fidelity.runs=2", "safety.runs=2", "safety.validation_runs=1", "fidelity.workers=1"]
 
 
 @pytest.fixture(scope="module")

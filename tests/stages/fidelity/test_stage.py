@@ -34,7 +34,7 @@ def test_stage_writes_its_artifacts_and_they_do_not_depend_on_the_worker_count(t
     outs = []
     for workers in (1, 2):
         out = tmp_path / f"w{workers}"
-        Runner(sc, out, overrides=["fidelity.runs=2", "safety.runs=2", "safety.validation_runs=2", f"fidelity.workers={workers}"], log=None).run(until="fidelity")
+        Runner(sc, out, overrides=["fidelity.runs=2", "safety.runs=2", "safety.validation_runs=1", f"fidelity.workers={workers}"], log=None).run(until="fidelity")
         outs.append(out / "fidelity")
     for name in ("per_drone.csv", "per_run.csv", "histories.npz"):
         assert (outs[0] / name).read_bytes() == (outs[1] / name).read_bytes(), name
@@ -50,7 +50,7 @@ def test_stage_writes_its_artifacts_and_they_do_not_depend_on_the_worker_count(t
     assert res.histories["tracking_err"].shape[:2] == (2, len(sc.drones))
     assert "r0_truth_p" in res.histories and "r1_truth_p" not in res.histories
     # a second run is a cache hit
-    again = Runner(sc, tmp_path / "w1", overrides=["fidelity.runs=2", "safety.runs=2", "safety.validation_runs=2", "fidelity.workers=1"], log=None).run(until="fidelity")
+    again = Runner(sc, tmp_path / "w1", overrides=["fidelity.runs=2", "safety.runs=2", "safety.validation_runs=1", "fidelity.workers=1"], log=None).run(until="fidelity")
     assert "fidelity" in again.skipped
 
 

@@ -22,7 +22,7 @@ from solver.stages.figures import FiguresConfig, make_figures
 from solver.stages.figures.artifacts import write_figures
 from tests.conftest import DATA, SHARED
 
-FAST = ["fidelity.runs=2", "safety.runs=2", "safety.validation_runs=2", "fidelity.workers=1", "animations.max_frames=30"]
+FAST = ["fidelity.runs=2", "safety.runs=2", "safety.validation_runs=1", "fidelity.workers=1", "animations.max_frames=30"]
 ALL_DRONES = ("top_view", "view_3d", "space_time", "distances", "profiles", "nees", "tracking_error", "spread")
 
 
