@@ -45,7 +45,8 @@ from solver.scenario import load_scenario, parse_scenario  # noqa: E402
 from solver.scenario.generate import generate  # noqa: E402
 from solver.stages.conflicts import ConflictsConfig, find_conflicts  # noqa: E402
 from solver.stages.paths import PathsConfig, plan_paths  # noqa: E402
-from solver.stages.safety import SafetyConfig, plan_margins  # noqa: E402
+from solver.stages.planning.margins import plan_margins  # noqa: E402
+from solver.stages.safety import SafetyConfig  # noqa: E402
 from solver.stages.schedule import ScheduleConfig, plan_schedule  # noqa: E402
 from solver.stages.schedule.bound import certified_bounds  # noqa: E402
 from solver.stages.trajectory import TrajectoryConfig, plan_trajectories  # noqa: E402
@@ -81,7 +82,7 @@ def run(name: str, make, overrides: dict) -> dict:
     # as the stages plan with safety.margin=0: the paths, conflicts and schedule keep the
     # smoothing allowance (the timing scenario), the trajectories are verified at the problem's
     # distances, and the bound is the problem's own
-    safety = plan_margins(scenario, SafetyConfig(margin="0"), None, cfgs)
+    safety = plan_margins(scenario, SafetyConfig(margin="0"), cfgs)
     timing, planning = safety.timing(scenario), safety.planning(scenario)
     paths = plan_paths(timing, cfgs["paths"])
     conflicts = find_conflicts(timing, paths, cfgs["conflicts"])

@@ -19,8 +19,9 @@ class FidelityConfig:
     """Base seed; run ``k`` draws from ``numpy.random.default_rng([seed, k])``."""
     stream: int = 0
     """Which draws: 0 those above; ``r > 0`` run ``k``'s from ``default_rng([seed, k, r])``, a
-    stream of its own. The ``safety`` loop flies round ``r`` on stream ``r``, so the stage's own
-    runs (stream 0) are draws that sized no buffer."""
+    stream of its own. The ``safety`` loop flies round ``r`` on stream ``r`` and the accepted
+    plan's validation on stream 11, so the stage's own runs (stream 0) are draws that sized no
+    buffer."""
     workers: int = 0
     """Worker processes (0: one per CPU core, at most ``runs``; 1: in this process)."""
     dt: float = 0.01
@@ -174,7 +175,8 @@ class FidelityConfig:
                 raise ConfigError(f"fidelity.{name} must be positive, got {value}")
 
     unhashed = ("workers",)
-    internal = {"stream": "the safety loop's rounds fly streams 1, 2, ..., a run's fidelity stage stream 0"}
+    internal = {"stream": "the safety loop's rounds fly streams 1, 2, ..., its validation stream 11, "
+                          "a run's fidelity stage stream 0"}
     """Fields the pipeline sets and a user may not (``--set``, the scenario's ``settings``)."""
     """Settings that change how, not what, the stage computes: left out of the input hash."""
 

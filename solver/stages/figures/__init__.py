@@ -70,7 +70,7 @@ CAPTIONS_EN = {
     "deficit against the planning distance exceeds a buffer, measured and fitted (Gumbel), with the "
     "buffers chosen (dotted). Right: each round's violation probability with its 95% interval, and "
     "the makespan of its plan; past the rounds, the accepted plan's validation runs (draws no round "
-    "flew), where they were flown.",
+    "flew), where they were flown, up to their one-sided 95% bound.",
     "solve_times": "Distribution of the MPC solve times against the 50 ms budget.",
     "spread": "Flown paths of every Monte Carlo run around the reference, zoomed where a run came "
     "closest to an obstacle.",
@@ -94,7 +94,7 @@ CAPTIONS_ZH = {
     "tracking_error": "跟踪误差随时间的变化：各无人机的运行平均与 5-95% 区间。",
     "margins": "缓冲的权衡。左：闭环运行（各轮）中相对规划距离的亏缺超过某一缓冲的比例，实测与 Gumbel "
     "拟合，点线为所选缓冲。右：各轮的违例概率及其 95% 置信区间，以及该轮方案的完工时间；"
-    "其后为采纳方案的验证仿真（各轮均未使用的抽样，若已进行）。",
+    "其后为采纳方案的验证仿真（各轮均未使用的抽样，若已进行），误差线至其 95% 单侧上界。",
     "solve_times": "MPC 求解时间分布与 50 毫秒预算。",
     "spread": "全部蒙特卡洛运行的实际飞行路径与参考轨迹，并放大最接近障碍物之处。",
     "coordination": "一对无人机的协调图：冲突区域与调度下的联合进度。",

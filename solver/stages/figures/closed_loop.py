@@ -15,7 +15,7 @@ from ...scenario import Scenario
 from ..drawing.axes import aspect_height, draw_obstacles, frame_axes, gid, new_figure, side_legend
 from ..drawing.style import DOUBLE, LIMIT, SINGLE, Labels, color
 from ..fidelity import FidelityResult
-from ..safety import SafetyResult, clopper_pearson, gumbel_fit
+from ..safety import SafetyResult, gumbel_fit
 
 
 def rigid_body(scenario: Scenario, fid: FidelityResult, drone: int, labels: Labels) -> Figure | None:
@@ -223,7 +223,8 @@ def margins(safety: SafetyResult | None, labels: Labels) -> Figure | None:
     """The buffers' trade-off. Left: the share of the measured runs (all rounds) whose deficit
     exceeds a buffer, for each distance, with the fitted Gumbel tail and the buffers chosen.
     Right: each round of the loop, its violation probability with the 95% interval and the
-    makespan of its plan, and past them the validation runs (where flown)."""
+    makespan of its plan, and past them the validation runs (where flown) up to their one-sided
+    95% bound, the claim."""
     if safety is None or not safety.rounds:
         return None
     d = np.asarray(safety.deficits, dtype=np.float64).reshape(-1, 4)
@@ -260,10 +261,9 @@ def margins(safety: SafetyResult | None, labels: Labels) -> Figure | None:
     right.axhline(safety.target, color=LIMIT, lw=0.8, ls="--")
     ticks, names = list(r), [str(x) for x in r]
     v = safety.validation
-    if v is not None:  # the accepted plan on draws no round flew, past the rounds
+    if v is not None:  # the accepted plan on draws no round flew, up to the bound it claims
         at = int(r[-1]) + 1
-        v_lo, v_hi = clopper_pearson(v.violating_runs, v.runs)
-        right.errorbar([at], [v.probability], yerr=[[v.probability - v_lo], [v_hi - v.probability]], fmt="D",
+        right.errorbar([at], [v.probability], yerr=[[0.0], [v.upper - v.probability]], fmt="D",
                        color=color(2), capsize=3, label=labels("validation"))
         ticks.append(at)
         names.append(labels("validation"))

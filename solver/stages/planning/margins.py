@@ -4,23 +4,24 @@ stage's entry point, :func:`plan_margins`).
 Round ``r`` plans with the buffers ``b_r`` (``b_1 = 0``; :func:`~solver.stages.planning.plan`,
 the chain every part that plans calls) and flies the plan ``safety.runs`` times in the closed
 loop of the ``fidelity`` stage (:func:`~solver.stages.fidelity.montecarlo.fly_plan`), on the
-draws of ``fidelity.stream`` ``r`` (fresh ones each round). When the share of
-runs that breach the problem's own distances is at most ``safety.target_violation``, the round's
-plan is the plan. Otherwise every distance gets the
-buffer :func:`~.sizing.size_buffer` of the deficits of all rounds so far, at the quantile
-``1 - design_share * target / 2`` (see :mod:`.sizing`), and the next round plans with it. The
-stages after this one plan with :meth:`SafetyResult.planning`; every check and table still
-measures against the problem's distances. The ``fidelity`` stage then flies the accepted plan on
-draws of its own (stream 0), none of which sized the buffers: its violation probability is
-measured out of sample.
+draws of ``fidelity.stream`` ``r`` (fresh ones each round). When the share of runs that breach
+the problem's own distances is at most ``safety.target_violation``, the round's plan is the
+plan. Otherwise every distance gets the buffer
+:func:`~solver.stages.safety.sizing.size_buffer` of the deficits of all rounds so far, at the
+quantile ``1 - design_share * target / 2`` (see :mod:`solver.stages.safety.sizing`), and the
+next round plans with it. The stages after this one plan with
+:meth:`~solver.stages.safety.SafetyResult.timing`; every check and table still measures against
+the problem's distances. The ``fidelity`` stage then flies the accepted plan on draws of its own
+(stream 0), none of which sized the buffers: its violation probability is measured out of
+sample.
 
 **Validation.** The accepted plan is then flown ``safety.validation_runs`` times on draws of
-their own (stream :data:`~.config.VALIDATION_STREAM`), none of which any round flew. ``k``
-breaching runs of ``n`` bound the violation probability by the exact one-sided
-Clopper-Pearson bound (:func:`~.sizing.upper_bound`) at 95 % confidence: the claim the tables
-and the report make (``safety.target_violation`` is shown when that bound is at most the
-target). The validation measures the plan and changes nothing in it: sizing on its draws as
-well would make its figure an in-sample one.
+their own (stream :data:`~solver.stages.safety.config.VALIDATION_STREAM`), none of which any
+round flew. ``k`` breaching runs of ``n`` bound the violation probability by the exact
+one-sided Clopper-Pearson bound (:func:`~solver.stages.safety.sizing.upper_bound`) at 95 %
+confidence: the claim the tables and the report make (``safety.target_violation`` is shown when
+that bound is at most the target). The validation measures the plan and changes nothing in it:
+sizing on its draws as well would make its figure an in-sample one.
 """
 
 from __future__ import annotations
