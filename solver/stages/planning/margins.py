@@ -38,7 +38,7 @@ from ...scenario import Scenario
 from ..base import SILENT, Console
 from ..distances import station_room
 from ..fidelity.montecarlo import fly_plan
-from ..safety import SafetyConfig, SafetyResult, SafetyRound, SafetyValidation, clopper_pearson, upper_bound
+from ..safety import SafetyConfig, SafetyResult, SafetyRound, SafetyValidation, clopper_pearson
 from ..safety.config import VALIDATION_STREAM
 from ..safety.sizing import size_buffer
 from ..safety.without_loop import decided_without_loop, smoothing_allowance
@@ -144,15 +144,15 @@ def _fly(
         "paths": planned.paths, "conflicts": planned.conflicts, "schedule": planned.schedule,
         "trajectory": planned.trajectories,
     }
-    results["fidelity"] = _flown(scenario, configs, console, results, cfg.runs, r)
+    results["fidelity"] = _flown(scenario, configs, console, planned.trajectories.drones, cfg.runs, r)
     return results
 
 
-def _flown(scenario: Scenario, configs: dict[str, Any], console: Console, planned, runs: int, stream: int):
-    """The closed loop's result for the plan ``planned`` (stage -> result), flown ``runs`` times
-    on the draws of ``fidelity.stream`` ``stream``."""
+def _flown(scenario: Scenario, configs: dict[str, Any], console: Console, drones, runs: int, stream: int):
+    """The closed loop's result for the trajectories ``drones``, flown ``runs`` times on the
+    draws of ``fidelity.stream`` ``stream``."""
     fly = dataclasses.replace(configs["fidelity"], runs=runs, stream=stream, record_runs=0)
-    return fly_plan(scenario, planned["trajectory"].drones, fly, console.progress("fidelity"))
+    return fly_plan(scenario, drones, fly, console.progress("fidelity"))
 
 
 def _validated(
@@ -165,11 +165,12 @@ def _validated(
     if n == 0:
         return None
     console.say(f"validation: flying the accepted plan {n} times on draws that sized nothing")
-    flown = {**planned, "fidelity": _flown(scenario, configs, console, planned, n, VALIDATION_STREAM)}
+    drones = planned["trajectory"].drones
+    flown = {**planned, "fidelity": _flown(scenario, configs, console, drones, n, VALIDATION_STREAM)}
     r = _measure(scenario, flown, 0, trial.clearance_buffer, trial.separation_buffer)[0]
     out = SafetyValidation(
         r.runs, r.violating_runs, r.clearance_runs, r.separation_runs, r.probability,
-        upper_bound(r.violating_runs, r.runs), r.clearance_deficit_max, r.separation_deficit_max,
+        r.clearance_deficit_max, r.separation_deficit_max,
     )
     console.say(f"validation: {_validation_said(out, cfg.target_violation)}")
     return out

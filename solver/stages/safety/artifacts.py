@@ -30,7 +30,8 @@ def write_safety(result: SafetyResult, folder: Path, ctx: StageContext | None = 
                 "met": result.met,
                 "runs_for_claim": result.runs_for_claim,
                 "note": result.note,
-                "validation": None if result.validation is None else dataclasses.asdict(result.validation),
+                "validation": None if result.validation is None
+                else {**dataclasses.asdict(result.validation), "upper": result.validation.upper},
             }
         ),
         folder / "summary.json",

@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 from ...scenario import Scenario
 from ..distances import Distances
-from .sizing import runs_for_claim
+from .sizing import runs_for_claim, upper_bound
 
 
 @dataclass(frozen=True)
@@ -54,12 +54,16 @@ class SafetyValidation:
     separation_runs: int
     probability: float
     """``violating_runs / runs``."""
-    upper: float
-    """The exact one-sided 95 % upper bound of the violation probability (Clopper-Pearson)."""
     clearance_deficit_max: float
     """Largest run deficit against the planning clearance [m] (-inf without obstacles)."""
     separation_deficit_max: float
     """Largest run deficit against the planning separation [m] (-inf with one drone)."""
+
+    @property
+    def upper(self) -> float:
+        """The exact one-sided 95 % upper bound of the violation probability (Clopper-Pearson,
+        :func:`.sizing.upper_bound`)."""
+        return upper_bound(self.violating_runs, self.runs)
 
     def claims(self, target: float) -> bool:
         """Whether the runs show the violation probability at most ``target`` at 95 %."""
