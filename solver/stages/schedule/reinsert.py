@@ -58,7 +58,7 @@ def reinsert(
     everyone = list(range(n))
     rank = {i: r for r, i in enumerate(order)}
     plans, first = dict(plans), first.copy()
-    score = _score(prob, plans, everyone)
+    score = round_score(prob, plans, everyone)
     makespan = "makespan" in prob.weights
     set_aside: set[int] = set()
     gains = 0
@@ -78,8 +78,8 @@ def reinsert(
             trial = _placed_again(prob, plans, first, centre, out, rank, allowed, times, past)
             if trial is None:
                 continue
-            new_score = _score(prob, trial[0], everyone)
-            if _better(new_score, score):
+            new_score = round_score(prob, trial[0], everyone)
+            if better(new_score, score):
                 plans, first, score = trial[0], trial[1], new_score
                 gains += 1
                 set_aside.clear()
@@ -89,11 +89,14 @@ def reinsert(
     return plans, first, gains
 
 
-def _score(prob: Problem, plans, everyone) -> tuple[float, float]:
+def round_score(prob: Problem, plans, everyone) -> tuple[float, float]:
+    """What a round improves: the objective, then the sum of arrivals [s] (see :func:`better`)."""
     return objective_value(prob, plans, everyone), float(sum(plans[i].arrival for i in everyone))
 
 
-def _better(new: tuple[float, float], old: tuple[float, float]) -> bool:
+def better(new: tuple[float, float], old: tuple[float, float]) -> bool:
+    """Whether the score ``new`` beats ``old`` by more than ``TIE_TOLERANCE``: a lower objective,
+    or the same and a lower sum of arrivals."""
     if new[0] < old[0] - TIE_TOLERANCE:
         return True
     return new[0] <= old[0] + TIE_TOLERANCE and new[1] < old[1] - TIE_TOLERANCE

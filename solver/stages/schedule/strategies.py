@@ -19,7 +19,7 @@ from .milp import TIE_TOLERANCE, objective_value, solve_milp
 from .model import STOPPED, Result, SolverStats, TrackPlan, relative_gap, unbounded_stats
 from .place import FixedTimes, place_one
 from .problem import Problem, least_makespan, track_feasible
-from .reinsert import reinsert
+from .reinsert import better, reinsert, round_score
 from .senses import one_sense_routes
 from .tracks import realize
 
@@ -208,6 +208,8 @@ def _reinserted(
         return best
     began = time.perf_counter()
     total = until - began
+    everyone = list(range(len(fixed)))
+    reached = round_score(prob, fixed, everyone)  # the rounds' score after the last turn
     while True:
         if cfg.reinsert_rounds:
             now = time.perf_counter()
@@ -222,6 +224,14 @@ def _reinserted(
         fixed, first_orders, gains = flip_search(prob, fixed, first_orders, last, cfg.flip_steps)
         if not gains or not cfg.reinsert_rounds or until - time.perf_counter() < CYCLE_SHARE * total:
             break
+        # the search ranks plans by their latest arrivals, the rounds by the objective and the
+        # sum of arrivals: another turn only where the turn did better by the rounds' measure,
+        # or the two can trade one plan for another until the budget ends (window_6 with
+        # flight levels: 897 turns, 45 s, for 23 binaries)
+        score = round_score(prob, fixed, everyone)
+        if not better(score, reached):
+            break
+        reached = score
     return fixed, first_orders, dataclasses.replace(
         stats, objective=objective_value(prob, fixed, list(range(len(fixed)))),
         solve_time_s=stats.solve_time_s + time.perf_counter() - began,
