@@ -28,7 +28,8 @@ later than the least timing at the end of a chain of 10 drones."""
 @functools.cache
 def _planned(n: int, seed: int):
     scenario = parse_scenario(generate("swap", n, None, seed))
-    paths = plan_paths(scenario, PathsConfig(workers=1))
+    # on one level (no flight levels) the swap's first pass is poor: what the search is for
+    paths = plan_paths(scenario, PathsConfig(workers=1, flight_levels=False))
     return scenario, paths, find_conflicts(scenario, paths, ConflictsConfig())
 
 

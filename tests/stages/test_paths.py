@@ -155,7 +155,8 @@ def test_same_input_same_paths():
     scenario, a, _ = bundled("swap")
     b = plan_paths(scenario, PathsConfig())
     for i in range(len(scenario.drones)):
-        assert len(a.routes(i)) == len(b.routes(i)) == 2
+        # route 0, the other side, and route 0 at its level where that is not its height
+        assert len(a.routes(i)) == len(b.routes(i)) in (2, 3)
         assert all(np.array_equal(x, y) for x, y in zip(a.routes(i) + (a.grid_paths[i],), b.routes(i) + (b.grid_paths[i],)))
 
 

@@ -28,7 +28,8 @@ def _planned(kind: str, n: int, seed: int):
     if not n:
         return bundled(kind)
     scenario = parse_scenario(generate(kind, n, None, seed))
-    paths = plan_paths(scenario, PathsConfig(workers=1))
+    # on one level (no flight levels) the swap's first pass is poor: what the searches are for
+    paths = plan_paths(scenario, PathsConfig(workers=1, flight_levels=False))
     return scenario, paths, find_conflicts(scenario, paths, ConflictsConfig())
 
 

@@ -37,7 +37,7 @@ def _side(route: np.ndarray) -> float:
 
 def test_a_grid_drone_gets_a_route_round_each_side_of_the_pillar():
     sc = _swap()
-    paths = plan_paths(sc, PathsConfig(candidates=2))
+    paths = plan_paths(sc, PathsConfig(candidates=2, flight_levels=False))  # (the sides alone)
     for i in range(2):
         routes = paths.routes(i)
         assert len(routes) == 2
@@ -46,7 +46,7 @@ def test_a_grid_drone_gets_a_route_round_each_side_of_the_pillar():
             t = np.linspace(0, 1, 50)
             pts = np.concatenate([a + t[:, None] * (b - a) for a, b in zip(r[:-1], r[1:])])
             assert np.min(np.linalg.norm(pts[:, :2] - [150, 100], axis=1)) >= 25 - 1e-6
-    one = plan_paths(sc, PathsConfig(candidates=1))
+    one = plan_paths(sc, PathsConfig(candidates=1, flight_levels=False))
     np.testing.assert_allclose(one.waypoints[0], paths.waypoints[0])  # route 0 is today's path
 
 
@@ -54,8 +54,9 @@ def test_the_schedule_sends_them_round_opposite_sides_and_gains_by_it():
     sc = _swap()
     results = {}
     for k in (1, 2):
-        # the grid's route 0 (the level path happens to send them round opposite sides already)
-        paths = plan_paths(sc, PathsConfig(candidates=k, level_path=False))
+        # the grid's route 0 (the level path happens to send them round opposite sides already),
+        # on one level (at two, tests/stages/paths/test_flight_levels.py, they pass one over the other)
+        paths = plan_paths(sc, PathsConfig(candidates=k, level_path=False, flight_levels=False))
         cfg = ScheduleConfig(compare=False, speed_reserve=0.0, accel_reserve=0.0)  # the bound's own limits
         sched = plan_schedule(sc, paths, find_conflicts(sc, paths, ConflictsConfig()), cfg)
         results[k] = (paths, sched)

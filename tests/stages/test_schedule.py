@@ -257,7 +257,7 @@ def test_a_search_stopped_at_its_limit_uses_its_incumbent_and_says_so():
     from solver.stages.schedule.stage import summary
 
     scenario = parse_scenario(generate("swap", 10, None, 1))
-    paths = plan_paths(scenario, PathsConfig())
+    paths = plan_paths(scenario, PathsConfig(flight_levels=False))  # (one level: a harder search)
     conflicts = find_conflicts(scenario, paths, ConflictsConfig())
     full = plan_schedule(scenario, paths, conflicts, ScheduleConfig(compare=False))
     assert full.stats.status == "optimal" and full.stats.gap <= ScheduleConfig().mip_gap
@@ -282,7 +282,8 @@ def test_first_arrival_lands_one_drone_as_early_as_it_can_alone():
     assert first.timetable.arrivals.min() == pytest.approx(alone, abs=1e-6)
     assert first.stats.objective == pytest.approx(alone, abs=1e-6) and first.verification.ok
     makespan = plan_schedule(scenario, paths, conflicts, _cfg(compare=False))
-    assert makespan.timetable.arrivals.min() >= first.timetable.arrivals.min() - 1e-9
+    # (within two quanta of the model's grid of 2^-20 s, on which each model rounds outward)
+    assert makespan.timetable.arrivals.min() >= first.timetable.arrivals.min() - 2e-6
     assert first.makespan >= makespan.makespan - 1e-9
 
 
@@ -494,7 +495,7 @@ def test_later_prioritized_passes_place_first_who_waited_and_never_do_worse_than
     # (tests/stages/test_senses.py)
     monkeypatch.setattr(strategies, "one_sense_routes", lambda prob, allowed: [])
     sc = parse_scenario(generate("swap", 8, None, 1))
-    paths = plan_paths(sc, PathsConfig(workers=1))
+    paths = plan_paths(sc, PathsConfig(workers=1, flight_levels=False))  # (one level: passes differ)
     conflicts = find_conflicts(sc, paths, ConflictsConfig())
     one, three = (
         plan_schedule(sc, paths, conflicts, ScheduleConfig(strategy="prioritized", priority_passes=k, compare=False))
@@ -654,7 +655,7 @@ def test_the_neighbourhood_search_lowers_a_stopped_milp_s_makespan_and_keeps_its
     from solver.scenario.generate import generate
 
     scenario = parse_scenario(generate("swap", 10, None, 1))
-    paths = plan_paths(scenario, PathsConfig())
+    paths = plan_paths(scenario, PathsConfig(flight_levels=False))  # (one level: a harder search)
     conflicts = find_conflicts(scenario, paths, ConflictsConfig())
     stopped = plan_schedule(scenario, paths, conflicts, ScheduleConfig(node_limit=1, compare=False))
     searched = plan_schedule(scenario, paths, conflicts, ScheduleConfig(node_limit=1, lns_size=4, compare=False))

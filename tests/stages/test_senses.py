@@ -34,7 +34,7 @@ def test_the_winding_is_the_angle_swept_round_the_centre(polyline, centre):
 
 def test_the_sense_sets_give_each_drone_the_route_that_keeps_the_pillar_on_its_left_or_right():
     scenario = parse_scenario(generate("swap", 8, None, 1))
-    paths = plan_paths(scenario, PathsConfig())
+    paths = plan_paths(scenario, PathsConfig(flight_levels=False))  # (one route each side)
     prob = make_problem(scenario, paths, find_conflicts(scenario, paths, ConflictsConfig()), ScheduleConfig())
     left, right = senses.one_sense_routes(prob, None)
     pillar = senses.centres(scenario.obstacles)
@@ -53,7 +53,7 @@ def test_a_prioritized_pass_keeping_to_one_side_lands_the_swap_earlier(monkeypat
     # eight drones swapping round a pillar: placed one by one each on its quickest route they
     # pass it on both sides (74.34 s); all anticlockwise, 72.62 s (the bound is 70.09 s)
     scenario = parse_scenario(generate("swap", 8, None, 1))
-    paths = plan_paths(scenario, PathsConfig())
+    paths = plan_paths(scenario, PathsConfig(flight_levels=False))  # (one route each side)
     conflicts = find_conflicts(scenario, paths, ConflictsConfig())
     cfg = ScheduleConfig(strategy="prioritized", priority_passes=1, compare=False)
     kept = plan_schedule(scenario, paths, conflicts, cfg)

@@ -65,6 +65,14 @@ class PathsConfig:
     than the class: weighted 1.5 it expands far fewer cells (the 50-drone forest's paths 23.0 ->
     9.9 s) and on 13 benchmark scenarios it left 9 makespans the same and moved 4 by -0.17 to
     +0.29 % (docs/stages/paths.md)."""
+    flight_levels: bool = True
+    """Offer each multirotor of a 3D world one more route: its first route flown at the flight
+    level of its heading (:mod:`.flight_levels`: the world's height cut into levels the
+    separation apart, one per sector of headings), where it keeps the clearance. Drones that
+    meet head on or cross steeply can then pass one over the other; the schedule takes such a
+    route only where the drone lands earlier on it. Only the first route gets one: a level
+    for every route doubled the routes and made the 50-drone forest's conflicts and schedule
+    cost 3 times as much, for no gain there (docs/stages/paths.md)."""
     level_path: bool = False
     """Offer each multirotor on the grid its level path (:mod:`.level`: the exact shortest path
     in the plane among the obstacles its even climb meets, grown by the clearance plus

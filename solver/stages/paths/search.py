@@ -21,6 +21,7 @@ from ...pool import forking, process_pool
 from ...scenario import Drone, Scenario, format_point
 from .astar_kernel import astar, release_workspace
 from .config import PathsConfig
+from .flight_levels import level_routes
 from .grid import build_grid
 from .level import level_path
 from .model import ARC_MARGIN, FloatArray, OccupancyGrid, PathSet, path_length
@@ -163,6 +164,8 @@ class _PathJob:
         if cfg.tighten and cfg.shorten and not drone.fixed_speed:
             short, *rest = (flown.fastest([p, _tightened(scenario, p, cfg)]) for p in (short, *alts))
             alts = tuple(rest)
+        if cfg.flight_levels and cfg.shorten and not drone.fixed_speed and scenario.dimension == 3:
+            alts = alts + level_routes(scenario, drone, (short,), cfg.smoothing_margin)
         flights = tuple(flown.path(p) for p in (short, *alts))
         return short, raw, n_exp, cost, time.perf_counter() - t0, alts, flights
 

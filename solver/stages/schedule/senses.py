@@ -16,7 +16,9 @@ angle
 positive where the route keeps ``c`` on its left (anticlockwise round it). Its sense is
 ``W = sum_c w_c`` over the obstacles; two routes of one drone that pass an obstacle on opposite
 sides differ there by about ``2 pi``, and elsewhere by little. The anticlockwise set gives each
-drone of several routes its route of largest ``W``, the clockwise set its route of least ``W``.
+drone of several routes its routes of largest ``W``, the clockwise set those of least ``W`` (a
+route and the same route at its flight level, :mod:`solver.stages.paths.flight_levels`, turn
+alike: both are in the set).
 
 Measured on the generated 50-drone swap round one pillar (``solver generate --kind swap
 --drones 50 --seed 1``): the first prioritized pass lands the fleet at 106.32 s on every route,
@@ -60,7 +62,7 @@ def winding(polyline: FloatArray, centre: FloatArray) -> float:
 
 
 def one_sense_routes(prob: Problem, allowed: dict[int, set[int]] | None) -> list[dict[int, set[int]]]:
-    """The anticlockwise and the clockwise route sets (drone -> its one route) within
+    """The anticlockwise and the clockwise route sets (drone -> its routes of that sense) within
     ``allowed`` (None: every route), for the multirotors whose usable routes turn differently;
     the other drones keep their ``allowed`` routes. Empty where no drone's routes differ."""
     c = centres(prob.scenario.obstacles)
@@ -82,8 +84,9 @@ def one_sense_routes(prob: Problem, allowed: dict[int, set[int]] | None) -> list
         w = {r: winding(prob.paths.routes(i)[r], c) for r in routes}
         if max(w.values()) - min(w.values()) < SAME:
             continue
-        left[i] = {max(routes, key=lambda r: (w[r], -r))}
-        right[i] = {min(routes, key=lambda r: (w[r], r))}
+        most, least = max(w.values()), min(w.values())
+        left[i] = {r for r in routes if w[r] >= most - SAME}  # (a route and its flight level's)
+        right[i] = {r for r in routes if w[r] <= least + SAME}
     if not left:
         return []
     rest = {i: r for i, r in (allowed or {}).items() if i not in left}

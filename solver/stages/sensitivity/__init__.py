@@ -39,6 +39,7 @@ from ...scenario.variants import Assignment, make_variant
 from ..conflicts import ConflictsConfig
 from ..distances import Distances
 from ..paths import PathsConfig, PathSet
+from ..paths.flight_levels import level_heights
 from ..planning import plan
 from ..schedule import ScheduleConfig
 from .config import SensitivityConfig
@@ -108,11 +109,13 @@ def check_stage_settings(scenario: Scenario, parameters) -> None:
             build_config(types[section], settings[section], section)
 
 
-def _path_inputs(scenario: Scenario) -> str:
-    """What :func:`plan_paths` reads of a scenario, as text (equal text: equal paths)."""
+def _path_inputs(scenario: Scenario, cfg: PathsConfig) -> str:
+    """What :func:`plan_paths` reads of a scenario, as text (equal text: equal paths): the
+    separation only through the flight levels it spaces (``paths.flight_levels``)."""
     d = scenario.to_dict()
     stations = [(x["id"], x["start"], x["goal"]) for x in d["drones"]]
-    return repr((d["world"], d["safety"]["obstacle_clearance"], d["obstacles"], stations))
+    levels = level_heights(scenario, cfg.smoothing_margin).tolist() if cfg.flight_levels else []
+    return repr((d["world"], d["safety"]["obstacle_clearance"], d["obstacles"], stations, levels))
 
 
 def analyse_sensitivity(
@@ -152,7 +155,7 @@ def analyse_sensitivity(
     distances = Distances() if distances is None else distances
     parameters = cfg.parameters(scenario)
     check_stage_settings(scenario, parameters)
-    base_key = _path_inputs(distances.held(scenario).timing(scenario))
+    base_key = _path_inputs(distances.held(scenario).timing(scenario), configs["paths"])
     rows: list[dict[str, Any]] = []
     times: list[float] = []
     total = sum(len(v) for _, v in parameters)
@@ -187,7 +190,8 @@ def _evaluate(
     cfgs = {name: dataclasses.replace(configs[name], **settings.get(name, {})) for name in SWEEPABLE_STAGES}
     cfgs["schedule"] = dataclasses.replace(cfgs["schedule"], compare=False)
     empty = {c: float("nan") for c in COLUMNS[3:-1]}
-    same_paths = "paths" not in settings and _path_inputs(distances.held(variant).timing(variant)) == base_key
+    timing = distances.held(variant).timing(variant)
+    same_paths = "paths" not in settings and _path_inputs(timing, cfgs["paths"]) == base_key
     try:
         made = plan(variant, distances, cfgs, "schedule", base_paths if same_paths else None)
     except NoPathError as exc:
