@@ -5,6 +5,7 @@ the single-drone MILP solved by HiGHS (the oracle), and the reinsertion that bui
 from __future__ import annotations
 
 import functools
+import time
 
 import numpy as np
 import pytest
@@ -129,3 +130,22 @@ def test_a_start_that_lands_by_the_latest_earliest_arrival_is_optimal_without_a_
     assert started.makespan == pytest.approx(searched.makespan, abs=1e-6)
     assert started.stats.best_bound <= started.makespan + 1e-6
     assert started.verification.ok
+
+
+def test_the_rounds_and_the_flip_search_stop_when_a_turn_does_no_better(monkeypatch):
+    # a search that says it gained but hands the plan back as it was: the rounds then find
+    # nothing more, and the turns end (they went on until a quarter of the budget was left)
+    prob = _problem("swap", 10, 4)
+    order = strategies.priority(prob)
+    best = strategies._prioritized_pass(prob, order, None, None)
+    turns = []
+
+    def search(prob, plans, first, until, steps):
+        turns.append(until)
+        return plans, first, 1
+
+    monkeypatch.setattr(strategies, "flip_search", search)
+    monkeypatch.setattr(strategies, "flips_apply", lambda prob, plans: True)
+    plans, _, _ = strategies._reinserted(prob, best, order, None, time.perf_counter() + 30.0, False)
+    assert 1 <= len(turns) <= 2
+    assert verify(prob.scenario, flight_motions(prob, plans)).ok

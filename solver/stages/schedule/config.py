@@ -71,7 +71,7 @@ class ScheduleConfig:
     flip_steps: int = 3000
     """Most steps of each flip search (:mod:`.flips`: a tabu search over the passing orders of
     the prioritized plan's critical paths, each set of orders timed exactly), made after the
-    reinsertion rounds, and the two in turn again while the search gains and time is left; 0:
+    reinsertion rounds, and the two in turn again while a turn gains and time is left; 0:
     none. The search also stops after 300 steps without a better plan."""
     split: bool = True
     """Solve the MILP of each connected component of the conflict graph (drones joined by a

@@ -199,8 +199,8 @@ def _reinserted(
     rounds of :func:`.reinsert.reinsert` (the drones the last waits for placed again: large
     changes) and a flip search (:func:`.flips.flip_search`, ``schedule.flip_steps``: the passing
     orders of the critical paths, timed exactly), and both again while the search finds a better
-    plan and :data:`CYCLE_SHARE` of the time is left; until ``until``, its solve time counting
-    them."""
+    plan, the turn did better by the rounds' measure (:func:`.reinsert.better`) and
+    :data:`CYCLE_SHARE` of the time is left; until ``until``, its solve time counting them."""
     fixed, first_orders, stats = best
     cfg = prob.cfg
     flips = cfg.flip_steps > 0 and not nobody_waits and flips_apply(prob, fixed)
