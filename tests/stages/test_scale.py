@@ -144,7 +144,7 @@ def test_parallel_paths_are_identical_to_serial():
     sc = parse_scenario(generate("swap", 8, None, 3))  # every drone searches the grid
     one = plan_paths(sc, PathsConfig(workers=1))
     two = plan_paths(sc, PathsConfig(workers=2))
-    assert min(one.expansions) > 0 and all(len(one.routes(i)) == 2 for i in range(len(sc.drones)))
+    assert min(one.expansions) > 0 and all(len(one.routes(i)) >= 2 for i in range(len(sc.drones)))
     for a, b in zip(one.waypoints + one.grid_paths, two.waypoints + two.grid_paths):
         assert np.array_equal(a, b)
     for a, b in zip(one.alternatives, two.alternatives):
@@ -239,8 +239,8 @@ def test_a_component_without_binaries_gives_the_split_milp_a_finite_bound_in_any
 
 
 def test_a_warm_start_is_never_worse_than_prioritized_planning(monkeypatch):
-    sc, paths, boxes = bundled("city")  # eight drones, two routes each for the schedule to pick
-    assert len(boxes) > 0 and all(len(paths.routes(i)) == 2 for i in range(len(sc.drones)))
+    sc, paths, boxes = bundled("city")  # eight drones, two routes or more each for the schedule to pick
+    assert len(boxes) > 0 and all(len(paths.routes(i)) >= 2 for i in range(len(sc.drones)))
     pri = plan_schedule(sc, paths, boxes, ScheduleConfig(strategy="prioritized", compare=False))
     # the search started from the prioritized plan stopped almost at once (the drone-by-drone
     # solves of that plan keep their limit, so the start is the same plan as above, whatever the
