@@ -12,6 +12,7 @@ from solver.stages.conflicts import ConflictsConfig, find_conflicts
 from solver.stages.paths import PathsConfig, plan_paths
 from solver.stages.schedule import ScheduleConfig, plan_schedule, senses, strategies
 from solver.stages.schedule.problem import make_problem
+from tests.oracles import densify
 
 
 @pytest.mark.parametrize(
@@ -64,3 +65,30 @@ def test_a_prioritized_pass_keeping_to_one_side_lands_the_swap_earlier(monkeypat
     routes = [senses.winding(paths.routes(i)[int(r)], senses.centres(scenario.obstacles)) for i, r in
               enumerate(kept.routes) if len(paths.routes(i)) > 1]
     assert all(w > 0 for w in routes) or all(w < 0 for w in routes)
+
+
+def test_a_route_and_its_flight_level_keep_to_one_sense_together():
+    # with flight levels each drone's route 0 has a twin at its level (the same plan view): a
+    # sense set holds both or neither, and only routes on one side of the pillar
+    scenario = parse_scenario(generate("swap", 8, None, 1))
+    paths = plan_paths(scenario, PathsConfig())
+    prob = make_problem(scenario, paths, find_conflicts(scenario, paths, ConflictsConfig()), ScheduleConfig())
+    left, right = senses.one_sense_routes(prob, None)
+
+    def side(route):  # signed area against the chord, > 0: the route passes left of it
+        chord, rel = route[-1, :2] - route[0, :2], route[:, :2] - route[0, :2]
+        return float(np.sum(chord[0] * rel[:, 1] - chord[1] * rel[:, 0]))
+
+    twins = 0
+    for i in left:
+        routes = paths.routes(i)
+        plan0 = densify(np.column_stack([routes[0][:, :2], np.zeros(len(routes[0]))]), step=0.05)[:, :2]
+        for r in range(1, len(routes)):
+            far = np.min(np.linalg.norm(routes[r][:, None, :2] - plan0[None], axis=2), axis=1)
+            if far.max() < 0.05 and np.ptp(routes[r][:, 2]) > 1.0:  # route 0's plan view, at a level
+                twins += 1
+                assert (0 in left[i]) == (r in left[i]) and (0 in right[i]) == (r in right[i])
+        # (keeping the pillar on its left, a route passes right of the chord through it)
+        for chosen, sign in ((left[i], -1), (right[i], 1)):
+            assert all(sign * side(routes[r]) > 0 for r in chosen)
+    assert twins >= 4

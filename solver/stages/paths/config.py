@@ -44,8 +44,9 @@ class PathsConfig:
     candidates: int = 0
     """Routes per drone that pass the obstacles on different sides (distinct homotopy classes,
     :func:`solver.geometry.tangent.route_candidates`); the schedule picks one per drone with one binary
-    per route. 1 keeps one route; 0 (auto) gives 2 to every multirotor and to the drones of a
-    coupling, where the side decides the answer, and 1 to the other fixed-speed drones. On the
+    per route. 1 keeps one route (and its flight level's, ``flight_levels``); 0 (auto) gives 2
+    to every multirotor and to the drones of a coupling, where the side decides the answer, and
+    1 to the other fixed-speed drones. On the
     grid a blocked side ray is a wall of closed cells (:func:`.search._grid_alternatives`). The schedule
     offers a drone its other routes only where it loses time on route 0."""
     grid_searches: int = 4
@@ -69,10 +70,11 @@ class PathsConfig:
     """Offer each multirotor of a 3D world one more route: its first route flown at the flight
     level of its heading (:mod:`.flight_levels`: the world's height cut into levels the
     separation apart, one per sector of headings), where it keeps the clearance. Drones that
-    meet head on or cross steeply can then pass one over the other; the schedule takes such a
-    route only where the drone lands earlier on it. Only the first route gets one: a level
-    for every route doubled the routes and made the 50-drone forest's conflicts and schedule
-    cost 3 times as much, for no gain there (docs/stages/paths.md)."""
+    meet head on or cross steeply can then pass one over the other. A placement takes such a
+    route only where the drone lands earlier on it; the MILP, which weighs the objective, may
+    take it where the objective is the same. Only the first route gets one: a level for every
+    route gave the 50-drone forest 58,775 boxes against 33,123 and a schedule of 43 s against
+    8.5 s, for the same plan (docs/stages/paths.md)."""
     level_path: bool = False
     """Offer each multirotor on the grid its level path (:mod:`.level`: the exact shortest path
     in the plane among the obstacles its even climb meets, grown by the clearance plus

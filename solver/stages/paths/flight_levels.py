@@ -19,12 +19,13 @@ apart, where their routes, level, cannot come within the separation of each othe
 climbing (or descending) evenly from its start to the level over the first quarter of its
 horizontal length ``L``, level over the middle half, and back to its goal's height over the last
 quarter; ``r = L / 4``. It is offered only where each ramp is at most 45 degrees steep
-(``|z_k - z| <= r``), the level differs from both stations' heights by at least a metre (else it
-is the route itself), and every segment keeps the clearance from the obstacles, as the route it
+(``|z_k - z| <= r``), the level is not within a metre of both stations' heights (the route
+itself), and every segment keeps the clearance from the obstacles, as the route it
 comes from does (buildings taller than the level, say, close it). Each ramp of rise ``h``
 lengthens the route by ``sqrt(r^2 + h^2) - r`` (a 50 m climb over 200 m: 6.2 m), which the
-schedule weighs: it takes the route where the drone lands earlier on it
-(:mod:`solver.stages.schedule.place`).
+schedule weighs: a placement (:mod:`solver.stages.schedule.place`) takes the route where the
+drone lands earlier on it, and the MILP where the objective is no worse (a drone off the
+critical path may then land later on it, at the same makespan).
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ def level_heights(scenario: Scenario, margin: float) -> FloatArray:
     d = scenario.separation
     if not (d > 0 and hi > lo):
         return np.zeros(0)
-    count = int(math.floor((hi - lo) / d + 1e-9)) + 1
+    count = int(math.floor((hi - lo) / d + 1e-9)) + 1  # (a band of exactly k d holds k + 1)
     return np.linspace(lo, hi, count) if count >= 2 else np.zeros(0)
 
 

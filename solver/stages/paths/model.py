@@ -67,8 +67,9 @@ class PathSet:
     time_s: FloatArray
     """(n_drones,) [s] wall time per drone (not part of the deterministic results)."""
     alternatives: tuple[tuple[FloatArray, ...], ...] = ()
-    """Per drone, further routes (m, 3) [m] in other homotopy classes, shortest first (empty
-    tuples, or () for none at all); route 0 of a drone is ``waypoints``."""
+    """Per drone, further routes (m, 3) [m]: those in other homotopy classes, shortest first,
+    then route 0 at its flight level where it has one (:mod:`.flight_levels`; the same plan
+    view); empty tuples, or () for none at all. Route 0 of a drone is ``waypoints``."""
     flights: tuple[tuple[FlightPath, ...], ...] = ()
     """Per drone, the flight path of each route, route 0 first (() for none: every route's
     polyline, stopping at its corners)."""

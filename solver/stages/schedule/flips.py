@@ -356,6 +356,11 @@ def flip_search(
     return out, orders, gains
 
 
+def plan_rank(plans: dict[int, TrackPlan]) -> tuple[float, ...]:
+    """What the search lowers, of ``plans`` (see :func:`_score`)."""
+    return _score(np.array([p.arrival for p in plans.values()], dtype=float))
+
+
 def _score(arrivals: FloatArray) -> tuple[float, ...]:
     """The latest :data:`LEXICAL` arrivals, latest first, then their sum, rounded to the
     microsecond (smaller is better, compared in that order)."""

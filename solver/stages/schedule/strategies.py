@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 from ...errors import InfeasibleError, RunFailure, SearchStopped
 from ...motion.at_speed import least_time
 from .baseline import baseline
-from .flips import REALIZE_S, flip_search
+from .flips import REALIZE_S, flip_search, plan_rank
 from .flips import applies as flips_apply
 from .lns import improve, stats_after
 from .milp import TIE_TOLERANCE, objective_value, solve_milp
@@ -199,8 +199,9 @@ def _reinserted(
     rounds of :func:`.reinsert.reinsert` (the drones the last waits for placed again: large
     changes) and a flip search (:func:`.flips.flip_search`, ``schedule.flip_steps``: the passing
     orders of the critical paths, timed exactly), and both again while the search finds a better
-    plan, the turn did better by the rounds' measure (:func:`.reinsert.better`) and
-    :data:`CYCLE_SHARE` of the time is left; until ``until``, its solve time counting them."""
+    plan, the turn set a new best by the rounds' measure (:func:`.reinsert.better`) or the
+    search's (:func:`.flips.plan_rank`), and :data:`CYCLE_SHARE` of the time is left; until
+    ``until``, its solve time counting them."""
     fixed, first_orders, stats = best
     cfg = prob.cfg
     flips = cfg.flip_steps > 0 and not nobody_waits and flips_apply(prob, fixed)
@@ -209,7 +210,7 @@ def _reinserted(
     began = time.perf_counter()
     total = until - began
     everyone = list(range(len(fixed)))
-    reached = round_score(prob, fixed, everyone)  # the rounds' score after the last turn
+    reached, ranked = round_score(prob, fixed, everyone), plan_rank(fixed)  # the best of each so far
     while True:
         if cfg.reinsert_rounds:
             now = time.perf_counter()
@@ -225,13 +226,14 @@ def _reinserted(
         if not gains or not cfg.reinsert_rounds or until - time.perf_counter() < CYCLE_SHARE * total:
             break
         # the search ranks plans by their latest arrivals, the rounds by the objective and the
-        # sum of arrivals: another turn only where the turn did better by the rounds' measure,
-        # or the two can trade one plan for another until the budget ends (window_6 with
-        # flight levels: 897 turns, 45 s, for 23 binaries)
-        score = round_score(prob, fixed, everyone)
-        if not better(score, reached):
+        # sum of arrivals: another turn only where the turn set a new best by one of them, or
+        # the two can trade one plan for another until the budget ends (window_6 with flight
+        # levels: 897 turns, 45 s, for 23 binaries). Each best only falls, on a grid of 1e-6 s
+        score, rank = round_score(prob, fixed, everyone), plan_rank(fixed)
+        if not (better(score, reached) or rank < ranked):
             break
-        reached = score
+        reached = score if better(score, reached) else reached
+        ranked = min(rank, ranked)
     return fixed, first_orders, dataclasses.replace(
         stats, objective=objective_value(prob, fixed, list(range(len(fixed)))),
         solve_time_s=stats.solve_time_s + time.perf_counter() - began,

@@ -61,8 +61,12 @@ def test_headings_more_than_a_sector_apart_get_other_levels(count):
 
 
 def test_a_level_route_keeps_its_plan_view_its_ends_and_the_clearance():
-    sc = _scenario(obstacles=[{"type": "cylinder", "center": [200, 100], "radius": 20}])
+    # a pillar beside the route and a low block under its first ramp (10 m below route 0)
+    low = {"type": "box", "min": [60, 90, 0], "max": [100, 140, 30]}
+    sc = _scenario(obstacles=[{"type": "cylinder", "center": [200, 100], "radius": 20}, low])
     route = np.array([[20, 100, 40], [200, 128, 40], [380, 100, 40]], dtype=float)
+    assert min_clearance(sc.obstacles, densify(route, step=0.05)) >= sc.obstacle_clearance
+    assert level_route(sc, route, 20.0) is None  # down into the block's clearance
     out = level_route(sc, route, 70.0)
     assert out is not None
     assert np.array_equal(out[0], route[0]) and np.array_equal(out[-1], route[-1])
