@@ -201,3 +201,43 @@ def test_the_boxes_do_not_depend_on_the_workers():
     for field in ("pairs", "routes", "a", "b", "min_distance", "location", "group"):
         np.testing.assert_array_equal(getattr(here, field), getattr(pooled, field))
     assert here.reason == pooled.reason
+
+
+def _merged_by_restarting(boxes, waste=None):
+    """The merges of ``boxes._merge`` done the slow way: the first pair ``p < q`` that may merge
+    goes into ``p`` (its bounding box, the nearer box's distance and point), then from the start
+    again, until no pair may merge."""
+    rows = [list(b) for b in boxes]
+
+    def may(a, b):
+        if not (a[0] <= b[1] and b[0] <= a[1] and a[2] <= b[3] and b[2] <= a[3]):
+            return False
+        if waste is None:
+            return True
+        hull = (max(a[1], b[1]) - min(a[0], b[0])) * (max(a[3], b[3]) - min(a[2], b[2]))
+        return not hull > (1 + waste) * ((a[1] - a[0]) * (a[3] - a[2]) + (b[1] - b[0]) * (b[3] - b[2]))
+
+    while True:
+        pair = next(((p, q) for p in range(len(rows)) for q in range(p + 1, len(rows)) if may(rows[p], rows[q])), None)
+        if pair is None:
+            return rows
+        p, q = pair
+        x, y = rows[p], rows.pop(q)
+        near = x if x[4] <= y[4] else y
+        rows[p] = [min(x[0], y[0]), max(x[1], y[1]), min(x[2], y[2]), max(x[3], y[3]), near[4], near[5]]
+
+
+@pytest.mark.parametrize("waste", [None, 0.25])
+def test_the_compiled_merge_makes_the_merges_of_restarting_from_the_first_pair(waste):
+    from solver.stages.conflicts.boxes import _merge
+
+    rng = np.random.default_rng(7)
+    for trial in range(60):
+        n = int(rng.integers(2, 40))
+        lo = rng.uniform(0, 100, size=(n, 2))
+        size = rng.uniform(0.5, 25, size=(n, 2))
+        boxes = [
+            [lo[k, 0], lo[k, 0] + size[k, 0], lo[k, 1], lo[k, 1] + size[k, 1], float(rng.uniform(0, 5)), (trial, k)]
+            for k in range(n)
+        ]
+        assert _merge(boxes, waste) == _merged_by_restarting(boxes, waste)

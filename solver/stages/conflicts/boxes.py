@@ -11,6 +11,7 @@ import numpy as np
 from ...geometry import segment_interval_within, segment_segment_closest
 from ..paths import PathSet
 from .config import ConflictsConfig
+from .merge_kernel import merge_boxes
 from .model import CHORD_SAGITTA, FOLLOW, STRIP_MERGE, FloatArray
 from .sight import arc_lengths
 
@@ -197,45 +198,6 @@ def _merge(boxes: list, waste: float | None = None) -> list:
     if len(boxes) < 2:
         return boxes
     arr = np.array([bx[:4] for bx in boxes], dtype=float)
-    dmin = [bx[4] for bx in boxes]
-    alive = list(range(len(boxes)))
-
-    def first(x: int, rows: list) -> int | None:
-        """The first of ``rows`` that may merge with row ``x``."""
-        if not rows:
-            return None
-        a, y = arr[x], arr[rows]
-        ok = (a[0] <= y[:, 1]) & (y[:, 0] <= a[1]) & (a[2] <= y[:, 3]) & (y[:, 2] <= a[3])
-        if waste is not None:
-            hull = (np.maximum(a[1], y[:, 1]) - np.minimum(a[0], y[:, 0])) * (
-                np.maximum(a[3], y[:, 3]) - np.minimum(a[2], y[:, 2])
-            )
-            areas = (a[1] - a[0]) * (a[3] - a[2]) + (y[:, 1] - y[:, 0]) * (y[:, 3] - y[:, 2])
-            ok &= ~(hull > (1 + waste) * areas)
-        hit = np.flatnonzero(ok)
-        return rows[int(hit[0])] if len(hit) else None
-
-    def join(p: int, q: int) -> None:
-        """Row ``q`` (after ``p``) into row ``p``."""
-        x, y = boxes[p], boxes[q]
-        closer = x if dmin[p] <= dmin[q] else y
-        arr[p] = (min(x[0], y[0]), max(x[1], y[1]), min(x[2], y[2]), max(x[3], y[3]))
-        boxes[p] = [*(float(v) for v in arr[p]), closer[4], closer[5]]
-        dmin[p] = closer[4]
-        alive.remove(q)
-
-    at = 0
-    while at < len(alive):
-        p = alive[at]
-        q = first(p, alive[at + 1 :])
-        if q is None:
-            at += 1
-            continue
-        join(p, q)
-        while True:  # the rows before p can meet only the grown p
-            earlier = first(alive[at], alive[:at])
-            if earlier is None:
-                break
-            join(earlier, alive[at])
-            at = alive.index(earlier)
-    return [boxes[k] for k in alive]
+    dmin = np.array([bx[4] for bx in boxes], dtype=float)
+    alive, src = merge_boxes(arr, dmin, -1.0 if waste is None else float(waste))
+    return [[*(float(v) for v in arr[k]), boxes[src[k]][4], boxes[src[k]][5]] for k in alive]
