@@ -193,10 +193,9 @@ def _merge(boxes: list, waste: float | None = None) -> list:
     search starts again. Since only ``p`` changed, the rows before it can only meet it: the
     first of them that may merge with it goes next (into that row); else row ``p`` is searched
     again from ``p + 1``, and the rows after it as before. The same merges as restarting from
-    the first pair each time, in one pass of vector tests per row and per merge."""
-    boxes = [list(bx) for bx in boxes]
+    the first pair each time, in one compiled pass per row and per merge (:mod:`.merge_kernel`)."""
     if len(boxes) < 2:
-        return boxes
+        return [list(bx) for bx in boxes]
     arr = np.array([bx[:4] for bx in boxes], dtype=float)
     dmin = np.array([bx[4] for bx in boxes], dtype=float)
     alive, src = merge_boxes(arr, dmin, -1.0 if waste is None else float(waste))

@@ -98,16 +98,16 @@ def level_route(scenario: Scenario, route: FloatArray, z: float) -> FloatArray |
 
 
 def level_routes(
-    scenario: Scenario, drone: Drone, routes: tuple[FloatArray, ...], margin: float
+    scenario: Scenario, drone: Drone, route: FloatArray, margin: float
 ) -> tuple[FloatArray, ...]:
-    """Each of ``routes`` flown at the level of the drone's heading, where it is offered (see
-    :func:`level_route`); none where fewer than two levels fit."""
+    """``route`` flown at the level of the drone's heading, as a tuple of routes to add: one
+    where it is offered (see :func:`level_route`), none else (or where fewer than two levels
+    fit)."""
     heights = level_heights(scenario, margin)
     if not len(heights):
         return ()
-    z = float(heights[heading_level(drone, len(heights))])
-    found = (level_route(scenario, p, z) for p in routes)
-    return tuple(p for p in found if p is not None)
+    found = level_route(scenario, route, float(heights[heading_level(drone, len(heights))]))
+    return () if found is None else (found,)
 
 
 __all__ = ["RAMP_SHARE", "heading_level", "level_heights", "level_route", "level_routes"]

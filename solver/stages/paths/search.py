@@ -165,7 +165,7 @@ class _PathJob:
             short, *rest = (flown.fastest([p, _tightened(scenario, p, cfg)]) for p in (short, *alts))
             alts = tuple(rest)
         if cfg.flight_levels and cfg.shorten and not drone.fixed_speed and scenario.dimension == 3:
-            alts = alts + level_routes(scenario, drone, (short,), cfg.smoothing_margin)
+            alts = alts + level_routes(scenario, drone, short, cfg.smoothing_margin)
         flights = tuple(flown.path(p) for p in (short, *alts))
         return short, raw, n_exp, cost, time.perf_counter() - t0, alts, flights
 

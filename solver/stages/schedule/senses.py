@@ -82,9 +82,9 @@ def one_sense_routes(prob: Problem, allowed: dict[int, set[int]] | None) -> list
         if len(routes) < 2:
             continue
         w = {r: winding(prob.paths.routes(i)[r], c) for r in routes}
-        if max(w.values()) - min(w.values()) < SAME:
-            continue
         most, least = max(w.values()), min(w.values())
+        if most - least < SAME:
+            continue
         left[i] = {r for r in routes if w[r] >= most - SAME}  # (a route and its flight level's)
         right[i] = {r for r in routes if w[r] <= least + SAME}
     if not left:

@@ -230,12 +230,13 @@ def _reinserted(
         # the two can trade one plan for another until the budget ends (window_6 with flight
         # levels: 897 turns, 45 s, for 23 binaries). Each best only falls, on a grid of 1e-6 s
         score, rank = round_score(prob, fixed, everyone), plan_rank(fixed)
-        if not (better(score, reached) or rank < ranked):
+        lower = better(score, reached)
+        if not (lower or rank < ranked):
             break
-        reached = score if better(score, reached) else reached
+        reached = score if lower else reached
         ranked = min(rank, ranked)
     return fixed, first_orders, dataclasses.replace(
-        stats, objective=objective_value(prob, fixed, list(range(len(fixed)))),
+        stats, objective=objective_value(prob, fixed, everyone),
         solve_time_s=stats.solve_time_s + time.perf_counter() - began,
     )
 
